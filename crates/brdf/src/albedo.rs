@@ -1,0 +1,141 @@
+//! Directional albedo `∫ f(wi, wo) cos θo dωo` over the outgoing hemisphere, by composite
+//! Gauss-Legendre quadrature in specular coordinates.
+//!
+//! Integrating about the mirror direction `r` puts a specular peak at θ = 0 where the tables
+//! have dense knots. For each φ the horizon `wo.z = 0` is crossed at
+//! `θmax(φ) = π/2 + atan2(cos φ · sin σ, cos σ)` (from `wo.z = cos θ cos σ + sin θ cos φ sin σ`), so
+//! the θ integral runs over `[0, θmax(φ)]` exactly and the integrand has no jump inside it.
+//! Both integrals are split at the caller's break points (the table knots, where interpolation
+//! has kinks) and at a maximum interval width, with 4 Gauss points per interval.
+//! `dω = sin θ dθ dφ`.
+
+use crate::coords::{from_specular, SpecularAngles};
+use glam::DVec3;
+use std::f64::consts::{PI, TAU};
+
+/// 4-point Gauss-Legendre nodes and weights on [−1, 1].
+const GL_X: [f64; 4] = [
+    -0.861_136_311_594_052_6,
+    -0.339_981_043_584_856_3,
+    0.339_981_043_584_856_3,
+    0.861_136_311_594_052_6,
+];
+const GL_W: [f64; 4] = [
+    0.347_854_845_137_453_9,
+    0.652_145_154_862_546_1,
+    0.652_145_154_862_546_1,
+    0.347_854_845_137_453_9,
+];
+
+/// Largest interval of the composite rule (radians).
+const MAX_WIDTH: f64 = PI / 48.0;
+
+/// Split `[a, b]` at the sorted break points inside it and at `MAX_WIDTH`, then call `f(x, w)` at
+/// every Gauss node with its weight.
+fn composite(a: f64, b: f64, breaks: &[f64], mut f: impl FnMut(f64, f64)) {
+    let mut pts = vec![a];
+    pts.extend(breaks.iter().copied().filter(|&x| x > a && x < b));
+    pts.push(b);
+    for w in pts.windows(2) {
+        let (lo, hi) = (w[0], w[1]);
+        let pieces = ((hi - lo) / MAX_WIDTH).ceil().max(1.0) as usize;
+        let h = (hi - lo) / pieces as f64;
+        for p in 0..pieces {
+            let (s, e) = (lo + p as f64 * h, lo + (p + 1) as f64 * h);
+            let (m, r) = (0.5 * (s + e), 0.5 * (e - s));
+            for (x, wt) in GL_X.iter().zip(GL_W) {
+                f(m + r * x, r * wt);
+            }
+        }
+    }
+}
+
+/// Albedo per channel at incidence (σ, ψ) of any BRDF `f(angles, wi, wo, out)`.
+/// `theta_breaks` and `phi_breaks` are where the integrand has kinks (radians; φ in [0, 2π)).
+pub fn albedo_with(
+    sigma: f64,
+    psi: f64,
+    channels: usize,
+    theta_breaks: &[f64],
+    phi_breaks: &[f64],
+    mut f: impl FnMut(&SpecularAngles, DVec3, DVec3, &mut [f32]),
+) -> Vec<f64> {
+    let mut acc = vec![0.0; channels];
+    let mut out = vec![0.0f32; channels];
+    let mut tb: Vec<f64> = theta_breaks.to_vec();
+    tb.sort_by(f64::total_cmp);
+    let mut pb: Vec<f64> = phi_breaks.iter().map(|p| p.rem_euclid(TAU)).collect();
+    pb.sort_by(f64::total_cmp);
+    let (ss, cs) = sigma.sin_cos();
+    composite(0.0, TAU, &pb, |phi, wphi| {
+        let theta_max = PI / 2.0 + (phi.cos() * ss).atan2(cs);
+        composite(0.0, theta_max, &tb, |theta, wtheta| {
+            let a = SpecularAngles {
+                sigma,
+                psi,
+                theta,
+                phi,
+            };
+            let (wi, wo) = from_specular(a);
+            if wo.z <= 0.0 {
+                return;
+            }
+            f(&a, wi, wo, &mut out);
+            let w = wphi * wtheta * theta.sin() * wo.z;
+            for (s, v) in acc.iter_mut().zip(&out) {
+                *s += w * *v as f64;
+            }
+        });
+    });
+    acc
+}
+
+impl crate::table::Table {
+    /// Directional albedo per channel of this table at incidence σ (and rotation ψ), radians,
+    /// with the table's own knots as break points. Accurate to well under 0.5 % on smooth
+    /// tables (the composite rule is exact for the interpolant up to its kinks, which are the
+    /// break points).
+    pub fn albedo(&self, sigma: f64, psi: f64) -> Vec<f64> {
+        use crate::axis::AxisKind;
+        use crate::table::{PHI, THETA};
+        let tb: Vec<f64> = self.axis(THETA).knots().iter().map(|&k| k as f64).collect();
+        let phi = self.axis(PHI);
+        let mut pb: Vec<f64> = phi.grid().iter().map(|&k| k as f64).collect();
+        if phi.kind() == AxisKind::PlaneSymmetric {
+            pb.extend(phi.knots().iter().map(|&k| TAU - k as f64));
+        }
+        albedo_with(
+            sigma,
+            psi,
+            self.channel_count(),
+            &tb,
+            &pb,
+            |a, _, _, out| self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn constant_brdf_integrates_to_pi_times_value() {
+        for sigma in [0.0, 0.3, 1.0, 1.5, 1.57] {
+            let a = albedo_with(sigma, 0.0, 1, &[], &[], |_, _, _, o| o[0] = 1.0 / PI as f32);
+            assert!((a[0] - 1.0).abs() < 1e-6, "σ={sigma}: {}", a[0]);
+        }
+    }
+
+    #[test]
+    fn normalised_phong_lobe_integrates_below_one() {
+        // (n+2)/(2π) cos^n θ integrated with cos θo: 1 at normal incidence for the cosine-
+        // weighted lobe about the normal, less when the horizon cuts it.
+        let n = 50.0;
+        let a = albedo_with(0.0, 0.0, 1, &[], &[], |a, _, _, o| {
+            o[0] = ((n + 2.0) / TAU * a.theta.cos().max(0.0).powf(n)) as f32
+        });
+        // At σ = 0, cos θo = cos θ: ∫ (n+2)/(2π) cos^(n+1) θ sin θ dθ dφ = (n+2)/(n+2) = 1.
+        assert!((a[0] - 1.0).abs() < 1e-4, "{}", a[0]);
+    }
+}

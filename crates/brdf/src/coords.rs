@@ -1,0 +1,200 @@
+//! Directions ↔ specular angles (σ, ψ, θ, φ), the normative convention of DESIGN.md 1, in f64.
+//!
+//! Local frame: normal `n = +z`, tangent `t = +x`. `wi` points to the light, `wo` to the viewer.
+//! `r = (−wi.x, −wi.y, wi.z)` is the mirror direction; `e1 = (cσ·cψ, cσ·sψ, sσ)` lies in the plane
+//! of incidence towards `n`; `e2 = r × e1 = (−sψ, cψ, 0)`. θ is the angle from `r` to `wo`, φ the
+//! azimuth of `wo` about `r` measured from `e1`.
+//!
+//! This is the reference (test oracle): it takes the angles with `atan2` of a sine and a cosine
+//! rather than `acos` of a cosine, which gives the same angle but keeps full precision near 0 and
+//! π, where `acos` loses digits.
+
+use glam::DVec3;
+
+/// The four specular angles of a direction pair, radians. ψ and φ lie in `[0, 2π)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpecularAngles {
+    pub sigma: f64,
+    pub psi: f64,
+    pub theta: f64,
+    pub phi: f64,
+}
+
+/// The frame built from `wi` alone: `(r, e1, e2)`. `wi` must be a unit vector.
+/// At σ = 0 (where ψ is undefined) ψ is 0 by definition: cψ = 1, sψ = 0.
+pub fn specular_frame(wi: DVec3) -> (DVec3, DVec3, DVec3) {
+    let cs = wi.z;
+    let rho = (wi.x * wi.x + wi.y * wi.y).sqrt();
+    let (cp, sp) = if rho > 0.0 {
+        (wi.x / rho, wi.y / rho)
+    } else {
+        (1.0, 0.0)
+    };
+    // sin σ is the length of wi's projection onto the surface plane.
+    let ss = rho;
+    let r = DVec3::new(-wi.x, -wi.y, wi.z);
+    let e1 = DVec3::new(cs * cp, cs * sp, ss);
+    let e2 = DVec3::new(-sp, cp, 0.0);
+    (r, e1, e2)
+}
+
+fn turn(a: f64) -> f64 {
+    // atan2 gives (−π, π]; the table convention is [0, 2π).
+    if a < 0.0 {
+        a + std::f64::consts::TAU
+    } else {
+        a
+    }
+}
+
+/// Specular angles of a pair of unit directions (both may be anywhere on the sphere; callers
+/// decide what a direction below the horizon means).
+pub fn to_specular(wi: DVec3, wo: DVec3) -> SpecularAngles {
+    let rho = (wi.x * wi.x + wi.y * wi.y).sqrt();
+    // σ = acos(wi.z), taken as atan2(sin, cos) for precision.
+    let sigma = rho.atan2(wi.z);
+    // ψ = atan2(wi.y, wi.x), 0 at normal incidence.
+    let psi = if rho > 0.0 {
+        turn(wi.y.atan2(wi.x))
+    } else {
+        0.0
+    };
+    let (r, e1, e2) = specular_frame(wi);
+    // θ = acos(wo·r), taken as atan2(|wo × r|, wo·r).
+    let theta = wo.cross(r).length().atan2(wo.dot(r));
+    // φ = atan2(wo·e2, wo·e1): 0 points from r towards n.
+    let phi = turn(wo.dot(e2).atan2(wo.dot(e1)));
+    SpecularAngles {
+        sigma,
+        psi,
+        theta,
+        phi,
+    }
+}
+
+/// Directions of given specular angles: `wi` from (σ, ψ), then
+/// `wo = cos θ·r + sin θ·(cos φ·e1 + sin φ·e2)`.
+pub fn from_specular(a: SpecularAngles) -> (DVec3, DVec3) {
+    let (ss, cs) = a.sigma.sin_cos();
+    let (sp, cp) = a.psi.sin_cos();
+    let wi = DVec3::new(ss * cp, ss * sp, cs);
+    // The frame comes from wi, as at evaluation; at σ = 0 that is the ψ = 0 frame (the convention).
+    let (r, e1, e2) = specular_frame(wi);
+    let (st, ct) = a.theta.sin_cos();
+    let (sf, cf) = a.phi.sin_cos();
+    let wo = ct * r + st * (cf * e1 + sf * e2);
+    (wi, wo)
+}
+
+/// Normalise a direction; `None` for zero-length or non-finite input.
+pub fn normalize(v: DVec3) -> Option<DVec3> {
+    let l = v.length();
+    (l.is_finite() && l > 0.0).then(|| v / l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{PI, TAU};
+
+    fn ang_dist(a: f64, b: f64) -> f64 {
+        let d = (a - b).rem_euclid(TAU);
+        d.min(TAU - d)
+    }
+
+    /// A small deterministic generator so the tests need no extra crate here.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn frame_is_orthonormal_and_e1_points_to_normal() {
+        let wi = DVec3::new(0.3, -0.4, 0.8).normalize();
+        let (r, e1, e2) = specular_frame(wi);
+        for (a, b) in [(r, e1), (r, e2), (e1, e2)] {
+            assert!(a.dot(b).abs() < 1e-12);
+        }
+        for v in [r, e1, e2] {
+            assert!((v.length() - 1.0).abs() < 1e-12);
+        }
+        assert!((r.cross(e1) - e2).length() < 1e-12);
+        // Moving from r along e1 increases z (towards the normal).
+        assert!(e1.z > 0.0);
+    }
+
+    #[test]
+    fn angles_directions_angles_round_trip() {
+        let mut g = Lcg(7);
+        let mut cases = Vec::new();
+        for _ in 0..20_000 {
+            cases.push(SpecularAngles {
+                sigma: g.next() * PI / 2.0,
+                psi: g.next() * TAU,
+                theta: g.next() * PI,
+                phi: g.next() * TAU,
+            });
+        }
+        // Edge cases: σ = 0, θ near 0 and near π.
+        for &theta in &[1e-7, 1e-4, 0.5, PI - 1e-4, PI - 1e-7] {
+            for &sigma in &[0.0, 1e-9, 0.7, PI / 2.0 - 1e-9] {
+                cases.push(SpecularAngles {
+                    sigma,
+                    psi: if sigma == 0.0 { 0.0 } else { 2.0 },
+                    theta,
+                    phi: 1.0,
+                });
+            }
+        }
+        for a in cases {
+            let (wi, wo) = from_specular(a);
+            let b = to_specular(wi, wo);
+            assert!((a.sigma - b.sigma).abs() < 1e-9, "{a:?} {b:?}");
+            assert!((a.theta - b.theta).abs() < 1e-9, "{a:?} {b:?}");
+            if a.sigma == 0.0 {
+                assert_eq!(b.psi, 0.0);
+            } else if a.sigma > 1e-6 {
+                // Below that, ψ is only defined to 1e-16 / sin σ.
+                assert!(ang_dist(a.psi, b.psi) < 1e-9, "{a:?} {b:?}");
+            }
+            // φ is meaningful to 1e-9 / sin θ only.
+            let tol = 1e-9 / a.theta.sin().max(1e-16) + 1e-12;
+            assert!(ang_dist(a.phi, b.phi) < tol.max(1e-9), "{a:?} {b:?}");
+        }
+    }
+
+    #[test]
+    fn directions_angles_directions_round_trip() {
+        let mut g = Lcg(11);
+        for _ in 0..20_000 {
+            let wi = DVec3::new(g.next() - 0.5, g.next() - 0.5, g.next()).normalize();
+            let wo = DVec3::new(g.next() - 0.5, g.next() - 0.5, g.next() - 0.5).normalize();
+            let (wi2, wo2) = from_specular(to_specular(wi, wo));
+            assert!((wi - wi2).length() < 1e-12);
+            assert!((wo - wo2).length() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn named_directions() {
+        // Mirror direction: θ = 0.
+        let wi = DVec3::new(0.5, 0.0, 0.75f64.sqrt());
+        let wo = DVec3::new(-0.5, 0.0, 0.75f64.sqrt());
+        let a = to_specular(wi, wo);
+        assert!(a.theta.abs() < 1e-12);
+        assert!((a.sigma - PI / 6.0).abs() < 1e-12);
+        // The normal seen from 30° incidence lies at θ = 30°, φ = 0 (towards n).
+        let a = to_specular(wi, DVec3::Z);
+        assert!((a.theta - PI / 6.0).abs() < 1e-12);
+        assert!(ang_dist(a.phi, 0.0) < 1e-12);
+        // ψ is the azimuth of wi.
+        let a = to_specular(DVec3::new(0.0, 0.6, 0.8), DVec3::Z);
+        assert!((a.psi - PI / 2.0).abs() < 1e-12);
+    }
+}

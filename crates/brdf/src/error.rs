@@ -1,0 +1,72 @@
+//! Errors of gonio-brdf: every failure names the file and, for text formats, the line.
+
+use std::path::PathBuf;
+
+/// Where in an input a problem was found: the file and, for text formats, the 1-based line.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct Location {
+    pub file: Option<PathBuf>,
+    pub line: Option<usize>,
+}
+
+impl std::fmt::Display for Location {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match (&self.file, self.line) {
+            (Some(p), Some(l)) => write!(f, "{}:{}", p.display(), l),
+            (Some(p), None) => write!(f, "{}", p.display()),
+            (None, Some(l)) => write!(f, "line {l}"),
+            (None, None) => write!(f, "<input>"),
+        }
+    }
+}
+
+/// Every error gonio-brdf returns.
+#[derive(Debug, thiserror::Error)]
+pub enum BrdfError {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The contents of an input are malformed; `at` says where.
+    #[error("{at}: {msg}")]
+    Parse { at: Location, msg: String },
+    /// A table or axis was described inconsistently (wrong counts, bad knots, bad values).
+    #[error("{0}")]
+    Invalid(String),
+    /// The input is recognised but not supported (yet).
+    #[error("{at}: {msg}")]
+    Unsupported { at: Location, msg: String },
+}
+
+impl BrdfError {
+    pub(crate) fn invalid(msg: impl Into<String>) -> Self {
+        BrdfError::Invalid(msg.into())
+    }
+
+    /// Attach a file name to an error that lacks one (readers parse bytes, callers know the path).
+    pub fn in_file(self, path: &std::path::Path) -> Self {
+        match self {
+            BrdfError::Parse { mut at, msg } => {
+                at.file.get_or_insert_with(|| path.to_path_buf());
+                BrdfError::Parse { at, msg }
+            }
+            BrdfError::Unsupported { mut at, msg } => {
+                at.file.get_or_insert_with(|| path.to_path_buf());
+                BrdfError::Unsupported { at, msg }
+            }
+            BrdfError::Invalid(msg) => BrdfError::Parse {
+                at: Location {
+                    file: Some(path.to_path_buf()),
+                    line: None,
+                },
+                msg,
+            },
+            e => e,
+        }
+    }
+}
+
+pub type Result<T, E = BrdfError> = std::result::Result<T, E>;

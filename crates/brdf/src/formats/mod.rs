@@ -1,0 +1,156 @@
+//! File formats: detection by content, loading any readable table, and atomic saving.
+//!
+//! `.bsdf` names both Zemax text files and RGL binary tensor files, so formats are told apart by
+//! their first bytes, not by extension.
+
+pub mod native;
+pub mod zemax;
+
+use crate::error::{BrdfError, Location, Result};
+use crate::table::Table;
+use std::path::Path;
+
+/// A format gonio knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    Native,
+    Zemax,
+    /// RGL "tensor_file" (recognised; reading comes with the RGL issue).
+    RglTensor,
+}
+
+impl Format {
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Native => "gonio native",
+            Format::Zemax => "Zemax tabular BSDF",
+            Format::RglTensor => "RGL tensor file",
+        }
+    }
+
+    /// Identify a format from a file's first bytes.
+    pub fn sniff(bytes: &[u8]) -> Option<Format> {
+        if bytes.starts_with(native::MAGIC) {
+            Some(Format::Native)
+        } else if bytes.starts_with(b"tensor_file") {
+            Some(Format::RglTensor)
+        } else if std::str::from_utf8(&bytes[..bytes.len().min(4096)]).is_ok()
+            || bytes.iter().take(4096).all(|b| b.is_ascii())
+        {
+            Some(Format::Zemax)
+        } else {
+            None
+        }
+    }
+
+    /// The format a path's extension asks for when writing.
+    pub fn for_output(path: &Path) -> Option<Format> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "gonio" => Some(Format::Native),
+            "bsdf" | "zemax" => Some(Format::Zemax),
+            _ => None,
+        }
+    }
+}
+
+/// Largest file gonio reads (4 GiB; the table caps apply on top).
+pub const MAX_FILE_BYTES: u64 = 4 << 30;
+
+/// Read a file's bytes, refusing absurd sizes before reading.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    let io = |source| BrdfError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_FILE_BYTES {
+        return Err(BrdfError::Parse {
+            at: Location {
+                file: Some(path.to_path_buf()),
+                line: None,
+            },
+            msg: format!("{len} bytes is larger than the {MAX_FILE_BYTES}-byte limit"),
+        });
+    }
+    std::fs::read(path).map_err(io)
+}
+
+/// Parse bytes of a known format.
+pub fn parse(format: Format, bytes: &[u8]) -> Result<Table> {
+    match format {
+        Format::Native => native::parse(bytes),
+        Format::Zemax => {
+            let text = std::str::from_utf8(bytes).map_err(|e| BrdfError::Parse {
+                at: Location {
+                    file: None,
+                    line: Some(
+                        1 + bytes[..e.valid_up_to()]
+                            .iter()
+                            .filter(|&&b| b == b'\n')
+                            .count(),
+                    ),
+                },
+                msg: "not UTF-8 text (a Zemax file is ASCII)".into(),
+            })?;
+            zemax::parse(text)
+        }
+        Format::RglTensor => Err(BrdfError::Unsupported {
+            at: Location::default(),
+            msg: "RGL tensor files are recognised but not read yet (see the RGL/MERL issue)".into(),
+        }),
+    }
+}
+
+/// Load any table gonio reads; the error names the file.
+pub fn load(path: &Path) -> Result<(Format, Table)> {
+    let bytes = read_bytes(path)?;
+    let format = Format::sniff(&bytes).ok_or_else(|| BrdfError::Parse {
+        at: Location { file: Some(path.to_path_buf()), line: None },
+        msg: "unknown file format (neither a gonio table, a Zemax tabular BSDF nor an RGL tensor file)".into(),
+    })?;
+    let table = parse(format, &bytes).map_err(|e| e.in_file(path))?;
+    Ok((format, table))
+}
+
+/// Write bytes atomically: to a temporary file beside the target, then rename over it.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let io = |source| BrdfError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| BrdfError::invalid(format!("{}: not a file path", path.display())))?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// Save a table in the given format, atomically.
+pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
+    let bytes = match format {
+        Format::Native => native::write(table),
+        Format::Zemax => zemax::write(table)?.into_bytes(),
+        Format::RglTensor => {
+            return Err(BrdfError::invalid("gonio does not write RGL tensor files"));
+        }
+    };
+    write_atomic(path, &bytes)
+}

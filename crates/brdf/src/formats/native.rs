@@ -1,0 +1,333 @@
+//! gonio's native table format (`.gonio`): versioned, little-endian, with a 64-byte-aligned f32
+//! payload that can be memory-mapped or read in one copy. The byte layout is documented in
+//! `docs/format.md`; keep the two in step.
+
+use crate::axis::{Axis, AxisKind};
+use crate::error::{BrdfError, Location, Result};
+use crate::table::{checked_count, Channels, SpecularPart, Table, MAX_CHANNELS};
+
+/// The first 8 bytes of every native file.
+pub const MAGIC: &[u8; 8] = b"GONIOTBL";
+/// The version this gonio writes and reads.
+pub const VERSION: u32 = 1;
+/// Payload alignment in bytes.
+pub const ALIGN: usize = 64;
+/// Largest provenance text accepted (bytes).
+const MAX_PROVENANCE: usize = 1 << 20;
+
+const FLAG_TIS: u32 = 1;
+const FLAG_SPECULAR: u32 = 2;
+
+fn perr(msg: impl Into<String>) -> BrdfError {
+    BrdfError::Parse {
+        at: Location::default(),
+        msg: msg.into(),
+    }
+}
+
+/// Serialise a table.
+pub fn write(table: &Table) -> Vec<u8> {
+    let c = table.channel_count();
+    let mut h: Vec<u8> = Vec::new();
+    let put_u32 = |h: &mut Vec<u8>, v: u32| h.extend_from_slice(&v.to_le_bytes());
+    let put_f32 = |h: &mut Vec<u8>, v: f32| h.extend_from_slice(&v.to_le_bytes());
+    let samples = table.samples();
+    h.extend_from_slice(MAGIC);
+    put_u32(&mut h, VERSION);
+    put_u32(&mut h, 0); // header length, patched below
+    h.extend_from_slice(&(samples.len() as u64).to_le_bytes());
+    put_u32(&mut h, c as u32);
+    put_u32(
+        &mut h,
+        match table.channels() {
+            Channels::Mono => 0,
+            Channels::Rgb => 1,
+            Channels::Spectral(_) => 2,
+        },
+    );
+    let flags = if table.tis.is_some() { FLAG_TIS } else { 0 }
+        | if table.specular.is_some() {
+            FLAG_SPECULAR
+        } else {
+            0
+        };
+    put_u32(&mut h, flags);
+    put_u32(&mut h, 0);
+    for a in table.axes() {
+        put_u32(&mut h, a.kind().code());
+        put_u32(&mut h, a.len() as u32);
+    }
+    for a in table.axes() {
+        for &k in a.knots() {
+            put_f32(&mut h, k);
+        }
+    }
+    if let Channels::Spectral(w) = table.channels() {
+        for &l in w {
+            put_f32(&mut h, l);
+        }
+    }
+    if let Some(tis) = &table.tis {
+        for v in tis {
+            put_f32(&mut h, v.unwrap_or(f32::NAN));
+        }
+    }
+    if let Some(s) = &table.specular {
+        for i in 0..c {
+            put_f32(&mut h, s.reflectance.get(i).copied().unwrap_or(0.0));
+        }
+        for i in 0..c {
+            put_f32(&mut h, s.transmittance.get(i).copied().unwrap_or(0.0));
+        }
+        put_f32(&mut h, s.ior);
+    }
+    put_u32(&mut h, table.provenance.len() as u32);
+    h.extend_from_slice(table.provenance.as_bytes());
+    while h.len() % ALIGN != 0 {
+        h.push(0);
+    }
+    let hl = h.len() as u32;
+    h[12..16].copy_from_slice(&hl.to_le_bytes());
+    h.reserve(samples.len() * 4);
+    for v in samples {
+        put_f32(&mut h, v);
+    }
+    h
+}
+
+/// A bounds-checked little-endian reader over the header.
+struct Cursor<'a> {
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Cursor<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.b.len())
+            .ok_or_else(|| {
+                perr(format!(
+                    "truncated: the file ends at byte {} while reading {what}",
+                    self.b.len()
+                ))
+            })?;
+        let s = &self.b[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn u32(&mut self, what: &str) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().unwrap()))
+    }
+    fn u64(&mut self, what: &str) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().unwrap()))
+    }
+    fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f32>> {
+        let bytes = self.take(n.checked_mul(4).ok_or_else(|| perr("size overflow"))?, what)?;
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect())
+    }
+}
+
+/// Parse a native file.
+pub fn parse(bytes: &[u8]) -> Result<Table> {
+    let mut c = Cursor { b: bytes, pos: 0 };
+    if c.take(8, "the magic number")? != MAGIC {
+        return Err(perr(
+            "not a gonio table (the file does not start with GONIOTBL)",
+        ));
+    }
+    let version = c.u32("the version")?;
+    if version != VERSION {
+        let age = if version > VERSION { "newer" } else { "older" };
+        return Err(perr(format!(
+            "written in format version {version}, a {age} version than this gonio reads ({VERSION}); convert it with a gonio that reads version {version}"
+        )));
+    }
+    let header_len = c.u32("the header length")? as usize;
+    let count = c.u64("the sample count")?;
+    let nch = c.u32("the channel count")? as usize;
+    let kind = c.u32("the channel kind")?;
+    let flags = c.u32("the flags")?;
+    let _reserved = c.u32("the reserved word")?;
+    if nch == 0 || nch > MAX_CHANNELS {
+        return Err(perr(format!(
+            "channel count {nch} outside 1..={MAX_CHANNELS}"
+        )));
+    }
+    if flags & !(FLAG_TIS | FLAG_SPECULAR) != 0 {
+        return Err(perr(format!("unknown flags {flags:#x}")));
+    }
+    let mut kinds = [AxisKind::Constant; 4];
+    let mut lens = [0usize; 4];
+    for i in 0..4 {
+        let k = c.u32("an axis kind")?;
+        kinds[i] = AxisKind::from_code(k)
+            .ok_or_else(|| perr(format!("axis {i}: unknown kind code {k}")))?;
+        lens[i] = c.u32("an axis length")? as usize;
+        if lens[i] == 0 || lens[i] > crate::axis::MAX_KNOTS {
+            return Err(perr(format!(
+                "axis {i}: {} knots outside 1..={}",
+                lens[i],
+                crate::axis::MAX_KNOTS
+            )));
+        }
+    }
+    let expected = checked_count(lens.iter().copied(), nch).map_err(|e| perr(e.to_string()))?;
+    if count != expected as u64 {
+        return Err(perr(format!(
+            "the header says {count} samples but the axes and channels give {expected}"
+        )));
+    }
+    let names = crate::table::AXIS_NAMES;
+    let mut axes = Vec::with_capacity(4);
+    for i in 0..4 {
+        let knots = c.f32s(lens[i], "axis knots")?;
+        axes.push(Axis::new(kinds[i], knots).map_err(|e| perr(format!("{} axis: {e}", names[i])))?);
+    }
+    let channels = match kind {
+        0 if nch == 1 => Channels::Mono,
+        1 if nch == 3 => Channels::Rgb,
+        2 => Channels::Spectral(c.f32s(nch, "wavelengths")?),
+        _ => {
+            return Err(perr(format!(
+                "channel kind {kind} does not fit {nch} channels"
+            )))
+        }
+    };
+    let tis = if flags & FLAG_TIS != 0 {
+        let v = c.f32s(lens[0] * lens[1] * nch, "the TIS values")?;
+        Some(v.into_iter().map(|x| x.is_finite().then_some(x)).collect())
+    } else {
+        None
+    };
+    let specular = if flags & FLAG_SPECULAR != 0 {
+        let reflectance = c.f32s(nch, "the specular reflectance")?;
+        let transmittance = c.f32s(nch, "the specular transmittance")?;
+        let ior = c.f32s(1, "the index of refraction")?[0];
+        if reflectance
+            .iter()
+            .chain(&transmittance)
+            .chain([&ior])
+            .any(|v| !v.is_finite())
+        {
+            return Err(perr("the specular part holds a non-finite number"));
+        }
+        Some(SpecularPart {
+            reflectance,
+            transmittance,
+            ior,
+        })
+    } else {
+        None
+    };
+    let plen = c.u32("the provenance length")? as usize;
+    if plen > MAX_PROVENANCE {
+        return Err(perr(format!(
+            "provenance of {plen} bytes exceeds {MAX_PROVENANCE}"
+        )));
+    }
+    let provenance = std::str::from_utf8(c.take(plen, "the provenance text")?)
+        .map_err(|_| perr("the provenance text is not UTF-8"))?
+        .to_string();
+    if header_len % ALIGN != 0 || header_len < c.pos {
+        return Err(perr(format!("bad header length {header_len}")));
+    }
+    let want_len = (header_len as u64).checked_add(count * 4);
+    if want_len != Some(bytes.len() as u64) {
+        return Err(perr(format!(
+            "the file has {} bytes; header and {count} samples need {}",
+            bytes.len(),
+            want_len.unwrap_or(u64::MAX)
+        )));
+    }
+    c.pos = header_len;
+    let samples = c.f32s(expected, "the samples")?;
+    let axes: [Axis; 4] = axes.try_into().expect("four axes");
+    let mut table = Table::new(axes, channels, &samples).map_err(|e| perr(e.to_string()))?;
+    table.tis = tis;
+    table.specular = specular;
+    table.provenance = provenance;
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::{generate, GridSpec, Model};
+
+    fn sample_table() -> Table {
+        let m = Model::AnisoGgx {
+            kd: vec![0.2, 0.3, 0.4],
+            f0: vec![0.5, 0.5, 0.5],
+            alpha_x: 0.1,
+            alpha_y: 0.3,
+        };
+        let mut t = generate(&m, &GridSpec::paper_4d()).unwrap();
+        t.tis = Some(
+            (0..17 * 7 * 3)
+                .map(|i| if i % 5 == 0 { None } else { Some(i as f32) })
+                .collect(),
+        );
+        t.specular = Some(SpecularPart {
+            reflectance: vec![0.1, 0.2, 0.3],
+            transmittance: vec![0.0; 3],
+            ior: 1.5,
+        });
+        t
+    }
+
+    #[test]
+    fn write_read_identical() {
+        let t = sample_table();
+        let b = write(&t);
+        assert_eq!(b.len() % 4, 0);
+        let back = parse(&b).unwrap();
+        assert_eq!(back, t);
+        // A spectral 3D table too.
+        let axes = t.axes().clone();
+        let mut axes3 = axes.clone();
+        axes3[0] = Axis::new(AxisKind::Constant, vec![0.0]).unwrap();
+        let n = axes3.iter().map(|a| a.len()).product::<usize>() * 5;
+        let s: Vec<f32> = (0..n).map(|i| i as f32 * 0.5).collect();
+        let sp = Table::new(
+            axes3,
+            Channels::Spectral(vec![400.0, 450.0, 500.0, 550.0, 600.0]),
+            &s,
+        )
+        .unwrap();
+        assert_eq!(parse(&write(&sp)).unwrap(), sp);
+    }
+
+    #[test]
+    fn other_versions_refused() {
+        let mut b = write(&sample_table());
+        b[8..12].copy_from_slice(&2u32.to_le_bytes());
+        let e = parse(&b).unwrap_err().to_string();
+        assert!(e.contains("version 2") && e.contains("newer"), "{e}");
+        b[8..12].copy_from_slice(&0u32.to_le_bytes());
+        let e = parse(&b).unwrap_err().to_string();
+        assert!(e.contains("older"), "{e}");
+    }
+
+    #[test]
+    fn truncations_and_corruptions_refused() {
+        let b = write(&sample_table());
+        for cut in [0, 7, 12, 30, 70, 200, b.len() / 2, b.len() - 4, b.len() - 1] {
+            assert!(parse(&b[..cut]).is_err(), "cut at {cut}");
+        }
+        let mut big = b.clone();
+        big[16..24].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(parse(&big).is_err());
+        let mut nan = b.clone();
+        let n = nan.len();
+        nan[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(parse(&nan).unwrap_err().to_string().contains("finite"));
+        let mut huge_axis = b;
+        huge_axis[44..48].copy_from_slice(&4_000_000u32.to_le_bytes());
+        assert!(parse(&huge_axis).is_err());
+    }
+}

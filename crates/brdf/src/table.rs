@@ -1,0 +1,492 @@
+//! BRDF tables in specular coordinates and their scalar reference evaluation.
+//!
+//! A table has four axes in the fixed order (ψ, σ, φ, θ); an isotropic (3D) table has a constant
+//! ψ axis. Samples are f32 BRDF values in 1/sr with 1, 3 or N channels.
+//!
+//! Memory layout (chosen for the SIMD kernels): samples live on the axes' *evaluation grids*
+//! (`Axis::grid`, which repeat the first knot at an open periodic seam and duplicate a constant
+//! axis's knot), row-major in the order ψ, σ, φ, θ, channel:
+//! `values[(((iψ·Nσ + iσ)·Nφ + iφ)·Nθ + iθ)·C + c]` with N the grid lengths. So every cell's upper
+//! corner is `index + 1` on every axis, the 2^d corners of a cell sit at fixed offsets (the
+//! strides) from its lowest corner, the θ pair of each corner is adjacent, and the channels of a
+//! corner are contiguous. The order matches the Zemax files (rotation, incidence, azimuth, radial).
+
+use crate::axis::{Axis, AxisKind};
+use crate::coords::{normalize, to_specular};
+use crate::error::{BrdfError, Result};
+use glam::DVec3;
+
+/// Largest number of stored samples (all channels) accepted: 2^28 f32 values, 1 GiB.
+/// Readers check this before allocating.
+pub const MAX_SAMPLES: usize = 1 << 28;
+
+/// Largest channel count accepted.
+pub const MAX_CHANNELS: usize = 1024;
+
+/// What the channels of a table mean.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Channels {
+    /// One value.
+    Mono,
+    /// Linear sRGB (Rec. 709 primaries, D65).
+    Rgb,
+    /// Spectral samples at these wavelengths (nm).
+    Spectral(Vec<f32>),
+}
+
+impl Channels {
+    pub fn count(&self) -> usize {
+        match self {
+            Channels::Mono => 1,
+            Channels::Rgb => 3,
+            Channels::Spectral(w) => w.len(),
+        }
+    }
+    /// Column names for CSV output: `f`; `r,g,b`; `nm<λ>` per sample.
+    pub fn names(&self) -> Vec<String> {
+        match self {
+            Channels::Mono => vec!["f".into()],
+            Channels::Rgb => vec!["r".into(), "g".into(), "b".into()],
+            Channels::Spectral(w) => w.iter().map(|l| format!("nm{l}")).collect(),
+        }
+    }
+    pub fn label(&self) -> String {
+        match self {
+            Channels::Mono => "monochrome".into(),
+            Channels::Rgb => "rgb".into(),
+            Channels::Spectral(w) => format!("spectral ({} samples)", w.len()),
+        }
+    }
+}
+
+/// The specular (delta) part a material may add: a mirror reflectance per channel, traced as a
+/// reflection ray, and a transmittance per channel with an index of refraction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpecularPart {
+    pub reflectance: Vec<f32>,
+    pub transmittance: Vec<f32>,
+    pub ior: f32,
+}
+
+/// Index of the four axes in [`Table::axes`].
+pub const PSI: usize = 0;
+pub const SIGMA: usize = 1;
+pub const PHI: usize = 2;
+pub const THETA: usize = 3;
+pub const AXIS_NAMES: [&str; 4] = ["psi", "sigma", "phi", "theta"];
+
+/// A measured or generated BRDF table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    axes: [Axis; 4],
+    channels: Channels,
+    /// Samples on the evaluation grids (see the module comment).
+    values: Vec<f32>,
+    /// Strides of (ψ, σ, φ, θ) in `values`, in f32 elements.
+    strides: [usize; 4],
+    /// Total integrated scatter from the file, per (ψ knot, σ knot, channel), if it had one.
+    pub tis: Option<Vec<Option<f32>>>,
+    pub specular: Option<SpecularPart>,
+    /// Free text: where the table came from (file header comments, model parameters).
+    pub provenance: String,
+}
+
+impl Table {
+    /// Build a table from axes (ψ, σ, φ, θ) and samples on the *original* knots, in the order
+    /// ψ, σ, φ, θ, channel. Checks counts and that every sample is finite.
+    pub fn new(axes: [Axis; 4], channels: Channels, samples: &[f32]) -> Result<Self> {
+        let c = channels.count();
+        if c == 0 || c > MAX_CHANNELS {
+            return Err(BrdfError::invalid(format!(
+                "{c} channels: a table has 1 to {MAX_CHANNELS}"
+            )));
+        }
+        if axes[SIGMA].kind() == AxisKind::Periodic || axes[THETA].kind() == AxisKind::Periodic {
+            return Err(BrdfError::invalid("the σ and θ axes cannot be periodic"));
+        }
+        let original: usize = checked_count(axes.iter().map(|a| a.len()), c)?;
+        if samples.len() != original {
+            return Err(BrdfError::invalid(format!(
+                "{} samples given; the axes ({} ψ × {} σ × {} φ × {} θ × {c} channels) need {original}",
+                samples.len(),
+                axes[PSI].len(),
+                axes[SIGMA].len(),
+                axes[PHI].len(),
+                axes[THETA].len()
+            )));
+        }
+        if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
+            return Err(BrdfError::invalid(format!(
+                "sample {i} is not a finite number ({})",
+                samples[i]
+            )));
+        }
+        let g: Vec<usize> = axes.iter().map(|a| a.grid().len()).collect();
+        let total = checked_count(g.iter().copied(), c)?;
+        let strides = [g[1] * g[2] * g[3] * c, g[2] * g[3] * c, g[3] * c, c];
+        let o = [
+            axes[SIGMA].len() * axes[PHI].len() * axes[THETA].len() * c,
+            axes[PHI].len() * axes[THETA].len() * c,
+            axes[THETA].len() * c,
+            c,
+        ];
+        let mut values = Vec::with_capacity(total);
+        for a in 0..g[0] {
+            let sa = axes[PSI].grid_source(a) * o[0];
+            for b in 0..g[1] {
+                let sb = sa + axes[SIGMA].grid_source(b) * o[1];
+                for p in 0..g[2] {
+                    let sp = sb + axes[PHI].grid_source(p) * o[2];
+                    for t in 0..g[3] {
+                        let st = sp + axes[THETA].grid_source(t) * o[3];
+                        values.extend_from_slice(&samples[st..st + c]);
+                    }
+                }
+            }
+        }
+        Ok(Table {
+            axes,
+            channels,
+            values,
+            strides,
+            tis: None,
+            specular: None,
+            provenance: String::new(),
+        })
+    }
+
+    pub fn axes(&self) -> &[Axis; 4] {
+        &self.axes
+    }
+    pub fn axis(&self, i: usize) -> &Axis {
+        &self.axes[i]
+    }
+    pub fn channels(&self) -> &Channels {
+        &self.channels
+    }
+    pub fn channel_count(&self) -> usize {
+        self.channels.count()
+    }
+    /// True when the table does not depend on ψ (a 3D table).
+    pub fn is_isotropic(&self) -> bool {
+        self.axes[PSI].kind() == AxisKind::Constant
+    }
+    /// Samples on the evaluation grids, in the documented layout.
+    pub fn grid_values(&self) -> &[f32] {
+        &self.values
+    }
+    /// Strides of ψ, σ, φ, θ in [`Table::grid_values`].
+    pub fn strides(&self) -> [usize; 4] {
+        self.strides
+    }
+
+    /// The Zemax name of the table's symmetry.
+    pub fn symmetry(&self) -> &'static str {
+        if !self.is_isotropic() {
+            "Asymmetrical4D"
+        } else if self.axes[PHI].kind() == AxisKind::PlaneSymmetric {
+            "PlaneSymmetrical"
+        } else {
+            "Asymmetrical"
+        }
+    }
+
+    /// One sample at original knot indices.
+    pub fn sample(&self, psi: usize, sigma: usize, phi: usize, theta: usize, c: usize) -> f32 {
+        let s = &self.strides;
+        self.values[psi * s[0] + sigma * s[1] + phi * s[2] + theta * s[3] + c]
+    }
+
+    /// All samples on the original knots, in the order ψ, σ, φ, θ, channel (the order
+    /// [`Table::new`] takes).
+    pub fn samples(&self) -> Vec<f32> {
+        let n: Vec<usize> = self.axes.iter().map(|a| a.len()).collect();
+        let c = self.channel_count();
+        let mut out = Vec::with_capacity(n.iter().product::<usize>() * c);
+        for a in 0..n[0] {
+            for b in 0..n[1] {
+                for p in 0..n[2] {
+                    for t in 0..n[3] {
+                        for ch in 0..c {
+                            out.push(self.sample(a, b, p, t, ch));
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The file's TIS at (ψ knot, σ knot, channel), if known.
+    pub fn tis_at(&self, psi: usize, sigma: usize, c: usize) -> Option<f32> {
+        let n = self.axes[SIGMA].len() * self.channel_count();
+        self.tis
+            .as_ref()
+            .and_then(|t| t.get(psi * n + sigma * self.channel_count() + c).copied())
+            .flatten()
+    }
+
+    /// Scalar reference evaluation of the BRDF (1/sr) for a pair of directions; writes one value
+    /// per channel to `out`. Directions need not be unit length. This is the test oracle: library
+    /// trigonometry in f64, binary search, 16-corner interpolation in f64.
+    pub fn eval_reference(&self, wi: DVec3, wo: DVec3, out: &mut [f32]) {
+        let c = self.channel_count();
+        let out = &mut out[..c];
+        // 1. Normalise; zero-length or non-finite directions, and any direction at or below the
+        //    horizon, reflect nothing.
+        let (Some(wi), Some(wo)) = (normalize(wi), normalize(wo)) else {
+            out.fill(0.0);
+            return;
+        };
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            out.fill(0.0);
+            return;
+        }
+        // 2. The specular angles (DESIGN.md 1).
+        let a = to_specular(wi, wo);
+        self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
+    }
+
+    /// The interpolation part of [`Table::eval_reference`] on given angles (radians).
+    pub fn eval_angles_reference(
+        &self,
+        psi: f64,
+        sigma: f64,
+        phi: f64,
+        theta: f64,
+        out: &mut [f32],
+    ) {
+        let c = self.channel_count();
+        // 3. One cell per axis: wrap/fold/clamp and binary search (Axis::locate).
+        let cells = [
+            self.axes[PSI].locate(psi as f32),
+            self.axes[SIGMA].locate(sigma as f32),
+            self.axes[PHI].locate(phi as f32),
+            self.axes[THETA].locate(theta as f32),
+        ];
+        let base: usize = (0..4)
+            .map(|k| cells[k].index as usize * self.strides[k])
+            .sum();
+        // 4. Sum the 16 corners, each weighted by the product of its per-axis weights (w for the
+        //    upper knot, 1 − w for the lower). Constant axes have weight 0, so their upper corners
+        //    contribute nothing.
+        let mut acc = [0f64; 64];
+        let mut acc_big = if c > acc.len() {
+            vec![0f64; c]
+        } else {
+            Vec::new()
+        };
+        let acc: &mut [f64] = if c > 64 { &mut acc_big } else { &mut acc[..c] };
+        for corner in 0..16usize {
+            let mut w = 1.0;
+            let mut off = base;
+            for (k, cell) in cells.iter().enumerate() {
+                if corner >> (3 - k) & 1 == 1 {
+                    w *= cell.weight;
+                    off += self.strides[k];
+                } else {
+                    w *= 1.0 - cell.weight;
+                }
+            }
+            if w == 0.0 {
+                continue;
+            }
+            for (ch, a) in acc.iter_mut().enumerate() {
+                *a += w * self.values[off + ch] as f64;
+            }
+        }
+        // 5. Measured tables hold negative noise samples: clamp the interpolated value to ≥ 0.
+        for (o, a) in out.iter_mut().zip(acc.iter()) {
+            *o = a.max(0.0) as f32;
+        }
+    }
+}
+
+/// Product of counts and channels, refusing overflow and anything above [`MAX_SAMPLES`].
+pub(crate) fn checked_count(counts: impl Iterator<Item = usize>, channels: usize) -> Result<usize> {
+    let mut n = channels;
+    for k in counts {
+        n = n
+            .checked_mul(k)
+            .filter(|&n| n <= MAX_SAMPLES)
+            .ok_or_else(|| {
+                BrdfError::invalid(format!(
+                    "the table would hold more than {MAX_SAMPLES} samples (the documented limit)"
+                ))
+            })?;
+    }
+    Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coords::{from_specular, SpecularAngles};
+
+    fn deg(kind: AxisKind, v: &[f64]) -> Axis {
+        Axis::from_degrees(kind, v).unwrap()
+    }
+
+    /// A 4D table whose samples are a known function of the knot indices.
+    fn ramp_table() -> Table {
+        let axes = [
+            deg(AxisKind::Periodic, &[0.0, 90.0, 180.0, 270.0]),
+            deg(AxisKind::Clamped, &[0.0, 30.0, 60.0, 85.0]),
+            deg(AxisKind::Periodic, &[0.0, 60.0, 120.0, 180.0, 240.0, 300.0]),
+            deg(AxisKind::Clamped, &[0.0, 2.0, 8.0, 20.0, 45.0, 90.0, 180.0]),
+        ];
+        let mut s = Vec::new();
+        for a in 0..4 {
+            for b in 0..4 {
+                for p in 0..6 {
+                    for t in 0..7 {
+                        for c in 0..2 {
+                            s.push((1 + a + 3 * b + 5 * p + 7 * t + 11 * c) as f32);
+                        }
+                    }
+                }
+            }
+        }
+        Table::new(axes, Channels::Spectral(vec![500.0, 600.0]), &s).unwrap()
+    }
+
+    fn eval_angles(t: &Table, psi: f64, sigma: f64, phi: f64, theta: f64) -> Vec<f32> {
+        let mut out = vec![0.0; t.channel_count()];
+        t.eval_angles_reference(psi, sigma, phi, theta, &mut out);
+        out
+    }
+
+    #[test]
+    fn samples_round_trip_and_counts_checked() {
+        let t = ramp_table();
+        let s = t.samples();
+        let t2 = Table::new(t.axes().clone(), t.channels().clone(), &s).unwrap();
+        assert_eq!(t, t2);
+        assert!(Table::new(t.axes().clone(), t.channels().clone(), &s[1..]).is_err());
+        let mut bad = s.clone();
+        bad[5] = f32::NAN;
+        assert!(Table::new(t.axes().clone(), t.channels().clone(), &bad).is_err());
+    }
+
+    #[test]
+    fn exact_at_knots() {
+        let t = ramp_table();
+        let ax = t.axes();
+        for a in 0..4 {
+            for b in 0..4 {
+                for p in 0..6 {
+                    for th in 0..7 {
+                        let v = eval_angles(
+                            &t,
+                            ax[PSI].knots()[a] as f64,
+                            ax[SIGMA].knots()[b] as f64,
+                            ax[PHI].knots()[p] as f64,
+                            ax[THETA].knots()[th] as f64,
+                        );
+                        for c in 0..2 {
+                            assert_eq!(v[c], t.sample(a, b, p, th, c));
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn linear_between_knots_and_seams_continuous() {
+        let t = ramp_table();
+        // The samples are linear in the indices, so interpolation along θ between knots 2 and 3
+        // (8° and 20°) at 11° is a quarter of the way: 7 · 0.25 above knot 2's value.
+        let k = |d: f64| d.to_radians();
+        let v = eval_angles(&t, 0.0, 0.0, 0.0, k(11.0));
+        assert!((v[0] - (1.0 + 7.0 * 2.25)).abs() < 1e-4, "{v:?}");
+        // Across the ψ seam (270° → 360° = 0°): the value at 359.999° approaches the value at 0°.
+        let a = eval_angles(&t, k(359.9999), k(30.0), k(60.0), k(8.0));
+        let b = eval_angles(&t, k(0.0), k(30.0), k(60.0), k(8.0));
+        assert!((a[0] - b[0]).abs() < 1e-3, "{a:?} {b:?}");
+        // The φ seam likewise, and the seam cell is linear: halfway between 300° and 360°.
+        let m = eval_angles(&t, 0.0, 0.0, k(330.0), 0.0);
+        let lo = eval_angles(&t, 0.0, 0.0, k(300.0), 0.0);
+        let hi = eval_angles(&t, 0.0, 0.0, 0.0, 0.0);
+        assert!((m[0] - 0.5 * (lo[0] + hi[0])).abs() < 1e-4);
+        // Clamping past the last θ knot and σ knot.
+        let c1 = eval_angles(&t, 0.0, k(89.0), 0.0, k(179.0));
+        let c2 = eval_angles(&t, 0.0, k(85.0), 0.0, k(180.0));
+        assert!((c1[0] - c2[0]).abs() < 0.2);
+    }
+
+    #[test]
+    fn plane_symmetric_fold_is_continuous() {
+        let axes = [
+            Axis::new(AxisKind::Constant, vec![0.0]).unwrap(),
+            deg(AxisKind::Clamped, &[0.0, 45.0]),
+            deg(AxisKind::PlaneSymmetric, &[0.0, 90.0, 180.0]),
+            deg(AxisKind::Clamped, &[0.0, 90.0]),
+        ];
+        let s: Vec<f32> = (0..12).map(|i| i as f32).collect();
+        let t = Table::new(axes, Channels::Mono, &s).unwrap();
+        let k = |d: f64| d.to_radians();
+        for d in [10.0, 95.0, 179.99] {
+            let a = eval_angles(&t, 0.0, k(20.0), k(d), k(30.0));
+            let b = eval_angles(&t, 0.0, k(20.0), k(360.0 - d), k(30.0));
+            assert!((a[0] - b[0]).abs() < 1e-4);
+        }
+        let a = eval_angles(&t, 0.0, k(20.0), k(179.999), k(30.0));
+        let b = eval_angles(&t, 0.0, k(20.0), k(180.001), k(30.0));
+        assert!((a[0] - b[0]).abs() < 1e-3);
+    }
+
+    #[test]
+    fn below_horizon_is_zero_and_negative_interpolation_clamped() {
+        let axes = [
+            Axis::new(AxisKind::Constant, vec![0.0]).unwrap(),
+            Axis::new(AxisKind::Constant, vec![0.0]).unwrap(),
+            Axis::new(AxisKind::Constant, vec![0.0]).unwrap(),
+            deg(AxisKind::Clamped, &[0.0, 90.0]),
+        ];
+        let t = Table::new(axes, Channels::Mono, &[1.0, -3.0]).unwrap();
+        let mut o = [9.0f32];
+        t.eval_reference(
+            DVec3::new(0.0, 0.0, 1.0),
+            DVec3::new(1.0, 0.0, -0.1),
+            &mut o,
+        );
+        assert_eq!(o[0], 0.0);
+        t.eval_reference(
+            DVec3::new(0.0, 0.0, -1.0),
+            DVec3::new(0.0, 0.0, 1.0),
+            &mut o,
+        );
+        assert_eq!(o[0], 0.0);
+        t.eval_reference(DVec3::ZERO, DVec3::Z, &mut o);
+        assert_eq!(o[0], 0.0);
+        // Normal incidence, normal view: θ = 0 → 1.0; unnormalised vectors are normalised.
+        t.eval_reference(DVec3::new(0.0, 0.0, 5.0), DVec3::new(0.0, 0.0, 0.1), &mut o);
+        assert_eq!(o[0], 1.0);
+        // θ = 60°: 1 − 4·(2/3) < 0, clamped to 0.
+        let (wi, wo) = from_specular(SpecularAngles {
+            sigma: 0.0,
+            psi: 0.0,
+            theta: 60f64.to_radians(),
+            phi: 0.0,
+        });
+        t.eval_reference(wi, wo, &mut o);
+        assert_eq!(o[0], 0.0);
+        // θ = 10°: positive.
+        let (wi, wo) = from_specular(SpecularAngles {
+            sigma: 0.0,
+            psi: 0.0,
+            theta: 10f64.to_radians(),
+            phi: 0.0,
+        });
+        t.eval_reference(wi, wo, &mut o);
+        assert!((o[0] - (1.0 - 4.0 / 9.0)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn absurd_sizes_refused() {
+        assert!(checked_count([1usize << 20, 1 << 20].into_iter(), 1).is_err());
+        assert!(checked_count([usize::MAX, 2].into_iter(), 1).is_err());
+        assert!(checked_count([100, 100].into_iter(), 3).is_ok());
+    }
+}

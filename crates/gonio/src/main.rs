@@ -1,0 +1,2 @@
+//! The gonio binary.
+fn main() {}
