@@ -223,8 +223,8 @@ impl Axis {
         }
         let x = self.wrap(x);
         let n = g.len();
-        // `!(x > g[0])` also catches NaN.
-        if !(x > g[0]) {
+        // NaN falls here too.
+        if x <= g[0] || x.is_nan() {
             return Cell {
                 index: 0,
                 weight: 0.0,
@@ -252,6 +252,21 @@ impl Axis {
             weight: (x as f64 - a) / (b - a),
         }
     }
+}
+
+/// A knot (f32 radians) in degrees, as the shortest decimal that converts back to the same f32:
+/// f32 radians of 80° are 79.999998°, and of 180° 180.000005° (which a plane-symmetric reader
+/// rightly refuses); this gives 80 and 180.
+pub fn knot_degrees(k: f32) -> f64 {
+    let d = (k as f64).to_degrees();
+    for digits in 0..10 {
+        if let Ok(v) = format!("{d:.digits$}").parse::<f64>() {
+            if v.to_radians() as f32 == k {
+                return v;
+            }
+        }
+    }
+    d
 }
 
 /// `t mod 2π` into `[0, 2π)`, in f32, the way the SIMD kernels do it (floor of the quotient).

@@ -83,7 +83,7 @@ pub fn write(table: &Table) -> Vec<u8> {
     }
     put_u32(&mut h, table.provenance.len() as u32);
     h.extend_from_slice(table.provenance.as_bytes());
-    while h.len() % ALIGN != 0 {
+    while !h.len().is_multiple_of(ALIGN) {
         h.push(0);
     }
     let hl = h.len() as u32;
@@ -233,7 +233,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     let provenance = std::str::from_utf8(c.take(plen, "the provenance text")?)
         .map_err(|_| perr("the provenance text is not UTF-8"))?
         .to_string();
-    if header_len % ALIGN != 0 || header_len < c.pos {
+    if !header_len.is_multiple_of(ALIGN) || header_len < c.pos {
         return Err(perr(format!("bad header length {header_len}")));
     }
     let want_len = (header_len as u64).checked_add(count * 4);

@@ -13,7 +13,7 @@
 //! [0°, 180°]; `Asymmetrical`/`Asymmetrical4D` make φ (and ψ, with several rotations) periodic.
 //! XYZ data are converted to linear sRGB, TIS included. BTDF files are refused for now.
 
-use crate::axis::{Axis, AxisKind, MAX_KNOTS};
+use crate::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
 use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
 use crate::table::{checked_count, Channels, Table};
@@ -206,17 +206,18 @@ pub fn parse(text: &str) -> Result<Table> {
             }
             "spectralcontent" => {
                 let v = t.word("the SpectralContent value")?;
-                spectral =
-                    Some(match v.text.to_ascii_lowercase().as_str() {
-                        "monochrome" => false,
-                        "xyz" => true,
-                        other => return Err(err(
+                spectral = Some(match v.text.to_ascii_lowercase().as_str() {
+                    "monochrome" => false,
+                    "xyz" => true,
+                    other => {
+                        return Err(err(
                             v.line,
                             format!(
                                 "unknown SpectralContent '{other}' (expected Monochrome or XYZ)"
                             ),
-                        )),
-                    });
+                        ))
+                    }
+                });
             }
             "scattertype" => {
                 let v = t.word("the ScatterType value")?;
@@ -403,16 +404,12 @@ pub fn parse(text: &str) -> Result<Table> {
     // Assemble samples in (ψ, σ, φ, θ, channel) order, which is the file's order per block.
     let (channels, samples, tis) = if xyz {
         let mut s = Vec::with_capacity(per_block * 3);
-        for i in 0..per_block {
-            s.extend(xyz_to_linear_srgb([
-                blocks[0][i],
-                blocks[1][i],
-                blocks[2][i],
-            ]));
+        for ((x, y), z) in blocks[0].iter().zip(&blocks[1]).zip(&blocks[2]) {
+            s.extend(xyz_to_linear_srgb([*x, *y, *z]));
         }
         let mut tt = Vec::with_capacity(nr * na * 3);
-        for i in 0..nr * na {
-            match (tis[0][i], tis[1][i], tis[2][i]) {
+        for ((x, y), z) in tis[0].iter().zip(&tis[1]).zip(&tis[2]) {
+            match (*x, *y, *z) {
                 (Some(x), Some(y), Some(z)) => tt.extend(xyz_to_linear_srgb([x, y, z]).map(Some)),
                 _ => tt.extend([None; 3]),
             }
@@ -459,7 +456,11 @@ pub fn write(table: &Table) -> Result<String> {
     ];
     for (a, name) in table.axes().iter().zip(names) {
         let _ = writeln!(s, "{name} {}", a.len());
-        let v: Vec<String> = a.knots().iter().map(|&k| shortest_degrees(k)).collect();
+        let v: Vec<String> = a
+            .knots()
+            .iter()
+            .map(|&k| format!("{}", knot_degrees(k)))
+            .collect();
         let _ = writeln!(s, "{}", v.join("\t"));
     }
     let _ = writeln!(s, "\nMonochrome\nDataBegin");
@@ -479,19 +480,6 @@ pub fn write(table: &Table) -> Result<String> {
     }
     let _ = writeln!(s, "DataEnd");
     Ok(s)
-}
-
-/// The shortest decimal degrees that read back as the same f32 radians: f32 radians of 180° are
-/// 180.000005°, which a PlaneSymmetrical reader rightly refuses; "180" reads back exactly.
-fn shortest_degrees(k: f32) -> String {
-    let d = (k as f64).to_degrees();
-    for digits in 0..10 {
-        let s = format!("{d:.digits$}");
-        if s.parse::<f64>().is_ok_and(|v| v.to_radians() as f32 == k) {
-            return s;
-        }
-    }
-    format!("{d}")
 }
 
 #[cfg(test)]

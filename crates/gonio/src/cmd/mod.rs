@@ -1,0 +1,28 @@
+//! One module per subcommand, plus the helpers they share (loading, atomic output).
+
+pub mod convert;
+pub mod eval;
+pub mod generate;
+pub mod inspect;
+
+use anyhow::{Context, Result};
+use gonio_brdf::{Format, Table};
+use std::path::Path;
+
+/// Load any table gonio reads (errors already name the file).
+pub fn load(path: &Path) -> Result<(Format, Table)> {
+    Ok(gonio_brdf::load(path)?)
+}
+
+/// Write text to a file atomically, or to stdout for `-`.
+pub fn write_output(path: &Path, bytes: &[u8]) -> Result<()> {
+    if path == Path::new("-") {
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        out.write_all(bytes).context("writing to stdout")?;
+        out.flush().context("writing to stdout")?;
+        return Ok(());
+    }
+    gonio_brdf::formats::write_atomic(path, bytes)?;
+    Ok(())
+}

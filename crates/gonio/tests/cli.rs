@@ -1,0 +1,252 @@
+//! End-to-end tests of the `gonio` binary: inspect, eval, convert, generate, and bad input.
+
+use gonio_brdf::testdata::shared_file;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const ZEMAX: &str = "zemax/brown-vinyl-is-sa.bsdf";
+
+fn gonio(args: &[&str], stdin: Option<&str>) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gonio"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut pipe = child.stdin.take().unwrap();
+    if let Some(s) = stdin {
+        pipe.write_all(s.as_bytes()).unwrap();
+    }
+    drop(pipe);
+    child.wait_with_output().unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gonio-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn inspect_json_on_real_file() {
+    let Some(path) = shared_file("inspect_json_on_real_file", ZEMAX) else {
+        return;
+    };
+    let o = gonio(&["inspect", s(&path), "--json"], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["symmetry"], "PlaneSymmetrical");
+    assert_eq!(v["axes"][1]["count"], 13);
+    assert_eq!(v["axes"][3]["max_deg"], 80.0);
+    let albedo = v["albedo"].as_array().unwrap();
+    assert_eq!(albedo.len(), 13);
+    for row in albedo {
+        let a = row["albedo"][0].as_f64().unwrap();
+        let tis = row["file_tis"].as_f64().unwrap();
+        assert!((0.98..1.08).contains(&(a / tis)), "{row}");
+        assert!(row["sigma_deg"].as_f64().is_some() && row["psi_deg"].as_f64().is_some());
+    }
+    assert_eq!(albedo[0]["sigma_deg"], 15.0);
+    // The text form shows the same ratio.
+    let o = gonio(&["inspect", s(&path)], None);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("ratio 1.010"));
+}
+
+#[test]
+fn eval_matches_library_and_handles_horizon() {
+    let Some(path) = shared_file("eval_matches_library", ZEMAX) else {
+        return;
+    };
+    let input = "wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n0.5,0,0.8660254,-0.5,0,0.8660254\n0,0,2,0,0,3\n0.3,0.1,0.9,0.2,-0.4,0.5\n0,0,1,1,0,-0.1\n0,0,-1,0,0,1\n";
+    let o = gonio(
+        &["eval", s(&path), "--input", "-", "--output", "-"],
+        Some(input),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = out.lines().collect();
+    assert_eq!(lines[0], "f");
+    assert_eq!(lines.len(), 6);
+    let (_, t) = gonio_brdf::load(&path).unwrap();
+    let rows = [
+        [0.5, 0.0, 0.8660254, -0.5, 0.0, 0.8660254],
+        [0.0, 0.0, 2.0, 0.0, 0.0, 3.0],
+        [0.3, 0.1, 0.9, 0.2, -0.4, 0.5],
+    ];
+    for (row, line) in rows.iter().zip(&lines[1..]) {
+        let mut v = [0f32];
+        t.eval_reference(
+            glam::DVec3::new(row[0], row[1], row[2]),
+            glam::DVec3::new(row[3], row[4], row[5]),
+            &mut v,
+        );
+        assert_eq!(line.parse::<f32>().unwrap(), v[0]);
+        assert!(v[0] > 0.0);
+    }
+    assert_eq!(lines[4], "0");
+    assert_eq!(lines[5], "0");
+    // Output to a file.
+    let out = tmp("eval.csv");
+    let o = gonio(&["eval", s(&path), "-o", s(&out)], Some("0,0,1,0,0,1\n"));
+    assert!(o.status.success());
+    assert_eq!(std::fs::read_to_string(&out).unwrap(), "f\n0.06375\n");
+}
+
+#[test]
+fn eval_bad_rows_name_the_line() {
+    let t = tmp("lambert.gonio");
+    assert!(
+        gonio(&["generate", "lambert", "--rho", "0.5", "-o", s(&t)], None)
+            .status
+            .success()
+    );
+    for (input, needle) in [
+        ("0,0,1,0,0,1\n0,0,1,0,0\n", "<stdin>:2: expected 6"),
+        ("h\n0,0,1,0,x,1\n", "<stdin>:2: 'x' is not a number"),
+        ("0,0,1,0,0,NaN\n", "<stdin>:1: NaN is not a finite"),
+    ] {
+        let o = gonio(&["eval", s(&t)], Some(input));
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains(needle), "{}", stderr(&o));
+    }
+    // Lambert ρ = 0.5 is 0.5/π everywhere above the horizon, rgb when asked.
+    let o = gonio(&["eval", s(&t)], Some("0.1,0.2,0.9,-0.7,0.1,0.2\n"));
+    let v: f32 = String::from_utf8(o.stdout)
+        .unwrap()
+        .lines()
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((v - 0.5 / std::f32::consts::PI).abs() < 1e-6);
+}
+
+#[test]
+fn convert_and_generate_round_trip() {
+    let Some(path) = shared_file("convert_round_trip", ZEMAX) else {
+        return;
+    };
+    let native = tmp("vinyl.gonio");
+    let o = gonio(&["convert", s(&path), s(&native)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (_, a) = gonio_brdf::load(&path).unwrap();
+    let (f, b) = gonio_brdf::load(&native).unwrap();
+    assert_eq!(f, gonio_brdf::Format::Native);
+    assert_eq!(a, b);
+    // Back to Zemax text and again: the samples survive.
+    let z = tmp("vinyl-again.bsdf");
+    assert!(gonio(&["convert", s(&native), s(&z)], None)
+        .status
+        .success());
+    let (_, c) = gonio_brdf::load(&z).unwrap();
+    assert_eq!(a.samples(), c.samples());
+    assert!(!gonio(&["convert", s(&path), s(&tmp("x.unknown"))], None)
+        .status
+        .success());
+    // A generated 4D table inspects as anisotropic.
+    let g = tmp("aniso.gonio");
+    let o = gonio(
+        &[
+            "generate",
+            "ggx-aniso",
+            "--paper-grid",
+            "--kd",
+            "0.2,0.3,0.4",
+            "--f0",
+            "0.5",
+            "-o",
+            s(&g),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gonio(&["inspect", s(&g), "--json"], None);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["symmetry"], "Asymmetrical4D");
+    assert_eq!(v["channels"]["count"], 3);
+    assert_eq!(v["albedo"].as_array().unwrap().len(), 17 * 7);
+    for row in v["albedo"].as_array().unwrap() {
+        for a in row["albedo"].as_array().unwrap() {
+            assert!(a.as_f64().unwrap() <= 1.0 && a.as_f64().unwrap() > 0.0);
+        }
+        assert!(row["file_tis"].is_null());
+    }
+    let bad = gonio(
+        &[
+            "generate",
+            "phong",
+            "--kd",
+            "0.7",
+            "--ks",
+            "0.7",
+            "-o",
+            s(&tmp("no.gonio")),
+        ],
+        None,
+    );
+    assert!(!bad.status.success() && stderr(&bad).contains("exceeds 1"));
+}
+
+#[test]
+fn bad_files_exit_non_zero_with_file_and_line() {
+    let Some(path) = shared_file("bad_files_exit_non_zero", ZEMAX) else {
+        return;
+    };
+    let text = std::fs::read_to_string(&path).unwrap();
+    let cases = [
+        (
+            "truncated.bsdf",
+            text[..text.len() / 2].to_string(),
+            ":",
+            "ends early",
+        ),
+        (
+            "nan.bsdf",
+            text.replacen("6.375E-02", "nan", 1),
+            ":19:",
+            "not a finite",
+        ),
+        (
+            "knots.bsdf",
+            text.replacen("0	5	10	15", "0	5	3	15", 1),
+            ":14:",
+            "increase strictly",
+        ),
+        (
+            "nobegin.bsdf",
+            text.replace("DataBegin", ""),
+            ":",
+            "DataBegin",
+        ),
+        (
+            "keyword.bsdf",
+            text.replace("ScatterType", "ScatterKind"),
+            ":6:",
+            "unknown keyword",
+        ),
+    ];
+    for (name, body, line, needle) in cases {
+        let p = tmp(name);
+        std::fs::write(&p, body).unwrap();
+        let o = gonio(&["inspect", s(&p)], None);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{name}");
+        assert!(
+            e.contains(&format!("{}{line}", s(&p))) && e.contains(needle),
+            "{name}: {e}"
+        );
+        assert!(!e.contains("panicked"), "{e}");
+    }
+    let o = gonio(&["inspect", "/nonexistent/file.bsdf"], None);
+    assert!(!o.status.success() && stderr(&o).contains("/nonexistent/file.bsdf"));
+}
