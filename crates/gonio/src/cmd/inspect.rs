@@ -19,8 +19,11 @@ pub struct Args {
     pub no_albedo: bool,
 }
 
-/// Albedo per (ψ knot, σ knot): (ψ°, σ°, per-channel albedo, file TIS per channel).
-fn albedo_rows(t: &Table) -> Vec<(f64, f64, Vec<f64>, Vec<Option<f32>>)> {
+/// One albedo row: (ψ°, σ°, per-channel albedo, file TIS per channel).
+type AlbedoRow = (f64, f64, Vec<f64>, Vec<Option<f32>>);
+
+/// Albedo per (ψ knot, σ knot).
+fn albedo_rows(t: &Table) -> Vec<AlbedoRow> {
     let psi = t.axis(PSI).knots();
     let sigma = t.axis(SIGMA).knots();
     let jobs: Vec<(usize, usize)> = (0..psi.len())
