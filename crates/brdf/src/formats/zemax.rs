@@ -504,6 +504,40 @@ mod tests {
     }
 
     #[test]
+    fn asymmetrical_and_4d_round_trip() {
+        use crate::models::{generate, GridSpec, Model};
+        // 4D: several sample rotations, periodic ψ and φ.
+        let m = Model::AnisoGgx {
+            kd: vec![0.3],
+            f0: vec![0.4],
+            alpha_x: 0.1,
+            alpha_y: 0.3,
+        };
+        let t = generate(&m, &GridSpec::paper_4d()).unwrap();
+        let text = write(&t).unwrap();
+        assert!(text.contains("Symmetry  Asymmetrical4D"));
+        let back = parse(&text).unwrap();
+        assert_eq!(back.symmetry(), "Asymmetrical4D");
+        assert_eq!(back.axis(0).kind(), AxisKind::Periodic);
+        assert_eq!(back.axis(2).kind(), AxisKind::Periodic);
+        assert_eq!(back.samples(), t.samples());
+        // Asymmetrical: one rotation, φ over a full turn.
+        let asym = text.replace("Asymmetrical4D", "Asymmetrical");
+        let e = parse(&asym).unwrap_err().to_string();
+        assert!(e.contains("one SampleRotation"), "{e}");
+        let one = SMALL
+            .replace("PlaneSymmetrical", "Asymmetrical")
+            .replace("ScatterAzimuth 3\n0 90 180", "ScatterAzimuth 3\n0 120 240");
+        let t = parse(&one).unwrap();
+        assert_eq!(t.symmetry(), "Asymmetrical");
+        assert_eq!(t.axis(2).kind(), AxisKind::Periodic);
+        // The φ seam (240° → 360°) interpolates back towards the 0° samples.
+        let mut a = [0f32];
+        t.eval_angles_reference(0.0, 10f64.to_radians(), 300f64.to_radians(), 0.0, &mut a);
+        assert!((a[0] - 0.5 * (t.sample(0, 0, 2, 0, 0) + t.sample(0, 0, 0, 0, 0))).abs() < 1e-4);
+    }
+
+    #[test]
     fn xyz_becomes_rgb() {
         let hdr = SMALL
             .split("\nMonochrome")
