@@ -1,1 +1,127 @@
-//! gonio-simd: lane types, masks, run-time dispatch and fast math; all `core::arch` code of gonio lives here.
+//! gonio-simd: lane types, masks, run-time dispatch and fast math for gonio. All `core::arch`
+//! code of the project lives in this crate (DESIGN.md 3).
+//!
+//! Kernels are written once, generic over [`Simd`] (a backend: its lane count and its vector,
+//! integer-vector and mask types), and run at widths 1 (scalar), 4 (SSE4.1), 8 (AVX2+FMA) and 16
+//! (AVX-512F/BW/DQ/VL). [`dispatch`] picks the backend once per batch: it calls the kernel
+//! inside a `#[target_feature]` function, so every `#[inline(always)]` lane operation the kernel
+//! uses is compiled for that instruction set.
+
+mod dispatch;
+mod level;
+pub mod math;
+mod scalar;
+#[cfg(target_arch = "x86_64")]
+mod x86;
+
+pub use dispatch::{dispatch, Kernel};
+pub use level::{Level, LevelError};
+pub use scalar::Scalar;
+#[cfg(target_arch = "x86_64")]
+pub use x86::{Avx2, Avx512, Sse4};
+
+/// A SIMD backend: `LANES` lanes of f32 ([`Simd::F`]), of i32 ([`Simd::I`]) and a lane mask
+/// ([`Simd::M`]). Every method is `#[inline(always)]` in the backends so that it compiles into
+/// the `#[target_feature]` context of [`dispatch`].
+///
+/// Loads and stores take slices and check their length (a panic on a short slice, never
+/// undefined behaviour); gathers are `unsafe` and require every active index to be in bounds.
+pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
+    const LANES: usize;
+    const LEVEL: Level;
+    type F: Copy + std::fmt::Debug;
+    type I: Copy + std::fmt::Debug;
+    type M: Copy + std::fmt::Debug;
+
+    fn splat(x: f32) -> Self::F;
+    fn splat_i(x: i32) -> Self::I;
+    /// The first `LANES` values of `s`.
+    fn load(s: &[f32]) -> Self::F;
+    fn load_i(s: &[i32]) -> Self::I;
+    fn store(v: Self::F, s: &mut [f32]);
+    fn store_i(v: Self::I, s: &mut [i32]);
+    /// Store only the lanes in `m`; the others keep what `s` held.
+    fn store_masked(v: Self::F, m: Self::M, s: &mut [f32]);
+    /// Lanes `0, 1, 2, …` as i32.
+    fn iota() -> Self::I;
+
+    fn add(a: Self::F, b: Self::F) -> Self::F;
+    fn sub(a: Self::F, b: Self::F) -> Self::F;
+    fn mul(a: Self::F, b: Self::F) -> Self::F;
+    fn div(a: Self::F, b: Self::F) -> Self::F;
+    /// `a·b + c`, fused where the backend has FMA (AVX2, AVX-512), two roundings elsewhere.
+    fn mul_add(a: Self::F, b: Self::F, c: Self::F) -> Self::F;
+    fn min(a: Self::F, b: Self::F) -> Self::F;
+    fn max(a: Self::F, b: Self::F) -> Self::F;
+    fn sqrt(a: Self::F) -> Self::F;
+    fn abs(a: Self::F) -> Self::F;
+    fn floor(a: Self::F) -> Self::F;
+    /// `a` with its sign flipped in the lanes where `s` has its sign bit set.
+    fn xor_sign(a: Self::F, s: Self::F) -> Self::F;
+
+    fn lt(a: Self::F, b: Self::F) -> Self::M;
+    fn le(a: Self::F, b: Self::F) -> Self::M;
+    fn gt(a: Self::F, b: Self::F) -> Self::M;
+    fn ge(a: Self::F, b: Self::F) -> Self::M;
+    /// `m ? a : b` per lane.
+    fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
+
+    fn add_i(a: Self::I, b: Self::I) -> Self::I;
+    fn sub_i(a: Self::I, b: Self::I) -> Self::I;
+    fn mul_i(a: Self::I, b: Self::I) -> Self::I;
+    fn eq_i(a: Self::I, b: Self::I) -> Self::M;
+    fn select_i(m: Self::M, a: Self::I, b: Self::I) -> Self::I;
+    /// `acc + 1` in the lanes of `m`, `acc` elsewhere (the step of compare-and-count).
+    fn inc_where(acc: Self::I, m: Self::M) -> Self::I;
+    /// f32 → i32 rounding towards zero (in range values only).
+    fn to_i(a: Self::F) -> Self::I;
+    fn to_f(a: Self::I) -> Self::F;
+
+    fn m_and(a: Self::M, b: Self::M) -> Self::M;
+    fn m_or(a: Self::M, b: Self::M) -> Self::M;
+    /// `a & !b`.
+    fn m_andnot(a: Self::M, b: Self::M) -> Self::M;
+    fn m_all() -> Self::M;
+    /// Bit `k` set ⇔ lane `k` in the mask.
+    fn bits(m: Self::M) -> u32;
+    fn from_bits(b: u32) -> Self::M;
+
+    /// Lane `k` of an i32 vector.
+    fn lane_i(v: Self::I, k: usize) -> i32;
+    /// Lane `k` of an f32 vector.
+    fn lane(v: Self::F, k: usize) -> f32;
+
+    /// `base[idx[k]]` for lanes in `m`, 0 elsewhere.
+    ///
+    /// # Safety
+    /// Every index of a lane in `m` must be in `0..base.len()`.
+    unsafe fn gather(base: &[f32], idx: Self::I, m: Self::M) -> Self::F;
+
+    /// `knots[idx[k]]` for a short table held in registers (`regs` made by
+    /// [`Simd::knot_regs`] from `knots`). Backends with lane permutes use them; others gather.
+    ///
+    /// # Safety
+    /// Every index of a lane in `m` must be in `0..knots.len()`.
+    #[inline(always)]
+    unsafe fn lookup(regs: &KnotRegs<Self>, knots: &[f32], idx: Self::I, m: Self::M) -> Self::F {
+        let _ = regs;
+        unsafe { Self::gather(knots, idx, m) }
+    }
+
+    /// Registers holding `knots` for [`Simd::lookup`] (empty where the backend gathers).
+    #[inline(always)]
+    fn knot_regs(knots: &[f32]) -> KnotRegs<Self> {
+        let _ = knots;
+        KnotRegs {
+            regs: [Self::splat(0.0); 2],
+            len: 0,
+        }
+    }
+}
+
+/// Up to two vectors of knots for permute-based lookups; `len` is 0 when unused.
+#[derive(Debug, Clone, Copy)]
+pub struct KnotRegs<S: Simd> {
+    pub regs: [S::F; 2],
+    pub len: usize,
+}

@@ -1,0 +1,316 @@
+//! Fast inverse trigonometry at every width, with the error sweeps that measure it.
+//!
+//! - `acos` fast: the paper's choice, Abramowitz & Stegun 4.4.45,
+//!   `acos(x) ≈ sqrt(1−x)·(a0 + a1 x + a2 x² + a3 x³)` for x ≥ 0 (|ε| ≤ 6.7e-5 rad), and
+//!   `acos(x) = π − acos(−x)` for x < 0.
+//! - `acos` accurate: A&S 4.4.46, the same form with 8 terms (|ε| ≤ 2e-8 rad in exact arithmetic;
+//!   f32 rounding brings it to a few 1e-7).
+//! - `atan2`: octant reduction to `t = min(|x|,|y|)/max(|x|,|y|) ∈ [0, 1]`, an odd polynomial
+//!   `t·q(t²)` for atan t, then `π/2 − a` above the diagonal, `π − a` for x < 0, and y's sign.
+//!   q has 4 terms (fast, |ε| ≤ 8.2e-5) or 8 (accurate, |ε| ≤ 3.8e-8 before rounding); the
+//!   coefficients are our own near-minimax fits (iteratively reweighted least squares on
+//!   Chebyshev nodes), not copied from a library.
+//!
+//! Inputs of `acos` are clamped to [−1, 1] (dot products of unit vectors overshoot by an ulp).
+//! `atan2(0, 0)` is 0. Results lie in [0, π] for acos and [−π, π] for atan2.
+
+use crate::{dispatch, Kernel, Level, Simd};
+
+/// Which approximation to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Trig {
+    /// The paper's precision (acos ≤ 7e-5 rad, atan2 ≤ 1e-4 rad).
+    Fast,
+    /// Near f32 precision (≤ 5e-7 rad).
+    Accurate,
+}
+
+impl Trig {
+    pub fn name(self) -> &'static str {
+        match self {
+            Trig::Fast => "fast",
+            Trig::Accurate => "accurate",
+        }
+    }
+    /// The bound the tests assert for acos and atan2 (radians).
+    pub fn bound(self, atan: bool) -> f64 {
+        match (self, atan) {
+            (Trig::Fast, false) => 7e-5,
+            (Trig::Fast, true) => 1e-4,
+            (Trig::Accurate, _) => 5e-7,
+        }
+    }
+}
+
+const PI: f32 = std::f32::consts::PI;
+const FRAC_PI_2: f32 = std::f32::consts::FRAC_PI_2;
+
+/// A&S 4.4.45.
+pub const ACOS_FAST: [f32; 4] = [1.570_728_8, -0.212_114_4, 0.074_261, -0.018_729_3];
+/// A&S 4.4.46.
+pub const ACOS_ACCURATE: [f32; 8] = [
+    1.570_796_305,
+    -0.214_598_801_6,
+    0.088_978_987_4,
+    -0.050_174_304_6,
+    0.030_891_881,
+    -0.017_088_125_6,
+    0.006_670_090_1,
+    -0.001_262_491_1,
+];
+/// atan t ≈ t·q(t²) on [0, 1], 4 terms.
+pub const ATAN_FAST: [f32; 4] = [0.999_213_8, -0.321_174_94, 0.146_264_38, -0.038_986_456];
+/// 8 terms.
+pub const ATAN_ACCURATE: [f32; 8] = [
+    0.999_999_34,
+    -0.333_298_6,
+    0.199_465_66,
+    -0.139_086_29,
+    0.096_421_953,
+    -0.055_912_296,
+    0.021_862_936,
+    -0.004_054_560_7,
+];
+
+/// Horner's rule, highest coefficient first.
+#[inline(always)]
+fn horner<S: Simd>(x: S::F, c: &[f32]) -> S::F {
+    let mut p = S::splat(c[c.len() - 1]);
+    for &k in c[..c.len() - 1].iter().rev() {
+        p = S::mul_add(p, x, S::splat(k));
+    }
+    p
+}
+
+/// acos per lane.
+#[inline(always)]
+pub fn acos<S: Simd>(x: S::F, trig: Trig) -> S::F {
+    let x = S::max(S::splat(-1.0), S::min(S::splat(1.0), x));
+    let a = S::abs(x);
+    let p = match trig {
+        Trig::Fast => horner::<S>(a, &ACOS_FAST),
+        Trig::Accurate => horner::<S>(a, &ACOS_ACCURATE),
+    };
+    let r = S::mul(S::sqrt(S::sub(S::splat(1.0), a)), p);
+    S::select(S::lt(x, S::splat(0.0)), S::sub(S::splat(PI), r), r)
+}
+
+/// atan2(y, x) per lane.
+#[inline(always)]
+pub fn atan2<S: Simd>(y: S::F, x: S::F, trig: Trig) -> S::F {
+    let (ax, ay) = (S::abs(x), S::abs(y));
+    let mx = S::max(ax, ay);
+    let mn = S::min(ax, ay);
+    let zero = S::splat(0.0);
+    // 0/0 at the origin: take t = 0 there.
+    let t = S::select(S::gt(mx, zero), S::div(mn, mx), zero);
+    let s = S::mul(t, t);
+    let q = match trig {
+        Trig::Fast => horner::<S>(s, &ATAN_FAST),
+        Trig::Accurate => horner::<S>(s, &ATAN_ACCURATE),
+    };
+    let mut a = S::mul(t, q);
+    a = S::select(S::gt(ay, ax), S::sub(S::splat(FRAC_PI_2), a), a);
+    a = S::select(S::lt(x, zero), S::sub(S::splat(PI), a), a);
+    S::xor_sign(a, y)
+}
+
+/// Apply a per-lane function over slices, LANES at a time, with a padded tail.
+#[inline(always)]
+fn map_slices<S: Simd>(inputs: [&[f32]; 2], out: &mut [f32], f: impl Fn(S::F, S::F) -> S::F) {
+    let n = out.len();
+    let l = S::LANES;
+    let full = n - n % l;
+    let mut i = 0;
+    while i < full {
+        let v = f(S::load(&inputs[0][i..]), S::load(&inputs[1][i..]));
+        S::store(v, &mut out[i..]);
+        i += l;
+    }
+    if full < n {
+        let mut a = [0f32; 16];
+        let mut b = [0f32; 16];
+        let mut o = [0f32; 16];
+        a[..n - full].copy_from_slice(&inputs[0][full..n]);
+        b[..n - full].copy_from_slice(&inputs[1][full..n]);
+        S::store(f(S::load(&a), S::load(&b)), &mut o);
+        out[full..].copy_from_slice(&o[..n - full]);
+    }
+}
+
+struct AcosSlice<'a> {
+    x: &'a [f32],
+    out: &'a mut [f32],
+    trig: Trig,
+}
+impl Kernel for AcosSlice<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self) {
+        let trig = self.trig;
+        map_slices::<S>([self.x, self.x], self.out, |x, _| acos::<S>(x, trig));
+    }
+}
+
+struct Atan2Slice<'a> {
+    y: &'a [f32],
+    x: &'a [f32],
+    out: &'a mut [f32],
+    trig: Trig,
+}
+impl Kernel for Atan2Slice<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self) {
+        let trig = self.trig;
+        map_slices::<S>([self.y, self.x], self.out, |y, x| atan2::<S>(y, x, trig));
+    }
+}
+
+/// `out[i] = acos(x[i])` on `level`'s backend.
+pub fn acos_slice(level: Level, trig: Trig, x: &[f32], out: &mut [f32]) {
+    assert_eq!(x.len(), out.len());
+    dispatch(level, AcosSlice { x, out, trig })
+}
+
+/// `out[i] = atan2(y[i], x[i])` on `level`'s backend.
+pub fn atan2_slice(level: Level, trig: Trig, y: &[f32], x: &[f32], out: &mut [f32]) {
+    assert!(y.len() == out.len() && x.len() == out.len());
+    dispatch(level, Atan2Slice { y, x, out, trig })
+}
+
+/// The largest error found and where.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MaxError {
+    pub error: f64,
+    pub at: f32,
+    pub count: u64,
+}
+
+fn threads() -> usize {
+    std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(16)
+}
+
+/// Max |acos(x) − acos_f64(x)| over every `stride`-th f32 in [−1, 1] (stride 1: all of them,
+/// about 2.1e9 values), on `level`'s backend, using every core.
+pub fn acos_max_error(level: Level, trig: Trig, stride: u32) -> MaxError {
+    // Non-negative f32 bit patterns from +0 to 1.0, mirrored for the negatives.
+    let top = 1.0f32.to_bits();
+    let n_threads = threads() as u32;
+    let per = top / n_threads + 1;
+    let parts: Vec<MaxError> = std::thread::scope(|sc| {
+        let hs: Vec<_> = (0..n_threads)
+            .map(|t| {
+                sc.spawn(move || {
+                    let (lo, hi) = (t * per, ((t + 1) * per).min(top + 1));
+                    let mut best = MaxError {
+                        error: 0.0,
+                        at: 0.0,
+                        count: 0,
+                    };
+                    let mut xs = Vec::with_capacity(8192);
+                    let mut out = vec![0f32; 8192];
+                    let mut b = lo;
+                    while b < hi {
+                        xs.clear();
+                        while b < hi && xs.len() < 4096 {
+                            let v = f32::from_bits(b);
+                            xs.push(v);
+                            xs.push(-v);
+                            b = b.saturating_add(stride);
+                        }
+                        let o = &mut out[..xs.len()];
+                        acos_slice(level, trig, &xs, o);
+                        for (&x, &r) in xs.iter().zip(o.iter()) {
+                            let e = (r as f64 - (x as f64).acos()).abs();
+                            if e > best.error || e.is_nan() {
+                                best.error = if e.is_nan() { f64::INFINITY } else { e };
+                                best.at = x;
+                            }
+                        }
+                        best.count += xs.len() as u64;
+                    }
+                    best
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("acos sweep thread"))
+            .collect()
+    });
+    merge(parts)
+}
+
+fn merge(parts: Vec<MaxError>) -> MaxError {
+    let count = parts.iter().map(|p| p.count).sum();
+    let mut best = parts.into_iter().fold(
+        MaxError {
+            error: 0.0,
+            at: 0.0,
+            count: 0,
+        },
+        |a, b| if b.error > a.error { b } else { a },
+    );
+    best.count = count;
+    best
+}
+
+/// Max |atan2 − atan2_f64| (radians, the angular difference) over `n` points evenly spread on
+/// the unit circle plus the axes, diagonals and scaled copies (radius 1e-3 and 1e3); `at` is
+/// the angle of the worst point.
+pub fn atan2_max_error(level: Level, trig: Trig, n: usize) -> MaxError {
+    let n_threads = threads();
+    let per = n.div_ceil(n_threads);
+    let parts: Vec<MaxError> = std::thread::scope(|sc| {
+        let hs: Vec<_> = (0..n_threads)
+            .map(|t| {
+                sc.spawn(move || {
+                    let mut best = MaxError {
+                        error: 0.0,
+                        at: 0.0,
+                        count: 0,
+                    };
+                    let (lo, hi) = (t * per, ((t + 1) * per).min(n));
+                    let mut ys = Vec::with_capacity(3 * 4096);
+                    let mut xs = Vec::with_capacity(3 * 4096);
+                    let mut out = vec![0f32; 3 * 4096];
+                    let mut i = lo;
+                    while i < hi {
+                        ys.clear();
+                        xs.clear();
+                        let end = (i + 4096).min(hi);
+                        for k in i..end {
+                            let ang =
+                                -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / n as f64;
+                            for r in [1.0, 1e-3, 1e3] {
+                                ys.push((r * ang.sin()) as f32);
+                                xs.push((r * ang.cos()) as f32);
+                            }
+                        }
+                        i = end;
+                        let o = &mut out[..ys.len()];
+                        atan2_slice(level, trig, &ys, &xs, o);
+                        for ((&y, &x), &r) in ys.iter().zip(&xs).zip(o.iter()) {
+                            let want = (y as f64).atan2(x as f64);
+                            let mut e = (r as f64 - want).abs();
+                            // −π and π are the same direction.
+                            e = e.min((std::f64::consts::TAU - e).abs());
+                            if e > best.error || e.is_nan() {
+                                best.error = if e.is_nan() { f64::INFINITY } else { e };
+                                best.at = want as f32;
+                            }
+                        }
+                        best.count += ys.len() as u64;
+                    }
+                    best
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("atan2 sweep thread"))
+            .collect()
+    });
+    merge(parts)
+}

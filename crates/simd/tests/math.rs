@@ -1,0 +1,103 @@
+//! Fast math against f64 library functions at every width: acos exhaustively over every f32
+//! in [−1, 1] at the widest level (strided at the others), atan2 over a dense circle.
+
+use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice, Trig};
+use gonio_simd::Level;
+
+fn levels() -> Vec<Level> {
+    let mut v = Vec::new();
+    for l in Level::ALL {
+        if l.supported() {
+            v.push(l);
+        } else {
+            eprintln!("SKIPPED {l}: this CPU lacks it");
+        }
+    }
+    v
+}
+
+#[test]
+fn acos_exhaustive_at_widest_level() {
+    let l = Level::best();
+    for trig in [Trig::Fast, Trig::Accurate] {
+        let m = acos_max_error(l, trig, 1);
+        eprintln!(
+            "acos {} {l}: max error {:.3e} rad at x = {} over {} values",
+            trig.name(),
+            m.error,
+            m.at,
+            m.count
+        );
+        assert!(m.count > 2_000_000_000);
+        assert!(m.error <= trig.bound(false), "{trig:?} {l}: {m:?}");
+    }
+}
+
+#[test]
+fn acos_strided_at_every_level() {
+    for l in levels() {
+        for trig in [Trig::Fast, Trig::Accurate] {
+            let m = acos_max_error(l, trig, 97);
+            assert!(m.error <= trig.bound(false), "{trig:?} {l}: {m:?}");
+        }
+    }
+}
+
+#[test]
+fn atan2_dense_circle_at_every_level() {
+    for l in levels() {
+        for trig in [Trig::Fast, Trig::Accurate] {
+            let m = atan2_max_error(l, trig, 2_000_000);
+            eprintln!(
+                "atan2 {} {l}: max error {:.3e} rad at angle {}",
+                trig.name(),
+                m.error,
+                m.at
+            );
+            assert!(m.error <= trig.bound(true), "{trig:?} {l}: {m:?}");
+        }
+    }
+}
+
+#[test]
+fn special_values_and_tails() {
+    for l in levels() {
+        // Odd lengths exercise the padded tail; out-of-range inputs clamp.
+        let x = [1.0f32, -1.0, 0.0, -0.0, 1.0000001, -1.0000001, 0.5];
+        let mut o = [9f32; 7];
+        acos_slice(l, Trig::Accurate, &x, &mut o);
+        assert!(
+            o[0].abs() < 1e-6 && (o[1] - std::f32::consts::PI).abs() < 1e-6,
+            "{l}: {o:?}"
+        );
+        assert!(
+            (o[2] - std::f32::consts::FRAC_PI_2).abs() < 1e-6
+                && (o[3] - std::f32::consts::FRAC_PI_2).abs() < 1e-6
+        );
+        assert!(o[4].abs() < 1e-6 && (o[5] - std::f32::consts::PI).abs() < 1e-6);
+        let ys = [0.0f32, 0.0, 1.0, -1.0, 0.0];
+        let xs = [0.0f32, -1.0, 0.0, 0.0, 1.0];
+        let mut a = [9f32; 5];
+        atan2_slice(l, Trig::Accurate, &ys, &xs, &mut a);
+        assert_eq!(a[0], 0.0, "{l}: atan2(0, 0)");
+        assert!((a[1] - std::f32::consts::PI).abs() < 1e-6);
+        assert!(
+            (a[2] - std::f32::consts::FRAC_PI_2).abs() < 1e-6
+                && (a[3] + std::f32::consts::FRAC_PI_2).abs() < 1e-6
+        );
+        assert_eq!(a[4], 0.0);
+    }
+}
+
+#[test]
+fn levels_parse_and_refuse() {
+    assert_eq!(Level::parse("scalar").unwrap(), Level::Scalar);
+    assert!(Level::parse("avx1024").is_err());
+    for l in Level::ALL {
+        match Level::parse(l.name()) {
+            Ok(p) => assert!(p.supported() && p == l),
+            Err(e) => assert!(!l.supported() && e.to_string().contains("lacks")),
+        }
+    }
+    assert_eq!(Level::parse("auto").unwrap(), Level::best());
+}
