@@ -22,3 +22,4 @@ pub use axis::{Axis, AxisKind, Cell};
 pub use error::{BrdfError, Result};
 pub use formats::{load, save, Format};
 pub use table::{Channels, SpecularPart, Table};
+pub mod kernels;

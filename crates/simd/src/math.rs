@@ -47,7 +47,8 @@ const FRAC_PI_2: f32 = std::f32::consts::FRAC_PI_2;
 
 /// A&S 4.4.45.
 pub const ACOS_FAST: [f32; 4] = [1.570_728_8, -0.212_114_4, 0.074_261, -0.018_729_3];
-/// A&S 4.4.46.
+/// A&S 4.4.46, the coefficients as printed (more digits than f32 holds).
+#[allow(clippy::excessive_precision)]
 pub const ACOS_ACCURATE: [f32; 8] = [
     1.570_796_305,
     -0.214_598_801_6,
@@ -66,10 +67,10 @@ pub const ATAN_ACCURATE: [f32; 8] = [
     -0.333_298_6,
     0.199_465_66,
     -0.139_086_29,
-    0.096_421_953,
+    0.096_421_95,
     -0.055_912_296,
     0.021_862_936,
-    -0.004_054_560_7,
+    -0.004_054_561,
 ];
 
 /// Horner's rule, highest coefficient first.

@@ -1,0 +1,431 @@
+//! Packet BRDF evaluation: a packet of `wi`, `wo` (SoA) and an active mask in, channel values
+//! out, at any SIMD width. The steps mirror the scalar reference [`Table::eval_reference`]:
+//! normalise, horizon test, the specular frame without trigonometry, the angles (fast: the
+//! paper's acos for σ and θ; accurate: atan2 of sine and cosine, which keeps precision near 0),
+//! one cell search per axis, the corner fetch, and the n-linear interpolation as a tree of lerps.
+//!
+//! Corner fetch strategies ([`Gather`]):
+//! - `Paper`: the paper's section 5: when every active lane falls in the cell of the first one,
+//!   fetch the 8/16 corners once and broadcast; otherwise take groups of equal lanes in turn.
+//! - `Hardware`: the same coherence test, then hardware gathers for incoherent packets.
+//! - `Always`: hardware gathers, no test.
+//!
+//! Batches may also be sorted by cell first ([`BatchOptions::sort`]) so that packets become
+//! coherent.
+
+use super::search::{locate, AxisRegs, Search, SimdAxis};
+use crate::table::{Table, PHI, PSI, SIGMA, THETA};
+use gonio_simd::math::{acos, atan2, Trig};
+use gonio_simd::{Kernel, Level, Simd};
+
+/// How corner values reach the lanes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Gather {
+    Paper,
+    Hardware,
+    Always,
+}
+
+impl Gather {
+    pub fn name(self) -> &'static str {
+        match self {
+            Gather::Paper => "paper-groups",
+            Gather::Hardware => "coherent+gather",
+            Gather::Always => "gather",
+        }
+    }
+}
+
+/// Kernel choices; [`EvalOptions::default`] is the fastest measured (see BENCHMARKS.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct EvalOptions {
+    pub trig: Trig,
+    pub search: Search,
+    pub gather: Gather,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            trig: Trig::Accurate,
+            search: Search::Best,
+            gather: Gather::Hardware,
+        }
+    }
+}
+
+impl EvalOptions {
+    /// The paper's kernel: fast trigonometry, stack binary search, broadcast or groups.
+    pub fn paper() -> Self {
+        EvalOptions {
+            trig: Trig::Fast,
+            search: Search::Paper,
+            gather: Gather::Paper,
+        }
+    }
+}
+
+/// A table prepared for the kernels (cheap to build; build once per table).
+#[derive(Debug, Clone)]
+pub struct SimdTable<'t> {
+    pub table: &'t Table,
+    pub axes: [SimdAxis; 4],
+    strides: [i32; 4],
+    channels: usize,
+    /// Flat offsets of the 16 corners (bit 3 ψ, 2 σ, 1 φ, 0 θ) from the lowest corner.
+    corners: [i32; 16],
+}
+
+impl<'t> SimdTable<'t> {
+    pub fn new(table: &'t Table) -> Self {
+        let axes = [PSI, SIGMA, PHI, THETA].map(|k| SimdAxis::new(table.axis(k)));
+        let s = table.strides().map(|v| v as i32);
+        let corners = std::array::from_fn(|c| {
+            (0..4)
+                .map(|k| if c >> (3 - k) & 1 == 1 { s[k] } else { 0 })
+                .sum()
+        });
+        assert!(
+            table.grid_values().len() < i32::MAX as usize,
+            "tables are capped far below 2^31 samples"
+        );
+        SimdTable {
+            table,
+            axes,
+            strides: s,
+            channels: table.channel_count(),
+            corners,
+        }
+    }
+
+    pub fn channels(&self) -> usize {
+        self.channels
+    }
+}
+
+/// Per-packet constants kept in registers.
+#[derive(Debug, Clone, Copy)]
+struct Regs<S: Simd> {
+    axes: [AxisRegs<S>; 4],
+}
+
+/// Values of one corner for every lane in `m` (broadcast when all share `first`).
+#[inline(always)]
+fn lerp<S: Simd>(a: S::F, b: S::F, w: S::F) -> S::F {
+    S::mul_add(w, S::sub(b, a), a)
+}
+
+/// Interpolate channel `ch` from corner values fetched by `fetch(corner)`.
+#[inline(always)]
+fn interpolate<S: Simd, const ANISO: bool>(
+    w: &[S::F; 4],
+    mut fetch: impl FnMut(usize) -> S::F,
+) -> S::F {
+    // 3D tables have a constant ψ axis: only corners 0..8 (ψ bit clear) matter.
+    let n = if ANISO { 16 } else { 8 };
+    let mut v = [S::splat(0.0); 16];
+    for (c, slot) in v.iter_mut().enumerate().take(n) {
+        *slot = fetch(c);
+    }
+    let mut len = n;
+    // θ (bit 0), then φ, σ, ψ: each level halves the corners.
+    for level in (4 - n.trailing_zeros() as usize..4).rev() {
+        len /= 2;
+        for k in 0..len {
+            v[k] = lerp::<S>(v[2 * k], v[2 * k + 1], w[level]);
+        }
+    }
+    S::max(v[0], S::splat(0.0))
+}
+
+/// Evaluate one packet; returns per channel a vector (valid lanes hold the BRDF, lanes in
+/// `active` below the horizon hold 0, others are unspecified), and the valid mask.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn eval_packet<S: Simd, const ANISO: bool>(
+    t: &SimdTable,
+    regs: &Regs<S>,
+    opts: EvalOptions,
+    wi: [S::F; 3],
+    wo: [S::F; 3],
+    active: S::M,
+    out: &mut [S::F],
+) {
+    let zero = S::splat(0.0);
+    let one = S::splat(1.0);
+    // 1. Normalise (zero-length vectors become NaN and fail the horizon test).
+    let len = |v: [S::F; 3]| {
+        S::sqrt(S::mul_add(
+            v[0],
+            v[0],
+            S::mul_add(v[1], v[1], S::mul(v[2], v[2])),
+        ))
+    };
+    let (li, lo) = (S::div(one, len(wi)), S::div(one, len(wo)));
+    let wi = wi.map(|c| S::mul(c, li));
+    let wo = wo.map(|c| S::mul(c, lo));
+    // 2. Horizon.
+    let valid = S::m_and(active, S::m_and(S::gt(wi[2], zero), S::gt(wo[2], zero)));
+    if S::bits(valid) == 0 {
+        out.iter_mut().for_each(|o| *o = zero);
+        return;
+    }
+    // 3. Frame: cψ, sψ from wi.x, wi.y (ψ = 0 at normal incidence).
+    let rho = S::sqrt(S::mul_add(wi[0], wi[0], S::mul(wi[1], wi[1])));
+    let has_rho = S::gt(rho, zero);
+    let inv_rho = S::select(has_rho, S::div(one, rho), zero);
+    let cpsi = S::select(has_rho, S::mul(wi[0], inv_rho), one);
+    let spsi = S::mul(wi[1], inv_rho);
+    // wo·r, wo·e1, wo·e2 with r = (−x, −y, z), e1 = (z cψ, z sψ, ρ), e2 = (−sψ, cψ, 0).
+    let d_r = S::mul_add(
+        wo[2],
+        wi[2],
+        S::sub(zero, S::mul_add(wo[0], wi[0], S::mul(wo[1], wi[1]))),
+    );
+    let d_1 = S::mul_add(
+        wi[2],
+        S::mul_add(wo[0], cpsi, S::mul(wo[1], spsi)),
+        S::mul(wo[2], rho),
+    );
+    let d_2 = S::sub(S::mul(wo[1], cpsi), S::mul(wo[0], spsi));
+    // 4. Angles.
+    let (sigma, theta) = match opts.trig {
+        Trig::Fast => (acos::<S>(wi[2], Trig::Fast), acos::<S>(d_r, Trig::Fast)),
+        Trig::Accurate => {
+            let sin_t = S::sqrt(S::mul_add(d_1, d_1, S::mul(d_2, d_2)));
+            (
+                atan2::<S>(rho, wi[2], Trig::Accurate),
+                atan2::<S>(sin_t, d_r, Trig::Accurate),
+            )
+        }
+    };
+    let phi = atan2::<S>(d_2, d_1, opts.trig);
+    let psi = if ANISO {
+        atan2::<S>(wi[1], wi[0], opts.trig)
+    } else {
+        zero
+    };
+    // 5. Cells.
+    let angles = [psi, sigma, phi, theta];
+    let mut idx = [S::splat_i(0); 4];
+    let mut w = [zero; 4];
+    for k in if ANISO { 0 } else { 1 }..4 {
+        (idx[k], w[k]) = locate::<S>(&t.axes[k], &regs.axes[k], opts.search, angles[k], valid);
+    }
+    let mut base = S::mul_i(idx[3], S::splat_i(t.strides[3]));
+    for (i, s) in idx.iter().zip(&t.strides).take(3) {
+        base = S::add_i(base, S::mul_i(*i, S::splat_i(*s)));
+    }
+    // 6. Corners and interpolation.
+    let values = t.table.grid_values();
+    let c = t.channels;
+    let bits = S::bits(valid);
+    let first = S::lane_i(base, bits.trailing_zeros() as usize);
+    let coherent = opts.gather != Gather::Always
+        && S::bits(S::m_and(valid, S::eq_i(base, S::splat_i(first)))) == bits;
+    if coherent {
+        let b = first as usize;
+        for (ch, o) in out.iter_mut().enumerate().take(c) {
+            *o = interpolate::<S, ANISO>(&w, |k| S::splat(values[b + t.corners[k] as usize + ch]));
+        }
+    } else if opts.gather == Gather::Paper {
+        // Groups of lanes sharing a cell, each broadcast in turn.
+        out.iter_mut().take(c).for_each(|o| *o = zero);
+        let mut left = bits;
+        while left != 0 {
+            let lead = S::lane_i(base, left.trailing_zeros() as usize);
+            let group = S::bits(S::eq_i(base, S::splat_i(lead))) & left;
+            let gm = S::from_bits(group);
+            let b = lead as usize;
+            for (ch, o) in out.iter_mut().enumerate().take(c) {
+                let v = interpolate::<S, ANISO>(&w, |k| {
+                    S::splat(values[b + t.corners[k] as usize + ch])
+                });
+                *o = S::select(gm, v, *o);
+            }
+            left &= !group;
+        }
+    } else {
+        for (ch, o) in out.iter_mut().enumerate().take(c) {
+            let off = S::add_i(base, S::splat_i(ch as i32));
+            // SAFETY: base indexes a cell's lowest corner; corners stay inside the grid.
+            *o = interpolate::<S, ANISO>(&w, |k| unsafe {
+                S::gather(values, S::add_i(off, S::splat_i(t.corners[k])), valid)
+            });
+        }
+    }
+    for o in out.iter_mut().take(c) {
+        *o = S::select(valid, *o, zero);
+    }
+}
+
+/// Options of a batch evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct BatchOptions {
+    pub kernel: EvalOptions,
+    /// Evaluate in order of table cell (then scatter back), so that packets are coherent.
+    pub sort: bool,
+}
+
+/// Directions in structure-of-arrays form.
+#[derive(Debug, Clone, Copy)]
+pub struct Dirs<'a> {
+    pub wi: [&'a [f32]; 3],
+    pub wo: [&'a [f32]; 3],
+}
+
+impl Dirs<'_> {
+    pub fn len(&self) -> usize {
+        self.wi[0].len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+struct Batch<'a, 'b> {
+    t: &'a SimdTable<'b>,
+    opts: EvalOptions,
+    dirs: Dirs<'a>,
+    active: Option<&'a [bool]>,
+    /// Channel-major output: `out[ch * n + i]`.
+    out: &'a mut [f32],
+    order: Option<&'a [u32]>,
+}
+
+impl Kernel for Batch<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self) {
+        if self.t.table.is_isotropic() {
+            run_batch::<S, false>(self)
+        } else {
+            run_batch::<S, true>(self)
+        }
+    }
+}
+
+#[inline(always)]
+fn run_batch<S: Simd, const ANISO: bool>(b: Batch) {
+    let l = S::LANES;
+    let n = b.dirs.len();
+    let c = b.t.channels;
+    let regs = Regs::<S> {
+        axes: std::array::from_fn(|k| AxisRegs::<S>::new(&b.t.axes[k])),
+    };
+    let mut res = vec![S::splat(0.0); c];
+    let mut lanes = [0f32; 16];
+    let mut buf = [[0f32; 16]; 6];
+    let mut i = 0;
+    while i < n {
+        let m = (n - i).min(l);
+        let take = |k: usize| b.order.map_or(i + k, |o| o[i + k] as usize);
+        let contiguous = b.order.is_none() && m == l;
+        let (wi, wo) = if contiguous {
+            let d = &b.dirs;
+            (
+                [0, 1, 2].map(|a| S::load(&d.wi[a][i..])),
+                [0, 1, 2].map(|a| S::load(&d.wo[a][i..])),
+            )
+        } else {
+            for k in 0..m {
+                let j = take(k);
+                for (a, row) in buf.iter_mut().enumerate() {
+                    row[k] = if a < 3 {
+                        b.dirs.wi[a][j]
+                    } else {
+                        b.dirs.wo[a - 3][j]
+                    };
+                }
+            }
+            for row in buf.iter_mut() {
+                row[m..].fill(0.0);
+            }
+            (
+                [0, 1, 2].map(|a| S::load(&buf[a])),
+                [0, 1, 2].map(|a| S::load(&buf[3 + a])),
+            )
+        };
+        let mut bits = (1u32 << m) - 1;
+        if let Some(act) = b.active {
+            bits = (0..m).fold(0, |acc, k| acc | (act[take(k)] as u32) << k);
+        }
+        eval_packet::<S, ANISO>(b.t, &regs, b.opts, wi, wo, S::from_bits(bits), &mut res);
+        for (ch, v) in res.iter().enumerate() {
+            let dst = &mut b.out[ch * n..(ch + 1) * n];
+            if contiguous && bits == (1u32 << l) - 1 {
+                S::store(*v, &mut dst[i..]);
+            } else {
+                S::store(*v, &mut lanes);
+                for k in 0..m {
+                    if bits >> k & 1 != 0 {
+                        dst[take(k)] = lanes[k];
+                    }
+                }
+            }
+        }
+        i += m;
+    }
+}
+
+impl SimdTable<'_> {
+    /// Evaluate `dirs` (any length) on `level`'s backend into `out`, channel-major
+    /// (`out[ch·n + i]`, n = number of directions). Entries whose `active` flag is clear are
+    /// left untouched; active pairs below the horizon give 0.
+    pub fn eval_batch(
+        &self,
+        level: Level,
+        opts: BatchOptions,
+        dirs: Dirs,
+        active: Option<&[bool]>,
+        out: &mut [f32],
+    ) {
+        let n = dirs.len();
+        assert!(
+            dirs.wi.iter().chain(&dirs.wo).all(|s| s.len() == n),
+            "all direction arrays have one length"
+        );
+        assert!(out.len() >= n * self.channels && active.is_none_or(|a| a.len() == n));
+        let order = opts.sort.then(|| self.cell_order(dirs));
+        dispatch_batch(
+            level,
+            Batch {
+                t: self,
+                opts: opts.kernel,
+                dirs,
+                active,
+                out,
+                order: order.as_deref(),
+            },
+        );
+    }
+
+    /// Directions in order of their table cell (by the reference lookup on fast angles: only
+    /// the grouping matters, not exactness).
+    fn cell_order(&self, dirs: Dirs) -> Vec<u32> {
+        let n = dirs.len();
+        let mut keys: Vec<(u32, u32)> = (0..n)
+            .map(|i| {
+                let v = |a: &[&[f32]; 3]| {
+                    glam::DVec3::new(a[0][i] as f64, a[1][i] as f64, a[2][i] as f64)
+                };
+                let (wi, wo) = (v(&dirs.wi), v(&dirs.wo));
+                let s = crate::coords::to_specular(wi.normalize_or_zero(), wo.normalize_or_zero());
+                let ang = [s.psi, s.sigma, s.phi, s.theta];
+                let key: usize = (0..4)
+                    .map(|k| {
+                        self.table.axis(k).locate(ang[k] as f32).index as usize
+                            * self.strides[k] as usize
+                    })
+                    .sum();
+                (key as u32, i as u32)
+            })
+            .collect();
+        keys.sort_unstable();
+        keys.into_iter().map(|k| k.1).collect()
+    }
+}
+
+fn dispatch_batch(level: Level, b: Batch) {
+    gonio_simd::dispatch(level, b)
+}

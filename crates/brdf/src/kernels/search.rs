@@ -1,0 +1,346 @@
+//! Cell search on one axis for a packet of angles, generic over the SIMD backend.
+//!
+//! Every method returns, lane for lane, the cell index and weight of the scalar reference
+//! [`Axis::locate`] (same index; weight to f32 rounding): angles are first wrapped or folded with
+//! the very operations of [`Axis::wrap`], then clamped to the grid.
+//! - [`Search::Paper`]: the paper's SIMD binary search (section 4) with its stack of diverging
+//!   (mask, low, high) states. The paper's pseudocode moves the low end to `k` when no lane is
+//!   below `arr[k]`, which never ends once `j = i + 1`; we move it to `k + 1` (an upper-bound
+//!   search: the result is the number of knots ≤ x, and the cell is one less).
+//! - [`Search::Count`]: compare against every interior knot and count (no branches, no loads
+//!   beyond broadcasts), then the cell's knots by lane permutes from registers (AVX2 ≤ 16 knots,
+//!   AVX-512 ≤ 32) or gathers.
+//! - [`Search::Bisect`]: branchless binary search, a gather per step; for long axes.
+//! - [`Search::Best`]: Count up to [`COUNT_MAX`] knots, Bisect beyond.
+
+use crate::axis::{Axis, AxisKind, PI_F32, TWO_PI_F32};
+use gonio_simd::{KnotRegs, Simd};
+
+/// Longest grid searched by counting under [`Search::Best`]; beyond, bisection.
+pub const COUNT_MAX: usize = 48;
+
+/// A search method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Search {
+    Paper,
+    Count,
+    Bisect,
+    Best,
+}
+
+impl Search {
+    pub fn name(self) -> &'static str {
+        match self {
+            Search::Paper => "paper",
+            Search::Count => "count",
+            Search::Bisect => "bisect",
+            Search::Best => "best",
+        }
+    }
+}
+
+/// An axis prepared for the kernels: its evaluation grid and the reciprocal of each cell width.
+#[derive(Debug, Clone)]
+pub struct SimdAxis {
+    pub kind: AxisKind,
+    /// The evaluation grid (at least 2 knots).
+    pub grid: Vec<f32>,
+    /// `1 / (grid[i+1] − grid[i])` per cell, padded with a last 0 so it is as long as `grid`.
+    pub inv_step: Vec<f32>,
+    pub k0: f32,
+}
+
+impl SimdAxis {
+    pub fn new(a: &Axis) -> Self {
+        let grid = a.grid().to_vec();
+        let mut inv_step: Vec<f32> = grid
+            .windows(2)
+            .map(|w| (1.0 / (w[1] as f64 - w[0] as f64)) as f32)
+            .collect();
+        inv_step.push(0.0);
+        SimdAxis {
+            kind: a.kind(),
+            k0: a.knots()[0],
+            grid,
+            inv_step,
+        }
+    }
+
+    pub fn cells(&self) -> usize {
+        self.grid.len() - 1
+    }
+}
+
+/// Registers holding an axis's knots and reciprocals for the permute lookups.
+#[derive(Debug, Clone, Copy)]
+pub struct AxisRegs<S: Simd> {
+    pub knots: KnotRegs<S>,
+    pub inv: KnotRegs<S>,
+}
+
+impl<S: Simd> AxisRegs<S> {
+    #[inline(always)]
+    pub fn new(a: &SimdAxis) -> Self {
+        AxisRegs {
+            knots: S::knot_regs(&a.grid),
+            inv: S::knot_regs(&a.inv_step),
+        }
+    }
+}
+
+/// `t mod 2π` into [0, 2π): the lane version of `axis::wrap_turn`, operation for operation
+/// (no fused multiply-add, so scalar and SIMD round alike).
+#[inline(always)]
+fn wrap_turn<S: Simd>(t: S::F) -> S::F {
+    let tau = S::splat(TWO_PI_F32);
+    let r = S::sub(t, S::mul(tau, S::floor(S::div(t, tau))));
+    S::select(S::ge(r, tau), S::sub(r, tau), r)
+}
+
+/// The lane version of [`Axis::wrap`] followed by the clamp to the grid.
+#[inline(always)]
+pub fn wrap_clamp<S: Simd>(a: &SimdAxis, x: S::F) -> S::F {
+    let x = match a.kind {
+        AxisKind::Periodic => {
+            let k0 = S::splat(a.k0);
+            S::add(k0, wrap_turn::<S>(S::sub(x, k0)))
+        }
+        AxisKind::PlaneSymmetric => {
+            let t = wrap_turn::<S>(x);
+            S::select(
+                S::gt(t, S::splat(PI_F32)),
+                S::sub(S::splat(TWO_PI_F32), t),
+                t,
+            )
+        }
+        AxisKind::Clamped | AxisKind::Constant => x,
+    };
+    // max first: a NaN lane becomes the first knot, as in the reference.
+    S::min(
+        S::max(x, S::splat(a.grid[0])),
+        S::splat(a.grid[a.grid.len() - 1]),
+    )
+}
+
+/// Cell index of clamped angles by counting interior knots ≤ x.
+#[inline(always)]
+fn count<S: Simd>(a: &SimdAxis, x: S::F) -> S::I {
+    let mut idx = S::splat_i(0);
+    for &k in &a.grid[1..a.grid.len() - 1] {
+        idx = S::inc_where(idx, S::ge(x, S::splat(k)));
+    }
+    idx
+}
+
+/// Branchless lower-bound search with a gather per step.
+#[inline(always)]
+fn bisect<S: Simd>(a: &SimdAxis, x: S::F, m: S::M) -> S::I {
+    let mut base = S::splat_i(0);
+    let mut len = a.cells();
+    while len > 1 {
+        let half = len / 2;
+        let probe = S::add_i(base, S::splat_i(half as i32));
+        // SAFETY: base + half < cells ≤ grid.len() − 1.
+        let v = unsafe { S::gather(&a.grid, probe, m) };
+        base = S::select_i(S::le(v, x), probe, base);
+        len -= half;
+    }
+    base
+}
+
+/// The paper's SIMD binary search with a stack of diverging lane groups (upper bound).
+#[inline(always)]
+fn paper<S: Simd>(a: &SimdAxis, x: S::F, active: S::M) -> S::I {
+    let arr = &a.grid;
+    let mut res = S::splat_i(0);
+    let (mut i, mut j) = (0usize, arr.len());
+    let mut mask = S::bits(active);
+    // Each push splits the lanes in two, so at most LANES groups wait.
+    let mut stack = [(0u32, 0usize, 0usize); 17];
+    let mut top = 0;
+    if mask == 0 {
+        return res;
+    }
+    loop {
+        if i == j {
+            res = S::select_i(S::from_bits(mask), S::splat_i(i as i32), res);
+            if top == 0 {
+                break;
+            }
+            top -= 1;
+            (mask, i, j) = stack[top];
+            continue;
+        }
+        let k = (i + j) >> 1;
+        let below = S::bits(S::lt(x, S::splat(arr[k]))) & mask;
+        if below == mask {
+            j = k;
+        } else if below == 0 {
+            i = k + 1;
+        } else {
+            stack[top] = (mask & !below, k + 1, j);
+            top += 1;
+            j = k;
+            mask = below;
+        }
+    }
+    // Upper bound (knots ≤ x, at least 1 after clamping) minus one, kept inside the grid.
+    let cell = S::sub_i(res, S::splat_i(1));
+    let last = S::splat_i(a.cells() as i32 - 1);
+    S::select_i(S::eq_i(res, S::splat_i(arr.len() as i32)), last, cell)
+}
+
+/// Cell index and weight per lane. Lanes outside `active` get unspecified (in-range) values.
+#[inline(always)]
+pub fn locate<S: Simd>(
+    a: &SimdAxis,
+    regs: &AxisRegs<S>,
+    method: Search,
+    x: S::F,
+    active: S::M,
+) -> (S::I, S::F) {
+    if a.kind == AxisKind::Constant {
+        return (S::splat_i(0), S::splat(0.0));
+    }
+    let xc = wrap_clamp::<S>(a, x);
+    let idx = match method {
+        Search::Paper => paper::<S>(a, xc, active),
+        Search::Count => count::<S>(a, xc),
+        Search::Bisect => bisect::<S>(a, xc, S::m_all()),
+        Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(a, xc),
+        Search::Best => bisect::<S>(a, xc, S::m_all()),
+    };
+    // SAFETY: every index lies in 0..cells, and grid/inv_step hold cells + 1 values.
+    let (lo, inv) = unsafe {
+        (
+            S::lookup(&regs.knots, &a.grid, idx, S::m_all()),
+            S::lookup(&regs.inv, &a.inv_step, idx, S::m_all()),
+        )
+    };
+    let w = S::mul(S::sub(xc, lo), inv);
+    // Keep the weight in [0, 1] against rounding of the reciprocal at the last knot.
+    (idx, S::min(S::max(w, S::splat(0.0)), S::splat(1.0)))
+}
+
+struct SearchSlice<'a> {
+    axis: &'a SimdAxis,
+    method: Search,
+    xs: &'a [f32],
+    active: Option<&'a [bool]>,
+    idx: &'a mut [u32],
+    w: &'a mut [f32],
+}
+
+impl gonio_simd::Kernel for SearchSlice<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self) {
+        let l = S::LANES;
+        let regs = AxisRegs::<S>::new(self.axis);
+        let n = self.xs.len();
+        let mut i = 0;
+        let (mut xb, mut ib, mut wb) = ([0f32; 16], [0i32; 16], [0f32; 16]);
+        while i < n {
+            let m = (n - i).min(l);
+            xb[..m].copy_from_slice(&self.xs[i..i + m]);
+            let mut bits = (1u32 << m) - 1;
+            if let Some(act) = self.active {
+                bits = act[i..i + m]
+                    .iter()
+                    .enumerate()
+                    .fold(0, |b, (k, &on)| b | (on as u32) << k);
+            }
+            let (idx, w) = locate::<S>(
+                self.axis,
+                &regs,
+                self.method,
+                S::load(&xb),
+                S::from_bits(bits),
+            );
+            S::store_i(idx, &mut ib);
+            S::store(w, &mut wb);
+            for k in 0..m {
+                if bits >> k & 1 != 0 {
+                    self.idx[i + k] = ib[k] as u32;
+                    self.w[i + k] = wb[k];
+                }
+            }
+            i += m;
+        }
+    }
+}
+
+/// Search many angles on one axis (a test and benchmark entry point). Only the entries whose
+/// `active` flag is set (all, for `None`) are written.
+pub fn search_slice(
+    level: gonio_simd::Level,
+    method: Search,
+    axis: &SimdAxis,
+    xs: &[f32],
+    active: Option<&[bool]>,
+    idx: &mut [u32],
+    w: &mut [f32],
+) {
+    assert!(
+        idx.len() >= xs.len() && w.len() >= xs.len() && active.is_none_or(|a| a.len() >= xs.len())
+    );
+    gonio_simd::dispatch(
+        level,
+        SearchSlice {
+            axis,
+            method,
+            xs,
+            active,
+            idx,
+            w,
+        },
+    )
+}
+
+/// Throughput form for benchmarks: searches every value, full-width stores, no masks.
+struct SearchBench<'a> {
+    axis: &'a SimdAxis,
+    method: Search,
+    xs: &'a [f32],
+    idx: &'a mut [i32],
+    w: &'a mut [f32],
+}
+
+impl gonio_simd::Kernel for SearchBench<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self) {
+        let l = S::LANES;
+        let regs = AxisRegs::<S>::new(self.axis);
+        let all = S::m_all();
+        let mut i = 0;
+        while i + l <= self.xs.len() {
+            let (idx, w) = locate::<S>(self.axis, &regs, self.method, S::load(&self.xs[i..]), all);
+            S::store_i(idx, &mut self.idx[i..]);
+            S::store(w, &mut self.w[i..]);
+            i += l;
+        }
+    }
+}
+
+/// Search `xs` (length a multiple of 16) at full width; for benchmarks.
+pub fn search_bench(
+    level: gonio_simd::Level,
+    method: Search,
+    axis: &SimdAxis,
+    xs: &[f32],
+    idx: &mut [i32],
+    w: &mut [f32],
+) {
+    assert!(xs.len().is_multiple_of(16) && idx.len() >= xs.len() && w.len() >= xs.len());
+    gonio_simd::dispatch(
+        level,
+        SearchBench {
+            axis,
+            method,
+            xs,
+            idx,
+            w,
+        },
+    )
+}
