@@ -269,11 +269,15 @@ pub fn knot_degrees(k: f32) -> f64 {
     d
 }
 
-/// `t mod 2π` into `[0, 2π)`, in f32, the way the SIMD kernels do it (floor of the quotient).
+/// 1/(2π) rounded to f32 (a multiplication is cheaper than a division in the kernels).
+pub const INV_TWO_PI_F32: f32 = 1.0 / std::f32::consts::TAU;
+
+/// `t mod 2π` into `[0, 2π)`, in f32, the way the SIMD kernels do it (floor of `t/2π`, then a
+/// fix-up either way, since the rounded quotient can be off by one at the ends).
 #[inline]
 pub fn wrap_turn(t: f32) -> f32 {
-    let r = t - TWO_PI_F32 * (t / TWO_PI_F32).floor();
-    // Rounding can land exactly on 2π for tiny negative t.
+    let r = t - TWO_PI_F32 * (t * INV_TWO_PI_F32).floor();
+    let r = if r < 0.0 { r + TWO_PI_F32 } else { r };
     if r >= TWO_PI_F32 {
         r - TWO_PI_F32
     } else {

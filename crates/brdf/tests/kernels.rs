@@ -112,7 +112,13 @@ fn search_matches_reference_at_every_width() {
         let xs = search_inputs(&a, &mut rng);
         let active: Vec<bool> = (0..xs.len()).map(|i| i % 7 != 3).collect();
         for level in levels() {
-            for method in [Search::Paper, Search::Count, Search::Bisect, Search::Best] {
+            for method in [
+                Search::Paper,
+                Search::Count,
+                Search::Bisect,
+                Search::Uniform,
+                Search::Best,
+            ] {
                 let mut idx = vec![u32::MAX; xs.len()];
                 let mut w = vec![-7.0f32; xs.len()];
                 search_slice(level, method, &sa, &xs, Some(&active), &mut idx, &mut w);

@@ -23,6 +23,8 @@ enum Command {
     Convert(cmd::convert::Args),
     /// Fill a table from an analytic model (lambert, phong, blinn, ggx-aniso).
     Generate(cmd::generate::Args),
+    /// Benchmarks: `paper` reproduces the paper's tables 1-4 beside our kernels.
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -32,6 +34,7 @@ fn main() -> ExitCode {
         Command::Eval(a) => cmd::eval::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Generate(a) => cmd::generate::run(a),
+        Command::Bench(a) => cmd::bench::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

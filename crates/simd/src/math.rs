@@ -116,15 +116,38 @@ pub fn atan2<S: Simd>(y: S::F, x: S::F, trig: Trig) -> S::F {
     S::xor_sign(a, y)
 }
 
-/// Apply a per-lane function over slices, LANES at a time, with a padded tail.
+/// A two-input lane function. A trait, not a closure: closure bodies do not inherit the
+/// `#[target_feature]` context of `dispatch`, so their intrinsics would not inline (measured:
+/// 20× slower at AVX2).
+trait LaneFn2 {
+    fn apply<S: Simd>(&self, a: S::F, b: S::F) -> S::F;
+}
+
+struct AcosFn(Trig);
+impl LaneFn2 for AcosFn {
+    #[inline(always)]
+    fn apply<S: Simd>(&self, a: S::F, _: S::F) -> S::F {
+        acos::<S>(a, self.0)
+    }
+}
+
+struct Atan2Fn(Trig);
+impl LaneFn2 for Atan2Fn {
+    #[inline(always)]
+    fn apply<S: Simd>(&self, y: S::F, x: S::F) -> S::F {
+        atan2::<S>(y, x, self.0)
+    }
+}
+
+/// Apply a lane function over slices, LANES at a time, with a padded tail.
 #[inline(always)]
-fn map_slices<S: Simd>(inputs: [&[f32]; 2], out: &mut [f32], f: impl Fn(S::F, S::F) -> S::F) {
+fn map_slices<S: Simd, F: LaneFn2>(f: &F, inputs: [&[f32]; 2], out: &mut [f32]) {
     let n = out.len();
     let l = S::LANES;
     let full = n - n % l;
     let mut i = 0;
     while i < full {
-        let v = f(S::load(&inputs[0][i..]), S::load(&inputs[1][i..]));
+        let v = f.apply::<S>(S::load(&inputs[0][i..]), S::load(&inputs[1][i..]));
         S::store(v, &mut out[i..]);
         i += l;
     }
@@ -134,7 +157,7 @@ fn map_slices<S: Simd>(inputs: [&[f32]; 2], out: &mut [f32], f: impl Fn(S::F, S:
         let mut o = [0f32; 16];
         a[..n - full].copy_from_slice(&inputs[0][full..n]);
         b[..n - full].copy_from_slice(&inputs[1][full..n]);
-        S::store(f(S::load(&a), S::load(&b)), &mut o);
+        S::store(f.apply::<S>(S::load(&a), S::load(&b)), &mut o);
         out[full..].copy_from_slice(&o[..n - full]);
     }
 }
@@ -148,8 +171,7 @@ impl Kernel for AcosSlice<'_> {
     type Output = ();
     #[inline(always)]
     fn run<S: Simd>(self) {
-        let trig = self.trig;
-        map_slices::<S>([self.x, self.x], self.out, |x, _| acos::<S>(x, trig));
+        map_slices::<S, _>(&AcosFn(self.trig), [self.x, self.x], self.out);
     }
 }
 
@@ -163,8 +185,7 @@ impl Kernel for Atan2Slice<'_> {
     type Output = ();
     #[inline(always)]
     fn run<S: Simd>(self) {
-        let trig = self.trig;
-        map_slices::<S>([self.y, self.x], self.out, |y, x| atan2::<S>(y, x, trig));
+        map_slices::<S, _>(&Atan2Fn(self.trig), [self.y, self.x], self.out);
     }
 }
 

@@ -109,23 +109,62 @@ struct Regs<S: Simd> {
     axes: [AxisRegs<S>; 4],
 }
 
-/// Values of one corner for every lane in `m` (broadcast when all share `first`).
 #[inline(always)]
 fn lerp<S: Simd>(a: S::F, b: S::F, w: S::F) -> S::F {
     S::mul_add(w, S::sub(b, a), a)
 }
 
-/// Interpolate channel `ch` from corner values fetched by `fetch(corner)`.
+/// Where corner values come from. A trait, not a closure: closure bodies do not inherit the
+/// `#[target_feature]` context of the dispatch, so their intrinsics would not inline.
+trait Corners<S: Simd> {
+    /// Corner `k`'s value of channel `ch` for the packet's lanes.
+    fn fetch(&self, k: usize, ch: usize) -> S::F;
+}
+
+/// One cell for all lanes: scalar loads, broadcast.
+struct Broadcast<'a> {
+    values: &'a [f32],
+    base: usize,
+    corners: &'a [i32; 16],
+}
+
+impl<S: Simd> Corners<S> for Broadcast<'_> {
+    #[inline(always)]
+    fn fetch(&self, k: usize, ch: usize) -> S::F {
+        S::splat(self.values[self.base + self.corners[k] as usize + ch])
+    }
+}
+
+/// A cell per lane: hardware gathers.
+struct Gathered<'a, S: Simd> {
+    values: &'a [f32],
+    base: S::I,
+    mask: S::M,
+    corners: &'a [i32; 16],
+}
+
+impl<S: Simd> Corners<S> for Gathered<'_, S> {
+    #[inline(always)]
+    fn fetch(&self, k: usize, ch: usize) -> S::F {
+        let idx = S::add_i(self.base, S::splat_i(self.corners[k] + ch as i32));
+        // SAFETY: base indexes a cell's lowest corner; every corner and channel of a cell lies
+        // inside the grid values (the search keeps indices in 0..cells on every axis).
+        unsafe { S::gather(self.values, idx, self.mask) }
+    }
+}
+
+/// Interpolate channel `ch` from the corners.
 #[inline(always)]
 fn interpolate<S: Simd, const ANISO: bool>(
     w: &[S::F; 4],
-    mut fetch: impl FnMut(usize) -> S::F,
+    src: &impl Corners<S>,
+    ch: usize,
 ) -> S::F {
     // 3D tables have a constant ψ axis: only corners 0..8 (ψ bit clear) matter.
     let n = if ANISO { 16 } else { 8 };
     let mut v = [S::splat(0.0); 16];
     for (c, slot) in v.iter_mut().enumerate().take(n) {
-        *slot = fetch(c);
+        *slot = src.fetch(c, ch);
     }
     let mut len = n;
     // θ (bit 0), then φ, σ, ψ: each level halves the corners.
@@ -138,37 +177,40 @@ fn interpolate<S: Simd, const ANISO: bool>(
     S::max(v[0], S::splat(0.0))
 }
 
-/// Evaluate one packet; returns per channel a vector (valid lanes hold the BRDF, lanes in
-/// `active` below the horizon hold 0, others are unspecified), and the valid mask.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn eval_packet<S: Simd, const ANISO: bool>(
+fn length<S: Simd>(v: [S::F; 3]) -> S::F {
+    S::sqrt(S::mul_add(
+        v[0],
+        v[0],
+        S::mul_add(v[1], v[1], S::mul(v[2], v[2])),
+    ))
+}
+
+/// Lowest-corner flat index, axis weights (ψ, σ, φ, θ), and valid lanes of a packet.
+type CellLanes<S> = (<S as Simd>::I, [<S as Simd>::F; 4], <S as Simd>::M);
+
+/// The cell stage of the kernel (steps 1-5): lowest-corner flat index per lane, the four
+/// axis weights (ψ, σ, φ, θ), and the lanes that are active and above the horizon; `None` when
+/// no lane is.
+#[inline(always)]
+fn cells<S: Simd, const ANISO: bool>(
     t: &SimdTable,
     regs: &Regs<S>,
     opts: EvalOptions,
     wi: [S::F; 3],
     wo: [S::F; 3],
     active: S::M,
-    out: &mut [S::F],
-) {
+) -> Option<CellLanes<S>> {
     let zero = S::splat(0.0);
     let one = S::splat(1.0);
     // 1. Normalise (zero-length vectors become NaN and fail the horizon test).
-    let len = |v: [S::F; 3]| {
-        S::sqrt(S::mul_add(
-            v[0],
-            v[0],
-            S::mul_add(v[1], v[1], S::mul(v[2], v[2])),
-        ))
-    };
-    let (li, lo) = (S::div(one, len(wi)), S::div(one, len(wo)));
+    let (li, lo) = (S::div(one, length::<S>(wi)), S::div(one, length::<S>(wo)));
     let wi = wi.map(|c| S::mul(c, li));
     let wo = wo.map(|c| S::mul(c, lo));
     // 2. Horizon.
     let valid = S::m_and(active, S::m_and(S::gt(wi[2], zero), S::gt(wo[2], zero)));
     if S::bits(valid) == 0 {
-        out.iter_mut().for_each(|o| *o = zero);
-        return;
+        return None;
     }
     // 3. Frame: cψ, sψ from wi.x, wi.y (ψ = 0 at normal incidence).
     let rho = S::sqrt(S::mul_add(wi[0], wi[0], S::mul(wi[1], wi[1])));
@@ -216,6 +258,26 @@ fn eval_packet<S: Simd, const ANISO: bool>(
     for (i, s) in idx.iter().zip(&t.strides).take(3) {
         base = S::add_i(base, S::mul_i(*i, S::splat_i(*s)));
     }
+    Some((base, w, valid))
+}
+
+/// Evaluate one packet; writes per channel a vector (valid lanes hold the BRDF, lanes in
+/// `active` below the horizon hold 0, others are unspecified).
+#[inline(always)]
+fn eval_packet<S: Simd, const ANISO: bool>(
+    t: &SimdTable,
+    regs: &Regs<S>,
+    opts: EvalOptions,
+    wi: [S::F; 3],
+    wo: [S::F; 3],
+    active: S::M,
+    out: &mut [S::F],
+) {
+    let zero = S::splat(0.0);
+    let Some((base, w, valid)) = cells::<S, ANISO>(t, regs, opts, wi, wo, active) else {
+        out.iter_mut().for_each(|o| *o = zero);
+        return;
+    };
     // 6. Corners and interpolation.
     let values = t.table.grid_values();
     let c = t.channels;
@@ -224,9 +286,13 @@ fn eval_packet<S: Simd, const ANISO: bool>(
     let coherent = opts.gather != Gather::Always
         && S::bits(S::m_and(valid, S::eq_i(base, S::splat_i(first)))) == bits;
     if coherent {
-        let b = first as usize;
+        let src = Broadcast {
+            values,
+            base: first as usize,
+            corners: &t.corners,
+        };
         for (ch, o) in out.iter_mut().enumerate().take(c) {
-            *o = interpolate::<S, ANISO>(&w, |k| S::splat(values[b + t.corners[k] as usize + ch]));
+            *o = interpolate::<S, ANISO>(&w, &src, ch);
         }
     } else if opts.gather == Gather::Paper {
         // Groups of lanes sharing a cell, each broadcast in turn.
@@ -236,22 +302,26 @@ fn eval_packet<S: Simd, const ANISO: bool>(
             let lead = S::lane_i(base, left.trailing_zeros() as usize);
             let group = S::bits(S::eq_i(base, S::splat_i(lead))) & left;
             let gm = S::from_bits(group);
-            let b = lead as usize;
+            let src = Broadcast {
+                values,
+                base: lead as usize,
+                corners: &t.corners,
+            };
             for (ch, o) in out.iter_mut().enumerate().take(c) {
-                let v = interpolate::<S, ANISO>(&w, |k| {
-                    S::splat(values[b + t.corners[k] as usize + ch])
-                });
+                let v = interpolate::<S, ANISO>(&w, &src, ch);
                 *o = S::select(gm, v, *o);
             }
             left &= !group;
         }
     } else {
+        let src = Gathered::<S> {
+            values,
+            base,
+            mask: valid,
+            corners: &t.corners,
+        };
         for (ch, o) in out.iter_mut().enumerate().take(c) {
-            let off = S::add_i(base, S::splat_i(ch as i32));
-            // SAFETY: base indexes a cell's lowest corner; corners stay inside the grid.
-            *o = interpolate::<S, ANISO>(&w, |k| unsafe {
-                S::gather(values, S::add_i(off, S::splat_i(t.corners[k])), valid)
-            });
+            *o = interpolate::<S, ANISO>(&w, &src, ch);
         }
     }
     for o in out.iter_mut().take(c) {
@@ -386,7 +456,7 @@ impl SimdTable<'_> {
             "all direction arrays have one length"
         );
         assert!(out.len() >= n * self.channels && active.is_none_or(|a| a.len() == n));
-        let order = opts.sort.then(|| self.cell_order(dirs));
+        let order = opts.sort.then(|| self.cell_order(level, opts.kernel, dirs));
         dispatch_batch(
             level,
             Batch {
@@ -400,29 +470,82 @@ impl SimdTable<'_> {
         );
     }
 
-    /// Directions in order of their table cell (by the reference lookup on fast angles: only
-    /// the grouping matters, not exactness).
-    fn cell_order(&self, dirs: Dirs) -> Vec<u32> {
-        let n = dirs.len();
-        let mut keys: Vec<(u32, u32)> = (0..n)
-            .map(|i| {
-                let v = |a: &[&[f32]; 3]| {
-                    glam::DVec3::new(a[0][i] as f64, a[1][i] as f64, a[2][i] as f64)
-                };
-                let (wi, wo) = (v(&dirs.wi), v(&dirs.wo));
-                let s = crate::coords::to_specular(wi.normalize_or_zero(), wo.normalize_or_zero());
-                let ang = [s.psi, s.sigma, s.phi, s.theta];
-                let key: usize = (0..4)
-                    .map(|k| {
-                        self.table.axis(k).locate(ang[k] as f32).index as usize
-                            * self.strides[k] as usize
-                    })
-                    .sum();
-                (key as u32, i as u32)
-            })
-            .collect();
+    /// Directions in order of their table cell: the kernel's cell stage (fast trigonometry:
+    /// only the grouping matters) writes a key per direction, then one sort of (key, index).
+    fn cell_order(&self, level: Level, opts: EvalOptions, dirs: Dirs) -> Vec<u32> {
+        let mut keys = vec![0u64; dirs.len()];
+        let opts = EvalOptions {
+            trig: Trig::Fast,
+            ..opts
+        };
+        gonio_simd::dispatch(
+            level,
+            Keys {
+                t: self,
+                opts,
+                dirs,
+                keys: &mut keys,
+            },
+        );
         keys.sort_unstable();
-        keys.into_iter().map(|k| k.1).collect()
+        keys.into_iter().map(|k| k as u32).collect()
+    }
+}
+
+/// Sort keys: `cell << 32 | index` (below-horizon pairs sort last).
+struct Keys<'a, 'b> {
+    t: &'a SimdTable<'b>,
+    opts: EvalOptions,
+    dirs: Dirs<'a>,
+    keys: &'a mut [u64],
+}
+
+impl Kernel for Keys<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self) {
+        if self.t.table.is_isotropic() {
+            keys::<S, false>(self)
+        } else {
+            keys::<S, true>(self)
+        }
+    }
+}
+
+#[inline(always)]
+fn keys<S: Simd, const ANISO: bool>(k: Keys) {
+    let l = S::LANES;
+    let n = k.dirs.len();
+    let regs = Regs::<S> {
+        axes: std::array::from_fn(|a| AxisRegs::<S>::new(&k.t.axes[a])),
+    };
+    let mut buf = [[0f32; 16]; 6];
+    let mut b = [0i32; 16];
+    let mut i = 0;
+    while i < n {
+        let m = (n - i).min(l);
+        for (a, row) in buf.iter_mut().enumerate() {
+            let src = if a < 3 {
+                k.dirs.wi[a]
+            } else {
+                k.dirs.wo[a - 3]
+            };
+            row[..m].copy_from_slice(&src[i..i + m]);
+            row[m..].fill(0.0);
+        }
+        let wi = [0, 1, 2].map(|a| S::load(&buf[a]));
+        let wo = [3, 4, 5].map(|a| S::load(&buf[a]));
+        let bits = (1u32 << m) - 1;
+        match cells::<S, ANISO>(k.t, &regs, k.opts, wi, wo, S::from_bits(bits)) {
+            Some((base, _, valid)) => {
+                S::store_i(S::select_i(valid, base, S::splat_i(i32::MAX)), &mut b);
+            }
+            None => b.fill(i32::MAX),
+        }
+        for (j, key) in b.iter().take(m).enumerate() {
+            k.keys[i + j] = (*key as u64) << 32 | (i + j) as u64;
+        }
+        i += m;
     }
 }
 

@@ -11,9 +11,12 @@
 //!   beyond broadcasts), then the cell's knots by lane permutes from registers (AVX2 ≤ 16 knots,
 //!   AVX-512 ≤ 32) or gathers.
 //! - [`Search::Bisect`]: branchless binary search, a gather per step; for long axes.
-//! - [`Search::Best`]: Count up to [`COUNT_MAX`] knots, Bisect beyond.
+//! - [`Search::Uniform`]: for (nearly) evenly spaced knots, the cell `⌊(x − k0)/step⌋`, then
+//!   one correction step against the real knots either way, which makes it exact.
+//! - [`Search::Best`]: Uniform where the axis is uniform, else Count up to [`COUNT_MAX`] knots,
+//!   Bisect beyond.
 
-use crate::axis::{Axis, AxisKind, PI_F32, TWO_PI_F32};
+use crate::axis::{Axis, AxisKind, INV_TWO_PI_F32, PI_F32, TWO_PI_F32};
 use gonio_simd::{KnotRegs, Simd};
 
 /// Longest grid searched by counting under [`Search::Best`]; beyond, bisection.
@@ -25,6 +28,7 @@ pub enum Search {
     Paper,
     Count,
     Bisect,
+    Uniform,
     Best,
 }
 
@@ -34,6 +38,7 @@ impl Search {
             Search::Paper => "paper",
             Search::Count => "count",
             Search::Bisect => "bisect",
+            Search::Uniform => "uniform",
             Search::Best => "best",
         }
     }
@@ -48,6 +53,9 @@ pub struct SimdAxis {
     /// `1 / (grid[i+1] − grid[i])` per cell, padded with a last 0 so it is as long as `grid`.
     pub inv_step: Vec<f32>,
     pub k0: f32,
+    /// `1/step` when the grid is uniform to 1 % of a step (so ⌊(x − k0)/step⌋ is within one
+    /// cell of the answer), else 0.
+    pub uniform_inv_step: f32,
 }
 
 impl SimdAxis {
@@ -58,11 +66,19 @@ impl SimdAxis {
             .map(|w| (1.0 / (w[1] as f64 - w[0] as f64)) as f32)
             .collect();
         inv_step.push(0.0);
+        let cells = grid.len() - 1;
+        let step = (grid[cells] as f64 - grid[0] as f64) / cells as f64;
+        let uniform = grid
+            .iter()
+            .enumerate()
+            .all(|(i, &g)| (g as f64 - (grid[0] as f64 + i as f64 * step)).abs() <= 0.01 * step);
+        let uniform_inv_step = if uniform { (1.0 / step) as f32 } else { 0.0 };
         SimdAxis {
             kind: a.kind(),
-            k0: a.knots()[0],
+            k0: grid[0],
             grid,
             inv_step,
+            uniform_inv_step,
         }
     }
 
@@ -93,7 +109,11 @@ impl<S: Simd> AxisRegs<S> {
 #[inline(always)]
 fn wrap_turn<S: Simd>(t: S::F) -> S::F {
     let tau = S::splat(TWO_PI_F32);
-    let r = S::sub(t, S::mul(tau, S::floor(S::div(t, tau))));
+    let r = S::sub(
+        t,
+        S::mul(tau, S::floor(S::mul(t, S::splat(INV_TWO_PI_F32)))),
+    );
+    let r = S::select(S::lt(r, S::splat(0.0)), S::add(r, tau), r);
     S::select(S::ge(r, tau), S::sub(r, tau), r)
 }
 
@@ -130,6 +150,26 @@ fn count<S: Simd>(a: &SimdAxis, x: S::F) -> S::I {
         idx = S::inc_where(idx, S::ge(x, S::splat(k)));
     }
     idx
+}
+
+/// O(1) cell of a uniform grid: the estimate, then one correction either way.
+#[inline(always)]
+fn uniform<S: Simd>(a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
+    let last = (a.cells() - 1) as f32;
+    let f = S::mul(S::sub(x, S::splat(a.k0)), S::splat(a.uniform_inv_step));
+    let mut idx = S::to_i(S::min(S::max(f, S::splat(0.0)), S::splat(last)));
+    let all = S::m_all();
+    // SAFETY: idx ∈ 0..cells, so idx and idx + 1 index the grid.
+    let (lo, hi) = unsafe {
+        (
+            S::lookup(&regs.knots, &a.grid, idx, all),
+            S::lookup(&regs.knots, &a.grid, S::add_i(idx, S::splat_i(1)), all),
+        )
+    };
+    let one = S::splat_i(1);
+    idx = S::select_i(S::lt(x, lo), S::sub_i(idx, one), idx);
+    let not_last = S::lt(S::to_f(idx), S::splat(last));
+    S::select_i(S::m_and(S::ge(x, hi), not_last), S::add_i(idx, one), idx)
 }
 
 /// Branchless lower-bound search with a gather per step.
@@ -207,6 +247,8 @@ pub fn locate<S: Simd>(
         Search::Paper => paper::<S>(a, xc, active),
         Search::Count => count::<S>(a, xc),
         Search::Bisect => bisect::<S>(a, xc, S::m_all()),
+        Search::Uniform | Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
+        Search::Uniform => count::<S>(a, xc),
         Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(a, xc),
         Search::Best => bisect::<S>(a, xc, S::m_all()),
     };

@@ -16,6 +16,28 @@ pub struct Args {
     /// Output CSV, `-` for stdout: a header naming the channels, then one row per input row (1/sr).
     #[arg(long, short, default_value = "-")]
     pub output: PathBuf,
+    /// Evaluator: `reference` (the f64 scalar oracle), or a SIMD kernel at `scalar`, `sse4`,
+    /// `avx2`, `avx512` or `auto` (widest available). Default: $GONIO_SIMD if set, else reference.
+    #[arg(long, value_name = "LEVEL")]
+    pub simd: Option<String>,
+    /// Trigonometry of the SIMD kernel: `accurate` (≤ 5e-7 rad) or `fast` (the paper's, ≤ 1e-4 rad).
+    #[arg(long, value_enum, default_value = "accurate")]
+    pub trig: TrigArg,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum TrigArg {
+    Accurate,
+    Fast,
+}
+
+impl From<TrigArg> for gonio_simd::math::Trig {
+    fn from(t: TrigArg) -> Self {
+        match t {
+            TrigArg::Accurate => gonio_simd::math::Trig::Accurate,
+            TrigArg::Fast => gonio_simd::math::Trig::Fast,
+        }
+    }
 }
 
 /// Direction pairs parsed from CSV text; errors name the source and the line.
@@ -78,14 +100,63 @@ pub fn run(a: Args) -> Result<()> {
     let mut out = String::with_capacity(pairs.len() * 12 * c + 16);
     out.push_str(&table.channels().names().join(","));
     out.push('\n');
-    let mut v = vec![0.0f32; c];
-    for (wi, wo) in pairs {
-        table.eval_reference(wi, wo, &mut v);
-        for (k, x) in v.iter().enumerate() {
-            if k > 0 {
+    let level = match a
+        .simd
+        .as_deref()
+        .map(str::to_string)
+        .or_else(|| std::env::var("GONIO_SIMD").ok())
+    {
+        None => None,
+        Some(s) if s.eq_ignore_ascii_case("reference") => None,
+        Some(s) => Some(
+            gonio_simd::Level::parse(&s)
+                .map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
+        ),
+    };
+    let n = pairs.len();
+    let values: Vec<f32> = match level {
+        None => {
+            // Channel-major like the kernels.
+            let mut all = vec![0f32; n * c];
+            let mut v = vec![0.0f32; c];
+            for (i, (wi, wo)) in pairs.iter().enumerate() {
+                table.eval_reference(*wi, *wo, &mut v);
+                for ch in 0..c {
+                    all[ch * n + i] = v[ch];
+                }
+            }
+            all
+        }
+        Some(level) => {
+            let mut soa: [Vec<f32>; 6] = Default::default();
+            for (wi, wo) in &pairs {
+                for (k, x) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
+                    soa[k].push(x as f32);
+                }
+            }
+            let mut all = vec![0f32; n * c];
+            let st = gonio_brdf::kernels::SimdTable::new(&table);
+            let opts = gonio_brdf::kernels::BatchOptions {
+                kernel: gonio_brdf::kernels::EvalOptions {
+                    trig: a.trig.into(),
+                    ..Default::default()
+                },
+                sort: false,
+            };
+            let dirs = gonio_brdf::kernels::Dirs {
+                wi: [&soa[0], &soa[1], &soa[2]],
+                wo: [&soa[3], &soa[4], &soa[5]],
+            };
+            st.eval_batch(level, opts, dirs, None, &mut all);
+            all
+        }
+    };
+    for i in 0..n {
+        for ch in 0..c {
+            if ch > 0 {
                 out.push(',');
             }
-            out.push_str(&x.to_string());
+            out.push_str(&values[ch * n + i].to_string());
         }
         out.push('\n');
     }

@@ -1,5 +1,6 @@
 //! One module per subcommand, plus the helpers they share (loading, atomic output).
 
+pub mod bench;
 pub mod convert;
 pub mod eval;
 pub mod generate;

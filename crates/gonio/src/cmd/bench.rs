@@ -1,0 +1,680 @@
+//! `gonio bench paper`: the paper's tables 1-4 (acos, grid search, 4D and 3D BRDF evaluation)
+//! measured here beside the paper's 2006 figures, plus atan2, the gather variants, and the
+//! measured fast-math errors. Single thread; medians of repeated runs.
+
+use anyhow::Result;
+use gonio_brdf::axis::{Axis, AxisKind};
+use gonio_brdf::coords::{from_specular, SpecularAngles};
+use gonio_brdf::kernels::search::{search_bench, SimdAxis};
+use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, Gather, Search, SimdTable};
+use gonio_brdf::models::{generate, GridSpec, Model};
+use gonio_brdf::Table;
+use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice, Trig};
+use gonio_simd::Level;
+use serde_json::{json, Value};
+use std::hint::black_box;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// What to measure.
+    #[arg(value_enum, default_value = "paper")]
+    pub what: What,
+    /// Also write the results as JSON here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Fewer calls and repetitions, a strided acos sweep: under 60 s.
+    #[arg(long)]
+    pub quick: bool,
+    /// Highest SIMD level to measure (default: all the CPU has; also $GONIO_SIMD).
+    #[arg(long, value_name = "LEVEL")]
+    pub simd: Option<String>,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum What {
+    /// Tables 1-4 of the paper, and the fast-math errors.
+    Paper,
+}
+
+/// The paper's figures (Mobile Pentium 4 1.8 GHz, SSE, MSVC 2003): (calls, non-SSE s, SSE s).
+const PAPER: [(&str, &str, [(f64, f64, f64); 3]); 4] = [
+    (
+        "acos",
+        "Table 1: acos approximation vs library acos",
+        [
+            (10e6, 1.479, 0.084),
+            (20e6, 2.954, 0.156),
+            (40e6, 5.908, 0.319),
+        ],
+    ),
+    (
+        "search",
+        "Table 2: binary search on the grid",
+        [(10e6, 0.90, 0.41), (20e6, 1.78, 0.79), (40e6, 3.55, 1.61)],
+    ),
+    (
+        "brdf4d",
+        "Table 3: 4D BRDF evaluation (17 ψ × 7 σ × 17 φ × 13 θ)",
+        [
+            (1e5, 0.085, 0.024),
+            (2e5, 0.177, 0.050),
+            (4e5, 0.350, 0.101),
+        ],
+    ),
+    (
+        "brdf3d",
+        "Table 4: 3D BRDF evaluation (7 σ × 8 φ × 13 θ)",
+        [
+            (1e5, 0.137, 0.040),
+            (2e5, 0.248, 0.078),
+            (4e5, 0.495, 0.156),
+        ],
+    ),
+];
+
+struct Bench {
+    reps: usize,
+    records: Vec<Value>,
+}
+
+impl Bench {
+    /// Median seconds of `reps` runs of `f` after one warm-up run.
+    fn time(&self, mut f: impl FnMut()) -> f64 {
+        f();
+        let mut t: Vec<f64> = (0..self.reps)
+            .map(|_| {
+                let s = Instant::now();
+                f();
+                s.elapsed().as_secs_f64()
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t[t.len() / 2]
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn record(
+        &mut self,
+        kernel: &str,
+        imp: &str,
+        level: &str,
+        lanes: usize,
+        directions: Option<&str>,
+        calls: f64,
+        secs: f64,
+        extra: Value,
+    ) -> f64 {
+        let ns = secs * 1e9 / calls;
+        let mut r = json!({
+            "kernel": kernel, "impl": imp, "level": level, "lanes": lanes, "directions": directions,
+            "calls": calls as u64, "seconds": secs, "ns_per_call": ns,
+        });
+        if let (Some(o), Value::Object(e)) = (r.as_object_mut(), extra) {
+            o.extend(e);
+        }
+        self.records.push(r);
+        ns
+    }
+}
+
+fn line(label: &str, lanes: usize, secs: f64, ns: f64, base: Option<f64>) {
+    let speed = base.map_or(String::new(), |b| format!("{:>7.1}×", b / ns));
+    println!("  {label:<44} {lanes:>2} lanes {secs:>9.4} s {ns:>9.3} ns/call {speed}");
+}
+
+struct Rng(u64);
+impl Rng {
+    fn f(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// Direction sets, SoA. Coherent: packets of 16 pairs as a 4×4 pixel block on one surface sees
+/// them (one light direction, view directions 2e-4 apart). Incoherent: uniform random pairs
+/// over the upper hemisphere.
+fn directions(n: usize, coherent: bool, seed: u64) -> [Vec<f32>; 6] {
+    let mut rng = Rng(seed);
+    let mut soa: [Vec<f32>; 6] = Default::default();
+    let mut push = |wi: glam::DVec3, wo: glam::DVec3| {
+        for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
+            soa[k].push(v as f32);
+        }
+    };
+    let hemi = |r: &mut Rng| {
+        let z: f64 = r.f();
+        let p = r.f() * std::f64::consts::TAU;
+        let s = (1.0 - z * z).sqrt();
+        glam::DVec3::new(s * p.cos(), s * p.sin(), z.max(1e-3))
+    };
+    let mut i = 0;
+    while i < n {
+        if coherent {
+            let a = SpecularAngles {
+                sigma: rng.f() * 1.3,
+                psi: rng.f() * 6.28,
+                theta: rng.f() * 0.9,
+                phi: rng.f() * 6.28,
+            };
+            let (wi, wo) = from_specular(a);
+            let wo = glam::DVec3::new(wo.x, wo.y, wo.z.max(0.05)).normalize();
+            for k in 0..16 {
+                let j = glam::DVec3::new((k % 4) as f64, (k / 4) as f64, 0.0) * 2e-4;
+                push(wi, (wo + j).normalize());
+            }
+            i += 16;
+        } else {
+            let wi = hemi(&mut rng);
+            let wo = hemi(&mut rng);
+            push(wi, wo);
+            i += 1;
+        }
+    }
+    for v in soa.iter_mut() {
+        v.truncate(n);
+    }
+    soa
+}
+
+fn machine() -> Value {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let model = cpuinfo
+        .lines()
+        .find(|l| l.starts_with("model name"))
+        .and_then(|l| l.split(':').nth(1))
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown".into());
+    let mhz = cpuinfo
+        .lines()
+        .find(|l| l.starts_with("cpu MHz"))
+        .and_then(|l| l.split(':').nth(1))
+        .map(|s| s.trim().to_string());
+    json!({
+        "cpu": model, "cpu_mhz": mhz,
+        "logical_cpus": std::thread::available_parallelism().map_or(1, |n| n.get()),
+        "simd_levels": Level::available().iter().map(|l| l.name()).collect::<Vec<_>>(),
+        "os": std::env::consts::OS, "arch": std::env::consts::ARCH,
+        "gonio": env!("CARGO_PKG_VERSION"), "threads_timed": 1,
+        "unix_time": std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
+    })
+}
+
+fn paper_table(kernel: &str) -> (&'static str, [(f64, f64, f64); 3]) {
+    let p = PAPER.iter().find(|p| p.0 == kernel).expect("paper table");
+    (p.1, p.2)
+}
+
+fn print_paper(kernel: &str) {
+    let (title, rows) = paper_table(kernel);
+    println!("\n{title}");
+    let r: Vec<String> = rows
+        .iter()
+        .map(|(c, a, b)| format!("{:.0e} calls: {a} s → {b} s ({:.2}×)", c, a / b))
+        .collect();
+    println!("  paper 2006 (P4 1.8 GHz, SSE): {}", r.join("; "));
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let What::Paper = a.what;
+    let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
+        Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
+        None => Level::best(),
+    };
+    let levels: Vec<Level> = Level::available()
+        .into_iter()
+        .filter(|l| *l <= top)
+        .collect();
+    for l in Level::ALL {
+        if !l.supported() {
+            println!("SKIPPED {l}: this CPU lacks it");
+        }
+    }
+    let quick = a.quick;
+    let mut b = Bench {
+        reps: if quick { 3 } else { 7 },
+        records: Vec::new(),
+    };
+    let m = machine();
+    println!(
+        "gonio bench paper{} — single thread, median of {} runs; {} ({} logical CPUs; levels {})",
+        if quick { " --quick" } else { "" },
+        b.reps,
+        m["cpu"].as_str().unwrap_or(""),
+        m["logical_cpus"],
+        levels
+            .iter()
+            .map(|l| l.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    let sse = levels.contains(&Level::Sse4).then_some(Level::Sse4);
+
+    // ---- Table 1: acos (and atan2, which the paper lacks).
+    print_paper("acos");
+    let n = 1 << 16;
+    let mut rng = Rng(1);
+    let xs: Vec<f32> = (0..n).map(|_| (rng.f() * 2.0 - 1.0) as f32).collect();
+    let ys: Vec<f32> = (0..n).map(|_| (rng.f() * 2.0 - 1.0) as f32).collect();
+    let mut out = vec![0f32; n];
+    let call_sets: &[f64] = if quick { &[10e6] } else { &[10e6, 20e6, 40e6] };
+    for &calls in call_sets {
+        let rounds = (calls / n as f64).round() as usize;
+        println!(" {:.0e} calls", calls);
+        let secs = b.time(|| {
+            for _ in 0..rounds {
+                for (o, x) in out.iter_mut().zip(&xs) {
+                    *o = black_box(*x).acos();
+                }
+                black_box(&out);
+            }
+        });
+        let base = b.record(
+            "acos",
+            "scalar-reference",
+            "scalar",
+            1,
+            None,
+            calls,
+            secs,
+            json!({"function": "f32::acos (libm)"}),
+        );
+        line("scalar-reference: libm acosf", 1, secs, base, None);
+        let mut run = |b: &mut Bench, imp: &str, l: Level, trig: Trig| {
+            let secs = b.time(|| {
+                for _ in 0..rounds {
+                    acos_slice(l, trig, black_box(&xs), &mut out);
+                    black_box(&out);
+                }
+            });
+            let ns = b.record(
+                "acos",
+                imp,
+                l.name(),
+                l.lanes(),
+                None,
+                calls,
+                secs,
+                json!({"trig": trig.name()}),
+            );
+            line(
+                &format!("{imp}: {} acos, {l}", trig.name()),
+                l.lanes(),
+                secs,
+                ns,
+                Some(base),
+            );
+        };
+        if let Some(l) = sse {
+            run(&mut b, "paper", l, Trig::Fast);
+        }
+        for &l in &levels {
+            run(&mut b, "best", l, Trig::Fast);
+        }
+        if let Some(&l) = levels.last() {
+            run(&mut b, "best", l, Trig::Accurate);
+        }
+    }
+    println!("\natan2 (not in the paper), {:.0e} calls", call_sets[0]);
+    let calls = call_sets[0];
+    let rounds = (calls / n as f64).round() as usize;
+    let secs = b.time(|| {
+        for _ in 0..rounds {
+            for ((o, y), x) in out.iter_mut().zip(&ys).zip(&xs) {
+                *o = black_box(*y).atan2(*x);
+            }
+            black_box(&out);
+        }
+    });
+    let base = b.record(
+        "atan2",
+        "scalar-reference",
+        "scalar",
+        1,
+        None,
+        calls,
+        secs,
+        json!({"function": "f32::atan2 (libm)"}),
+    );
+    line("scalar-reference: libm atan2f", 1, secs, base, None);
+    for &l in &levels {
+        for trig in [Trig::Fast, Trig::Accurate] {
+            let secs = b.time(|| {
+                for _ in 0..rounds {
+                    atan2_slice(l, trig, black_box(&ys), &xs, &mut out);
+                    black_box(&out);
+                }
+            });
+            let ns = b.record(
+                "atan2",
+                "best",
+                l.name(),
+                l.lanes(),
+                None,
+                calls,
+                secs,
+                json!({"trig": trig.name()}),
+            );
+            line(
+                &format!("best: {} atan2, {l}", trig.name()),
+                l.lanes(),
+                secs,
+                ns,
+                Some(base),
+            );
+        }
+    }
+
+    // ---- Table 2: grid search.
+    print_paper("search");
+    let quad = |k: usize, n: usize, max: f64| max * (k as f64 / (n - 1) as f64).powi(2);
+    let axes: Vec<(&str, Axis)> = vec![
+        (
+            "theta: 13 knots, clamped, quadratic",
+            Axis::new(
+                AxisKind::Clamped,
+                (0..13)
+                    .map(|k| quad(k, 13, std::f64::consts::PI) as f32)
+                    .collect(),
+            )?,
+        ),
+        (
+            "sigma: 7 knots, clamped, uniform",
+            Axis::new(
+                AxisKind::Clamped,
+                (0..7)
+                    .map(|k| (k as f64 * 85f64.to_radians() / 6.0) as f32)
+                    .collect(),
+            )?,
+        ),
+        (
+            "phi: 17 knots, periodic",
+            Axis::new(
+                AxisKind::Periodic,
+                (0..17)
+                    .map(|k| (k as f64 * std::f64::consts::TAU / 17.0) as f32)
+                    .collect(),
+            )?,
+        ),
+    ];
+    let n = 1 << 16;
+    let mut idx = vec![0i32; n];
+    let mut w = vec![0f32; n];
+    for (ai, (label, axis)) in axes.iter().enumerate() {
+        let sa = SimdAxis::new(axis);
+        let (lo, hi) = (axis.knots()[0] as f64, *axis.knots().last().unwrap() as f64);
+        let mut rng = Rng(7 + ai as u64);
+        let xs: Vec<f32> = (0..n)
+            .map(|_| (lo - 0.05 + rng.f() * (hi - lo + 0.1)) as f32)
+            .collect();
+        let sets: &[f64] = if ai == 0 && !quick {
+            &[10e6, 20e6, 40e6]
+        } else if quick {
+            &[4e6]
+        } else {
+            &[10e6]
+        };
+        for &calls in sets {
+            let rounds = (calls / n as f64).round() as usize;
+            println!(" {label}, {calls:.0e} calls (uniform random angles)");
+            let secs = b.time(|| {
+                for _ in 0..rounds {
+                    for ((x, i), ww) in xs.iter().zip(idx.iter_mut()).zip(w.iter_mut()) {
+                        let c = axis.locate(black_box(*x));
+                        *i = c.index as i32;
+                        *ww = c.weight as f32;
+                    }
+                    black_box(&idx);
+                }
+            });
+            let extra = json!({"axis": label, "knots": axis.len()});
+            let base = b.record(
+                "search",
+                "scalar-reference",
+                "scalar",
+                1,
+                None,
+                calls,
+                secs,
+                extra.clone(),
+            );
+            line(
+                "scalar-reference: binary search (Axis::locate)",
+                1,
+                secs,
+                base,
+                None,
+            );
+            let mut run = |b: &mut Bench, imp: &str, l: Level, method: Search| {
+                let secs = b.time(|| {
+                    for _ in 0..rounds {
+                        search_bench(l, method, &sa, black_box(&xs), &mut idx, &mut w);
+                        black_box(&idx);
+                    }
+                });
+                let mut e = extra.clone();
+                e["method"] = json!(method.name());
+                let ns = b.record("search", imp, l.name(), l.lanes(), None, calls, secs, e);
+                line(
+                    &format!("{imp}: {} search, {l}", method.name()),
+                    l.lanes(),
+                    secs,
+                    ns,
+                    Some(base),
+                );
+            };
+            if let Some(l) = sse {
+                run(&mut b, "paper", l, Search::Paper);
+            }
+            for &l in &levels {
+                run(&mut b, "best", l, Search::Best);
+            }
+            if let Some(&l) = levels.last() {
+                run(&mut b, "variant", l, Search::Paper);
+                run(&mut b, "variant", l, Search::Bisect);
+            }
+        }
+    }
+
+    // ---- Tables 3 and 4: BRDF evaluation (RGB tables, as the paper's renderer).
+    let t4 = generate(
+        &Model::AnisoGgx {
+            kd: vec![0.2, 0.25, 0.3],
+            f0: vec![0.6, 0.5, 0.4],
+            alpha_x: 0.1,
+            alpha_y: 0.35,
+        },
+        &GridSpec::paper_4d(),
+    )?;
+    let t3 = generate(
+        &Model::Phong {
+            kd: vec![0.3, 0.2, 0.1],
+            ks: vec![0.5, 0.5, 0.5],
+            n: 30.0,
+        },
+        &GridSpec::paper_3d(),
+    )?;
+    for (kernel, table) in [("brdf4d", &t4), ("brdf3d", &t3)] {
+        print_paper(kernel);
+        brdf_table(&mut b, kernel, table, &levels, sse, quick);
+    }
+
+    // ---- Fast-math errors.
+    println!(
+        "\nMeasured fast-math errors (radians; acos {} f32 in [−1, 1], atan2 on a dense circle)",
+        if quick { "every 97th" } else { "every" }
+    );
+    let top = *levels.last().unwrap_or(&Level::Scalar);
+    let mut errors = Vec::new();
+    for trig in [Trig::Fast, Trig::Accurate] {
+        let e = acos_max_error(top, trig, if quick { 97 } else { 1 });
+        println!(
+            "  acos  {:<8} max |error| {:.3e} at x = {} ({} values, bound {:.0e})",
+            trig.name(),
+            e.error,
+            e.at,
+            e.count,
+            trig.bound(false)
+        );
+        errors.push(json!({"function": "acos", "trig": trig.name(), "max_error_rad": e.error, "at": e.at, "values": e.count, "bound_rad": trig.bound(false), "level": top.name()}));
+        let e = atan2_max_error(top, trig, if quick { 200_000 } else { 2_000_000 });
+        println!(
+            "  atan2 {:<8} max |error| {:.3e} at angle {} ({} points, bound {:.0e})",
+            trig.name(),
+            e.error,
+            e.at,
+            e.count,
+            trig.bound(true)
+        );
+        errors.push(json!({"function": "atan2", "trig": trig.name(), "max_error_rad": e.error, "at": e.at, "values": e.count, "bound_rad": trig.bound(true), "level": top.name()}));
+    }
+    if let Some(path) = a.json {
+        let paper: Vec<Value> = PAPER.iter().map(|(k, t, rows)| json!({"kernel": k, "title": t, "rows": rows.iter().map(|(c, a, b)| json!({"calls": *c as u64, "non_sse_s": a, "sse_s": b})).collect::<Vec<_>>()})).collect();
+        let doc = json!({"machine": m, "quick": quick, "results": b.records, "fast_math_errors": errors, "paper_2006": paper});
+        super::write_output(&path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn brdf_table(
+    b: &mut Bench,
+    kernel: &str,
+    table: &Table,
+    levels: &[Level],
+    sse: Option<Level>,
+    quick: bool,
+) {
+    let st = SimdTable::new(table);
+    let c = table.channel_count();
+    let sets: &[f64] = if quick { &[1e5] } else { &[1e5, 2e5, 4e5, 1e6] };
+    for coherent in [true, false] {
+        let dname = if coherent { "coherent" } else { "incoherent" };
+        for &calls in sets {
+            let n = calls as usize;
+            let d = directions(n, coherent, 11);
+            let dirs = Dirs {
+                wi: [&d[0], &d[1], &d[2]],
+                wo: [&d[3], &d[4], &d[5]],
+            };
+            let mut out = vec![0f32; n * c];
+            println!(" {dname} directions, {calls:.0e} calls");
+            let mut v = vec![0f32; c];
+            let secs = b.time(|| {
+                for i in 0..n {
+                    let wi = glam::DVec3::new(d[0][i] as f64, d[1][i] as f64, d[2][i] as f64);
+                    let wo = glam::DVec3::new(d[3][i] as f64, d[4][i] as f64, d[5][i] as f64);
+                    table.eval_reference(black_box(wi), wo, &mut v);
+                    out[i] = v[0];
+                }
+                black_box(&out);
+            });
+            let base = b.record(
+                kernel,
+                "scalar-reference",
+                "scalar",
+                1,
+                Some(dname),
+                calls,
+                secs,
+                json!({"channels": c}),
+            );
+            line(
+                "scalar-reference: f64 oracle (Table::eval_reference)",
+                1,
+                secs,
+                base,
+                None,
+            );
+            let mut run = |b: &mut Bench,
+                           imp: &str,
+                           l: Level,
+                           opts: BatchOptions,
+                           label: String| {
+                let secs = b.time(|| {
+                    st.eval_batch(l, opts, dirs, None, &mut out);
+                    black_box(&out);
+                });
+                let k = opts.kernel;
+                let ns = b.record(kernel, imp, l.name(), l.lanes(), Some(dname), calls, secs, json!({"channels": c, "trig": k.trig.name(), "search": k.search.name(), "gather": k.gather.name(), "sort": opts.sort}));
+                line(
+                    &format!("{imp}: {label}, {l}"),
+                    l.lanes(),
+                    secs,
+                    ns,
+                    Some(base),
+                );
+            };
+            if let Some(l) = sse {
+                run(
+                    b,
+                    "paper",
+                    l,
+                    BatchOptions {
+                        kernel: EvalOptions::paper(),
+                        sort: false,
+                    },
+                    "paper kernel".into(),
+                );
+            }
+            for &l in levels {
+                run(
+                    b,
+                    "best",
+                    l,
+                    BatchOptions::default(),
+                    "default kernel".into(),
+                );
+            }
+            if calls == sets[0] {
+                if let Some(&l) = levels.last() {
+                    for gather in [Gather::Paper, Gather::Hardware, Gather::Always] {
+                        for (trig, sort) in [
+                            (Trig::Accurate, false),
+                            (Trig::Fast, false),
+                            (Trig::Accurate, true),
+                        ] {
+                            let opts = BatchOptions {
+                                kernel: EvalOptions {
+                                    trig,
+                                    search: Search::Best,
+                                    gather,
+                                },
+                                sort,
+                            };
+                            if opts == BatchOptions::default() {
+                                continue;
+                            }
+                            run(
+                                b,
+                                "variant",
+                                l,
+                                opts,
+                                format!(
+                                    "{} {} trig{}",
+                                    gather.name(),
+                                    trig.name(),
+                                    if sort { " sorted" } else { "" }
+                                ),
+                            );
+                        }
+                    }
+                    run(
+                        b,
+                        "variant",
+                        l,
+                        BatchOptions {
+                            kernel: EvalOptions::paper(),
+                            sort: false,
+                        },
+                        "paper kernel".into(),
+                    );
+                }
+            }
+        }
+    }
+}
