@@ -171,9 +171,9 @@ fn coherent(n: usize, rng: &mut Rng) -> Vec<(DVec3, DVec3)> {
     while v.len() < n {
         let a = SpecularAngles {
             sigma: rng.f() * 1.4,
-            psi: rng.f() * 6.28,
+            psi: rng.f() * std::f64::consts::TAU,
             theta: rng.f() * 1.2,
-            phi: rng.f() * 6.28,
+            phi: rng.f() * std::f64::consts::TAU,
         };
         let (wi, wo) = from_specular(a);
         for k in 0..16 {

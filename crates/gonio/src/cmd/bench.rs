@@ -38,8 +38,11 @@ pub enum What {
     Paper,
 }
 
-/// The paper's figures (Mobile Pentium 4 1.8 GHz, SSE, MSVC 2003): (calls, non-SSE s, SSE s).
-const PAPER: [(&str, &str, [(f64, f64, f64); 3]); 4] = [
+/// One of the paper's tables: kernel, title, rows of (calls, non-SSE s, SSE s).
+type PaperTable = (&'static str, &'static str, [(f64, f64, f64); 3]);
+
+/// The paper's figures (Mobile Pentium 4 1.8 GHz, SSE, MSVC 2003).
+const PAPER: [PaperTable; 4] = [
     (
         "acos",
         "Table 1: acos approximation vs library acos",
@@ -157,9 +160,9 @@ fn directions(n: usize, coherent: bool, seed: u64) -> [Vec<f32>; 6] {
         if coherent {
             let a = SpecularAngles {
                 sigma: rng.f() * 1.3,
-                psi: rng.f() * 6.28,
+                psi: rng.f() * std::f64::consts::TAU,
                 theta: rng.f() * 0.9,
-                phi: rng.f() * 6.28,
+                phi: rng.f() * std::f64::consts::TAU,
             };
             let (wi, wo) = from_specular(a);
             let wo = glam::DVec3::new(wo.x, wo.y, wo.z.max(0.05)).normalize();
