@@ -1,6 +1,7 @@
 //! The `gonio` command line: argument parsing and output; the work happens in the library crates.
 
 mod cmd;
+mod plot;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

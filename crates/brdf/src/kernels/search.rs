@@ -13,8 +13,8 @@
 //! - [`Search::Bisect`]: branchless binary search, a gather per step; for long axes.
 //! - [`Search::Uniform`]: for (nearly) evenly spaced knots, the cell `⌊(x − k0)/step⌋`, then
 //!   one correction step against the real knots either way, which makes it exact.
-//! - [`Search::Best`]: Uniform where the axis is uniform, else Count up to [`COUNT_MAX`] knots,
-//!   Bisect beyond.
+//! - [`Search::Best`]: Uniform where the axis is uniform and its knots fit in registers, else
+//!   Count up to [`COUNT_MAX`] knots, else Uniform or Bisect.
 
 use crate::axis::{Axis, AxisKind, INV_TWO_PI_F32, PI_F32, TWO_PI_F32};
 use gonio_simd::{KnotRegs, Simd};
@@ -247,9 +247,13 @@ pub fn locate<S: Simd>(
         Search::Paper => paper::<S>(a, xc, active),
         Search::Count => count::<S>(a, xc),
         Search::Bisect => bisect::<S>(a, xc, S::m_all()),
-        Search::Uniform | Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
+        Search::Uniform if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
         Search::Uniform => count::<S>(a, xc),
+        // Uniform needs four knot lookups: cheap from registers (AVX2 ≤ 16, AVX-512 ≤ 32 knots),
+        // dearer than counting where they would be gathers (SSE: 2.7 vs 1.4 ns on 7 knots).
+        Search::Best if a.uniform_inv_step > 0.0 && regs.knots.len > 0 => uniform::<S>(a, regs, xc),
         Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(a, xc),
+        Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
         Search::Best => bisect::<S>(a, xc, S::m_all()),
     };
     // SAFETY: every index lies in 0..cells, and grid/inv_step hold cells + 1 values.

@@ -30,12 +30,17 @@ pub struct Args {
     /// Highest SIMD level to measure (default: all the CPU has; also $GONIO_SIMD).
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
+    /// Output image of `figure2`.
+    #[arg(long, short, default_value = "acos-error.png")]
+    pub output: PathBuf,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum What {
     /// Tables 1-4 of the paper, and the fast-math errors.
     Paper,
+    /// The paper's figure 2: the acos approximation error over [−1, 1] (fast and accurate), PNG.
+    Figure2,
 }
 
 /// One of the paper's tables: kernel, title, rows of (calls, non-SSE s, SSE s).
@@ -222,8 +227,71 @@ fn print_paper(kernel: &str) {
     println!("  paper 2006 (P4 1.8 GHz, SSE): {}", r.join("; "));
 }
 
+/// The paper's figure 2, for our fast (its A&S 4.4.45) and accurate (A&S 4.4.46) acos.
+fn figure2(path: &std::path::Path) -> Result<()> {
+    let (w, h) = (1000usize, 640usize);
+    let cols = w - 140;
+    let level = Level::best();
+    let per = 4000;
+    let mut panels = Vec::new();
+    for (trig, title, ymax, color) in [
+        (
+            Trig::Fast,
+            "fast acos: A&S 4.4.45, 4 terms (the paper)",
+            8e-5,
+            [200, 60, 40],
+        ),
+        (
+            Trig::Accurate,
+            "accurate acos: A&S 4.4.46, 8 terms",
+            5e-7,
+            [40, 90, 200],
+        ),
+    ] {
+        let mut columns = Vec::with_capacity(cols);
+        let mut xs = vec![0f32; per];
+        let mut out = vec![0f32; per];
+        for c in 0..cols {
+            let (a, b) = (
+                -1.0 + 2.0 * c as f64 / cols as f64,
+                -1.0 + 2.0 * (c + 1) as f64 / cols as f64,
+            );
+            for (k, x) in xs.iter_mut().enumerate() {
+                *x = (a + (b - a) * k as f64 / (per - 1) as f64) as f32;
+            }
+            acos_slice(level, trig, &xs, &mut out);
+            let errs = xs
+                .iter()
+                .zip(&out)
+                .map(|(&x, &r)| r as f64 - (x as f64).acos());
+            columns.push(
+                errs.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), e| {
+                    (lo.min(e), hi.max(e))
+                }),
+            );
+        }
+        panels.push(crate::plot::Panel {
+            title,
+            y_max: ymax,
+            y_label: "error, rad",
+            color,
+            columns,
+        });
+    }
+    let mut c = crate::plot::Canvas::new(w, h);
+    crate::plot::draw_panels(&mut c, &panels, -1.0, 1.0);
+    c.save_png(path)?;
+    eprintln!(
+        "wrote {} (acos(x) − acos_f64(x), min/max per pixel column, {level})",
+        path.display()
+    );
+    Ok(())
+}
+
 pub fn run(a: Args) -> Result<()> {
-    let What::Paper = a.what;
+    if let What::Figure2 = a.what {
+        return figure2(&a.output);
+    }
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
         Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
         None => Level::best(),

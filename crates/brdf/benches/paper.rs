@@ -1,0 +1,176 @@
+//! Criterion benches of the paper's tables 1-4 at the paper's grid sizes: scalar reference, the
+//! paper's method at 4 lanes, and our default kernel at the widest level. `gonio bench paper`
+//! prints the full tables (all widths, variants, call counts); these are for regressions.
+
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use gonio_brdf::axis::{Axis, AxisKind};
+use gonio_brdf::kernels::search::{search_bench, SimdAxis};
+use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, Search, SimdTable};
+use gonio_brdf::models::{generate, GridSpec, Model};
+use gonio_simd::math::{acos_slice, Trig};
+use gonio_simd::Level;
+
+const N: usize = 1 << 14;
+
+fn lcg(seed: &mut u64) -> f32 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*seed >> 40) as f32 / (1u64 << 24) as f32
+}
+
+fn bench_acos(c: &mut Criterion) {
+    let mut s = 1;
+    let xs: Vec<f32> = (0..N).map(|_| lcg(&mut s) * 2.0 - 1.0).collect();
+    let mut out = vec![0f32; N];
+    let mut g = c.benchmark_group("table1_acos");
+    g.throughput(Throughput::Elements(N as u64));
+    g.bench_function("scalar-reference", |b| {
+        b.iter(|| {
+            for (o, x) in out.iter_mut().zip(&xs) {
+                *o = black_box(*x).acos();
+            }
+        })
+    });
+    let mut levels = vec![("paper-sse4", Level::Sse4), ("best", Level::best())];
+    levels.retain(|(_, l)| l.supported());
+    for (name, l) in levels {
+        g.bench_function(BenchmarkId::new(name, l.name()), |b| {
+            b.iter(|| acos_slice(l, Trig::Fast, black_box(&xs), &mut out))
+        });
+    }
+    g.finish();
+}
+
+fn bench_search(c: &mut Criterion) {
+    let axis = Axis::new(
+        AxisKind::Clamped,
+        (0..13)
+            .map(|k| (std::f64::consts::PI * (k as f64 / 12.0).powi(2)) as f32)
+            .collect(),
+    )
+    .unwrap();
+    let sa = SimdAxis::new(&axis);
+    let mut s = 2;
+    let xs: Vec<f32> = (0..N).map(|_| lcg(&mut s) * 3.3 - 0.05).collect();
+    let (mut idx, mut w) = (vec![0i32; N], vec![0f32; N]);
+    let mut g = c.benchmark_group("table2_search_13_knots");
+    g.throughput(Throughput::Elements(N as u64));
+    g.bench_function("scalar-reference", |b| {
+        b.iter(|| {
+            for (x, i) in xs.iter().zip(idx.iter_mut()) {
+                *i = axis.locate(black_box(*x)).index as i32;
+            }
+        })
+    });
+    if Level::Sse4.supported() {
+        g.bench_function("paper-sse4", |b| {
+            b.iter(|| {
+                search_bench(
+                    Level::Sse4,
+                    Search::Paper,
+                    &sa,
+                    black_box(&xs),
+                    &mut idx,
+                    &mut w,
+                )
+            })
+        });
+    }
+    g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
+        b.iter(|| {
+            search_bench(
+                Level::best(),
+                Search::Best,
+                &sa,
+                black_box(&xs),
+                &mut idx,
+                &mut w,
+            )
+        })
+    });
+    g.finish();
+}
+
+fn bench_brdf(c: &mut Criterion) {
+    let t4 = generate(
+        &Model::AnisoGgx {
+            kd: vec![0.2, 0.25, 0.3],
+            f0: vec![0.6, 0.5, 0.4],
+            alpha_x: 0.1,
+            alpha_y: 0.35,
+        },
+        &GridSpec::paper_4d(),
+    )
+    .unwrap();
+    let t3 = generate(
+        &Model::Phong {
+            kd: vec![0.3, 0.2, 0.1],
+            ks: vec![0.5, 0.5, 0.5],
+            n: 30.0,
+        },
+        &GridSpec::paper_3d(),
+    )
+    .unwrap();
+    let n = 1 << 12;
+    // Coherent: packets of 16 view directions 2e-4 apart under one light.
+    let mut s = 3;
+    let mut d: [Vec<f32>; 6] = Default::default();
+    for _ in 0..n / 16 {
+        let wi = [
+            lcg(&mut s) - 0.5,
+            lcg(&mut s) - 0.5,
+            0.4 + lcg(&mut s) * 0.6,
+        ];
+        let wo = [
+            lcg(&mut s) - 0.5,
+            lcg(&mut s) - 0.5,
+            0.4 + lcg(&mut s) * 0.6,
+        ];
+        for k in 0..16 {
+            for a in 0..3 {
+                d[a].push(wi[a]);
+                d[3 + a].push(wo[a] + if a == 0 { k as f32 * 2e-4 } else { 0.0 });
+            }
+        }
+    }
+    for (name, t) in [
+        ("table3_brdf4d_coherent", &t4),
+        ("table4_brdf3d_coherent", &t3),
+    ] {
+        let st = SimdTable::new(t);
+        let dirs = Dirs {
+            wi: [&d[0], &d[1], &d[2]],
+            wo: [&d[3], &d[4], &d[5]],
+        };
+        let mut out = vec![0f32; n * t.channel_count()];
+        let mut v = vec![0f32; t.channel_count()];
+        let mut g = c.benchmark_group(name);
+        g.throughput(Throughput::Elements(n as u64));
+        g.bench_function("scalar-reference", |b| {
+            b.iter(|| {
+                for i in 0..n {
+                    let wi = glam::DVec3::new(d[0][i] as f64, d[1][i] as f64, d[2][i] as f64);
+                    let wo = glam::DVec3::new(d[3][i] as f64, d[4][i] as f64, d[5][i] as f64);
+                    t.eval_reference(black_box(wi), wo, &mut v);
+                }
+            })
+        });
+        if Level::Sse4.supported() {
+            let o = BatchOptions {
+                kernel: EvalOptions::paper(),
+                sort: false,
+            };
+            g.bench_function("paper-sse4", |b| {
+                b.iter(|| st.eval_batch(Level::Sse4, o, dirs, None, &mut out))
+            });
+        }
+        g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
+            b.iter(|| st.eval_batch(Level::best(), BatchOptions::default(), dirs, None, &mut out))
+        });
+        g.finish();
+    }
+}
+
+criterion_group!(benches, bench_acos, bench_search, bench_brdf);
+criterion_main!(benches);
