@@ -250,3 +250,122 @@ fn bad_files_exit_non_zero_with_file_and_line() {
     let o = gonio(&["inspect", "/nonexistent/file.bsdf"], None);
     assert!(!o.status.success() && stderr(&o).contains("/nonexistent/file.bsdf"));
 }
+
+#[test]
+fn eval_simd_levels_agree_with_reference() {
+    let t = tmp("ggx4d.gonio");
+    let o = gonio(
+        &["generate", "ggx-aniso", "--paper-grid", "-o", s(&t)],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut input = String::from("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n");
+    let mut seed = 5u64;
+    let mut r = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..500 {
+        input += &format!(
+            "{},{},{},{},{},{}\n",
+            r() - 0.5,
+            r() - 0.5,
+            r(),
+            r() - 0.5,
+            r() - 0.5,
+            r() - 0.02
+        );
+    }
+    let run = |args: &[&str]| -> Vec<f64> {
+        let o = gonio(args, Some(&input));
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        String::from_utf8(o.stdout)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.parse().unwrap())
+            .collect()
+    };
+    let reference = run(&["eval", s(&t), "--simd", "reference"]);
+    let scale = reference.iter().fold(0f64, |m, v| m.max(*v)) * 1e-3;
+    for level in gonio_simd::Level::ALL {
+        if !level.supported() {
+            eprintln!("SKIPPED {level}: this CPU lacks it");
+            continue;
+        }
+        for (trig, tol) in [("accurate", 1e-5), ("fast", 2e-3)] {
+            let v = run(&["eval", s(&t), "--simd", level.name(), "--trig", trig]);
+            assert_eq!(v.len(), reference.len());
+            for (a, b) in v.iter().zip(&reference) {
+                assert!(
+                    (a - b).abs() <= tol * b.abs().max(scale),
+                    "{level} {trig}: {a} vs {b}"
+                );
+            }
+        }
+    }
+    let bad = gonio(&["eval", s(&t), "--simd", "avx1024"], Some(&input));
+    assert!(!bad.status.success() && stderr(&bad).contains("unknown SIMD level"));
+}
+
+#[test]
+fn bench_quick_writes_the_documented_json() {
+    let j = tmp("bench.json");
+    let o = gonio(&["bench", "paper", "--quick", "--json", s(&j)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&j).unwrap()).unwrap();
+    assert!(v["machine"]["cpu"].is_string() && v["machine"]["simd_levels"].is_array());
+    let results = v["results"].as_array().unwrap();
+    for kernel in ["acos", "atan2", "search", "brdf3d", "brdf4d"] {
+        let rows: Vec<_> = results.iter().filter(|r| r["kernel"] == kernel).collect();
+        assert!(
+            rows.iter().any(|r| r["impl"] == "scalar-reference"),
+            "{kernel}"
+        );
+        assert!(rows.iter().any(|r| r["impl"] == "best"), "{kernel}");
+        for r in rows {
+            assert!(r["lanes"].as_u64().unwrap() >= 1);
+            assert!(r["calls"].as_u64().unwrap() > 0);
+            assert!(r["ns_per_call"].as_f64().unwrap() > 0.0);
+            let d = &r["directions"];
+            if kernel.starts_with("brdf") {
+                assert!(d == "coherent" || d == "incoherent", "{r}");
+            } else {
+                assert!(d.is_null());
+            }
+        }
+    }
+    if gonio_simd::Level::Sse4.supported() {
+        for kernel in ["acos", "search", "brdf3d", "brdf4d"] {
+            assert!(
+                results
+                    .iter()
+                    .any(|r| r["kernel"] == kernel && r["impl"] == "paper" && r["lanes"] == 4),
+                "{kernel}"
+            );
+        }
+    }
+    let errs = v["fast_math_errors"].as_array().unwrap();
+    for e in errs {
+        assert!(
+            e["max_error_rad"].as_f64().unwrap() <= e["bound_rad"].as_f64().unwrap(),
+            "{e}"
+        );
+    }
+    assert_eq!(v["paper_2006"].as_array().unwrap().len(), 4);
+}
+
+#[test]
+fn figure2_draws_a_png() {
+    let p = tmp("fig2.png");
+    let o = gonio(&["bench", "figure2", "-o", s(&p)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&p).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    let dec = png::Decoder::new(std::io::Cursor::new(bytes))
+        .read_info()
+        .unwrap();
+    assert_eq!((dec.info().width, dec.info().height), (1000, 640));
+}

@@ -192,7 +192,9 @@ fn bisect<S: Simd>(a: &SimdAxis, x: S::F, m: S::M) -> S::I {
 #[inline(always)]
 fn paper<S: Simd>(a: &SimdAxis, x: S::F, active: S::M) -> S::I {
     let arr = &a.grid;
-    let mut res = S::splat_i(0);
+    // Lanes outside `active` keep this count of 1, i.e. cell 0: a valid index for the knot
+    // lookups that follow (0 would give cell −1, an out-of-bounds read).
+    let mut res = S::splat_i(1);
     let (mut i, mut j) = (0usize, arr.len());
     let mut mask = S::bits(active);
     // Each push splits the lanes in two, so at most LANES groups wait.
