@@ -27,6 +27,11 @@ pub fn dispatch<K: Kernel>(level: Level, k: K) -> K::Output {
         Level::Avx2 => unsafe { run_avx2(k) },
         #[cfg(target_arch = "x86_64")]
         Level::Avx512 => unsafe { run_avx512(k) },
+        #[cfg(target_arch = "aarch64")]
+        Level::Neon => k.run::<crate::Neon>(),
+        // Unreachable after the `supported()` check above; kept total without a panic.
+        #[cfg(target_arch = "x86_64")]
+        Level::Neon => k.run::<crate::Scalar>(),
         #[cfg(not(target_arch = "x86_64"))]
         _ => k.run::<crate::Scalar>(),
     }

@@ -13,6 +13,8 @@ pub enum Level {
     Avx2,
     /// AVX-512 F/BW/DQ/VL, 16 lanes (x86_64).
     Avx512,
+    /// NEON, 4 lanes (aarch64).
+    Neon,
 }
 
 /// A level was asked for that is unknown or that this CPU lacks.
@@ -46,7 +48,13 @@ impl std::fmt::Display for LevelError {
 impl std::error::Error for LevelError {}
 
 impl Level {
-    pub const ALL: [Level; 4] = [Level::Scalar, Level::Sse4, Level::Avx2, Level::Avx512];
+    pub const ALL: [Level; 5] = [
+        Level::Scalar,
+        Level::Sse4,
+        Level::Avx2,
+        Level::Avx512,
+        Level::Neon,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -54,6 +62,7 @@ impl Level {
             Level::Sse4 => "sse4",
             Level::Avx2 => "avx2",
             Level::Avx512 => "avx512",
+            Level::Neon => "neon",
         }
     }
 
@@ -63,6 +72,7 @@ impl Level {
             Level::Sse4 => 4,
             Level::Avx2 => 8,
             Level::Avx512 => 16,
+            Level::Neon => 4,
         }
     }
 
@@ -88,15 +98,20 @@ impl Level {
                         && is_x86_feature_detected!("avx2")
                         && is_x86_feature_detected!("fma")
                 }
+                Level::Neon => false,
             }
         }
-        #[cfg(not(target_arch = "x86_64"))]
+        #[cfg(target_arch = "aarch64")]
+        {
+            matches!(self, Level::Scalar | Level::Neon)
+        }
+        #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
         {
             self == Level::Scalar
         }
     }
 
-    /// The levels this CPU runs, narrowest first.
+    /// The levels this CPU runs, narrowest first (by lane count).
     pub fn available() -> Vec<Level> {
         Level::ALL.into_iter().filter(|l| l.supported()).collect()
     }
@@ -115,6 +130,7 @@ impl Level {
             "sse4" | "sse4.1" | "sse" => Level::Sse4,
             "avx2" => Level::Avx2,
             "avx512" | "avx-512" => Level::Avx512,
+            "neon" => Level::Neon,
             other => return Err(LevelError::Unknown(other.to_string())),
         };
         if l.supported() {

@@ -3,19 +3,23 @@
 //!
 //! Kernels are written once, generic over [`Simd`] (a backend: its lane count and its vector,
 //! integer-vector and mask types), and run at widths 1 (scalar), 4 (SSE4.1), 8 (AVX2+FMA) and 16
-//! (AVX-512F/BW/DQ/VL). [`dispatch`] picks the backend once per batch: it calls the kernel
+//! (AVX-512F/BW/DQ/VL), and 4 (NEON) on aarch64. [`dispatch`] picks the backend once per batch: it calls the kernel
 //! inside a `#[target_feature]` function, so every `#[inline(always)]` lane operation the kernel
 //! uses is compiled for that instruction set.
 
 mod dispatch;
 mod level;
 pub mod math;
+#[cfg(target_arch = "aarch64")]
+mod neon;
 mod scalar;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
 pub use dispatch::{dispatch, Kernel};
 pub use level::{Level, LevelError};
+#[cfg(target_arch = "aarch64")]
+pub use neon::Neon;
 pub use scalar::Scalar;
 #[cfg(target_arch = "x86_64")]
 pub use x86::{Avx2, Avx512, Sse4};
