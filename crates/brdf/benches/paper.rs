@@ -92,6 +92,8 @@ fn bench_search(c: &mut Criterion) {
     g.finish();
 }
 
+// Structure-of-arrays inputs read clearest by index.
+#[allow(clippy::needless_range_loop)]
 fn bench_brdf(c: &mut Criterion) {
     let t4 = generate(
         &Model::AnisoGgx {

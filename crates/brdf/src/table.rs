@@ -383,8 +383,8 @@ mod tests {
                             ax[PHI].knots()[p] as f64,
                             ax[THETA].knots()[th] as f64,
                         );
-                        for c in 0..2 {
-                            assert_eq!(v[c], t.sample(a, b, p, th, c));
+                        for (c, vc) in v.iter().enumerate() {
+                            assert_eq!(*vc, t.sample(a, b, p, th, c));
                         }
                     }
                 }
