@@ -50,8 +50,49 @@ fn composite(a: f64, b: f64, breaks: &[f64], mut f: impl FnMut(f64, f64)) {
     }
 }
 
-/// Albedo per channel at incidence (σ, ψ) of any BRDF `f(angles, wi, wo, out)`.
+/// One quadrature node: its specular angles, the outgoing direction, and its weight
+/// (`dφ · dθ · sin θ · cos θo`); `wi` is the same for every node of an incidence.
+#[derive(Debug, Clone, Copy)]
+pub struct Node {
+    pub angles: SpecularAngles,
+    pub wo: DVec3,
+    pub weight: f64,
+}
+
+/// The incident direction and the quadrature nodes for incidence (σ, ψ).
 /// `theta_breaks` and `phi_breaks` are where the integrand has kinks (radians; φ in [0, 2π)).
+pub fn nodes(sigma: f64, psi: f64, theta_breaks: &[f64], phi_breaks: &[f64]) -> (DVec3, Vec<Node>) {
+    let mut tb: Vec<f64> = theta_breaks.to_vec();
+    tb.sort_by(f64::total_cmp);
+    let mut pb: Vec<f64> = phi_breaks.iter().map(|p| p.rem_euclid(TAU)).collect();
+    pb.sort_by(f64::total_cmp);
+    let (ss, cs) = sigma.sin_cos();
+    let mut out = Vec::new();
+    let mut wi = DVec3::Z;
+    composite(0.0, TAU, &pb, |phi, wphi| {
+        let theta_max = PI / 2.0 + (phi.cos() * ss).atan2(cs);
+        composite(0.0, theta_max, &tb, |theta, wtheta| {
+            let angles = SpecularAngles {
+                sigma,
+                psi,
+                theta,
+                phi,
+            };
+            let (i, wo) = from_specular(angles);
+            wi = i;
+            if wo.z > 0.0 {
+                out.push(Node {
+                    angles,
+                    wo,
+                    weight: wphi * wtheta * theta.sin() * wo.z,
+                });
+            }
+        });
+    });
+    (wi, out)
+}
+
+/// Albedo per channel at incidence (σ, ψ) of any BRDF `f(angles, wi, wo, out)`.
 pub fn albedo_with(
     sigma: f64,
     psi: f64,
@@ -60,33 +101,15 @@ pub fn albedo_with(
     phi_breaks: &[f64],
     mut f: impl FnMut(&SpecularAngles, DVec3, DVec3, &mut [f32]),
 ) -> Vec<f64> {
+    let (wi, nodes) = nodes(sigma, psi, theta_breaks, phi_breaks);
     let mut acc = vec![0.0; channels];
     let mut out = vec![0.0f32; channels];
-    let mut tb: Vec<f64> = theta_breaks.to_vec();
-    tb.sort_by(f64::total_cmp);
-    let mut pb: Vec<f64> = phi_breaks.iter().map(|p| p.rem_euclid(TAU)).collect();
-    pb.sort_by(f64::total_cmp);
-    let (ss, cs) = sigma.sin_cos();
-    composite(0.0, TAU, &pb, |phi, wphi| {
-        let theta_max = PI / 2.0 + (phi.cos() * ss).atan2(cs);
-        composite(0.0, theta_max, &tb, |theta, wtheta| {
-            let a = SpecularAngles {
-                sigma,
-                psi,
-                theta,
-                phi,
-            };
-            let (wi, wo) = from_specular(a);
-            if wo.z <= 0.0 {
-                return;
-            }
-            f(&a, wi, wo, &mut out);
-            let w = wphi * wtheta * theta.sin() * wo.z;
-            for (s, v) in acc.iter_mut().zip(&out) {
-                *s += w * *v as f64;
-            }
-        });
-    });
+    for n in &nodes {
+        f(&n.angles, wi, n.wo, &mut out);
+        for (s, v) in acc.iter_mut().zip(&out) {
+            *s += n.weight * *v as f64;
+        }
+    }
     acc
 }
 
@@ -96,14 +119,7 @@ impl crate::table::Table {
     /// tables (the composite rule is exact for the interpolant up to its kinks, which are the
     /// break points).
     pub fn albedo(&self, sigma: f64, psi: f64) -> Vec<f64> {
-        use crate::axis::AxisKind;
-        use crate::table::{PHI, THETA};
-        let tb: Vec<f64> = self.axis(THETA).knots().iter().map(|&k| k as f64).collect();
-        let phi = self.axis(PHI);
-        let mut pb: Vec<f64> = phi.grid().iter().map(|&k| k as f64).collect();
-        if phi.kind() == AxisKind::PlaneSymmetric {
-            pb.extend(phi.knots().iter().map(|&k| TAU - k as f64));
-        }
+        let (tb, pb) = self.breaks();
         albedo_with(
             sigma,
             psi,
@@ -112,6 +128,60 @@ impl crate::table::Table {
             &pb,
             |a, _, _, out| self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out),
         )
+    }
+
+    /// The same quadrature with the BRDF evaluated by the SIMD kernel on `level` (a check of
+    /// the kernel on the user's own table, and faster on large 4D tables).
+    pub fn albedo_simd(
+        &self,
+        level: gonio_simd::Level,
+        trig: gonio_simd::math::Trig,
+        sigma: f64,
+        psi: f64,
+    ) -> Vec<f64> {
+        use crate::kernels::{BatchOptions, Dirs, EvalOptions, SimdTable};
+        let (tb, pb) = self.breaks();
+        let (wi, nodes) = nodes(sigma, psi, &tb, &pb);
+        let n = nodes.len();
+        let wis: [Vec<f32>; 3] = [wi.x, wi.y, wi.z].map(|v| vec![v as f32; n]);
+        let wos: [Vec<f32>; 3] =
+            [0, 1, 2].map(|k| nodes.iter().map(|nd| nd.wo[k] as f32).collect());
+        let c = self.channel_count();
+        let mut out = vec![0f32; n * c];
+        let opts = BatchOptions {
+            kernel: EvalOptions {
+                trig,
+                ..Default::default()
+            },
+            sort: false,
+        };
+        let dirs = Dirs {
+            wi: [&wis[0], &wis[1], &wis[2]],
+            wo: [&wos[0], &wos[1], &wos[2]],
+        };
+        SimdTable::new(self).eval_batch(level, opts, dirs, None, &mut out);
+        (0..c)
+            .map(|ch| {
+                nodes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, nd)| nd.weight * out[ch * n + i] as f64)
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// Break points of the quadrature: the θ knots, and the φ grid (mirrored when folded).
+    fn breaks(&self) -> (Vec<f64>, Vec<f64>) {
+        use crate::axis::AxisKind;
+        use crate::table::{PHI, THETA};
+        let tb: Vec<f64> = self.axis(THETA).knots().iter().map(|&k| k as f64).collect();
+        let phi = self.axis(PHI);
+        let mut pb: Vec<f64> = phi.grid().iter().map(|&k| k as f64).collect();
+        if phi.kind() == AxisKind::PlaneSymmetric {
+            pb.extend(phi.knots().iter().map(|&k| TAU - k as f64));
+        }
+        (tb, pb)
     }
 }
 
@@ -124,6 +194,27 @@ mod tests {
         for sigma in [0.0, 0.3, 1.0, 1.5, 1.57] {
             let a = albedo_with(sigma, 0.0, 1, &[], &[], |_, _, _, o| o[0] = 1.0 / PI as f32);
             assert!((a[0] - 1.0).abs() < 1e-6, "σ={sigma}: {}", a[0]);
+        }
+    }
+
+    #[test]
+    fn simd_albedo_matches_reference_albedo() {
+        use crate::models::{generate, GridSpec, Model};
+        let m = Model::AnisoGgx {
+            kd: vec![0.3, 0.2, 0.1],
+            f0: vec![0.5; 3],
+            alpha_x: 0.1,
+            alpha_y: 0.3,
+        };
+        let t = generate(&m, &GridSpec::paper_4d()).unwrap();
+        for level in gonio_simd::Level::available() {
+            for (s, p) in [(0.0, 0.0), (0.7, 1.0), (1.3, 4.0)] {
+                let a = t.albedo(s, p);
+                let b = t.albedo_simd(level, gonio_simd::math::Trig::Accurate, s, p);
+                for (x, y) in a.iter().zip(&b) {
+                    assert!((x - y).abs() <= 1e-5 * x, "{level} σ={s}: {x} vs {y}");
+                }
+            }
         }
     }
 

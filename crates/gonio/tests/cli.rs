@@ -57,6 +57,17 @@ fn inspect_json_on_real_file() {
         assert!(row["sigma_deg"].as_f64().is_some() && row["psi_deg"].as_f64().is_some());
     }
     assert_eq!(albedo[0]["sigma_deg"], 15.0);
+    // Through the SIMD kernel, the same albedo.
+    let o = gonio(&["inspect", s(&path), "--json", "--simd", "auto"], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let w: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for (a, b) in albedo.iter().zip(w["albedo"].as_array().unwrap()) {
+        let (x, y) = (
+            a["albedo"][0].as_f64().unwrap(),
+            b["albedo"][0].as_f64().unwrap(),
+        );
+        assert!((x - y).abs() <= 1e-5 * x, "{x} vs {y}");
+    }
     // The text form shows the same ratio.
     let o = gonio(&["inspect", s(&path)], None);
     assert!(String::from_utf8_lossy(&o.stdout).contains("ratio 1.010"));

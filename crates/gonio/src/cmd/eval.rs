@@ -78,6 +78,22 @@ pub fn parse_pairs(text: &str, source: &Path) -> Result<Vec<(DVec3, DVec3)>> {
     Ok(pairs)
 }
 
+/// `--simd` (or $GONIO_SIMD): `None` for the f64 reference, else a supported level.
+pub fn level_arg(flag: Option<&str>) -> Result<Option<gonio_simd::Level>> {
+    let Some(s) = flag
+        .map(str::to_string)
+        .or_else(|| std::env::var("GONIO_SIMD").ok())
+    else {
+        return Ok(None);
+    };
+    if s.eq_ignore_ascii_case("reference") {
+        return Ok(None);
+    }
+    gonio_simd::Level::parse(&s)
+        .map(Some)
+        .map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))
+}
+
 pub fn run(a: Args) -> Result<()> {
     let (_, table) = super::load(&a.file)?;
     let text = if a.input == Path::new("-") {
@@ -100,19 +116,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut out = String::with_capacity(pairs.len() * 12 * c + 16);
     out.push_str(&table.channels().names().join(","));
     out.push('\n');
-    let level = match a
-        .simd
-        .as_deref()
-        .map(str::to_string)
-        .or_else(|| std::env::var("GONIO_SIMD").ok())
-    {
-        None => None,
-        Some(s) if s.eq_ignore_ascii_case("reference") => None,
-        Some(s) => Some(
-            gonio_simd::Level::parse(&s)
-                .map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
-        ),
-    };
+    let level = level_arg(a.simd.as_deref())?;
     let n = pairs.len();
     let values: Vec<f32> = match level {
         None => {

@@ -17,13 +17,25 @@ pub struct Args {
     /// Skip the albedo computation (faster on large 4D tables).
     #[arg(long)]
     pub no_albedo: bool,
+    /// Evaluator of the albedo quadrature: `reference` (f64 scalar oracle), or a SIMD kernel at
+    /// `scalar`, `sse4`, `avx2`, `avx512`, `neon` or `auto`. Default: $GONIO_SIMD if set, else
+    /// reference.
+    #[arg(long, value_name = "LEVEL")]
+    pub simd: Option<String>,
+    /// Trigonometry of the SIMD kernel.
+    #[arg(long, value_enum, default_value = "accurate")]
+    pub trig: super::eval::TrigArg,
 }
 
 /// One albedo row: (ψ°, σ°, per-channel albedo, file TIS per channel).
 type AlbedoRow = (f64, f64, Vec<f64>, Vec<Option<f32>>);
 
-/// Albedo per (ψ knot, σ knot).
-fn albedo_rows(t: &Table) -> Vec<AlbedoRow> {
+/// Albedo per (ψ knot, σ knot), by the reference or by the SIMD kernel at `level`.
+fn albedo_rows(
+    t: &Table,
+    level: Option<gonio_simd::Level>,
+    trig: gonio_simd::math::Trig,
+) -> Vec<AlbedoRow> {
     let psi = t.axis(PSI).knots();
     let sigma = t.axis(SIGMA).knots();
     let jobs: Vec<(usize, usize)> = (0..psi.len())
@@ -31,7 +43,10 @@ fn albedo_rows(t: &Table) -> Vec<AlbedoRow> {
         .collect();
     jobs.par_iter()
         .map(|&(p, s)| {
-            let a = t.albedo(sigma[s] as f64, psi[p] as f64);
+            let a = match level {
+                None => t.albedo(sigma[s] as f64, psi[p] as f64),
+                Some(l) => t.albedo_simd(l, trig, sigma[s] as f64, psi[p] as f64),
+            };
             let tis = (0..t.channel_count()).map(|c| t.tis_at(p, s, c)).collect();
             (deg(psi[p]), deg(sigma[s]), a, tis)
         })
@@ -58,10 +73,11 @@ pub fn run(a: Args) -> Result<()> {
             (lo.min(v), hi.max(v))
         });
     let negative = samples.iter().filter(|&&v| v < 0.0).count();
+    let level = super::eval::level_arg(a.simd.as_deref())?;
     let rows = if a.no_albedo {
         Vec::new()
     } else {
-        albedo_rows(&t)
+        albedo_rows(&t, level, a.trig.into())
     };
     let axes: Vec<Value> = t
         .axes()
