@@ -109,6 +109,15 @@ struct Regs<S: Simd> {
     axes: [AxisRegs<S>; 4],
 }
 
+impl<S: Simd> Regs<S> {
+    #[inline(always)]
+    fn new(t: &SimdTable) -> Self {
+        Regs {
+            axes: std::array::from_fn(|k| AxisRegs::<S>::new(&t.axes[k])),
+        }
+    }
+}
+
 #[inline(always)]
 fn lerp<S: Simd>(a: S::F, b: S::F, w: S::F) -> S::F {
     S::mul_add(w, S::sub(b, a), a)
@@ -380,9 +389,7 @@ fn run_batch<S: Simd, const ANISO: bool>(b: Batch) {
     let l = S::LANES;
     let n = b.dirs.len();
     let c = b.t.channels;
-    let regs = Regs::<S> {
-        axes: std::array::from_fn(|k| AxisRegs::<S>::new(&b.t.axes[k])),
-    };
+    let regs = Regs::<S>::new(b.t);
     let mut res = vec![S::splat(0.0); c];
     let mut lanes = [0f32; 16];
     let mut buf = [[0f32; 16]; 6];
@@ -516,9 +523,7 @@ impl Kernel for Keys<'_, '_> {
 fn keys<S: Simd, const ANISO: bool>(k: Keys) {
     let l = S::LANES;
     let n = k.dirs.len();
-    let regs = Regs::<S> {
-        axes: std::array::from_fn(|a| AxisRegs::<S>::new(&k.t.axes[a])),
-    };
+    let regs = Regs::<S>::new(k.t);
     let mut buf = [[0f32; 16]; 6];
     let mut b = [0i32; 16];
     let mut i = 0;
