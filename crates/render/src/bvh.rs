@@ -1,0 +1,426 @@
+//! Bounding volume hierarchy over triangles: binned SAH build (parallel at the top levels),
+//! flat depth-first node array, closest-hit and any-hit single-ray traversal.
+//!
+//! Build: at each node, triangle centroids are binned into 16 bins along each axis; the split
+//! minimising the surface area heuristic (traversal cost 1, intersection cost 1 per triangle)
+//! wins, or the node becomes a leaf (≤ 4 triangles, or no split is cheaper). Subtrees with more
+//! than 4096 triangles are built in parallel with `rayon::join`; the result does not depend on
+//! the thread count (the same splits are chosen, then concatenated in a fixed order).
+
+use crate::geometry::{Ray, Tri};
+use glam::Vec3;
+
+const BINS: usize = 16;
+const LEAF_MAX: usize = 4;
+const PARALLEL_MIN: usize = 4096;
+
+/// A node: bounds; for an inner node the right child index (the left is the next node) and the
+/// split axis; for a leaf the first triangle and count.
+#[derive(Debug, Clone, Copy)]
+pub struct Node {
+    pub lo: Vec3,
+    pub hi: Vec3,
+    /// Leaf: first triangle. Inner: index of the right child.
+    pub index: u32,
+    /// Leaf: triangle count (> 0). Inner: 0.
+    pub count: u16,
+    pub axis: u16,
+}
+
+/// A closest hit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    /// Index into the BVH's (reordered) triangles; map with [`Bvh::original`].
+    pub prim: u32,
+    pub u: f32,
+    pub v: f32,
+}
+
+#[derive(Debug, Clone)]
+pub struct Bvh {
+    pub nodes: Vec<Node>,
+    pub tris: Vec<Tri>,
+    /// `original[i]`: the input index of reordered triangle `i`.
+    pub original: Vec<u32>,
+}
+
+fn area(lo: Vec3, hi: Vec3) -> f32 {
+    let d = (hi - lo).max(Vec3::ZERO);
+    2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+}
+
+struct Item {
+    lo: Vec3,
+    hi: Vec3,
+    c: Vec3,
+    idx: u32,
+}
+
+fn build_rec(items: &mut [Item]) -> Vec<Node> {
+    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+    let (mut clo, mut chi) = (lo, hi);
+    for it in items.iter() {
+        lo = lo.min(it.lo);
+        hi = hi.max(it.hi);
+        clo = clo.min(it.c);
+        chi = chi.max(it.c);
+    }
+    let n = items.len();
+    let leaf = |items: &[Item]| {
+        vec![Node {
+            lo,
+            hi,
+            index: 0,
+            count: items.len() as u16,
+            axis: 0,
+        }]
+    };
+    if n <= LEAF_MAX {
+        return leaf(items);
+    }
+    // Best binned SAH split over the three axes.
+    let mut best = (f32::INFINITY, 0usize, 0usize);
+    for axis in 0..3 {
+        let (a, b) = (clo[axis], chi[axis]);
+        if b - a <= 0.0 {
+            continue;
+        }
+        let scale = BINS as f32 / (b - a);
+        let mut bins = [(
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+            0usize,
+        ); BINS];
+        for it in items.iter() {
+            let k = (((it.c[axis] - a) * scale) as usize).min(BINS - 1);
+            bins[k].0 = bins[k].0.min(it.lo);
+            bins[k].1 = bins[k].1.max(it.hi);
+            bins[k].2 += 1;
+        }
+        let mut right = [(0f32, 0usize); BINS];
+        let (mut rlo, mut rhi, mut rn) = (
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+            0,
+        );
+        for k in (1..BINS).rev() {
+            rlo = rlo.min(bins[k].0);
+            rhi = rhi.max(bins[k].1);
+            rn += bins[k].2;
+            right[k] = (area(rlo, rhi), rn);
+        }
+        let (mut llo, mut lhi, mut ln) = (
+            Vec3::splat(f32::INFINITY),
+            Vec3::splat(f32::NEG_INFINITY),
+            0,
+        );
+        for k in 0..BINS - 1 {
+            llo = llo.min(bins[k].0);
+            lhi = lhi.max(bins[k].1);
+            ln += bins[k].2;
+            let (ra, rn) = right[k + 1];
+            if ln == 0 || rn == 0 {
+                continue;
+            }
+            let cost = area(llo, lhi) * ln as f32 + ra * rn as f32;
+            if cost < best.0 {
+                best = (cost, axis, k + 1);
+            }
+        }
+    }
+    // SAH: a split costs one traversal (∝ parent area) plus its children's triangles; small
+    // nodes whose best split does not pay become leaves.
+    let leaf_cost = area(lo, hi) * n as f32;
+    if best.0.is_finite() && best.0 + area(lo, hi) >= leaf_cost && n <= 16 {
+        return leaf(items);
+    }
+    let (axis, split) = if best.0.is_finite() {
+        (best.1, best.2)
+    } else {
+        // All centroids coincide: split in the middle by index (rare; keeps leaves small).
+        (0, usize::MAX)
+    };
+    let mid = if split == usize::MAX {
+        n / 2
+    } else {
+        let (a, b) = (clo[axis], chi[axis]);
+        let scale = BINS as f32 / (b - a);
+        let mut i = 0;
+        for j in 0..n {
+            let k = (((items[j].c[axis] - a) * scale) as usize).min(BINS - 1);
+            if k < split {
+                items.swap(i, j);
+                i += 1;
+            }
+        }
+        i
+    };
+    let (l, r) = items.split_at_mut(mid);
+    let (left, right) = if n > PARALLEL_MIN {
+        rayon::join(|| build_rec(l), || build_rec(r))
+    } else {
+        (build_rec(l), build_rec(r))
+    };
+    let mut nodes = Vec::with_capacity(1 + left.len() + right.len());
+    nodes.push(Node {
+        lo,
+        hi,
+        index: (1 + left.len()) as u32,
+        count: 0,
+        axis: axis as u16,
+    });
+    nodes.extend(left);
+    nodes.extend(right);
+    nodes
+}
+
+impl Bvh {
+    /// Build over triangles (any order).
+    pub fn build(tris: &[Tri]) -> Bvh {
+        let mut items: Vec<Item> = tris
+            .iter()
+            .enumerate()
+            .map(|(i, t)| {
+                let (lo, hi) = t.bounds();
+                Item {
+                    lo,
+                    hi,
+                    c: t.centroid(),
+                    idx: i as u32,
+                }
+            })
+            .collect();
+        if items.is_empty() {
+            return Bvh {
+                nodes: Vec::new(),
+                tris: Vec::new(),
+                original: Vec::new(),
+            };
+        }
+        let mut nodes = build_rec(&mut items);
+        // Nodes were built with relative child indices per subtree; fix them up in one pass,
+        // and assign leaf triangle ranges in depth-first order (the order of `items`).
+        fix(&mut nodes, 0, &mut 0);
+        let original: Vec<u32> = items.iter().map(|it| it.idx).collect();
+        let tris = original.iter().map(|&i| tris[i as usize]).collect();
+        Bvh {
+            nodes,
+            tris,
+            original,
+        }
+    }
+
+    /// Closest hit along the ray.
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.traverse(ray, false)
+    }
+
+    /// Is anything hit within the ray's interval?
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.traverse(ray, true).is_some()
+    }
+
+    fn traverse(&self, ray: &Ray, any: bool) -> Option<Hit> {
+        if self.nodes.is_empty() {
+            return None;
+        }
+        let inv = Vec3::ONE / ray.d;
+        let neg = [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0];
+        let mut r = *ray;
+        let mut best: Option<Hit> = None;
+        let mut stack = [0u32; 64];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let node = &self.nodes[stack[sp] as usize];
+            if !slab(node, &r, inv) {
+                continue;
+            }
+            if node.count > 0 {
+                for i in node.index..node.index + node.count as u32 {
+                    if let Some((t, u, v)) = self.tris[i as usize].intersect(&r) {
+                        best = Some(Hit { t, prim: i, u, v });
+                        if any {
+                            return best;
+                        }
+                        r.t_max = t;
+                    }
+                }
+            } else {
+                // Visit the near child first: push the far one.
+                let (left, right) = (stack[sp] + 1, node.index);
+                let (near, far) = if neg[node.axis as usize] {
+                    (right, left)
+                } else {
+                    (left, right)
+                };
+                if sp + 2 > stack.len() {
+                    continue;
+                }
+                stack[sp] = far;
+                stack[sp + 1] = near;
+                sp += 2;
+            }
+        }
+        best
+    }
+}
+
+/// Rewrite subtree-relative right-child indices as absolute ones and number the leaves'
+/// triangles in depth-first order.
+fn fix(nodes: &mut [Node], at: usize, next_tri: &mut u32) -> usize {
+    if nodes[at].count > 0 {
+        nodes[at].index = *next_tri;
+        *next_tri += nodes[at].count as u32;
+        return 1;
+    }
+    let rel = nodes[at].index as usize;
+    let left_size = fix(nodes, at + 1, next_tri);
+    debug_assert_eq!(left_size + 1, rel);
+    nodes[at].index = (at + rel) as u32;
+    let right_size = fix(nodes, at + rel, next_tri);
+    1 + left_size + right_size
+}
+
+#[inline]
+fn slab(n: &Node, r: &Ray, inv: Vec3) -> bool {
+    let t0 = (n.lo - r.o) * inv;
+    let t1 = (n.hi - r.o) * inv;
+    let tmin = t0.min(t1).max_element().max(r.t_min);
+    let tmax = t0.max(t1).min_element().min(r.t_max);
+    tmin <= tmax
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Mesh;
+
+    struct Rng(u64);
+    impl Rng {
+        fn f(&mut self) -> f32 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 40) as f32 / (1u64 << 24) as f32
+        }
+        fn v(&mut self) -> Vec3 {
+            Vec3::new(self.f(), self.f(), self.f()) * 2.0 - 1.0
+        }
+    }
+
+    fn brute(tris: &[Tri], r: &Ray) -> Option<(f32, usize)> {
+        let mut best: Option<(f32, usize)> = None;
+        for (i, t) in tris.iter().enumerate() {
+            if let Some((t, _, _)) = t.intersect(r) {
+                if best.is_none_or(|b| t < b.0) {
+                    best = Some((t, i));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn matches_brute_force_on_random_and_grazing_rays() {
+        let mut g = Rng(1);
+        // A random soup, and a closed icosphere (rays aimed at its vertices and edges).
+        let mut tris: Vec<Tri> = (0..3000)
+            .map(|_| {
+                let c = g.v() * 3.0;
+                Tri::new(c, c + g.v() * 0.3, c + g.v() * 0.3)
+            })
+            .collect();
+        let sphere = Mesh::icosphere(3, Vec3::new(0.0, 0.0, 5.0), 1.0);
+        let sphere_tris: Vec<Tri> = sphere
+            .triangles
+            .iter()
+            .map(|t| {
+                Tri::new(
+                    sphere.positions[t[0] as usize],
+                    sphere.positions[t[1] as usize],
+                    sphere.positions[t[2] as usize],
+                )
+            })
+            .collect();
+        tris.extend(&sphere_tris);
+        let bvh = Bvh::build(&tris);
+        let mut rays: Vec<Ray> = (0..4000)
+            .map(|_| Ray {
+                o: g.v() * 5.0,
+                d: g.v(),
+                t_min: 1e-4,
+                t_max: f32::INFINITY,
+            })
+            .collect();
+        for p in sphere.positions.iter().take(200) {
+            rays.push(Ray {
+                o: Vec3::new(0.1, 0.2, -3.0),
+                d: *p - Vec3::new(0.1, 0.2, -3.0),
+                t_min: 0.0,
+                t_max: f32::INFINITY,
+            });
+        }
+        for t in sphere.triangles.iter().take(200) {
+            let mid = (sphere.positions[t[0] as usize] + sphere.positions[t[1] as usize]) * 0.5;
+            rays.push(Ray {
+                o: Vec3::ZERO,
+                d: mid,
+                t_min: 0.0,
+                t_max: f32::INFINITY,
+            });
+        }
+        let mut hits = 0;
+        for r in &rays {
+            let a = bvh
+                .intersect(r)
+                .map(|h| (h.t, bvh.original[h.prim as usize] as usize));
+            let b = brute(&tris, r);
+            match (a, b) {
+                (Some(x), Some(y)) => {
+                    hits += 1;
+                    // Equal t: on a shared edge either triangle is a right answer.
+                    assert!((x.0 - y.0).abs() <= 1e-5 * y.0.max(1.0), "{x:?} {y:?}");
+                }
+                (None, None) => {}
+                _ => panic!("{r:?}: bvh {a:?} brute {b:?}"),
+            }
+            assert_eq!(bvh.occluded(r), b.is_some());
+        }
+        assert!(hits > 500, "{hits}");
+        // Every triangle is referenced exactly once.
+        let mut seen = bvh.original.clone();
+        seen.sort();
+        assert_eq!(seen, (0..tris.len() as u32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn degenerate_inputs() {
+        assert!(Bvh::build(&[])
+            .intersect(&Ray {
+                o: Vec3::ZERO,
+                d: Vec3::Z,
+                t_min: 0.0,
+                t_max: 1.0
+            })
+            .is_none());
+        // Many triangles with one centroid.
+        let t = Tri::new(
+            Vec3::new(-1.0, -1.0, 1.0),
+            Vec3::new(1.0, -1.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        );
+        let bvh = Bvh::build(&vec![t; 100]);
+        let h = bvh
+            .intersect(&Ray {
+                o: Vec3::ZERO,
+                d: Vec3::Z,
+                t_min: 0.0,
+                t_max: 10.0,
+            })
+            .unwrap();
+        assert!((h.t - 1.0).abs() < 1e-6);
+    }
+}
