@@ -6,7 +6,7 @@ mod plot;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
-/// gonio: measured BRDF tables (Zemax/Radiant, gonio native), evaluated fast.
+/// gonio: measured BRDF tables (Zemax/Radiant, gonio native), evaluated fast, and rendered.
 #[derive(Debug, Parser)]
 #[command(name = "gonio", version, about, long_about = None, propagate_version = true)]
 struct Cli {
@@ -26,6 +26,8 @@ enum Command {
     Generate(cmd::generate::Args),
     /// Benchmarks: `paper` reproduces the paper's tables 1-4 beside our kernels.
     Bench(cmd::bench::Args),
+    /// Render a scene (or the built-in one) with measured materials, to PNG or OpenEXR.
+    Render(cmd::render::Args),
 }
 
 fn main() -> ExitCode {
@@ -36,6 +38,7 @@ fn main() -> ExitCode {
         Command::Convert(a) => cmd::convert::run(a),
         Command::Generate(a) => cmd::generate::run(a),
         Command::Bench(a) => cmd::bench::run(a),
+        Command::Render(a) => cmd::render::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

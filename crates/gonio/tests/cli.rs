@@ -380,3 +380,101 @@ fn figure2_draws_a_png() {
         .unwrap();
     assert_eq!((dec.info().width, dec.info().height), (1000, 640));
 }
+
+#[test]
+fn render_writes_png_and_exr_and_refuses_bad_input() {
+    let png_path = tmp("r.png");
+    let stats = tmp("r.json");
+    let o = gonio(
+        &[
+            "render",
+            "-o",
+            s(&png_path),
+            "--width",
+            "64",
+            "--height",
+            "48",
+            "--spp",
+            "1",
+            "--stats-json",
+            s(&stats),
+            "-q",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dec = png::Decoder::new(std::io::Cursor::new(std::fs::read(&png_path).unwrap()))
+        .read_info()
+        .unwrap();
+    assert_eq!((dec.info().width, dec.info().height), (64, 48));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    assert_eq!(v["rays"]["primary"], 64 * 48);
+    assert!(
+        v["rays"]["shadow"].as_u64().unwrap() > 0 && v["brdf_evaluations"].as_u64().unwrap() > 0
+    );
+    let exr_path = tmp("r.exr");
+    let o = gonio(
+        &[
+            "render",
+            "-o",
+            s(&exr_path),
+            "--width",
+            "32",
+            "--height",
+            "24",
+            "--spp",
+            "1",
+            "-q",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        &std::fs::read(&exr_path).unwrap()[..4],
+        &[0x76, 0x2f, 0x31, 0x01]
+    );
+    // Bad input: unknown key, bad extension, missing scene file.
+    let bad = tmp("bad.toml");
+    std::fs::write(
+        &bad,
+        "[camera]\nposition = [0, -3, 1]\nlook_at = [0, 0, 0]\nzoom = 2\n",
+    )
+    .unwrap();
+    let o = gonio(&["render", s(&bad), "-o", s(&tmp("x.png"))], None);
+    assert!(
+        !o.status.success() && stderr(&o).contains("zoom") && stderr(&o).contains("bad.toml"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["render", "-o", s(&tmp("x.jpg"))], None);
+    assert!(!o.status.success() && stderr(&o).contains(".png or .exr"));
+    let o = gonio(&["render", "/no/scene.toml"], None);
+    assert!(!o.status.success() && stderr(&o).contains("/no/scene.toml"));
+}
+
+#[test]
+fn measured_example_scene_renders() {
+    if shared_file("measured_example_scene_renders", ZEMAX).is_none() {
+        return;
+    }
+    let scene =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/measured-vinyl.toml");
+    let out = tmp("vinyl.png");
+    let o = gonio(
+        &[
+            "render",
+            s(&scene),
+            "-o",
+            s(&out),
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--spp",
+            "1",
+            "-q",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}

@@ -2,7 +2,15 @@
 //! evaluated by the packet kernels of gonio-brdf (DESIGN.md 4).
 //!
 //! - [`geometry`]: triangle meshes, rays, ray-triangle intersection;
-//! - [`bvh`]: binned-SAH BVH, closest-hit and any-hit traversal.
+//! - [`bvh`]: binned-SAH BVH, closest-hit and any-hit traversal;
+//! - [`scene`]: the TOML scene description and the built-in default scene;
+//! - [`lights`], [`camera`];
+//! - [`render`]: the tiled wavefront integrator; [`image`]: PNG output.
 
 pub mod bvh;
+pub mod camera;
 pub mod geometry;
+pub mod image;
+pub mod lights;
+pub mod render;
+pub mod scene;

@@ -5,6 +5,7 @@ pub mod convert;
 pub mod eval;
 pub mod generate;
 pub mod inspect;
+pub mod render;
 
 use anyhow::{Context, Result};
 use gonio_brdf::{Format, Table};

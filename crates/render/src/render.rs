@@ -1,0 +1,528 @@
+//! The integrator: Whitted-style backward ray tracing, tile by tile, as a small wavefront per
+//! tile. All rays of a tile at one depth are traced together; their hits are shaded per light
+//! sample in one batch per material through the packet BRDF kernel (`SimdTable::eval_batch`),
+//! in pixel order, so that packets hold neighbouring pixels (the paper's coherence); mirror and
+//! refraction rays form the next wave. Tiles are independent and seeded by their position, so
+//! the image is identical for any thread count.
+
+use crate::bvh::Bvh;
+use crate::camera::Camera;
+use crate::geometry::{Ray, Tri};
+use crate::scene::{Brdf, Scene};
+use glam::Vec3;
+use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, SimdTable};
+use gonio_simd::math::Trig;
+use gonio_simd::Level;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// A scene prepared for rendering: BVH, per-triangle material and normals, kernel tables.
+#[derive(Debug)]
+pub struct World<'s> {
+    pub scene: &'s Scene,
+    pub bvh: Bvh,
+    tri_material: Vec<u32>,
+    tri_normals: Vec<[Vec3; 3]>,
+    tables: Vec<Option<SimdTable<'s>>>,
+    pub camera: Camera,
+    eps: f32,
+}
+
+impl<'s> World<'s> {
+    pub fn new(scene: &'s Scene) -> World<'s> {
+        let mut tris = Vec::new();
+        let mut mats = Vec::new();
+        let mut normals = Vec::new();
+        let mut extent = 1f32;
+        for (mesh, m) in &scene.objects {
+            for t in &mesh.triangles {
+                let p = t.map(|i| mesh.positions[i as usize]);
+                tris.push(Tri::new(p[0], p[1], p[2]));
+                mats.push(*m as u32);
+                normals.push(t.map(|i| mesh.normals[i as usize]));
+                extent = extent.max(p.iter().map(|v| v.abs().max_element()).fold(0.0, f32::max));
+            }
+        }
+        let bvh = Bvh::build(&tris);
+        let tri_material = bvh.original.iter().map(|&i| mats[i as usize]).collect();
+        let tri_normals = bvh.original.iter().map(|&i| normals[i as usize]).collect();
+        let tables = scene
+            .materials
+            .iter()
+            .map(|m| match &m.brdf {
+                Brdf::Table(t) => Some(SimdTable::new(t)),
+                _ => None,
+            })
+            .collect();
+        let s = &scene.settings;
+        World {
+            scene,
+            bvh,
+            tri_material,
+            tri_normals,
+            tables,
+            camera: Camera::new(&scene.camera, s.width, s.height),
+            eps: 1e-4 * extent,
+        }
+    }
+}
+
+/// Render settings that are not part of the scene.
+#[derive(Debug, Clone, Copy)]
+pub struct RenderOptions {
+    pub level: Level,
+    pub trig: Trig,
+    /// Worker threads; 0 means all cores.
+    pub threads: usize,
+    /// Tile edge in pixels.
+    pub tile: u32,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        RenderOptions {
+            level: Level::best(),
+            trig: Trig::Accurate,
+            threads: 0,
+            tile: 16,
+        }
+    }
+}
+
+/// Counts and times (summed over threads: CPU seconds).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stats {
+    pub primary_rays: u64,
+    pub shadow_rays: u64,
+    pub secondary_rays: u64,
+    pub brdf_evals: u64,
+    pub trace_seconds: f64,
+    pub shade_seconds: f64,
+    pub brdf_seconds: f64,
+}
+
+impl Stats {
+    fn add(&mut self, o: &Stats) {
+        self.primary_rays += o.primary_rays;
+        self.shadow_rays += o.shadow_rays;
+        self.secondary_rays += o.secondary_rays;
+        self.brdf_evals += o.brdf_evals;
+        self.trace_seconds += o.trace_seconds;
+        self.shade_seconds += o.shade_seconds;
+        self.brdf_seconds += o.brdf_seconds;
+    }
+}
+
+/// A linear RGB image, row-major from the top left.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<Vec3>,
+}
+
+/// A deterministic hash to [0, 1) (so that sampling does not depend on thread scheduling).
+fn rand01(a: u32, b: u32, c: u32) -> f32 {
+    let mut h =
+        a.wrapping_mul(0x9E37_79B9) ^ b.wrapping_mul(0x85EB_CA6B) ^ c.wrapping_mul(0xC2B2_AE35);
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7FEB_352D);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846C_A68B);
+    h ^= h >> 16;
+    (h >> 8) as f32 / (1u32 << 24) as f32
+}
+
+struct Path {
+    ray: Ray,
+    pixel: u32,
+    throughput: Vec3,
+}
+
+/// A hit ready to shade: position, normals (facing the incoming ray), frame, view direction.
+struct Point {
+    path: usize,
+    x: Vec3,
+    ng: Vec3,
+    ns: Vec3,
+    t: Vec3,
+    b: Vec3,
+    wo: Vec3,
+    mat: usize,
+    /// The triangle's outward normal points away from the incoming ray.
+    entering: bool,
+}
+
+/// Pixels `n × n` strata per pixel.
+fn strata(spp: u32) -> u32 {
+    (spp as f32).sqrt().ceil() as u32
+}
+
+fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
+    let mut t = tangent - ns * ns.dot(tangent);
+    if t.length_squared() < 1e-8 {
+        t = if ns.x.abs() < 0.9 { Vec3::X } else { Vec3::Y };
+        t -= ns * ns.dot(t);
+    }
+    let t = t.normalize();
+    (t, ns.cross(t))
+}
+
+/// Fresnel reflectance of a smooth dielectric for unpolarised light; `None` on total internal
+/// reflection. Also returns cos θt.
+fn fresnel(cos_i: f32, n1: f32, n2: f32) -> Option<(f32, f32)> {
+    let eta = n1 / n2;
+    let sin2_t = eta * eta * (1.0 - cos_i * cos_i);
+    if sin2_t >= 1.0 {
+        return None;
+    }
+    let cos_t = (1.0 - sin2_t).sqrt();
+    let rs = (n1 * cos_i - n2 * cos_t) / (n1 * cos_i + n2 * cos_t);
+    let rp = (n1 * cos_t - n2 * cos_i) / (n1 * cos_t + n2 * cos_i);
+    Some((0.5 * (rs * rs + rp * rp), cos_t))
+}
+
+fn render_tile(
+    w: &World,
+    opts: &RenderOptions,
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+) -> (Vec<Vec3>, Stats) {
+    let s = &w.scene.settings;
+    let n = strata(s.spp);
+    let tw = x1 - x0;
+    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
+    let mut st = Stats::default();
+    // Primary rays: pixel by pixel, n × n strata each (neighbours are neighbours in the batch).
+    let mut paths = Vec::with_capacity(acc.len() * (n * n) as usize);
+    for y in y0..y1 {
+        for x in x0..x1 {
+            for k in 0..n * n {
+                let (jx, jy) = if n == 1 {
+                    (0.5, 0.5)
+                } else {
+                    let pix = y * s.width + x;
+                    (
+                        ((k % n) as f32 + rand01(pix, k, 1)) / n as f32,
+                        ((k / n) as f32 + rand01(pix, k, 2)) / n as f32,
+                    )
+                };
+                paths.push(Path {
+                    ray: w.camera.ray(x as f32 + jx, y as f32 + jy),
+                    pixel: (y - y0) * tw + (x - x0),
+                    throughput: Vec3::ONE,
+                });
+            }
+        }
+    }
+    st.primary_rays = paths.len() as u64;
+    let bg = Vec3::from_array(s.background);
+    for depth in 0..=s.max_depth {
+        if paths.is_empty() {
+            break;
+        }
+        let t0 = Instant::now();
+        let hits: Vec<_> = paths.iter().map(|p| w.bvh.intersect(&p.ray)).collect();
+        st.trace_seconds += t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let mut points = Vec::new();
+        for (i, (p, h)) in paths.iter().zip(&hits).enumerate() {
+            let Some(h) = h else {
+                acc[p.pixel as usize] += p.throughput * bg;
+                continue;
+            };
+            let tri = &w.bvh.tris[h.prim as usize];
+            let x = p.ray.o + p.ray.d * h.t;
+            let wo = -p.ray.d.normalize();
+            let mut ng = tri.e1.cross(tri.e2).normalize();
+            let entering = ng.dot(wo) > 0.0;
+            if !entering {
+                ng = -ng;
+            }
+            let nn = w.tri_normals[h.prim as usize];
+            let mut ns = (nn[0] * (1.0 - h.u - h.v) + nn[1] * h.u + nn[2] * h.v).normalize_or(ng);
+            if ns.dot(ng) < 0.0 {
+                ns = -ns;
+            }
+            let mat = w.tri_material[h.prim as usize] as usize;
+            let (t, b) = frame(ns, w.scene.materials[mat].tangent);
+            points.push(Point {
+                path: i,
+                x,
+                ng,
+                ns,
+                t,
+                b,
+                wo,
+                mat,
+                entering,
+            });
+        }
+        // Direct light, one batch per (light sample, material).
+        for (li, light) in w.scene.lights.iter().enumerate() {
+            for k in 0..light.sample_count() {
+                let mut cand: Vec<Vec<(usize, Vec3, Vec3, Vec3)>> =
+                    vec![Vec::new(); w.scene.materials.len()];
+                let mut shadow: Vec<Ray> = Vec::new();
+                let mut owner: Vec<(usize, Vec3, Vec3)> = Vec::new();
+                for (pi, pt) in points.iter().enumerate() {
+                    if matches!(w.scene.materials[pt.mat].brdf, Brdf::None) {
+                        continue;
+                    }
+                    let pix = paths[pt.path].pixel;
+                    let jit = (
+                        rand01(
+                            pix + x0 * 7919 + y0 * 104_729,
+                            k,
+                            3 + li as u32 * 2 + depth * 64,
+                        ),
+                        rand01(
+                            pix + x0 * 7919 + y0 * 104_729,
+                            k,
+                            4 + li as u32 * 2 + depth * 64,
+                        ),
+                    );
+                    let Some(ls) = light.sample(pt.x, k, jit) else {
+                        continue;
+                    };
+                    let cos = ls.wi.dot(pt.ns);
+                    if cos <= 0.0 || ls.wi.dot(pt.ng) <= 0.0 {
+                        continue;
+                    }
+                    let o = pt.x + pt.ng * w.eps;
+                    let tmax = if ls.dist.is_finite() {
+                        ls.dist - 2.0 * w.eps
+                    } else {
+                        f32::INFINITY
+                    };
+                    shadow.push(Ray {
+                        o,
+                        d: ls.wi,
+                        t_min: 0.0,
+                        t_max: tmax,
+                    });
+                    owner.push((pi, ls.wi, ls.e * cos));
+                }
+                st.shadow_rays += shadow.len() as u64;
+                let t2 = Instant::now();
+                let blocked: Vec<bool> = shadow.iter().map(|r| w.bvh.occluded(r)).collect();
+                let dt = t2.elapsed().as_secs_f64();
+                st.trace_seconds += dt;
+                st.shade_seconds -= dt;
+                for ((pi, wi, e), b) in owner.into_iter().zip(blocked) {
+                    if !b {
+                        let pt = &points[pi];
+                        let local = |v: Vec3| Vec3::new(v.dot(pt.t), v.dot(pt.b), v.dot(pt.ns));
+                        cand[pt.mat].push((pi, local(wi), local(pt.wo), e));
+                    }
+                }
+                for (m, list) in cand.iter().enumerate() {
+                    if list.is_empty() {
+                        continue;
+                    }
+                    let mat = &w.scene.materials[m];
+                    let rgb = eval_brdf(w, opts, m, list, &mut st);
+                    for ((pi, _, _, e), f) in list.iter().zip(rgb) {
+                        let p = &paths[points[*pi].path];
+                        acc[p.pixel as usize] += p.throughput * mat.tint * f * *e;
+                    }
+                }
+            }
+        }
+        // The next wave: mirror reflection and refraction.
+        let mut next = Vec::new();
+        if depth < s.max_depth {
+            for pt in &points {
+                let mat = &w.scene.materials[pt.mat];
+                let p = &paths[pt.path];
+                let d = -pt.wo;
+                let refl_dir = d - pt.ns * 2.0 * d.dot(pt.ns);
+                if mat.mirror.max_element() > 0.0 {
+                    next.push(Path {
+                        ray: Ray {
+                            o: pt.x + pt.ng * w.eps,
+                            d: refl_dir,
+                            t_min: 0.0,
+                            t_max: f32::INFINITY,
+                        },
+                        pixel: p.pixel,
+                        throughput: p.throughput * mat.mirror,
+                    });
+                }
+                if mat.transmission.max_element() > 0.0 {
+                    let (n1, n2) = if pt.entering {
+                        (1.0, mat.ior)
+                    } else {
+                        (mat.ior, 1.0)
+                    };
+                    let cos_i = pt.wo.dot(pt.ns).clamp(0.0, 1.0);
+                    match fresnel(cos_i, n1, n2) {
+                        Some((f, cos_t)) => {
+                            let eta = n1 / n2;
+                            let t_dir = d * eta + pt.ns * (eta * cos_i - cos_t);
+                            next.push(Path {
+                                ray: Ray {
+                                    o: pt.x - pt.ng * w.eps,
+                                    d: t_dir,
+                                    t_min: 0.0,
+                                    t_max: f32::INFINITY,
+                                },
+                                pixel: p.pixel,
+                                throughput: p.throughput * mat.transmission * (1.0 - f),
+                            });
+                            next.push(Path {
+                                ray: Ray {
+                                    o: pt.x + pt.ng * w.eps,
+                                    d: refl_dir,
+                                    t_min: 0.0,
+                                    t_max: f32::INFINITY,
+                                },
+                                pixel: p.pixel,
+                                throughput: p.throughput * mat.transmission * f,
+                            });
+                        }
+                        None => next.push(Path {
+                            ray: Ray {
+                                o: pt.x + pt.ng * w.eps,
+                                d: refl_dir,
+                                t_min: 0.0,
+                                t_max: f32::INFINITY,
+                            },
+                            pixel: p.pixel,
+                            throughput: p.throughput * mat.transmission,
+                        }),
+                    }
+                }
+            }
+        }
+        st.shade_seconds += t1.elapsed().as_secs_f64();
+        st.secondary_rays += next.len() as u64;
+        paths = next;
+    }
+    let inv = 1.0 / (n * n) as f32;
+    for a in &mut acc {
+        *a *= inv;
+    }
+    (acc, st)
+}
+
+/// BRDF values (RGB) for a list of (point, local wi, local wo, irradiance·cos) of one material.
+fn eval_brdf(
+    w: &World,
+    opts: &RenderOptions,
+    m: usize,
+    list: &[(usize, Vec3, Vec3, Vec3)],
+    st: &mut Stats,
+) -> Vec<Vec3> {
+    let t0 = Instant::now();
+    st.brdf_evals += list.len() as u64;
+    let out = match (&w.scene.materials[m].brdf, &w.tables[m]) {
+        (Brdf::Table(t), Some(simd)) => {
+            let n = list.len();
+            let mut soa: [Vec<f32>; 6] = Default::default();
+            for (_, wi, wo, _) in list {
+                for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
+                    soa[k].push(v);
+                }
+            }
+            let c = t.channel_count();
+            let mut f = vec![0f32; n * c];
+            let bopts = BatchOptions {
+                kernel: EvalOptions {
+                    trig: opts.trig,
+                    ..Default::default()
+                },
+                sort: false,
+            };
+            simd.eval_batch(
+                opts.level,
+                bopts,
+                Dirs {
+                    wi: [&soa[0], &soa[1], &soa[2]],
+                    wo: [&soa[3], &soa[4], &soa[5]],
+                },
+                None,
+                &mut f,
+            );
+            (0..n)
+                .map(|i| {
+                    if c == 1 {
+                        Vec3::splat(f[i])
+                    } else {
+                        Vec3::new(f[i], f[n + i], f[2 * n + i])
+                    }
+                })
+                .collect()
+        }
+        (Brdf::Model(model), _) => {
+            let mut v = vec![0f64; model.channels()];
+            list.iter()
+                .map(|(_, wi, wo, _)| {
+                    model.eval(wi.as_dvec3().normalize(), wo.as_dvec3().normalize(), &mut v);
+                    if v.len() == 1 {
+                        Vec3::splat(v[0] as f32)
+                    } else {
+                        Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32)
+                    }
+                })
+                .collect()
+        }
+        _ => vec![Vec3::ZERO; list.len()],
+    };
+    st.brdf_seconds += t0.elapsed().as_secs_f64();
+    out
+}
+
+/// Render the whole image; `progress(tiles_done)` is called as tiles finish.
+pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) -> (Image, Stats) {
+    let s = &w.scene.settings;
+    let ts = opts.tile.max(1);
+    let tiles: Vec<(u32, u32)> = (0..s.height.div_ceil(ts))
+        .flat_map(|ty| (0..s.width.div_ceil(ts)).map(move |tx| (tx * ts, ty * ts)))
+        .collect();
+    let run = || {
+        tiles
+            .par_iter()
+            .map(|&(x0, y0)| {
+                let (x1, y1) = ((x0 + ts).min(s.width), (y0 + ts).min(s.height));
+                let r = render_tile(w, opts, x0, y0, x1, y1);
+                progress(1);
+                (x0, y0, x1, r)
+            })
+            .collect::<Vec<_>>()
+    };
+    let done = if opts.threads > 0 {
+        match rayon::ThreadPoolBuilder::new()
+            .num_threads(opts.threads)
+            .build()
+        {
+            Ok(pool) => pool.install(run),
+            Err(_) => run(),
+        }
+    } else {
+        run()
+    };
+    let mut img = Image {
+        width: s.width,
+        height: s.height,
+        rgb: vec![Vec3::ZERO; (s.width * s.height) as usize],
+    };
+    let mut stats = Stats::default();
+    for (x0, y0, x1, (px, st)) in done {
+        let tw = x1 - x0;
+        for (i, v) in px.into_iter().enumerate() {
+            let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
+            img.rgb[(y * s.width + x) as usize] = v;
+        }
+        stats.add(&st);
+    }
+    (img, stats)
+}
+
+/// Number of tiles `render` will report through `progress`.
+pub fn tile_count(scene: &Scene, opts: &RenderOptions) -> u64 {
+    let ts = opts.tile.max(1);
+    (scene.settings.width.div_ceil(ts) * scene.settings.height.div_ceil(ts)) as u64
+}

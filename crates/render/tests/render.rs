@@ -1,0 +1,325 @@
+//! Renderer tests against geometry and analytic radiance: a Lambert plane under a point light
+//! (exact per pixel), shadows, a mirror, thread-count invariance, scalar vs SIMD shading, and
+//! scene-file errors.
+
+use glam::Vec3;
+use gonio_render::render::{render, Image, RenderOptions, World};
+use gonio_render::scene::{Scene, SceneDesc};
+use gonio_simd::Level;
+use std::path::Path;
+
+fn scene(text: &str) -> Scene {
+    Scene::from_desc(
+        SceneDesc::parse(text, "test.toml").unwrap(),
+        "test.toml",
+        Path::new("."),
+    )
+    .unwrap()
+}
+
+fn draw(s: &Scene, opts: RenderOptions) -> Image {
+    let w = World::new(s);
+    render(&w, &opts, &|_| {}).0
+}
+
+const PLANE: &str = r#"
+[render]
+width = 48
+height = 36
+spp = 1
+max_depth = 2
+background = [0.0, 0.0, 0.0]
+
+[camera]
+position = [0.3, -3.0, 2.5]
+look_at = [0.0, 0.0, 0.0]
+fov = 50
+
+[[material]]
+name = "m"
+brdf = BRDF
+
+[[object]]
+type = "quad"
+material = "m"
+corner = [-4.0, -4.0, 0.0]
+u = [8.0, 0.0, 0.0]
+v = [0.0, 8.0, 0.0]
+
+[[light]]
+type = "point"
+position = [0.5, 0.2, 1.5]
+intensity = [2.0, 1.0, 0.5]
+"#;
+
+/// ρ/π · I · cos θ / d² at the point each pixel-centre ray hits on z = 0.
+fn expected_lambert(s: &Scene, rho: f32, occluder: Option<(Vec3, Vec3)>) -> Vec<Option<Vec3>> {
+    let w = World::new(s);
+    let light = Vec3::new(0.5, 0.2, 1.5);
+    let intensity = Vec3::new(2.0, 1.0, 0.5);
+    let (nx, ny) = (s.settings.width, s.settings.height);
+    let mut out = Vec::new();
+    for y in 0..ny {
+        for x in 0..nx {
+            let r = w.camera.ray(x as f32 + 0.5, y as f32 + 0.5);
+            let t = -r.o.z / r.d.z;
+            let p = r.o + r.d * t;
+            if t <= 0.0 || p.x.abs() > 3.9 || p.y.abs() > 3.9 {
+                out.push(None);
+                continue;
+            }
+            let d = light - p;
+            let dist = d.length();
+            let cos = d.z / dist;
+            let mut blocked = false;
+            if let Some((lo, hi)) = occluder {
+                // Segment-box test.
+                let inv = Vec3::ONE / d;
+                let t0 = (lo - p) * inv;
+                let t1 = (hi - p) * inv;
+                let tmin = t0.min(t1).max_element().max(0.0);
+                let tmax = t0.max(t1).min_element().min(1.0);
+                blocked = tmin <= tmax;
+            }
+            out.push(Some(if blocked {
+                Vec3::ZERO
+            } else {
+                intensity * (rho / std::f32::consts::PI) * cos / (dist * dist)
+            }));
+        }
+    }
+    out
+}
+
+#[test]
+fn lambert_plane_matches_analytic_radiance() {
+    for brdf in [
+        r#"{ type = "lambert", albedo = [0.5, 0.5, 0.5] }"#,
+        // The same through a table and the SIMD kernel.
+        r#"{ type = "generated", model = "lambert", kd = [0.5] }"#,
+    ] {
+        let s = scene(&PLANE.replace("BRDF", brdf));
+        let want = expected_lambert(&s, 0.5, None);
+        for level in Level::available() {
+            let img = draw(
+                &s,
+                RenderOptions {
+                    level,
+                    ..Default::default()
+                },
+            );
+            let mut checked = 0;
+            for (got, want) in img.rgb.iter().zip(&want) {
+                let Some(want) = want else { continue };
+                for c in 0..3 {
+                    assert!(
+                        (got[c] - want[c]).abs() <= 1e-3 * want[c],
+                        "{brdf} {level}: {got} vs {want}"
+                    );
+                }
+                checked += 1;
+            }
+            assert!(checked > 1000, "{checked}");
+        }
+    }
+}
+
+#[test]
+fn shadows_land_where_geometry_says() {
+    let text = PLANE.replace("BRDF", r#"{ type = "lambert", albedo = [0.5, 0.5, 0.5] }"#)
+        + r#"
+[[object]]
+type = "box"
+material = "m"
+lo = [0.1, -0.2, 0.6]
+hi = [0.5, 0.2, 0.8]
+"#;
+    let s = scene(&text);
+    let (lo, hi) = (Vec3::new(0.1, -0.2, 0.6), Vec3::new(0.5, 0.2, 0.8));
+    let want = expected_lambert(&s, 0.5, Some((lo, hi)));
+    let img = draw(&s, RenderOptions::default());
+    let w = World::new(&s);
+    let (mut dark, mut lit) = (0, 0);
+    for (i, (got, want)) in img.rgb.iter().zip(&want).enumerate() {
+        let Some(want) = want else { continue };
+        // Skip pixels that see the box itself.
+        let r = w
+            .camera
+            .ray((i as u32 % 48) as f32 + 0.5, (i as u32 / 48) as f32 + 0.5);
+        if w.bvh
+            .intersect(&r)
+            .is_some_and(|h| (r.o + r.d * h.t).z > 1e-3)
+        {
+            continue;
+        }
+        if *want == Vec3::ZERO {
+            assert_eq!(*got, Vec3::ZERO, "pixel {i} should be in shadow");
+            dark += 1;
+        } else {
+            assert!(
+                (got.x - want.x).abs() <= 1e-3 * want.x,
+                "pixel {i}: {got} vs {want}"
+            );
+            lit += 1;
+        }
+    }
+    assert!(dark > 10 && lit > 500, "{dark} {lit}");
+}
+
+#[test]
+fn mirror_shows_the_reflected_object() {
+    let text = r#"
+[render]
+width = 64
+height = 48
+spp = 1
+background = [0.0, 0.0, 0.0]
+
+[camera]
+position = [0.0, -4.0, 2.0]
+look_at = [0.0, 0.0, 0.0]
+
+[[material]]
+name = "mirror"
+brdf = { type = "none" }
+mirror = [1.0, 1.0, 1.0]
+
+[[material]]
+name = "red"
+brdf = { type = "lambert", albedo = [0.8, 0.0, 0.0] }
+
+[[object]]
+type = "quad"
+material = "mirror"
+corner = [-3.0, -3.0, 0.0]
+u = [6.0, 0.0, 0.0]
+v = [0.0, 6.0, 0.0]
+
+[[object]]
+type = "sphere"
+material = "red"
+center = [0.0, 1.0, 0.8]
+radius = 0.3
+
+[[light]]
+type = "directional"
+direction = [0.0, 1.0, -0.2]
+irradiance = [3.0, 3.0, 3.0]
+"#;
+    let s = scene(text);
+    let w = World::new(&s);
+    let img = draw(&s, RenderOptions::default());
+    // Lit from the camera's side: the mirror image of the sphere's centre (z = −0.8) shows red.
+    let (x, y) = w.camera.project(Vec3::new(0.0, 1.0, -0.8)).unwrap();
+    let px = img.rgb[(y as u32 * 64 + x as u32) as usize];
+    assert!(
+        px.x > 0.05 && px.y == 0.0 && px.z == 0.0,
+        "mirror image pixel: {px}"
+    );
+    // The mirror just below the sphere reflects the black sky in front of it.
+    let (x, y) = w.camera.project(Vec3::new(0.0, 1.0, 0.0)).unwrap();
+    let between = img.rgb[(y as u32 * 64 + x as u32) as usize];
+    assert!(between.x < px.x, "{between} vs {px}");
+    // Far from the reflection: the mirror shows the black background.
+    let (x, y) = w.camera.project(Vec3::new(2.0, -2.0, 0.0)).unwrap();
+    assert_eq!(img.rgb[(y as u32 * 64 + x as u32) as usize], Vec3::ZERO);
+}
+
+#[test]
+fn image_is_identical_for_any_thread_count_and_agrees_across_simd_levels() {
+    let mut s = Scene::default_scene().unwrap();
+    s.settings.width = 96;
+    s.settings.height = 72;
+    s.settings.spp = 4;
+    let a = draw(
+        &s,
+        RenderOptions {
+            threads: 1,
+            ..Default::default()
+        },
+    );
+    let b = draw(
+        &s,
+        RenderOptions {
+            threads: 2,
+            ..Default::default()
+        },
+    );
+    let c = draw(
+        &s,
+        RenderOptions {
+            threads: 3,
+            tile: 16,
+            ..Default::default()
+        },
+    );
+    assert!(a == b && b == c, "thread count changed the image");
+    let reference = draw(
+        &s,
+        RenderOptions {
+            level: Level::Scalar,
+            ..Default::default()
+        },
+    );
+    for level in Level::ALL {
+        if !level.supported() {
+            eprintln!("SKIPPED {level}: this CPU lacks it");
+            continue;
+        }
+        let img = draw(
+            &s,
+            RenderOptions {
+                level,
+                ..Default::default()
+            },
+        );
+        let mut worst = 0f32;
+        for (p, q) in img.rgb.iter().zip(&reference.rgb) {
+            for k in 0..3 {
+                worst = worst.max((p[k] - q[k]).abs() / q[k].abs().max(1e-2));
+            }
+        }
+        assert!(worst <= 1e-4, "{level}: max relative difference {worst}");
+    }
+}
+
+#[test]
+fn scene_errors_name_the_key() {
+    let bad = |text: &str, needle: &str| {
+        let e = SceneDesc::parse(text, "s.toml")
+            .map_err(|e| e.to_string())
+            .and_then(|d| Scene::from_desc(d, "s.toml", Path::new(".")).map_err(|e| e.to_string()));
+        let e = e.expect_err("should fail");
+        assert!(e.contains(needle) && e.contains("s.toml"), "{needle}: {e}");
+    };
+    let ok = PLANE.replace("BRDF", r#"{ type = "lambert", albedo = [0.5, 0.5, 0.5] }"#);
+    bad(
+        &ok.replace("spp = 1", "spp = 1\nsamples_per_pixel = 3"),
+        "samples_per_pixel",
+    );
+    bad(
+        &ok.replace("material = \"m\"", "material = \"nope\""),
+        "nope",
+    );
+    bad(&ok.replace("type = \"quad\"", "type = \"torus\""), "torus");
+    bad(&ok.replace("fov = 50", "fov = 500"), "fov");
+    bad(
+        &ok.replace(
+            r#"{ type = "lambert", albedo = [0.5, 0.5, 0.5] }"#,
+            r#"{ type = "table", file = "/no/such/table.bsdf" }"#,
+        ),
+        "/no/such/table.bsdf",
+    );
+    bad(
+        &ok.replace(
+            "intensity = [2.0, 1.0, 0.5]",
+            "intensity = [2.0, -1.0, 0.5]",
+        ),
+        "light 1",
+    );
+    bad(&ok.replace("width = 48", "width = 100000"), "width");
+    bad(
+        &ok.replace("u = [8.0, 0.0, 0.0]", "u = [0.0, 8.0, 0.0]"),
+        "parallel",
+    );
+}
