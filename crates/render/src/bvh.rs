@@ -1,5 +1,5 @@
 //! Bounding volume hierarchy over triangles: binned SAH build (parallel at the top levels),
-//! flat depth-first node array, closest-hit and any-hit single-ray traversal.
+//! flat depth-first node array. Traversal (single rays and packets) is in `traverse.rs`.
 //!
 //! Build: at each node, triangle centroids are binned into 16 bins along each axis; the split
 //! minimising the surface area heuristic (traversal cost 1, intersection cost 1 per triangle)
@@ -8,6 +8,7 @@
 //! the thread count (the same splits are chosen, then concatenated in a fixed order).
 
 use crate::geometry::{Ray, Tri};
+
 use glam::Vec3;
 
 const BINS: usize = 16;
@@ -211,59 +212,28 @@ impl Bvh {
         }
     }
 
-    /// Closest hit along the ray.
+    /// Closest hit along the ray (the width-1 case of [`crate::traverse`]).
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        self.traverse(ray, false)
+        let mut out = [None];
+        crate::traverse::intersect(
+            self,
+            gonio_simd::Level::Scalar,
+            std::slice::from_ref(ray),
+            &mut out,
+        );
+        out[0]
     }
 
     /// Is anything hit within the ray's interval?
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.traverse(ray, true).is_some()
-    }
-
-    fn traverse(&self, ray: &Ray, any: bool) -> Option<Hit> {
-        if self.nodes.is_empty() {
-            return None;
-        }
-        let inv = Vec3::ONE / ray.d;
-        let neg = [inv.x < 0.0, inv.y < 0.0, inv.z < 0.0];
-        let mut r = *ray;
-        let mut best: Option<Hit> = None;
-        let mut stack = [0u32; 64];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let node = &self.nodes[stack[sp] as usize];
-            if !slab(node, &r, inv) {
-                continue;
-            }
-            if node.count > 0 {
-                for i in node.index..node.index + node.count as u32 {
-                    if let Some((t, u, v)) = self.tris[i as usize].intersect(&r) {
-                        best = Some(Hit { t, prim: i, u, v });
-                        if any {
-                            return best;
-                        }
-                        r.t_max = t;
-                    }
-                }
-            } else {
-                // Visit the near child first: push the far one.
-                let (left, right) = (stack[sp] + 1, node.index);
-                let (near, far) = if neg[node.axis as usize] {
-                    (right, left)
-                } else {
-                    (left, right)
-                };
-                if sp + 2 > stack.len() {
-                    continue;
-                }
-                stack[sp] = far;
-                stack[sp + 1] = near;
-                sp += 2;
-            }
-        }
-        best
+        let mut out = [false];
+        crate::traverse::occluded(
+            self,
+            gonio_simd::Level::Scalar,
+            std::slice::from_ref(ray),
+            &mut out,
+        );
+        out[0]
     }
 }
 
@@ -281,15 +251,6 @@ fn fix(nodes: &mut [Node], at: usize, next_tri: &mut u32) -> usize {
     nodes[at].index = (at + rel) as u32;
     let right_size = fix(nodes, at + rel, next_tri);
     1 + left_size + right_size
-}
-
-#[inline]
-fn slab(n: &Node, r: &Ray, inv: Vec3) -> bool {
-    let t0 = (n.lo - r.o) * inv;
-    let t1 = (n.hi - r.o) * inv;
-    let tmin = t0.min(t1).max_element().max(r.t_min);
-    let tmax = t0.max(t1).min_element().min(r.t_max);
-    tmin <= tmax
 }
 
 #[cfg(test)]

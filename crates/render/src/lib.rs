@@ -3,6 +3,7 @@
 //!
 //! - [`geometry`]: triangle meshes, rays, ray-triangle intersection;
 //! - [`bvh`]: binned-SAH BVH, closest-hit and any-hit traversal;
+//! - [`traverse`]: the same traversal over packets of 4, 8, 16 rays (width 1: single rays);
 //! - [`scene`]: the TOML scene description and the built-in default scene;
 //! - [`lights`], [`camera`];
 //! - [`render`]: the tiled wavefront integrator; [`image`]: PNG output.
@@ -14,3 +15,4 @@ pub mod image;
 pub mod lights;
 pub mod render;
 pub mod scene;
+pub mod traverse;

@@ -70,7 +70,10 @@ impl<'s> World<'s> {
 /// Render settings that are not part of the scene.
 #[derive(Debug, Clone, Copy)]
 pub struct RenderOptions {
+    /// SIMD level of the BRDF kernel.
     pub level: Level,
+    /// SIMD level of ray traversal: its lane count is the packet size (scalar: single rays).
+    pub packet: Level,
     pub trig: Trig,
     /// Worker threads; 0 means all cores.
     pub threads: usize,
@@ -82,6 +85,7 @@ impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
             level: Level::best(),
+            packet: Level::best(),
             trig: Trig::Accurate,
             threads: 0,
             tile: 16,
@@ -195,10 +199,29 @@ fn render_tile(
     let tw = x1 - x0;
     let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
     let mut st = Stats::default();
-    // Primary rays: pixel by pixel, n × n strata each (neighbours are neighbours in the batch).
+    // Primary rays in blocks of neighbouring pixels (4×4, 4×2, 2×2 for 16, 8, 4 lanes, fewer
+    // pixels when each has several strata), so that each traversal packet is coherent.
+    let per_packet = (opts.packet.lanes() as u32 / (n * n)).max(1);
+    let (bw, bh) = match per_packet {
+        16.. => (4, 4),
+        8..=15 => (4, 2),
+        4..=7 => (2, 2),
+        2..=3 => (2, 1),
+        _ => (1, 1),
+    };
     let mut paths = Vec::with_capacity(acc.len() * (n * n) as usize);
-    for y in y0..y1 {
-        for x in x0..x1 {
+    let mut order = Vec::with_capacity(acc.len());
+    for by in (y0..y1).step_by(bh as usize) {
+        for bx in (x0..x1).step_by(bw as usize) {
+            for y in by..(by + bh).min(y1) {
+                for x in bx..(bx + bw).min(x1) {
+                    order.push((x, y));
+                }
+            }
+        }
+    }
+    for (x, y) in order {
+        {
             for k in 0..n * n {
                 let (jx, jy) = if n == 1 {
                     (0.5, 0.5)
@@ -224,7 +247,9 @@ fn render_tile(
             break;
         }
         let t0 = Instant::now();
-        let hits: Vec<_> = paths.iter().map(|p| w.bvh.intersect(&p.ray)).collect();
+        let rays: Vec<Ray> = paths.iter().map(|p| p.ray).collect();
+        let mut hits = vec![None; rays.len()];
+        crate::traverse::intersect(&w.bvh, opts.packet, &rays, &mut hits);
         st.trace_seconds += t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
         let mut points = Vec::new();
@@ -307,7 +332,8 @@ fn render_tile(
                 }
                 st.shadow_rays += shadow.len() as u64;
                 let t2 = Instant::now();
-                let blocked: Vec<bool> = shadow.iter().map(|r| w.bvh.occluded(r)).collect();
+                let mut blocked = vec![false; shadow.len()];
+                crate::traverse::occluded(&w.bvh, opts.packet, &shadow, &mut blocked);
                 let dt = t2.elapsed().as_secs_f64();
                 st.trace_seconds += dt;
                 st.shade_seconds -= dt;

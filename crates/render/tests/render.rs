@@ -254,6 +254,21 @@ fn image_is_identical_for_any_thread_count_and_agrees_across_simd_levels() {
         },
     );
     assert!(a == b && b == c, "thread count changed the image");
+    // Packets of any width give the single-ray image, bit for bit.
+    for packet in Level::available() {
+        let p = draw(
+            &s,
+            RenderOptions {
+                packet,
+                ..Default::default()
+            },
+        );
+        assert!(
+            p == a,
+            "packets of {} rays changed the image",
+            packet.lanes()
+        );
+    }
     let reference = draw(
         &s,
         RenderOptions {

@@ -29,6 +29,10 @@ pub struct Args {
     /// SIMD level of the BRDF kernel: scalar, sse4, avx2, avx512, neon, auto (or $GONIO_SIMD).
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
+    /// Rays per traversal packet: 1 (single rays), 4, 8 or 16 (needs SSE4.1/NEON, AVX2,
+    /// AVX-512). Default: the widest the CPU has. The image does not depend on it.
+    #[arg(long)]
+    pub packet: Option<u32>,
     /// Trigonometry of the BRDF kernel.
     #[arg(long, value_enum, default_value = "accurate")]
     pub trig: super::eval::TrigArg,
@@ -99,8 +103,31 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--width/--height must lie in 1..=16384 and --spp in 1..=4096");
     }
     let level = super::eval::level_arg(a.simd.as_deref())?.unwrap_or_else(gonio_simd::Level::best);
+    let packet = match a.packet {
+        None => gonio_simd::Level::best(),
+        Some(n) => {
+            let want: Vec<_> = gonio_simd::Level::ALL
+                .into_iter()
+                .filter(|l| l.lanes() == n as usize)
+                .collect();
+            if want.is_empty() {
+                bail!("--packet {n}: choose 1, 4, 8 or 16");
+            }
+            match want.iter().find(|l| l.supported()) {
+                Some(l) => *l,
+                None => bail!(
+                    "--packet {n}: this CPU has no {n}-lane SIMD level ({})",
+                    want.iter()
+                        .map(|l| l.name())
+                        .collect::<Vec<_>>()
+                        .join(" or ")
+                ),
+            }
+        }
+    };
     let opts = RenderOptions {
         level,
+        packet,
         trig: a.trig.into(),
         threads: a.threads,
         ..Default::default()
@@ -133,16 +160,16 @@ pub fn run(a: Args) -> Result<()> {
     let rate = |n: u64| n as f64 / wall / 1e6;
     let tri: usize = scene.objects.iter().map(|(m, _)| m.triangles.len()).sum();
     eprintln!(
-        "{}: {}×{}, {} spp, {} triangles, {} threads, BRDF kernel {} ({} trig)\n  {:.2} s (scene load and BVH {:.2} s); rays/s: primary {:.2} M, shadow {:.2} M, secondary {:.2} M; BRDF evaluations {:.2} M/s\n  CPU time: traversal {:.0} %, shading {:.0} % (BRDF evaluation {:.0} % of all)",
+        "{}: {}×{}, {} spp, {} triangles, {} threads, packets of {} rays, BRDF kernel {} ({} trig)\n  {:.2} s (scene load and BVH {:.2} s); rays/s: primary {:.2} M, shadow {:.2} M, secondary {:.2} M; BRDF evaluations {:.2} M/s\n  CPU time: traversal {:.0} %, shading {:.0} % (BRDF evaluation {:.0} % of all)",
         a.output.display(), scene.settings.width, scene.settings.height, scene.settings.spp, tri,
-        if a.threads == 0 { rayon::current_num_threads() } else { a.threads }, level, opts.trig.name(),
+        if a.threads == 0 { rayon::current_num_threads() } else { a.threads }, packet.lanes(), level, opts.trig.name(),
         wall, load_s, rate(st.primary_rays), rate(st.shadow_rays), rate(st.secondary_rays), rate(st.brdf_evals),
         100.0 * st.trace_seconds / cpu.max(1e-9), 100.0 * st.shade_seconds / cpu.max(1e-9), 100.0 * st.brdf_seconds / cpu.max(1e-9),
     );
     if let Some(p) = a.stats_json {
         let j = json!({
             "width": scene.settings.width, "height": scene.settings.height, "spp": scene.settings.spp,
-            "triangles": tri, "simd": level.name(), "trig": opts.trig.name(),
+            "triangles": tri, "simd": level.name(), "packet": packet.lanes(), "trig": opts.trig.name(),
             "seconds": wall, "load_seconds": load_s,
             "rays": {"primary": st.primary_rays, "shadow": st.shadow_rays, "secondary": st.secondary_rays},
             "rays_per_second": {"primary": st.primary_rays as f64 / wall, "shadow": st.shadow_rays as f64 / wall, "secondary": st.secondary_rays as f64 / wall},

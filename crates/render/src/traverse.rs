@@ -1,0 +1,478 @@
+//! BVH traversal written once over the SIMD lane types: a packet of `LANES` rays (SoA) with an
+//! active mask, closest-hit and any-hit. Width 1 (the scalar backend) *is* the single-ray
+//! traversal, so packets and single rays compute every box and triangle test with the same
+//! operations: no fused multiply-add here, so every backend rounds alike, and ties at equal t go
+//! to the lowest triangle index, so the traversal order cannot change the answer. Packet
+//! traversal falls back to single rays for a subtree when at most `FALLBACK` lanes still want it.
+
+use crate::bvh::{Bvh, Hit};
+use crate::geometry::{Ray, Tri};
+use gonio_simd::{Kernel, Level, Scalar, Simd};
+
+/// Lanes at or below which a packet continues ray by ray.
+pub const FALLBACK: u32 = 1;
+
+/// Rays of one packet, structure of arrays.
+#[derive(Debug, Clone, Copy)]
+struct Rays<S: Simd> {
+    o: [S::F; 3],
+    d: [S::F; 3],
+    inv: [S::F; 3],
+    t_min: S::F,
+}
+
+/// Closest hits so far, per lane.
+#[derive(Debug, Clone, Copy)]
+struct Best<S: Simd> {
+    t: S::F,
+    prim: S::I,
+    u: S::F,
+    v: S::F,
+}
+
+#[inline(always)]
+fn cross<S: Simd>(a: [S::F; 3], b: [S::F; 3]) -> [S::F; 3] {
+    [
+        S::sub(S::mul(a[1], b[2]), S::mul(b[1], a[2])),
+        S::sub(S::mul(a[2], b[0]), S::mul(b[2], a[0])),
+        S::sub(S::mul(a[0], b[1]), S::mul(b[0], a[1])),
+    ]
+}
+
+#[inline(always)]
+fn dot<S: Simd>(a: [S::F; 3], b: [S::F; 3]) -> S::F {
+    S::add(
+        S::add(S::mul(a[0], b[0]), S::mul(a[1], b[1])),
+        S::mul(a[2], b[2]),
+    )
+}
+
+#[inline(always)]
+fn splat3<S: Simd>(v: glam::Vec3) -> [S::F; 3] {
+    [S::splat(v.x), S::splat(v.y), S::splat(v.z)]
+}
+
+/// Möller-Trumbore against every lane: (hit mask, t, u, v), hits with t ∈ (t_min, t_max].
+#[inline(always)]
+fn triangle<S: Simd>(
+    tri: &Tri,
+    r: &Rays<S>,
+    t_max: S::F,
+    active: S::M,
+) -> (S::M, S::F, S::F, S::F) {
+    let (e1, e2, v0) = (
+        splat3::<S>(tri.e1),
+        splat3::<S>(tri.e2),
+        splat3::<S>(tri.v0),
+    );
+    let p = cross::<S>(r.d, e2);
+    let det = dot::<S>(e1, p);
+    let ok = S::m_and(active, S::gt(S::abs(det), S::splat(1e-12)));
+    let inv = S::div(S::splat(1.0), det);
+    let s = [
+        S::sub(r.o[0], v0[0]),
+        S::sub(r.o[1], v0[1]),
+        S::sub(r.o[2], v0[2]),
+    ];
+    let u = S::mul(dot::<S>(s, p), inv);
+    let q = cross::<S>(s, e1);
+    let v = S::mul(dot::<S>(r.d, q), inv);
+    let t = S::mul(dot::<S>(e2, q), inv);
+    let zero = S::splat(0.0);
+    let inside = S::m_and(
+        S::m_and(S::ge(u, zero), S::le(u, S::splat(1.0))),
+        S::m_and(S::ge(v, zero), S::le(S::add(u, v), S::splat(1.0))),
+    );
+    let range = S::m_and(S::gt(t, r.t_min), S::le(t, t_max));
+    (S::m_and(ok, S::m_and(inside, range)), t, u, v)
+}
+
+/// Slab test of a node's box against every lane (`t ∈ [t_min, t_max]`).
+#[inline(always)]
+fn slab<S: Simd>(lo: glam::Vec3, hi: glam::Vec3, r: &Rays<S>, t_max: S::F, active: S::M) -> S::M {
+    let mut tn = r.t_min;
+    let mut tf = t_max;
+    for k in 0..3 {
+        let a = S::mul(S::sub(S::splat(lo[k]), r.o[k]), r.inv[k]);
+        let b = S::mul(S::sub(S::splat(hi[k]), r.o[k]), r.inv[k]);
+        tn = S::max(S::min(a, b), tn);
+        tf = S::min(S::max(a, b), tf);
+    }
+    S::m_and(active, S::le(tn, tf))
+}
+
+/// Closest-hit (or, with ANY, any-hit) traversal of `lanes` from `root`.
+#[inline(always)]
+fn traverse<S: Simd, const ANY: bool>(
+    bvh: &Bvh,
+    r: &Rays<S>,
+    best: &mut Best<S>,
+    active: S::M,
+    root: u32,
+    stats: &mut u64,
+) {
+    let mut stack = [(0u32, 0u32); 64];
+    stack[0] = (root, S::bits(active));
+    let mut sp = 1;
+    while sp > 0 {
+        sp -= 1;
+        let (ni, mbits) = stack[sp];
+        let node = &bvh.nodes[ni as usize];
+        // Lanes that still need this node (an any-hit lane that hit is done).
+        let m = S::m_and(
+            S::from_bits(mbits),
+            if ANY {
+                S::gt(best.t, S::splat(f32::NEG_INFINITY))
+            } else {
+                S::m_all()
+            },
+        );
+        let hit = slab::<S>(node.lo, node.hi, r, best.t, m);
+        let hb = S::bits(hit);
+        if hb == 0 {
+            continue;
+        }
+        if S::LANES > 1 && hb.count_ones() <= FALLBACK {
+            // Few lanes left: continue them one by one from this node.
+            single_from::<S, ANY>(bvh, r, best, hb, ni, stats);
+            continue;
+        }
+        if node.count > 0 {
+            for i in node.index..node.index + node.count as u32 {
+                *stats += 1;
+                let (h, t, u, v) = triangle::<S>(&bvh.tris[i as usize], r, best.t, hit);
+                if S::bits(h) == 0 {
+                    continue;
+                }
+                // Ties at equal t go to the lowest index: order-independent answers. (Indices are
+                // compared as f32: exact below 2^24 triangles.)
+                let better = S::m_or(
+                    S::lt(t, best.t),
+                    S::m_and(
+                        S::le(t, best.t),
+                        S::lt(S::to_f(S::splat_i(i as i32)), S::to_f(best.prim)),
+                    ),
+                );
+                let take = S::m_and(h, better);
+                if ANY {
+                    // Mark hit lanes with t = −∞ (done) and keep going for the others.
+                    best.t = S::select(h, S::splat(f32::NEG_INFINITY), best.t);
+                    best.prim = S::select_i(h, S::splat_i(i as i32), best.prim);
+                    continue;
+                }
+                best.t = S::select(take, t, best.t);
+                best.prim = S::select_i(take, S::splat_i(i as i32), best.prim);
+                best.u = S::select(take, u, best.u);
+                best.v = S::select(take, v, best.v);
+            }
+        } else if sp + 2 <= stack.len() {
+            let (left, right) = (ni + 1, node.index);
+            // Near child first by the first active lane's direction along the split axis.
+            let lead = hb.trailing_zeros() as usize;
+            let neg = S::lane(r.d[node.axis as usize], lead) < 0.0;
+            let (near, far) = if neg { (right, left) } else { (left, right) };
+            stack[sp] = (far, hb);
+            stack[sp + 1] = (near, hb);
+            sp += 2;
+        }
+    }
+}
+
+/// Lanes `bits` of a packet traversed one at a time from node `root` (scalar backend, the same
+/// operations), merged back into `best`.
+#[inline(always)]
+fn single_from<S: Simd, const ANY: bool>(
+    bvh: &Bvh,
+    r: &Rays<S>,
+    best: &mut Best<S>,
+    bits: u32,
+    root: u32,
+    stats: &mut u64,
+) {
+    let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
+    S::store(best.t, &mut t);
+    S::store_i(best.prim, &mut prim);
+    S::store(best.u, &mut u);
+    S::store(best.v, &mut v);
+    let mut b = bits;
+    while b != 0 {
+        let k = b.trailing_zeros() as usize;
+        b &= b - 1;
+        let one = Rays::<Scalar> {
+            o: [S::lane(r.o[0], k), S::lane(r.o[1], k), S::lane(r.o[2], k)],
+            d: [S::lane(r.d[0], k), S::lane(r.d[1], k), S::lane(r.d[2], k)],
+            inv: [
+                S::lane(r.inv[0], k),
+                S::lane(r.inv[1], k),
+                S::lane(r.inv[2], k),
+            ],
+            t_min: S::lane(r.t_min, k),
+        };
+        let mut bk = Best::<Scalar> {
+            t: t[k],
+            prim: prim[k],
+            u: u[k],
+            v: v[k],
+        };
+        traverse::<Scalar, ANY>(bvh, &one, &mut bk, true, root, stats);
+        (t[k], prim[k], u[k], v[k]) = (bk.t, bk.prim, bk.u, bk.v);
+    }
+    best.t = S::load(&t);
+    best.prim = S::load_i(&prim);
+    best.u = S::load(&u);
+    best.v = S::load(&v);
+}
+
+struct Trace<'a> {
+    bvh: &'a Bvh,
+    rays: &'a [Ray],
+    any: bool,
+    out: &'a mut [Option<Hit>],
+    occluded: &'a mut [bool],
+    tests: u64,
+}
+
+impl Kernel for Trace<'_> {
+    type Output = u64;
+    #[inline(always)]
+    fn run<S: Simd>(mut self) -> u64 {
+        if self.any {
+            trace_all::<S, true>(&mut self);
+        } else {
+            trace_all::<S, false>(&mut self);
+        }
+        self.tests
+    }
+}
+
+#[inline(always)]
+fn trace_all<S: Simd, const ANY: bool>(tr: &mut Trace) {
+    let l = S::LANES;
+    let n = tr.rays.len();
+    if tr.bvh.nodes.is_empty() {
+        return;
+    }
+    let mut i = 0;
+    let mut buf = [[0f32; 16]; 8];
+    while i < n {
+        let m = (n - i).min(l);
+        for (k, ray) in tr.rays[i..i + m].iter().enumerate() {
+            let vals = [
+                ray.o.x, ray.o.y, ray.o.z, ray.d.x, ray.d.y, ray.d.z, ray.t_min, ray.t_max,
+            ];
+            for (row, v) in buf.iter_mut().zip(vals) {
+                row[k] = v;
+            }
+        }
+        for row in buf.iter_mut() {
+            row[m..].fill(0.0);
+        }
+        let d = [S::load(&buf[3]), S::load(&buf[4]), S::load(&buf[5])];
+        let one = S::splat(1.0);
+        let rays = Rays::<S> {
+            o: [S::load(&buf[0]), S::load(&buf[1]), S::load(&buf[2])],
+            d,
+            inv: [S::div(one, d[0]), S::div(one, d[1]), S::div(one, d[2])],
+            t_min: S::load(&buf[6]),
+        };
+        let t_max = S::load(&buf[7]);
+        // A hit must have t ≤ best.t; start from the ray's own t_max, made exclusive by
+        // stepping one ulp down (triangle tests accept t ≤ best.t).
+        let mut tm = [0f32; 16];
+        S::store(t_max, &mut tm);
+        for v in tm.iter_mut() {
+            if v.is_finite() && *v > 0.0 {
+                *v = f32::from_bits(v.to_bits() - 1);
+            }
+        }
+        let mut best = Best::<S> {
+            t: S::load(&tm),
+            prim: S::splat_i(i32::MAX),
+            u: S::splat(0.0),
+            v: S::splat(0.0),
+        };
+        let active = S::from_bits((1u32 << m) - 1);
+        traverse::<S, ANY>(tr.bvh, &rays, &mut best, active, 0, &mut tr.tests);
+        let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
+        S::store(best.t, &mut t);
+        S::store_i(best.prim, &mut prim);
+        S::store(best.u, &mut u);
+        S::store(best.v, &mut v);
+        for k in 0..m {
+            if ANY {
+                tr.occluded[i + k] = t[k] == f32::NEG_INFINITY;
+            } else if prim[k] != i32::MAX {
+                tr.out[i + k] = Some(Hit {
+                    t: t[k],
+                    prim: prim[k] as u32,
+                    u: u[k],
+                    v: v[k],
+                });
+            } else {
+                tr.out[i + k] = None;
+            }
+        }
+        i += m;
+    }
+}
+
+/// Closest hits of `rays` in packets of `level.lanes()` (level `Scalar`: single rays).
+/// Returns the number of ray-triangle packet tests.
+pub fn intersect(bvh: &Bvh, level: Level, rays: &[Ray], out: &mut [Option<Hit>]) -> u64 {
+    assert!(out.len() >= rays.len());
+    gonio_simd::dispatch(
+        level,
+        Trace {
+            bvh,
+            rays,
+            any: false,
+            out,
+            occluded: &mut [],
+            tests: 0,
+        },
+    )
+}
+
+/// Any-hit (shadow) queries in packets.
+pub fn occluded(bvh: &Bvh, level: Level, rays: &[Ray], out: &mut [bool]) -> u64 {
+    assert!(out.len() >= rays.len());
+    gonio_simd::dispatch(
+        level,
+        Trace {
+            bvh,
+            rays,
+            any: true,
+            out: &mut [],
+            occluded: out,
+            tests: 0,
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Mesh;
+    use glam::Vec3;
+
+    fn scene() -> (Bvh, Vec<Tri>) {
+        let mut m = Mesh::icosphere(4, Vec3::ZERO, 1.0);
+        m.append(&Mesh::icosphere(3, Vec3::new(1.5, 0.5, 0.2), 0.6));
+        m.append(&Mesh::quad(
+            Vec3::new(-3.0, -3.0, -1.0),
+            Vec3::new(6.0, 0.0, 0.0),
+            Vec3::new(0.0, 6.0, 0.0),
+        ));
+        let tris: Vec<Tri> = m
+            .triangles
+            .iter()
+            .map(|t| {
+                Tri::new(
+                    m.positions[t[0] as usize],
+                    m.positions[t[1] as usize],
+                    m.positions[t[2] as usize],
+                )
+            })
+            .collect();
+        (Bvh::build(&tris), tris)
+    }
+
+    /// Camera-like coherent rays, random rays, and rays through vertices and edge midpoints.
+    fn rays(tris: &[Tri]) -> Vec<Ray> {
+        let mut v = Vec::new();
+        let eye = Vec3::new(0.3, -4.0, 0.8);
+        for y in 0..48 {
+            for x in 0..64 {
+                let d = Vec3::new((x as f32 - 32.0) / 40.0, 1.0, (24.0 - y as f32) / 40.0);
+                v.push(Ray {
+                    o: eye,
+                    d,
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                });
+            }
+        }
+        let mut s = 7u64;
+        let mut r = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
+        };
+        for _ in 0..2000 {
+            v.push(Ray {
+                o: Vec3::new(r(), r(), r()) * 4.0,
+                d: Vec3::new(r(), r(), r()),
+                t_min: 1e-4,
+                t_max: 2.0 + r() * 2.0,
+            });
+        }
+        for t in tris.iter().step_by(37) {
+            v.push(Ray {
+                o: eye,
+                d: t.v0 - eye,
+                t_min: 0.0,
+                t_max: f32::INFINITY,
+            });
+            v.push(Ray {
+                o: eye,
+                d: t.v0 + t.e1 * 0.5 - eye,
+                t_min: 0.0,
+                t_max: f32::INFINITY,
+            });
+        }
+        v
+    }
+
+    #[test]
+    fn packets_give_the_single_ray_answers_bit_for_bit() {
+        let (bvh, tris) = scene();
+        let rays = rays(&tris);
+        let mut single = vec![None; rays.len()];
+        intersect(&bvh, Level::Scalar, &rays, &mut single);
+        let mut occ1 = vec![false; rays.len()];
+        occluded(&bvh, Level::Scalar, &rays, &mut occ1);
+        for level in Level::ALL {
+            if !level.supported() {
+                eprintln!("SKIPPED {level}: this CPU lacks it");
+                continue;
+            }
+            let mut got = vec![None; rays.len()];
+            intersect(&bvh, level, &rays, &mut got);
+            assert!(
+                got == single,
+                "{level}: packet hits differ from single-ray hits"
+            );
+            let mut occ = vec![false; rays.len()];
+            occluded(&bvh, level, &rays, &mut occ);
+            assert_eq!(occ, occ1, "{level}");
+        }
+        // And they agree with brute force (t to rounding; on shared edges either triangle).
+        let mut hits = 0;
+        for (r, h) in rays.iter().zip(&single) {
+            let mut best: Option<f32> = None;
+            for t in &tris {
+                if let Some((t, _, _)) = t.intersect(r) {
+                    best = Some(best.map_or(t, |b: f32| b.min(t)));
+                }
+            }
+            match (h, best) {
+                (Some(h), Some(b)) => {
+                    hits += 1;
+                    assert!(
+                        (h.t - b).abs() <= 1e-5 * b.max(1.0),
+                        "{r:?}: {} vs {b}",
+                        h.t
+                    );
+                }
+                (None, None) => {}
+                _ => panic!("{r:?}: traversal {h:?}, brute force {best:?}"),
+            }
+            assert_eq!(
+                occ1[rays.iter().position(|x| std::ptr::eq(x, r)).unwrap()],
+                best.is_some()
+            );
+        }
+        assert!(hits > 1000, "{hits}");
+    }
+}
