@@ -1,7 +1,7 @@
 //! gonio-render: backward (Whitted) ray tracing of measured materials, with the BRDF step
 //! evaluated by the packet kernels of gonio-brdf (DESIGN.md 4).
 //!
-//! - [`geometry`]: triangle meshes, rays, ray-triangle intersection;
+//! - [`geometry`]: triangle meshes, rays, ray-triangle intersection; [`meshio`]: OBJ and PLY;
 //! - [`bvh`]: binned-SAH BVH, closest-hit and any-hit traversal;
 //! - [`traverse`]: the same traversal over packets of 4, 8, 16 rays (width 1: single rays);
 //! - [`scene`]: the TOML scene description and the built-in default scene;
@@ -13,6 +13,7 @@ pub mod camera;
 pub mod geometry;
 pub mod image;
 pub mod lights;
+pub mod meshio;
 pub mod render;
 pub mod scene;
 pub mod traverse;

@@ -173,6 +173,19 @@ pub enum ObjectDesc {
         lo: [f32; 3],
         hi: [f32; 3],
     },
+    /// A mesh file (.obj or .ply, relative to the scene file), scaled then moved.
+    Mesh {
+        material: String,
+        file: String,
+        #[serde(default = "one")]
+        scale: f32,
+        #[serde(default)]
+        translate: [f32; 3],
+    },
+}
+
+fn one() -> f32 {
+    1.0
 }
 
 impl ObjectDesc {
@@ -180,7 +193,8 @@ impl ObjectDesc {
         match self {
             ObjectDesc::Sphere { material, .. }
             | ObjectDesc::Quad { material, .. }
-            | ObjectDesc::Box { material, .. } => material,
+            | ObjectDesc::Box { material, .. }
+            | ObjectDesc::Mesh { material, .. } => material,
         }
     }
 }
@@ -488,6 +502,30 @@ impl Scene {
                         ));
                     }
                     crate::geometry::Mesh::cuboid(v3(*lo), v3(*hi))
+                }
+                ObjectDesc::Mesh {
+                    file: f,
+                    scale,
+                    translate,
+                    ..
+                } => {
+                    finite(
+                        file,
+                        &format!("object {}", i + 1),
+                        &[*scale, translate[0], translate[1], translate[2]],
+                    )?;
+                    if *scale <= 0.0 {
+                        return Err(invalid(
+                            file,
+                            format!("object {}: scale must be > 0", i + 1),
+                        ));
+                    }
+                    let mut m = crate::meshio::load(&base.join(f))
+                        .map_err(|e| invalid(file, format!("object {}: {e}", i + 1)))?;
+                    for p in &mut m.positions {
+                        *p = *p * *scale + v3(*translate);
+                    }
+                    m
                 }
             };
             objects.push((mesh, mi));

@@ -299,6 +299,29 @@ fn image_is_identical_for_any_thread_count_and_agrees_across_simd_levels() {
 }
 
 #[test]
+fn mesh_objects_load_from_ply() {
+    let dir = std::env::temp_dir().join(format!("gonio-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("sq.ply"), "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n-1 -1 0\n1 -1 0\n1 1 0\n-1 1 0\n4 0 1 2 3\n").unwrap();
+    let text = PLANE.replace("BRDF", r#"{ type = "lambert", albedo = [0.5, 0.5, 0.5] }"#).replace(
+        "type = \"quad\"\nmaterial = \"m\"\ncorner = [-4.0, -4.0, 0.0]\nu = [8.0, 0.0, 0.0]\nv = [0.0, 8.0, 0.0]",
+        "type = \"mesh\"\nmaterial = \"m\"\nfile = \"sq.ply\"\nscale = 4.0",
+    );
+    let path = dir.join("s.toml");
+    std::fs::write(&path, text).unwrap();
+    let s = Scene::load(&path).unwrap();
+    assert_eq!(s.objects[0].0.triangles.len(), 2);
+    // The same plane as the quad: the same analytic radiance.
+    let want = expected_lambert(&s, 0.5, None);
+    let img = draw(&s, RenderOptions::default());
+    for (got, want) in img.rgb.iter().zip(&want) {
+        if let Some(want) = want {
+            assert!((got.x - want.x).abs() <= 1e-3 * want.x);
+        }
+    }
+}
+
+#[test]
 fn scene_errors_name_the_key() {
     let bad = |text: &str, needle: &str| {
         let e = SceneDesc::parse(text, "s.toml")

@@ -33,6 +33,10 @@ pub struct Args {
     /// Output image of `figure2`.
     #[arg(long, short, default_value = "acos-error.png")]
     pub output: PathBuf,
+    /// `trace`: also write the icosphere's triangles (little-endian f32, 9 per triangle) here,
+    /// for a peer renderer to trace the same mesh (bench/trace-vs-embree.sh).
+    #[arg(long)]
+    pub dump_mesh: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -41,6 +45,8 @@ pub enum What {
     Paper,
     /// The paper's figure 2: the acos approximation error over [−1, 1] (fast and accurate), PNG.
     Figure2,
+    /// Primary-ray throughput on a 327,680-triangle icosphere at 2048², single rays and packets.
+    Trace,
 }
 
 /// One of the paper's tables: kernel, title, rows of (calls, non-SSE s, SSE s).
@@ -288,9 +294,135 @@ fn figure2(path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// `gonio bench trace`: level-7 icosphere (unit radius), camera at distance 3, 60° field of
+/// view, 2048² pixel-centre rays in 4×4 / 4×2 / 2×2 pixel blocks; Mrays/s single thread and on
+/// all threads, for single rays and packets of 4, 8, 16.
+fn trace(a: &Args) -> Result<()> {
+    use gonio_render::bvh::Bvh;
+    use gonio_render::geometry::{Mesh, Ray, Tri};
+    use rayon::prelude::*;
+    let res: u32 = if a.quick { 1024 } else { 2048 };
+    let t0 = Instant::now();
+    let mesh = Mesh::icosphere(7, glam::Vec3::ZERO, 1.0);
+    let tris: Vec<Tri> = mesh
+        .triangles
+        .iter()
+        .map(|t| {
+            Tri::new(
+                mesh.positions[t[0] as usize],
+                mesh.positions[t[1] as usize],
+                mesh.positions[t[2] as usize],
+            )
+        })
+        .collect();
+    if let Some(p) = &a.dump_mesh {
+        let mut bytes = Vec::with_capacity(tris.len() * 36);
+        for t in &mesh.triangles {
+            for &i in t {
+                for c in mesh.positions[i as usize].to_array() {
+                    bytes.extend_from_slice(&c.to_le_bytes());
+                }
+            }
+        }
+        gonio_brdf::formats::write_atomic(p, &bytes)?;
+    }
+    let bvh = Bvh::build(&tris);
+    println!(
+        "icosphere level 7: {} triangles, BVH {} nodes, built in {:.2} s (all threads)",
+        tris.len(),
+        bvh.nodes.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    let cam = gonio_render::camera::Camera::new(
+        &gonio_render::scene::CameraDesc {
+            position: [0.0, -3.0, 0.0],
+            look_at: [0.0, 0.0, 0.0],
+            up: [0.0, 0.0, 1.0],
+            fov: 60.0,
+        },
+        res,
+        res,
+    );
+    let mut b = Bench {
+        reps: if a.quick { 3 } else { 5 },
+        records: Vec::new(),
+    };
+    let rows: Vec<(u32, &str, Level)> = vec![
+        (1, "single", Level::Scalar),
+        (4, "packet4", Level::Sse4),
+        (8, "packet8", Level::Avx2),
+        (16, "packet16", Level::Avx512),
+    ];
+    let mut hit_fraction = 0.0;
+    println!(
+        "{res}² primary rays, pinhole, camera at distance 3, 60° field of view; median of {} runs",
+        b.reps
+    );
+    for (lanes, name, level) in rows {
+        if !level.supported() {
+            println!("SKIPPED {name}: this CPU lacks {level}");
+            continue;
+        }
+        let (bw, bh) = match lanes {
+            16 => (4, 4),
+            8 => (4, 2),
+            4 => (2, 2),
+            _ => (1, 1),
+        };
+        // Rays per row of blocks (one packet after another, neighbours together).
+        let mut rays = Vec::with_capacity((res * res) as usize);
+        for by in (0..res).step_by(bh) {
+            for bx in (0..res).step_by(bw) {
+                for y in by..by + bh as u32 {
+                    for x in bx..bx + bw as u32 {
+                        rays.push(cam.ray(x as f32 + 0.5, y as f32 + 0.5));
+                    }
+                }
+            }
+        }
+        let chunk = 4096;
+        for threads in [1usize, 0] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(if threads == 0 {
+                    std::thread::available_parallelism().map_or(1, |n| n.get())
+                } else {
+                    1
+                })
+                .build()?;
+            let mut hits = 0usize;
+            let secs = b.time(|| {
+                hits = pool.install(|| {
+                    rays.par_chunks(chunk)
+                        .map(|c: &[Ray]| {
+                            let mut out = vec![None; c.len()];
+                            gonio_render::traverse::intersect(&bvh, level, c, &mut out);
+                            out.iter().filter(|h| h.is_some()).count()
+                        })
+                        .sum()
+                });
+            });
+            hit_fraction = hits as f64 / rays.len() as f64;
+            let n = pool.current_num_threads();
+            let mrays = rays.len() as f64 / secs / 1e6;
+            b.records.push(json!({"kernel": "trace", "impl": name, "lanes": lanes, "threads": n, "mrays_per_s": mrays, "triangles": tris.len(), "hit_fraction": hit_fraction, "rays": rays.len(), "seconds": secs, "level": level.name()}));
+            println!("  {name:<9} {n} thread(s): {mrays:>7.2} Mrays/s ({:.3} s, hit fraction {hit_fraction:.3})", secs);
+        }
+    }
+    if let Some(path) = &a.json {
+        let doc = json!({"machine": machine(), "quick": a.quick, "results": b.records, "resolution": res});
+        super::write_output(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+        eprintln!("wrote {}", path.display());
+    }
+    let _ = hit_fraction;
+    Ok(())
+}
+
 pub fn run(a: Args) -> Result<()> {
     if let What::Figure2 = a.what {
         return figure2(&a.output);
+    }
+    if let What::Trace = a.what {
+        return trace(&a);
     }
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
         Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,

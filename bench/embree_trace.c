@@ -1,0 +1,111 @@
+/* Embree 3 primary-ray throughput on the mesh `gonio bench trace --dump-mesh` writes, with the
+ * same camera and rays as `gonio bench trace` (camera at (0,−3,0) looking at the origin, z up,
+ * 60° vertical field of view, pixel centres, 4×4 pixel blocks per rtcIntersect16 packet).
+ * Single thread. Build: gcc -O2 -o embree_trace embree_trace.c -lembree3 -lm
+ * Usage: embree_trace MESH.bin RESOLUTION REPS  → prints JSON lines. For comparison only: not
+ * part of gonio. */
+#include <embree3/rtcore.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+
+static double now(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+static int cmp(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
+/* The ray through pixel (x, y): the same formula as gonio's Camera::ray. */
+static void ray(int res, float x, float y, float *d) {
+    float th = tanf(30.0f * 3.14159265f / 180.0f);
+    float sx = (2.0f * x / res - 1.0f) * th, sy = (1.0f - 2.0f * y / res) * th;
+    /* fwd = +y, right = fwd × up = (1,0,0), up = right × fwd = (0,0,1) */
+    float v[3] = {sx, 1.0f, sy};
+    float l = sqrtf(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    d[0] = v[0] / l; d[1] = v[1] / l; d[2] = v[2] / l;
+}
+
+int main(int argc, char **argv) {
+    if (argc < 4) { fprintf(stderr, "usage: %s MESH.bin RES REPS\n", argv[0]); return 2; }
+    FILE *f = fopen(argv[1], "rb");
+    if (!f) { perror(argv[1]); return 1; }
+    fseek(f, 0, SEEK_END);
+    long bytes = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    long ntri = bytes / 36;
+    float *tri = malloc(bytes);
+    if (fread(tri, 1, bytes, f) != (size_t)bytes) { fprintf(stderr, "short read\n"); return 1; }
+    fclose(f);
+    int res = atoi(argv[2]), reps = atoi(argv[3]);
+    RTCDevice dev = rtcNewDevice("threads=1");
+    RTCScene scene = rtcNewScene(dev);
+    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
+    float *vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), ntri * 3);
+    unsigned *ib = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), ntri);
+    for (long i = 0; i < ntri * 9; i++) vb[i] = tri[i];
+    for (long i = 0; i < ntri * 3; i++) ib[i] = (unsigned)i;
+    rtcCommitGeometry(g);
+    rtcAttachGeometry(scene, g);
+    rtcReleaseGeometry(g);
+    rtcCommitScene(scene);
+    struct RTCIntersectContext ctx;
+    for (int mode = 0; mode < 2; mode++) {
+        double *t = malloc(sizeof(double) * reps);
+        long hits = 0;
+        for (int r = 0; r <= reps; r++) {
+            hits = 0;
+            double t0 = now();
+            if (mode == 0) {
+                for (int y = 0; y < res; y++)
+                    for (int x = 0; x < res; x++) {
+                        struct RTCRayHit rh;
+                        float d[3];
+                        ray(res, x + 0.5f, y + 0.5f, d);
+                        rh.ray.org_x = 0; rh.ray.org_y = -3; rh.ray.org_z = 0;
+                        rh.ray.dir_x = d[0]; rh.ray.dir_y = d[1]; rh.ray.dir_z = d[2];
+                        rh.ray.tnear = 0; rh.ray.tfar = INFINITY; rh.ray.mask = -1; rh.ray.flags = 0; rh.ray.time = 0;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rtcInitIntersectContext(&ctx);
+                        rtcIntersect1(scene, &ctx, &rh);
+                        hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+                    }
+            } else {
+                int valid[16];
+                for (int k = 0; k < 16; k++) valid[k] = -1;
+                for (int by = 0; by < res; by += 4)
+                    for (int bx = 0; bx < res; bx += 4) {
+                        struct RTCRayHit16 rh __attribute__((aligned(64)));
+                        for (int k = 0; k < 16; k++) {
+                            float d[3];
+                            ray(res, bx + (k % 4) + 0.5f, by + (k / 4) + 0.5f, d);
+                            rh.ray.org_x[k] = 0; rh.ray.org_y[k] = -3; rh.ray.org_z[k] = 0;
+                            rh.ray.dir_x[k] = d[0]; rh.ray.dir_y[k] = d[1]; rh.ray.dir_z[k] = d[2];
+                            rh.ray.tnear[k] = 0; rh.ray.tfar[k] = INFINITY; rh.ray.mask[k] = -1; rh.ray.flags[k] = 0; rh.ray.time[k] = 0;
+                            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+                        }
+                        rtcInitIntersectContext(&ctx);
+                        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+                        rtcIntersect16(valid, scene, &ctx, &rh);
+                        for (int k = 0; k < 16; k++) hits += rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
+                    }
+            }
+            if (r > 0) t[r - 1] = now() - t0; /* the first run warms up */
+        }
+        qsort(t, reps, sizeof(double), cmp);
+        double med = t[reps / 2];
+        printf("{\"impl\": \"%s\", \"threads\": 1, \"mrays_per_s\": %.3f, \"seconds\": %.4f, \"hit_fraction\": %.4f, \"triangles\": %ld}\n",
+               mode == 0 ? "embree3-rtcIntersect1" : "embree3-rtcIntersect16", (double)res * res / med / 1e6, med,
+               (double)hits / ((double)res * res), ntri);
+        free(t);
+    }
+    rtcReleaseScene(scene);
+    rtcReleaseDevice(dev);
+    return 0;
+}
