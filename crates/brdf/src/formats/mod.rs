@@ -4,6 +4,7 @@
 //! their first bytes, not by extension.
 
 pub mod native;
+pub mod rgl;
 pub mod zemax;
 
 use crate::error::{BrdfError, Location, Result};
@@ -94,10 +95,18 @@ pub fn parse(format: Format, bytes: &[u8]) -> Result<Table> {
             })?;
             zemax::parse(text)
         }
-        Format::RglTensor => Err(BrdfError::Unsupported {
-            at: Location::default(),
-            msg: "RGL tensor files are recognised but not read yet (see the RGL/MERL issue)".into(),
-        }),
+        Format::RglTensor => {
+            // The container and fields are read and checked; evaluating them needs the RGL
+            // evaluator (the RGL/MERL issue), so as a table it is refused clearly for now.
+            let m = rgl::parse_material(bytes)?;
+            Err(BrdfError::Unsupported {
+                at: Location::default(),
+                msg: format!(
+                    "RGL material '{}' ({}, {} θi × {} φi, {}×{} samples per incidence, {} negative samples) read, but gonio cannot evaluate RGL files yet (the RGL evaluator and the resampler into tables come with the RGL/MERL issue)",
+                    m.description, if m.wavelengths.is_empty() { "RGB" } else { "spectral" }, m.theta_i.len(), m.phi_i.len(), m.shape[3], m.shape[4], m.negative
+                ),
+            })
+        }
     }
 }
 

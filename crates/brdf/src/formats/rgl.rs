@@ -1,0 +1,333 @@
+//! RGL material database files (Dupuy & Jakob 2018, "An Adaptive Parameterization for Efficient
+//! Material Acquisition and Rendering"): the binary "tensor_file" container and a typed view of
+//! the fields an RGL material has. The evaluator comes with the RGL issue; this is its reader.
+//!
+//! Container layout (little-endian), as the files show: `tensor_file\0`, u8 major and minor
+//! version (1.0), u32 field count; per field: u16 name length, name (UTF-8), u16 dimension count,
+//! u8 dtype (1 u8, 2 i8, 3 u16, 4 i16, 5 u32, 6 i32, 7 u64, 8 i64, 9 f16, 10 f32, 11 f64),
+//! u64 byte offset of the data, one u64 per dimension; the data are row-major. Every offset and
+//! size is checked against the file before anything is read.
+
+use crate::error::{BrdfError, Location, Result};
+
+/// Largest field count, dimension count and element count accepted.
+const MAX_FIELDS: usize = 1024;
+const MAX_DIMS: usize = 16;
+const MAX_ELEMENTS: u64 = 1 << 30;
+
+fn perr(msg: impl Into<String>) -> BrdfError {
+    BrdfError::Parse {
+        at: Location::default(),
+        msg: msg.into(),
+    }
+}
+
+/// Element types of a tensor field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dtype {
+    U8,
+    I8,
+    U16,
+    I16,
+    U32,
+    I32,
+    U64,
+    I64,
+    F16,
+    F32,
+    F64,
+}
+
+impl Dtype {
+    fn from_code(c: u8) -> Option<Dtype> {
+        Some(match c {
+            1 => Dtype::U8,
+            2 => Dtype::I8,
+            3 => Dtype::U16,
+            4 => Dtype::I16,
+            5 => Dtype::U32,
+            6 => Dtype::I32,
+            7 => Dtype::U64,
+            8 => Dtype::I64,
+            9 => Dtype::F16,
+            10 => Dtype::F32,
+            11 => Dtype::F64,
+            _ => return None,
+        })
+    }
+    pub fn size(self) -> usize {
+        match self {
+            Dtype::U8 | Dtype::I8 => 1,
+            Dtype::U16 | Dtype::I16 | Dtype::F16 => 2,
+            Dtype::U32 | Dtype::I32 | Dtype::F32 => 4,
+            Dtype::U64 | Dtype::I64 | Dtype::F64 => 8,
+        }
+    }
+}
+
+/// One named tensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    pub name: String,
+    pub dtype: Dtype,
+    pub shape: Vec<usize>,
+    /// Raw little-endian bytes, `shape.product() × dtype.size()` of them.
+    pub data: Vec<u8>,
+}
+
+impl Field {
+    pub fn len(&self) -> usize {
+        self.shape.iter().product()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// The values as f32 (f32 fields only; RGL's numeric fields are f32).
+    pub fn f32s(&self) -> Result<Vec<f32>> {
+        if self.dtype != Dtype::F32 {
+            return Err(perr(format!(
+                "field '{}' is {:?}, expected f32",
+                self.name, self.dtype
+            )));
+        }
+        Ok(self
+            .data
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect())
+    }
+}
+
+/// A parsed tensor file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TensorFile {
+    pub version: (u8, u8),
+    pub fields: Vec<Field>,
+}
+
+struct Cur<'a> {
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Cur<'a> {
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.b.len())
+            .ok_or_else(|| {
+                perr(format!(
+                    "truncated: the file ends at byte {} while reading {what}",
+                    self.b.len()
+                ))
+            })?;
+        let s = &self.b[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn u8(&mut self, what: &str) -> Result<u8> {
+        Ok(self.take(1, what)?[0])
+    }
+    fn u16(&mut self, what: &str) -> Result<u16> {
+        Ok(u16::from_le_bytes(self.take(2, what)?.try_into().unwrap()))
+    }
+    fn u32(&mut self, what: &str) -> Result<u32> {
+        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().unwrap()))
+    }
+    fn u64(&mut self, what: &str) -> Result<u64> {
+        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().unwrap()))
+    }
+}
+
+/// The magic bytes.
+pub const MAGIC: &[u8; 12] = b"tensor_file\0";
+
+/// Parse a tensor file.
+pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
+    let mut c = Cur { b: bytes, pos: 0 };
+    if c.take(12, "the magic number")? != MAGIC {
+        return Err(perr("not an RGL tensor file (no tensor_file header)"));
+    }
+    let version = (c.u8("the version")?, c.u8("the version")?);
+    if version.0 != 1 {
+        return Err(perr(format!(
+            "tensor file version {}.{}: this reader knows 1.x",
+            version.0, version.1
+        )));
+    }
+    let n = c.u32("the field count")? as usize;
+    if n > MAX_FIELDS {
+        return Err(perr(format!(
+            "{n} fields is more than the limit of {MAX_FIELDS}"
+        )));
+    }
+    let mut fields = Vec::with_capacity(n);
+    for i in 0..n {
+        let len = c.u16("a field name length")? as usize;
+        let name = std::str::from_utf8(c.take(len, "a field name")?)
+            .map_err(|_| perr(format!("field {i}: the name is not UTF-8")))?
+            .to_string();
+        let ndim = c.u16("a dimension count")? as usize;
+        if ndim > MAX_DIMS {
+            return Err(perr(format!(
+                "field '{name}': {ndim} dimensions (at most {MAX_DIMS})"
+            )));
+        }
+        let code = c.u8("a dtype")?;
+        let dtype = Dtype::from_code(code)
+            .ok_or_else(|| perr(format!("field '{name}': unknown dtype code {code}")))?;
+        let offset = c.u64("a data offset")?;
+        let mut shape = Vec::with_capacity(ndim);
+        let mut count: u64 = 1;
+        for _ in 0..ndim {
+            let d = c.u64("a dimension")?;
+            count = count
+                .checked_mul(d)
+                .filter(|&n| n <= MAX_ELEMENTS)
+                .ok_or_else(|| {
+                    perr(format!("field '{name}': more than {MAX_ELEMENTS} elements"))
+                })?;
+            shape.push(d as usize);
+        }
+        let size = count * dtype.size() as u64;
+        let end = offset.checked_add(size).filter(|&e| e <= bytes.len() as u64).ok_or_else(|| perr(format!("field '{name}': data at bytes {offset}..{} lie past the end of the file ({} bytes)", offset.saturating_add(size), bytes.len())))?;
+        fields.push(Field {
+            name,
+            dtype,
+            shape,
+            data: bytes[offset as usize..end as usize].to_vec(),
+        });
+    }
+    Ok(TensorFile { version, fields })
+}
+
+impl TensorFile {
+    pub fn field(&self, name: &str) -> Option<&Field> {
+        self.fields.iter().find(|f| f.name == name)
+    }
+    fn need(&self, name: &str) -> Result<&Field> {
+        self.field(name).ok_or_else(|| perr(format!("no '{name}' field (an RGL material has theta_i, phi_i, ndf, sigma, vndf, luminance, rgb or spectra, valid, description)")))
+    }
+}
+
+/// The fields of an RGL material, checked for shape and type.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RglMaterial {
+    pub description: String,
+    /// Incidence elevations (radians) and azimuths of the measurement.
+    pub theta_i: Vec<f32>,
+    pub phi_i: Vec<f32>,
+    /// [n_phi_i, n_theta_i, channels, h, w] reflectance samples (RGB: 3 channels; spectral: one
+    /// per wavelength).
+    pub values: Vec<f32>,
+    pub shape: [usize; 5],
+    /// Wavelengths (nm) of spectral files; empty for RGB.
+    pub wavelengths: Vec<f32>,
+    pub ndf_shape: Vec<usize>,
+    pub vndf_shape: Vec<usize>,
+    pub luminance_shape: Vec<usize>,
+    pub negative: usize,
+    /// The whole container, for the evaluator.
+    pub tensors: TensorFile,
+}
+
+impl RglMaterial {
+    pub fn from_tensors(t: TensorFile) -> Result<Self> {
+        let f1 = |name: &str| -> Result<Vec<f32>> {
+            let f = t.need(name)?;
+            if f.shape.len() != 1 {
+                return Err(perr(format!(
+                    "'{name}' has shape {:?}, expected one dimension",
+                    f.shape
+                )));
+            }
+            f.f32s()
+        };
+        let theta_i = f1("theta_i")?;
+        let phi_i = f1("phi_i")?;
+        if theta_i.is_empty() || phi_i.is_empty() {
+            return Err(perr("theta_i and phi_i must not be empty"));
+        }
+        if theta_i.iter().chain(&phi_i).any(|v| !v.is_finite())
+            || theta_i.windows(2).any(|w| w[1] <= w[0])
+        {
+            return Err(perr("theta_i must hold finite, strictly increasing angles"));
+        }
+        let (values, shape, wavelengths) = if let Some(rgb) = t.field("rgb") {
+            (rgb.f32s()?, rgb.shape.clone(), Vec::new())
+        } else {
+            let s = t.need("spectra")?;
+            let w = f1("wavelengths")?;
+            (s.f32s()?, s.shape.clone(), w)
+        };
+        let shape: [usize; 5] = shape.clone().try_into().map_err(|_| {
+            perr(format!(
+                "reflectance field has shape {shape:?}, expected 5 dimensions"
+            ))
+        })?;
+        if shape[0] != phi_i.len() || shape[1] != theta_i.len() {
+            return Err(perr(format!(
+                "reflectance shape {shape:?} does not match {} phi_i × {} theta_i",
+                phi_i.len(),
+                theta_i.len()
+            )));
+        }
+        if wavelengths.is_empty() && shape[2] != 3 {
+            return Err(perr(format!(
+                "rgb field has {} channels, expected 3",
+                shape[2]
+            )));
+        }
+        if !wavelengths.is_empty() && shape[2] != wavelengths.len() {
+            return Err(perr(format!(
+                "spectra has {} channels for {} wavelengths",
+                shape[2],
+                wavelengths.len()
+            )));
+        }
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(perr(format!("reflectance sample {i} is not finite")));
+        }
+        let shape_of = |name: &str, dims: usize| -> Result<Vec<usize>> {
+            let f = t.need(name)?;
+            if f.shape.len() != dims || f.dtype != Dtype::F32 {
+                return Err(perr(format!(
+                    "'{name}' is {:?} {:?}, expected {dims} f32 dimensions",
+                    f.dtype, f.shape
+                )));
+            }
+            Ok(f.shape.clone())
+        };
+        let ndf_shape = shape_of("ndf", 2)?;
+        let vndf_shape = shape_of("vndf", 4)?;
+        let luminance_shape = shape_of("luminance", 4)?;
+        let description = t
+            .field("description")
+            .map(|f| String::from_utf8_lossy(&f.data).into_owned())
+            .unwrap_or_default();
+        let negative = values.iter().filter(|&&v| v < 0.0).count();
+        Ok(RglMaterial {
+            description,
+            theta_i,
+            phi_i,
+            values,
+            shape,
+            wavelengths,
+            ndf_shape,
+            vndf_shape,
+            luminance_shape,
+            negative,
+            tensors: t,
+        })
+    }
+
+    pub fn is_isotropic(&self) -> bool {
+        self.phi_i.len() == 1
+    }
+}
+
+/// Parse and check an RGL material.
+pub fn parse_material(bytes: &[u8]) -> Result<RglMaterial> {
+    RglMaterial::from_tensors(parse(bytes)?)
+}
