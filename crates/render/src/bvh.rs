@@ -38,9 +38,28 @@ pub struct Hit {
     pub v: f32,
 }
 
+/// A 4-wide node (the layout traversal uses): the boxes of up to four children in
+/// structure-of-arrays form, so one SIMD operation tests all four against a ray.
+#[derive(Debug, Clone, Copy)]
+pub struct Node4 {
+    /// Per axis, per child.
+    pub lo: [[f32; 4]; 3],
+    pub hi: [[f32; 4]; 3],
+    /// Inner child: its index in `wide`; leaf child: its first triangle.
+    pub child: [u32; 4],
+    /// 0: inner child; > 0: a leaf of that many triangles; [`EMPTY`]: no child.
+    pub count: [u32; 4],
+}
+
+/// The `count` of an unused child slot.
+pub const EMPTY: u32 = u32::MAX;
+
 #[derive(Debug, Clone)]
 pub struct Bvh {
+    /// The binary tree the SAH build makes.
     pub nodes: Vec<Node>,
+    /// The same tree collapsed to 4-wide nodes (root first): what traversal walks.
+    pub wide: Vec<Node4>,
     pub tris: Vec<Tri>,
     /// `original[i]`: the input index of reordered triangle `i`.
     pub original: Vec<u32>,
@@ -195,6 +214,7 @@ impl Bvh {
         if items.is_empty() {
             return Bvh {
                 nodes: Vec::new(),
+                wide: Vec::new(),
                 tris: Vec::new(),
                 original: Vec::new(),
             };
@@ -205,8 +225,11 @@ impl Bvh {
         fix(&mut nodes, 0, &mut 0);
         let original: Vec<u32> = items.iter().map(|it| it.idx).collect();
         let tris = original.iter().map(|&i| tris[i as usize]).collect();
+        let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
+        collapse(&nodes, &[0], &mut wide);
         Bvh {
             nodes,
+            wide,
             tris,
             original,
         }
@@ -235,6 +258,60 @@ impl Bvh {
         );
         out[0]
     }
+}
+
+/// The binary children of node `i`.
+fn children(nodes: &[Node], i: usize) -> [usize; 2] {
+    [i + 1, nodes[i].index as usize]
+}
+
+/// Write a 4-wide node for the binary nodes `group` (up to 4 of them): grow the group by opening
+/// its largest inner node while it has room, then recurse into the inner ones. Returns its index.
+fn collapse(nodes: &[Node], group: &[usize], wide: &mut Vec<Node4>) -> u32 {
+    let mut kids: Vec<usize> = group.to_vec();
+    // A lone root: open it if it is an inner node.
+    if kids.len() == 1 && nodes[kids[0]].count == 0 {
+        kids = children(nodes, kids[0]).to_vec();
+    }
+    while kids.len() < 4 {
+        let open = kids
+            .iter()
+            .enumerate()
+            .filter(|(_, &k)| nodes[k].count == 0)
+            .max_by(|a, b| {
+                area(nodes[*a.1].lo, nodes[*a.1].hi)
+                    .total_cmp(&area(nodes[*b.1].lo, nodes[*b.1].hi))
+            })
+            .map(|(i, _)| i);
+        let Some(i) = open else { break };
+        let k = kids.remove(i);
+        let [l, r] = children(nodes, k);
+        kids.insert(i, r);
+        kids.insert(i, l);
+    }
+    let at = wide.len();
+    wide.push(Node4 {
+        lo: [[f32::INFINITY; 4]; 3],
+        hi: [[f32::NEG_INFINITY; 4]; 3],
+        child: [0; 4],
+        count: [EMPTY; 4],
+    });
+    for (c, &k) in kids.iter().enumerate() {
+        let n = &nodes[k];
+        for a in 0..3 {
+            wide[at].lo[a][c] = n.lo[a];
+            wide[at].hi[a][c] = n.hi[a];
+        }
+        if n.count > 0 {
+            wide[at].child[c] = n.index;
+            wide[at].count[c] = n.count as u32;
+        } else {
+            let idx = collapse(nodes, &children(nodes, k), wide);
+            wide[at].child[c] = idx;
+            wide[at].count[c] = 0;
+        }
+    }
+    at as u32
 }
 
 /// Rewrite subtree-relative right-child indices as absolute ones and number the leaves'

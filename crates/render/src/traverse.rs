@@ -1,11 +1,12 @@
 //! BVH traversal written once over the SIMD lane types: a packet of `LANES` rays (SoA) with an
-//! active mask, closest-hit and any-hit. Width 1 (the scalar backend) *is* the single-ray
+//! active mask, closest-hit and any-hit, over the 4-wide nodes (single rays test a node's four
+//! child boxes in one 4-wide operation; packets test each child box against all their lanes). Width 1 (the scalar backend) *is* the single-ray
 //! traversal, so packets and single rays compute every box and triangle test with the same
 //! operations: no fused multiply-add here, so every backend rounds alike, and ties at equal t go
 //! to the lowest triangle index, so the traversal order cannot change the answer. Packet
 //! traversal falls back to single rays for a subtree when at most `FALLBACK` lanes still want it.
 
-use crate::bvh::{Bvh, Hit};
+use crate::bvh::{Bvh, Hit, Node4, EMPTY};
 use crate::geometry::{Ray, Tri};
 use gonio_simd::{Kernel, Level, Scalar, Simd};
 
@@ -101,7 +102,45 @@ fn slab<S: Simd>(lo: glam::Vec3, hi: glam::Vec3, r: &Rays<S>, t_max: S::F, activ
     S::m_and(active, S::le(tn, tf))
 }
 
-/// Closest-hit (or, with ANY, any-hit) traversal of `lanes` from `root`.
+/// Slab tests of a 4-wide node's children for one ray (lane `k` of `r`), with exactly the
+/// operations of [`slab`] per child: `(hit, entry distance)` per child.
+#[inline(always)]
+fn slab4(
+    node: &Node4,
+    o: [f32; 3],
+    inv: [f32; 3],
+    t_min: f32,
+    t_max: f32,
+) -> ([bool; 4], [f32; 4]) {
+    let mut tn = [t_min; 4];
+    let mut tf = [t_max; 4];
+    for a in 0..3 {
+        for c in 0..4 {
+            let x = (node.lo[a][c] - o[a]) * inv[a];
+            let y = (node.hi[a][c] - o[a]) * inv[a];
+            // Scalar::min / Scalar::max, so as to round and order NaN as the lane version does.
+            let (mn, mx) = (if x < y { x } else { y }, if x > y { x } else { y });
+            tn[c] = if mn > tn[c] { mn } else { tn[c] };
+            tf[c] = if mx < tf[c] { mx } else { tf[c] };
+        }
+    }
+    let mut hit = [false; 4];
+    for c in 0..4 {
+        hit[c] = node.count[c] != EMPTY && tn[c] <= tf[c];
+    }
+    (hit, tn)
+}
+
+/// A stack entry: a child reference (inner: wide node index; leaf: first triangle), its
+/// triangle count (0 for an inner node), and the lanes that want it.
+#[derive(Clone, Copy)]
+struct Entry {
+    index: u32,
+    count: u32,
+    lanes: u32,
+}
+
+/// Closest-hit (or, with ANY, any-hit) traversal of the lanes in `active` from wide node `root`.
 #[inline(always)]
 fn traverse<S: Simd, const ANY: bool>(
     bvh: &Bvh,
@@ -111,37 +150,44 @@ fn traverse<S: Simd, const ANY: bool>(
     root: u32,
     stats: &mut u64,
 ) {
-    let mut stack = [(0u32, 0u32); 64];
-    stack[0] = (root, S::bits(active));
+    let mut stack = [Entry {
+        index: 0,
+        count: 0,
+        lanes: 0,
+    }; 96];
+    stack[0] = Entry {
+        index: root,
+        count: 0,
+        lanes: S::bits(active),
+    };
     let mut sp = 1;
     while sp > 0 {
         sp -= 1;
-        let (ni, mbits) = stack[sp];
-        let node = &bvh.nodes[ni as usize];
-        // Lanes that still need this node (an any-hit lane that hit is done).
+        let e = stack[sp];
+        // Lanes that still need this entry (an any-hit lane that hit is done).
         let m = S::m_and(
-            S::from_bits(mbits),
+            S::from_bits(e.lanes),
             if ANY {
                 S::gt(best.t, S::splat(f32::NEG_INFINITY))
             } else {
                 S::m_all()
             },
         );
-        let hit = slab::<S>(node.lo, node.hi, r, best.t, m);
-        let hb = S::bits(hit);
-        if hb == 0 {
+        let mb = S::bits(m);
+        if mb == 0 {
             continue;
         }
-        if S::LANES > 1 && hb.count_ones() <= FALLBACK {
-            // Few lanes left: continue them one by one from this node.
-            single_from::<S, ANY>(bvh, r, best, hb, ni, stats);
-            continue;
-        }
-        if node.count > 0 {
-            for i in node.index..node.index + node.count as u32 {
+        if e.count > 0 {
+            for i in e.index..e.index + e.count {
                 *stats += 1;
-                let (h, t, u, v) = triangle::<S>(&bvh.tris[i as usize], r, best.t, hit);
+                let (h, t, u, v) = triangle::<S>(&bvh.tris[i as usize], r, best.t, m);
                 if S::bits(h) == 0 {
+                    continue;
+                }
+                if ANY {
+                    // Mark hit lanes with t = −∞ (done) and keep going for the others.
+                    best.t = S::select(h, S::splat(f32::NEG_INFINITY), best.t);
+                    best.prim = S::select_i(h, S::splat_i(i as i32), best.prim);
                     continue;
                 }
                 // Ties at equal t go to the lowest index: order-independent answers. (Indices are
@@ -154,26 +200,81 @@ fn traverse<S: Simd, const ANY: bool>(
                     ),
                 );
                 let take = S::m_and(h, better);
-                if ANY {
-                    // Mark hit lanes with t = −∞ (done) and keep going for the others.
-                    best.t = S::select(h, S::splat(f32::NEG_INFINITY), best.t);
-                    best.prim = S::select_i(h, S::splat_i(i as i32), best.prim);
-                    continue;
-                }
                 best.t = S::select(take, t, best.t);
                 best.prim = S::select_i(take, S::splat_i(i as i32), best.prim);
                 best.u = S::select(take, u, best.u);
                 best.v = S::select(take, v, best.v);
             }
-        } else if sp + 2 <= stack.len() {
-            let (left, right) = (ni + 1, node.index);
-            // Near child first by the first active lane's direction along the split axis.
-            let lead = hb.trailing_zeros() as usize;
-            let neg = S::lane(r.d[node.axis as usize], lead) < 0.0;
-            let (near, far) = if neg { (right, left) } else { (left, right) };
-            stack[sp] = (far, hb);
-            stack[sp + 1] = (near, hb);
-            sp += 2;
+            continue;
+        }
+        if S::LANES > 1 && mb.count_ones() <= FALLBACK {
+            // Few lanes left: continue them one by one from this node.
+            single_from::<S, ANY>(bvh, r, best, mb, e.index, stats);
+            continue;
+        }
+        let node = &bvh.wide[e.index as usize];
+        // Children hit by any lane, with the entry distance of the first lane for ordering.
+        let mut kids = [(0f32, 0usize, 0u32); 4];
+        let mut nk = 0;
+        if S::LANES == 1 {
+            let o = [S::lane(r.o[0], 0), S::lane(r.o[1], 0), S::lane(r.o[2], 0)];
+            let inv = [
+                S::lane(r.inv[0], 0),
+                S::lane(r.inv[1], 0),
+                S::lane(r.inv[2], 0),
+            ];
+            let (hit, tn) = slab4(node, o, inv, S::lane(r.t_min, 0), S::lane(best.t, 0));
+            for c in 0..4 {
+                if hit[c] {
+                    kids[nk] = (tn[c], c, 1);
+                    nk += 1;
+                }
+            }
+        } else {
+            let lead = mb.trailing_zeros() as usize;
+            let (o, inv) = (
+                [
+                    S::lane(r.o[0], lead),
+                    S::lane(r.o[1], lead),
+                    S::lane(r.o[2], lead),
+                ],
+                [
+                    S::lane(r.inv[0], lead),
+                    S::lane(r.inv[1], lead),
+                    S::lane(r.inv[2], lead),
+                ],
+            );
+            let (_, tn_lead) = slab4(node, o, inv, S::lane(r.t_min, lead), f32::INFINITY);
+            for (c, &tn) in tn_lead.iter().enumerate() {
+                if node.count[c] == EMPTY {
+                    continue;
+                }
+                let lo = glam::Vec3::new(node.lo[0][c], node.lo[1][c], node.lo[2][c]);
+                let hi = glam::Vec3::new(node.hi[0][c], node.hi[1][c], node.hi[2][c]);
+                let hb = S::bits(slab::<S>(lo, hi, r, best.t, m));
+                if hb != 0 {
+                    kids[nk] = (tn, c, hb);
+                    nk += 1;
+                }
+            }
+        }
+        // Push far to near, so the nearest child is visited first (insertion sort: ≤ 4 items).
+        for i in 1..nk {
+            let mut j = i;
+            while j > 0 && kids[j - 1].0 < kids[j].0 {
+                kids.swap(j - 1, j);
+                j -= 1;
+            }
+        }
+        for &(_, c, lanes) in kids[..nk].iter() {
+            if sp < stack.len() {
+                stack[sp] = Entry {
+                    index: node.child[c],
+                    count: node.count[c],
+                    lanes,
+                };
+                sp += 1;
+            }
         }
     }
 }
@@ -249,7 +350,7 @@ impl Kernel for Trace<'_> {
 fn trace_all<S: Simd, const ANY: bool>(tr: &mut Trace) {
     let l = S::LANES;
     let n = tr.rays.len();
-    if tr.bvh.nodes.is_empty() {
+    if tr.bvh.wide.is_empty() {
         return;
     }
     let mut i = 0;
