@@ -23,6 +23,8 @@ pub struct World<'s> {
     pub bvh: Bvh,
     tri_material: Vec<u32>,
     tri_normals: Vec<[Vec3; 3]>,
+    /// Tangent direction per triangle (the object's, else its material's).
+    tri_tangent: Vec<Vec3>,
     tables: Vec<Option<SimdTable<'s>>>,
     pub camera: Camera,
     eps: f32,
@@ -33,9 +35,17 @@ impl<'s> World<'s> {
         let mut tris = Vec::new();
         let mut mats = Vec::new();
         let mut normals = Vec::new();
+        let mut tangents = Vec::new();
         let mut extent = 1f32;
-        for (mesh, m) in &scene.objects {
+        for (oi, (mesh, m)) in scene.objects.iter().enumerate() {
+            let tangent = scene
+                .tangents
+                .get(oi)
+                .copied()
+                .flatten()
+                .unwrap_or(scene.materials[*m].tangent);
             for t in &mesh.triangles {
+                tangents.push(tangent);
                 let p = t.map(|i| mesh.positions[i as usize]);
                 tris.push(Tri::new(p[0], p[1], p[2]));
                 mats.push(*m as u32);
@@ -46,6 +56,7 @@ impl<'s> World<'s> {
         let bvh = Bvh::build(&tris);
         let tri_material = bvh.original.iter().map(|&i| mats[i as usize]).collect();
         let tri_normals = bvh.original.iter().map(|&i| normals[i as usize]).collect();
+        let tri_tangent = bvh.original.iter().map(|&i| tangents[i as usize]).collect();
         let tables = scene
             .materials
             .iter()
@@ -60,6 +71,7 @@ impl<'s> World<'s> {
             bvh,
             tri_material,
             tri_normals,
+            tri_tangent,
             tables,
             camera: Camera::new(&scene.camera, s.width, s.height),
             eps: 1e-4 * extent,
@@ -272,7 +284,7 @@ fn render_tile(
                 ns = -ns;
             }
             let mat = w.tri_material[h.prim as usize] as usize;
-            let (t, b) = frame(ns, w.scene.materials[mat].tangent);
+            let (t, b) = frame(ns, w.tri_tangent[h.prim as usize]);
             points.push(Point {
                 path: i,
                 x,

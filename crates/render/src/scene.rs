@@ -155,6 +155,9 @@ pub enum ObjectDesc {
     /// An icosphere with exact normals (`subdivisions` levels, 20·4^n triangles).
     Sphere {
         material: String,
+        /// Overrides the material's tangent for this object (turns a 4D table).
+        #[serde(default)]
+        tangent: Option<[f32; 3]>,
         center: [f32; 3],
         radius: f32,
         #[serde(default = "default_subdiv")]
@@ -163,6 +166,9 @@ pub enum ObjectDesc {
     /// A parallelogram `corner + s·u + t·v`.
     Quad {
         material: String,
+        /// Overrides the material's tangent for this object (turns a 4D table).
+        #[serde(default)]
+        tangent: Option<[f32; 3]>,
         corner: [f32; 3],
         u: [f32; 3],
         v: [f32; 3],
@@ -170,12 +176,18 @@ pub enum ObjectDesc {
     /// An axis-aligned box.
     Box {
         material: String,
+        /// Overrides the material's tangent for this object (turns a 4D table).
+        #[serde(default)]
+        tangent: Option<[f32; 3]>,
         lo: [f32; 3],
         hi: [f32; 3],
     },
     /// A mesh file (.obj or .ply, relative to the scene file), scaled then moved.
     Mesh {
         material: String,
+        /// Overrides the material's tangent for this object (turns a 4D table).
+        #[serde(default)]
+        tangent: Option<[f32; 3]>,
         file: String,
         #[serde(default = "one")]
         scale: f32,
@@ -189,6 +201,15 @@ fn one() -> f32 {
 }
 
 impl ObjectDesc {
+    pub fn tangent(&self) -> Option<[f32; 3]> {
+        match self {
+            ObjectDesc::Sphere { tangent, .. }
+            | ObjectDesc::Quad { tangent, .. }
+            | ObjectDesc::Box { tangent, .. }
+            | ObjectDesc::Mesh { tangent, .. } => *tangent,
+        }
+    }
+
     pub fn material(&self) -> &str {
         match self {
             ObjectDesc::Sphere { material, .. }
@@ -297,6 +318,8 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// (mesh, material index)
     pub objects: Vec<(crate::geometry::Mesh, usize)>,
+    /// Per object: a tangent overriding its material's, if the scene gives one.
+    pub tangents: Vec<Option<Vec3>>,
     pub lights: Vec<Light>,
 }
 
@@ -449,6 +472,7 @@ impl Scene {
             });
         }
         let mut objects = Vec::new();
+        let mut tangents = Vec::new();
         for (i, o) in d.objects.iter().enumerate() {
             let mi = materials
                 .iter()
@@ -528,6 +552,16 @@ impl Scene {
                     m
                 }
             };
+            let tangent = match o.tangent() {
+                Some(t) => {
+                    finite(file, &format!("object {} tangent", i + 1), &t)?;
+                    Some(v3(t).try_normalize().ok_or_else(|| {
+                        invalid(file, format!("object {}: tangent must not be zero", i + 1))
+                    })?)
+                }
+                None => None,
+            };
+            tangents.push(tangent);
             objects.push((mesh, mi));
         }
         let mut lights = Vec::new();
@@ -544,6 +578,7 @@ impl Scene {
             camera: d.camera,
             materials,
             objects,
+            tangents,
             lights,
         })
     }

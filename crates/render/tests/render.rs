@@ -322,6 +322,64 @@ fn mesh_objects_load_from_ply() {
 }
 
 #[test]
+fn object_tangent_turns_a_4d_table() {
+    // Two spheres of one anisotropic material; the second's tangent turned 90°: its image is
+    // the first's turned, so the two differ, and turning back gives the first exactly.
+    let base = r#"
+[render]
+width = 40
+height = 40
+spp = 1
+background = [0.0, 0.0, 0.0]
+
+[camera]
+position = [0.0, -4.0, 0.0]
+look_at = [0.0, 0.0, 0.0]
+fov = 30
+
+[[material]]
+name = "brushed"
+brdf = { type = "generated", model = "ggx-aniso", kd = [0.1], f0 = [0.9], alpha_x = 0.05, alpha_y = 0.5 }
+
+[[object]]
+type = "sphere"
+material = "brushed"
+center = [0.0, 0.0, 0.0]
+radius = 1.0
+TANGENT
+
+[[light]]
+type = "point"
+position = [1.5, -3.0, 1.5]
+intensity = [10.0, 10.0, 10.0]
+"#;
+    let a = draw(
+        &scene(&base.replace("TANGENT", "")),
+        RenderOptions::default(),
+    );
+    let b = draw(
+        &scene(&base.replace("TANGENT", "tangent = [0.0, 0.0, 1.0]")),
+        RenderOptions::default(),
+    );
+    let c = draw(
+        &scene(&base.replace("TANGENT", "tangent = [1.0, 0.0, 0.0]")),
+        RenderOptions::default(),
+    );
+    assert_eq!(a, c, "the material's own tangent is (1, 0, 0)");
+    let diff: f32 = a
+        .rgb
+        .iter()
+        .zip(&b.rgb)
+        .map(|(p, q)| (p.x - q.x).abs())
+        .sum();
+    let total: f32 = a.rgb.iter().map(|p| p.x).sum();
+    assert!(
+        diff > 0.1 * total,
+        "turning the tangent changed little: {diff} of {total}"
+    );
+}
+
+#[test]
 fn scene_errors_name_the_key() {
     let bad = |text: &str, needle: &str| {
         let e = SceneDesc::parse(text, "s.toml")
