@@ -377,17 +377,26 @@ fn render_tile(
                 let p = &paths[pt.path];
                 let d = -pt.wo;
                 let refl_dir = d - pt.ns * 2.0 * d.dot(pt.ns);
-                if mat.mirror.max_element() > 0.0 {
+                // A secondary ray leaving the front (reflection) or back (refraction) side.
+                let mut spawn = |front: bool, dir: Vec3, weight: Vec3| {
+                    let o = if front {
+                        pt.x + pt.ng * w.eps
+                    } else {
+                        pt.x - pt.ng * w.eps
+                    };
                     next.push(Path {
                         ray: Ray {
-                            o: pt.x + pt.ng * w.eps,
-                            d: refl_dir,
+                            o,
+                            d: dir,
                             t_min: 0.0,
                             t_max: f32::INFINITY,
                         },
                         pixel: p.pixel,
-                        throughput: p.throughput * mat.mirror,
+                        throughput: p.throughput * weight,
                     });
+                };
+                if mat.mirror.max_element() > 0.0 {
+                    spawn(true, refl_dir, mat.mirror);
                 }
                 if mat.transmission.max_element() > 0.0 {
                     let (n1, n2) = if pt.entering {
@@ -399,38 +408,15 @@ fn render_tile(
                     match fresnel(cos_i, n1, n2) {
                         Some((f, cos_t)) => {
                             let eta = n1 / n2;
-                            let t_dir = d * eta + pt.ns * (eta * cos_i - cos_t);
-                            next.push(Path {
-                                ray: Ray {
-                                    o: pt.x - pt.ng * w.eps,
-                                    d: t_dir,
-                                    t_min: 0.0,
-                                    t_max: f32::INFINITY,
-                                },
-                                pixel: p.pixel,
-                                throughput: p.throughput * mat.transmission * (1.0 - f),
-                            });
-                            next.push(Path {
-                                ray: Ray {
-                                    o: pt.x + pt.ng * w.eps,
-                                    d: refl_dir,
-                                    t_min: 0.0,
-                                    t_max: f32::INFINITY,
-                                },
-                                pixel: p.pixel,
-                                throughput: p.throughput * mat.transmission * f,
-                            });
+                            spawn(
+                                false,
+                                d * eta + pt.ns * (eta * cos_i - cos_t),
+                                mat.transmission * (1.0 - f),
+                            );
+                            spawn(true, refl_dir, mat.transmission * f);
                         }
-                        None => next.push(Path {
-                            ray: Ray {
-                                o: pt.x + pt.ng * w.eps,
-                                d: refl_dir,
-                                t_min: 0.0,
-                                t_max: f32::INFINITY,
-                            },
-                            pixel: p.pixel,
-                            throughput: p.throughput * mat.transmission,
-                        }),
+                        // Total internal reflection.
+                        None => spawn(true, refl_dir, mat.transmission),
                     }
                 }
             }

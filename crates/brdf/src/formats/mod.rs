@@ -3,6 +3,7 @@
 //! `.bsdf` names both Zemax text files and RGL binary tensor files, so formats are told apart by
 //! their first bytes, not by extension.
 
+mod bytes;
 pub mod native;
 pub mod rgl;
 pub mod zemax;

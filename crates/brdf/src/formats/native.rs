@@ -2,6 +2,7 @@
 //! payload that can be memory-mapped or read in one copy. The byte layout is documented in
 //! `docs/format.md`; keep the two in step.
 
+use super::bytes::Cursor;
 use crate::axis::{Axis, AxisKind};
 use crate::error::{BrdfError, Location, Result};
 use crate::table::{checked_count, Channels, SpecularPart, Table, MAX_CHANNELS};
@@ -95,46 +96,9 @@ pub fn write(table: &Table) -> Vec<u8> {
     h
 }
 
-/// A bounds-checked little-endian reader over the header.
-struct Cursor<'a> {
-    b: &'a [u8],
-    pos: usize,
-}
-
-impl<'a> Cursor<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.b.len())
-            .ok_or_else(|| {
-                perr(format!(
-                    "truncated: the file ends at byte {} while reading {what}",
-                    self.b.len()
-                ))
-            })?;
-        let s = &self.b[self.pos..end];
-        self.pos = end;
-        Ok(s)
-    }
-    fn u32(&mut self, what: &str) -> Result<u32> {
-        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().unwrap()))
-    }
-    fn u64(&mut self, what: &str) -> Result<u64> {
-        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().unwrap()))
-    }
-    fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f32>> {
-        let bytes = self.take(n.checked_mul(4).ok_or_else(|| perr("size overflow"))?, what)?;
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
-            .collect())
-    }
-}
-
 /// Parse a native file.
 pub fn parse(bytes: &[u8]) -> Result<Table> {
-    let mut c = Cursor { b: bytes, pos: 0 };
+    let mut c = Cursor::new(bytes);
     if c.take(8, "the magic number")? != MAGIC {
         return Err(perr(
             "not a gonio table (the file does not start with GONIOTBL)",

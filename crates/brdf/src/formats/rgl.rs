@@ -8,6 +8,7 @@
 //! u64 byte offset of the data, one u64 per dimension; the data are row-major. Every offset and
 //! size is checked against the file before anything is read.
 
+use super::bytes::Cursor;
 use crate::error::{BrdfError, Location, Result};
 
 /// Largest field count, dimension count and element count accepted.
@@ -105,47 +106,12 @@ pub struct TensorFile {
     pub fields: Vec<Field>,
 }
 
-struct Cur<'a> {
-    b: &'a [u8],
-    pos: usize,
-}
-
-impl<'a> Cur<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8]> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.b.len())
-            .ok_or_else(|| {
-                perr(format!(
-                    "truncated: the file ends at byte {} while reading {what}",
-                    self.b.len()
-                ))
-            })?;
-        let s = &self.b[self.pos..end];
-        self.pos = end;
-        Ok(s)
-    }
-    fn u8(&mut self, what: &str) -> Result<u8> {
-        Ok(self.take(1, what)?[0])
-    }
-    fn u16(&mut self, what: &str) -> Result<u16> {
-        Ok(u16::from_le_bytes(self.take(2, what)?.try_into().unwrap()))
-    }
-    fn u32(&mut self, what: &str) -> Result<u32> {
-        Ok(u32::from_le_bytes(self.take(4, what)?.try_into().unwrap()))
-    }
-    fn u64(&mut self, what: &str) -> Result<u64> {
-        Ok(u64::from_le_bytes(self.take(8, what)?.try_into().unwrap()))
-    }
-}
-
 /// The magic bytes.
 pub const MAGIC: &[u8; 12] = b"tensor_file\0";
 
 /// Parse a tensor file.
 pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
-    let mut c = Cur { b: bytes, pos: 0 };
+    let mut c = Cursor::new(bytes);
     if c.take(12, "the magic number")? != MAGIC {
         return Err(perr("not an RGL tensor file (no tensor_file header)"));
     }
