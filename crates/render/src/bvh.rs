@@ -372,17 +372,7 @@ mod tests {
             })
             .collect();
         let sphere = Mesh::icosphere(3, Vec3::new(0.0, 0.0, 5.0), 1.0);
-        let sphere_tris: Vec<Tri> = sphere
-            .triangles
-            .iter()
-            .map(|t| {
-                Tri::new(
-                    sphere.positions[t[0] as usize],
-                    sphere.positions[t[1] as usize],
-                    sphere.positions[t[2] as usize],
-                )
-            })
-            .collect();
+        let sphere_tris: Vec<Tri> = sphere.tris();
         tris.extend(&sphere_tris);
         let bvh = Bvh::build(&tris);
         let mut rays: Vec<Ray> = (0..4000)

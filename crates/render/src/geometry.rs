@@ -123,6 +123,17 @@ impl Mesh {
             .extend(other.triangles.iter().map(|t| t.map(|i| i + base)));
     }
 
+    /// Triangle `t` (vertex indices) prepared for intersection.
+    pub fn tri(&self, t: [u32; 3]) -> Tri {
+        let [a, b, c] = t.map(|i| self.positions[i as usize]);
+        Tri::new(a, b, c)
+    }
+
+    /// All triangles, prepared for intersection, in order.
+    pub fn tris(&self) -> Vec<Tri> {
+        self.triangles.iter().map(|&t| self.tri(t)).collect()
+    }
+
     /// Check indices and finiteness (meshes from files).
     pub fn validate(&self) -> Result<(), String> {
         let n = self.positions.len() as u32;

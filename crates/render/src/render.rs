@@ -7,7 +7,7 @@
 
 use crate::bvh::Bvh;
 use crate::camera::Camera;
-use crate::geometry::{Ray, Tri};
+use crate::geometry::Ray;
 use crate::scene::{Brdf, Scene};
 use glam::Vec3;
 use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, SimdTable};
@@ -47,7 +47,7 @@ impl<'s> World<'s> {
             for t in &mesh.triangles {
                 tangents.push(tangent);
                 let p = t.map(|i| mesh.positions[i as usize]);
-                tris.push(Tri::new(p[0], p[1], p[2]));
+                tris.push(mesh.tri(*t));
                 mats.push(*m as u32);
                 normals.push(t.map(|i| mesh.normals[i as usize]));
                 extent = extent.max(p.iter().map(|v| v.abs().max_element()).fold(0.0, f32::max));

@@ -464,17 +464,7 @@ mod tests {
             Vec3::new(6.0, 0.0, 0.0),
             Vec3::new(0.0, 6.0, 0.0),
         ));
-        let tris: Vec<Tri> = m
-            .triangles
-            .iter()
-            .map(|t| {
-                Tri::new(
-                    m.positions[t[0] as usize],
-                    m.positions[t[1] as usize],
-                    m.positions[t[2] as usize],
-                )
-            })
-            .collect();
+        let tris: Vec<Tri> = m.tris();
         (Bvh::build(&tris), tris)
     }
 

@@ -304,17 +304,7 @@ fn trace(a: &Args) -> Result<()> {
     let res: u32 = if a.quick { 1024 } else { 2048 };
     let t0 = Instant::now();
     let mesh = Mesh::icosphere(7, glam::Vec3::ZERO, 1.0);
-    let tris: Vec<Tri> = mesh
-        .triangles
-        .iter()
-        .map(|t| {
-            Tri::new(
-                mesh.positions[t[0] as usize],
-                mesh.positions[t[1] as usize],
-                mesh.positions[t[2] as usize],
-            )
-        })
-        .collect();
+    let tris: Vec<Tri> = mesh.tris();
     if let Some(p) = &a.dump_mesh {
         let mut bytes = Vec::with_capacity(tris.len() * 36);
         for t in &mesh.triangles {
