@@ -5,7 +5,8 @@
 //! - [`table`]: 3D/4D tables, their memory layout and the scalar reference evaluation;
 //! - [`albedo`]: directional albedo by quadrature;
 //! - [`models`]: analytic models and generated tables;
-//! - [`formats`]: Zemax tabular BSDF and gonio's native format.
+//! - [`formats`]: Zemax tabular BSDF and gonio's native format;
+//! - [`measured`]: RGL and MERL measurements and the `Brdf` interface every source shares.
 
 pub mod albedo;
 pub mod axis;
@@ -13,7 +14,9 @@ pub mod color;
 pub mod coords;
 pub mod error;
 pub mod formats;
+pub mod measured;
 pub mod models;
+pub mod resample;
 pub mod table;
 #[doc(hidden)]
 pub mod testdata;

@@ -65,7 +65,7 @@ fn real_rgl_files_read_with_documented_shapes() {
         // Loading as a table is refused with a clear message naming the file.
         let e = gonio_brdf::load(&path).unwrap_err().to_string();
         assert!(
-            e.contains(path.to_str().unwrap()) && e.contains("cannot evaluate RGL"),
+            e.contains(path.to_str().unwrap()) && e.contains("--resample"),
             "{e}"
         );
     }

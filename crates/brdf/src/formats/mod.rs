@@ -17,8 +17,10 @@ use std::path::Path;
 pub enum Format {
     Native,
     Zemax,
-    /// RGL "tensor_file" (recognised; reading comes with the RGL issue).
+    /// RGL "tensor_file" (a BRDF source: evaluated directly, or resampled into a table).
     RglTensor,
+    /// MERL `.binary` (a BRDF source, told by its extension: the format has no magic).
+    Merl,
 }
 
 impl Format {
@@ -27,6 +29,7 @@ impl Format {
             Format::Native => "gonio native",
             Format::Zemax => "Zemax tabular BSDF",
             Format::RglTensor => "RGL tensor file",
+            Format::Merl => "MERL binary",
         }
     }
 
@@ -50,6 +53,7 @@ impl Format {
         match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
             "gonio" => Some(Format::Native),
             "bsdf" | "zemax" => Some(Format::Zemax),
+            "binary" => Some(Format::Merl),
             _ => None,
         }
     }
@@ -96,16 +100,25 @@ pub fn parse(format: Format, bytes: &[u8]) -> Result<Table> {
             })?;
             zemax::parse(text)
         }
-        Format::RglTensor => {
-            // The container and fields are read and checked; evaluating them needs the RGL
-            // evaluator (the RGL/MERL issue), so as a table it is refused clearly for now.
-            let m = rgl::parse_material(bytes)?;
+        Format::RglTensor | Format::Merl => {
+            // Measured sources are not tables: they are evaluated through
+            // `measured::load_source`, or turned into a table by the resampler.
+            let what = match format {
+                Format::RglTensor => {
+                    let m = rgl::parse_material(bytes)?;
+                    format!(
+                        "RGL material '{}' ({} θi × {} φi, {} negative samples)",
+                        m.description,
+                        m.theta_i.len(),
+                        m.phi_i.len(),
+                        m.negative
+                    )
+                }
+                _ => "a MERL file".to_string(),
+            };
             Err(BrdfError::Unsupported {
                 at: Location::default(),
-                msg: format!(
-                    "RGL material '{}' ({}, {} θi × {} φi, {}×{} samples per incidence, {} negative samples) read, but gonio cannot evaluate RGL files yet (the RGL evaluator and the resampler into tables come with the RGL/MERL issue)",
-                    m.description, if m.wavelengths.is_empty() { "RGB" } else { "spectral" }, m.theta_i.len(), m.phi_i.len(), m.shape[3], m.shape[4], m.negative
-                ),
+                msg: format!("{what} is a measured source, not a specular table: evaluate it with `gonio eval`, or make a table with `gonio convert IN OUT.gonio --resample`"),
             })
         }
     }
@@ -160,6 +173,9 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
         Format::Zemax => zemax::write(table)?.into_bytes(),
         Format::RglTensor => {
             return Err(BrdfError::invalid("gonio does not write RGL tensor files"));
+        }
+        Format::Merl => {
+            crate::measured::MerlBrdf::from_brdf(table, crate::measured::merl::DIMS)?.to_bytes()
         }
     };
     write_atomic(path, &bytes)

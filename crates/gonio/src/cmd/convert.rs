@@ -1,41 +1,146 @@
-//! `gonio convert`: any readable BRDF file to gonio's native format (or Zemax text).
+//! `gonio convert`: any readable BRDF file to gonio's native format, Zemax text or MERL binary;
+//! with `--resample`, any source (RGL, MERL, a table) to a specular table with a target error.
 
 use anyhow::{bail, Result};
+use gonio_brdf::measured::{load_source, MerlBrdf, Source};
+use gonio_brdf::resample::{albedo_rows, resample, ResampleOptions};
 use gonio_brdf::Format;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Input file (any format gonio reads).
+    /// Input file (any format gonio reads: .gonio, Zemax .bsdf, RGL .bsdf, MERL .binary).
     pub input: PathBuf,
-    /// Output file; the format follows the extension (.gonio native, .bsdf Zemax) unless --to says.
+    /// Output file; the format follows the extension (.gonio native, .bsdf Zemax, .binary
+    /// MERL) unless --to says.
     pub output: PathBuf,
     /// Output format.
     #[arg(long, value_enum)]
     pub to: Option<To>,
+    /// Resample into a specular table on knots refined to follow the lobe (needed for RGL and
+    /// MERL sources, which are not tables). Prints the error and the albedo per incidence.
+    #[arg(long)]
+    pub resample: bool,
+    /// Target relative L2 error of the resampled table (in f·cos θo, over random direction
+    /// pairs).
+    #[arg(long, default_value_t = 0.01, value_name = "E")]
+    pub max_error: f64,
+    /// Largest albedo difference accepted between σ knots.
+    #[arg(long, default_value_t = 0.005, value_name = "E")]
+    pub max_albedo_error: f64,
+    /// Knot limits `θ,σ,φ` (isotropic) or `θ,σ,φ,ψ` (anisotropic).
+    #[arg(long, value_name = "LIST", default_value = "160,96,64,16")]
+    pub max_knots: String,
+    /// Do not print progress.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum To {
     Native,
     Zemax,
+    Merl,
+}
+
+fn parse_knots(s: &str) -> Result<[usize; 4]> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|x| x.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "--max-knots '{s}': expected θ,σ,φ[,ψ] as whole numbers, e.g. 160,96,64"
+            )
+        })?;
+    match v[..] {
+        [t, s, p] => Ok([16, s, p, t]),
+        [t, s, p, q] => Ok([q, s, p, t]),
+        _ => bail!("--max-knots '{s}': expected three or four numbers θ,σ,φ[,ψ]"),
+    }
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let (from, table) = super::load(&a.input)?;
+    let src = load_source(&a.input)?;
     let format = match a.to {
         Some(To::Native) => Format::Native,
         Some(To::Zemax) => Format::Zemax,
+        Some(To::Merl) => Format::Merl,
         None => match Format::for_output(&a.output) {
             Some(f) => f,
-            None => bail!("{}: cannot tell the output format from the extension; name it .gonio or .bsdf, or pass --to native|zemax", a.output.display()),
+            None => bail!("{}: cannot tell the output format from the extension; name it .gonio, .bsdf or .binary, or pass --to native|zemax|merl", a.output.display()),
         },
+    };
+    if format == Format::Merl {
+        let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::measured::merl::DIMS)?;
+        gonio_brdf::formats::write_atomic(&a.output, &m.to_bytes())?;
+        eprintln!(
+            "{} ({}) → {} (MERL binary, 90×90×180 samples)",
+            a.input.display(),
+            src.format().name(),
+            a.output.display()
+        );
+        return Ok(());
+    }
+    let table = match (&src, a.resample) {
+        (Source::Table(_, t), false) => t.clone(),
+        (_, false) => bail!(
+            "{}: a {} is a measurement, not a specular table: add --resample to turn it into one",
+            a.input.display(),
+            src.format().name()
+        ),
+        (_, true) => {
+            let opts = ResampleOptions {
+                max_error: a.max_error,
+                max_albedo_error: a.max_albedo_error,
+                max_knots: parse_knots(&a.max_knots)?,
+                ..Default::default()
+            };
+            let t0 = std::time::Instant::now();
+            let quiet = a.quiet;
+            let (mut t, rep) = resample(src.brdf(), &opts, &mut |m| {
+                if !quiet {
+                    eprintln!("  {m}");
+                }
+            })?;
+            let e = rep.error;
+            eprintln!(
+                "resampled in {:.1} s: {} θ × {} σ × {} φ{} knots; relative L2 error {:.2} % ({:.2} % with both directions within 85° of the normal), median relative error {:.2} %, over {} random pairs{}",
+                t0.elapsed().as_secs_f64(),
+                rep.knots[3], rep.knots[1], rep.knots[2],
+                if src.brdf().is_isotropic() { String::new() } else { format!(" × {} ψ", rep.knots[0]) },
+                100.0 * e.rel_l2, 100.0 * e.rel_l2_85, 100.0 * e.median_rel, e.pairs,
+                if rep.target_met { String::new() } else { format!(" — target {:.2} % not met within the knot limits", 100.0 * a.max_error) }
+            );
+            let sig: Vec<f64> = (0..18).map(|i| 5.0 * i as f64).collect();
+            eprintln!("albedo per incidence (source → table, largest channel difference):");
+            for r in albedo_rows(src.brdf(), &t, &sig) {
+                let s: Vec<String> = r.source.iter().map(|v| format!("{v:.4}")).collect();
+                let tt: Vec<String> = r.table.iter().map(|v| format!("{v:.4}")).collect();
+                eprintln!(
+                    "  σ {:>4.1}°  {} → {}  ({:.2} %)",
+                    r.sigma_deg,
+                    s.join(" "),
+                    tt.join(" "),
+                    100.0 * r.rel_diff
+                );
+            }
+            t.provenance = format!(
+                "resampled by gonio from {} ({}): relative L2 error {:.4} ({:.4} within 85°), target {}",
+                a.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+                src.format().name(),
+                e.rel_l2,
+                e.rel_l2_85,
+                a.max_error
+            );
+            t
+        }
     };
     gonio_brdf::save(&a.output, format, &table)?;
     eprintln!(
         "{} ({}) → {} ({})",
         a.input.display(),
-        from.name(),
+        src.format().name(),
         a.output.display(),
         format.name()
     );

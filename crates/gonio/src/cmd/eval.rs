@@ -23,6 +23,24 @@ pub struct Args {
     /// Trigonometry of the SIMD kernel: `accurate` (≤ 5e-7 rad) or `fast` (the paper's, ≤ 1e-4 rad).
     #[arg(long, value_enum, default_value = "accurate")]
     pub trig: TrigArg,
+    /// MERL files: `nearest` (the database's own lookup) or `trilinear` interpolation.
+    #[arg(long, value_enum, default_value = "nearest")]
+    pub merl_lookup: MerlLookupArg,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum MerlLookupArg {
+    Nearest,
+    Trilinear,
+}
+
+impl From<MerlLookupArg> for gonio_brdf::measured::MerlLookup {
+    fn from(m: MerlLookupArg) -> Self {
+        match m {
+            MerlLookupArg::Nearest => Self::Nearest,
+            MerlLookupArg::Trilinear => Self::Trilinear,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -95,7 +113,10 @@ pub fn level_arg(flag: Option<&str>) -> Result<Option<gonio_simd::Level>> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let (_, table) = super::load(&a.file)?;
+    let mut source = gonio_brdf::measured::load_source(&a.file)?;
+    if let gonio_brdf::measured::Source::Merl(m) = &mut source {
+        m.lookup = a.merl_lookup.into();
+    }
     let text = if a.input == Path::new("-") {
         let mut s = String::new();
         std::io::stdin()
@@ -112,26 +133,40 @@ pub fn run(a: Args) -> Result<()> {
         a.input.as_path()
     };
     let pairs = parse_pairs(&text, name)?;
-    let c = table.channel_count();
+    let brdf = source.brdf();
+    let c = brdf.channel_count();
     let mut out = String::with_capacity(pairs.len() * 12 * c + 16);
-    out.push_str(&table.channels().names().join(","));
+    out.push_str(&brdf.channels().names().join(","));
     out.push('\n');
     let level = level_arg(a.simd.as_deref())?;
     let n = pairs.len();
-    let values: Vec<f32> = match level {
-        None => {
+    let values: Vec<f32> = match (level, &source) {
+        (None, _) | (Some(_), gonio_brdf::measured::Source::Merl(_)) => {
             // Channel-major like the kernels.
             let mut all = vec![0f32; n * c];
             let mut v = vec![0.0f32; c];
             for (i, (wi, wo)) in pairs.iter().enumerate() {
-                table.eval_reference(*wi, *wo, &mut v);
+                let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
+                brdf.eval(wi, wo, &mut v);
                 for ch in 0..c {
                     all[ch * n + i] = v[ch];
                 }
             }
             all
         }
-        Some(level) => {
+        (Some(level), gonio_brdf::measured::Source::Rgl(r)) => {
+            let (wi, wo) = soa_dirs(&pairs);
+            let mut all = vec![0f32; n * c];
+            gonio_brdf::measured::rgl_kernel::eval_batch(
+                r,
+                level,
+                [&wi[0], &wi[1], &wi[2]],
+                [&wo[0], &wo[1], &wo[2]],
+                &mut all,
+            );
+            all
+        }
+        (Some(level), gonio_brdf::measured::Source::Table(_, table)) => {
             let mut soa: [Vec<f32>; 6] = Default::default();
             for (wi, wo) in &pairs {
                 for (k, x) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
@@ -139,7 +174,7 @@ pub fn run(a: Args) -> Result<()> {
                 }
             }
             let mut all = vec![0f32; n * c];
-            let st = gonio_brdf::kernels::SimdTable::new(&table);
+            let st = gonio_brdf::kernels::SimdTable::new(table);
             let opts = gonio_brdf::kernels::BatchOptions {
                 kernel: gonio_brdf::kernels::EvalOptions {
                     trig: a.trig.into(),
@@ -165,4 +200,18 @@ pub fn run(a: Args) -> Result<()> {
         out.push('\n');
     }
     super::write_output(&a.output, out.as_bytes())
+}
+
+/// Unit directions as structure-of-arrays f32 (wi x, y, z; wo x, y, z).
+fn soa_dirs(pairs: &[(DVec3, DVec3)]) -> ([Vec<f32>; 3], [Vec<f32>; 3]) {
+    let mut wi: [Vec<f32>; 3] = Default::default();
+    let mut wo: [Vec<f32>; 3] = Default::default();
+    for (i, o) in pairs {
+        let (i, o) = (i.normalize_or_zero(), o.normalize_or_zero());
+        for k in 0..3 {
+            wi[k].push(i[k] as f32);
+            wo[k].push(o[k] as f32);
+        }
+    }
+    (wi, wo)
 }

@@ -9,7 +9,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file (Zemax .bsdf or gonio .gonio).
+    /// The BRDF file: a table (gonio .gonio, Zemax .bsdf) or a measurement (RGL .bsdf, MERL
+    /// .binary).
     pub file: PathBuf,
     /// Print one JSON object on stdout instead of text.
     #[arg(long)]
@@ -65,7 +66,11 @@ fn tis_number(tis: &[Option<f32>]) -> Option<f64> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let (format, t) = super::load(&a.file)?;
+    let source = gonio_brdf::measured::load_source(&a.file)?;
+    let (format, t) = match source {
+        gonio_brdf::measured::Source::Table(f, t) => (f, t),
+        other => return inspect_measured(&a, &other),
+    };
     let samples = t.samples();
     let (min, max) = samples
         .iter()
@@ -183,6 +188,122 @@ pub fn run(a: Args) -> Result<()> {
                 line += &format!("  TIS {}  ratio {}", tv.join(" "), r.join(" "));
             }
             println!("{line}");
+        }
+    }
+    Ok(())
+}
+
+/// `inspect` of an RGL or MERL measurement: what it holds, albedo per incidence (direct
+/// evaluation), reciprocity.
+fn inspect_measured(a: &Args, src: &gonio_brdf::measured::Source) -> Result<()> {
+    use gonio_brdf::measured::{reciprocity, Source};
+    let b = src.brdf();
+    let (kind, mut info, incidences): (&str, Value, Vec<f64>) = match src {
+        Source::Rgl(r) => (
+            "RGL tensor file",
+            json!({
+                "description": r.description,
+                "incidences": {"phi_i": r.phi.values.len(), "theta_i_deg": r.theta.values.iter().map(|t| deg(*t)).collect::<Vec<_>>()},
+                "samples_per_incidence": [r.values.ny, r.values.nx],
+                "vndf_grid": [r.vndf.ny, r.vndf.nx],
+                "jacobian": r.jacobian,
+                "reduction": r.reduction,
+                "values": {"count": r.sample_count, "negative": r.negative},
+            }),
+            r.theta.values.iter().map(|t| deg(*t).min(89.0)).collect(),
+        ),
+        Source::Merl(m) => (
+            "MERL binary",
+            json!({
+                "dims": m.dims,
+                "lookup": format!("{:?}", m.lookup).to_lowercase(),
+                "values": {"count": m.values.len(), "unmeasured": m.unmeasured},
+            }),
+            (0..18).map(|i| 5.0 * i as f64).collect(),
+        ),
+        Source::Table(..) => unreachable!("tables are inspected above"),
+    };
+    let pairs = gonio_brdf::resample::random_pairs(20_000, 11);
+    let rec = reciprocity(b, &pairs);
+    let albedo: Vec<(f64, Vec<f64>)> = if a.no_albedo {
+        Vec::new()
+    } else {
+        incidences
+            .par_iter()
+            .map(|&d| (d, b.albedo(d.to_radians(), 0.0)))
+            .collect()
+    };
+    info["reciprocity"] = json!({"pairs": rec.pairs, "median_rel": rec.median_rel, "p90_rel": rec.p90_rel, "median_rel_within_75deg": rec.median_rel_75, "rel_l2_cos_weighted": rec.rel_l2});
+    if a.json {
+        let out = json!({
+            "file": a.file.display().to_string(),
+            "format": kind,
+            "isotropic": b.is_isotropic(),
+            "channels": {"kind": b.channels().label(), "count": b.channel_count(), "names": b.channels().names()},
+            "measurement": info,
+            "albedo": albedo.iter().map(|(s, v)| json!({"psi_deg": 0.0, "sigma_deg": s, "albedo": v})).collect::<Vec<_>>(),
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!("file       {}", a.file.display());
+    println!("format     {kind} (a measurement, evaluated directly; `gonio convert --resample` makes a fast table)");
+    println!(
+        "symmetry   {}",
+        if b.is_isotropic() {
+            "isotropic"
+        } else {
+            "anisotropic"
+        }
+    );
+    println!(
+        "channels   {} ({})",
+        b.channels().label(),
+        b.channels().names().join(",")
+    );
+    match src {
+        Source::Rgl(r) => {
+            println!("material   {}", r.description);
+            let th: Vec<String> = r
+                .theta
+                .values
+                .iter()
+                .map(|t| format!("{:.1}", deg(*t)))
+                .collect();
+            println!(
+                "incidences {} φi × {} θi: θi = {}°",
+                r.phi.values.len(),
+                th.len(),
+                th.join(", ")
+            );
+            println!(
+                "grid       {}×{} reflectance samples per incidence, VNDF {}×{}, jacobian {}",
+                r.values.ny, r.values.nx, r.vndf.ny, r.vndf.nx, r.jacobian
+            );
+            println!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count, r.negative, 100.0 * r.negative as f64 / r.sample_count.max(1) as f64);
+        }
+        Source::Merl(m) => {
+            println!(
+                "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {:?}",
+                m.dims[0], m.dims[1], m.dims[2], m.lookup
+            );
+            println!(
+                "values     {} samples, {} unmeasured (negative; evaluate to 0)",
+                m.values.len(),
+                m.unmeasured
+            );
+        }
+        Source::Table(..) => {}
+    }
+    println!(
+        "reciprocity |f(wi,wo) − f(wo,wi)| / mean over {} random pairs: median {:.2e} ({:.2e} with both within 75° of the normal), 90th percentile {:.2e}; cos-weighted relative L2 {:.2e}",
+        rec.pairs, rec.median_rel, rec.median_rel_75, rec.p90_rel, rec.rel_l2
+    );
+    if !albedo.is_empty() {
+        println!("albedo     ∫ f cos θo dωo per incidence (per channel), direct evaluation");
+        for (s, v) in &albedo {
+            let t: Vec<String> = v.iter().map(|x| format!("{x:.4}")).collect();
+            println!("  σ {s:>6.2}°  albedo {}", t.join(" "));
         }
     }
     Ok(())

@@ -8,13 +8,7 @@ pub mod inspect;
 pub mod render;
 
 use anyhow::{Context, Result};
-use gonio_brdf::{Format, Table};
 use std::path::Path;
-
-/// Load any table gonio reads (errors already name the file).
-pub fn load(path: &Path) -> Result<(Format, Table)> {
-    Ok(gonio_brdf::load(path)?)
-}
 
 /// Write text to a file atomically, or to stdout for `-`.
 pub fn write_output(path: &Path, bytes: &[u8]) -> Result<()> {

@@ -1,0 +1,563 @@
+//! Resampling any BRDF (RGL, MERL, Zemax or native tables, analytic models) into a specular
+//! table on non-uniform knots chosen to follow the lobe, with a target error.
+//!
+//! How knots are chosen: each axis starts from a coarse set (θ geometric from 0.5°, because
+//! peaks sit at θ = 0; σ every 7.5° plus the source's own measured incidences, where its
+//! interpolation has kinks; φ every 22.5°; ψ every 45°). An axis is refined by
+//! bisection: for every interval, the source is evaluated at its midpoint for every combination
+//! of the other axes' current knots, and compared with the linear interpolation of the two end
+//! knots; where the largest deviation of the reflected radiance f·cos θo, relative to the
+//! source's RMS value of that channel, exceeds the tolerance, the midpoint becomes a knot (worst intervals first, up to the axis's
+//! knot limit). So θ gets dense where the lobe is narrow, σ where the lobe changes quickly with
+//! incidence (e.g. a Fresnel rise at grazing angles). The axes are refined in turn (θ, σ, φ, ψ),
+//! twice. Then the table is filled and its albedo compared with the source's between every two
+//! σ knots; where it differs by more than the albedo tolerance, that midpoint becomes a σ knot.
+//! Finally the table is checked on random direction pairs; while the relative L2
+//! error exceeds the target, the tolerance is halved and refinement continues.
+//!
+//! Near the horizon: measured f·cos θo stays finite as cos θo → 0, so f grows like 1/cos θo,
+//! which no grid follows. Points are sampled at least 0.5° above the horizon, f is capped within
+//! 1° of it (at f·cos θo / sin 1°), and the first θ knot past the horizon takes the value that
+//! fits the visible part of its cell best in f·cos θo (least squares on 8 points); knots further
+//! below repeat it. The table is 0 below the horizon anyway.
+
+use crate::albedo::albedo_with;
+use crate::axis::{Axis, AxisKind};
+use crate::coords::{from_specular, SpecularAngles};
+use crate::error::{BrdfError, Result};
+use crate::measured::Brdf;
+use crate::table::{Table, PHI, PSI, SIGMA, THETA};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::f64::consts::{FRAC_PI_2, TAU};
+
+/// What to aim for.
+#[derive(Debug, Clone)]
+pub struct ResampleOptions {
+    /// Target relative L2 error over random direction pairs.
+    pub max_error: f64,
+    /// Largest relative albedo difference accepted between σ knots (refined until met).
+    pub max_albedo_error: f64,
+    /// Knot limits per axis, ordered (ψ, σ, φ, θ); ψ is ignored for isotropic sources.
+    pub max_knots: [usize; 4],
+    /// Direction pairs used to check the error.
+    pub check_pairs: usize,
+    pub seed: u64,
+}
+
+impl Default for ResampleOptions {
+    fn default() -> Self {
+        ResampleOptions {
+            max_error: 0.01,
+            max_albedo_error: 0.005,
+            max_knots: [16, 96, 64, 160],
+            check_pairs: 100_000,
+            seed: 1,
+        }
+    }
+}
+
+/// Errors of a table against its source on random direction pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ErrorStats {
+    pub pairs: usize,
+    /// sqrt(Σ cos²θo (table − source)² / Σ cos²θo source²) over all pairs and channels: the
+    /// relative L2 error of the reflected radiance f·cos θo. (Unweighted, a few grazing pairs
+    /// dominate: measured f·cos θo stays finite at the horizon, so f grows like 1/cos θo there.)
+    pub rel_l2: f64,
+    /// The same over the pairs with both directions at least 5° above the horizon (grazing
+    /// Fresnel spikes, where f grows like 1/cos θo, dominate the full figure on some files).
+    pub rel_l2_85: f64,
+    /// Median of |table − source| / source over values with source > 0.
+    pub median_rel: f64,
+}
+
+/// Albedo of source and table at one incidence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlbedoRow {
+    pub sigma_deg: f64,
+    pub source: Vec<f64>,
+    pub table: Vec<f64>,
+    /// Largest |table − source| / source over channels.
+    pub rel_diff: f64,
+}
+
+/// What resampling did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResampleReport {
+    pub knots: [usize; 4],
+    pub rounds: usize,
+    pub tolerance: f64,
+    pub target_met: bool,
+    pub error: ErrorStats,
+}
+
+/// Uniformly distributed direction pairs over the upper hemisphere (both directions), seeded.
+pub fn random_pairs(n: usize, seed: u64) -> Vec<(DVec3, DVec3)> {
+    let mut s = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    let mut u = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((s >> 11) as f64) / (1u64 << 53) as f64
+    };
+    let mut hemi = move || {
+        let z: f64 = u().max(1e-6);
+        let p = TAU * u();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        DVec3::new(r * p.cos(), r * p.sin(), z)
+    };
+    (0..n).map(|_| (hemi(), hemi())).collect()
+}
+
+/// Relative L2 and median relative error of `table` against `src` on `pairs`.
+pub fn compare(src: &dyn Brdf, table: &dyn Brdf, pairs: &[(DVec3, DVec3)]) -> ErrorStats {
+    let c = src.channel_count();
+    let z85 = 85f64.to_radians().cos();
+    let per: Vec<(f64, f64, bool, Vec<f64>)> = pairs
+        .par_iter()
+        .map(|(wi, wo)| {
+            let (mut a, mut b) = (vec![0f32; c], vec![0f32; c]);
+            src.eval(*wi, *wo, &mut a);
+            table.eval(*wi, *wo, &mut b);
+            let mut num = 0.0;
+            let mut den = 0.0;
+            let mut rel = Vec::with_capacity(c);
+            let w = wo.z * wo.z;
+            for (x, y) in a.iter().zip(&b) {
+                let (x, y) = (*x as f64, *y as f64);
+                num += w * (y - x) * (y - x);
+                den += w * x * x;
+                if x > 0.0 {
+                    rel.push((y - x).abs() / x);
+                }
+            }
+            (num, den, wi.z >= z85 && wo.z >= z85, rel)
+        })
+        .collect();
+    let (num, den) = per.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let (n85, d85) = per
+        .iter()
+        .filter(|p| p.2)
+        .fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    let mut rel: Vec<f64> = per.into_iter().flat_map(|p| p.3).collect();
+    rel.sort_by(f64::total_cmp);
+    ErrorStats {
+        pairs: pairs.len(),
+        rel_l2: if den > 0.0 { (num / den).sqrt() } else { 0.0 },
+        rel_l2_85: if d85 > 0.0 { (n85 / d85).sqrt() } else { 0.0 },
+        median_rel: rel.get(rel.len() / 2).copied().unwrap_or(0.0),
+    }
+}
+
+/// Albedo of source and table at each incidence σ (degrees), ψ = 0.
+pub fn albedo_rows(src: &dyn Brdf, table: &Table, sigmas_deg: &[f64]) -> Vec<AlbedoRow> {
+    let mut tb = src.theta_breaks();
+    tb.extend(table.axis(THETA).knots().iter().map(|&k| k as f64));
+    let pb = src.phi_breaks();
+    sigmas_deg
+        .par_iter()
+        .map(|&d| {
+            let s = d.to_radians();
+            let a = albedo_with(s, 0.0, src.channel_count(), &tb, &pb, |_, wi, wo, out| {
+                src.eval(wi, wo, out)
+            });
+            let t = table.albedo(s, 0.0);
+            let rel_diff = a
+                .iter()
+                .zip(&t)
+                .map(|(x, y)| if *x > 0.0 { (y - x).abs() / x } else { 0.0 })
+                .fold(0.0, f64::max);
+            AlbedoRow {
+                sigma_deg: d,
+                source: a,
+                table: t,
+                rel_diff,
+            }
+        })
+        .collect()
+}
+
+/// θ of the horizon at incidence σ and azimuth φ about the mirror direction, for σ as `sample`
+/// clamps it.
+fn horizon_theta(sigma: f64, phi: f64) -> f64 {
+    let sigma = sigma.min(FRAC_PI_2 - HORIZON_MARGIN);
+    let (ss, cs) = sigma.sin_cos();
+    FRAC_PI_2 + (phi.cos() * ss).atan2(cs)
+}
+
+/// How far above the horizon points below it are moved (radians).
+const HORIZON_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// Within this angle of the horizon f is capped at f·cos θo / sin(HORIZON_CAP) (radians).
+const HORIZON_CAP: f64 = std::f64::consts::PI / 180.0;
+
+/// The source's value at specular angles, with knots below the horizon taking the value at
+/// the horizon (see the module comment); returns cos θo of the point used.
+fn sample(src: &dyn Brdf, psi: f64, sigma: f64, phi: f64, theta: f64, out: &mut [f32]) -> f64 {
+    let sigma = sigma.min(FRAC_PI_2 - HORIZON_MARGIN);
+    // wo.z = R cos(θ − α) along this φ; keep wo.z ≥ sin(band).
+    let (ss, cs) = sigma.sin_cos();
+    let (r, alpha) = (
+        (cs * cs + (phi.cos() * ss).powi(2)).sqrt(),
+        (phi.cos() * ss).atan2(cs),
+    );
+    let band = HORIZON_MARGIN;
+    let lim = if r > band.sin() {
+        alpha + (band.sin() / r).acos()
+    } else {
+        alpha.max(0.0)
+    };
+    let theta = theta.min(lim).max(0.0);
+    let (wi, wo) = from_specular(SpecularAngles {
+        sigma,
+        psi,
+        theta,
+        phi,
+    });
+    src.eval(wi, wo, out);
+    // Within 1° of the horizon, measured f·cos θo stays finite, so f grows like 1/cos θo; the
+    // grid cannot follow that growth, and interpolating towards it inflates whole neighbouring
+    // cells. Hold f·cos θo / sin 1° there instead (measured on the RGL files: 2.5 % → 1.8 %
+    // relative L2 for colodur, the worst of them).
+    let cap = HORIZON_CAP.sin();
+    if wo.z < cap {
+        let k = (wo.z / cap) as f32;
+        out.iter_mut().for_each(|v| *v *= k);
+    }
+    wo.z
+}
+
+struct Grid {
+    /// Knots (radians) per axis, ordered (ψ, σ, φ, θ).
+    knots: [Vec<f64>; 4],
+    kinds: [AxisKind; 4],
+}
+
+impl Grid {
+    /// Intervals of axis `k` (with the seam interval of a periodic axis).
+    fn intervals(&self, k: usize) -> Vec<(f64, f64)> {
+        let v = &self.knots[k];
+        let mut iv: Vec<(f64, f64)> = v.windows(2).map(|w| (w[0], w[1])).collect();
+        if self.kinds[k] == AxisKind::Periodic {
+            iv.push((*v.last().unwrap(), v[0] + TAU));
+        }
+        iv
+    }
+}
+
+/// One refinement pass of axis `k`: returns the midpoints to insert, worst first.
+fn refine_pass(src: &dyn Brdf, g: &Grid, k: usize, tol: f64, scale: &[f64]) -> Vec<(f64, f64)> {
+    let c = src.channel_count();
+    // Every combination of the other axes' knots.
+    let others: Vec<[f64; 4]> = {
+        let mut v = vec![[0.0; 4]];
+        for a in 0..4 {
+            if a == k {
+                continue;
+            }
+            v = v
+                .into_iter()
+                .flat_map(|p| {
+                    g.knots[a].iter().map(move |&x| {
+                        let mut q = p;
+                        q[a] = x;
+                        q
+                    })
+                })
+                .collect();
+        }
+        v
+    };
+    let at = |p: &[f64; 4], x: f64, out: &mut [f32]| {
+        let mut q = *p;
+        q[k] = x;
+        sample(src, q[PSI], q[SIGMA], q[PHI], q[THETA], out)
+    };
+    let iv = g.intervals(k);
+    let n_iv = iv.len() as f64;
+    // The share of the sampling measure of direction pairs an interval covers: wi and wo are
+    // uniform over the hemisphere, so σ and θ carry sin dσ, sin dθ, and the azimuths dφ.
+    let share = |a: f64, b: f64| match k {
+        // Half solid angle, half uniform in σ: the albedo must hold at every incidence, and
+        // the solid-angle measure alone starves near-normal incidence of knots.
+        SIGMA => 0.5 * (a.cos() - b.cos()) + 0.5 * (b - a) / FRAC_PI_2,
+        THETA => 0.5 * (a.cos() - b.cos()),
+        PHI if g.kinds[PHI] == AxisKind::PlaneSymmetric => (b - a) / std::f64::consts::PI,
+        _ => (b - a) / TAU,
+    };
+    let mut worst: Vec<(f64, f64)> = iv
+        .par_iter()
+        .map(|&(a, b)| {
+            let mid = 0.5 * (a + b);
+            let (mut va, mut vb, mut vm) = (vec![0f32; c], vec![0f32; c], vec![0f32; c]);
+            // Mean square deviation over the other axes' knots, times the interval's share of
+            // the measure: its contribution to the squared L2 error. An even split of the
+            // tolerance over the intervals gives the test `share · msd · n ≤ tol²`.
+            let mut msd = 0.0f64;
+            for p in &others {
+                at(p, a, &mut va);
+                at(p, b, &mut vb);
+                // The deviation in reflected radiance, f·cos θo, like the error measure.
+                let w = at(p, mid, &mut vm).max(0.0);
+                for ch in 0..c {
+                    let lin = 0.5 * (va[ch] as f64 + vb[ch] as f64);
+                    msd += (w * (vm[ch] as f64 - lin) / scale[ch]).powi(2);
+                }
+            }
+            msd /= (others.len() * c) as f64;
+            ((share(a, b).abs() * msd * n_iv).sqrt(), mid)
+        })
+        .filter(|(e, _)| *e > tol)
+        .collect();
+    worst.sort_by(|x, y| y.0.total_cmp(&x.0));
+    // At most a third of the intervals per pass, worst first: a knot budget spent by doubling
+    // every interval would end up uniform; this way it goes where the error is.
+    worst.truncate(iv.len().div_ceil(3));
+    worst
+}
+
+fn insert_knots(knots: &mut Vec<f64>, new: &[(f64, f64)], limit: usize, periodic: bool) -> usize {
+    let room = limit.saturating_sub(knots.len());
+    let mut n = 0;
+    for &(_, m) in new.iter().take(room) {
+        knots.push(if periodic { m.rem_euclid(TAU) } else { m });
+        n += 1;
+    }
+    knots.sort_by(f64::total_cmp);
+    knots.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    n
+}
+
+fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
+    let c = src.channel_count();
+    let [np, ns, nf, nt] = g.knots.clone().map(|v| v.len());
+    let rows: Vec<Vec<f32>> = (0..np * ns)
+        .into_par_iter()
+        .map(|ab| {
+            let (a, b) = (ab / ns, ab % ns);
+            let mut row = vec![0f32; nf * nt * c];
+            let (psi, sigma) = (g.knots[PSI][a], g.knots[SIGMA][b]);
+            let th = &g.knots[THETA];
+            let mut v = vec![0f32; c];
+            for f in 0..nf {
+                let phi = g.knots[PHI][f];
+                let horizon = horizon_theta(sigma, phi);
+                for t in 0..nt {
+                    let o = (f * nt + t) * c;
+                    if t > 0 && th[t - 1] >= horizon {
+                        // Wholly below the horizon: repeat the knot before.
+                        let (lo, hi) = row.split_at_mut(o);
+                        hi[..c].copy_from_slice(&lo[o - c..o]);
+                    } else if t > 0 && th[t] > horizon {
+                        // The first knot past the horizon. f grows like 1/cos θo towards the
+                        // horizon, so a copy of the value there would overshoot the whole cell:
+                        // take the value that fits the cell's visible part best in the error's
+                        // own weighting (least squares in f·cos θo, 8 points).
+                        let ta = th[t - 1];
+                        let (mut sxy, mut sxx) = (vec![0f64; c], 0f64);
+                        for j in 0..8 {
+                            let tj = ta + (horizon - ta) * (j as f64 + 0.5) / 8.0;
+                            let cz = sample(src, psi, sigma, phi, tj, &mut v).max(0.0);
+                            let x = (tj - ta) / (th[t] - ta);
+                            let w = cz * cz;
+                            sxx += w * x * x;
+                            for ch in 0..c {
+                                sxy[ch] += w * x * (v[ch] as f64 - row[o - c + ch] as f64);
+                            }
+                        }
+                        for ch in 0..c {
+                            let va = row[o - c + ch] as f64;
+                            let slope = if sxx > 0.0 { sxy[ch] / sxx } else { 0.0 };
+                            row[o + ch] = (va + slope).max(0.0) as f32;
+                        }
+                    } else {
+                        sample(src, psi, sigma, phi, th[t], &mut row[o..o + c]);
+                    }
+                }
+            }
+            row
+        })
+        .collect();
+    let samples: Vec<f32> = rows.concat();
+    let axes = [0, 1, 2, 3].map(|k| {
+        Axis::new(
+            g.kinds[k],
+            g.knots[k].iter().map(|&x| x as f32).collect::<Vec<f32>>(),
+        )
+    });
+    let [a0, a1, a2, a3] = axes;
+    Table::new([a0?, a1?, a2?, a3?], src.channels(), &samples)
+}
+
+/// Resample `src` into a table; `progress` hears what is happening.
+pub fn resample(
+    src: &dyn Brdf,
+    opts: &ResampleOptions,
+    progress: &mut dyn FnMut(&str),
+) -> Result<(Table, ResampleReport)> {
+    if !(opts.max_error > 0.0 && opts.max_error.is_finite()) {
+        return Err(BrdfError::invalid(format!(
+            "max error {}: must be a positive number (e.g. 0.01 for 1 %)",
+            opts.max_error
+        )));
+    }
+    let iso = src.is_isotropic();
+    let mut lim = opts.max_knots;
+    if iso {
+        lim[PSI] = 1;
+    }
+    for (k, &l) in lim.iter().enumerate() {
+        let min = if k == PSI && iso { 1 } else { 4 };
+        if l < min || l > 4096 {
+            return Err(BrdfError::invalid(format!(
+                "{} knot limit {l}: must lie in {min}..4096",
+                crate::table::AXIS_NAMES[k]
+            )));
+        }
+    }
+    let deg = |v: &[f64]| -> Vec<f64> { v.iter().map(|d| d.to_radians()).collect() };
+    let mut g = Grid {
+        knots: [
+            if iso {
+                vec![0.0]
+            } else {
+                deg(&[0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0])
+            },
+            {
+                // Every 7.5°, and the source's own incidences (kinks of its interpolation).
+                let mut s: Vec<f64> = (0..=12).map(|i| (7.5 * i as f64).to_radians()).collect();
+                s.extend(
+                    src.sigma_breaks()
+                        .into_iter()
+                        .filter(|x| (0.0..=FRAC_PI_2).contains(x)),
+                );
+                s.sort_by(f64::total_cmp);
+                s.dedup_by(|a, b| (*a - *b).abs() < 1e-3);
+                s
+            },
+            if iso {
+                deg(&[0.0, 22.5, 45.0, 67.5, 90.0, 112.5, 135.0, 157.5, 180.0])
+            } else {
+                (0..16).map(|i| i as f64 * TAU / 16.0).collect()
+            },
+            deg(&[0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 112.0, 180.0]),
+        ],
+        kinds: [
+            if iso {
+                AxisKind::Constant
+            } else {
+                AxisKind::Periodic
+            },
+            AxisKind::Clamped,
+            if iso {
+                AxisKind::PlaneSymmetric
+            } else {
+                AxisKind::Periodic
+            },
+            AxisKind::Clamped,
+        ],
+    };
+    for (knots, &l) in g.knots.iter_mut().zip(&lim) {
+        knots.truncate(l);
+    }
+    let pairs = random_pairs(opts.check_pairs, opts.seed);
+    // Per-channel RMS of f·cos θo: the yardstick of the refinement tolerance.
+    let c = src.channel_count();
+    let mut scale = vec![0.0f64; c];
+    let mut v = vec![0f32; c];
+    for (wi, wo) in &pairs {
+        src.eval(*wi, *wo, &mut v);
+        for (s, x) in scale.iter_mut().zip(&v) {
+            *s += (*x as f64 * wo.z).powi(2);
+        }
+    }
+    for s in &mut scale {
+        *s = (*s / pairs.len() as f64).sqrt().max(1e-12);
+    }
+    let mut tol = opts.max_error;
+    let mut rounds = 0;
+    let order: &[usize] = if iso {
+        &[THETA, SIGMA, PHI]
+    } else {
+        &[THETA, SIGMA, PHI, PSI]
+    };
+    loop {
+        rounds += 1;
+        for sweep in 0..2 {
+            for &k in order {
+                for _ in 0..40 {
+                    let new = refine_pass(src, &g, k, tol, &scale);
+                    let periodic = g.kinds[k] == AxisKind::Periodic;
+                    // A quarter of the σ budget is kept for the albedo check below.
+                    let cap = if k == SIGMA {
+                        (lim[k] * 3).div_ceil(4)
+                    } else {
+                        lim[k]
+                    };
+                    if new.is_empty() || insert_knots(&mut g.knots[k], &new, cap, periodic) == 0 {
+                        break;
+                    }
+                }
+                progress(&format!(
+                    "round {rounds}, sweep {}: {} knots ψ {} σ {} φ {} θ {}",
+                    sweep + 1,
+                    crate::table::AXIS_NAMES[k],
+                    g.knots[PSI].len(),
+                    g.knots[SIGMA].len(),
+                    g.knots[PHI].len(),
+                    g.knots[THETA].len()
+                ));
+            }
+        }
+        // Albedo per incidence: check it between the σ knots (where interpolation along σ is
+        // worst) and add σ knots where it is off by more than the albedo tolerance.
+        let mut table = build(src, &g)?;
+        for _ in 0..8 {
+            let mids: Vec<f64> = g
+                .intervals(SIGMA)
+                .iter()
+                .map(|(a, b)| (0.5 * (a + b)).to_degrees())
+                // Beyond 88° the albedo of measured data is ill-defined (the source is sampled
+                // 0.5° above the horizon at most): not worth knots.
+                .filter(|&d| d <= 88.0)
+                .collect();
+            let mut bad: Vec<(f64, f64)> = albedo_rows(src, &table, &mids)
+                .into_iter()
+                .filter(|r| r.rel_diff > opts.max_albedo_error)
+                .map(|r| (r.rel_diff, r.sigma_deg.to_radians()))
+                .collect();
+            bad.sort_by(|x, y| y.0.total_cmp(&x.0));
+            if bad.is_empty() || insert_knots(&mut g.knots[SIGMA], &bad, lim[SIGMA], false) == 0 {
+                break;
+            }
+            progress(&format!(
+                "round {rounds}: albedo off by up to {:.2} % at σ = {:.1}°: σ knots {}",
+                100.0 * bad[0].0,
+                bad[0].1.to_degrees(),
+                g.knots[SIGMA].len()
+            ));
+            table = build(src, &g)?;
+        }
+        let error = compare(src, &table, &pairs);
+        progress(&format!(
+            "round {rounds}: relative L2 error {:.3} % (target {:.3} %)",
+            100.0 * error.rel_l2,
+            100.0 * opts.max_error
+        ));
+        let full = (0..4).all(|k| g.knots[k].len() >= lim[k]);
+        if error.rel_l2 <= opts.max_error || full || rounds >= 6 {
+            let knots = [0, 1, 2, 3].map(|k| g.knots[k].len());
+            let report = ResampleReport {
+                knots,
+                rounds,
+                tolerance: tol,
+                target_met: error.rel_l2 <= opts.max_error,
+                error,
+            };
+            return Ok((table, report));
+        }
+        tol *= 0.5;
+    }
+}
