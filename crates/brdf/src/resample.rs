@@ -16,7 +16,8 @@
 //! error exceeds the target, the tolerance is halved and refinement continues.
 //!
 //! Near the horizon: measured f·cos θo stays finite as cos θo → 0, so f grows like 1/cos θo,
-//! which no grid follows. Points are sampled at least 0.5° above the horizon, f is capped within
+//! which no grid follows. Incidences beyond 89° take the values at 89°; points are sampled at
+//! least 0.5° above the horizon, f is capped within
 //! 1° of it (at f·cos θo / sin 1°), and the first θ knot past the horizon takes the value that
 //! fits the visible part of its cell best in f·cos θo (least squares on 8 points); knots further
 //! below repeat it. The table is 0 below the horizon anyway.
@@ -183,20 +184,24 @@ pub fn albedo_rows(src: &dyn Brdf, table: &Table, sigmas_deg: &[f64]) -> Vec<Alb
 /// θ of the horizon at incidence σ and azimuth φ about the mirror direction, for σ as `sample`
 /// clamps it.
 fn horizon_theta(sigma: f64, phi: f64) -> f64 {
-    let sigma = sigma.min(FRAC_PI_2 - HORIZON_MARGIN);
+    let sigma = sigma.min(SIGMA_MAX);
     let (ss, cs) = sigma.sin_cos();
     FRAC_PI_2 + (phi.cos() * ss).atan2(cs)
 }
 
 /// How far above the horizon points below it are moved (radians).
 const HORIZON_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// Largest incidence sampled (radians): above it every θ line runs within a degree of the
+/// horizon, and clamping θ to the horizon band would pull the whole line onto the grazing
+/// mirror peak.
+const SIGMA_MAX: f64 = 89.0 * std::f64::consts::PI / 180.0;
 /// Within this angle of the horizon f is capped at f·cos θo / sin(HORIZON_CAP) (radians).
 const HORIZON_CAP: f64 = std::f64::consts::PI / 180.0;
 
 /// The source's value at specular angles, with knots below the horizon taking the value at
 /// the horizon (see the module comment); returns cos θo of the point used.
 fn sample(src: &dyn Brdf, psi: f64, sigma: f64, phi: f64, theta: f64, out: &mut [f32]) -> f64 {
-    let sigma = sigma.min(FRAC_PI_2 - HORIZON_MARGIN);
+    let sigma = sigma.min(SIGMA_MAX);
     // wo.z = R cos(θ − α) along this φ; keep wo.z ≥ sin(band).
     let (ss, cs) = sigma.sin_cos();
     let (r, alpha) = (
@@ -248,7 +253,18 @@ impl Grid {
 }
 
 /// One refinement pass of axis `k`: returns the midpoints to insert, worst first.
-fn refine_pass(src: &dyn Brdf, g: &Grid, k: usize, tol: f64, scale: &[f64]) -> Vec<(f64, f64)> {
+/// Interval errors already measured on one axis (while the other axes stay unchanged), by the
+/// bits of the interval's ends: `share · mean square deviation`.
+type ErrCache = std::collections::HashMap<(u64, u64), f64>;
+
+fn refine_pass(
+    src: &dyn Brdf,
+    g: &Grid,
+    k: usize,
+    tol: f64,
+    scale: &[f64],
+    cache: &mut ErrCache,
+) -> Vec<(f64, f64)> {
     let c = src.channel_count();
     // Every combination of the other axes' knots.
     let others: Vec<[f64; 4]> = {
@@ -287,7 +303,12 @@ fn refine_pass(src: &dyn Brdf, g: &Grid, k: usize, tol: f64, scale: &[f64]) -> V
         PHI if g.kinds[PHI] == AxisKind::PlaneSymmetric => (b - a) / std::f64::consts::PI,
         _ => (b - a) / TAU,
     };
-    let mut worst: Vec<(f64, f64)> = iv
+    let todo: Vec<(f64, f64)> = iv
+        .iter()
+        .copied()
+        .filter(|(a, b)| !cache.contains_key(&(a.to_bits(), b.to_bits())))
+        .collect();
+    let fresh: Vec<((u64, u64), f64)> = todo
         .par_iter()
         .map(|&(a, b)| {
             let mid = 0.5 * (a + b);
@@ -307,7 +328,17 @@ fn refine_pass(src: &dyn Brdf, g: &Grid, k: usize, tol: f64, scale: &[f64]) -> V
                 }
             }
             msd /= (others.len() * c) as f64;
-            ((share(a, b).abs() * msd * n_iv).sqrt(), mid)
+            ((a.to_bits(), b.to_bits()), share(a, b).abs() * msd)
+        })
+        .collect();
+    cache.extend(fresh);
+    let mut worst: Vec<(f64, f64)> = iv
+        .iter()
+        .map(|(a, b)| {
+            (
+                (cache[&(a.to_bits(), b.to_bits())] * n_iv).sqrt(),
+                0.5 * (a + b),
+            )
         })
         .filter(|(e, _)| *e > tol)
         .collect();
@@ -357,6 +388,7 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
                         // own weighting (least squares in f·cos θo, 8 points).
                         let ta = th[t - 1];
                         let (mut sxy, mut sxx) = (vec![0f64; c], 0f64);
+                        let mut vmax: Vec<f64> = row[o - c..o].iter().map(|&x| x as f64).collect();
                         for j in 0..8 {
                             let tj = ta + (horizon - ta) * (j as f64 + 0.5) / 8.0;
                             let cz = sample(src, psi, sigma, phi, tj, &mut v).max(0.0);
@@ -365,12 +397,15 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
                             sxx += w * x * x;
                             for ch in 0..c {
                                 sxy[ch] += w * x * (v[ch] as f64 - row[o - c + ch] as f64);
+                                vmax[ch] = vmax[ch].max(v[ch] as f64);
                             }
                         }
                         for ch in 0..c {
                             let va = row[o - c + ch] as f64;
                             let slope = if sxx > 0.0 { sxy[ch] / sxx } else { 0.0 };
-                            row[o + ch] = (va + slope).max(0.0) as f32;
+                            // Bounded by the values seen: when little of the cell is visible
+                            // the fit would extrapolate wildly.
+                            row[o + ch] = (va + slope).clamp(0.0, vmax[ch]) as f32;
                         }
                     } else {
                         sample(src, psi, sigma, phi, th[t], &mut row[o..o + c]);
@@ -485,10 +520,12 @@ pub fn resample(
     };
     loop {
         rounds += 1;
+        let before: usize = g.knots.iter().map(Vec::len).sum();
         for sweep in 0..2 {
             for &k in order {
+                let mut cache = ErrCache::new();
                 for _ in 0..40 {
-                    let new = refine_pass(src, &g, k, tol, &scale);
+                    let new = refine_pass(src, &g, k, tol, &scale, &mut cache);
                     let periodic = g.kinds[k] == AxisKind::Periodic;
                     // A quarter of the σ budget is kept for the albedo check below.
                     let cap = if k == SIGMA {
@@ -514,16 +551,25 @@ pub fn resample(
         // Albedo per incidence: check it between the σ knots (where interpolation along σ is
         // worst) and add σ knots where it is off by more than the albedo tolerance.
         let mut table = build(src, &g)?;
+        // Midpoints that passed: the table there depends only on the interval's two σ knots,
+        // so they stay passed while other intervals are split.
+        let mut passed = std::collections::HashSet::new();
         for _ in 0..8 {
             let mids: Vec<f64> = g
                 .intervals(SIGMA)
                 .iter()
                 .map(|(a, b)| (0.5 * (a + b)).to_degrees())
                 // Beyond 88° the albedo of measured data is ill-defined (the source is sampled
-                // 0.5° above the horizon at most): not worth knots.
-                .filter(|&d| d <= 88.0)
+                // at 89° at most): not worth knots.
+                .filter(|&d| d <= 88.0 && !passed.contains(&d.to_bits()))
                 .collect();
-            let mut bad: Vec<(f64, f64)> = albedo_rows(src, &table, &mids)
+            let rows = albedo_rows(src, &table, &mids);
+            passed.extend(
+                rows.iter()
+                    .filter(|r| r.rel_diff <= opts.max_albedo_error)
+                    .map(|r| r.sigma_deg.to_bits()),
+            );
+            let mut bad: Vec<(f64, f64)> = rows
                 .into_iter()
                 .filter(|r| r.rel_diff > opts.max_albedo_error)
                 .map(|r| (r.rel_diff, r.sigma_deg.to_radians()))
@@ -547,7 +593,10 @@ pub fn resample(
             100.0 * opts.max_error
         ));
         let full = (0..4).all(|k| g.knots[k].len() >= lim[k]);
-        if error.rel_l2 <= opts.max_error || full || rounds >= 6 {
+        // Stop when met, when the knot budget is spent, or when a round added no knot (a
+        // finer tolerance would not place any either: the rest sits at the horizon).
+        let stuck = g.knots.iter().map(Vec::len).sum::<usize>() == before && rounds > 1;
+        if error.rel_l2 <= opts.max_error || full || stuck || rounds >= 6 {
             let knots = [0, 1, 2, 3].map(|k| g.knots[k].len());
             let report = ResampleReport {
                 knots,

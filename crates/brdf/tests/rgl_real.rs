@@ -119,3 +119,384 @@ proptest! {
         let _ = gonio_brdf::formats::parse(gonio_brdf::Format::RglTensor, &b[..n]);
     }
 }
+
+// ---- The evaluator ----------------------------------------------------------------------
+
+use gonio_brdf::measured::{reciprocity, rgl_kernel, Brdf, RglBrdf};
+use gonio_brdf::resample::{albedo_rows, compare, random_pairs, resample, ResampleOptions};
+use gonio_simd::Level;
+
+fn load_rgl(test: &str, rel: &str) -> Option<RglBrdf> {
+    let path = shared_file(test, rel)?;
+    Some(RglBrdf::parse(&std::fs::read(path).unwrap()).unwrap())
+}
+
+/// Mitsuba 3.9.1 `measured` (scalar_rgb) at these pairs, its f·cos θo divided by cos θo; made
+/// with the snippet in bench/rgl-vs-mitsuba.py's docstring. Negative values are Mitsuba's
+/// unclamped interpolation of negative samples (gonio clamps to 0, DESIGN.md 1).
+type Golden = ([f64; 3], [f64; 3], [f64; 3]);
+const MITSUBA: [(&str, [Golden; 6]); 3] = [
+    (
+        "rgl/paper_white_rgb.bsdf",
+        [
+            (
+                [0.299995247, 0.099998416, 0.948684968],
+                [-0.249988876, -0.049997775, 0.966956971],
+                [2.6179050e-01, 2.6598678e-01, 3.1053799e-01],
+            ),
+            (
+                [0.000000000, 0.000000000, 1.000000000],
+                [0.500006310, 0.200002524, 0.842610634],
+                [2.7230775e-01, 2.7732715e-01, 3.2628554e-01],
+            ),
+            (
+                [0.699988237, -0.299994959, 0.648089109],
+                [-0.679973723, 0.279989180, 0.677673812],
+                [2.9596206e-01, 2.9746075e-01, 3.3649285e-01],
+            ),
+            (
+                [-0.199999484, 0.599998452, 0.774598002],
+                [0.400015801, -0.100003950, 0.911035987],
+                [2.7283699e-01, 2.7653510e-01, 3.2183575e-01],
+            ),
+            (
+                [0.850001768, 0.100000208, 0.517201076],
+                [-0.099998476, 0.899986280, 0.424293532],
+                [2.6032797e-01, 2.6246641e-01, 3.0157109e-01],
+            ),
+            (
+                [0.100003016, 0.050001508, 0.993729966],
+                [0.119995140, 0.059997570, 0.990959867],
+                [2.6531360e-01, 2.6971084e-01, 3.1585519e-01],
+            ),
+        ],
+    ),
+    (
+        "rgl/colodur_napoli_4f_rgb.bsdf",
+        [
+            (
+                [0.299995247, 0.099998416, 0.948684968],
+                [-0.249988876, -0.049997775, 0.966956971],
+                [8.0926144e-02, 2.3895528e-02, 2.4937093e-02],
+            ),
+            (
+                [0.000000000, 0.000000000, 1.000000000],
+                [0.500006310, 0.200002524, 0.842610634],
+                [7.7512878e-02, 1.8276927e-02, 1.9579934e-02],
+            ),
+            (
+                [0.699988237, -0.299994959, 0.648089109],
+                [-0.679973723, 0.279989180, 0.677673812],
+                [1.2068965e-01, 5.8535076e-02, 5.7269891e-02],
+            ),
+            (
+                [-0.199999484, 0.599998452, 0.774598002],
+                [0.400015801, -0.100003950, 0.911035987],
+                [7.9909375e-02, 2.0201304e-02, 2.1328471e-02],
+            ),
+            (
+                [0.850001768, 0.100000208, 0.517201076],
+                [-0.099998476, 0.899986280, 0.424293532],
+                [8.3430083e-02, 1.8026217e-02, 1.9823766e-02],
+            ),
+            (
+                [0.100003016, 0.050001508, 0.993729966],
+                [0.119995140, 0.059997570, 0.990959867],
+                [7.4593783e-02, 1.9130520e-02, 2.0594562e-02],
+            ),
+        ],
+    ),
+    (
+        "rgl/cc_ibiza_sunset_rgb.bsdf",
+        [
+            (
+                [0.299995247, 0.099998416, 0.948684968],
+                [-0.249988876, -0.049997775, 0.966956971],
+                [1.5475577e+00, 5.6137142e-01, 9.6428327e-01],
+            ),
+            (
+                [0.000000000, 0.000000000, 1.000000000],
+                [0.500006310, 0.200002524, 0.842610634],
+                [2.8850659e-02, 1.1851633e-02, 1.3506961e-02],
+            ),
+            (
+                [0.699988237, -0.299994959, 0.648089109],
+                [-0.679973723, 0.279989180, 0.677673812],
+                [3.3670469e+00, 1.8345103e+00, 1.2340528e+00],
+            ),
+            (
+                [-0.199999484, 0.599998452, 0.774598002],
+                [0.400015801, -0.100003950, 0.911035987],
+                [3.5253831e-02, 1.2856801e-02, 1.0742212e-02],
+            ),
+            (
+                [0.850001768, 0.100000208, 0.517201076],
+                [-0.099998476, 0.899986280, 0.424293532],
+                [3.1950391e-03, 8.0743920e-04, -1.6158805e-04],
+            ),
+            (
+                [0.100003016, 0.050001508, 0.993729966],
+                [0.119995140, 0.059997570, 0.990959867],
+                [2.5984467e-01, 9.3010417e-02, 1.7430381e-01],
+            ),
+        ],
+    ),
+];
+
+#[test]
+fn rgl_reference_agrees_with_mitsuba_3() {
+    for (rel, rows) in MITSUBA {
+        let Some(r) = load_rgl("rgl_reference_agrees_with_mitsuba_3", rel) else {
+            return;
+        };
+        for (wi, wo, want) in rows {
+            let mut got = [0f32; 3];
+            // At exactly normal incidence φi is undefined: gonio takes 0 (DESIGN.md 1),
+            // Mitsuba's atan2(0, 0) takes π, and the θi = 0 slice is not quite rotation
+            // invariant (1.4 % on paper white). Compare Mitsuba's branch: wi.x → −0.
+            let wi = if wi[0] == 0.0 && wi[1] == 0.0 {
+                [-1e-9, 0.0, 1.0]
+            } else {
+                wi
+            };
+            r.eval(
+                glam::DVec3::from(wi).normalize(),
+                glam::DVec3::from(wo),
+                &mut got,
+            );
+            for c in 0..3 {
+                let w = want[c].max(0.0);
+                let err = (got[c] as f64 - w).abs() / w.max(1e-6);
+                assert!(
+                    err < 2e-5,
+                    "{rel} {wi:?} {wo:?} channel {c}: gonio {} Mitsuba {w} ({err:.1e})",
+                    got[c]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn rgl_albedo_is_physically_plausible_at_every_incidence() {
+    for rel in FILES {
+        let Some(r) = load_rgl("rgl_albedo_is_physically_plausible_at_every_incidence", rel) else {
+            return;
+        };
+        let mut sig: Vec<f64> = (0..=17).map(|i| 5.0 * i as f64).collect();
+        sig.extend(
+            r.theta
+                .values
+                .iter()
+                .map(|t| (t.to_degrees() as f64).min(89.0)),
+        );
+        for d in sig {
+            let a = r.albedo(d.to_radians(), 0.0);
+            eprintln!("{rel} σ {d:5.1}°: albedo {a:.4?}");
+            for v in a {
+                assert!(v > 0.0 && v <= 1.05, "{rel} σ {d}°: albedo {v}");
+            }
+        }
+    }
+}
+
+#[test]
+fn rgl_reciprocity_is_measured_and_reported() {
+    let pairs = random_pairs(20_000, 4);
+    for rel in FILES {
+        let Some(r) = load_rgl("rgl_reciprocity_is_measured_and_reported", rel) else {
+            return;
+        };
+        let rec = reciprocity(&r, &pairs);
+        eprintln!(
+            "{rel}: reciprocity median {:.3} (within 75°: {:.3}), p90 {:.3}, cos-weighted L2 {:.3}",
+            rec.median_rel, rec.median_rel_75, rec.p90_rel, rec.rel_l2
+        );
+        // The materials are close to reciprocal away from grazing angles, except the
+        // colour-shifting film (measured ~0.29); dividing Mitsuba's f·cos θo by the wrong
+        // cosine would put the first two at ~0.36.
+        let bound = if rel.contains("ibiza") { 0.5 } else { 0.1 };
+        assert!(rec.median_rel_75 < bound, "{rel}: {rec:?}");
+        assert!(rec.rel_l2.is_finite() && rec.p90_rel >= rec.median_rel);
+    }
+}
+
+#[test]
+fn rgl_negative_samples_are_kept_and_the_interpolated_value_clamped() {
+    let Some(r) = load_rgl("rgl_negative_samples_are_kept", FILES[2]) else {
+        return;
+    };
+    assert_eq!(r.negative, 746);
+    assert!(
+        r.values.data.iter().any(|&v| v < 0.0),
+        "negative samples kept as measured"
+    );
+    let (mut zeros, mut v) = (0, [0f32; 3]);
+    for (wi, wo) in random_pairs(20_000, 6) {
+        r.eval(wi, wo, &mut v);
+        assert!(v.iter().all(|x| *x >= 0.0 && x.is_finite()), "{v:?}");
+        zeros += v.iter().filter(|x| **x == 0.0).count();
+    }
+    // Where the interpolant is negative the value is exactly 0 (and Mitsuba is negative).
+    assert!(
+        zeros > 0,
+        "no clamped values on the file with negative samples"
+    );
+}
+
+#[test]
+fn rgl_simd_kernel_matches_the_reference_at_every_width() {
+    let pairs = random_pairs(4099, 8);
+    let soa: Vec<Vec<f32>> = (0..6)
+        .map(|k| {
+            pairs
+                .iter()
+                .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
+                .collect()
+        })
+        .collect();
+    for rel in FILES {
+        let Some(r) = load_rgl("rgl_simd_kernel_matches_the_reference", rel) else {
+            return;
+        };
+        let n = pairs.len();
+        let mut want = vec![0f32; 3 * n];
+        let mut v = [0f32; 3];
+        for (i, (wi, wo)) in pairs.iter().enumerate() {
+            // The reference on the same f32 inputs the kernel sees.
+            let f = |k: usize| soa[k][i] as f64;
+            r.eval(
+                glam::DVec3::new(f(0), f(1), f(2)).normalize(),
+                glam::DVec3::new(f(3), f(4), f(5)).normalize(),
+                &mut v,
+            );
+            let _ = (wi, wo);
+            for c in 0..3 {
+                want[c * n + i] = v[c];
+            }
+        }
+        for l in Level::ALL {
+            if !l.supported() {
+                eprintln!("SKIPPED {l}: this CPU lacks it");
+                continue;
+            }
+            let mut got = vec![0f32; 3 * n];
+            rgl_kernel::eval_batch(
+                &r,
+                l,
+                [&soa[0], &soa[1], &soa[2]],
+                [&soa[3], &soa[4], &soa[5]],
+                &mut got,
+            );
+            let mut rel_err: Vec<f64> = want
+                .iter()
+                .zip(&got)
+                .filter(|(w, _)| **w > 1e-6)
+                .map(|(w, g)| ((g - w) / w).abs() as f64)
+                .collect();
+            rel_err.sort_by(f64::total_cmp);
+            let q = |p: f64| rel_err[((rel_err.len() as f64 * p) as usize).min(rel_err.len() - 1)];
+            let (med, p99, max) = (q(0.5), q(0.99), *rel_err.last().unwrap());
+            eprintln!("{rel} {l}: relative error median {med:.1e}, 99 % {p99:.1e}, max {max:.1e}");
+            // f32 arithmetic against f64: a few ulps typically; the tail is where f32 rounding
+            // of the angles moves a coordinate across a patch of the 128² VNDF grid, where the
+            // data have steep gradients (Mitsuba, in f32, shows the same tail against f64).
+            assert!(med < 2e-6 && p99 < 1e-3 && max < 5e-2, "{rel} {l}");
+            // Below the horizon and zero-clamped lanes agree exactly.
+            for (w, g) in want.iter().zip(&got) {
+                assert!(
+                    (*w == 0.0) == (*g == 0.0) || (w - g).abs() < 1e-6,
+                    "{w} vs {g}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn resampled_rgl_tables_stay_within_the_stated_error() {
+    let check = random_pairs(400_000, 99);
+    let sig: Vec<f64> = (0..=17).map(|i| 5.0 * i as f64).collect();
+    for rel in FILES {
+        let Some(r) = load_rgl("resampled_rgl_tables_stay_within_the_stated_error", rel) else {
+            return;
+        };
+        let (t, rep) = resample(&r, &ResampleOptions::default(), &mut |_| {}).unwrap();
+        // Independent pairs (not the ones the resampler checked itself on).
+        let e = compare(&r, &t, &check);
+        eprintln!(
+            "{rel}: knots {:?}, relative L2 {:.4} ({:.4} within 85°), median relative {:.4}",
+            rep.knots, e.rel_l2, e.rel_l2_85, e.median_rel
+        );
+        assert!(e.rel_l2_85 <= 0.02, "{rel}: {e:?}");
+        // Full hemisphere: rare grazing Fresnel spikes (f ∝ 1/cos θo, both directions within a
+        // degree or two of the horizon) dominate this figure and make it vary from one set of
+        // pairs to the next; paper white meets 2 % there, colodur and Ibiza Sunset miss it
+        // (~2.6 % on these pairs; BENCHMARKS.md). Bounded here so a regression still shows.
+        let full = if rel.contains("paper") { 0.02 } else { 0.04 };
+        assert!(e.rel_l2 <= full, "{rel}: {e:?}");
+        for row in albedo_rows(&r, &t, &sig) {
+            assert!(
+                row.rel_diff <= 0.01,
+                "{rel} σ {}°: albedo {:?} vs {:?}",
+                row.sigma_deg,
+                row.table,
+                row.source
+            );
+        }
+    }
+}
+
+#[test]
+fn malformed_rgl_fields_are_refused_by_the_evaluator() {
+    let Some(path) = shared_file(
+        "malformed_rgl_fields_are_refused_by_the_evaluator",
+        FILES[0],
+    ) else {
+        return;
+    };
+    let t = parse(&std::fs::read(path).unwrap()).unwrap();
+    let cases: Vec<(&str, Box<dyn Fn(&mut gonio_brdf::formats::rgl::TensorFile)>)> = vec![
+        (
+            "jacobian",
+            Box::new(|t| t.fields.retain(|f| f.name != "jacobian")),
+        ),
+        (
+            "vndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
+                f.shape = vec![1, 4, 2 * f.shape[2], f.shape[3]];
+            }),
+        ),
+        (
+            "ndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "ndf").unwrap();
+                f.dtype = Dtype::U8;
+            }),
+        ),
+        (
+            "vndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
+                f.data.iter_mut().for_each(|b| *b = 0);
+            }),
+        ),
+        (
+            "sigma",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "sigma").unwrap();
+                f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
+            }),
+        ),
+    ];
+    for (field, edit) in cases {
+        let mut b = t.clone();
+        edit(&mut b);
+        let e = gonio_brdf::formats::rgl::RglMaterial::from_tensors(b)
+            .and_then(|m| RglBrdf::new(&m))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(field), "{field}: {e}");
+    }
+}

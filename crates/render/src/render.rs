@@ -432,6 +432,19 @@ fn render_tile(
     (acc, st)
 }
 
+/// Channel-major values (1 or 3 channels) of `n` points as RGB.
+fn channels_to_rgb(f: &[f32], n: usize, c: usize) -> Vec<Vec3> {
+    (0..n)
+        .map(|i| {
+            if c == 1 {
+                Vec3::splat(f[i])
+            } else {
+                Vec3::new(f[i], f[n + i], f[2 * n + i])
+            }
+        })
+        .collect()
+}
+
 /// BRDF values (RGB) for a list of (point, local wi, local wo, irradiance·cos) of one material.
 fn eval_brdf(
     w: &World,
@@ -470,15 +483,45 @@ fn eval_brdf(
                 None,
                 &mut f,
             );
-            (0..n)
-                .map(|i| {
-                    if c == 1 {
-                        Vec3::splat(f[i])
-                    } else {
-                        Vec3::new(f[i], f[n + i], f[2 * n + i])
+            channels_to_rgb(&f, n, c)
+        }
+        (Brdf::Measured(src), _) => {
+            use gonio_brdf::measured::Source;
+            let n = list.len();
+            let c = src.brdf().channel_count();
+            let mut f = vec![0f32; n * c];
+            match &**src {
+                Source::Rgl(r) => {
+                    let mut soa: [Vec<f32>; 6] = Default::default();
+                    for (_, wi, wo, _) in list {
+                        let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
+                        for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
+                            soa[k].push(v);
+                        }
                     }
-                })
-                .collect()
+                    gonio_brdf::measured::rgl_kernel::eval_batch(
+                        r,
+                        opts.level,
+                        [&soa[0], &soa[1], &soa[2]],
+                        [&soa[3], &soa[4], &soa[5]],
+                        &mut f,
+                    );
+                }
+                other => {
+                    let mut v = vec![0f32; c];
+                    for (i, (_, wi, wo, _)) in list.iter().enumerate() {
+                        other.brdf().eval(
+                            wi.as_dvec3().normalize_or_zero(),
+                            wo.as_dvec3().normalize_or_zero(),
+                            &mut v,
+                        );
+                        for ch in 0..c {
+                            f[ch * n + i] = v[ch];
+                        }
+                    }
+                }
+            }
+            channels_to_rgb(&f, n, c)
         }
         (Brdf::Model(model), _) => {
             let mut v = vec![0f64; model.channels()];

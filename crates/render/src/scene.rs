@@ -79,9 +79,13 @@ fn default_fov() -> f32 {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, tag = "type", rename_all = "kebab-case")]
 pub enum BrdfDesc {
-    /// A table file gonio reads (Zemax .bsdf, .gonio), path relative to the scene file.
+    /// A BRDF file gonio reads, path relative to the scene file: a table (Zemax .bsdf,
+    /// .gonio), or a measurement (RGL .bsdf, MERL .binary), evaluated directly unless
+    /// `resample` asks for a resampled table (gonio convert --resample, at load).
     Table {
         file: String,
+        #[serde(default)]
+        resample: bool,
     },
     /// A table generated at load from a model (as `gonio generate` does).
     Generated {
@@ -304,6 +308,8 @@ pub struct Material {
 #[derive(Debug, Clone)]
 pub enum Brdf {
     Table(Arc<Table>),
+    /// An RGL or MERL measurement, evaluated directly (RGL by its SIMD kernel).
+    Measured(Arc<gonio_brdf::measured::Source>),
     Model(Model),
     None,
 }
@@ -395,14 +401,26 @@ impl Scene {
                 &[m.tint, m.mirror, m.transmission, m.tangent].concat(),
             )?;
             let brdf = match &m.brdf {
-                BrdfDesc::Table { file: f } => {
+                BrdfDesc::Table { file: f, resample } => {
+                    use gonio_brdf::measured::{load_source, Source};
                     let p: PathBuf = base.join(f);
-                    let (_, t) =
-                        gonio_brdf::load(&p).map_err(|e| invalid(file, format!("{what}: {e}")))?;
-                    if t.channel_count() != 1 && t.channel_count() != 3 {
-                        return Err(invalid(file, format!("{what}: {} has {} channels; the renderer shades monochrome or RGB tables", p.display(), t.channel_count())));
+                    let bad = |e: gonio_brdf::BrdfError| invalid(file, format!("{what}: {e}"));
+                    let src = load_source(&p).map_err(bad)?;
+                    let c = src.brdf().channel_count();
+                    if c != 1 && c != 3 {
+                        return Err(invalid(file, format!("{what}: {} has {c} channels; the renderer shades monochrome or RGB materials", p.display())));
                     }
-                    Brdf::Table(Arc::new(t))
+                    match (src, resample) {
+                        (Source::Table(_, t), _) => Brdf::Table(Arc::new(t)),
+                        (src, true) => {
+                            let opts = gonio_brdf::resample::ResampleOptions::default();
+                            let (t, _) =
+                                gonio_brdf::resample::resample(src.brdf(), &opts, &mut |_| {})
+                                    .map_err(bad)?;
+                            Brdf::Table(Arc::new(t))
+                        }
+                        (src, false) => Brdf::Measured(Arc::new(src)),
+                    }
                 }
                 BrdfDesc::Generated {
                     model,

@@ -37,6 +37,12 @@ pub struct Args {
     /// for a peer renderer to trace the same mesh (bench/trace-vs-embree.sh).
     #[arg(long)]
     pub dump_mesh: Option<PathBuf>,
+    /// `measured`: the RGL or MERL file to evaluate.
+    #[arg(long, value_name = "FILE")]
+    pub file: Option<PathBuf>,
+    /// `measured`: a table resampled from it (`gonio convert --resample`); made here if absent.
+    #[arg(long, value_name = "FILE")]
+    pub table: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -47,6 +53,8 @@ pub enum What {
     Figure2,
     /// Primary-ray throughput on a 327,680-triangle icosphere at 2048², single rays and packets.
     Trace,
+    /// Evaluation speed of a measurement (--file): direct (reference, SIMD) and resampled.
+    Measured,
 }
 
 /// One of the paper's tables: kernel, title, rows of (calls, non-SSE s, SSE s).
@@ -413,6 +421,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let What::Trace = a.what {
         return trace(&a);
+    }
+    if let What::Measured = a.what {
+        return measured(&a);
     }
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
         Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
@@ -870,4 +881,153 @@ fn brdf_table(
             }
         }
     }
+}
+
+/// `bench measured`: ns per evaluation of an RGL/MERL file on random direction pairs, single
+/// thread: the f64 reference, the SIMD RGL kernel at each level, and a table resampled from it
+/// through the packet kernel (the same pairs, incoherent; and coherent, one wi per batch).
+fn measured(a: &Args) -> Result<()> {
+    use gonio_brdf::kernels::{BatchOptions, Dirs, SimdTable};
+    use gonio_brdf::measured::{load_source, rgl_kernel, Source};
+    let Some(file) = &a.file else {
+        anyhow::bail!("bench measured needs --file FILE (an RGL .bsdf or MERL .binary)");
+    };
+    let src = load_source(file)?;
+    let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
+        Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
+        None => Level::best(),
+    };
+    let table = match (&a.table, &src) {
+        (Some(p), _) => gonio_brdf::load(p)?.1,
+        (None, Source::Table(_, t)) => t.clone(),
+        (None, s) => {
+            eprintln!(
+                "resampling {} (pass --table to reuse one) ...",
+                file.display()
+            );
+            gonio_brdf::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?.0
+        }
+    };
+    let n = if a.quick { 1 << 14 } else { 1 << 16 };
+    let pairs = gonio_brdf::resample::random_pairs(n, 5);
+    let soa: [Vec<f32>; 6] = [0, 1, 2, 3, 4, 5].map(|k| {
+        pairs
+            .iter()
+            .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
+            .collect()
+    });
+    // Coherent batches: 64 outgoing directions per incident one, as a packet's hits see.
+    let coh: [Vec<f32>; 3] = [0, 1, 2].map(|k| (0..n).map(|i| soa[k][i / 64 * 64]).collect());
+    let c = src.brdf().channel_count();
+    let mut out = vec![0f32; n * c];
+    let mut b = Bench {
+        reps: if a.quick { 5 } else { 11 },
+        records: Vec::new(),
+    };
+    println!(
+        "{}: {} evaluations of random direction pairs, single thread, median of {} runs",
+        file.display(),
+        n,
+        b.reps
+    );
+    let brdf = src.brdf();
+    let secs = b.time(|| {
+        let mut v = vec![0f32; c];
+        for (wi, wo) in &pairs {
+            brdf.eval(*wi, *wo, &mut v);
+            black_box(&v);
+        }
+    });
+    let base = b.record(
+        "measured",
+        "reference",
+        "f64",
+        1,
+        Some("random"),
+        n as f64,
+        secs,
+        json!({"source": src.format().name()}),
+    );
+    line("direct, f64 scalar reference", 1, secs, base, Some(base));
+    if let Source::Rgl(r) = &src {
+        for l in Level::available()
+            .into_iter()
+            .filter(|l| l.lanes() <= top.lanes())
+        {
+            let secs = b.time(|| {
+                rgl_kernel::eval_batch(
+                    r,
+                    l,
+                    [&soa[0], &soa[1], &soa[2]],
+                    [&soa[3], &soa[4], &soa[5]],
+                    &mut out,
+                );
+                black_box(&out);
+            });
+            let ns = b.record(
+                "measured",
+                "rgl-simd",
+                l.name(),
+                l.lanes(),
+                Some("random"),
+                n as f64,
+                secs,
+                json!({}),
+            );
+            line(
+                &format!("direct, RGL kernel {}", l.name()),
+                l.lanes(),
+                secs,
+                ns,
+                Some(base),
+            );
+        }
+    }
+    let st = SimdTable::new(&table);
+    let knots: Vec<usize> = table.axes().iter().map(|x| x.len()).collect();
+    for l in Level::available()
+        .into_iter()
+        .filter(|l| l.lanes() <= top.lanes())
+    {
+        for (dname, wi) in [
+            ("random", [&soa[0][..], &soa[1], &soa[2]]),
+            ("coherent", [&coh[0][..], &coh[1], &coh[2]]),
+        ] {
+            let secs = b.time(|| {
+                st.eval_batch(
+                    l,
+                    BatchOptions::default(),
+                    Dirs {
+                        wi,
+                        wo: [&soa[3], &soa[4], &soa[5]],
+                    },
+                    None,
+                    &mut out,
+                );
+                black_box(&out);
+            });
+            let ns = b.record(
+                "measured",
+                "resampled-table",
+                l.name(),
+                l.lanes(),
+                Some(dname),
+                n as f64,
+                secs,
+                json!({"knots_psi_sigma_phi_theta": knots}),
+            );
+            line(
+                &format!("resampled table, packet kernel {} ({dname})", l.name()),
+                l.lanes(),
+                secs,
+                ns,
+                Some(base),
+            );
+        }
+    }
+    if let Some(path) = &a.json {
+        let doc = json!({"machine": machine(), "file": file.display().to_string(), "quick": a.quick, "results": b.records});
+        super::write_output(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    }
+    Ok(())
 }
