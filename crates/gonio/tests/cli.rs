@@ -478,3 +478,151 @@ fn measured_example_scene_renders() {
     );
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+const RGL: &str = "rgl/paper_white_rgb.bsdf";
+
+#[test]
+fn rgl_files_inspect_eval_convert_and_render() {
+    let Some(path) = shared_file("rgl_files_inspect_eval_convert_and_render", RGL) else {
+        return;
+    };
+    // inspect: text and JSON, with the documented fields.
+    let o = gonio(&["inspect", s(&path)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("White A4 paper") && text.contains("reciprocity") && text.contains("albedo"),
+        "{text}"
+    );
+    let o = gonio(&["inspect", s(&path), "--json"], None);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["format"], "RGL tensor file");
+    assert_eq!(v["measurement"]["samples_per_incidence"][0], 32);
+    let alb = v["albedo"].as_array().unwrap();
+    assert_eq!(alb.len(), 8);
+    assert!(alb
+        .iter()
+        .all(|r| (0.5..1.05).contains(&r["albedo"][1].as_f64().unwrap())));
+    // eval: reference and SIMD agree; below the horizon is 0.
+    let rows =
+        "wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n0.3,0.1,0.9487,-0.25,-0.05,0.967\n0.5,0,0.8,0.2,0.1,-0.3\n";
+    let r = gonio(&["eval", s(&path), "--simd", "reference"], Some(rows));
+    let a = gonio(&["eval", s(&path), "--simd", "auto"], Some(rows));
+    assert!(r.status.success() && a.status.success(), "{}", stderr(&a));
+    let parse = |o: &Output| -> Vec<f64> {
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .skip(1)
+            .flat_map(|l| {
+                l.split(',')
+                    .map(|x| x.parse::<f64>().unwrap())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let (rv, av) = (parse(&r), parse(&a));
+    assert!((rv[0] - 0.26179).abs() < 1e-4, "{rv:?}"); // Mitsuba 3: 0.2617905
+    assert_eq!(&rv[3..], &[0.0, 0.0, 0.0]);
+    for (x, y) in rv.iter().zip(&av) {
+        assert!((x - y).abs() <= 1e-5 * x.abs().max(1e-3), "{rv:?} {av:?}");
+    }
+    // convert: a measurement is not a table without --resample; with it, a table inspect reads.
+    let t = tmp("paper.gonio");
+    let o = gonio(&["convert", s(&path), s(&t)], None);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--resample"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(
+        &[
+            "convert",
+            s(&path),
+            s(&t),
+            "--resample",
+            "--max-knots",
+            "48,24,16",
+            "-q",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("relative L2 error") && err.contains("albedo per incidence"),
+        "{err}"
+    );
+    let o = gonio(&["inspect", s(&t), "--json", "--no-albedo"], None);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["axes"][3]["count"], 48);
+    assert!(v["provenance"]
+        .as_str()
+        .unwrap()
+        .contains("resampled by gonio from paper_white_rgb.bsdf"));
+    // render: the RGL example scene, tiny.
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/rgl-materials.toml");
+    let out = tmp("rgl.png");
+    let o = gonio(
+        &[
+            "render",
+            s(&scene),
+            "-o",
+            s(&out),
+            "--width",
+            "40",
+            "--height",
+            "30",
+            "--spp",
+            "1",
+            "-q",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::metadata(&out).unwrap().len() > 100);
+}
+
+#[test]
+fn merl_files_from_the_writer_inspect_and_eval() {
+    let g = tmp("blinn.gonio");
+    let o = gonio(&["generate", "blinn", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = tmp("blinn.binary");
+    let o = gonio(&["convert", s(&g), s(&m)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::metadata(&m).unwrap().len(),
+        12 + 3 * 8 * 90 * 90 * 180
+    );
+    let o = gonio(&["inspect", s(&m), "--no-albedo"], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("θh 90 × θd 90 × φd 180"));
+    let rows = "0.3,0.1,0.9487,-0.25,-0.05,0.967\n";
+    let t = gonio(&["eval", s(&g)], Some(rows));
+    let n = gonio(&["eval", s(&m)], Some(rows));
+    let l = gonio(&["eval", s(&m), "--merl-lookup", "trilinear"], Some(rows));
+    let val = |o: &Output| -> f64 {
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (tv, nv, lv) = (val(&t), val(&n), val(&l));
+    assert!(
+        (lv - tv).abs() < 0.02 * tv && (nv - tv).abs() < 0.1 * tv,
+        "{tv} {nv} {lv}"
+    );
+    // A truncated MERL file: a clear error naming the file.
+    let bytes = std::fs::read(&m).unwrap();
+    let bad = tmp("cut.binary");
+    std::fs::write(&bad, &bytes[..1000]).unwrap();
+    let o = gonio(&["inspect", s(&bad)], None);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("cut.binary") && e.contains("truncated"), "{e}");
+}

@@ -419,3 +419,44 @@ fn scene_errors_name_the_key() {
         "parallel",
     );
 }
+
+/// An RGL material on the plane, evaluated directly (SIMD RGL kernel, and its scalar level)
+/// and through a table resampled at load: the images agree within the resampling error.
+#[test]
+fn rgl_material_renders_directly_and_resampled_alike() {
+    let Some(path) = gonio_brdf::testdata::shared_file(
+        "rgl_material_renders_directly_and_resampled_alike",
+        "rgl/colodur_napoli_4f_rgb.bsdf",
+    ) else {
+        return;
+    };
+    let file = path.to_str().unwrap().replace('\\', "/");
+    let direct = scene(&PLANE.replace(
+        "BRDF",
+        &format!("{{ type = \"table\", file = \"{file}\" }}"),
+    ));
+    let resampled = scene(&PLANE.replace(
+        "BRDF",
+        &format!("{{ type = \"table\", file = \"{file}\", resample = true }}"),
+    ));
+    let a = draw(&direct, RenderOptions::default());
+    let s = draw(
+        &direct,
+        RenderOptions {
+            level: Level::Scalar,
+            ..Default::default()
+        },
+    );
+    let b = draw(&resampled, RenderOptions::default());
+    let (mut num, mut den, mut num_s) = (0.0f64, 0.0f64, 0.0f64);
+    for ((x, y), z) in a.rgb.iter().zip(&b.rgb).zip(&s.rgb) {
+        num += (*x - *y).length_squared() as f64;
+        num_s += (*x - *z).length_squared() as f64;
+        den += x.length_squared() as f64;
+    }
+    let (rel, rel_s) = ((num / den).sqrt(), (num_s / den).sqrt());
+    eprintln!("relative L2 image difference: resampled {rel:.2e}, scalar kernel {rel_s:.2e}");
+    assert!(den > 0.0, "the plane is lit");
+    assert!(rel < 0.01, "resampled table vs direct: {rel}");
+    assert!(rel_s < 1e-4, "scalar vs SIMD RGL kernel: {rel_s}");
+}
