@@ -23,13 +23,10 @@ impl std::fmt::Display for Location {
 /// Every error gonio-brdf returns.
 #[derive(Debug, thiserror::Error)]
 pub enum BrdfError {
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    /// A file could not be read or written. (The I/O error is in the message and not a
+    /// `source`, so that error chains print it once.)
+    #[error("{path}: {err}")]
+    Io { path: PathBuf, err: std::io::Error },
     /// The contents of an input are malformed; `at` says where.
     #[error("{at}: {msg}")]
     Parse { at: Location, msg: String },

@@ -53,6 +53,13 @@ fn test_axes() -> Vec<Axis> {
         deg(AxisKind::Clamped, &quad(17, 90.0)),
         deg(AxisKind::Clamped, &quad(100, 180.0)),
         deg(AxisKind::Clamped, &quad(33, 180.0)),
+        // Resampler-like: dense near 0 with uneven steps (Indexed builds its bin table), and
+        // one too fine for the table (Indexed falls back to bisection).
+        deg(
+            AxisKind::Clamped,
+            &(0..160).map(|i| 180.0 * (i as f64 / 159.0).powf(1.7) + 0.01 * (i % 3) as f64 * (i > 0) as u8 as f64).collect::<Vec<_>>(),
+        ),
+        deg(AxisKind::Clamped, &[0.0, 0.001, 0.5, 7.0, 60.0, 180.0]),
         deg(
             AxisKind::Periodic,
             &(0..17).map(|i| i as f64 * 360.0 / 17.0).collect::<Vec<_>>(),
@@ -117,6 +124,7 @@ fn search_matches_reference_at_every_width() {
                 Search::Count,
                 Search::Bisect,
                 Search::Uniform,
+                Search::Indexed,
                 Search::Best,
             ] {
                 let mut idx = vec![u32::MAX; xs.len()];

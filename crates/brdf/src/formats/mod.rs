@@ -64,9 +64,9 @@ pub const MAX_FILE_BYTES: u64 = 4 << 30;
 
 /// Read a file's bytes, refusing absurd sizes before reading.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    let io = |source| BrdfError::Io {
+    let io = |err| BrdfError::Io {
         path: path.to_path_buf(),
-        source,
+        err,
     };
     let len = std::fs::metadata(path).map_err(io)?.len();
     if len > MAX_FILE_BYTES {
@@ -138,9 +138,9 @@ pub fn load(path: &Path) -> Result<(Format, Table)> {
 /// Write bytes atomically: to a temporary file beside the target, then rename over it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
-    let io = |source| BrdfError::Io {
+    let io = |err| BrdfError::Io {
         path: path.to_path_buf(),
-        source,
+        err,
     };
     let dir = path
         .parent()

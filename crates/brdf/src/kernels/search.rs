@@ -13,14 +13,21 @@
 //! - [`Search::Bisect`]: branchless binary search, a gather per step; for long axes.
 //! - [`Search::Uniform`]: for (nearly) evenly spaced knots, the cell `⌊(x − k0)/step⌋`, then
 //!   one correction step against the real knots either way, which makes it exact.
+//! - [`Search::Indexed`]: for any long axis, a table of the cell at the start of each of M
+//!   even bins no wider than the narrowest cell (so a bin holds at most one knot): the bin's
+//!   entry, then one correction step either way as for Uniform. Three gathers instead of
+//!   log2(n); the table (≤ [`INDEX_MAX`] entries) is built when the grid is not uniform.
 //! - [`Search::Best`]: Uniform where the axis is uniform and its knots fit in registers, else
-//!   Count up to [`COUNT_MAX`] knots, else Uniform or Bisect.
+//!   Count up to [`COUNT_MAX`] knots, else Uniform, Indexed or Bisect.
 
 use crate::axis::{Axis, AxisKind, INV_TWO_PI_F32, PI_F32, TWO_PI_F32};
 use gonio_simd::{KnotRegs, Simd};
 
 /// Longest grid searched by counting under [`Search::Best`]; beyond, bisection.
 pub const COUNT_MAX: usize = 48;
+
+/// Largest bin table of [`Search::Indexed`] (entries, i32).
+pub const INDEX_MAX: usize = 1 << 15;
 
 /// A search method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -29,6 +36,7 @@ pub enum Search {
     Count,
     Bisect,
     Uniform,
+    Indexed,
     Best,
 }
 
@@ -39,6 +47,7 @@ impl Search {
             Search::Count => "count",
             Search::Bisect => "bisect",
             Search::Uniform => "uniform",
+            Search::Indexed => "indexed",
             Search::Best => "best",
         }
     }
@@ -56,6 +65,10 @@ pub struct SimdAxis {
     /// `1/step` when the grid is uniform to 1 % of a step (so ⌊(x − k0)/step⌋ is within one
     /// cell of the answer), else 0.
     pub uniform_inv_step: f32,
+    /// [`Search::Indexed`]: the cell holding the start of each bin (as f32, exact below 2^24,
+    /// so the f32 gather serves), and bins per radian (empty and 0 when not built).
+    pub index: Vec<f32>,
+    pub index_scale: f32,
 }
 
 impl SimdAxis {
@@ -73,18 +86,50 @@ impl SimdAxis {
             .enumerate()
             .all(|(i, &g)| (g as f64 - (grid[0] as f64 + i as f64 * step)).abs() <= 0.01 * step);
         let uniform_inv_step = if uniform { (1.0 / step) as f32 } else { 0.0 };
+        let (index, index_scale) = if uniform || cells < 2 {
+            (Vec::new(), 0.0)
+        } else {
+            build_index(&grid)
+        };
         SimdAxis {
             kind: a.kind(),
             k0: grid[0],
             grid,
             inv_step,
             uniform_inv_step,
+            index,
+            index_scale,
         }
     }
 
     pub fn cells(&self) -> usize {
         self.grid.len() - 1
     }
+}
+
+/// The bin table of [`Search::Indexed`]: bins no wider than the narrowest cell, each holding
+/// the cell of its start; empty when that would take more than [`INDEX_MAX`] bins.
+fn build_index(grid: &[f32]) -> (Vec<f32>, f32) {
+    let span = grid[grid.len() - 1] as f64 - grid[0] as f64;
+    let min_w = grid
+        .windows(2)
+        .map(|w| w[1] as f64 - w[0] as f64)
+        .fold(f64::INFINITY, f64::min);
+    let bins = (span / min_w).ceil() as usize + 1;
+    if min_w.is_nan() || min_w <= 0.0 || bins > INDEX_MAX {
+        return (Vec::new(), 0.0);
+    }
+    let scale = (bins as f64 / span) as f32;
+    let cells = grid.len() - 1;
+    let index = (0..bins)
+        .map(|j| {
+            let x = grid[0] as f64 + j as f64 / scale as f64;
+            // Last knot ≤ x, within 0..cells.
+            let c = grid.partition_point(|&g| g as f64 <= x).saturating_sub(1);
+            c.min(cells - 1) as f32
+        })
+        .collect();
+    (index, scale)
 }
 
 /// Registers holding an axis's knots and reciprocals for the permute lookups.
@@ -172,6 +217,28 @@ fn uniform<S: Simd>(a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
     S::select_i(S::m_and(S::ge(x, hi), not_last), S::add_i(idx, one), idx)
 }
 
+/// Cell from the bin table, then one correction either way against the real knots (a bin
+/// holds at most one knot; the correction also absorbs rounding of the bin arithmetic).
+#[inline(always)]
+fn indexed<S: Simd>(a: &SimdAxis, x: S::F) -> S::I {
+    let last_bin = (a.index.len() - 1) as f32;
+    let f = S::mul(S::sub(x, S::splat(a.k0)), S::splat(a.index_scale));
+    let bin = S::to_i(S::min(S::max(f, S::splat(0.0)), S::splat(last_bin)));
+    let all = S::m_all();
+    let one = S::splat_i(1);
+    let last = (a.cells() - 1) as f32;
+    // SAFETY: bin ∈ 0..index.len(); index entries lie in 0..cells, so idx and idx + 1 index
+    // the grid.
+    unsafe {
+        let mut idx = S::to_i(S::gather(&a.index, bin, all));
+        let lo = S::gather(&a.grid, idx, all);
+        idx = S::select_i(S::m_and(S::lt(x, lo), S::gt(S::to_f(idx), S::splat(0.0))), S::sub_i(idx, one), idx);
+        let hi = S::gather(&a.grid, S::add_i(idx, one), all);
+        let not_last = S::lt(S::to_f(idx), S::splat(last));
+        S::select_i(S::m_and(S::ge(x, hi), not_last), S::add_i(idx, one), idx)
+    }
+}
+
 /// Branchless lower-bound search with a gather per step.
 #[inline(always)]
 fn bisect<S: Simd>(a: &SimdAxis, x: S::F, m: S::M) -> S::I {
@@ -251,11 +318,14 @@ pub fn locate<S: Simd>(
         Search::Bisect => bisect::<S>(a, xc, S::m_all()),
         Search::Uniform if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
         Search::Uniform => count::<S>(a, xc),
+        Search::Indexed if !a.index.is_empty() => indexed::<S>(a, xc),
+        Search::Indexed => bisect::<S>(a, xc, S::m_all()),
         // Uniform needs four knot lookups: cheap from registers (AVX2 ≤ 16, AVX-512 ≤ 32 knots),
         // dearer than counting where they would be gathers (SSE: 2.7 vs 1.4 ns on 7 knots).
         Search::Best if a.uniform_inv_step > 0.0 && regs.knots.len > 0 => uniform::<S>(a, regs, xc),
         Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(a, xc),
         Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
+        Search::Best if !a.index.is_empty() => indexed::<S>(a, xc),
         Search::Best => bisect::<S>(a, xc, S::m_all()),
     };
     // SAFETY: every index lies in 0..cells, and grid/inv_step hold cells + 1 values.

@@ -43,6 +43,10 @@ pub struct Args {
     /// `measured`: a table resampled from it (`gonio convert --resample`); made here if absent.
     #[arg(long, value_name = "FILE")]
     pub table: Option<PathBuf>,
+    /// `measured`: direction pairs to time (CSV as `gonio eval` reads), instead of the built-in
+    /// random and coherent sets.
+    #[arg(long, value_name = "CSV")]
+    pub pairs: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -908,121 +912,70 @@ fn measured(a: &Args) -> Result<()> {
             gonio_brdf::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?.0
         }
     };
-    let n = if a.quick { 1 << 14 } else { 1 << 16 };
-    let pairs = gonio_brdf::resample::random_pairs(n, 5);
-    let soa: [Vec<f32>; 6] = [0, 1, 2, 3, 4, 5].map(|k| {
-        pairs
-            .iter()
-            .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
-            .collect()
-    });
-    // Coherent batches: 64 outgoing directions per incident one, as a packet's hits see.
-    let coh: [Vec<f32>; 3] = [0, 1, 2].map(|k| (0..n).map(|i| soa[k][i / 64 * 64]).collect());
+    let sets: Vec<(String, Vec<(glam::DVec3, glam::DVec3)>)> = match &a.pairs {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            let v = super::eval::parse_pairs(&text, p)?;
+            let v = v.into_iter().map(|(i, o)| (i.normalize_or_zero(), o.normalize_or_zero())).collect();
+            vec![(p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), v)]
+        }
+        None => {
+            let n = if a.quick { 1 << 14 } else { 1 << 16 };
+            vec![
+                ("random".into(), gonio_brdf::resample::random_pairs(n, 5)),
+                ("coherent".into(), coherent_pairs(n, 6)),
+            ]
+        }
+    };
     let c = src.brdf().channel_count();
-    let mut out = vec![0f32; n * c];
     let mut b = Bench {
         reps: if a.quick { 5 } else { 11 },
         records: Vec::new(),
     };
-    println!(
-        "{}: {} evaluations of random direction pairs, single thread, median of {} runs",
-        file.display(),
-        n,
-        b.reps
-    );
     let brdf = src.brdf();
-    let secs = b.time(|| {
-        let mut v = vec![0f32; c];
-        for (wi, wo) in &pairs {
-            brdf.eval(*wi, *wo, &mut v);
-            black_box(&v);
-        }
-    });
-    let base = b.record(
-        "measured",
-        "reference",
-        "f64",
-        1,
-        Some("random"),
-        n as f64,
-        secs,
-        json!({"source": src.format().name()}),
-    );
-    line("direct, f64 scalar reference", 1, secs, base, Some(base));
-    if let Source::Rgl(r) = &src {
-        for l in Level::available()
-            .into_iter()
-            .filter(|l| l.lanes() <= top.lanes())
-        {
-            let secs = b.time(|| {
-                rgl_kernel::eval_batch(
-                    r,
-                    l,
-                    [&soa[0], &soa[1], &soa[2]],
-                    [&soa[3], &soa[4], &soa[5]],
-                    &mut out,
-                );
-                black_box(&out);
-            });
-            let ns = b.record(
-                "measured",
-                "rgl-simd",
-                l.name(),
-                l.lanes(),
-                Some("random"),
-                n as f64,
-                secs,
-                json!({}),
-            );
-            line(
-                &format!("direct, RGL kernel {}", l.name()),
-                l.lanes(),
-                secs,
-                ns,
-                Some(base),
-            );
-        }
-    }
     let st = SimdTable::new(&table);
     let knots: Vec<usize> = table.axes().iter().map(|x| x.len()).collect();
-    for l in Level::available()
-        .into_iter()
-        .filter(|l| l.lanes() <= top.lanes())
-    {
-        for (dname, wi) in [
-            ("random", [&soa[0][..], &soa[1], &soa[2]]),
-            ("coherent", [&coh[0][..], &coh[1], &coh[2]]),
-        ] {
+    for (dname, pairs) in &sets {
+        let n = pairs.len();
+        let soa: [Vec<f32>; 6] = [0, 1, 2, 3, 4, 5].map(|k| {
+            pairs
+                .iter()
+                .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
+                .collect()
+        });
+        let mut out = vec![0f32; n * c];
+        println!(
+            "{}: {n} {dname} direction pairs, single thread, median of {} runs",
+            file.display(),
+            b.reps
+        );
+        let secs = b.time(|| {
+            let mut v = vec![0f32; c];
+            for (wi, wo) in pairs {
+                brdf.eval(*wi, *wo, &mut v);
+                black_box(&v);
+            }
+        });
+        let base = b.record("measured", "reference", "f64", 1, Some(dname), n as f64, secs, json!({"source": src.format().name()}));
+        line("direct, f64 scalar reference", 1, secs, base, Some(base));
+        if let Source::Rgl(r) = &src {
+            for l in Level::available().into_iter().filter(|l| l.lanes() <= top.lanes()) {
+                let secs = b.time(|| {
+                    rgl_kernel::eval_batch(r, l, [&soa[0], &soa[1], &soa[2]], [&soa[3], &soa[4], &soa[5]], &mut out);
+                    black_box(&out);
+                });
+                let ns = b.record("measured", "rgl-simd", l.name(), l.lanes(), Some(dname), n as f64, secs, json!({}));
+                line(&format!("direct, RGL kernel {}", l.name()), l.lanes(), secs, ns, Some(base));
+            }
+        }
+        for l in Level::available().into_iter().filter(|l| l.lanes() <= top.lanes()) {
             let secs = b.time(|| {
-                st.eval_batch(
-                    l,
-                    BatchOptions::default(),
-                    Dirs {
-                        wi,
-                        wo: [&soa[3], &soa[4], &soa[5]],
-                    },
-                    None,
-                    &mut out,
-                );
+                st.eval_batch(l, BatchOptions::default(), Dirs { wi: [&soa[0], &soa[1], &soa[2]], wo: [&soa[3], &soa[4], &soa[5]] }, None, &mut out);
                 black_box(&out);
             });
-            let ns = b.record(
-                "measured",
-                "resampled-table",
-                l.name(),
-                l.lanes(),
-                Some(dname),
-                n as f64,
-                secs,
-                json!({"knots_psi_sigma_phi_theta": knots}),
-            );
-            line(
-                &format!("resampled table, packet kernel {} ({dname})", l.name()),
-                l.lanes(),
-                secs,
-                ns,
-                Some(base),
-            );
+            let ns = b.record("measured", "resampled-table", l.name(), l.lanes(), Some(dname), n as f64, secs, json!({"knots_psi_sigma_phi_theta": knots}));
+            line(&format!("resampled table, packet kernel {}", l.name()), l.lanes(), secs, ns, Some(base));
         }
     }
     if let Some(path) = &a.json {
@@ -1030,4 +983,24 @@ fn measured(a: &Args) -> Result<()> {
         super::write_output(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// Render-like pairs: packets of 64 with one wi (a light seen from nearby points) and wo
+/// within 3° of a random direction (neighbouring pixels), random from packet to packet.
+fn coherent_pairs(n: usize, seed: u64) -> Vec<(glam::DVec3, glam::DVec3)> {
+    let centres = gonio_brdf::resample::random_pairs(n.div_ceil(64), seed);
+    let jitter = gonio_brdf::resample::random_pairs(n, seed + 1);
+    (0..n)
+        .map(|i| {
+            let (wi, wo) = centres[i / 64];
+            let j = jitter[i].1;
+            // A small offset in the tangent plane of wo.
+            let t = wo.any_orthonormal_vector();
+            let b = wo.cross(t);
+            let r = 3f64.to_radians() * j.z.sqrt();
+            let p = j.y.atan2(j.x);
+            let o = (wo + r * (p.cos() * t + p.sin() * b)).normalize();
+            (wi, if o.z > 0.0 { o } else { wo })
+        })
+        .collect()
 }
