@@ -57,7 +57,12 @@ fn test_axes() -> Vec<Axis> {
         // one too fine for the table (Indexed falls back to bisection).
         deg(
             AxisKind::Clamped,
-            &(0..160).map(|i| 180.0 * (i as f64 / 159.0).powf(1.7) + 0.01 * (i % 3) as f64 * (i > 0) as u8 as f64).collect::<Vec<_>>(),
+            &(0..160)
+                .map(|i| {
+                    180.0 * (i as f64 / 159.0).powf(1.7)
+                        + 0.01 * (i % 3) as f64 * (i > 0) as u8 as f64
+                })
+                .collect::<Vec<_>>(),
         ),
         deg(AxisKind::Clamped, &[0.0, 0.001, 0.5, 7.0, 60.0, 180.0]),
         deg(

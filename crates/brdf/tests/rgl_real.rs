@@ -500,3 +500,124 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
         assert!(e.contains(field), "{field}: {e}");
     }
 }
+
+/// Repeat every φi-dependent field of an isotropic file `n` times along φi.
+fn replicate_phi(
+    t: &gonio_brdf::formats::rgl::TensorFile,
+    phi: &[f32],
+) -> gonio_brdf::formats::rgl::TensorFile {
+    let mut t = t.clone();
+    for f in &mut t.fields {
+        match f.name.as_str() {
+            "phi_i" => {
+                f.shape = vec![phi.len()];
+                f.data = phi.iter().flat_map(|v| v.to_le_bytes()).collect();
+            }
+            "vndf" | "luminance" | "rgb" | "spectra" => {
+                f.shape[0] = phi.len();
+                f.data = f.data.repeat(phi.len());
+            }
+            _ => {}
+        }
+    }
+    t
+}
+
+#[test]
+fn anisotropic_files_use_the_symmetry_reduction() {
+    let Some(path) = shared_file("anisotropic_files_use_the_symmetry_reduction", FILES[1]) else {
+        return;
+    };
+    let t = parse(&std::fs::read(path).unwrap()).unwrap();
+    let pi = std::f32::consts::PI;
+    // φi over half a turn: Mitsuba's reduction 2 (the other half is the point reflection).
+    let aniso = replicate_phi(&t, &[-pi, -0.5 * pi, 0.0]);
+    let r =
+        RglBrdf::new(&gonio_brdf::formats::rgl::RglMaterial::from_tensors(aniso).unwrap()).unwrap();
+    assert!(
+        !r.isotropic && r.reduction == 2,
+        "{} {}",
+        r.isotropic,
+        r.reduction
+    );
+    let rot = |v: glam::DVec3| glam::DVec3::new(-v.x, -v.y, v.z);
+    let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
+    let mut differs_from_iso = 0;
+    let iso = load_rgl("anisotropic_files_use_the_symmetry_reduction", FILES[1]).unwrap();
+    let pairs = random_pairs(3000, 12);
+    for (wi, wo) in &pairs {
+        r.eval(*wi, *wo, &mut a);
+        r.eval(rot(*wi), rot(*wo), &mut b);
+        for c in 0..3 {
+            assert!(
+                (a[c] - b[c]).abs() <= 1e-5 * a[c].abs().max(1e-3),
+                "{wi} {wo}: {a:?} vs {b:?}"
+            );
+        }
+        iso.eval(*wi, *wo, &mut b);
+        differs_from_iso += (a != b) as usize;
+    }
+    // Anisotropic files index the half vector's absolute azimuth (not relative to φi).
+    assert!(differs_from_iso > pairs.len() / 2);
+    // The SIMD kernel takes the same reduction.
+    let n = pairs.len();
+    let soa: Vec<Vec<f32>> = (0..6)
+        .map(|k| {
+            pairs
+                .iter()
+                .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
+                .collect()
+        })
+        .collect();
+    let mut got = vec![0f32; 3 * n];
+    rgl_kernel::eval_batch(
+        &r,
+        Level::best(),
+        [&soa[0], &soa[1], &soa[2]],
+        [&soa[3], &soa[4], &soa[5]],
+        &mut got,
+    );
+    let mut bad = 0;
+    for (i, (wi, wo)) in pairs.iter().enumerate() {
+        r.eval(*wi, *wo, &mut a);
+        for c in 0..3 {
+            bad += ((got[c * n + i] - a[c]).abs() > 1e-3 * a[c].abs().max(1e-3)) as usize;
+        }
+    }
+    assert!(bad <= n * 3 / 200, "{bad} of {} values differ", 3 * n);
+    // A φi span that is no whole fraction of a turn is refused.
+    let odd = replicate_phi(&t, &[0.0, 0.4, 1.1]);
+    let e = RglBrdf::new(&gonio_brdf::formats::rgl::RglMaterial::from_tensors(odd).unwrap())
+        .unwrap_err();
+    assert!(e.to_string().contains("phi_i spans"), "{e}");
+}
+
+#[test]
+fn spectral_files_evaluate_per_wavelength() {
+    let Some(path) = shared_file("spectral_files_evaluate_per_wavelength", FILES[0]) else {
+        return;
+    };
+    let mut t = parse(&std::fs::read(path).unwrap()).unwrap();
+    // The RGB samples relabelled as three wavelengths: a spectral file with the same data.
+    t.fields.iter_mut().find(|f| f.name == "rgb").unwrap().name = "spectra".into();
+    t.fields.push(gonio_brdf::formats::rgl::Field {
+        name: "wavelengths".into(),
+        dtype: Dtype::F32,
+        shape: vec![3],
+        data: [650f32, 550.0, 450.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect(),
+    });
+    let m = gonio_brdf::formats::rgl::RglMaterial::from_tensors(t).unwrap();
+    assert_eq!(m.wavelengths, vec![650.0, 550.0, 450.0]);
+    let s = RglBrdf::new(&m).unwrap();
+    assert_eq!(s.channels.names(), vec!["nm650", "nm550", "nm450"]);
+    let rgb = load_rgl("spectral_files_evaluate_per_wavelength", FILES[0]).unwrap();
+    let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
+    for (wi, wo) in random_pairs(500, 13) {
+        s.eval(wi, wo, &mut a);
+        rgb.eval(wi, wo, &mut b);
+        assert_eq!(a, b);
+    }
+}

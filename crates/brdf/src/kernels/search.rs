@@ -232,7 +232,11 @@ fn indexed<S: Simd>(a: &SimdAxis, x: S::F) -> S::I {
     unsafe {
         let mut idx = S::to_i(S::gather(&a.index, bin, all));
         let lo = S::gather(&a.grid, idx, all);
-        idx = S::select_i(S::m_and(S::lt(x, lo), S::gt(S::to_f(idx), S::splat(0.0))), S::sub_i(idx, one), idx);
+        idx = S::select_i(
+            S::m_and(S::lt(x, lo), S::gt(S::to_f(idx), S::splat(0.0))),
+            S::sub_i(idx, one),
+            idx,
+        );
         let hi = S::gather(&a.grid, S::add_i(idx, one), all);
         let not_last = S::lt(S::to_f(idx), S::splat(last));
         S::select_i(S::m_and(S::ge(x, hi), not_last), S::add_i(idx, one), idx)

@@ -914,11 +914,19 @@ fn measured(a: &Args) -> Result<()> {
     };
     let sets: Vec<(String, Vec<(glam::DVec3, glam::DVec3)>)> = match &a.pairs {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
             let v = super::eval::parse_pairs(&text, p)?;
-            let v = v.into_iter().map(|(i, o)| (i.normalize_or_zero(), o.normalize_or_zero())).collect();
-            vec![(p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(), v)]
+            let v = v
+                .into_iter()
+                .map(|(i, o)| (i.normalize_or_zero(), o.normalize_or_zero()))
+                .collect();
+            vec![(
+                p.file_stem()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                v,
+            )]
         }
         None => {
             let n = if a.quick { 1 << 14 } else { 1 << 16 };
@@ -957,25 +965,85 @@ fn measured(a: &Args) -> Result<()> {
                 black_box(&v);
             }
         });
-        let base = b.record("measured", "reference", "f64", 1, Some(dname), n as f64, secs, json!({"source": src.format().name()}));
+        let base = b.record(
+            "measured",
+            "reference",
+            "f64",
+            1,
+            Some(dname),
+            n as f64,
+            secs,
+            json!({"source": src.format().name()}),
+        );
         line("direct, f64 scalar reference", 1, secs, base, Some(base));
         if let Source::Rgl(r) = &src {
-            for l in Level::available().into_iter().filter(|l| l.lanes() <= top.lanes()) {
+            for l in Level::available()
+                .into_iter()
+                .filter(|l| l.lanes() <= top.lanes())
+            {
                 let secs = b.time(|| {
-                    rgl_kernel::eval_batch(r, l, [&soa[0], &soa[1], &soa[2]], [&soa[3], &soa[4], &soa[5]], &mut out);
+                    rgl_kernel::eval_batch(
+                        r,
+                        l,
+                        [&soa[0], &soa[1], &soa[2]],
+                        [&soa[3], &soa[4], &soa[5]],
+                        &mut out,
+                    );
                     black_box(&out);
                 });
-                let ns = b.record("measured", "rgl-simd", l.name(), l.lanes(), Some(dname), n as f64, secs, json!({}));
-                line(&format!("direct, RGL kernel {}", l.name()), l.lanes(), secs, ns, Some(base));
+                let ns = b.record(
+                    "measured",
+                    "rgl-simd",
+                    l.name(),
+                    l.lanes(),
+                    Some(dname),
+                    n as f64,
+                    secs,
+                    json!({}),
+                );
+                line(
+                    &format!("direct, RGL kernel {}", l.name()),
+                    l.lanes(),
+                    secs,
+                    ns,
+                    Some(base),
+                );
             }
         }
-        for l in Level::available().into_iter().filter(|l| l.lanes() <= top.lanes()) {
+        for l in Level::available()
+            .into_iter()
+            .filter(|l| l.lanes() <= top.lanes())
+        {
             let secs = b.time(|| {
-                st.eval_batch(l, BatchOptions::default(), Dirs { wi: [&soa[0], &soa[1], &soa[2]], wo: [&soa[3], &soa[4], &soa[5]] }, None, &mut out);
+                st.eval_batch(
+                    l,
+                    BatchOptions::default(),
+                    Dirs {
+                        wi: [&soa[0], &soa[1], &soa[2]],
+                        wo: [&soa[3], &soa[4], &soa[5]],
+                    },
+                    None,
+                    &mut out,
+                );
                 black_box(&out);
             });
-            let ns = b.record("measured", "resampled-table", l.name(), l.lanes(), Some(dname), n as f64, secs, json!({"knots_psi_sigma_phi_theta": knots}));
-            line(&format!("resampled table, packet kernel {}", l.name()), l.lanes(), secs, ns, Some(base));
+            let ns = b.record(
+                "measured",
+                "resampled-table",
+                l.name(),
+                l.lanes(),
+                Some(dname),
+                n as f64,
+                secs,
+                json!({"knots_psi_sigma_phi_theta": knots}),
+            );
+            line(
+                &format!("resampled table, packet kernel {}", l.name()),
+                l.lanes(),
+                secs,
+                ns,
+                Some(base),
+            );
         }
     }
     if let Some(path) = &a.json {
