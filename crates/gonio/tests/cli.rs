@@ -457,9 +457,15 @@ fn measured_example_scene_renders() {
     if shared_file("measured_example_scene_renders", ZEMAX).is_none() {
         return;
     }
-    let scene =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/measured-vinyl.toml");
-    let out = tmp("vinyl.png");
+    render_example_tiny("measured-vinyl.toml");
+}
+
+/// Render `examples/<name>` at 40×30, 1 spp; the PNG must be written.
+fn render_example_tiny(name: &str) {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples")
+        .join(name);
+    let out = tmp(&format!("{name}.png"));
     let o = gonio(
         &[
             "render",
@@ -477,6 +483,7 @@ fn measured_example_scene_renders() {
         None,
     );
     assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::metadata(&out).unwrap().len() > 100);
 }
 
 const RGL: &str = "rgl/paper_white_rgb.bsdf";
@@ -560,26 +567,7 @@ fn rgl_files_inspect_eval_convert_and_render() {
         .unwrap()
         .contains("resampled by gonio from paper_white_rgb.bsdf"));
     // render: the RGL example scene, tiny.
-    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/rgl-materials.toml");
-    let out = tmp("rgl.png");
-    let o = gonio(
-        &[
-            "render",
-            s(&scene),
-            "-o",
-            s(&out),
-            "--width",
-            "40",
-            "--height",
-            "30",
-            "--spp",
-            "1",
-            "-q",
-        ],
-        None,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    assert!(std::fs::metadata(&out).unwrap().len() > 100);
+    render_example_tiny("rgl-materials.toml");
 }
 
 #[test]
