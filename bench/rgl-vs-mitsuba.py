@@ -119,11 +119,13 @@ def mitsuba_eval(mi, dr, variant, path, wi, wo, runs):
     si.wi = mi.Vector3f(wi[:, 0], wi[:, 1], wi[:, 2])
     w = mi.Vector3f(wo[:, 0], wo[:, 1], wo[:, 2])
     dr.eval(si, w)
+    dr.sync_thread()
     times = []
     for _ in range(runs):
         t0 = time.perf_counter()
         v = bsdf.eval(ctx, si, w)
         dr.eval(v)
+        dr.sync_thread()  # the LLVM backend may launch asynchronously
         times.append((time.perf_counter() - t0) / len(wi) * 1e9)
     return vals, times
 
