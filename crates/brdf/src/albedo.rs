@@ -126,7 +126,12 @@ impl crate::table::Table {
             self.channel_count(),
             &tb,
             &pb,
-            |a, _, _, out| self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out),
+            |a, _, wo, out| {
+                self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
+                if self.cosine_weighted {
+                    out.iter_mut().for_each(|v| *v = (*v as f64 / wo.z) as f32);
+                }
+            },
         )
     }
 

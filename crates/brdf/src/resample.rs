@@ -15,12 +15,12 @@
 //! Finally the table is checked on random direction pairs; while the relative L2
 //! error exceeds the target, the tolerance is halved and refinement continues.
 //!
-//! Near the horizon: measured f·cos θo stays finite as cos θo → 0, so f grows like 1/cos θo,
-//! which no grid follows. Incidences beyond 89° take the values at 89°; points are sampled at
-//! least 0.5° above the horizon, f is capped within
-//! 1° of it (at f·cos θo / sin 1°), and the first θ knot past the horizon takes the value that
-//! fits the visible part of its cell best in f·cos θo (least squares on 8 points); knots further
-//! below repeat it. The table is 0 below the horizon anyway.
+//! The table stores f·cos θo (a cosine-weighted table: evaluation divides by the query's
+//! cos θo). Measured f·cos θo stays finite at the horizon while f grows like 1/cos θo, which a
+//! grid linear in angle cannot follow; f·cos θo it can. Points below or within 0.5° of the
+//! horizon take the value 0.5° above it (at most half of wi's elevation, so that a grazing
+//! incidence's θ line does not collapse onto one point), incidences beyond 89.9° the value at
+//! 89.9°.
 
 use crate::albedo::albedo_with;
 use crate::axis::{Axis, AxisKind};
@@ -181,36 +181,27 @@ pub fn albedo_rows(src: &dyn Brdf, table: &Table, sigmas_deg: &[f64]) -> Vec<Alb
         .collect()
 }
 
-/// θ of the horizon at incidence σ and azimuth φ about the mirror direction, for σ as `sample`
-/// clamps it.
-fn horizon_theta(sigma: f64, phi: f64) -> f64 {
-    let sigma = sigma.min(SIGMA_MAX);
-    let (ss, cs) = sigma.sin_cos();
-    FRAC_PI_2 + (phi.cos() * ss).atan2(cs)
-}
-
 /// How far above the horizon points below it are moved (radians).
 const HORIZON_MARGIN: f64 = 0.5 * std::f64::consts::PI / 180.0;
-/// Largest incidence sampled (radians): above it every θ line runs within a degree of the
-/// horizon, and clamping θ to the horizon band would pull the whole line onto the grazing
-/// mirror peak.
-const SIGMA_MAX: f64 = 89.0 * std::f64::consts::PI / 180.0;
-/// Within this angle of the horizon f is capped at f·cos θo / sin(HORIZON_CAP) (radians).
-const HORIZON_CAP: f64 = std::f64::consts::PI / 180.0;
+/// Largest incidence sampled (radians): wi itself must stay above the horizon.
+const SIGMA_MAX: f64 = 89.9 * std::f64::consts::PI / 180.0;
 
-/// The source's value at specular angles, with knots below the horizon taking the value at
-/// the horizon (see the module comment); returns cos θo of the point used.
+/// The source's f·cos θo at specular angles (what the table stores); points below or within
+/// 0.5° of the horizon (less at grazing incidence) take the value that far above it along the
+/// same φ, and incidences beyond 89.9° the value at 89.9°. Returns cos θo of the point used.
 fn sample(src: &dyn Brdf, psi: f64, sigma: f64, phi: f64, theta: f64, out: &mut [f32]) -> f64 {
     let sigma = sigma.min(SIGMA_MAX);
-    // wo.z = R cos(θ − α) along this φ; keep wo.z ≥ sin(band).
+    // wo.z = R cos(θ − α) along this φ; keep wo.z ≥ sin(margin).
     let (ss, cs) = sigma.sin_cos();
     let (r, alpha) = (
         (cs * cs + (phi.cos() * ss).powi(2)).sqrt(),
         (phi.cos() * ss).atan2(cs),
     );
-    let band = HORIZON_MARGIN;
-    let lim = if r > band.sin() {
-        alpha + (band.sin() / r).acos()
+    // Never more than half of wi's own elevation, so that a line of grazing incidence (where
+    // every wo lies near the horizon) keeps its θ instead of collapsing onto one point.
+    let m = HORIZON_MARGIN.sin().min(0.5 * cs);
+    let lim = if r > m {
+        alpha + (m / r).acos()
     } else {
         alpha.max(0.0)
     };
@@ -222,15 +213,7 @@ fn sample(src: &dyn Brdf, psi: f64, sigma: f64, phi: f64, theta: f64, out: &mut 
         phi,
     });
     src.eval(wi, wo, out);
-    // Within 1° of the horizon, measured f·cos θo stays finite, so f grows like 1/cos θo; the
-    // grid cannot follow that growth, and interpolating towards it inflates whole neighbouring
-    // cells. Hold f·cos θo / sin 1° there instead (measured on the RGL files: 2.5 % → 1.8 %
-    // relative L2 for colodur, the worst of them).
-    let cap = HORIZON_CAP.sin();
-    if wo.z < cap {
-        let k = (wo.z / cap) as f32;
-        out.iter_mut().for_each(|v| *v *= k);
-    }
+    out.iter_mut().for_each(|v| *v = (*v as f64 * wo.z) as f32);
     wo.z
 }
 
@@ -318,13 +301,13 @@ fn refine_pass(
             // tolerance over the intervals gives the test `share · msd · n ≤ tol²`.
             let mut msd = 0.0f64;
             for p in &others {
+                // Deviations of f·cos θo, the stored quantity and the error measure.
                 at(p, a, &mut va);
                 at(p, b, &mut vb);
-                // The deviation in reflected radiance, f·cos θo, like the error measure.
-                let w = at(p, mid, &mut vm).max(0.0);
+                at(p, mid, &mut vm);
                 for ch in 0..c {
                     let lin = 0.5 * (va[ch] as f64 + vb[ch] as f64);
-                    msd += (w * (vm[ch] as f64 - lin) / scale[ch]).powi(2);
+                    msd += ((vm[ch] as f64 - lin) / scale[ch]).powi(2);
                 }
             }
             msd /= (others.len() * c) as f64;
@@ -371,45 +354,11 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
             let mut row = vec![0f32; nf * nt * c];
             let (psi, sigma) = (g.knots[PSI][a], g.knots[SIGMA][b]);
             let th = &g.knots[THETA];
-            let mut v = vec![0f32; c];
             for f in 0..nf {
                 let phi = g.knots[PHI][f];
-                let horizon = horizon_theta(sigma, phi);
                 for t in 0..nt {
                     let o = (f * nt + t) * c;
-                    if t > 0 && th[t - 1] >= horizon {
-                        // Wholly below the horizon: repeat the knot before.
-                        let (lo, hi) = row.split_at_mut(o);
-                        hi[..c].copy_from_slice(&lo[o - c..o]);
-                    } else if t > 0 && th[t] > horizon {
-                        // The first knot past the horizon. f grows like 1/cos θo towards the
-                        // horizon, so a copy of the value there would overshoot the whole cell:
-                        // take the value that fits the cell's visible part best in the error's
-                        // own weighting (least squares in f·cos θo, 8 points).
-                        let ta = th[t - 1];
-                        let (mut sxy, mut sxx) = (vec![0f64; c], 0f64);
-                        let mut vmax: Vec<f64> = row[o - c..o].iter().map(|&x| x as f64).collect();
-                        for j in 0..8 {
-                            let tj = ta + (horizon - ta) * (j as f64 + 0.5) / 8.0;
-                            let cz = sample(src, psi, sigma, phi, tj, &mut v).max(0.0);
-                            let x = (tj - ta) / (th[t] - ta);
-                            let w = cz * cz;
-                            sxx += w * x * x;
-                            for ch in 0..c {
-                                sxy[ch] += w * x * (v[ch] as f64 - row[o - c + ch] as f64);
-                                vmax[ch] = vmax[ch].max(v[ch] as f64);
-                            }
-                        }
-                        for ch in 0..c {
-                            let va = row[o - c + ch] as f64;
-                            let slope = if sxx > 0.0 { sxy[ch] / sxx } else { 0.0 };
-                            // Bounded by the values seen: when little of the cell is visible
-                            // the fit would extrapolate wildly.
-                            row[o + ch] = (va + slope).clamp(0.0, vmax[ch]) as f32;
-                        }
-                    } else {
-                        sample(src, psi, sigma, phi, th[t], &mut row[o..o + c]);
-                    }
+                    sample(src, psi, sigma, phi, th[t], &mut row[o..o + c]);
                 }
             }
             row
@@ -423,7 +372,9 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
         )
     });
     let [a0, a1, a2, a3] = axes;
-    Table::new([a0?, a1?, a2?, a3?], src.channels(), &samples)
+    let mut t = Table::new([a0?, a1?, a2?, a3?], src.channels(), &samples)?;
+    t.cosine_weighted = true;
+    Ok(t)
 }
 
 /// Resample `src` into a table; `progress` hears what is happening.
@@ -559,8 +510,8 @@ pub fn resample(
                 .intervals(SIGMA)
                 .iter()
                 .map(|(a, b)| (0.5 * (a + b)).to_degrees())
-                // Beyond 88° the albedo of measured data is ill-defined (the source is sampled
-                // at 89° at most): not worth knots.
+                // Beyond 88° the albedo of measured data is ill-defined (measurements end at
+                // grazing incidence): not worth knots.
                 .filter(|&d| d <= 88.0 && !passed.contains(&d.to_bits()))
                 .collect();
             let rows = albedo_rows(src, &table, &mids);

@@ -89,6 +89,10 @@ pub struct Table {
     pub specular: Option<SpecularPart>,
     /// Free text: where the table came from (file header comments, model parameters).
     pub provenance: String,
+    /// The samples hold f·cos θo (at each knot's own θo), and evaluation divides the
+    /// interpolated value by the query's cos θo. Measured f·cos θo stays finite at the horizon
+    /// while f grows like 1/cos θo, so resampled tables interpolate the smooth quantity.
+    pub cosine_weighted: bool,
 }
 
 impl Table {
@@ -152,6 +156,7 @@ impl Table {
             tis: None,
             specular: None,
             provenance: String::new(),
+            cosine_weighted: false,
         })
     }
 
@@ -245,9 +250,14 @@ impl Table {
         // 2. The specular angles (DESIGN.md 1).
         let a = to_specular(wi, wo);
         self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
+        // 3. Cosine-weighted tables hold f·cos θo.
+        if self.cosine_weighted {
+            out.iter_mut().for_each(|v| *v = (*v as f64 / wo.z) as f32);
+        }
     }
 
-    /// The interpolation part of [`Table::eval_reference`] on given angles (radians).
+    /// The interpolation part of [`Table::eval_reference`] on given angles (radians): the
+    /// interpolated samples (f, or f·cos θo for a cosine-weighted table).
     pub fn eval_angles_reference(
         &self,
         psi: f64,

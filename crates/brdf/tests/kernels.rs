@@ -288,6 +288,11 @@ fn tables() -> Vec<(&'static str, Table)> {
             .unwrap(),
         ),
     ];
+    // The same 4D table read as cosine-weighted (samples taken as f·cos θo): the kernels must
+    // divide by the query's cos θo exactly as the reference does.
+    let mut cw = v[1].1.clone();
+    cw.cosine_weighted = true;
+    v.push(("ggx-4d-cosine-weighted", cw));
     if let Some(p) = shared_file("packet_eval_real_table", "zemax/brown-vinyl-is-sa.bsdf") {
         v.push(("zemax-brown-vinyl", gonio_brdf::load(&p).unwrap().1));
     }

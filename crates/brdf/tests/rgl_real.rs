@@ -428,13 +428,18 @@ fn resampled_rgl_tables_stay_within_the_stated_error() {
             "{rel}: knots {:?}, relative L2 {:.4} ({:.4} within 85°), median relative {:.4}",
             rep.knots, e.rel_l2, e.rel_l2_85, e.median_rel
         );
-        assert!(e.rel_l2_85 <= 0.02, "{rel}: {e:?}");
-        // Full hemisphere: rare grazing Fresnel spikes (f ∝ 1/cos θo, both directions within a
-        // degree or two of the horizon) dominate this figure and make it vary from one set of
-        // pairs to the next; paper white meets 2 % there, colodur and Ibiza Sunset miss it
-        // (~2.6 % on these pairs; BENCHMARKS.md). Bounded here so a regression still shows.
-        let full = if rel.contains("paper") { 0.02 } else { 0.04 };
-        assert!(e.rel_l2 <= full, "{rel}: {e:?}");
+        assert!(e.rel_l2 <= 0.02 && e.rel_l2_85 <= 0.02, "{rel}: {e:?}");
+        assert!(t.cosine_weighted, "resampled tables hold f·cos θo");
+        // The native format keeps that, and the values.
+        let back =
+            gonio_brdf::formats::native::parse(&gonio_brdf::formats::native::write(&t)).unwrap();
+        assert!(back.cosine_weighted);
+        let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
+        for (wi, wo) in check.iter().take(200) {
+            t.eval_reference(*wi, *wo, &mut a);
+            back.eval_reference(*wi, *wo, &mut b);
+            assert_eq!(a, b);
+        }
         for row in albedo_rows(&r, &t, &sig) {
             assert!(
                 row.rel_diff <= 0.01,

@@ -18,6 +18,7 @@ const MAX_PROVENANCE: usize = 1 << 20;
 
 const FLAG_TIS: u32 = 1;
 const FLAG_SPECULAR: u32 = 2;
+const FLAG_COSINE: u32 = 4;
 
 fn perr(msg: impl Into<String>) -> BrdfError {
     BrdfError::Parse {
@@ -49,6 +50,11 @@ pub fn write(table: &Table) -> Vec<u8> {
     let flags = if table.tis.is_some() { FLAG_TIS } else { 0 }
         | if table.specular.is_some() {
             FLAG_SPECULAR
+        } else {
+            0
+        }
+        | if table.cosine_weighted {
+            FLAG_COSINE
         } else {
             0
         };
@@ -122,7 +128,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             "channel count {nch} outside 1..={MAX_CHANNELS}"
         )));
     }
-    if flags & !(FLAG_TIS | FLAG_SPECULAR) != 0 {
+    if flags & !(FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE) != 0 {
         return Err(perr(format!("unknown flags {flags:#x}")));
     }
     let mut kinds = [AxisKind::Constant; 4];
@@ -215,6 +221,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     table.tis = tis;
     table.specular = specular;
     table.provenance = provenance;
+    table.cosine_weighted = flags & FLAG_COSINE != 0;
     Ok(table)
 }
 

@@ -434,6 +434,11 @@ pub fn parse(text: &str) -> Result<Table> {
 /// `gonio convert --to zemax`).
 pub fn write(table: &Table) -> Result<String> {
     use std::fmt::Write;
+    if table.cosine_weighted {
+        return Err(BrdfError::invalid(
+            "this table holds f·cos θo (a resampled measurement); write it as .gonio",
+        ));
+    }
     if table.channel_count() != 1 {
         return Err(BrdfError::invalid(
             "the Zemax writer writes monochrome tables only",

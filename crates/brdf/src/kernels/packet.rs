@@ -74,6 +74,8 @@ pub struct SimdTable<'t> {
     channels: usize,
     /// Flat offsets of the 16 corners (bit 3 ψ, 2 σ, 1 φ, 0 θ) from the lowest corner.
     corners: [i32; 16],
+    /// Divide by cos θo (the table holds f·cos θo).
+    cosine_weighted: bool,
 }
 
 impl<'t> SimdTable<'t> {
@@ -95,6 +97,7 @@ impl<'t> SimdTable<'t> {
             strides: s,
             channels: table.channel_count(),
             corners,
+            cosine_weighted: table.cosine_weighted,
         }
     }
 
@@ -331,6 +334,13 @@ fn eval_packet<S: Simd, const ANISO: bool>(
         };
         for (ch, o) in out.iter_mut().enumerate().take(c) {
             *o = interpolate::<S, ANISO>(&w, &src, ch);
+        }
+    }
+    // 7. Cosine-weighted tables hold f·cos θo (valid lanes have wo.z > 0).
+    if t.cosine_weighted {
+        let inv = S::div(length::<S>(wo), wo[2]);
+        for o in out.iter_mut().take(c) {
+            *o = S::mul(*o, inv);
         }
     }
     for o in out.iter_mut().take(c) {
