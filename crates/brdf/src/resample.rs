@@ -353,12 +353,10 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
             let (a, b) = (ab / ns, ab % ns);
             let mut row = vec![0f32; nf * nt * c];
             let (psi, sigma) = (g.knots[PSI][a], g.knots[SIGMA][b]);
-            let th = &g.knots[THETA];
-            for f in 0..nf {
-                let phi = g.knots[PHI][f];
-                for t in 0..nt {
+            for (f, &phi) in g.knots[PHI].iter().enumerate() {
+                for (t, &theta) in g.knots[THETA].iter().enumerate() {
                     let o = (f * nt + t) * c;
-                    sample(src, psi, sigma, phi, th[t], &mut row[o..o + c]);
+                    sample(src, psi, sigma, phi, theta, &mut row[o..o + c]);
                 }
             }
             row
