@@ -90,17 +90,14 @@ fn writer_round_trips_and_lookups_follow_the_model() {
     assert_eq!(back.values, m.values);
     let mut errs = [Vec::new(), Vec::new()];
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
+    let mut tri = back.clone();
+    tri.lookup = MerlLookup::Trilinear;
     for (wi, wo) in random_pairs(20_000, 5) {
         if wi.z < 0.2 || wo.z < 0.2 {
             continue;
         }
         Brdf::eval(&model, wi, wo, &mut a);
-        for (k, l) in [MerlLookup::Nearest, MerlLookup::Trilinear]
-            .into_iter()
-            .enumerate()
-        {
-            let mut mm = back.clone();
-            mm.lookup = l;
+        for (k, mm) in [&back, &tri].into_iter().enumerate() {
             mm.eval(wi, wo, &mut b);
             for c in 0..3 {
                 errs[k].push(((b[c] - a[c]) / a[c]).abs() as f64);
