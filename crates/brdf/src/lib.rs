@@ -6,7 +6,8 @@
 //! - [`albedo`]: directional albedo by quadrature;
 //! - [`models`]: analytic models and generated tables;
 //! - [`formats`]: Zemax tabular BSDF and gonio's native format;
-//! - [`measured`]: RGL and MERL measurements and the `Brdf` interface every source shares.
+//! - [`measured`]: RGL and MERL measurements and the `Brdf` interface every source shares;
+//! - [`resample`]: any source into a specular table with a target error.
 
 pub mod albedo;
 pub mod axis;

@@ -413,6 +413,9 @@ impl Scene {
                     match (src, resample) {
                         (Source::Table(_, t), _) => Brdf::Table(Arc::new(t)),
                         (src, true) => {
+                            // Seconds of work at load: say so (the renderer's own progress bar
+                            // starts only after loading).
+                            eprintln!("{what}: resampling {} into a table ...", p.display());
                             let opts = gonio_brdf::resample::ResampleOptions::default();
                             let (t, _) =
                                 gonio_brdf::resample::resample(src.brdf(), &opts, &mut |_| {})

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file.
+    /// The BRDF file: a table (.gonio, Zemax .bsdf) or a measurement (RGL .bsdf, MERL .binary).
     pub file: PathBuf,
     /// Input CSV, `-` for stdin: rows `wi_x,wi_y,wi_z,wo_x,wo_y,wo_z` (header line allowed;
     /// vectors are normalised; wi points to the light, wo to the viewer, +z is the normal).
@@ -17,7 +17,9 @@ pub struct Args {
     #[arg(long, short, default_value = "-")]
     pub output: PathBuf,
     /// Evaluator: `reference` (the f64 scalar oracle), or a SIMD kernel at `scalar`, `sse4`,
-    /// `avx2`, `avx512` or `auto` (widest available). Default: $GONIO_SIMD if set, else reference.
+    /// `avx2`, `avx512` or `auto` (widest available): the packet kernel for tables, the RGL
+    /// kernel for RGL files (MERL files always use their lookup). Default: $GONIO_SIMD if set,
+    /// else reference.
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
     /// Trigonometry of the SIMD kernel: `accurate` (≤ 5e-7 rad) or `fast` (the paper's, ≤ 1e-4 rad).

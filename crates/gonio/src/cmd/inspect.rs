@@ -123,6 +123,7 @@ pub fn run(a: Args) -> Result<()> {
             "values": {"count": samples.len(), "min": min, "max": max, "negative": negative},
             "specular": t.specular.as_ref().map(|s| json!({"reflectance": s.reflectance, "transmittance": s.transmittance, "ior": s.ior})),
             "provenance": t.provenance,
+            "cosine_weighted": t.cosine_weighted,
             "albedo": albedo,
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
@@ -169,6 +170,9 @@ pub fn run(a: Args) -> Result<()> {
             "specular   reflectance {:?}, transmittance {:?}, ior {}",
             s.reflectance, s.transmittance, s.ior
         );
+    }
+    if t.cosine_weighted {
+        println!("weighting  the samples hold f·cos θo (evaluation divides by cos θo)");
     }
     if !t.provenance.is_empty() {
         println!("provenance {}", t.provenance.replace('\n', "\n           "));
