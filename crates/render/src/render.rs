@@ -432,6 +432,17 @@ fn render_tile(
     (acc, st)
 }
 
+/// The (local wi, local wo) of a shading list as structure of arrays: wi x, y, z, wo x, y, z.
+fn soa_dirs(list: &[(usize, Vec3, Vec3, Vec3)]) -> [Vec<f32>; 6] {
+    let mut soa: [Vec<f32>; 6] = Default::default();
+    for (_, wi, wo, _) in list {
+        for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
+            soa[k].push(v);
+        }
+    }
+    soa
+}
+
 /// Channel-major values (1 or 3 channels) of `n` points as RGB.
 fn channels_to_rgb(f: &[f32], n: usize, c: usize) -> Vec<Vec3> {
     (0..n)
@@ -458,12 +469,7 @@ fn eval_brdf(
     let out = match (&w.scene.materials[m].brdf, &w.tables[m]) {
         (Brdf::Table(t), Some(simd)) => {
             let n = list.len();
-            let mut soa: [Vec<f32>; 6] = Default::default();
-            for (_, wi, wo, _) in list {
-                for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
-                    soa[k].push(v);
-                }
-            }
+            let soa = soa_dirs(list);
             let c = t.channel_count();
             let mut f = vec![0f32; n * c];
             let bopts = BatchOptions {
@@ -492,13 +498,7 @@ fn eval_brdf(
             let mut f = vec![0f32; n * c];
             match &**src {
                 Source::Rgl(r) => {
-                    let mut soa: [Vec<f32>; 6] = Default::default();
-                    for (_, wi, wo, _) in list {
-                        let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
-                        for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
-                            soa[k].push(v);
-                        }
-                    }
+                    let soa = soa_dirs(list);
                     gonio_brdf::measured::rgl_kernel::eval_batch(
                         r,
                         opts.level,

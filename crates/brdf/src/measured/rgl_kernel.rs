@@ -210,6 +210,16 @@ fn load_part<S: Simd>(a: &[f32], start: usize, take: usize) -> S::F {
     }
 }
 
+/// Length of a vector.
+#[inline(always)]
+fn length3<S: Simd>(v: [S::F; 3]) -> S::F {
+    S::sqrt(S::mul_add(
+        v[0],
+        v[0],
+        S::mul_add(v[1], v[1], S::mul(v[2], v[2])),
+    ))
+}
+
 /// Elevation of a unit vector, `atan2(√(x² + y²), z)`.
 #[inline(always)]
 fn elevation<S: Simd>(d: [S::F; 3]) -> S::F {
@@ -236,6 +246,14 @@ fn phi2u<S: Simd>(p: S::F) -> S::F {
 #[inline(always)]
 fn packet<S: Simd>(r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f32]) {
     let zero = S::splat(0.0);
+    // Normalise as the packet kernel does (zero-length vectors become NaN and fail the
+    // horizon test).
+    let (li, lo) = (
+        S::div(S::splat(1.0), length3::<S>(wi)),
+        S::div(S::splat(1.0), length3::<S>(wo)),
+    );
+    let wi = [S::mul(wi[0], li), S::mul(wi[1], li), S::mul(wi[2], li)];
+    let wo = [S::mul(wo[0], lo), S::mul(wo[1], lo), S::mul(wo[2], lo)];
     let m = S::m_and(S::gt(wi[2], zero), S::gt(wo[2], zero));
     if S::bits(m) == 0 {
         out.fill(0.0);
@@ -311,8 +329,8 @@ fn packet<S: Simd>(r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f32]) {
     }
 }
 
-/// Evaluate `r` at unit direction pairs (structure of arrays) on `level`'s backend; `out` is
-/// channel-major, `out[c · n + i]`.
+/// Evaluate `r` at direction pairs (structure of arrays, normalised here) on `level`'s
+/// backend; `out` is channel-major, `out[c · n + i]`.
 pub fn eval_batch(r: &RglBrdf, level: Level, wi: [&[f32]; 3], wo: [&[f32]; 3], out: &mut [f32]) {
     let n = wi[0].len();
     assert!(wi.iter().chain(&wo).all(|a| a.len() == n) && out.len() == n * r.nc);

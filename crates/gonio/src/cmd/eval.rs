@@ -169,12 +169,7 @@ pub fn run(a: Args) -> Result<()> {
             all
         }
         (Some(level), gonio_brdf::measured::Source::Table(_, table)) => {
-            let mut soa: [Vec<f32>; 6] = Default::default();
-            for (wi, wo) in &pairs {
-                for (k, x) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
-                    soa[k].push(x as f32);
-                }
-            }
+            let (wi, wo) = soa_dirs(&pairs);
             let mut all = vec![0f32; n * c];
             let st = gonio_brdf::kernels::SimdTable::new(table);
             let opts = gonio_brdf::kernels::BatchOptions {
@@ -185,8 +180,8 @@ pub fn run(a: Args) -> Result<()> {
                 sort: false,
             };
             let dirs = gonio_brdf::kernels::Dirs {
-                wi: [&soa[0], &soa[1], &soa[2]],
-                wo: [&soa[3], &soa[4], &soa[5]],
+                wi: [&wi[0], &wi[1], &wi[2]],
+                wo: [&wo[0], &wo[1], &wo[2]],
             };
             st.eval_batch(level, opts, dirs, None, &mut all);
             all
@@ -204,12 +199,11 @@ pub fn run(a: Args) -> Result<()> {
     super::write_output(&a.output, out.as_bytes())
 }
 
-/// Unit directions as structure-of-arrays f32 (wi x, y, z; wo x, y, z).
+/// Directions as structure-of-arrays f32 (wi x, y, z; wo x, y, z); the kernels normalise.
 fn soa_dirs(pairs: &[(DVec3, DVec3)]) -> ([Vec<f32>; 3], [Vec<f32>; 3]) {
     let mut wi: [Vec<f32>; 3] = Default::default();
     let mut wo: [Vec<f32>; 3] = Default::default();
     for (i, o) in pairs {
-        let (i, o) = (i.normalize_or_zero(), o.normalize_or_zero());
         for k in 0..3 {
             wi[k].push(i[k] as f32);
             wo[k].push(o[k] as f32);
