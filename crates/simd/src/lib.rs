@@ -101,6 +101,21 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     /// Every index of a lane in `m` must be in `0..base.len()`.
     unsafe fn gather(base: &[f32], idx: Self::I, m: Self::M) -> Self::F;
 
+    /// `(base[idx[k]], base[idx[k] + 1])` for lanes in `m`, 0 elsewhere: two neighbouring
+    /// values per lane. Backends with 64-bit gathers fetch each pair as one element.
+    ///
+    /// # Safety
+    /// For every lane in `m`, `idx[k]` and `idx[k] + 1` must be in `0..base.len()`.
+    #[inline(always)]
+    unsafe fn gather_pair(base: &[f32], idx: Self::I, m: Self::M) -> (Self::F, Self::F) {
+        unsafe {
+            (
+                Self::gather(base, idx, m),
+                Self::gather(base, Self::add_i(idx, Self::splat_i(1)), m),
+            )
+        }
+    }
+
     /// `knots[idx[k]]` for a short table held in registers (`regs` made by
     /// [`Simd::knot_regs`] from `knots`). Backends with lane permutes use them; others gather.
     ///

@@ -636,6 +636,33 @@ impl Simd for Avx512 {
         unsafe { _mm512_mask_i32gather_ps::<4>(_mm512_setzero_ps(), m, idx, base.as_ptr()) }
     }
     #[inline(always)]
+    unsafe fn gather_pair(base: &[f32], idx: __m512i, m: __mmask16) -> (__m512, __m512) {
+        // Each pair as one 64-bit element (8 per gather, two gathers), then the first and
+        // second floats of the pairs separated by two permutes.
+        unsafe {
+            let p = base.as_ptr() as *const i64;
+            let lo = _mm512_mask_i32gather_epi64::<4>(
+                _mm512_setzero_si512(),
+                m as __mmask8,
+                _mm512_castsi512_si256(idx),
+                p as _,
+            );
+            let hi = _mm512_mask_i32gather_epi64::<4>(
+                _mm512_setzero_si512(),
+                (m >> 8) as __mmask8,
+                _mm512_extracti64x4_epi64::<1>(idx),
+                p as _,
+            );
+            let (lo, hi) = (_mm512_castsi512_ps(lo), _mm512_castsi512_ps(hi));
+            let even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+            let odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+            (
+                _mm512_permutex2var_ps(lo, even, hi),
+                _mm512_permutex2var_ps(lo, odd, hi),
+            )
+        }
+    }
+    #[inline(always)]
     unsafe fn lookup(regs: &KnotRegs<Self>, knots: &[f32], idx: __m512i, m: __mmask16) -> __m512 {
         unsafe {
             match regs.len {

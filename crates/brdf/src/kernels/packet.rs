@@ -131,6 +131,11 @@ fn lerp<S: Simd>(a: S::F, b: S::F, w: S::F) -> S::F {
 trait Corners<S: Simd> {
     /// Corner `k`'s value of channel `ch` for the packet's lanes.
     fn fetch(&self, k: usize, ch: usize) -> S::F;
+    /// Channels `ch` and `ch + 1` of corner `k` (adjacent in memory).
+    #[inline(always)]
+    fn fetch_pair(&self, k: usize, ch: usize) -> (S::F, S::F) {
+        (self.fetch(k, ch), self.fetch(k, ch + 1))
+    }
 }
 
 /// One cell for all lanes: scalar loads, broadcast.
@@ -163,6 +168,37 @@ impl<S: Simd> Corners<S> for Gathered<'_, S> {
         // inside the grid values (the search keeps indices in 0..cells on every axis).
         unsafe { S::gather(self.values, idx, self.mask) }
     }
+    #[inline(always)]
+    fn fetch_pair(&self, k: usize, ch: usize) -> (S::F, S::F) {
+        let idx = S::add_i(self.base, S::splat_i(self.corners[k] + ch as i32));
+        // SAFETY: as in `fetch`; the caller asks for a pair only when `ch + 1` is a channel.
+        unsafe { S::gather_pair(self.values, idx, self.mask) }
+    }
+}
+
+/// Interpolate channels `ch` and `ch + 1` together (one paired fetch per corner).
+#[inline(always)]
+fn interpolate_pair<S: Simd, const ANISO: bool>(
+    w: &[S::F; 4],
+    src: &impl Corners<S>,
+    ch: usize,
+) -> (S::F, S::F) {
+    let n = if ANISO { 16 } else { 8 };
+    let mut a = [S::splat(0.0); 16];
+    let mut b = [S::splat(0.0); 16];
+    for c in 0..n {
+        (a[c], b[c]) = src.fetch_pair(c, ch);
+    }
+    let mut len = n;
+    for level in (4 - n.trailing_zeros() as usize..4).rev() {
+        len /= 2;
+        for k in 0..len {
+            a[k] = lerp::<S>(a[2 * k], a[2 * k + 1], w[level]);
+            b[k] = lerp::<S>(b[2 * k], b[2 * k + 1], w[level]);
+        }
+    }
+    let zero = S::splat(0.0);
+    (S::max(a[0], zero), S::max(b[0], zero))
 }
 
 /// Interpolate channel `ch` from the corners.
@@ -332,8 +368,14 @@ fn eval_packet<S: Simd, const ANISO: bool>(
             mask: valid,
             corners: &t.corners,
         };
-        for (ch, o) in out.iter_mut().enumerate().take(c) {
-            *o = interpolate::<S, ANISO>(&w, &src, ch);
+        // Channels two at a time: adjacent in memory, so one paired gather per corner.
+        let mut ch = 0;
+        while ch + 1 < c {
+            (out[ch], out[ch + 1]) = interpolate_pair::<S, ANISO>(&w, &src, ch);
+            ch += 2;
+        }
+        if ch < c {
+            out[ch] = interpolate::<S, ANISO>(&w, &src, ch);
         }
     }
     // 7. Cosine-weighted tables hold f·cos θo (valid lanes have wo.z > 0).

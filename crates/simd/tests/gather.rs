@@ -1,0 +1,68 @@
+//! `gather_pair` against two plain gathers at every width the CPU has (the AVX-512 backend
+//! fetches pairs as 64-bit elements), masked-off lanes included.
+
+use gonio_simd::{dispatch, Kernel, Level, Simd};
+
+struct Check<'a> {
+    base: &'a [f32],
+    idx: &'a [i32],
+    bits: u32,
+}
+
+impl Kernel for Check<'_> {
+    type Output = Vec<(f32, f32, f32, f32)>;
+    #[inline(always)]
+    fn run<S: Simd>(self) -> Self::Output {
+        let mut out = Vec::new();
+        for chunk in self.idx.chunks_exact(S::LANES) {
+            let i = S::load_i(chunk);
+            let m = S::from_bits(self.bits & ((1u64 << S::LANES) - 1) as u32);
+            // SAFETY: the indices and their successors lie inside `base` (the test makes them).
+            let (a, b) = unsafe { S::gather_pair(self.base, i, m) };
+            let (c, d) = unsafe {
+                (
+                    S::gather(self.base, i, m),
+                    S::gather(self.base, S::add_i(i, S::splat_i(1)), m),
+                )
+            };
+            for k in 0..S::LANES {
+                out.push((S::lane(a, k), S::lane(b, k), S::lane(c, k), S::lane(d, k)));
+            }
+        }
+        out
+    }
+}
+
+#[test]
+fn gather_pair_matches_two_gathers_at_every_width() {
+    let base: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5 - 3.0).collect();
+    // Odd and even offsets (pairs that straddle 8-byte boundaries too), up to the last pair.
+    let idx: Vec<i32> = (0..64).map(|k| ((k * 37 + k / 3) % 999) as i32).collect();
+    for l in Level::ALL {
+        if !l.supported() {
+            eprintln!("SKIPPED {l}: this CPU lacks it");
+            continue;
+        }
+        for bits in [u32::MAX, 0xA5A5_5A5A, 0] {
+            let got = dispatch(
+                l,
+                Check {
+                    base: &base,
+                    idx: &idx,
+                    bits,
+                },
+            );
+            assert_eq!(got.len(), idx.len());
+            for (k, (a, b, c, d)) in got.into_iter().enumerate() {
+                assert_eq!((a, b), (c, d), "{l} lane {k} bits {bits:#x}");
+                let on = bits >> (k % l.lanes()) & 1 == 1;
+                let want = if on {
+                    (base[idx[k] as usize], base[idx[k] as usize + 1])
+                } else {
+                    (0.0, 0.0)
+                };
+                assert_eq!((a, b), want, "{l} lane {k}");
+            }
+        }
+    }
+}
