@@ -225,8 +225,9 @@ fn interpolate<S: Simd, const ANISO: bool>(
     S::max(v[0], S::splat(0.0))
 }
 
+/// Length of a vector of lanes (shared with the RGL kernel).
 #[inline(always)]
-fn length<S: Simd>(v: [S::F; 3]) -> S::F {
+pub(crate) fn length<S: Simd>(v: [S::F; 3]) -> S::F {
     S::sqrt(S::mul_add(
         v[0],
         v[0],

@@ -4,6 +4,7 @@
 //! every table access is a gather.
 
 use super::rgl::{Grid2, ParamAxis, RglBrdf};
+use crate::kernels::packet::length;
 use gonio_simd::math::{atan2, Trig};
 use gonio_simd::{dispatch, Kernel, Level, Simd};
 
@@ -210,16 +211,6 @@ fn load_part<S: Simd>(a: &[f32], start: usize, take: usize) -> S::F {
     }
 }
 
-/// Length of a vector.
-#[inline(always)]
-fn length3<S: Simd>(v: [S::F; 3]) -> S::F {
-    S::sqrt(S::mul_add(
-        v[0],
-        v[0],
-        S::mul_add(v[1], v[1], S::mul(v[2], v[2])),
-    ))
-}
-
 /// Elevation of a unit vector, `atan2(√(x² + y²), z)`.
 #[inline(always)]
 fn elevation<S: Simd>(d: [S::F; 3]) -> S::F {
@@ -249,8 +240,8 @@ fn packet<S: Simd>(r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f32]) {
     // Normalise as the packet kernel does (zero-length vectors become NaN and fail the
     // horizon test).
     let (li, lo) = (
-        S::div(S::splat(1.0), length3::<S>(wi)),
-        S::div(S::splat(1.0), length3::<S>(wo)),
+        S::div(S::splat(1.0), length::<S>(wi)),
+        S::div(S::splat(1.0), length::<S>(wo)),
     );
     let wi = [S::mul(wi[0], li), S::mul(wi[1], li), S::mul(wi[2], li)];
     let wo = [S::mul(wo[0], lo), S::mul(wo[1], lo), S::mul(wo[2], lo)];
