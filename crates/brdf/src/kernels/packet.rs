@@ -176,6 +176,30 @@ impl<S: Simd> Corners<S> for Gathered<'_, S> {
     }
 }
 
+/// Corners per packet: 3D tables have a constant ψ axis, so only corners 0..8 (ψ bit clear)
+/// matter.
+const fn corner_count(aniso: bool) -> usize {
+    if aniso {
+        16
+    } else {
+        8
+    }
+}
+
+/// Reduce `n` corner values to the interpolated one, clamped to ≥ 0: θ (bit 0), then φ, σ, ψ,
+/// each level halving the corners.
+#[inline(always)]
+fn reduce<S: Simd>(v: &mut [S::F; 16], n: usize, w: &[S::F; 4]) -> S::F {
+    let mut len = n;
+    for level in (4 - n.trailing_zeros() as usize..4).rev() {
+        len /= 2;
+        for k in 0..len {
+            v[k] = lerp::<S>(v[2 * k], v[2 * k + 1], w[level]);
+        }
+    }
+    S::max(v[0], S::splat(0.0))
+}
+
 /// Interpolate channels `ch` and `ch + 1` together (one paired fetch per corner).
 #[inline(always)]
 fn interpolate_pair<S: Simd, const ANISO: bool>(
@@ -183,22 +207,13 @@ fn interpolate_pair<S: Simd, const ANISO: bool>(
     src: &impl Corners<S>,
     ch: usize,
 ) -> (S::F, S::F) {
-    let n = if ANISO { 16 } else { 8 };
+    let n = corner_count(ANISO);
     let mut a = [S::splat(0.0); 16];
     let mut b = [S::splat(0.0); 16];
     for c in 0..n {
         (a[c], b[c]) = src.fetch_pair(c, ch);
     }
-    let mut len = n;
-    for level in (4 - n.trailing_zeros() as usize..4).rev() {
-        len /= 2;
-        for k in 0..len {
-            a[k] = lerp::<S>(a[2 * k], a[2 * k + 1], w[level]);
-            b[k] = lerp::<S>(b[2 * k], b[2 * k + 1], w[level]);
-        }
-    }
-    let zero = S::splat(0.0);
-    (S::max(a[0], zero), S::max(b[0], zero))
+    (reduce::<S>(&mut a, n, w), reduce::<S>(&mut b, n, w))
 }
 
 /// Interpolate channel `ch` from the corners.
@@ -208,21 +223,12 @@ fn interpolate<S: Simd, const ANISO: bool>(
     src: &impl Corners<S>,
     ch: usize,
 ) -> S::F {
-    // 3D tables have a constant ψ axis: only corners 0..8 (ψ bit clear) matter.
-    let n = if ANISO { 16 } else { 8 };
+    let n = corner_count(ANISO);
     let mut v = [S::splat(0.0); 16];
     for (c, slot) in v.iter_mut().enumerate().take(n) {
         *slot = src.fetch(c, ch);
     }
-    let mut len = n;
-    // θ (bit 0), then φ, σ, ψ: each level halves the corners.
-    for level in (4 - n.trailing_zeros() as usize..4).rev() {
-        len /= 2;
-        for k in 0..len {
-            v[k] = lerp::<S>(v[2 * k], v[2 * k + 1], w[level]);
-        }
-    }
-    S::max(v[0], S::splat(0.0))
+    reduce::<S>(&mut v, n, w)
 }
 
 /// Length of a vector of lanes (shared with the RGL kernel).
