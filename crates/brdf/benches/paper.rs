@@ -8,7 +8,7 @@ use gonio_brdf::kernels::search::{search_bench, SimdAxis};
 use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, Search, SimdTable};
 use gonio_brdf::models::{generate, GridSpec, Model};
 use gonio_simd::math::{acos_slice, Trig};
-use gonio_simd::Level;
+use gonio_simd::{Isa, Level};
 
 const N: usize = 1 << 14;
 
@@ -32,8 +32,10 @@ fn bench_acos(c: &mut Criterion) {
             }
         })
     });
-    let mut levels = vec![("paper-sse4", Level::Sse4), ("best", Level::best())];
-    levels.retain(|(_, l)| l.supported());
+    let levels: Vec<(&str, Isa)> = [("paper-sse4", Level::Sse4), ("best", Level::best())]
+        .into_iter()
+        .filter_map(|(n, l)| Some((n, Isa::new(l).ok()?)))
+        .collect();
     for (name, l) in levels {
         g.bench_function(BenchmarkId::new(name, l.name()), |b| {
             b.iter(|| acos_slice(l, Trig::Fast, black_box(&xs), &mut out))
@@ -63,24 +65,15 @@ fn bench_search(c: &mut Criterion) {
             }
         })
     });
-    if Level::Sse4.supported() {
+    if let Ok(sse4) = Isa::new(Level::Sse4) {
         g.bench_function("paper-sse4", |b| {
-            b.iter(|| {
-                search_bench(
-                    Level::Sse4,
-                    Search::Paper,
-                    &sa,
-                    black_box(&xs),
-                    &mut idx,
-                    &mut w,
-                )
-            })
+            b.iter(|| search_bench(sse4, Search::Paper, &sa, black_box(&xs), &mut idx, &mut w))
         });
     }
     g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
         b.iter(|| {
             search_bench(
-                Level::best(),
+                Isa::best(),
                 Search::Best,
                 &sa,
                 black_box(&xs),
@@ -158,17 +151,17 @@ fn bench_brdf(c: &mut Criterion) {
                 }
             })
         });
-        if Level::Sse4.supported() {
+        if let Ok(sse4) = Isa::new(Level::Sse4) {
             let o = BatchOptions {
                 kernel: EvalOptions::paper(),
                 sort: false,
             };
             g.bench_function("paper-sse4", |b| {
-                b.iter(|| st.eval_batch(Level::Sse4, o, dirs, None, &mut out))
+                b.iter(|| st.eval_batch(sse4, o, dirs, None, &mut out))
             });
         }
         g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
-            b.iter(|| st.eval_batch(Level::best(), BatchOptions::default(), dirs, None, &mut out))
+            b.iter(|| st.eval_batch(Isa::best(), BatchOptions::default(), dirs, None, &mut out))
         });
         g.finish();
     }

@@ -139,7 +139,7 @@ impl crate::table::Table {
     /// the kernel on the user's own table, and faster on large 4D tables).
     pub fn albedo_simd(
         &self,
-        level: gonio_simd::Level,
+        isa: gonio_simd::Isa,
         trig: gonio_simd::math::Trig,
         sigma: f64,
         psi: f64,
@@ -164,7 +164,7 @@ impl crate::table::Table {
             wi: [&wis[0], &wis[1], &wis[2]],
             wo: [&wos[0], &wos[1], &wos[2]],
         };
-        SimdTable::new(self).eval_batch(level, opts, dirs, None, &mut out);
+        SimdTable::new(self).eval_batch(isa, opts, dirs, None, &mut out);
         (0..c)
             .map(|ch| {
                 nodes
@@ -212,7 +212,7 @@ mod tests {
             alpha_y: 0.3,
         };
         let t = generate(&m, &GridSpec::paper_4d()).unwrap();
-        for level in gonio_simd::Level::available() {
+        for level in gonio_simd::Isa::available() {
             for (s, p) in [(0.0, 0.0), (0.7, 1.0), (1.3, 4.0)] {
                 let a = t.albedo(s, p);
                 let b = t.albedo_simd(level, gonio_simd::math::Trig::Accurate, s, p);

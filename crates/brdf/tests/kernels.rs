@@ -12,16 +12,17 @@ use gonio_brdf::models::{generate, GridSpec, Model};
 use gonio_brdf::testdata::shared_file;
 use gonio_brdf::Table;
 use gonio_simd::math::Trig;
-use gonio_simd::Level;
+use gonio_simd::{Isa, Level};
 
-fn levels() -> Vec<Level> {
+fn levels() -> Vec<Isa> {
     Level::ALL
         .into_iter()
-        .filter(|l| {
-            if !l.supported() {
+        .filter_map(|l| {
+            let isa = Isa::new(l).ok();
+            if isa.is_none() {
                 eprintln!("SKIPPED {l}: this CPU lacks it");
             }
-            l.supported()
+            isa
         })
         .collect()
 }
@@ -210,7 +211,7 @@ fn soa(pairs: &[(DVec3, DVec3)]) -> [Vec<f32>; 6] {
 
 /// Largest difference to the reference, relative to max(|reference|, 1e-3 × the table's
 /// largest value), over the active pairs; checks that inactive outputs stay untouched.
-fn max_rel_diff(t: &Table, pairs: &[(DVec3, DVec3)], level: Level, opts: BatchOptions) -> f64 {
+fn max_rel_diff(t: &Table, pairs: &[(DVec3, DVec3)], level: Isa, opts: BatchOptions) -> f64 {
     let s = soa(pairs);
     let n = pairs.len();
     let c = t.channel_count();

@@ -124,7 +124,7 @@ proptest! {
 
 use gonio_brdf::measured::{reciprocity, rgl_kernel, Brdf, RglBrdf};
 use gonio_brdf::resample::{albedo_rows, compare, random_pairs, resample, ResampleOptions};
-use gonio_simd::Level;
+use gonio_simd::{Isa, Level};
 
 fn load_rgl(test: &str, rel: &str) -> Option<RglBrdf> {
     let path = shared_file(test, rel)?;
@@ -376,10 +376,10 @@ fn rgl_simd_kernel_matches_the_reference_at_every_width() {
             }
         }
         for l in Level::ALL {
-            if !l.supported() {
+            let Ok(l) = Isa::new(l) else {
                 eprintln!("SKIPPED {l}: this CPU lacks it");
                 continue;
-            }
+            };
             let mut got = vec![0f32; 3 * n];
             rgl_kernel::eval_batch(
                 &r,
@@ -577,7 +577,7 @@ fn anisotropic_files_use_the_symmetry_reduction() {
     let mut got = vec![0f32; 3 * n];
     rgl_kernel::eval_batch(
         &r,
-        Level::best(),
+        Isa::best(),
         [&soa[0], &soa[1], &soa[2]],
         [&soa[3], &soa[4], &soa[5]],
         &mut got,

@@ -240,7 +240,7 @@ impl Bvh {
         let mut out = [None];
         crate::traverse::intersect(
             self,
-            gonio_simd::Level::Scalar,
+            gonio_simd::Isa::scalar(),
             std::slice::from_ref(ray),
             &mut out,
         );
@@ -252,7 +252,7 @@ impl Bvh {
         let mut out = [false];
         crate::traverse::occluded(
             self,
-            gonio_simd::Level::Scalar,
+            gonio_simd::Isa::scalar(),
             std::slice::from_ref(ray),
             &mut out,
         );

@@ -12,7 +12,7 @@ use crate::scene::{Brdf, Scene};
 use glam::Vec3;
 use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, SimdTable};
 use gonio_simd::math::Trig;
-use gonio_simd::Level;
+use gonio_simd::Isa;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -83,9 +83,9 @@ impl<'s> World<'s> {
 #[derive(Debug, Clone, Copy)]
 pub struct RenderOptions {
     /// SIMD level of the BRDF kernel.
-    pub level: Level,
+    pub level: Isa,
     /// SIMD level of ray traversal: its lane count is the packet size (scalar: single rays).
-    pub packet: Level,
+    pub packet: Isa,
     pub trig: Trig,
     /// Worker threads; 0 means all cores.
     pub threads: usize,
@@ -96,8 +96,8 @@ pub struct RenderOptions {
 impl Default for RenderOptions {
     fn default() -> Self {
         RenderOptions {
-            level: Level::best(),
-            packet: Level::best(),
+            level: Isa::best(),
+            packet: Isa::best(),
             trig: Trig::Accurate,
             threads: 0,
             tile: 16,

@@ -8,7 +8,7 @@
 
 use crate::bvh::{Bvh, Hit, Node4, EMPTY};
 use crate::geometry::{Ray, Tri};
-use gonio_simd::{Kernel, Level, Scalar, Simd};
+use gonio_simd::{Isa, Kernel, Scalar, Simd};
 
 /// Lanes at or below which a packet continues ray by ray.
 pub const FALLBACK: u32 = 1;
@@ -32,74 +32,82 @@ struct Best<S: Simd> {
 }
 
 #[inline(always)]
-fn cross<S: Simd>(a: [S::F; 3], b: [S::F; 3]) -> [S::F; 3] {
+fn cross<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> [S::F; 3] {
     [
-        S::sub(S::mul(a[1], b[2]), S::mul(b[1], a[2])),
-        S::sub(S::mul(a[2], b[0]), S::mul(b[2], a[0])),
-        S::sub(S::mul(a[0], b[1]), S::mul(b[0], a[1])),
+        s.sub(s.mul(a[1], b[2]), s.mul(b[1], a[2])),
+        s.sub(s.mul(a[2], b[0]), s.mul(b[2], a[0])),
+        s.sub(s.mul(a[0], b[1]), s.mul(b[0], a[1])),
     ]
 }
 
 #[inline(always)]
-fn dot<S: Simd>(a: [S::F; 3], b: [S::F; 3]) -> S::F {
-    S::add(
-        S::add(S::mul(a[0], b[0]), S::mul(a[1], b[1])),
-        S::mul(a[2], b[2]),
+fn dot<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> S::F {
+    s.add(
+        s.add(s.mul(a[0], b[0]), s.mul(a[1], b[1])),
+        s.mul(a[2], b[2]),
     )
 }
 
 #[inline(always)]
-fn splat3<S: Simd>(v: glam::Vec3) -> [S::F; 3] {
-    [S::splat(v.x), S::splat(v.y), S::splat(v.z)]
+fn splat3<S: Simd>(s: S, v: glam::Vec3) -> [S::F; 3] {
+    [s.splat(v.x), s.splat(v.y), s.splat(v.z)]
 }
 
 /// Möller-Trumbore against every lane: (hit mask, t, u, v), hits with t ∈ (t_min, t_max].
 #[inline(always)]
 fn triangle<S: Simd>(
+    s: S,
     tri: &Tri,
     r: &Rays<S>,
     t_max: S::F,
     active: S::M,
 ) -> (S::M, S::F, S::F, S::F) {
     let (e1, e2, v0) = (
-        splat3::<S>(tri.e1),
-        splat3::<S>(tri.e2),
-        splat3::<S>(tri.v0),
+        splat3::<S>(s, tri.e1),
+        splat3::<S>(s, tri.e2),
+        splat3::<S>(s, tri.v0),
     );
-    let p = cross::<S>(r.d, e2);
-    let det = dot::<S>(e1, p);
-    let ok = S::m_and(active, S::gt(S::abs(det), S::splat(1e-12)));
-    let inv = S::div(S::splat(1.0), det);
-    let s = [
-        S::sub(r.o[0], v0[0]),
-        S::sub(r.o[1], v0[1]),
-        S::sub(r.o[2], v0[2]),
+    let p = cross::<S>(s, r.d, e2);
+    let det = dot::<S>(s, e1, p);
+    let ok = s.m_and(active, s.gt(s.abs(det), s.splat(1e-12)));
+    let inv = s.div(s.splat(1.0), det);
+    let o = [
+        s.sub(r.o[0], v0[0]),
+        s.sub(r.o[1], v0[1]),
+        s.sub(r.o[2], v0[2]),
     ];
-    let u = S::mul(dot::<S>(s, p), inv);
-    let q = cross::<S>(s, e1);
-    let v = S::mul(dot::<S>(r.d, q), inv);
-    let t = S::mul(dot::<S>(e2, q), inv);
-    let zero = S::splat(0.0);
-    let inside = S::m_and(
-        S::m_and(S::ge(u, zero), S::le(u, S::splat(1.0))),
-        S::m_and(S::ge(v, zero), S::le(S::add(u, v), S::splat(1.0))),
+    let u = s.mul(dot::<S>(s, o, p), inv);
+    let q = cross::<S>(s, o, e1);
+    let v = s.mul(dot::<S>(s, r.d, q), inv);
+    let t = s.mul(dot::<S>(s, e2, q), inv);
+    let zero = s.splat(0.0);
+    let inside = s.m_and(
+        s.m_and(s.ge(u, zero), s.le(u, s.splat(1.0))),
+        s.m_and(s.ge(v, zero), s.le(s.add(u, v), s.splat(1.0))),
     );
-    let range = S::m_and(S::gt(t, r.t_min), S::le(t, t_max));
-    (S::m_and(ok, S::m_and(inside, range)), t, u, v)
+    let range = s.m_and(s.gt(t, r.t_min), s.le(t, t_max));
+    (s.m_and(ok, s.m_and(inside, range)), t, u, v)
 }
 
 /// Slab test of a node's box against every lane (`t ∈ [t_min, t_max]`).
 #[inline(always)]
-fn slab<S: Simd>(lo: glam::Vec3, hi: glam::Vec3, r: &Rays<S>, t_max: S::F, active: S::M) -> S::M {
+fn slab<S: Simd>(
+    s: S,
+    lo: glam::Vec3,
+    hi: glam::Vec3,
+    r: &Rays<S>,
+    t_max: S::F,
+    active: S::M,
+) -> S::M {
     let mut tn = r.t_min;
     let mut tf = t_max;
     for k in 0..3 {
-        let a = S::mul(S::sub(S::splat(lo[k]), r.o[k]), r.inv[k]);
-        let b = S::mul(S::sub(S::splat(hi[k]), r.o[k]), r.inv[k]);
-        tn = S::max(S::min(a, b), tn);
-        tf = S::min(S::max(a, b), tf);
+        let a = s.mul(s.sub(s.splat(lo[k]), r.o[k]), r.inv[k]);
+        let b = s.mul(s.sub(s.splat(hi[k]), r.o[k]), r.inv[k]);
+        tn = s.max(s.min(a, b), tn);
+        tf = s.min(s.max(a, b), tf);
     }
-    S::m_and(active, S::le(tn, tf))
+    s.m_and(active, s.le(tn, tf))
 }
 
 /// Slab tests of a 4-wide node's children for one ray (lane `k` of `r`), with exactly the
@@ -143,6 +151,7 @@ struct Entry {
 /// Closest-hit (or, with ANY, any-hit) traversal of the lanes in `active` from wide node `root`.
 #[inline(always)]
 fn traverse<S: Simd, const ANY: bool>(
+    s: S,
     bvh: &Bvh,
     r: &Rays<S>,
     best: &mut Best<S>,
@@ -158,58 +167,58 @@ fn traverse<S: Simd, const ANY: bool>(
     stack[0] = Entry {
         index: root,
         count: 0,
-        lanes: S::bits(active),
+        lanes: s.bits(active),
     };
     let mut sp = 1;
     while sp > 0 {
         sp -= 1;
         let e = stack[sp];
         // Lanes that still need this entry (an any-hit lane that hit is done).
-        let m = S::m_and(
-            S::from_bits(e.lanes),
+        let m = s.m_and(
+            s.mask_from_bits(e.lanes),
             if ANY {
-                S::gt(best.t, S::splat(f32::NEG_INFINITY))
+                s.gt(best.t, s.splat(f32::NEG_INFINITY))
             } else {
-                S::m_all()
+                s.m_all()
             },
         );
-        let mb = S::bits(m);
+        let mb = s.bits(m);
         if mb == 0 {
             continue;
         }
         if e.count > 0 {
             for i in e.index..e.index + e.count {
                 *stats += 1;
-                let (h, t, u, v) = triangle::<S>(&bvh.tris[i as usize], r, best.t, m);
-                if S::bits(h) == 0 {
+                let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
+                if s.bits(h) == 0 {
                     continue;
                 }
                 if ANY {
                     // Mark hit lanes with t = −∞ (done) and keep going for the others.
-                    best.t = S::select(h, S::splat(f32::NEG_INFINITY), best.t);
-                    best.prim = S::select_i(h, S::splat_i(i as i32), best.prim);
+                    best.t = s.select(h, s.splat(f32::NEG_INFINITY), best.t);
+                    best.prim = s.select_i(h, s.splat_i(i as i32), best.prim);
                     continue;
                 }
                 // Ties at equal t go to the lowest index: order-independent answers. (Indices are
                 // compared as f32: exact below 2^24 triangles.)
-                let better = S::m_or(
-                    S::lt(t, best.t),
-                    S::m_and(
-                        S::le(t, best.t),
-                        S::lt(S::to_f(S::splat_i(i as i32)), S::to_f(best.prim)),
+                let better = s.m_or(
+                    s.lt(t, best.t),
+                    s.m_and(
+                        s.le(t, best.t),
+                        s.lt(s.to_f(s.splat_i(i as i32)), s.to_f(best.prim)),
                     ),
                 );
-                let take = S::m_and(h, better);
-                best.t = S::select(take, t, best.t);
-                best.prim = S::select_i(take, S::splat_i(i as i32), best.prim);
-                best.u = S::select(take, u, best.u);
-                best.v = S::select(take, v, best.v);
+                let take = s.m_and(h, better);
+                best.t = s.select(take, t, best.t);
+                best.prim = s.select_i(take, s.splat_i(i as i32), best.prim);
+                best.u = s.select(take, u, best.u);
+                best.v = s.select(take, v, best.v);
             }
             continue;
         }
         if S::LANES > 1 && mb.count_ones() <= FALLBACK {
             // Few lanes left: continue them one by one from this node.
-            single_from::<S, ANY>(bvh, r, best, mb, e.index, stats);
+            single_from::<S, ANY>(s, bvh, r, best, mb, e.index, stats);
             continue;
         }
         let node = &bvh.wide[e.index as usize];
@@ -217,13 +226,13 @@ fn traverse<S: Simd, const ANY: bool>(
         let mut kids = [(0f32, 0usize, 0u32); 4];
         let mut nk = 0;
         if S::LANES == 1 {
-            let o = [S::lane(r.o[0], 0), S::lane(r.o[1], 0), S::lane(r.o[2], 0)];
+            let o = [s.lane(r.o[0], 0), s.lane(r.o[1], 0), s.lane(r.o[2], 0)];
             let inv = [
-                S::lane(r.inv[0], 0),
-                S::lane(r.inv[1], 0),
-                S::lane(r.inv[2], 0),
+                s.lane(r.inv[0], 0),
+                s.lane(r.inv[1], 0),
+                s.lane(r.inv[2], 0),
             ];
-            let (hit, tn) = slab4(node, o, inv, S::lane(r.t_min, 0), S::lane(best.t, 0));
+            let (hit, tn) = slab4(node, o, inv, s.lane(r.t_min, 0), s.lane(best.t, 0));
             for c in 0..4 {
                 if hit[c] {
                     kids[nk] = (tn[c], c, 1);
@@ -234,24 +243,24 @@ fn traverse<S: Simd, const ANY: bool>(
             let lead = mb.trailing_zeros() as usize;
             let (o, inv) = (
                 [
-                    S::lane(r.o[0], lead),
-                    S::lane(r.o[1], lead),
-                    S::lane(r.o[2], lead),
+                    s.lane(r.o[0], lead),
+                    s.lane(r.o[1], lead),
+                    s.lane(r.o[2], lead),
                 ],
                 [
-                    S::lane(r.inv[0], lead),
-                    S::lane(r.inv[1], lead),
-                    S::lane(r.inv[2], lead),
+                    s.lane(r.inv[0], lead),
+                    s.lane(r.inv[1], lead),
+                    s.lane(r.inv[2], lead),
                 ],
             );
-            let (_, tn_lead) = slab4(node, o, inv, S::lane(r.t_min, lead), f32::INFINITY);
+            let (_, tn_lead) = slab4(node, o, inv, s.lane(r.t_min, lead), f32::INFINITY);
             for (c, &tn) in tn_lead.iter().enumerate() {
                 if node.count[c] == EMPTY {
                     continue;
                 }
                 let lo = glam::Vec3::new(node.lo[0][c], node.lo[1][c], node.lo[2][c]);
                 let hi = glam::Vec3::new(node.hi[0][c], node.hi[1][c], node.hi[2][c]);
-                let hb = S::bits(slab::<S>(lo, hi, r, best.t, m));
+                let hb = s.bits(slab::<S>(s, lo, hi, r, best.t, m));
                 if hb != 0 {
                     kids[nk] = (tn, c, hb);
                     nk += 1;
@@ -283,6 +292,7 @@ fn traverse<S: Simd, const ANY: bool>(
 /// operations), merged back into `best`.
 #[inline(always)]
 fn single_from<S: Simd, const ANY: bool>(
+    s: S,
     bvh: &Bvh,
     r: &Rays<S>,
     best: &mut Best<S>,
@@ -291,23 +301,23 @@ fn single_from<S: Simd, const ANY: bool>(
     stats: &mut u64,
 ) {
     let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
-    S::store(best.t, &mut t);
-    S::store_i(best.prim, &mut prim);
-    S::store(best.u, &mut u);
-    S::store(best.v, &mut v);
+    s.store(best.t, &mut t);
+    s.store_i(best.prim, &mut prim);
+    s.store(best.u, &mut u);
+    s.store(best.v, &mut v);
     let mut b = bits;
     while b != 0 {
         let k = b.trailing_zeros() as usize;
         b &= b - 1;
         let one = Rays::<Scalar> {
-            o: [S::lane(r.o[0], k), S::lane(r.o[1], k), S::lane(r.o[2], k)],
-            d: [S::lane(r.d[0], k), S::lane(r.d[1], k), S::lane(r.d[2], k)],
+            o: [s.lane(r.o[0], k), s.lane(r.o[1], k), s.lane(r.o[2], k)],
+            d: [s.lane(r.d[0], k), s.lane(r.d[1], k), s.lane(r.d[2], k)],
             inv: [
-                S::lane(r.inv[0], k),
-                S::lane(r.inv[1], k),
-                S::lane(r.inv[2], k),
+                s.lane(r.inv[0], k),
+                s.lane(r.inv[1], k),
+                s.lane(r.inv[2], k),
             ],
-            t_min: S::lane(r.t_min, k),
+            t_min: s.lane(r.t_min, k),
         };
         let mut bk = Best::<Scalar> {
             t: t[k],
@@ -315,13 +325,13 @@ fn single_from<S: Simd, const ANY: bool>(
             u: u[k],
             v: v[k],
         };
-        traverse::<Scalar, ANY>(bvh, &one, &mut bk, true, root, stats);
+        traverse::<Scalar, ANY>(Scalar, bvh, &one, &mut bk, true, root, stats);
         (t[k], prim[k], u[k], v[k]) = (bk.t, bk.prim, bk.u, bk.v);
     }
-    best.t = S::load(&t);
-    best.prim = S::load_i(&prim);
-    best.u = S::load(&u);
-    best.v = S::load(&v);
+    best.t = s.load(&t);
+    best.prim = s.load_i(&prim);
+    best.u = s.load(&u);
+    best.v = s.load(&v);
 }
 
 struct Trace<'a> {
@@ -336,18 +346,18 @@ struct Trace<'a> {
 impl Kernel for Trace<'_> {
     type Output = u64;
     #[inline(always)]
-    fn run<S: Simd>(mut self) -> u64 {
+    fn run<S: Simd>(mut self, s: S) -> u64 {
         if self.any {
-            trace_all::<S, true>(&mut self);
+            trace_all::<S, true>(s, &mut self);
         } else {
-            trace_all::<S, false>(&mut self);
+            trace_all::<S, false>(s, &mut self);
         }
         self.tests
     }
 }
 
 #[inline(always)]
-fn trace_all<S: Simd, const ANY: bool>(tr: &mut Trace) {
+fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     let l = S::LANES;
     let n = tr.rays.len();
     if tr.bvh.wide.is_empty() {
@@ -368,37 +378,37 @@ fn trace_all<S: Simd, const ANY: bool>(tr: &mut Trace) {
         for row in buf.iter_mut() {
             row[m..].fill(0.0);
         }
-        let d = [S::load(&buf[3]), S::load(&buf[4]), S::load(&buf[5])];
-        let one = S::splat(1.0);
+        let d = [s.load(&buf[3]), s.load(&buf[4]), s.load(&buf[5])];
+        let one = s.splat(1.0);
         let rays = Rays::<S> {
-            o: [S::load(&buf[0]), S::load(&buf[1]), S::load(&buf[2])],
+            o: [s.load(&buf[0]), s.load(&buf[1]), s.load(&buf[2])],
             d,
-            inv: [S::div(one, d[0]), S::div(one, d[1]), S::div(one, d[2])],
-            t_min: S::load(&buf[6]),
+            inv: [s.div(one, d[0]), s.div(one, d[1]), s.div(one, d[2])],
+            t_min: s.load(&buf[6]),
         };
-        let t_max = S::load(&buf[7]);
+        let t_max = s.load(&buf[7]);
         // A hit must have t ≤ best.t; start from the ray's own t_max, made exclusive by
         // stepping one ulp down (triangle tests accept t ≤ best.t).
         let mut tm = [0f32; 16];
-        S::store(t_max, &mut tm);
+        s.store(t_max, &mut tm);
         for v in tm.iter_mut() {
             if v.is_finite() && *v > 0.0 {
                 *v = f32::from_bits(v.to_bits() - 1);
             }
         }
         let mut best = Best::<S> {
-            t: S::load(&tm),
-            prim: S::splat_i(i32::MAX),
-            u: S::splat(0.0),
-            v: S::splat(0.0),
+            t: s.load(&tm),
+            prim: s.splat_i(i32::MAX),
+            u: s.splat(0.0),
+            v: s.splat(0.0),
         };
-        let active = S::from_bits((1u32 << m) - 1);
-        traverse::<S, ANY>(tr.bvh, &rays, &mut best, active, 0, &mut tr.tests);
+        let active = s.mask_from_bits((1u32 << m) - 1);
+        traverse::<S, ANY>(s, tr.bvh, &rays, &mut best, active, 0, &mut tr.tests);
         let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
-        S::store(best.t, &mut t);
-        S::store_i(best.prim, &mut prim);
-        S::store(best.u, &mut u);
-        S::store(best.v, &mut v);
+        s.store(best.t, &mut t);
+        s.store_i(best.prim, &mut prim);
+        s.store(best.u, &mut u);
+        s.store(best.v, &mut v);
         for k in 0..m {
             if ANY {
                 tr.occluded[i + k] = t[k] == f32::NEG_INFINITY;
@@ -419,10 +429,10 @@ fn trace_all<S: Simd, const ANY: bool>(tr: &mut Trace) {
 
 /// Closest hits of `rays` in packets of `level.lanes()` (level `Scalar`: single rays).
 /// Returns the number of ray-triangle packet tests.
-pub fn intersect(bvh: &Bvh, level: Level, rays: &[Ray], out: &mut [Option<Hit>]) -> u64 {
+pub fn intersect(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [Option<Hit>]) -> u64 {
     assert!(out.len() >= rays.len());
     gonio_simd::dispatch(
-        level,
+        isa,
         Trace {
             bvh,
             rays,
@@ -435,10 +445,10 @@ pub fn intersect(bvh: &Bvh, level: Level, rays: &[Ray], out: &mut [Option<Hit>])
 }
 
 /// Any-hit (shadow) queries in packets.
-pub fn occluded(bvh: &Bvh, level: Level, rays: &[Ray], out: &mut [bool]) -> u64 {
+pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
     assert!(out.len() >= rays.len());
     gonio_simd::dispatch(
-        level,
+        isa,
         Trace {
             bvh,
             rays,
@@ -520,14 +530,14 @@ mod tests {
         let (bvh, tris) = scene();
         let rays = rays(&tris);
         let mut single = vec![None; rays.len()];
-        intersect(&bvh, Level::Scalar, &rays, &mut single);
+        intersect(&bvh, Isa::scalar(), &rays, &mut single);
         let mut occ1 = vec![false; rays.len()];
-        occluded(&bvh, Level::Scalar, &rays, &mut occ1);
-        for level in Level::ALL {
-            if !level.supported() {
+        occluded(&bvh, Isa::scalar(), &rays, &mut occ1);
+        for level in gonio_simd::Level::ALL {
+            let Ok(level) = Isa::new(level) else {
                 eprintln!("SKIPPED {level}: this CPU lacks it");
                 continue;
-            }
+            };
             let mut got = vec![None; rays.len()];
             intersect(&bvh, level, &rays, &mut got);
             assert!(

@@ -5,7 +5,7 @@
 use glam::Vec3;
 use gonio_render::render::{render, Image, RenderOptions, World};
 use gonio_render::scene::{Scene, SceneDesc};
-use gonio_simd::Level;
+use gonio_simd::{Isa, Level};
 use std::path::Path;
 
 fn scene(text: &str) -> Scene {
@@ -100,7 +100,7 @@ fn lambert_plane_matches_analytic_radiance() {
     ] {
         let s = scene(&PLANE.replace("BRDF", brdf));
         let want = expected_lambert(&s, 0.5, None);
-        for level in Level::available() {
+        for level in Isa::available() {
             let img = draw(
                 &s,
                 RenderOptions {
@@ -255,7 +255,7 @@ fn image_is_identical_for_any_thread_count_and_agrees_across_simd_levels() {
     );
     assert!(a == b && b == c, "thread count changed the image");
     // Packets of any width give the single-ray image, bit for bit.
-    for packet in Level::available() {
+    for packet in Isa::available() {
         let p = draw(
             &s,
             RenderOptions {
@@ -272,15 +272,15 @@ fn image_is_identical_for_any_thread_count_and_agrees_across_simd_levels() {
     let reference = draw(
         &s,
         RenderOptions {
-            level: Level::Scalar,
+            level: Isa::scalar(),
             ..Default::default()
         },
     );
     for level in Level::ALL {
-        if !level.supported() {
+        let Ok(level) = Isa::new(level) else {
             eprintln!("SKIPPED {level}: this CPU lacks it");
             continue;
-        }
+        };
         let img = draw(
             &s,
             RenderOptions {
@@ -443,7 +443,7 @@ fn rgl_material_renders_directly_and_resampled_alike() {
     let s = draw(
         &direct,
         RenderOptions {
-            level: Level::Scalar,
+            level: Isa::scalar(),
             ..Default::default()
         },
     );

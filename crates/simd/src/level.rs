@@ -1,4 +1,5 @@
-//! SIMD levels, run-time detection (once), and forcing a level through `GONIO_SIMD`.
+//! SIMD levels: names, lane counts, and whether this CPU runs them ([`crate::Isa`] is the
+//! checked form that reaches a backend).
 
 use std::sync::OnceLock;
 
@@ -20,7 +21,9 @@ pub enum Level {
 /// A level was asked for that is unknown or that this CPU lacks.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum LevelError {
+    /// The name is not a level.
     Unknown(String),
+    /// The level exists but this CPU does not run it.
     Unsupported(Level),
 }
 
@@ -29,7 +32,7 @@ impl std::fmt::Display for LevelError {
         match self {
             LevelError::Unknown(s) => write!(
                 f,
-                "unknown SIMD level '{s}' (expected scalar, sse4, avx2, avx512 or auto)"
+                "unknown SIMD level '{s}' (expected scalar, sse4, avx2, avx512, neon or auto)"
             ),
             LevelError::Unsupported(l) => write!(
                 f,
@@ -48,6 +51,7 @@ impl std::fmt::Display for LevelError {
 impl std::error::Error for LevelError {}
 
 impl Level {
+    /// Every level, on any architecture.
     pub const ALL: [Level; 5] = [
         Level::Scalar,
         Level::Sse4,
@@ -56,6 +60,7 @@ impl Level {
         Level::Neon,
     ];
 
+    /// The level's name as `--simd` and `GONIO_SIMD` take it.
     pub fn name(self) -> &'static str {
         match self {
             Level::Scalar => "scalar",
@@ -66,6 +71,7 @@ impl Level {
         }
     }
 
+    /// Lanes per vector.
     pub fn lanes(self) -> usize {
         match self {
             Level::Scalar => 1,
@@ -76,39 +82,10 @@ impl Level {
         }
     }
 
-    /// Does this CPU run the level?
+    /// Does this CPU run the level? (Detected once; an x86 level checks every feature its
+    /// `#[target_feature]` wrapper enables, [`crate::X86_FEATURES`].)
     pub fn supported(self) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            match self {
-                Level::Scalar => true,
-                Level::Sse4 => {
-                    is_x86_feature_detected!("sse4.1") && is_x86_feature_detected!("popcnt")
-                }
-                Level::Avx2 => {
-                    is_x86_feature_detected!("avx2")
-                        && is_x86_feature_detected!("fma")
-                        && is_x86_feature_detected!("popcnt")
-                }
-                Level::Avx512 => {
-                    is_x86_feature_detected!("avx512f")
-                        && is_x86_feature_detected!("avx512bw")
-                        && is_x86_feature_detected!("avx512dq")
-                        && is_x86_feature_detected!("avx512vl")
-                        && is_x86_feature_detected!("avx2")
-                        && is_x86_feature_detected!("fma")
-                }
-                Level::Neon => false,
-            }
-        }
-        #[cfg(target_arch = "aarch64")]
-        {
-            matches!(self, Level::Scalar | Level::Neon)
-        }
-        #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
-        {
-            self == Level::Scalar
-        }
+        crate::isa::detect(self)
     }
 
     /// The levels this CPU runs, narrowest first (by lane count).
@@ -122,31 +99,24 @@ impl Level {
         *BEST.get_or_init(|| *Level::available().last().unwrap_or(&Level::Scalar))
     }
 
-    /// Parse a level name; `auto` is the widest supported one. Refuses levels the CPU lacks.
-    pub fn parse(s: &str) -> Result<Level, LevelError> {
-        let l = match s.trim().to_ascii_lowercase().as_str() {
-            "auto" | "" => return Ok(Level::best()),
+    /// The level of a name (`scalar`, `sse4`/`sse4.1`/`sse`, `avx2`, `avx512`/`avx-512`,
+    /// `neon`), whether or not this CPU runs it; [`crate::Isa::parse`] also takes `auto` and
+    /// checks support.
+    ///
+    /// ```
+    /// use gonio_simd::Level;
+    /// assert_eq!(Level::from_name("AVX2"), Some(Level::Avx2));
+    /// assert_eq!(Level::from_name("auto"), None);
+    /// ```
+    pub fn from_name(s: &str) -> Option<Level> {
+        Some(match s.trim().to_ascii_lowercase().as_str() {
             "scalar" => Level::Scalar,
             "sse4" | "sse4.1" | "sse" => Level::Sse4,
             "avx2" => Level::Avx2,
             "avx512" | "avx-512" => Level::Avx512,
             "neon" => Level::Neon,
-            other => return Err(LevelError::Unknown(other.to_string())),
-        };
-        if l.supported() {
-            Ok(l)
-        } else {
-            Err(LevelError::Unsupported(l))
-        }
-    }
-
-    /// The level to use: `GONIO_SIMD` if set (an error if it names a level this CPU lacks),
-    /// else the widest supported.
-    pub fn from_env() -> Result<Level, LevelError> {
-        match std::env::var("GONIO_SIMD") {
-            Ok(v) => Level::parse(&v),
-            Err(_) => Ok(Level::best()),
-        }
+            _ => return None,
+        })
     }
 }
 

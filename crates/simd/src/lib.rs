@@ -3,11 +3,35 @@
 //!
 //! Kernels are written once, generic over [`Simd`] (a backend: its lane count and its vector,
 //! integer-vector and mask types), and run at widths 1 (scalar), 4 (SSE4.1), 8 (AVX2+FMA) and 16
-//! (AVX-512F/BW/DQ/VL), and 4 (NEON) on aarch64. [`dispatch`] picks the backend once per batch: it calls the kernel
-//! inside a `#[target_feature]` function, so every `#[inline(always)]` lane operation the kernel
-//! uses is compiled for that instruction set.
+//! (AVX-512F/BW/DQ/VL), and 4 (NEON) on aarch64. [`dispatch`] picks the backend once per batch: it
+//! calls the kernel inside a `#[target_feature]` function, so every `#[inline(always)]` lane
+//! operation the kernel uses is compiled for that instruction set.
+//!
+//! Soundness: a backend is a *token* type. Every lane operation takes the token by value, and a
+//! token of an x86 backend exists only after the run-time CPU check ([`Isa::new`], which
+//! [`dispatch`] turns into a token) or through an `unsafe` constructor. So safe code cannot run
+//! an instruction the CPU lacks:
+//!
+//! ```compile_fail
+//! use gonio_simd::{Avx512, Simd};
+//! // No token value, no lane operations: the methods take `self`.
+//! let v = Avx512::splat(1.0);
+//! ```
+//!
+//! ```
+//! use gonio_simd::{dispatch, Isa, Kernel, Simd};
+//! struct Lanes;
+//! impl Kernel for Lanes {
+//!     type Output = usize;
+//!     fn run<S: Simd>(self, _s: S) -> usize {
+//!         S::LANES
+//!     }
+//! }
+//! let isa = Isa::best();
+//! assert_eq!(dispatch(isa, Lanes), isa.lanes());
+//! ```
 
-mod dispatch;
+mod isa;
 mod level;
 pub mod math;
 #[cfg(target_arch = "aarch64")]
@@ -16,7 +40,9 @@ mod scalar;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
-pub use dispatch::{dispatch, Kernel};
+#[cfg(target_arch = "x86_64")]
+pub use isa::X86_FEATURES;
+pub use isa::{dispatch, Isa, Kernel};
 pub use level::{Level, LevelError};
 #[cfg(target_arch = "aarch64")]
 pub use neon::Neon;
@@ -37,69 +63,69 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     type I: Copy + std::fmt::Debug;
     type M: Copy + std::fmt::Debug;
 
-    fn splat(x: f32) -> Self::F;
-    fn splat_i(x: i32) -> Self::I;
+    fn splat(self, x: f32) -> Self::F;
+    fn splat_i(self, x: i32) -> Self::I;
     /// The first `LANES` values of `s`.
-    fn load(s: &[f32]) -> Self::F;
-    fn load_i(s: &[i32]) -> Self::I;
-    fn store(v: Self::F, s: &mut [f32]);
-    fn store_i(v: Self::I, s: &mut [i32]);
+    fn load(self, s: &[f32]) -> Self::F;
+    fn load_i(self, s: &[i32]) -> Self::I;
+    fn store(self, v: Self::F, s: &mut [f32]);
+    fn store_i(self, v: Self::I, s: &mut [i32]);
     /// Store only the lanes in `m`; the others keep what `s` held.
-    fn store_masked(v: Self::F, m: Self::M, s: &mut [f32]);
+    fn store_masked(self, v: Self::F, m: Self::M, s: &mut [f32]);
     /// Lanes `0, 1, 2, …` as i32.
-    fn iota() -> Self::I;
+    fn iota(self) -> Self::I;
 
-    fn add(a: Self::F, b: Self::F) -> Self::F;
-    fn sub(a: Self::F, b: Self::F) -> Self::F;
-    fn mul(a: Self::F, b: Self::F) -> Self::F;
-    fn div(a: Self::F, b: Self::F) -> Self::F;
+    fn add(self, a: Self::F, b: Self::F) -> Self::F;
+    fn sub(self, a: Self::F, b: Self::F) -> Self::F;
+    fn mul(self, a: Self::F, b: Self::F) -> Self::F;
+    fn div(self, a: Self::F, b: Self::F) -> Self::F;
     /// `a·b + c`, fused where the backend has FMA (AVX2, AVX-512), two roundings elsewhere.
-    fn mul_add(a: Self::F, b: Self::F, c: Self::F) -> Self::F;
-    fn min(a: Self::F, b: Self::F) -> Self::F;
-    fn max(a: Self::F, b: Self::F) -> Self::F;
-    fn sqrt(a: Self::F) -> Self::F;
-    fn abs(a: Self::F) -> Self::F;
-    fn floor(a: Self::F) -> Self::F;
+    fn mul_add(self, a: Self::F, b: Self::F, c: Self::F) -> Self::F;
+    fn min(self, a: Self::F, b: Self::F) -> Self::F;
+    fn max(self, a: Self::F, b: Self::F) -> Self::F;
+    fn sqrt(self, a: Self::F) -> Self::F;
+    fn abs(self, a: Self::F) -> Self::F;
+    fn floor(self, a: Self::F) -> Self::F;
     /// `a` with its sign flipped in the lanes where `s` has its sign bit set.
-    fn xor_sign(a: Self::F, s: Self::F) -> Self::F;
+    fn xor_sign(self, a: Self::F, s: Self::F) -> Self::F;
 
-    fn lt(a: Self::F, b: Self::F) -> Self::M;
-    fn le(a: Self::F, b: Self::F) -> Self::M;
-    fn gt(a: Self::F, b: Self::F) -> Self::M;
-    fn ge(a: Self::F, b: Self::F) -> Self::M;
+    fn lt(self, a: Self::F, b: Self::F) -> Self::M;
+    fn le(self, a: Self::F, b: Self::F) -> Self::M;
+    fn gt(self, a: Self::F, b: Self::F) -> Self::M;
+    fn ge(self, a: Self::F, b: Self::F) -> Self::M;
     /// `m ? a : b` per lane.
-    fn select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
+    fn select(self, m: Self::M, a: Self::F, b: Self::F) -> Self::F;
 
-    fn add_i(a: Self::I, b: Self::I) -> Self::I;
-    fn sub_i(a: Self::I, b: Self::I) -> Self::I;
-    fn mul_i(a: Self::I, b: Self::I) -> Self::I;
-    fn eq_i(a: Self::I, b: Self::I) -> Self::M;
-    fn select_i(m: Self::M, a: Self::I, b: Self::I) -> Self::I;
+    fn add_i(self, a: Self::I, b: Self::I) -> Self::I;
+    fn sub_i(self, a: Self::I, b: Self::I) -> Self::I;
+    fn mul_i(self, a: Self::I, b: Self::I) -> Self::I;
+    fn eq_i(self, a: Self::I, b: Self::I) -> Self::M;
+    fn select_i(self, m: Self::M, a: Self::I, b: Self::I) -> Self::I;
     /// `acc + 1` in the lanes of `m`, `acc` elsewhere (the step of compare-and-count).
-    fn inc_where(acc: Self::I, m: Self::M) -> Self::I;
+    fn inc_where(self, acc: Self::I, m: Self::M) -> Self::I;
     /// f32 → i32 rounding towards zero (in range values only).
-    fn to_i(a: Self::F) -> Self::I;
-    fn to_f(a: Self::I) -> Self::F;
+    fn to_i(self, a: Self::F) -> Self::I;
+    fn to_f(self, a: Self::I) -> Self::F;
 
-    fn m_and(a: Self::M, b: Self::M) -> Self::M;
-    fn m_or(a: Self::M, b: Self::M) -> Self::M;
+    fn m_and(self, a: Self::M, b: Self::M) -> Self::M;
+    fn m_or(self, a: Self::M, b: Self::M) -> Self::M;
     /// `a & !b`.
-    fn m_andnot(a: Self::M, b: Self::M) -> Self::M;
-    fn m_all() -> Self::M;
+    fn m_andnot(self, a: Self::M, b: Self::M) -> Self::M;
+    fn m_all(self) -> Self::M;
     /// Bit `k` set ⇔ lane `k` in the mask.
-    fn bits(m: Self::M) -> u32;
-    fn from_bits(b: u32) -> Self::M;
+    fn bits(self, m: Self::M) -> u32;
+    fn mask_from_bits(self, b: u32) -> Self::M;
 
     /// Lane `k` of an i32 vector.
-    fn lane_i(v: Self::I, k: usize) -> i32;
+    fn lane_i(self, v: Self::I, k: usize) -> i32;
     /// Lane `k` of an f32 vector.
-    fn lane(v: Self::F, k: usize) -> f32;
+    fn lane(self, v: Self::F, k: usize) -> f32;
 
     /// `base[idx[k]]` for lanes in `m`, 0 elsewhere.
     ///
     /// # Safety
     /// Every index of a lane in `m` must be in `0..base.len()`.
-    unsafe fn gather(base: &[f32], idx: Self::I, m: Self::M) -> Self::F;
+    unsafe fn gather(self, base: &[f32], idx: Self::I, m: Self::M) -> Self::F;
 
     /// `(base[idx[k]], base[idx[k] + 1])` for lanes in `m`, 0 elsewhere: two neighbouring
     /// values per lane. Backends with 64-bit gathers fetch each pair as one element.
@@ -107,11 +133,11 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     /// # Safety
     /// For every lane in `m`, `idx[k]` and `idx[k] + 1` must be in `0..base.len()`.
     #[inline(always)]
-    unsafe fn gather_pair(base: &[f32], idx: Self::I, m: Self::M) -> (Self::F, Self::F) {
+    unsafe fn gather_pair(self, base: &[f32], idx: Self::I, m: Self::M) -> (Self::F, Self::F) {
         unsafe {
             (
-                Self::gather(base, idx, m),
-                Self::gather(base, Self::add_i(idx, Self::splat_i(1)), m),
+                self.gather(base, idx, m),
+                self.gather(base, self.add_i(idx, self.splat_i(1)), m),
             )
         }
     }
@@ -122,25 +148,51 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     /// # Safety
     /// Every index of a lane in `m` must be in `0..knots.len()`.
     #[inline(always)]
-    unsafe fn lookup(regs: &KnotRegs<Self>, knots: &[f32], idx: Self::I, m: Self::M) -> Self::F {
+    unsafe fn lookup(
+        self,
+        regs: &KnotRegs<Self>,
+        knots: &[f32],
+        idx: Self::I,
+        m: Self::M,
+    ) -> Self::F {
         let _ = regs;
-        unsafe { Self::gather(knots, idx, m) }
+        unsafe { self.gather(knots, idx, m) }
     }
 
     /// Registers holding `knots` for [`Simd::lookup`] (empty where the backend gathers).
     #[inline(always)]
-    fn knot_regs(knots: &[f32]) -> KnotRegs<Self> {
+    fn knot_regs(self, knots: &[f32]) -> KnotRegs<Self> {
         let _ = knots;
-        KnotRegs {
-            regs: [Self::splat(0.0); 2],
-            len: 0,
-        }
+        KnotRegs::new([self.splat(0.0); 2], 0)
     }
 }
 
-/// Up to two vectors of knots for permute-based lookups; `len` is 0 when unused.
+/// Up to two vectors of knots for permute-based lookups ([`Simd::knot_regs`] makes them);
+/// [`KnotRegs::len`] is 0 when the backend gathers instead.
 #[derive(Debug, Clone, Copy)]
 pub struct KnotRegs<S: Simd> {
-    pub regs: [S::F; 2],
-    pub len: usize,
+    regs: [S::F; 2],
+    len: usize,
+}
+
+impl<S: Simd> KnotRegs<S> {
+    /// Registers holding `len` knots (backends build these in [`Simd::knot_regs`]).
+    #[inline(always)]
+    pub(crate) fn new(regs: [S::F; 2], len: usize) -> Self {
+        KnotRegs { regs, len }
+    }
+    /// How many knots the registers hold (0: none, the backend gathers).
+    #[inline(always)]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+    /// True when the registers hold no knots.
+    #[inline(always)]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+    #[inline(always)]
+    pub(crate) fn regs(&self) -> &[S::F; 2] {
+        &self.regs
+    }
 }

@@ -14,7 +14,7 @@
 //! Inputs of `acos` are clamped to [−1, 1] (dot products of unit vectors overshoot by an ulp).
 //! `atan2(0, 0)` is 0. Results lie in [0, π] for acos and [−π, π] for atan2.
 
-use crate::{dispatch, Kernel, Level, Simd};
+use crate::{dispatch, Isa, Kernel, Simd};
 
 /// Which approximation to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -75,80 +75,80 @@ pub const ATAN_ACCURATE: [f32; 8] = [
 
 /// Horner's rule, highest coefficient first.
 #[inline(always)]
-fn horner<S: Simd>(x: S::F, c: &[f32]) -> S::F {
-    let mut p = S::splat(c[c.len() - 1]);
+fn horner<S: Simd>(s: S, x: S::F, c: &[f32]) -> S::F {
+    let mut p = s.splat(c[c.len() - 1]);
     for &k in c[..c.len() - 1].iter().rev() {
-        p = S::mul_add(p, x, S::splat(k));
+        p = s.mul_add(p, x, s.splat(k));
     }
     p
 }
 
 /// acos per lane.
 #[inline(always)]
-pub fn acos<S: Simd>(x: S::F, trig: Trig) -> S::F {
-    let x = S::max(S::splat(-1.0), S::min(S::splat(1.0), x));
-    let a = S::abs(x);
+pub fn acos<S: Simd>(s: S, x: S::F, trig: Trig) -> S::F {
+    let x = s.max(s.splat(-1.0), s.min(s.splat(1.0), x));
+    let a = s.abs(x);
     let p = match trig {
-        Trig::Fast => horner::<S>(a, &ACOS_FAST),
-        Trig::Accurate => horner::<S>(a, &ACOS_ACCURATE),
+        Trig::Fast => horner::<S>(s, a, &ACOS_FAST),
+        Trig::Accurate => horner::<S>(s, a, &ACOS_ACCURATE),
     };
-    let r = S::mul(S::sqrt(S::sub(S::splat(1.0), a)), p);
-    S::select(S::lt(x, S::splat(0.0)), S::sub(S::splat(PI), r), r)
+    let r = s.mul(s.sqrt(s.sub(s.splat(1.0), a)), p);
+    s.select(s.lt(x, s.splat(0.0)), s.sub(s.splat(PI), r), r)
 }
 
 /// atan2(y, x) per lane.
 #[inline(always)]
-pub fn atan2<S: Simd>(y: S::F, x: S::F, trig: Trig) -> S::F {
-    let (ax, ay) = (S::abs(x), S::abs(y));
-    let mx = S::max(ax, ay);
-    let mn = S::min(ax, ay);
-    let zero = S::splat(0.0);
+pub fn atan2<S: Simd>(s: S, y: S::F, x: S::F, trig: Trig) -> S::F {
+    let (ax, ay) = (s.abs(x), s.abs(y));
+    let mx = s.max(ax, ay);
+    let mn = s.min(ax, ay);
+    let zero = s.splat(0.0);
     // 0/0 at the origin: take t = 0 there.
-    let t = S::select(S::gt(mx, zero), S::div(mn, mx), zero);
-    let s = S::mul(t, t);
+    let t = s.select(s.gt(mx, zero), s.div(mn, mx), zero);
+    let t2 = s.mul(t, t);
     let q = match trig {
-        Trig::Fast => horner::<S>(s, &ATAN_FAST),
-        Trig::Accurate => horner::<S>(s, &ATAN_ACCURATE),
+        Trig::Fast => horner::<S>(s, t2, &ATAN_FAST),
+        Trig::Accurate => horner::<S>(s, t2, &ATAN_ACCURATE),
     };
-    let mut a = S::mul(t, q);
-    a = S::select(S::gt(ay, ax), S::sub(S::splat(FRAC_PI_2), a), a);
-    a = S::select(S::lt(x, zero), S::sub(S::splat(PI), a), a);
-    S::xor_sign(a, y)
+    let mut a = s.mul(t, q);
+    a = s.select(s.gt(ay, ax), s.sub(s.splat(FRAC_PI_2), a), a);
+    a = s.select(s.lt(x, zero), s.sub(s.splat(PI), a), a);
+    s.xor_sign(a, y)
 }
 
 /// A two-input lane function. A trait, not a closure: closure bodies do not inherit the
 /// `#[target_feature]` context of `dispatch`, so their intrinsics would not inline (measured:
 /// 20× slower at AVX2).
 trait LaneFn2 {
-    fn apply<S: Simd>(&self, a: S::F, b: S::F) -> S::F;
+    fn apply<S: Simd>(&self, s: S, a: S::F, b: S::F) -> S::F;
 }
 
 struct AcosFn(Trig);
 impl LaneFn2 for AcosFn {
     #[inline(always)]
-    fn apply<S: Simd>(&self, a: S::F, _: S::F) -> S::F {
-        acos::<S>(a, self.0)
+    fn apply<S: Simd>(&self, s: S, a: S::F, _: S::F) -> S::F {
+        acos::<S>(s, a, self.0)
     }
 }
 
 struct Atan2Fn(Trig);
 impl LaneFn2 for Atan2Fn {
     #[inline(always)]
-    fn apply<S: Simd>(&self, y: S::F, x: S::F) -> S::F {
-        atan2::<S>(y, x, self.0)
+    fn apply<S: Simd>(&self, s: S, y: S::F, x: S::F) -> S::F {
+        atan2::<S>(s, y, x, self.0)
     }
 }
 
 /// Apply a lane function over slices, LANES at a time, with a padded tail.
 #[inline(always)]
-fn map_slices<S: Simd, F: LaneFn2>(f: &F, inputs: [&[f32]; 2], out: &mut [f32]) {
+fn map_slices<S: Simd, F: LaneFn2>(s: S, f: &F, inputs: [&[f32]; 2], out: &mut [f32]) {
     let n = out.len();
     let l = S::LANES;
     let full = n - n % l;
     let mut i = 0;
     while i < full {
-        let v = f.apply::<S>(S::load(&inputs[0][i..]), S::load(&inputs[1][i..]));
-        S::store(v, &mut out[i..]);
+        let v = f.apply::<S>(s, s.load(&inputs[0][i..]), s.load(&inputs[1][i..]));
+        s.store(v, &mut out[i..]);
         i += l;
     }
     if full < n {
@@ -157,7 +157,7 @@ fn map_slices<S: Simd, F: LaneFn2>(f: &F, inputs: [&[f32]; 2], out: &mut [f32]) 
         let mut o = [0f32; 16];
         a[..n - full].copy_from_slice(&inputs[0][full..n]);
         b[..n - full].copy_from_slice(&inputs[1][full..n]);
-        S::store(f.apply::<S>(S::load(&a), S::load(&b)), &mut o);
+        s.store(f.apply::<S>(s, s.load(&a), s.load(&b)), &mut o);
         out[full..].copy_from_slice(&o[..n - full]);
     }
 }
@@ -170,8 +170,8 @@ struct AcosSlice<'a> {
 impl Kernel for AcosSlice<'_> {
     type Output = ();
     #[inline(always)]
-    fn run<S: Simd>(self) {
-        map_slices::<S, _>(&AcosFn(self.trig), [self.x, self.x], self.out);
+    fn run<S: Simd>(self, s: S) {
+        map_slices::<S, _>(s, &AcosFn(self.trig), [self.x, self.x], self.out);
     }
 }
 
@@ -184,21 +184,21 @@ struct Atan2Slice<'a> {
 impl Kernel for Atan2Slice<'_> {
     type Output = ();
     #[inline(always)]
-    fn run<S: Simd>(self) {
-        map_slices::<S, _>(&Atan2Fn(self.trig), [self.y, self.x], self.out);
+    fn run<S: Simd>(self, s: S) {
+        map_slices::<S, _>(s, &Atan2Fn(self.trig), [self.y, self.x], self.out);
     }
 }
 
-/// `out[i] = acos(x[i])` on `level`'s backend.
-pub fn acos_slice(level: Level, trig: Trig, x: &[f32], out: &mut [f32]) {
+/// `out[i] = acos(x[i])` on `isa`'s backend.
+pub fn acos_slice(isa: Isa, trig: Trig, x: &[f32], out: &mut [f32]) {
     assert_eq!(x.len(), out.len());
-    dispatch(level, AcosSlice { x, out, trig })
+    dispatch(isa, AcosSlice { x, out, trig })
 }
 
-/// `out[i] = atan2(y[i], x[i])` on `level`'s backend.
-pub fn atan2_slice(level: Level, trig: Trig, y: &[f32], x: &[f32], out: &mut [f32]) {
+/// `out[i] = atan2(y[i], x[i])` on `isa`'s backend.
+pub fn atan2_slice(isa: Isa, trig: Trig, y: &[f32], x: &[f32], out: &mut [f32]) {
     assert!(y.len() == out.len() && x.len() == out.len());
-    dispatch(level, Atan2Slice { y, x, out, trig })
+    dispatch(isa, Atan2Slice { y, x, out, trig })
 }
 
 /// The largest error found and where.
@@ -216,8 +216,8 @@ fn threads() -> usize {
 }
 
 /// Max |acos(x) − acos_f64(x)| over every `stride`-th f32 in [−1, 1] (stride 1: all of them,
-/// about 2.1e9 values), on `level`'s backend, using every core.
-pub fn acos_max_error(level: Level, trig: Trig, stride: u32) -> MaxError {
+/// about 2.1e9 values), on `isa`'s backend, using every core.
+pub fn acos_max_error(isa: Isa, trig: Trig, stride: u32) -> MaxError {
     // Non-negative f32 bit patterns from +0 to 1.0, mirrored for the negatives.
     let top = 1.0f32.to_bits();
     let n_threads = threads() as u32;
@@ -244,7 +244,7 @@ pub fn acos_max_error(level: Level, trig: Trig, stride: u32) -> MaxError {
                             b = b.saturating_add(stride);
                         }
                         let o = &mut out[..xs.len()];
-                        acos_slice(level, trig, &xs, o);
+                        acos_slice(isa, trig, &xs, o);
                         for (&x, &r) in xs.iter().zip(o.iter()) {
                             let e = (r as f64 - (x as f64).acos()).abs();
                             if e > best.error || e.is_nan() {
@@ -282,7 +282,7 @@ fn merge(parts: Vec<MaxError>) -> MaxError {
 /// Max |atan2 − atan2_f64| (radians, the angular difference) over `n` points evenly spread on
 /// the unit circle plus the axes, diagonals and scaled copies (radius 1e-3 and 1e3); `at` is
 /// the angle of the worst point.
-pub fn atan2_max_error(level: Level, trig: Trig, n: usize) -> MaxError {
+pub fn atan2_max_error(isa: Isa, trig: Trig, n: usize) -> MaxError {
     let n_threads = threads();
     let per = n.div_ceil(n_threads);
     let parts: Vec<MaxError> = std::thread::scope(|sc| {
@@ -313,7 +313,7 @@ pub fn atan2_max_error(level: Level, trig: Trig, n: usize) -> MaxError {
                         }
                         i = end;
                         let o = &mut out[..ys.len()];
-                        atan2_slice(level, trig, &ys, &xs, o);
+                        atan2_slice(isa, trig, &ys, &xs, o);
                         for ((&y, &x), &r) in ys.iter().zip(&xs).zip(o.iter()) {
                             let want = (y as f64).atan2(x as f64);
                             let mut e = (r as f64 - want).abs();

@@ -1,7 +1,7 @@
 //! `gather_pair` against two plain gathers at every width the CPU has (the AVX-512 backend
 //! fetches pairs as 64-bit elements), masked-off lanes included.
 
-use gonio_simd::{dispatch, Kernel, Level, Simd};
+use gonio_simd::{dispatch, Isa, Kernel, Level, Simd};
 
 struct Check<'a> {
     base: &'a [f32],
@@ -12,21 +12,21 @@ struct Check<'a> {
 impl Kernel for Check<'_> {
     type Output = Vec<(f32, f32, f32, f32)>;
     #[inline(always)]
-    fn run<S: Simd>(self) -> Self::Output {
+    fn run<S: Simd>(self, s: S) -> Self::Output {
         let mut out = Vec::new();
         for chunk in self.idx.chunks_exact(S::LANES) {
-            let i = S::load_i(chunk);
-            let m = S::from_bits(self.bits & ((1u64 << S::LANES) - 1) as u32);
+            let i = s.load_i(chunk);
+            let m = s.mask_from_bits(self.bits & ((1u64 << S::LANES) - 1) as u32);
             // SAFETY: the indices and their successors lie inside `base` (the test makes them).
-            let (a, b) = unsafe { S::gather_pair(self.base, i, m) };
+            let (a, b) = unsafe { s.gather_pair(self.base, i, m) };
             let (c, d) = unsafe {
                 (
-                    S::gather(self.base, i, m),
-                    S::gather(self.base, S::add_i(i, S::splat_i(1)), m),
+                    s.gather(self.base, i, m),
+                    s.gather(self.base, s.add_i(i, s.splat_i(1)), m),
                 )
             };
             for k in 0..S::LANES {
-                out.push((S::lane(a, k), S::lane(b, k), S::lane(c, k), S::lane(d, k)));
+                out.push((s.lane(a, k), s.lane(b, k), s.lane(c, k), s.lane(d, k)));
             }
         }
         out
@@ -38,11 +38,11 @@ fn gather_pair_matches_two_gathers_at_every_width() {
     let base: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5 - 3.0).collect();
     // Odd and even offsets (pairs that straddle 8-byte boundaries too), up to the last pair.
     let idx: Vec<i32> = (0..64).map(|k| ((k * 37 + k / 3) % 999) as i32).collect();
-    for l in Level::ALL {
-        if !l.supported() {
-            eprintln!("SKIPPED {l}: this CPU lacks it");
+    for level in Level::ALL {
+        let Ok(l) = Isa::new(level) else {
+            eprintln!("SKIPPED {level}: this CPU lacks it");
             continue;
-        }
+        };
         for bits in [u32::MAX, 0xA5A5_5A5A, 0] {
             let got = dispatch(
                 l,

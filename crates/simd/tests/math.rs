@@ -2,15 +2,14 @@
 //! in [−1, 1] at the widest level (strided at the others), atan2 over a dense circle.
 
 use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice, Trig};
-use gonio_simd::Level;
+use gonio_simd::{Isa, Level};
 
-fn levels() -> Vec<Level> {
+fn levels() -> Vec<Isa> {
     let mut v = Vec::new();
     for l in Level::ALL {
-        if l.supported() {
-            v.push(l);
-        } else {
-            eprintln!("SKIPPED {l}: this CPU lacks it");
+        match Isa::new(l) {
+            Ok(isa) => v.push(isa),
+            Err(_) => eprintln!("SKIPPED {l}: this CPU lacks it"),
         }
     }
     v
@@ -18,7 +17,7 @@ fn levels() -> Vec<Level> {
 
 #[test]
 fn acos_exhaustive_at_widest_level() {
-    let l = Level::best();
+    let l = Isa::best();
     for trig in [Trig::Fast, Trig::Accurate] {
         let m = acos_max_error(l, trig, 1);
         eprintln!(
@@ -91,13 +90,13 @@ fn special_values_and_tails() {
 
 #[test]
 fn levels_parse_and_refuse() {
-    assert_eq!(Level::parse("scalar").unwrap(), Level::Scalar);
-    assert!(Level::parse("avx1024").is_err());
+    assert_eq!(Isa::parse("scalar").unwrap().level(), Level::Scalar);
+    assert!(Isa::parse("avx1024").is_err());
     for l in Level::ALL {
-        match Level::parse(l.name()) {
-            Ok(p) => assert!(p.supported() && p == l),
+        match Isa::parse(l.name()) {
+            Ok(p) => assert!(l.supported() && p.level() == l),
             Err(e) => assert!(!l.supported() && e.to_string().contains("lacks")),
         }
     }
-    assert_eq!(Level::parse("auto").unwrap(), Level::best());
+    assert_eq!(Isa::parse("auto").unwrap(), Isa::best());
 }

@@ -16,7 +16,7 @@
 use super::search::{locate, AxisRegs, Search, SimdAxis};
 use crate::table::{Table, PHI, PSI, SIGMA, THETA};
 use gonio_simd::math::{acos, atan2, Trig};
-use gonio_simd::{Kernel, Level, Simd};
+use gonio_simd::{Isa, Kernel, Simd};
 
 /// How corner values reach the lanes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -114,16 +114,16 @@ struct Regs<S: Simd> {
 
 impl<S: Simd> Regs<S> {
     #[inline(always)]
-    fn new(t: &SimdTable) -> Self {
+    fn new(s: S, t: &SimdTable) -> Self {
         Regs {
-            axes: std::array::from_fn(|k| AxisRegs::<S>::new(&t.axes[k])),
+            axes: std::array::from_fn(|k| AxisRegs::<S>::new(s, &t.axes[k])),
         }
     }
 }
 
 #[inline(always)]
-fn lerp<S: Simd>(a: S::F, b: S::F, w: S::F) -> S::F {
-    S::mul_add(w, S::sub(b, a), a)
+fn lerp<S: Simd>(s: S, a: S::F, b: S::F, w: S::F) -> S::F {
+    s.mul_add(w, s.sub(b, a), a)
 }
 
 /// Where corner values come from. A trait, not a closure: closure bodies do not inherit the
@@ -139,21 +139,24 @@ trait Corners<S: Simd> {
 }
 
 /// One cell for all lanes: scalar loads, broadcast.
-struct Broadcast<'a> {
+struct Broadcast<'a, S: Simd> {
+    s: S,
     values: &'a [f32],
     base: usize,
     corners: &'a [i32; 16],
 }
 
-impl<S: Simd> Corners<S> for Broadcast<'_> {
+impl<S: Simd> Corners<S> for Broadcast<'_, S> {
     #[inline(always)]
     fn fetch(&self, k: usize, ch: usize) -> S::F {
-        S::splat(self.values[self.base + self.corners[k] as usize + ch])
+        self.s
+            .splat(self.values[self.base + self.corners[k] as usize + ch])
     }
 }
 
 /// A cell per lane: hardware gathers.
 struct Gathered<'a, S: Simd> {
+    s: S,
     values: &'a [f32],
     base: S::I,
     mask: S::M,
@@ -163,16 +166,20 @@ struct Gathered<'a, S: Simd> {
 impl<S: Simd> Corners<S> for Gathered<'_, S> {
     #[inline(always)]
     fn fetch(&self, k: usize, ch: usize) -> S::F {
-        let idx = S::add_i(self.base, S::splat_i(self.corners[k] + ch as i32));
+        let idx = self
+            .s
+            .add_i(self.base, self.s.splat_i(self.corners[k] + ch as i32));
         // SAFETY: base indexes a cell's lowest corner; every corner and channel of a cell lies
         // inside the grid values (the search keeps indices in 0..cells on every axis).
-        unsafe { S::gather(self.values, idx, self.mask) }
+        unsafe { self.s.gather(self.values, idx, self.mask) }
     }
     #[inline(always)]
     fn fetch_pair(&self, k: usize, ch: usize) -> (S::F, S::F) {
-        let idx = S::add_i(self.base, S::splat_i(self.corners[k] + ch as i32));
+        let idx = self
+            .s
+            .add_i(self.base, self.s.splat_i(self.corners[k] + ch as i32));
         // SAFETY: as in `fetch`; the caller asks for a pair only when `ch + 1` is a channel.
-        unsafe { S::gather_pair(self.values, idx, self.mask) }
+        unsafe { self.s.gather_pair(self.values, idx, self.mask) }
     }
 }
 
@@ -189,56 +196,54 @@ const fn corner_count(aniso: bool) -> usize {
 /// Reduce `n` corner values to the interpolated one, clamped to ≥ 0: θ (bit 0), then φ, σ, ψ,
 /// each level halving the corners.
 #[inline(always)]
-fn reduce<S: Simd>(v: &mut [S::F; 16], n: usize, w: &[S::F; 4]) -> S::F {
+fn reduce<S: Simd>(s: S, v: &mut [S::F; 16], n: usize, w: &[S::F; 4]) -> S::F {
     let mut len = n;
     for level in (4 - n.trailing_zeros() as usize..4).rev() {
         len /= 2;
         for k in 0..len {
-            v[k] = lerp::<S>(v[2 * k], v[2 * k + 1], w[level]);
+            v[k] = lerp::<S>(s, v[2 * k], v[2 * k + 1], w[level]);
         }
     }
-    S::max(v[0], S::splat(0.0))
+    s.max(v[0], s.splat(0.0))
 }
 
 /// Interpolate channels `ch` and `ch + 1` together (one paired fetch per corner).
 #[inline(always)]
 fn interpolate_pair<S: Simd, const ANISO: bool>(
+    s: S,
     w: &[S::F; 4],
     src: &impl Corners<S>,
     ch: usize,
 ) -> (S::F, S::F) {
     let n = corner_count(ANISO);
-    let mut a = [S::splat(0.0); 16];
-    let mut b = [S::splat(0.0); 16];
+    let mut a = [s.splat(0.0); 16];
+    let mut b = [s.splat(0.0); 16];
     for c in 0..n {
         (a[c], b[c]) = src.fetch_pair(c, ch);
     }
-    (reduce::<S>(&mut a, n, w), reduce::<S>(&mut b, n, w))
+    (reduce::<S>(s, &mut a, n, w), reduce::<S>(s, &mut b, n, w))
 }
 
 /// Interpolate channel `ch` from the corners.
 #[inline(always)]
 fn interpolate<S: Simd, const ANISO: bool>(
+    s: S,
     w: &[S::F; 4],
     src: &impl Corners<S>,
     ch: usize,
 ) -> S::F {
     let n = corner_count(ANISO);
-    let mut v = [S::splat(0.0); 16];
+    let mut v = [s.splat(0.0); 16];
     for (c, slot) in v.iter_mut().enumerate().take(n) {
         *slot = src.fetch(c, ch);
     }
-    reduce::<S>(&mut v, n, w)
+    reduce::<S>(s, &mut v, n, w)
 }
 
 /// Length of a vector of lanes (shared with the RGL kernel).
 #[inline(always)]
-pub(crate) fn length<S: Simd>(v: [S::F; 3]) -> S::F {
-    S::sqrt(S::mul_add(
-        v[0],
-        v[0],
-        S::mul_add(v[1], v[1], S::mul(v[2], v[2])),
-    ))
+pub(crate) fn length<S: Simd>(s: S, v: [S::F; 3]) -> S::F {
+    s.sqrt(s.mul_add(v[0], v[0], s.mul_add(v[1], v[1], s.mul(v[2], v[2]))))
 }
 
 /// Lowest-corner flat index, axis weights (ψ, σ, φ, θ), and valid lanes of a packet.
@@ -249,6 +254,7 @@ type CellLanes<S> = (<S as Simd>::I, [<S as Simd>::F; 4], <S as Simd>::M);
 /// no lane is.
 #[inline(always)]
 fn cells<S: Simd, const ANISO: bool>(
+    s: S,
     t: &SimdTable,
     regs: &Regs<S>,
     opts: EvalOptions,
@@ -256,62 +262,68 @@ fn cells<S: Simd, const ANISO: bool>(
     wo: [S::F; 3],
     active: S::M,
 ) -> Option<CellLanes<S>> {
-    let zero = S::splat(0.0);
-    let one = S::splat(1.0);
+    let zero = s.splat(0.0);
+    let one = s.splat(1.0);
     // 1. Normalise (zero-length vectors become NaN and fail the horizon test).
-    let (li, lo) = (S::div(one, length::<S>(wi)), S::div(one, length::<S>(wo)));
-    let wi = wi.map(|c| S::mul(c, li));
-    let wo = wo.map(|c| S::mul(c, lo));
+    let (li, lo) = (
+        s.div(one, length::<S>(s, wi)),
+        s.div(one, length::<S>(s, wo)),
+    );
+    let wi = wi.map(|c| s.mul(c, li));
+    let wo = wo.map(|c| s.mul(c, lo));
     // 2. Horizon.
-    let valid = S::m_and(active, S::m_and(S::gt(wi[2], zero), S::gt(wo[2], zero)));
-    if S::bits(valid) == 0 {
+    let valid = s.m_and(active, s.m_and(s.gt(wi[2], zero), s.gt(wo[2], zero)));
+    if s.bits(valid) == 0 {
         return None;
     }
     // 3. Frame: cψ, sψ from wi.x, wi.y (ψ = 0 at normal incidence).
-    let rho = S::sqrt(S::mul_add(wi[0], wi[0], S::mul(wi[1], wi[1])));
-    let has_rho = S::gt(rho, zero);
-    let inv_rho = S::select(has_rho, S::div(one, rho), zero);
-    let cpsi = S::select(has_rho, S::mul(wi[0], inv_rho), one);
-    let spsi = S::mul(wi[1], inv_rho);
+    let rho = s.sqrt(s.mul_add(wi[0], wi[0], s.mul(wi[1], wi[1])));
+    let has_rho = s.gt(rho, zero);
+    let inv_rho = s.select(has_rho, s.div(one, rho), zero);
+    let cpsi = s.select(has_rho, s.mul(wi[0], inv_rho), one);
+    let spsi = s.mul(wi[1], inv_rho);
     // wo·r, wo·e1, wo·e2 with r = (−x, −y, z), e1 = (z cψ, z sψ, ρ), e2 = (−sψ, cψ, 0).
-    let d_r = S::mul_add(
+    let d_r = s.mul_add(
         wo[2],
         wi[2],
-        S::sub(zero, S::mul_add(wo[0], wi[0], S::mul(wo[1], wi[1]))),
+        s.sub(zero, s.mul_add(wo[0], wi[0], s.mul(wo[1], wi[1]))),
     );
-    let d_1 = S::mul_add(
+    let d_1 = s.mul_add(
         wi[2],
-        S::mul_add(wo[0], cpsi, S::mul(wo[1], spsi)),
-        S::mul(wo[2], rho),
+        s.mul_add(wo[0], cpsi, s.mul(wo[1], spsi)),
+        s.mul(wo[2], rho),
     );
-    let d_2 = S::sub(S::mul(wo[1], cpsi), S::mul(wo[0], spsi));
+    let d_2 = s.sub(s.mul(wo[1], cpsi), s.mul(wo[0], spsi));
     // 4. Angles.
     let (sigma, theta) = match opts.trig {
-        Trig::Fast => (acos::<S>(wi[2], Trig::Fast), acos::<S>(d_r, Trig::Fast)),
+        Trig::Fast => (
+            acos::<S>(s, wi[2], Trig::Fast),
+            acos::<S>(s, d_r, Trig::Fast),
+        ),
         Trig::Accurate => {
-            let sin_t = S::sqrt(S::mul_add(d_1, d_1, S::mul(d_2, d_2)));
+            let sin_t = s.sqrt(s.mul_add(d_1, d_1, s.mul(d_2, d_2)));
             (
-                atan2::<S>(rho, wi[2], Trig::Accurate),
-                atan2::<S>(sin_t, d_r, Trig::Accurate),
+                atan2::<S>(s, rho, wi[2], Trig::Accurate),
+                atan2::<S>(s, sin_t, d_r, Trig::Accurate),
             )
         }
     };
-    let phi = atan2::<S>(d_2, d_1, opts.trig);
+    let phi = atan2::<S>(s, d_2, d_1, opts.trig);
     let psi = if ANISO {
-        atan2::<S>(wi[1], wi[0], opts.trig)
+        atan2::<S>(s, wi[1], wi[0], opts.trig)
     } else {
         zero
     };
     // 5. Cells.
     let angles = [psi, sigma, phi, theta];
-    let mut idx = [S::splat_i(0); 4];
+    let mut idx = [s.splat_i(0); 4];
     let mut w = [zero; 4];
     for k in if ANISO { 0 } else { 1 }..4 {
-        (idx[k], w[k]) = locate::<S>(&t.axes[k], &regs.axes[k], opts.search, angles[k], valid);
+        (idx[k], w[k]) = locate::<S>(s, &t.axes[k], &regs.axes[k], opts.search, angles[k], valid);
     }
-    let mut base = S::mul_i(idx[3], S::splat_i(t.strides[3]));
-    for (i, s) in idx.iter().zip(&t.strides).take(3) {
-        base = S::add_i(base, S::mul_i(*i, S::splat_i(*s)));
+    let mut base = s.mul_i(idx[3], s.splat_i(t.strides[3]));
+    for (i, st) in idx.iter().zip(&t.strides).take(3) {
+        base = s.add_i(base, s.mul_i(*i, s.splat_i(*st)));
     }
     Some((base, w, valid))
 }
@@ -319,7 +331,9 @@ fn cells<S: Simd, const ANISO: bool>(
 /// Evaluate one packet; writes per channel a vector (valid lanes hold the BRDF, lanes in
 /// `active` below the horizon hold 0, others are unspecified).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)] // reshaped with the prepared API
 fn eval_packet<S: Simd, const ANISO: bool>(
+    s: S,
     t: &SimdTable,
     regs: &Regs<S>,
     opts: EvalOptions,
@@ -328,48 +342,51 @@ fn eval_packet<S: Simd, const ANISO: bool>(
     active: S::M,
     out: &mut [S::F],
 ) {
-    let zero = S::splat(0.0);
-    let Some((base, w, valid)) = cells::<S, ANISO>(t, regs, opts, wi, wo, active) else {
+    let zero = s.splat(0.0);
+    let Some((base, w, valid)) = cells::<S, ANISO>(s, t, regs, opts, wi, wo, active) else {
         out.iter_mut().for_each(|o| *o = zero);
         return;
     };
     // 6. Corners and interpolation.
     let values = t.table.grid_values();
     let c = t.channels;
-    let bits = S::bits(valid);
-    let first = S::lane_i(base, bits.trailing_zeros() as usize);
+    let bits = s.bits(valid);
+    let first = s.lane_i(base, bits.trailing_zeros() as usize);
     let coherent = opts.gather != Gather::Always
-        && S::bits(S::m_and(valid, S::eq_i(base, S::splat_i(first)))) == bits;
+        && s.bits(s.m_and(valid, s.eq_i(base, s.splat_i(first)))) == bits;
     if coherent {
         let src = Broadcast {
+            s,
             values,
             base: first as usize,
             corners: &t.corners,
         };
         for (ch, o) in out.iter_mut().enumerate().take(c) {
-            *o = interpolate::<S, ANISO>(&w, &src, ch);
+            *o = interpolate::<S, ANISO>(s, &w, &src, ch);
         }
     } else if opts.gather == Gather::Paper {
         // Groups of lanes sharing a cell, each broadcast in turn.
         out.iter_mut().take(c).for_each(|o| *o = zero);
         let mut left = bits;
         while left != 0 {
-            let lead = S::lane_i(base, left.trailing_zeros() as usize);
-            let group = S::bits(S::eq_i(base, S::splat_i(lead))) & left;
-            let gm = S::from_bits(group);
+            let lead = s.lane_i(base, left.trailing_zeros() as usize);
+            let group = s.bits(s.eq_i(base, s.splat_i(lead))) & left;
+            let gm = s.mask_from_bits(group);
             let src = Broadcast {
+                s,
                 values,
                 base: lead as usize,
                 corners: &t.corners,
             };
             for (ch, o) in out.iter_mut().enumerate().take(c) {
-                let v = interpolate::<S, ANISO>(&w, &src, ch);
-                *o = S::select(gm, v, *o);
+                let v = interpolate::<S, ANISO>(s, &w, &src, ch);
+                *o = s.select(gm, v, *o);
             }
             left &= !group;
         }
     } else {
         let src = Gathered::<S> {
+            s,
             values,
             base,
             mask: valid,
@@ -378,22 +395,22 @@ fn eval_packet<S: Simd, const ANISO: bool>(
         // Channels two at a time: adjacent in memory, so one paired gather per corner.
         let mut ch = 0;
         while ch + 1 < c {
-            (out[ch], out[ch + 1]) = interpolate_pair::<S, ANISO>(&w, &src, ch);
+            (out[ch], out[ch + 1]) = interpolate_pair::<S, ANISO>(s, &w, &src, ch);
             ch += 2;
         }
         if ch < c {
-            out[ch] = interpolate::<S, ANISO>(&w, &src, ch);
+            out[ch] = interpolate::<S, ANISO>(s, &w, &src, ch);
         }
     }
     // 7. Cosine-weighted tables hold f·cos θo (valid lanes have wo.z > 0).
     if t.cosine_weighted {
-        let inv = S::div(length::<S>(wo), wo[2]);
+        let inv = s.div(length::<S>(s, wo), wo[2]);
         for o in out.iter_mut().take(c) {
-            *o = S::mul(*o, inv);
+            *o = s.mul(*o, inv);
         }
     }
     for o in out.iter_mut().take(c) {
-        *o = S::select(valid, *o, zero);
+        *o = s.select(valid, *o, zero);
     }
 }
 
@@ -434,22 +451,22 @@ struct Batch<'a, 'b> {
 impl Kernel for Batch<'_, '_> {
     type Output = ();
     #[inline(always)]
-    fn run<S: Simd>(self) {
+    fn run<S: Simd>(self, s: S) {
         if self.t.table.is_isotropic() {
-            run_batch::<S, false>(self)
+            run_batch::<S, false>(s, self)
         } else {
-            run_batch::<S, true>(self)
+            run_batch::<S, true>(s, self)
         }
     }
 }
 
 #[inline(always)]
-fn run_batch<S: Simd, const ANISO: bool>(b: Batch) {
+fn run_batch<S: Simd, const ANISO: bool>(s: S, b: Batch) {
     let l = S::LANES;
     let n = b.dirs.len();
     let c = b.t.channels;
-    let regs = Regs::<S>::new(b.t);
-    let mut res = vec![S::splat(0.0); c];
+    let regs = Regs::<S>::new(s, b.t);
+    let mut res = vec![s.splat(0.0); c];
     let mut lanes = [0f32; 16];
     let mut buf = [[0f32; 16]; 6];
     let mut i = 0;
@@ -460,8 +477,8 @@ fn run_batch<S: Simd, const ANISO: bool>(b: Batch) {
         let (wi, wo) = if contiguous {
             let d = &b.dirs;
             (
-                [0, 1, 2].map(|a| S::load(&d.wi[a][i..])),
-                [0, 1, 2].map(|a| S::load(&d.wo[a][i..])),
+                [0, 1, 2].map(|a| s.load(&d.wi[a][i..])),
+                [0, 1, 2].map(|a| s.load(&d.wo[a][i..])),
             )
         } else {
             for k in 0..m {
@@ -478,21 +495,30 @@ fn run_batch<S: Simd, const ANISO: bool>(b: Batch) {
                 row[m..].fill(0.0);
             }
             (
-                [0, 1, 2].map(|a| S::load(&buf[a])),
-                [0, 1, 2].map(|a| S::load(&buf[3 + a])),
+                [0, 1, 2].map(|a| s.load(&buf[a])),
+                [0, 1, 2].map(|a| s.load(&buf[3 + a])),
             )
         };
         let mut bits = (1u32 << m) - 1;
         if let Some(act) = b.active {
             bits = (0..m).fold(0, |acc, k| acc | (act[take(k)] as u32) << k);
         }
-        eval_packet::<S, ANISO>(b.t, &regs, b.opts, wi, wo, S::from_bits(bits), &mut res);
+        eval_packet::<S, ANISO>(
+            s,
+            b.t,
+            &regs,
+            b.opts,
+            wi,
+            wo,
+            s.mask_from_bits(bits),
+            &mut res,
+        );
         for (ch, v) in res.iter().enumerate() {
             let dst = &mut b.out[ch * n..(ch + 1) * n];
             if contiguous && bits == (1u32 << l) - 1 {
-                S::store(*v, &mut dst[i..]);
+                s.store(*v, &mut dst[i..]);
             } else {
-                S::store(*v, &mut lanes);
+                s.store(*v, &mut lanes);
                 for k in 0..m {
                     if bits >> k & 1 != 0 {
                         dst[take(k)] = lanes[k];
@@ -510,7 +536,7 @@ impl SimdTable<'_> {
     /// left untouched; active pairs below the horizon give 0.
     pub fn eval_batch(
         &self,
-        level: Level,
+        isa: Isa,
         opts: BatchOptions,
         dirs: Dirs,
         active: Option<&[bool]>,
@@ -522,9 +548,9 @@ impl SimdTable<'_> {
             "all direction arrays have one length"
         );
         assert!(out.len() >= n * self.channels && active.is_none_or(|a| a.len() == n));
-        let order = opts.sort.then(|| self.cell_order(level, opts.kernel, dirs));
+        let order = opts.sort.then(|| self.cell_order(isa, opts.kernel, dirs));
         dispatch_batch(
-            level,
+            isa,
             Batch {
                 t: self,
                 opts: opts.kernel,
@@ -538,14 +564,14 @@ impl SimdTable<'_> {
 
     /// Directions in order of their table cell: the kernel's cell stage (fast trigonometry:
     /// only the grouping matters) writes a key per direction, then one sort of (key, index).
-    fn cell_order(&self, level: Level, opts: EvalOptions, dirs: Dirs) -> Vec<u32> {
+    fn cell_order(&self, isa: Isa, opts: EvalOptions, dirs: Dirs) -> Vec<u32> {
         let mut keys = vec![0u64; dirs.len()];
         let opts = EvalOptions {
             trig: Trig::Fast,
             ..opts
         };
         gonio_simd::dispatch(
-            level,
+            isa,
             Keys {
                 t: self,
                 opts,
@@ -569,20 +595,20 @@ struct Keys<'a, 'b> {
 impl Kernel for Keys<'_, '_> {
     type Output = ();
     #[inline(always)]
-    fn run<S: Simd>(self) {
+    fn run<S: Simd>(self, s: S) {
         if self.t.table.is_isotropic() {
-            keys::<S, false>(self)
+            keys::<S, false>(s, self)
         } else {
-            keys::<S, true>(self)
+            keys::<S, true>(s, self)
         }
     }
 }
 
 #[inline(always)]
-fn keys<S: Simd, const ANISO: bool>(k: Keys) {
+fn keys<S: Simd, const ANISO: bool>(s: S, k: Keys) {
     let l = S::LANES;
     let n = k.dirs.len();
-    let regs = Regs::<S>::new(k.t);
+    let regs = Regs::<S>::new(s, k.t);
     let mut buf = [[0f32; 16]; 6];
     let mut b = [0i32; 16];
     let mut i = 0;
@@ -597,12 +623,12 @@ fn keys<S: Simd, const ANISO: bool>(k: Keys) {
             row[..m].copy_from_slice(&src[i..i + m]);
             row[m..].fill(0.0);
         }
-        let wi = [0, 1, 2].map(|a| S::load(&buf[a]));
-        let wo = [3, 4, 5].map(|a| S::load(&buf[a]));
+        let wi = [0, 1, 2].map(|a| s.load(&buf[a]));
+        let wo = [3, 4, 5].map(|a| s.load(&buf[a]));
         let bits = (1u32 << m) - 1;
-        match cells::<S, ANISO>(k.t, &regs, k.opts, wi, wo, S::from_bits(bits)) {
+        match cells::<S, ANISO>(s, k.t, &regs, k.opts, wi, wo, s.mask_from_bits(bits)) {
             Some((base, _, valid)) => {
-                S::store_i(S::select_i(valid, base, S::splat_i(i32::MAX)), &mut b);
+                s.store_i(s.select_i(valid, base, s.splat_i(i32::MAX)), &mut b);
             }
             None => b.fill(i32::MAX),
         }
@@ -613,6 +639,6 @@ fn keys<S: Simd, const ANISO: bool>(k: Keys) {
     }
 }
 
-fn dispatch_batch(level: Level, b: Batch) {
-    gonio_simd::dispatch(level, b)
+fn dispatch_batch(isa: Isa, b: Batch) {
+    gonio_simd::dispatch(isa, b)
 }

@@ -141,10 +141,10 @@ pub struct AxisRegs<S: Simd> {
 
 impl<S: Simd> AxisRegs<S> {
     #[inline(always)]
-    pub fn new(a: &SimdAxis) -> Self {
+    pub fn new(s: S, a: &SimdAxis) -> Self {
         AxisRegs {
-            knots: S::knot_regs(&a.grid),
-            inv: S::knot_regs(&a.inv_step),
+            knots: s.knot_regs(&a.grid),
+            inv: s.knot_regs(&a.inv_step),
         }
     }
 }
@@ -152,108 +152,101 @@ impl<S: Simd> AxisRegs<S> {
 /// `t mod 2π` into [0, 2π): the lane version of `axis::wrap_turn`, operation for operation
 /// (no fused multiply-add, so scalar and SIMD round alike).
 #[inline(always)]
-fn wrap_turn<S: Simd>(t: S::F) -> S::F {
-    let tau = S::splat(TWO_PI_F32);
-    let r = S::sub(
-        t,
-        S::mul(tau, S::floor(S::mul(t, S::splat(INV_TWO_PI_F32)))),
-    );
-    let r = S::select(S::lt(r, S::splat(0.0)), S::add(r, tau), r);
-    S::select(S::ge(r, tau), S::sub(r, tau), r)
+fn wrap_turn<S: Simd>(s: S, t: S::F) -> S::F {
+    let tau = s.splat(TWO_PI_F32);
+    let r = s.sub(t, s.mul(tau, s.floor(s.mul(t, s.splat(INV_TWO_PI_F32)))));
+    let r = s.select(s.lt(r, s.splat(0.0)), s.add(r, tau), r);
+    s.select(s.ge(r, tau), s.sub(r, tau), r)
 }
 
 /// The lane version of [`Axis::wrap`] followed by the clamp to the grid.
 #[inline(always)]
-pub fn wrap_clamp<S: Simd>(a: &SimdAxis, x: S::F) -> S::F {
+pub fn wrap_clamp<S: Simd>(s: S, a: &SimdAxis, x: S::F) -> S::F {
     let x = match a.kind {
         AxisKind::Periodic => {
-            let k0 = S::splat(a.k0);
-            S::add(k0, wrap_turn::<S>(S::sub(x, k0)))
+            let k0 = s.splat(a.k0);
+            s.add(k0, wrap_turn::<S>(s, s.sub(x, k0)))
         }
         AxisKind::PlaneSymmetric => {
-            let t = wrap_turn::<S>(x);
-            S::select(
-                S::gt(t, S::splat(PI_F32)),
-                S::sub(S::splat(TWO_PI_F32), t),
-                t,
-            )
+            let t = wrap_turn::<S>(s, x);
+            s.select(s.gt(t, s.splat(PI_F32)), s.sub(s.splat(TWO_PI_F32), t), t)
         }
         AxisKind::Clamped | AxisKind::Constant => x,
     };
     // max first: a NaN lane becomes the first knot, as in the reference.
-    S::min(
-        S::max(x, S::splat(a.grid[0])),
-        S::splat(a.grid[a.grid.len() - 1]),
+    s.min(
+        s.max(x, s.splat(a.grid[0])),
+        s.splat(a.grid[a.grid.len() - 1]),
     )
 }
 
 /// Cell index of clamped angles by counting interior knots ≤ x.
 #[inline(always)]
-fn count<S: Simd>(a: &SimdAxis, x: S::F) -> S::I {
-    let mut idx = S::splat_i(0);
+fn count<S: Simd>(s: S, a: &SimdAxis, x: S::F) -> S::I {
+    let mut idx = s.splat_i(0);
     for &k in &a.grid[1..a.grid.len() - 1] {
-        idx = S::inc_where(idx, S::ge(x, S::splat(k)));
+        idx = s.inc_where(idx, s.ge(x, s.splat(k)));
     }
     idx
 }
 
 /// O(1) cell of a uniform grid: the estimate, then one correction either way.
 #[inline(always)]
-fn uniform<S: Simd>(a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
+fn uniform<S: Simd>(s: S, a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
     let last = (a.cells() - 1) as f32;
-    let f = S::mul(S::sub(x, S::splat(a.k0)), S::splat(a.uniform_inv_step));
-    let mut idx = S::to_i(S::min(S::max(f, S::splat(0.0)), S::splat(last)));
-    let all = S::m_all();
+    let f = s.mul(s.sub(x, s.splat(a.k0)), s.splat(a.uniform_inv_step));
+    let mut idx = s.to_i(s.min(s.max(f, s.splat(0.0)), s.splat(last)));
+    let all = s.m_all();
     // SAFETY: idx ∈ 0..cells, so idx and idx + 1 index the grid.
     let (lo, hi) = unsafe {
         (
-            S::lookup(&regs.knots, &a.grid, idx, all),
-            S::lookup(&regs.knots, &a.grid, S::add_i(idx, S::splat_i(1)), all),
+            s.lookup(&regs.knots, &a.grid, idx, all),
+            s.lookup(&regs.knots, &a.grid, s.add_i(idx, s.splat_i(1)), all),
         )
     };
-    let one = S::splat_i(1);
-    idx = S::select_i(S::lt(x, lo), S::sub_i(idx, one), idx);
-    let not_last = S::lt(S::to_f(idx), S::splat(last));
-    S::select_i(S::m_and(S::ge(x, hi), not_last), S::add_i(idx, one), idx)
+    let one = s.splat_i(1);
+    idx = s.select_i(s.lt(x, lo), s.sub_i(idx, one), idx);
+    let not_last = s.lt(s.to_f(idx), s.splat(last));
+    s.select_i(s.m_and(s.ge(x, hi), not_last), s.add_i(idx, one), idx)
 }
 
 /// Cell from the bin table, then one correction either way against the real knots (a bin
 /// holds at most one knot; the correction also absorbs rounding of the bin arithmetic).
 #[inline(always)]
-fn indexed<S: Simd>(a: &SimdAxis, x: S::F) -> S::I {
+fn indexed<S: Simd>(s: S, a: &SimdAxis, x: S::F) -> S::I {
     let last_bin = (a.index.len() - 1) as f32;
-    let f = S::mul(S::sub(x, S::splat(a.k0)), S::splat(a.index_scale));
-    let bin = S::to_i(S::min(S::max(f, S::splat(0.0)), S::splat(last_bin)));
-    let all = S::m_all();
-    let one = S::splat_i(1);
+    let f = s.mul(s.sub(x, s.splat(a.k0)), s.splat(a.index_scale));
+    let bin = s.to_i(s.min(s.max(f, s.splat(0.0)), s.splat(last_bin)));
+    let all = s.m_all();
+    let one = s.splat_i(1);
     let last = (a.cells() - 1) as f32;
     // SAFETY: bin ∈ 0..index.len(); index entries lie in 0..cells, so idx and idx + 1 index
     // the grid.
     unsafe {
-        let mut idx = S::to_i(S::gather(&a.index, bin, all));
-        let lo = S::gather(&a.grid, idx, all);
-        idx = S::select_i(
-            S::m_and(S::lt(x, lo), S::gt(S::to_f(idx), S::splat(0.0))),
-            S::sub_i(idx, one),
+        let mut idx = s.to_i(s.gather(&a.index, bin, all));
+        let lo = s.gather(&a.grid, idx, all);
+        idx = s.select_i(
+            s.m_and(s.lt(x, lo), s.gt(s.to_f(idx), s.splat(0.0))),
+            s.sub_i(idx, one),
             idx,
         );
-        let hi = S::gather(&a.grid, S::add_i(idx, one), all);
-        let not_last = S::lt(S::to_f(idx), S::splat(last));
-        S::select_i(S::m_and(S::ge(x, hi), not_last), S::add_i(idx, one), idx)
+        let hi = s.gather(&a.grid, s.add_i(idx, one), all);
+        let not_last = s.lt(s.to_f(idx), s.splat(last));
+        s.select_i(s.m_and(s.ge(x, hi), not_last), s.add_i(idx, one), idx)
     }
 }
 
 /// Branchless lower-bound search with a gather per step.
 #[inline(always)]
-fn bisect<S: Simd>(a: &SimdAxis, x: S::F, m: S::M) -> S::I {
-    let mut base = S::splat_i(0);
+fn bisect<S: Simd>(s: S, a: &SimdAxis, x: S::F, m: S::M) -> S::I {
+    let mut base = s.splat_i(0);
     let mut len = a.cells();
     while len > 1 {
         let half = len / 2;
-        let probe = S::add_i(base, S::splat_i(half as i32));
+        let probe = s.add_i(base, s.splat_i(half as i32));
         // SAFETY: base + half < cells ≤ grid.len() − 1.
-        let v = unsafe { S::gather(&a.grid, probe, m) };
-        base = S::select_i(S::le(v, x), probe, base);
+        let v = unsafe { s.gather(&a.grid, probe, m) };
+        base = s.select_i(s.le(v, x), probe, base);
         len -= half;
     }
     base
@@ -261,13 +254,13 @@ fn bisect<S: Simd>(a: &SimdAxis, x: S::F, m: S::M) -> S::I {
 
 /// The paper's SIMD binary search with a stack of diverging lane groups (upper bound).
 #[inline(always)]
-fn paper<S: Simd>(a: &SimdAxis, x: S::F, active: S::M) -> S::I {
+fn paper<S: Simd>(s: S, a: &SimdAxis, x: S::F, active: S::M) -> S::I {
     let arr = &a.grid;
     // Lanes outside `active` keep this count of 1, i.e. cell 0: a valid index for the knot
     // lookups that follow (0 would give cell −1, an out-of-bounds read).
-    let mut res = S::splat_i(1);
+    let mut res = s.splat_i(1);
     let (mut i, mut j) = (0usize, arr.len());
-    let mut mask = S::bits(active);
+    let mut mask = s.bits(active);
     // Each push splits the lanes in two, so at most LANES groups wait.
     let mut stack = [(0u32, 0usize, 0usize); 17];
     let mut top = 0;
@@ -276,7 +269,7 @@ fn paper<S: Simd>(a: &SimdAxis, x: S::F, active: S::M) -> S::I {
     }
     loop {
         if i == j {
-            res = S::select_i(S::from_bits(mask), S::splat_i(i as i32), res);
+            res = s.select_i(s.mask_from_bits(mask), s.splat_i(i as i32), res);
             if top == 0 {
                 break;
             }
@@ -285,7 +278,7 @@ fn paper<S: Simd>(a: &SimdAxis, x: S::F, active: S::M) -> S::I {
             continue;
         }
         let k = (i + j) >> 1;
-        let below = S::bits(S::lt(x, S::splat(arr[k]))) & mask;
+        let below = s.bits(s.lt(x, s.splat(arr[k]))) & mask;
         if below == mask {
             j = k;
         } else if below == 0 {
@@ -298,14 +291,15 @@ fn paper<S: Simd>(a: &SimdAxis, x: S::F, active: S::M) -> S::I {
         }
     }
     // Upper bound (knots ≤ x, at least 1 after clamping) minus one, kept inside the grid.
-    let cell = S::sub_i(res, S::splat_i(1));
-    let last = S::splat_i(a.cells() as i32 - 1);
-    S::select_i(S::eq_i(res, S::splat_i(arr.len() as i32)), last, cell)
+    let cell = s.sub_i(res, s.splat_i(1));
+    let last = s.splat_i(a.cells() as i32 - 1);
+    s.select_i(s.eq_i(res, s.splat_i(arr.len() as i32)), last, cell)
 }
 
 /// Cell index and weight per lane. Lanes outside `active` get unspecified (in-range) values.
 #[inline(always)]
 pub fn locate<S: Simd>(
+    s: S,
     a: &SimdAxis,
     regs: &AxisRegs<S>,
     method: Search,
@@ -313,35 +307,37 @@ pub fn locate<S: Simd>(
     active: S::M,
 ) -> (S::I, S::F) {
     if a.kind == AxisKind::Constant {
-        return (S::splat_i(0), S::splat(0.0));
+        return (s.splat_i(0), s.splat(0.0));
     }
-    let xc = wrap_clamp::<S>(a, x);
+    let xc = wrap_clamp::<S>(s, a, x);
     let idx = match method {
-        Search::Paper => paper::<S>(a, xc, active),
-        Search::Count => count::<S>(a, xc),
-        Search::Bisect => bisect::<S>(a, xc, S::m_all()),
-        Search::Uniform if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
-        Search::Uniform => count::<S>(a, xc),
-        Search::Indexed if !a.index.is_empty() => indexed::<S>(a, xc),
-        Search::Indexed => bisect::<S>(a, xc, S::m_all()),
+        Search::Paper => paper::<S>(s, a, xc, active),
+        Search::Count => count::<S>(s, a, xc),
+        Search::Bisect => bisect::<S>(s, a, xc, s.m_all()),
+        Search::Uniform if a.uniform_inv_step > 0.0 => uniform::<S>(s, a, regs, xc),
+        Search::Uniform => count::<S>(s, a, xc),
+        Search::Indexed if !a.index.is_empty() => indexed::<S>(s, a, xc),
+        Search::Indexed => bisect::<S>(s, a, xc, s.m_all()),
         // Uniform needs four knot lookups: cheap from registers (AVX2 ≤ 16, AVX-512 ≤ 32 knots),
         // dearer than counting where they would be gathers (SSE: 2.7 vs 1.4 ns on 7 knots).
-        Search::Best if a.uniform_inv_step > 0.0 && regs.knots.len > 0 => uniform::<S>(a, regs, xc),
-        Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(a, xc),
-        Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(a, regs, xc),
-        Search::Best if !a.index.is_empty() => indexed::<S>(a, xc),
-        Search::Best => bisect::<S>(a, xc, S::m_all()),
+        Search::Best if a.uniform_inv_step > 0.0 && !regs.knots.is_empty() => {
+            uniform::<S>(s, a, regs, xc)
+        }
+        Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(s, a, xc),
+        Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(s, a, regs, xc),
+        Search::Best if !a.index.is_empty() => indexed::<S>(s, a, xc),
+        Search::Best => bisect::<S>(s, a, xc, s.m_all()),
     };
     // SAFETY: every index lies in 0..cells, and grid/inv_step hold cells + 1 values.
     let (lo, inv) = unsafe {
         (
-            S::lookup(&regs.knots, &a.grid, idx, S::m_all()),
-            S::lookup(&regs.inv, &a.inv_step, idx, S::m_all()),
+            s.lookup(&regs.knots, &a.grid, idx, s.m_all()),
+            s.lookup(&regs.inv, &a.inv_step, idx, s.m_all()),
         )
     };
-    let w = S::mul(S::sub(xc, lo), inv);
+    let w = s.mul(s.sub(xc, lo), inv);
     // Keep the weight in [0, 1] against rounding of the reciprocal at the last knot.
-    (idx, S::min(S::max(w, S::splat(0.0)), S::splat(1.0)))
+    (idx, s.min(s.max(w, s.splat(0.0)), s.splat(1.0)))
 }
 
 struct SearchSlice<'a> {
@@ -356,9 +352,9 @@ struct SearchSlice<'a> {
 impl gonio_simd::Kernel for SearchSlice<'_> {
     type Output = ();
     #[inline(always)]
-    fn run<S: Simd>(self) {
+    fn run<S: Simd>(self, s: S) {
         let l = S::LANES;
-        let regs = AxisRegs::<S>::new(self.axis);
+        let regs = AxisRegs::<S>::new(s, self.axis);
         let n = self.xs.len();
         let mut i = 0;
         let (mut xb, mut ib, mut wb) = ([0f32; 16], [0i32; 16], [0f32; 16]);
@@ -373,14 +369,15 @@ impl gonio_simd::Kernel for SearchSlice<'_> {
                     .fold(0, |b, (k, &on)| b | (on as u32) << k);
             }
             let (idx, w) = locate::<S>(
+                s,
                 self.axis,
                 &regs,
                 self.method,
-                S::load(&xb),
-                S::from_bits(bits),
+                s.load(&xb),
+                s.mask_from_bits(bits),
             );
-            S::store_i(idx, &mut ib);
-            S::store(w, &mut wb);
+            s.store_i(idx, &mut ib);
+            s.store(w, &mut wb);
             for k in 0..m {
                 if bits >> k & 1 != 0 {
                     self.idx[i + k] = ib[k] as u32;
@@ -395,7 +392,7 @@ impl gonio_simd::Kernel for SearchSlice<'_> {
 /// Search many angles on one axis (a test and benchmark entry point). Only the entries whose
 /// `active` flag is set (all, for `None`) are written.
 pub fn search_slice(
-    level: gonio_simd::Level,
+    isa: gonio_simd::Isa,
     method: Search,
     axis: &SimdAxis,
     xs: &[f32],
@@ -407,7 +404,7 @@ pub fn search_slice(
         idx.len() >= xs.len() && w.len() >= xs.len() && active.is_none_or(|a| a.len() >= xs.len())
     );
     gonio_simd::dispatch(
-        level,
+        isa,
         SearchSlice {
             axis,
             method,
@@ -431,15 +428,16 @@ struct SearchBench<'a> {
 impl gonio_simd::Kernel for SearchBench<'_> {
     type Output = ();
     #[inline(always)]
-    fn run<S: Simd>(self) {
+    fn run<S: Simd>(self, s: S) {
         let l = S::LANES;
-        let regs = AxisRegs::<S>::new(self.axis);
-        let all = S::m_all();
+        let regs = AxisRegs::<S>::new(s, self.axis);
+        let all = s.m_all();
         let mut i = 0;
         while i + l <= self.xs.len() {
-            let (idx, w) = locate::<S>(self.axis, &regs, self.method, S::load(&self.xs[i..]), all);
-            S::store_i(idx, &mut self.idx[i..]);
-            S::store(w, &mut self.w[i..]);
+            let (idx, w) =
+                locate::<S>(s, self.axis, &regs, self.method, s.load(&self.xs[i..]), all);
+            s.store_i(idx, &mut self.idx[i..]);
+            s.store(w, &mut self.w[i..]);
             i += l;
         }
     }
@@ -447,7 +445,7 @@ impl gonio_simd::Kernel for SearchBench<'_> {
 
 /// Search `xs` (length a multiple of 16) at full width; for benchmarks.
 pub fn search_bench(
-    level: gonio_simd::Level,
+    isa: gonio_simd::Isa,
     method: Search,
     axis: &SimdAxis,
     xs: &[f32],
@@ -456,7 +454,7 @@ pub fn search_bench(
 ) {
     assert!(xs.len().is_multiple_of(16) && idx.len() >= xs.len() && w.len() >= xs.len());
     gonio_simd::dispatch(
-        level,
+        isa,
         SearchBench {
             axis,
             method,

@@ -10,7 +10,7 @@ use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, Gather, Search, SimdT
 use gonio_brdf::models::{generate, GridSpec, Model};
 use gonio_brdf::Table;
 use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice, Trig};
-use gonio_simd::Level;
+use gonio_simd::{Isa, Level};
 use serde_json::{json, Value};
 use std::hint::black_box;
 use std::path::PathBuf;
@@ -223,7 +223,7 @@ fn machine() -> Value {
     json!({
         "cpu": model, "cpu_mhz": mhz,
         "logical_cpus": std::thread::available_parallelism().map_or(1, |n| n.get()),
-        "simd_levels": Level::available().iter().map(|l| l.name()).collect::<Vec<_>>(),
+        "simd_levels": Isa::available().iter().map(|l| l.name()).collect::<Vec<_>>(),
         "os": std::env::consts::OS, "arch": std::env::consts::ARCH,
         "gonio": env!("CARGO_PKG_VERSION"), "threads_timed": 1,
         "unix_time": std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs()),
@@ -249,7 +249,7 @@ fn print_paper(kernel: &str) {
 fn figure2(path: &std::path::Path) -> Result<()> {
     let (w, h) = (1000usize, 640usize);
     let cols = w - 140;
-    let level = Level::best();
+    let level = Isa::best();
     let per = 4000;
     let mut panels = Vec::new();
     for (trig, title, ymax, color) in [
@@ -361,10 +361,10 @@ fn trace(a: &Args) -> Result<()> {
         b.reps
     );
     for (lanes, name, level) in rows {
-        if !level.supported() {
+        let Ok(level) = Isa::new(level) else {
             println!("SKIPPED {name}: this CPU lacks {level}");
             continue;
-        }
+        };
         let (bw, bh) = match lanes {
             16 => (4, 4),
             8 => (4, 2),
@@ -430,12 +430,12 @@ pub fn run(a: Args) -> Result<()> {
         return measured(&a);
     }
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
-        Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
-        None => Level::best(),
+        Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
+        None => Isa::best(),
     };
-    let levels: Vec<Level> = Level::available()
+    let levels: Vec<Isa> = Isa::available()
         .into_iter()
-        .filter(|l| *l <= top)
+        .filter(|l| l.level() <= top.level())
         .collect();
     for l in Level::ALL {
         if !l.supported() {
@@ -460,7 +460,7 @@ pub fn run(a: Args) -> Result<()> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let sse = levels.contains(&Level::Sse4).then_some(Level::Sse4);
+    let sse = levels.iter().copied().find(|l| l.level() == Level::Sse4);
 
     // ---- Table 1: acos (and atan2, which the paper lacks).
     print_paper("acos");
@@ -492,7 +492,7 @@ pub fn run(a: Args) -> Result<()> {
             json!({"function": "f32::acos (libm)"}),
         );
         line("scalar-reference: libm acosf", 1, secs, base, None);
-        let mut run = |b: &mut Bench, imp: &str, l: Level, trig: Trig| {
+        let mut run = |b: &mut Bench, imp: &str, l: Isa, trig: Trig| {
             let secs = b.time(|| {
                 for _ in 0..rounds {
                     acos_slice(l, trig, black_box(&xs), &mut out);
@@ -657,7 +657,7 @@ pub fn run(a: Args) -> Result<()> {
                 base,
                 None,
             );
-            let mut run = |b: &mut Bench, imp: &str, l: Level, method: Search| {
+            let mut run = |b: &mut Bench, imp: &str, l: Isa, method: Search| {
                 let secs = b.time(|| {
                     for _ in 0..rounds {
                         search_bench(l, method, &sa, black_box(&xs), &mut idx, &mut w);
@@ -716,7 +716,7 @@ pub fn run(a: Args) -> Result<()> {
         "\nMeasured fast-math errors (radians; acos {} f32 in [−1, 1], atan2 on a dense circle)",
         if quick { "every 97th" } else { "every" }
     );
-    let top = *levels.last().unwrap_or(&Level::Scalar);
+    let top = levels.last().copied().unwrap_or_else(Isa::scalar);
     let mut errors = Vec::new();
     for trig in [Trig::Fast, Trig::Accurate] {
         let e = acos_max_error(top, trig, if quick { 97 } else { 1 });
@@ -753,8 +753,8 @@ fn brdf_table(
     b: &mut Bench,
     kernel: &str,
     table: &Table,
-    levels: &[Level],
-    sse: Option<Level>,
+    levels: &[Isa],
+    sse: Option<Isa>,
     quick: bool,
 ) {
     let st = SimdTable::new(table);
@@ -798,11 +798,7 @@ fn brdf_table(
                 base,
                 None,
             );
-            let mut run = |b: &mut Bench,
-                           imp: &str,
-                           l: Level,
-                           opts: BatchOptions,
-                           label: String| {
+            let mut run = |b: &mut Bench, imp: &str, l: Isa, opts: BatchOptions, label: String| {
                 let secs = b.time(|| {
                     st.eval_batch(l, opts, dirs, None, &mut out);
                     black_box(&out);
@@ -898,8 +894,8 @@ fn measured(a: &Args) -> Result<()> {
     };
     let src = load_source(file)?;
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
-        Some(s) => Level::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
-        None => Level::best(),
+        Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
+        None => Isa::best(),
     };
     let table = match (&a.table, &src) {
         (Some(p), _) => gonio_brdf::load(p)?.1,
@@ -977,7 +973,7 @@ fn measured(a: &Args) -> Result<()> {
         );
         line("direct, f64 scalar reference", 1, secs, base, Some(base));
         if let Source::Rgl(r) = &src {
-            for l in Level::available()
+            for l in Isa::available()
                 .into_iter()
                 .filter(|l| l.lanes() <= top.lanes())
             {
@@ -1010,7 +1006,7 @@ fn measured(a: &Args) -> Result<()> {
                 );
             }
         }
-        for l in Level::available()
+        for l in Isa::available()
             .into_iter()
             .filter(|l| l.lanes() <= top.lanes())
         {

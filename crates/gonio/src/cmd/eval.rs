@@ -99,7 +99,7 @@ pub fn parse_pairs(text: &str, source: &Path) -> Result<Vec<(DVec3, DVec3)>> {
 }
 
 /// `--simd` (or $GONIO_SIMD): `None` for the f64 reference, else a supported level.
-pub fn level_arg(flag: Option<&str>) -> Result<Option<gonio_simd::Level>> {
+pub fn level_arg(flag: Option<&str>) -> Result<Option<gonio_simd::Isa>> {
     let Some(s) = flag
         .map(str::to_string)
         .or_else(|| std::env::var("GONIO_SIMD").ok())
@@ -109,7 +109,7 @@ pub fn level_arg(flag: Option<&str>) -> Result<Option<gonio_simd::Level>> {
     if s.eq_ignore_ascii_case("reference") {
         return Ok(None);
     }
-    gonio_simd::Level::parse(&s)
+    gonio_simd::Isa::parse(&s)
         .map(Some)
         .map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))
 }

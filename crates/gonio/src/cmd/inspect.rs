@@ -34,7 +34,7 @@ type AlbedoRow = (f64, f64, Vec<f64>, Vec<Option<f32>>);
 /// Albedo per (ψ knot, σ knot), by the reference or by the SIMD kernel at `level`.
 fn albedo_rows(
     t: &Table,
-    level: Option<gonio_simd::Level>,
+    level: Option<gonio_simd::Isa>,
     trig: gonio_simd::math::Trig,
 ) -> Vec<AlbedoRow> {
     let psi = t.axis(PSI).knots();

@@ -102,9 +102,9 @@ pub fn run(a: Args) -> Result<()> {
     {
         bail!("--width/--height must lie in 1..=16384 and --spp in 1..=4096");
     }
-    let level = super::eval::level_arg(a.simd.as_deref())?.unwrap_or_else(gonio_simd::Level::best);
+    let level = super::eval::level_arg(a.simd.as_deref())?.unwrap_or_else(gonio_simd::Isa::best);
     let packet = match a.packet {
-        None => gonio_simd::Level::best(),
+        None => gonio_simd::Isa::best(),
         Some(n) => {
             let want: Vec<_> = gonio_simd::Level::ALL
                 .into_iter()
@@ -113,8 +113,8 @@ pub fn run(a: Args) -> Result<()> {
             if want.is_empty() {
                 bail!("--packet {n}: choose 1, 4, 8 or 16");
             }
-            match want.iter().find(|l| l.supported()) {
-                Some(l) => *l,
+            match want.iter().find_map(|l| gonio_simd::Isa::new(*l).ok()) {
+                Some(l) => l,
                 None => bail!(
                     "--packet {n}: this CPU has no {n}-lane SIMD level ({})",
                     want.iter()
