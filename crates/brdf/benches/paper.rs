@@ -3,10 +3,11 @@
 //! prints the full tables (all widths, variants, call counts); these are for regressions.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use gonio_brdf::axis::{Axis, AxisKind};
-use gonio_brdf::kernels::search::{search_bench, SimdAxis};
-use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, Search, SimdTable};
-use gonio_brdf::models::{generate, GridSpec, Model};
+use gonio_brdf::model::axis::{Axis, AxisKind};
+use gonio_brdf::eval::search::{search_bench, SimdAxis};
+use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
+use gonio_brdf::model::generate::{generate, GridSpec};
+use gonio_brdf::model::Model;
 use gonio_simd::math::{acos_slice, Trig};
 use gonio_simd::{Isa, Level};
 
@@ -133,11 +134,8 @@ fn bench_brdf(c: &mut Criterion) {
         ("table3_brdf4d_coherent", &t4),
         ("table4_brdf3d_coherent", &t3),
     ] {
-        let st = SimdTable::new(t);
-        let dirs = Dirs {
-            wi: [&d[0], &d[1], &d[2]],
-            wo: [&d[3], &d[4], &d[5]],
-        };
+        let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone())).unwrap();
+        let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).unwrap();
         let mut out = vec![0f32; n * t.channel_count()];
         let mut v = vec![0f32; t.channel_count()];
         let mut g = c.benchmark_group(name);
@@ -157,11 +155,11 @@ fn bench_brdf(c: &mut Criterion) {
                 sort: false,
             };
             g.bench_function("paper-sse4", |b| {
-                b.iter(|| st.eval_batch(sse4, o, dirs, None, &mut out))
+                b.iter(|| st.with_options(o).eval_batch(sse4, dirs, None, &mut out))
             });
         }
         g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
-            b.iter(|| st.eval_batch(Isa::best(), BatchOptions::default(), dirs, None, &mut out))
+            b.iter(|| st.eval_batch(Isa::best(), dirs, None, &mut out))
         });
         g.finish();
     }

@@ -3,12 +3,13 @@
 //! strategy on 3D, 4D and the real measured table, on coherent and incoherent packets.
 
 use glam::DVec3;
-use gonio_brdf::axis::{Axis, AxisKind, TWO_PI_F32};
+use gonio_brdf::model::axis::{Axis, AxisKind, TWO_PI_F32};
 use gonio_brdf::coords::{from_specular, SpecularAngles};
-use gonio_brdf::kernels::{
-    search_slice, BatchOptions, Dirs, EvalOptions, Gather, Search, SimdAxis, SimdTable,
+use gonio_brdf::eval::{
+    search_slice, BatchOptions, Dirs, EvalOptions, Gather, PreparedBrdf, Search, SimdAxis,
 };
-use gonio_brdf::models::{generate, GridSpec, Model};
+use gonio_brdf::model::generate::{generate, GridSpec};
+use gonio_brdf::model::Model;
 use gonio_brdf::testdata::shared_file;
 use gonio_brdf::Table;
 use gonio_simd::math::Trig;
@@ -217,17 +218,16 @@ fn max_rel_diff(t: &Table, pairs: &[(DVec3, DVec3)], level: Isa, opts: BatchOpti
     let c = t.channel_count();
     let active: Vec<bool> = (0..n).map(|i| i % 11 != 5).collect();
     let mut out = vec![-9.0f32; n * c];
-    let st = SimdTable::new(t);
+    let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
+        .unwrap()
+        .with_options(opts);
     st.eval_batch(
         level,
-        opts,
-        Dirs {
-            wi: [&s[0], &s[1], &s[2]],
-            wo: [&s[3], &s[4], &s[5]],
-        },
+        Dirs::new([&s[0], &s[1], &s[2]], [&s[3], &s[4], &s[5]]).unwrap(),
         Some(&active),
         &mut out,
-    );
+    )
+    .unwrap();
     let scale = t.grid_values().iter().fold(0f32, |m, &v| m.max(v.abs())) as f64 * 1e-3;
     let mut worst = 0f64;
     let mut r = vec![0f32; c];
@@ -295,7 +295,7 @@ fn tables() -> Vec<(&'static str, Table)> {
     cw.cosine_weighted = true;
     v.push(("ggx-4d-cosine-weighted", cw));
     if let Some(p) = shared_file("packet_eval_real_table", "zemax/brown-vinyl-is-sa.bsdf") {
-        v.push(("zemax-brown-vinyl", gonio_brdf::load(&p).unwrap().1));
+        v.push(("zemax-brown-vinyl", gonio_brdf::io::load_table(&p).unwrap().1));
     }
     v
 }

@@ -3,10 +3,10 @@
 //! file was made from, and malformed files refused without a panic. No MERL file can ship here,
 //! so the files are made by the writer or byte by byte.
 
-use gonio_brdf::measured::merl::{from_half_diff, half_diff, DIMS, SCALE};
-use gonio_brdf::measured::{Brdf, MerlBrdf, MerlLookup};
-use gonio_brdf::models::Model;
-use gonio_brdf::resample::random_pairs;
+use gonio_brdf::model::merl::{from_half_diff, half_diff, DIMS, SCALE};
+use gonio_brdf::model::{Brdf, MerlBrdf, MerlLookup};
+use gonio_brdf::model::Model;
+use gonio_brdf::quadrature::resample::random_pairs;
 use proptest::prelude::*;
 
 fn header(d: [i32; 3]) -> Vec<u8> {
@@ -25,8 +25,8 @@ fn reader_follows_the_published_layout_and_scale_factors() {
         vals[c * n + idx] = 1500.0;
     }
     b.extend(vals.iter().flat_map(|v| v.to_le_bytes()));
-    let m = MerlBrdf::parse(&b).unwrap();
-    assert_eq!(m.dims, DIMS);
+    let m = gonio_brdf::io::merl::parse(&b).unwrap();
+    assert_eq!(m.dims(), DIMS);
     // The direction pair in the middle of that sample's cell (nearest lookup takes the cell).
     let th = ((ih as f64 + 0.5) / 90.0).powi(2) * std::f64::consts::FRAC_PI_2;
     let td = (id as f64 + 0.5) / 90.0 * std::f64::consts::FRAC_PI_2;
@@ -83,15 +83,15 @@ fn blinn() -> Model {
 fn writer_round_trips_and_lookups_follow_the_model() {
     let model = blinn();
     let m = MerlBrdf::from_brdf(&model, DIMS).unwrap();
-    let bytes = m.to_bytes();
+    let bytes = gonio_brdf::io::merl::write(&m);
     assert_eq!(bytes.len(), 12 + 3 * 8 * DIMS.iter().product::<usize>());
     assert_eq!(&bytes[..12], &header([90, 90, 180])[..]);
-    let back = MerlBrdf::parse(&bytes).unwrap();
-    assert_eq!(back.values, m.values);
+    let back = gonio_brdf::io::merl::parse(&bytes).unwrap();
+    assert_eq!(back.values(), m.values());
     let mut errs = [Vec::new(), Vec::new()];
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
     let mut tri = back.clone();
-    tri.lookup = MerlLookup::Trilinear;
+    tri.set_lookup(MerlLookup::Trilinear);
     for (wi, wo) in random_pairs(20_000, 5) {
         if wi.z < 0.2 || wo.z < 0.2 {
             continue;
@@ -133,7 +133,7 @@ fn merl_albedo_of_a_lambert_file_is_its_reflectance() {
     )
     .unwrap();
     for deg in [0.0f64, 30.0, 60.0] {
-        let a = m.albedo(deg.to_radians(), 0.0);
+        let a = gonio_brdf::quadrature::albedo(&m, deg.to_radians(), 0.0);
         for (got, want) in a.iter().zip([0.5, 0.25, 0.8]) {
             assert!((got - want).abs() < 0.01 * want, "σ {deg}: {a:?}");
         }
@@ -143,10 +143,10 @@ fn merl_albedo_of_a_lambert_file_is_its_reflectance() {
 #[test]
 fn malformed_merl_files_are_refused_clearly() {
     let good = MerlBrdf::from_brdf(&blinn(), [8, 8, 16])
-        .unwrap()
-        .to_bytes();
-    assert!(MerlBrdf::parse(&good).is_ok());
-    let e = |b: &[u8]| MerlBrdf::parse(b).unwrap_err().to_string();
+        .unwrap();
+    let good = gonio_brdf::io::merl::write(&good);
+    assert!(gonio_brdf::io::merl::parse(&good).is_ok());
+    let e = |b: &[u8]| gonio_brdf::io::merl::parse(b).unwrap_err().to_string();
     assert!(e(&good[..7]).contains("too short"));
     assert!(e(&good[..good.len() - 8]).contains("truncated"));
     let mut b = good.clone();
@@ -171,6 +171,6 @@ proptest! {
         let n = dims.iter().map(|&d| d.max(0) as usize).product::<usize>();
         b.extend(std::iter::repeat_n(0u8, (3 * n * 8 + extra).min(1 << 20)));
         let k = ((cut * b.len() as f64) as usize).min(b.len());
-        let _ = MerlBrdf::parse(&b[..k]);
+        let _ = gonio_brdf::io::merl::parse(&b[..k]);
     }
 }

@@ -1,7 +1,7 @@
 //! The three real RGL files in `shared/data/rgl/`: container fields and shapes, incidence
 //! angles, negative sample counts; malformed copies never panic the reader.
 
-use gonio_brdf::formats::rgl::{parse, parse_material, Dtype};
+use gonio_brdf::io::tensor::{parse, parse_material, Dtype};
 use gonio_brdf::testdata::shared_file;
 use proptest::prelude::*;
 
@@ -63,7 +63,7 @@ fn real_rgl_files_read_with_documented_shapes() {
             assert_eq!(m.negative, 0, "{rel}");
         }
         // Loading as a table is refused with a clear message naming the file.
-        let e = gonio_brdf::load(&path).unwrap_err().to_string();
+        let e = gonio_brdf::io::load_table(&path).unwrap_err().to_string();
         assert!(
             e.contains(path.to_str().unwrap()) && e.contains("--resample"),
             "{e}"
@@ -116,19 +116,28 @@ proptest! {
         }
         let n = (cut * b.len() as f64) as usize;
         let _ = parse_material(&b[..n]);
-        let _ = gonio_brdf::formats::parse(gonio_brdf::Format::RglTensor, &b[..n]);
+        let _ = gonio_brdf::io::parse(gonio_brdf::Format::RglTensor, &b[..n]);
     }
 }
 
 // ---- The evaluator ----------------------------------------------------------------------
 
-use gonio_brdf::measured::{reciprocity, rgl_kernel, Brdf, RglBrdf};
-use gonio_brdf::resample::{albedo_rows, compare, random_pairs, resample, ResampleOptions};
+use gonio_brdf::eval::{Dirs, PreparedBrdf};
+use gonio_brdf::model::{Brdf, RglBrdf};
+use gonio_brdf::quadrature::reciprocity;
+use gonio_brdf::quadrature::resample::{albedo_rows, compare, random_pairs, resample, ResampleOptions};
 use gonio_simd::{Isa, Level};
+
+/// The RGL kernel through the prepared API on SoA pairs (wi x, y, z, wo x, y, z).
+fn rgl_batch(r: &RglBrdf, isa: Isa, soa: &[Vec<f32>], out: &mut [f32]) {
+    let p = PreparedBrdf::new(gonio_brdf::Source::Rgl(r.clone())).unwrap();
+    let d = Dirs::new([&soa[0], &soa[1], &soa[2]], [&soa[3], &soa[4], &soa[5]]).unwrap();
+    p.eval_batch(isa, d, None, out).unwrap();
+}
 
 fn load_rgl(test: &str, rel: &str) -> Option<RglBrdf> {
     let path = shared_file(test, rel)?;
-    Some(RglBrdf::parse(&std::fs::read(path).unwrap()).unwrap())
+    Some(gonio_brdf::io::tensor::parse_rgl(&std::fs::read(path).unwrap()).unwrap())
 }
 
 /// Mitsuba 3.9.1 `measured` (scalar_rgb) at these pairs, its f·cos θo divided by cos θo; made
@@ -285,13 +294,12 @@ fn rgl_albedo_is_physically_plausible_at_every_incidence() {
         };
         let mut sig: Vec<f64> = (0..=17).map(|i| 5.0 * i as f64).collect();
         sig.extend(
-            r.theta
-                .values
+            r.theta_i()
                 .iter()
                 .map(|t| (t.to_degrees() as f64).min(89.0)),
         );
         for d in sig {
-            let a = r.albedo(d.to_radians(), 0.0);
+            let a = gonio_brdf::quadrature::albedo(&r, d.to_radians(), 0.0);
             eprintln!("{rel} σ {d:5.1}°: albedo {a:.4?}");
             for v in a {
                 assert!(v > 0.0 && v <= 1.05, "{rel} σ {d}°: albedo {v}");
@@ -326,11 +334,8 @@ fn rgl_negative_samples_are_kept_and_the_interpolated_value_clamped() {
     let Some(r) = load_rgl("rgl_negative_samples_are_kept", FILES[2]) else {
         return;
     };
-    assert_eq!(r.negative, 746);
-    assert!(
-        r.values.data.iter().any(|&v| v < 0.0),
-        "negative samples kept as measured"
-    );
+    // Counted on the samples as stored: kept as measured.
+    assert_eq!(r.negative(), 746);
     let (mut zeros, mut v) = (0, [0f32; 3]);
     for (wi, wo) in random_pairs(20_000, 6) {
         r.eval(wi, wo, &mut v);
@@ -381,13 +386,7 @@ fn rgl_simd_kernel_matches_the_reference_at_every_width() {
                 continue;
             };
             let mut got = vec![0f32; 3 * n];
-            rgl_kernel::eval_batch(
-                &r,
-                l,
-                [&soa[0], &soa[1], &soa[2]],
-                [&soa[3], &soa[4], &soa[5]],
-                &mut got,
-            );
+            rgl_batch(&r, l, &soa, &mut got);
             let mut rel_err: Vec<f64> = want
                 .iter()
                 .zip(&got)
@@ -432,7 +431,7 @@ fn resampled_rgl_tables_stay_within_the_stated_error() {
         assert!(t.cosine_weighted, "resampled tables hold f·cos θo");
         // The native format keeps that, and the values.
         let back =
-            gonio_brdf::formats::native::parse(&gonio_brdf::formats::native::write(&t)).unwrap();
+            gonio_brdf::io::native::parse(&gonio_brdf::io::native::write(&t)).unwrap();
         assert!(back.cosine_weighted);
         let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
         for (wi, wo) in check.iter().take(200) {
@@ -461,7 +460,7 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
         return;
     };
     let t = parse(&std::fs::read(path).unwrap()).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut gonio_brdf::formats::rgl::TensorFile)>)> = vec![
+    let cases: Vec<(&str, Box<dyn Fn(&mut gonio_brdf::io::tensor::TensorFile)>)> = vec![
         (
             "jacobian",
             Box::new(|t| t.fields.retain(|f| f.name != "jacobian")),
@@ -498,8 +497,9 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
     for (field, edit) in cases {
         let mut b = t.clone();
         edit(&mut b);
-        let e = gonio_brdf::formats::rgl::RglMaterial::from_tensors(b)
-            .and_then(|m| RglBrdf::new(&m))
+        let e = gonio_brdf::io::tensor::RglMaterial::from_tensors(b)
+            .and_then(|m| m.parts())
+            .and_then(RglBrdf::new)
             .unwrap_err()
             .to_string();
         assert!(e.contains(field), "{field}: {e}");
@@ -508,9 +508,9 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
 
 /// Repeat every φi-dependent field of an isotropic file `n` times along φi.
 fn replicate_phi(
-    t: &gonio_brdf::formats::rgl::TensorFile,
+    t: &gonio_brdf::io::tensor::TensorFile,
     phi: &[f32],
-) -> gonio_brdf::formats::rgl::TensorFile {
+) -> gonio_brdf::io::tensor::TensorFile {
     let mut t = t.clone();
     for f in &mut t.fields {
         match f.name.as_str() {
@@ -538,12 +538,18 @@ fn anisotropic_files_use_the_symmetry_reduction() {
     // φi over half a turn: Mitsuba's reduction 2 (the other half is the point reflection).
     let aniso = replicate_phi(&t, &[-pi, -0.5 * pi, 0.0]);
     let r =
-        RglBrdf::new(&gonio_brdf::formats::rgl::RglMaterial::from_tensors(aniso).unwrap()).unwrap();
+        RglBrdf::new(
+        gonio_brdf::io::tensor::RglMaterial::from_tensors(aniso)
+            .unwrap()
+            .parts()
+            .unwrap(),
+    )
+    .unwrap();
     assert!(
-        !r.isotropic && r.reduction == 2,
+        !r.is_isotropic() && r.reduction() == 2,
         "{} {}",
-        r.isotropic,
-        r.reduction
+        r.is_isotropic(),
+        r.reduction()
     );
     let rot = |v: glam::DVec3| glam::DVec3::new(-v.x, -v.y, v.z);
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
@@ -575,13 +581,7 @@ fn anisotropic_files_use_the_symmetry_reduction() {
         })
         .collect();
     let mut got = vec![0f32; 3 * n];
-    rgl_kernel::eval_batch(
-        &r,
-        Isa::best(),
-        [&soa[0], &soa[1], &soa[2]],
-        [&soa[3], &soa[4], &soa[5]],
-        &mut got,
-    );
+    rgl_batch(&r, Isa::best(), &soa, &mut got);
     let mut bad = 0;
     for (i, (wi, wo)) in pairs.iter().enumerate() {
         r.eval(*wi, *wo, &mut a);
@@ -592,7 +592,12 @@ fn anisotropic_files_use_the_symmetry_reduction() {
     assert!(bad <= n * 3 / 200, "{bad} of {} values differ", 3 * n);
     // A φi span that is no whole fraction of a turn is refused.
     let odd = replicate_phi(&t, &[0.0, 0.4, 1.1]);
-    let e = RglBrdf::new(&gonio_brdf::formats::rgl::RglMaterial::from_tensors(odd).unwrap())
+    let e = RglBrdf::new(
+        gonio_brdf::io::tensor::RglMaterial::from_tensors(odd)
+            .unwrap()
+            .parts()
+            .unwrap(),
+    )
         .unwrap_err();
     assert!(e.to_string().contains("phi_i spans"), "{e}");
 }
@@ -605,7 +610,7 @@ fn spectral_files_evaluate_per_wavelength() {
     let mut t = parse(&std::fs::read(path).unwrap()).unwrap();
     // The RGB samples relabelled as three wavelengths: a spectral file with the same data.
     t.fields.iter_mut().find(|f| f.name == "rgb").unwrap().name = "spectra".into();
-    t.fields.push(gonio_brdf::formats::rgl::Field {
+    t.fields.push(gonio_brdf::io::tensor::Field {
         name: "wavelengths".into(),
         dtype: Dtype::F32,
         shape: vec![3],
@@ -614,10 +619,10 @@ fn spectral_files_evaluate_per_wavelength() {
             .flat_map(|v| v.to_le_bytes())
             .collect(),
     });
-    let m = gonio_brdf::formats::rgl::RglMaterial::from_tensors(t).unwrap();
+    let m = gonio_brdf::io::tensor::RglMaterial::from_tensors(t).unwrap();
     assert_eq!(m.wavelengths, vec![650.0, 550.0, 450.0]);
-    let s = RglBrdf::new(&m).unwrap();
-    assert_eq!(s.channels.names(), vec!["nm650", "nm550", "nm450"]);
+    let s = RglBrdf::new(m.parts().unwrap()).unwrap();
+    assert_eq!(s.channels().names(), vec!["nm650", "nm550", "nm450"]);
     let rgb = load_rgl("spectral_files_evaluate_per_wavelength", FILES[0]).unwrap();
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
     for (wi, wo) in random_pairs(500, 13) {

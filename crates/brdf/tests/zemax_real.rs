@@ -2,8 +2,8 @@
 //! read-back, and directional albedo against the file's TIS; random truncations and byte flips of
 //! it never panic any reader.
 
-use gonio_brdf::formats::{native, zemax, Format};
-use gonio_brdf::table::{PHI, PSI, SIGMA, THETA};
+use gonio_brdf::io::{native, zemax, Format};
+use gonio_brdf::model::table::{PHI, PSI, SIGMA, THETA};
 use gonio_brdf::testdata::shared_file;
 use gonio_brdf::AxisKind;
 use proptest::prelude::*;
@@ -42,7 +42,7 @@ fn brown_vinyl_reads_back_exactly() {
     let Some(path) = shared_file("brown_vinyl_reads_back_exactly", FILE) else {
         return;
     };
-    let (format, t) = gonio_brdf::load(&path).unwrap();
+    let (format, t) = gonio_brdf::io::load_table(&path).unwrap();
     assert_eq!(format, Format::Zemax);
     assert_eq!(t.symmetry(), "PlaneSymmetrical");
     assert_eq!(
@@ -97,7 +97,7 @@ fn brown_vinyl_albedo_matches_tis() {
     let Some(path) = shared_file("brown_vinyl_albedo_matches_tis", FILE) else {
         return;
     };
-    let (_, t) = gonio_brdf::load(&path).unwrap();
+    let (_, t) = gonio_brdf::io::load_table(&path).unwrap();
     let mut report = Vec::new();
     for (a, &sigma) in t.axis(SIGMA).knots().iter().enumerate() {
         let albedo = t.albedo(sigma as f64, 0.0)[0];
@@ -129,14 +129,14 @@ fn readers_survive(bytes: &[u8]) {
     }
     let _ = native::parse(bytes);
     if let Some(f) = Format::sniff(bytes) {
-        let _ = gonio_brdf::formats::parse(f, bytes);
+        let _ = gonio_brdf::io::parse(f, bytes);
     }
 }
 
 fn real_bytes() -> Option<(Vec<u8>, Vec<u8>)> {
     let path = shared_file("readers_never_panic", FILE)?;
     let text = std::fs::read(&path).unwrap();
-    let (_, t) = gonio_brdf::load(&path).unwrap();
+    let (_, t) = gonio_brdf::io::load_table(&path).unwrap();
     Some((text, native::write(&t)))
 }
 

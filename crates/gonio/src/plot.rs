@@ -120,7 +120,7 @@ impl Canvas {
             let flat: Vec<u8> = self.px.iter().flatten().copied().collect();
             wr.write_image_data(&flat).context("PNG data")?;
         }
-        gonio_brdf::formats::write_atomic(path, &bytes)?;
+        gonio_brdf::io::write_atomic(path, &bytes)?;
         Ok(())
     }
 }

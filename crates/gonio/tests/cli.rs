@@ -88,7 +88,7 @@ fn eval_matches_library_and_handles_horizon() {
     let lines: Vec<&str> = out.lines().collect();
     assert_eq!(lines[0], "f");
     assert_eq!(lines.len(), 6);
-    let (_, t) = gonio_brdf::load(&path).unwrap();
+    let (_, t) = gonio_brdf::io::load_table(&path).unwrap();
     let rows = [
         [0.5, 0.0, 0.8660254, -0.5, 0.0, 0.8660254],
         [0.0, 0.0, 2.0, 0.0, 0.0, 3.0],
@@ -150,8 +150,8 @@ fn convert_and_generate_round_trip() {
     let native = tmp("vinyl.gonio");
     let o = gonio(&["convert", s(&path), s(&native)], None);
     assert!(o.status.success(), "{}", stderr(&o));
-    let (_, a) = gonio_brdf::load(&path).unwrap();
-    let (f, b) = gonio_brdf::load(&native).unwrap();
+    let (_, a) = gonio_brdf::io::load_table(&path).unwrap();
+    let (f, b) = gonio_brdf::io::load_table(&native).unwrap();
     assert_eq!(f, gonio_brdf::Format::Native);
     assert_eq!(a, b);
     // Back to Zemax text and again: the samples survive.
@@ -159,7 +159,7 @@ fn convert_and_generate_round_trip() {
     assert!(gonio(&["convert", s(&native), s(&z)], None)
         .status
         .success());
-    let (_, c) = gonio_brdf::load(&z).unwrap();
+    let (_, c) = gonio_brdf::io::load_table(&z).unwrap();
     assert_eq!(a.samples(), c.samples());
     assert!(!gonio(&["convert", s(&path), s(&tmp("x.unknown"))], None)
         .status

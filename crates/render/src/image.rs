@@ -42,5 +42,5 @@ pub fn png_bytes(img: &Image, exposure: f32) -> Result<Vec<u8>, String> {
 /// Write a PNG atomically.
 pub fn save_png(img: &Image, exposure: f32, path: &Path) -> Result<(), String> {
     let bytes = png_bytes(img, exposure)?;
-    gonio_brdf::formats::write_atomic(path, &bytes).map_err(|e| e.to_string())
+    gonio_brdf::io::write_atomic(path, &bytes).map_err(|e| e.to_string())
 }

@@ -8,9 +8,9 @@
 use crate::bvh::Bvh;
 use crate::camera::Camera;
 use crate::geometry::Ray;
-use crate::scene::{Brdf, Scene};
+use crate::scene::Scene;
 use glam::Vec3;
-use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, SimdTable};
+use gonio_brdf::eval::{BatchOptions, DirBuf, EvalOptions};
 use gonio_simd::math::Trig;
 use gonio_simd::Isa;
 use rayon::prelude::*;
@@ -25,7 +25,6 @@ pub struct World<'s> {
     tri_normals: Vec<[Vec3; 3]>,
     /// Tangent direction per triangle (the object's, else its material's).
     tri_tangent: Vec<Vec3>,
-    tables: Vec<Option<SimdTable<'s>>>,
     pub camera: Camera,
     eps: f32,
 }
@@ -57,14 +56,6 @@ impl<'s> World<'s> {
         let tri_material = bvh.original.iter().map(|&i| mats[i as usize]).collect();
         let tri_normals = bvh.original.iter().map(|&i| normals[i as usize]).collect();
         let tri_tangent = bvh.original.iter().map(|&i| tangents[i as usize]).collect();
-        let tables = scene
-            .materials
-            .iter()
-            .map(|m| match &m.brdf {
-                Brdf::Table(t) => Some(SimdTable::new(t)),
-                _ => None,
-            })
-            .collect();
         let s = &scene.settings;
         World {
             scene,
@@ -72,7 +63,6 @@ impl<'s> World<'s> {
             tri_material,
             tri_normals,
             tri_tangent,
-            tables,
             camera: Camera::new(&scene.camera, s.width, s.height),
             eps: 1e-4 * extent,
         }
@@ -305,7 +295,7 @@ fn render_tile(
                 let mut shadow: Vec<Ray> = Vec::new();
                 let mut owner: Vec<(usize, Vec3, Vec3)> = Vec::new();
                 for (pi, pt) in points.iter().enumerate() {
-                    if matches!(w.scene.materials[pt.mat].brdf, Brdf::None) {
+                    if w.scene.materials[pt.mat].brdf.is_none() {
                         continue;
                     }
                     let pix = paths[pt.path].pixel;
@@ -432,17 +422,6 @@ fn render_tile(
     (acc, st)
 }
 
-/// The (local wi, local wo) of a shading list as structure of arrays: wi x, y, z, wo x, y, z.
-fn soa_dirs(list: &[(usize, Vec3, Vec3, Vec3)]) -> [Vec<f32>; 6] {
-    let mut soa: [Vec<f32>; 6] = Default::default();
-    for (_, wi, wo, _) in list {
-        for (k, v) in [wi.x, wi.y, wi.z, wo.x, wo.y, wo.z].into_iter().enumerate() {
-            soa[k].push(v);
-        }
-    }
-    soa
-}
-
 /// Channel-major values (1 or 3 channels) of `n` points as RGB.
 fn channels_to_rgb(f: &[f32], n: usize, c: usize) -> Vec<Vec3> {
     (0..n)
@@ -456,7 +435,8 @@ fn channels_to_rgb(f: &[f32], n: usize, c: usize) -> Vec<Vec3> {
         .collect()
 }
 
-/// BRDF values (RGB) for a list of (point, local wi, local wo, irradiance·cos) of one material.
+/// BRDF values (RGB) for a list of (point, local wi, local wo, irradiance·cos) of one material,
+/// in one batch through the prepared API.
 fn eval_brdf(
     w: &World,
     opts: &RenderOptions,
@@ -464,79 +444,25 @@ fn eval_brdf(
     list: &[(usize, Vec3, Vec3, Vec3)],
     st: &mut Stats,
 ) -> Vec<Vec3> {
+    let Some(brdf) = &w.scene.materials[m].brdf else {
+        return vec![Vec3::ZERO; list.len()];
+    };
     let t0 = Instant::now();
     st.brdf_evals += list.len() as u64;
-    let out = match (&w.scene.materials[m].brdf, &w.tables[m]) {
-        (Brdf::Table(t), Some(simd)) => {
-            let n = list.len();
-            let soa = soa_dirs(list);
-            let c = t.channel_count();
-            let mut f = vec![0f32; n * c];
-            let bopts = BatchOptions {
-                kernel: EvalOptions {
-                    trig: opts.trig,
-                    ..Default::default()
-                },
-                sort: false,
-            };
-            simd.eval_batch(
-                opts.level,
-                bopts,
-                Dirs {
-                    wi: [&soa[0], &soa[1], &soa[2]],
-                    wo: [&soa[3], &soa[4], &soa[5]],
-                },
-                None,
-                &mut f,
-            );
-            channels_to_rgb(&f, n, c)
-        }
-        (Brdf::Measured(src), _) => {
-            use gonio_brdf::measured::Source;
-            let n = list.len();
-            let c = src.brdf().channel_count();
-            let mut f = vec![0f32; n * c];
-            match &**src {
-                Source::Rgl(r) => {
-                    let soa = soa_dirs(list);
-                    gonio_brdf::measured::rgl_kernel::eval_batch(
-                        r,
-                        opts.level,
-                        [&soa[0], &soa[1], &soa[2]],
-                        [&soa[3], &soa[4], &soa[5]],
-                        &mut f,
-                    );
-                }
-                other => {
-                    let mut v = vec![0f32; c];
-                    for (i, (_, wi, wo, _)) in list.iter().enumerate() {
-                        other.brdf().eval(
-                            wi.as_dvec3().normalize_or_zero(),
-                            wo.as_dvec3().normalize_or_zero(),
-                            &mut v,
-                        );
-                        for ch in 0..c {
-                            f[ch * n + i] = v[ch];
-                        }
-                    }
-                }
-            }
-            channels_to_rgb(&f, n, c)
-        }
-        (Brdf::Model(model), _) => {
-            let mut v = vec![0f64; model.channels()];
-            list.iter()
-                .map(|(_, wi, wo, _)| {
-                    model.eval(wi.as_dvec3().normalize(), wo.as_dvec3().normalize(), &mut v);
-                    if v.len() == 1 {
-                        Vec3::splat(v[0] as f32)
-                    } else {
-                        Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32)
-                    }
-                })
-                .collect()
-        }
-        _ => vec![Vec3::ZERO; list.len()],
+    let brdf = brdf.with_options(BatchOptions {
+        kernel: EvalOptions {
+            trig: opts.trig,
+            ..Default::default()
+        },
+        sort: false,
+    });
+    let dirs = DirBuf::from_pairs(list.iter().map(|(_, wi, wo, _)| (wi.to_array(), wo.to_array())));
+    let (n, c) = (list.len(), brdf.channel_count());
+    let mut f = vec![0f32; n * c];
+    let out = match brdf.eval_batch(opts.level, dirs.dirs(), None, &mut f) {
+        Ok(()) => channels_to_rgb(&f, n, c),
+        // Lengths are made to fit above; nothing else fails.
+        Err(_) => vec![Vec3::ZERO; n],
     };
     st.brdf_seconds += t0.elapsed().as_secs_f64();
     out

@@ -4,11 +4,11 @@
 //! an analytic model at load.
 
 use glam::Vec3;
-use gonio_brdf::models::{generate, GridSpec, Model};
-use gonio_brdf::Table;
+use gonio_brdf::model::generate::{generate, GridSpec};
+use gonio_brdf::model::{Model, Source};
+use gonio_brdf::PreparedBrdf;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// A scene error: the file and what is wrong, naming the key or object.
 #[derive(Debug, thiserror::Error)]
@@ -297,7 +297,8 @@ impl SceneDesc {
 #[derive(Debug, Clone)]
 pub struct Material {
     pub name: String,
-    pub brdf: Brdf,
+    /// The diffuse/glossy part, through the prepared API (None: only the specular parts).
+    pub brdf: Option<PreparedBrdf>,
     pub tint: Vec3,
     pub mirror: Vec3,
     pub transmission: Vec3,
@@ -305,14 +306,6 @@ pub struct Material {
     pub tangent: Vec3,
 }
 
-#[derive(Debug, Clone)]
-pub enum Brdf {
-    Table(Arc<Table>),
-    /// An RGL or MERL measurement, evaluated directly (RGL by its SIMD kernel).
-    Measured(Arc<gonio_brdf::measured::Source>),
-    Model(Model),
-    None,
-}
 
 pub use crate::lights::Light;
 
@@ -400,82 +393,12 @@ impl Scene {
                 &what,
                 &[m.tint, m.mirror, m.transmission, m.tangent].concat(),
             )?;
-            let brdf = match &m.brdf {
-                BrdfDesc::Table { file: f, resample } => {
-                    use gonio_brdf::measured::{load_source, Source};
-                    let p: PathBuf = base.join(f);
-                    let bad = |e: gonio_brdf::BrdfError| invalid(file, format!("{what}: {e}"));
-                    let src = load_source(&p).map_err(bad)?;
-                    let c = src.brdf().channel_count();
-                    if c != 1 && c != 3 {
-                        return Err(invalid(file, format!("{what}: {} has {c} channels; the renderer shades monochrome or RGB materials", p.display())));
-                    }
-                    match (src, resample) {
-                        (Source::Table(_, t), _) => Brdf::Table(Arc::new(t)),
-                        (src, true) => {
-                            // Seconds of work at load: say so (the renderer's own progress bar
-                            // starts only after loading).
-                            eprintln!("{what}: resampling {} into a table ...", p.display());
-                            let opts = gonio_brdf::resample::ResampleOptions::default();
-                            let (t, _) =
-                                gonio_brdf::resample::resample(src.brdf(), &opts, &mut |_| {})
-                                    .map_err(bad)?;
-                            Brdf::Table(Arc::new(t))
-                        }
-                        (src, false) => Brdf::Measured(Arc::new(src)),
-                    }
-                }
-                BrdfDesc::Generated {
-                    model,
-                    kd,
-                    ks,
-                    n,
-                    f0,
-                    alpha_x,
-                    alpha_y,
-                } => {
-                    let model = match model.as_str() {
-                        "lambert" => Model::Lambert { rho: refl(kd.as_ref(), 0.5) },
-                        "phong" => Model::Phong { kd: refl(kd.as_ref(), 0.3), ks: refl(ks.as_ref(), 0.6), n: n.unwrap_or(40.0) },
-                        "blinn" => Model::BlinnPhong { kd: refl(kd.as_ref(), 0.3), ks: refl(ks.as_ref(), 0.6), n: n.unwrap_or(40.0) },
-                        "ggx-aniso" => Model::AnisoGgx { kd: refl(kd.as_ref(), 0.3), f0: refl(f0.as_ref(), 0.6), alpha_x: alpha_x.unwrap_or(0.08), alpha_y: alpha_y.unwrap_or(0.35) },
-                        other => return Err(invalid(file, format!("{what}: unknown model '{other}' (lambert, phong, blinn, ggx-aniso)"))),
-                    };
-                    let mut g = GridSpec::default_for(model.is_anisotropic());
-                    if model.is_anisotropic() {
-                        // Enough for pictures, quick to generate at load.
-                        g = GridSpec {
-                            psi: 16,
-                            sigma: 12,
-                            phi: 32,
-                            theta: 40,
-                            ..g
-                        };
-                    }
-                    let t =
-                        generate(&model, &g).map_err(|e| invalid(file, format!("{what}: {e}")))?;
-                    Brdf::Table(Arc::new(t))
-                }
-                BrdfDesc::Lambert { albedo } => Brdf::Model(Model::Lambert {
-                    rho: albedo.iter().map(|&x| x as f64).collect(),
-                }),
-                BrdfDesc::Phong { kd, ks, n } => Brdf::Model(Model::Phong {
-                    kd: kd.iter().map(|&x| x as f64).collect(),
-                    ks: ks.iter().map(|&x| x as f64).collect(),
-                    n: *n as f64,
-                }),
-                BrdfDesc::Blinn { kd, ks, n } => Brdf::Model(Model::BlinnPhong {
-                    kd: kd.iter().map(|&x| x as f64).collect(),
-                    ks: ks.iter().map(|&x| x as f64).collect(),
-                    n: *n as f64,
-                }),
-                BrdfDesc::None => Brdf::None,
-            };
-            if let Brdf::Model(model) = &brdf {
-                model
-                    .validate()
-                    .map_err(|e| invalid(file, format!("{what}: {e}")))?;
-            }
+            let brdf = material_source(&m.brdf, &what, file, base)?;
+            // Preparing validates a model's parameters and builds a table's kernel axes.
+            let brdf = brdf
+                .map(PreparedBrdf::new)
+                .transpose()
+                .map_err(|e| invalid(file, format!("{what}: {e}")))?;
             if !(m.ior > 0.0 && m.ior < 10.0) {
                 return Err(invalid(
                     file,
@@ -621,3 +544,86 @@ impl Scene {
         )
     }
 }
+
+/// The source a material's `[brdf]` describes: a file (native, Zemax, RGL, MERL; resampled into
+/// a table when asked), a generated table, or an analytic model; `None` for `type = "none"`.
+fn material_source(
+    desc: &BrdfDesc,
+    what: &str,
+    file: &str,
+    base: &Path,
+) -> Result<Option<Source>, SceneError> {
+    let src = match desc {
+            BrdfDesc::Table { file: f, resample } => {
+                let p: PathBuf = base.join(f);
+                let bad = |e: gonio_brdf::BrdfError| invalid(file, format!("{what}: {e}"));
+                let (_, src) = gonio_brdf::io::load(&p).map_err(bad)?;
+                let c = src.brdf().channel_count();
+                if c != 1 && c != 3 {
+                    return Err(invalid(file, format!("{what}: {} has {c} channels; the renderer shades monochrome or RGB materials", p.display())));
+                }
+                match (src, resample) {
+                    (Source::Table(t), _) => Source::Table(t),
+                    (src, true) => {
+                        // Seconds of work at load: say so (the renderer's own progress bar
+                        // starts only after loading).
+                        eprintln!("{what}: resampling {} into a table ...", p.display());
+                        let opts = gonio_brdf::quadrature::ResampleOptions::default();
+                        let (t, _) =
+                            gonio_brdf::quadrature::resample(src.brdf(), &opts, &mut |_| {})
+                                .map_err(bad)?;
+                        Source::Table(t)
+                    }
+                    (src, false) => src,
+                }
+            }
+            BrdfDesc::Generated {
+                model,
+                kd,
+                ks,
+                n,
+                f0,
+                alpha_x,
+                alpha_y,
+            } => {
+                let model = match model.as_str() {
+                    "lambert" => Model::Lambert { rho: refl(kd.as_ref(), 0.5) },
+                    "phong" => Model::Phong { kd: refl(kd.as_ref(), 0.3), ks: refl(ks.as_ref(), 0.6), n: n.unwrap_or(40.0) },
+                    "blinn" => Model::BlinnPhong { kd: refl(kd.as_ref(), 0.3), ks: refl(ks.as_ref(), 0.6), n: n.unwrap_or(40.0) },
+                    "ggx-aniso" => Model::AnisoGgx { kd: refl(kd.as_ref(), 0.3), f0: refl(f0.as_ref(), 0.6), alpha_x: alpha_x.unwrap_or(0.08), alpha_y: alpha_y.unwrap_or(0.35) },
+                    other => return Err(invalid(file, format!("{what}: unknown model '{other}' (lambert, phong, blinn, ggx-aniso)"))),
+                };
+                let mut g = GridSpec::default_for(model.is_anisotropic());
+                if model.is_anisotropic() {
+                    // Enough for pictures, quick to generate at load.
+                    g = GridSpec {
+                        psi: 16,
+                        sigma: 12,
+                        phi: 32,
+                        theta: 40,
+                        ..g
+                    };
+                }
+                let t =
+                    generate(&model, &g).map_err(|e| invalid(file, format!("{what}: {e}")))?;
+                Source::Table(t)
+            }
+            BrdfDesc::Lambert { albedo } => Source::Model(Model::Lambert {
+                rho: albedo.iter().map(|&x| x as f64).collect(),
+            }),
+            BrdfDesc::Phong { kd, ks, n } => Source::Model(Model::Phong {
+                kd: kd.iter().map(|&x| x as f64).collect(),
+                ks: ks.iter().map(|&x| x as f64).collect(),
+                n: *n as f64,
+            }),
+            BrdfDesc::Blinn { kd, ks, n } => Source::Model(Model::BlinnPhong {
+                kd: kd.iter().map(|&x| x as f64).collect(),
+                ks: ks.iter().map(|&x| x as f64).collect(),
+                n: *n as f64,
+            }),
+            BrdfDesc::None => return Ok(None),
+        };
+
+    Ok(Some(src))
+}
+

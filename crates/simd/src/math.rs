@@ -116,6 +116,51 @@ pub fn atan2<S: Simd>(s: S, y: S::F, x: S::F, trig: Trig) -> S::F {
     s.xor_sign(a, y)
 }
 
+/// sin and cos per lane: reduction by π/2 in three parts (Cody & Waite), so the remainder r
+/// lies in [−π/4, π/4] to a few ulp for |x| ≲ 10⁴; then Taylor polynomials of sin r (to r⁹)
+/// and cos r (to r¹⁰), whose truncation errors there are 2e-9 and 1e-10; the quadrant picks
+/// and signs them. |error| ≤ 1.5e-7 on [−8π, 8π] (8e-8 measured, `tests/math.rs`).
+#[inline(always)]
+pub fn sincos<S: Simd>(s: S, x: S::F) -> (S::F, S::F) {
+    // π/2 = P1 + P2 + P3, P1 and P2 with few enough bits that k·P1 and k·P2 are exact.
+    const P1: f32 = 1.570_312_5;
+    const P2: f32 = 4.837_513e-4;
+    const P3: f32 = 7.549_789_5e-8;
+    let k = s.floor(s.mul_add(x, s.splat(std::f32::consts::FRAC_2_PI), s.splat(0.5)));
+    let mut r = s.sub(x, s.mul(k, s.splat(P1)));
+    r = s.sub(r, s.mul(k, s.splat(P2)));
+    r = s.sub(r, s.mul(k, s.splat(P3)));
+    let r2 = s.mul(r, r);
+    let sin_p = horner::<S>(
+        s,
+        r2,
+        &[1.0, -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0],
+    );
+    let sin_r = s.mul(r, sin_p);
+    let cos_r = horner::<S>(
+        s,
+        r2,
+        &[
+            1.0,
+            -0.5,
+            1.0 / 24.0,
+            -1.0 / 720.0,
+            1.0 / 40_320.0,
+            -1.0 / 3_628_800.0,
+        ],
+    );
+    // Quadrant q = k mod 4: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s).
+    let q = s.sub(k, s.mul(s.splat(4.0), s.floor(s.mul(k, s.splat(0.25)))));
+    let odd = s.ge(s.sub(q, s.mul(s.splat(2.0), s.floor(s.mul(q, s.splat(0.5))))), s.splat(0.5));
+    let (a, b) = (s.select(odd, cos_r, sin_r), s.select(odd, sin_r, cos_r));
+    let neg_sin = s.ge(q, s.splat(1.5));
+    let neg_cos = s.m_and(s.ge(q, s.splat(0.5)), s.lt(q, s.splat(2.5)));
+    let m0 = s.splat(-0.0);
+    let sin = s.select(neg_sin, s.xor_sign(a, m0), a);
+    let cos = s.select(neg_cos, s.xor_sign(b, m0), b);
+    (sin, cos)
+}
+
 /// A two-input lane function. A trait, not a closure: closure bodies do not inherit the
 /// `#[target_feature]` context of `dispatch`, so their intrinsics would not inline (measured:
 /// 20× slower at AVX2).
@@ -193,6 +238,36 @@ impl Kernel for Atan2Slice<'_> {
 pub fn acos_slice(isa: Isa, trig: Trig, x: &[f32], out: &mut [f32]) {
     assert_eq!(x.len(), out.len());
     dispatch(isa, AcosSlice { x, out, trig })
+}
+
+struct SincosSlice<'a> {
+    x: &'a [f32],
+    sin: &'a mut [f32],
+    cos: &'a mut [f32],
+}
+impl Kernel for SincosSlice<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        let mut i = 0;
+        let (mut xb, mut sb, mut cb) = ([0f32; 16], [0f32; 16], [0f32; 16]);
+        while i < self.x.len() {
+            let m = (self.x.len() - i).min(S::LANES);
+            xb[..m].copy_from_slice(&self.x[i..i + m]);
+            let (sv, cv) = sincos::<S>(s, s.load(&xb));
+            s.store(sv, &mut sb);
+            s.store(cv, &mut cb);
+            self.sin[i..i + m].copy_from_slice(&sb[..m]);
+            self.cos[i..i + m].copy_from_slice(&cb[..m]);
+            i += m;
+        }
+    }
+}
+
+/// `sin[i], cos[i] = sin(x[i]), cos(x[i])` on `isa`'s backend.
+pub fn sincos_slice(isa: Isa, x: &[f32], sin: &mut [f32], cos: &mut [f32]) {
+    assert!(sin.len() == x.len() && cos.len() == x.len());
+    dispatch(isa, SincosSlice { x, sin, cos })
 }
 
 /// `out[i] = atan2(y[i], x[i])` on `isa`'s backend.

@@ -100,3 +100,28 @@ fn levels_parse_and_refuse() {
     }
     assert_eq!(Isa::parse("auto").unwrap(), Isa::best());
 }
+
+#[test]
+fn sincos_dense_sweep_at_every_level() {
+    use gonio_simd::math::sincos_slice;
+    let n = 1_000_003;
+    let span = 8.0 * std::f64::consts::PI;
+    let x: Vec<f32> = (0..n)
+        .map(|i| (-span + 2.0 * span * i as f64 / (n - 1) as f64) as f32)
+        .chain([0.0, -0.0, 1e-30, std::f32::consts::FRAC_PI_2, std::f32::consts::PI])
+        .collect();
+    for l in levels() {
+        let (mut sn, mut cs) = (vec![0f32; x.len()], vec![0f32; x.len()]);
+        sincos_slice(l, &x, &mut sn, &mut cs);
+        let mut worst = 0f64;
+        for ((&v, &a), &b) in x.iter().zip(&sn).zip(&cs) {
+            let (ws, wc) = (v as f64).sin_cos();
+            worst = worst.max((a as f64 - ws).abs()).max((b as f64 - wc).abs());
+        }
+        eprintln!("sincos {l}: max |error| {worst:.3e} on [−8π, 8π]");
+        assert!(worst <= 1.5e-7, "{l}: {worst}");
+        // Exact at 0, and sin x = x for tiny x.
+        assert_eq!((sn[n], cs[n]), (0.0, 1.0));
+        assert_eq!(sn[n + 2], 1e-30);
+    }
+}

@@ -3,11 +3,12 @@
 //! measured fast-math errors. Single thread; medians of repeated runs.
 
 use anyhow::Result;
-use gonio_brdf::axis::{Axis, AxisKind};
+use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::coords::{from_specular, SpecularAngles};
-use gonio_brdf::kernels::search::{search_bench, SimdAxis};
-use gonio_brdf::kernels::{BatchOptions, Dirs, EvalOptions, Gather, Search, SimdTable};
-use gonio_brdf::models::{generate, GridSpec, Model};
+use gonio_brdf::eval::search::{search_bench, SimdAxis};
+use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, Gather, Search};
+use gonio_brdf::model::generate::{generate, GridSpec};
+use gonio_brdf::model::Model;
 use gonio_brdf::Table;
 use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice, Trig};
 use gonio_simd::{Isa, Level};
@@ -326,7 +327,7 @@ fn trace(a: &Args) -> Result<()> {
                 }
             }
         }
-        gonio_brdf::formats::write_atomic(p, &bytes)?;
+        gonio_brdf::io::write_atomic(p, &bytes)?;
     }
     let bvh = Bvh::build(&tris);
     println!(
@@ -757,7 +758,8 @@ fn brdf_table(
     sse: Option<Isa>,
     quick: bool,
 ) {
-    let st = SimdTable::new(table);
+    let st = gonio_brdf::PreparedBrdf::new(gonio_brdf::Source::Table(table.clone()))
+        .expect("a table prepares");
     let c = table.channel_count();
     let sets: &[f64] = if quick { &[1e5] } else { &[1e5, 2e5, 4e5, 1e6] };
     for coherent in [true, false] {
@@ -765,10 +767,8 @@ fn brdf_table(
         for &calls in sets {
             let n = calls as usize;
             let d = directions(n, coherent, 11);
-            let dirs = Dirs {
-                wi: [&d[0], &d[1], &d[2]],
-                wo: [&d[3], &d[4], &d[5]],
-            };
+            let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]])
+                .expect("one length");
             let mut out = vec![0f32; n * c];
             println!(" {dname} directions, {calls:.0e} calls");
             let mut v = vec![0f32; c];
@@ -799,8 +799,9 @@ fn brdf_table(
                 None,
             );
             let mut run = |b: &mut Bench, imp: &str, l: Isa, opts: BatchOptions, label: String| {
+                let p = st.with_options(opts);
                 let secs = b.time(|| {
-                    st.eval_batch(l, opts, dirs, None, &mut out);
+                    p.eval_batch(l, dirs, None, &mut out).expect("lengths fit");
                     black_box(&out);
                 });
                 let k = opts.kernel;
@@ -887,25 +888,24 @@ fn brdf_table(
 /// thread: the f64 reference, the SIMD RGL kernel at each level, and a table resampled from it
 /// through the packet kernel (the same pairs, incoherent; and coherent, one wi per batch).
 fn measured(a: &Args) -> Result<()> {
-    use gonio_brdf::kernels::{BatchOptions, Dirs, SimdTable};
-    use gonio_brdf::measured::{load_source, rgl_kernel, Source};
+    use gonio_brdf::{PreparedBrdf, Source};
     let Some(file) = &a.file else {
         anyhow::bail!("bench measured needs --file FILE (an RGL .bsdf or MERL .binary)");
     };
-    let src = load_source(file)?;
+    let (format, src) = gonio_brdf::io::load(file)?;
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
         Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
         None => Isa::best(),
     };
     let table = match (&a.table, &src) {
-        (Some(p), _) => gonio_brdf::load(p)?.1,
-        (None, Source::Table(_, t)) => t.clone(),
+        (Some(p), _) => gonio_brdf::io::load_table(p)?.1,
+        (None, Source::Table(t)) => t.clone(),
         (None, s) => {
             eprintln!(
                 "resampling {} (pass --table to reuse one) ...",
                 file.display()
             );
-            gonio_brdf::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?.0
+            gonio_brdf::quadrature::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?.0
         }
     };
     let sets: Vec<(String, Vec<(glam::DVec3, glam::DVec3)>)> = match &a.pairs {
@@ -927,7 +927,7 @@ fn measured(a: &Args) -> Result<()> {
         None => {
             let n = if a.quick { 1 << 14 } else { 1 << 16 };
             vec![
-                ("random".into(), gonio_brdf::resample::random_pairs(n, 5)),
+                ("random".into(), gonio_brdf::quadrature::resample::random_pairs(n, 5)),
                 ("coherent".into(), coherent_pairs(n, 6)),
             ]
         }
@@ -937,17 +937,14 @@ fn measured(a: &Args) -> Result<()> {
         reps: if a.quick { 5 } else { 11 },
         records: Vec::new(),
     };
-    let brdf = src.brdf();
-    let st = SimdTable::new(&table);
     let knots: Vec<usize> = table.axes().iter().map(|x| x.len()).collect();
+    let is_rgl = matches!(src, Source::Rgl(_));
+    let direct = PreparedBrdf::new(src)?;
+    let brdf = direct.brdf();
+    let st = PreparedBrdf::new(Source::Table(table))?;
     for (dname, pairs) in &sets {
         let n = pairs.len();
-        let soa: [Vec<f32>; 6] = [0, 1, 2, 3, 4, 5].map(|k| {
-            pairs
-                .iter()
-                .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
-                .collect()
-        });
+        let soa = super::eval::soa_dirs(pairs);
         let mut out = vec![0f32; n * c];
         println!(
             "{}: {n} {dname} direction pairs, single thread, median of {} runs",
@@ -969,22 +966,18 @@ fn measured(a: &Args) -> Result<()> {
             Some(dname),
             n as f64,
             secs,
-            json!({"source": src.format().name()}),
+            json!({"source": format.name()}),
         );
         line("direct, f64 scalar reference", 1, secs, base, Some(base));
-        if let Source::Rgl(r) = &src {
+        if is_rgl {
             for l in Isa::available()
                 .into_iter()
                 .filter(|l| l.lanes() <= top.lanes())
             {
                 let secs = b.time(|| {
-                    rgl_kernel::eval_batch(
-                        r,
-                        l,
-                        [&soa[0], &soa[1], &soa[2]],
-                        [&soa[3], &soa[4], &soa[5]],
-                        &mut out,
-                    );
+                    direct
+                        .eval_batch(l, soa.dirs(), None, &mut out)
+                        .expect("lengths fit");
                     black_box(&out);
                 });
                 let ns = b.record(
@@ -1011,16 +1004,8 @@ fn measured(a: &Args) -> Result<()> {
             .filter(|l| l.lanes() <= top.lanes())
         {
             let secs = b.time(|| {
-                st.eval_batch(
-                    l,
-                    BatchOptions::default(),
-                    Dirs {
-                        wi: [&soa[0], &soa[1], &soa[2]],
-                        wo: [&soa[3], &soa[4], &soa[5]],
-                    },
-                    None,
-                    &mut out,
-                );
+                st.eval_batch(l, soa.dirs(), None, &mut out)
+                    .expect("lengths fit");
                 black_box(&out);
             });
             let ns = b.record(
@@ -1052,8 +1037,8 @@ fn measured(a: &Args) -> Result<()> {
 /// Render-like pairs: packets of 64 with one wi (a light seen from nearby points) and wo
 /// within 3° of a random direction (neighbouring pixels), random from packet to packet.
 fn coherent_pairs(n: usize, seed: u64) -> Vec<(glam::DVec3, glam::DVec3)> {
-    let centres = gonio_brdf::resample::random_pairs(n.div_ceil(64), seed);
-    let jitter = gonio_brdf::resample::random_pairs(n, seed + 1);
+    let centres = gonio_brdf::quadrature::resample::random_pairs(n.div_ceil(64), seed);
+    let jitter = gonio_brdf::quadrature::resample::random_pairs(n, seed + 1);
     (0..n)
         .map(|i| {
             let (wi, wo) = centres[i / 64];

@@ -2,9 +2,9 @@
 //! with `--resample`, any source (RGL, MERL, a table) to a specular table with a target error.
 
 use anyhow::{bail, Result};
-use gonio_brdf::measured::{load_source, MerlBrdf, Source};
-use gonio_brdf::resample::{albedo_rows, resample, ResampleOptions};
-use gonio_brdf::Format;
+use gonio_brdf::model::MerlBrdf;
+use gonio_brdf::quadrature::resample::{albedo_rows, resample, ResampleOptions};
+use gonio_brdf::{Format, Source};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -61,7 +61,7 @@ fn parse_knots(s: &str) -> Result<[usize; 4]> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let src = load_source(&a.input)?;
+    let (in_format, src) = gonio_brdf::io::load(&a.input)?;
     let format = match a.to {
         Some(To::Native) => Format::Native,
         Some(To::Zemax) => Format::Zemax,
@@ -72,22 +72,22 @@ pub fn run(a: Args) -> Result<()> {
         },
     };
     if format == Format::Merl {
-        let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::measured::merl::DIMS)?;
-        gonio_brdf::formats::write_atomic(&a.output, &m.to_bytes())?;
+        let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::model::merl::DIMS)?;
+        gonio_brdf::io::write_atomic(&a.output, &gonio_brdf::io::merl::write(&m))?;
         eprintln!(
             "{} ({}) → {} (MERL binary, 90×90×180 samples)",
             a.input.display(),
-            src.format().name(),
+            in_format.name(),
             a.output.display()
         );
         return Ok(());
     }
     let table = match (&src, a.resample) {
-        (Source::Table(_, t), false) => t.clone(),
+        (Source::Table(t), false) => t.clone(),
         (_, false) => bail!(
             "{}: a {} is a measurement, not a specular table: add --resample to turn it into one",
             a.input.display(),
-            src.format().name()
+            in_format.name()
         ),
         (_, true) => {
             let opts = ResampleOptions {
@@ -128,7 +128,7 @@ pub fn run(a: Args) -> Result<()> {
             t.provenance = format!(
                 "resampled by gonio from {} ({}): relative L2 error {:.4} ({:.4} within 85°), target {}",
                 a.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
-                src.format().name(),
+                in_format.name(),
                 e.rel_l2,
                 e.rel_l2_85,
                 a.max_error
@@ -140,7 +140,7 @@ pub fn run(a: Args) -> Result<()> {
     eprintln!(
         "{} ({}) → {} ({})",
         a.input.display(),
-        src.format().name(),
+        in_format.name(),
         a.output.display(),
         format.name()
     );

@@ -30,13 +30,14 @@ pub struct Args {
     pub merl_lookup: MerlLookupArg,
 }
 
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, Default, clap::ValueEnum)]
 pub enum MerlLookupArg {
+    #[default]
     Nearest,
     Trilinear,
 }
 
-impl From<MerlLookupArg> for gonio_brdf::measured::MerlLookup {
+impl From<MerlLookupArg> for gonio_brdf::model::MerlLookup {
     fn from(m: MerlLookupArg) -> Self {
         match m {
             MerlLookupArg::Nearest => Self::Nearest,
@@ -114,79 +115,67 @@ pub fn level_arg(flag: Option<&str>) -> Result<Option<gonio_simd::Isa>> {
         .map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))
 }
 
-pub fn run(a: Args) -> Result<()> {
-    let mut source = gonio_brdf::measured::load_source(&a.file)?;
-    if let gonio_brdf::measured::Source::Merl(m) = &mut source {
-        m.lookup = a.merl_lookup.into();
+/// Load a BRDF file for evaluation or sampling, with the MERL lookup chosen.
+pub fn load_prepared(
+    path: &Path,
+    merl: MerlLookupArg,
+) -> Result<(gonio_brdf::Format, gonio_brdf::PreparedBrdf)> {
+    let (format, mut source) = gonio_brdf::io::load(path)?;
+    if let gonio_brdf::Source::Merl(m) = &mut source {
+        m.set_lookup(merl.into());
     }
-    let text = if a.input == Path::new("-") {
+    Ok((format, gonio_brdf::PreparedBrdf::new(source)?))
+}
+
+/// Read a CSV input (`-` for stdin) and the name to quote in its errors.
+pub fn read_input(input: &Path) -> Result<(String, &Path)> {
+    if input == Path::new("-") {
         let mut s = String::new();
         std::io::stdin()
             .read_to_string(&mut s)
             .context("reading stdin")?;
-        s
+        Ok((s, Path::new("<stdin>")))
     } else {
-        std::fs::read_to_string(&a.input)
-            .with_context(|| format!("{}: cannot read", a.input.display()))?
-    };
-    let name = if a.input == Path::new("-") {
-        Path::new("<stdin>")
-    } else {
-        a.input.as_path()
-    };
+        let s = std::fs::read_to_string(input)
+            .with_context(|| format!("{}: cannot read", input.display()))?;
+        Ok((s, input))
+    }
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let (_, brdf) = load_prepared(&a.file, a.merl_lookup)?;
+    let (text, name) = read_input(&a.input)?;
     let pairs = parse_pairs(&text, name)?;
-    let brdf = source.brdf();
     let c = brdf.channel_count();
     let mut out = String::with_capacity(pairs.len() * 12 * c + 16);
     out.push_str(&brdf.channels().names().join(","));
     out.push('\n');
     let level = level_arg(a.simd.as_deref())?;
     let n = pairs.len();
-    let values: Vec<f32> = match (level, &source) {
-        (None, _) | (Some(_), gonio_brdf::measured::Source::Merl(_)) => {
-            // Channel-major like the kernels.
-            let mut all = vec![0f32; n * c];
+    // Channel-major like the kernels.
+    let mut values = vec![0f32; n * c];
+    match level {
+        None => {
             let mut v = vec![0.0f32; c];
             for (i, (wi, wo)) in pairs.iter().enumerate() {
-                let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
-                brdf.eval(wi, wo, &mut v);
+                brdf.eval_reference(*wi, *wo, &mut v);
                 for ch in 0..c {
-                    all[ch * n + i] = v[ch];
+                    values[ch * n + i] = v[ch];
                 }
             }
-            all
         }
-        (Some(level), gonio_brdf::measured::Source::Rgl(r)) => {
-            let (wi, wo) = soa_dirs(&pairs);
-            let mut all = vec![0f32; n * c];
-            gonio_brdf::measured::rgl_kernel::eval_batch(
-                r,
-                level,
-                [&wi[0], &wi[1], &wi[2]],
-                [&wo[0], &wo[1], &wo[2]],
-                &mut all,
-            );
-            all
-        }
-        (Some(level), gonio_brdf::measured::Source::Table(_, table)) => {
-            let (wi, wo) = soa_dirs(&pairs);
-            let mut all = vec![0f32; n * c];
-            let st = gonio_brdf::kernels::SimdTable::new(table);
-            let opts = gonio_brdf::kernels::BatchOptions {
-                kernel: gonio_brdf::kernels::EvalOptions {
+        Some(isa) => {
+            let brdf = brdf.with_options(gonio_brdf::eval::BatchOptions {
+                kernel: gonio_brdf::eval::EvalOptions {
                     trig: a.trig.into(),
                     ..Default::default()
                 },
                 sort: false,
-            };
-            let dirs = gonio_brdf::kernels::Dirs {
-                wi: [&wi[0], &wi[1], &wi[2]],
-                wo: [&wo[0], &wo[1], &wo[2]],
-            };
-            st.eval_batch(level, opts, dirs, None, &mut all);
-            all
+            });
+            let dirs = soa_dirs(&pairs);
+            brdf.eval_batch(isa, dirs.dirs(), None, &mut values)?;
         }
-    };
+    }
     for i in 0..n {
         for ch in 0..c {
             if ch > 0 {
@@ -199,15 +188,11 @@ pub fn run(a: Args) -> Result<()> {
     super::write_output(&a.output, out.as_bytes())
 }
 
-/// Directions as structure-of-arrays f32 (wi x, y, z; wo x, y, z); the kernels normalise.
-fn soa_dirs(pairs: &[(DVec3, DVec3)]) -> ([Vec<f32>; 3], [Vec<f32>; 3]) {
-    let mut wi: [Vec<f32>; 3] = Default::default();
-    let mut wo: [Vec<f32>; 3] = Default::default();
-    for (i, o) in pairs {
-        for k in 0..3 {
-            wi[k].push(i[k] as f32);
-            wo[k].push(o[k] as f32);
-        }
-    }
-    (wi, wo)
+/// Directions as structure-of-arrays f32; the kernels normalise.
+pub fn soa_dirs(pairs: &[(DVec3, DVec3)]) -> gonio_brdf::eval::DirBuf {
+    gonio_brdf::eval::DirBuf::from_pairs(
+        pairs
+            .iter()
+            .map(|(i, o)| (i.as_vec3().to_array(), o.as_vec3().to_array())),
+    )
 }

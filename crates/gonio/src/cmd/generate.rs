@@ -1,7 +1,8 @@
 //! `gonio generate`: tables from analytic models on non-uniform grids.
 
 use anyhow::{bail, Result};
-use gonio_brdf::models::{generate, GridSpec, Model};
+use gonio_brdf::model::generate::{generate, GridSpec};
+use gonio_brdf::model::Model;
 use gonio_brdf::Format;
 use std::path::PathBuf;
 

@@ -1,7 +1,7 @@
 //! `gonio inspect`: what a BRDF file holds, and its directional albedo per incidence.
 
 use anyhow::Result;
-use gonio_brdf::table::{AXIS_NAMES, PSI, SIGMA};
+use gonio_brdf::model::table::{AXIS_NAMES, PSI, SIGMA};
 use gonio_brdf::Table;
 use rayon::prelude::*;
 use serde_json::{json, Value};
@@ -36,7 +36,21 @@ fn albedo_rows(
     t: &Table,
     level: Option<gonio_simd::Isa>,
     trig: gonio_simd::math::Trig,
-) -> Vec<AlbedoRow> {
+) -> Result<Vec<AlbedoRow>> {
+    let prepared = match level {
+        Some(_) => Some(
+            gonio_brdf::PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))?.with_options(
+                gonio_brdf::eval::BatchOptions {
+                    kernel: gonio_brdf::eval::EvalOptions {
+                        trig,
+                        ..Default::default()
+                    },
+                    sort: false,
+                },
+            ),
+        ),
+        None => None,
+    };
     let psi = t.axis(PSI).knots();
     let sigma = t.axis(SIGMA).knots();
     let jobs: Vec<(usize, usize)> = (0..psi.len())
@@ -44,17 +58,18 @@ fn albedo_rows(
         .collect();
     jobs.par_iter()
         .map(|&(p, s)| {
-            let a = match level {
-                None => t.albedo(sigma[s] as f64, psi[p] as f64),
-                Some(l) => t.albedo_simd(l, trig, sigma[s] as f64, psi[p] as f64),
+            let (sg, ps) = (sigma[s] as f64, psi[p] as f64);
+            let a = match (level, &prepared) {
+                (Some(l), Some(b)) => gonio_brdf::quadrature::albedo_batch(b, l, sg, ps)?,
+                _ => t.albedo(sg, ps),
             };
             let tis = (0..t.channel_count()).map(|c| t.tis_at(p, s, c)).collect();
-            (deg(psi[p]), deg(sigma[s]), a, tis)
+            Ok((deg(psi[p]), deg(sigma[s]), a, tis))
         })
         .collect()
 }
 
-use gonio_brdf::axis::knot_degrees as deg;
+use gonio_brdf::model::axis::knot_degrees as deg;
 
 /// One TIS number for the JSON: the value for monochrome, the luminance Y for RGB.
 fn tis_number(tis: &[Option<f32>]) -> Option<f64> {
@@ -66,9 +81,9 @@ fn tis_number(tis: &[Option<f32>]) -> Option<f64> {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let source = gonio_brdf::measured::load_source(&a.file)?;
-    let (format, t) = match source {
-        gonio_brdf::measured::Source::Table(f, t) => (f, t),
+    let (format, source) = gonio_brdf::io::load(&a.file)?;
+    let t = match source {
+        gonio_brdf::Source::Table(t) => t,
         other => return inspect_measured(&a, &other),
     };
     let samples = t.samples();
@@ -82,7 +97,7 @@ pub fn run(a: Args) -> Result<()> {
     let rows = if a.no_albedo {
         Vec::new()
     } else {
-        albedo_rows(&t, level, a.trig.into())
+        albedo_rows(&t, level, a.trig.into())?
     };
     let axes: Vec<Value> = t
         .axes()
@@ -199,42 +214,45 @@ pub fn run(a: Args) -> Result<()> {
 
 /// `inspect` of an RGL or MERL measurement: what it holds, albedo per incidence (direct
 /// evaluation), reciprocity.
-fn inspect_measured(a: &Args, src: &gonio_brdf::measured::Source) -> Result<()> {
-    use gonio_brdf::measured::{reciprocity, Source};
+fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
+    use gonio_brdf::quadrature::reciprocity;
+    use gonio_brdf::Source;
     let b = src.brdf();
     let (kind, mut info, incidences): (&str, Value, Vec<f64>) = match src {
         Source::Rgl(r) => (
             "RGL tensor file",
             json!({
-                "description": r.description,
-                "incidences": {"phi_i": r.phi.values.len(), "theta_i_deg": r.theta.values.iter().map(|t| deg(*t)).collect::<Vec<_>>()},
-                "samples_per_incidence": [r.values.ny, r.values.nx],
-                "vndf_grid": [r.vndf.ny, r.vndf.nx],
-                "jacobian": r.jacobian,
-                "reduction": r.reduction,
-                "values": {"count": r.sample_count, "negative": r.negative},
+                "description": r.description(),
+                "incidences": {"phi_i": r.phi_i().len(), "theta_i_deg": r.theta_i().iter().map(|t| deg(*t)).collect::<Vec<_>>()},
+                "samples_per_incidence": [r.values_grid().ny(), r.values_grid().nx()],
+                "vndf_grid": [r.vndf_grid().ny(), r.vndf_grid().nx()],
+                "jacobian": r.jacobian(),
+                "reduction": r.reduction(),
+                "values": {"count": r.sample_count(), "negative": r.negative()},
             }),
-            r.theta.values.iter().map(|t| deg(*t).min(89.0)).collect(),
+            r.theta_i().iter().map(|t| deg(*t).min(89.0)).collect(),
         ),
         Source::Merl(m) => (
             "MERL binary",
             json!({
-                "dims": m.dims,
-                "lookup": format!("{:?}", m.lookup).to_lowercase(),
-                "values": {"count": m.values.len(), "unmeasured": m.unmeasured},
+                "dims": m.dims(),
+                "lookup": format!("{:?}", m.lookup()).to_lowercase(),
+                "values": {"count": m.values().len(), "unmeasured": m.unmeasured()},
             }),
             (0..18).map(|i| 5.0 * i as f64).collect(),
         ),
-        Source::Table(..) => unreachable!("tables are inspected above"),
+        Source::Table(..) | Source::Model(..) => {
+            unreachable!("files hold tables, RGL or MERL data; tables are inspected above")
+        }
     };
-    let pairs = gonio_brdf::resample::random_pairs(20_000, 11);
+    let pairs = gonio_brdf::quadrature::resample::random_pairs(20_000, 11);
     let rec = reciprocity(b, &pairs);
     let albedo: Vec<(f64, Vec<f64>)> = if a.no_albedo {
         Vec::new()
     } else {
         incidences
             .par_iter()
-            .map(|&d| (d, b.albedo(d.to_radians(), 0.0)))
+            .map(|&d| (d, gonio_brdf::quadrature::albedo(b, d.to_radians(), 0.0)))
             .collect()
     };
     info["reciprocity"] = json!({"pairs": rec.pairs, "median_rel": rec.median_rel, "p90_rel": rec.p90_rel, "median_rel_within_75deg": rec.median_rel_75, "rel_l2_cos_weighted": rec.rel_l2});
@@ -267,37 +285,36 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::measured::Source) -> Result<()> 
     );
     match src {
         Source::Rgl(r) => {
-            println!("material   {}", r.description);
+            println!("material   {}", r.description());
             let th: Vec<String> = r
-                .theta
-                .values
+                .theta_i()
                 .iter()
                 .map(|t| format!("{:.1}", deg(*t)))
                 .collect();
             println!(
                 "incidences {} φi × {} θi: θi = {}°",
-                r.phi.values.len(),
+                r.phi_i().len(),
                 th.len(),
                 th.join(", ")
             );
             println!(
                 "grid       {}×{} reflectance samples per incidence, VNDF {}×{}, jacobian {}",
-                r.values.ny, r.values.nx, r.vndf.ny, r.vndf.nx, r.jacobian
+                r.values_grid().ny(), r.values_grid().nx(), r.vndf_grid().ny(), r.vndf_grid().nx(), r.jacobian()
             );
-            println!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count, r.negative, 100.0 * r.negative as f64 / r.sample_count.max(1) as f64);
+            println!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count(), r.negative(), 100.0 * r.negative() as f64 / r.sample_count().max(1) as f64);
         }
         Source::Merl(m) => {
             println!(
                 "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {:?}",
-                m.dims[0], m.dims[1], m.dims[2], m.lookup
+                m.dims()[0], m.dims()[1], m.dims()[2], m.lookup()
             );
             println!(
                 "values     {} samples, {} unmeasured (negative; evaluate to 0)",
-                m.values.len(),
-                m.unmeasured
+                m.values().len(),
+                m.unmeasured()
             );
         }
-        Source::Table(..) => {}
+        Source::Table(..) | Source::Model(..) => {}
     }
     println!(
         "reciprocity |f(wi,wo) − f(wo,wi)| / mean over {} random pairs: median {:.2e} ({:.2e} with both within 75° of the normal), 90th percentile {:.2e}; cos-weighted relative L2 {:.2e}",

@@ -19,6 +19,6 @@ pub fn write_output(path: &Path, bytes: &[u8]) -> Result<()> {
         out.flush().context("writing to stdout")?;
         return Ok(());
     }
-    gonio_brdf::formats::write_atomic(path, bytes)?;
+    gonio_brdf::io::write_atomic(path, bytes)?;
     Ok(())
 }

@@ -1,21 +1,25 @@
-//! File formats: detection by content, loading any readable table, and atomic saving.
+//! File formats: readers and writers that return and take the models of [`crate::model`],
+//! detection by content, loading any source, and atomic saving.
 //!
 //! `.bsdf` names both Zemax text files and RGL binary tensor files, so formats are told apart by
 //! their first bytes, not by extension.
 
 mod bytes;
+pub mod merl;
 pub mod native;
-pub mod rgl;
+pub mod tensor;
 pub mod zemax;
 
 use crate::error::{BrdfError, Location, Result};
-use crate::table::Table;
+use crate::model::{MerlBrdf, Source, Table};
 use std::path::Path;
 
 /// A format gonio knows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Format {
+    /// gonio's own table format (`docs/format.md`).
     Native,
+    /// Zemax / Radiant tabular BSDF text.
     Zemax,
     /// RGL "tensor_file" (a BRDF source: evaluated directly, or resampled into a table).
     RglTensor,
@@ -24,6 +28,7 @@ pub enum Format {
 }
 
 impl Format {
+    /// The format's name as messages print it.
     pub fn name(self) -> &'static str {
         match self {
             Format::Native => "gonio native",
@@ -81,31 +86,17 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(io)
 }
 
-/// Parse bytes of a known format.
-pub fn parse(format: Format, bytes: &[u8]) -> Result<Table> {
+/// Parse the bytes of a table format (native or Zemax).
+pub fn parse_table(format: Format, bytes: &[u8]) -> Result<Table> {
     match format {
         Format::Native => native::parse(bytes),
-        Format::Zemax => {
-            let text = std::str::from_utf8(bytes).map_err(|e| BrdfError::Parse {
-                at: Location {
-                    file: None,
-                    line: Some(
-                        1 + bytes[..e.valid_up_to()]
-                            .iter()
-                            .filter(|&&b| b == b'\n')
-                            .count(),
-                    ),
-                },
-                msg: "not UTF-8 text (a Zemax file is ASCII)".into(),
-            })?;
-            zemax::parse(text)
-        }
+        Format::Zemax => zemax::parse(utf8(bytes)?),
         Format::RglTensor | Format::Merl => {
-            // Measured sources are not tables: they are evaluated through
-            // `measured::load_source`, or turned into a table by the resampler.
+            // Measured sources are not tables: they are evaluated as they are, or turned into
+            // a table by the resampler.
             let what = match format {
                 Format::RglTensor => {
-                    let m = rgl::parse_material(bytes)?;
+                    let m = tensor::parse_material(bytes)?;
                     format!(
                         "RGL material '{}' ({} θi × {} φi, {} negative samples)",
                         m.description,
@@ -124,14 +115,70 @@ pub fn parse(format: Format, bytes: &[u8]) -> Result<Table> {
     }
 }
 
-/// Load any table gonio reads; the error names the file.
-pub fn load(path: &Path) -> Result<(Format, Table)> {
+/// Parse the bytes of any format into a source.
+pub fn parse(format: Format, bytes: &[u8]) -> Result<Source> {
+    match format {
+        Format::RglTensor => tensor::parse_rgl(bytes).map(Source::Rgl),
+        Format::Merl => merl::parse(bytes).map(Source::Merl),
+        f => parse_table(f, bytes).map(Source::Table),
+    }
+}
+
+/// The text of a Zemax file; the error names the line of the first byte that is not UTF-8.
+fn utf8(bytes: &[u8]) -> Result<&str> {
+    std::str::from_utf8(bytes).map_err(|e| BrdfError::Parse {
+        at: Location {
+            file: None,
+            line: Some(
+                1 + bytes[..e.valid_up_to()]
+                    .iter()
+                    .filter(|&&b| b == b'\n')
+                    .count(),
+            ),
+        },
+        msg: "not UTF-8 text (a Zemax file is ASCII)".into(),
+    })
+}
+
+/// The format of a file: MERL by its `.binary` extension (the format has no magic), the others
+/// by content.
+fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
+    let is_merl_name = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("binary"));
+    if is_merl_name {
+        return Ok(Format::Merl);
+    }
+    Format::sniff(bytes).ok_or_else(|| BrdfError::Parse {
+        at: Location {
+            file: Some(path.to_path_buf()),
+            line: None,
+        },
+        msg: "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file nor a MERL .binary)".into(),
+    })
+}
+
+/// Load any BRDF file: a table (native, Zemax), an RGL tensor file or a MERL `.binary`.
+/// Errors name the file.
+///
+/// ```no_run
+/// let (format, source) = gonio_brdf::io::load("paper_white_rgb.bsdf".as_ref())?;
+/// println!("{}: {}", format.name(), source.kind());
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
+pub fn load(path: &Path) -> Result<(Format, Source)> {
     let bytes = read_bytes(path)?;
-    let format = Format::sniff(&bytes).ok_or_else(|| BrdfError::Parse {
-        at: Location { file: Some(path.to_path_buf()), line: None },
-        msg: "unknown file format (neither a gonio table, a Zemax tabular BSDF nor an RGL tensor file)".into(),
-    })?;
-    let table = parse(format, &bytes).map_err(|e| e.in_file(path))?;
+    let format = format_of(path, &bytes)?;
+    let src = parse(format, &bytes).map_err(|e| e.in_file(path))?;
+    Ok((format, src))
+}
+
+/// Load a table file (native or Zemax); measurements are refused with a hint to resample.
+pub fn load_table(path: &Path) -> Result<(Format, Table)> {
+    let bytes = read_bytes(path)?;
+    let format = format_of(path, &bytes)?;
+    let table = parse_table(format, &bytes).map_err(|e| e.in_file(path))?;
     Ok((format, table))
 }
 
@@ -174,9 +221,7 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
         Format::RglTensor => {
             return Err(BrdfError::invalid("gonio does not write RGL tensor files"));
         }
-        Format::Merl => {
-            crate::measured::MerlBrdf::from_brdf(table, crate::measured::merl::DIMS)?.to_bytes()
-        }
+        Format::Merl => merl::write(&MerlBrdf::from_brdf(table, crate::model::merl::DIMS)?),
     };
     write_atomic(path, &bytes)
 }

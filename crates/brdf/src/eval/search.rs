@@ -20,7 +20,7 @@
 //! - [`Search::Best`]: Uniform where the axis is uniform and its knots fit in registers, else
 //!   Count up to [`COUNT_MAX`] knots, else Uniform, Indexed or Bisect.
 
-use crate::axis::{Axis, AxisKind, INV_TWO_PI_F32, PI_F32, TWO_PI_F32};
+use crate::model::axis::{Axis, AxisKind, INV_TWO_PI_F32, PI_F32, TWO_PI_F32};
 use gonio_simd::{KnotRegs, Simd};
 
 /// Longest grid searched by counting under [`Search::Best`]; beyond, bisection.
@@ -29,18 +29,25 @@ pub const COUNT_MAX: usize = 48;
 /// Largest bin table of [`Search::Indexed`] (entries, i32).
 pub const INDEX_MAX: usize = 1 << 15;
 
-/// A search method.
+/// A search method (see the module comment).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Search {
+    /// The paper's stack binary search.
     Paper,
+    /// Compare against every knot and count.
     Count,
+    /// Branchless bisection with gathers.
     Bisect,
+    /// O(1) on (nearly) uniform grids.
     Uniform,
+    /// A bin table for long non-uniform axes.
     Indexed,
+    /// The fastest measured choice per axis.
     Best,
 }
 
 impl Search {
+    /// The method's name in benchmarks.
     pub fn name(self) -> &'static str {
         match self {
             Search::Paper => "paper",
@@ -54,24 +61,44 @@ impl Search {
 }
 
 /// An axis prepared for the kernels: its evaluation grid and the reciprocal of each cell width.
+/// Built only from a checked [`Axis`]; the fields are private because the kernels' gathers
+/// rely on them (a grid of at least 2 knots, `inv_step` as long as the grid, bin entries that
+/// are cells of the grid).
+///
+/// ```compile_fail,E0616
+/// // Safe code cannot hand the kernels a bogus bin table: the field is private.
+/// use gonio_brdf::model::{Axis, AxisKind};
+/// let axis = Axis::from_degrees(AxisKind::Clamped, &[0.0, 30.0, 90.0]).unwrap();
+/// let mut a = gonio_brdf::eval::SimdAxis::new(&axis);
+/// a.index = vec![1e9];
+/// ```
 #[derive(Debug, Clone)]
 pub struct SimdAxis {
-    pub kind: AxisKind,
+    kind: AxisKind,
     /// The evaluation grid (at least 2 knots).
-    pub grid: Vec<f32>,
+    grid: Vec<f32>,
     /// `1 / (grid[i+1] − grid[i])` per cell, padded with a last 0 so it is as long as `grid`.
-    pub inv_step: Vec<f32>,
-    pub k0: f32,
+    inv_step: Vec<f32>,
+    k0: f32,
     /// `1/step` when the grid is uniform to 1 % of a step (so ⌊(x − k0)/step⌋ is within one
     /// cell of the answer), else 0.
-    pub uniform_inv_step: f32,
+    uniform_inv_step: f32,
     /// [`Search::Indexed`]: the cell holding the start of each bin (as f32, exact below 2^24,
     /// so the f32 gather serves), and bins per radian (empty and 0 when not built).
-    pub index: Vec<f32>,
-    pub index_scale: f32,
+    index: Vec<f32>,
+    index_scale: f32,
 }
 
 impl SimdAxis {
+    /// Prepare an axis (its evaluation grid has at least 2 knots by construction).
+    ///
+    /// ```
+    /// use gonio_brdf::model::{Axis, AxisKind};
+    /// use gonio_brdf::eval::SimdAxis;
+    /// let a = Axis::from_degrees(AxisKind::Clamped, &[0.0, 10.0, 30.0, 90.0]).unwrap();
+    /// let s = SimdAxis::new(&a);
+    /// assert_eq!(s.cells(), 3);
+    /// ```
     pub fn new(a: &Axis) -> Self {
         let grid = a.grid().to_vec();
         let mut inv_step: Vec<f32> = grid
@@ -102,8 +129,21 @@ impl SimdAxis {
         }
     }
 
+    /// Number of cells (grid knots − 1).
     pub fn cells(&self) -> usize {
         self.grid.len() - 1
+    }
+    /// The evaluation grid.
+    pub fn grid(&self) -> &[f32] {
+        &self.grid
+    }
+    /// The axis kind.
+    pub fn kind(&self) -> AxisKind {
+        self.kind
+    }
+    /// True when the bin table of [`Search::Indexed`] was built.
+    pub fn has_index(&self) -> bool {
+        !self.index.is_empty()
     }
 }
 
@@ -134,14 +174,14 @@ fn build_index(grid: &[f32]) -> (Vec<f32>, f32) {
 
 /// Registers holding an axis's knots and reciprocals for the permute lookups.
 #[derive(Debug, Clone, Copy)]
-pub struct AxisRegs<S: Simd> {
-    pub knots: KnotRegs<S>,
-    pub inv: KnotRegs<S>,
+pub(crate) struct AxisRegs<S: Simd> {
+    knots: KnotRegs<S>,
+    inv: KnotRegs<S>,
 }
 
 impl<S: Simd> AxisRegs<S> {
     #[inline(always)]
-    pub fn new(s: S, a: &SimdAxis) -> Self {
+    pub(crate) fn new(s: S, a: &SimdAxis) -> Self {
         AxisRegs {
             knots: s.knot_regs(&a.grid),
             inv: s.knot_regs(&a.inv_step),
@@ -161,7 +201,7 @@ fn wrap_turn<S: Simd>(s: S, t: S::F) -> S::F {
 
 /// The lane version of [`Axis::wrap`] followed by the clamp to the grid.
 #[inline(always)]
-pub fn wrap_clamp<S: Simd>(s: S, a: &SimdAxis, x: S::F) -> S::F {
+pub(crate) fn wrap_clamp<S: Simd>(s: S, a: &SimdAxis, x: S::F) -> S::F {
     let x = match a.kind {
         AxisKind::Periodic => {
             let k0 = s.splat(a.k0);
@@ -298,7 +338,7 @@ fn paper<S: Simd>(s: S, a: &SimdAxis, x: S::F, active: S::M) -> S::I {
 
 /// Cell index and weight per lane. Lanes outside `active` get unspecified (in-range) values.
 #[inline(always)]
-pub fn locate<S: Simd>(
+pub(crate) fn locate<S: Simd>(
     s: S,
     a: &SimdAxis,
     regs: &AxisRegs<S>,

@@ -22,12 +22,11 @@
 //! incidence's θ line does not collapse onto one point), incidences beyond 89.9° the value at
 //! 89.9°.
 
-use crate::albedo::albedo_with;
-use crate::axis::{Axis, AxisKind};
+use super::albedo::albedo_with;
 use crate::coords::{from_specular, SpecularAngles};
 use crate::error::{BrdfError, Result};
-use crate::measured::Brdf;
-use crate::table::{Table, PHI, PSI, SIGMA, THETA};
+use crate::model::table::{PHI, PSI, SIGMA, THETA};
+use crate::model::{Axis, AxisKind, Brdf, Table};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
@@ -397,7 +396,7 @@ pub fn resample(
         if l < min || l > 4096 {
             return Err(BrdfError::invalid(format!(
                 "{} knot limit {l}: must lie in {min}..4096",
-                crate::table::AXIS_NAMES[k]
+                crate::model::table::AXIS_NAMES[k]
             )));
         }
     }
@@ -489,7 +488,7 @@ pub fn resample(
                 progress(&format!(
                     "round {rounds}, sweep {}: {} knots ψ {} σ {} φ {} θ {}",
                     sweep + 1,
-                    crate::table::AXIS_NAMES[k],
+                    crate::model::table::AXIS_NAMES[k],
                     g.knots[PSI].len(),
                     g.knots[SIGMA].len(),
                     g.knots[PHI].len(),

@@ -1,6 +1,6 @@
 //! RGL material database files (Dupuy & Jakob 2018, "An Adaptive Parameterization for Efficient
 //! Material Acquisition and Rendering"): the binary "tensor_file" container and a typed view of
-//! the fields an RGL material has. The evaluator comes with the RGL issue; this is its reader.
+//! the fields an RGL material has. `model::rgl` holds the evaluator; this is its reader.
 //!
 //! Container layout (little-endian), as the files show: `tensor_file\0`, u8 major and minor
 //! version (1.0), u32 field count; per field: u16 name length, name (UTF-8), u16 dimension count,
@@ -10,6 +10,7 @@
 
 use super::bytes::Cursor;
 use crate::error::{BrdfError, Location, Result};
+use crate::model::rgl::{RglBrdf, RglParts};
 
 /// Largest field count, dimension count and element count accepted.
 const MAX_FIELDS: usize = 1024;
@@ -296,4 +297,56 @@ impl RglMaterial {
 /// Parse and check an RGL material.
 pub fn parse_material(bytes: &[u8]) -> Result<RglMaterial> {
     RglMaterial::from_tensors(parse(bytes)?)
+}
+
+impl RglMaterial {
+    /// The arrays [`RglBrdf::new`] checks and prepares.
+    pub fn parts(&self) -> Result<RglParts> {
+        let t = &self.tensors;
+        let grid = |name: &str, dims: usize| -> Result<(Vec<f32>, Vec<usize>)> {
+            let f = t.need(name)?;
+            if f.dtype != Dtype::F32 || f.shape.len() != dims {
+                return Err(perr(format!(
+                    "'{name}' is {:?} {:?}, expected {dims} f32 dimensions",
+                    f.dtype, f.shape
+                )));
+            }
+            Ok((f.f32s()?, f.shape.clone()))
+        };
+        let two = |name: &str| -> Result<(Vec<f32>, [usize; 2])> {
+            let (d, s) = grid(name, 2)?;
+            Ok((d, [s[0], s[1]]))
+        };
+        let four = |name: &str| -> Result<(Vec<f32>, [usize; 4])> {
+            let (d, s) = grid(name, 4)?;
+            Ok((d, [s[0], s[1], s[2], s[3]]))
+        };
+        let jacobian = match t.field("jacobian") {
+            Some(f) if f.dtype == Dtype::U8 && f.data.len() == 1 => f.data[0] != 0,
+            Some(f) => {
+                return Err(perr(format!(
+                    "'jacobian' is {:?} {:?}, expected one u8",
+                    f.dtype, f.shape
+                )))
+            }
+            None => return Err(perr("no 'jacobian' field")),
+        };
+        Ok(RglParts {
+            description: self.description.clone(),
+            phi_i: self.phi_i.clone(),
+            theta_i: self.theta_i.clone(),
+            ndf: two("ndf")?,
+            sigma: two("sigma")?,
+            vndf: four("vndf")?,
+            luminance: four("luminance")?,
+            values: (self.values.clone(), self.shape),
+            wavelengths: self.wavelengths.clone(),
+            jacobian,
+        })
+    }
+}
+
+/// Parse an RGL material file's bytes into an evaluator.
+pub fn parse_rgl(bytes: &[u8]) -> Result<RglBrdf> {
+    RglBrdf::new(parse_material(bytes)?.parts()?)
 }

@@ -10,7 +10,11 @@
 //! `dω = sin θ dθ dφ`.
 
 use crate::coords::{from_specular, SpecularAngles};
+use crate::error::Result;
+use crate::eval::{DirBuf, PreparedBrdf};
+use crate::model::{AxisKind, Brdf, Table};
 use glam::DVec3;
+use gonio_simd::Isa;
 use std::f64::consts::{PI, TAU};
 
 /// 4-point Gauss-Legendre nodes and weights on [−1, 1].
@@ -113,7 +117,57 @@ pub fn albedo_with(
     acc
 }
 
-impl crate::table::Table {
+/// Directional albedo per channel of any BRDF at incidence σ (and azimuth ψ), radians: a
+/// table's own knots are its break points ([`Table::albedo`]), other sources give theirs.
+///
+/// ```
+/// use gonio_brdf::model::Model;
+/// let a = gonio_brdf::quadrature::albedo(&Model::Lambert { rho: vec![0.8] }, 0.5, 0.0);
+/// assert!((a[0] - 0.8).abs() < 1e-6);
+/// ```
+pub fn albedo(brdf: &dyn Brdf, sigma: f64, psi: f64) -> Vec<f64> {
+    if let Some(t) = brdf.as_table() {
+        return t.albedo(sigma, psi);
+    }
+    albedo_with(
+        sigma,
+        psi,
+        brdf.channel_count(),
+        &brdf.theta_breaks(),
+        &brdf.phi_breaks(),
+        |_, wi, wo, out| brdf.eval(wi, wo, out),
+    )
+}
+
+/// The same quadrature as [`albedo`] with the BRDF evaluated by the prepared batch (the SIMD
+/// kernels) on `isa`: a check of the kernels on the user's own data, and faster on large 4D
+/// tables.
+pub fn albedo_batch(brdf: &PreparedBrdf, isa: Isa, sigma: f64, psi: f64) -> Result<Vec<f64>> {
+    let (tb, pb) = match brdf.brdf().as_table() {
+        Some(t) => t.breaks(),
+        None => (brdf.brdf().theta_breaks(), brdf.brdf().phi_breaks()),
+    };
+    let (wi, nodes) = nodes(sigma, psi, &tb, &pb);
+    let mut buf = DirBuf::default();
+    let w = [wi.x as f32, wi.y as f32, wi.z as f32];
+    for nd in &nodes {
+        buf.push(w, [nd.wo.x as f32, nd.wo.y as f32, nd.wo.z as f32]);
+    }
+    let (n, c) = (nodes.len(), brdf.channel_count());
+    let mut out = vec![0f32; n * c];
+    brdf.eval_batch(isa, buf.dirs(), None, &mut out)?;
+    Ok((0..c)
+        .map(|ch| {
+            nodes
+                .iter()
+                .enumerate()
+                .map(|(i, nd)| nd.weight * out[ch * n + i] as f64)
+                .sum()
+        })
+        .collect())
+}
+
+impl Table {
     /// Directional albedo per channel of this table at incidence σ (and rotation ψ), radians,
     /// with the table's own knots as break points. Accurate to well under 0.5 % on smooth
     /// tables (the composite rule is exact for the interpolant up to its kinks, which are the
@@ -135,51 +189,9 @@ impl crate::table::Table {
         )
     }
 
-    /// The same quadrature with the BRDF evaluated by the SIMD kernel on `level` (a check of
-    /// the kernel on the user's own table, and faster on large 4D tables).
-    pub fn albedo_simd(
-        &self,
-        isa: gonio_simd::Isa,
-        trig: gonio_simd::math::Trig,
-        sigma: f64,
-        psi: f64,
-    ) -> Vec<f64> {
-        use crate::kernels::{BatchOptions, Dirs, EvalOptions, SimdTable};
-        let (tb, pb) = self.breaks();
-        let (wi, nodes) = nodes(sigma, psi, &tb, &pb);
-        let n = nodes.len();
-        let wis: [Vec<f32>; 3] = [wi.x, wi.y, wi.z].map(|v| vec![v as f32; n]);
-        let wos: [Vec<f32>; 3] =
-            [0, 1, 2].map(|k| nodes.iter().map(|nd| nd.wo[k] as f32).collect());
-        let c = self.channel_count();
-        let mut out = vec![0f32; n * c];
-        let opts = BatchOptions {
-            kernel: EvalOptions {
-                trig,
-                ..Default::default()
-            },
-            sort: false,
-        };
-        let dirs = Dirs {
-            wi: [&wis[0], &wis[1], &wis[2]],
-            wo: [&wos[0], &wos[1], &wos[2]],
-        };
-        SimdTable::new(self).eval_batch(isa, opts, dirs, None, &mut out);
-        (0..c)
-            .map(|ch| {
-                nodes
-                    .iter()
-                    .enumerate()
-                    .map(|(i, nd)| nd.weight * out[ch * n + i] as f64)
-                    .sum()
-            })
-            .collect()
-    }
-
     /// Break points of the quadrature: the θ knots, and the φ grid (mirrored when folded).
-    fn breaks(&self) -> (Vec<f64>, Vec<f64>) {
-        use crate::axis::AxisKind;
-        use crate::table::{PHI, THETA};
+    pub(crate) fn breaks(&self) -> (Vec<f64>, Vec<f64>) {
+        use crate::model::table::{PHI, THETA};
         let tb: Vec<f64> = self.axis(THETA).knots().iter().map(|&k| k as f64).collect();
         let phi = self.axis(PHI);
         let mut pb: Vec<f64> = phi.grid().iter().map(|&k| k as f64).collect();
@@ -204,7 +216,8 @@ mod tests {
 
     #[test]
     fn simd_albedo_matches_reference_albedo() {
-        use crate::models::{generate, GridSpec, Model};
+        use crate::model::generate::{generate, GridSpec};
+        use crate::model::Model;
         let m = Model::AnisoGgx {
             kd: vec![0.3, 0.2, 0.1],
             f0: vec![0.5; 3],
@@ -212,10 +225,11 @@ mod tests {
             alpha_y: 0.3,
         };
         let t = generate(&m, &GridSpec::paper_4d()).unwrap();
+        let prepared = PreparedBrdf::new(crate::model::Source::Table(t.clone())).unwrap();
         for level in gonio_simd::Isa::available() {
             for (s, p) in [(0.0, 0.0), (0.7, 1.0), (1.3, 4.0)] {
                 let a = t.albedo(s, p);
-                let b = t.albedo_simd(level, gonio_simd::math::Trig::Accurate, s, p);
+                let b = albedo_batch(&prepared, level, s, p).unwrap();
                 for (x, y) in a.iter().zip(&b) {
                     assert!((x - y).abs() <= 1e-5 * x, "{level} σ={s}: {x} vs {y}");
                 }

@@ -11,7 +11,7 @@
 //! strides) from its lowest corner, the θ pair of each corner is adjacent, and the channels of a
 //! corner are contiguous. The order matches the Zemax files (rotation, incidence, azimuth, radial).
 
-use crate::axis::{Axis, AxisKind};
+use super::axis::{Axis, AxisKind};
 use crate::coords::{normalize, to_specular};
 use crate::error::{BrdfError, Result};
 use glam::DVec3;

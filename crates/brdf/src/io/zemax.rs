@@ -13,10 +13,10 @@
 //! [0°, 180°]; `Asymmetrical`/`Asymmetrical4D` make φ (and ψ, with several rotations) periodic.
 //! XYZ data are converted to linear sRGB, TIS included. BTDF files are refused for now.
 
-use crate::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
+use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
 use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
-use crate::table::{checked_count, Channels, Table};
+use crate::model::table::{checked_count, Channels, Table};
 
 /// One whitespace-separated token and its 1-based line.
 #[derive(Debug, Clone, Copy)]
@@ -510,7 +510,8 @@ mod tests {
 
     #[test]
     fn asymmetrical_and_4d_round_trip() {
-        use crate::models::{generate, GridSpec, Model};
+        use crate::model::generate::{generate, GridSpec};
+    use crate::model::Model;
         // 4D: several sample rotations, periodic ψ and φ.
         let m = Model::AnisoGgx {
             kd: vec![0.3],

@@ -3,9 +3,9 @@
 //! `docs/format.md`; keep the two in step.
 
 use super::bytes::Cursor;
-use crate::axis::{Axis, AxisKind};
+use crate::model::axis::{Axis, AxisKind};
 use crate::error::{BrdfError, Location, Result};
-use crate::table::{checked_count, Channels, SpecularPart, Table, MAX_CHANNELS};
+use crate::model::table::{checked_count, Channels, SpecularPart, Table, MAX_CHANNELS};
 
 /// The first 8 bytes of every native file.
 pub const MAGIC: &[u8; 8] = b"GONIOTBL";
@@ -138,11 +138,11 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
         kinds[i] = AxisKind::from_code(k)
             .ok_or_else(|| perr(format!("axis {i}: unknown kind code {k}")))?;
         lens[i] = c.u32("an axis length")? as usize;
-        if lens[i] == 0 || lens[i] > crate::axis::MAX_KNOTS {
+        if lens[i] == 0 || lens[i] > crate::model::axis::MAX_KNOTS {
             return Err(perr(format!(
                 "axis {i}: {} knots outside 1..={}",
                 lens[i],
-                crate::axis::MAX_KNOTS
+                crate::model::axis::MAX_KNOTS
             )));
         }
     }
@@ -152,7 +152,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             "the header says {count} samples but the axes and channels give {expected}"
         )));
     }
-    let names = crate::table::AXIS_NAMES;
+    let names = crate::model::table::AXIS_NAMES;
     let mut axes = Vec::with_capacity(4);
     for i in 0..4 {
         let knots = c.f32s(lens[i], "axis knots")?;
@@ -228,7 +228,8 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::{generate, GridSpec, Model};
+    use crate::model::generate::{generate, GridSpec};
+    use crate::model::Model;
 
     fn sample_table() -> Table {
         let m = Model::AnisoGgx {

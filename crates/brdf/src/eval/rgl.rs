@@ -3,8 +3,9 @@
 //! (elevation as `atan2(√(x² + y²), z)`, exact near the normal like the reference's chord form);
 //! every table access is a gather.
 
-use super::rgl::{Grid2, ParamAxis, RglBrdf};
-use crate::kernels::packet::length;
+use super::table::{active_bits, length, load_lanes};
+use super::Dirs;
+use crate::model::rgl::{Grid2, ParamAxis, RglBrdf};
 use gonio_simd::math::{atan2, Trig};
 use gonio_simd::{dispatch, Isa, Kernel, Simd};
 
@@ -20,7 +21,7 @@ struct SlicesV<S: Simd> {
 /// Lower knot index and upper weight per lane along a parameter axis (as `ParamAxis::weights`).
 #[inline(always)]
 fn param_weights<S: Simd>(s: S, ax: &ParamAxis, p: S::F, m: S::M) -> (S::I, S::F) {
-    let v = &ax.values;
+    let v = ax.values();
     if v.len() == 1 {
         return (s.splat_i(0), s.splat(0.0));
     }
@@ -38,10 +39,11 @@ fn param_weights<S: Simd>(s: S, ax: &ParamAxis, p: S::F, m: S::M) -> (S::I, S::F
 
 #[inline(always)]
 fn slices<S: Simd>(s: S, r: &RglBrdf, phi_i: S::F, theta_i: S::F, m: S::M) -> SlicesV<S> {
-    let (ip, wp) = param_weights::<S>(s, &r.phi, phi_i, m);
-    let (it, wt) = param_weights::<S>(s, &r.theta, theta_i, m);
-    let sp = s.splat_i(r.phi.stride as i32);
-    let st = s.splat_i(r.theta.stride as i32);
+    let (phi, theta) = r.params();
+    let (ip, wp) = param_weights::<S>(s, phi, phi_i, m);
+    let (it, wt) = param_weights::<S>(s, theta, theta_i, m);
+    let sp = s.splat_i(phi.stride() as i32);
+    let st = s.splat_i(theta.stride() as i32);
     let base = s.add_i(s.mul_i(ip, sp), s.mul_i(it, st));
     let one = s.splat(1.0);
     let (up, ut) = (s.sub(one, wp), s.sub(one, wt));
@@ -53,7 +55,7 @@ fn slices<S: Simd>(s: S, r: &RglBrdf, phi_i: S::F, theta_i: S::F, m: S::M) -> Sl
             s.add_i(s.add_i(base, sp), st),
         ],
         weight: [s.mul(up, ut), s.mul(up, wt), s.mul(wp, ut), s.mul(wp, wt)],
-        n: if r.phi.stride == 0 { 2 } else { 4 },
+        n: if phi.stride() == 0 { 2 } else { 4 },
     }
 }
 
@@ -94,15 +96,15 @@ fn bilerp<S: Simd>(s: S, fx: S::F, fy: S::F, v: [S::F; 4]) -> S::F {
 /// `sl`'s slices must lie within `g` for active lanes.
 #[inline(always)]
 unsafe fn corners<S: Simd>(s: S, g: &Grid2, sl: &SlicesV<S>, i: S::I, m: S::M) -> [S::F; 4] {
-    let len = (g.nx * g.ny) as i32;
-    let nx = s.splat_i(g.nx as i32);
+    let len = (g.nx() * g.ny()) as i32;
+    let nx = s.splat_i(g.nx() as i32);
     let one = s.splat_i(1);
     unsafe {
         [
-            lookup::<S>(s, sl, &g.data, len, i, m),
-            lookup::<S>(s, sl, &g.data, len, s.add_i(i, one), m),
-            lookup::<S>(s, sl, &g.data, len, s.add_i(i, nx), m),
-            lookup::<S>(s, sl, &g.data, len, s.add_i(s.add_i(i, nx), one), m),
+            lookup::<S>(s, sl, g.data(), len, i, m),
+            lookup::<S>(s, sl, g.data(), len, s.add_i(i, one), m),
+            lookup::<S>(s, sl, g.data(), len, s.add_i(i, nx), m),
+            lookup::<S>(s, sl, g.data(), len, s.add_i(s.add_i(i, nx), one), m),
         ]
     }
 }
@@ -110,9 +112,9 @@ unsafe fn corners<S: Simd>(s: S, g: &Grid2, sl: &SlicesV<S>, i: S::I, m: S::M) -
 /// `Grid2::eval` per lane.
 #[inline(always)]
 unsafe fn grid_eval<S: Simd>(s: S, g: &Grid2, sl: &SlicesV<S>, u: [S::F; 2], m: S::M) -> S::F {
-    let (ix, fx) = patch::<S>(s, u[0], g.nx);
-    let (iy, fy) = patch::<S>(s, u[1], g.ny);
-    let i = s.add_i(s.mul_i(iy, s.splat_i(g.nx as i32)), ix);
+    let (ix, fx) = patch::<S>(s, u[0], g.nx());
+    let (iy, fy) = patch::<S>(s, u[1], g.ny());
+    let i = s.add_i(s.mul_i(iy, s.splat_i(g.nx() as i32)), ix);
     bilerp::<S>(s, fx, fy, unsafe { corners::<S>(s, g, sl, i, m) })
 }
 
@@ -125,10 +127,10 @@ unsafe fn grid_invert<S: Simd>(
     u: [S::F; 2],
     m: S::M,
 ) -> [S::F; 2] {
-    let (ix, fx) = patch::<S>(s, u[0], g.nx);
-    let (iy, fy) = patch::<S>(s, u[1], g.ny);
-    let nx = s.splat_i(g.nx as i32);
-    let len = (g.nx * g.ny) as i32;
+    let (ix, fx) = patch::<S>(s, u[0], g.nx());
+    let (iy, fy) = patch::<S>(s, u[1], g.ny());
+    let nx = s.splat_i(g.nx() as i32);
+    let len = (g.nx() * g.ny()) as i32;
     let row = s.mul_i(iy, nx);
     let i = s.add_i(row, ix);
     let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, m) };
@@ -138,11 +140,11 @@ unsafe fn grid_invert<S: Simd>(
     let last = s.add_i(row, s.sub_i(nx, s.splat_i(1)));
     let (k0, k1, r0, r1, mg) = unsafe {
         (
-            lookup::<S>(s, sl, &g.conditional, len, i, m),
-            lookup::<S>(s, sl, &g.conditional, len, s.add_i(i, nx), m),
-            lookup::<S>(s, sl, &g.conditional, len, last, m),
-            lookup::<S>(s, sl, &g.conditional, len, s.add_i(last, nx), m),
-            lookup::<S>(s, sl, &g.marginal, g.ny as i32, iy, m),
+            lookup::<S>(s, sl, g.conditional(), len, i, m),
+            lookup::<S>(s, sl, g.conditional(), len, s.add_i(i, nx), m),
+            lookup::<S>(s, sl, g.conditional(), len, last, m),
+            lookup::<S>(s, sl, g.conditional(), len, s.add_i(last, nx), m),
+            lookup::<S>(s, sl, g.marginal(), g.ny() as i32, iy, m),
         )
     };
     let mut x = s.mul(fx, s.mul_add(s.mul(half, fx), s.sub(c1, c0), c0));
@@ -160,8 +162,8 @@ fn mulsign_neg<S: Simd>(s: S, v: S::F, sign: S::F) -> S::F {
 
 struct Batch<'a> {
     r: &'a RglBrdf,
-    wi: [&'a [f32]; 3],
-    wo: [&'a [f32]; 3],
+    dirs: Dirs<'a>,
+    active: Option<&'a [bool]>,
     out: &'a mut [f32],
 }
 
@@ -169,41 +171,27 @@ impl Kernel for Batch<'_> {
     type Output = ();
     #[inline(always)]
     fn run<S: Simd>(self, s: S) {
-        let n = self.wi[0].len();
-        let mut start = 0;
-        let mut tmp = vec![0f32; S::LANES * self.r.nc];
-        while start < n {
-            let take = S::LANES.min(n - start);
-            let (a, b) = (self.wi, self.wo);
-            let wi = [
-                load_part::<S>(s, a[0], start, take),
-                load_part::<S>(s, a[1], start, take),
-                load_part::<S>(s, a[2], start, take),
-            ];
-            let wo = [
-                load_part::<S>(s, b[0], start, take),
-                load_part::<S>(s, b[1], start, take),
-                load_part::<S>(s, b[2], start, take),
-            ];
-            packet::<S>(s, self.r, wi, wo, &mut tmp);
-            for c in 0..self.r.nc {
-                self.out[c * n + start..c * n + start + take]
-                    .copy_from_slice(&tmp[c * S::LANES..c * S::LANES + take]);
+        let n = self.dirs.len();
+        let nc = self.r.channel_count();
+        let mut res = vec![s.splat(0.0); nc];
+        let mut lanes = [0f32; 16];
+        let mut i = 0;
+        while i < n {
+            let m = (n - i).min(S::LANES);
+            let wi = load_lanes(s, self.dirs.wi(), i, m, None);
+            let wo = load_lanes(s, self.dirs.wo(), i, m, None);
+            let bits = active_bits(self.active, i, m, None);
+            packet::<S>(s, self.r, wi, wo, s.mask_from_bits(bits), &mut res);
+            for (c, v) in res.iter().enumerate() {
+                s.store(*v, &mut lanes);
+                for k in 0..m {
+                    if bits >> k & 1 != 0 {
+                        self.out[c * n + i + k] = lanes[k];
+                    }
+                }
             }
-            start += take;
+            i += m;
         }
-    }
-}
-
-/// Lanes `start..start + take` of `a`, zero-padded (z = 0 lanes are inactive).
-#[inline(always)]
-fn load_part<S: Simd>(s: S, a: &[f32], start: usize, take: usize) -> S::F {
-    if take == S::LANES {
-        s.load(&a[start..start + take])
-    } else {
-        let mut b = [0f32; 16];
-        b[..take].copy_from_slice(&a[start..start + take]);
-        s.load(&b[..S::LANES])
     }
 }
 
@@ -229,9 +217,17 @@ fn phi2u<S: Simd>(s: S, p: S::F) -> S::F {
     )
 }
 
-/// One packet: channel-major results into `out[c · LANES + lane]`.
+/// One packet: a vector per channel into `out` (lanes outside `active` or below a horizon
+/// hold 0).
 #[inline(always)]
-fn packet<S: Simd>(s: S, r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f32]) {
+pub(crate) fn packet<S: Simd>(
+    s: S,
+    r: &RglBrdf,
+    wi: [S::F; 3],
+    wo: [S::F; 3],
+    active: S::M,
+    out: &mut [S::F],
+) {
     let zero = s.splat(0.0);
     // Normalise as the packet kernel does (zero-length vectors become NaN and fail the
     // horizon test).
@@ -241,15 +237,16 @@ fn packet<S: Simd>(s: S, r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f
     );
     let wi = [s.mul(wi[0], li), s.mul(wi[1], li), s.mul(wi[2], li)];
     let wo = [s.mul(wo[0], lo), s.mul(wo[1], lo), s.mul(wo[2], lo)];
-    let m = s.m_and(s.gt(wi[2], zero), s.gt(wo[2], zero));
+    let m = s.m_and(active, s.m_and(s.gt(wi[2], zero), s.gt(wo[2], zero)));
     if s.bits(m) == 0 {
-        out.fill(0.0);
+        out.iter_mut().for_each(|o| *o = zero);
         return;
     }
+    let [ndf, sigma, vndf, _, values] = r.grids();
     let (mut wi, mut wo) = (wi, wo);
-    if r.reduction >= 2 {
+    if r.reduction() >= 2 {
         let sy = wi[1];
-        let sx = if r.reduction == 4 { wi[0] } else { sy };
+        let sx = if r.reduction() == 4 { wi[0] } else { sy };
         wi[0] = mulsign_neg::<S>(s, wi[0], sx);
         wi[1] = mulsign_neg::<S>(s, wi[1], sy);
         wo[0] = mulsign_neg::<S>(s, wo[0], sx);
@@ -270,7 +267,7 @@ fn packet<S: Simd>(s: S, r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f
     let u_wi = [theta2u::<S>(s, theta_i), phi2u::<S>(s, phi_i)];
     let um1 = phi2u::<S>(
         s,
-        if r.isotropic {
+        if r.is_isotropic() {
             s.sub(phi_m, phi_i)
         } else {
             phi_m
@@ -281,23 +278,23 @@ fn packet<S: Simd>(s: S, r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f
     // SAFETY: slice indices come from clamped parameter searches and patch indices are clamped
     // to each grid, so every gathered index of an active lane is in bounds.
     unsafe {
-        let pos = grid_invert::<S>(s, &r.vndf, &sl, u_m, m);
-        let scale = if r.jacobian {
+        let pos = grid_invert::<S>(s, vndf, &sl, u_m, m);
+        let scale = if r.jacobian() {
             let one = SlicesV::<S> {
                 index: [s.splat_i(0); 4],
                 weight: [s.splat(1.0), zero, zero, zero],
                 n: 1,
             };
             s.div(
-                grid_eval::<S>(s, &r.ndf, &one, u_m, m),
-                s.mul(s.splat(4.0), grid_eval::<S>(s, &r.sigma, &one, u_wi, m)),
+                grid_eval::<S>(s, ndf, &one, u_m, m),
+                s.mul(s.splat(4.0), grid_eval::<S>(s, sigma, &one, u_wi, m)),
             )
         } else {
             s.splat(1.0)
         };
         let scale = s.div(scale, wo[2]);
-        let nc = s.splat_i(r.nc as i32);
-        for c in 0..r.nc {
+        let nc = s.splat_i(r.channel_count() as i32);
+        for (c, o) in out.iter_mut().enumerate().take(r.channel_count()) {
             let cs = SlicesV::<S> {
                 index: [
                     s.add_i(s.mul_i(sl.index[0], nc), s.splat_i(c as i32)),
@@ -308,17 +305,28 @@ fn packet<S: Simd>(s: S, r: &RglBrdf, wi: [S::F; 3], wo: [S::F; 3], out: &mut [f
                 weight: sl.weight,
                 n: sl.n,
             };
-            let v = s.mul(grid_eval::<S>(s, &r.values, &cs, pos, m), scale);
-            let v = s.select(m, s.max(v, zero), zero);
-            s.store(v, &mut out[c * S::LANES..(c + 1) * S::LANES]);
+            let v = s.mul(grid_eval::<S>(s, values, &cs, pos, m), scale);
+            *o = s.select(m, s.max(v, zero), zero);
         }
     }
 }
 
-/// Evaluate `r` at direction pairs (structure of arrays, normalised here) on `level`'s
-/// backend; `out` is channel-major, `out[c · n + i]`.
-pub fn eval_batch(r: &RglBrdf, isa: Isa, wi: [&[f32]; 3], wo: [&[f32]; 3], out: &mut [f32]) {
-    let n = wi[0].len();
-    assert!(wi.iter().chain(&wo).all(|a| a.len() == n) && out.len() == n * r.nc);
-    dispatch(isa, Batch { r, wi, wo, out });
+/// Evaluate `r` at `dirs` on `isa`'s backend into channel-major `out` (`out[c · n + i]`);
+/// entries whose `active` flag is clear are left untouched. The caller has checked lengths.
+pub(crate) fn eval_batch(
+    r: &RglBrdf,
+    isa: Isa,
+    dirs: Dirs,
+    active: Option<&[bool]>,
+    out: &mut [f32],
+) {
+    dispatch(
+        isa,
+        Batch {
+            r,
+            dirs,
+            active,
+            out,
+        },
+    );
 }

@@ -1,4 +1,5 @@
-//! MERL BRDF database files (Matusik et al. 2003, `.binary`): reader, writer and evaluator.
+//! MERL BRDF database measurements (Matusik et al. 2003, `.binary`): the evaluator (the
+//! reader and writer are in `io/merl.rs`).
 //!
 //! Format (little-endian): three i32 dimensions `nθh nθd nφd` (90 90 180 in the database), then
 //! three blocks of `nθh·nθd·nφd` f64, red, green, blue, index `(iθh·nθd + iθd)·nφd + iφd`.
@@ -12,9 +13,9 @@
 //! cell holding the point (floor); the trilinear option interpolates between sample positions,
 //! sample i sitting at index coordinate i, with φd periodic over π and the others clamped.
 
+use super::table::Channels;
 use super::Brdf;
 use crate::error::{BrdfError, Result};
-use crate::table::Channels;
 use glam::DVec3;
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -23,7 +24,7 @@ pub const SCALE: [f64; 3] = [1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0];
 /// The database's resolution.
 pub const DIMS: [usize; 3] = [90, 90, 180];
 /// Largest sample count accepted (16 × the database's).
-const MAX_SAMPLES: usize = 16 * 90 * 90 * 180;
+pub const MAX_SAMPLES: usize = 16 * 90 * 90 * 180;
 
 fn perr(msg: String) -> BrdfError {
     BrdfError::Parse {
@@ -45,11 +46,11 @@ pub enum MerlLookup {
 /// A MERL BRDF, values stored scaled (1/sr), channel-major.
 #[derive(Debug, Clone)]
 pub struct MerlBrdf {
-    pub dims: [usize; 3],
-    pub values: Vec<f32>,
-    pub lookup: MerlLookup,
+    dims: [usize; 3],
+    values: Vec<f32>,
+    lookup: MerlLookup,
     /// Samples marked unmeasured (negative), over all channels.
-    pub unmeasured: usize,
+    unmeasured: usize,
 }
 
 /// Half/difference angles (θh, θd, φd) of a direction pair; φd in (−π, π].
@@ -81,22 +82,14 @@ pub fn from_half_diff(theta_h: f64, theta_d: f64, phi_d: f64) -> (DVec3, DVec3) 
 }
 
 impl MerlBrdf {
-    pub fn parse(bytes: &[u8]) -> Result<Self> {
-        if bytes.len() < 12 {
+    /// A MERL BRDF from its dimensions `nθh nθd nφd` (each ≥ 2) and its scaled values (1/sr,
+    /// channel-major, red, green, blue); negative values mark unmeasured samples.
+    pub fn new(dims: [usize; 3], values: Vec<f32>) -> Result<Self> {
+        if let Some(k) = dims.iter().position(|&d| d < 2) {
             return Err(perr(format!(
-                "{} bytes: too short for a MERL header (three i32 dimensions)",
-                bytes.len()
+                "MERL dimension {k} is {}: dimensions must be at least 2 (the database uses 90 90 180)",
+                dims[k]
             )));
-        }
-        let mut dims = [0usize; 3];
-        for (k, d) in dims.iter_mut().enumerate() {
-            let v = i32::from_le_bytes(bytes[4 * k..4 * k + 4].try_into().unwrap());
-            if v < 2 {
-                return Err(perr(format!(
-                    "MERL dimension {k} is {v}: dimensions must be at least 2 (the database uses 90 90 180)"
-                )));
-            }
-            *d = v as usize;
         }
         let n = dims
             .iter()
@@ -107,36 +100,47 @@ impl MerlBrdf {
                     "MERL dimensions {dims:?} exceed the limit of {MAX_SAMPLES} samples"
                 ))
             })?;
-        let want = 12 + 3 * n * 8;
-        if bytes.len() != want {
+        if values.len() != 3 * n {
             return Err(perr(format!(
-                "MERL file with dimensions {} {} {} must be {want} bytes (header + 3 × {n} f64), found {}{}",
-                dims[0], dims[1], dims[2], bytes.len(),
-                if bytes.len() < want { " (truncated)" } else { "" }
+                "{} MERL values for dimensions {dims:?}: expected 3 × {n}",
+                values.len()
             )));
         }
-        let mut values = Vec::with_capacity(3 * n);
-        let mut unmeasured = 0;
-        for (i, c) in bytes[12..].chunks_exact(8).enumerate() {
-            let v = f64::from_le_bytes(c.try_into().unwrap());
-            if !v.is_finite() {
-                return Err(perr(format!(
-                    "MERL sample {} of channel {} is not finite",
-                    i % n,
-                    ["red", "green", "blue"][i / n]
-                )));
-            }
-            if v < 0.0 {
-                unmeasured += 1;
-            }
-            values.push((v * SCALE[i / n]) as f32);
+        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+            return Err(perr(format!(
+                "MERL sample {} of channel {} is not finite",
+                i % n,
+                ["red", "green", "blue"][i / n]
+            )));
         }
+        let unmeasured = values.iter().filter(|&&v| v < 0.0).count();
         Ok(MerlBrdf {
             dims,
             values,
             lookup: MerlLookup::Nearest,
             unmeasured,
         })
+    }
+
+    /// The dimensions `nθh nθd nφd`.
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    /// The scaled values (1/sr), channel-major.
+    pub fn values(&self) -> &[f32] {
+        &self.values
+    }
+    /// How samples are looked up.
+    pub fn lookup(&self) -> MerlLookup {
+        self.lookup
+    }
+    /// Choose the lookup.
+    pub fn set_lookup(&mut self, lookup: MerlLookup) {
+        self.lookup = lookup;
+    }
+    /// Samples marked unmeasured (negative), over all channels.
+    pub fn unmeasured(&self) -> usize {
+        self.unmeasured
     }
 
     /// Tabulate any BRDF at the sample positions of a MERL grid.
@@ -165,25 +169,7 @@ impl MerlBrdf {
                 }
             }
         }
-        Ok(MerlBrdf {
-            dims,
-            values,
-            lookup: MerlLookup::Nearest,
-            unmeasured: 0,
-        })
-    }
-
-    /// The file's bytes (values unscaled to the format's units).
-    pub fn to_bytes(&self) -> Vec<u8> {
-        let n: usize = self.dims.iter().product();
-        let mut b = Vec::with_capacity(12 + 24 * n);
-        for d in self.dims {
-            b.extend_from_slice(&(d as i32).to_le_bytes());
-        }
-        for (i, v) in self.values.iter().enumerate() {
-            b.extend_from_slice(&(*v as f64 / SCALE[i / n]).to_le_bytes());
-        }
-        b
+        MerlBrdf::new(dims, values)
     }
 
     /// Continuous index coordinates of a direction pair (sample i at coordinate i).

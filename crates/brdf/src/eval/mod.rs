@@ -1,0 +1,357 @@
+//! Evaluation: the prepared BRDF ([`PreparedBrdf`]), one owning value per source with the same
+//! batch and packet entry points for every kind, and the SIMD kernels behind it (cell search,
+//! the table kernel, the RGL kernel; generic over `gonio_simd::Simd`, no intrinsics here).
+//! Each kernel has its scalar reference in `model/`.
+
+mod rgl;
+pub mod search;
+mod table;
+
+pub use search::{search_bench, search_slice, Search, SimdAxis};
+pub use table::{BatchOptions, EvalOptions, Gather};
+
+use crate::error::{BrdfError, Result};
+use crate::model::{Brdf, Channels, MerlBrdf, Model, RglBrdf, Source, Table};
+use glam::DVec3;
+use gonio_simd::{Isa, Simd};
+use std::sync::Arc;
+use table::TableKernel;
+
+/// Direction pairs in structure-of-arrays form: `wi` towards the light, `wo` towards the
+/// viewer, in the local frame (+z the normal); they need not be unit length. All six slices
+/// have one length ([`Dirs::new`] checks).
+///
+/// ```
+/// use gonio_brdf::eval::Dirs;
+/// let (x, y, z) = ([0.0f32, 0.3], [0.0f32, 0.0], [1.0f32, 0.9]);
+/// let d = Dirs::new([&x, &y, &z], [&x, &y, &z]).unwrap();
+/// assert_eq!(d.len(), 2);
+/// assert!(Dirs::new([&x, &y, &z[..1]], [&x, &y, &z]).is_err());
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct Dirs<'a> {
+    wi: [&'a [f32]; 3],
+    wo: [&'a [f32]; 3],
+}
+
+impl<'a> Dirs<'a> {
+    /// Directions from x, y, z slices of `wi` and of `wo`; an error unless all have one length.
+    pub fn new(wi: [&'a [f32]; 3], wo: [&'a [f32]; 3]) -> Result<Self> {
+        let n = wi[0].len();
+        if wi.iter().chain(&wo).any(|s| s.len() != n) {
+            return Err(BrdfError::invalid(format!(
+                "direction arrays of different lengths: wi {:?}, wo {:?}",
+                wi.map(|s| s.len()),
+                wo.map(|s| s.len())
+            )));
+        }
+        Ok(Dirs { wi, wo })
+    }
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.wi[0].len()
+    }
+    /// True when there are no pairs.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// x, y, z of `wi`.
+    pub fn wi(&self) -> [&'a [f32]; 3] {
+        self.wi
+    }
+    /// x, y, z of `wo`.
+    pub fn wo(&self) -> [&'a [f32]; 3] {
+        self.wo
+    }
+}
+
+/// Owned structure-of-arrays directions, for callers that hold `[f32; 3]` pairs.
+///
+/// ```
+/// use gonio_brdf::eval::DirBuf;
+/// let buf = DirBuf::from_pairs([([0.0, 0.0, 1.0], [0.5, 0.0, 0.8])]);
+/// assert_eq!(buf.dirs().len(), 1);
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct DirBuf {
+    wi: [Vec<f32>; 3],
+    wo: [Vec<f32>; 3],
+}
+
+impl DirBuf {
+    /// Transpose `(wi, wo)` pairs.
+    pub fn from_pairs(pairs: impl IntoIterator<Item = ([f32; 3], [f32; 3])>) -> Self {
+        let mut b = DirBuf::default();
+        for (i, o) in pairs {
+            b.push(i, o);
+        }
+        b
+    }
+    /// Append one pair.
+    pub fn push(&mut self, wi: [f32; 3], wo: [f32; 3]) {
+        for k in 0..3 {
+            self.wi[k].push(wi[k]);
+            self.wo[k].push(wo[k]);
+        }
+    }
+    /// Remove every pair (keeping the allocations).
+    pub fn clear(&mut self) {
+        self.wi.iter_mut().chain(&mut self.wo).for_each(Vec::clear);
+    }
+    /// The pairs as [`Dirs`].
+    pub fn dirs(&self) -> Dirs<'_> {
+        Dirs {
+            wi: [&self.wi[0], &self.wi[1], &self.wi[2]],
+            wo: [&self.wo[0], &self.wo[1], &self.wo[2]],
+        }
+    }
+}
+
+/// What a [`PreparedBrdf`] holds, by reference.
+#[derive(Debug, Clone, Copy)]
+pub enum SourceRef<'a> {
+    /// A specular table.
+    Table(&'a Table),
+    /// An RGL measurement.
+    Rgl(&'a RglBrdf),
+    /// A MERL measurement.
+    Merl(&'a MerlBrdf),
+    /// An analytic model.
+    Model(&'a Model),
+}
+
+#[derive(Debug)]
+enum Inner {
+    Table(TableKernel),
+    Rgl(RglBrdf),
+    Merl(MerlBrdf),
+    Model(Model),
+}
+
+/// One BRDF source of any kind, prepared once for evaluation (kernel tables built), owned and
+/// shared (`Clone` is an `Arc` clone; `Send + Sync`). Every source has the same entry points:
+/// batches over structure-of-arrays directions with an optional mask, packets for callers
+/// already inside a [`gonio_simd::dispatch`], and the f64 scalar reference.
+///
+/// ```
+/// use gonio_brdf::eval::{Dirs, PreparedBrdf};
+/// use gonio_brdf::model::{Model, Source};
+/// use gonio_simd::Isa;
+///
+/// let brdf = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+/// let (z, o) = ([1.0f32; 4], [0.0f32; 4]);
+/// let dirs = Dirs::new([&o, &o, &z], [&o, &o, &z]).unwrap();
+/// let mut f = [0f32; 4];
+/// brdf.eval_batch(Isa::best(), dirs, None, &mut f).unwrap();
+/// assert!(f.iter().all(|v| (v - 0.5 / std::f32::consts::PI).abs() < 1e-6));
+/// ```
+#[derive(Debug, Clone)]
+pub struct PreparedBrdf {
+    inner: Arc<Inner>,
+    channels: Channels,
+    opts: BatchOptions,
+}
+
+impl PreparedBrdf {
+    /// Prepare a source: validate a model's parameters, build a table's kernel axes.
+    pub fn new(source: Source) -> Result<Self> {
+        let channels = source.brdf().channels();
+        let inner = match source {
+            Source::Table(t) => Inner::Table(TableKernel::new(Arc::new(t))),
+            Source::Rgl(r) => Inner::Rgl(r),
+            Source::Merl(m) => Inner::Merl(m),
+            Source::Model(m) => {
+                m.validate()?;
+                Inner::Model(m)
+            }
+        };
+        Ok(PreparedBrdf {
+            inner: Arc::new(inner),
+            channels,
+            opts: BatchOptions::default(),
+        })
+    }
+
+    /// The same BRDF with other kernel options (table kernels only; a cheap clone).
+    pub fn with_options(&self, opts: BatchOptions) -> Self {
+        PreparedBrdf {
+            opts,
+            ..self.clone()
+        }
+    }
+
+    /// The kernel options in use.
+    pub fn options(&self) -> BatchOptions {
+        self.opts
+    }
+
+    /// The source, by reference.
+    pub fn source(&self) -> SourceRef<'_> {
+        match &*self.inner {
+            Inner::Table(k) => SourceRef::Table(k.table()),
+            Inner::Rgl(r) => SourceRef::Rgl(r),
+            Inner::Merl(m) => SourceRef::Merl(m),
+            Inner::Model(m) => SourceRef::Model(m),
+        }
+    }
+
+    /// The reference interface of the source (quadrature, resampling, tests).
+    pub fn brdf(&self) -> &dyn Brdf {
+        match self.source() {
+            SourceRef::Table(t) => t,
+            SourceRef::Rgl(r) => r,
+            SourceRef::Merl(m) => m,
+            SourceRef::Model(m) => m,
+        }
+    }
+
+    /// What the channels mean.
+    pub fn channels(&self) -> &Channels {
+        &self.channels
+    }
+
+    /// Number of channels: `eval` writes this many values per direction pair.
+    pub fn channel_count(&self) -> usize {
+        self.channels.count()
+    }
+
+    /// True when the BRDF does not depend on the incidence azimuth.
+    pub fn is_isotropic(&self) -> bool {
+        self.brdf().is_isotropic()
+    }
+
+    /// The scalar reference (f64 inside): the BRDF (1/sr) per channel at one pair; the
+    /// directions are normalised, and zero-length or non-finite ones give 0.
+    pub fn eval_reference(&self, wi: DVec3, wo: DVec3, out: &mut [f32]) {
+        let c = self.channel_count();
+        // Zero for zero-length or non-finite vectors, which every source maps to 0.
+        let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
+        self.brdf().eval(wi, wo, &mut out[..c]);
+    }
+
+    /// Check a batch's mask and output lengths.
+    fn check(&self, n: usize, active: Option<&[bool]>, out: usize, per: usize) -> Result<()> {
+        if let Some(a) = active {
+            if a.len() != n {
+                return Err(BrdfError::invalid(format!(
+                    "the mask has {} entries for {n} direction pairs",
+                    a.len()
+                )));
+            }
+        }
+        if out < n * per {
+            return Err(BrdfError::invalid(format!(
+                "the output holds {out} values; {n} pairs × {per} need {}",
+                n * per
+            )));
+        }
+        Ok(())
+    }
+
+    /// The BRDF (1/sr) at every pair of `dirs`, on `isa`'s backend, into channel-major `out`
+    /// (`out[ch·n + i]`, n pairs, at least n × [`channel_count`](Self::channel_count)
+    /// values). Entries whose `active` flag is clear are left untouched; pairs with either
+    /// direction at or below the horizon give 0.
+    pub fn eval_batch(
+        &self,
+        isa: Isa,
+        dirs: Dirs,
+        active: Option<&[bool]>,
+        out: &mut [f32],
+    ) -> Result<()> {
+        let n = dirs.len();
+        self.check(n, active, out.len(), self.channel_count())?;
+        match &*self.inner {
+            Inner::Table(k) => k.eval_batch(isa, self.opts, dirs, active, out),
+            Inner::Rgl(r) => rgl::eval_batch(r, isa, dirs, active, out),
+            Inner::Merl(_) | Inner::Model(_) => self.eval_scalar(dirs, active, out),
+        }
+        Ok(())
+    }
+
+    /// Sources without a SIMD kernel (MERL lookups, analytic models): the reference per pair.
+    fn eval_scalar(&self, dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
+        let n = dirs.len();
+        let c = self.channel_count();
+        let mut v = vec![0f32; c];
+        let (wi, wo) = (dirs.wi(), dirs.wo());
+        for i in 0..n {
+            if active.is_some_and(|a| !a[i]) {
+                continue;
+            }
+            let d = |s: [&[f32]; 3]| DVec3::new(s[0][i] as f64, s[1][i] as f64, s[2][i] as f64);
+            self.eval_reference(d(wi), d(wo), &mut v);
+            for (ch, x) in v.iter().enumerate() {
+                out[ch * n + i] = *x;
+            }
+        }
+    }
+
+    /// One packet, for callers already inside a [`gonio_simd::dispatch`] (they hold the token
+    /// `s`): one vector per channel into `out` (at least
+    /// [`channel_count`](Self::channel_count) of them); lanes outside `active` or below a
+    /// horizon hold 0.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::PreparedBrdf;
+    /// use gonio_brdf::model::{Model, Source};
+    /// use gonio_simd::{dispatch, Isa, Kernel, Simd};
+    ///
+    /// struct Shade<'a>(&'a PreparedBrdf);
+    /// impl Kernel for Shade<'_> {
+    ///     type Output = f32;
+    ///     fn run<S: Simd>(self, s: S) -> f32 {
+    ///         let up = [s.splat(0.0), s.splat(0.0), s.splat(1.0)];
+    ///         let mut f = [s.splat(0.0)];
+    ///         self.0.eval_packet(s, up, up, s.m_all(), &mut f).unwrap();
+    ///         s.lane(f[0], 0)
+    ///     }
+    /// }
+    /// let brdf = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let f = dispatch(Isa::best(), Shade(&brdf));
+    /// assert!((f - 0.5 / std::f32::consts::PI).abs() < 1e-6);
+    /// ```
+    pub fn eval_packet<S: Simd>(
+        &self,
+        s: S,
+        wi: [S::F; 3],
+        wo: [S::F; 3],
+        active: S::M,
+        out: &mut [S::F],
+    ) -> Result<()> {
+        self.check(1, None, out.len(), self.channel_count())?;
+        match &*self.inner {
+            Inner::Table(k) => {
+                let p = table::TablePacket::new(s, k, self.opts.kernel);
+                if k.is_isotropic() {
+                    p.eval::<false>(wi, wo, active, out)
+                } else {
+                    p.eval::<true>(wi, wo, active, out)
+                }
+            }
+            Inner::Rgl(r) => rgl::packet(s, r, wi, wo, active, out),
+            Inner::Merl(_) | Inner::Model(_) => {
+                let c = self.channel_count();
+                let mut lanes = vec![[0f32; 16]; c];
+                let mut v = vec![0f32; c];
+                let bits = s.bits(active);
+                for k in 0..S::LANES {
+                    if bits >> k & 1 == 0 {
+                        continue;
+                    }
+                    let d = |a: [S::F; 3]| {
+                        DVec3::new(s.lane(a[0], k) as f64, s.lane(a[1], k) as f64, s.lane(a[2], k) as f64)
+                    };
+                    self.eval_reference(d(wi), d(wo), &mut v);
+                    for (ch, x) in v.iter().enumerate() {
+                        lanes[ch][k] = *x;
+                    }
+                }
+                for (o, l) in out.iter_mut().zip(&lanes) {
+                    *o = s.load(l);
+                }
+            }
+        }
+        Ok(())
+    }
+}
