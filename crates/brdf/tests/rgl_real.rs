@@ -631,3 +631,74 @@ fn spectral_files_evaluate_per_wavelength() {
         assert_eq!(a, b);
     }
 }
+
+/// Mitsuba 3.9.1's `measured` sample and pdf on the three files (bench/rgl-sample-golden.py,
+/// scalar_rgb, f32): the reference draws the same direction from the same variates, with the
+/// same density and weight.
+#[test]
+fn rgl_sample_and_pdf_agree_with_mitsuba_3() {
+    let golden: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../bench/results/rgl-sample-golden.json"
+        ))
+        .unwrap(),
+    )
+    .unwrap();
+    let v3 = |v: &serde_json::Value| {
+        glam::DVec3::new(
+            v[0].as_f64().unwrap(),
+            v[1].as_f64().unwrap(),
+            v[2].as_f64().unwrap(),
+        )
+    };
+    for rel in FILES {
+        let Some(r) = load_rgl("rgl_sample_and_pdf_agree_with_mitsuba_3", rel) else {
+            return;
+        };
+        let name = rel.trim_start_matches("rgl/");
+        let file = &golden["files"][name];
+        let (mut worst_wo, mut worst_pdf, mut worst_w, mut checked) = (0f64, 0f64, 0f64, 0);
+        for case in file["cases"].as_array().unwrap() {
+            let wi = v3(&case["wi"]);
+            let u = [case["u"][0].as_f64().unwrap(), case["u"][1].as_f64().unwrap()];
+            let want_wo = v3(&case["wo"]);
+            let got = r.sample_reference(wi, u);
+            if want_wo.z <= 0.0 {
+                assert!(got.is_none(), "{name} {wi} {u:?}: Mitsuba's wo is below the horizon");
+                continue;
+            }
+            let got = got.unwrap_or_else(|| panic!("{name} {wi} {u:?}: no sample"));
+            let pdf = case["pdf"].as_f64().unwrap();
+            worst_wo = worst_wo.max((got.wo - want_wo).length());
+            worst_pdf = worst_pdf.max((got.pdf - pdf).abs() / pdf);
+            for c in 0..3 {
+                let w = case["weight"][c].as_f64().unwrap();
+                if w > 0.0 {
+                    worst_w = worst_w.max((got.value[c] / got.pdf - w).abs() / w);
+                }
+            }
+            // The pdf at Mitsuba's own wo.
+            let p = r.pdf_reference(wi, want_wo);
+            let want = case["pdf_at_wo"].as_f64().unwrap();
+            worst_pdf = worst_pdf.max((p - want).abs() / want.max(1e-9));
+            checked += 1;
+        }
+        let mut worst_point = 0f64;
+        for pt in file["pdf_points"].as_array().unwrap() {
+            let (wi, wo) = (v3(&pt["wi"]), v3(&pt["wo"]));
+            let want = pt["pdf"].as_f64().unwrap();
+            let got = r.pdf_reference(wi, wo);
+            if pt["label"] == "mirror" {
+                // The half vector is the normal, where the warp's density vanishes: f32 gives
+                // exactly 0, f64 a few 1e-6 to 1e-4 (the half vector is 1e-8 off the pole).
+                assert!(want == 0.0 && got < 1e-3, "{name} mirror: {got} vs {want}");
+                continue;
+            }
+            worst_point = worst_point.max((got - want).abs() / want.max(1e-3));
+        }
+        eprintln!("{name}: {checked} samples; |Δwo| ≤ {worst_wo:.1e}, pdf rel ≤ {worst_pdf:.1e}, weight rel ≤ {worst_w:.1e}; pdf at fixed points rel ≤ {worst_point:.1e}");
+        assert!(checked > 50);
+        assert!(worst_wo < 1e-5 && worst_pdf < 1e-4 && worst_w < 1e-4 && worst_point < 1e-4);
+    }
+}
