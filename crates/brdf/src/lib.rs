@@ -28,6 +28,8 @@ pub mod io;
 pub mod model;
 pub mod quadrature;
 #[doc(hidden)]
+pub mod chisq;
+#[doc(hidden)]
 pub mod testdata;
 
 pub use error::{BrdfError, Result};
