@@ -5,6 +5,7 @@
 
 mod rgl;
 pub mod search;
+mod specular;
 mod table;
 
 pub use search::{search_bench, search_slice, Search, SimdAxis};
@@ -14,6 +15,7 @@ use crate::error::{BrdfError, Result};
 use crate::model::{Brdf, Channels, MerlBrdf, Model, RglBrdf, Source, Table};
 use glam::DVec3;
 use gonio_simd::{Isa, Simd};
+use specular::SpecularSampler;
 use std::sync::Arc;
 use table::TableKernel;
 
@@ -122,10 +124,21 @@ pub enum SourceRef<'a> {
 
 #[derive(Debug)]
 enum Inner {
-    Table(TableKernel),
+    Table(TableKernel, SpecularSampler),
     Rgl(RglBrdf),
-    Merl(MerlBrdf),
+    Merl(MerlBrdf, SpecularSampler),
     Model(Model),
+}
+
+/// A direction drawn by [`PreparedBrdf::sample_reference`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sample {
+    /// The outgoing direction (unit).
+    pub wo: DVec3,
+    /// Its density per unit solid angle, as [`PreparedBrdf::pdf_reference`] gives it.
+    pub pdf: f64,
+    /// The estimator weight per channel, f(wi, wo)·cos θo / pdf.
+    pub weight: Vec<f64>,
 }
 
 /// One BRDF source of any kind, prepared once for evaluation (kernel tables built), owned and
@@ -157,9 +170,15 @@ impl PreparedBrdf {
     pub fn new(source: Source) -> Result<Self> {
         let channels = source.brdf().channels();
         let inner = match source {
-            Source::Table(t) => Inner::Table(TableKernel::new(Arc::new(t))),
+            Source::Table(t) => {
+                let sampler = SpecularSampler::for_table(&t)?;
+                Inner::Table(TableKernel::new(Arc::new(t)), sampler)
+            }
             Source::Rgl(r) => Inner::Rgl(r),
-            Source::Merl(m) => Inner::Merl(m),
+            Source::Merl(m) => {
+                let sampler = SpecularSampler::for_isotropic(&m)?;
+                Inner::Merl(m, sampler)
+            }
             Source::Model(m) => {
                 m.validate()?;
                 Inner::Model(m)
@@ -188,9 +207,9 @@ impl PreparedBrdf {
     /// The source, by reference.
     pub fn source(&self) -> SourceRef<'_> {
         match &*self.inner {
-            Inner::Table(k) => SourceRef::Table(k.table()),
+            Inner::Table(k, _) => SourceRef::Table(k.table()),
             Inner::Rgl(r) => SourceRef::Rgl(r),
-            Inner::Merl(m) => SourceRef::Merl(m),
+            Inner::Merl(m, _) => SourceRef::Merl(m),
             Inner::Model(m) => SourceRef::Model(m),
         }
     }
@@ -229,6 +248,67 @@ impl PreparedBrdf {
         self.brdf().eval(wi, wo, &mut out[..c]);
     }
 
+    /// The reference density per unit solid angle with which [`sample_reference`]
+    /// (and `sample_batch`) draws `wo` given `wi`; 0 when either is at or below the horizon.
+    /// Directions are normalised.
+    ///
+    /// [`sample_reference`]: Self::sample_reference
+    pub fn pdf_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
+        let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
+        match &*self.inner {
+            Inner::Table(_, sp) | Inner::Merl(_, sp) => sp.pdf_reference(wi, wo),
+            Inner::Rgl(r) => r.pdf_reference(wi, wo),
+            Inner::Model(_) => cosine_pdf(wi, wo),
+        }
+    }
+
+    /// The reference sampler: `wo` given `wi` (normalised here) and uniform numbers `u` in
+    /// [0, 1)², with its density and the estimator weight f·cos θo / pdf per channel; `None`
+    /// for a failed sample (`wi` or the drawn `wo` at or below the horizon).
+    ///
+    /// ```
+    /// use gonio_brdf::{PreparedBrdf, Source};
+    /// use gonio_brdf::model::Model;
+    /// use glam::DVec3;
+    ///
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.8] })).unwrap();
+    /// let s = b.sample_reference(DVec3::Z, [0.3, 0.7]).unwrap();
+    /// assert!((s.pdf - b.pdf_reference(DVec3::Z, s.wo)).abs() < 1e-12);
+    /// assert!((s.weight[0] - 0.8).abs() < 1e-6); // Lambert: weight = albedo
+    /// ```
+    pub fn sample_reference(&self, wi: DVec3, u: [f64; 2]) -> Option<Sample> {
+        let wi = wi.normalize_or_zero();
+        let (wo, pdf) = match &*self.inner {
+            Inner::Table(_, sp) | Inner::Merl(_, sp) => {
+                let d = sp.sample_reference(wi, u)?;
+                (d.wo, d.pdf)
+            }
+            Inner::Rgl(r) => {
+                // Mitsuba's weight comes from the warp's own value at the sample point; gonio
+                // evaluates f at wo like every source (equal to the interpolation error).
+                let d = r.sample_reference(wi, u)?;
+                (d.wo, d.pdf)
+            }
+            Inner::Model(_) => {
+                let wo = specular::cosine_hemisphere(u);
+                (wi.z > 0.0 && wo.z > 0.0).then_some((wo, cosine_pdf(wi, wo)))?
+            }
+        };
+        let mut f = vec![0f32; self.channel_count()];
+        self.eval_reference(wi, wo, &mut f);
+        let weight = f
+            .iter()
+            .map(|&v| {
+                if pdf > 0.0 {
+                    v as f64 * wo.z / pdf
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Some(Sample { wo, pdf, weight })
+    }
+
     /// Check a batch's mask and output lengths.
     fn check(&self, n: usize, active: Option<&[bool]>, out: usize, per: usize) -> Result<()> {
         if let Some(a) = active {
@@ -262,9 +342,9 @@ impl PreparedBrdf {
         let n = dirs.len();
         self.check(n, active, out.len(), self.channel_count())?;
         match &*self.inner {
-            Inner::Table(k) => k.eval_batch(isa, self.opts, dirs, active, out),
+            Inner::Table(k, _) => k.eval_batch(isa, self.opts, dirs, active, out),
             Inner::Rgl(r) => rgl::eval_batch(r, isa, dirs, active, out),
-            Inner::Merl(_) | Inner::Model(_) => self.eval_scalar(dirs, active, out),
+            Inner::Merl(..) | Inner::Model(_) => self.eval_scalar(dirs, active, out),
         }
         Ok(())
     }
@@ -321,7 +401,7 @@ impl PreparedBrdf {
     ) -> Result<()> {
         self.check(1, None, out.len(), self.channel_count())?;
         match &*self.inner {
-            Inner::Table(k) => {
+            Inner::Table(k, _) => {
                 let p = table::TablePacket::new(s, k, self.opts.kernel);
                 if k.is_isotropic() {
                     p.eval::<false>(wi, wo, active, out)
@@ -330,7 +410,7 @@ impl PreparedBrdf {
                 }
             }
             Inner::Rgl(r) => rgl::packet(s, r, wi, wo, active, out),
-            Inner::Merl(_) | Inner::Model(_) => {
+            Inner::Merl(..) | Inner::Model(_) => {
                 let c = self.channel_count();
                 let mut lanes = vec![[0f32; 16]; c];
                 let mut v = vec![0f32; c];
@@ -340,7 +420,11 @@ impl PreparedBrdf {
                         continue;
                     }
                     let d = |a: [S::F; 3]| {
-                        DVec3::new(s.lane(a[0], k) as f64, s.lane(a[1], k) as f64, s.lane(a[2], k) as f64)
+                        DVec3::new(
+                            s.lane(a[0], k) as f64,
+                            s.lane(a[1], k) as f64,
+                            s.lane(a[2], k) as f64,
+                        )
                     };
                     self.eval_reference(d(wi), d(wo), &mut v);
                     for (ch, x) in v.iter().enumerate() {
@@ -353,5 +437,14 @@ impl PreparedBrdf {
             }
         }
         Ok(())
+    }
+}
+
+/// Placeholder density of analytic models until their own samplers land: cosine-weighted.
+fn cosine_pdf(wi: DVec3, wo: DVec3) -> f64 {
+    if wi.z > 0.0 && wo.z > 0.0 {
+        wo.z / std::f64::consts::PI
+    } else {
+        0.0
     }
 }

@@ -256,11 +256,7 @@ fn interpolate<S: Simd, const ANISO: bool>(
 /// Length of a vector of lanes (shared with the RGL kernel).
 #[inline(always)]
 pub(crate) fn length<S: Simd>(s: S, v: [S::F; 3]) -> S::F {
-    s.sqrt(s.mul_add(
-        v[0],
-        v[0],
-        s.mul_add(v[1], v[1], s.mul(v[2], v[2])),
-    ))
+    s.sqrt(s.mul_add(v[0], v[0], s.mul_add(v[1], v[1], s.mul(v[2], v[2]))))
 }
 
 /// Normalised directions of a packet, the lanes that are active and above both horizons, and
@@ -566,7 +562,12 @@ pub(crate) fn load_lanes<S: Simd>(
 
 /// The active lanes of `i..i + m` as bits (all of them without a mask).
 #[inline(always)]
-pub(crate) fn active_bits(active: Option<&[bool]>, i: usize, m: usize, order: Option<&[u32]>) -> u32 {
+pub(crate) fn active_bits(
+    active: Option<&[bool]>,
+    i: usize,
+    m: usize,
+    order: Option<&[u32]>,
+) -> u32 {
     match active {
         None => (1u32 << m) - 1,
         Some(act) => (0..m).fold(0, |acc, k| {

@@ -1,0 +1,477 @@
+//! Importance sampling of specular tables, and of any source tabulated onto a specular grid
+//! (MERL): the sampler, its f64 scalar reference, and its SIMD kernels.
+//!
+//! The distribution. Directions are sampled in the specular frame of the query's `wi`: θ from
+//! the mirror direction r, φ about r (DESIGN.md 1), where the solid angle is exactly
+//! dω = d(cos θ) dφ. Per incidence node (the table's σ knots, and ψ knots of a 4D table), the
+//! density over x = −cos θ (increasing with θ) and φ is piecewise bilinear on a lattice of knots
+//! (the table's θ and φ knots, refined to at most [`MAX_DTHETA`], [`MAX_DPHI`]), its lattice
+//! values the source's f·cos θo at that node (0 below the node's horizon), normalised to
+//! integrate to 1. A query between nodes mixes the nodes' densities with the table's own
+//! interpolation weights, so the pdf has a closed form: Σ w_n · bilinear_n(x, φ). A defensive
+//! cosine lobe (weight [`DEFENSIVE`]) keeps the pdf positive wherever f can be. Directions below
+//! the query's horizon have density 0; a drawn direction that falls there is a failed sample.
+//!
+//! Sampling a node's bilinear density (as Mitsuba's continuous `Marginal2D`, on a non-uniform
+//! lattice): the marginal CDF over x-rows picks a row, a quadratic places x in it (the row
+//! total is linear in x); the φ CDFs of the row's two knot lines, interpolated at that x, pick
+//! a column, and a second quadratic places φ. u₀ also chooses the lobe and the node first (and
+//! is rescaled each time), u₁ only places φ.
+
+use super::search::{locate, AxisRegs, Search, SimdAxis};
+use super::table::Frame;
+use crate::coords::{specular_frame, to_specular};
+use crate::error::{BrdfError, Result};
+use crate::model::table::{Table, PHI, PSI, SIGMA, THETA};
+use crate::model::{Axis, AxisKind};
+use glam::DVec3;
+use gonio_simd::math::{atan2, sincos, Trig};
+use gonio_simd::Simd;
+use rayon::prelude::*;
+use std::f64::consts::{FRAC_1_PI, PI, TAU};
+
+/// Weight of the defensive cosine-hemisphere lobe in the mixture.
+pub const DEFENSIVE: f64 = 0.05;
+/// Widest θ cell of the sampling lattice (radians): 5°.
+pub const MAX_DTHETA: f64 = 5.0 * PI / 180.0;
+/// Widest φ cell of the sampling lattice (radians): 15°.
+pub const MAX_DPHI: f64 = 15.0 * PI / 180.0;
+/// Largest sampling lattice (values over all nodes); larger tables sample on a coarser one.
+pub const MAX_LATTICE: usize = 1 << 24;
+
+/// A direction drawn by a sampler's reference: the direction and its density per unit solid
+/// angle (the full mixture's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drawn {
+    /// The outgoing direction (unit).
+    pub wo: DVec3,
+    /// Its density per unit solid angle.
+    pub pdf: f64,
+}
+
+/// The sampler of a specular-grid source. Every array is built by [`SpecularSampler::build`]
+/// from the axes it holds, so the kernels' gathers stay in bounds.
+#[derive(Debug, Clone)]
+pub(crate) struct SpecularSampler {
+    /// Node axes (the source's ψ and σ, as its interpolation uses them).
+    psi: Axis,
+    sigma: Axis,
+    psi_k: SimdAxis,
+    sigma_k: SimdAxis,
+    /// The lattice: x = −cos θ (clamped, from −1 to 1) and φ (periodic, a closed turn).
+    x: Axis,
+    phi: Axis,
+    x_k: SimdAxis,
+    phi_k: SimdAxis,
+    /// Knot widths of the lattice (x_{i+1} − x_i, φ_{j+1} − φ_j).
+    dx: Vec<f32>,
+    dphi: Vec<f32>,
+    /// Per node `n` (ψ knot · n_σ + σ knot), per x knot i, per φ knot j: the normalised
+    /// density `g[(n·nx + i)·nφ + j]`, the cumulative integral along φ on each knot line
+    /// `col[(n·nx + i)·nφ + j]`, the knot line's total `row_tot[n·nx + i]` and the marginal CDF
+    /// over rows `row_cdf[n·nx + i]`.
+    g: Vec<f32>,
+    col: Vec<f32>,
+    row_tot: Vec<f32>,
+    row_cdf: Vec<f32>,
+}
+
+/// Weights and node indices of up to four nodes (ψ lower/upper × σ lower/upper).
+#[derive(Debug, Clone, Copy)]
+struct Nodes {
+    index: [usize; 4],
+    weight: [f64; 4],
+}
+
+/// Knots from `0` to `end` through the given ones, every gap at most `max` (split evenly).
+fn refine(mut knots: Vec<f64>, end: (f64, f64), max: f64) -> Vec<f64> {
+    knots.retain(|k| *k > end.0 && *k < end.1);
+    knots.push(end.0);
+    knots.push(end.1);
+    knots.sort_by(f64::total_cmp);
+    knots.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    let mut out = vec![knots[0]];
+    for w in knots.windows(2) {
+        let parts = ((w[1] - w[0]) / max).ceil().max(1.0) as usize;
+        for p in 1..=parts {
+            out.push(w[0] + (w[1] - w[0]) * p as f64 / parts as f64);
+        }
+    }
+    out
+}
+
+/// f32 knots, strictly increasing (knots that round onto their predecessor are dropped, the
+/// last one kept).
+fn strictly_increasing(v: &[f64]) -> Vec<f32> {
+    let mut out: Vec<f32> = Vec::with_capacity(v.len());
+    for (k, &x) in v.iter().enumerate() {
+        let x = x as f32;
+        match out.last() {
+            Some(&p) if x <= p => {
+                if k + 1 == v.len() {
+                    *out.last_mut().unwrap() = x;
+                }
+            }
+            _ => out.push(x),
+        }
+    }
+    out
+}
+
+/// The node of grid index `g` of an axis: grid knots past the last knot (an open periodic seam,
+/// a constant axis's duplicate) hold knot 0's samples.
+fn source_knot(a: &Axis, g: usize) -> usize {
+    a.grid_source(g)
+}
+
+impl SpecularSampler {
+    /// The sampler of a table: nodes at its ψ and σ knots, the lattice from its θ and φ knots.
+    pub(crate) fn for_table(t: &Table) -> Result<Self> {
+        let theta: Vec<f64> = t.axis(THETA).knots().iter().map(|&k| k as f64).collect();
+        let phi = t.axis(PHI);
+        let mut pk: Vec<f64> = phi.knots().iter().map(|&k| k as f64).collect();
+        let start = match phi.kind() {
+            AxisKind::Periodic => pk[0],
+            AxisKind::PlaneSymmetric => {
+                pk.extend(phi.knots().iter().map(|&k| TAU - k as f64));
+                pk.push(PI);
+                0.0
+            }
+            AxisKind::Clamped | AxisKind::Constant => {
+                pk.iter_mut().for_each(|k| *k = k.rem_euclid(TAU));
+                0.0
+            }
+        };
+        let c = t.channel_count();
+        let cosine_weighted = t.cosine_weighted;
+        let value = |psi: f64, sigma: f64, theta: f64, phi: f64| -> f64 {
+            let mut out = [0f32; 64];
+            let mut big = Vec::new();
+            let out: &mut [f32] = if c <= 64 {
+                &mut out[..c]
+            } else {
+                big.resize(c, 0.0);
+                &mut big
+            };
+            t.eval_angles_reference(psi, sigma, phi, theta, out);
+            let mean = out.iter().map(|&v| v as f64).sum::<f64>() / c as f64;
+            let cos_o = theta.cos() * sigma.cos() + theta.sin() * phi.cos() * sigma.sin();
+            match (cos_o > 0.0, cosine_weighted) {
+                (false, _) => 0.0,
+                (true, true) => mean,
+                (true, false) => mean * cos_o,
+            }
+        };
+        Self::build(t.axis(PSI), t.axis(SIGMA), theta, (start, pk), value)
+    }
+
+    /// The sampler of an isotropic source without knots of its own (MERL): nodes every 5° of
+    /// incidence (and at 87.5° and 89.5°), θ knots geometric near the mirror direction, the
+    /// source evaluated at every lattice point.
+    pub(crate) fn for_isotropic(b: &dyn crate::model::Brdf) -> Result<Self> {
+        let psi = Axis::new(AxisKind::Constant, vec![0.0])?;
+        let mut sd: Vec<f64> = (0..18).map(|k| 5.0 * k as f64).collect();
+        sd.extend([87.5, 89.5]);
+        let sigma = Axis::from_degrees(AxisKind::Clamped, &sd)?;
+        let theta: Vec<f64> = (0..12)
+            .map(|k| 0.05f64.to_radians() * 1.5f64.powi(k))
+            .collect();
+        let c = b.channel_count();
+        let value = |psi: f64, sigma: f64, theta: f64, phi: f64| -> f64 {
+            let (wi, wo) = crate::coords::from_specular(crate::coords::SpecularAngles {
+                sigma,
+                psi,
+                theta,
+                phi,
+            });
+            if wo.z <= 0.0 {
+                return 0.0;
+            }
+            let mut out = vec![0f32; c];
+            b.eval(wi, wo, &mut out);
+            out.iter().map(|&v| v as f64).sum::<f64>() / c as f64 * wo.z
+        };
+        Self::build(&psi, &sigma, theta, (0.0, Vec::new()), value)
+    }
+
+    /// A sampler from node axes, lattice knots (θ in radians; φ knots within a turn starting
+    /// at `phi.0`) and the value `f·cos θo` (a mean over channels, 0 below the node's horizon)
+    /// at node angles (ψ, σ) and lattice angles (θ, φ).
+    pub(crate) fn build(
+        psi: &Axis,
+        sigma: &Axis,
+        theta: Vec<f64>,
+        phi: (f64, Vec<f64>),
+        value: impl Fn(f64, f64, f64, f64) -> f64 + Sync,
+    ) -> Result<Self> {
+        let nodes = psi.len() * sigma.len();
+        let mut dtheta = MAX_DTHETA;
+        let mut dphi = MAX_DPHI;
+        let (x, phi_knots) = loop {
+            let theta = refine(theta.clone(), (0.0, PI), dtheta);
+            let xs: Vec<f64> = theta.iter().map(|t| -t.cos()).collect();
+            let x = strictly_increasing(&xs);
+            let pk = refine(phi.1.clone(), (phi.0, phi.0 + TAU), dphi);
+            let p = strictly_increasing(&pk);
+            if nodes.saturating_mul(x.len()).saturating_mul(p.len()) <= MAX_LATTICE {
+                break (x, p);
+            }
+            // A very large table: sample on the refinement alone, coarser each time.
+            dtheta *= 2.0;
+            dphi *= 2.0;
+            if dtheta > PI {
+                return Err(BrdfError::invalid(format!(
+                    "{nodes} incidence nodes are too many for a sampling lattice of {MAX_LATTICE} values"
+                )));
+            }
+        };
+        let x = Axis::new(AxisKind::Clamped, x)?;
+        let phi = Axis::new(AxisKind::Periodic, phi_knots)?;
+        let (nx, np) = (x.len(), phi.len());
+        let dx: Vec<f32> = x.knots().windows(2).map(|w| w[1] - w[0]).collect();
+        let dp: Vec<f32> = phi.knots().windows(2).map(|w| w[1] - w[0]).collect();
+        // Lattice values per node, in parallel over nodes.
+        let per_node: Vec<(Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>)> = (0..nodes)
+            .into_par_iter()
+            .map(|n| {
+                let (a, b) = (n / sigma.len(), n % sigma.len());
+                let (ps, sg) = (psi.knots()[a] as f64, sigma.knots()[b] as f64);
+                let mut g = vec![0f64; nx * np];
+                for (i, &xi) in x.knots().iter().enumerate() {
+                    let th = (-(xi as f64)).clamp(-1.0, 1.0).acos();
+                    for (j, &pj) in phi.knots().iter().enumerate() {
+                        g[i * np + j] = value(ps, sg, th, pj as f64).max(0.0);
+                    }
+                }
+                Self::normalise(&mut g, &dx, &dp, nx, np);
+                Self::cdfs(&g, &dx, &dp, nx, np)
+            })
+            .collect();
+        let mut s = SpecularSampler {
+            psi_k: SimdAxis::new(psi),
+            sigma_k: SimdAxis::new(sigma),
+            x_k: SimdAxis::new(&x),
+            phi_k: SimdAxis::new(&phi),
+            psi: psi.clone(),
+            sigma: sigma.clone(),
+            x,
+            phi,
+            dx,
+            dphi: dp,
+            g: Vec::with_capacity(nodes * nx * np),
+            col: Vec::with_capacity(nodes * nx * np),
+            row_tot: Vec::with_capacity(nodes * nx),
+            row_cdf: Vec::with_capacity(nodes * nx),
+        };
+        for (g, col, tot, cdf) in per_node {
+            s.g.extend(g);
+            s.col.extend(col);
+            s.row_tot.extend(tot);
+            s.row_cdf.extend(cdf);
+        }
+        Ok(s)
+    }
+
+    /// Scale a node's lattice to integrate to 1 over (x, φ); an all-zero node (nothing
+    /// measured above its horizon) becomes uniform over the sphere of directions instead.
+    fn normalise(g: &mut [f64], dx: &[f32], dp: &[f32], nx: usize, np: usize) {
+        let integral = |g: &[f64]| -> f64 {
+            (0..nx - 1)
+                .map(|i| {
+                    let line = |r: usize| -> f64 {
+                        (0..np - 1)
+                            .map(|j| 0.5 * dp[j] as f64 * (g[r * np + j] + g[r * np + j + 1]))
+                            .sum()
+                    };
+                    0.5 * dx[i] as f64 * (line(i) + line(i + 1))
+                })
+                .sum()
+        };
+        let mut total = integral(g);
+        if !(total > 0.0 && total.is_finite()) {
+            g.iter_mut().for_each(|v| *v = 1.0);
+            total = integral(g);
+        }
+        g.iter_mut().for_each(|v| *v /= total);
+    }
+
+    /// The CDF arrays of a normalised node lattice: (g, col, row_tot, row_cdf) in f32.
+    fn cdfs(
+        g: &[f64],
+        dx: &[f32],
+        dp: &[f32],
+        nx: usize,
+        np: usize,
+    ) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
+        let mut col = vec![0f64; nx * np];
+        let mut tot = vec![0f64; nx];
+        for i in 0..nx {
+            for j in 0..np - 1 {
+                col[i * np + j + 1] =
+                    col[i * np + j] + 0.5 * dp[j] as f64 * (g[i * np + j] + g[i * np + j + 1]);
+            }
+            tot[i] = col[i * np + np - 1];
+        }
+        let mut cdf = vec![0f64; nx];
+        for i in 0..nx - 1 {
+            cdf[i + 1] = cdf[i] + 0.5 * dx[i] as f64 * (tot[i] + tot[i + 1]);
+        }
+        let f = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
+        (f(g.to_vec()), f(col), f(tot), f(cdf))
+    }
+
+    fn nx(&self) -> usize {
+        self.x.len()
+    }
+    fn np(&self) -> usize {
+        self.phi.len()
+    }
+
+    /// The nodes of incidence (σ, ψ) and their interpolation weights.
+    fn nodes(&self, sigma: f64, psi: f64) -> Nodes {
+        let cp = self.psi.locate(psi as f32);
+        let cs = self.sigma.locate(sigma as f32);
+        let ns = self.sigma.len();
+        let (p0, p1) = (
+            source_knot(&self.psi, cp.index as usize),
+            source_knot(&self.psi, cp.index as usize + 1),
+        );
+        let (s0, s1) = (
+            source_knot(&self.sigma, cs.index as usize),
+            source_knot(&self.sigma, cs.index as usize + 1),
+        );
+        Nodes {
+            index: [p0 * ns + s0, p0 * ns + s1, p1 * ns + s0, p1 * ns + s1],
+            weight: [
+                (1.0 - cp.weight) * (1.0 - cs.weight),
+                (1.0 - cp.weight) * cs.weight,
+                cp.weight * (1.0 - cs.weight),
+                cp.weight * cs.weight,
+            ],
+        }
+    }
+
+    /// A node's bilinear density in cell (i, j) at fractions (t, v).
+    fn bilinear(&self, node: usize, i: usize, j: usize, t: f64, v: f64) -> f64 {
+        let np = self.np();
+        let at = |r: usize, c: usize| self.g[(node * self.nx() + r) * np + c] as f64;
+        (1.0 - t) * ((1.0 - v) * at(i, j) + v * at(i, j + 1))
+            + t * ((1.0 - v) * at(i + 1, j) + v * at(i + 1, j + 1))
+    }
+
+    /// The reference density per unit solid angle of `wo` given `wi` (unit vectors): the
+    /// defensive cosine lobe plus the nodes' bilinear densities at wo's specular angles.
+    pub(crate) fn pdf_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
+        if !(wi.z > 0.0 && wo.z > 0.0) {
+            return 0.0;
+        }
+        let a = to_specular(wi, wo);
+        let nodes = self.nodes(a.sigma, a.psi);
+        let cx = self.x.locate(-a.theta.cos() as f32);
+        let cp = self.phi.locate(a.phi as f32);
+        let (i, j) = (cx.index as usize, cp.index as usize);
+        let table: f64 = (0..4)
+            .filter(|&k| nodes.weight[k] != 0.0)
+            .map(|k| nodes.weight[k] * self.bilinear(nodes.index[k], i, j, cx.weight, cp.weight))
+            .sum();
+        DEFENSIVE * wo.z * FRAC_1_PI + (1.0 - DEFENSIVE) * table
+    }
+
+    /// The reference sampler: `wo` drawn from the mixture given `wi` (unit) and uniform `u`,
+    /// with its density [`pdf_reference`](Self::pdf_reference); `None` when `wi` or the drawn
+    /// direction is at or below the horizon.
+    pub(crate) fn sample_reference(&self, wi: DVec3, u: [f64; 2]) -> Option<Drawn> {
+        if wi.z <= 0.0 {
+            return None;
+        }
+        let eps = f32::EPSILON as f64 / 2.0;
+        let u = u.map(|v| v.clamp(eps, 1.0 - eps));
+        let wo = if u[0] < DEFENSIVE {
+            cosine_hemisphere([u[0] / DEFENSIVE, u[1]])
+        } else {
+            let mut u0 = (u[0] - DEFENSIVE) / (1.0 - DEFENSIVE);
+            let a = to_specular(wi, DVec3::Z);
+            let nodes = self.nodes(a.sigma, a.psi);
+            // The node, by its weight; u0 rescaled within it.
+            let mut k = 0;
+            while k < 3 && (nodes.weight[k] == 0.0 || u0 >= nodes.weight[k]) {
+                if nodes.weight[k] > 0.0 {
+                    u0 -= nodes.weight[k];
+                }
+                k += 1;
+            }
+            let u0 = (u0 / nodes.weight[k]).clamp(0.0, 1.0);
+            let (x, phi) = self.sample_node(nodes.index[k], [u0, u[1]]);
+            let (r, e1, e2) = specular_frame(wi);
+            let ct = -x;
+            let st = ((1.0 - ct) * (1.0 + ct)).max(0.0).sqrt();
+            ct * r + st * (phi.cos() * e1 + phi.sin() * e2)
+        };
+        (wo.z > 0.0).then(|| Drawn {
+            wo,
+            pdf: self.pdf_reference(wi, wo),
+        })
+    }
+
+    /// (x, φ) from one node's bilinear density.
+    fn sample_node(&self, node: usize, u: [f64; 2]) -> (f64, f64) {
+        let (nx, np) = (self.nx(), self.np());
+        let row_cdf = &self.row_cdf[node * nx..(node + 1) * nx];
+        let tot = &self.row_tot[node * nx..(node + 1) * nx];
+        let col = &self.col[node * nx * np..(node + 1) * nx * np];
+        let g = &self.g[node * nx * np..(node + 1) * nx * np];
+        // Row by the marginal CDF, then x within it: the knot-line total is linear in x.
+        let i = find_interval(nx, |k| (row_cdf[k] as f64) < u[0]);
+        let dx = self.dx[i] as f64;
+        let (r0, r1) = (tot[i] as f64, tot[i + 1] as f64);
+        let t = solve_linear_density(r0, r1, (u[0] - row_cdf[i] as f64) / dx);
+        // Column by the φ CDF interpolated between the row's knot lines, then φ within it.
+        let target = u[1] * ((1.0 - t) * r0 + t * r1);
+        let cdf = |j: usize| (1.0 - t) * col[i * np + j] as f64 + t * col[(i + 1) * np + j] as f64;
+        let j = find_interval(np, |k| cdf(k) < target);
+        let c0 = (1.0 - t) * g[i * np + j] as f64 + t * g[(i + 1) * np + j] as f64;
+        let c1 = (1.0 - t) * g[i * np + j + 1] as f64 + t * g[(i + 1) * np + j + 1] as f64;
+        let dp = self.dphi[j] as f64;
+        let v = solve_linear_density(c0, c1, (target - cdf(j)) / dp);
+        (
+            self.x.knots()[i] as f64 + t * dx,
+            self.phi.knots()[j] as f64 + v * dp,
+        )
+    }
+}
+
+/// The fraction `t ∈ [0, 1]` where `∫₀ᵗ ((1 − τ) a + τ b) dτ = m` (a density linear between
+/// `a` at 0 and `b` at 1); half way for an empty interval.
+fn solve_linear_density(a: f64, b: f64, m: f64) -> f64 {
+    let t = if (a - b).abs() <= 1e-4 * (a + b) {
+        if a + b > 0.0 {
+            2.0 * m / (a + b)
+        } else {
+            0.5
+        }
+    } else {
+        (a - (a * a + 2.0 * m * (b - a)).max(0.0).sqrt()) / (a - b)
+    };
+    t.clamp(0.0, 1.0)
+}
+
+/// The largest `i` in `0..=n − 2` with `pred(i)` (true up to some index, false after), or 0.
+fn find_interval(n: usize, pred: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (1usize, n - 1);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if pred(mid) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo - 1
+}
+
+/// Cosine-weighted direction on the upper hemisphere from `u` (density cos θ / π).
+pub(crate) fn cosine_hemisphere(u: [f64; 2]) -> DVec3 {
+    let r = u[0].sqrt();
+    let (s, c) = (TAU * u[1]).sin_cos();
+    DVec3::new(r * c, r * s, (1.0 - u[0]).max(0.0).sqrt())
+}
