@@ -128,3 +128,121 @@ fn table_sampler_estimates_the_albedo_with_low_variance() {
         }
     }
 }
+
+fn levels() -> Vec<gonio_simd::Isa> {
+    gonio_simd::Level::ALL
+        .into_iter()
+        .filter_map(|l| {
+            let isa = gonio_simd::Isa::new(l).ok();
+            if isa.is_none() {
+                eprintln!("SKIPPED {l}: this CPU lacks it");
+            }
+            isa
+        })
+        .collect()
+}
+
+fn merl() -> PreparedBrdf {
+    let blinn = Model::BlinnPhong {
+        kd: vec![0.2, 0.3, 0.1],
+        ks: vec![0.5, 0.4, 0.6],
+        n: 80.0,
+    };
+    let m = gonio_brdf::model::MerlBrdf::from_brdf(&blinn, [45, 45, 90]).unwrap();
+    PreparedBrdf::new(Source::Merl(m)).unwrap()
+}
+
+/// Random pairs (f32, the kernels' inputs) and uniform numbers.
+fn inputs(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[f32; 2]>) {
+    let mut rng = Rng(seed);
+    let mut hemi = |rng: &mut Rng| {
+        let z = rng.f().max(1e-3);
+        let p = std::f64::consts::TAU * rng.f();
+        let r = (1.0 - z * z).sqrt();
+        [(r * p.cos()) as f32, (r * p.sin()) as f32, z as f32]
+    };
+    let wi: Vec<_> = (0..n).map(|_| hemi(&mut rng)).collect();
+    let wo: Vec<_> = (0..n).map(|_| hemi(&mut rng)).collect();
+    let u: Vec<_> = (0..n).map(|_| [rng.f() as f32, rng.f() as f32]).collect();
+    (wi, wo, u)
+}
+
+fn d3(v: [f32; 3]) -> DVec3 {
+    DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
+}
+
+#[test]
+fn pdf_and_sample_batches_match_the_reference_at_every_width() {
+    use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
+    let n = 4099;
+    let (wi, wo, u) = inputs(n, 21);
+    let pairs = DirBuf::from_pairs(wi.iter().copied().zip(wo.iter().copied()));
+    let soa = |k: usize, v: &[[f32; 3]]| v.iter().map(|x| x[k]).collect::<Vec<f32>>();
+    let (wx, wy, wz) = (soa(0, &wi), soa(1, &wi), soa(2, &wi));
+    let (u0, u1): (Vec<f32>, Vec<f32>) = u.iter().map(|x| (x[0], x[1])).unzip();
+    let active: Vec<bool> = (0..n).map(|i| i % 13 != 4).collect();
+    let mut sources = tables();
+    sources.push(("merl", merl()));
+    for (name, b) in &sources {
+        let c = b.channel_count();
+        for isa in levels() {
+            // pdf
+            let mut pdf = vec![-7f32; n];
+            b.pdf_batch(isa, pairs.dirs(), Some(&active), &mut pdf)
+                .unwrap();
+            let mut worst = 0f64;
+            for i in 0..n {
+                if !active[i] {
+                    assert_eq!(pdf[i], -7.0, "{name} {isa}: inactive entry written");
+                    continue;
+                }
+                let want = b.pdf_reference(d3(wi[i]), d3(wo[i]));
+                worst = worst.max((pdf[i] as f64 - want).abs() / want.max(1e-3));
+            }
+            // sample
+            let (mut ox, mut oy, mut oz, mut op) =
+                (vec![-7f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+            let mut ow = vec![0f32; n * c];
+            let out = SampleOut {
+                wo: [&mut ox, &mut oy, &mut oz],
+                pdf: &mut op,
+                weight: &mut ow,
+            };
+            let input = SampleIn::new([&wx, &wy, &wz], [&u0, &u1]).unwrap();
+            b.sample_batch(isa, input, Some(&active), out).unwrap();
+            let (mut bad, mut worst_s) = (0, 0f64);
+            for i in 0..n {
+                if !active[i] {
+                    assert_eq!(ox[i], -7.0, "{name} {isa}: inactive sample written");
+                    continue;
+                }
+                let want = b.sample_reference(d3(wi[i]), [u[i][0] as f64, u[i][1] as f64]);
+                let got_wo = DVec3::new(ox[i] as f64, oy[i] as f64, oz[i] as f64);
+                match want {
+                    None => bad += (op[i] != 0.0) as usize,
+                    Some(w) => {
+                        let e = (got_wo - w.wo).length()
+                            + (op[i] as f64 - w.pdf).abs() / w.pdf
+                            + (0..c)
+                                .map(|ch| {
+                                    (ow[ch * n + i] as f64 - w.weight[ch]).abs()
+                                        / w.weight[ch].abs().max(1e-2)
+                                })
+                                .fold(0.0, f64::max);
+                        if e > 2e-3 {
+                            bad += 1;
+                        } else {
+                            worst_s = worst_s.max(e);
+                        }
+                    }
+                }
+            }
+            eprintln!("{name} {isa}: pdf rel ≤ {worst:.1e}; samples: {bad} of {n} differ, the rest within {worst_s:.1e}");
+            // f32 cos θ near the mirror direction (θ < 1°, where the lattice cells are thin)
+            // moves the bilinear weight by up to a few 1e-4.
+            assert!(worst < 1e-3, "{name} {isa}: pdf differs by {worst}");
+            // Node and row boundaries may fall either side in f32 and f64.
+            assert!(bad <= n / 500, "{name} {isa}: {bad} samples differ");
+        }
+    }
+}

@@ -4,11 +4,14 @@
 //! Each kernel has its scalar reference in `model/`.
 
 mod rgl;
+mod sample;
 pub mod search;
 mod specular;
 mod table;
 
+pub use sample::{SampleIn, SampleOut};
 pub use search::{search_bench, search_slice, Search, SimdAxis};
+pub use specular::{DEFENSIVE, MAX_DPHI, MAX_DTHETA, MAX_LATTICE};
 pub use table::{BatchOptions, EvalOptions, Gather};
 
 use crate::error::{BrdfError, Result};
@@ -347,6 +350,109 @@ impl PreparedBrdf {
             Inner::Merl(..) | Inner::Model(_) => self.eval_scalar(dirs, active, out),
         }
         Ok(())
+    }
+
+    /// The density per unit solid angle with which [`sample_batch`](Self::sample_batch) draws
+    /// each `wo` of `dirs` given its `wi`, on `isa`'s backend, into `out` (at least n values).
+    /// Entries whose `active` flag is clear are left untouched; pairs at or below a horizon
+    /// give 0.
+    pub fn pdf_batch(
+        &self,
+        isa: Isa,
+        dirs: Dirs,
+        active: Option<&[bool]>,
+        out: &mut [f32],
+    ) -> Result<()> {
+        let n = dirs.len();
+        self.check(n, active, out.len(), 1)?;
+        match &*self.inner {
+            Inner::Table(k, sp) => {
+                sample::pdf_specular(isa, sp, !k.is_isotropic(), dirs, active, out)
+            }
+            Inner::Merl(_, sp) => sample::pdf_specular(isa, sp, false, dirs, active, out),
+            Inner::Rgl(_) | Inner::Model(_) => {
+                let (wi, wo) = (dirs.wi(), dirs.wo());
+                for i in 0..n {
+                    if active.is_some_and(|a| !a[i]) {
+                        continue;
+                    }
+                    let d =
+                        |v: [&[f32]; 3]| DVec3::new(v[0][i] as f64, v[1][i] as f64, v[2][i] as f64);
+                    out[i] = self.pdf_reference(d(wi), d(wo)) as f32;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Draw one `wo` per incidence of `input` with its two uniform numbers, on `isa`'s
+    /// backend: the direction, its density and the estimator weight f·cos θo / pdf per channel
+    /// into `out` (see [`SampleOut`]). Entries whose `active` flag is clear are left
+    /// untouched; a failed sample writes zeros.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::{SampleIn, SampleOut};
+    /// use gonio_brdf::model::Model;
+    /// use gonio_brdf::{PreparedBrdf, Source};
+    /// use gonio_simd::Isa;
+    ///
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let (x, z, u0, u1) = ([0.0f32; 3], [1.0f32; 3], [0.1f32, 0.5, 0.9], [0.3f32; 3]);
+    /// let (mut wx, mut wy, mut wz, mut pdf, mut w) = ([0f32; 3], [0f32; 3], [0f32; 3], [0f32; 3], [0f32; 3]);
+    /// let out = SampleOut { wo: [&mut wx, &mut wy, &mut wz], pdf: &mut pdf, weight: &mut w };
+    /// b.sample_batch(Isa::best(), SampleIn::new([&x, &x, &z], [&u0, &u1]).unwrap(), None, out).unwrap();
+    /// assert!(w.iter().all(|v| (v - 0.5).abs() < 1e-5)); // Lambert: weight = albedo
+    /// ```
+    pub fn sample_batch(
+        &self,
+        isa: Isa,
+        input: SampleIn,
+        active: Option<&[bool]>,
+        out: SampleOut,
+    ) -> Result<()> {
+        let n = input.len();
+        let c = self.channel_count();
+        self.check(n, active, n, 1)?;
+        out.check(n, c)?;
+        let run = |sp, aniso, at, out| {
+            gonio_simd::dispatch(
+                isa,
+                sample::SampleBatch {
+                    sp,
+                    aniso,
+                    at,
+                    channels: c,
+                    input,
+                    active,
+                    out,
+                },
+            )
+        };
+        match &*self.inner {
+            Inner::Table(k, sp) => run(
+                sp,
+                !k.is_isotropic(),
+                sample::AtSample::Table(k, self.opts.kernel),
+                out,
+            ),
+            Inner::Merl(m, sp) => run(sp, false, sample::AtSample::Lanes(m), out),
+            Inner::Rgl(_) | Inner::Model(_) => self.sample_scalar(input, active, out),
+        }
+        Ok(())
+    }
+
+    /// Sources without a SIMD sampler: the reference per lane.
+    fn sample_scalar(&self, input: SampleIn, active: Option<&[bool]>, mut out: SampleOut) {
+        let n = input.len();
+        let (wi, u) = (input.wi(), input.u());
+        for i in 0..n {
+            if active.is_some_and(|a| !a[i]) {
+                continue;
+            }
+            let w = DVec3::new(wi[0][i] as f64, wi[1][i] as f64, wi[2][i] as f64);
+            let smp = self.sample_reference(w, [u[0][i] as f64, u[1][i] as f64]);
+            out.put(i, n, smp.as_ref().map(|x| (x.wo, x.pdf, &x.weight[..])));
+        }
     }
 
     /// Sources without a SIMD kernel (MERL lookups, analytic models): the reference per pair.

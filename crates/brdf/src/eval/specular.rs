@@ -83,6 +83,26 @@ struct Nodes {
     weight: [f64; 4],
 }
 
+impl Nodes {
+    /// The node `u` picks with probability its weight (the first whose cumulative weight
+    /// exceeds `u`, the last positive one against rounding), and `u` rescaled within it.
+    fn choose(&self, u: f64) -> (usize, f64) {
+        let (mut before, mut chosen) = (0.0, (0, 0.0));
+        for (k, &w) in self.weight.iter().enumerate() {
+            if w <= 0.0 {
+                continue;
+            }
+            chosen = (k, before);
+            if u < before + w {
+                break;
+            }
+            before += w;
+        }
+        let (k, b) = chosen;
+        (k, ((u - b) / self.weight[k]).clamp(0.0, 1.0))
+    }
+}
+
 /// Knots from `0` to `end` through the given ones, every gap at most `max` (split evenly).
 fn refine(mut knots: Vec<f64>, end: (f64, f64), max: f64) -> Vec<f64> {
     knots.retain(|k| *k > end.0 && *k < end.1);
@@ -389,18 +409,10 @@ impl SpecularSampler {
         let wo = if u[0] < DEFENSIVE {
             cosine_hemisphere([u[0] / DEFENSIVE, u[1]])
         } else {
-            let mut u0 = (u[0] - DEFENSIVE) / (1.0 - DEFENSIVE);
+            let u0 = (u[0] - DEFENSIVE) / (1.0 - DEFENSIVE);
             let a = to_specular(wi, DVec3::Z);
             let nodes = self.nodes(a.sigma, a.psi);
-            // The node, by its weight; u0 rescaled within it.
-            let mut k = 0;
-            while k < 3 && (nodes.weight[k] == 0.0 || u0 >= nodes.weight[k]) {
-                if nodes.weight[k] > 0.0 {
-                    u0 -= nodes.weight[k];
-                }
-                k += 1;
-            }
-            let u0 = (u0 / nodes.weight[k]).clamp(0.0, 1.0);
+            let (k, u0) = nodes.choose(u0);
             let (x, phi) = self.sample_node(nodes.index[k], [u0, u[1]]);
             let (r, e1, e2) = specular_frame(wi);
             let ct = -x;
@@ -474,4 +486,403 @@ pub(crate) fn cosine_hemisphere(u: [f64; 2]) -> DVec3 {
     let r = u[0].sqrt();
     let (s, c) = (TAU * u[1]).sin_cos();
     DVec3::new(r * c, r * s, (1.0 - u[0]).max(0.0).sqrt())
+}
+
+// ---- SIMD kernels -----------------------------------------------------------------------
+
+/// Node indices (into the per-node arrays, times nothing) and weights per lane; the upper ψ
+/// nodes are used by 4D tables only.
+#[derive(Clone, Copy)]
+struct NodesV<S: Simd> {
+    index: [S::I; 4],
+    weight: [S::F; 4],
+}
+
+/// A lattice cell per lane: indices (i, j) and fractions (t, v).
+#[derive(Clone, Copy)]
+pub(crate) struct CellV<S: Simd> {
+    i: S::I,
+    j: S::I,
+    t: S::F,
+    v: S::F,
+}
+
+/// What the sample kernel draws per lane, for the caller to evaluate f at: the frame of `wi`
+/// with `wo` filled in, the lanes that hold a sample, the four specular angles (ψ, σ, φ, θ)
+/// and the density.
+pub(crate) struct Sampled<S: Simd> {
+    pub frame: Frame<S>,
+    pub valid: S::M,
+    pub angles: [S::F; 4],
+    pub pdf: S::F,
+}
+
+/// Per-packet state of the sampler kernels: the token, the sampler, its knots in registers.
+pub(crate) struct SamplerPacket<'a, S: Simd> {
+    s: S,
+    sp: &'a SpecularSampler,
+    regs: [AxisRegs<S>; 4],
+}
+
+#[inline(always)]
+fn lerp<S: Simd>(s: S, a: S::F, b: S::F, t: S::F) -> S::F {
+    s.mul_add(t, s.sub(b, a), a)
+}
+
+/// `solve_linear_density` per lane.
+#[inline(always)]
+fn solve<S: Simd>(s: S, a: S::F, b: S::F, m: S::F) -> S::F {
+    let (zero, one) = (s.splat(0.0), s.splat(1.0));
+    let sum = s.add(a, b);
+    let constant = s.le(s.abs(s.sub(a, b)), s.mul(s.splat(1e-4), sum));
+    let t_const = s.select(
+        s.gt(sum, zero),
+        s.div(s.mul(s.splat(2.0), m), sum),
+        s.splat(0.5),
+    );
+    let disc = s.max(
+        zero,
+        s.mul_add(s.mul(s.splat(2.0), m), s.sub(b, a), s.mul(a, a)),
+    );
+    let t_quad = s.div(s.sub(a, s.sqrt(disc)), s.sub(a, b));
+    s.min(s.max(s.select(constant, t_const, t_quad), zero), one)
+}
+
+/// Where a CDF lookup reads from. A trait, not a closure: closure bodies do not inherit the
+/// `#[target_feature]` context of the dispatch.
+trait Cdf<S: Simd> {
+    fn at(&self, k: S::I) -> S::F;
+}
+
+/// One CDF array per lane, from `base`.
+struct Plain<'a, S: Simd> {
+    s: S,
+    data: &'a [f32],
+    base: S::I,
+}
+
+impl<S: Simd> Cdf<S> for Plain<'_, S> {
+    #[inline(always)]
+    fn at(&self, k: S::I) -> S::F {
+        let s = self.s;
+        // SAFETY: the bases index a node's row (or knot line) and k < its length.
+        unsafe { s.gather(self.data, s.add_i(self.base, k), s.m_all()) }
+    }
+}
+
+/// Two knot lines' CDFs interpolated at `t`.
+struct Between<'a, S: Simd> {
+    s: S,
+    data: &'a [f32],
+    b0: S::I,
+    b1: S::I,
+    t: S::F,
+}
+
+impl<S: Simd> Cdf<S> for Between<'_, S> {
+    #[inline(always)]
+    fn at(&self, k: S::I) -> S::F {
+        let s = self.s;
+        let all = s.m_all();
+        // SAFETY: b0 and b1 index two knot lines of one node and k < their length.
+        let (a, b) = unsafe {
+            (
+                s.gather(self.data, s.add_i(self.b0, k), all),
+                s.gather(self.data, s.add_i(self.b1, k), all),
+            )
+        };
+        lerp::<S>(s, a, b, self.t)
+    }
+}
+
+/// `find_interval` per lane: the largest k in 0..=n − 2 with `cdf(k) < target`, or 0.
+#[inline(always)]
+fn find<S: Simd>(s: S, cdf: &impl Cdf<S>, n: usize, target: S::F) -> S::I {
+    let mut lo = s.splat_i(0);
+    let mut size = n - 1;
+    while size > 1 {
+        let half = size / 2;
+        let probe = s.add_i(lo, s.splat_i(half as i32));
+        lo = s.select_i(s.lt(cdf.at(probe), target), probe, lo);
+        size -= half;
+    }
+    lo
+}
+
+/// Cosine-weighted directions from `u` (lanes).
+#[inline(always)]
+fn cosine<S: Simd>(s: S, u: [S::F; 2]) -> [S::F; 3] {
+    let r = s.sqrt(u[0]);
+    let (sn, cs) = sincos::<S>(s, s.mul(s.splat(std::f32::consts::TAU), u[1]));
+    [
+        s.mul(r, cs),
+        s.mul(r, sn),
+        s.sqrt(s.max(s.splat(0.0), s.sub(s.splat(1.0), u[0]))),
+    ]
+}
+
+impl<'a, S: Simd> SamplerPacket<'a, S> {
+    #[inline(always)]
+    pub(crate) fn new(s: S, sp: &'a SpecularSampler) -> Self {
+        SamplerPacket {
+            s,
+            sp,
+            regs: [
+                AxisRegs::new(s, &sp.psi_k),
+                AxisRegs::new(s, &sp.sigma_k),
+                AxisRegs::new(s, &sp.x_k),
+                AxisRegs::new(s, &sp.phi_k),
+            ],
+        }
+    }
+
+    /// The upper node of a cell on a node axis: knot `index + 1`, or knot 0 past the last
+    /// knot (an open periodic seam, a constant axis's duplicate).
+    #[inline(always)]
+    fn upper(&self, index: S::I, knots: usize) -> S::I {
+        let s = self.s;
+        let up = s.add_i(index, s.splat_i(1));
+        s.select_i(s.eq_i(up, s.splat_i(knots as i32)), s.splat_i(0), up)
+    }
+
+    /// Nodes and weights of incidences (σ, ψ).
+    #[inline(always)]
+    fn nodes<const ANISO: bool>(&self, sigma: S::F, psi: S::F, valid: S::M) -> NodesV<S> {
+        let (s, sp) = (self.s, self.sp);
+        let one = s.splat(1.0);
+        let (is, ws) = locate(s, &sp.sigma_k, &self.regs[1], Search::Best, sigma, valid);
+        let ns = sp.sigma.len();
+        let (s0, s1) = (is, self.upper(is, ns));
+        let nsi = s.splat_i(ns as i32);
+        if !ANISO {
+            return NodesV {
+                index: [s0, s1, s0, s1],
+                weight: [s.sub(one, ws), ws, s.splat(0.0), s.splat(0.0)],
+            };
+        }
+        let (ip, wp) = locate(s, &sp.psi_k, &self.regs[0], Search::Best, psi, valid);
+        let (p0, p1) = (s.mul_i(ip, nsi), s.mul_i(self.upper(ip, sp.psi.len()), nsi));
+        let (us, up) = (s.sub(one, ws), s.sub(one, wp));
+        NodesV {
+            index: [
+                s.add_i(p0, s0),
+                s.add_i(p0, s1),
+                s.add_i(p1, s0),
+                s.add_i(p1, s1),
+            ],
+            weight: [s.mul(up, us), s.mul(up, ws), s.mul(wp, us), s.mul(wp, ws)],
+        }
+    }
+
+    /// The cell of (x, φ) on the lattice.
+    #[inline(always)]
+    fn locate_cell(&self, x: S::F, phi: S::F, valid: S::M) -> CellV<S> {
+        let (s, sp) = (self.s, self.sp);
+        let (i, t) = locate(s, &sp.x_k, &self.regs[2], Search::Best, x, valid);
+        let (j, v) = locate(s, &sp.phi_k, &self.regs[3], Search::Best, phi, valid);
+        CellV { i, j, t, v }
+    }
+
+    /// Σ w_n · bilinear_n over the lanes' nodes, in cell `c`.
+    #[inline(always)]
+    fn density<const ANISO: bool>(&self, nodes: &NodesV<S>, c: &CellV<S>) -> S::F {
+        let (s, sp) = (self.s, self.sp);
+        let (nx, np) = (sp.nx() as i32, sp.np() as i32);
+        let cell = s.add_i(s.mul_i(c.i, s.splat_i(np)), c.j);
+        let all = s.m_all();
+        let mut acc = s.splat(0.0);
+        for k in 0..if ANISO { 4 } else { 2 } {
+            let base = s.add_i(s.mul_i(nodes.index[k], s.splat_i(nx * np)), cell);
+            // SAFETY: node < nodes, i ≤ nx − 2 and j ≤ np − 2 (cells of the lattice axes), so
+            // the four corners lie inside the node's nx·np values.
+            let (g00, g01, g10, g11) = unsafe {
+                let (a, b) = s.gather_pair(&sp.g, base, all);
+                let (c2, d) = s.gather_pair(&sp.g, s.add_i(base, s.splat_i(np)), all);
+                (a, b, c2, d)
+            };
+            let lo = lerp::<S>(s, g00, g01, c.v);
+            let hi = lerp::<S>(s, g10, g11, c.v);
+            acc = s.mul_add(nodes.weight[k], lerp::<S>(s, lo, hi, c.t), acc);
+        }
+        acc
+    }
+
+    /// The mixture's density at a cell: defensive cosine plus the nodes' bilinear densities.
+    #[inline(always)]
+    fn mixture<const ANISO: bool>(&self, nodes: &NodesV<S>, c: &CellV<S>, cos_o: S::F) -> S::F {
+        let s = self.s;
+        s.mul_add(
+            s.splat((DEFENSIVE / PI) as f32),
+            s.max(cos_o, s.splat(0.0)),
+            s.mul(
+                s.splat((1.0 - DEFENSIVE) as f32),
+                self.density::<ANISO>(nodes, c),
+            ),
+        )
+    }
+
+    /// The pdf of a packet of direction pairs (0 outside the frame's valid lanes).
+    #[inline(always)]
+    pub(crate) fn pdf<const ANISO: bool>(&self, f: &Frame<S>) -> S::F {
+        let s = self.s;
+        let (sigma, psi) = super::table::incidence::<S, ANISO>(s, f, Trig::Accurate);
+        let [d_r, d_1, d_2] = super::table::dots(s, f);
+        let phi = atan2::<S>(s, d_2, d_1, Trig::Accurate);
+        let nodes = self.nodes::<ANISO>(sigma, psi, f.valid);
+        let c = self.locate_cell(s.sub(s.splat(0.0), d_r), phi, f.valid);
+        let p = self.mixture::<ANISO>(&nodes, &c, f.wo[2]);
+        s.select(f.valid, p, s.splat(0.0))
+    }
+
+    /// The node `u` picks (as `Nodes::choose`) and `u` rescaled within it.
+    #[inline(always)]
+    fn choose<const ANISO: bool>(&self, nodes: &NodesV<S>, u: S::F) -> (S::I, S::F) {
+        let s = self.s;
+        let zero = s.splat(0.0);
+        let (mut before, mut chosen_before) = (zero, zero);
+        let (mut chosen, mut chosen_w) = (nodes.index[0], nodes.weight[0]);
+        let mut done = s.mask_from_bits(0);
+        for k in 0..if ANISO { 4 } else { 2 } {
+            let w = nodes.weight[k];
+            let take = s.m_andnot(s.gt(w, zero), done);
+            chosen = s.select_i(take, nodes.index[k], chosen);
+            chosen_w = s.select(take, w, chosen_w);
+            chosen_before = s.select(take, before, chosen_before);
+            let next = s.add(before, w);
+            done = s.m_or(done, s.m_and(take, s.lt(u, next)));
+            before = next;
+        }
+        let r = s.div(s.sub(u, chosen_before), chosen_w);
+        (chosen, s.min(s.max(r, zero), s.splat(1.0)))
+    }
+
+    /// Draw (x, φ) from each lane's node with `u`: the cell and the angles.
+    #[inline(always)]
+    fn sample_node(&self, node: S::I, u: [S::F; 2]) -> (CellV<S>, S::F, S::F) {
+        let (s, sp) = (self.s, self.sp);
+        let (nx, np) = (sp.nx(), sp.np());
+        let all = s.m_all();
+        let one_i = s.splat_i(1);
+        let row = s.mul_i(node, s.splat_i(nx as i32));
+        let i = find(
+            s,
+            &Plain {
+                s,
+                data: &sp.row_cdf,
+                base: row,
+            },
+            nx,
+            u[0],
+        );
+        let ri = s.add_i(row, i);
+        // SAFETY: i ≤ nx − 2, so row + i + 1 lies in the node's nx values; the lattice
+        // arrays have nx − 1 (dx) and nx (knots) entries.
+        let (cdf_i, r0, r1, dx, x0) = unsafe {
+            (
+                s.gather(&sp.row_cdf, ri, all),
+                s.gather(&sp.row_tot, ri, all),
+                s.gather(&sp.row_tot, s.add_i(ri, one_i), all),
+                s.gather(&sp.dx, i, all),
+                s.gather(sp.x.knots(), i, all),
+            )
+        };
+        let t = solve::<S>(s, r0, r1, s.div(s.sub(u[0], cdf_i), dx));
+        let target = s.mul(u[1], lerp::<S>(s, r0, r1, t));
+        let b0 = s.mul_i(ri, s.splat_i(np as i32));
+        let b1 = s.add_i(b0, s.splat_i(np as i32));
+        let col = Between {
+            s,
+            data: &sp.col,
+            b0,
+            b1,
+            t,
+        };
+        let j = find(s, &col, np, target);
+        let cdf_j = col.at(j);
+        // SAFETY: j ≤ np − 2: both corners of the column lie on each knot line.
+        let (c0, c1, dp, p0) = unsafe {
+            let (g00, g01) = s.gather_pair(&sp.g, s.add_i(b0, j), all);
+            let (g10, g11) = s.gather_pair(&sp.g, s.add_i(b1, j), all);
+            (
+                lerp::<S>(s, g00, g10, t),
+                lerp::<S>(s, g01, g11, t),
+                s.gather(&sp.dphi, j, all),
+                s.gather(sp.phi.knots(), j, all),
+            )
+        };
+        let v = solve::<S>(s, c0, c1, s.div(s.sub(target, cdf_j), dp));
+        (
+            CellV { i, j, t, v },
+            s.mul_add(t, dx, x0),
+            s.mul_add(v, dp, p0),
+        )
+    }
+
+    /// Sample a packet: `wi` (any length) and uniform `u` per lane; `None` when no lane is
+    /// active above the horizon.
+    #[inline(always)]
+    pub(crate) fn sample<const ANISO: bool>(
+        &self,
+        wi: [S::F; 3],
+        u: [S::F; 2],
+        active: S::M,
+    ) -> Option<Sampled<S>> {
+        let s = self.s;
+        let (zero, one) = (s.splat(0.0), s.splat(1.0));
+        let mut f = super::table::frame(s, wi, [zero; 3], active, false)?;
+        let (sigma, psi) = super::table::incidence::<S, ANISO>(s, &f, Trig::Accurate);
+        let nodes = self.nodes::<ANISO>(sigma, psi, f.valid);
+        let eps = f32::EPSILON / 2.0;
+        let u = u.map(|x| s.min(s.max(x, s.splat(eps)), s.splat(1.0 - eps)));
+        let d = DEFENSIVE as f32;
+        let defensive = s.m_and(f.valid, s.lt(u[0], s.splat(d)));
+        let u0 = s.mul(s.sub(u[0], s.splat(d)), s.splat(1.0 / (1.0 - d)));
+        let (node, u0) = self.choose::<ANISO>(&nodes, u0);
+        let (mut cell, x, mut phi) = self.sample_node(node, [u0, u[1]]);
+        // wo = cos θ·r + sin θ·(cos φ·e1 + sin φ·e2) in the frame of wi.
+        let ct = s.sub(zero, x);
+        let st = s.sqrt(s.max(zero, s.mul(s.sub(one, ct), s.add(one, ct))));
+        let (sp_, cp_) = sincos::<S>(s, phi);
+        let wi = f.wi;
+        let e1 = [s.mul(wi[2], f.cpsi), s.mul(wi[2], f.spsi), f.rho];
+        let e2 = [s.sub(zero, f.spsi), f.cpsi];
+        let a = s.mul(st, cp_);
+        let b = s.mul(st, sp_);
+        let mut wo = [
+            s.mul_add(ct, s.sub(zero, wi[0]), s.mul_add(a, e1[0], s.mul(b, e2[0]))),
+            s.mul_add(ct, s.sub(zero, wi[1]), s.mul_add(a, e1[1], s.mul(b, e2[1]))),
+            s.mul_add(ct, wi[2], s.mul(a, e1[2])),
+        ];
+        let mut theta = atan2::<S>(s, st, ct, Trig::Accurate);
+        if s.bits(defensive) != 0 {
+            // The defensive lanes: a cosine direction, then its specular angles and cell.
+            let wc = cosine::<S>(s, [s.mul(u[0], s.splat(1.0 / d)), u[1]]);
+            for k in 0..3 {
+                wo[k] = s.select(defensive, wc[k], wo[k]);
+            }
+            f.wo = wo;
+            let [d_r, d_1, d_2] = super::table::dots(s, &f);
+            let pc = atan2::<S>(s, d_2, d_1, Trig::Accurate);
+            let sin_t = s.sqrt(s.mul_add(d_1, d_1, s.mul(d_2, d_2)));
+            let tc = atan2::<S>(s, sin_t, d_r, Trig::Accurate);
+            let cc = self.locate_cell(s.sub(zero, d_r), pc, defensive);
+            cell = CellV {
+                i: s.select_i(defensive, cc.i, cell.i),
+                j: s.select_i(defensive, cc.j, cell.j),
+                t: s.select(defensive, cc.t, cell.t),
+                v: s.select(defensive, cc.v, cell.v),
+            };
+            phi = s.select(defensive, pc, phi);
+            theta = s.select(defensive, tc, theta);
+        }
+        f.wo = wo;
+        let valid = s.m_and(f.valid, s.gt(wo[2], zero));
+        let pdf = s.select(valid, self.mixture::<ANISO>(&nodes, &cell, wo[2]), zero);
+        Some(Sampled {
+            frame: f,
+            valid,
+            angles: [psi, sigma, phi, theta],
+            pdf,
+        })
+    }
 }

@@ -333,11 +333,11 @@ pub(crate) fn incidence<S: Simd, const ANISO: bool>(
     (sigma, psi)
 }
 
-/// θ and φ of a frame's `wo` about the mirror direction.
+/// `wo·r`, `wo·e1`, `wo·e2` of a frame: cos θ and the two components of φ's direction.
 #[inline(always)]
-pub(crate) fn outgoing<S: Simd>(s: S, f: &Frame<S>, trig: Trig) -> (S::F, S::F) {
+pub(crate) fn dots<S: Simd>(s: S, f: &Frame<S>) -> [S::F; 3] {
     let (wi, wo, zero) = (f.wi, f.wo, s.splat(0.0));
-    // wo·r, wo·e1, wo·e2 with r = (−x, −y, z), e1 = (z cψ, z sψ, ρ), e2 = (−sψ, cψ, 0).
+    // r = (−x, −y, z), e1 = (z cψ, z sψ, ρ), e2 = (−sψ, cψ, 0).
     let d_r = s.mul_add(
         wo[2],
         wi[2],
@@ -349,6 +349,13 @@ pub(crate) fn outgoing<S: Simd>(s: S, f: &Frame<S>, trig: Trig) -> (S::F, S::F) 
         s.mul(wo[2], f.rho),
     );
     let d_2 = s.sub(s.mul(wo[1], f.cpsi), s.mul(wo[0], f.spsi));
+    [d_r, d_1, d_2]
+}
+
+/// θ and φ of a frame's `wo` about the mirror direction.
+#[inline(always)]
+pub(crate) fn outgoing<S: Simd>(s: S, f: &Frame<S>, trig: Trig) -> (S::F, S::F) {
+    let [d_r, d_1, d_2] = dots(s, f);
     let theta = match trig {
         Trig::Fast => acos::<S>(s, d_r, Trig::Fast),
         Trig::Accurate => {

@@ -1,0 +1,318 @@
+//! Batch drivers of `pdf` and `sample`: the inputs and outputs of the prepared API, the loops
+//! over packets for specular-grid sources (the sampler kernel, then f at the drawn direction:
+//! the table kernel, or a MERL source's lookup per lane), and the per-lane loop over the
+//! reference for sources without a SIMD sampler.
+
+use super::specular::{SamplerPacket, SpecularSampler};
+use super::table::{active_bits, frame, load_lanes, EvalOptions, TableKernel, TablePacket};
+use super::Dirs;
+use crate::error::{BrdfError, Result};
+use crate::model::Brdf;
+use glam::DVec3;
+use gonio_simd::{Isa, Kernel, Simd};
+
+/// The inputs of a sample batch: incident directions (SoA, any length) and two uniform numbers
+/// in [0, 1) per direction. All five slices have one length ([`SampleIn::new`] checks).
+#[derive(Debug, Clone, Copy)]
+pub struct SampleIn<'a> {
+    wi: [&'a [f32]; 3],
+    u: [&'a [f32]; 2],
+}
+
+impl<'a> SampleIn<'a> {
+    /// Incident directions and uniform numbers; an error unless all have one length.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::SampleIn;
+    /// let (x, z, u) = ([0.0f32; 2], [1.0f32; 2], [0.5f32; 2]);
+    /// assert_eq!(SampleIn::new([&x, &x, &z], [&u, &u]).unwrap().len(), 2);
+    /// ```
+    pub fn new(wi: [&'a [f32]; 3], u: [&'a [f32]; 2]) -> Result<Self> {
+        let n = wi[0].len();
+        if wi.iter().chain(&u).any(|s| s.len() != n) {
+            return Err(BrdfError::invalid(format!(
+                "sample inputs of different lengths: wi {:?}, u {:?}",
+                wi.map(|s| s.len()),
+                u.map(|s| s.len())
+            )));
+        }
+        Ok(SampleIn { wi, u })
+    }
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.wi[0].len()
+    }
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// x, y, z of `wi`.
+    pub fn wi(&self) -> [&'a [f32]; 3] {
+        self.wi
+    }
+    /// The two uniform numbers.
+    pub fn u(&self) -> [&'a [f32]; 2] {
+        self.u
+    }
+}
+
+/// Where a sample batch writes: `wo` (SoA), its density `pdf`, and the estimator weight
+/// f·cos θo / pdf per channel, channel-major (`weight[ch·n + i]`). A failed sample (wi or the
+/// drawn wo at or below the horizon) writes zeros everywhere.
+#[derive(Debug)]
+pub struct SampleOut<'a> {
+    /// x, y, z of the drawn directions.
+    pub wo: [&'a mut [f32]; 3],
+    /// Density per unit solid angle of each drawn direction.
+    pub pdf: &'a mut [f32],
+    /// f·cos θo / pdf, channel-major.
+    pub weight: &'a mut [f32],
+}
+
+impl SampleOut<'_> {
+    /// Check the lengths against `n` samples of `channels` channels.
+    pub(crate) fn check(&self, n: usize, channels: usize) -> Result<()> {
+        if self.wo.iter().any(|s| s.len() < n) || self.pdf.len() < n {
+            return Err(BrdfError::invalid(format!(
+                "sample outputs hold {:?} directions and {} densities for {n} samples",
+                self.wo.iter().map(|s| s.len()).collect::<Vec<_>>(),
+                self.pdf.len()
+            )));
+        }
+        if self.weight.len() < n * channels {
+            return Err(BrdfError::invalid(format!(
+                "the weight output holds {} values; {n} samples × {channels} channels need {}",
+                self.weight.len(),
+                n * channels
+            )));
+        }
+        Ok(())
+    }
+
+    /// Write one sample (or zeros for `None`).
+    pub(crate) fn put(&mut self, i: usize, n: usize, s: Option<(DVec3, f64, &[f64])>) {
+        match s {
+            Some((wo, pdf, w)) => {
+                for k in 0..3 {
+                    self.wo[k][i] = wo[k] as f32;
+                }
+                self.pdf[i] = pdf as f32;
+                for (c, x) in w.iter().enumerate() {
+                    self.weight[c * n + i] = *x as f32;
+                }
+            }
+            None => {
+                for k in 0..3 {
+                    self.wo[k][i] = 0.0;
+                }
+                self.pdf[i] = 0.0;
+                let c = self.weight.len() / n.max(1);
+                for ch in 0..c {
+                    self.weight[ch * n + i] = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/// How f is evaluated at the drawn directions of a specular-grid source.
+#[derive(Clone, Copy)]
+pub(crate) enum AtSample<'a> {
+    /// The table kernel at the drawn specular angles.
+    Table(&'a TableKernel, EvalOptions),
+    /// The source's reference per lane (MERL lookups).
+    Lanes(&'a dyn Brdf),
+}
+
+/// `pdf_batch` of a specular-grid source.
+pub(crate) struct PdfBatch<'a> {
+    pub sp: &'a SpecularSampler,
+    pub aniso: bool,
+    pub dirs: Dirs<'a>,
+    pub active: Option<&'a [bool]>,
+    pub out: &'a mut [f32],
+}
+
+impl Kernel for PdfBatch<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        if self.aniso {
+            pdf_batch::<S, true>(s, self)
+        } else {
+            pdf_batch::<S, false>(s, self)
+        }
+    }
+}
+
+#[inline(always)]
+fn pdf_batch<S: Simd, const ANISO: bool>(s: S, b: PdfBatch) {
+    let n = b.dirs.len();
+    let p = SamplerPacket::new(s, b.sp);
+    let mut lanes = [0f32; 16];
+    let mut i = 0;
+    while i < n {
+        let m = (n - i).min(S::LANES);
+        let wi = load_lanes(s, b.dirs.wi(), i, m, None);
+        let wo = load_lanes(s, b.dirs.wo(), i, m, None);
+        let bits = active_bits(b.active, i, m, None);
+        let v = match frame(s, wi, wo, s.mask_from_bits(bits), true) {
+            Some(f) => p.pdf::<ANISO>(&f),
+            None => s.splat(0.0),
+        };
+        s.store(v, &mut lanes);
+        for k in 0..m {
+            if bits >> k & 1 != 0 {
+                b.out[i + k] = lanes[k];
+            }
+        }
+        i += m;
+    }
+}
+
+/// `sample_batch` of a specular-grid source.
+pub(crate) struct SampleBatch<'a, 'o> {
+    pub sp: &'a SpecularSampler,
+    pub aniso: bool,
+    pub at: AtSample<'a>,
+    pub channels: usize,
+    pub input: SampleIn<'a>,
+    pub active: Option<&'a [bool]>,
+    pub out: SampleOut<'o>,
+}
+
+impl Kernel for SampleBatch<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        if self.aniso {
+            sample_batch::<S, true>(s, self)
+        } else {
+            sample_batch::<S, false>(s, self)
+        }
+    }
+}
+
+/// Evaluate f at a packet of drawn directions: one vector per channel.
+#[inline(always)]
+fn f_at<S: Simd, const ANISO: bool>(
+    s: S,
+    at: AtSample,
+    smp: &super::specular::Sampled<S>,
+    out: &mut [S::F],
+) {
+    match at {
+        AtSample::Table(k, opts) => {
+            let tp = TablePacket::new(s, k, opts);
+            let (base, w) = tp.cell::<ANISO>(smp.angles, smp.valid);
+            tp.interpolate::<ANISO>(base, &w, smp.valid, out);
+            tp.finish(smp.frame.wo[2], smp.valid, out);
+        }
+        AtSample::Lanes(brdf) => {
+            let c = out.len();
+            let mut lanes = vec![[0f32; 16]; c];
+            let mut v = vec![0f32; c];
+            let bits = s.bits(smp.valid);
+            for k in 0..S::LANES {
+                if bits >> k & 1 == 0 {
+                    continue;
+                }
+                let d = |a: [S::F; 3]| {
+                    DVec3::new(
+                        s.lane(a[0], k) as f64,
+                        s.lane(a[1], k) as f64,
+                        s.lane(a[2], k) as f64,
+                    )
+                    .normalize_or_zero()
+                };
+                brdf.eval(d(smp.frame.wi), d(smp.frame.wo), &mut v);
+                for (ch, x) in v.iter().enumerate() {
+                    lanes[ch][k] = *x;
+                }
+            }
+            for (o, l) in out.iter_mut().zip(&lanes) {
+                *o = s.load(l);
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn sample_batch<S: Simd, const ANISO: bool>(s: S, mut b: SampleBatch) {
+    let n = b.input.len();
+    let p = SamplerPacket::new(s, b.sp);
+    let c = b.channels;
+    let mut f = vec![s.splat(0.0); c];
+    let mut lanes = [[0f32; 16]; 4];
+    let mut wl = vec![[0f32; 16]; c];
+    let mut i = 0;
+    while i < n {
+        let m = (n - i).min(S::LANES);
+        let wi = load_lanes(s, b.input.wi(), i, m, None);
+        let [u0, u1, _] = load_lanes(
+            s,
+            [b.input.u()[0], b.input.u()[1], b.input.u()[1]],
+            i,
+            m,
+            None,
+        );
+        let bits = active_bits(b.active, i, m, None);
+        let zero = s.splat(0.0);
+        let (wo, pdf) = match p.sample::<ANISO>(wi, [u0, u1], s.mask_from_bits(bits)) {
+            Some(smp) => {
+                f_at::<S, ANISO>(s, b.at, &smp, &mut f);
+                let scale = s.select(smp.valid, s.div(smp.frame.wo[2], smp.pdf), zero);
+                for x in f.iter_mut() {
+                    *x = s.mul(*x, scale);
+                }
+                let wo = smp.frame.wo.map(|v| s.select(smp.valid, v, zero));
+                (wo, smp.pdf)
+            }
+            None => {
+                f.iter_mut().for_each(|x| *x = zero);
+                ([zero; 3], zero)
+            }
+        };
+        for k in 0..3 {
+            s.store(wo[k], &mut lanes[k]);
+        }
+        s.store(pdf, &mut lanes[3]);
+        for (ch, v) in f.iter().enumerate() {
+            s.store(*v, &mut wl[ch]);
+        }
+        for k in 0..m {
+            if bits >> k & 1 == 0 {
+                continue;
+            }
+            for a in 0..3 {
+                b.out.wo[a][i + k] = lanes[a][k];
+            }
+            b.out.pdf[i + k] = lanes[3][k];
+            for ch in 0..c {
+                b.out.weight[ch * n + i + k] = wl[ch][k];
+            }
+        }
+        i += m;
+    }
+}
+
+/// Run the specular-grid kernels.
+pub(crate) fn pdf_specular(
+    isa: Isa,
+    sp: &SpecularSampler,
+    aniso: bool,
+    dirs: Dirs,
+    active: Option<&[bool]>,
+    out: &mut [f32],
+) {
+    gonio_simd::dispatch(
+        isa,
+        PdfBatch {
+            sp,
+            aniso,
+            dirs,
+            active,
+            out,
+        },
+    )
+}
