@@ -142,6 +142,22 @@ fn levels() -> Vec<gonio_simd::Isa> {
         .collect()
 }
 
+/// The three RGL files of ../shared/data (none when it is absent and not required).
+fn rgl_files() -> Vec<(&'static str, PreparedBrdf)> {
+    [
+        "paper_white_rgb",
+        "colodur_napoli_4f_rgb",
+        "cc_ibiza_sunset_rgb",
+    ]
+    .into_iter()
+    .filter_map(|n| {
+        let rel = format!("rgl/{n}.bsdf");
+        let p = gonio_brdf::testdata::shared_file("rgl sampling", &rel)?;
+        Some((n, gonio_brdf::load(&p).unwrap()))
+    })
+    .collect()
+}
+
 fn merl() -> PreparedBrdf {
     let blinn = Model::BlinnPhong {
         kd: vec![0.2, 0.3, 0.1],
@@ -183,6 +199,7 @@ fn pdf_and_sample_batches_match_the_reference_at_every_width() {
     let active: Vec<bool> = (0..n).map(|i| i % 13 != 4).collect();
     let mut sources = tables();
     sources.push(("merl", merl()));
+    sources.extend(rgl_files());
     for (name, b) in &sources {
         let c = b.channel_count();
         for isa in levels() {
@@ -238,9 +255,10 @@ fn pdf_and_sample_batches_match_the_reference_at_every_width() {
                 }
             }
             eprintln!("{name} {isa}: pdf rel ≤ {worst:.1e}; samples: {bad} of {n} differ, the rest within {worst_s:.1e}");
-            // f32 cos θ near the mirror direction (θ < 1°, where the lattice cells are thin)
-            // moves the bilinear weight by up to a few 1e-4.
-            assert!(worst < 1e-3, "{name} {isa}: pdf differs by {worst}");
+            // f32 near the mirror direction (θ < 1°): cos θ moves a table's bilinear weight by
+            // up to a few 1e-4 in the thin lattice cells there, and an RGL pdf, a ratio of two
+            // quantities that vanish at the pole of the half vector, by up to 1e-3.
+            assert!(worst < 2e-3, "{name} {isa}: pdf differs by {worst}");
             // Node and row boundaries may fall either side in f32 and f64.
             assert!(bad <= n / 500, "{name} {isa}: {bad} samples differ");
         }

@@ -370,7 +370,8 @@ impl PreparedBrdf {
                 sample::pdf_specular(isa, sp, !k.is_isotropic(), dirs, active, out)
             }
             Inner::Merl(_, sp) => sample::pdf_specular(isa, sp, false, dirs, active, out),
-            Inner::Rgl(_) | Inner::Model(_) => {
+            Inner::Rgl(r) => rgl::pdf_batch(r, isa, dirs, active, out),
+            Inner::Model(_) => {
                 let (wi, wo) = (dirs.wi(), dirs.wo());
                 for i in 0..n {
                     if active.is_some_and(|a| !a[i]) {
@@ -436,7 +437,8 @@ impl PreparedBrdf {
                 out,
             ),
             Inner::Merl(m, sp) => run(sp, false, sample::AtSample::Lanes(m), out),
-            Inner::Rgl(_) | Inner::Model(_) => self.sample_scalar(input, active, out),
+            Inner::Rgl(r) => rgl::sample_batch(r, isa, input, active, out),
+            Inner::Model(_) => self.sample_scalar(input, active, out),
         }
         Ok(())
     }

@@ -6,7 +6,7 @@
 use super::table::{active_bits, length, load_lanes};
 use super::Dirs;
 use crate::model::rgl::{Grid2, ParamAxis, RglBrdf};
-use gonio_simd::math::{atan2, Trig};
+use gonio_simd::math::{atan2, sincos, Trig};
 use gonio_simd::{dispatch, Isa, Kernel, Simd};
 
 /// Four (φi, θi) slice indices and weights per lane.
@@ -118,7 +118,7 @@ unsafe fn grid_eval<S: Simd>(s: S, g: &Grid2, sl: &SlicesV<S>, u: [S::F; 2], m: 
     bilerp::<S>(s, fx, fy, unsafe { corners::<S>(s, g, sl, i, m) })
 }
 
-/// `Grid2::invert` per lane.
+/// `Grid2::invert` per lane: the point and the warp's density there.
 #[inline(always)]
 unsafe fn grid_invert<S: Simd>(
     s: S,
@@ -126,7 +126,7 @@ unsafe fn grid_invert<S: Simd>(
     sl: &SlicesV<S>,
     u: [S::F; 2],
     m: S::M,
-) -> [S::F; 2] {
+) -> ([S::F; 2], S::F) {
     let (ix, fx) = patch::<S>(s, u[0], g.nx());
     let (iy, fy) = patch::<S>(s, u[1], g.ny());
     let nx = s.splat_i(g.nx() as i32);
@@ -147,11 +147,169 @@ unsafe fn grid_invert<S: Simd>(
             lookup::<S>(s, sl, g.marginal(), g.ny() as i32, iy, m),
         )
     };
+    let pdf = s.mul(s.mul_add(fx, s.sub(c1, c0), c0), s.splat(patches(g)));
     let mut x = s.mul(fx, s.mul_add(s.mul(half, fx), s.sub(c1, c0), c0));
     x = s.add(x, s.mul_add(fy, s.sub(k1, k0), k0));
     x = s.div(x, s.mul_add(fy, s.sub(r1, r0), r0));
     let y = s.mul_add(fy, s.mul_add(s.mul(half, fy), s.sub(r1, r0), r0), mg);
-    [x, y]
+    ([x, y], pdf)
+}
+
+/// Bilinear patches per unit square (cell-normalised values → density per unit square).
+fn patches(g: &Grid2) -> f32 {
+    ((g.nx() - 1) * (g.ny() - 1)) as f32
+}
+
+/// `find_interval` per lane over `n` values that `at` interpolates between slices.
+#[inline(always)]
+fn find<S: Simd>(s: S, n: usize, target: S::F, at: &impl Lookup<S>) -> S::I {
+    let mut lo = s.splat_i(0);
+    let mut size = n - 1;
+    while size > 1 {
+        let half = size / 2;
+        let probe = s.add_i(lo, s.splat_i(half as i32));
+        lo = s.select_i(s.lt(at.at(probe), target), probe, lo);
+        size -= half;
+    }
+    lo
+}
+
+/// A slice-interpolated array read at per-lane indices. A trait, not a closure: closure
+/// bodies do not inherit the `#[target_feature]` context of the dispatch.
+trait Lookup<S: Simd> {
+    fn at(&self, k: S::I) -> S::F;
+}
+
+/// The marginal CDF of a grid.
+struct Marginal<'a, S: Simd> {
+    s: S,
+    g: &'a Grid2,
+    sl: &'a SlicesV<S>,
+}
+
+impl<S: Simd> Lookup<S> for Marginal<'_, S> {
+    #[inline(always)]
+    fn at(&self, k: S::I) -> S::F {
+        // SAFETY: k ≤ ny − 1 and the slices are the grid's.
+        unsafe {
+            lookup::<S>(
+                self.s,
+                self.sl,
+                self.g.marginal(),
+                self.g.ny() as i32,
+                k,
+                self.s.m_all(),
+            )
+        }
+    }
+}
+
+/// The conditional CDF along x between rows `row` and `row + 1`, at height `y`.
+struct Conditional<'a, S: Simd> {
+    s: S,
+    g: &'a Grid2,
+    sl: &'a SlicesV<S>,
+    row: S::I,
+    y: S::F,
+}
+
+impl<S: Simd> Lookup<S> for Conditional<'_, S> {
+    #[inline(always)]
+    fn at(&self, k: S::I) -> S::F {
+        let s = self.s;
+        let (nx, len) = (self.g.nx() as i32, (self.g.nx() * self.g.ny()) as i32);
+        let i = s.add_i(self.row, k);
+        // SAFETY: row ≤ (ny − 2)·nx and k ≤ nx − 1, so both rows' entries are in the slice.
+        let (a, b) = unsafe {
+            (
+                lookup::<S>(s, self.sl, self.g.conditional(), len, i, s.m_all()),
+                lookup::<S>(
+                    s,
+                    self.sl,
+                    self.g.conditional(),
+                    len,
+                    s.add_i(i, s.splat_i(nx)),
+                    s.m_all(),
+                ),
+            )
+        };
+        s.mul_add(self.y, s.sub(b, a), a)
+    }
+}
+
+/// Mitsuba's quadratic solve of the continuous warp: where a density linear from `a` to `b`
+/// has integrated `m` (no clamp, as Mitsuba; `guard` keeps a zero divisor from dividing).
+#[inline(always)]
+fn warp_solve<S: Simd>(s: S, a: S::F, b: S::F, m: S::F, guard: bool) -> S::F {
+    let constant = s.lt(s.abs(s.sub(a, b)), s.mul(s.splat(1e-4), s.add(a, b)));
+    let disc = s.max(
+        s.splat(0.0),
+        s.sub(s.mul(a, a), s.mul(s.mul(s.splat(2.0), m), s.sub(a, b))),
+    );
+    let num = s.select(constant, s.mul(s.splat(2.0), m), s.sub(a, s.sqrt(disc)));
+    let div = s.select(constant, s.add(a, b), s.sub(a, b));
+    if guard {
+        s.select(s.gt(s.abs(div), s.splat(0.0)), s.div(num, div), num)
+    } else {
+        s.div(num, div)
+    }
+}
+
+/// `Grid2::sample` per lane (Mitsuba's continuous `Marginal2D` sample): the point and the
+/// warp's density there.
+///
+/// # Safety
+/// `sl`'s slices must lie within `g`.
+#[inline(always)]
+unsafe fn grid_sample<S: Simd>(
+    s: S,
+    g: &Grid2,
+    sl: &SlicesV<S>,
+    u: [S::F; 2],
+    m: S::M,
+) -> ([S::F; 2], S::F) {
+    let (nx, ny) = (g.nx(), g.ny());
+    let len = (nx * ny) as i32;
+    let eps = f32::EPSILON / 2.0;
+    let (lo, hi) = (s.splat(eps), s.splat(1.0 - eps));
+    let u = [s.min(s.max(u[0], lo), hi), s.min(s.max(u[1], lo), hi)];
+    let nxi = s.splat_i(nx as i32);
+    // 1. Row by the marginal CDF; the height within it by a quadratic.
+    let marg = Marginal { s, g, sl };
+    let row = find(s, ny, u[1], &marg);
+    let uy = s.sub(u[1], marg.at(row));
+    let last = s.add_i(s.mul_i(row, nxi), s.sub_i(nxi, s.splat_i(1)));
+    let (r0, r1) = unsafe {
+        (
+            lookup::<S>(s, sl, g.conditional(), len, last, m),
+            lookup::<S>(s, sl, g.conditional(), len, s.add_i(last, nxi), m),
+        )
+    };
+    let y = warp_solve(s, r0, r1, uy, false);
+    // 2. Column by the conditional CDF at that height; the position within the patch.
+    let ux = s.mul(u[0], s.mul_add(y, s.sub(r1, r0), r0));
+    let cond = Conditional {
+        s,
+        g,
+        sl,
+        row: s.mul_i(row, nxi),
+        y,
+    };
+    let col = find(s, nx, ux, &cond);
+    let ux = s.sub(ux, cond.at(col));
+    let i = s.add_i(s.mul_i(row, nxi), col);
+    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, m) };
+    let c0 = s.mul_add(y, s.sub(v01, v00), v00);
+    let c1 = s.mul_add(y, s.sub(v11, v10), v10);
+    let x = warp_solve(s, c0, c1, ux, true);
+    let pdf = s.mul(s.mul_add(x, s.sub(c1, c0), c0), s.splat(patches(g)));
+    (
+        [
+            s.mul(s.add(s.to_f(col), x), s.splat(1.0 / (nx - 1) as f32)),
+            s.mul(s.add(s.to_f(row), y), s.splat(1.0 / (ny - 1) as f32)),
+        ],
+        pdf,
+    )
 }
 
 /// `-v` where `sign` is ≥ +0, `v` where `sign` is negative (Mitsuba's mulsign_neg).
@@ -217,6 +375,154 @@ fn phi2u<S: Simd>(s: S, p: S::F) -> S::F {
     )
 }
 
+/// The incidence stage shared by eval, pdf and sample: `wi` (unit, mirrored into the measured
+/// part of an anisotropic file; the signs undo it), θi, φi, the slice weights, wi's unit
+/// coordinates.
+struct Incidence<S: Simd> {
+    wi: [S::F; 3],
+    signs: [S::F; 2],
+    phi_i: S::F,
+    sl: SlicesV<S>,
+    u_wi: [S::F; 2],
+}
+
+/// Normalise a packet of directions (zero-length vectors become NaN and fail the horizon
+/// test, as in the table kernel).
+#[inline(always)]
+fn unit<S: Simd>(s: S, v: [S::F; 3]) -> [S::F; 3] {
+    let l = s.div(s.splat(1.0), length::<S>(s, v));
+    [s.mul(v[0], l), s.mul(v[1], l), s.mul(v[2], l)]
+}
+
+/// Mirror `v` by the reduction signs.
+#[inline(always)]
+fn mirror<S: Simd>(s: S, v: [S::F; 3], signs: [S::F; 2]) -> [S::F; 3] {
+    [
+        mulsign_neg::<S>(s, v[0], signs[0]),
+        mulsign_neg::<S>(s, v[1], signs[1]),
+        v[2],
+    ]
+}
+
+#[inline(always)]
+fn incidence<S: Simd>(s: S, r: &RglBrdf, wi: [S::F; 3], m: S::M) -> Incidence<S> {
+    let minus = s.splat(-1.0);
+    let signs = if r.reduction() >= 2 {
+        let sy = wi[1];
+        [if r.reduction() == 4 { wi[0] } else { sy }, sy]
+    } else {
+        [minus, minus]
+    };
+    let wi = if r.reduction() >= 2 {
+        mirror(s, wi, signs)
+    } else {
+        wi
+    };
+    let tr = Trig::Accurate;
+    let theta_i = elevation::<S>(s, wi);
+    let phi_i = atan2::<S>(s, wi[1], wi[0], tr);
+    Incidence {
+        wi,
+        signs,
+        phi_i,
+        sl: slices::<S>(s, r, phi_i, theta_i, m),
+        u_wi: [theta2u::<S>(s, theta_i), phi2u::<S>(s, phi_i)],
+    }
+}
+
+/// The half vector's unit coordinates (isotropic files measure φm from the incidence plane),
+/// from the unit half vector.
+#[inline(always)]
+fn half_coords<S: Simd>(s: S, r: &RglBrdf, h: [S::F; 3], phi_i: S::F) -> [S::F; 2] {
+    let phi_m = atan2::<S>(s, h[1], h[0], Trig::Accurate);
+    let um1 = phi2u::<S>(
+        s,
+        if r.is_isotropic() {
+            s.sub(phi_m, phi_i)
+        } else {
+            phi_m
+        },
+    );
+    [
+        theta2u::<S>(s, elevation::<S>(s, h)),
+        s.sub(um1, s.floor(um1)),
+    ]
+}
+
+/// The file's optional change of variables, NDF(u_m) / (4 σ(u_wi)), or 1.
+///
+/// # Safety
+/// As the grids' lookups: none beyond the clamped patches.
+#[inline(always)]
+unsafe fn jacobian_scale<S: Simd>(
+    s: S,
+    r: &RglBrdf,
+    u_m: [S::F; 2],
+    u_wi: [S::F; 2],
+    m: S::M,
+) -> S::F {
+    if !r.jacobian() {
+        return s.splat(1.0);
+    }
+    let [ndf, sigma, ..] = r.grids();
+    let zero = s.splat(0.0);
+    let one = SlicesV::<S> {
+        index: [s.splat_i(0); 4],
+        weight: [s.splat(1.0), zero, zero, zero],
+        n: 1,
+    };
+    unsafe {
+        s.div(
+            grid_eval::<S>(s, ndf, &one, u_m, m),
+            s.mul(s.splat(4.0), grid_eval::<S>(s, sigma, &one, u_wi, m)),
+        )
+    }
+}
+
+/// The reflectance channels (f·cos θo as stored) at warped point `pos`, times `scale`.
+///
+/// # Safety
+/// The slices must be the material's (from [`slices`]).
+#[inline(always)]
+unsafe fn reflectance<S: Simd>(
+    s: S,
+    r: &RglBrdf,
+    sl: &SlicesV<S>,
+    pos: [S::F; 2],
+    scale: S::F,
+    m: S::M,
+    out: &mut [S::F],
+) {
+    let values = r.grids()[4];
+    let nc = s.splat_i(r.channel_count() as i32);
+    for (c, o) in out.iter_mut().enumerate().take(r.channel_count()) {
+        let ci = s.splat_i(c as i32);
+        let cs = SlicesV::<S> {
+            index: [
+                s.add_i(s.mul_i(sl.index[0], nc), ci),
+                s.add_i(s.mul_i(sl.index[1], nc), ci),
+                s.add_i(s.mul_i(sl.index[2], nc), ci),
+                s.add_i(s.mul_i(sl.index[3], nc), ci),
+            ],
+            weight: sl.weight,
+            n: sl.n,
+        };
+        *o = s.mul(unsafe { grid_eval::<S>(s, values, &cs, pos, m) }, scale);
+    }
+}
+
+/// The normalised half vector of two unit directions.
+#[inline(always)]
+fn half<S: Simd>(s: S, wi: [S::F; 3], wo: [S::F; 3]) -> [S::F; 3] {
+    let h = [
+        s.add(wi[0], wo[0]),
+        s.add(wi[1], wo[1]),
+        s.add(wi[2], wo[2]),
+    ];
+    let len = s.sqrt(s.mul_add(h[0], h[0], s.mul_add(h[1], h[1], s.mul(h[2], h[2]))));
+    [s.div(h[0], len), s.div(h[1], len), s.div(h[2], len)]
+}
+
 /// One packet: a vector per channel into `out` (lanes outside `active` or below a horizon
 /// hold 0).
 #[inline(always)]
@@ -229,85 +535,160 @@ pub(crate) fn packet<S: Simd>(
     out: &mut [S::F],
 ) {
     let zero = s.splat(0.0);
-    // Normalise as the packet kernel does (zero-length vectors become NaN and fail the
-    // horizon test).
-    let (li, lo) = (
-        s.div(s.splat(1.0), length::<S>(s, wi)),
-        s.div(s.splat(1.0), length::<S>(s, wo)),
-    );
-    let wi = [s.mul(wi[0], li), s.mul(wi[1], li), s.mul(wi[2], li)];
-    let wo = [s.mul(wo[0], lo), s.mul(wo[1], lo), s.mul(wo[2], lo)];
+    let (wi, wo) = (unit(s, wi), unit(s, wo));
     let m = s.m_and(active, s.m_and(s.gt(wi[2], zero), s.gt(wo[2], zero)));
     if s.bits(m) == 0 {
         out.iter_mut().for_each(|o| *o = zero);
         return;
     }
-    let [ndf, sigma, vndf, _, values] = r.grids();
-    let (mut wi, mut wo) = (wi, wo);
-    if r.reduction() >= 2 {
-        let sy = wi[1];
-        let sx = if r.reduction() == 4 { wi[0] } else { sy };
-        wi[0] = mulsign_neg::<S>(s, wi[0], sx);
-        wi[1] = mulsign_neg::<S>(s, wi[1], sy);
-        wo[0] = mulsign_neg::<S>(s, wo[0], sx);
-        wo[1] = mulsign_neg::<S>(s, wo[1], sy);
-    }
-    let h = [
-        s.add(wi[0], wo[0]),
-        s.add(wi[1], wo[1]),
-        s.add(wi[2], wo[2]),
-    ];
-    let len = s.sqrt(s.mul_add(h[0], h[0], s.mul_add(h[1], h[1], s.mul(h[2], h[2]))));
-    let h = [s.div(h[0], len), s.div(h[1], len), s.div(h[2], len)];
-    let tr = Trig::Accurate;
-    let theta_i = elevation::<S>(s, wi);
-    let phi_i = atan2::<S>(s, wi[1], wi[0], tr);
-    let theta_m = elevation::<S>(s, h);
-    let phi_m = atan2::<S>(s, h[1], h[0], tr);
-    let u_wi = [theta2u::<S>(s, theta_i), phi2u::<S>(s, phi_i)];
-    let um1 = phi2u::<S>(
-        s,
-        if r.is_isotropic() {
-            s.sub(phi_m, phi_i)
-        } else {
-            phi_m
-        },
-    );
-    let u_m = [theta2u::<S>(s, theta_m), s.sub(um1, s.floor(um1))];
-    let sl = slices::<S>(s, r, phi_i, theta_i, m);
+    let inc = incidence(s, r, wi, m);
+    let wo = if r.reduction() >= 2 {
+        mirror(s, wo, inc.signs)
+    } else {
+        wo
+    };
+    let u_m = half_coords(s, r, half(s, inc.wi, wo), inc.phi_i);
     // SAFETY: slice indices come from clamped parameter searches and patch indices are clamped
     // to each grid, so every gathered index of an active lane is in bounds.
     unsafe {
-        let pos = grid_invert::<S>(s, vndf, &sl, u_m, m);
-        let scale = if r.jacobian() {
-            let one = SlicesV::<S> {
-                index: [s.splat_i(0); 4],
-                weight: [s.splat(1.0), zero, zero, zero],
-                n: 1,
-            };
-            s.div(
-                grid_eval::<S>(s, ndf, &one, u_m, m),
-                s.mul(s.splat(4.0), grid_eval::<S>(s, sigma, &one, u_wi, m)),
-            )
-        } else {
-            s.splat(1.0)
+        let (pos, _) = grid_invert::<S>(s, r.grids()[2], &inc.sl, u_m, m);
+        let scale = s.div(jacobian_scale(s, r, u_m, inc.u_wi, m), wo[2]);
+        reflectance(s, r, &inc.sl, pos, scale, m, out);
+    }
+    for o in out.iter_mut().take(r.channel_count()) {
+        *o = s.select(m, s.max(*o, zero), zero);
+    }
+}
+
+/// The Jacobian from the warped domain to the solid angle of wo: max(2π² u_m.x sin θm, 1e-6)
+/// · 4 (wi·m).
+#[inline(always)]
+fn jacobian<S: Simd>(s: S, u_m0: S::F, sin_m: S::F, wi_dot_m: S::F) -> S::F {
+    let pi2 = std::f32::consts::PI * std::f32::consts::PI;
+    s.mul(
+        s.max(s.mul(s.splat(2.0 * pi2), s.mul(u_m0, sin_m)), s.splat(1e-6)),
+        s.mul(s.splat(4.0), wi_dot_m),
+    )
+}
+
+#[inline(always)]
+fn dot<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> S::F {
+    s.mul_add(a[0], b[0], s.mul_add(a[1], b[1], s.mul(a[2], b[2])))
+}
+
+/// The pdf of a packet of pairs (Mitsuba 3's `measured` pdf; 0 outside `active` or below a
+/// horizon).
+#[inline(always)]
+pub(crate) fn pdf_packet<S: Simd>(
+    s: S,
+    r: &RglBrdf,
+    wi: [S::F; 3],
+    wo: [S::F; 3],
+    active: S::M,
+) -> S::F {
+    let zero = s.splat(0.0);
+    let (wi, wo) = (unit(s, wi), unit(s, wo));
+    let m = s.m_and(active, s.m_and(s.gt(wi[2], zero), s.gt(wo[2], zero)));
+    if s.bits(m) == 0 {
+        return zero;
+    }
+    let inc = incidence(s, r, wi, m);
+    let wo = if r.reduction() >= 2 {
+        mirror(s, wo, inc.signs)
+    } else {
+        wo
+    };
+    let h = half(s, inc.wi, wo);
+    let u_m = half_coords(s, r, h, inc.phi_i);
+    let [_, _, vndf, luminance, _] = r.grids();
+    // SAFETY: as in `packet`.
+    let (pos, vndf_pdf) = unsafe { grid_invert::<S>(s, vndf, &inc.sl, u_m, m) };
+    let lum = unsafe { grid_eval::<S>(s, luminance, &inc.sl, pos, m) };
+    let lum = s.mul(lum, s.splat(patches(luminance)));
+    let sin_m = s.sqrt(s.max(zero, s.sub(s.splat(1.0), s.mul(h[2], h[2]))));
+    let p = s.div(
+        s.mul(vndf_pdf, lum),
+        jacobian(s, u_m[0], sin_m, dot(s, inc.wi, h)),
+    );
+    s.select(m, p, zero)
+}
+
+/// One sampled packet: `wo` (0 in failed lanes), the pdf, the lanes that hold a sample, and
+/// f·cos θo per channel as the warp evaluates it (clamped to ≥ 0).
+pub(crate) struct RglSampled<S: Simd> {
+    pub wo: [S::F; 3],
+    pub pdf: S::F,
+    pub valid: S::M,
+}
+
+/// Sample a packet: Mitsuba 3's `measured` sampler (luminance warp of (u₁, u₀), then the VNDF
+/// warp to the half vector); the reflectance at the sample point goes to `value`.
+#[inline(always)]
+pub(crate) fn sample_packet<S: Simd>(
+    s: S,
+    r: &RglBrdf,
+    wi: [S::F; 3],
+    u: [S::F; 2],
+    active: S::M,
+    value: &mut [S::F],
+) -> RglSampled<S> {
+    let zero = s.splat(0.0);
+    let wi = unit(s, wi);
+    let m = s.m_and(active, s.gt(wi[2], zero));
+    if s.bits(m) == 0 {
+        value.iter_mut().for_each(|o| *o = zero);
+        return RglSampled {
+            wo: [zero; 3],
+            pdf: zero,
+            valid: m,
         };
-        let scale = s.div(scale, wo[2]);
-        let nc = s.splat_i(r.channel_count() as i32);
-        for (c, o) in out.iter_mut().enumerate().take(r.channel_count()) {
-            let cs = SlicesV::<S> {
-                index: [
-                    s.add_i(s.mul_i(sl.index[0], nc), s.splat_i(c as i32)),
-                    s.add_i(s.mul_i(sl.index[1], nc), s.splat_i(c as i32)),
-                    s.add_i(s.mul_i(sl.index[2], nc), s.splat_i(c as i32)),
-                    s.add_i(s.mul_i(sl.index[3], nc), s.splat_i(c as i32)),
-                ],
-                weight: sl.weight,
-                n: sl.n,
-            };
-            let v = s.mul(grid_eval::<S>(s, values, &cs, pos, m), scale);
-            *o = s.select(m, s.max(v, zero), zero);
-        }
+    }
+    let inc = incidence(s, r, wi, m);
+    let [_, _, vndf, luminance, _] = r.grids();
+    // SAFETY: as in `packet`; the warps clamp their variates and search within the grids.
+    let (pos, lum_pdf, u_m, ndf_pdf) = unsafe {
+        let (pos, lum_pdf) = grid_sample::<S>(s, luminance, &inc.sl, [u[1], u[0]], m);
+        let (u_m, ndf_pdf) = grid_sample::<S>(s, vndf, &inc.sl, pos, m);
+        (pos, lum_pdf, u_m, ndf_pdf)
+    };
+    let pi = std::f32::consts::PI;
+    let mut phi_m = s.mul(
+        s.sub(s.mul(s.splat(2.0), u_m[1]), s.splat(1.0)),
+        s.splat(pi),
+    );
+    let theta_m = s.mul(s.mul(u_m[0], u_m[0]), s.splat(0.5 * pi));
+    if r.is_isotropic() {
+        phi_m = s.add(phi_m, inc.phi_i);
+    }
+    let (sp, cp) = sincos::<S>(s, phi_m);
+    let (st, ct) = sincos::<S>(s, theta_m);
+    let h = [s.mul(cp, st), s.mul(sp, st), ct];
+    let wi_h = dot(s, inc.wi, h);
+    let two = s.mul(s.splat(2.0), wi_h);
+    let mut wo = [
+        s.mul_add(h[0], two, s.sub(zero, inc.wi[0])),
+        s.mul_add(h[1], two, s.sub(zero, inc.wi[1])),
+        s.mul_add(h[2], two, s.sub(zero, inc.wi[2])),
+    ];
+    let pdf = s.div(s.mul(ndf_pdf, lum_pdf), jacobian(s, u_m[0], st, wi_h));
+    // SAFETY: as above.
+    unsafe {
+        let scale = jacobian_scale(s, r, u_m, inc.u_wi, m);
+        reflectance(s, r, &inc.sl, pos, scale, m, value);
+    }
+    wo = mirror(s, wo, inc.signs);
+    let valid = s.m_and(m, s.gt(wo[2], zero));
+    for o in value.iter_mut().take(r.channel_count()) {
+        *o = s.select(valid, s.max(*o, zero), zero);
+    }
+    RglSampled {
+        wo: [
+            s.select(valid, wo[0], zero),
+            s.select(valid, wo[1], zero),
+            s.select(valid, wo[2], zero),
+        ],
+        pdf: s.select(valid, pdf, zero),
+        valid,
     }
 }
 
@@ -325,6 +706,130 @@ pub(crate) fn eval_batch(
         Batch {
             r,
             dirs,
+            active,
+            out,
+        },
+    );
+}
+
+/// `pdf_batch` of an RGL material.
+struct PdfBatch<'a> {
+    r: &'a RglBrdf,
+    dirs: Dirs<'a>,
+    active: Option<&'a [bool]>,
+    out: &'a mut [f32],
+}
+
+impl Kernel for PdfBatch<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        let n = self.dirs.len();
+        let mut lanes = [0f32; 16];
+        let mut i = 0;
+        while i < n {
+            let m = (n - i).min(S::LANES);
+            let wi = load_lanes(s, self.dirs.wi(), i, m, None);
+            let wo = load_lanes(s, self.dirs.wo(), i, m, None);
+            let bits = active_bits(self.active, i, m, None);
+            s.store(
+                pdf_packet(s, self.r, wi, wo, s.mask_from_bits(bits)),
+                &mut lanes,
+            );
+            for k in 0..m {
+                if bits >> k & 1 != 0 {
+                    self.out[i + k] = lanes[k];
+                }
+            }
+            i += m;
+        }
+    }
+}
+
+/// The pdf of every pair of `dirs` into `out` (lengths checked by the caller).
+pub(crate) fn pdf_batch(
+    r: &RglBrdf,
+    isa: Isa,
+    dirs: Dirs,
+    active: Option<&[bool]>,
+    out: &mut [f32],
+) {
+    dispatch(
+        isa,
+        PdfBatch {
+            r,
+            dirs,
+            active,
+            out,
+        },
+    );
+}
+
+/// `sample_batch` of an RGL material.
+struct SampleBatch<'a, 'o> {
+    r: &'a RglBrdf,
+    input: super::SampleIn<'a>,
+    active: Option<&'a [bool]>,
+    out: super::SampleOut<'o>,
+}
+
+impl Kernel for SampleBatch<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        let (r, out) = (self.r, self.out);
+        let n = self.input.len();
+        let c = r.channel_count();
+        let mut value = vec![s.splat(0.0); c];
+        let mut lanes = [[0f32; 16]; 4];
+        let mut wl = vec![[0f32; 16]; c];
+        let mut i = 0;
+        while i < n {
+            let m = (n - i).min(S::LANES);
+            let wi = load_lanes(s, self.input.wi(), i, m, None);
+            let uu = self.input.u();
+            let [u0, u1, _] = load_lanes(s, [uu[0], uu[1], uu[1]], i, m, None);
+            let bits = active_bits(self.active, i, m, None);
+            let smp = sample_packet(s, r, wi, [u0, u1], s.mask_from_bits(bits), &mut value);
+            // Weight = f·cos θo / pdf (the warp's value is f·cos θo).
+            let inv = s.select(smp.valid, s.div(s.splat(1.0), smp.pdf), s.splat(0.0));
+            for k in 0..3 {
+                s.store(smp.wo[k], &mut lanes[k]);
+            }
+            s.store(smp.pdf, &mut lanes[3]);
+            for (ch, v) in value.iter().enumerate() {
+                s.store(s.mul(*v, inv), &mut wl[ch]);
+            }
+            for k in 0..m {
+                if bits >> k & 1 == 0 {
+                    continue;
+                }
+                for a in 0..3 {
+                    out.wo[a][i + k] = lanes[a][k];
+                }
+                out.pdf[i + k] = lanes[3][k];
+                for ch in 0..c {
+                    out.weight[ch * n + i + k] = wl[ch][k];
+                }
+            }
+            i += m;
+        }
+    }
+}
+
+/// Sample every incidence of `input` into `out` (lengths checked by the caller).
+pub(crate) fn sample_batch(
+    r: &RglBrdf,
+    isa: Isa,
+    input: super::SampleIn,
+    active: Option<&[bool]>,
+    out: super::SampleOut,
+) {
+    dispatch(
+        isa,
+        SampleBatch {
+            r,
+            input,
             active,
             out,
         },

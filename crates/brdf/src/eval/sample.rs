@@ -238,7 +238,7 @@ fn f_at<S: Simd, const ANISO: bool>(
 }
 
 #[inline(always)]
-fn sample_batch<S: Simd, const ANISO: bool>(s: S, mut b: SampleBatch) {
+fn sample_batch<S: Simd, const ANISO: bool>(s: S, b: SampleBatch) {
     let n = b.input.len();
     let p = SamplerPacket::new(s, b.sp);
     let c = b.channels;
@@ -265,7 +265,12 @@ fn sample_batch<S: Simd, const ANISO: bool>(s: S, mut b: SampleBatch) {
                 for x in f.iter_mut() {
                     *x = s.mul(*x, scale);
                 }
-                let wo = smp.frame.wo.map(|v| s.select(smp.valid, v, zero));
+                let w = smp.frame.wo;
+                let wo = [
+                    s.select(smp.valid, w[0], zero),
+                    s.select(smp.valid, w[1], zero),
+                    s.select(smp.valid, w[2], zero),
+                ];
                 (wo, smp.pdf)
             }
             None => {

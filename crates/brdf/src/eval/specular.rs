@@ -833,7 +833,8 @@ impl<'a, S: Simd> SamplerPacket<'a, S> {
         let (sigma, psi) = super::table::incidence::<S, ANISO>(s, &f, Trig::Accurate);
         let nodes = self.nodes::<ANISO>(sigma, psi, f.valid);
         let eps = f32::EPSILON / 2.0;
-        let u = u.map(|x| s.min(s.max(x, s.splat(eps)), s.splat(1.0 - eps)));
+        let (lo, hi) = (s.splat(eps), s.splat(1.0 - eps));
+        let u = [s.min(s.max(u[0], lo), hi), s.min(s.max(u[1], lo), hi)];
         let d = DEFENSIVE as f32;
         let defensive = s.m_and(f.valid, s.lt(u[0], s.splat(d)));
         let u0 = s.mul(s.sub(u[0], s.splat(d)), s.splat(1.0 / (1.0 - d)));

@@ -285,10 +285,10 @@ pub(crate) fn frame<S: Simd>(
     let one = s.splat(1.0);
     // 1. Normalise (zero-length vectors become NaN and fail the horizon test).
     let li = s.div(one, length::<S>(s, wi));
-    let wi = wi.map(|c| s.mul(c, li));
+    let wi = [s.mul(wi[0], li), s.mul(wi[1], li), s.mul(wi[2], li)];
     let (wo, wo_up) = if need_wo {
         let lo = s.div(one, length::<S>(s, wo));
-        let wo = wo.map(|c| s.mul(c, lo));
+        let wo = [s.mul(wo[0], lo), s.mul(wo[1], lo), s.mul(wo[2], lo)];
         (wo, s.gt(wo[2], zero))
     } else {
         (wo, s.m_all())
@@ -380,7 +380,13 @@ impl<'a, S: Simd> TablePacket<'a, S> {
         TablePacket {
             s,
             t,
-            axes: std::array::from_fn(|k| AxisRegs::<S>::new(s, &t.axes[k])),
+            // Not `array::from_fn`: closure bodies do not inherit the target features.
+            axes: [
+                AxisRegs::<S>::new(s, &t.axes[0]),
+                AxisRegs::<S>::new(s, &t.axes[1]),
+                AxisRegs::<S>::new(s, &t.axes[2]),
+                AxisRegs::<S>::new(s, &t.axes[3]),
+            ],
             opts,
         }
     }
@@ -556,7 +562,11 @@ pub(crate) fn load_lanes<S: Simd>(
     order: Option<&[u32]>,
 ) -> [S::F; 3] {
     if order.is_none() && m == S::LANES {
-        return [0, 1, 2].map(|a| s.load(&src[a][i..]));
+        return [
+            s.load(&src[0][i..]),
+            s.load(&src[1][i..]),
+            s.load(&src[2][i..]),
+        ];
     }
     let mut buf = [[0f32; 16]; 3];
     for (a, row) in buf.iter_mut().enumerate() {
@@ -564,7 +574,7 @@ pub(crate) fn load_lanes<S: Simd>(
             *slot = src[a][order.map_or(i + k, |o| o[i + k] as usize)];
         }
     }
-    [0, 1, 2].map(|a| s.load(&buf[a]))
+    [s.load(&buf[0]), s.load(&buf[1]), s.load(&buf[2])]
 }
 
 /// The active lanes of `i..i + m` as bits (all of them without a mask).
