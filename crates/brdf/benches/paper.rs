@@ -3,9 +3,9 @@
 //! prints the full tables (all widths, variants, call counts); these are for regressions.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
+use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
 use gonio_simd::math::{acos_slice, Trig};

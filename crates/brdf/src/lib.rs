@@ -20,6 +20,8 @@
 //! # Ok::<(), gonio_brdf::BrdfError>(())
 //! ```
 
+#[doc(hidden)]
+pub mod chisq;
 pub mod color;
 pub mod coords;
 pub mod error;
@@ -27,8 +29,6 @@ pub mod eval;
 pub mod io;
 pub mod model;
 pub mod quadrature;
-#[doc(hidden)]
-pub mod chisq;
 #[doc(hidden)]
 pub mod testdata;
 

@@ -3,11 +3,11 @@
 //! strategy on 3D, 4D and the real measured table, on coherent and incoherent packets.
 
 use glam::DVec3;
-use gonio_brdf::model::axis::{Axis, AxisKind, TWO_PI_F32};
 use gonio_brdf::coords::{from_specular, SpecularAngles};
 use gonio_brdf::eval::{
     search_slice, BatchOptions, Dirs, EvalOptions, Gather, PreparedBrdf, Search, SimdAxis,
 };
+use gonio_brdf::model::axis::{Axis, AxisKind, TWO_PI_F32};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
 use gonio_brdf::testdata::shared_file;
@@ -295,7 +295,10 @@ fn tables() -> Vec<(&'static str, Table)> {
     cw.cosine_weighted = true;
     v.push(("ggx-4d-cosine-weighted", cw));
     if let Some(p) = shared_file("packet_eval_real_table", "zemax/brown-vinyl-is-sa.bsdf") {
-        v.push(("zemax-brown-vinyl", gonio_brdf::io::load_table(&p).unwrap().1));
+        v.push((
+            "zemax-brown-vinyl",
+            gonio_brdf::io::load_table(&p).unwrap().1,
+        ));
     }
     v
 }

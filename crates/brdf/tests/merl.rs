@@ -4,8 +4,8 @@
 //! so the files are made by the writer or byte by byte.
 
 use gonio_brdf::model::merl::{from_half_diff, half_diff, DIMS, SCALE};
-use gonio_brdf::model::{Brdf, MerlBrdf, MerlLookup};
 use gonio_brdf::model::Model;
+use gonio_brdf::model::{Brdf, MerlBrdf, MerlLookup};
 use gonio_brdf::quadrature::resample::random_pairs;
 use proptest::prelude::*;
 
@@ -142,8 +142,7 @@ fn merl_albedo_of_a_lambert_file_is_its_reflectance() {
 
 #[test]
 fn malformed_merl_files_are_refused_clearly() {
-    let good = MerlBrdf::from_brdf(&blinn(), [8, 8, 16])
-        .unwrap();
+    let good = MerlBrdf::from_brdf(&blinn(), [8, 8, 16]).unwrap();
     let good = gonio_brdf::io::merl::write(&good);
     assert!(gonio_brdf::io::merl::parse(&good).is_ok());
     let e = |b: &[u8]| gonio_brdf::io::merl::parse(b).unwrap_err().to_string();

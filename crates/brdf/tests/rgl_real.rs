@@ -125,7 +125,9 @@ proptest! {
 use gonio_brdf::eval::{Dirs, PreparedBrdf};
 use gonio_brdf::model::{Brdf, RglBrdf};
 use gonio_brdf::quadrature::reciprocity;
-use gonio_brdf::quadrature::resample::{albedo_rows, compare, random_pairs, resample, ResampleOptions};
+use gonio_brdf::quadrature::resample::{
+    albedo_rows, compare, random_pairs, resample, ResampleOptions,
+};
 use gonio_simd::{Isa, Level};
 
 /// The RGL kernel through the prepared API on SoA pairs (wi x, y, z, wo x, y, z).
@@ -430,8 +432,7 @@ fn resampled_rgl_tables_stay_within_the_stated_error() {
         assert!(e.rel_l2 <= 0.02 && e.rel_l2_85 <= 0.02, "{rel}: {e:?}");
         assert!(t.cosine_weighted, "resampled tables hold f·cos θo");
         // The native format keeps that, and the values.
-        let back =
-            gonio_brdf::io::native::parse(&gonio_brdf::io::native::write(&t)).unwrap();
+        let back = gonio_brdf::io::native::parse(&gonio_brdf::io::native::write(&t)).unwrap();
         assert!(back.cosine_weighted);
         let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
         for (wi, wo) in check.iter().take(200) {
@@ -537,8 +538,7 @@ fn anisotropic_files_use_the_symmetry_reduction() {
     let pi = std::f32::consts::PI;
     // φi over half a turn: Mitsuba's reduction 2 (the other half is the point reflection).
     let aniso = replicate_phi(&t, &[-pi, -0.5 * pi, 0.0]);
-    let r =
-        RglBrdf::new(
+    let r = RglBrdf::new(
         gonio_brdf::io::tensor::RglMaterial::from_tensors(aniso)
             .unwrap()
             .parts()
@@ -598,7 +598,7 @@ fn anisotropic_files_use_the_symmetry_reduction() {
             .parts()
             .unwrap(),
     )
-        .unwrap_err();
+    .unwrap_err();
     assert!(e.to_string().contains("phi_i spans"), "{e}");
 }
 
@@ -661,11 +661,17 @@ fn rgl_sample_and_pdf_agree_with_mitsuba_3() {
         let (mut worst_wo, mut worst_pdf, mut worst_w, mut checked) = (0f64, 0f64, 0f64, 0);
         for case in file["cases"].as_array().unwrap() {
             let wi = v3(&case["wi"]);
-            let u = [case["u"][0].as_f64().unwrap(), case["u"][1].as_f64().unwrap()];
+            let u = [
+                case["u"][0].as_f64().unwrap(),
+                case["u"][1].as_f64().unwrap(),
+            ];
             let want_wo = v3(&case["wo"]);
             let got = r.sample_reference(wi, u);
             if want_wo.z <= 0.0 {
-                assert!(got.is_none(), "{name} {wi} {u:?}: Mitsuba's wo is below the horizon");
+                assert!(
+                    got.is_none(),
+                    "{name} {wi} {u:?}: Mitsuba's wo is below the horizon"
+                );
                 continue;
             }
             let got = got.unwrap_or_else(|| panic!("{name} {wi} {u:?}: no sample"));

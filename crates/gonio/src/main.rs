@@ -20,6 +20,8 @@ enum Command {
     Inspect(cmd::inspect::Args),
     /// Evaluate a BRDF file at direction pairs read from CSV (wi_x,wi_y,wi_z,wo_x,wo_y,wo_z).
     Eval(cmd::eval::Args),
+    /// Draw outgoing directions from a BRDF file's importance sampler, given an incidence.
+    Sample(cmd::sample::Args),
     /// Convert a BRDF file to gonio's native format (or to Zemax text).
     Convert(cmd::convert::Args),
     /// Fill a table from an analytic model (lambert, phong, blinn, ggx-aniso).
@@ -35,6 +37,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Inspect(a) => cmd::inspect::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Sample(a) => cmd::sample::run(a),
         Command::Convert(a) => cmd::convert::run(a),
         Command::Generate(a) => cmd::generate::run(a),
         Command::Bench(a) => cmd::bench::run(a),

@@ -456,7 +456,10 @@ fn eval_brdf(
         },
         sort: false,
     });
-    let dirs = DirBuf::from_pairs(list.iter().map(|(_, wi, wo, _)| (wi.to_array(), wo.to_array())));
+    let dirs = DirBuf::from_pairs(
+        list.iter()
+            .map(|(_, wi, wo, _)| (wi.to_array(), wo.to_array())),
+    );
     let (n, c) = (list.len(), brdf.channel_count());
     let mut f = vec![0f32; n * c];
     let out = match brdf.eval_batch(opts.level, dirs.dirs(), None, &mut f) {

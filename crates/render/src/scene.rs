@@ -306,7 +306,6 @@ pub struct Material {
     pub tangent: Vec3,
 }
 
-
 pub use crate::lights::Light;
 
 /// A loaded scene: everything resolved, validated, ready to build the BVH.
@@ -554,76 +553,95 @@ fn material_source(
     base: &Path,
 ) -> Result<Option<Source>, SceneError> {
     let src = match desc {
-            BrdfDesc::Table { file: f, resample } => {
-                let p: PathBuf = base.join(f);
-                let bad = |e: gonio_brdf::BrdfError| invalid(file, format!("{what}: {e}"));
-                let (_, src) = gonio_brdf::io::load(&p).map_err(bad)?;
-                let c = src.brdf().channel_count();
-                if c != 1 && c != 3 {
-                    return Err(invalid(file, format!("{what}: {} has {c} channels; the renderer shades monochrome or RGB materials", p.display())));
-                }
-                match (src, resample) {
-                    (Source::Table(t), _) => Source::Table(t),
-                    (src, true) => {
-                        // Seconds of work at load: say so (the renderer's own progress bar
-                        // starts only after loading).
-                        eprintln!("{what}: resampling {} into a table ...", p.display());
-                        let opts = gonio_brdf::quadrature::ResampleOptions::default();
-                        let (t, _) =
-                            gonio_brdf::quadrature::resample(src.brdf(), &opts, &mut |_| {})
-                                .map_err(bad)?;
-                        Source::Table(t)
-                    }
-                    (src, false) => src,
-                }
+        BrdfDesc::Table { file: f, resample } => {
+            let p: PathBuf = base.join(f);
+            let bad = |e: gonio_brdf::BrdfError| invalid(file, format!("{what}: {e}"));
+            let (_, src) = gonio_brdf::io::load(&p).map_err(bad)?;
+            let c = src.brdf().channel_count();
+            if c != 1 && c != 3 {
+                return Err(invalid(file, format!("{what}: {} has {c} channels; the renderer shades monochrome or RGB materials", p.display())));
             }
-            BrdfDesc::Generated {
-                model,
-                kd,
-                ks,
-                n,
-                f0,
-                alpha_x,
-                alpha_y,
-            } => {
-                let model = match model.as_str() {
-                    "lambert" => Model::Lambert { rho: refl(kd.as_ref(), 0.5) },
-                    "phong" => Model::Phong { kd: refl(kd.as_ref(), 0.3), ks: refl(ks.as_ref(), 0.6), n: n.unwrap_or(40.0) },
-                    "blinn" => Model::BlinnPhong { kd: refl(kd.as_ref(), 0.3), ks: refl(ks.as_ref(), 0.6), n: n.unwrap_or(40.0) },
-                    "ggx-aniso" => Model::AnisoGgx { kd: refl(kd.as_ref(), 0.3), f0: refl(f0.as_ref(), 0.6), alpha_x: alpha_x.unwrap_or(0.08), alpha_y: alpha_y.unwrap_or(0.35) },
-                    other => return Err(invalid(file, format!("{what}: unknown model '{other}' (lambert, phong, blinn, ggx-aniso)"))),
+            match (src, resample) {
+                (Source::Table(t), _) => Source::Table(t),
+                (src, true) => {
+                    // Seconds of work at load: say so (the renderer's own progress bar
+                    // starts only after loading).
+                    eprintln!("{what}: resampling {} into a table ...", p.display());
+                    let opts = gonio_brdf::quadrature::ResampleOptions::default();
+                    let (t, _) = gonio_brdf::quadrature::resample(src.brdf(), &opts, &mut |_| {})
+                        .map_err(bad)?;
+                    Source::Table(t)
+                }
+                (src, false) => src,
+            }
+        }
+        BrdfDesc::Generated {
+            model,
+            kd,
+            ks,
+            n,
+            f0,
+            alpha_x,
+            alpha_y,
+        } => {
+            let model = match model.as_str() {
+                "lambert" => Model::Lambert {
+                    rho: refl(kd.as_ref(), 0.5),
+                },
+                "phong" => Model::Phong {
+                    kd: refl(kd.as_ref(), 0.3),
+                    ks: refl(ks.as_ref(), 0.6),
+                    n: n.unwrap_or(40.0),
+                },
+                "blinn" => Model::BlinnPhong {
+                    kd: refl(kd.as_ref(), 0.3),
+                    ks: refl(ks.as_ref(), 0.6),
+                    n: n.unwrap_or(40.0),
+                },
+                "ggx-aniso" => Model::AnisoGgx {
+                    kd: refl(kd.as_ref(), 0.3),
+                    f0: refl(f0.as_ref(), 0.6),
+                    alpha_x: alpha_x.unwrap_or(0.08),
+                    alpha_y: alpha_y.unwrap_or(0.35),
+                },
+                other => {
+                    return Err(invalid(
+                        file,
+                        format!(
+                            "{what}: unknown model '{other}' (lambert, phong, blinn, ggx-aniso)"
+                        ),
+                    ))
+                }
+            };
+            let mut g = GridSpec::default_for(model.is_anisotropic());
+            if model.is_anisotropic() {
+                // Enough for pictures, quick to generate at load.
+                g = GridSpec {
+                    psi: 16,
+                    sigma: 12,
+                    phi: 32,
+                    theta: 40,
+                    ..g
                 };
-                let mut g = GridSpec::default_for(model.is_anisotropic());
-                if model.is_anisotropic() {
-                    // Enough for pictures, quick to generate at load.
-                    g = GridSpec {
-                        psi: 16,
-                        sigma: 12,
-                        phi: 32,
-                        theta: 40,
-                        ..g
-                    };
-                }
-                let t =
-                    generate(&model, &g).map_err(|e| invalid(file, format!("{what}: {e}")))?;
-                Source::Table(t)
             }
-            BrdfDesc::Lambert { albedo } => Source::Model(Model::Lambert {
-                rho: albedo.iter().map(|&x| x as f64).collect(),
-            }),
-            BrdfDesc::Phong { kd, ks, n } => Source::Model(Model::Phong {
-                kd: kd.iter().map(|&x| x as f64).collect(),
-                ks: ks.iter().map(|&x| x as f64).collect(),
-                n: *n as f64,
-            }),
-            BrdfDesc::Blinn { kd, ks, n } => Source::Model(Model::BlinnPhong {
-                kd: kd.iter().map(|&x| x as f64).collect(),
-                ks: ks.iter().map(|&x| x as f64).collect(),
-                n: *n as f64,
-            }),
-            BrdfDesc::None => return Ok(None),
-        };
+            let t = generate(&model, &g).map_err(|e| invalid(file, format!("{what}: {e}")))?;
+            Source::Table(t)
+        }
+        BrdfDesc::Lambert { albedo } => Source::Model(Model::Lambert {
+            rho: albedo.iter().map(|&x| x as f64).collect(),
+        }),
+        BrdfDesc::Phong { kd, ks, n } => Source::Model(Model::Phong {
+            kd: kd.iter().map(|&x| x as f64).collect(),
+            ks: ks.iter().map(|&x| x as f64).collect(),
+            n: *n as f64,
+        }),
+        BrdfDesc::Blinn { kd, ks, n } => Source::Model(Model::BlinnPhong {
+            kd: kd.iter().map(|&x| x as f64).collect(),
+            ks: ks.iter().map(|&x| x as f64).collect(),
+            n: *n as f64,
+        }),
+        BrdfDesc::None => return Ok(None),
+    };
 
     Ok(Some(src))
 }
-

@@ -151,7 +151,10 @@ pub fn sincos<S: Simd>(s: S, x: S::F) -> (S::F, S::F) {
     );
     // Quadrant q = k mod 4: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s).
     let q = s.sub(k, s.mul(s.splat(4.0), s.floor(s.mul(k, s.splat(0.25)))));
-    let odd = s.ge(s.sub(q, s.mul(s.splat(2.0), s.floor(s.mul(q, s.splat(0.5))))), s.splat(0.5));
+    let odd = s.ge(
+        s.sub(q, s.mul(s.splat(2.0), s.floor(s.mul(q, s.splat(0.5))))),
+        s.splat(0.5),
+    );
     let (a, b) = (s.select(odd, cos_r, sin_r), s.select(odd, sin_r, cos_r));
     let neg_sin = s.ge(q, s.splat(1.5));
     let neg_cos = s.m_and(s.ge(q, s.splat(0.5)), s.lt(q, s.splat(2.5)));

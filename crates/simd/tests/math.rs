@@ -108,7 +108,13 @@ fn sincos_dense_sweep_at_every_level() {
     let span = 8.0 * std::f64::consts::PI;
     let x: Vec<f32> = (0..n)
         .map(|i| (-span + 2.0 * span * i as f64 / (n - 1) as f64) as f32)
-        .chain([0.0, -0.0, 1e-30, std::f32::consts::FRAC_PI_2, std::f32::consts::PI])
+        .chain([
+            0.0,
+            -0.0,
+            1e-30,
+            std::f32::consts::FRAC_PI_2,
+            std::f32::consts::PI,
+        ])
         .collect();
     for l in levels() {
         let (mut sn, mut cs) = (vec![0f32; x.len()], vec![0f32; x.len()]);

@@ -261,7 +261,7 @@ impl PreparedBrdf {
         match &*self.inner {
             Inner::Table(_, sp) | Inner::Merl(_, sp) => sp.pdf_reference(wi, wo),
             Inner::Rgl(r) => r.pdf_reference(wi, wo),
-            Inner::Model(_) => cosine_pdf(wi, wo),
+            Inner::Model(m) => m.pdf(wi, wo),
         }
     }
 
@@ -292,10 +292,7 @@ impl PreparedBrdf {
                 let d = r.sample_reference(wi, u)?;
                 (d.wo, d.pdf)
             }
-            Inner::Model(_) => {
-                let wo = specular::cosine_hemisphere(u);
-                (wi.z > 0.0 && wo.z > 0.0).then_some((wo, cosine_pdf(wi, wo)))?
-            }
+            Inner::Model(m) => m.sample(wi, u)?,
         };
         let mut f = vec![0f32; self.channel_count()];
         self.eval_reference(wi, wo, &mut f);
@@ -457,6 +454,132 @@ impl PreparedBrdf {
         }
     }
 
+    /// The pdf of one packet of pairs, for callers already inside a
+    /// [`gonio_simd::dispatch`]: lanes outside `active` or below a horizon hold 0.
+    pub fn pdf_packet<S: Simd>(&self, s: S, wi: [S::F; 3], wo: [S::F; 3], active: S::M) -> S::F {
+        match &*self.inner {
+            Inner::Table(k, sp) => {
+                let p = specular::SamplerPacket::new(s, sp);
+                match table::frame(s, wi, wo, active, true) {
+                    Some(f) if k.is_isotropic() => p.pdf::<false>(&f),
+                    Some(f) => p.pdf::<true>(&f),
+                    None => s.splat(0.0),
+                }
+            }
+            Inner::Merl(_, sp) => match table::frame(s, wi, wo, active, true) {
+                Some(f) => specular::SamplerPacket::new(s, sp).pdf::<false>(&f),
+                None => s.splat(0.0),
+            },
+            Inner::Rgl(r) => rgl::pdf_packet(s, r, wi, wo, active),
+            Inner::Model(_) => {
+                let mut lanes = [0f32; 16];
+                let bits = s.bits(active);
+                for (k, l) in lanes.iter_mut().enumerate().take(S::LANES) {
+                    if bits >> k & 1 != 0 {
+                        *l = self.pdf_reference(lane3(s, wi, k), lane3(s, wo, k)) as f32;
+                    }
+                }
+                s.load(&lanes)
+            }
+        }
+    }
+
+    /// Sample one packet, for callers already inside a [`gonio_simd::dispatch`]: returns the
+    /// drawn `wo` and its pdf (zeros in failed lanes and outside `active`) and writes the
+    /// weight f·cos θo / pdf per channel into `weight` (at least
+    /// [`channel_count`](Self::channel_count) vectors).
+    ///
+    /// ```
+    /// use gonio_brdf::{PreparedBrdf, Source};
+    /// use gonio_brdf::model::Model;
+    /// use gonio_simd::{dispatch, Isa, Kernel, Simd};
+    ///
+    /// struct Draw<'a>(&'a PreparedBrdf);
+    /// impl Kernel for Draw<'_> {
+    ///     type Output = (f32, f32);
+    ///     fn run<S: Simd>(self, s: S) -> (f32, f32) {
+    ///         let wi = [s.splat(0.0), s.splat(0.0), s.splat(1.0)];
+    ///         let mut w = [s.splat(0.0)];
+    ///         let (wo, pdf) = self.0
+    ///             .sample_packet(s, wi, [s.splat(0.5), s.splat(0.25)], s.m_all(), &mut w)
+    ///             .unwrap();
+    ///         let _ = wo;
+    ///         (s.lane(pdf, 0), s.lane(w[0], 0))
+    ///     }
+    /// }
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let (pdf, w) = dispatch(Isa::best(), Draw(&b));
+    /// assert!(pdf > 0.0 && (w - 0.5).abs() < 1e-5);
+    /// ```
+    pub fn sample_packet<S: Simd>(
+        &self,
+        s: S,
+        wi: [S::F; 3],
+        u: [S::F; 2],
+        active: S::M,
+        weight: &mut [S::F],
+    ) -> Result<([S::F; 3], S::F)> {
+        let c = self.channel_count();
+        self.check(1, None, weight.len(), c)?;
+        let weight = &mut weight[..c];
+        Ok(match &*self.inner {
+            Inner::Table(k, sp) => {
+                let p = specular::SamplerPacket::new(s, sp);
+                let at = sample::AtSample::Table(k, self.opts.kernel);
+                if k.is_isotropic() {
+                    sample::sample_packet::<S, false>(s, &p, at, wi, u, active, weight)
+                } else {
+                    sample::sample_packet::<S, true>(s, &p, at, wi, u, active, weight)
+                }
+            }
+            Inner::Merl(m, sp) => {
+                let p = specular::SamplerPacket::new(s, sp);
+                sample::sample_packet::<S, false>(
+                    s,
+                    &p,
+                    sample::AtSample::Lanes(m),
+                    wi,
+                    u,
+                    active,
+                    weight,
+                )
+            }
+            Inner::Rgl(r) => {
+                let smp = rgl::sample_packet(s, r, wi, u, active, weight);
+                let inv = s.select(smp.valid, s.div(s.splat(1.0), smp.pdf), s.splat(0.0));
+                weight.iter_mut().for_each(|w| *w = s.mul(*w, inv));
+                (smp.wo, smp.pdf)
+            }
+            Inner::Model(_) => {
+                let mut lanes = [[0f32; 16]; 4];
+                let mut wl = vec![[0f32; 16]; c];
+                let bits = s.bits(active);
+                for k in 0..S::LANES {
+                    if bits >> k & 1 == 0 {
+                        continue;
+                    }
+                    let uk = [s.lane(u[0], k) as f64, s.lane(u[1], k) as f64];
+                    if let Some(x) = self.sample_reference(lane3(s, wi, k), uk) {
+                        for a in 0..3 {
+                            lanes[a][k] = x.wo[a] as f32;
+                        }
+                        lanes[3][k] = x.pdf as f32;
+                        for (ch, w) in x.weight.iter().enumerate() {
+                            wl[ch][k] = *w as f32;
+                        }
+                    }
+                }
+                for (o, l) in weight.iter_mut().zip(&wl) {
+                    *o = s.load(l);
+                }
+                (
+                    [s.load(&lanes[0]), s.load(&lanes[1]), s.load(&lanes[2])],
+                    s.load(&lanes[3]),
+                )
+            }
+        })
+    }
+
     /// Sources without a SIMD kernel (MERL lookups, analytic models): the reference per pair.
     fn eval_scalar(&self, dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
         let n = dirs.len();
@@ -548,11 +671,11 @@ impl PreparedBrdf {
     }
 }
 
-/// Placeholder density of analytic models until their own samplers land: cosine-weighted.
-fn cosine_pdf(wi: DVec3, wo: DVec3) -> f64 {
-    if wi.z > 0.0 && wo.z > 0.0 {
-        wo.z / std::f64::consts::PI
-    } else {
-        0.0
-    }
+/// Lane `k` of a vector of directions, in f64.
+fn lane3<S: Simd>(s: S, v: [S::F; 3], k: usize) -> DVec3 {
+    DVec3::new(
+        s.lane(v[0], k) as f64,
+        s.lane(v[1], k) as f64,
+        s.lane(v[2], k) as f64,
+    )
 }

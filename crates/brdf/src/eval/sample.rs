@@ -237,6 +237,43 @@ fn f_at<S: Simd, const ANISO: bool>(
     }
 }
 
+/// One packet of a specular-grid source: the drawn `wo` and pdf (zeros in failed lanes), and
+/// the weight f·cos θo / pdf per channel into `weight`.
+#[inline(always)]
+pub(crate) fn sample_packet<S: Simd, const ANISO: bool>(
+    s: S,
+    p: &SamplerPacket<S>,
+    at: AtSample,
+    wi: [S::F; 3],
+    u: [S::F; 2],
+    active: S::M,
+    weight: &mut [S::F],
+) -> ([S::F; 3], S::F) {
+    let zero = s.splat(0.0);
+    match p.sample::<ANISO>(wi, u, active) {
+        Some(smp) => {
+            f_at::<S, ANISO>(s, at, &smp, weight);
+            let scale = s.select(smp.valid, s.div(smp.frame.wo[2], smp.pdf), zero);
+            for x in weight.iter_mut() {
+                *x = s.mul(*x, scale);
+            }
+            let w = smp.frame.wo;
+            (
+                [
+                    s.select(smp.valid, w[0], zero),
+                    s.select(smp.valid, w[1], zero),
+                    s.select(smp.valid, w[2], zero),
+                ],
+                smp.pdf,
+            )
+        }
+        None => {
+            weight.iter_mut().for_each(|x| *x = zero);
+            ([zero; 3], zero)
+        }
+    }
+}
+
 #[inline(always)]
 fn sample_batch<S: Simd, const ANISO: bool>(s: S, b: SampleBatch) {
     let n = b.input.len();
@@ -249,35 +286,11 @@ fn sample_batch<S: Simd, const ANISO: bool>(s: S, b: SampleBatch) {
     while i < n {
         let m = (n - i).min(S::LANES);
         let wi = load_lanes(s, b.input.wi(), i, m, None);
-        let [u0, u1, _] = load_lanes(
-            s,
-            [b.input.u()[0], b.input.u()[1], b.input.u()[1]],
-            i,
-            m,
-            None,
-        );
+        let uu = b.input.u();
+        let [u0, u1, _] = load_lanes(s, [uu[0], uu[1], uu[1]], i, m, None);
         let bits = active_bits(b.active, i, m, None);
-        let zero = s.splat(0.0);
-        let (wo, pdf) = match p.sample::<ANISO>(wi, [u0, u1], s.mask_from_bits(bits)) {
-            Some(smp) => {
-                f_at::<S, ANISO>(s, b.at, &smp, &mut f);
-                let scale = s.select(smp.valid, s.div(smp.frame.wo[2], smp.pdf), zero);
-                for x in f.iter_mut() {
-                    *x = s.mul(*x, scale);
-                }
-                let w = smp.frame.wo;
-                let wo = [
-                    s.select(smp.valid, w[0], zero),
-                    s.select(smp.valid, w[1], zero),
-                    s.select(smp.valid, w[2], zero),
-                ];
-                (wo, smp.pdf)
-            }
-            None => {
-                f.iter_mut().for_each(|x| *x = zero);
-                ([zero; 3], zero)
-            }
-        };
+        let (wo, pdf) =
+            sample_packet::<S, ANISO>(s, &p, b.at, wi, [u0, u1], s.mask_from_bits(bits), &mut f);
         for k in 0..3 {
             s.store(wo[k], &mut lanes[k]);
         }

@@ -482,7 +482,7 @@ fn find_interval(n: usize, pred: impl Fn(usize) -> bool) -> usize {
 }
 
 /// Cosine-weighted direction on the upper hemisphere from `u` (density cos θ / π).
-pub(crate) fn cosine_hemisphere(u: [f64; 2]) -> DVec3 {
+fn cosine_hemisphere(u: [f64; 2]) -> DVec3 {
     let r = u[0].sqrt();
     let (s, c) = (TAU * u[1]).sin_cos();
     DVec3::new(r * c, r * s, (1.0 - u[0]).max(0.0).sqrt())

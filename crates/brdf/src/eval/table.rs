@@ -123,14 +123,6 @@ impl TableKernel {
         &self.table
     }
 
-    pub(crate) fn channels(&self) -> usize {
-        self.channels
-    }
-
-    pub(crate) fn axis(&self, k: usize) -> &SimdAxis {
-        &self.axes[k]
-    }
-
     pub(crate) fn is_isotropic(&self) -> bool {
         self.table.is_isotropic()
     }

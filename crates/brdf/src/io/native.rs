@@ -3,8 +3,8 @@
 //! `docs/format.md`; keep the two in step.
 
 use super::bytes::Cursor;
-use crate::model::axis::{Axis, AxisKind};
 use crate::error::{BrdfError, Location, Result};
+use crate::model::axis::{Axis, AxisKind};
 use crate::model::table::{checked_count, Channels, SpecularPart, Table, MAX_CHANNELS};
 
 /// The first 8 bytes of every native file.

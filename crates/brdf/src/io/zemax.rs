@@ -13,9 +13,9 @@
 //! [0°, 180°]; `Asymmetrical`/`Asymmetrical4D` make φ (and ψ, with several rotations) periodic.
 //! XYZ data are converted to linear sRGB, TIS included. BTDF files are refused for now.
 
-use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
 use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
+use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
 use crate::model::table::{checked_count, Channels, Table};
 
 /// One whitespace-separated token and its 1-based line.
@@ -511,7 +511,7 @@ mod tests {
     #[test]
     fn asymmetrical_and_4d_round_trip() {
         use crate::model::generate::{generate, GridSpec};
-    use crate::model::Model;
+        use crate::model::Model;
         // 4D: several sample rotations, periodic ψ and φ.
         let m = Model::AnisoGgx {
             kd: vec![0.3],

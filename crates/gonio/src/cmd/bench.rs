@@ -3,10 +3,10 @@
 //! measured fast-math errors. Single thread; medians of repeated runs.
 
 use anyhow::Result;
-use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::coords::{from_specular, SpecularAngles};
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, Gather, Search};
+use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
 use gonio_brdf::Table;
@@ -767,8 +767,7 @@ fn brdf_table(
         for &calls in sets {
             let n = calls as usize;
             let d = directions(n, coherent, 11);
-            let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]])
-                .expect("one length");
+            let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).expect("one length");
             let mut out = vec![0f32; n * c];
             println!(" {dname} directions, {calls:.0e} calls");
             let mut v = vec![0f32; c];
@@ -905,7 +904,8 @@ fn measured(a: &Args) -> Result<()> {
                 "resampling {} (pass --table to reuse one) ...",
                 file.display()
             );
-            gonio_brdf::quadrature::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?.0
+            gonio_brdf::quadrature::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?
+                .0
         }
     };
     let sets: Vec<(String, Vec<(glam::DVec3, glam::DVec3)>)> = match &a.pairs {
@@ -927,7 +927,10 @@ fn measured(a: &Args) -> Result<()> {
         None => {
             let n = if a.quick { 1 << 14 } else { 1 << 16 };
             vec![
-                ("random".into(), gonio_brdf::quadrature::resample::random_pairs(n, 5)),
+                (
+                    "random".into(),
+                    gonio_brdf::quadrature::resample::random_pairs(n, 5),
+                ),
                 ("coherent".into(), coherent_pairs(n, 6)),
             ]
         }

@@ -28,6 +28,10 @@ pub struct Args {
     /// MERL files: `nearest` (the database's own lookup) or `trilinear` interpolation.
     #[arg(long, value_enum, default_value = "nearest")]
     pub merl_lookup: MerlLookupArg,
+    /// Append a column `pdf`: the density per unit solid angle with which `gonio sample`
+    /// draws wo given wi.
+    #[arg(long)]
+    pub pdf: bool,
 }
 
 #[derive(Debug, Clone, Copy, Default, clap::ValueEnum)]
@@ -149,11 +153,15 @@ pub fn run(a: Args) -> Result<()> {
     let c = brdf.channel_count();
     let mut out = String::with_capacity(pairs.len() * 12 * c + 16);
     out.push_str(&brdf.channels().names().join(","));
+    if a.pdf {
+        out.push_str(",pdf");
+    }
     out.push('\n');
     let level = level_arg(a.simd.as_deref())?;
     let n = pairs.len();
     // Channel-major like the kernels.
     let mut values = vec![0f32; n * c];
+    let mut pdf = vec![0f32; if a.pdf { n } else { 0 }];
     match level {
         None => {
             let mut v = vec![0.0f32; c];
@@ -161,6 +169,9 @@ pub fn run(a: Args) -> Result<()> {
                 brdf.eval_reference(*wi, *wo, &mut v);
                 for ch in 0..c {
                     values[ch * n + i] = v[ch];
+                }
+                if a.pdf {
+                    pdf[i] = brdf.pdf_reference(*wi, *wo) as f32;
                 }
             }
         }
@@ -174,6 +185,9 @@ pub fn run(a: Args) -> Result<()> {
             });
             let dirs = soa_dirs(&pairs);
             brdf.eval_batch(isa, dirs.dirs(), None, &mut values)?;
+            if a.pdf {
+                brdf.pdf_batch(isa, dirs.dirs(), None, &mut pdf)?;
+            }
         }
     }
     for i in 0..n {
@@ -182,6 +196,10 @@ pub fn run(a: Args) -> Result<()> {
                 out.push(',');
             }
             out.push_str(&values[ch * n + i].to_string());
+        }
+        if a.pdf {
+            out.push(',');
+            out.push_str(&pdf[i].to_string());
         }
         out.push('\n');
     }

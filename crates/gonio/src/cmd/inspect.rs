@@ -299,14 +299,21 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
             );
             println!(
                 "grid       {}×{} reflectance samples per incidence, VNDF {}×{}, jacobian {}",
-                r.values_grid().ny(), r.values_grid().nx(), r.vndf_grid().ny(), r.vndf_grid().nx(), r.jacobian()
+                r.values_grid().ny(),
+                r.values_grid().nx(),
+                r.vndf_grid().ny(),
+                r.vndf_grid().nx(),
+                r.jacobian()
             );
             println!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count(), r.negative(), 100.0 * r.negative() as f64 / r.sample_count().max(1) as f64);
         }
         Source::Merl(m) => {
             println!(
                 "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {:?}",
-                m.dims()[0], m.dims()[1], m.dims()[2], m.lookup()
+                m.dims()[0],
+                m.dims()[1],
+                m.dims()[2],
+                m.lookup()
             );
             println!(
                 "values     {} samples, {} unmeasured (negative; evaluate to 0)",

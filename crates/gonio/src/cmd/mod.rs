@@ -6,6 +6,7 @@ pub mod eval;
 pub mod generate;
 pub mod inspect;
 pub mod render;
+pub mod sample;
 
 use anyhow::{Context, Result};
 use std::path::Path;
