@@ -4,7 +4,6 @@
 use glam::DVec3;
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
-use gonio_brdf::quadrature::albedo_with;
 use gonio_brdf::{PreparedBrdf, Source};
 
 struct Rng(u64);
@@ -47,48 +46,6 @@ fn tables() -> Vec<(&'static str, PreparedBrdf)> {
         ("phong-3d", PreparedBrdf::new(Source::Table(phong)).unwrap()),
         ("ggx-4d", PreparedBrdf::new(Source::Table(ggx)).unwrap()),
     ]
-}
-
-/// ∫ pdf dω over the upper hemisphere by the albedo quadrature.
-fn pdf_integral(b: &PreparedBrdf, sigma: f64, psi: f64) -> f64 {
-    let wi = wi_at(sigma, psi);
-    albedo_with(
-        sigma.to_radians(),
-        psi.to_radians(),
-        1,
-        &gonio_brdf::model::geometric_theta_breaks(),
-        &[],
-        |_, _, wo, out| out[0] = (b.pdf_reference(wi, wo) / wo.z) as f32,
-    )[0]
-}
-
-#[test]
-fn table_pdf_integrates_to_the_kept_fraction() {
-    for (name, b) in tables() {
-        for (s, p) in [(0.0, 0.0), (37.0, 20.0), (60.0, 200.0), (85.0, 90.0)] {
-            let wi = wi_at(s, p);
-            let integral = pdf_integral(&b, s, p);
-            let mut rng = Rng(3);
-            let n = 200_000;
-            let mut fails = 0;
-            let mut worst = 0f64;
-            for _ in 0..n {
-                match b.sample_reference(wi, [rng.f(), rng.f()]) {
-                    None => fails += 1,
-                    Some(x) => {
-                        let p2 = b.pdf_reference(wi, x.wo);
-                        worst = worst.max((x.pdf - p2).abs() / p2);
-                    }
-                }
-            }
-            let kept = 1.0 - fails as f64 / n as f64;
-            eprintln!("{name} σ {s} ψ {p}: ∫pdf {integral:.4}, kept {kept:.4}, pdf consistency {worst:.1e}");
-            assert!(
-                (integral - kept).abs() < 0.01,
-                "{name} σ {s}: ∫pdf {integral} vs kept {kept}"
-            );
-        }
-    }
 }
 
 #[test]
@@ -262,5 +219,249 @@ fn pdf_and_sample_batches_match_the_reference_at_every_width() {
             // Node and row boundaries may fall either side in f32 and f64.
             assert!(bad <= n / 500, "{name} {isa}: {bad} samples differ");
         }
+    }
+}
+
+// ---- Chi-square goodness of fit of every source's sampler against its pdf -----------------
+
+use gonio_brdf::chisq::{ChiSquare, ChiSquareReport};
+
+/// The chi-square tests of this file, for the Šidák correction.
+const CHI2_TESTS: usize = 40;
+
+/// A Lambert table, a cosine-weighted table and the real Zemax measurement, beside `tables()`.
+fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
+    let lambert = generate(&Model::Lambert { rho: vec![0.7] }, &GridSpec::paper_3d()).unwrap();
+    let mut cw = generate(
+        &Model::Phong {
+            kd: vec![0.1],
+            ks: vec![0.5],
+            n: 25.0,
+        },
+        &GridSpec::paper_3d(),
+    )
+    .unwrap();
+    // The same samples read as f·cos θo (flag bit 2): a different BRDF, f = value / cos θo.
+    cw.cosine_weighted = true;
+    let mut v = vec![
+        (
+            "lambert-3d",
+            PreparedBrdf::new(Source::Table(lambert)).unwrap(),
+        ),
+        (
+            "cosine-weighted-3d",
+            PreparedBrdf::new(Source::Table(cw)).unwrap(),
+        ),
+    ];
+    if let Some(p) =
+        gonio_brdf::testdata::shared_file("zemax sampling", "zemax/brown-vinyl-is-sa.bsdf")
+    {
+        v.push(("zemax-brown-vinyl", gonio_brdf::load(&p).unwrap()));
+    }
+    v
+}
+
+/// Draw with the production sampler (the widest SIMD kernel, which equals the reference, see
+/// above) and test against the reference pdf, checking on the way that each sample's pdf and
+/// weight agree with `pdf` and `eval` at the drawn direction.
+fn chi_square(
+    name: &str,
+    b: &PreparedBrdf,
+    wi: DVec3,
+    pdf: impl Fn(DVec3) -> f64 + Sync,
+    seed: u64,
+) -> ChiSquareReport {
+    use gonio_brdf::eval::{SampleIn, SampleOut};
+    let cfg = ChiSquare {
+        tests: CHI2_TESTS,
+        samples: 500_000,
+        ..ChiSquare::default()
+    };
+    let n = cfg.samples;
+    let c = b.channel_count();
+    let mut rng = Rng(seed);
+    let (u0, u1): (Vec<f32>, Vec<f32>) = (0..n).map(|_| (rng.f() as f32, rng.f() as f32)).unzip();
+    let w = [
+        vec![wi.x as f32; n],
+        vec![wi.y as f32; n],
+        vec![wi.z as f32; n],
+    ];
+    let (mut ox, mut oy, mut oz, mut op) =
+        (vec![0f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    let mut ow = vec![0f32; n * c];
+    let out = SampleOut {
+        wo: [&mut ox, &mut oy, &mut oz],
+        pdf: &mut op,
+        weight: &mut ow,
+    };
+    b.sample_batch(
+        gonio_simd::Isa::best(),
+        SampleIn::new([&w[0], &w[1], &w[2]], [&u0, &u1]).unwrap(),
+        None,
+        out,
+    )
+    .unwrap();
+    let mut f = vec![0f32; c];
+    let (mut worst_pdf, mut worst_w) = (0f64, 0f64);
+    let report = cfg.run(
+        |i| {
+            if op[i] == 0.0 {
+                return None;
+            }
+            let wo = DVec3::new(ox[i] as f64, oy[i] as f64, oz[i] as f64);
+            let p = b.pdf_reference(wi, wo);
+            worst_pdf = worst_pdf.max((op[i] as f64 - p).abs() / p.max(1e-2));
+            b.eval_reference(wi, wo, &mut f);
+            // At the mirror direction itself (θ = 0) φ is undefined, and a table whose θ = 0
+            // samples differ between φ knots (a generated one averages each knot's neighbourhood)
+            // has no single value there: the kernel's and the reference's φ round differently.
+            let r = DVec3::new(-wi.x, -wi.y, wi.z);
+            if wo.normalize().dot(r) > 1.0 - 1e-7 {
+                return Some(wo);
+            }
+            for ch in 0..c {
+                let want = f[ch] as f64 * wo.normalize().z / op[i] as f64;
+                worst_w = worst_w.max((ow[ch * n + i] as f64 - want).abs() / want.abs().max(1e-2));
+            }
+            Some(wo)
+        },
+        pdf,
+    );
+    assert!(
+        worst_pdf < 5e-3,
+        "{name} at {wi}: sample's pdf differs from pdf by {worst_pdf:e}"
+    );
+    assert!(
+        worst_w < 5e-3,
+        "{name} at {wi}: sample's weight differs from eval·cos/pdf by {worst_w:e}"
+    );
+    report
+}
+
+/// The chi-square test and the integral of the pdf at one incidence, and pdf > 0 wherever
+/// f > 0 on random directions.
+fn check(name: &str, b: &PreparedBrdf, sigma: f64, psi: f64, seed: u64) -> String {
+    let wi = wi_at(sigma, psi);
+    let r = chi_square(name, b, wi, |wo| b.pdf_reference(wi, wo), seed);
+    let what = format!("{name} at σ {sigma}°, ψ {psi}°");
+    assert!(r.passed, "{what}: {r}");
+    assert_eq!(
+        r.unsettled_bins + r.below_horizon + r.non_finite,
+        0,
+        "{what}: {r}"
+    );
+    let kept = 1.0 - r.failed as f64 / r.samples as f64;
+    assert!(
+        (r.integral - kept).abs() < 3e-3 + 3.0 * (kept * (1.0 - kept) / r.samples as f64).sqrt(),
+        "{what}: ∫pdf = {} but {kept} of the samples succeed",
+        r.integral
+    );
+    let mut rng = Rng(seed ^ 77);
+    let mut f = vec![0f32; b.channel_count()];
+    let mut zero_pdf = 0;
+    for _ in 0..20_000 {
+        let z = rng.f() * 2.0 - 1.0;
+        let p = std::f64::consts::TAU * rng.f();
+        let q = (1.0 - z * z).sqrt();
+        let wo = DVec3::new(q * p.cos(), q * p.sin(), z);
+        b.eval_reference(wi, wo, &mut f);
+        let pdf = b.pdf_reference(wi, wo);
+        if wo.z <= 0.0 {
+            assert_eq!(pdf, 0.0, "{what}: pdf {pdf} below the horizon at {wo}");
+        } else if f.iter().any(|&v| v > 0.0) && pdf <= 0.0 {
+            zero_pdf += 1;
+        }
+    }
+    assert_eq!(
+        zero_pdf, 0,
+        "{what}: pdf = 0 at {zero_pdf} of 20000 directions where f > 0"
+    );
+    format!(
+        " σ {sigma}° ψ {psi}°: p {:.3}, ∫pdf {:.4} (kept {kept:.4});",
+        r.p_value, r.integral
+    )
+}
+
+fn check_all(name: &str, b: &PreparedBrdf, incidences: &[(f64, f64)], seed: u64) {
+    let mut log = String::new();
+    for (k, (s, p)) in incidences.iter().enumerate() {
+        log += &check(name, b, *s, *p, seed + k as u64);
+    }
+    eprintln!("{name}:{log}");
+}
+
+#[test]
+fn table_samplers_fit_their_pdf() {
+    let all: Vec<_> = tables().into_iter().chain(more_tables()).collect();
+    for (k, (name, b)) in all.iter().enumerate() {
+        // On σ knots (0° and the 4D grid's 28.33°), between knots, and grazing.
+        let inc: &[(f64, f64)] = if name.ends_with("4d") {
+            &[(0.0, 0.0), (85.0 / 3.0, 0.0), (37.0, 30.0), (85.0, 200.0)]
+        } else {
+            &[(0.0, 0.0), (37.0, 0.0), (85.0, 0.0)]
+        };
+        check_all(name, b, inc, 1000 * k as u64);
+    }
+}
+
+#[test]
+fn rgl_and_merl_samplers_fit_their_pdf() {
+    check_all(
+        "merl (blinn n = 80)",
+        &merl(),
+        &[(0.0, 0.0), (30.0, 0.0), (60.0, 0.0), (85.0, 0.0)],
+        7,
+    );
+    for (k, (name, b)) in rgl_files().iter().enumerate() {
+        // Mitsuba's own incidences of the issue (20°, 55°, 80°), a measured θi (39.9°), 85°.
+        let inc = [
+            (20.0, 0.0),
+            (39.9, 0.0),
+            (55.0, 130.0),
+            (80.0, 0.0),
+            (85.0, 0.0),
+        ];
+        check_all(name, b, &inc, 100 + 10 * k as u64);
+    }
+}
+
+#[test]
+fn a_pdf_with_wi_and_wo_swapped_fails_the_test() {
+    // pbrt-v4 issue 207: the same mistake in a renderer passes a test that only checks ∫pdf.
+    let (name, b) = tables().into_iter().nth(1).unwrap();
+    let wi = wi_at(60.0, 30.0);
+    let r = chi_square(name, &b, wi, |wo| b.pdf_reference(wo, wi), 5);
+    assert!(!r.passed, "{name}: the swapped pdf passed: {r}");
+}
+
+#[test]
+fn a_lambert_table_weighs_samples_alike_and_never_spikes() {
+    let lambert = generate(&Model::Lambert { rho: vec![0.7] }, &GridSpec::paper_3d()).unwrap();
+    let b = PreparedBrdf::new(Source::Table(lambert)).unwrap();
+    let mut rng = Rng(31);
+    for s in [0.0, 30.0, 60.0] {
+        let wi = wi_at(s, 0.0);
+        let (mut lo, mut hi, mut sum, mut n) = (f64::MAX, 0f64, 0.0, 0);
+        for _ in 0..50_000 {
+            if let Some(x) = b.sample_reference(wi, [rng.f(), rng.f()]) {
+                lo = lo.min(x.weight[0]);
+                hi = hi.max(x.weight[0]);
+                sum += x.weight[0];
+                n += 1;
+            }
+        }
+        let mean = sum / 50_000.0;
+        eprintln!(
+            "lambert table σ {s}°: weights {lo:.5} to {hi:.5}, mean {mean:.5} over {n} samples"
+        );
+        if s == 0.0 {
+            // At normal incidence f·cos θo is bilinear on the lattice: proportional to the pdf.
+            assert!(hi - lo <= 1e-4, "σ {s}°: weights from {lo} to {hi}");
+        } else {
+            // Elsewhere the lattice cells that straddle the horizon keep some density where
+            // f·cos θo vanishes (low weights, harmless); no weight may spike above ρ.
+            assert!(hi <= 1.1 * 0.7, "σ {s}°: weights up to {hi}");
+        }
+        assert!((mean - 0.7).abs() < 0.01, "σ {s}°: mean weight {mean}");
     }
 }

@@ -227,6 +227,10 @@ impl SpecularSampler {
         let nodes = psi.len() * sigma.len();
         let mut dtheta = MAX_DTHETA;
         let mut dphi = MAX_DPHI;
+        // θ = 90° is a knot: at normal incidence the horizon is a knot line, so a Lambert
+        // table's f·cos θo (linear in cos θ) is bilinear on the lattice and sampled exactly.
+        let mut theta = theta;
+        theta.push(PI / 2.0);
         let (x, phi_knots) = loop {
             let theta = refine(theta.clone(), (0.0, PI), dtheta);
             let xs: Vec<f64> = theta.iter().map(|t| -t.cos()).collect();
@@ -262,6 +266,13 @@ impl SpecularSampler {
                     for (j, &pj) in phi.knots().iter().enumerate() {
                         g[i * np + j] = value(ps, sg, th, pj as f64).max(0.0);
                     }
+                }
+                // θ = 0 and θ = π are one direction each, whatever φ: one value there, so the
+                // density is single-valued at the poles of the specular frame.
+                for i in [0, nx - 1] {
+                    let line = &mut g[i * np..(i + 1) * np];
+                    let mean = line[..np - 1].iter().sum::<f64>() / (np - 1) as f64;
+                    line.fill(mean);
                 }
                 Self::normalise(&mut g, &dx, &dp, nx, np);
                 Self::cdfs(&g, &dx, &dp, nx, np)
