@@ -461,7 +461,8 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
         return;
     };
     let t = parse(&std::fs::read(path).unwrap()).unwrap();
-    let cases: Vec<(&str, Box<dyn Fn(&mut gonio_brdf::io::tensor::TensorFile)>)> = vec![
+    type Edit = Box<dyn Fn(&mut gonio_brdf::io::tensor::TensorFile)>;
+    let cases: Vec<(&str, Edit)> = vec![
         (
             "jacobian",
             Box::new(|t| t.fields.retain(|f| f.name != "jacobian")),

@@ -126,9 +126,11 @@ fn merl() -> PreparedBrdf {
 }
 
 /// Random pairs (f32, the kernels' inputs) and uniform numbers.
-fn inputs(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[f32; 2]>) {
+type Inputs = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[f32; 2]>);
+
+fn inputs(n: usize, seed: u64) -> Inputs {
     let mut rng = Rng(seed);
-    let mut hemi = |rng: &mut Rng| {
+    let hemi = |rng: &mut Rng| {
         let z = rng.f().max(1e-3);
         let p = std::f64::consts::TAU * rng.f();
         let r = (1.0 - z * z).sqrt();

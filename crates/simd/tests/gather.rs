@@ -37,7 +37,7 @@ impl Kernel for Check<'_> {
 fn gather_pair_matches_two_gathers_at_every_width() {
     let base: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5 - 3.0).collect();
     // Odd and even offsets (pairs that straddle 8-byte boundaries too), up to the last pair.
-    let idx: Vec<i32> = (0..64).map(|k| ((k * 37 + k / 3) % 999) as i32).collect();
+    let idx: Vec<i32> = (0..64).map(|k: i32| (k * 37 + k / 3) % 999).collect();
     for level in Level::ALL {
         let Ok(l) = Isa::new(level) else {
             eprintln!("SKIPPED {level}: this CPU lacks it");

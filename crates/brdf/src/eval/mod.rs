@@ -3,6 +3,7 @@
 //! the table kernel, the RGL kernel; generic over `gonio_simd::Simd`, no intrinsics here).
 //! Each kernel has its scalar reference in `model/`.
 
+mod lanes;
 mod rgl;
 mod sample;
 pub mod search;
@@ -18,6 +19,7 @@ use crate::error::{BrdfError, Result};
 use crate::model::{Brdf, Channels, MerlBrdf, Model, RglBrdf, Source, Table};
 use glam::DVec3;
 use gonio_simd::{Isa, Simd};
+use sample::lane3;
 use specular::SpecularSampler;
 use std::sync::Arc;
 use table::TableKernel;
@@ -125,6 +127,8 @@ pub enum SourceRef<'a> {
     Model(&'a Model),
 }
 
+// One value per prepared source, behind an `Arc`: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 enum Inner {
     Table(TableKernel, SpecularSampler),
@@ -471,16 +475,9 @@ impl PreparedBrdf {
                 None => s.splat(0.0),
             },
             Inner::Rgl(r) => rgl::pdf_packet(s, r, wi, wo, active),
-            Inner::Model(_) => {
-                let mut lanes = [0f32; 16];
-                let bits = s.bits(active);
-                for (k, l) in lanes.iter_mut().enumerate().take(S::LANES) {
-                    if bits >> k & 1 != 0 {
-                        *l = self.pdf_reference(lane3(s, wi, k), lane3(s, wo, k)) as f32;
-                    }
-                }
-                s.load(&lanes)
-            }
+            Inner::Model(_) => lanes::from_lanes(s, s.bits(active), |k| {
+                self.pdf_reference(lane3(s, wi, k), lane3(s, wo, k)) as f32
+            }),
         }
     }
 
@@ -551,31 +548,23 @@ impl PreparedBrdf {
                 (smp.wo, smp.pdf)
             }
             Inner::Model(_) => {
-                let mut lanes = [[0f32; 16]; 4];
-                let mut wl = vec![[0f32; 16]; c];
+                // Per lane: wo (3), pdf, then the weights.
+                let mut per_lane = vec![[0f32; 16]; 4 + c];
                 let bits = s.bits(active);
-                for k in 0..S::LANES {
-                    if bits >> k & 1 == 0 {
-                        continue;
-                    }
+                for k in (0..S::LANES).filter(|k| bits >> k & 1 != 0) {
                     let uk = [s.lane(u[0], k) as f64, s.lane(u[1], k) as f64];
                     if let Some(x) = self.sample_reference(lane3(s, wi, k), uk) {
-                        for a in 0..3 {
-                            lanes[a][k] = x.wo[a] as f32;
-                        }
-                        lanes[3][k] = x.pdf as f32;
-                        for (ch, w) in x.weight.iter().enumerate() {
-                            wl[ch][k] = *w as f32;
+                        let vals = x.wo.to_array().into_iter().chain([x.pdf]).chain(x.weight);
+                        for (row, v) in per_lane.iter_mut().zip(vals) {
+                            row[k] = v as f32;
                         }
                     }
                 }
-                for (o, l) in weight.iter_mut().zip(&wl) {
-                    *o = s.load(l);
+                let vec = |r: usize| lanes::from_lanes(s, bits, |k| per_lane[r][k]);
+                for (ch, o) in weight.iter_mut().enumerate() {
+                    *o = vec(4 + ch);
                 }
-                (
-                    [s.load(&lanes[0]), s.load(&lanes[1]), s.load(&lanes[2])],
-                    s.load(&lanes[3]),
-                )
+                ([vec(0), vec(1), vec(2)], vec(3))
             }
         })
     }
@@ -643,39 +632,20 @@ impl PreparedBrdf {
             Inner::Rgl(r) => rgl::packet(s, r, wi, wo, active, out),
             Inner::Merl(..) | Inner::Model(_) => {
                 let c = self.channel_count();
-                let mut lanes = vec![[0f32; 16]; c];
+                let mut per_lane = vec![[0f32; 16]; c];
                 let mut v = vec![0f32; c];
                 let bits = s.bits(active);
-                for k in 0..S::LANES {
-                    if bits >> k & 1 == 0 {
-                        continue;
-                    }
-                    let d = |a: [S::F; 3]| {
-                        DVec3::new(
-                            s.lane(a[0], k) as f64,
-                            s.lane(a[1], k) as f64,
-                            s.lane(a[2], k) as f64,
-                        )
-                    };
-                    self.eval_reference(d(wi), d(wo), &mut v);
-                    for (ch, x) in v.iter().enumerate() {
-                        lanes[ch][k] = *x;
+                for k in (0..S::LANES).filter(|k| bits >> k & 1 != 0) {
+                    self.eval_reference(lane3(s, wi, k), lane3(s, wo, k), &mut v);
+                    for (row, x) in per_lane.iter_mut().zip(&v) {
+                        row[k] = *x;
                     }
                 }
-                for (o, l) in out.iter_mut().zip(&lanes) {
-                    *o = s.load(l);
+                for (o, l) in out.iter_mut().zip(&per_lane) {
+                    *o = lanes::from_lanes(s, bits, |k| l[k]);
                 }
             }
         }
         Ok(())
     }
-}
-
-/// Lane `k` of a vector of directions, in f64.
-fn lane3<S: Simd>(s: S, v: [S::F; 3], k: usize) -> DVec3 {
-    DVec3::new(
-        s.lane(v[0], k) as f64,
-        s.lane(v[1], k) as f64,
-        s.lane(v[2], k) as f64,
-    )
 }

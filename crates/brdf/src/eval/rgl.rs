@@ -3,7 +3,8 @@
 //! (elevation as `atan2(√(x² + y²), z)`, exact near the normal like the reference's chord form);
 //! every table access is a gather.
 
-use super::table::{active_bits, length, load_lanes};
+use super::lanes::{load2, load3, scatter, scatter_channels, Span};
+use super::table::length;
 use super::Dirs;
 use crate::model::rgl::{Grid2, ParamAxis, RglBrdf};
 use gonio_simd::math::{atan2, sincos, Trig};
@@ -332,23 +333,14 @@ impl Kernel for Batch<'_> {
         let n = self.dirs.len();
         let nc = self.r.channel_count();
         let mut res = vec![s.splat(0.0); nc];
-        let mut lanes = [0f32; 16];
         let mut i = 0;
         while i < n {
-            let m = (n - i).min(S::LANES);
-            let wi = load_lanes(s, self.dirs.wi(), i, m, None);
-            let wo = load_lanes(s, self.dirs.wo(), i, m, None);
-            let bits = active_bits(self.active, i, m, None);
-            packet::<S>(s, self.r, wi, wo, s.mask_from_bits(bits), &mut res);
-            for (c, v) in res.iter().enumerate() {
-                s.store(*v, &mut lanes);
-                for k in 0..m {
-                    if bits >> k & 1 != 0 {
-                        self.out[c * n + i + k] = lanes[k];
-                    }
-                }
-            }
-            i += m;
+            let span = Span::new(n, i, S::LANES, self.active, None);
+            let wi = load3(s, self.dirs.wi(), &span);
+            let wo = load3(s, self.dirs.wo(), &span);
+            packet::<S>(s, self.r, wi, wo, s.mask_from_bits(span.bits), &mut res);
+            scatter_channels(s, &res, self.out, &span);
+            i += span.m;
         }
     }
 }
@@ -725,23 +717,14 @@ impl Kernel for PdfBatch<'_> {
     #[inline(always)]
     fn run<S: Simd>(self, s: S) {
         let n = self.dirs.len();
-        let mut lanes = [0f32; 16];
         let mut i = 0;
         while i < n {
-            let m = (n - i).min(S::LANES);
-            let wi = load_lanes(s, self.dirs.wi(), i, m, None);
-            let wo = load_lanes(s, self.dirs.wo(), i, m, None);
-            let bits = active_bits(self.active, i, m, None);
-            s.store(
-                pdf_packet(s, self.r, wi, wo, s.mask_from_bits(bits)),
-                &mut lanes,
-            );
-            for k in 0..m {
-                if bits >> k & 1 != 0 {
-                    self.out[i + k] = lanes[k];
-                }
-            }
-            i += m;
+            let span = Span::new(n, i, S::LANES, self.active, None);
+            let wi = load3(s, self.dirs.wi(), &span);
+            let wo = load3(s, self.dirs.wo(), &span);
+            let p = pdf_packet(s, self.r, wi, wo, s.mask_from_bits(span.bits));
+            scatter(s, p, self.out, &span);
+            i += span.m;
         }
     }
 }
@@ -777,42 +760,24 @@ impl Kernel for SampleBatch<'_, '_> {
     type Output = ();
     #[inline(always)]
     fn run<S: Simd>(self, s: S) {
-        let (r, out) = (self.r, self.out);
+        let (r, mut out) = (self.r, self.out);
         let n = self.input.len();
-        let c = r.channel_count();
-        let mut value = vec![s.splat(0.0); c];
-        let mut lanes = [[0f32; 16]; 4];
-        let mut wl = vec![[0f32; 16]; c];
+        let mut value = vec![s.splat(0.0); r.channel_count()];
         let mut i = 0;
         while i < n {
-            let m = (n - i).min(S::LANES);
-            let wi = load_lanes(s, self.input.wi(), i, m, None);
-            let uu = self.input.u();
-            let [u0, u1, _] = load_lanes(s, [uu[0], uu[1], uu[1]], i, m, None);
-            let bits = active_bits(self.active, i, m, None);
-            let smp = sample_packet(s, r, wi, [u0, u1], s.mask_from_bits(bits), &mut value);
+            let span = Span::new(n, i, S::LANES, self.active, None);
+            let wi = load3(s, self.input.wi(), &span);
+            let u = load2(s, self.input.u(), &span);
+            let smp = sample_packet(s, r, wi, u, s.mask_from_bits(span.bits), &mut value);
             // Weight = f·cos θo / pdf (the warp's value is f·cos θo).
             let inv = s.select(smp.valid, s.div(s.splat(1.0), smp.pdf), s.splat(0.0));
-            for k in 0..3 {
-                s.store(smp.wo[k], &mut lanes[k]);
+            value.iter_mut().for_each(|v| *v = s.mul(*v, inv));
+            for (k, dst) in out.wo.iter_mut().enumerate() {
+                scatter(s, smp.wo[k], dst, &span);
             }
-            s.store(smp.pdf, &mut lanes[3]);
-            for (ch, v) in value.iter().enumerate() {
-                s.store(s.mul(*v, inv), &mut wl[ch]);
-            }
-            for k in 0..m {
-                if bits >> k & 1 == 0 {
-                    continue;
-                }
-                for a in 0..3 {
-                    out.wo[a][i + k] = lanes[a][k];
-                }
-                out.pdf[i + k] = lanes[3][k];
-                for ch in 0..c {
-                    out.weight[ch * n + i + k] = wl[ch][k];
-                }
-            }
-            i += m;
+            scatter(s, smp.pdf, out.pdf, &span);
+            scatter_channels(s, &value, out.weight, &span);
+            i += span.m;
         }
     }
 }

@@ -3,8 +3,9 @@
 //! the table kernel, or a MERL source's lookup per lane), and the per-lane loop over the
 //! reference for sources without a SIMD sampler.
 
+use super::lanes::{from_lanes, load2, load3, scatter, scatter_channels, Span};
 use super::specular::{SamplerPacket, SpecularSampler};
-use super::table::{active_bits, frame, load_lanes, EvalOptions, TableKernel, TablePacket};
+use super::table::{frame, EvalOptions, TableKernel, TablePacket};
 use super::Dirs;
 use crate::error::{BrdfError, Result};
 use crate::model::Brdf;
@@ -149,24 +150,17 @@ impl Kernel for PdfBatch<'_> {
 fn pdf_batch<S: Simd, const ANISO: bool>(s: S, b: PdfBatch) {
     let n = b.dirs.len();
     let p = SamplerPacket::new(s, b.sp);
-    let mut lanes = [0f32; 16];
     let mut i = 0;
     while i < n {
-        let m = (n - i).min(S::LANES);
-        let wi = load_lanes(s, b.dirs.wi(), i, m, None);
-        let wo = load_lanes(s, b.dirs.wo(), i, m, None);
-        let bits = active_bits(b.active, i, m, None);
-        let v = match frame(s, wi, wo, s.mask_from_bits(bits), true) {
+        let span = Span::new(n, i, S::LANES, b.active, None);
+        let wi = load3(s, b.dirs.wi(), &span);
+        let wo = load3(s, b.dirs.wo(), &span);
+        let v = match frame(s, wi, wo, s.mask_from_bits(span.bits), true) {
             Some(f) => p.pdf::<ANISO>(&f),
             None => s.splat(0.0),
         };
-        s.store(v, &mut lanes);
-        for k in 0..m {
-            if bits >> k & 1 != 0 {
-                b.out[i + k] = lanes[k];
-            }
-        }
-        i += m;
+        scatter(s, v, b.out, &span);
+        i += span.m;
     }
 }
 
@@ -209,29 +203,18 @@ fn f_at<S: Simd, const ANISO: bool>(
             tp.finish(smp.frame.wo[2], smp.valid, out);
         }
         AtSample::Lanes(brdf) => {
-            let c = out.len();
-            let mut lanes = vec![[0f32; 16]; c];
-            let mut v = vec![0f32; c];
+            let mut per_lane = vec![[0f32; 16]; out.len()];
+            let mut v = vec![0f32; out.len()];
             let bits = s.bits(smp.valid);
-            for k in 0..S::LANES {
-                if bits >> k & 1 == 0 {
-                    continue;
-                }
-                let d = |a: [S::F; 3]| {
-                    DVec3::new(
-                        s.lane(a[0], k) as f64,
-                        s.lane(a[1], k) as f64,
-                        s.lane(a[2], k) as f64,
-                    )
-                    .normalize_or_zero()
-                };
-                brdf.eval(d(smp.frame.wi), d(smp.frame.wo), &mut v);
-                for (ch, x) in v.iter().enumerate() {
-                    lanes[ch][k] = *x;
+            for k in (0..S::LANES).filter(|k| bits >> k & 1 != 0) {
+                let (wi, wo) = (lane3(s, smp.frame.wi, k), lane3(s, smp.frame.wo, k));
+                brdf.eval(wi.normalize_or_zero(), wo.normalize_or_zero(), &mut v);
+                for (row, x) in per_lane.iter_mut().zip(&v) {
+                    row[k] = *x;
                 }
             }
-            for (o, l) in out.iter_mut().zip(&lanes) {
-                *o = s.load(l);
+            for (o, l) in out.iter_mut().zip(&per_lane) {
+                *o = from_lanes(s, bits, |k| l[k]);
             }
         }
     }
@@ -278,40 +261,32 @@ pub(crate) fn sample_packet<S: Simd, const ANISO: bool>(
 fn sample_batch<S: Simd, const ANISO: bool>(s: S, b: SampleBatch) {
     let n = b.input.len();
     let p = SamplerPacket::new(s, b.sp);
-    let c = b.channels;
-    let mut f = vec![s.splat(0.0); c];
-    let mut lanes = [[0f32; 16]; 4];
-    let mut wl = vec![[0f32; 16]; c];
+    let mut f = vec![s.splat(0.0); b.channels];
+    let mut out = b.out;
     let mut i = 0;
     while i < n {
-        let m = (n - i).min(S::LANES);
-        let wi = load_lanes(s, b.input.wi(), i, m, None);
-        let uu = b.input.u();
-        let [u0, u1, _] = load_lanes(s, [uu[0], uu[1], uu[1]], i, m, None);
-        let bits = active_bits(b.active, i, m, None);
-        let (wo, pdf) =
-            sample_packet::<S, ANISO>(s, &p, b.at, wi, [u0, u1], s.mask_from_bits(bits), &mut f);
-        for k in 0..3 {
-            s.store(wo[k], &mut lanes[k]);
+        let span = Span::new(n, i, S::LANES, b.active, None);
+        let wi = load3(s, b.input.wi(), &span);
+        let u = load2(s, b.input.u(), &span);
+        let active = s.mask_from_bits(span.bits);
+        let (wo, pdf) = sample_packet::<S, ANISO>(s, &p, b.at, wi, u, active, &mut f);
+        for (k, dst) in out.wo.iter_mut().enumerate() {
+            scatter(s, wo[k], dst, &span);
         }
-        s.store(pdf, &mut lanes[3]);
-        for (ch, v) in f.iter().enumerate() {
-            s.store(*v, &mut wl[ch]);
-        }
-        for k in 0..m {
-            if bits >> k & 1 == 0 {
-                continue;
-            }
-            for a in 0..3 {
-                b.out.wo[a][i + k] = lanes[a][k];
-            }
-            b.out.pdf[i + k] = lanes[3][k];
-            for ch in 0..c {
-                b.out.weight[ch * n + i + k] = wl[ch][k];
-            }
-        }
-        i += m;
+        scatter(s, pdf, out.pdf, &span);
+        scatter_channels(s, &f, out.weight, &span);
+        i += span.m;
     }
+}
+
+/// Lane `k` of a vector of directions, in f64.
+#[inline(always)]
+pub(crate) fn lane3<S: Simd>(s: S, v: [S::F; 3], k: usize) -> DVec3 {
+    DVec3::new(
+        s.lane(v[0], k) as f64,
+        s.lane(v[1], k) as f64,
+        s.lane(v[2], k) as f64,
+    )
 }
 
 /// Run the specular-grid kernels.

@@ -76,6 +76,14 @@ pub(crate) struct SpecularSampler {
     row_cdf: Vec<f32>,
 }
 
+/// One node's lattice arrays (see [`SpecularSampler`]).
+struct NodeArrays {
+    g: Vec<f32>,
+    col: Vec<f32>,
+    tot: Vec<f32>,
+    cdf: Vec<f32>,
+}
+
 /// Weights and node indices of up to four nodes (ψ lower/upper × σ lower/upper).
 #[derive(Debug, Clone, Copy)]
 struct Nodes {
@@ -255,7 +263,7 @@ impl SpecularSampler {
         let dx: Vec<f32> = x.knots().windows(2).map(|w| w[1] - w[0]).collect();
         let dp: Vec<f32> = phi.knots().windows(2).map(|w| w[1] - w[0]).collect();
         // Lattice values per node, in parallel over nodes.
-        let per_node: Vec<(Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>)> = (0..nodes)
+        let per_node: Vec<NodeArrays> = (0..nodes)
             .into_par_iter()
             .map(|n| {
                 let (a, b) = (n / sigma.len(), n % sigma.len());
@@ -294,11 +302,11 @@ impl SpecularSampler {
             row_tot: Vec::with_capacity(nodes * nx),
             row_cdf: Vec::with_capacity(nodes * nx),
         };
-        for (g, col, tot, cdf) in per_node {
-            s.g.extend(g);
-            s.col.extend(col);
-            s.row_tot.extend(tot);
-            s.row_cdf.extend(cdf);
+        for a in per_node {
+            s.g.extend(a.g);
+            s.col.extend(a.col);
+            s.row_tot.extend(a.tot);
+            s.row_cdf.extend(a.cdf);
         }
         Ok(s)
     }
@@ -327,13 +335,7 @@ impl SpecularSampler {
     }
 
     /// The CDF arrays of a normalised node lattice: (g, col, row_tot, row_cdf) in f32.
-    fn cdfs(
-        g: &[f64],
-        dx: &[f32],
-        dp: &[f32],
-        nx: usize,
-        np: usize,
-    ) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
+    fn cdfs(g: &[f64], dx: &[f32], dp: &[f32], nx: usize, np: usize) -> NodeArrays {
         let mut col = vec![0f64; nx * np];
         let mut tot = vec![0f64; nx];
         for i in 0..nx {
@@ -348,7 +350,12 @@ impl SpecularSampler {
             cdf[i + 1] = cdf[i] + 0.5 * dx[i] as f64 * (tot[i] + tot[i + 1]);
         }
         let f = |v: Vec<f64>| v.into_iter().map(|x| x as f32).collect::<Vec<f32>>();
-        (f(g.to_vec()), f(col), f(tot), f(cdf))
+        NodeArrays {
+            g: f(g.to_vec()),
+            col: f(col),
+            tot: f(tot),
+            cdf: f(cdf),
+        }
     }
 
     fn nx(&self) -> usize {

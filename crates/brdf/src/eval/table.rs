@@ -14,6 +14,7 @@
 //! Batches may also be sorted by cell first ([`BatchOptions::sort`]) so that packets become
 //! coherent.
 
+use super::lanes::{load3, scatter_channels, Span};
 use super::search::{locate, AxisRegs, Search, SimdAxis};
 use super::Dirs;
 use crate::model::table::{Table, PHI, PSI, SIGMA, THETA};
@@ -358,6 +359,9 @@ pub(crate) fn outgoing<S: Simd>(s: S, f: &Frame<S>, trig: Trig) -> (S::F, S::F) 
     (theta, atan2::<S>(s, d_2, d_1, trig))
 }
 
+/// The cell stage's result: lowest-corner index, the four axis weights, the frame.
+type CellStage<S> = (<S as Simd>::I, [<S as Simd>::F; 4], Frame<S>);
+
 /// Per-packet state of the table kernel: the token, the table, its knots in registers.
 pub(crate) struct TablePacket<'a, S: Simd> {
     s: S,
@@ -419,7 +423,7 @@ impl<'a, S: Simd> TablePacket<'a, S> {
         wo: [S::F; 3],
         active: S::M,
         trig: Trig,
-    ) -> Option<(S::I, [S::F; 4], Frame<S>)> {
+    ) -> Option<CellStage<S>> {
         let s = self.s;
         let f = frame(s, wi, wo, active, true)?;
         // 4. Angles.
@@ -544,75 +548,6 @@ impl<'a, S: Simd> TablePacket<'a, S> {
     }
 }
 
-/// Gather the lanes `i..i + m` of a batch (through `order` when sorted), zero-padded.
-#[inline(always)]
-pub(crate) fn load_lanes<S: Simd>(
-    s: S,
-    src: [&[f32]; 3],
-    i: usize,
-    m: usize,
-    order: Option<&[u32]>,
-) -> [S::F; 3] {
-    if order.is_none() && m == S::LANES {
-        return [
-            s.load(&src[0][i..]),
-            s.load(&src[1][i..]),
-            s.load(&src[2][i..]),
-        ];
-    }
-    let mut buf = [[0f32; 16]; 3];
-    for (a, row) in buf.iter_mut().enumerate() {
-        for (k, slot) in row.iter_mut().enumerate().take(m) {
-            *slot = src[a][order.map_or(i + k, |o| o[i + k] as usize)];
-        }
-    }
-    [s.load(&buf[0]), s.load(&buf[1]), s.load(&buf[2])]
-}
-
-/// The active lanes of `i..i + m` as bits (all of them without a mask).
-#[inline(always)]
-pub(crate) fn active_bits(
-    active: Option<&[bool]>,
-    i: usize,
-    m: usize,
-    order: Option<&[u32]>,
-) -> u32 {
-    match active {
-        None => (1u32 << m) - 1,
-        Some(act) => (0..m).fold(0, |acc, k| {
-            acc | (act[order.map_or(i + k, |o| o[i + k] as usize)] as u32) << k
-        }),
-    }
-}
-
-/// Store the lanes in `bits` of each channel vector into channel-major `out` (`out[ch·n + j]`).
-#[inline(always)]
-pub(crate) fn store_lanes<S: Simd>(
-    s: S,
-    res: &[S::F],
-    out: &mut [f32],
-    n: usize,
-    i: usize,
-    m: usize,
-    bits: u32,
-    order: Option<&[u32]>,
-) {
-    let mut lanes = [0f32; 16];
-    for (ch, v) in res.iter().enumerate() {
-        let dst = &mut out[ch * n..(ch + 1) * n];
-        if order.is_none() && bits == (1u32 << S::LANES) - 1 {
-            s.store(*v, &mut dst[i..]);
-        } else {
-            s.store(*v, &mut lanes);
-            for k in 0..m {
-                if bits >> k & 1 != 0 {
-                    dst[order.map_or(i + k, |o| o[i + k] as usize)] = lanes[k];
-                }
-            }
-        }
-    }
-}
-
 struct Batch<'a> {
     t: &'a TableKernel,
     opts: EvalOptions,
@@ -642,13 +577,12 @@ fn run_batch<S: Simd, const ANISO: bool>(s: S, b: Batch) {
     let mut res = vec![s.splat(0.0); b.t.channels];
     let mut i = 0;
     while i < n {
-        let m = (n - i).min(S::LANES);
-        let wi = load_lanes(s, b.dirs.wi(), i, m, b.order);
-        let wo = load_lanes(s, b.dirs.wo(), i, m, b.order);
-        let bits = active_bits(b.active, i, m, b.order);
-        p.eval::<ANISO>(wi, wo, s.mask_from_bits(bits), &mut res);
-        store_lanes(s, &res, b.out, n, i, m, bits, b.order);
-        i += m;
+        let span = Span::new(n, i, S::LANES, b.active, b.order);
+        let wi = load3(s, b.dirs.wi(), &span);
+        let wo = load3(s, b.dirs.wo(), &span);
+        p.eval::<ANISO>(wi, wo, s.mask_from_bits(span.bits), &mut res);
+        scatter_channels(s, &res, b.out, &span);
+        i += span.m;
     }
 }
 
@@ -723,11 +657,11 @@ fn keys<S: Simd, const ANISO: bool>(s: S, k: Keys) {
     let mut b = [0i32; 16];
     let mut i = 0;
     while i < n {
-        let m = (n - i).min(S::LANES);
-        let wi = load_lanes(s, k.dirs.wi(), i, m, None);
-        let wo = load_lanes(s, k.dirs.wo(), i, m, None);
-        let bits = (1u32 << m) - 1;
-        match p.cells::<ANISO>(wi, wo, s.mask_from_bits(bits), Trig::Fast) {
+        let span = Span::new(n, i, S::LANES, None, None);
+        let m = span.m;
+        let wi = load3(s, k.dirs.wi(), &span);
+        let wo = load3(s, k.dirs.wo(), &span);
+        match p.cells::<ANISO>(wi, wo, s.mask_from_bits(span.bits), Trig::Fast) {
             Some((base, _, f)) => {
                 s.store_i(s.select_i(f.valid, base, s.splat_i(i32::MAX)), &mut b);
             }

@@ -89,8 +89,8 @@ pub fn run(a: Args) -> Result<()> {
         None => {
             for (i, ui) in u.iter().enumerate() {
                 if let Some(s) = brdf.sample_reference(wi, [ui[0] as f64, ui[1] as f64]) {
-                    for k in 0..3 {
-                        wo[k][i] = s.wo[k] as f32;
+                    for (dst, v) in wo.iter_mut().zip(s.wo.to_array()) {
+                        dst[i] = v as f32;
                     }
                     pdf[i] = s.pdf as f32;
                     for (ch, x) in s.weight.iter().enumerate() {
