@@ -614,3 +614,170 @@ fn merl_files_from_the_writer_inspect_and_eval() {
     let e = stderr(&o);
     assert!(e.contains("cut.binary") && e.contains("truncated"), "{e}");
 }
+
+/// Rows of a CSV output after its header, as numbers.
+fn csv_rows(out: &[u8]) -> (String, Vec<Vec<f64>>) {
+    let text = String::from_utf8_lossy(out);
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default().to_string();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn sample_draws_deterministic_rows_whose_pdf_eval_agrees() {
+    let Some(path) = shared_file(
+        "sample_draws_deterministic_rows",
+        "rgl/paper_white_rgb.bsdf",
+    ) else {
+        return;
+    };
+    let args = [
+        "sample",
+        s(&path),
+        "--wi",
+        "0.4,0.1,0.9",
+        "-n",
+        "300",
+        "--seed",
+        "9",
+    ];
+    let a = gonio(&args, None);
+    assert!(a.status.success(), "{}", stderr(&a));
+    let (header, rows) = csv_rows(&a.stdout);
+    assert_eq!(header, "wo_x,wo_y,wo_z,pdf,w_r,w_g,w_b");
+    assert_eq!(rows.len(), 300);
+    // The same seed gives the same samples; another seed others; the SIMD sampler the same
+    // directions to f32 rounding.
+    assert_eq!(gonio(&args, None).stdout, a.stdout);
+    let mut other = args.to_vec();
+    other[6] = "10";
+    assert_ne!(gonio(&other, None).stdout, a.stdout);
+    let mut simd = args.to_vec();
+    simd.extend(["--simd", "auto"]);
+    let (_, rows_simd) = csv_rows(&gonio(&simd, None).stdout);
+    let mut agree = 0;
+    for (r, q) in rows.iter().zip(&rows_simd) {
+        agree += r
+            .iter()
+            .zip(q)
+            .all(|(x, y)| (x - y).abs() <= 1e-3 * x.abs().max(1.0)) as usize;
+    }
+    assert!(agree >= 298, "{agree} of 300 SIMD samples agree");
+    // eval --pdf at the drawn directions gives back each row's pdf and f·cos θo = w·pdf.
+    let wi = glam::DVec3::new(0.4, 0.1, 0.9).normalize();
+    let mut pairs = String::new();
+    let kept: Vec<&Vec<f64>> = rows.iter().filter(|r| r[3] > 0.0).collect();
+    assert!(kept.len() > 250, "{} of 300 samples kept", kept.len());
+    for r in &kept {
+        pairs += &format!("{},{},{},{},{},{}\n", wi.x, wi.y, wi.z, r[0], r[1], r[2]);
+    }
+    let e = gonio(&["eval", s(&path), "--pdf"], Some(&pairs));
+    assert!(e.status.success(), "{}", stderr(&e));
+    let (header, evals) = csv_rows(&e.stdout);
+    assert_eq!(header, "r,g,b,pdf");
+    for (r, v) in kept.iter().zip(&evals) {
+        assert!(
+            (v[3] - r[3]).abs() <= 1e-3 * r[3],
+            "pdf {} vs {}",
+            v[3],
+            r[3]
+        );
+        for c in 0..3 {
+            let f_cos = v[c] * r[2];
+            assert!(
+                (f_cos - r[4 + c] * r[3]).abs() <= 2e-3 * f_cos.max(1e-3),
+                "{v:?} {r:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn sample_and_eval_pdf_work_on_every_format() {
+    let table = tmp("sample-phong.gonio");
+    let g = gonio(
+        &[
+            "generate",
+            "phong",
+            "--kd",
+            "0.2",
+            "--ks",
+            "0.7",
+            "-n",
+            "60",
+            "-o",
+            s(&table),
+        ],
+        None,
+    );
+    assert!(g.status.success(), "{}", stderr(&g));
+    let merl = tmp("sample-phong.binary");
+    let c = gonio(&["convert", s(&table), s(&merl)], None);
+    assert!(c.status.success(), "{}", stderr(&c));
+    let mut files = vec![table, merl];
+    files.extend(shared_file(
+        "sample_and_eval_pdf_work_on_every_format",
+        ZEMAX,
+    ));
+    for f in &files {
+        for simd in ["reference", "auto"] {
+            let o = gonio(
+                &[
+                    "sample",
+                    s(f),
+                    "--wi",
+                    "0,0.5,0.8",
+                    "-n",
+                    "50",
+                    "--simd",
+                    simd,
+                ],
+                None,
+            );
+            assert!(o.status.success(), "{}: {}", f.display(), stderr(&o));
+            let (header, rows) = csv_rows(&o.stdout);
+            assert!(header.starts_with("wo_x,wo_y,wo_z,pdf,w"), "{header}");
+            assert_eq!(rows.len(), 50);
+            assert!(
+                rows.iter().filter(|r| r[3] > 0.0).count() >= 40,
+                "{}",
+                f.display()
+            );
+            // A failed sample is a row of zeros; a kept one a unit direction above the surface.
+            for r in &rows {
+                let len = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+                assert!(r.iter().all(|v| *v == 0.0) || (r[2] > 0.0 && (len - 1.0).abs() < 1e-4));
+            }
+            let e = gonio(
+                &["eval", s(f), "--pdf", "--simd", simd],
+                Some("0,0.5,0.8,0.1,-0.5,0.8\n"),
+            );
+            assert!(e.status.success(), "{}", stderr(&e));
+            let (header, v) = csv_rows(&e.stdout);
+            assert!(
+                header.ends_with(",pdf") && v[0].last().unwrap() > &0.0,
+                "{header} {v:?}"
+            );
+        }
+    }
+    // Bad input: a direction below the surface, a malformed one, no samples, too many.
+    let f = s(&files[0]);
+    for (args, want) in [
+        (vec!["--wi", "0,0,-1"], "above the surface"),
+        (vec!["--wi", "1,2"], "three numbers"),
+        (vec!["--wi", "0,0,1", "-n", "0"], "give 1 to"),
+        (vec!["--wi", "0,0,1", "-n", "100000000"], "give 1 to"),
+    ] {
+        let mut a = vec!["sample", f];
+        a.extend(args);
+        let o = gonio(&a, None);
+        assert!(
+            !o.status.success() && stderr(&o).contains(want),
+            "{a:?}: {}",
+            stderr(&o)
+        );
+    }
+}
