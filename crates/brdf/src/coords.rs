@@ -14,9 +14,13 @@ use glam::DVec3;
 /// The four specular angles of a direction pair, radians. ψ and φ lie in `[0, 2π)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpecularAngles {
+    /// σ, the incidence angle `acos(wi.z)`: [0, π/2] above the horizon, up to π below it.
     pub sigma: f64,
+    /// ψ, the azimuth of `wi` counter-clockwise about `n` from `t`; 0 at σ = 0.
     pub psi: f64,
+    /// θ, the angle between the mirror direction `r` and `wo`, in [0, π].
     pub theta: f64,
+    /// φ, the azimuth of `wo` about `r`, 0 pointing from `r` towards `n` (along `e1`).
     pub phi: f64,
 }
 
@@ -49,6 +53,21 @@ fn turn(a: f64) -> f64 {
 
 /// Specular angles of a pair of unit directions (both may be anywhere on the sphere; callers
 /// decide what a direction below the horizon means).
+///
+/// ```
+/// use gonio_brdf::coords::{from_specular, to_specular};
+/// use glam::DVec3;
+///
+/// // Light from 30° incidence in the x-z plane; the viewer looks along the normal.
+/// let wi = DVec3::new(0.5, 0.0, 0.75f64.sqrt());
+/// let a = to_specular(wi, DVec3::Z);
+/// assert!((a.sigma - 30f64.to_radians()).abs() < 1e-12);
+/// // The normal lies 30° from the mirror direction, at φ = 0 (towards n).
+/// assert!((a.theta - 30f64.to_radians()).abs() < 1e-12);
+/// assert!(a.phi.abs() < 1e-12);
+/// let (wi2, wo2) = from_specular(a);
+/// assert!((wi2 - wi).length() < 1e-12 && (wo2 - DVec3::Z).length() < 1e-12);
+/// ```
 pub fn to_specular(wi: DVec3, wo: DVec3) -> SpecularAngles {
     let rho = (wi.x * wi.x + wi.y * wi.y).sqrt();
     // σ = acos(wi.z), taken as atan2(sin, cos) for precision.

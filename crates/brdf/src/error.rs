@@ -5,7 +5,9 @@ use std::path::PathBuf;
 /// Where in an input a problem was found: the file and, for text formats, the 1-based line.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct Location {
+    /// The file, when known (readers parse bytes; [`BrdfError::in_file`] adds the path).
     pub file: Option<PathBuf>,
+    /// The 1-based line, for text formats.
     pub line: Option<usize>,
 }
 
@@ -26,16 +28,31 @@ pub enum BrdfError {
     /// A file could not be read or written. (The I/O error is in the message and not a
     /// `source`, so that error chains print it once.)
     #[error("{path}: {err}")]
-    Io { path: PathBuf, err: std::io::Error },
+    Io {
+        /// The file that was being read or written.
+        path: PathBuf,
+        /// What the operating system reported.
+        err: std::io::Error,
+    },
     /// The contents of an input are malformed; `at` says where.
     #[error("{at}: {msg}")]
-    Parse { at: Location, msg: String },
+    Parse {
+        /// Where the problem was found.
+        at: Location,
+        /// What is wrong, in words.
+        msg: String,
+    },
     /// A table or axis was described inconsistently (wrong counts, bad knots, bad values).
     #[error("{0}")]
     Invalid(String),
     /// The input is recognised but not supported (yet).
     #[error("{at}: {msg}")]
-    Unsupported { at: Location, msg: String },
+    Unsupported {
+        /// Where the unsupported feature was found.
+        at: Location,
+        /// What is not supported, in words.
+        msg: String,
+    },
 }
 
 impl BrdfError {
@@ -66,4 +83,5 @@ impl BrdfError {
     }
 }
 
+/// `Result` with [`BrdfError`] as the default error type.
 pub type Result<T, E = BrdfError> = std::result::Result<T, E>;

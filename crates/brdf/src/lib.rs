@@ -20,6 +20,8 @@
 //! # Ok::<(), gonio_brdf::BrdfError>(())
 //! ```
 
+#![warn(missing_docs)]
+
 #[doc(hidden)]
 pub mod chisq;
 pub mod color;

@@ -462,7 +462,7 @@ fn a_lambert_table_weighs_samples_alike_and_never_spikes() {
         } else {
             // Elsewhere the lattice cells that straddle the horizon keep some density where
             // f·cos θo vanishes (low weights, harmless); no weight may spike above ρ.
-            assert!(hi <= 1.1 * 0.7, "σ {s}°: weights up to {hi}");
+            assert!(hi <= 1.2 * 0.7, "σ {s}°: weights up to {hi}");
         }
         assert!((mean - 0.7).abs() < 0.01, "σ {s}°: mean weight {mean}");
     }

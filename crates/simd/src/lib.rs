@@ -31,6 +31,8 @@
 //! assert_eq!(dispatch(isa, Lanes), isa.lanes());
 //! ```
 
+#![warn(missing_docs)]
+
 mod isa;
 mod level;
 pub mod math;
@@ -57,71 +59,113 @@ pub use x86::{Avx2, Avx512, Sse4};
 /// Loads and stores take slices and check their length (a panic on a short slice, never
 /// undefined behaviour); gathers are `unsafe` and require every active index to be in bounds.
 pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
+    /// Lanes per vector: 1 ([`Scalar`]), 4 (SSE4.1, NEON), 8 (AVX2) or 16 (AVX-512).
     const LANES: usize;
+    /// The instruction-set level this backend implements.
     const LEVEL: Level;
+    /// `LANES` f32 values (`f32` itself for [`Scalar`]).
     type F: Copy + std::fmt::Debug;
+    /// `LANES` i32 values (`i32` itself for [`Scalar`]).
     type I: Copy + std::fmt::Debug;
+    /// A per-lane boolean: all-ones or all-zero lanes of a vector (SSE4.1, AVX2, NEON), one bit
+    /// per lane (AVX-512) or `bool` ([`Scalar`]). Make masks only with the comparison and mask
+    /// methods; the x86 blends read only each lane's sign bit.
     type M: Copy + std::fmt::Debug;
 
+    /// `x` in every lane.
     fn splat(self, x: f32) -> Self::F;
+    /// `x` in every lane.
     fn splat_i(self, x: i32) -> Self::I;
     /// The first `LANES` values of `s`.
     fn load(self, s: &[f32]) -> Self::F;
+    /// The first `LANES` values of `s`.
     fn load_i(self, s: &[i32]) -> Self::I;
+    /// Write the lanes to `s[..LANES]`; the rest of `s` is untouched.
     fn store(self, v: Self::F, s: &mut [f32]);
+    /// Write the lanes to `s[..LANES]`; the rest of `s` is untouched.
     fn store_i(self, v: Self::I, s: &mut [i32]);
     /// Store only the lanes in `m`; the others keep what `s` held.
     fn store_masked(self, v: Self::F, m: Self::M, s: &mut [f32]);
     /// Lanes `0, 1, 2, …` as i32.
     fn iota(self) -> Self::I;
 
+    /// `a + b` per lane, IEEE 754 single precision, rounded to nearest even.
     fn add(self, a: Self::F, b: Self::F) -> Self::F;
+    /// `a − b` per lane, rounded to nearest even.
     fn sub(self, a: Self::F, b: Self::F) -> Self::F;
+    /// `a·b` per lane, rounded to nearest even.
     fn mul(self, a: Self::F, b: Self::F) -> Self::F;
+    /// `a / b` per lane, the correctly rounded quotient (a true division, not a reciprocal
+    /// estimate), with IEEE 754's special cases (`1/0` is +∞, `0/0` NaN).
     fn div(self, a: Self::F, b: Self::F) -> Self::F;
-    /// `a·b + c`, fused where the backend has FMA (AVX2, AVX-512), two roundings elsewhere.
+    /// `a·b + c`, fused (one rounding) where the backend has FMA (AVX2, AVX-512, NEON), two
+    /// roundings elsewhere (Scalar, SSE4.1).
     fn mul_add(self, a: Self::F, b: Self::F, c: Self::F) -> Self::F;
+    /// `if a < b { a } else { b }` per lane, x86's `minps` rule on every backend: `b` when either
+    /// is NaN, and `b` when they compare equal (so `min(−0, +0)` is `+0`).
     fn min(self, a: Self::F, b: Self::F) -> Self::F;
+    /// `if a > b { a } else { b }` per lane: `b` when either is NaN or when they compare equal.
     fn max(self, a: Self::F, b: Self::F) -> Self::F;
+    /// The correctly rounded square root per lane; NaN for negative lanes (`−0` stays `−0`).
     fn sqrt(self, a: Self::F) -> Self::F;
+    /// `a` with its sign bit cleared (NaN lanes included).
     fn abs(self, a: Self::F) -> Self::F;
+    /// Round towards −∞ to an integral value per lane (exact; infinities and NaN unchanged).
     fn floor(self, a: Self::F) -> Self::F;
     /// `a` with its sign flipped in the lanes where `s` has its sign bit set.
     fn xor_sign(self, a: Self::F, s: Self::F) -> Self::F;
 
+    /// `a < b` per lane; false where either is NaN (ordered comparison).
     fn lt(self, a: Self::F, b: Self::F) -> Self::M;
+    /// `a ≤ b` per lane; false where either is NaN.
     fn le(self, a: Self::F, b: Self::F) -> Self::M;
+    /// `a > b` per lane; false where either is NaN.
     fn gt(self, a: Self::F, b: Self::F) -> Self::M;
+    /// `a ≥ b` per lane; false where either is NaN.
     fn ge(self, a: Self::F, b: Self::F) -> Self::M;
     /// `m ? a : b` per lane.
     fn select(self, m: Self::M, a: Self::F, b: Self::F) -> Self::F;
 
+    /// `a + b` per lane, wrapping on overflow.
     fn add_i(self, a: Self::I, b: Self::I) -> Self::I;
+    /// `a − b` per lane, wrapping on overflow.
     fn sub_i(self, a: Self::I, b: Self::I) -> Self::I;
+    /// `a·b` per lane, the low 32 bits of the product (wrapping).
     fn mul_i(self, a: Self::I, b: Self::I) -> Self::I;
+    /// `a == b` per lane.
     fn eq_i(self, a: Self::I, b: Self::I) -> Self::M;
+    /// `m ? a : b` per lane.
     fn select_i(self, m: Self::M, a: Self::I, b: Self::I) -> Self::I;
     /// `acc + 1` in the lanes of `m`, `acc` elsewhere (the step of compare-and-count).
     fn inc_where(self, acc: Self::I, m: Self::M) -> Self::I;
-    /// f32 → i32 rounding towards zero (in range values only).
+    /// f32 → i32 rounding towards zero. Only lanes in i32 range are portable: NaN and
+    /// out-of-range lanes give `i32::MIN` on x86 but saturate (NaN → 0) on Scalar and NEON.
     fn to_i(self, a: Self::F) -> Self::I;
+    /// i32 → f32 per lane, rounded to nearest even (exact for |a| ≤ 2^24).
     fn to_f(self, a: Self::I) -> Self::F;
 
+    /// Lanes set in both `a` and `b`.
     fn m_and(self, a: Self::M, b: Self::M) -> Self::M;
+    /// Lanes set in `a` or `b`.
     fn m_or(self, a: Self::M, b: Self::M) -> Self::M;
     /// `a & !b`.
     fn m_andnot(self, a: Self::M, b: Self::M) -> Self::M;
+    /// The mask with every lane set.
     fn m_all(self) -> Self::M;
-    /// Bit `k` set ⇔ lane `k` in the mask.
+    /// Bit `k` set ⇔ lane `k` in the mask; bits from `LANES` up are 0.
     fn bits(self, m: Self::M) -> u32;
+    /// The mask with lane `k` set ⇔ bit `k` of `b` is set; bits from `LANES` up are ignored.
     fn mask_from_bits(self, b: u32) -> Self::M;
 
-    /// Lane `k` of an i32 vector.
+    /// Lane `k` of an i32 vector (`k < LANES`: the vector backends panic otherwise; [`Scalar`]
+    /// ignores `k`).
     fn lane_i(self, v: Self::I, k: usize) -> i32;
-    /// Lane `k` of an f32 vector.
+    /// Lane `k` of an f32 vector (`k < LANES`: the vector backends panic otherwise; [`Scalar`]
+    /// ignores `k`).
     fn lane(self, v: Self::F, k: usize) -> f32;
 
-    /// `base[idx[k]]` for lanes in `m`, 0 elsewhere.
+    /// `base[idx[k]]` for lanes in `m`, 0.0 elsewhere; the indices of lanes outside `m` are
+    /// never used.
     ///
     /// # Safety
     /// Every index of a lane in `m` must be in `0..base.len()`.
@@ -142,8 +186,10 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
         }
     }
 
-    /// `knots[idx[k]]` for a short table held in registers (`regs` made by
-    /// [`Simd::knot_regs`] from `knots`). Backends with lane permutes use them; others gather.
+    /// `knots[idx[k]]` for the lanes in `m`, from a short table held in registers (`regs` made
+    /// by [`Simd::knot_regs`] from the same `knots`). Backends with lane permutes use them;
+    /// others gather. Lanes outside `m` get an unspecified value (0 where the backend gathers,
+    /// some knot or 0 where it permutes).
     ///
     /// # Safety
     /// Every index of a lane in `m` must be in `0..knots.len()`.
@@ -159,7 +205,8 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
         unsafe { self.gather(knots, idx, m) }
     }
 
-    /// Registers holding `knots` for [`Simd::lookup`] (empty where the backend gathers).
+    /// Registers holding `knots` for [`Simd::lookup`]: up to 16 knots on AVX2 and 32 on
+    /// AVX-512; empty (length 0, so `lookup` gathers) for longer axes and on other backends.
     #[inline(always)]
     fn knot_regs(self, knots: &[f32]) -> KnotRegs<Self> {
         let _ = knots;

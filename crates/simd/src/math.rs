@@ -26,6 +26,7 @@ pub enum Trig {
 }
 
 impl Trig {
+    /// The lower-case name reports print: `fast` or `accurate`.
     pub fn name(self) -> &'static str {
         match self {
             Trig::Fast => "fast",
@@ -282,8 +283,12 @@ pub fn atan2_slice(isa: Isa, trig: Trig, y: &[f32], x: &[f32], out: &mut [f32]) 
 /// The largest error found and where.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MaxError {
+    /// The largest absolute error (radians) against the f64 library function; +∞ if any result
+    /// was NaN.
     pub error: f64,
+    /// Where it occurred: the input x for acos, the exact angle atan2(y, x) (radians) for atan2.
     pub at: f32,
+    /// How many inputs were evaluated.
     pub count: u64,
 }
 

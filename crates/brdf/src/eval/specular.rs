@@ -32,10 +32,11 @@ use std::f64::consts::{FRAC_1_PI, PI, TAU};
 
 /// Weight of the defensive cosine-hemisphere lobe in the mixture.
 pub const DEFENSIVE: f64 = 0.05;
-/// Widest θ cell of the sampling lattice (radians): 5°.
-pub const MAX_DTHETA: f64 = 5.0 * PI / 180.0;
-/// Widest φ cell of the sampling lattice (radians): 15°.
-pub const MAX_DPHI: f64 = 15.0 * PI / 180.0;
+/// Widest θ cell of the sampling lattice (radians): 10° (finer costs memory and speed, and
+/// hardly changes the weights' variance: measured in BENCHMARKS.md).
+pub const MAX_DTHETA: f64 = 10.0 * PI / 180.0;
+/// Widest φ cell of the sampling lattice (radians): 30°.
+pub const MAX_DPHI: f64 = 30.0 * PI / 180.0;
 /// Largest sampling lattice (values over all nodes); larger tables sample on a coarser one.
 pub const MAX_LATTICE: usize = 1 << 24;
 

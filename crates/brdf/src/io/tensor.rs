@@ -27,16 +27,27 @@ fn perr(msg: impl Into<String>) -> BrdfError {
 /// Element types of a tensor field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Dtype {
+    /// Unsigned 8-bit integer (code 1).
     U8,
+    /// Signed 8-bit integer (code 2).
     I8,
+    /// Unsigned 16-bit integer (code 3).
     U16,
+    /// Signed 16-bit integer (code 4).
     I16,
+    /// Unsigned 32-bit integer (code 5).
     U32,
+    /// Signed 32-bit integer (code 6).
     I32,
+    /// Unsigned 64-bit integer (code 7).
     U64,
+    /// Signed 64-bit integer (code 8).
     I64,
+    /// IEEE 754 half-precision float (code 9).
     F16,
+    /// IEEE 754 single-precision float (code 10).
     F32,
+    /// IEEE 754 double-precision float (code 11).
     F64,
 }
 
@@ -57,6 +68,7 @@ impl Dtype {
             _ => return None,
         })
     }
+    /// Bytes per element: 1, 2, 4 or 8.
     pub fn size(self) -> usize {
         match self {
             Dtype::U8 | Dtype::I8 => 1,
@@ -70,17 +82,22 @@ impl Dtype {
 /// One named tensor.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Field {
+    /// The field's name as stored (UTF-8), e.g. `theta_i`.
     pub name: String,
+    /// The element type.
     pub dtype: Dtype,
+    /// Size of each dimension, outermost first (row-major); empty for a scalar.
     pub shape: Vec<usize>,
     /// Raw little-endian bytes, `shape.product() × dtype.size()` of them.
     pub data: Vec<u8>,
 }
 
 impl Field {
+    /// Number of elements: the product of the shape (1 for a scalar).
     pub fn len(&self) -> usize {
         self.shape.iter().product()
     }
+    /// True when some dimension is 0, so the field holds no element.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -103,14 +120,17 @@ impl Field {
 /// A parsed tensor file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TensorFile {
+    /// Format version (major, minor); [`parse`] accepts major 1 only.
     pub version: (u8, u8),
+    /// The fields in file order.
     pub fields: Vec<Field>,
 }
 
 /// The magic bytes.
 pub const MAGIC: &[u8; 12] = b"tensor_file\0";
 
-/// Parse a tensor file.
+/// Parse a tensor file: the header and every field's data, each offset and size checked against
+/// `bytes` (and the field, dimension and element limits) before anything is copied.
 pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
     let mut c = Cursor::new(bytes);
     if c.take(12, "the magic number")? != MAGIC {
@@ -170,6 +190,7 @@ pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
 }
 
 impl TensorFile {
+    /// The first field named `name`, if any.
     pub fn field(&self, name: &str) -> Option<&Field> {
         self.fields.iter().find(|f| f.name == name)
     }
@@ -181,25 +202,36 @@ impl TensorFile {
 /// The fields of an RGL material, checked for shape and type.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RglMaterial {
+    /// The `description` field as text (invalid UTF-8 replaced); empty when the file has none.
     pub description: String,
-    /// Incidence elevations (radians) and azimuths of the measurement.
+    /// Incidence elevations θi of the measurement (radians), finite and strictly increasing.
     pub theta_i: Vec<f32>,
+    /// Incidence azimuths φi of the measurement (radians), finite; one value for an isotropic
+    /// material. (Their order and span are checked by [`RglBrdf::new`].)
     pub phi_i: Vec<f32>,
-    /// [n_phi_i, n_theta_i, channels, h, w] reflectance samples (RGB: 3 channels; spectral: one
-    /// per wavelength).
+    /// [n_phi_i, n_theta_i, channels, h, w] reflectance samples f·cos θo, all finite (RGB: 3
+    /// channels; spectral: one per wavelength).
     pub values: Vec<f32>,
+    /// The shape of [`RglMaterial::values`]: `[phi_i.len(), theta_i.len(), channels, h, w]`.
     pub shape: [usize; 5],
     /// Wavelengths (nm) of spectral files; empty for RGB.
     pub wavelengths: Vec<f32>,
+    /// Shape of the `ndf` field (2 dimensions, f32).
     pub ndf_shape: Vec<usize>,
+    /// Shape of the `vndf` field (4 dimensions, f32).
     pub vndf_shape: Vec<usize>,
+    /// Shape of the `luminance` field (4 dimensions, f32).
     pub luminance_shape: Vec<usize>,
+    /// How many reflectance samples are negative (measurement noise, kept as measured).
     pub negative: usize,
     /// The whole container, for the evaluator.
     pub tensors: TensorFile,
 }
 
 impl RglMaterial {
+    /// Check a parsed container for the fields of an RGL material (`theta_i`, `phi_i`, `rgb` or
+    /// `spectra` with `wavelengths`, `ndf`, `vndf`, `luminance`) and their shapes and types.
+    /// The other fields the evaluator needs are checked by [`RglMaterial::parts`].
     pub fn from_tensors(t: TensorFile) -> Result<Self> {
         let f1 = |name: &str| -> Result<Vec<f32>> {
             let f = t.need(name)?;
@@ -289,12 +321,56 @@ impl RglMaterial {
         })
     }
 
+    /// True when the material was measured at a single incidence azimuth.
     pub fn is_isotropic(&self) -> bool {
         self.phi_i.len() == 1
     }
 }
 
-/// Parse and check an RGL material.
+/// Parse and check an RGL material: [`parse`], then [`RglMaterial::from_tensors`].
+///
+/// ```
+/// use gonio_brdf::io::tensor::parse_material;
+///
+/// // `tensor_file` writes f32 fields in the layout of the module comment.
+/// # fn tensor_file(fields: &[(&str, Vec<u64>, Vec<f32>)]) -> Vec<u8> {
+/// #     let mut out = b"tensor_file\0".to_vec();
+/// #     out.extend([1u8, 0]);
+/// #     out.extend((fields.len() as u32).to_le_bytes());
+/// #     let headers: usize = fields.iter().map(|(n, s, _)| 13 + n.len() + 8 * s.len()).sum();
+/// #     let mut offset = (out.len() + headers) as u64;
+/// #     for (name, shape, data) in fields {
+/// #         out.extend((name.len() as u16).to_le_bytes());
+/// #         out.extend(name.as_bytes());
+/// #         out.extend((shape.len() as u16).to_le_bytes());
+/// #         out.push(10); // f32
+/// #         out.extend(offset.to_le_bytes());
+/// #         shape.iter().for_each(|d| out.extend(d.to_le_bytes()));
+/// #         offset += 4 * data.len() as u64;
+/// #     }
+/// #     for (_, _, data) in fields {
+/// #         data.iter().for_each(|v| out.extend(v.to_le_bytes()));
+/// #     }
+/// #     out
+/// # }
+/// let mut rgb = vec![0.1f32; 2 * 3 * 2 * 2];
+/// rgb[5] = -0.01; // a noise sample
+/// let bytes = tensor_file(&[
+///     ("theta_i", vec![2], vec![0.0, 0.5]),
+///     ("phi_i", vec![1], vec![0.0]),
+///     ("rgb", vec![1, 2, 3, 2, 2], rgb),
+///     ("ndf", vec![2, 2], vec![1.0; 4]),
+///     ("vndf", vec![1, 2, 2, 2], vec![1.0; 8]),
+///     ("luminance", vec![1, 2, 2, 2], vec![1.0; 8]),
+/// ]);
+/// let m = parse_material(&bytes)?;
+/// assert!(m.is_isotropic() && m.wavelengths.is_empty());
+/// assert_eq!(m.shape, [1, 2, 3, 2, 2]);
+/// assert_eq!(m.negative, 1);
+/// // Data that would lie past the end of the file are refused before anything is read.
+/// assert!(parse_material(&bytes[..bytes.len() - 1]).is_err());
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
 pub fn parse_material(bytes: &[u8]) -> Result<RglMaterial> {
     RglMaterial::from_tensors(parse(bytes)?)
 }

@@ -4,9 +4,9 @@
 //! value for a monochrome table, three for RGB). Sources:
 //! - Lambert: `ρ/π`.
 //! - Phong, the energy-normalised "modified Phong" of Lafortune & Willems 1994 (the paper's
-//!   reference [3] with the normalisation that makes it a BRDF): `kd/π + ks·(n+2)/(2π)·cos^n α`,
+//!   reference \[3\] with the normalisation that makes it a BRDF): `kd/π + ks·(n+2)/(2π)·cos^n α`,
 //!   α the angle between `wo` and the mirror direction (α = θ of the specular coordinates).
-//! - Blinn-Phong (paper's reference [4]): `kd/π + ks·c(n)·(n·h)^n`, `h` the half vector, with the
+//! - Blinn-Phong (paper's reference \[4\]): `kd/π + ks·c(n)·(n·h)^n`, `h` the half vector, with the
 //!   exact normalisation `c(n)` that makes the lobe's albedo at normal incidence 1 (derived with
 //!   `u = cos(θo/2)`: `1/c = 8π[(2/(n+4) − 1/(n+2)) − 2^{−(n+2)/2}(1/(n+4) − 1/(n+2))]`). The usual
 //!   `(n+8)/(8π)` approximates it and overestimates the albedo by up to 6 % for small n.
@@ -31,26 +31,48 @@ use crate::error::{BrdfError, Result};
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
 
-/// An analytic model with its parameters (reflectances per channel).
+/// An analytic model with its parameters (reflectances per channel). The fields are public;
+/// the ranges their docs give are what [`Model::validate`] accepts (and `generate` requires).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Model {
+    /// Ideal diffuse reflection, `ρ/π`.
     Lambert {
+        /// Albedo per channel (1 or 3 values), each in [0, 1].
         rho: Vec<f64>,
     },
+    /// Energy-normalised modified Phong, `kd/π + ks·(n+2)/(2π)·cos^n α` about the mirror
+    /// direction.
     Phong {
+        /// Diffuse albedo per channel (1 or 3 values), each in [0, 1].
         kd: Vec<f64>,
+        /// Specular albedo per channel at normal incidence, as many values as `kd`;
+        /// `kd + ks ≤ 1` per channel.
         ks: Vec<f64>,
+        /// Lobe exponent, in [0, 1e6]; larger is narrower.
         n: f64,
     },
+    /// Blinn-Phong, `kd/π + ks·c(n)·(n·h)^n` with the exact normalisation `c(n)`
+    /// ([`blinn_norm`]).
     BlinnPhong {
+        /// Diffuse albedo per channel (1 or 3 values), each in [0, 1].
         kd: Vec<f64>,
+        /// Specular albedo per channel at normal incidence, as many values as `kd`;
+        /// `kd + ks ≤ 1` per channel.
         ks: Vec<f64>,
+        /// Exponent of `n·h`, in [0, 1e6]; larger is narrower.
         n: f64,
     },
+    /// Anisotropic GGX microfacet specular with Schlick Fresnel over a Fresnel-weighted diffuse
+    /// base (see the module comment). Isotropic when `alpha_x == alpha_y`.
     AnisoGgx {
+        /// Diffuse albedo per channel (1 or 3 values), each in [0, 1].
         kd: Vec<f64>,
+        /// Fresnel reflectance at normal incidence per channel, as many values as `kd`;
+        /// `kd + f0 ≤ 1` per channel.
         f0: Vec<f64>,
+        /// GGX roughness α along the tangent `t = +x`, in [0.001, 1].
         alpha_x: f64,
+        /// GGX roughness α along the bitangent `b = +y`, in [0.001, 1].
         alpha_y: f64,
     },
 }
@@ -138,6 +160,7 @@ fn reflect(w: DVec3, h: DVec3) -> DVec3 {
 }
 
 impl Model {
+    /// Short lower-case name: `lambert`, `phong`, `blinn` or `ggx-aniso`.
     pub fn name(&self) -> &'static str {
         match self {
             Model::Lambert { .. } => "lambert",
@@ -147,6 +170,7 @@ impl Model {
         }
     }
 
+    /// Number of channels: the length of `rho` or `kd`.
     pub fn channels(&self) -> usize {
         match self {
             Model::Lambert { rho } => rho.len(),
@@ -222,7 +246,26 @@ impl Model {
         }
     }
 
-    /// BRDF (1/sr) per channel for unit directions in the upper hemisphere.
+    /// BRDF (1/sr) per channel for unit directions `wi`, `wo` (not normalised here), written to
+    /// the first [`Model::channels`] entries of `out`. When `wi.z ≤ 0` or `wo.z ≤ 0` the whole
+    /// of `out` is set to 0.
+    ///
+    /// ```
+    /// use gonio_brdf::model::Model;
+    /// use glam::DVec3;
+    /// use std::f64::consts::{PI, TAU};
+    ///
+    /// let phong = Model::Phong { kd: vec![0.2, 0.1, 0.0], ks: vec![0.5; 3], n: 10.0 };
+    /// let wi = DVec3::new(0.6, 0.0, 0.8);
+    /// let mut f = [0.0; 3];
+    /// // At the mirror direction cos α = 1: kd/π + ks·(n+2)/(2π).
+    /// phong.eval(wi, DVec3::new(-0.6, 0.0, 0.8), &mut f);
+    /// assert!((f[0] - (0.2 / PI + 0.5 * 12.0 / TAU)).abs() < 1e-12);
+    /// assert!(f[0] > f[2]);
+    /// // A viewer below the horizon sees nothing.
+    /// phong.eval(wi, DVec3::new(-0.6, 0.0, -0.8), &mut f);
+    /// assert_eq!(f, [0.0; 3]);
+    /// ```
     pub fn eval(&self, wi: DVec3, wo: DVec3, out: &mut [f64]) {
         if wi.z <= 0.0 || wo.z <= 0.0 {
             out.fill(0.0);

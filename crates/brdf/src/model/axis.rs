@@ -37,6 +37,8 @@ pub enum AxisKind {
 }
 
 impl AxisKind {
+    /// Lower-case name as messages print it: `clamped`, `periodic`, `plane-symmetric` or
+    /// `constant`.
     pub fn name(self) -> &'static str {
         match self {
             AxisKind::Clamped => "clamped",
@@ -70,7 +72,9 @@ impl AxisKind {
 /// the upper knot, in `[0, 1]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cell {
+    /// Index of the cell's lower knot in [`Axis::grid`]; at most `grid().len() − 2`.
     pub index: u32,
+    /// Weight of the upper knot `index + 1`, in [0, 1] (always 0 on a constant axis).
     pub weight: f64,
 }
 
@@ -85,6 +89,26 @@ pub struct Axis {
 impl Axis {
     /// Build an axis from knots in radians. A single knot makes the axis [`AxisKind::Constant`]
     /// whatever `kind` says. Errors name the first offending knot.
+    ///
+    /// Refused: no knots or more than [`MAX_KNOTS`], a non-finite knot, knots not strictly
+    /// increasing, several knots with [`AxisKind::Constant`], a periodic axis spanning more
+    /// than 2π, and a plane-symmetric one reaching outside [0, π] (both to within 1e-5 rad).
+    ///
+    /// ```
+    /// use gonio_brdf::model::{Axis, AxisKind};
+    ///
+    /// // An open periodic axis: the grid gains a seam knot at k0 + 2π.
+    /// let psi = Axis::from_degrees(AxisKind::Periodic, &[0.0, 90.0, 180.0, 270.0])?;
+    /// assert_eq!((psi.len(), psi.grid().len()), (4, 5));
+    /// // 315° lies halfway along the seam cell from 270° back to 360° = 0°.
+    /// let c = psi.locate(315f32.to_radians());
+    /// assert_eq!(c.index, 3);
+    /// assert!((c.weight - 0.5).abs() < 1e-6);
+    /// // One knot makes a constant axis; unsorted knots are an error.
+    /// assert_eq!(Axis::new(AxisKind::Clamped, vec![0.2])?.kind(), AxisKind::Constant);
+    /// assert!(Axis::new(AxisKind::Clamped, vec![0.5, 0.2]).is_err());
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
     pub fn new(kind: AxisKind, knots: Vec<f32>) -> Result<Self> {
         if knots.is_empty() {
             return Err(BrdfError::invalid("an axis needs at least one knot"));
@@ -156,6 +180,7 @@ impl Axis {
         (last - (first + TWO_PI_F32)).abs() <= CLOSED_TOL
     }
 
+    /// How the axis treats angles outside its knots ([`AxisKind::Constant`] for one knot).
     pub fn kind(&self) -> AxisKind {
         self.kind
     }
@@ -163,9 +188,11 @@ impl Axis {
     pub fn knots(&self) -> &[f32] {
         &self.knots
     }
+    /// Number of knots as given (not counting the grid's padding knot); at least 1.
     pub fn len(&self) -> usize {
         self.knots.len()
     }
+    /// Always false: [`Axis::new`] refuses an axis without knots.
     pub fn is_empty(&self) -> bool {
         self.knots.is_empty()
     }

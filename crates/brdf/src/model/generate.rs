@@ -14,12 +14,15 @@ pub struct GridSpec {
     pub psi: usize,
     /// σ knots, uniform over [0, sigma_max].
     pub sigma: usize,
+    /// The last σ knot (degrees), in (0, 90].
     pub sigma_max_deg: f64,
     /// φ knots: uniform over [0°, 180°] (isotropic, plane-symmetric) or a full turn (4D).
     pub phi: usize,
     /// θ knots: `θ_k = θmax · (k/(n−1))^power`, dense near the specular peak.
     pub theta: usize,
+    /// θmax, the last θ knot (degrees), in (0, 180].
     pub theta_max_deg: f64,
+    /// The exponent of the θ spacing, in [1, 8]: 1 is uniform, larger packs knots closer to 0.
     pub theta_power: f64,
 }
 
@@ -93,6 +96,24 @@ impl GridSpec {
 /// its albedo. Point samples of a convex lobe, linearly interpolated, overestimate the albedo
 /// (by 0.3-0.6 % for Phong n = 40 on the default grid: an energy-conserving model would make a
 /// table that is not).
+///
+/// ```
+/// use gonio_brdf::model::generate::{generate, GridSpec};
+/// use gonio_brdf::model::table::{PHI, SIGMA, THETA};
+/// use gonio_brdf::model::Model;
+///
+/// let lambert = Model::Lambert { rho: vec![0.5] };
+/// let t = generate(&lambert, &GridSpec::paper_3d())?;
+/// assert!(t.is_isotropic());
+/// let n = [SIGMA, PHI, THETA].map(|k| t.axis(k).len());
+/// assert_eq!(n, [7, 8, 13]);
+/// // A constant BRDF stays constant, and its albedo stays ρ.
+/// assert!((t.sample(0, 3, 2, 5, 0) - 0.5 / std::f32::consts::PI).abs() < 1e-6);
+/// assert!((t.albedo(0.4, 0.0)[0] - 0.5).abs() < 0.005);
+/// // Parameters out of range are refused.
+/// assert!(generate(&Model::Lambert { rho: vec![1.5] }, &GridSpec::paper_3d()).is_err());
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
 pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
     model.validate()?;
     let aniso = model.is_anisotropic();

@@ -35,6 +35,7 @@ pub enum Channels {
 }
 
 impl Channels {
+    /// Number of channels: 1, 3, or the number of wavelengths.
     pub fn count(&self) -> usize {
         match self {
             Channels::Mono => 1,
@@ -50,6 +51,7 @@ impl Channels {
             Channels::Spectral(w) => w.iter().map(|l| format!("nm{l}")).collect(),
         }
     }
+    /// Human-readable description: `monochrome`, `rgb` or `spectral (N samples)`.
     pub fn label(&self) -> String {
         match self {
             Channels::Mono => "monochrome".into(),
@@ -63,16 +65,23 @@ impl Channels {
 /// reflection ray, and a transmittance per channel with an index of refraction.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpecularPart {
+    /// Fraction of the incident power mirrored, per channel (one value per table channel).
     pub reflectance: Vec<f32>,
+    /// Fraction of the incident power refracted, per channel (one value per table channel).
     pub transmittance: Vec<f32>,
+    /// Index of refraction for the transmitted ray (the material's relative to the outside).
     pub ior: f32,
 }
 
-/// Index of the four axes in [`Table::axes`].
+/// Index of the ψ axis (incidence azimuth) in [`Table::axes`].
 pub const PSI: usize = 0;
+/// Index of the σ axis (incidence angle) in [`Table::axes`].
 pub const SIGMA: usize = 1;
+/// Index of the φ axis (azimuth about the mirror direction) in [`Table::axes`].
 pub const PHI: usize = 2;
+/// Index of the θ axis (angle from the mirror direction) in [`Table::axes`].
 pub const THETA: usize = 3;
+/// The axes' names in messages, indexed by [`PSI`], [`SIGMA`], [`PHI`], [`THETA`].
 pub const AXIS_NAMES: [&str; 4] = ["psi", "sigma", "phi", "theta"];
 
 /// A measured or generated BRDF table.
@@ -86,6 +95,7 @@ pub struct Table {
     strides: [usize; 4],
     /// Total integrated scatter from the file, per (ψ knot, σ knot, channel), if it had one.
     pub tis: Option<Vec<Option<f32>>>,
+    /// The mirror (and refraction) part the file adds to the tabulated BRDF, if any.
     pub specular: Option<SpecularPart>,
     /// Free text: where the table came from (file header comments, model parameters).
     pub provenance: String,
@@ -98,6 +108,35 @@ pub struct Table {
 impl Table {
     /// Build a table from axes (ψ, σ, φ, θ) and samples on the *original* knots, in the order
     /// ψ, σ, φ, θ, channel. Checks counts and that every sample is finite.
+    ///
+    /// Also refused: 0 or more than [`MAX_CHANNELS`] channels, a periodic σ or θ axis, and more
+    /// than [`MAX_SAMPLES`] samples on the evaluation grids. The result has no TIS, no specular
+    /// part, empty provenance and is not cosine-weighted.
+    ///
+    /// ```
+    /// use gonio_brdf::model::{Axis, AxisKind, Channels, Table};
+    /// use glam::DVec3;
+    ///
+    /// let axes = [
+    ///     Axis::new(AxisKind::Constant, vec![0.0])?, // ψ: isotropic
+    ///     Axis::from_degrees(AxisKind::Clamped, &[0.0, 60.0])?, // σ
+    ///     Axis::from_degrees(AxisKind::PlaneSymmetric, &[0.0, 180.0])?, // φ
+    ///     Axis::from_degrees(AxisKind::Clamped, &[0.0, 10.0, 90.0])?, // θ
+    /// ];
+    /// // 1 ψ × 2 σ × 2 φ × 3 θ samples, θ fastest: 2/sr at the mirror direction, 0.1/sr from 10° on.
+    /// let samples: Vec<f32> = (0..4).flat_map(|_| [2.0, 0.1, 0.1]).collect();
+    /// let t = Table::new(axes.clone(), Channels::Mono, &samples)?;
+    /// assert!(t.is_isotropic());
+    /// let mut f = [0f32];
+    /// t.eval_reference(DVec3::new(0.6, 0.0, 0.8), DVec3::new(-0.6, 0.0, 0.8), &mut f);
+    /// assert!((f[0] - 2.0).abs() < 1e-6);
+    /// // θ = 5° is halfway between the first two θ knots.
+    /// t.eval_angles_reference(0.0, 0.3, 1.0, 5f64.to_radians(), &mut f);
+    /// assert!((f[0] - 1.05).abs() < 1e-5);
+    /// // One sample short.
+    /// assert!(Table::new(axes, Channels::Mono, &samples[1..]).is_err());
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
     pub fn new(axes: [Axis; 4], channels: Channels, samples: &[f32]) -> Result<Self> {
         let c = channels.count();
         if c == 0 || c > MAX_CHANNELS {
@@ -160,15 +199,19 @@ impl Table {
         })
     }
 
+    /// The four axes, indexed by [`PSI`], [`SIGMA`], [`PHI`], [`THETA`].
     pub fn axes(&self) -> &[Axis; 4] {
         &self.axes
     }
+    /// Axis `i` ([`PSI`], [`SIGMA`], [`PHI`] or [`THETA`]); panics for `i > 3`.
     pub fn axis(&self, i: usize) -> &Axis {
         &self.axes[i]
     }
+    /// What the channels mean.
     pub fn channels(&self) -> &Channels {
         &self.channels
     }
+    /// Number of channels (values per sample).
     pub fn channel_count(&self) -> usize {
         self.channels.count()
     }

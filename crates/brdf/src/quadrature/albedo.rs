@@ -58,8 +58,12 @@ fn composite(a: f64, b: f64, breaks: &[f64], mut f: impl FnMut(f64, f64)) {
 /// (`dφ · dθ · sin θ · cos θo`); `wi` is the same for every node of an incidence.
 #[derive(Debug, Clone, Copy)]
 pub struct Node {
+    /// The node's specular angles (radians); σ and ψ are the incidence's.
     pub angles: SpecularAngles,
+    /// The unit outgoing direction at these angles, always above the horizon (`wo.z > 0`).
     pub wo: DVec3,
+    /// Quadrature weight (sr, cosine-weighted): the sum of `weight · f` over the nodes is the
+    /// albedo.
     pub weight: f64,
 }
 

@@ -1,4 +1,4 @@
-//! Integrals over directions of any [`Brdf`](crate::model::Brdf): directional albedo by
+//! Integrals over directions of any [`Brdf`]: directional albedo by
 //! quadrature, reciprocity on direction pairs, and resampling into a specular table.
 
 pub mod albedo;
@@ -13,10 +13,12 @@ use glam::DVec3;
 /// How far a BRDF is from reciprocal, f(wi, wo) = f(wo, wi), on direction pairs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Reciprocity {
+    /// Number of direction pairs measured.
     pub pairs: usize,
     /// Median and 90th percentile of |f(wi, wo) − f(wo, wi)| / mean of the two, over channel
     /// values where the mean is positive.
     pub median_rel: f64,
+    /// The 90th percentile of the same relative differences.
     pub p90_rel: f64,
     /// The median over pairs with both directions within 75° of the normal (measured data are
     /// least reliable at grazing angles).

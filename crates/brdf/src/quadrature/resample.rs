@@ -42,6 +42,7 @@ pub struct ResampleOptions {
     pub max_knots: [usize; 4],
     /// Direction pairs used to check the error.
     pub check_pairs: usize,
+    /// Seed of the check pairs ([`random_pairs`]), which also set each channel's RMS scale.
     pub seed: u64,
 }
 
@@ -60,6 +61,7 @@ impl Default for ResampleOptions {
 /// Errors of a table against its source on random direction pairs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ErrorStats {
+    /// Number of direction pairs compared.
     pub pairs: usize,
     /// sqrt(Σ cos²θo (table − source)² / Σ cos²θo source²) over all pairs and channels: the
     /// relative L2 error of the reflected radiance f·cos θo. (Unweighted, a few grazing pairs
@@ -75,8 +77,11 @@ pub struct ErrorStats {
 /// Albedo of source and table at one incidence.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AlbedoRow {
+    /// The incidence σ (degrees).
     pub sigma_deg: f64,
+    /// The source's directional albedo per channel.
     pub source: Vec<f64>,
+    /// The table's directional albedo per channel.
     pub table: Vec<f64>,
     /// Largest |table − source| / source over channels.
     pub rel_diff: f64,
@@ -85,10 +90,15 @@ pub struct AlbedoRow {
 /// What resampling did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResampleReport {
+    /// Knot counts of the table's axes, ordered (ψ, σ, φ, θ).
     pub knots: [usize; 4],
+    /// Refinement rounds run (at most 6; the tolerance halves after each round that missed).
     pub rounds: usize,
+    /// The bisection tolerance of the last round, relative to each channel's RMS f·cos θo.
     pub tolerance: f64,
+    /// True when `error.rel_l2` is at most [`ResampleOptions::max_error`].
     pub target_met: bool,
+    /// The final table's errors against the source on the check pairs.
     pub error: ErrorStats,
 }
 
@@ -374,7 +384,27 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
     Ok(t)
 }
 
-/// Resample `src` into a table; `progress` hears what is happening.
+/// Resample `src` into a cosine-weighted table (see the module comment); `progress` hears a
+/// line after each axis sweep, each albedo fix and each round. Errors: `max_error` not a
+/// positive number, or a knot limit outside 4..=4096 (ψ of an isotropic source is always 1).
+///
+/// ```
+/// use gonio_brdf::model::Model;
+/// use gonio_brdf::quadrature::{resample, ResampleOptions};
+///
+/// let src = Model::Phong { kd: vec![0.4], ks: vec![0.3], n: 8.0 };
+/// let opts = ResampleOptions {
+///     max_error: 0.05,
+///     max_knots: [1, 12, 12, 24],
+///     check_pairs: 2000,
+///     ..ResampleOptions::default()
+/// };
+/// let (table, report) = resample(&src, &opts, &mut |_| {})?;
+/// assert!(table.is_isotropic() && table.cosine_weighted);
+/// assert!(report.target_met && report.error.rel_l2 <= 0.05, "{report:?}");
+/// assert!(report.knots[3] <= 24);
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
 pub fn resample(
     src: &dyn Brdf,
     opts: &ResampleOptions,

@@ -2,6 +2,8 @@
 //! measured here beside the paper's 2006 figures, plus atan2, the gather variants, and the
 //! measured fast-math errors. Single thread; medians of repeated runs.
 
+mod sampling;
+
 use anyhow::Result;
 use gonio_brdf::coords::{from_specular, SpecularAngles};
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
@@ -38,10 +40,10 @@ pub struct Args {
     /// for a peer renderer to trace the same mesh (bench/trace-vs-embree.sh).
     #[arg(long)]
     pub dump_mesh: Option<PathBuf>,
-    /// `measured`: the RGL or MERL file to evaluate.
+    /// `measured`, `sampling`: the RGL or MERL file to evaluate.
     #[arg(long, value_name = "FILE")]
     pub file: Option<PathBuf>,
-    /// `measured`: a table resampled from it (`gonio convert --resample`); made here if absent.
+    /// `measured`, `sampling`: a table resampled from it (`gonio convert --resample`); made here if absent.
     #[arg(long, value_name = "FILE")]
     pub table: Option<PathBuf>,
     /// `measured`: direction pairs to time (CSV as `gonio eval` reads), instead of the built-in
@@ -60,6 +62,8 @@ pub enum What {
     Trace,
     /// Evaluation speed of a measurement (--file): direct (reference, SIMD) and resampled.
     Measured,
+    /// eval, pdf and sample per call (paper tables; --file and its resampled table).
+    Sampling,
 }
 
 /// One of the paper's tables: kernel, title, rows of (calls, non-SSE s, SSE s).
@@ -429,6 +433,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let What::Measured = a.what {
         return measured(&a);
+    }
+    if let What::Sampling = a.what {
+        return sampling::run(&a);
     }
     let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
         Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
