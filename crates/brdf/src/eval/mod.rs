@@ -174,6 +174,13 @@ pub struct PreparedBrdf {
 
 impl PreparedBrdf {
     /// Prepare a source: validate a model's parameters, build a table's kernel axes.
+    ///
+    /// ```
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// assert!(PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).is_ok());
+    /// // A model's parameters are checked: a reflectance above 1 is refused.
+    /// assert!(PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![1.5] })).is_err());
+    /// ```
     pub fn new(source: Source) -> Result<Self> {
         let channels = source.brdf().channels();
         let inner = match source {
@@ -199,6 +206,14 @@ impl PreparedBrdf {
     }
 
     /// The same BRDF with other kernel options (table kernels only; a cheap clone).
+    ///
+    /// ```
+    /// use gonio_brdf::eval::{BatchOptions, EvalOptions};
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let fast = b.with_options(BatchOptions { kernel: EvalOptions::paper(), sort: true });
+    /// assert!(fast.options().sort && !b.options().sort);
+    /// ```
     pub fn with_options(&self, opts: BatchOptions) -> Self {
         PreparedBrdf {
             opts,
@@ -212,6 +227,13 @@ impl PreparedBrdf {
     }
 
     /// The source, by reference.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::SourceRef;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// assert!(matches!(b.source(), SourceRef::Model(Model::Lambert { .. })));
+    /// ```
     pub fn source(&self) -> SourceRef<'_> {
         match &*self.inner {
             Inner::Table(k, _) => SourceRef::Table(k.table()),
@@ -222,6 +244,13 @@ impl PreparedBrdf {
     }
 
     /// The reference interface of the source (quadrature, resampling, tests).
+    ///
+    /// ```
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let a = gonio_brdf::quadrature::albedo(b.brdf(), 0.3, 0.0);
+    /// assert!((a[0] - 0.5).abs() < 1e-6);
+    /// ```
     pub fn brdf(&self) -> &dyn Brdf {
         match self.source() {
             SourceRef::Table(t) => t,
@@ -232,6 +261,15 @@ impl PreparedBrdf {
     }
 
     /// What the channels mean.
+    ///
+    /// ```
+    /// use gonio_brdf::{model::Model, Channels, PreparedBrdf, Source};
+    /// let rgb = Model::Lambert { rho: vec![0.2, 0.3, 0.4] };
+    /// let b = PreparedBrdf::new(Source::Model(rgb)).unwrap();
+    /// assert_eq!(b.channels(), &Channels::Rgb);
+    /// assert_eq!(b.channel_count(), 3);
+    /// assert!(b.is_isotropic());
+    /// ```
     pub fn channels(&self) -> &Channels {
         &self.channels
     }
@@ -248,6 +286,17 @@ impl PreparedBrdf {
 
     /// The scalar reference (f64 inside): the BRDF (1/sr) per channel at one pair; the
     /// directions are normalised, and zero-length or non-finite ones give 0.
+    ///
+    /// ```
+    /// use glam::DVec3;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let mut f = [0f32];
+    /// b.eval_reference(DVec3::new(0.0, 0.0, 3.0), DVec3::new(1.0, 0.0, 1.0), &mut f);
+    /// assert!((f[0] - 0.5 / std::f32::consts::PI).abs() < 1e-7);
+    /// b.eval_reference(DVec3::Z, DVec3::new(1.0, 0.0, -0.1), &mut f); // below the horizon
+    /// assert_eq!(f[0], 0.0);
+    /// ```
     pub fn eval_reference(&self, wi: DVec3, wo: DVec3, out: &mut [f32]) {
         let c = self.channel_count();
         // Zero for zero-length or non-finite vectors, which every source maps to 0.
@@ -260,6 +309,15 @@ impl PreparedBrdf {
     /// Directions are normalised.
     ///
     /// [`sample_reference`]: Self::sample_reference
+    ///
+    /// ```
+    /// use glam::DVec3;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// // Lambert samples cos θo / π.
+    /// let p = b.pdf_reference(DVec3::Z, DVec3::new(0.6, 0.0, 0.8));
+    /// assert!((p - 0.8 / std::f64::consts::PI).abs() < 1e-12);
+    /// ```
     pub fn pdf_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
         let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
         match &*self.inner {
@@ -336,6 +394,24 @@ impl PreparedBrdf {
     /// (`out[ch·n + i]`, n pairs, at least n × [`channel_count`](Self::channel_count)
     /// values). Entries whose `active` flag is clear are left untouched; pairs with either
     /// direction at or below the horizon give 0.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::DirBuf;
+    /// use gonio_brdf::model::generate::{generate, GridSpec};
+    /// use gonio_brdf::model::Model;
+    /// use gonio_brdf::{PreparedBrdf, Source};
+    /// use gonio_simd::Isa;
+    ///
+    /// let phong = Model::Phong { kd: vec![0.2], ks: vec![0.6], n: 20.0 };
+    /// let b = PreparedBrdf::new(Source::Table(generate(&phong, &GridSpec::paper_3d()).unwrap())).unwrap();
+    /// let pairs = DirBuf::from_pairs([([0.3, 0.0, 0.95], [-0.3, 0.0, 0.95]); 5]);
+    /// let (mut f, mut g) = ([0f32; 5], [9f32; 5]);
+    /// b.eval_batch(Isa::best(), pairs.dirs(), None, &mut f).unwrap();
+    /// let mask = [true, false, true, false, true];
+    /// b.eval_batch(Isa::scalar(), pairs.dirs(), Some(&mask), &mut g).unwrap();
+    /// assert!((f[0] - g[0]).abs() < 1e-5 && g[1] == 9.0); // masked entries untouched
+    /// assert!(b.eval_batch(Isa::best(), pairs.dirs(), None, &mut f[..2]).is_err());
+    /// ```
     pub fn eval_batch(
         &self,
         isa: Isa,
@@ -357,6 +433,17 @@ impl PreparedBrdf {
     /// each `wo` of `dirs` given its `wi`, on `isa`'s backend, into `out` (at least n values).
     /// Entries whose `active` flag is clear are left untouched; pairs at or below a horizon
     /// give 0.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::DirBuf;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// use gonio_simd::Isa;
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let pairs = DirBuf::from_pairs([([0.0, 0.0, 1.0], [0.6, 0.0, 0.8])]);
+    /// let mut p = [0f32];
+    /// b.pdf_batch(Isa::best(), pairs.dirs(), None, &mut p).unwrap();
+    /// assert!((p[0] - 0.8 / std::f32::consts::PI).abs() < 1e-6);
+    /// ```
     pub fn pdf_batch(
         &self,
         isa: Isa,
@@ -460,6 +547,21 @@ impl PreparedBrdf {
 
     /// The pdf of one packet of pairs, for callers already inside a
     /// [`gonio_simd::dispatch`]: lanes outside `active` or below a horizon hold 0.
+    ///
+    /// ```
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// use gonio_simd::{dispatch, Isa, Kernel, Simd};
+    /// struct Pdf<'a>(&'a PreparedBrdf);
+    /// impl Kernel for Pdf<'_> {
+    ///     type Output = f32;
+    ///     fn run<S: Simd>(self, s: S) -> f32 {
+    ///         let up = [s.splat(0.0), s.splat(0.0), s.splat(1.0)];
+    ///         s.lane(self.0.pdf_packet(s, up, up, s.m_all()), 0)
+    ///     }
+    /// }
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// assert!((dispatch(Isa::best(), Pdf(&b)) - std::f32::consts::FRAC_1_PI).abs() < 1e-6);
+    /// ```
     pub fn pdf_packet<S: Simd>(&self, s: S, wi: [S::F; 3], wo: [S::F; 3], active: S::M) -> S::F {
         match &*self.inner {
             Inner::Table(k, sp) => {

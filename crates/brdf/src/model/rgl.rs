@@ -389,6 +389,13 @@ pub struct RglParts {
 
 /// An RGL material ready to evaluate and sample. Built by [`RglBrdf::new`], which checks that
 /// every grid and parameter stride agrees, so the SIMD kernel's gathers stay in bounds.
+///
+/// Safe code cannot break those invariants afterwards: the fields are private.
+/// ```compile_fail,E0616
+/// fn break_it(r: &mut gonio_brdf::model::RglBrdf) {
+///     r.reduction = 7;
+/// }
+/// ```
 #[derive(Debug, Clone)]
 pub struct RglBrdf {
     description: String,

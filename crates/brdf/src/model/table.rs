@@ -84,7 +84,13 @@ pub const THETA: usize = 3;
 /// The axes' names in messages, indexed by [`PSI`], [`SIGMA`], [`PHI`], [`THETA`].
 pub const AXIS_NAMES: [&str; 4] = ["psi", "sigma", "phi", "theta"];
 
-/// A measured or generated BRDF table.
+/// A measured or generated BRDF table. Its samples, axes and strides are private: the kernels
+/// gather at offsets derived from them.
+/// ```compile_fail,E0616
+/// fn break_it(t: &mut gonio_brdf::Table) {
+///     t.values.clear();
+/// }
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table {
     axes: [Axis; 4],
