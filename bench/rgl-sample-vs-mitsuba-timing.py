@@ -17,8 +17,13 @@ Each is run once as a warm-up (the LLVM variant compiles its kernel then), then 
 the same inputs (made once, outside the timed region); each run launches the cached kernel anew
 and waits for it (dr.eval + dr.sync_thread). Reported: median ns per call over the runs.
 
+With `--gonio BINARY` it also runs `gonio bench sampling --file F --n N` on each file in the
+same session (the same kind of inputs: uniform wi, wo and u; gonio draws its own, seeded) and
+prints gonio's widest SIMD level beside Mitsuba, with the ratios.
+
 Usage: bench/rgl-sample-vs-mitsuba-timing.py [--n 1000000] [--runs 7] [--variant llvm_ad_rgb]
-       [--json bench/results/rgl-sample-mitsuba-timing.json] [files...]
+       [--gonio target/release/gonio] [--json bench/results/rgl-sample-mitsuba-timing.json]
+       [files...]
 """
 
 import argparse
@@ -88,6 +93,7 @@ def main():
     ap.add_argument("--runs", type=int, default=7)
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--json", default=os.path.join(HERE, "results", "rgl-sample-mitsuba-timing.json"))
+    ap.add_argument("--gonio", help="also time this gonio binary on the same files")
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
     if a.variant.startswith("scalar"):
@@ -135,6 +141,8 @@ def main():
         r["sample_sanity"] = {"fraction_pdf_pos_and_wo_above": float(ok.mean()),
                               "fraction_weight_finite": float(np.isfinite(w).all(axis=0).mean()),
                               "mean_weight_rgb": w.mean(axis=1).tolist()}
+        if a.gonio:
+            r["gonio"] = gonio_timing(a.gonio, path, a.n)
         report["files"][name] = r
         rows.append((name, r))
         print(f"{name}: " + ", ".join(f"{op} {r[op]['median_ns']:.1f} ns" for op in res) +
@@ -144,10 +152,33 @@ def main():
     print(f"{'file':30s}" + "".join(f"{op:>20s}" for op in ops))
     for name, r in rows:
         print(f"{name:30s}" + "".join(f"{r[op]['median_ns']:20.1f}" for op in ops))
+    if a.gonio:
+        print(f"\ngonio (widest SIMD level, 1 thread) vs Mitsuba, same session; ratio = Mitsuba / gonio")
+        print(f"{'file':30s}" + "".join(f"{op + ' gonio':>14s}{'ratio':>8s}" for op in ["sample", "pdf", "eval"]))
+        for name, r in rows:
+            g = r["gonio"]
+            print(f"{name:30s}" + "".join(f"{g[op]:14.1f}{r[op]['median_ns'] / g[op]:8.2f}"
+                                          for op in ["sample", "pdf", "eval"]))
     os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
     with open(a.json, "w") as f:
         json.dump(report, f, indent=1)
     print("wrote", a.json)
+
+
+def gonio_timing(gonio, path, n):
+    """gonio bench sampling on one file: ns per call of its widest SIMD level, direct source."""
+    import subprocess
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "g.json")
+        subprocess.run([gonio, "bench", "sampling", "--file", path, "--n", str(min(n, 1 << 20)),
+                        "--json", out], check=True, capture_output=True)
+        with open(out) as f:
+            doc = json.load(f)
+    recs = [r for r in doc["results"] if r["source"].startswith(os.path.basename(path))
+            and "resampled" not in r["source"] and r["impl"].startswith("SIMD")]
+    top = max(r["lanes"] for r in recs)
+    return {r["call"]: r["ns_per_call"] for r in recs if r["lanes"] == top} | {"lanes": top}
 
 
 def cpu_name():

@@ -39,6 +39,10 @@ pub const MAX_DTHETA: f64 = 10.0 * PI / 180.0;
 pub const MAX_DPHI: f64 = 30.0 * PI / 180.0;
 /// Largest sampling lattice (values over all nodes); larger tables sample on a coarser one.
 pub const MAX_LATTICE: usize = 1 << 24;
+/// Most knots a table lends the lattice per axis (θ; φ per half turn; σ and ψ nodes): a
+/// resampled table's hundreds of knots would make the lattice miss the caches, and the sampler
+/// needs only the lobe's shape (every k-th knot keeps where the table is dense).
+pub const MAX_SAMPLER_KNOTS: [usize; 4] = [16, 24, 24, 40];
 
 /// A direction drawn by a sampler's reference: the direction and its density per unit solid
 /// angle (the full mixture's).
@@ -112,6 +116,18 @@ impl Nodes {
     }
 }
 
+/// At most `max` of `knots` (the first, the last, and evenly by index between), in f64.
+fn thin(knots: &[f32], max: usize) -> Vec<f64> {
+    let n = knots.len();
+    if n <= max || max < 2 {
+        return knots.iter().map(|&k| k as f64).collect();
+    }
+    // Index round(i·(n − 1)/(max − 1)): distinct, since n > max.
+    (0..max)
+        .map(|i| knots[(i * (n - 1) + (max - 1) / 2) / (max - 1)] as f64)
+        .collect()
+}
+
 /// Knots from `0` to `end` through the given ones, every gap at most `max` (split evenly).
 fn refine(mut knots: Vec<f64>, end: (f64, f64), max: f64) -> Vec<f64> {
     knots.retain(|k| *k > end.0 && *k < end.1);
@@ -156,13 +172,15 @@ fn source_knot(a: &Axis, g: usize) -> usize {
 impl SpecularSampler {
     /// The sampler of a table: nodes at its ψ and σ knots, the lattice from its θ and φ knots.
     pub(crate) fn for_table(t: &Table) -> Result<Self> {
-        let theta: Vec<f64> = t.axis(THETA).knots().iter().map(|&k| k as f64).collect();
+        let [mp, ms, mf, mt] = MAX_SAMPLER_KNOTS;
+        let theta: Vec<f64> = thin(t.axis(THETA).knots(), mt);
         let phi = t.axis(PHI);
-        let mut pk: Vec<f64> = phi.knots().iter().map(|&k| k as f64).collect();
+        let mut pk: Vec<f64> = thin(phi.knots(), mf);
         let start = match phi.kind() {
             AxisKind::Periodic => pk[0],
             AxisKind::PlaneSymmetric => {
-                pk.extend(phi.knots().iter().map(|&k| TAU - k as f64));
+                let half = pk.clone();
+                pk.extend(half.iter().map(|&k| TAU - k));
                 pk.push(PI);
                 0.0
             }
@@ -191,7 +209,15 @@ impl SpecularSampler {
                 (true, false) => mean * cos_o,
             }
         };
-        Self::build(t.axis(PSI), t.axis(SIGMA), theta, (start, pk), value)
+        let nodes = |a: &Axis, max: usize| -> Result<Axis> {
+            if a.len() <= max {
+                return Ok(a.clone());
+            }
+            let k: Vec<f32> = thin(a.knots(), max).iter().map(|&x| x as f32).collect();
+            Axis::new(a.kind(), k)
+        };
+        let (psi, sigma) = (nodes(t.axis(PSI), mp)?, nodes(t.axis(SIGMA), ms)?);
+        Self::build(&psi, &sigma, theta, (start, pk), value)
     }
 
     /// The sampler of an isotropic source without knots of its own (MERL): nodes every 5° of

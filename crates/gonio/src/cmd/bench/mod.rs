@@ -46,6 +46,9 @@ pub struct Args {
     /// `measured`, `sampling`: a table resampled from it (`gonio convert --resample`); made here if absent.
     #[arg(long, value_name = "FILE")]
     pub table: Option<PathBuf>,
+    /// `sampling`: calls per batch (default 65536; 16384 with --quick).
+    #[arg(long, value_name = "N")]
+    pub n: Option<usize>,
     /// `measured`: direction pairs to time (CSV as `gonio eval` reads), instead of the built-in
     /// random and coherent sets.
     #[arg(long, value_name = "CSV")]

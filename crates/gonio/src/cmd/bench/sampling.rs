@@ -149,7 +149,10 @@ pub fn run(a: &Args) -> Result<()> {
             ));
         }
     }
-    let n = if a.quick { 1 << 14 } else { 1 << 16 };
+    let n = a.n.unwrap_or(if a.quick { 1 << 14 } else { 1 << 16 });
+    if !(16..=1 << 24).contains(&n) {
+        anyhow::bail!("--n {n}: give 16 to {} calls", 1 << 24);
+    }
     let x = inputs(n, 3);
     let mut b = Bench {
         reps: if a.quick { 5 } else { 11 },
@@ -161,7 +164,7 @@ pub fn run(a: &Args) -> Result<()> {
     );
     for (name, brdf) in &sources {
         println!("{name}");
-        let refs = time_reference(&b, brdf, &x, n / 16);
+        let refs = time_reference(&b, brdf, &x, (n / 16).min(1 << 14));
         let mut rows = vec![("reference (f64)".to_string(), 1, refs)];
         for l in Isa::available()
             .into_iter()
