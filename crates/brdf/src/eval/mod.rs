@@ -132,7 +132,7 @@ pub enum SourceRef<'a> {
 #[derive(Debug)]
 enum Inner {
     Table(TableKernel, SpecularSampler),
-    Rgl(RglBrdf),
+    Rgl(rgl::RglKernel),
     Merl(MerlBrdf, SpecularSampler),
     Model(Model),
 }
@@ -188,7 +188,7 @@ impl PreparedBrdf {
                 let sampler = SpecularSampler::for_table(&t)?;
                 Inner::Table(TableKernel::new(Arc::new(t)), sampler)
             }
-            Source::Rgl(r) => Inner::Rgl(r),
+            Source::Rgl(r) => Inner::Rgl(rgl::RglKernel::new(r)),
             Source::Merl(m) => {
                 let sampler = SpecularSampler::for_isotropic(&m)?;
                 Inner::Merl(m, sampler)
@@ -237,7 +237,7 @@ impl PreparedBrdf {
     pub fn source(&self) -> SourceRef<'_> {
         match &*self.inner {
             Inner::Table(k, _) => SourceRef::Table(k.table()),
-            Inner::Rgl(r) => SourceRef::Rgl(r),
+            Inner::Rgl(r) => SourceRef::Rgl(r.brdf()),
             Inner::Merl(m, _) => SourceRef::Merl(m),
             Inner::Model(m) => SourceRef::Model(m),
         }
@@ -322,7 +322,7 @@ impl PreparedBrdf {
         let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
         match &*self.inner {
             Inner::Table(_, sp) | Inner::Merl(_, sp) => sp.pdf_reference(wi, wo),
-            Inner::Rgl(r) => r.pdf_reference(wi, wo),
+            Inner::Rgl(r) => r.brdf().pdf_reference(wi, wo),
             Inner::Model(m) => m.pdf(wi, wo),
         }
     }
@@ -351,7 +351,7 @@ impl PreparedBrdf {
             Inner::Rgl(r) => {
                 // Mitsuba's weight comes from the warp's own value at the sample point; gonio
                 // evaluates f at wo like every source (equal to the interpolation error).
-                let d = r.sample_reference(wi, u)?;
+                let d = r.brdf().sample_reference(wi, u)?;
                 (d.wo, d.pdf)
             }
             Inner::Model(m) => m.sample(wi, u)?,

@@ -10,13 +10,114 @@ use crate::model::rgl::{Grid2, ParamAxis, RglBrdf};
 use gonio_simd::math::{atan2, sincos, Trig};
 use gonio_simd::{dispatch, Isa, Kernel, Simd};
 
-/// Four (φi, θi) slice indices and weights per lane.
+/// The (φi, θi) slices of a lane and their weights: the lowest slice `k`, the two θi slices
+/// `k` and `k + 1` adjacent in the interleaved grids (when the file has several θi), and the
+/// φi pair `phi` slices further (0: a single φi).
 #[derive(Clone, Copy)]
 struct SlicesV<S: Simd> {
-    index: [S::I; 4],
+    k: S::I,
     weight: [S::F; 4],
-    /// 2 when φi is constant (isotropic files), else 4.
-    n: usize,
+    theta: bool,
+    phi: i32,
+}
+
+impl<S: Simd> SlicesV<S> {
+    /// No slices: a grid that does not depend on the incidence (NDF, σ).
+    #[inline(always)]
+    fn one(s: S) -> Self {
+        let zero = s.splat(0.0);
+        SlicesV {
+            k: s.splat_i(0),
+            weight: [s.splat(1.0), zero, zero, zero],
+            theta: false,
+            phi: 0,
+        }
+    }
+}
+
+/// A grid of the material in the SIMD layout: the slices of each sample interleaved
+/// (`data[(cell·inner + c)·slices + slice]`, `inner` the channels of the reflectance, else 1),
+/// so the two θi slices a lane interpolates are one 64-bit gather. Built from the model's
+/// [`Grid2`] by [`RglKernel::new`]; private fields keep the layout the gathers rely on.
+#[derive(Debug, Clone)]
+struct GridV {
+    nx: usize,
+    ny: usize,
+    slices: usize,
+    inner: usize,
+    data: Vec<f32>,
+    marginal: Vec<f32>,
+    conditional: Vec<f32>,
+}
+
+impl GridV {
+    /// Interleave `g`'s slices, ordered (slice, inner) in `g`.
+    fn new(g: &Grid2, inner: usize) -> Self {
+        let cells = g.nx() * g.ny();
+        let slices = g.slices() / inner;
+        let mut data = vec![0f32; g.data().len()];
+        for k in 0..slices {
+            for c in 0..inner {
+                for cell in 0..cells {
+                    data[(cell * inner + c) * slices + k] =
+                        g.data()[(k * inner + c) * cells + cell];
+                }
+            }
+        }
+        let interleave = |v: &[f32], per: usize| -> Vec<f32> {
+            let mut out = vec![0f32; v.len()];
+            for k in 0..v.len() / per.max(1) {
+                for j in 0..per {
+                    out[j * slices + k] = v[k * per + j];
+                }
+            }
+            out
+        };
+        GridV {
+            nx: g.nx(),
+            ny: g.ny(),
+            slices,
+            inner,
+            data,
+            marginal: interleave(g.marginal(), g.ny()),
+            conditional: interleave(g.conditional(), cells),
+        }
+    }
+
+    fn nx(&self) -> usize {
+        self.nx
+    }
+    fn ny(&self) -> usize {
+        self.ny
+    }
+}
+
+/// An RGL material prepared for the kernels: the model (the reference, its parameters) and
+/// its grids in the SIMD layout.
+#[derive(Debug, Clone)]
+pub(crate) struct RglKernel {
+    brdf: RglBrdf,
+    /// NDF, σ, VNDF, luminance, reflectance.
+    grids: [GridV; 5],
+}
+
+impl RglKernel {
+    pub(crate) fn new(brdf: RglBrdf) -> Self {
+        let g = brdf.grids();
+        let nc = brdf.channel_count();
+        let grids = [
+            GridV::new(g[0], 1),
+            GridV::new(g[1], 1),
+            GridV::new(g[2], 1),
+            GridV::new(g[3], 1),
+            GridV::new(g[4], nc),
+        ];
+        RglKernel { brdf, grids }
+    }
+
+    pub(crate) fn brdf(&self) -> &RglBrdf {
+        &self.brdf
+    }
 }
 
 /// Lower knot index and upper weight per lane along a parameter axis (as `ParamAxis::weights`).
@@ -45,34 +146,61 @@ fn slices<S: Simd>(s: S, r: &RglBrdf, phi_i: S::F, theta_i: S::F, m: S::M) -> Sl
     let (it, wt) = param_weights::<S>(s, theta, theta_i, m);
     let sp = s.splat_i(phi.stride() as i32);
     let st = s.splat_i(theta.stride() as i32);
-    let base = s.add_i(s.mul_i(ip, sp), s.mul_i(it, st));
     let one = s.splat(1.0);
     let (up, ut) = (s.sub(one, wp), s.sub(one, wt));
     SlicesV {
-        index: [
-            base,
-            s.add_i(base, st),
-            s.add_i(base, sp),
-            s.add_i(s.add_i(base, sp), st),
-        ],
+        k: s.add_i(s.mul_i(ip, sp), s.mul_i(it, st)),
         weight: [s.mul(up, ut), s.mul(up, wt), s.mul(wp, ut), s.mul(wp, wt)],
-        n: if phi.stride() == 0 { 2 } else { 4 },
+        // θi slices are consecutive (stride 1) whenever there are several.
+        theta: theta.stride() == 1,
+        phi: phi.stride() as i32,
     }
 }
 
-/// Σ weight · data[slice · len + i] over the lanes' slices.
+/// Σ weight · value over the lanes' slices of interleaved sample `i` (`arr[i·slices + k]`).
 ///
 /// # Safety
-/// For active lanes every `slice · len + i` must index `data`.
+/// For active lanes `i·slices + k` and the slices after it must index `arr`.
 #[inline(always)]
-unsafe fn lookup<S: Simd>(s: S, sl: &SlicesV<S>, data: &[f32], len: i32, i: S::I, m: S::M) -> S::F {
-    let l = s.splat_i(len);
-    let mut acc = s.splat(0.0);
-    for k in 0..sl.n {
-        let idx = s.add_i(s.mul_i(sl.index[k], l), i);
-        acc = s.mul_add(sl.weight[k], unsafe { s.gather(data, idx, m) }, acc);
+unsafe fn lookup<S: Simd>(
+    s: S,
+    sl: &SlicesV<S>,
+    arr: &[f32],
+    slices: usize,
+    i: S::I,
+    m: S::M,
+) -> S::F {
+    let base = s.add_i(s.mul_i(i, s.splat_i(slices as i32)), sl.k);
+    let (a, b) = unsafe { slice_pair(s, sl.theta, arr, base, m) };
+    let mut acc = s.mul(sl.weight[0], a);
+    if sl.theta {
+        acc = s.mul_add(sl.weight[1], b, acc);
+    }
+    if sl.phi != 0 {
+        let at = s.add_i(base, s.splat_i(sl.phi));
+        let (c, d) = unsafe { slice_pair(s, sl.theta, arr, at, m) };
+        acc = s.mul_add(sl.weight[2], c, acc);
+        if sl.theta {
+            acc = s.mul_add(sl.weight[3], d, acc);
+        }
     }
     acc
+}
+
+/// Slices `at` and `at + 1` (one 64-bit gather) when `pair`, else slice `at` alone. Not a
+/// closure: closure bodies do not inherit the `#[target_feature]` context of the dispatch.
+///
+/// # Safety
+/// As [`lookup`].
+#[inline(always)]
+unsafe fn slice_pair<S: Simd>(s: S, pair: bool, arr: &[f32], at: S::I, m: S::M) -> (S::F, S::F) {
+    unsafe {
+        if pair {
+            s.gather_pair(arr, at, m)
+        } else {
+            (s.gather(arr, at, m), s.splat(0.0))
+        }
+    }
 }
 
 /// Patch index (clamped to n − 2) and fraction for `u` in [0, 1].
@@ -93,37 +221,55 @@ fn bilerp<S: Simd>(s: S, fx: S::F, fy: S::F, v: [S::F; 4]) -> S::F {
     s.mul_add(fy, s.sub(b, a), a)
 }
 
+/// The four corners of the patch at cell `i`, channel `c` (0 for grids without channels).
+///
 /// # Safety
-/// `sl`'s slices must lie within `g` for active lanes.
+/// `sl`'s slices and `i` (a patch of the grid) must lie within `g` for active lanes.
 #[inline(always)]
-unsafe fn corners<S: Simd>(s: S, g: &Grid2, sl: &SlicesV<S>, i: S::I, m: S::M) -> [S::F; 4] {
-    let len = (g.nx() * g.ny()) as i32;
-    let nx = s.splat_i(g.nx() as i32);
-    let one = s.splat_i(1);
+unsafe fn corners<S: Simd>(
+    s: S,
+    g: &GridV,
+    sl: &SlicesV<S>,
+    i: S::I,
+    c: usize,
+    m: S::M,
+) -> [S::F; 4] {
+    // Sample index of a cell: cell·inner + c (channels of the reflectance are inner).
+    let inner = s.splat_i(g.inner as i32);
+    let at = s.add_i(s.mul_i(i, inner), s.splat_i(c as i32));
+    let (right, down) = (inner, s.mul_i(s.splat_i(g.nx() as i32), inner));
+    let (d, n) = (&g.data, g.slices);
     unsafe {
         [
-            lookup::<S>(s, sl, g.data(), len, i, m),
-            lookup::<S>(s, sl, g.data(), len, s.add_i(i, one), m),
-            lookup::<S>(s, sl, g.data(), len, s.add_i(i, nx), m),
-            lookup::<S>(s, sl, g.data(), len, s.add_i(s.add_i(i, nx), one), m),
+            lookup::<S>(s, sl, d, n, at, m),
+            lookup::<S>(s, sl, d, n, s.add_i(at, right), m),
+            lookup::<S>(s, sl, d, n, s.add_i(at, down), m),
+            lookup::<S>(s, sl, d, n, s.add_i(s.add_i(at, down), right), m),
         ]
     }
 }
 
-/// `Grid2::eval` per lane.
+/// `Grid2::eval` per lane, of channel `c`.
 #[inline(always)]
-unsafe fn grid_eval<S: Simd>(s: S, g: &Grid2, sl: &SlicesV<S>, u: [S::F; 2], m: S::M) -> S::F {
+unsafe fn grid_eval<S: Simd>(
+    s: S,
+    g: &GridV,
+    sl: &SlicesV<S>,
+    u: [S::F; 2],
+    c: usize,
+    m: S::M,
+) -> S::F {
     let (ix, fx) = patch::<S>(s, u[0], g.nx());
     let (iy, fy) = patch::<S>(s, u[1], g.ny());
     let i = s.add_i(s.mul_i(iy, s.splat_i(g.nx() as i32)), ix);
-    bilerp::<S>(s, fx, fy, unsafe { corners::<S>(s, g, sl, i, m) })
+    bilerp::<S>(s, fx, fy, unsafe { corners::<S>(s, g, sl, i, c, m) })
 }
 
 /// `Grid2::invert` per lane: the point and the warp's density there.
 #[inline(always)]
 unsafe fn grid_invert<S: Simd>(
     s: S,
-    g: &Grid2,
+    g: &GridV,
     sl: &SlicesV<S>,
     u: [S::F; 2],
     m: S::M,
@@ -131,21 +277,20 @@ unsafe fn grid_invert<S: Simd>(
     let (ix, fx) = patch::<S>(s, u[0], g.nx());
     let (iy, fy) = patch::<S>(s, u[1], g.ny());
     let nx = s.splat_i(g.nx() as i32);
-    let len = (g.nx() * g.ny()) as i32;
     let row = s.mul_i(iy, nx);
     let i = s.add_i(row, ix);
-    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, m) };
+    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, 0, m) };
     let half = s.splat(0.5);
     let c0 = s.mul_add(fy, s.sub(v01, v00), v00);
     let c1 = s.mul_add(fy, s.sub(v11, v10), v10);
     let last = s.add_i(row, s.sub_i(nx, s.splat_i(1)));
     let (k0, k1, r0, r1, mg) = unsafe {
         (
-            lookup::<S>(s, sl, g.conditional(), len, i, m),
-            lookup::<S>(s, sl, g.conditional(), len, s.add_i(i, nx), m),
-            lookup::<S>(s, sl, g.conditional(), len, last, m),
-            lookup::<S>(s, sl, g.conditional(), len, s.add_i(last, nx), m),
-            lookup::<S>(s, sl, g.marginal(), g.ny() as i32, iy, m),
+            lookup::<S>(s, sl, &g.conditional, g.slices, i, m),
+            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(i, nx), m),
+            lookup::<S>(s, sl, &g.conditional, g.slices, last, m),
+            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(last, nx), m),
+            lookup::<S>(s, sl, &g.marginal, g.slices, iy, m),
         )
     };
     let pdf = s.mul(s.mul_add(fx, s.sub(c1, c0), c0), s.splat(patches(g)));
@@ -157,7 +302,7 @@ unsafe fn grid_invert<S: Simd>(
 }
 
 /// Bilinear patches per unit square (cell-normalised values → density per unit square).
-fn patches(g: &Grid2) -> f32 {
+fn patches(g: &GridV) -> f32 {
     ((g.nx() - 1) * (g.ny() - 1)) as f32
 }
 
@@ -184,7 +329,7 @@ trait Lookup<S: Simd> {
 /// The marginal CDF of a grid.
 struct Marginal<'a, S: Simd> {
     s: S,
-    g: &'a Grid2,
+    g: &'a GridV,
     sl: &'a SlicesV<S>,
 }
 
@@ -196,8 +341,8 @@ impl<S: Simd> Lookup<S> for Marginal<'_, S> {
             lookup::<S>(
                 self.s,
                 self.sl,
-                self.g.marginal(),
-                self.g.ny() as i32,
+                &self.g.marginal,
+                self.g.slices,
                 k,
                 self.s.m_all(),
             )
@@ -208,7 +353,7 @@ impl<S: Simd> Lookup<S> for Marginal<'_, S> {
 /// The conditional CDF along x between rows `row` and `row + 1`, at height `y`.
 struct Conditional<'a, S: Simd> {
     s: S,
-    g: &'a Grid2,
+    g: &'a GridV,
     sl: &'a SlicesV<S>,
     row: S::I,
     y: S::F,
@@ -218,20 +363,14 @@ impl<S: Simd> Lookup<S> for Conditional<'_, S> {
     #[inline(always)]
     fn at(&self, k: S::I) -> S::F {
         let s = self.s;
-        let (nx, len) = (self.g.nx() as i32, (self.g.nx() * self.g.ny()) as i32);
+        let (g, all) = (self.g, s.m_all());
         let i = s.add_i(self.row, k);
-        // SAFETY: row ≤ (ny − 2)·nx and k ≤ nx − 1, so both rows' entries are in the slice.
+        let next = s.add_i(i, s.splat_i(g.nx() as i32));
+        // SAFETY: row ≤ (ny − 2)·nx and k ≤ nx − 1, so both rows' entries are in the grid.
         let (a, b) = unsafe {
             (
-                lookup::<S>(s, self.sl, self.g.conditional(), len, i, s.m_all()),
-                lookup::<S>(
-                    s,
-                    self.sl,
-                    self.g.conditional(),
-                    len,
-                    s.add_i(i, s.splat_i(nx)),
-                    s.m_all(),
-                ),
+                lookup::<S>(s, self.sl, &g.conditional, g.slices, i, all),
+                lookup::<S>(s, self.sl, &g.conditional, g.slices, next, all),
             )
         };
         s.mul_add(self.y, s.sub(b, a), a)
@@ -264,13 +403,12 @@ fn warp_solve<S: Simd>(s: S, a: S::F, b: S::F, m: S::F, guard: bool) -> S::F {
 #[inline(always)]
 unsafe fn grid_sample<S: Simd>(
     s: S,
-    g: &Grid2,
+    g: &GridV,
     sl: &SlicesV<S>,
     u: [S::F; 2],
     m: S::M,
 ) -> ([S::F; 2], S::F) {
     let (nx, ny) = (g.nx(), g.ny());
-    let len = (nx * ny) as i32;
     let eps = f32::EPSILON / 2.0;
     let (lo, hi) = (s.splat(eps), s.splat(1.0 - eps));
     let u = [s.min(s.max(u[0], lo), hi), s.min(s.max(u[1], lo), hi)];
@@ -282,8 +420,8 @@ unsafe fn grid_sample<S: Simd>(
     let last = s.add_i(s.mul_i(row, nxi), s.sub_i(nxi, s.splat_i(1)));
     let (r0, r1) = unsafe {
         (
-            lookup::<S>(s, sl, g.conditional(), len, last, m),
-            lookup::<S>(s, sl, g.conditional(), len, s.add_i(last, nxi), m),
+            lookup::<S>(s, sl, &g.conditional, g.slices, last, m),
+            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(last, nxi), m),
         )
     };
     let y = warp_solve(s, r0, r1, uy, false);
@@ -299,7 +437,7 @@ unsafe fn grid_sample<S: Simd>(
     let col = find(s, nx, ux, &cond);
     let ux = s.sub(ux, cond.at(col));
     let i = s.add_i(s.mul_i(row, nxi), col);
-    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, m) };
+    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, 0, m) };
     let c0 = s.mul_add(y, s.sub(v01, v00), v00);
     let c1 = s.mul_add(y, s.sub(v11, v10), v10);
     let x = warp_solve(s, c0, c1, ux, true);
@@ -320,7 +458,7 @@ fn mulsign_neg<S: Simd>(s: S, v: S::F, sign: S::F) -> S::F {
 }
 
 struct Batch<'a> {
-    r: &'a RglBrdf,
+    r: &'a RglKernel,
     dirs: Dirs<'a>,
     active: Option<&'a [bool]>,
     out: &'a mut [f32],
@@ -331,7 +469,7 @@ impl Kernel for Batch<'_> {
     #[inline(always)]
     fn run<S: Simd>(self, s: S) {
         let n = self.dirs.len();
-        let nc = self.r.channel_count();
+        let nc = self.r.brdf.channel_count();
         let mut res = vec![s.splat(0.0); nc];
         let mut i = 0;
         while i < n {
@@ -448,25 +586,20 @@ fn half_coords<S: Simd>(s: S, r: &RglBrdf, h: [S::F; 3], phi_i: S::F) -> [S::F; 
 #[inline(always)]
 unsafe fn jacobian_scale<S: Simd>(
     s: S,
-    r: &RglBrdf,
+    k: &RglKernel,
     u_m: [S::F; 2],
     u_wi: [S::F; 2],
     m: S::M,
 ) -> S::F {
-    if !r.jacobian() {
+    if !k.brdf.jacobian() {
         return s.splat(1.0);
     }
-    let [ndf, sigma, ..] = r.grids();
-    let zero = s.splat(0.0);
-    let one = SlicesV::<S> {
-        index: [s.splat_i(0); 4],
-        weight: [s.splat(1.0), zero, zero, zero],
-        n: 1,
-    };
+    let [ndf, sigma, ..] = &k.grids;
+    let one = SlicesV::one(s);
     unsafe {
         s.div(
-            grid_eval::<S>(s, ndf, &one, u_m, m),
-            s.mul(s.splat(4.0), grid_eval::<S>(s, sigma, &one, u_wi, m)),
+            grid_eval::<S>(s, ndf, &one, u_m, 0, m),
+            s.mul(s.splat(4.0), grid_eval::<S>(s, sigma, &one, u_wi, 0, m)),
         )
     }
 }
@@ -478,28 +611,16 @@ unsafe fn jacobian_scale<S: Simd>(
 #[inline(always)]
 unsafe fn reflectance<S: Simd>(
     s: S,
-    r: &RglBrdf,
+    k: &RglKernel,
     sl: &SlicesV<S>,
     pos: [S::F; 2],
     scale: S::F,
     m: S::M,
     out: &mut [S::F],
 ) {
-    let values = r.grids()[4];
-    let nc = s.splat_i(r.channel_count() as i32);
-    for (c, o) in out.iter_mut().enumerate().take(r.channel_count()) {
-        let ci = s.splat_i(c as i32);
-        let cs = SlicesV::<S> {
-            index: [
-                s.add_i(s.mul_i(sl.index[0], nc), ci),
-                s.add_i(s.mul_i(sl.index[1], nc), ci),
-                s.add_i(s.mul_i(sl.index[2], nc), ci),
-                s.add_i(s.mul_i(sl.index[3], nc), ci),
-            ],
-            weight: sl.weight,
-            n: sl.n,
-        };
-        *o = s.mul(unsafe { grid_eval::<S>(s, values, &cs, pos, m) }, scale);
+    let values = &k.grids[4];
+    for (c, o) in out.iter_mut().enumerate().take(values.inner) {
+        *o = s.mul(unsafe { grid_eval::<S>(s, values, sl, pos, c, m) }, scale);
     }
 }
 
@@ -520,7 +641,7 @@ fn half<S: Simd>(s: S, wi: [S::F; 3], wo: [S::F; 3]) -> [S::F; 3] {
 #[inline(always)]
 pub(crate) fn packet<S: Simd>(
     s: S,
-    r: &RglBrdf,
+    k: &RglKernel,
     wi: [S::F; 3],
     wo: [S::F; 3],
     active: S::M,
@@ -533,6 +654,7 @@ pub(crate) fn packet<S: Simd>(
         out.iter_mut().for_each(|o| *o = zero);
         return;
     }
+    let r = &k.brdf;
     let inc = incidence(s, r, wi, m);
     let wo = if r.reduction() >= 2 {
         mirror(s, wo, inc.signs)
@@ -543,9 +665,9 @@ pub(crate) fn packet<S: Simd>(
     // SAFETY: slice indices come from clamped parameter searches and patch indices are clamped
     // to each grid, so every gathered index of an active lane is in bounds.
     unsafe {
-        let (pos, _) = grid_invert::<S>(s, r.grids()[2], &inc.sl, u_m, m);
-        let scale = s.div(jacobian_scale(s, r, u_m, inc.u_wi, m), wo[2]);
-        reflectance(s, r, &inc.sl, pos, scale, m, out);
+        let (pos, _) = grid_invert::<S>(s, &k.grids[2], &inc.sl, u_m, m);
+        let scale = s.div(jacobian_scale(s, k, u_m, inc.u_wi, m), wo[2]);
+        reflectance(s, k, &inc.sl, pos, scale, m, out);
     }
     for o in out.iter_mut().take(r.channel_count()) {
         *o = s.select(m, s.max(*o, zero), zero);
@@ -573,7 +695,7 @@ fn dot<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> S::F {
 #[inline(always)]
 pub(crate) fn pdf_packet<S: Simd>(
     s: S,
-    r: &RglBrdf,
+    k: &RglKernel,
     wi: [S::F; 3],
     wo: [S::F; 3],
     active: S::M,
@@ -584,6 +706,7 @@ pub(crate) fn pdf_packet<S: Simd>(
     if s.bits(m) == 0 {
         return zero;
     }
+    let r = &k.brdf;
     let inc = incidence(s, r, wi, m);
     let wo = if r.reduction() >= 2 {
         mirror(s, wo, inc.signs)
@@ -592,10 +715,10 @@ pub(crate) fn pdf_packet<S: Simd>(
     };
     let h = half(s, inc.wi, wo);
     let u_m = half_coords(s, r, h, inc.phi_i);
-    let [_, _, vndf, luminance, _] = r.grids();
+    let [_, _, vndf, luminance, _] = &k.grids;
     // SAFETY: as in `packet`.
     let (pos, vndf_pdf) = unsafe { grid_invert::<S>(s, vndf, &inc.sl, u_m, m) };
-    let lum = unsafe { grid_eval::<S>(s, luminance, &inc.sl, pos, m) };
+    let lum = unsafe { grid_eval::<S>(s, luminance, &inc.sl, pos, 0, m) };
     let lum = s.mul(lum, s.splat(patches(luminance)));
     let sin_m = s.sqrt(s.max(zero, s.sub(s.splat(1.0), s.mul(h[2], h[2]))));
     let p = s.div(
@@ -618,7 +741,7 @@ pub(crate) struct RglSampled<S: Simd> {
 #[inline(always)]
 pub(crate) fn sample_packet<S: Simd>(
     s: S,
-    r: &RglBrdf,
+    k: &RglKernel,
     wi: [S::F; 3],
     u: [S::F; 2],
     active: S::M,
@@ -635,8 +758,9 @@ pub(crate) fn sample_packet<S: Simd>(
             valid: m,
         };
     }
+    let r = &k.brdf;
     let inc = incidence(s, r, wi, m);
-    let [_, _, vndf, luminance, _] = r.grids();
+    let [_, _, vndf, luminance, _] = &k.grids;
     // SAFETY: as in `packet`; the warps clamp their variates and search within the grids.
     let (pos, lum_pdf, u_m, ndf_pdf) = unsafe {
         let (pos, lum_pdf) = grid_sample::<S>(s, luminance, &inc.sl, [u[1], u[0]], m);
@@ -665,8 +789,8 @@ pub(crate) fn sample_packet<S: Simd>(
     let pdf = s.div(s.mul(ndf_pdf, lum_pdf), jacobian(s, u_m[0], st, wi_h));
     // SAFETY: as above.
     unsafe {
-        let scale = jacobian_scale(s, r, u_m, inc.u_wi, m);
-        reflectance(s, r, &inc.sl, pos, scale, m, value);
+        let scale = jacobian_scale(s, k, u_m, inc.u_wi, m);
+        reflectance(s, k, &inc.sl, pos, scale, m, value);
     }
     wo = mirror(s, wo, inc.signs);
     let valid = s.m_and(m, s.gt(wo[2], zero));
@@ -687,7 +811,7 @@ pub(crate) fn sample_packet<S: Simd>(
 /// Evaluate `r` at `dirs` on `isa`'s backend into channel-major `out` (`out[c · n + i]`);
 /// entries whose `active` flag is clear are left untouched. The caller has checked lengths.
 pub(crate) fn eval_batch(
-    r: &RglBrdf,
+    r: &RglKernel,
     isa: Isa,
     dirs: Dirs,
     active: Option<&[bool]>,
@@ -706,7 +830,7 @@ pub(crate) fn eval_batch(
 
 /// `pdf_batch` of an RGL material.
 struct PdfBatch<'a> {
-    r: &'a RglBrdf,
+    r: &'a RglKernel,
     dirs: Dirs<'a>,
     active: Option<&'a [bool]>,
     out: &'a mut [f32],
@@ -731,7 +855,7 @@ impl Kernel for PdfBatch<'_> {
 
 /// The pdf of every pair of `dirs` into `out` (lengths checked by the caller).
 pub(crate) fn pdf_batch(
-    r: &RglBrdf,
+    r: &RglKernel,
     isa: Isa,
     dirs: Dirs,
     active: Option<&[bool]>,
@@ -750,7 +874,7 @@ pub(crate) fn pdf_batch(
 
 /// `sample_batch` of an RGL material.
 struct SampleBatch<'a, 'o> {
-    r: &'a RglBrdf,
+    r: &'a RglKernel,
     input: super::SampleIn<'a>,
     active: Option<&'a [bool]>,
     out: super::SampleOut<'o>,
@@ -762,7 +886,7 @@ impl Kernel for SampleBatch<'_, '_> {
     fn run<S: Simd>(self, s: S) {
         let (r, mut out) = (self.r, self.out);
         let n = self.input.len();
-        let mut value = vec![s.splat(0.0); r.channel_count()];
+        let mut value = vec![s.splat(0.0); r.brdf.channel_count()];
         let mut i = 0;
         while i < n {
             let span = Span::new(n, i, S::LANES, self.active, None);
@@ -784,7 +908,7 @@ impl Kernel for SampleBatch<'_, '_> {
 
 /// Sample every incidence of `input` into `out` (lengths checked by the caller).
 pub(crate) fn sample_batch(
-    r: &RglBrdf,
+    r: &RglKernel,
     isa: Isa,
     input: super::SampleIn,
     active: Option<&[bool]>,
