@@ -646,7 +646,9 @@ impl PreparedBrdf {
             Inner::Rgl(r) => {
                 let smp = rgl::sample_packet(s, r, wi, u, active, weight);
                 let inv = s.select(smp.valid, s.div(s.splat(1.0), smp.pdf), s.splat(0.0));
-                weight.iter_mut().for_each(|w| *w = s.mul(*w, inv));
+                for w in weight.iter_mut() {
+                    *w = s.mul(*w, inv);
+                }
                 (smp.wo, smp.pdf)
             }
             Inner::Model(_) => {

@@ -306,20 +306,6 @@ fn patches(g: &GridV) -> f32 {
     ((g.nx() - 1) * (g.ny() - 1)) as f32
 }
 
-/// `find_interval` per lane over `n` values that `at` interpolates between slices.
-#[inline(always)]
-fn find<S: Simd>(s: S, n: usize, target: S::F, at: &impl Lookup<S>) -> S::I {
-    let mut lo = s.splat_i(0);
-    let mut size = n - 1;
-    while size > 1 {
-        let half = size / 2;
-        let probe = s.add_i(lo, s.splat_i(half as i32));
-        lo = s.select_i(s.lt(at.at(probe), target), probe, lo);
-        size -= half;
-    }
-    lo
-}
-
 /// A slice-interpolated array read at per-lane indices. A trait, not a closure: closure
 /// bodies do not inherit the `#[target_feature]` context of the dispatch.
 trait Lookup<S: Simd> {
@@ -327,6 +313,7 @@ trait Lookup<S: Simd> {
 }
 
 /// The marginal CDF of a grid.
+#[derive(Clone, Copy)]
 struct Marginal<'a, S: Simd> {
     s: S,
     g: &'a GridV,
@@ -351,6 +338,7 @@ impl<S: Simd> Lookup<S> for Marginal<'_, S> {
 }
 
 /// The conditional CDF along x between rows `row` and `row + 1`, at height `y`.
+#[derive(Clone, Copy)]
 struct Conditional<'a, S: Simd> {
     s: S,
     g: &'a GridV,
@@ -395,60 +383,116 @@ fn warp_solve<S: Simd>(s: S, a: S::F, b: S::F, m: S::F, guard: bool) -> S::F {
     }
 }
 
-/// `Grid2::sample` per lane (Mitsuba's continuous `Marginal2D` sample): the point and the
-/// warp's density there.
+/// `find` for `N` independent packets at once: the probes of different packets do not wait
+/// on each other, so their gathers overlap (one packet's binary search is a chain of dependent
+/// gathers, latency-bound).
+#[inline(always)]
+fn find_n<S: Simd, L: Lookup<S>, const N: usize>(
+    s: S,
+    n: usize,
+    target: [S::F; N],
+    at: &[L; N],
+) -> [S::I; N] {
+    let mut lo = [s.splat_i(0); N];
+    let mut size = n - 1;
+    while size > 1 {
+        let half = s.splat_i((size / 2) as i32);
+        for p in 0..N {
+            let probe = s.add_i(lo[p], half);
+            lo[p] = s.select_i(s.lt(at[p].at(probe), target[p]), probe, lo[p]);
+        }
+        size -= size / 2;
+    }
+    lo
+}
+
+/// `Grid2::sample` per lane (Mitsuba's continuous `Marginal2D` sample), for `N` packets at
+/// once: the points and the warp's density there.
 ///
 /// # Safety
 /// `sl`'s slices must lie within `g`.
 #[inline(always)]
-unsafe fn grid_sample<S: Simd>(
+unsafe fn grid_sample_n<S: Simd, const N: usize>(
     s: S,
     g: &GridV,
-    sl: &SlicesV<S>,
-    u: [S::F; 2],
-    m: S::M,
-) -> ([S::F; 2], S::F) {
+    sl: &[SlicesV<S>; N],
+    u: [[S::F; 2]; N],
+    m: [S::M; N],
+) -> [([S::F; 2], S::F); N] {
     let (nx, ny) = (g.nx(), g.ny());
     let eps = f32::EPSILON / 2.0;
     let (lo, hi) = (s.splat(eps), s.splat(1.0 - eps));
-    let u = [s.min(s.max(u[0], lo), hi), s.min(s.max(u[1], lo), hi)];
     let nxi = s.splat_i(nx as i32);
+    let mut uc = u;
+    for p in 0..N {
+        uc[p] = [s.min(s.max(u[p][0], lo), hi), s.min(s.max(u[p][1], lo), hi)];
+    }
     // 1. Row by the marginal CDF; the height within it by a quadratic.
-    let marg = Marginal { s, g, sl };
-    let row = find(s, ny, u[1], &marg);
-    let uy = s.sub(u[1], marg.at(row));
-    let last = s.add_i(s.mul_i(row, nxi), s.sub_i(nxi, s.splat_i(1)));
-    let (r0, r1) = unsafe {
-        (
-            lookup::<S>(s, sl, &g.conditional, g.slices, last, m),
-            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(last, nxi), m),
-        )
-    };
-    let y = warp_solve(s, r0, r1, uy, false);
+    // Arrays by loops, not `array::from_fn`: closure bodies do not inherit the target features.
+    let mut marg = [Marginal { s, g, sl: &sl[0] }; N];
+    let mut uy = [uc[0][1]; N];
+    for p in 1..N {
+        marg[p] = Marginal { s, g, sl: &sl[p] };
+        uy[p] = uc[p][1];
+    }
+    let row = find_n(s, ny, uy, &marg);
+    let mut y = [s.splat(0.0); N];
+    let mut ux = [s.splat(0.0); N];
+    for p in 0..N {
+        let uy = s.sub(uc[p][1], marg[p].at(row[p]));
+        let last = s.add_i(s.mul_i(row[p], nxi), s.sub_i(nxi, s.splat_i(1)));
+        let (r0, r1) = unsafe {
+            (
+                lookup::<S>(s, &sl[p], &g.conditional, g.slices, last, m[p]),
+                lookup::<S>(
+                    s,
+                    &sl[p],
+                    &g.conditional,
+                    g.slices,
+                    s.add_i(last, nxi),
+                    m[p],
+                ),
+            )
+        };
+        y[p] = warp_solve(s, r0, r1, uy, false);
+        ux[p] = s.mul(uc[p][0], s.mul_add(y[p], s.sub(r1, r0), r0));
+    }
     // 2. Column by the conditional CDF at that height; the position within the patch.
-    let ux = s.mul(u[0], s.mul_add(y, s.sub(r1, r0), r0));
-    let cond = Conditional {
+    let mut cond = [Conditional {
         s,
         g,
-        sl,
-        row: s.mul_i(row, nxi),
-        y,
-    };
-    let col = find(s, nx, ux, &cond);
-    let ux = s.sub(ux, cond.at(col));
-    let i = s.add_i(s.mul_i(row, nxi), col);
-    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, 0, m) };
-    let c0 = s.mul_add(y, s.sub(v01, v00), v00);
-    let c1 = s.mul_add(y, s.sub(v11, v10), v10);
-    let x = warp_solve(s, c0, c1, ux, true);
-    let pdf = s.mul(s.mul_add(x, s.sub(c1, c0), c0), s.splat(patches(g)));
-    (
-        [
-            s.mul(s.add(s.to_f(col), x), s.splat(1.0 / (nx - 1) as f32)),
-            s.mul(s.add(s.to_f(row), y), s.splat(1.0 / (ny - 1) as f32)),
-        ],
-        pdf,
-    )
+        sl: &sl[0],
+        row: s.mul_i(row[0], nxi),
+        y: y[0],
+    }; N];
+    for p in 1..N {
+        cond[p] = Conditional {
+            s,
+            g,
+            sl: &sl[p],
+            row: s.mul_i(row[p], nxi),
+            y: y[p],
+        };
+    }
+    let col = find_n(s, nx, ux, &cond);
+    let mut out = [([s.splat(0.0); 2], s.splat(0.0)); N];
+    for p in 0..N {
+        let ux = s.sub(ux[p], cond[p].at(col[p]));
+        let i = s.add_i(s.mul_i(row[p], nxi), col[p]);
+        let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, &sl[p], i, 0, m[p]) };
+        let c0 = s.mul_add(y[p], s.sub(v01, v00), v00);
+        let c1 = s.mul_add(y[p], s.sub(v11, v10), v10);
+        let x = warp_solve(s, c0, c1, ux, true);
+        let pdf = s.mul(s.mul_add(x, s.sub(c1, c0), c0), s.splat(patches(g)));
+        out[p] = (
+            [
+                s.mul(s.add(s.to_f(col[p]), x), s.splat(1.0 / (nx - 1) as f32)),
+                s.mul(s.add(s.to_f(row[p]), y[p]), s.splat(1.0 / (ny - 1) as f32)),
+            ],
+            pdf,
+        );
+    }
+    out
 }
 
 /// `-v` where `sign` is ≥ +0, `v` where `sign` is negative (Mitsuba's mulsign_neg).
@@ -508,6 +552,7 @@ fn phi2u<S: Simd>(s: S, p: S::F) -> S::F {
 /// The incidence stage shared by eval, pdf and sample: `wi` (unit, mirrored into the measured
 /// part of an anisotropic file; the signs undo it), θi, φi, the slice weights, wi's unit
 /// coordinates.
+#[derive(Clone, Copy)]
 struct Incidence<S: Simd> {
     wi: [S::F; 3],
     signs: [S::F; 2],
@@ -730,44 +775,74 @@ pub(crate) fn pdf_packet<S: Simd>(
 
 /// One sampled packet: `wo` (0 in failed lanes), the pdf, the lanes that hold a sample, and
 /// f·cos θo per channel as the warp evaluates it (clamped to ≥ 0).
+#[derive(Clone, Copy)]
 pub(crate) struct RglSampled<S: Simd> {
     pub wo: [S::F; 3],
     pub pdf: S::F,
     pub valid: S::M,
 }
 
-/// Sample a packet: Mitsuba 3's `measured` sampler (luminance warp of (u₁, u₀), then the VNDF
-/// warp to the half vector); the reflectance at the sample point goes to `value`.
+/// Sample `N` packets at once (Mitsuba 3's `measured` sampler: the luminance warp of
+/// (u₁, u₀), then the VNDF warp to the half vector; their searches interleaved across packets);
+/// the reflectance at each sample point goes to `value[p]`.
 #[inline(always)]
-pub(crate) fn sample_packet<S: Simd>(
+pub(crate) fn sample_packets<S: Simd, const N: usize>(
     s: S,
     k: &RglKernel,
-    wi: [S::F; 3],
-    u: [S::F; 2],
-    active: S::M,
-    value: &mut [S::F],
-) -> RglSampled<S> {
+    wi: [[S::F; 3]; N],
+    u: [[S::F; 2]; N],
+    active: [S::M; N],
+    value: [&mut [S::F]; N],
+) -> [RglSampled<S>; N] {
     let zero = s.splat(0.0);
-    let wi = unit(s, wi);
-    let m = s.m_and(active, s.gt(wi[2], zero));
-    if s.bits(m) == 0 {
-        value.iter_mut().for_each(|o| *o = zero);
-        return RglSampled {
-            wo: [zero; 3],
-            pdf: zero,
-            valid: m,
-        };
-    }
     let r = &k.brdf;
-    let inc = incidence(s, r, wi, m);
+    // Arrays by loops, not `array::from_fn`: closure bodies do not inherit the target features.
+    let w0 = unit(s, wi[0]);
+    let m0 = s.m_and(active[0], s.gt(w0[2], zero));
+    let (mut m, mut inc) = ([m0; N], [incidence(s, r, w0, m0); N]);
+    for p in 1..N {
+        let w = unit(s, wi[p]);
+        m[p] = s.m_and(active[p], s.gt(w[2], zero));
+        inc[p] = incidence(s, r, w, m[p]);
+    }
+    let mut sl = [inc[0].sl; N];
+    let mut uu = [[u[0][1], u[0][0]]; N];
+    for p in 1..N {
+        sl[p] = inc[p].sl;
+        uu[p] = [u[p][1], u[p][0]];
+    }
     let [_, _, vndf, luminance, _] = &k.grids;
     // SAFETY: as in `packet`; the warps clamp their variates and search within the grids.
-    let (pos, lum_pdf, u_m, ndf_pdf) = unsafe {
-        let (pos, lum_pdf) = grid_sample::<S>(s, luminance, &inc.sl, [u[1], u[0]], m);
-        let (u_m, ndf_pdf) = grid_sample::<S>(s, vndf, &inc.sl, pos, m);
-        (pos, lum_pdf, u_m, ndf_pdf)
-    };
-    let pi = std::f32::consts::PI;
+    let lum = unsafe { grid_sample_n(s, luminance, &sl, uu, m) };
+    let mut pos = [lum[0].0; N];
+    for p in 1..N {
+        pos[p] = lum[p].0;
+    }
+    let half = unsafe { grid_sample_n(s, vndf, &sl, pos, m) };
+    let mut out = [RglSampled {
+        wo: [zero; 3],
+        pdf: zero,
+        valid: m[0],
+    }; N];
+    for (p, v) in value.into_iter().enumerate() {
+        out[p] = finish_sample(s, k, &inc[p], lum[p], half[p], m[p], v);
+    }
+    out
+}
+
+/// The rest of one packet's sample after its warps: the half vector, wo, the pdf, the
+/// reflectance at the warped point.
+#[inline(always)]
+fn finish_sample<S: Simd>(
+    s: S,
+    k: &RglKernel,
+    inc: &Incidence<S>,
+    (pos, lum_pdf): ([S::F; 2], S::F),
+    (u_m, ndf_pdf): ([S::F; 2], S::F),
+    m: S::M,
+    value: &mut [S::F],
+) -> RglSampled<S> {
+    let (zero, r, pi) = (s.splat(0.0), &k.brdf, std::f32::consts::PI);
     let mut phi_m = s.mul(
         s.sub(s.mul(s.splat(2.0), u_m[1]), s.splat(1.0)),
         s.splat(pi),
@@ -781,18 +856,18 @@ pub(crate) fn sample_packet<S: Simd>(
     let h = [s.mul(cp, st), s.mul(sp, st), ct];
     let wi_h = dot(s, inc.wi, h);
     let two = s.mul(s.splat(2.0), wi_h);
-    let mut wo = [
+    let wo = [
         s.mul_add(h[0], two, s.sub(zero, inc.wi[0])),
         s.mul_add(h[1], two, s.sub(zero, inc.wi[1])),
         s.mul_add(h[2], two, s.sub(zero, inc.wi[2])),
     ];
     let pdf = s.div(s.mul(ndf_pdf, lum_pdf), jacobian(s, u_m[0], st, wi_h));
-    // SAFETY: as above.
+    // SAFETY: as in `packet`.
     unsafe {
         let scale = jacobian_scale(s, k, u_m, inc.u_wi, m);
         reflectance(s, k, &inc.sl, pos, scale, m, value);
     }
-    wo = mirror(s, wo, inc.signs);
+    let wo = mirror(s, wo, inc.signs);
     let valid = s.m_and(m, s.gt(wo[2], zero));
     for o in value.iter_mut().take(r.channel_count()) {
         *o = s.select(valid, s.max(*o, zero), zero);
@@ -806,6 +881,20 @@ pub(crate) fn sample_packet<S: Simd>(
         pdf: s.select(valid, pdf, zero),
         valid,
     }
+}
+
+/// Sample one packet (see [`sample_packets`]).
+#[inline(always)]
+pub(crate) fn sample_packet<S: Simd>(
+    s: S,
+    k: &RglKernel,
+    wi: [S::F; 3],
+    u: [S::F; 2],
+    active: S::M,
+    value: &mut [S::F],
+) -> RglSampled<S> {
+    let [smp] = sample_packets::<S, 1>(s, k, [wi], [u], [active], [value]);
+    smp
 }
 
 /// Evaluate `r` at `dirs` on `isa`'s backend into channel-major `out` (`out[c · n + i]`);
@@ -886,25 +975,61 @@ impl Kernel for SampleBatch<'_, '_> {
     fn run<S: Simd>(self, s: S) {
         let (r, mut out) = (self.r, self.out);
         let n = self.input.len();
-        let mut value = vec![s.splat(0.0); r.brdf.channel_count()];
+        let c = r.brdf.channel_count();
+        let mut values = [(); PACKETS].map(|_| vec![s.splat(0.0); c]);
         let mut i = 0;
         while i < n {
-            let span = Span::new(n, i, S::LANES, self.active, None);
-            let wi = load3(s, self.input.wi(), &span);
-            let u = load2(s, self.input.u(), &span);
-            let smp = sample_packet(s, r, wi, u, s.mask_from_bits(span.bits), &mut value);
-            // Weight = f·cos θo / pdf (the warp's value is f·cos θo).
-            let inv = s.select(smp.valid, s.div(s.splat(1.0), smp.pdf), s.splat(0.0));
-            value.iter_mut().for_each(|v| *v = s.mul(*v, inv));
-            for (k, dst) in out.wo.iter_mut().enumerate() {
-                scatter(s, smp.wo[k], dst, &span);
+            // PACKETS packets at a time where they remain: their warps' searches overlap.
+            let full = n - i >= PACKETS * S::LANES;
+            let mut spans = [Span::new(n, i, S::LANES, self.active, None); PACKETS];
+            for (p, sp) in spans.iter_mut().enumerate().skip(1) {
+                *sp = Span::new(
+                    n,
+                    if full { i + p * S::LANES } else { i },
+                    S::LANES,
+                    self.active,
+                    None,
+                );
             }
-            scatter(s, smp.pdf, out.pdf, &span);
-            scatter_channels(s, &value, out.weight, &span);
-            i += span.m;
+            let used = if full { PACKETS } else { 1 };
+            let zero = s.splat(0.0);
+            let (mut wi, mut u, mut m) = (
+                [[zero; 3]; PACKETS],
+                [[zero; 2]; PACKETS],
+                [s.mask_from_bits(0); PACKETS],
+            );
+            for p in 0..used {
+                wi[p] = load3(s, self.input.wi(), &spans[p]);
+                u[p] = load2(s, self.input.u(), &spans[p]);
+                m[p] = s.mask_from_bits(spans[p].bits);
+            }
+            let [v0, v1, v2, v3] = &mut values;
+            let smp = if full {
+                sample_packets::<S, PACKETS>(s, r, wi, u, m, [v0, v1, v2, v3])
+            } else {
+                let [x] = sample_packets::<S, 1>(s, r, [wi[0]], [u[0]], [m[0]], [v0]);
+                [x; PACKETS]
+            };
+            for p in 0..used {
+                let (span, smp, value) = (&spans[p], &smp[p], &mut values[p]);
+                // Weight = f·cos θo / pdf (the warp's value is f·cos θo).
+                let inv = s.select(smp.valid, s.div(s.splat(1.0), smp.pdf), s.splat(0.0));
+                for v in value.iter_mut() {
+                    *v = s.mul(*v, inv);
+                }
+                for (k, dst) in out.wo.iter_mut().enumerate() {
+                    scatter(s, smp.wo[k], dst, span);
+                }
+                scatter(s, smp.pdf, out.pdf, span);
+                scatter_channels(s, value, out.weight, span);
+            }
+            i += if full { PACKETS * S::LANES } else { spans[0].m };
         }
     }
 }
+
+/// Packets the sample batch runs through the warps together.
+const PACKETS: usize = 4;
 
 /// Sample every incidence of `input` into `out` (lengths checked by the caller).
 pub(crate) fn sample_batch(

@@ -531,7 +531,8 @@ impl<'a, S: Simd> TablePacket<'a, S> {
     ) {
         let s = self.s;
         let Some((base, w, f)) = self.cells::<ANISO>(wi, wo, active, self.opts.trig) else {
-            out.iter_mut().for_each(|o| *o = s.splat(0.0));
+            let zero = s.splat(0.0);
+            out.iter_mut().for_each(|o| *o = zero);
             return;
         };
         self.interpolate::<ANISO>(base, &w, f.valid, out);
