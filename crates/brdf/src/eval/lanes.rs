@@ -42,6 +42,26 @@ impl<'a> Span<'a> {
         span
     }
 
+    /// `P` consecutive packets from `i` where `P` full ones remain (the last one used
+    /// `used − 1`), else the one packet at `i`: batches that overlap the latency of `P`
+    /// packets' searches take them together.
+    #[inline(always)]
+    pub(crate) fn group<const P: usize>(
+        n: usize,
+        i: usize,
+        lanes: usize,
+        active: Option<&[bool]>,
+    ) -> ([Span<'a>; P], usize) {
+        let full = n - i >= P * lanes;
+        let mut spans = [Span::new(n, i, lanes, active, None); P];
+        if full {
+            for (p, sp) in spans.iter_mut().enumerate().skip(1) {
+                *sp = Span::new(n, i + p * lanes, lanes, active, None);
+            }
+        }
+        (spans, if full { P } else { 1 })
+    }
+
     /// The batch entry of lane `k`.
     #[inline(always)]
     pub(crate) fn entry(&self, k: usize) -> usize {

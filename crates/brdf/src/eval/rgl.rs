@@ -1023,7 +1023,7 @@ impl Kernel for SampleBatch<'_, '_> {
                 scatter(s, smp.pdf, out.pdf, span);
                 scatter_channels(s, value, out.weight, span);
             }
-            i += if full { PACKETS * S::LANES } else { spans[0].m };
+            i += spans[..used].iter().map(|sp| sp.m).sum::<usize>();
         }
     }
 }

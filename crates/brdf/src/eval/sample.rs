@@ -220,8 +220,47 @@ fn f_at<S: Simd, const ANISO: bool>(
     }
 }
 
-/// One packet of a specular-grid source: the drawn `wo` and pdf (zeros in failed lanes), and
-/// the weight f·cos θo / pdf per channel into `weight`.
+/// `N` packets of a specular-grid source (their lattice searches interleaved): the drawn
+/// `wo` and pdf (zeros in failed lanes), and the weight f·cos θo / pdf per channel into
+/// `weight[p]`.
+#[inline(always)]
+pub(crate) fn sample_packets<S: Simd, const ANISO: bool, const N: usize>(
+    s: S,
+    p: &SamplerPacket<S>,
+    at: AtSample,
+    wi: [[S::F; 3]; N],
+    u: [[S::F; 2]; N],
+    active: [S::M; N],
+    weight: [&mut [S::F]; N],
+) -> [([S::F; 3], S::F); N] {
+    let zero = s.splat(0.0);
+    let smp = p.sample_n::<ANISO, N>(wi, u, active);
+    let mut out = [([zero; 3], zero); N];
+    for (q, w) in weight.into_iter().enumerate() {
+        let smp = &smp[q];
+        if s.bits(smp.valid) == 0 {
+            w.iter_mut().for_each(|x| *x = zero);
+            continue;
+        }
+        f_at::<S, ANISO>(s, at, smp, w);
+        let scale = s.select(smp.valid, s.div(smp.frame.wo[2], smp.pdf), zero);
+        for x in w.iter_mut() {
+            *x = s.mul(*x, scale);
+        }
+        let v = smp.frame.wo;
+        out[q] = (
+            [
+                s.select(smp.valid, v[0], zero),
+                s.select(smp.valid, v[1], zero),
+                s.select(smp.valid, v[2], zero),
+            ],
+            smp.pdf,
+        );
+    }
+    out
+}
+
+/// One packet (see [`sample_packets`]).
 #[inline(always)]
 pub(crate) fn sample_packet<S: Simd, const ANISO: bool>(
     s: S,
@@ -232,50 +271,46 @@ pub(crate) fn sample_packet<S: Simd, const ANISO: bool>(
     active: S::M,
     weight: &mut [S::F],
 ) -> ([S::F; 3], S::F) {
-    let zero = s.splat(0.0);
-    match p.sample::<ANISO>(wi, u, active) {
-        Some(smp) => {
-            f_at::<S, ANISO>(s, at, &smp, weight);
-            let scale = s.select(smp.valid, s.div(smp.frame.wo[2], smp.pdf), zero);
-            for x in weight.iter_mut() {
-                *x = s.mul(*x, scale);
-            }
-            let w = smp.frame.wo;
-            (
-                [
-                    s.select(smp.valid, w[0], zero),
-                    s.select(smp.valid, w[1], zero),
-                    s.select(smp.valid, w[2], zero),
-                ],
-                smp.pdf,
-            )
-        }
-        None => {
-            weight.iter_mut().for_each(|x| *x = zero);
-            ([zero; 3], zero)
-        }
-    }
+    let [r] = sample_packets::<S, ANISO, 1>(s, p, at, [wi], [u], [active], [weight]);
+    r
 }
+
+/// Packets the sample batch runs through the lattice searches together.
+const PACKETS: usize = 4;
 
 #[inline(always)]
 fn sample_batch<S: Simd, const ANISO: bool>(s: S, b: SampleBatch) {
     let n = b.input.len();
     let p = SamplerPacket::new(s, b.sp);
-    let mut f = vec![s.splat(0.0); b.channels];
+    let mut f = [(); PACKETS].map(|_| vec![s.splat(0.0); b.channels]);
     let mut out = b.out;
+    let zero = s.splat(0.0);
     let mut i = 0;
     while i < n {
-        let span = Span::new(n, i, S::LANES, b.active, None);
-        let wi = load3(s, b.input.wi(), &span);
-        let u = load2(s, b.input.u(), &span);
-        let active = s.mask_from_bits(span.bits);
-        let (wo, pdf) = sample_packet::<S, ANISO>(s, &p, b.at, wi, u, active, &mut f);
-        for (k, dst) in out.wo.iter_mut().enumerate() {
-            scatter(s, wo[k], dst, &span);
+        let (spans, used) = Span::group::<PACKETS>(n, i, S::LANES, b.active);
+        let (mut wi, mut u) = ([[zero; 3]; PACKETS], [[zero; 2]; PACKETS]);
+        let mut m = [s.mask_from_bits(0); PACKETS];
+        for q in 0..used {
+            wi[q] = load3(s, b.input.wi(), &spans[q]);
+            u[q] = load2(s, b.input.u(), &spans[q]);
+            m[q] = s.mask_from_bits(spans[q].bits);
         }
-        scatter(s, pdf, out.pdf, &span);
-        scatter_channels(s, &f, out.weight, &span);
-        i += span.m;
+        let [f0, f1, f2, f3] = &mut f;
+        let res = if used == PACKETS {
+            sample_packets::<S, ANISO, PACKETS>(s, &p, b.at, wi, u, m, [f0, f1, f2, f3])
+        } else {
+            let [r] = sample_packets::<S, ANISO, 1>(s, &p, b.at, [wi[0]], [u[0]], [m[0]], [f0]);
+            [r; PACKETS]
+        };
+        for q in 0..used {
+            let ((wo, pdf), span) = (res[q], &spans[q]);
+            for (k, dst) in out.wo.iter_mut().enumerate() {
+                scatter(s, wo[k], dst, span);
+            }
+            scatter(s, pdf, out.pdf, span);
+            scatter_channels(s, &f[q], out.weight, span);
+        }
+        i += spans[..used].iter().map(|sp| sp.m).sum::<usize>();
     }
 }
 

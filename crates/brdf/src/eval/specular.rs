@@ -555,11 +555,23 @@ pub(crate) struct CellV<S: Simd> {
 /// What the sample kernel draws per lane, for the caller to evaluate f at: the frame of `wi`
 /// with `wo` filled in, the lanes that hold a sample, the four specular angles (ψ, σ, φ, θ)
 /// and the density.
+#[derive(Clone, Copy)]
 pub(crate) struct Sampled<S: Simd> {
     pub frame: Frame<S>,
     pub valid: S::M,
     pub angles: [S::F; 4],
     pub pdf: S::F,
+}
+
+/// The first stage of a packet's sample (see `SamplerPacket::prelude`).
+#[derive(Clone, Copy)]
+struct Prelude<S: Simd> {
+    frame: Frame<S>,
+    angles: [S::F; 2],
+    nodes: NodesV<S>,
+    u: [S::F; 2],
+    node: S::I,
+    u_node: [S::F; 2],
 }
 
 /// Per-packet state of the sampler kernels: the token, the sampler, its knots in registers.
@@ -600,6 +612,7 @@ trait Cdf<S: Simd> {
 }
 
 /// One CDF array per lane, from `base`.
+#[derive(Clone, Copy)]
 struct Plain<'a, S: Simd> {
     s: S,
     data: &'a [f32],
@@ -616,6 +629,7 @@ impl<S: Simd> Cdf<S> for Plain<'_, S> {
 }
 
 /// Two knot lines' CDFs interpolated at `t`.
+#[derive(Clone, Copy)]
 struct Between<'a, S: Simd> {
     s: S,
     data: &'a [f32],
@@ -640,16 +654,26 @@ impl<S: Simd> Cdf<S> for Between<'_, S> {
     }
 }
 
-/// `find_interval` per lane: the largest k in 0..=n − 2 with `cdf(k) < target`, or 0.
+/// `find_interval` per lane (the largest k in 0..=n − 2 with `cdf(k) < target`, or 0), for
+/// `N` independent packets at once: the probes of different packets do not wait
+/// on each other, so their gathers overlap (one packet's search is a chain of dependent
+/// gathers, latency-bound).
 #[inline(always)]
-fn find<S: Simd>(s: S, cdf: &impl Cdf<S>, n: usize, target: S::F) -> S::I {
-    let mut lo = s.splat_i(0);
+fn find_n<S: Simd, C: Cdf<S>, const N: usize>(
+    s: S,
+    cdf: &[C; N],
+    n: usize,
+    target: [S::F; N],
+) -> [S::I; N] {
+    let mut lo = [s.splat_i(0); N];
     let mut size = n - 1;
     while size > 1 {
-        let half = size / 2;
-        let probe = s.add_i(lo, s.splat_i(half as i32));
-        lo = s.select_i(s.lt(cdf.at(probe), target), probe, lo);
-        size -= half;
+        let half = s.splat_i((size / 2) as i32);
+        for p in 0..N {
+            let probe = s.add_i(lo[p], half);
+            lo[p] = s.select_i(s.lt(cdf[p].at(probe), target[p]), probe, lo[p]);
+        }
+        size -= size / 2;
     }
     lo
 }
@@ -801,91 +825,194 @@ impl<'a, S: Simd> SamplerPacket<'a, S> {
         (chosen, s.min(s.max(r, zero), s.splat(1.0)))
     }
 
-    /// Draw (x, φ) from each lane's node with `u`: the cell and the angles.
+    /// Draw (x, φ) from each lane's node with `u`, for `N` packets at once (their searches
+    /// interleaved): the cell and the angles.
     #[inline(always)]
-    fn sample_node(&self, node: S::I, u: [S::F; 2]) -> (CellV<S>, S::F, S::F) {
+    fn sample_nodes<const N: usize>(
+        &self,
+        node: [S::I; N],
+        u: [[S::F; 2]; N],
+    ) -> [(CellV<S>, S::F, S::F); N] {
         let (s, sp) = (self.s, self.sp);
         let (nx, np) = (sp.nx(), sp.np());
         let all = s.m_all();
         let one_i = s.splat_i(1);
-        let row = s.mul_i(node, s.splat_i(nx as i32));
-        let i = find(
+        let npi = s.splat_i(np as i32);
+        // Arrays by loops, not `array::from_fn`: closure bodies do not inherit the target
+        // features.
+        let mut rows = [Plain {
             s,
-            &Plain {
-                s,
-                data: &sp.row_cdf,
-                base: row,
-            },
-            nx,
-            u[0],
-        );
-        let ri = s.add_i(row, i);
-        // SAFETY: i ≤ nx − 2, so row + i + 1 lies in the node's nx values; the lattice
-        // arrays have nx − 1 (dx) and nx (knots) entries.
-        let (cdf_i, r0, r1, dx, x0) = unsafe {
-            (
-                s.gather(&sp.row_cdf, ri, all),
-                s.gather(&sp.row_tot, ri, all),
-                s.gather(&sp.row_tot, s.add_i(ri, one_i), all),
-                s.gather(&sp.dx, i, all),
-                s.gather(sp.x.knots(), i, all),
-            )
-        };
-        let t = solve::<S>(s, r0, r1, s.div(s.sub(u[0], cdf_i), dx));
-        let target = s.mul(u[1], lerp::<S>(s, r0, r1, t));
-        let b0 = s.mul_i(ri, s.splat_i(np as i32));
-        let b1 = s.add_i(b0, s.splat_i(np as i32));
-        let col = Between {
+            data: &sp.row_cdf,
+            base: s.mul_i(node[0], s.splat_i(nx as i32)),
+        }; N];
+        let mut u0 = [u[0][0]; N];
+        for p in 1..N {
+            rows[p].base = s.mul_i(node[p], s.splat_i(nx as i32));
+            u0[p] = u[p][0];
+        }
+        let i = find_n(s, &rows, nx, u0);
+        let zero = s.splat(0.0);
+        let mut cols = [Between {
             s,
             data: &sp.col,
-            b0,
-            b1,
-            t,
-        };
-        let j = find(s, &col, np, target);
-        let cdf_j = col.at(j);
-        // SAFETY: j ≤ np − 2: both corners of the column lie on each knot line.
-        let (c0, c1, dp, p0) = unsafe {
-            let (g00, g01) = s.gather_pair(&sp.g, s.add_i(b0, j), all);
-            let (g10, g11) = s.gather_pair(&sp.g, s.add_i(b1, j), all);
-            (
-                lerp::<S>(s, g00, g10, t),
-                lerp::<S>(s, g01, g11, t),
-                s.gather(&sp.dphi, j, all),
-                s.gather(sp.phi.knots(), j, all),
-            )
-        };
-        let v = solve::<S>(s, c0, c1, s.div(s.sub(target, cdf_j), dp));
-        (
-            CellV { i, j, t, v },
-            s.mul_add(t, dx, x0),
-            s.mul_add(v, dp, p0),
-        )
+            b0: one_i,
+            b1: one_i,
+            t: zero,
+        }; N];
+        let (mut t, mut dx, mut x0, mut r) = ([zero; N], [zero; N], [zero; N], [[zero; 2]; N]);
+        let mut target = [zero; N];
+        for p in 0..N {
+            let ri = s.add_i(rows[p].base, i[p]);
+            // SAFETY: i ≤ nx − 2, so row + i + 1 lies in the node's nx values; the lattice
+            // arrays have nx − 1 (dx) and nx (knots) entries.
+            let (cdf_i, r0, r1) = unsafe {
+                dx[p] = s.gather(&sp.dx, i[p], all);
+                x0[p] = s.gather(sp.x.knots(), i[p], all);
+                (
+                    s.gather(&sp.row_cdf, ri, all),
+                    s.gather(&sp.row_tot, ri, all),
+                    s.gather(&sp.row_tot, s.add_i(ri, one_i), all),
+                )
+            };
+            t[p] = solve::<S>(s, r0, r1, s.div(s.sub(u[p][0], cdf_i), dx[p]));
+            target[p] = s.mul(u[p][1], lerp::<S>(s, r0, r1, t[p]));
+            r[p] = [r0, r1];
+            let b0 = s.mul_i(ri, npi);
+            cols[p] = Between {
+                s,
+                data: &sp.col,
+                b0,
+                b1: s.add_i(b0, npi),
+                t: t[p],
+            };
+        }
+        let j = find_n(s, &cols, np, target);
+        let mut out = [(
+            CellV {
+                i: i[0],
+                j: j[0],
+                t: zero,
+                v: zero,
+            },
+            zero,
+            zero,
+        ); N];
+        for p in 0..N {
+            let cdf_j = cols[p].at(j[p]);
+            // SAFETY: j ≤ np − 2: both corners of the column lie on each knot line.
+            let (c0, c1, dp, p0) = unsafe {
+                let (g00, g01) = s.gather_pair(&sp.g, s.add_i(cols[p].b0, j[p]), all);
+                let (g10, g11) = s.gather_pair(&sp.g, s.add_i(cols[p].b1, j[p]), all);
+                (
+                    lerp::<S>(s, g00, g10, t[p]),
+                    lerp::<S>(s, g01, g11, t[p]),
+                    s.gather(&sp.dphi, j[p], all),
+                    s.gather(sp.phi.knots(), j[p], all),
+                )
+            };
+            let v = solve::<S>(s, c0, c1, s.div(s.sub(target[p], cdf_j), dp));
+            out[p] = (
+                CellV {
+                    i: i[p],
+                    j: j[p],
+                    t: t[p],
+                    v,
+                },
+                s.mul_add(t[p], dx[p], x0[p]),
+                s.mul_add(v, dp, p0),
+            );
+        }
+        out
     }
 
-    /// Sample a packet: `wi` (any length) and uniform `u` per lane; `None` when no lane is
-    /// active above the horizon.
+    /// Sample `N` packets at once: `wi` (any length) and uniform `u` per lane; packets with no
+    /// lane active above the horizon come back with an empty `valid`.
     #[inline(always)]
-    pub(crate) fn sample<const ANISO: bool>(
+    pub(crate) fn sample_n<const ANISO: bool, const N: usize>(
+        &self,
+        wi: [[S::F; 3]; N],
+        u: [[S::F; 2]; N],
+        active: [S::M; N],
+    ) -> [Sampled<S>; N] {
+        let s = self.s;
+        let zero = s.splat(0.0);
+        let eps = f32::EPSILON / 2.0;
+        let (lo, hi) = (s.splat(eps), s.splat(1.0 - eps));
+        let d = DEFENSIVE as f32;
+        // 1. Per packet: the frame, the nodes, the lobe and the node each lane draws from
+        //    (arrays by loops: closure bodies do not inherit the target features).
+        let first = self.prelude::<ANISO>(wi[0], u[0], active[0], [lo, hi]);
+        let mut pre = [first; N];
+        for p in 1..N {
+            pre[p] = self.prelude::<ANISO>(wi[p], u[p], active[p], [lo, hi]);
+        }
+        let mut node = [first.node; N];
+        let mut un = [first.u_node; N];
+        for p in 1..N {
+            node[p] = pre[p].node;
+            un[p] = pre[p].u_node;
+        }
+        // 2. The nodes' lattices, the searches of all packets together.
+        let drawn = self.sample_nodes::<N>(node, un);
+        // 3. Per packet: wo, the defensive lanes, the mixture's density.
+        let mut out = [Sampled {
+            frame: first.frame,
+            valid: first.frame.valid,
+            angles: [zero; 4],
+            pdf: zero,
+        }; N];
+        for p in 0..N {
+            let q = &pre[p];
+            let defensive = s.m_and(q.frame.valid, s.lt(q.u[0], s.splat(d)));
+            out[p] = self.finish::<ANISO>(q.frame, &q.nodes, q.angles, drawn[p], q.u, defensive);
+        }
+        out
+    }
+
+    /// The first stage of one packet's sample: frame, incidence angles (σ, ψ), nodes, the
+    /// clamped variates, and the node and rescaled variates of the lattice draw.
+    #[inline(always)]
+    fn prelude<const ANISO: bool>(
         &self,
         wi: [S::F; 3],
         u: [S::F; 2],
         active: S::M,
-    ) -> Option<Sampled<S>> {
+        [lo, hi]: [S::F; 2],
+    ) -> Prelude<S> {
         let s = self.s;
-        let (zero, one) = (s.splat(0.0), s.splat(1.0));
-        let mut f = super::table::frame(s, wi, [zero; 3], active, false)?;
-        let (sigma, psi) = super::table::incidence::<S, ANISO>(s, &f, Trig::Accurate);
-        let nodes = self.nodes::<ANISO>(sigma, psi, f.valid);
-        let eps = f32::EPSILON / 2.0;
-        let (lo, hi) = (s.splat(eps), s.splat(1.0 - eps));
-        let u = [s.min(s.max(u[0], lo), hi), s.min(s.max(u[1], lo), hi)];
+        let zero = s.splat(0.0);
         let d = DEFENSIVE as f32;
-        let defensive = s.m_and(f.valid, s.lt(u[0], s.splat(d)));
+        let frame = super::table::frame_all(s, wi, [zero; 3], active, false);
+        let (sigma, psi) = super::table::incidence::<S, ANISO>(s, &frame, Trig::Accurate);
+        let nodes = self.nodes::<ANISO>(sigma, psi, frame.valid);
+        let u = [s.min(s.max(u[0], lo), hi), s.min(s.max(u[1], lo), hi)];
         let u0 = s.mul(s.sub(u[0], s.splat(d)), s.splat(1.0 / (1.0 - d)));
         let (node, u0) = self.choose::<ANISO>(&nodes, u0);
-        let (mut cell, x, mut phi) = self.sample_node(node, [u0, u[1]]);
-        // wo = cos θ·r + sin θ·(cos φ·e1 + sin φ·e2) in the frame of wi.
+        Prelude {
+            frame,
+            angles: [sigma, psi],
+            nodes,
+            u,
+            node,
+            u_node: [u0, u[1]],
+        }
+    }
+
+    /// One packet after its draw: wo = cos θ·r + sin θ·(cos φ·e1 + sin φ·e2) in the frame of
+    /// wi, the defensive lanes' cosine directions, and the mixture's density.
+    #[inline(always)]
+    fn finish<const ANISO: bool>(
+        &self,
+        mut f: Frame<S>,
+        nodes: &NodesV<S>,
+        [sigma, psi]: [S::F; 2],
+        (mut cell, x, mut phi): (CellV<S>, S::F, S::F),
+        u: [S::F; 2],
+        defensive: S::M,
+    ) -> Sampled<S> {
+        let s = self.s;
+        let (zero, one) = (s.splat(0.0), s.splat(1.0));
+        let d = DEFENSIVE as f32;
         let ct = s.sub(zero, x);
         let st = s.sqrt(s.max(zero, s.mul(s.sub(one, ct), s.add(one, ct))));
         let (sp_, cp_) = sincos::<S>(s, phi);
@@ -923,12 +1050,12 @@ impl<'a, S: Simd> SamplerPacket<'a, S> {
         }
         f.wo = wo;
         let valid = s.m_and(f.valid, s.gt(wo[2], zero));
-        let pdf = s.select(valid, self.mixture::<ANISO>(&nodes, &cell, wo[2]), zero);
-        Some(Sampled {
+        let pdf = s.select(valid, self.mixture::<ANISO>(nodes, &cell, wo[2]), zero);
+        Sampled {
             frame: f,
             valid,
             angles: [psi, sigma, phi, theta],
             pdf,
-        })
+        }
     }
 }

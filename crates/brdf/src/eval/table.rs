@@ -274,6 +274,19 @@ pub(crate) fn frame<S: Simd>(
     active: S::M,
     need_wo: bool,
 ) -> Option<Frame<S>> {
+    let f = frame_all(s, wi, wo, active, need_wo);
+    (s.bits(f.valid) != 0).then_some(f)
+}
+
+/// [`frame`] without the early exit: the frame of every lane, `valid` possibly empty.
+#[inline(always)]
+pub(crate) fn frame_all<S: Simd>(
+    s: S,
+    wi: [S::F; 3],
+    wo: [S::F; 3],
+    active: S::M,
+    need_wo: bool,
+) -> Frame<S> {
     let zero = s.splat(0.0);
     let one = s.splat(1.0);
     // 1. Normalise (zero-length vectors become NaN and fail the horizon test).
@@ -288,23 +301,20 @@ pub(crate) fn frame<S: Simd>(
     };
     // 2. Horizon.
     let valid = s.m_and(active, s.m_and(s.gt(wi[2], zero), wo_up));
-    if s.bits(valid) == 0 {
-        return None;
-    }
     // 3. Frame: cψ, sψ from wi.x, wi.y (ψ = 0 at normal incidence).
     let rho = s.sqrt(s.mul_add(wi[0], wi[0], s.mul(wi[1], wi[1])));
     let has_rho = s.gt(rho, zero);
     let inv_rho = s.select(has_rho, s.div(one, rho), zero);
     let cpsi = s.select(has_rho, s.mul(wi[0], inv_rho), one);
     let spsi = s.mul(wi[1], inv_rho);
-    Some(Frame {
+    Frame {
         wi,
         wo,
         valid,
         cpsi,
         spsi,
         rho,
-    })
+    }
 }
 
 /// The incidence angles (σ, and ψ for anisotropic tables, else 0) of a frame.
