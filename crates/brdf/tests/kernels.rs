@@ -353,3 +353,54 @@ fn packet_eval_matches_reference_at_every_width() {
         }
     }
 }
+
+/// The same table with its azimuth axes re-declared clamped (as a reader may produce for a
+/// half-turn measurement): ψ and φ are not wrapped, so an azimuth past the last knot takes the
+/// last knot's value — in the kernels' (−π, π] atan2 convention as in the reference's [0, 2π).
+fn with_clamped_azimuths(t: &Table) -> Table {
+    let mut axes = t.axes().clone();
+    for k in [0, 2] {
+        if axes[k].len() > 1 {
+            axes[k] = Axis::new(AxisKind::Clamped, axes[k].knots().to_vec()).unwrap();
+        }
+    }
+    Table::new(axes, t.channels().clone(), &t.samples()).unwrap()
+}
+
+#[test]
+fn clamped_azimuth_axes_match_the_reference_at_every_width() {
+    let mut rng = Rng(31);
+    let inc = incoherent(3000, &mut rng);
+    for (name, t) in tables().into_iter().take(3) {
+        let t = with_clamped_azimuths(&t);
+        assert_eq!(t.axes()[2].kind(), AxisKind::Clamped, "{name}");
+        for level in levels() {
+            let d = max_rel_diff(&t, &inc, level, BatchOptions::default());
+            assert!(d <= 1e-5, "{name} {level}: {d:.3e}");
+        }
+    }
+}
+
+#[test]
+fn directions_far_from_unit_length_match_the_reference() {
+    // Lengths whose squares overflow (1e20) or underflow (1e-30, subnormal 1e-40) in f32,
+    // mixed within packets with ordinary ones.
+    let mut rng = Rng(47);
+    let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1.0, 1e-25];
+    let pairs: Vec<(DVec3, DVec3)> = incoherent(2000, &mut rng)
+        .into_iter()
+        .enumerate()
+        .map(|(i, (wi, wo))| (wi * scales[i % 7], wo * scales[(i / 7) % 7]))
+        .collect();
+    for (name, t) in tables() {
+        for level in levels() {
+            let d = max_rel_diff(&t, &pairs, level, BatchOptions::default());
+            let tol = if name.starts_with("zemax") {
+                3e-5
+            } else {
+                1e-5
+            };
+            assert!(d <= tol, "{name} {level}: {d:.3e}");
+        }
+    }
+}

@@ -415,6 +415,66 @@ fn rgl_simd_kernel_matches_the_reference_at_every_width() {
 }
 
 #[test]
+fn rgl_kernel_normalises_directions_far_from_unit_length() {
+    let Some(r) = load_rgl(
+        "rgl_kernel_normalises_directions_far_from_unit_length",
+        FILES[0],
+    ) else {
+        return;
+    };
+    // Lengths whose squares overflow (1e20, 3e37) or underflow (1e-30, subnormal 1e-40) in f32.
+    let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1e-25];
+    let pairs = random_pairs(1200, 5);
+    let soa: Vec<Vec<f32>> = (0..6)
+        .map(|k| {
+            pairs
+                .iter()
+                .enumerate()
+                .map(|(i, (wi, wo))| {
+                    let (v, sc) = if k < 3 {
+                        (wi[k], scales[i % 6])
+                    } else {
+                        (wo[k - 3], scales[(i / 6) % 6])
+                    };
+                    (v * sc) as f32
+                })
+                .collect()
+        })
+        .collect();
+    let n = pairs.len();
+    let mut v = [0f32; 3];
+    let want: Vec<[f32; 3]> = (0..n)
+        .map(|i| {
+            let d = |k: usize| {
+                glam::DVec3::new(soa[k][i] as f64, soa[k + 1][i] as f64, soa[k + 2][i] as f64)
+            };
+            r.eval(d(0).normalize(), d(3).normalize(), &mut v);
+            v
+        })
+        .collect();
+    for l in Level::ALL {
+        let Ok(l) = Isa::new(l) else {
+            eprintln!("SKIPPED {l}: this CPU lacks it");
+            continue;
+        };
+        let mut got = vec![0f32; 3 * n];
+        rgl_batch(&r, l, &soa, &mut got);
+        let mut bad = 0;
+        for (i, w) in want.iter().enumerate() {
+            for c in 0..3 {
+                let g = got[c * n + i];
+                assert!(g.is_finite(), "{l} pair {i}: {g}");
+                if (g - w[c]).abs() > 1e-3 * w[c].abs().max(1e-3) {
+                    bad += 1;
+                }
+            }
+        }
+        // As in the kernel test above: a rare lane whose f32 angle crosses a steep VNDF patch.
+        assert!(bad * 100 < 3 * n, "{l}: {bad} of {} values differ", 3 * n);
+    }
+}
+
+#[test]
 fn resampled_rgl_tables_stay_within_the_stated_error() {
     let check = random_pairs(400_000, 99);
     let sig: Vec<f64> = (0..=17).map(|i| 5.0 * i as f64).collect();
@@ -493,6 +553,31 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
             Box::new(|t| {
                 let f = t.fields.iter_mut().find(|f| f.name == "sigma").unwrap();
                 f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
+            }),
+        ),
+        (
+            // f carries NDF / (4 σ): a zero projected area would divide by zero.
+            "sigma",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "sigma").unwrap();
+                f.data[8..12].copy_from_slice(&0f32.to_le_bytes());
+            }),
+        ),
+        (
+            "ndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "ndf").unwrap();
+                f.data[4..8].copy_from_slice(&(-1f32).to_le_bytes());
+            }),
+        ),
+        (
+            // Finite values whose sum overflows f32: the normalised CDF would be NaN.
+            "vndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
+                for c in f.data.chunks_exact_mut(4) {
+                    c.copy_from_slice(&3e38f32.to_le_bytes());
+                }
             }),
         ),
     ];

@@ -4,7 +4,7 @@
 //! every table access is a gather.
 
 use super::lanes::{load2, load3, scatter, scatter_channels, Span};
-use super::table::length;
+use super::table::unit;
 use super::Dirs;
 use crate::model::rgl::{Grid2, ParamAxis, RglBrdf};
 use gonio_simd::math::{atan2, sincos, Trig};
@@ -559,14 +559,6 @@ struct Incidence<S: Simd> {
     phi_i: S::F,
     sl: SlicesV<S>,
     u_wi: [S::F; 2],
-}
-
-/// Normalise a packet of directions (zero-length vectors become NaN and fail the horizon
-/// test, as in the table kernel).
-#[inline(always)]
-fn unit<S: Simd>(s: S, v: [S::F; 3]) -> [S::F; 3] {
-    let l = s.div(s.splat(1.0), length::<S>(s, v));
-    [s.mul(v[0], l), s.mul(v[1], l), s.mul(v[2], l)]
 }
 
 /// Mirror `v` by the reduction signs.

@@ -17,6 +17,7 @@
 use super::lanes::{load3, scatter_channels, Span};
 use super::search::{locate, AxisRegs, Search, SimdAxis};
 use super::Dirs;
+use crate::model::axis::{AxisKind, TWO_PI_F32};
 use crate::model::table::{Table, PHI, PSI, SIGMA, THETA};
 use gonio_simd::math::{acos, atan2, Trig};
 use gonio_simd::{Isa, Kernel, Simd};
@@ -246,6 +247,28 @@ fn interpolate<S: Simd, const ANISO: bool>(
     reduce::<S>(s, &mut v, n, w)
 }
 
+/// Unit vectors per lane, robust to lengths far from 1: a packet holding a vector whose
+/// largest component lies outside [2⁻⁶⁰, 2⁶⁰] divides by that component first, so squaring
+/// neither overflows (1e20) nor underflows (1e-30, subnormals); other packets take the plain
+/// path (bit for bit as before). Zero-length and non-finite vectors become NaN, which fails
+/// every horizon test, as the reference maps them to 0.
+#[inline(always)]
+pub(crate) fn unit<S: Simd>(s: S, v: [S::F; 3]) -> [S::F; 3] {
+    let m = s.max(s.max(s.abs(v[0]), s.abs(v[1])), s.abs(v[2]));
+    let far = s.m_or(
+        s.gt(m, s.splat(f32::from_bits(0x5d80_0000))), // 2^60
+        s.lt(m, s.splat(f32::from_bits(0x2180_0000))), // 2^-60
+    );
+    let v = if s.bits(far) != 0 {
+        let d = s.select(far, m, s.splat(1.0));
+        [s.div(v[0], d), s.div(v[1], d), s.div(v[2], d)]
+    } else {
+        v
+    };
+    let l = s.div(s.splat(1.0), length::<S>(s, v));
+    [s.mul(v[0], l), s.mul(v[1], l), s.mul(v[2], l)]
+}
+
 /// Length of a vector of lanes (shared with the RGL kernel).
 #[inline(always)]
 pub(crate) fn length<S: Simd>(s: S, v: [S::F; 3]) -> S::F {
@@ -290,11 +313,9 @@ pub(crate) fn frame_all<S: Simd>(
     let zero = s.splat(0.0);
     let one = s.splat(1.0);
     // 1. Normalise (zero-length vectors become NaN and fail the horizon test).
-    let li = s.div(one, length::<S>(s, wi));
-    let wi = [s.mul(wi[0], li), s.mul(wi[1], li), s.mul(wi[2], li)];
+    let wi = unit(s, wi);
     let (wo, wo_up) = if need_wo {
-        let lo = s.div(one, length::<S>(s, wo));
-        let wo = [s.mul(wo[0], lo), s.mul(wo[1], lo), s.mul(wo[2], lo)];
+        let wo = unit(s, wo);
         (wo, s.gt(wo[2], zero))
     } else {
         (wo, s.m_all())
@@ -408,14 +429,13 @@ impl<'a, S: Simd> TablePacket<'a, S> {
         let mut idx = [s.splat_i(0); 4];
         let mut w = [s.splat(0.0); 4];
         for k in if ANISO { 0 } else { 1 }..4 {
-            (idx[k], w[k]) = locate::<S>(
-                s,
-                &t.axes[k],
-                &self.axes[k],
-                self.opts.search,
-                angles[k],
-                valid,
-            );
+            let mut x = angles[k];
+            if t.axes[k].kind() == AxisKind::Clamped && (k == PSI || k == PHI) {
+                // Azimuths come from atan2 in (−π, π]; the reference's are in [0, 2π) and a
+                // clamped azimuth axis does not wrap them (periodic and symmetric ones do).
+                x = s.select(s.lt(x, s.splat(0.0)), s.add(x, s.splat(TWO_PI_F32)), x);
+            }
+            (idx[k], w[k]) = locate::<S>(s, &t.axes[k], &self.axes[k], self.opts.search, x, valid);
         }
         let mut base = s.mul_i(idx[3], s.splat_i(t.strides[3]));
         for (i, st) in idx.iter().zip(&t.strides).take(3) {
@@ -546,9 +566,9 @@ impl<'a, S: Simd> TablePacket<'a, S> {
             return;
         };
         self.interpolate::<ANISO>(base, &w, f.valid, out);
-        // 7. Cosine-weighted tables hold f·cos θo; wo is normalised, so cos θo is its z.
+        // 7. Cosine-weighted tables hold f·cos θo; cos θo is the unit wo's z.
         if self.t.cosine_weighted {
-            let inv = s.div(length::<S>(s, wo), wo[2]);
+            let inv = s.div(s.splat(1.0), f.wo[2]);
             for o in out.iter_mut().take(self.t.channels) {
                 *o = s.mul(*o, inv);
             }

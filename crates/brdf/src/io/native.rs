@@ -122,7 +122,12 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     let nch = c.u32("the channel count")? as usize;
     let kind = c.u32("the channel kind")?;
     let flags = c.u32("the flags")?;
-    let _reserved = c.u32("the reserved word")?;
+    let reserved = c.u32("the reserved word")?;
+    if reserved != 0 {
+        return Err(perr(format!(
+            "the reserved header word is {reserved:#x}, not 0 (a newer or damaged file)"
+        )));
+    }
     if nch == 0 || nch > MAX_CHANNELS {
         return Err(perr(format!(
             "channel count {nch} outside 1..={MAX_CHANNELS}"
@@ -298,6 +303,12 @@ mod tests {
         let n = nan.len();
         nan[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
         assert!(parse(&nan).unwrap_err().to_string().contains("finite"));
+        let mut reserved = b.clone();
+        reserved[36..40].copy_from_slice(&1u32.to_le_bytes());
+        assert!(parse(&reserved)
+            .unwrap_err()
+            .to_string()
+            .contains("reserved"));
         let mut huge_axis = b;
         huge_axis[44..48].copy_from_slice(&4_000_000u32.to_le_bytes());
         assert!(parse(&huge_axis).is_err());

@@ -248,10 +248,17 @@ impl RglMaterial {
         if theta_i.is_empty() || phi_i.is_empty() {
             return Err(perr("theta_i and phi_i must not be empty"));
         }
-        if theta_i.iter().chain(&phi_i).any(|v| !v.is_finite())
-            || theta_i.windows(2).any(|w| w[1] <= w[0])
-        {
-            return Err(perr("theta_i must hold finite, strictly increasing angles"));
+        for (name, v) in [("theta_i", &theta_i), ("phi_i", &phi_i)] {
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(perr(format!("{name} value {i} is not finite ({})", v[i])));
+            }
+            if let Some(i) = (1..v.len()).find(|&i| v[i] <= v[i - 1]) {
+                return Err(perr(format!(
+                    "{name} must be strictly increasing: value {i} ({}) follows {}",
+                    v[i],
+                    v[i - 1]
+                )));
+            }
         }
         let (values, shape, wavelengths) = if let Some(rgb) = t.field("rgb") {
             (rgb.f32s()?, rgb.shape.clone(), Vec::new())

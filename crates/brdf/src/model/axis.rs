@@ -20,6 +20,13 @@ pub const TWO_PI_F32: f32 = std::f32::consts::TAU;
 /// π rounded to f32: the fold point of plane-symmetric axes.
 pub const PI_F32: f32 = std::f32::consts::PI;
 
+/// Smallest step between two knots (radians, 0.00006°): the kernels interpolate with 1/step
+/// in f32, which a subnormal or near-equal pair of knots would make infinite.
+pub const MIN_KNOT_STEP: f32 = 1e-6;
+
+/// Largest magnitude of a knot (radians): every angle gonio tables use lies within two turns.
+pub const MAX_KNOT: f32 = 2.0 * TWO_PI_F32;
+
 /// Tolerance (radians) for deciding that a periodic axis's last knot closes the turn.
 const CLOSED_TOL: f32 = 1e-5;
 
@@ -125,11 +132,28 @@ impl Axis {
                 knots[i]
             )));
         }
+        if let Some(i) = knots.iter().position(|k| k.abs() > MAX_KNOT) {
+            return Err(BrdfError::invalid(format!(
+                "knot {i} is {}°: angles lie within ±{}°",
+                knots[i].to_degrees(),
+                MAX_KNOT.to_degrees()
+            )));
+        }
         if let Some(i) = (1..knots.len()).find(|&i| knots[i] <= knots[i - 1]) {
             return Err(BrdfError::invalid(format!(
                 "knots must be strictly increasing: knot {i} ({:.6}°) follows {:.6}°",
                 knots[i].to_degrees(),
                 knots[i - 1].to_degrees()
+            )));
+        }
+        if let Some(i) = (1..knots.len()).find(|&i| knots[i] - knots[i - 1] < MIN_KNOT_STEP) {
+            return Err(BrdfError::invalid(format!(
+                "knot {i} ({:e}°) lies within {:e}° of knot {} ({:e}°): knots are at least {:e}° apart",
+                knots[i].to_degrees(),
+                (knots[i] - knots[i - 1]).to_degrees(),
+                i - 1,
+                knots[i - 1].to_degrees(),
+                MIN_KNOT_STEP.to_degrees()
             )));
         }
         let kind = if knots.len() == 1 {
@@ -330,6 +354,10 @@ mod tests {
         assert!(Axis::new(AxisKind::Periodic, deg(&[0.0, 200.0, 370.0])).is_err());
         assert!(Axis::new(AxisKind::PlaneSymmetric, deg(&[0.0, 190.0])).is_err());
         assert!(Axis::new(AxisKind::Clamped, vec![0.0; MAX_KNOTS + 1]).is_err());
+        // A subnormal knot next to 0, and knots beyond any angle, are refused.
+        let e = Axis::new(AxisKind::Clamped, vec![0.0, 1e-40, 0.5]).unwrap_err();
+        assert!(e.to_string().contains("apart"), "{e}");
+        assert!(Axis::new(AxisKind::Clamped, vec![0.0, 1e30]).is_err());
         let msg = Axis::new(AxisKind::Clamped, deg(&[0.0, 10.0, 5.0]))
             .unwrap_err()
             .to_string();
@@ -391,10 +419,10 @@ mod tests {
         let e = a.locate(TWO_PI_F32 - 1e-6);
         assert_eq!(e.index, 3);
         assert!(e.weight > 0.9999);
-        // Many turns away wraps back.
+        // Many turns away wraps back onto the 90° knot (to the wrap's f32 rounding).
         let f = a.locate(90f32.to_radians() + 4.0 * TWO_PI_F32);
         assert_eq!(f.index, 1);
-        assert!(f.weight < 1e-5 || f.weight > 1.0 - 1e-5 || f.index == 1);
+        assert!(f.weight < 1e-5, "{f:?}");
     }
 
     #[test]

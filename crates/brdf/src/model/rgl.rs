@@ -183,9 +183,11 @@ impl Grid2 {
                 marg[y + 1] = sum as f32;
             }
             let total = marg[ny - 1];
-            if total.is_nan() || total <= 0.0 {
+            // The sums run in f64; an f32 total that overflows (or vanishes) would make the
+            // normalised CDFs inf or NaN in the kernels.
+            if !(total.is_finite() && total > 0.0 && sum < f32::MAX as f64) {
                 return Err(invalid(format!(
-                    "'{what}' slice {s} integrates to {total}: a distribution must be positive"
+                    "'{what}' slice {s} integrates to {sum:e}: a distribution must be positive and finite in f32"
                 )));
             }
             let norm = 1.0 / total;
@@ -447,6 +449,18 @@ impl RglBrdf {
         }
         let ndf = Grid2::new(&p.ndf.0, p.ndf.1[1], p.ndf.1[0], false, "ndf")?;
         let sigma = Grid2::new(&p.sigma.0, p.sigma.1[1], p.sigma.1[0], false, "sigma")?;
+        if p.jacobian {
+            // f carries NDF / (4 σ): σ (the projected area) must be positive, the NDF ≥ 0.
+            if let Some(i) = p.sigma.0.iter().position(|&v| v.is_nan() || v <= 0.0) {
+                return Err(invalid(format!(
+                    "'sigma' value {i} is {}: the projected area must be positive",
+                    p.sigma.0[i]
+                )));
+            }
+            if let Some(i) = p.ndf.0.iter().position(|&v| v < 0.0) {
+                return Err(invalid(format!("'ndf' value {i} is {} < 0", p.ndf.0[i])));
+            }
+        }
         let per_incidence = |what: &str, shape: [usize; 4], data: &[f32]| -> Result<Grid2> {
             if shape[0] != np || shape[1] != nt {
                 return Err(invalid(format!(

@@ -11,7 +11,7 @@
 //! strides) from its lowest corner, the θ pair of each corner is adjacent, and the channels of a
 //! corner are contiguous. The order matches the Zemax files (rotation, incidence, azimuth, radial).
 
-use super::axis::{Axis, AxisKind};
+use super::axis::{knot_degrees, Axis, AxisKind};
 use crate::coords::{normalize, to_specular};
 use crate::error::{BrdfError, Result};
 use glam::DVec3;
@@ -153,6 +153,28 @@ impl Table {
         if axes[SIGMA].kind() == AxisKind::Periodic || axes[THETA].kind() == AxisKind::Periodic {
             return Err(BrdfError::invalid("the σ and θ axes cannot be periodic"));
         }
+        // σ is an incidence angle, θ an angle between two directions.
+        let range = |k: usize, hi: f32, what: &str| -> Result<()> {
+            let tol = 1e-5;
+            match axes[k]
+                .knots()
+                .iter()
+                .position(|&x| x < -tol || x > hi + tol)
+            {
+                Some(i) => Err(BrdfError::invalid(format!(
+                    "{} knot {i} is {}°: {what}",
+                    AXIS_NAMES[k],
+                    knot_degrees(axes[k].knots()[i])
+                ))),
+                None => Ok(()),
+            }
+        };
+        range(
+            SIGMA,
+            std::f32::consts::FRAC_PI_2,
+            "incidence angles lie in [0°, 90°]",
+        )?;
+        range(THETA, std::f32::consts::PI, "θ lies in [0°, 180°]")?;
         let original: usize = checked_count(axes.iter().map(|a| a.len()), c)?;
         if samples.len() != original {
             return Err(BrdfError::invalid(format!(
@@ -540,6 +562,27 @@ mod tests {
         });
         t.eval_reference(wi, wo, &mut o);
         assert!((o[0] - (1.0 - 4.0 / 9.0)).abs() < 1e-5);
+    }
+
+    #[test]
+    fn incidence_and_theta_knots_lie_in_their_ranges() {
+        let t = ramp_table();
+        let s = t.samples();
+        for (k, v, ok) in [
+            (SIGMA, 95.0, false),
+            (SIGMA, 90.0, true),
+            (THETA, 181.0, false),
+        ] {
+            let mut axes = t.axes().clone();
+            let mut knots: Vec<f64> = axes[k].knots().iter().map(|&x| knot_degrees(x)).collect();
+            *knots.last_mut().unwrap() = v;
+            axes[k] = deg(AxisKind::Clamped, &knots);
+            let r = Table::new(axes, t.channels().clone(), &s);
+            assert_eq!(r.is_ok(), ok, "{} {v}°: {r:?}", AXIS_NAMES[k]);
+            if let Err(e) = r {
+                assert!(e.to_string().contains(&format!("{v}°")), "{e}");
+            }
+        }
     }
 
     #[test]
