@@ -25,10 +25,39 @@ struct Tok<'a> {
     line: usize,
 }
 
+/// The lines of a text, ended by LF, CRLF or a lone CR (old Mac files).
+struct Lines<'a>(Option<&'a str>);
+
+impl<'a> Iterator for Lines<'a> {
+    type Item = &'a str;
+    fn next(&mut self) -> Option<&'a str> {
+        let r = self.0?;
+        match r.find(['\n', '\r']) {
+            Some(p) => {
+                let skip = if r[p..].starts_with("\r\n") { 2 } else { 1 };
+                self.0 = Some(&r[p + skip..]).filter(|r| !r.is_empty());
+                Some(&r[..p])
+            }
+            None => {
+                self.0 = None;
+                Some(r)
+            }
+        }
+    }
+}
+
+fn lines(text: &str) -> Lines<'_> {
+    Lines(Some(text).filter(|t| !t.is_empty()))
+}
+
+/// The file's tokens, read one at a time (a file of millions of values is never held as a
+/// token list), skipping `#` comment lines.
 struct Tokens<'a> {
-    toks: Vec<Tok<'a>>,
-    pos: usize,
-    last_line: usize,
+    lines: Lines<'a>,
+    line: std::str::SplitWhitespace<'a>,
+    /// 1-based number of the line `line` comes from (the last line at the end).
+    line_no: usize,
+    peeked: Option<Tok<'a>>,
 }
 
 fn err(line: usize, msg: impl Into<String>) -> BrdfError {
@@ -43,35 +72,50 @@ fn err(line: usize, msg: impl Into<String>) -> BrdfError {
 
 impl<'a> Tokens<'a> {
     fn new(text: &'a str) -> Self {
-        let mut toks = Vec::new();
-        let mut last_line = 1;
-        for (i, line) in text.lines().enumerate() {
-            last_line = i + 1;
-            let l = line.trim_start();
-            if l.starts_with('#') {
-                continue;
-            }
-            toks.extend(l.split_whitespace().map(|text| Tok { text, line: i + 1 }));
-        }
         Tokens {
-            toks,
-            pos: 0,
-            last_line,
+            lines: lines(text),
+            line: "".split_whitespace(),
+            line_no: 0,
+            peeked: None,
         }
     }
 
-    fn peek(&self) -> Option<Tok<'a>> {
-        self.toks.get(self.pos).copied()
+    fn peek(&mut self) -> Option<Tok<'a>> {
+        if self.peeked.is_none() {
+            self.peeked = loop {
+                if let Some(text) = self.line.next() {
+                    break Some(Tok {
+                        text,
+                        line: self.line_no,
+                    });
+                }
+                let l = self.lines.next()?;
+                self.line_no += 1;
+                let l = l.trim_start();
+                self.line = if l.starts_with('#') { "" } else { l }.split_whitespace();
+            };
+        }
+        self.peeked
+    }
+
+    /// The line the reader is on: the next token's, or the file's last at the end.
+    fn last_line(&mut self) -> usize {
+        self.peek().map_or(self.line_no.max(1), |t| t.line)
+    }
+
+    /// Drop the token `peek` returned.
+    fn bump(&mut self) {
+        self.peeked = None;
     }
 
     fn next(&mut self, what: &str) -> Result<Tok<'a>> {
         let t = self.peek().ok_or_else(|| {
             err(
-                self.last_line,
+                self.line_no.max(1),
                 format!("the file ends early, while reading {what}"),
             )
         })?;
-        self.pos += 1;
+        self.bump();
         Ok(t)
     }
 
@@ -87,6 +131,17 @@ impl<'a> Tokens<'a> {
             return Err(err(
                 t.line,
                 format!("{what} is '{}', not a finite number", t.text),
+            ));
+        }
+        // Samples are stored in f32; a larger magnitude would become infinite there.
+        if v.abs() > f32::MAX as f64 {
+            return Err(err(
+                t.line,
+                format!(
+                    "{what} is {}, beyond the f32 range (±{:e}) samples are stored in",
+                    t.text,
+                    f32::MAX
+                ),
             ));
         }
         Ok((v, t.line))
@@ -114,13 +169,31 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// The angles of one header list, in degrees, with the line they start on.
+/// The four header lists in the file's (and the table's ψ, σ, φ, θ) order.
+const LIST_NAMES: [&str; 4] = [
+    "SampleRotation",
+    "AngleOfIncidence",
+    "ScatterAzimuth",
+    "ScatterRadial",
+];
+
+/// Each list's keyword in lower case and the range of its angles (degrees).
+const LIST_KEYS: [(&str, f64, f64); 4] = [
+    ("samplerotation", 0.0, 360.0),
+    ("angleofincidence", 0.0, 90.0),
+    ("scatterazimuth", 0.0, 360.0),
+    ("scatterradial", 0.0, 180.0),
+];
+
+/// The angles of one header list, in degrees, with the lines of its count and first value.
 struct AngleList {
     degrees: Vec<f64>,
+    count_line: usize,
     line: usize,
 }
 
 fn read_angles(t: &mut Tokens, key: &str, lo: f64, hi: f64) -> Result<AngleList> {
+    let count_line = t.last_line();
     let n = t.count(&format!("the number of {key} values"))?;
     let mut degrees = Vec::with_capacity(n);
     let mut line = 0;
@@ -146,7 +219,11 @@ fn read_angles(t: &mut Tokens, key: &str, lo: f64, hi: f64) -> Result<AngleList>
         }
         degrees.push(v);
     }
-    Ok(AngleList { degrees, line })
+    Ok(AngleList {
+        degrees,
+        count_line,
+        line,
+    })
 }
 
 fn axis(kind: AxisKind, list: &AngleList) -> Result<Axis> {
@@ -160,6 +237,70 @@ enum Symmetry {
     Asymmetrical4D,
 }
 
+/// The cells of a data block: one per (sample rotation, incidence), each an azimuth × radial
+/// array of values.
+struct Cells<'a> {
+    rot: &'a [f64],
+    aoi: &'a [f64],
+    per_cell: [usize; 2],
+}
+
+/// One block's values (and TIS lines) between DataBegin and DataEnd. A cell that starts with a
+/// TIS line must be followed by another TIS line or DataEnd, which places a surplus value in
+/// the cell that holds it rather than in the next one.
+fn read_block(
+    t: &mut Tokens,
+    c: &Cells,
+    out: &mut Vec<f32>,
+    tis: &mut [Option<f32>],
+) -> Result<()> {
+    let [nz, nd] = c.per_cell;
+    let is = |tok: Option<Tok>, word: &str| tok.is_some_and(|k| k.text.eq_ignore_ascii_case(word));
+    for (r, rot) in c.rot.iter().enumerate() {
+        for (a, aoi) in c.aoi.iter().enumerate() {
+            let has_tis = is(t.peek(), "tis");
+            if has_tis {
+                t.bump();
+                let (v, _) = t.number("the TIS value")?;
+                tis[r * c.aoi.len() + a] = Some(v as f32);
+            }
+            let what = format!("the data of rotation {rot}°, incidence {aoi}°");
+            let shape = format!("{nz} azimuths × {nd} radial angles expected");
+            for _ in 0..nz * nd {
+                let tok = t.peek();
+                if is(tok, "dataend") || is(tok, "tis") {
+                    let line = tok.map_or(0, |k| k.line);
+                    return Err(err(line, format!("too few values in {what}: {shape}")));
+                }
+                let (v, _) = t.number(&what)?;
+                out.push(v as f32);
+            }
+            if has_tis {
+                if let Some(tok) = t.peek().filter(|k| k.text.parse::<f64>().is_ok()) {
+                    return Err(err(tok.line, format!("too many values in {what}: {shape}")));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parse a Zemax tabular BSDF from the bytes of a file: a UTF-8 byte-order mark is skipped, and
+/// a file that is not UTF-8 (comments written in Latin-1 or Windows-1252 by older tools) is read
+/// as Latin-1, which maps every byte to a character; the keywords and numbers are ASCII either way.
+///
+/// ```
+/// let t = gonio_brdf::io::zemax::parse_bytes(b"\xef\xbb\xbf# caf\xe9\rSource Measured\rSymmetry PlaneSymmetrical\rSpectralContent Monochrome\rScatterType BRDF\rSampleRotation 1\r0\rAngleOfIncidence 1\r0\rScatterAzimuth 1\r0\rScatterRadial 2\r0 90\rMonochrome\rDataBegin\r0.3 0.3\rDataEnd\r").unwrap();
+/// assert_eq!(t.provenance, "café\nSource Measured");
+/// ```
+pub fn parse_bytes(bytes: &[u8]) -> Result<Table> {
+    let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
+    match std::str::from_utf8(bytes) {
+        Ok(text) => parse(text),
+        Err(_) => parse(&bytes.iter().map(|&b| b as char).collect::<String>()),
+    }
+}
+
 /// Parse a Zemax tabular BSDF from text. Errors carry the line; callers add the file.
 pub fn parse(text: &str) -> Result<Table> {
     let mut t = Tokens::new(text);
@@ -167,8 +308,8 @@ pub fn parse(text: &str) -> Result<Table> {
     let mut spectral = None;
     let mut scatter_type_seen = false;
     let mut lists: [Option<AngleList>; 4] = [None, None, None, None];
-    let mut provenance: Vec<String> = text
-        .lines()
+    let mut last_list: Option<(&str, usize, usize)> = None;
+    let mut provenance: Vec<String> = lines(text)
         .take_while(|l| l.trim_start().starts_with('#') || l.trim().is_empty())
         .map(|l| l.trim_start_matches('#').trim().to_string())
         .filter(|l| !l.is_empty())
@@ -177,14 +318,17 @@ pub fn parse(text: &str) -> Result<Table> {
     // Header: keywords until the first spectral indicator or DataBegin.
     loop {
         let Some(tok) = t.peek() else {
-            return Err(err(t.last_line, "no DataBegin: the file has no data block"));
+            return Err(err(
+                t.last_line(),
+                "no DataBegin: the file has no data block",
+            ));
         };
         let key = tok.text.to_ascii_lowercase();
         match key.as_str() {
             "monochrome" | "tristimulusx" | "tristimulusy" | "tristimulusz" | "databegin" => break,
             _ => {}
         }
-        t.pos += 1;
+        t.bump();
         match key.as_str() {
             "source" => {
                 let v = t.word("the Source value")?;
@@ -234,17 +378,28 @@ pub fn parse(text: &str) -> Result<Table> {
                     }
                 }
             }
-            "samplerotation" => lists[0] = Some(read_angles(&mut t, "SampleRotation", 0.0, 360.0)?),
-            "angleofincidence" => {
-                lists[1] = Some(read_angles(&mut t, "AngleOfIncidence", 0.0, 90.0)?)
+            "samplerotation" | "angleofincidence" | "scatterazimuth" | "scatterradial" => {
+                let k = LIST_KEYS
+                    .iter()
+                    .position(|(l, _, _)| *l == key)
+                    .expect("a list key");
+                let (_, lo, hi) = LIST_KEYS[k];
+                let list = read_angles(&mut t, LIST_NAMES[k], lo, hi)?;
+                last_list = Some((LIST_NAMES[k], list.degrees.len(), list.count_line));
+                lists[k] = Some(list);
             }
-            "scatterazimuth" => lists[2] = Some(read_angles(&mut t, "ScatterAzimuth", 0.0, 360.0)?),
-            "scatterradial" => lists[3] = Some(read_angles(&mut t, "ScatterRadial", 0.0, 180.0)?),
             _ => {
+                // A number here most likely means a list longer than its count says.
+                if let (Ok(_), Some((name, n, line))) = (tok.text.parse::<f64>(), last_list) {
+                    return Err(err(
+                        tok.line,
+                        format!("unexpected value '{}' after the {n} {name} values: is the count on line {line} right?", tok.text),
+                    ));
+                }
                 return Err(err(
                     tok.line,
                     format!("unknown keyword '{}' in the header", tok.text),
-                ))
+                ));
             }
         }
     }
@@ -254,14 +409,8 @@ pub fn parse(text: &str) -> Result<Table> {
     if !scatter_type_seen {
         return Err(err(1, "the header has no ScatterType line"));
     }
-    let names = [
-        "SampleRotation",
-        "AngleOfIncidence",
-        "ScatterAzimuth",
-        "ScatterRadial",
-    ];
     let mut got = Vec::new();
-    for (l, name) in lists.iter_mut().zip(names) {
+    for (l, name) in lists.iter_mut().zip(LIST_NAMES) {
         got.push(
             l.take()
                 .ok_or_else(|| err(1, format!("the header has no {name} list")))?,
@@ -318,26 +467,28 @@ pub fn parse(text: &str) -> Result<Table> {
     let mut tis: Vec<Vec<Option<f32>>> = vec![vec![None; nr * na]; nblocks];
     let mut seen = [false; 3];
     for _ in 0..nblocks {
-        let tok = t.word("a spectral indicator or DataBegin")?;
+        let tok = t
+            .peek()
+            .ok_or_else(|| err(t.last_line(), "the file ends early, before a data block"))?;
         let low = tok.text.to_ascii_lowercase();
         let b = if low == "databegin" {
             if xyz {
                 return Err(err(tok.line, "an XYZ file names each block (TristimulusX, TristimulusY, TristimulusZ) before DataBegin"));
             }
-            t.pos -= 1;
             0
         } else {
+            t.bump();
             want.iter().position(|w| *w == low).ok_or_else(|| {
+                let expected = if xyz {
+                    "TristimulusX/Y/Z"
+                } else {
+                    "Monochrome"
+                };
                 err(
                     tok.line,
                     format!(
-                        "unexpected '{}': expected {} or DataBegin",
-                        tok.text,
-                        if xyz {
-                            "TristimulusX/Y/Z"
-                        } else {
-                            "Monochrome"
-                        }
+                        "unexpected '{}': expected {expected} or DataBegin",
+                        tok.text
                     ),
                 )
             })?
@@ -353,42 +504,13 @@ pub fn parse(text: &str) -> Result<Table> {
                 format!("expected DataBegin, found '{}'", begin.text),
             ));
         }
-        let out = &mut blocks[b];
-        out.reserve_exact(per_block);
-        for r in 0..nr {
-            for a in 0..na {
-                if t.peek().is_some_and(|k| k.text.eq_ignore_ascii_case("tis")) {
-                    t.pos += 1;
-                    let (v, _) = t.number("the TIS value")?;
-                    tis[b][r * na + a] = Some(v as f32);
-                }
-                let what = format!(
-                    "the data of rotation {}°, incidence {}°",
-                    rot.degrees[r], aoi.degrees[a]
-                );
-                for _ in 0..nz * nd {
-                    let tok = t.peek().ok_or_else(|| {
-                        err(
-                            t.last_line,
-                            format!("the file ends early, while reading {what}"),
-                        )
-                    })?;
-                    if tok.text.eq_ignore_ascii_case("dataend")
-                        || tok.text.eq_ignore_ascii_case("tis")
-                    {
-                        return Err(err(
-                            tok.line,
-                            format!(
-                                "too few values in {what}: {} azimuths × {} radial angles expected",
-                                nz, nd
-                            ),
-                        ));
-                    }
-                    let (v, _) = t.number(&what)?;
-                    out.push(v as f32);
-                }
-            }
-        }
+        blocks[b].reserve_exact(per_block);
+        let cells = Cells {
+            rot: &rot.degrees,
+            aoi: &aoi.degrees,
+            per_cell: [nz, nd],
+        };
+        read_block(&mut t, &cells, &mut blocks[b], &mut tis[b])?;
         let end = t.word("DataEnd")?;
         if !end.text.eq_ignore_ascii_case("dataend") {
             return Err(err(end.line, format!("expected DataEnd after {per_block} values, found '{}' (more values than the header's counts give?)", end.text)));
@@ -608,7 +730,31 @@ mod tests {
             "unknown keyword",
         );
         fails(&SMALL.replace("DataBegin", "DataBogus"), 16, "DataBegin");
-        fails(&SMALL.replace("11 12\n", "11 12 13\n"), 24, "DataEnd");
+        // A surplus value is blamed on the cell that holds it, not on the next one.
+        fails(
+            &SMALL.replace("11 12\n", "11 12 13\n"),
+            24,
+            "too many values in the data of rotation 0°, incidence 40°",
+        );
+        fails(
+            &SMALL.replace("5 6\n", "5 6 6.5\n"),
+            20,
+            "too many values in the data of rotation 0°, incidence 10°",
+        );
+        let no_tis = SMALL.replace("TIS 0.5\n", "").replace("TIS 0.25\n", "");
+        fails(&no_tis.replace("11 12\n", "11 12 13\n"), 22, "DataEnd");
+        // A count smaller than its list.
+        fails(
+            &SMALL.replace("AngleOfIncidence 2\n10 40", "AngleOfIncidence 1\n10 40"),
+            9,
+            "after the 1 AngleOfIncidence values: is the count on line 8 right?",
+        );
+        // Finite in the file, infinite as f32: the value's own line.
+        fails(
+            &SMALL.replace("9 10", "9 1e300"),
+            23,
+            "beyond the f32 range",
+        );
         fails(
             &SMALL.replace("ScatterRadial 2", "ScatterRadial 99999999"),
             12,
@@ -629,6 +775,38 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("BTDF") && e.contains("line 5"), "{e}");
+    }
+
+    #[test]
+    fn line_endings_bom_and_latin1_comments() {
+        let want = parse(SMALL).unwrap();
+        let cr = SMALL.replace('\n', "\r");
+        let crlf = SMALL.replace('\n', "\r\n");
+        for text in [&cr, &crlf] {
+            let t = parse_bytes(text.as_bytes()).unwrap();
+            assert_eq!(t.samples(), want.samples());
+            assert_eq!(t.provenance, want.provenance);
+        }
+        // Lines still count with CR-only endings.
+        let e = parse(&cr.replace("5 6", "5 x")).unwrap_err().to_string();
+        assert!(e.contains("line 20"), "{e}");
+        let mut bytes = b"\xef\xbb\xbf".to_vec();
+        bytes.extend(SMALL.replace("# test", "# mesur\u{e9}").as_bytes());
+        assert_eq!(
+            parse_bytes(&bytes).unwrap().provenance,
+            "mesur\u{e9}\nSource Measured"
+        );
+        // Latin-1 é (0xE9) is not UTF-8.
+        let latin1 = SMALL.replace("# test", "# mesur?").replace('?', "\u{1}");
+        let latin1: Vec<u8> = latin1
+            .bytes()
+            .map(|b| if b == 1 { 0xe9 } else { b })
+            .collect();
+        assert!(std::str::from_utf8(&latin1).is_err());
+        assert_eq!(
+            parse_bytes(&latin1).unwrap().provenance,
+            "mesur\u{e9}\nSource Measured"
+        );
     }
 
     #[test]
