@@ -31,6 +31,8 @@ fn bench_acos(c: &mut Criterion) {
             for (o, x) in out.iter_mut().zip(&xs) {
                 *o = black_box(*x).acos();
             }
+            // The results are otherwise never read: keep the loop from being removed.
+            black_box(&mut out);
         })
     });
     let levels: Vec<(&str, Isa)> = [("paper-sse4", Level::Sse4), ("best", Level::best())]
@@ -64,6 +66,7 @@ fn bench_search(c: &mut Criterion) {
             for (x, i) in xs.iter().zip(idx.iter_mut()) {
                 *i = axis.locate(black_box(*x)).index as i32;
             }
+            black_box(&mut idx);
         })
     });
     if let Ok(sse4) = Isa::new(Level::Sse4) {
@@ -146,6 +149,7 @@ fn bench_brdf(c: &mut Criterion) {
                     let wi = glam::DVec3::new(d[0][i] as f64, d[1][i] as f64, d[2][i] as f64);
                     let wo = glam::DVec3::new(d[3][i] as f64, d[4][i] as f64, d[5][i] as f64);
                     t.eval_reference(black_box(wi), wo, &mut v);
+                    black_box(&mut v);
                 }
             })
         });
@@ -154,8 +158,10 @@ fn bench_brdf(c: &mut Criterion) {
                 kernel: EvalOptions::paper(),
                 sort: false,
             };
+            // Prepared once, outside the timed loop (with_options clones).
+            let paper = st.with_options(o);
             g.bench_function("paper-sse4", |b| {
-                b.iter(|| st.with_options(o).eval_batch(sse4, dirs, None, &mut out))
+                b.iter(|| paper.eval_batch(sse4, dirs, None, &mut out))
             });
         }
         g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
