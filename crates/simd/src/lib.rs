@@ -84,7 +84,8 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     fn store(self, v: Self::F, s: &mut [f32]);
     /// Write the lanes to `s[..LANES]`; the rest of `s` is untouched.
     fn store_i(self, v: Self::I, s: &mut [i32]);
-    /// Store only the lanes in `m`; the others keep what `s` held.
+    /// Store only the lanes in `m`; the others keep what `s` held. Panics when `s` is shorter
+    /// than `LANES`, whatever the mask (as `load` and `store` do).
     fn store_masked(self, v: Self::F, m: Self::M, s: &mut [f32]);
     /// Lanes `0, 1, 2, …` as i32.
     fn iota(self) -> Self::I;

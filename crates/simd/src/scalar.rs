@@ -40,8 +40,10 @@ impl Simd for Scalar {
     }
     #[inline(always)]
     fn store_masked(self, v: f32, m: bool, s: &mut [f32]) {
+        // Bounds-checked whatever the mask, as the vector backends are.
+        let slot = &mut s[0];
         if m {
-            s[0] = v;
+            *slot = v;
         }
     }
     #[inline(always)]

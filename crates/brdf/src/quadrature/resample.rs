@@ -32,7 +32,7 @@ use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// What to aim for.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Copy)]
 pub struct ResampleOptions {
     /// Target relative L2 error over random direction pairs.
     pub max_error: f64,
@@ -45,6 +45,15 @@ pub struct ResampleOptions {
     /// Seed of the check pairs ([`random_pairs`]), which also set each channel's RMS scale.
     pub seed: u64,
 }
+
+/// Largest knot limit per axis a resampling accepts.
+pub const MAX_RESAMPLE_KNOTS: usize = 4096;
+
+/// Fewest check pairs: fewer give an error estimate too noisy to refine on.
+pub const MIN_CHECK_PAIRS: usize = 1000;
+
+/// Most check pairs (each is evaluated on the source and the table once per refinement).
+pub const MAX_CHECK_PAIRS: usize = 10_000_000;
 
 impl Default for ResampleOptions {
     fn default() -> Self {
@@ -385,8 +394,10 @@ fn build(src: &dyn Brdf, g: &Grid) -> Result<Table> {
 }
 
 /// Resample `src` into a cosine-weighted table (see the module comment); `progress` hears a
-/// line after each axis sweep, each albedo fix and each round. Errors: `max_error` not a
-/// positive number, or a knot limit outside 4..=4096 (ψ of an isotropic source is always 1).
+/// line after each axis sweep, each albedo fix and each round. Errors: `max_error` or
+/// `max_albedo_error` not a positive number, `check_pairs` outside
+/// [`MIN_CHECK_PAIRS`]..=[`MAX_CHECK_PAIRS`], or a knot limit outside 4..=[`MAX_RESAMPLE_KNOTS`]
+/// (ψ of an isotropic source is always 1).
 ///
 /// ```
 /// use gonio_brdf::model::Model;
@@ -410,10 +421,20 @@ pub fn resample(
     opts: &ResampleOptions,
     progress: &mut dyn FnMut(&str),
 ) -> Result<(Table, ResampleReport)> {
-    if !(opts.max_error > 0.0 && opts.max_error.is_finite()) {
+    for (what, v) in [
+        ("max error", opts.max_error),
+        ("max albedo error", opts.max_albedo_error),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(BrdfError::invalid(format!(
+                "{what} {v}: must be a positive number (e.g. 0.01 for 1 %)"
+            )));
+        }
+    }
+    if !(MIN_CHECK_PAIRS..=MAX_CHECK_PAIRS).contains(&opts.check_pairs) {
         return Err(BrdfError::invalid(format!(
-            "max error {}: must be a positive number (e.g. 0.01 for 1 %)",
-            opts.max_error
+            "{} check pairs: must lie in {MIN_CHECK_PAIRS}..={MAX_CHECK_PAIRS}",
+            opts.check_pairs
         )));
     }
     let iso = src.is_isotropic();
@@ -423,9 +444,9 @@ pub fn resample(
     }
     for (k, &l) in lim.iter().enumerate() {
         let min = if k == PSI && iso { 1 } else { 4 };
-        if l < min || l > 4096 {
+        if l < min || l > MAX_RESAMPLE_KNOTS {
             return Err(BrdfError::invalid(format!(
-                "{} knot limit {l}: must lie in {min}..4096",
+                "{} knot limit {l}: must lie in {min}..={MAX_RESAMPLE_KNOTS}",
                 crate::model::table::AXIS_NAMES[k]
             )));
         }
@@ -586,5 +607,68 @@ pub fn resample(
             return Ok((table, report));
         }
         tol *= 0.5;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Model;
+
+    #[test]
+    fn options_out_of_range_are_refused_by_name() {
+        let src = Model::Phong {
+            kd: vec![0.4],
+            ks: vec![0.3],
+            n: 8.0,
+        };
+        let ok = ResampleOptions::default();
+        for (opts, needle) in [
+            (
+                ResampleOptions {
+                    check_pairs: 0,
+                    ..ok
+                },
+                "check pairs",
+            ),
+            (
+                ResampleOptions {
+                    max_albedo_error: f64::NAN,
+                    ..ok
+                },
+                "albedo",
+            ),
+            (
+                ResampleOptions {
+                    max_albedo_error: 0.0,
+                    ..ok
+                },
+                "albedo",
+            ),
+            (
+                ResampleOptions {
+                    max_error: -1.0,
+                    ..ok
+                },
+                "max error",
+            ),
+            (
+                ResampleOptions {
+                    max_knots: [1, 3, 8, 8],
+                    ..ok
+                },
+                "4..=4096",
+            ),
+            (
+                ResampleOptions {
+                    max_knots: [1, 8, 8, 4097],
+                    ..ok
+                },
+                "theta knot limit",
+            ),
+        ] {
+            let e = resample(&src, &opts, &mut |_| {}).unwrap_err().to_string();
+            assert!(e.contains(needle), "{needle}: {e}");
+        }
     }
 }
