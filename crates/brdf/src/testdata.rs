@@ -1,8 +1,13 @@
-//! Locating the real measured files in `../shared/data` for tests (never copied into the repo).
+//! Test support: locating the real measured files in `../shared/data` (never copied into the
+//! repo), and the invariants every accepted source must keep, shared by the fuzz targets and
+//! the regression tests that replay what they found.
 //!
 //! With `GONIO_REQUIRE_SHARED_DATA=1` (set by `.ci/run`) a missing file fails the test; otherwise
 //! the test prints that it skipped and returns.
 
+use crate::eval::{DirBuf, SampleIn, SampleOut};
+use crate::{io, Format, PreparedBrdf};
+use gonio_simd::Isa;
 use std::path::PathBuf;
 
 /// The shared data folder: `$GONIO_SHARED_DATA`, or `shared/data` beside the checkout.
@@ -32,4 +37,117 @@ pub fn shared_file(test: &str, rel: &str) -> Option<PathBuf> {
         p.display()
     );
     None
+}
+
+/// Direction pairs that reach every branch of the kernels: the pole, grazing and below-horizon
+/// directions, exact and near-retro and mirror pairs, odd lengths, and a spread of the rest.
+fn probe_pairs() -> Vec<([f32; 3], [f32; 3])> {
+    let mut v = vec![
+        ([0.0, 0.0, 1.0], [0.0, 0.0, 1.0]),
+        ([0.0, 0.0, 1.0], [1.0, 0.0, 1e-7]),
+        ([1.0, 0.0, 1e-7], [-1.0, 0.0, 1e-7]),
+        ([0.6, 0.0, 0.8], [-0.6, 0.0, 0.8]),
+        ([0.6, 0.0, 0.8], [0.6, 0.0, 0.8]),
+        ([0.3, 0.4, 0.2], [0.0, 0.0, -1.0]),
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+        ([3e20, 1e20, 2e20], [1e-30, 0.0, 1e-30]),
+    ];
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1);
+        (s >> 40) as f32 / (1u64 << 24) as f32
+    };
+    while v.len() < 61 {
+        v.push((
+            [u() * 2.0 - 1.0, u() * 2.0 - 1.0, u() * 1.1 - 0.1],
+            [u() * 2.0 - 1.0, u() * 2.0 - 1.0, u() * 1.1 - 0.1],
+        ));
+    }
+    v
+}
+
+/// Check what every accepted source promises (used by the fuzz targets on whatever a reader
+/// accepted, and by the tests that replay their findings): evaluation, pdf and sampling at the
+/// best backend and the scalar one give finite, non-negative values, and every drawn direction
+/// with a positive density is a finite unit vector above the horizon. Panics otherwise.
+///
+/// ```
+/// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+/// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+/// gonio_brdf::testdata::check_invariants(&b);
+/// ```
+pub fn check_invariants(b: &PreparedBrdf) {
+    let pairs = DirBuf::from_pairs(probe_pairs());
+    let n = pairs.dirs().len();
+    let c = b.channel_count();
+    let wi: [Vec<f32>; 3] = std::array::from_fn(|k| pairs.dirs().wi()[k].to_vec());
+    let u: [Vec<f32>; 2] = std::array::from_fn(|k| {
+        (0..n)
+            .map(|i| ((i * (7 + 4 * k) + 3 * k) % n) as f32 / n as f32)
+            .collect()
+    });
+    for isa in [Isa::best(), Isa::scalar()] {
+        let mut f = vec![0f32; n * c];
+        b.eval_batch(isa, pairs.dirs(), None, &mut f).unwrap();
+        if let Some(i) = f.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            panic!(
+                "{isa}: eval of pair {} channel {} is {}",
+                i % n,
+                i / n,
+                f[i]
+            );
+        }
+        let mut p = vec![0f32; n];
+        b.pdf_batch(isa, pairs.dirs(), None, &mut p).unwrap();
+        if let Some(i) = p.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            panic!("{isa}: pdf of pair {i} is {}", p[i]);
+        }
+        let (mut wo, mut pdf, mut w) = (
+            [(); 3].map(|_| vec![0f32; n]),
+            vec![0f32; n],
+            vec![0f32; n * c],
+        );
+        let [x, y, z] = &mut wo;
+        let input = SampleIn::new([&wi[0], &wi[1], &wi[2]], [&u[0], &u[1]]).unwrap();
+        let out = SampleOut {
+            wo: [x, y, z],
+            pdf: &mut pdf,
+            weight: &mut w,
+        };
+        b.sample_batch(isa, input, None, out).unwrap();
+        for i in 0..n {
+            let d = [wo[0][i], wo[1][i], wo[2][i]];
+            assert!(
+                pdf[i].is_finite() && pdf[i] >= 0.0,
+                "{isa}: sample {i} pdf {}",
+                pdf[i]
+            );
+            if pdf[i] > 0.0 {
+                let len = d.iter().map(|v| v * v).sum::<f32>().sqrt();
+                assert!(
+                    (len - 1.0).abs() < 1e-3 && d[2] >= 0.0,
+                    "{isa}: sample {i} wo {d:?}"
+                );
+            }
+            for ch in 0..c {
+                let v = w[ch * n + i];
+                assert!(v.is_finite() && v >= 0.0, "{isa}: sample {i} weight {v}");
+            }
+        }
+    }
+}
+
+/// Read `bytes` as `format`; whatever the reader and [`PreparedBrdf::new`] accept must keep
+/// [`check_invariants`], and nothing may panic (the body of the reader fuzz targets and of
+/// the tests that replay their findings).
+///
+/// ```
+/// gonio_brdf::testdata::check_reader(gonio_brdf::Format::Native, b"GONIOTBL\x01\0\0\0");
+/// ```
+pub fn check_reader(format: Format, bytes: &[u8]) {
+    if let Ok(src) = io::parse(format, bytes) {
+        if let Ok(b) = PreparedBrdf::new(src) {
+            check_invariants(&b);
+        }
+    }
 }

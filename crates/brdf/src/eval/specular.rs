@@ -22,6 +22,7 @@ use super::search::{locate, AxisRegs, Search, SimdAxis};
 use super::table::Frame;
 use crate::coords::{specular_frame, to_specular};
 use crate::error::{BrdfError, Result};
+use crate::model::axis::MIN_KNOT_STEP;
 use crate::model::table::{Table, PHI, PSI, SIGMA, THETA};
 use crate::model::{Axis, AxisKind};
 use glam::DVec3;
@@ -133,8 +134,7 @@ fn refine(mut knots: Vec<f64>, end: (f64, f64), max: f64) -> Vec<f64> {
     knots.retain(|k| *k > end.0 && *k < end.1);
     knots.push(end.0);
     knots.push(end.1);
-    knots.sort_by(f64::total_cmp);
-    knots.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    crate::model::axis::sort_and_merge(&mut knots);
     let mut out = vec![knots[0]];
     for w in knots.windows(2) {
         let parts = ((w[1] - w[0]) / max).ceil().max(1.0) as usize;
@@ -145,14 +145,14 @@ fn refine(mut knots: Vec<f64>, end: (f64, f64), max: f64) -> Vec<f64> {
     out
 }
 
-/// f32 knots, strictly increasing (knots that round onto their predecessor are dropped, the
-/// last one kept).
+/// f32 knots at least [`MIN_KNOT_STEP`] apart, as axes require (knots that round onto or
+/// next to their predecessor are dropped, the last one kept): −cos θ crowds near the pole.
 fn strictly_increasing(v: &[f64]) -> Vec<f32> {
     let mut out: Vec<f32> = Vec::with_capacity(v.len());
     for (k, &x) in v.iter().enumerate() {
         let x = x as f32;
         match out.last() {
-            Some(&p) if x <= p => {
+            Some(&p) if x - p < MIN_KNOT_STEP => {
                 if k + 1 == v.len() {
                     *out.last_mut().unwrap() = x;
                 }

@@ -24,6 +24,13 @@ pub const PI_F32: f32 = std::f32::consts::PI;
 /// in f32, which a subnormal or near-equal pair of knots would make infinite.
 pub const MIN_KNOT_STEP: f32 = 1e-6;
 
+/// Sort knots (radians, f64) and merge those closer than twice [`MIN_KNOT_STEP`], so that they
+/// stay valid after rounding to f32 (builders that gather knots from several sources).
+pub(crate) fn sort_and_merge(knots: &mut Vec<f64>) {
+    knots.sort_by(f64::total_cmp);
+    knots.dedup_by(|a, b| (*a - *b).abs() < 2.0 * MIN_KNOT_STEP as f64);
+}
+
 /// Largest magnitude of a knot (radians): every angle gonio tables use lies within two turns.
 pub const MAX_KNOT: f32 = 2.0 * TWO_PI_F32;
 

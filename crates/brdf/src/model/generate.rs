@@ -83,6 +83,19 @@ impl GridSpec {
         if !(self.theta_power >= 1.0 && self.theta_power <= 8.0) {
             return Err(BrdfError::invalid("theta-power must lie in [1, 8]"));
         }
+        // The first θ step is the smallest; axes keep knots MIN_KNOT_STEP apart.
+        let first = self.theta_max_deg.to_radians()
+            * (1.0 / (self.theta - 1) as f64).powf(self.theta_power);
+        let min = crate::model::axis::MIN_KNOT_STEP as f64;
+        if first < 2.0 * min {
+            return Err(BrdfError::invalid(format!(
+                "theta: {} knots at power {} make a first step of {:.2e}°, below the {:.2e}° knots keep apart; use fewer knots or a smaller theta-power",
+                self.theta,
+                self.theta_power,
+                first.to_degrees(),
+                (2.0 * min).to_degrees()
+            )));
+        }
         Ok(())
     }
 }
@@ -419,6 +432,17 @@ mod tests {
         }
         .validate()
         .is_err());
+        // θ knots crowded below the axes' minimum step at the pole.
+        let e = generate(
+            &Model::Lambert { rho: vec![0.5] },
+            &GridSpec {
+                theta: 100,
+                theta_power: 8.0,
+                ..GridSpec::paper_3d()
+            },
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("first step"), "{e}");
         assert!(generate(
             &Model::Lambert { rho: vec![0.5] },
             &GridSpec {

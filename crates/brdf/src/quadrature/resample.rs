@@ -357,8 +357,7 @@ fn insert_knots(knots: &mut Vec<f64>, new: &[(f64, f64)], limit: usize, periodic
         knots.push(if periodic { m.rem_euclid(TAU) } else { m });
         n += 1;
     }
-    knots.sort_by(f64::total_cmp);
-    knots.dedup_by(|a, b| (*a - *b).abs() < 1e-6);
+    crate::model::axis::sort_and_merge(knots);
     n
 }
 

@@ -1,0 +1,5 @@
+//! Fuzz the zemax reader: whatever it accepts must prepare and evaluate within the invariants.
+#![no_main]
+libfuzzer_sys::fuzz_target!(|data: &[u8]| {
+    gonio_brdf::testdata::check_reader(gonio_brdf::Format::Zemax, data);
+});
