@@ -19,6 +19,22 @@ pub fn shared_data_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
 }
 
+/// The path of `rel` under the shared data folder. Panics (fails the test) when it is missing:
+/// a test that reads the folder is compiled
+/// `#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]` (the crate's build
+/// script sets the cfg when the folder exists), so it runs only where the folder is, and a
+/// file missing from a present folder is an incomplete copy, not a skip.
+pub fn shared_path(rel: &str) -> PathBuf {
+    let p = shared_data_dir().join(rel);
+    assert!(
+        p.is_file(),
+        "{} is missing from the shared data folder {}",
+        rel,
+        shared_data_dir().display()
+    );
+    p
+}
+
 /// The path of `rel` under the shared data folder, or `None` (after printing a skip notice)
 /// when it is missing and not required. Panics (fails the test) when required and missing.
 pub fn shared_file(test: &str, rel: &str) -> Option<PathBuf> {

@@ -10,7 +10,7 @@ use gonio_brdf::eval::{
 use gonio_brdf::model::axis::{Axis, AxisKind, TWO_PI_F32};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
-use gonio_brdf::testdata::shared_file;
+use gonio_brdf::testdata::shared_path;
 use gonio_brdf::Table;
 use gonio_simd::math::Trig;
 use gonio_simd::{Isa, Level};
@@ -294,21 +294,35 @@ fn tables() -> Vec<(&'static str, Table)> {
     let mut cw = v[1].1.clone();
     cw.cosine_weighted = true;
     v.push(("ggx-4d-cosine-weighted", cw));
-    if let Some(p) = shared_file("packet_eval_real_table", "zemax/brown-vinyl-is-sa.bsdf") {
-        v.push((
-            "zemax-brown-vinyl",
-            gonio_brdf::io::load_table(&p).unwrap().1,
-        ));
-    }
     v
+}
+
+/// The measured Zemax table of ../shared/data.
+fn measured() -> (&'static str, Table) {
+    let p = shared_path("zemax/brown-vinyl-is-sa.bsdf");
+    (
+        "zemax-brown-vinyl",
+        gonio_brdf::io::load_table(&p).unwrap().1,
+    )
 }
 
 #[test]
 fn packet_eval_matches_reference_at_every_width() {
+    check_packet_eval(tables());
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn packet_eval_matches_reference_on_the_measured_table() {
+    check_packet_eval(vec![measured()]);
+}
+
+/// Every gather, search, trig and sort option at every width against the reference.
+fn check_packet_eval(tables: Vec<(&str, Table)>) {
     let mut rng = Rng(9);
     let inc = incoherent(4000, &mut rng);
     let coh = coherent(4000, &mut rng);
-    for (name, t) in tables() {
+    for (name, t) in tables {
         for level in levels() {
             for gather in [Gather::Paper, Gather::Hardware, Gather::Always] {
                 for search in [Search::Paper, Search::Best] {

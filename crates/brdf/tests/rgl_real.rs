@@ -2,7 +2,7 @@
 //! angles, negative sample counts; malformed copies never panic the reader.
 
 use gonio_brdf::io::tensor::{parse, parse_material, Dtype};
-use gonio_brdf::testdata::shared_file;
+use gonio_brdf::testdata::shared_path;
 use proptest::prelude::*;
 
 const FILES: [&str; 3] = [
@@ -12,11 +12,10 @@ const FILES: [&str; 3] = [
 ];
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn real_rgl_files_read_with_documented_shapes() {
     for rel in FILES {
-        let Some(path) = shared_file("real_rgl_files_read_with_documented_shapes", rel) else {
-            return;
-        };
+        let path = shared_path(rel);
         let bytes = std::fs::read(&path).unwrap();
         let t = parse(&bytes).unwrap();
         assert_eq!(t.version, (1, 0));
@@ -72,10 +71,9 @@ fn real_rgl_files_read_with_documented_shapes() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn malformed_rgl_files_are_refused() {
-    let Some(path) = shared_file("malformed_rgl_files_are_refused", FILES[0]) else {
-        return;
-    };
+    let path = shared_path(FILES[0]);
     let bytes = std::fs::read(&path).unwrap();
     for cut in [
         0,
@@ -106,8 +104,9 @@ fn malformed_rgl_files_are_refused() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, .. ProptestConfig::default() })]
     #[test]
+    #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
     fn rgl_reader_never_panics(flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 1..6), cut in 0.5f64..1.0) {
-        let Some(path) = shared_file("rgl_reader_never_panics", FILES[2]) else { return Ok(()) };
+        let path = shared_path(FILES[2]);
         let mut b = std::fs::read(&path).unwrap();
         // Flips land in the header (the first 600 bytes) where they matter most.
         for (pos, byte) in flips {
@@ -137,9 +136,9 @@ fn rgl_batch(r: &RglBrdf, isa: Isa, soa: &[Vec<f32>], out: &mut [f32]) {
     p.eval_batch(isa, d, None, out).unwrap();
 }
 
-fn load_rgl(test: &str, rel: &str) -> Option<RglBrdf> {
-    let path = shared_file(test, rel)?;
-    Some(gonio_brdf::io::tensor::parse_rgl(&std::fs::read(path).unwrap()).unwrap())
+fn load_rgl(rel: &str) -> RglBrdf {
+    let path = shared_path(rel);
+    gonio_brdf::io::tensor::parse_rgl(&std::fs::read(path).unwrap()).unwrap()
 }
 
 /// Mitsuba 3.9.1 `measured` (scalar_rgb) at these pairs, its f·cos θo divided by cos θo; made
@@ -255,11 +254,10 @@ const MITSUBA: [(&str, [Golden; 6]); 3] = [
 ];
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_reference_agrees_with_mitsuba_3() {
     for (rel, rows) in MITSUBA {
-        let Some(r) = load_rgl("rgl_reference_agrees_with_mitsuba_3", rel) else {
-            return;
-        };
+        let r = load_rgl(rel);
         for (wi, wo, want) in rows {
             let mut got = [0f32; 3];
             // At exactly normal incidence φi is undefined: gonio takes 0 (DESIGN.md 1),
@@ -289,11 +287,10 @@ fn rgl_reference_agrees_with_mitsuba_3() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_albedo_is_physically_plausible_at_every_incidence() {
     for rel in FILES {
-        let Some(r) = load_rgl("rgl_albedo_is_physically_plausible_at_every_incidence", rel) else {
-            return;
-        };
+        let r = load_rgl(rel);
         let mut sig: Vec<f64> = (0..=17).map(|i| 5.0 * i as f64).collect();
         sig.extend(
             r.theta_i()
@@ -311,12 +308,11 @@ fn rgl_albedo_is_physically_plausible_at_every_incidence() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_reciprocity_is_measured_and_reported() {
     let pairs = random_pairs(20_000, 4);
     for rel in FILES {
-        let Some(r) = load_rgl("rgl_reciprocity_is_measured_and_reported", rel) else {
-            return;
-        };
+        let r = load_rgl(rel);
         let rec = reciprocity(&r, &pairs);
         eprintln!(
             "{rel}: reciprocity median {:.3} (within 75°: {:.3}), p90 {:.3}, cos-weighted L2 {:.3}",
@@ -332,10 +328,9 @@ fn rgl_reciprocity_is_measured_and_reported() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_negative_samples_are_kept_and_the_interpolated_value_clamped() {
-    let Some(r) = load_rgl("rgl_negative_samples_are_kept", FILES[2]) else {
-        return;
-    };
+    let r = load_rgl(FILES[2]);
     // Counted on the samples as stored: kept as measured.
     assert_eq!(r.negative(), 746);
     let (mut zeros, mut v) = (0, [0f32; 3]);
@@ -352,6 +347,7 @@ fn rgl_negative_samples_are_kept_and_the_interpolated_value_clamped() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_simd_kernel_matches_the_reference_at_every_width() {
     let pairs = random_pairs(4099, 8);
     let soa: Vec<Vec<f32>> = (0..6)
@@ -363,9 +359,7 @@ fn rgl_simd_kernel_matches_the_reference_at_every_width() {
         })
         .collect();
     for rel in FILES {
-        let Some(r) = load_rgl("rgl_simd_kernel_matches_the_reference", rel) else {
-            return;
-        };
+        let r = load_rgl(rel);
         let n = pairs.len();
         let mut want = vec![0f32; 3 * n];
         let mut v = [0f32; 3];
@@ -415,13 +409,9 @@ fn rgl_simd_kernel_matches_the_reference_at_every_width() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_kernel_normalises_directions_far_from_unit_length() {
-    let Some(r) = load_rgl(
-        "rgl_kernel_normalises_directions_far_from_unit_length",
-        FILES[0],
-    ) else {
-        return;
-    };
+    let r = load_rgl(FILES[0]);
     // Lengths whose squares overflow (1e20, 3e37) or underflow (1e-30, subnormal 1e-40) in f32.
     let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1e-25];
     let pairs = random_pairs(1200, 5);
@@ -475,13 +465,12 @@ fn rgl_kernel_normalises_directions_far_from_unit_length() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn resampled_rgl_tables_stay_within_the_stated_error() {
     let check = random_pairs(400_000, 99);
     let sig: Vec<f64> = (0..=17).map(|i| 5.0 * i as f64).collect();
     for rel in FILES {
-        let Some(r) = load_rgl("resampled_rgl_tables_stay_within_the_stated_error", rel) else {
-            return;
-        };
+        let r = load_rgl(rel);
         let (t, rep) = resample(&r, &ResampleOptions::default(), &mut |_| {}).unwrap();
         // Independent pairs (not the ones the resampler checked itself on).
         let e = compare(&r, &t, &check);
@@ -513,13 +502,9 @@ fn resampled_rgl_tables_stay_within_the_stated_error() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn malformed_rgl_fields_are_refused_by_the_evaluator() {
-    let Some(path) = shared_file(
-        "malformed_rgl_fields_are_refused_by_the_evaluator",
-        FILES[0],
-    ) else {
-        return;
-    };
+    let path = shared_path(FILES[0]);
     let t = parse(&std::fs::read(path).unwrap()).unwrap();
     type Edit = Box<dyn Fn(&mut gonio_brdf::io::tensor::TensorFile)>;
     let cases: Vec<(&str, Edit)> = vec![
@@ -616,10 +601,9 @@ fn replicate_phi(
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn anisotropic_files_use_the_symmetry_reduction() {
-    let Some(path) = shared_file("anisotropic_files_use_the_symmetry_reduction", FILES[1]) else {
-        return;
-    };
+    let path = shared_path(FILES[1]);
     let t = parse(&std::fs::read(path).unwrap()).unwrap();
     let pi = std::f32::consts::PI;
     // φi over half a turn: Mitsuba's reduction 2 (the other half is the point reflection).
@@ -640,7 +624,7 @@ fn anisotropic_files_use_the_symmetry_reduction() {
     let rot = |v: glam::DVec3| glam::DVec3::new(-v.x, -v.y, v.z);
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
     let mut differs_from_iso = 0;
-    let iso = load_rgl("anisotropic_files_use_the_symmetry_reduction", FILES[1]).unwrap();
+    let iso = load_rgl(FILES[1]);
     let pairs = random_pairs(3000, 12);
     for (wi, wo) in &pairs {
         r.eval(*wi, *wo, &mut a);
@@ -689,10 +673,9 @@ fn anisotropic_files_use_the_symmetry_reduction() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn spectral_files_evaluate_per_wavelength() {
-    let Some(path) = shared_file("spectral_files_evaluate_per_wavelength", FILES[0]) else {
-        return;
-    };
+    let path = shared_path(FILES[0]);
     let mut t = parse(&std::fs::read(path).unwrap()).unwrap();
     // The RGB samples relabelled as three wavelengths: a spectral file with the same data.
     t.fields.iter_mut().find(|f| f.name == "rgb").unwrap().name = "spectra".into();
@@ -709,7 +692,7 @@ fn spectral_files_evaluate_per_wavelength() {
     assert_eq!(m.wavelengths, vec![650.0, 550.0, 450.0]);
     let s = RglBrdf::new(m.parts().unwrap()).unwrap();
     assert_eq!(s.channels().names(), vec!["nm650", "nm550", "nm450"]);
-    let rgb = load_rgl("spectral_files_evaluate_per_wavelength", FILES[0]).unwrap();
+    let rgb = load_rgl(FILES[0]);
     let (mut a, mut b) = ([0f32; 3], [0f32; 3]);
     for (wi, wo) in random_pairs(500, 13) {
         s.eval(wi, wo, &mut a);
@@ -722,6 +705,7 @@ fn spectral_files_evaluate_per_wavelength() {
 /// scalar_rgb, f32): the reference draws the same direction from the same variates, with the
 /// same density and weight.
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_sample_and_pdf_agree_with_mitsuba_3() {
     let golden: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(concat!(
@@ -739,9 +723,7 @@ fn rgl_sample_and_pdf_agree_with_mitsuba_3() {
         )
     };
     for rel in FILES {
-        let Some(r) = load_rgl("rgl_sample_and_pdf_agree_with_mitsuba_3", rel) else {
-            return;
-        };
+        let r = load_rgl(rel);
         let name = rel.trim_start_matches("rgl/");
         let file = &golden["files"][name];
         let (mut worst_wo, mut worst_pdf, mut worst_w, mut checked) = (0f64, 0f64, 0f64, 0);

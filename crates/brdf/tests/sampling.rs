@@ -4,6 +4,7 @@
 use glam::DVec3;
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
+use gonio_brdf::testdata::shared_path;
 use gonio_brdf::{PreparedBrdf, Source};
 
 struct Rng(u64);
@@ -99,19 +100,16 @@ fn levels() -> Vec<gonio_simd::Isa> {
         .collect()
 }
 
-/// The three RGL files of ../shared/data (none when it is absent and not required).
-fn rgl_files() -> Vec<(&'static str, PreparedBrdf)> {
+/// The measured files of ../shared/data: the three RGL files and the Zemax table.
+fn measured() -> Vec<(&'static str, PreparedBrdf)> {
     [
-        "paper_white_rgb",
-        "colodur_napoli_4f_rgb",
-        "cc_ibiza_sunset_rgb",
+        ("paper_white_rgb", "rgl/paper_white_rgb.bsdf"),
+        ("colodur_napoli_4f_rgb", "rgl/colodur_napoli_4f_rgb.bsdf"),
+        ("cc_ibiza_sunset_rgb", "rgl/cc_ibiza_sunset_rgb.bsdf"),
+        ("zemax-brown-vinyl", "zemax/brown-vinyl-is-sa.bsdf"),
     ]
     .into_iter()
-    .filter_map(|n| {
-        let rel = format!("rgl/{n}.bsdf");
-        let p = gonio_brdf::testdata::shared_file("rgl sampling", &rel)?;
-        Some((n, gonio_brdf::load(&p).unwrap()))
-    })
+    .map(|(n, rel)| (n, gonio_brdf::load(&shared_path(rel)).unwrap()))
     .collect()
 }
 
@@ -148,6 +146,20 @@ fn d3(v: [f32; 3]) -> DVec3 {
 
 #[test]
 fn pdf_and_sample_batches_match_the_reference_at_every_width() {
+    let mut sources = tables();
+    sources.push(("merl", merl()));
+    sources.extend(more_tables());
+    check_batches(&sources);
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn pdf_and_sample_batches_match_the_reference_on_measured_files() {
+    check_batches(&measured());
+}
+
+/// pdf and sample batches at every width the CPU has against the scalar reference.
+fn check_batches(sources: &[(&str, PreparedBrdf)]) {
     use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
     let n = 4099;
     let (wi, wo, u) = inputs(n, 21);
@@ -156,10 +168,7 @@ fn pdf_and_sample_batches_match_the_reference_at_every_width() {
     let (wx, wy, wz) = (soa(0, &wi), soa(1, &wi), soa(2, &wi));
     let (u0, u1): (Vec<f32>, Vec<f32>) = u.iter().map(|x| (x[0], x[1])).unzip();
     let active: Vec<bool> = (0..n).map(|i| i % 13 != 4).collect();
-    let mut sources = tables();
-    sources.push(("merl", merl()));
-    sources.extend(rgl_files());
-    for (name, b) in &sources {
+    for (name, b) in sources {
         let c = b.channel_count();
         for isa in levels() {
             // pdf
@@ -231,7 +240,7 @@ use gonio_brdf::chisq::{ChiSquare, ChiSquareReport};
 /// The chi-square tests of this file, for the Šidák correction.
 const CHI2_TESTS: usize = 40;
 
-/// A Lambert table, a cosine-weighted table and the real Zemax measurement, beside `tables()`.
+/// A Lambert table and a cosine-weighted table, beside `tables()`.
 fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
     let lambert = generate(&Model::Lambert { rho: vec![0.7] }, &GridSpec::paper_3d()).unwrap();
     let mut cw = generate(
@@ -245,7 +254,7 @@ fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
     .unwrap();
     // The same samples read as f·cos θo (flag bit 2): a different BRDF, f = value / cos θo.
     cw.cosine_weighted = true;
-    let mut v = vec![
+    vec![
         (
             "lambert-3d",
             PreparedBrdf::new(Source::Table(lambert)).unwrap(),
@@ -254,13 +263,7 @@ fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
             "cosine-weighted-3d",
             PreparedBrdf::new(Source::Table(cw)).unwrap(),
         ),
-    ];
-    if let Some(p) =
-        gonio_brdf::testdata::shared_file("zemax sampling", "zemax/brown-vinyl-is-sa.bsdf")
-    {
-        v.push(("zemax-brown-vinyl", gonio_brdf::load(&p).unwrap()));
-    }
-    v
+    ]
 }
 
 /// Draw with the production sampler (the widest SIMD kernel, which equals the reference, see
@@ -407,23 +410,33 @@ fn table_samplers_fit_their_pdf() {
 }
 
 #[test]
-fn rgl_and_merl_samplers_fit_their_pdf() {
+fn merl_sampler_fits_its_pdf() {
     check_all(
         "merl (blinn n = 80)",
         &merl(),
         &[(0.0, 0.0), (30.0, 0.0), (60.0, 0.0), (85.0, 0.0)],
         7,
     );
-    for (k, (name, b)) in rgl_files().iter().enumerate() {
-        // Mitsuba's own incidences of the issue (20°, 55°, 80°), a measured θi (39.9°), 85°.
-        let inc = [
-            (20.0, 0.0),
-            (39.9, 0.0),
-            (55.0, 130.0),
-            (80.0, 0.0),
-            (85.0, 0.0),
-        ];
-        check_all(name, b, &inc, 100 + 10 * k as u64);
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn measured_samplers_fit_their_pdf() {
+    for (k, (name, b)) in measured().iter().enumerate() {
+        // RGL: Mitsuba's own incidences of the issue (20°, 55°, 80°), a measured θi (39.9°),
+        // 85°. Zemax (3D): normal incidence, between knots, grazing.
+        let inc: &[(f64, f64)] = if name.starts_with("zemax") {
+            &[(0.0, 0.0), (37.0, 0.0), (85.0, 0.0)]
+        } else {
+            &[
+                (20.0, 0.0),
+                (39.9, 0.0),
+                (55.0, 130.0),
+                (80.0, 0.0),
+                (85.0, 0.0),
+            ]
+        };
+        check_all(name, b, inc, 100 + 10 * k as u64);
     }
 }
 

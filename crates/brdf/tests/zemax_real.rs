@@ -4,7 +4,7 @@
 
 use gonio_brdf::io::{native, zemax, Format};
 use gonio_brdf::model::table::{PHI, PSI, SIGMA, THETA};
-use gonio_brdf::testdata::shared_file;
+use gonio_brdf::testdata::shared_path;
 use gonio_brdf::AxisKind;
 use proptest::prelude::*;
 
@@ -38,10 +38,9 @@ fn raw_blocks(text: &str) -> (Vec<f64>, Vec<Vec<f64>>) {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn brown_vinyl_reads_back_exactly() {
-    let Some(path) = shared_file("brown_vinyl_reads_back_exactly", FILE) else {
-        return;
-    };
+    let path = shared_path(FILE);
     let (format, t) = gonio_brdf::io::load_table(&path).unwrap();
     assert_eq!(format, Format::Zemax);
     assert_eq!(t.symmetry(), "PlaneSymmetrical");
@@ -93,10 +92,9 @@ fn brown_vinyl_reads_back_exactly() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn brown_vinyl_albedo_matches_tis() {
-    let Some(path) = shared_file("brown_vinyl_albedo_matches_tis", FILE) else {
-        return;
-    };
+    let path = shared_path(FILE);
     let (_, t) = gonio_brdf::io::load_table(&path).unwrap();
     let mut report = Vec::new();
     for (a, &sigma) in t.axis(SIGMA).knots().iter().enumerate() {
@@ -124,28 +122,27 @@ fn brown_vinyl_albedo_matches_tis() {
 
 fn readers_survive(bytes: &[u8]) {
     // Every reader: whatever the bytes, an Ok or an Err, never a panic or a hang.
-    if let Ok(s) = std::str::from_utf8(bytes) {
-        let _ = zemax::parse(s);
-    }
+    let _ = zemax::parse_bytes(bytes);
     let _ = native::parse(bytes);
     if let Some(f) = Format::sniff(bytes) {
         let _ = gonio_brdf::io::parse(f, bytes);
     }
 }
 
-fn real_bytes() -> Option<(Vec<u8>, Vec<u8>)> {
-    let path = shared_file("readers_never_panic", FILE)?;
+fn real_bytes() -> (Vec<u8>, Vec<u8>) {
+    let path = shared_path(FILE);
     let text = std::fs::read(&path).unwrap();
     let (_, t) = gonio_brdf::io::load_table(&path).unwrap();
-    Some((text, native::write(&t)))
+    (text, native::write(&t))
 }
 
 proptest! {
     #![proptest_config(ProptestConfig { cases: 300, .. ProptestConfig::default() })]
 
     #[test]
+    #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
     fn readers_never_panic_on_truncation(cut in 0.0f64..1.0, which in 0usize..2) {
-        let Some((zemax_bytes, native_bytes)) = real_bytes() else { return Ok(()) };
+        let (zemax_bytes, native_bytes) = real_bytes();
         let b = if which == 0 { zemax_bytes } else { native_bytes };
         let n = (cut * b.len() as f64) as usize;
         readers_survive(&b[..n]);
@@ -156,8 +153,9 @@ proptest! {
     }
 
     #[test]
+    #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
     fn readers_never_panic_on_byte_flips(flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 1..8), which in 0usize..2) {
-        let Some((zemax_bytes, native_bytes)) = real_bytes() else { return Ok(()) };
+        let (zemax_bytes, native_bytes) = real_bytes();
         let mut b = if which == 0 { zemax_bytes } else { native_bytes };
         for (pos, byte) in flips {
             let i = (pos * b.len() as f64) as usize;
