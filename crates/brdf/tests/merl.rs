@@ -156,7 +156,18 @@ fn malformed_merl_files_are_refused_clearly() {
     assert!(e(&b).contains("exceed the limit"));
     let mut b = good.clone();
     b[12..20].copy_from_slice(&f64::NAN.to_le_bytes());
-    assert!(e(&b).contains("not finite"));
+    assert!(
+        e(&b).contains("sample 0 of channel red is NaN"),
+        "{}",
+        e(&b)
+    );
+    // Finite in the file, infinite as f32 (it used to be reported as "not finite").
+    b[12..20].copy_from_slice(&1e300f64.to_le_bytes());
+    assert!(
+        e(&b).contains("is 1e300") && e(&b).contains("values lie within"),
+        "{}",
+        e(&b)
+    );
     let mut b = good.clone();
     b.extend_from_slice(&[0; 8]);
     assert!(e(&b).contains("must be"));

@@ -2,7 +2,13 @@
 //! detection by content, loading any source, and atomic saving.
 //!
 //! `.bsdf` names both Zemax text files and RGL binary tensor files, so formats are told apart by
-//! their first bytes, not by extension.
+//! their first bytes, not by extension; MERL files, which have no magic number, by a header
+//! whose dimensions give the file's length.
+//!
+//! Reading is bounded ([`MAX_FILE_BYTES`]) also for pipes and devices, whose length is unknown,
+//! and stops after the first [`SNIFF_BYTES`] of a stream that no format recognises. Writing
+//! ([`write_atomic`]) replaces regular files atomically, through symbolic links, and writes
+//! devices and pipes in place.
 
 mod bytes;
 pub mod merl;
@@ -12,7 +18,8 @@ pub mod zemax;
 
 use crate::error::{BrdfError, Location, Result};
 use crate::model::{MerlBrdf, Source, Table};
-use std::path::Path;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
 
 /// A format gonio knows.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -23,7 +30,8 @@ pub enum Format {
     Zemax,
     /// RGL "tensor_file" (a BRDF source: evaluated directly, or resampled into a table).
     RglTensor,
-    /// MERL `.binary` (a BRDF source, told by its extension: the format has no magic).
+    /// MERL `.binary` (a BRDF source; the format has no magic: told by its `.binary`
+    /// extension, or by a header whose three dimensions give the file's length).
     Merl,
 }
 
@@ -38,15 +46,24 @@ impl Format {
         }
     }
 
-    /// Identify a format from a file's first bytes.
+    /// Identify a format from a file's bytes: the magic numbers of native and RGL files, a
+    /// MERL header whose dimensions give exactly `bytes.len()` (so pass the whole file for
+    /// MERL), else Zemax text when the first [`SNIFF_BYTES`] look like text ([`looks_like_text`]).
+    ///
+    /// ```
+    /// use gonio_brdf::Format;
+    /// assert_eq!(Format::sniff(b"GONIOTBL\x01"), Some(Format::Native));
+    /// assert_eq!(Format::sniff("\u{feff}# Bemerkung\rSource Measured\r".as_bytes()), Some(Format::Zemax));
+    /// assert_eq!(Format::sniff(&[0u8; 64]), None);
+    /// ```
     pub fn sniff(bytes: &[u8]) -> Option<Format> {
         if bytes.starts_with(native::MAGIC) {
             Some(Format::Native)
-        } else if bytes.starts_with(b"tensor_file") {
+        } else if bytes.starts_with(RGL_MAGIC) {
             Some(Format::RglTensor)
-        } else if std::str::from_utf8(&bytes[..bytes.len().min(4096)]).is_ok()
-            || bytes.iter().take(4096).all(|b| b.is_ascii())
-        {
+        } else if merl::expected_len(bytes) == Some(bytes.len()) {
+            Some(Format::Merl)
+        } else if looks_like_text(&bytes[..bytes.len().min(SNIFF_BYTES)]) {
             Some(Format::Zemax)
         } else {
             None
@@ -64,33 +81,159 @@ impl Format {
     }
 }
 
-/// Largest file gonio reads (4 GiB; the table caps apply on top).
+/// The first bytes of an RGL tensor file.
+const RGL_MAGIC: &[u8] = b"tensor_file";
+
+/// Largest file gonio reads (4 GiB; the table caps apply on top). Pipes and devices, whose
+/// length is unknown beforehand, are read through the same cap.
 pub const MAX_FILE_BYTES: u64 = 4 << 30;
 
-/// Read a file's bytes, refusing absurd sizes before reading.
-pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+/// Bytes at the start of a file that detection looks at; a stream (pipe, device) that no
+/// format recognises is not read further.
+pub const SNIFF_BYTES: usize = 4096;
+
+/// Characters of input that an error message quotes ([`excerpt`]).
+pub const EXCERPT_CHARS: usize = 40;
+
+/// Whether the first bytes of a file look like text: no control bytes but the whitespace ones
+/// (tab, line feed, vertical tab, form feed, carriage return) and the DOS end-of-file mark
+/// 0x1A; NUL and the other C0 controls mark binary data, UTF-16 included. Bytes ≥ 0x80 are accepted whatever they are, so that UTF-8 (with a BOM,
+/// or with its last character cut at the end of `head`) and Latin-1 or Windows-1252 comments
+/// are all text; telling them apart is the reader's job.
+pub fn looks_like_text(head: &[u8]) -> bool {
+    !head.is_empty()
+        && head
+            .iter()
+            .all(|&b| b >= 0x20 && b != 0x7f || matches!(b, b'\t'..=b'\r' | 0x1a))
+}
+
+/// A short, escaped quotation of input for an error message: at most [`EXCERPT_CHARS`]
+/// characters, control and quote characters escaped, `…` when cut, in single quotes.
+///
+/// ```
+/// use gonio_brdf::io::excerpt;
+/// assert_eq!(excerpt("1.5x"), "'1.5x'");
+/// assert_eq!(excerpt(&"\0".repeat(4096)), format!("'{}'… (4096 bytes)", "\\0".repeat(40)));
+/// ```
+pub fn excerpt(text: &str) -> String {
+    let mut chars = text.char_indices();
+    let cut = chars.nth(EXCERPT_CHARS).map(|(i, _)| i);
+    let head = &text[..cut.unwrap_or(text.len())];
+    match cut {
+        None => format!("'{}'", head.escape_debug()),
+        Some(_) => format!("'{}'… ({} bytes)", head.escape_debug(), text.len()),
+    }
+}
+
+fn too_large(path: &Path, what: String) -> BrdfError {
+    BrdfError::Parse {
+        at: Location {
+            file: Some(path.to_path_buf()),
+            line: None,
+        },
+        msg: format!("{what} is larger than the {MAX_FILE_BYTES}-byte limit"),
+    }
+}
+
+/// Open an input; its length when it is a regular file, checked against [`MAX_FILE_BYTES`]
+/// (pipes and devices report 0, so their reads are capped instead).
+fn open_input(path: &Path) -> Result<(std::fs::File, Option<u64>)> {
     let io = |err| BrdfError::Io {
         path: path.to_path_buf(),
         err,
     };
-    let len = std::fs::metadata(path).map_err(io)?.len();
-    if len > MAX_FILE_BYTES {
-        return Err(BrdfError::Parse {
+    let file = std::fs::File::open(path).map_err(io)?;
+    let meta = file.metadata().map_err(io)?;
+    if meta.is_dir() {
+        return Err(BrdfError::Io {
+            path: path.to_path_buf(),
+            err: std::io::Error::other("a directory, not a file"),
+        });
+    }
+    let len = meta.is_file().then_some(meta.len());
+    if let Some(len) = len.filter(|&l| l > MAX_FILE_BYTES) {
+        return Err(too_large(path, format!("{len} bytes")));
+    }
+    Ok((file, len))
+}
+
+/// Append at most `limit` more bytes of `r` to `buf`, and one more when `r` has it (returning
+/// true then): that byte tells a stream that ends at the cap from one that goes on.
+fn read_up_to(r: &mut impl Read, limit: u64, buf: &mut Vec<u8>) -> std::io::Result<bool> {
+    let before = buf.len() as u64;
+    r.take(limit.saturating_add(1)).read_to_end(buf)?;
+    Ok(buf.len() as u64 - before > limit)
+}
+
+/// Read a file's bytes, at most [`MAX_FILE_BYTES`]: a regular file's size is checked before
+/// reading, and pipes and devices (a FIFO, `/dev/zero`) are read through the same cap.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    let (mut file, len) = open_input(path)?;
+    let mut bytes = Vec::with_capacity(len.unwrap_or(0) as usize);
+    let more = read_up_to(&mut file, MAX_FILE_BYTES, &mut bytes).map_err(|err| BrdfError::Io {
+        path: path.to_path_buf(),
+        err,
+    })?;
+    if more {
+        return Err(too_large(path, "the input".into()));
+    }
+    Ok(bytes)
+}
+
+/// Read a BRDF file for [`load`]: like [`read_bytes`], but a stream is read only as far as its
+/// first bytes say it can go: not past [`SNIFF_BYTES`] when they match no format, not past
+/// the size a MERL header gives.
+fn read_source(path: &Path) -> Result<Vec<u8>> {
+    let (mut file, len) = open_input(path)?;
+    let io = |err| BrdfError::Io {
+        path: path.to_path_buf(),
+        err,
+    };
+    let mut bytes = Vec::with_capacity(len.unwrap_or(SNIFF_BYTES as u64) as usize);
+    let more = read_up_to(&mut file, SNIFF_BYTES as u64, &mut bytes).map_err(io)?;
+    if !more {
+        return Ok(bytes);
+    }
+    let (limit, merl_len) = if len.is_some()
+        || bytes.starts_with(native::MAGIC)
+        || bytes.starts_with(RGL_MAGIC)
+        || looks_like_text(&bytes)
+    {
+        // A regular file's size was checked on opening.
+        (MAX_FILE_BYTES, None)
+    } else if let Some(n) = merl::expected_len(&bytes) {
+        (n as u64, Some(n))
+    } else {
+        // Binary data no reader takes (a device, random bytes): detection reports it.
+        return Ok(bytes);
+    };
+    let more = read_up_to(
+        &mut file,
+        limit.saturating_sub(bytes.len() as u64),
+        &mut bytes,
+    )
+    .map_err(io)?;
+    match (more, merl_len) {
+        (false, _) => Ok(bytes),
+        (true, None) => Err(too_large(path, "the input".into())),
+        (true, Some(n)) => Err(BrdfError::Parse {
             at: Location {
                 file: Some(path.to_path_buf()),
                 line: None,
             },
-            msg: format!("{len} bytes is larger than the {MAX_FILE_BYTES}-byte limit"),
-        });
+            msg: format!(
+                "its first 12 bytes read as MERL dimensions, which make a {n}-byte file, but it goes on past that"
+            ),
+        }),
     }
-    std::fs::read(path).map_err(io)
 }
 
 /// Parse the bytes of a table format (native or Zemax).
 pub fn parse_table(format: Format, bytes: &[u8]) -> Result<Table> {
     match format {
         Format::Native => native::parse(bytes),
-        Format::Zemax => zemax::parse(utf8(bytes)?),
+        // The reader takes the bytes: it skips a BOM and reads non-UTF-8 text as Latin-1.
+        Format::Zemax => zemax::parse_bytes(bytes),
         Format::RglTensor | Format::Merl => {
             // Measured sources are not tables: they are evaluated as they are, or turned into
             // a table by the resampler.
@@ -98,8 +241,8 @@ pub fn parse_table(format: Format, bytes: &[u8]) -> Result<Table> {
                 Format::RglTensor => {
                     let m = tensor::parse_material(bytes)?;
                     format!(
-                        "RGL material '{}' ({} θi × {} φi, {} negative samples)",
-                        m.description,
+                        "RGL material {} ({} θi × {} φi, {} negative samples)",
+                        excerpt(&m.description),
                         m.theta_i.len(),
                         m.phi_i.len(),
                         m.negative
@@ -124,39 +267,44 @@ pub fn parse(format: Format, bytes: &[u8]) -> Result<Source> {
     }
 }
 
-/// The text of a Zemax file; the error names the line of the first byte that is not UTF-8.
-fn utf8(bytes: &[u8]) -> Result<&str> {
-    std::str::from_utf8(bytes).map_err(|e| BrdfError::Parse {
-        at: Location {
-            file: None,
-            line: Some(
-                1 + bytes[..e.valid_up_to()]
-                    .iter()
-                    .filter(|&&b| b == b'\n')
-                    .count(),
-            ),
-        },
-        msg: "not UTF-8 text (a Zemax file is ASCII)".into(),
-    })
-}
-
-/// The format of a file: MERL by its `.binary` extension (the format has no magic), the others
-/// by content.
+/// The format of a file: by content ([`Format::sniff`]); a `.binary` name takes MERL for any
+/// content but the native and RGL magic numbers and text that is no MERL header, so that a
+/// damaged MERL file gets the MERL reader's diagnosis.
 fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
     let is_merl_name = path
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("binary"));
-    if is_merl_name {
-        return Ok(Format::Merl);
-    }
-    Format::sniff(bytes).ok_or_else(|| BrdfError::Parse {
+    let err = |msg: String| BrdfError::Parse {
         at: Location {
             file: Some(path.to_path_buf()),
             line: None,
         },
-        msg: "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file nor a MERL .binary)".into(),
-    })
+        msg,
+    };
+    match Format::sniff(bytes) {
+        Some(Format::Zemax) if is_merl_name && merl::expected_len(bytes).is_some() => {
+            Ok(Format::Merl)
+        }
+        Some(f) => Ok(f),
+        None if is_merl_name => Ok(Format::Merl),
+        None if bytes.is_empty() => Err(err("the file is empty".into())),
+        None => {
+            let hint = if let Some(n) = merl::expected_len(bytes) {
+                format!(
+                    "; its first 12 bytes read as MERL dimensions, which make a {n}-byte file, but it has {} bytes",
+                    bytes.len()
+                )
+            } else if bytes.starts_with(&[0xff, 0xfe]) || bytes.starts_with(&[0xfe, 0xff]) {
+                "; it looks like UTF-16 text: save it as UTF-8".into()
+            } else {
+                String::new()
+            };
+            Err(err(format!(
+                "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file nor a MERL .binary){hint}"
+            )))
+        }
+    }
 }
 
 /// Load any BRDF file: a table (native, Zemax), an RGL tensor file or a MERL `.binary`.
@@ -168,7 +316,7 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
 /// # Ok::<(), gonio_brdf::BrdfError>(())
 /// ```
 pub fn load(path: &Path) -> Result<(Format, Source)> {
-    let bytes = read_bytes(path)?;
+    let bytes = read_source(path)?;
     let format = format_of(path, &bytes)?;
     let src = parse(format, &bytes).map_err(|e| e.in_file(path))?;
     Ok((format, src))
@@ -176,36 +324,219 @@ pub fn load(path: &Path) -> Result<(Format, Source)> {
 
 /// Load a table file (native or Zemax); measurements are refused with a hint to resample.
 pub fn load_table(path: &Path) -> Result<(Format, Table)> {
-    let bytes = read_bytes(path)?;
+    let bytes = read_source(path)?;
     let format = format_of(path, &bytes)?;
     let table = parse_table(format, &bytes).map_err(|e| e.in_file(path))?;
     Ok((format, table))
 }
 
-/// Write bytes atomically: to a temporary file beside the target, then rename over it.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    use std::io::Write;
-    let io = |err| BrdfError::Io {
+/// Most symbolic links followed from an output path to the file it names (the kernel's own
+/// limit on Linux).
+pub const MAX_SYMLINK_HOPS: usize = 40;
+
+/// Temporary names tried beside an output before giving up (a name is skipped when a file of
+/// that name exists, e.g. left by a killed run).
+pub const MAX_TEMP_NAMES: usize = 100;
+
+/// Where and how [`write_atomic`] writes.
+#[derive(Debug)]
+enum Target {
+    /// A character device, FIFO or socket (`/dev/null`, a pipe), or any file reached through a
+    /// file-descriptor name (`-o /dev/stdout` redirected to a file): written in place, appending
+    /// (an append to a device or pipe is a plain write; a file the shell truncated for `>` is
+    /// empty; one opened for `>>` is appended to).
+    InPlace,
+    /// A regular file (or none yet): the final path after symbolic links, replaced through a
+    /// temporary file beside it; the permissions of the file it replaces.
+    Replace(PathBuf, Option<std::fs::Permissions>),
+}
+
+fn io_err(path: &Path, msg: impl Into<String>) -> BrdfError {
+    BrdfError::Io {
         path: path.to_path_buf(),
+        err: std::io::Error::other(msg.into()),
+    }
+}
+
+/// The file a chain of symbolic links ends at (that file need not exist), and whether the
+/// chain passes through a file-descriptor name (`/dev/stdout`, `/dev/stderr`, `/dev/fd/N`,
+/// `/proc/…/fd/N`): those name what the caller set up, never a file to replace.
+fn follow_links(path: &Path) -> Result<(PathBuf, bool)> {
+    let mut p = path.to_path_buf();
+    let special = |p: &Path| {
+        p == Path::new("/dev/stdout")
+            || p == Path::new("/dev/stderr")
+            || p.starts_with("/dev/fd")
+            || p.starts_with("/proc") && p.components().any(|c| c.as_os_str() == "fd")
+    };
+    let mut through = special(&p);
+    for _ in 0..MAX_SYMLINK_HOPS {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p).map_err(|err| BrdfError::Io {
+                    path: p.clone(),
+                    err,
+                })?;
+                // A relative link is relative to the directory that holds it.
+                p = match p.parent() {
+                    Some(dir) if to.is_relative() => dir.join(to),
+                    _ => to,
+                };
+                through |= special(&p);
+            }
+            _ => return Ok((p, through)),
+        }
+    }
+    Err(io_err(
+        path,
+        format!("more than {MAX_SYMLINK_HOPS} symbolic links to follow"),
+    ))
+}
+
+/// What writing `path` will do, or why it cannot: a directory, a block device, a read-only
+/// file, a missing directory.
+fn output_target(path: &Path) -> Result<Target> {
+    if path.file_name().is_none() {
+        return Err(io_err(path, "not a file path"));
+    }
+    match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => Err(io_err(path, "a directory, not a file")),
+        Ok(m) if !m.is_file() => {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::FileTypeExt;
+                // Writing a table over a disk is never what was meant.
+                if m.file_type().is_block_device() {
+                    return Err(io_err(path, "a block device: not written"));
+                }
+            }
+            Ok(Target::InPlace)
+        }
+        Ok(m) => {
+            let (target, through_fd) = follow_links(path)?;
+            if through_fd {
+                // `-o /dev/stdout` redirected to a file: write where the shell points, as it
+                // says (appending after `>>`), rather than replace the file.
+                return Ok(Target::InPlace);
+            }
+            // Renaming needs only the directory's permission: ask the file itself, so that
+            // a read-only file is not replaced: no write bit at all (refused even for root,
+            // who may write anything), or not writable by this user (opening for writing
+            // without truncating changes nothing).
+            let read_only = || {
+                io_err(
+                    &target,
+                    "the file is read-only (not replaced): make it writable or write elsewhere",
+                )
+            };
+            if m.permissions().readonly() {
+                return Err(read_only());
+            }
+            match std::fs::OpenOptions::new().write(true).open(&target) {
+                Ok(_) => Ok(Target::Replace(target, Some(m.permissions()))),
+                Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => Err(read_only()),
+                Err(err) => Err(BrdfError::Io { path: target, err }),
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            // A new file, or a dangling link: the file is made where the link points.
+            let (target, _) = follow_links(path)?;
+            let dir = target
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            match std::fs::metadata(dir) {
+                Ok(m) if m.is_dir() => Ok(Target::Replace(target, None)),
+                Ok(_) => Err(io_err(
+                    path,
+                    format!("{} is not a directory", dir.display()),
+                )),
+                Err(_) => Err(io_err(
+                    path,
+                    format!("the directory {} does not exist", dir.display()),
+                )),
+            }
+        }
+        Err(err) => Err(BrdfError::Io {
+            path: path.to_path_buf(),
+            err,
+        }),
+    }
+}
+
+/// Check that [`write_atomic`] can write `path`, before doing the work whose result goes
+/// there: the directory exists, and the path is not a directory, a block device or a
+/// read-only file. Errors name the path.
+pub fn check_output(path: &Path) -> Result<()> {
+    output_target(path).map(|_| ())
+}
+
+/// Write bytes to `path`. A regular file is replaced atomically (a temporary file beside it,
+/// then a rename), keeping its permissions; when `path` is a symbolic link, the file it
+/// points to is replaced and the link kept. Character devices, FIFOs and sockets
+/// (`/dev/null`, a pipe), and whatever `/dev/stdout` or `/dev/fd/N` lead to, are
+/// written in place. Refused: directories, block devices, read-only files (see
+/// [`check_output`]).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let (target, perms) = match output_target(path)? {
+        Target::InPlace => {
+            let r = std::fs::OpenOptions::new()
+                .append(true)
+                .open(path)
+                .and_then(|mut f| f.write_all(bytes).and_then(|()| f.flush()));
+            return r.map_err(|err| BrdfError::Io {
+                path: path.to_path_buf(),
+                err,
+            });
+        }
+        Target::Replace(t, p) => (t, p),
+    };
+    let io = |err| BrdfError::Io {
+        path: target.clone(),
         err,
     };
-    let dir = path
+    let dir = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
+    let name = target
         .file_name()
-        .ok_or_else(|| BrdfError::invalid(format!("{}: not a file path", path.display())))?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
+        .ok_or_else(|| io_err(&target, "not a file path"))?
+        .to_string_lossy()
+        .into_owned();
+    // A fresh name (create_new): never through a link or over another run's file.
+    let mut made = None;
+    for k in 0..MAX_TEMP_NAMES {
+        let tmp = dir.join(format!(".{name}.{}.{k}.tmp", std::process::id()));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+        {
+            Ok(f) => {
+                made = Some((tmp, f));
+                break;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(io(e)),
+        }
+    }
+    let Some((tmp, mut f)) = made else {
+        return Err(io_err(
+            &target,
+            format!(
+                "{MAX_TEMP_NAMES} temporary names beside it are taken (.{name}.*.tmp): remove them"
+            ),
+        ));
+    };
     let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
+        if let Some(p) = perms {
+            f.set_permissions(p)?;
+        }
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        drop(f);
+        std::fs::rename(&tmp, &target)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -224,4 +555,179 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
         Format::Merl => merl::write(&MerlBrdf::from_brdf(table, crate::model::merl::DIMS)?),
     };
     write_atomic(path, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("gonio-io-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join(name);
+        let _ = std::fs::remove_file(&p);
+        p
+    }
+
+    const ZEMAX_HEAD: &str = "Source  Measured\nSymmetry  PlaneSymmetrical\n";
+
+    #[test]
+    fn sniff_takes_text_with_bom_cr_latin1_and_a_cut_last_character() {
+        // A two-byte character across the end of the sniffed head.
+        let mut t = String::from("# ");
+        t.push_str(&"x".repeat(SNIFF_BYTES - 3));
+        t.push_str("é\n");
+        t.push_str(ZEMAX_HEAD);
+        assert_eq!(t.as_bytes()[SNIFF_BYTES - 1], 0xc3);
+        assert_eq!(Format::sniff(t.as_bytes()), Some(Format::Zemax));
+        let bom = format!("\u{feff}{ZEMAX_HEAD}");
+        assert_eq!(Format::sniff(bom.as_bytes()), Some(Format::Zemax));
+        let cr = ZEMAX_HEAD.replace('\n', "\r");
+        assert_eq!(Format::sniff(cr.as_bytes()), Some(Format::Zemax));
+        let mut latin1 = b"# Messung: 20\xb0 Einfall, Gr\xfc\xdfe\n".to_vec();
+        latin1.extend_from_slice(ZEMAX_HEAD.as_bytes());
+        assert_eq!(Format::sniff(&latin1), Some(Format::Zemax));
+        // Binary data and UTF-16 are not text.
+        assert_eq!(Format::sniff(&[0u8; 4096]), None);
+        let utf16: Vec<u8> = "\u{feff}Source"
+            .encode_utf16()
+            .flat_map(u16::to_le_bytes)
+            .collect();
+        assert_eq!(Format::sniff(&utf16), None);
+        assert_eq!(Format::sniff(b""), None);
+    }
+
+    #[test]
+    fn sniff_recognises_merl_by_content_only_at_its_length() {
+        let m = MerlBrdf::new([2, 2, 4], vec![0.25; 48]).unwrap();
+        let bytes = merl::write(&m);
+        assert_eq!(bytes.len(), 12 + 24 * 16);
+        assert_eq!(Format::sniff(&bytes), Some(Format::Merl));
+        assert_eq!(Format::sniff(&bytes[..bytes.len() - 1]), None);
+        // Loaded under any name.
+        let p = tmp("merl-by-content.gonio");
+        std::fs::write(&p, &bytes).unwrap();
+        let (f, src) = load(&p).unwrap();
+        assert_eq!(f, Format::Merl);
+        assert!(matches!(src, Source::Merl(_)));
+        // A cut one under another name: the hint says what the header promised.
+        std::fs::write(&p, &bytes[..100]).unwrap();
+        let e = load(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("MERL dimensions") && e.contains("100 bytes"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn io_reads_are_capped_for_streams() {
+        let mut buf = Vec::new();
+        let more = read_up_to(&mut std::io::repeat(0), 1000, &mut buf).unwrap();
+        assert!(more && buf.len() == 1001);
+        let mut buf = Vec::new();
+        let more = read_up_to(&mut &[1u8; 10][..], 10, &mut buf).unwrap();
+        assert!(!more && buf.len() == 10);
+        // Reading on after a cap keeps every byte.
+        let data: Vec<u8> = (0..=255).collect();
+        let mut r = &data[..];
+        let mut buf = Vec::new();
+        assert!(read_up_to(&mut r, 100, &mut buf).unwrap());
+        assert!(!read_up_to(&mut r, 1000, &mut buf).unwrap());
+        assert_eq!(buf, data);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn io_load_of_dev_zero_stops_at_the_sniffed_head() {
+        let t = std::time::Instant::now();
+        let e = load(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(
+            e.contains("/dev/zero") && e.contains("unknown file format"),
+            "{e}"
+        );
+        assert!(t.elapsed().as_secs() < 5);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn io_write_atomic_keeps_links_and_refuses_what_it_must_not_replace() {
+        use std::os::unix::fs::symlink;
+        let target = tmp("target.txt");
+        std::fs::write(&target, "old").unwrap();
+        let link = tmp("link.txt");
+        symlink(&target, &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "new");
+        // A relative, dangling link: the file is made where it points.
+        let made = tmp("made.txt");
+        let dangling = tmp("dangling.txt");
+        symlink("made.txt", &dangling).unwrap();
+        write_atomic(&dangling, b"x").unwrap();
+        assert_eq!(std::fs::read_to_string(&made).unwrap(), "x");
+        assert!(std::fs::symlink_metadata(&dangling)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        // Permissions survive the replacement.
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o600)).unwrap();
+        write_atomic(&target, b"again").unwrap();
+        let mode = std::fs::metadata(&target).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o600);
+        // A read-only file is not replaced; the error names it.
+        let ro = tmp("read-only.txt");
+        std::fs::write(&ro, "keep").unwrap();
+        let mut p = std::fs::metadata(&ro).unwrap().permissions();
+        p.set_readonly(true);
+        std::fs::set_permissions(&ro, p).unwrap();
+        let e = write_atomic(&ro, b"lost").unwrap_err().to_string();
+        assert!(
+            e.contains("read-only.txt") && e.contains("read-only"),
+            "{e}"
+        );
+        assert_eq!(std::fs::read_to_string(&ro).unwrap(), "keep");
+        // Devices are written in place; directories and missing directories refused.
+        use std::os::unix::fs::FileTypeExt;
+        write_atomic(Path::new("/dev/null"), b"nothing").unwrap();
+        assert!(std::fs::metadata("/dev/null")
+            .unwrap()
+            .file_type()
+            .is_char_device());
+        let dir = std::env::temp_dir();
+        assert!(write_atomic(&dir, b"x")
+            .unwrap_err()
+            .to_string()
+            .contains("directory"));
+        let e = check_output(Path::new("/nonexistent-gonio-dir/out.gonio"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/nonexistent-gonio-dir/out.gonio") && e.contains("does not exist"),
+            "{e}"
+        );
+        // No temporary file is left behind.
+        let left: Vec<_> = std::fs::read_dir(target.parent().unwrap())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+    }
+
+    #[test]
+    fn io_excerpts_are_short_and_escaped() {
+        assert_eq!(excerpt("abc"), "'abc'");
+        assert_eq!(excerpt("a'b\n"), "'a\\'b\\n'");
+        let long = "é".repeat(100);
+        let e = excerpt(&long);
+        assert!(
+            e.starts_with(&format!("'{}'…", "é".repeat(EXCERPT_CHARS)))
+                && e.ends_with("(200 bytes)"),
+            "{e}"
+        );
+    }
 }

@@ -16,7 +16,7 @@
 use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
 use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
-use crate::model::table::{checked_count, Channels, Table};
+use crate::model::table::{checked_count, Channels, Table, MAX_VALUE};
 
 /// One whitespace-separated token and its 1-based line.
 #[derive(Debug, Clone, Copy)]
@@ -133,15 +133,11 @@ impl<'a> Tokens<'a> {
                 format!("{what} is '{}', not a finite number", t.text),
             ));
         }
-        // Samples are stored in f32; a larger magnitude would become infinite there.
-        if v.abs() > f32::MAX as f64 {
+        // Checked here, on the value's own line, rather than when the table is built.
+        if v.abs() > MAX_VALUE as f64 {
             return Err(err(
                 t.line,
-                format!(
-                    "{what} is {}, beyond the f32 range (±{:e}) samples are stored in",
-                    t.text,
-                    f32::MAX
-                ),
+                format!("{what} is {}: values lie within ±{MAX_VALUE:e}", t.text),
             ));
         }
         Ok((v, t.line))
@@ -749,12 +745,9 @@ mod tests {
             9,
             "after the 1 AngleOfIncidence values: is the count on line 8 right?",
         );
-        // Finite in the file, infinite as f32: the value's own line.
-        fails(
-            &SMALL.replace("9 10", "9 1e300"),
-            23,
-            "beyond the f32 range",
-        );
+        // Finite in the file, infinite as f32, or beyond MAX_VALUE: the value's own line.
+        fails(&SMALL.replace("9 10", "9 1e300"), 23, "values lie within");
+        fails(&SMALL.replace("9 10", "9 2e10"), 23, "values lie within");
         fails(
             &SMALL.replace("ScatterRadial 2", "ScatterRadial 99999999"),
             12,

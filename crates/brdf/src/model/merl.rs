@@ -13,7 +13,7 @@
 //! cell holding the point (floor); the trilinear option interpolates between sample positions,
 //! sample i sitting at index coordinate i, with φd periodic over π and the others clamped.
 
-use super::table::Channels;
+use super::table::{Channels, MAX_VALUE};
 use super::Brdf;
 use crate::error::{BrdfError, Result};
 use glam::DVec3;
@@ -106,11 +106,15 @@ impl MerlBrdf {
                 values.len()
             )));
         }
-        if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = values
+            .iter()
+            .position(|v| v.is_nan() || v.abs() > MAX_VALUE)
+        {
             return Err(perr(format!(
-                "MERL sample {} of channel {} is not finite",
+                "MERL sample {} of channel {} is {:e} 1/sr: values lie within ±{MAX_VALUE:e}",
                 i % n,
-                ["red", "green", "blue"][i / n]
+                ["red", "green", "blue"][i / n],
+                values[i]
             )));
         }
         let unmeasured = values.iter().filter(|&&v| v < 0.0).count();

@@ -9,10 +9,14 @@
 //! linearly between the neighbouring incidences. The scalar reference here is written in f64
 //! with a comment per step; `kernel.rs` holds the SIMD path.
 
-use super::table::Channels;
+use super::table::{Channels, MAX_VALUE};
 use crate::error::{BrdfError, Result};
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
+
+/// Smallest projected area σ accepted from a file with the Jacobian flag: f carries
+/// NDF / (4σ), and a microfacet surface's projected area is of order 1.
+pub const MIN_SIGMA: f32 = 1e-6;
 
 fn invalid(msg: String) -> BrdfError {
     BrdfError::Parse {
@@ -150,6 +154,18 @@ impl Grid2 {
         }
         if let Some(i) = data.iter().position(|v| !v.is_finite()) {
             return Err(invalid(format!("'{what}' value {i} is not finite")));
+        }
+        if let Some(i) = data.iter().position(|v| v.abs() > MAX_VALUE) {
+            return Err(invalid(format!(
+                "'{what}' value {i} is {:e}: values lie within ±{MAX_VALUE:e}",
+                data[i]
+            )));
+        }
+        if let Some(i) = data.iter().position(|&v| cdf && v < 0.0) {
+            return Err(invalid(format!(
+                "'{what}' value {i} is {}: a density is never negative",
+                data[i]
+            )));
         }
         if !cdf {
             return Ok(Grid2 {
@@ -451,9 +467,9 @@ impl RglBrdf {
         let sigma = Grid2::new(&p.sigma.0, p.sigma.1[1], p.sigma.1[0], false, "sigma")?;
         if p.jacobian {
             // f carries NDF / (4 σ): σ (the projected area) must be positive, the NDF ≥ 0.
-            if let Some(i) = p.sigma.0.iter().position(|&v| v.is_nan() || v <= 0.0) {
+            if let Some(i) = p.sigma.0.iter().position(|&v| v.is_nan() || v < MIN_SIGMA) {
                 return Err(invalid(format!(
-                    "'sigma' value {i} is {}: the projected area must be positive",
+                    "'sigma' value {i} is {}: the projected area must be at least {MIN_SIGMA:e}",
                     p.sigma.0[i]
                 )));
             }

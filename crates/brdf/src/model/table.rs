@@ -20,6 +20,11 @@ use glam::DVec3;
 /// Readers check this before allocating.
 pub const MAX_SAMPLES: usize = 1 << 28;
 
+/// Largest magnitude of a stored value (a BRDF sample in 1/sr, or an RGL field value):
+/// measured peaks reach about 1e5-1e6 1/sr. The bound keeps every interpolation, albedo and
+/// sample weight (f·cos θo / pdf) finite in f32; files beyond it are refused.
+pub const MAX_VALUE: f32 = 1e10;
+
 /// Largest channel count accepted.
 pub const MAX_CHANNELS: usize = 1024;
 
@@ -189,6 +194,12 @@ impl Table {
         if let Some(i) = samples.iter().position(|v| !v.is_finite()) {
             return Err(BrdfError::invalid(format!(
                 "sample {i} is not a finite number ({})",
+                samples[i]
+            )));
+        }
+        if let Some(i) = samples.iter().position(|v| v.abs() > MAX_VALUE) {
+            return Err(BrdfError::invalid(format!(
+                "sample {i} is {:e}: values lie within ±{MAX_VALUE:e} 1/sr",
                 samples[i]
             )));
         }
