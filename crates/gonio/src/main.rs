@@ -1,5 +1,15 @@
 //! The `gonio` command line: argument parsing and output; the work happens in the library crates.
 
+/// `println!` that never panics: see [`print_line`].
+macro_rules! outln {
+    () => {
+        $crate::print_line(format_args!(""))
+    };
+    ($($t:tt)*) => {
+        $crate::print_line(format_args!($($t)*))
+    };
+}
+
 mod cmd;
 mod plot;
 
@@ -32,7 +42,43 @@ enum Command {
     Render(cmd::render::Args),
 }
 
+/// Print one line on stdout. `println!` panics when stdout fails ("failed printing to stdout",
+/// exit 101); here a reader that went away (`gonio … | head -1`) ends the process quietly and
+/// any other failure (a full disk) with an error and status 1.
+pub fn print_line(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|()| out.write_all(b"\n")) {
+        stdout_failed(&e);
+    }
+}
+
+/// End the process after stdout failed: quietly for a closed pipe, else with the error.
+pub fn stdout_failed(e: &std::io::Error) -> ! {
+    if e.kind() != std::io::ErrorKind::BrokenPipe {
+        eprintln!("gonio: error: writing to stdout: {e}");
+        std::process::exit(1);
+    }
+    std::process::exit(0)
+}
+
+/// Rust starts programs with SIGPIPE ignored, so that writing to a closed pipe returns an
+/// error instead of ending the process; restoring the default makes `gonio … | head -1` end
+/// quietly, as other Unix tools do, whichever way the output is written.
+#[cfg(unix)]
+fn restore_sigpipe() {
+    // SAFETY: called first in main, before any other thread exists; SIG_DFL is a valid
+    // disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn restore_sigpipe() {}
+
 fn main() -> ExitCode {
+    restore_sigpipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Inspect(a) => cmd::inspect::run(a),
@@ -46,6 +92,14 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // Where SIGPIPE cannot be restored, a closed pipe comes back as an error.
+            let pipe = e.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+            });
+            if pipe {
+                return ExitCode::SUCCESS;
+            }
             eprintln!("gonio: error: {e:#}");
             ExitCode::FAILURE
         }

@@ -17,7 +17,8 @@ fn gonio(args: &[&str], stdin: Option<&str>) -> Output {
         .unwrap();
     let mut pipe = child.stdin.take().unwrap();
     if let Some(s) = stdin {
-        pipe.write_all(s.as_bytes()).unwrap();
+        // A run that fails before reading its input closes the pipe: not an error here.
+        let _ = pipe.write_all(s.as_bytes());
     }
     drop(pipe);
     child.wait_with_output().unwrap()
@@ -123,7 +124,10 @@ fn eval_bad_rows_name_the_line() {
     );
     for (input, needle) in [
         ("0,0,1,0,0,1\n0,0,1,0,0\n", "<stdin>:2: expected 6"),
-        ("h\n0,0,1,0,x,1\n", "<stdin>:2: 'x' is not a number"),
+        (
+            "wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n0,0,1,0,x,1\n",
+            "<stdin>:2: 'x' is not a number",
+        ),
         ("0,0,1,0,0,NaN\n", "<stdin>:1: NaN is not a finite"),
     ] {
         let o = gonio(&["eval", s(&t)], Some(input));

@@ -141,12 +141,12 @@ pub fn run(a: Args) -> Result<()> {
             "cosine_weighted": t.cosine_weighted,
             "albedo": albedo,
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("file       {}", a.file.display());
-    println!("format     {}", format.name());
-    println!(
+    outln!("file       {}", a.file.display());
+    outln!("format     {}", format.name());
+    outln!(
         "symmetry   {} ({})",
         t.symmetry(),
         if t.is_isotropic() {
@@ -155,18 +155,18 @@ pub fn run(a: Args) -> Result<()> {
             "anisotropic, 4D"
         }
     );
-    println!(
+    outln!(
         "channels   {} ({})",
         t.channels().label(),
         t.channels().names().join(",")
     );
-    println!("axes");
+    outln!("axes");
     for ax in &axes {
         let step = match (ax["min_step_deg"].as_f64(), ax["max_step_deg"].as_f64()) {
             (Some(lo), Some(hi)) => format!("steps {lo:.3}°..{hi:.3}°"),
             _ => String::new(),
         };
-        println!(
+        outln!(
             "  {:<6} {:<16} {:>5} knots  {:>8.3}° .. {:>8.3}°  {step}",
             ax["name"].as_str().unwrap_or(""),
             ax["kind"].as_str().unwrap_or(""),
@@ -175,25 +175,27 @@ pub fn run(a: Args) -> Result<()> {
             ax["max_deg"].as_f64().unwrap_or(0.0),
         );
     }
-    println!(
+    outln!(
         "values     {} samples, {min:.6e} .. {max:.6e} 1/sr, {negative} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)",
         samples.len(),
         100.0 * negative as f64 / samples.len().max(1) as f64
     );
     if let Some(s) = &t.specular {
-        println!(
+        outln!(
             "specular   reflectance {:?}, transmittance {:?}, ior {}",
-            s.reflectance, s.transmittance, s.ior
+            s.reflectance,
+            s.transmittance,
+            s.ior
         );
     }
     if t.cosine_weighted {
-        println!("weighting  the samples hold f·cos θo (evaluation divides by cos θo)");
+        outln!("weighting  the samples hold f·cos θo (evaluation divides by cos θo)");
     }
     if !t.provenance.is_empty() {
-        println!("provenance {}", t.provenance.replace('\n', "\n           "));
+        outln!("provenance {}", t.provenance.replace('\n', "\n           "));
     }
     if !rows.is_empty() {
-        println!("albedo     ∫ f cos θo dωo per incidence (per channel); file TIS and ratio where the file has one");
+        outln!("albedo     ∫ f cos θo dωo per incidence (per channel); file TIS and ratio where the file has one");
         for (psi, sigma, alb, tis) in &rows {
             let a: Vec<String> = alb.iter().map(|v| format!("{v:.4}")).collect();
             let mut line = format!("  ψ {psi:>7.2}°  σ {sigma:>6.2}°  albedo {}", a.join(" "));
@@ -206,7 +208,7 @@ pub fn run(a: Args) -> Result<()> {
                 let tv: Vec<String> = tis.iter().map(|t| format!("{:.4}", t.unwrap())).collect();
                 line += &format!("  TIS {}  ratio {}", tv.join(" "), r.join(" "));
             }
-            println!("{line}");
+            outln!("{line}");
         }
     }
     Ok(())
@@ -265,12 +267,12 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
             "measurement": info,
             "albedo": albedo.iter().map(|(s, v)| json!({"psi_deg": 0.0, "sigma_deg": s, "albedo": v})).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        outln!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("file       {}", a.file.display());
-    println!("format     {kind} (a measurement, evaluated directly; `gonio convert --resample` makes a fast table)");
-    println!(
+    outln!("file       {}", a.file.display());
+    outln!("format     {kind} (a measurement, evaluated directly; `gonio convert --resample` makes a fast table)");
+    outln!(
         "symmetry   {}",
         if b.is_isotropic() {
             "isotropic"
@@ -278,26 +280,26 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
             "anisotropic"
         }
     );
-    println!(
+    outln!(
         "channels   {} ({})",
         b.channels().label(),
         b.channels().names().join(",")
     );
     match src {
         Source::Rgl(r) => {
-            println!("material   {}", r.description());
+            outln!("material   {}", r.description());
             let th: Vec<String> = r
                 .theta_i()
                 .iter()
                 .map(|t| format!("{:.1}", deg(*t)))
                 .collect();
-            println!(
+            outln!(
                 "incidences {} φi × {} θi: θi = {}°",
                 r.phi_i().len(),
                 th.len(),
                 th.join(", ")
             );
-            println!(
+            outln!(
                 "grid       {}×{} reflectance samples per incidence, VNDF {}×{}, jacobian {}",
                 r.values_grid().ny(),
                 r.values_grid().nx(),
@@ -305,17 +307,17 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
                 r.vndf_grid().nx(),
                 r.jacobian()
             );
-            println!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count(), r.negative(), 100.0 * r.negative() as f64 / r.sample_count().max(1) as f64);
+            outln!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count(), r.negative(), 100.0 * r.negative() as f64 / r.sample_count().max(1) as f64);
         }
         Source::Merl(m) => {
-            println!(
+            outln!(
                 "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {:?}",
                 m.dims()[0],
                 m.dims()[1],
                 m.dims()[2],
                 m.lookup()
             );
-            println!(
+            outln!(
                 "values     {} samples, {} unmeasured (negative; evaluate to 0)",
                 m.values().len(),
                 m.unmeasured()
@@ -323,15 +325,15 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
         }
         Source::Table(..) | Source::Model(..) => {}
     }
-    println!(
+    outln!(
         "reciprocity |f(wi,wo) − f(wo,wi)| / mean over {} random pairs: median {:.2e} ({:.2e} with both within 75° of the normal), 90th percentile {:.2e}; cos-weighted relative L2 {:.2e}",
         rec.pairs, rec.median_rel, rec.median_rel_75, rec.p90_rel, rec.rel_l2
     );
     if !albedo.is_empty() {
-        println!("albedo     ∫ f cos θo dωo per incidence (per channel), direct evaluation");
+        outln!("albedo     ∫ f cos θo dωo per incidence (per channel), direct evaluation");
         for (s, v) in &albedo {
             let t: Vec<String> = v.iter().map(|x| format!("{x:.4}")).collect();
-            println!("  σ {s:>6.2}°  albedo {}", t.join(" "));
+            outln!("  σ {s:>6.2}°  albedo {}", t.join(" "));
         }
     }
     Ok(())

@@ -1,4 +1,5 @@
-//! One module per subcommand, plus the helpers they share (loading, atomic output).
+//! One module per subcommand, plus the helpers they share (output paths, atomic output, quoting
+//! input in messages).
 
 pub mod bench;
 pub mod convert;
@@ -8,8 +9,10 @@ pub mod inspect;
 pub mod render;
 pub mod sample;
 
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use std::path::Path;
+
+pub use gonio_brdf::io::excerpt;
 
 /// Write text to a file atomically, or to stdout for `-`.
 pub fn write_output(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -22,4 +25,33 @@ pub fn write_output(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     gonio_brdf::io::write_atomic(path, bytes)?;
     Ok(())
+}
+
+/// Check, before the work, that its result can be written to `path` (`-` is stdout): the
+/// directory exists, and the path is no directory or read-only file. `flag` names the option
+/// in the message (`None` for a positional argument).
+pub fn check_output(path: &Path, flag: Option<&str>) -> Result<()> {
+    if path == Path::new("-") {
+        return Ok(());
+    }
+    gonio_brdf::io::check_output(path).map_err(|e| match flag {
+        Some(f) => anyhow::anyhow!("{f} {e}"),
+        None => e.into(),
+    })
+}
+
+/// A number flag within `[lo, hi]`; the error names the flag.
+pub fn in_range(flag: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
+    if !(v >= lo && v <= hi) {
+        bail!("{flag} {v}: give a number in [{lo}, {hi}]");
+    }
+    Ok(v)
+}
+
+/// A number flag within `(0, hi]`; the error names the flag.
+pub fn positive_up_to(flag: &str, v: f64, hi: f64) -> Result<f64> {
+    if !(v > 0.0 && v <= hi) {
+        bail!("{flag} {v}: give a number in (0, {hi}]");
+    }
+    Ok(v)
 }

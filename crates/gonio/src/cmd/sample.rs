@@ -1,5 +1,6 @@
 //! `gonio sample`: draw outgoing directions from a BRDF file's sampler, given an incidence.
 
+use super::excerpt;
 use anyhow::{bail, Result};
 use glam::DVec3;
 use std::fmt::Write as _;
@@ -17,10 +18,10 @@ pub struct Args {
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     pub wi: String,
     /// Number of samples.
-    #[arg(long, short, default_value_t = 1000)]
+    #[arg(long, short, default_value_t = 1000, allow_negative_numbers = true)]
     pub n: usize,
     /// Seed of the uniform numbers: the same seed gives the same samples.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     pub seed: u64,
     /// Sampler: `reference` (f64 scalar), or the SIMD kernels at `scalar`, `sse4`, `avx2`,
     /// `avx512`, `neon` or `auto`. Default: $GONIO_SIMD if set, else reference.
@@ -36,25 +37,37 @@ pub struct Args {
     pub output: PathBuf,
 }
 
-/// Parse `X,Y,Z` into a unit vector with z > 0.
+/// Parse `X,Y,Z` into a unit vector with z > 0; errors name `what` (the flag) and quote at most
+/// a short excerpt of the value.
 pub fn parse_dir(s: &str, what: &str) -> Result<DVec3> {
     let v: Vec<f64> = s
         .split(',')
         .map(|x| x.trim().parse::<f64>())
         .collect::<Result<_, _>>()
-        .map_err(|_| anyhow::anyhow!("{what} '{s}': expected three numbers X,Y,Z"))?;
+        .map_err(|_| anyhow::anyhow!("{what} {}: expected three numbers X,Y,Z", excerpt(s)))?;
     let [x, y, z] = v[..] else {
         bail!(
-            "{what} '{s}': expected three numbers X,Y,Z, found {}",
+            "{what} {}: expected three numbers X,Y,Z, found {}",
+            excerpt(s),
             v.len()
         );
     };
     let d = DVec3::new(x, y, z);
-    if !d.is_finite() || d.length() == 0.0 {
-        bail!("{what} '{s}': not a direction (zero or not finite)");
-    }
+    let Some(d) = d
+        .is_finite()
+        .then(|| super::eval::scaled_direction(d))
+        .flatten()
+    else {
+        bail!(
+            "{what} {}: not a direction (zero or not finite)",
+            excerpt(s)
+        );
+    };
     if z <= 0.0 {
-        bail!("{what} '{s}': the direction must lie above the surface (z > 0)");
+        bail!(
+            "{what} {}: the direction must lie above the surface (z > 0)",
+            excerpt(s)
+        );
     }
     Ok(d.normalize())
 }
@@ -78,8 +91,9 @@ pub fn run(a: Args) -> Result<()> {
         bail!("--n {}: give 1 to {MAX_SAMPLES} samples", a.n);
     }
     let wi = parse_dir(&a.wi, "--wi")?;
-    let (_, brdf) = super::eval::load_prepared(&a.file, a.merl_lookup)?;
+    super::check_output(&a.output, Some("--output"))?;
     let level = super::eval::level_arg(a.simd.as_deref())?;
+    let (_, brdf) = super::eval::load_prepared(&a.file, a.merl_lookup)?;
     let (n, c) = (a.n, brdf.channel_count());
     let u: Vec<[f32; 2]> = (0..n as u64).map(|i| uniforms(a.seed, i)).collect();
     let mut wo = [vec![0f32; n], vec![0f32; n], vec![0f32; n]];

@@ -16,8 +16,16 @@ use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice,
 use gonio_simd::{Isa, Level};
 use serde_json::{json, Value};
 use std::hint::black_box;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Random direction pairs on which a `--table` is compared with its `--file`.
+pub const TABLE_CHECK_PAIRS: usize = 4096;
+
+/// Largest relative L2 error of f·cos θo (both directions within 85° of the normal) accepted
+/// between a `--table` and its `--file`: a table resampled from the file is within a few
+/// percent, one of another material tens of percent off.
+pub const MAX_TABLE_ERROR: f64 = 0.25;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -43,11 +51,13 @@ pub struct Args {
     /// `measured`, `sampling`: the RGL or MERL file to evaluate.
     #[arg(long, value_name = "FILE")]
     pub file: Option<PathBuf>,
-    /// `measured`, `sampling`: a table resampled from it (`gonio convert --resample`); made here if absent.
+    /// `measured`, `sampling`: a table resampled from --file (`gonio convert --resample`),
+    /// checked against it; when this file does not exist, the table is resampled here and
+    /// written to it for the next run. Without --table, a table is resampled and not kept.
     #[arg(long, value_name = "FILE")]
     pub table: Option<PathBuf>,
     /// `sampling`: calls per batch (default 65536; 16384 with --quick).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub n: Option<usize>,
     /// `measured`: direction pairs to time (CSV as `gonio eval` reads), instead of the built-in
     /// random and coherent sets.
@@ -155,7 +165,7 @@ impl Bench {
 
 fn line(label: &str, lanes: usize, secs: f64, ns: f64, base: Option<f64>) {
     let speed = base.map_or(String::new(), |b| format!("{:>7.1}×", b / ns));
-    println!("  {label:<44} {lanes:>2} lanes {secs:>9.4} s {ns:>9.3} ns/call {speed}");
+    outln!("  {label:<44} {lanes:>2} lanes {secs:>9.4} s {ns:>9.3} ns/call {speed}");
 }
 
 struct Rng(u64);
@@ -245,12 +255,12 @@ fn paper_table(kernel: &str) -> (&'static str, [(f64, f64, f64); 3]) {
 
 fn print_paper(kernel: &str) {
     let (title, rows) = paper_table(kernel);
-    println!("\n{title}");
+    outln!("\n{title}");
     let r: Vec<String> = rows
         .iter()
         .map(|(c, a, b)| format!("{:.0e} calls: {a} s → {b} s ({:.2}×)", c, a / b))
         .collect();
-    println!("  paper 2006 (P4 1.8 GHz, SSE): {}", r.join("; "));
+    outln!("  paper 2006 (P4 1.8 GHz, SSE): {}", r.join("; "));
 }
 
 /// The paper's figure 2, for our fast (its A&S 4.4.45) and accurate (A&S 4.4.46) acos.
@@ -337,7 +347,7 @@ fn trace(a: &Args) -> Result<()> {
         gonio_brdf::io::write_atomic(p, &bytes)?;
     }
     let bvh = Bvh::build(&tris);
-    println!(
+    outln!(
         "icosphere level 7: {} triangles, BVH {} nodes, built in {:.2} s (all threads)",
         tris.len(),
         bvh.nodes.len(),
@@ -364,13 +374,13 @@ fn trace(a: &Args) -> Result<()> {
         (16, "packet16", Level::Avx512),
     ];
     let mut hit_fraction = 0.0;
-    println!(
+    outln!(
         "{res}² primary rays, pinhole, camera at distance 3, 60° field of view; median of {} runs",
         b.reps
     );
     for (lanes, name, level) in rows {
         let Ok(level) = Isa::new(level) else {
-            println!("SKIPPED {name}: this CPU lacks {level}");
+            outln!("SKIPPED {name}: this CPU lacks {level}");
             continue;
         };
         let (bw, bh) = match lanes {
@@ -415,7 +425,7 @@ fn trace(a: &Args) -> Result<()> {
             let n = pool.current_num_threads();
             let mrays = rays.len() as f64 / secs / 1e6;
             b.records.push(json!({"kernel": "trace", "impl": name, "lanes": lanes, "threads": n, "mrays_per_s": mrays, "triangles": tris.len(), "hit_fraction": hit_fraction, "rays": rays.len(), "seconds": secs, "level": level.name()}));
-            println!("  {name:<9} {n} thread(s): {mrays:>7.2} Mrays/s ({:.3} s, hit fraction {hit_fraction:.3})", secs);
+            outln!("  {name:<9} {n} thread(s): {mrays:>7.2} Mrays/s ({:.3} s, hit fraction {hit_fraction:.3})", secs);
         }
     }
     if let Some(path) = &a.json {
@@ -427,8 +437,93 @@ fn trace(a: &Args) -> Result<()> {
     Ok(())
 }
 
+/// The table timed beside a measurement: `--table` when that file exists (refused when it does
+/// not match `--file`), else resampled here, and written to `--table` when given. `None` when
+/// `--file` is itself a table and there is no `--table`.
+pub(crate) fn table_for(
+    file: &Path,
+    table: Option<&Path>,
+    src: &gonio_brdf::Source,
+) -> Result<Option<Table>> {
+    use gonio_brdf::quadrature::resample::{compare, random_pairs, resample};
+    let b = src.brdf();
+    match table {
+        Some(p) if p.exists() => {
+            let (_, t) = gonio_brdf::io::load_table(p)?;
+            let (tc, fc) = (t.channel_count(), b.channel_count());
+            if tc != fc {
+                anyhow::bail!(
+                    "--table {}: {tc} channel(s), but --file {} has {fc}: not a table resampled from it",
+                    p.display(),
+                    file.display()
+                );
+            }
+            if t.is_isotropic() != b.is_isotropic() {
+                let word = |iso: bool| if iso { "isotropic" } else { "anisotropic" };
+                anyhow::bail!(
+                    "--table {}: {}, but --file {} is {}: not a table resampled from it",
+                    p.display(),
+                    word(t.is_isotropic()),
+                    file.display(),
+                    word(b.is_isotropic())
+                );
+            }
+            let e = compare(b, &t, &random_pairs(TABLE_CHECK_PAIRS, 17));
+            if e.rel_l2_85.is_nan() || e.rel_l2_85 > MAX_TABLE_ERROR {
+                anyhow::bail!(
+                    "--table {}: its values differ from --file {} by a relative L2 error of {:.1} % over {} random pairs (a table resampled from it is within a few %, the limit is {:.0} %): resample it with `gonio convert {} {} --resample`",
+                    p.display(),
+                    file.display(),
+                    100.0 * e.rel_l2_85,
+                    e.pairs,
+                    100.0 * MAX_TABLE_ERROR,
+                    file.display(),
+                    p.display()
+                );
+            }
+            Ok(Some(t))
+        }
+        None if matches!(src, gonio_brdf::Source::Table(_)) => Ok(None),
+        _ => {
+            if let Some(p) = table {
+                if gonio_brdf::Format::for_output(p) != Some(gonio_brdf::Format::Native) {
+                    anyhow::bail!(
+                        "--table {}: the resampled table is written there as gonio native: name it .gonio",
+                        p.display()
+                    );
+                }
+                super::check_output(p, Some("--table"))?;
+            }
+            eprintln!(
+                "resampling {}{} ...",
+                file.display(),
+                match table {
+                    Some(p) => format!(" into {}", p.display()),
+                    None => " (pass --table FILE.gonio to keep the table for the next run)".into(),
+                }
+            );
+            let (t, _) = resample(b, &Default::default(), &mut |_| {})?;
+            if let Some(p) = table {
+                gonio_brdf::save(p, gonio_brdf::Format::Native, &t)?;
+            }
+            Ok(Some(t))
+        }
+    }
+}
+
 pub fn run(a: Args) -> Result<()> {
+    // Outputs are checked before any measurement.
+    if let Some(p) = &a.json {
+        super::check_output(p, Some("--json"))?;
+    }
+    if let Some(p) = &a.dump_mesh {
+        super::check_output(p, Some("--dump-mesh"))?;
+    }
+    if a.table.is_some() && a.file.is_none() {
+        anyhow::bail!("--table needs --file (the measurement it was resampled from)");
+    }
     if let What::Figure2 = a.what {
+        super::check_output(&a.output, Some("--output"))?;
         return figure2(&a.output);
     }
     if let What::Trace = a.what {
@@ -440,17 +535,14 @@ pub fn run(a: Args) -> Result<()> {
     if let What::Sampling = a.what {
         return sampling::run(&a);
     }
-    let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
-        Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
-        None => Isa::best(),
-    };
+    let top = super::eval::top_level_arg(a.simd.as_deref())?;
     let levels: Vec<Isa> = Isa::available()
         .into_iter()
         .filter(|l| l.level() <= top.level())
         .collect();
     for l in Level::ALL {
         if !l.supported() {
-            println!("SKIPPED {l}: this CPU lacks it");
+            outln!("SKIPPED {l}: this CPU lacks it");
         }
     }
     let quick = a.quick;
@@ -459,7 +551,7 @@ pub fn run(a: Args) -> Result<()> {
         records: Vec::new(),
     };
     let m = machine();
-    println!(
+    outln!(
         "gonio bench paper{} — single thread, median of {} runs; {} ({} logical CPUs; levels {})",
         if quick { " --quick" } else { "" },
         b.reps,
@@ -483,7 +575,7 @@ pub fn run(a: Args) -> Result<()> {
     let call_sets: &[f64] = if quick { &[10e6] } else { &[10e6, 20e6, 40e6] };
     for &calls in call_sets {
         let rounds = (calls / n as f64).round() as usize;
-        println!(" {:.0e} calls", calls);
+        outln!(" {:.0e} calls", calls);
         let secs = b.time(|| {
             for _ in 0..rounds {
                 for (o, x) in out.iter_mut().zip(&xs) {
@@ -538,7 +630,7 @@ pub fn run(a: Args) -> Result<()> {
             run(&mut b, "best", l, Trig::Accurate);
         }
     }
-    println!("\natan2 (not in the paper), {:.0e} calls", call_sets[0]);
+    outln!("\natan2 (not in the paper), {:.0e} calls", call_sets[0]);
     let calls = call_sets[0];
     let rounds = (calls / n as f64).round() as usize;
     let secs = b.time(|| {
@@ -639,7 +731,7 @@ pub fn run(a: Args) -> Result<()> {
         };
         for &calls in sets {
             let rounds = (calls / n as f64).round() as usize;
-            println!(" {label}, {calls:.0e} calls (uniform random angles)");
+            outln!(" {label}, {calls:.0e} calls (uniform random angles)");
             let secs = b.time(|| {
                 for _ in 0..rounds {
                     for ((x, i), ww) in xs.iter().zip(idx.iter_mut()).zip(w.iter_mut()) {
@@ -723,7 +815,7 @@ pub fn run(a: Args) -> Result<()> {
     }
 
     // ---- Fast-math errors.
-    println!(
+    outln!(
         "\nMeasured fast-math errors (radians; acos {} f32 in [−1, 1], atan2 on a dense circle)",
         if quick { "every 97th" } else { "every" }
     );
@@ -731,7 +823,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut errors = Vec::new();
     for trig in [Trig::Fast, Trig::Accurate] {
         let e = acos_max_error(top, trig, if quick { 97 } else { 1 });
-        println!(
+        outln!(
             "  acos  {:<8} max |error| {:.3e} at x = {} ({} values, bound {:.0e})",
             trig.name(),
             e.error,
@@ -741,7 +833,7 @@ pub fn run(a: Args) -> Result<()> {
         );
         errors.push(json!({"function": "acos", "trig": trig.name(), "max_error_rad": e.error, "at": e.at, "values": e.count, "bound_rad": trig.bound(false), "level": top.name()}));
         let e = atan2_max_error(top, trig, if quick { 200_000 } else { 2_000_000 });
-        println!(
+        outln!(
             "  atan2 {:<8} max |error| {:.3e} at angle {} ({} points, bound {:.0e})",
             trig.name(),
             e.error,
@@ -779,7 +871,7 @@ fn brdf_table(
             let d = directions(n, coherent, 11);
             let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).expect("one length");
             let mut out = vec![0f32; n * c];
-            println!(" {dname} directions, {calls:.0e} calls");
+            outln!(" {dname} directions, {calls:.0e} calls");
             let mut v = vec![0f32; c];
             let secs = b.time(|| {
                 for i in 0..n {
@@ -901,49 +993,51 @@ fn measured(a: &Args) -> Result<()> {
     let Some(file) = &a.file else {
         anyhow::bail!("bench measured needs --file FILE (an RGL .bsdf or MERL .binary)");
     };
-    let (format, src) = gonio_brdf::io::load(file)?;
-    let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
-        Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
-        None => Isa::best(),
-    };
-    let table = match (&a.table, &src) {
-        (Some(p), _) => gonio_brdf::io::load_table(p)?.1,
-        (None, Source::Table(t)) => t.clone(),
-        (None, s) => {
-            eprintln!(
-                "resampling {} (pass --table to reuse one) ...",
-                file.display()
-            );
-            gonio_brdf::quadrature::resample::resample(s.brdf(), &Default::default(), &mut |_| {})?
-                .0
-        }
-    };
-    let sets: Vec<(String, Vec<(glam::DVec3, glam::DVec3)>)> = match &a.pairs {
+    let top = super::eval::top_level_arg(a.simd.as_deref())?;
+    // The pairs first: a bad CSV is refused before any resampling. Each set: its name in the
+    // JSON, its description in the output, the pairs.
+    type Set = (String, String, Vec<(glam::DVec3, glam::DVec3)>);
+    let sets: Vec<Set> = match &a.pairs {
         Some(p) => {
-            let text =
-                std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            let v = super::eval::parse_pairs(&text, p)?;
-            let v = v
+            let (parsed, name) = super::eval::read_pairs(p)?;
+            if let Some(note) = parsed.note(name) {
+                eprintln!("{note}");
+            }
+            if parsed.pairs.is_empty() {
+                anyhow::bail!("--pairs {}: no direction pairs", p.display());
+            }
+            let v: Vec<_> = parsed
+                .pairs
                 .into_iter()
                 .map(|(i, o)| (i.normalize_or_zero(), o.normalize_or_zero()))
                 .collect();
-            vec![(
-                p.file_stem()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                v,
-            )]
+            let stem = p
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            vec![(stem, format!("direction pairs from {}", p.display()), v)]
         }
         None => {
             let n = if a.quick { 1 << 14 } else { 1 << 16 };
             vec![
                 (
                     "random".into(),
+                    "random direction pairs".into(),
                     gonio_brdf::quadrature::resample::random_pairs(n, 5),
                 ),
-                ("coherent".into(), coherent_pairs(n, 6)),
+                (
+                    "coherent".into(),
+                    "coherent direction pairs".into(),
+                    coherent_pairs(n, 6),
+                ),
             ]
         }
+    };
+    let (format, src) = gonio_brdf::io::load(file)?;
+    let table = match (table_for(file, a.table.as_deref(), &src)?, &src) {
+        (Some(t), _) => t,
+        (None, Source::Table(t)) => t.clone(),
+        (None, _) => anyhow::bail!("{}: no table to time beside it", file.display()),
     };
     let c = src.brdf().channel_count();
     let mut b = Bench {
@@ -955,12 +1049,12 @@ fn measured(a: &Args) -> Result<()> {
     let direct = PreparedBrdf::new(src)?;
     let brdf = direct.brdf();
     let st = PreparedBrdf::new(Source::Table(table))?;
-    for (dname, pairs) in &sets {
+    for (dname, what, pairs) in &sets {
         let n = pairs.len();
         let soa = super::eval::soa_dirs(pairs);
         let mut out = vec![0f32; n * c];
-        println!(
-            "{}: {n} {dname} direction pairs, single thread, median of {} runs",
+        outln!(
+            "{}: {n} {what}, single thread, median of {} runs",
             file.display(),
             b.reps
         );

@@ -12,6 +12,11 @@ use gonio_simd::Isa;
 use serde_json::json;
 use std::hint::black_box;
 
+/// Fewest and most calls per batch (`--n`).
+pub const MIN_CALLS: usize = 16;
+/// See [`MIN_CALLS`].
+pub const MAX_CALLS: usize = 1 << 24;
+
 /// Random incidences and outgoing directions over the upper hemisphere, and uniform numbers.
 struct Inputs {
     pairs: DirBuf,
@@ -92,10 +97,11 @@ fn time_reference(b: &Bench, brdf: &PreparedBrdf, x: &Inputs, n: usize) -> [f64;
 }
 
 pub fn run(a: &Args) -> Result<()> {
-    let top = match a.simd.clone().or_else(|| std::env::var("GONIO_SIMD").ok()) {
-        Some(s) => Isa::parse(&s).map_err(|e| anyhow::anyhow!("--simd / GONIO_SIMD: {e}"))?,
-        None => Isa::best(),
-    };
+    let top = super::super::eval::top_level_arg(a.simd.as_deref())?;
+    let n = a.n.unwrap_or(if a.quick { 1 << 14 } else { 1 << 16 });
+    if !(MIN_CALLS..=MAX_CALLS).contains(&n) {
+        anyhow::bail!("--n {n}: give {MIN_CALLS} to {MAX_CALLS} calls");
+    }
     let mut sources: Vec<(String, PreparedBrdf)> = vec![
         (
             "paper 4D table (17 ψ × 7 σ × 17 φ × 13 θ, GGX)".into(),
@@ -123,18 +129,7 @@ pub fn run(a: &Args) -> Result<()> {
     ];
     if let Some(file) = &a.file {
         let (format, src) = gonio_brdf::io::load(file)?;
-        let table = match (&a.table, &src) {
-            (Some(p), _) => Some(gonio_brdf::io::load_table(p)?.1),
-            (None, Source::Table(_)) => None,
-            (None, s) => {
-                eprintln!(
-                    "resampling {} (pass --table to reuse one) ...",
-                    file.display()
-                );
-                let opts = Default::default();
-                Some(gonio_brdf::quadrature::resample(s.brdf(), &opts, &mut |_| {})?.0)
-            }
-        };
+        let table = super::table_for(file, a.table.as_deref(), &src)?;
         let name = file
             .file_name()
             .map_or(String::new(), |s| s.to_string_lossy().into_owned());
@@ -149,21 +144,17 @@ pub fn run(a: &Args) -> Result<()> {
             ));
         }
     }
-    let n = a.n.unwrap_or(if a.quick { 1 << 14 } else { 1 << 16 });
-    if !(16..=1 << 24).contains(&n) {
-        anyhow::bail!("--n {n}: give 16 to {} calls", 1 << 24);
-    }
     let x = inputs(n, 3);
     let mut b = Bench {
         reps: if a.quick { 5 } else { 11 },
         records: Vec::new(),
     };
-    println!(
+    outln!(
         "eval, pdf and sample per call: {n} random incidences (and outgoing directions, uniform numbers), single thread, median of {} runs",
         b.reps
     );
     for (name, brdf) in &sources {
-        println!("{name}");
+        outln!("{name}");
         let refs = time_reference(&b, brdf, &x, (n / 16).min(1 << 14));
         let mut rows = vec![("reference (f64)".to_string(), 1, refs)];
         for l in Isa::available()
@@ -180,7 +171,7 @@ pub fn run(a: &Args) -> Result<()> {
             for (call, ns) in [("eval", e), ("pdf", p), ("sample", s)] {
                 b.records.push(json!({"kernel": "sampling", "source": name, "impl": label, "lanes": lanes, "call": call, "ns_per_call": ns, "calls": n}));
             }
-            println!(
+            outln!(
                 "  {label:<16} {lanes:>2} lanes   eval {e:>7.1} ns   pdf {p:>7.1} ns   sample {s:>7.1} ns   sample/eval {:.2}",
                 s / e
             );
