@@ -2,7 +2,7 @@
 //! shadows). Each sample gives the direction to the light, its distance, and the irradiance it
 //! delivers to a surface facing it (the renderer multiplies by cos θ at the surface).
 
-use crate::scene::LightDesc;
+use crate::scene::{LightDesc, MAX_COORDINATE};
 use glam::Vec3;
 
 #[derive(Debug, Clone)]
@@ -48,63 +48,74 @@ fn v3(a: [f32; 3]) -> Vec3 {
     Vec3::from_array(a)
 }
 
+/// Most samples per side of a rect light (`samples`; samples² points per shading point).
+pub const MAX_RECT_SAMPLES: u32 = 64;
+
+/// A position: every coordinate finite and within ±[`MAX_COORDINATE`].
+fn point(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
+    if v.iter().all(|x| x.abs() <= MAX_COORDINATE) {
+        return Ok(v3(v));
+    }
+    Err(format!(
+        "{key} {v:?}: each coordinate must be finite and within ±{MAX_COORDINATE:e} (MAX_COORDINATE)"
+    ))
+}
+
+/// A direction, normalised: finite and not zero.
+fn direction(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
+    v3(v)
+        .try_normalize()
+        .ok_or_else(|| format!("{key} {v:?}: must be finite and not zero"))
+}
+
+/// An emission: every channel finite and ≥ 0.
+fn emission(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
+    if v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        return Ok(v3(v));
+    }
+    Err(format!("{key} {v:?}: each value must be finite and ≥ 0"))
+}
+
 impl Light {
+    /// Check a light's values (each error names the key) and prepare it.
     pub fn from_desc(d: &LightDesc) -> Result<Light, String> {
-        let fin = |v: &[f32]| v.iter().all(|x| x.is_finite());
-        let nonneg = |v: [f32; 3]| v.iter().all(|&x| x >= 0.0 && x.is_finite());
         Ok(match *d {
             LightDesc::Point {
                 position,
                 intensity,
-            } => {
-                if !fin(&position) || !nonneg(intensity) {
-                    return Err("position must be finite and intensity ≥ 0".into());
-                }
-                Light::Point {
-                    p: v3(position),
-                    intensity: v3(intensity),
-                }
-            }
+            } => Light::Point {
+                p: point("position", position)?,
+                intensity: emission("intensity", intensity)?,
+            },
             LightDesc::Spot {
                 position,
-                direction,
+                direction: dir,
                 intensity,
                 angle,
                 falloff,
             } => {
-                if !fin(&position)
-                    || !nonneg(intensity)
-                    || v3(direction).length() == 0.0
-                    || !fin(&direction)
-                {
-                    return Err(
-                        "position and direction must be finite (direction non-zero), intensity ≥ 0"
-                            .into(),
-                    );
+                if !(angle > 0.0 && angle < 180.0) {
+                    return Err(format!("angle {angle}°: must lie in (0, 180)"));
                 }
-                if !(angle > 0.0 && angle < 180.0 && falloff >= 0.0 && falloff <= angle) {
-                    return Err(format!("spot angle {angle}° must lie in (0, 180) and falloff {falloff}° in [0, angle]"));
+                if !(falloff >= 0.0 && falloff <= angle) {
+                    return Err(format!("falloff {falloff}°: must lie in [0, angle]"));
                 }
                 Light::Spot {
-                    p: v3(position),
-                    dir: v3(direction).normalize(),
-                    intensity: v3(intensity),
+                    p: point("position", position)?,
+                    dir: direction("direction", dir)?,
+                    intensity: emission("intensity", intensity)?,
                     cos_outer: (angle / 2.0).to_radians().cos(),
-                    cos_inner: ((angle / 2.0 - falloff).max(0.0)).to_radians().cos(),
+                    // A falloff wider than the half-angle softens the whole cone.
+                    cos_inner: (angle / 2.0 - falloff).max(0.0).to_radians().cos(),
                 }
             }
             LightDesc::Directional {
-                direction,
+                direction: dir,
                 irradiance,
-            } => {
-                if v3(direction).length() == 0.0 || !fin(&direction) || !nonneg(irradiance) {
-                    return Err("direction must be finite and non-zero, irradiance ≥ 0".into());
-                }
-                Light::Directional {
-                    to_light: -v3(direction).normalize(),
-                    irradiance: v3(irradiance),
-                }
-            }
+            } => Light::Directional {
+                to_light: -direction("direction", dir)?,
+                irradiance: emission("irradiance", irradiance)?,
+            },
             LightDesc::Rect {
                 corner,
                 u,
@@ -112,27 +123,26 @@ impl Light {
                 radiance,
                 samples,
             } => {
-                let (u, v) = (v3(u), v3(v));
+                let corner = point("corner", corner)?;
+                let (u, v) = (point("u", u)?, point("v", v)?);
+                point("corner + u + v", (corner + u + v).to_array())?;
                 let n = u.cross(v);
-                if !fin(&corner)
-                    || !u.is_finite()
-                    || !v.is_finite()
-                    || n.length() == 0.0
-                    || !nonneg(radiance)
-                {
-                    return Err("corner, u, v must be finite with u × v ≠ 0, radiance ≥ 0".into());
-                }
-                if samples == 0 || samples > 64 {
+                let Some(unit) = n.try_normalize() else {
                     return Err(format!(
-                        "samples {samples}: must lie in 1..=64 (samples² points)"
+                        "u {u} and v {v} are parallel (or zero): the light has no area"
+                    ));
+                };
+                if samples == 0 || samples > MAX_RECT_SAMPLES {
+                    return Err(format!(
+                        "samples {samples}: must lie in 1..={MAX_RECT_SAMPLES} (MAX_RECT_SAMPLES; samples² points)"
                     ));
                 }
                 Light::Rect {
-                    corner: v3(corner),
+                    corner,
                     u,
                     v,
-                    n: n.normalize(),
-                    radiance: v3(radiance),
+                    n: unit,
+                    radiance: emission("radiance", radiance)?,
                     samples,
                     area: n.length(),
                 }
@@ -143,7 +153,7 @@ impl Light {
     /// How many samples a shading point takes of this light.
     pub fn sample_count(&self) -> u32 {
         match self {
-            Light::Rect { samples, .. } => samples * samples,
+            Light::Rect { samples, .. } => samples.max(&1).saturating_mul(*samples.max(&1)),
             _ => 1,
         }
     }
@@ -203,6 +213,8 @@ impl Light {
                 samples,
                 area,
             } => {
+                // The fields are public: never divide by a zero count.
+                let samples = samples.max(1);
                 let (i, j) = (k % samples, k / samples);
                 let s = (i as f32 + jitter.0) / samples as f32;
                 let t = (j as f32 + jitter.1) / samples as f32;
@@ -217,7 +229,7 @@ impl Light {
                 if cos_l <= 0.0 {
                     return None;
                 }
-                let share = area / (samples * samples) as f32;
+                let share = area / (samples as f32 * samples as f32);
                 Some(LightSample {
                     wi,
                     dist,

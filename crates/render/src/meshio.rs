@@ -1,97 +1,277 @@
-//! Mesh files: Wavefront OBJ (through `tobj`, triangulated) and PLY (our reader: ASCII and
-//! binary little-endian; `vertex` with x, y, z and optional nx, ny, nz; `face` with a list of
-//! vertex indices, fans triangulated). Missing normals are computed (area-weighted). Errors name
-//! the file and what is wrong; sizes are capped before allocating.
+//! Mesh files: Wavefront OBJ and PLY (ASCII and binary little-endian), both read by our own
+//! parsers so that every error names the file and the line (OBJ) or element (PLY) and says what
+//! is wrong, and every size is checked against [`MeshLimits`] before it is allocated.
+//!
+//! OBJ: `v x y z` (extra w or colour values ignored), `vn x y z`, `f` with `v`, `v/vt`, `v//vn`
+//! or `v/vt/vn` corners (negative indices count back from the last vertex read), polygons
+//! triangulated as fans; texture coordinates, groups, smoothing and materials are ignored. PLY:
+//! `vertex` with x, y, z and optional nx, ny, nz; `face` with a `vertex_indices` list, fans
+//! triangulated; other elements are skipped by their declared size.
+//!
+//! Normals: a non-finite normal in the file is an error; a missing or zero one is replaced by
+//! the area-weighted normal of the faces around its vertex.
 
 use crate::geometry::Mesh;
 use glam::Vec3;
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Largest vertex or face count accepted from a file.
 pub const MAX_ELEMENTS: usize = 50_000_000;
 
-/// Load an .obj or .ply mesh.
-pub fn load(path: &Path) -> Result<Mesh, String> {
+/// Largest mesh file read (bytes): files are read whole before parsing.
+pub const MAX_MESH_FILE_BYTES: u64 = 1 << 30;
+
+/// Most vertices in one polygon (OBJ `f` line, PLY face list).
+pub const MAX_FACE_VERTICES: usize = 1024;
+
+/// How much one mesh file may add: the scene passes what is left of its budget.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MeshLimits {
+    /// Vertices of the mesh built (OBJ: distinct position/normal pairs).
+    pub max_vertices: usize,
+    /// Triangles after triangulation.
+    pub max_triangles: usize,
+}
+
+impl MeshLimits {
+    /// The per-file limits alone ([`MAX_ELEMENTS`] vertices and triangles).
+    pub const FILE: MeshLimits = MeshLimits {
+        max_vertices: MAX_ELEMENTS,
+        max_triangles: MAX_ELEMENTS,
+    };
+
+    fn vertices(&self, n: usize) -> Result<(), String> {
+        if n > self.max_vertices.min(MAX_ELEMENTS) {
+            return Err(format!(
+                "more than {} vertices (the limit for this mesh: what the scene's budget leaves, at most MAX_ELEMENTS = {MAX_ELEMENTS})",
+                self.max_vertices.min(MAX_ELEMENTS)
+            ));
+        }
+        Ok(())
+    }
+
+    fn triangles(&self, n: usize) -> Result<(), String> {
+        if n > self.max_triangles.min(MAX_ELEMENTS) {
+            return Err(format!(
+                "more than {} triangles after triangulation (the limit for this mesh: what the scene's budget leaves, at most MAX_ELEMENTS = {MAX_ELEMENTS})",
+                self.max_triangles.min(MAX_ELEMENTS)
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Load an .obj or .ply mesh within `limits`. The mesh returned is valid: indices in range,
+/// positions and normals finite, one unit normal per vertex.
+pub fn load(path: &Path, limits: MeshLimits) -> Result<Mesh, String> {
     let name = path.display();
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    let mut mesh = match ext.as_deref() {
-        Some("obj") => load_obj(path)?,
-        Some("ply") => {
-            let bytes = std::fs::read(path).map_err(|e| format!("{name}: {e}"))?;
-            parse_ply(&bytes).map_err(|e| format!("{name}: {e}"))?
-        }
-        _ => {
-            return Err(format!(
-                "{name}: unknown mesh format (expected .obj or .ply)"
-            ))
-        }
+    if !matches!(ext.as_deref(), Some("obj") | Some("ply")) {
+        return Err(format!(
+            "{name}: unknown mesh format (expected .obj or .ply)"
+        ));
+    }
+    let size = std::fs::metadata(path)
+        .map_err(|e| format!("{name}: {e}"))?
+        .len();
+    if size > MAX_MESH_FILE_BYTES {
+        return Err(format!(
+            "{name}: {size} bytes, more than the limit of {MAX_MESH_FILE_BYTES} (MAX_MESH_FILE_BYTES)"
+        ));
+    }
+    let bytes = std::fs::read(path).map_err(|e| format!("{name}: {e}"))?;
+    let mesh = if ext.as_deref() == Some("obj") {
+        let text =
+            std::str::from_utf8(&bytes).map_err(|e| format!("{name}: not UTF-8 text ({e})"))?;
+        parse_obj(text, limits)
+    } else {
+        parse_ply(&bytes, limits)
     };
-    if mesh.triangles.is_empty() {
-        return Err(format!("{name}: no triangles"));
-    }
-    if mesh.normals.len() != mesh.positions.len() {
-        mesh.normals = vertex_normals(&mesh);
-    }
-    mesh.validate().map_err(|e| format!("{name}: {e}"))?;
-    Ok(mesh)
+    mesh.map_err(|e| format!("{name}: {e}"))
 }
 
-fn load_obj(path: &Path) -> Result<Mesh, String> {
-    let name = path.display();
-    let opts = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(path, &opts).map_err(|e| format!("{name}: {e}"))?;
-    let mut mesh = Mesh::default();
-    let mut all_normals = true;
-    for m in &models {
-        let mm = &m.mesh;
-        if mm.positions.len() / 3 > MAX_ELEMENTS {
-            return Err(format!("{name}: more than {MAX_ELEMENTS} vertices"));
-        }
-        let base = mesh.positions.len() as u32;
-        mesh.positions.extend(
-            mm.positions
-                .chunks_exact(3)
-                .map(|c| Vec3::new(c[0], c[1], c[2])),
-        );
-        if mm.normals.len() == mm.positions.len() {
-            mesh.normals.extend(
-                mm.normals
-                    .chunks_exact(3)
-                    .map(|c| Vec3::new(c[0], c[1], c[2]).normalize_or_zero()),
-            );
-        } else {
-            all_normals = false;
-        }
-        mesh.triangles.extend(
-            mm.indices
-                .chunks_exact(3)
-                .map(|c| [base + c[0], base + c[1], base + c[2]]),
-        );
-    }
-    if !all_normals {
-        mesh.normals.clear();
-    }
-    Ok(mesh)
-}
-
-/// Area-weighted vertex normals.
+/// Area-weighted vertex normals (`Vec3::Z` where no face of positive area touches a vertex).
+/// Triangles with an index out of range are skipped (a mesh that [`Mesh::validate`] passes has
+/// none).
 pub fn vertex_normals(m: &Mesh) -> Vec<Vec3> {
     let mut n = vec![Vec3::ZERO; m.positions.len()];
     for t in &m.triangles {
-        let [a, b, c] = t.map(|i| m.positions[i as usize]);
+        let (Some(&a), Some(&b), Some(&c)) = (
+            m.positions.get(t[0] as usize),
+            m.positions.get(t[1] as usize),
+            m.positions.get(t[2] as usize),
+        ) else {
+            continue;
+        };
         let f = (b - a).cross(c - a);
         for &i in t {
             n[i as usize] += f;
         }
     }
     n.into_iter().map(|v| v.normalize_or(Vec3::Z)).collect()
+}
+
+/// Finish a parsed mesh: at least one triangle, indices checked, normals missing from the file
+/// (an empty list) or zero replaced by area-weighted ones, then the full check.
+fn finish(mut mesh: Mesh) -> Result<Mesh, String> {
+    if mesh.triangles.is_empty() {
+        return Err("no triangles".into());
+    }
+    let n = mesh.positions.len();
+    if let Some((k, t)) = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.iter().any(|&i| i as usize >= n))
+    {
+        // The parsers check every index as they read it; this keeps `finish` safe on its own.
+        return Err(format!("triangle {k} {t:?} indexes past the {n} vertices"));
+    }
+    if mesh.normals.len() != n || mesh.normals.contains(&Vec3::ZERO) {
+        let computed = vertex_normals(&mesh);
+        if mesh.normals.len() != n {
+            mesh.normals = computed;
+        } else {
+            for (v, c) in mesh.normals.iter_mut().zip(computed) {
+                if *v == Vec3::ZERO {
+                    *v = c;
+                }
+            }
+        }
+    }
+    mesh.validate()?;
+    Ok(mesh)
+}
+
+/// A file normal: non-finite is an error, zero (or too short to normalise) becomes `ZERO`, to
+/// be replaced in [`finish`].
+fn file_normal(v: Vec3) -> Result<Vec3, &'static str> {
+    if !v.is_finite() {
+        return Err("normal is not finite");
+    }
+    Ok(v.try_normalize().unwrap_or(Vec3::ZERO))
+}
+
+/// Parse OBJ text (see the module notes for what is read).
+pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
+    let mut positions: Vec<Vec3> = Vec::new();
+    let mut file_normals: Vec<Vec3> = Vec::new();
+    let mut mesh = Mesh::default();
+    // Mesh vertex of each (position, normal) pair used by a face; u32::MAX: no normal.
+    let mut vertex_of: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut corners: Vec<u32> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let at = i + 1;
+        let err = |m: String| format!("line {at}: {m}");
+        let mut w = line.split_ascii_whitespace();
+        let Some(key) = w.next() else { continue };
+        let mut numbers = |what: &str, need: usize| -> Result<Vec3, String> {
+            let mut v = [0f32; 3];
+            for (k, x) in v.iter_mut().enumerate() {
+                let t = w.next().ok_or_else(|| {
+                    err(format!("'{key}' needs {need} numbers, found {k} ({what})"))
+                })?;
+                *x = t
+                    .parse()
+                    .map_err(|_| err(format!("'{t}' is not a number ({what})")))?;
+            }
+            Ok(Vec3::from_array(v))
+        };
+        match key {
+            "v" => {
+                let p = numbers("vertex position x y z", 3)?;
+                if !p.is_finite() {
+                    return Err(err("vertex position is not finite".into()));
+                }
+                if positions.len() >= MAX_ELEMENTS {
+                    return Err(err(format!(
+                        "more than {MAX_ELEMENTS} vertex positions (MAX_ELEMENTS)"
+                    )));
+                }
+                positions.push(p);
+            }
+            "vn" => {
+                let n = numbers("normal x y z", 3)?;
+                if file_normals.len() >= MAX_ELEMENTS {
+                    return Err(err(format!(
+                        "more than {MAX_ELEMENTS} normals (MAX_ELEMENTS)"
+                    )));
+                }
+                file_normals.push(file_normal(n).map_err(|m| err(m.into()))?);
+            }
+            "f" => {
+                corners.clear();
+                for c in w {
+                    if corners.len() == MAX_FACE_VERTICES {
+                        return Err(err(format!(
+                            "a face has more than {MAX_FACE_VERTICES} vertices (MAX_FACE_VERTICES)"
+                        )));
+                    }
+                    let mut parts = c.split('/');
+                    let v = parts.next().unwrap_or("");
+                    let _texcoord = parts.next();
+                    let vn = parts.next().filter(|s| !s.is_empty());
+                    if parts.next().is_some() {
+                        return Err(err(format!(
+                            "face corner '{c}' is not v, v/vt, v//vn or v/vt/vn"
+                        )));
+                    }
+                    let p = obj_index(v, positions.len(), "vertex").map_err(err)?;
+                    let n = match vn {
+                        Some(s) => obj_index(s, file_normals.len(), "normal").map_err(err)?,
+                        None => u32::MAX,
+                    };
+                    let next = mesh.positions.len() as u32;
+                    let k = *vertex_of.entry((p, n)).or_insert(next);
+                    if k == next {
+                        limits.vertices(mesh.positions.len() + 1).map_err(err)?;
+                        mesh.positions.push(positions[p as usize]);
+                        mesh.normals.push(if n == u32::MAX {
+                            Vec3::ZERO
+                        } else {
+                            file_normals[n as usize]
+                        });
+                    }
+                    corners.push(k);
+                }
+                if corners.len() < 3 {
+                    return Err(err(format!(
+                        "a face needs at least 3 vertices, this one has {}",
+                        corners.len()
+                    )));
+                }
+                limits
+                    .triangles(mesh.triangles.len() + corners.len() - 2)
+                    .map_err(err)?;
+                for j in 1..corners.len() - 1 {
+                    mesh.triangles
+                        .push([corners[0], corners[j], corners[j + 1]]);
+                }
+            }
+            // Texture coordinates, groups, smoothing, materials, lines, points: not rendered.
+            _ => {}
+        }
+    }
+    finish(mesh)
+}
+
+/// An OBJ index (1-based, or negative: counting back from the last of the `count` read so
+/// far) as a 0-based one.
+fn obj_index(s: &str, count: usize, what: &str) -> Result<u32, String> {
+    let i: i64 = s
+        .parse()
+        .map_err(|_| format!("'{s}' is not a {what} index"))?;
+    let k = if i > 0 { i - 1 } else { count as i64 + i };
+    if i == 0 || k < 0 || k >= count as i64 {
+        return Err(format!(
+            "{what} index {i} does not refer to one of the {count} {what}s read so far"
+        ));
+    }
+    Ok(k as u32)
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -141,10 +321,30 @@ struct Element {
     props: Vec<Prop>,
 }
 
+impl Element {
+    /// Bytes (binary) or tokens (ASCII) one element takes at least.
+    fn min_record(&self, ascii: bool) -> usize {
+        self.props
+            .iter()
+            .map(|p| match (p, ascii) {
+                (_, true) => 1,
+                (Prop::Scalar(_, t), false) => t.size(),
+                (Prop::List(_, c, _), false) => c.size(),
+            })
+            .sum()
+    }
+
+    fn scalar_only(&self) -> bool {
+        self.props.iter().all(|p| matches!(p, Prop::Scalar(..)))
+    }
+}
+
 /// Values of one element, read from ASCII tokens or little-endian bytes.
 struct Reader<'a> {
     ascii: bool,
     tokens: std::str::SplitAsciiWhitespace<'a>,
+    /// ASCII: tokens not yet read.
+    tokens_left: usize,
     bytes: &'a [u8],
     pos: usize,
 }
@@ -153,6 +353,7 @@ impl Reader<'_> {
     fn value(&mut self, ty: Ty) -> Result<f64, String> {
         if self.ascii {
             let t = self.tokens.next().ok_or("the data ends early")?;
+            self.tokens_left -= 1;
             return t
                 .parse::<f64>()
                 .map_err(|_| format!("'{t}' is not a number"));
@@ -163,21 +364,43 @@ impl Reader<'_> {
             .get(self.pos..self.pos + n)
             .ok_or("the data ends early")?;
         self.pos += n;
+        let mut a = [0u8; 8];
+        a[..n].copy_from_slice(b);
+        let [b0, b1, b2, b3, ..] = a;
         Ok(match ty {
-            Ty::I8 => b[0] as i8 as f64,
-            Ty::U8 => b[0] as f64,
-            Ty::I16 => i16::from_le_bytes([b[0], b[1]]) as f64,
-            Ty::U16 => u16::from_le_bytes([b[0], b[1]]) as f64,
-            Ty::I32 => i32::from_le_bytes(b.try_into().unwrap()) as f64,
-            Ty::U32 => u32::from_le_bytes(b.try_into().unwrap()) as f64,
-            Ty::F32 => f32::from_le_bytes(b.try_into().unwrap()) as f64,
-            Ty::F64 => f64::from_le_bytes(b.try_into().unwrap()),
+            Ty::I8 => b0 as i8 as f64,
+            Ty::U8 => b0 as f64,
+            Ty::I16 => i16::from_le_bytes([b0, b1]) as f64,
+            Ty::U16 => u16::from_le_bytes([b0, b1]) as f64,
+            Ty::I32 => i32::from_le_bytes([b0, b1, b2, b3]) as f64,
+            Ty::U32 => u32::from_le_bytes([b0, b1, b2, b3]) as f64,
+            Ty::F32 => f32::from_le_bytes([b0, b1, b2, b3]) as f64,
+            Ty::F64 => f64::from_le_bytes(a),
         })
+    }
+
+    /// What is left: bytes (binary) or tokens (ASCII).
+    fn left(&self) -> usize {
+        if self.ascii {
+            self.tokens_left
+        } else {
+            self.bytes.len() - self.pos
+        }
+    }
+
+    /// Skip `count` elements of a binary scalar-only element by their size, without reading.
+    fn skip_bytes(&mut self, count: usize, record: usize) -> Result<(), String> {
+        let n = count
+            .checked_mul(record)
+            .filter(|&n| n <= self.bytes.len() - self.pos)
+            .ok_or("the data ends early")?;
+        self.pos += n;
+        Ok(())
     }
 }
 
-/// Parse PLY bytes.
-pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
+/// Parse PLY bytes within `limits`.
+pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
     let end = bytes
         .windows(11)
         .position(|w| w == b"end_header\n" || w == b"end_header\r")
@@ -213,7 +436,12 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
                     .parse()
                     .map_err(|_| format!("header line {at}: bad count '{count}'"))?;
                 if count > MAX_ELEMENTS {
-                    return Err(format!("header line {at}: {count} {name} elements exceed the limit of {MAX_ELEMENTS}"));
+                    return Err(format!("header line {at}: {count} {name} elements exceed the limit of {MAX_ELEMENTS} (MAX_ELEMENTS)"));
+                }
+                if (*name == "vertex" || *name == "face")
+                    && elements.iter().any(|e| e.name == *name)
+                {
+                    return Err(format!("header line {at}: a second '{name}' element"));
                 }
                 elements.push(Element {
                     name: name.to_string(),
@@ -243,6 +471,30 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
         }
     }
     let ascii = ascii.ok_or("no format line")?;
+    let scalar = |e: &Element, n: &str| {
+        e.props
+            .iter()
+            .position(|p| matches!(p, Prop::Scalar(x, _) if x == n))
+    };
+    let is_index_list =
+        |p: &Prop| matches!(p, Prop::List(n, ..) if n == "vertex_indices" || n == "vertex_index");
+    let vertex_count = match elements.iter().find(|e| e.name == "vertex") {
+        Some(e) => {
+            if [scalar(e, "x"), scalar(e, "y"), scalar(e, "z")].contains(&None) {
+                return Err("the vertex element needs x, y and z properties".into());
+            }
+            limits.vertices(e.count)?;
+            e.count
+        }
+        None => return Err("no vertex element".into()),
+    };
+    match elements.iter().find(|e| e.name == "face") {
+        Some(e) if !e.props.iter().any(is_index_list) => {
+            return Err("the face element has no vertex_indices list".into())
+        }
+        Some(_) => {}
+        None => return Err("no face element".into()),
+    }
     let text = if ascii {
         std::str::from_utf8(&bytes[body..]).map_err(|_| "the ASCII data is not text")?
     } else {
@@ -251,48 +503,71 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
     let mut r = Reader {
         ascii,
         tokens: text.split_ascii_whitespace(),
+        tokens_left: text.split_ascii_whitespace().count(),
         bytes: &bytes[body..],
         pos: 0,
     };
     let mut mesh = Mesh::default();
-    let mut normals = Vec::new();
+    let mut vals: Vec<f64> = Vec::new();
+    let mut list: Vec<u32> = Vec::new();
     for e in &elements {
-        let idx = |n: &str| {
-            e.props
-                .iter()
-                .position(|p| matches!(p, Prop::Scalar(x, _) if x == n))
-        };
-        let (xi, yi, zi) = (idx("x"), idx("y"), idx("z"));
-        let (nxi, nyi, nzi) = (idx("nx"), idx("ny"), idx("nz"));
+        let record = e.min_record(ascii);
+        if e.name != "vertex" && e.name != "face" {
+            // Not ours: skip by the declared size, without work per element where the size
+            // says it all (no properties, or fixed-size binary records).
+            if record == 0 {
+                continue;
+            }
+            if !ascii && e.scalar_only() {
+                r.skip_bytes(e.count, record)
+                    .map_err(|m| format!("element {}: {m}", e.name))?;
+                continue;
+            }
+        }
+        // Each element consumes at least `record` bytes or tokens: a count the data cannot
+        // hold fails here, before anything is allocated for it.
+        if record > 0 && e.count > r.left() / record {
+            return Err(format!(
+                "{} {} elements declared, but the data ends early",
+                e.count, e.name
+            ));
+        }
+        let (xi, yi, zi) = (scalar(e, "x"), scalar(e, "y"), scalar(e, "z"));
+        let normal_props = (scalar(e, "nx"), scalar(e, "ny"), scalar(e, "nz"));
+        if e.name == "vertex" {
+            mesh.positions.reserve(e.count);
+            if let (Some(_), Some(_), Some(_)) = normal_props {
+                mesh.normals.reserve(e.count);
+            }
+        }
         for k in 0..e.count {
-            let mut vals = vec![0f64; e.props.len()];
-            let mut list: Vec<u32> = Vec::new();
+            vals.clear();
+            vals.resize(e.props.len(), 0.0);
+            list.clear();
             for (pi, p) in e.props.iter().enumerate() {
                 match p {
                     Prop::Scalar(_, t) => {
                         vals[pi] = r.value(*t).map_err(|m| format!("{} {k}: {m}", e.name))?
                     }
-                    Prop::List(name, ct, it) => {
+                    Prop::List(_, ct, it) => {
                         let n = r.value(*ct).map_err(|m| format!("{} {k}: {m}", e.name))?;
-                        if !(0.0..=1024.0).contains(&n) || n.fract() != 0.0 {
+                        if !(0.0..=MAX_FACE_VERTICES as f64).contains(&n) || n.fract() != 0.0 {
                             return Err(format!(
-                                "{} {k}: list length {n} outside 0..=1024",
+                                "{} {k}: list length {n} outside 0..={MAX_FACE_VERTICES} (MAX_FACE_VERTICES)",
                                 e.name
                             ));
                         }
-                        let mut items = Vec::with_capacity(n as usize);
+                        let keep = e.name == "face" && is_index_list(p);
                         for _ in 0..n as usize {
-                            items.push(r.value(*it).map_err(|m| format!("{} {k}: {m}", e.name))?);
-                        }
-                        if e.name == "face" && (name == "vertex_indices" || name == "vertex_index")
-                        {
-                            if let Some(bad) = items
-                                .iter()
-                                .find(|v| **v < 0.0 || v.fract() != 0.0 || **v > u32::MAX as f64)
-                            {
-                                return Err(format!("face {k}: bad vertex index {bad}"));
+                            let v = r.value(*it).map_err(|m| format!("{} {k}: {m}", e.name))?;
+                            if keep {
+                                if !(v >= 0.0 && v.fract() == 0.0 && v < vertex_count as f64) {
+                                    return Err(format!(
+                                        "face {k}: vertex index {v} is not one of the {vertex_count} vertices"
+                                    ));
+                                }
+                                list.push(v as u32);
                             }
-                            list = items.iter().map(|&v| v as u32).collect();
                         }
                     }
                 }
@@ -300,24 +575,29 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
             match e.name.as_str() {
                 "vertex" => {
                     let (Some(x), Some(y), Some(z)) = (xi, yi, zi) else {
-                        return Err("vertex elements need x, y and z".into());
+                        return Err("the vertex element needs x, y and z properties".into());
                     };
                     let p = Vec3::new(vals[x] as f32, vals[y] as f32, vals[z] as f32);
                     if !p.is_finite() {
                         return Err(format!("vertex {k}: not a finite position"));
                     }
                     mesh.positions.push(p);
-                    if let (Some(a), Some(b), Some(c)) = (nxi, nyi, nzi) {
-                        normals.push(
-                            Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32)
-                                .normalize_or_zero(),
-                        );
+                    if let (Some(a), Some(b), Some(c)) = normal_props {
+                        let n = Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32);
+                        mesh.normals
+                            .push(file_normal(n).map_err(|m| format!("vertex {k}: {m}"))?);
                     }
                 }
                 "face" => {
                     if list.len() < 3 {
-                        return Err(format!("face {k}: fewer than 3 vertices"));
+                        return Err(format!(
+                            "face {k}: a face needs at least 3 vertices, this one has {}",
+                            list.len()
+                        ));
                     }
+                    limits
+                        .triangles(mesh.triangles.len() + list.len() - 2)
+                        .map_err(|m| format!("face {k}: {m}"))?;
                     for j in 1..list.len() - 1 {
                         mesh.triangles.push([list[0], list[j], list[j + 1]]);
                     }
@@ -326,10 +606,7 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
             }
         }
     }
-    if !normals.is_empty() && normals.len() == mesh.positions.len() {
-        mesh.normals = normals;
-    }
-    Ok(mesh)
+    finish(mesh)
 }
 
 #[cfg(test)]
@@ -338,60 +615,249 @@ mod tests {
 
     const PLY: &str = "ply\nformat ascii 1.0\ncomment a square\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n";
 
-    #[test]
-    fn ascii_and_binary_ply() {
-        let m = parse_ply(PLY.as_bytes()).unwrap();
-        assert_eq!(m.positions.len(), 4);
-        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
-        // The same in binary.
+    fn ply(b: &[u8]) -> Result<Mesh, String> {
+        parse_ply(b, MeshLimits::FILE)
+    }
+
+    fn binary_triangle(index: u32) -> Vec<u8> {
         let mut b = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n".to_vec();
         for v in [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
             b.extend_from_slice(&v.to_le_bytes());
         }
         b.push(3);
-        for i in [0u32, 1, 2] {
+        for i in [0u32, 1, index] {
             b.extend_from_slice(&i.to_le_bytes());
         }
-        let m = parse_ply(&b).unwrap();
-        assert_eq!(m.triangles, vec![[0, 1, 2]]);
-        // Truncations and corruptions are errors, never panics.
-        for cut in 0..b.len() {
-            let _ = parse_ply(&b[..cut]);
-        }
-        assert!(parse_ply(&b[..b.len() - 2])
-            .unwrap_err()
-            .contains("ends early"));
-        assert!(parse_ply(PLY.replace("4 0 1 2 3", "4 0 1 2 x").as_bytes())
-            .unwrap_err()
-            .contains("not a number"));
-        assert!(parse_ply(
-            PLY.replace("element vertex 4", "element vertex 99999999999")
-                .as_bytes()
-        )
-        .unwrap_err()
-        .contains("limit"));
-        assert!(
-            parse_ply(PLY.replace("ascii", "binary_big_endian").as_bytes())
-                .unwrap_err()
-                .contains("not supported")
-        );
+        b
     }
 
     #[test]
-    fn obj_through_tobj_and_missing_files() {
+    fn ascii_and_binary_ply() {
+        let m = ply(PLY.as_bytes()).unwrap();
+        assert_eq!(m.positions.len(), 4);
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert!((m.normals[0] - Vec3::Z).length() < 1e-6);
+        // The same in binary.
+        let b = binary_triangle(2);
+        let m = ply(&b).unwrap();
+        assert_eq!(m.triangles, vec![[0, 1, 2]]);
+        // Truncations and corruptions are errors, never panics.
+        for cut in 0..b.len() {
+            let _ = ply(&b[..cut]);
+        }
+        for cut in 0..PLY.len() {
+            let _ = ply(&PLY.as_bytes()[..cut]);
+        }
+        assert!(ply(&b[..b.len() - 2]).unwrap_err().contains("ends early"));
+        assert!(ply(PLY.replace("4 0 1 2 3", "4 0 1 2 x").as_bytes())
+            .unwrap_err()
+            .contains("not a number"));
+        assert!(ply(PLY
+            .replace("element vertex 4", "element vertex 99999999999")
+            .as_bytes())
+        .unwrap_err()
+        .contains("limit"));
+        assert!(ply(PLY.replace("ascii", "binary_big_endian").as_bytes())
+            .unwrap_err()
+            .contains("not supported"));
+    }
+
+    /// Issue 10.1: a face index past the vertices panicked in `vertex_normals` (which ran
+    /// before the index check) when the file has no normals.
+    #[test]
+    fn ply_face_index_past_the_vertices_is_an_error() {
+        for bad in [4u32, 5, 1000, u32::MAX] {
+            let e = ply(PLY
+                .replace("4 0 1 2 3", &format!("4 0 1 2 {bad}"))
+                .as_bytes())
+            .unwrap_err();
+            assert!(e.contains("face 0") && e.contains(&bad.to_string()), "{e}");
+        }
+        let e = ply(&binary_triangle(3)).unwrap_err();
+        assert!(e.contains("face 0") && e.contains("vertex index 3"), "{e}");
+        // Through `load`, with the file name.
+        let dir = tmp_dir();
+        let p = dir.join("bad-index.ply");
+        std::fs::write(&p, binary_triangle(7)).unwrap();
+        let e = load(&p, MeshLimits::FILE).unwrap_err();
+        assert!(
+            e.contains("bad-index.ply") && e.contains("vertex index 7"),
+            "{e}"
+        );
+        // `vertex_normals` itself skips such triangles instead of panicking.
+        let m = Mesh {
+            positions: vec![Vec3::ZERO; 3],
+            normals: Vec::new(),
+            triangles: vec![[0, 1, 9]],
+        };
+        assert_eq!(vertex_normals(&m).len(), 3);
+    }
+
+    /// Issue 10.2: 200 `element junk 50000000` lines took 26 s (work per declared element).
+    #[test]
+    fn unknown_elements_are_skipped_by_their_size() {
+        let head = PLY.split("end_header\n").next().unwrap();
+        let mut junk = head.to_string();
+        for _ in 0..200 {
+            junk.push_str("element junk 50000000\n");
+        }
+        junk.push_str("end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+        let t = std::time::Instant::now();
+        let m = ply(junk.as_bytes()).unwrap();
+        assert_eq!(m.triangles.len(), 2);
+        assert!(t.elapsed().as_secs_f64() < 1.0, "{:?}", t.elapsed());
+        // With a property, the elements need data the file does not have: an error, at once.
+        let mut junk = head.to_string();
+        for _ in 0..200 {
+            junk.push_str("element junk 50000000\nproperty uchar a\n");
+        }
+        junk.push_str("end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+        let t = std::time::Instant::now();
+        let e = ply(junk.as_bytes()).unwrap_err();
+        assert!(e.contains("junk") && e.contains("ends early"), "{e}");
+        assert!(t.elapsed().as_secs_f64() < 1.0, "{:?}", t.elapsed());
+        // Binary: fixed-size junk records are skipped by arithmetic; lists are read.
+        let mut b = binary_triangle(2);
+        let at = b.windows(10).position(|w| w == b"end_header").unwrap();
+        let extra = "element junk 2\nproperty short a\nproperty double b\nelement more 1\nproperty list uchar int c\n";
+        b.splice(at..at, extra.bytes());
+        b.extend_from_slice(&[0u8; 20]);
+        b.extend_from_slice(&[2, 1, 0, 0, 0, 2, 0, 0, 0]);
+        assert_eq!(ply(&b).unwrap().triangles.len(), 1);
+        assert!(ply(&b[..b.len() - 1]).unwrap_err().contains("ends early"));
+        // A huge declared vertex count in a small file fails before allocating for it.
+        let e = ply(PLY
+            .replace("element vertex 4", "element vertex 40000000")
+            .as_bytes())
+        .unwrap_err();
+        assert!(e.contains("ends early"), "{e}");
+    }
+
+    #[test]
+    fn ply_normals_and_limits() {
+        let with_n = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0 2\n1 0 0 N\n0 1 0 0 0 1\n3 0 1 2\n";
+        let m = ply(with_n.replace('N', "0 0 0").as_bytes()).unwrap();
+        // A zero normal is replaced by the face normal; the others are normalised.
+        assert_eq!(m.normals, vec![Vec3::Z; 3]);
+        let e = ply(with_n.replace('N', "nan 0 1").as_bytes()).unwrap_err();
+        assert!(e.contains("vertex 1") && e.contains("not finite"), "{e}");
+        let e = ply(PLY.replace("4 0 1 2 3", "2 0 1").as_bytes()).unwrap_err();
+        assert!(e.contains("face 0") && e.contains("at least 3"), "{e}");
+        let small = MeshLimits {
+            max_vertices: 4,
+            max_triangles: 1,
+        };
+        assert!(parse_ply(PLY.as_bytes(), small)
+            .unwrap_err()
+            .contains("more than 1 triangles"));
+        let small = MeshLimits {
+            max_vertices: 3,
+            max_triangles: 10,
+        };
+        assert!(parse_ply(PLY.as_bytes(), small)
+            .unwrap_err()
+            .contains("more than 3 vertices"));
+        assert!(
+            ply(PLY.replace("element face 1", "element face 0").as_bytes())
+                .unwrap_err()
+                .contains("no triangles")
+        );
+        assert!(ply(PLY.replace("vertex_indices", "corners").as_bytes())
+            .unwrap_err()
+            .contains("no vertex_indices"));
+    }
+
+    fn tmp_dir() -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("gonio-mesh-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn obj_and_missing_files() {
+        let dir = tmp_dir();
         let p = dir.join("t.obj");
         std::fs::write(&p, "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n").unwrap();
-        let m = load(&p).unwrap();
+        let m = load(&p, MeshLimits::FILE).unwrap();
         assert_eq!(m.triangles.len(), 2);
         assert!((m.normals[0] - Vec3::Z).length() < 1e-6);
-        let e = load(&dir.join("missing.obj")).unwrap_err();
+        let e = load(&dir.join("missing.obj"), MeshLimits::FILE).unwrap_err();
         assert!(e.contains("missing.obj"), "{e}");
         std::fs::write(dir.join("bad.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
-        assert!(load(&dir.join("bad.obj")).is_err());
-        assert!(load(&dir.join("x.stl"))
+        let e = load(&dir.join("bad.obj"), MeshLimits::FILE).unwrap_err();
+        assert!(e.contains("bad.obj") && e.contains("line 2"), "{e}");
+        assert!(load(&dir.join("x.stl"), MeshLimits::FILE)
             .unwrap_err()
             .contains("unknown mesh format"));
+        // Corners with normals and texture coordinates, negative indices, comments.
+        let m = parse_obj(
+            "# a quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvn 0 0 3\ng g\nf 1/1/1 2//1 -2/1/-1 -1//1\n",
+            MeshLimits::FILE,
+        )
+        .unwrap();
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        assert_eq!(m.normals, vec![Vec3::Z; 4]);
+    }
+
+    /// Issue 10.3: faces of 1-2 vertices and NaN normals were accepted; tobj's errors named
+    /// neither the line nor the reason.
+    #[test]
+    fn obj_errors_name_the_line_and_reason() {
+        let quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
+        let bad = |tail: &str, needle: &str| {
+            let e = parse_obj(&format!("{quad}{tail}"), MeshLimits::FILE).unwrap_err();
+            assert!(e.contains(needle), "{tail:?}: {e}");
+        };
+        bad(
+            "f 1\n",
+            "line 5: a face needs at least 3 vertices, this one has 1",
+        );
+        bad(
+            "f 1 2 3\nf 1 2\n",
+            "line 6: a face needs at least 3 vertices, this one has 2",
+        );
+        bad("f\n", "line 5: a face needs at least 3");
+        bad(
+            "vn nan 0 1\nf 1//1 2//1 3//1\n",
+            "line 5: normal is not finite",
+        );
+        bad("vn 0 0 inf\n", "line 5: normal is not finite");
+        bad("vn 0 0\n", "line 5: 'vn' needs 3 numbers, found 2");
+        bad("v 0 x 0\n", "line 5: 'x' is not a number");
+        bad("v 0 0 1e39\n", "line 5: vertex position is not finite");
+        bad(
+            "f 1 2 5\n",
+            "line 5: vertex index 5 does not refer to one of the 4",
+        );
+        bad("f 1 2 0\n", "line 5: vertex index 0");
+        bad("f 1 2 -5\n", "line 5: vertex index -5");
+        bad(
+            "f 1 2 3//1\n",
+            "line 5: normal index 1 does not refer to one of the 0",
+        );
+        bad("f 1 2 q\n", "line 5: 'q' is not a vertex index");
+        bad("f 1 2 3/1/1/1\n", "line 5: face corner '3/1/1/1'");
+        bad("", "no triangles");
+        // A zero normal is fixed up: replaced by the area-weighted face normal.
+        let m = parse_obj(
+            &format!("{quad}vn 0 0 0\nvn 0 0 1\nf 1//1 2//2 3//2\n"),
+            MeshLimits::FILE,
+        )
+        .unwrap();
+        assert_eq!(m.normals, vec![Vec3::Z; 3]);
+        // Limits are checked as the mesh grows.
+        let tight = MeshLimits {
+            max_vertices: 100,
+            max_triangles: 1,
+        };
+        let e = parse_obj(&format!("{quad}f 1 2 3 4\n"), tight).unwrap_err();
+        assert!(
+            e.contains("line 5") && e.contains("more than 1 triangles"),
+            "{e}"
+        );
+        let long = format!("{quad}f{}\n", " 1".repeat(MAX_FACE_VERTICES + 1));
+        assert!(parse_obj(&long, MeshLimits::FILE)
+            .unwrap_err()
+            .contains("MAX_FACE_VERTICES"));
     }
 }

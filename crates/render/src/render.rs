@@ -1,14 +1,17 @@
 //! The integrator: Whitted-style backward ray tracing, tile by tile, as a small wavefront per
-//! tile. All rays of a tile at one depth are traced together; their hits are shaded per light
-//! sample in one batch per material through the packet BRDF kernel (`SimdTable::eval_batch`),
-//! in pixel order, so that packets hold neighbouring pixels (the paper's coherence); mirror and
-//! refraction rays form the next wave. Tiles are independent and seeded by their position, so
-//! the image is identical for any thread count.
+//! tile. The camera rays of a tile (in passes of at most [`MAX_WAVE_CAMERA_RAYS`]) and then all
+//! rays of one depth are traced together; their hits are shaded per light sample in one batch
+//! per material through the packet BRDF kernel (`PreparedBrdf::eval_batch`), in pixel order,
+//! so that packets hold neighbouring pixels (the paper's coherence); mirror and refraction rays
+//! form the next wave, except those of negligible throughput ([`MIN_THROUGHPUT`]) or beyond
+//! their camera ray's budget ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded
+//! whatever the depth. Tiles are independent and seeded by their position, so the image is
+//! identical for any thread count.
 
 use crate::bvh::Bvh;
 use crate::camera::Camera;
 use crate::geometry::Ray;
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneError, MAX_IMAGE_SIDE, MAX_SPP};
 use glam::Vec3;
 use gonio_brdf::eval::{BatchOptions, DirBuf, EvalOptions};
 use gonio_simd::math::Trig;
@@ -30,7 +33,10 @@ pub struct World<'s> {
 }
 
 impl<'s> World<'s> {
-    pub fn new(scene: &'s Scene) -> World<'s> {
+    /// Build the BVH and per-triangle data. Checks the scene's invariants first
+    /// ([`Scene::check`]: its fields are public and may have changed since loading).
+    pub fn new(scene: &'s Scene) -> Result<World<'s>, SceneError> {
+        scene.check("scene")?;
         let mut tris = Vec::new();
         let mut mats = Vec::new();
         let mut normals = Vec::new();
@@ -57,7 +63,7 @@ impl<'s> World<'s> {
         let tri_normals = bvh.original.iter().map(|&i| normals[i as usize]).collect();
         let tri_tangent = bvh.original.iter().map(|&i| tangents[i as usize]).collect();
         let s = &scene.settings;
-        World {
+        Ok(World {
             scene,
             bvh,
             tri_material,
@@ -65,9 +71,29 @@ impl<'s> World<'s> {
             tri_tangent,
             camera: Camera::new(&scene.camera, s.width, s.height),
             eps: 1e-4 * extent,
-        }
+        })
     }
 }
+
+/// A secondary ray whose throughput (largest channel) falls below this fraction of its camera
+/// ray's (which is 1) is not traced: it would add at most a thousandth of the radiance it
+/// finds, and cutting it stops the Whitted ray tree growing where glass splits it.
+pub const MIN_THROUGHPUT: f32 = 1e-3;
+
+/// Most secondary (mirror and refraction) rays one camera ray may spawn over all its bounces.
+/// Rays are spawned breadth first, so the budget drops the deepest first. With [`MAX_WAVE_CAMERA_RAYS`] it
+/// bounds a tile's rays, so memory and time do not grow with `max_depth`.
+pub const MAX_SECONDARY_RAYS_PER_SAMPLE: u32 = 64;
+
+/// Most camera rays traced together (one wavefront) in a tile: a tile with more (many samples
+/// per pixel) runs in passes of whole pixels, which leaves each pixel's sum unchanged.
+pub const MAX_WAVE_CAMERA_RAYS: usize = 4096;
+
+// One pixel's samples always fit in a pass.
+const _: () = assert!(MAX_WAVE_CAMERA_RAYS >= MAX_SPP as usize);
+
+/// Most worker threads ([`RenderOptions::threads`] above it is clamped).
+pub const MAX_THREADS: usize = 1024;
 
 /// Render settings that are not part of the scene.
 #[derive(Debug, Clone, Copy)]
@@ -77,9 +103,9 @@ pub struct RenderOptions {
     /// SIMD level of ray traversal: its lane count is the packet size (scalar: single rays).
     pub packet: Isa,
     pub trig: Trig,
-    /// Worker threads; 0 means all cores.
+    /// Worker threads; 0 means all cores (at most [`MAX_THREADS`]).
     pub threads: usize,
-    /// Tile edge in pixels.
+    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`]).
     pub tile: u32,
 }
 
@@ -102,6 +128,11 @@ pub struct Stats {
     pub shadow_rays: u64,
     pub secondary_rays: u64,
     pub brdf_evals: u64,
+    /// Secondary rays not traced: throughput below [`MIN_THROUGHPUT`].
+    pub negligible_rays: u64,
+    /// Secondary rays not traced: their camera ray had spawned
+    /// [`MAX_SECONDARY_RAYS_PER_SAMPLE`] already.
+    pub over_budget_rays: u64,
     pub trace_seconds: f64,
     pub shade_seconds: f64,
     pub brdf_seconds: f64,
@@ -113,6 +144,8 @@ impl Stats {
         self.shadow_rays += o.shadow_rays;
         self.secondary_rays += o.secondary_rays;
         self.brdf_evals += o.brdf_evals;
+        self.negligible_rays += o.negligible_rays;
+        self.over_budget_rays += o.over_budget_rays;
         self.trace_seconds += o.trace_seconds;
         self.shade_seconds += o.shade_seconds;
         self.brdf_seconds += o.brdf_seconds;
@@ -142,6 +175,8 @@ fn rand01(a: u32, b: u32, c: u32) -> f32 {
 struct Path {
     ray: Ray,
     pixel: u32,
+    /// Its camera ray, within the pass (the index of its secondary-ray budget).
+    sample: u32,
     throughput: Vec3,
 }
 
@@ -157,11 +192,6 @@ struct Point {
     mat: usize,
     /// The triangle's outward normal points away from the incoming ray.
     entering: bool,
-}
-
-/// Pixels `n × n` strata per pixel.
-fn strata(spp: u32) -> u32 {
-    (spp as f32).sqrt().ceil() as u32
 }
 
 fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
@@ -197,7 +227,7 @@ fn render_tile(
     y1: u32,
 ) -> (Vec<Vec3>, Stats) {
     let s = &w.scene.settings;
-    let n = strata(s.spp);
+    let n = s.strata();
     let tw = x1 - x0;
     let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
     let mut st = Stats::default();
@@ -211,7 +241,6 @@ fn render_tile(
         2..=3 => (2, 1),
         _ => (1, 1),
     };
-    let mut paths = Vec::with_capacity(acc.len() * (n * n) as usize);
     let mut order = Vec::with_capacity(acc.len());
     for by in (y0..y1).step_by(bh as usize) {
         for bx in (x0..x1).step_by(bw as usize) {
@@ -222,27 +251,51 @@ fn render_tile(
             }
         }
     }
-    for (x, y) in order {
-        {
-            for k in 0..n * n {
-                let (jx, jy) = if n == 1 {
-                    (0.5, 0.5)
-                } else {
-                    let pix = y * s.width + x;
-                    (
-                        ((k % n) as f32 + rand01(pix, k, 1)) / n as f32,
-                        ((k / n) as f32 + rand01(pix, k, 2)) / n as f32,
-                    )
-                };
-                paths.push(Path {
-                    ray: w.camera.ray(x as f32 + jx, y as f32 + jy),
-                    pixel: (y - y0) * tw + (x - x0),
-                    throughput: Vec3::ONE,
-                });
-            }
+    let per_pass = (MAX_WAVE_CAMERA_RAYS / (n * n) as usize).max(1);
+    for pixels in order.chunks(per_pass) {
+        trace_pass(w, opts, (x0, y0, tw), pixels, &mut acc, &mut st);
+    }
+    let inv = 1.0 / (n * n) as f32;
+    for a in &mut acc {
+        *a *= inv;
+    }
+    (acc, st)
+}
+
+/// Trace the camera rays of `pixels` (of the tile at `x0, y0`, `tw` wide) and all their
+/// bounces, adding radiance to `acc` (tile pixels, row-major).
+fn trace_pass(
+    w: &World,
+    opts: &RenderOptions,
+    (x0, y0, tw): (u32, u32, u32),
+    pixels: &[(u32, u32)],
+    acc: &mut [Vec3],
+    st: &mut Stats,
+) {
+    let s = &w.scene.settings;
+    let n = s.strata();
+    let mut paths = Vec::with_capacity(pixels.len() * (n * n) as usize);
+    for &(x, y) in pixels {
+        for k in 0..n * n {
+            let (jx, jy) = if n == 1 {
+                (0.5, 0.5)
+            } else {
+                let pix = y * s.width + x;
+                (
+                    ((k % n) as f32 + rand01(pix, k, 1)) / n as f32,
+                    ((k / n) as f32 + rand01(pix, k, 2)) / n as f32,
+                )
+            };
+            paths.push(Path {
+                ray: w.camera.ray(x as f32 + jx, y as f32 + jy),
+                pixel: (y - y0) * tw + (x - x0),
+                sample: paths.len() as u32,
+                throughput: Vec3::ONE,
+            });
         }
     }
-    st.primary_rays = paths.len() as u64;
+    let mut budget = vec![MAX_SECONDARY_RAYS_PER_SAMPLE; paths.len()];
+    st.primary_rays += paths.len() as u64;
     let bg = Vec3::from_array(s.background);
     for depth in 0..=s.max_depth {
         if paths.is_empty() {
@@ -351,7 +404,7 @@ fn render_tile(
                         continue;
                     }
                     let mat = &w.scene.materials[m];
-                    let rgb = eval_brdf(w, opts, m, list, &mut st);
+                    let rgb = eval_brdf(w, opts, m, list, st);
                     for ((pi, _, _, e), f) in list.iter().zip(rgb) {
                         let p = &paths[points[*pi].path];
                         acc[p.pixel as usize] += p.throughput * mat.tint * f * *e;
@@ -367,8 +420,20 @@ fn render_tile(
                 let p = &paths[pt.path];
                 let d = -pt.wo;
                 let refl_dir = d - pt.ns * 2.0 * d.dot(pt.ns);
-                // A secondary ray leaving the front (reflection) or back (refraction) side.
+                // A secondary ray leaving the front (reflection) or back (refraction) side,
+                // unless negligible or over its camera ray's budget.
                 let mut spawn = |front: bool, dir: Vec3, weight: Vec3| {
+                    let throughput = p.throughput * weight;
+                    if throughput.max_element() < MIN_THROUGHPUT || throughput.is_nan() {
+                        st.negligible_rays += 1;
+                        return;
+                    }
+                    let left = &mut budget[p.sample as usize];
+                    if *left == 0 {
+                        st.over_budget_rays += 1;
+                        return;
+                    }
+                    *left -= 1;
                     let o = if front {
                         pt.x + pt.ng * w.eps
                     } else {
@@ -382,7 +447,8 @@ fn render_tile(
                             t_max: f32::INFINITY,
                         },
                         pixel: p.pixel,
-                        throughput: p.throughput * weight,
+                        sample: p.sample,
+                        throughput,
                     });
                 };
                 if mat.mirror.max_element() > 0.0 {
@@ -415,11 +481,6 @@ fn render_tile(
         st.secondary_rays += next.len() as u64;
         paths = next;
     }
-    let inv = 1.0 / (n * n) as f32;
-    for a in &mut acc {
-        *a *= inv;
-    }
-    (acc, st)
 }
 
 /// Channel-major values (1 or 3 channels) of `n` points as RGB.
@@ -474,7 +535,7 @@ fn eval_brdf(
 /// Render the whole image; `progress(tiles_done)` is called as tiles finish.
 pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) -> (Image, Stats) {
     let s = &w.scene.settings;
-    let ts = opts.tile.max(1);
+    let ts = opts.tile.clamp(1, MAX_IMAGE_SIDE);
     let tiles: Vec<(u32, u32)> = (0..s.height.div_ceil(ts))
         .flat_map(|ty| (0..s.width.div_ceil(ts)).map(move |tx| (tx * ts, ty * ts)))
         .collect();
@@ -491,7 +552,7 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
     };
     let done = if opts.threads > 0 {
         match rayon::ThreadPoolBuilder::new()
-            .num_threads(opts.threads)
+            .num_threads(opts.threads.min(MAX_THREADS))
             .build()
         {
             Ok(pool) => pool.install(run),
@@ -519,6 +580,6 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
 
 /// Number of tiles `render` will report through `progress`.
 pub fn tile_count(scene: &Scene, opts: &RenderOptions) -> u64 {
-    let ts = opts.tile.max(1);
+    let ts = opts.tile.clamp(1, MAX_IMAGE_SIDE);
     (scene.settings.width.div_ceil(ts) * scene.settings.height.div_ceil(ts)) as u64
 }

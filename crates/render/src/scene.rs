@@ -1,14 +1,61 @@
 //! Scene description: camera, render settings, materials, objects and lights, read from TOML
-//! (schema in `docs/scene.md`; unknown keys are refused with their name), and the built-in
-//! default scene. Tables are referenced by path (relative to the scene file) or generated from
-//! an analytic model at load.
+//! (schema in `docs/scene.md`; unknown keys are refused with their name, vectors must have
+//! exactly three numbers), and the built-in default scene. Tables are referenced by path
+//! (relative to the scene file, or under `$GONIO_SHARED_DATA`) or generated from an analytic
+//! model at load.
+//!
+//! Loading checks every value first, then the scene's size against its budget
+//! ([`MAX_SCENE_TRIANGLES`], [`MAX_SCENE_BYTES`]), and only then reads mesh and BRDF files and
+//! builds geometry, so that a scene too large to render fails at once, naming its largest
+//! objects.
 
+use crate::geometry::Mesh;
+use crate::meshio::MeshLimits;
 use glam::Vec3;
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::{Model, Source};
 use gonio_brdf::PreparedBrdf;
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 use std::path::{Path, PathBuf};
+
+/// Widest and tallest image, pixels.
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+/// Most pixels in an image (width × height): the linear image takes 12 bytes per pixel, twice
+/// over while the tiles are assembled, so this bounds it to about 1.6 GB.
+pub const MAX_IMAGE_PIXELS: u64 = 1 << 26;
+/// Most samples per pixel (`spp`; 64 × 64 strata).
+pub const MAX_SPP: u32 = 4096;
+/// Longest chain of mirror and refraction bounces (`max_depth`).
+pub const MAX_DEPTH: u32 = 64;
+/// Most subdivision levels of a sphere: 20·4^8 = 1,310,720 triangles.
+pub const MAX_SPHERE_SUBDIVISIONS: u32 = 8;
+/// Most triangles in a scene. Traversal breaks ties between triangles by comparing their
+/// indices as f32, which is exact below 2^24.
+pub const MAX_SCENE_TRIANGLES: u64 = 1 << 24;
+/// Memory one triangle costs, estimated (measured: 255 bytes on a 1.3M-triangle sphere): its
+/// mesh, the intersection and shading copies and the BVH build.
+pub const BYTES_PER_TRIANGLE: u64 = 256;
+/// Memory one mesh vertex costs (position and normal).
+pub const BYTES_PER_VERTEX: u64 = 24;
+/// Most memory a scene's geometry may take, estimated by [`BYTES_PER_TRIANGLE`] and
+/// [`BYTES_PER_VERTEX`] before anything is built.
+pub const MAX_SCENE_BYTES: u64 = 4 << 30;
+/// Largest magnitude of a coordinate (positions, after a mesh's scale and translation): f32
+/// keeps about 1 m of precision there, and edges cannot overflow.
+pub const MAX_COORDINATE: f32 = 1.0e7;
+/// Most `[[material]]` tables in a scene.
+pub const MAX_MATERIALS: usize = 1024;
+/// Most `[[object]]` tables in a scene.
+pub const MAX_OBJECTS: usize = 100_000;
+/// Most `[[light]]` tables in a scene.
+pub const MAX_LIGHTS: usize = 1024;
+/// Most light samples one shading point takes, summed over the lights (a rect light takes
+/// `samples²`): every sample is a shadow ray per hit.
+pub const MAX_LIGHT_SAMPLES: u32 = 4096;
+/// Largest scene file read (bytes).
+pub const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
+/// The environment variable a scene path may start with (`$GONIO_SHARED_DATA/rgl/x.bsdf`).
+pub const SHARED_DATA_VAR: &str = "GONIO_SHARED_DATA";
 
 /// A scene error: the file and what is wrong, naming the key or object.
 #[derive(Debug, thiserror::Error)]
@@ -26,17 +73,72 @@ fn invalid(file: &str, msg: impl Into<String>) -> SceneError {
     }
 }
 
+/// `[x, y, z]` for `key`: exactly three numbers (serde's arrays accept and drop extra
+/// elements). The key is in the message because within an object, light or brdf table
+/// (tagged, so buffered by serde) toml can point only at the table's line.
+fn vec3<'de, D: Deserializer<'de>>(d: D, key: &'static str) -> Result<[f32; 3], D::Error> {
+    struct V(&'static str);
+    impl<'de> serde::de::Visitor<'de> for V {
+        type Value = [f32; 3];
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "{}: an array of 3 numbers [x, y, z]", self.0)
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<[f32; 3], A::Error> {
+            let mut v = [0f32; 3];
+            for (k, x) in v.iter_mut().enumerate() {
+                *x = seq
+                    .next_element()?
+                    .ok_or_else(|| serde::de::Error::invalid_length(k, &self))?;
+            }
+            let mut n = 3;
+            while seq.next_element::<serde::de::IgnoredAny>()?.is_some() {
+                n += 1;
+            }
+            if n != 3 {
+                return Err(serde::de::Error::invalid_length(n, &self));
+            }
+            Ok(v)
+        }
+    }
+    d.deserialize_seq(V(key))
+}
+
+/// One `deserialize_with` function per vector key, so that errors name it.
+macro_rules! vec3_keys {
+    ($($f:ident $key:literal),* $(,)?) => {
+        $(
+            fn $f<'de, D: Deserializer<'de>>(d: D) -> Result<[f32; 3], D::Error> {
+                vec3(d, $key)
+            }
+        )*
+    };
+}
+
+vec3_keys!(
+    v_position "position", v_look_at "look_at", v_up "up", v_background "background",
+    v_albedo "albedo", v_kd "kd", v_ks "ks", v_tint "tint", v_mirror "mirror",
+    v_transmission "transmission", v_tangent "tangent", v_center "center", v_corner "corner",
+    v_u "u", v_v "v", v_lo "lo", v_hi "hi", v_translate "translate", v_intensity "intensity",
+    v_direction "direction", v_irradiance "irradiance", v_radiance "radiance",
+);
+
+fn opt_tangent<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f32; 3]>, D::Error> {
+    vec3(d, "tangent").map(Some)
+}
+
 /// Render settings.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
     pub width: u32,
     pub height: u32,
-    /// Samples per pixel (rounded up to a square n×n for stratification).
+    /// Samples per pixel asked for; rounded up to a square n×n for stratification
+    /// ([`Settings::samples_per_pixel`] is what is taken).
     pub spp: u32,
     /// Longest chain of mirror/refraction bounces.
     pub max_depth: u32,
     /// Radiance of rays that leave the scene (linear RGB).
+    #[serde(deserialize_with = "v_background")]
     pub background: [f32; 3],
     /// Multiplier before tone mapping.
     pub exposure: f32,
@@ -55,13 +157,86 @@ impl Default for Settings {
     }
 }
 
+impl Settings {
+    /// Strata per pixel side: the smallest n with n² ≥ `spp` (at least 1).
+    pub fn strata(&self) -> u32 {
+        let spp = self.spp.max(1);
+        let mut n = (spp as f64).sqrt() as u32;
+        while n * n < spp {
+            n += 1;
+        }
+        n
+    }
+
+    /// Samples taken per pixel: `spp` rounded up to a square, n×n.
+    pub fn samples_per_pixel(&self) -> u32 {
+        self.strata() * self.strata()
+    }
+
+    /// Check the ranges (every key named).
+    pub fn check(&self, file: &str) -> Result<(), SceneError> {
+        let s = self;
+        for (key, v) in [("width", s.width), ("height", s.height)] {
+            if v == 0 || v > MAX_IMAGE_SIDE {
+                return Err(invalid(
+                    file,
+                    format!("render.{key} {v}: must lie in 1..={MAX_IMAGE_SIDE} (MAX_IMAGE_SIDE)"),
+                ));
+            }
+        }
+        let pixels = s.width as u64 * s.height as u64;
+        if pixels > MAX_IMAGE_PIXELS {
+            return Err(invalid(
+                file,
+                format!(
+                    "render.width × render.height = {}×{} = {pixels} pixels, more than {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)",
+                    s.width, s.height
+                ),
+            ));
+        }
+        if s.spp == 0 || s.spp > MAX_SPP {
+            return Err(invalid(
+                file,
+                format!("render.spp {}: must lie in 1..={MAX_SPP} (MAX_SPP)", s.spp),
+            ));
+        }
+        if s.max_depth > MAX_DEPTH {
+            return Err(invalid(
+                file,
+                format!(
+                    "render.max_depth {}: at most {MAX_DEPTH} (MAX_DEPTH)",
+                    s.max_depth
+                ),
+            ));
+        }
+        if !s.background.iter().all(|x| x.is_finite() && *x >= 0.0) {
+            return Err(invalid(
+                file,
+                format!(
+                    "render.background {:?}: each value must be finite and ≥ 0",
+                    s.background
+                ),
+            ));
+        }
+        if !(s.exposure.is_finite() && s.exposure > 0.0) {
+            return Err(invalid(
+                file,
+                format!("render.exposure {}: must be finite and > 0", s.exposure),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A pinhole camera.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CameraDesc {
+    #[serde(deserialize_with = "v_position")]
     pub position: [f32; 3],
+    #[serde(deserialize_with = "v_look_at")]
     pub look_at: [f32; 3],
-    #[serde(default = "default_up")]
+    #[serde(default = "default_up", deserialize_with = "v_up")]
     pub up: [f32; 3],
     /// Vertical field of view, degrees.
     #[serde(default = "default_fov")]
@@ -75,13 +250,44 @@ fn default_fov() -> f32 {
     40.0
 }
 
+impl CameraDesc {
+    /// Check the camera (every key named).
+    pub fn check(&self, file: &str) -> Result<(), SceneError> {
+        let c = self;
+        point(file, "camera", "position", c.position)?;
+        point(file, "camera", "look_at", c.look_at)?;
+        direction(file, "camera", "up", c.up)?;
+        if !(c.fov > 0.0 && c.fov < 179.0) {
+            return Err(invalid(
+                file,
+                format!("camera.fov {}: must lie in (0, 179) degrees", c.fov),
+            ));
+        }
+        let view = v3(c.look_at) - v3(c.position);
+        if view.try_normalize().is_none()
+            || view
+                .normalize()
+                .cross(v3(c.up).normalize())
+                .try_normalize()
+                .is_none()
+        {
+            return Err(invalid(
+                file,
+                "camera: look_at must differ from position, and the view direction must not lie along up",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// How a material reflects (its diffuse/glossy part).
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, tag = "type", rename_all = "kebab-case")]
 pub enum BrdfDesc {
-    /// A BRDF file gonio reads, path relative to the scene file: a table (Zemax .bsdf,
-    /// .gonio), or a measurement (RGL .bsdf, MERL .binary), evaluated directly unless
-    /// `resample` asks for a resampled table (gonio convert --resample, at load).
+    /// A BRDF file gonio reads, path relative to the scene file (or starting with
+    /// `$GONIO_SHARED_DATA/`): a table (Zemax .bsdf, .gonio), or a measurement (RGL .bsdf,
+    /// MERL .binary), evaluated directly unless `resample` asks for a resampled table
+    /// (gonio convert --resample, at load; an error on a table).
     Table {
         file: String,
         #[serde(default)]
@@ -104,15 +310,20 @@ pub enum BrdfDesc {
         alpha_y: Option<f64>,
     },
     Lambert {
+        #[serde(deserialize_with = "v_albedo")]
         albedo: [f32; 3],
     },
     Phong {
+        #[serde(deserialize_with = "v_kd")]
         kd: [f32; 3],
+        #[serde(deserialize_with = "v_ks")]
         ks: [f32; 3],
         n: f32,
     },
     Blinn {
+        #[serde(deserialize_with = "v_kd")]
         kd: [f32; 3],
+        #[serde(deserialize_with = "v_ks")]
         ks: [f32; 3],
         n: f32,
     },
@@ -126,18 +337,18 @@ pub struct MaterialDesc {
     pub name: String,
     pub brdf: BrdfDesc,
     /// Multiplies the table's values per channel (a monochrome table becomes coloured).
-    #[serde(default = "ones")]
+    #[serde(default = "ones", deserialize_with = "v_tint")]
     pub tint: [f32; 3],
     /// Mirror reflectance, traced as a reflection ray.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "v_mirror")]
     pub mirror: [f32; 3],
     /// Transmittance of a smooth dielectric (Fresnel-weighted refraction), with `ior`.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "v_transmission")]
     pub transmission: [f32; 3],
     #[serde(default = "default_ior")]
     pub ior: f32,
     /// World direction that the table's tangent (ψ = 0) follows, projected onto the surface.
-    #[serde(default = "default_tangent")]
+    #[serde(default = "default_tangent", deserialize_with = "v_tangent")]
     pub tangent: [f32; 3],
 }
 
@@ -160,8 +371,9 @@ pub enum ObjectDesc {
     Sphere {
         material: String,
         /// Overrides the material's tangent for this object (turns a 4D table).
-        #[serde(default)]
+        #[serde(default, deserialize_with = "opt_tangent")]
         tangent: Option<[f32; 3]>,
+        #[serde(deserialize_with = "v_center")]
         center: [f32; 3],
         radius: f32,
         #[serde(default = "default_subdiv")]
@@ -171,31 +383,36 @@ pub enum ObjectDesc {
     Quad {
         material: String,
         /// Overrides the material's tangent for this object (turns a 4D table).
-        #[serde(default)]
+        #[serde(default, deserialize_with = "opt_tangent")]
         tangent: Option<[f32; 3]>,
+        #[serde(deserialize_with = "v_corner")]
         corner: [f32; 3],
+        #[serde(deserialize_with = "v_u")]
         u: [f32; 3],
+        #[serde(deserialize_with = "v_v")]
         v: [f32; 3],
     },
     /// An axis-aligned box.
     Box {
         material: String,
         /// Overrides the material's tangent for this object (turns a 4D table).
-        #[serde(default)]
+        #[serde(default, deserialize_with = "opt_tangent")]
         tangent: Option<[f32; 3]>,
+        #[serde(deserialize_with = "v_lo")]
         lo: [f32; 3],
+        #[serde(deserialize_with = "v_hi")]
         hi: [f32; 3],
     },
     /// A mesh file (.obj or .ply, relative to the scene file), scaled then moved.
     Mesh {
         material: String,
         /// Overrides the material's tangent for this object (turns a 4D table).
-        #[serde(default)]
+        #[serde(default, deserialize_with = "opt_tangent")]
         tangent: Option<[f32; 3]>,
         file: String,
         #[serde(default = "one")]
         scale: f32,
-        #[serde(default)]
+        #[serde(default, deserialize_with = "v_translate")]
         translate: [f32; 3],
     },
 }
@@ -222,6 +439,32 @@ impl ObjectDesc {
             | ObjectDesc::Mesh { material, .. } => material,
         }
     }
+
+    /// How errors name object `i` (0-based): its number in the file and its type.
+    fn label(&self, i: usize) -> String {
+        match self {
+            ObjectDesc::Sphere { subdivisions, .. } => {
+                format!("object {} (sphere, subdivisions {subdivisions})", i + 1)
+            }
+            ObjectDesc::Quad { .. } => format!("object {} (quad)", i + 1),
+            ObjectDesc::Box { .. } => format!("object {} (box)", i + 1),
+            ObjectDesc::Mesh { file, .. } => format!("object {} (mesh {file})", i + 1),
+        }
+    }
+
+    /// (vertices, triangles) of an analytic shape; `None` for a mesh file (known once read).
+    fn size(&self) -> Option<(u64, u64)> {
+        match self {
+            // Level s: 20·4^s faces, 10·4^s + 2 vertices (Euler).
+            ObjectDesc::Sphere { subdivisions, .. } => {
+                let p = 4u64.pow((*subdivisions).min(MAX_SPHERE_SUBDIVISIONS));
+                Some((10 * p + 2, 20 * p))
+            }
+            ObjectDesc::Quad { .. } => Some((4, 2)),
+            ObjectDesc::Box { .. } => Some((24, 12)),
+            ObjectDesc::Mesh { .. } => None,
+        }
+    }
 }
 
 fn default_subdiv() -> u32 {
@@ -233,13 +476,18 @@ fn default_subdiv() -> u32 {
 pub enum LightDesc {
     /// Radiant intensity (W/sr per channel) from a point.
     Point {
+        #[serde(deserialize_with = "v_position")]
         position: [f32; 3],
+        #[serde(deserialize_with = "v_intensity")]
         intensity: [f32; 3],
     },
     /// A point light limited to a cone, smooth falloff over the outer `falloff` degrees.
     Spot {
+        #[serde(deserialize_with = "v_position")]
         position: [f32; 3],
+        #[serde(deserialize_with = "v_direction")]
         direction: [f32; 3],
+        #[serde(deserialize_with = "v_intensity")]
         intensity: [f32; 3],
         angle: f32,
         #[serde(default = "default_falloff")]
@@ -247,15 +495,21 @@ pub enum LightDesc {
     },
     /// Irradiance (W/m² per channel) on a surface facing the light, arriving along `direction`.
     Directional {
+        #[serde(deserialize_with = "v_direction")]
         direction: [f32; 3],
+        #[serde(deserialize_with = "v_irradiance")]
         irradiance: [f32; 3],
     },
     /// A one-sided rectangle `corner + s·u + t·v` emitting `radiance` towards `u × v`, sampled
     /// with `samples × samples` stratified points (soft shadows).
     Rect {
+        #[serde(deserialize_with = "v_corner")]
         corner: [f32; 3],
+        #[serde(deserialize_with = "v_u")]
         u: [f32; 3],
+        #[serde(deserialize_with = "v_v")]
         v: [f32; 3],
+        #[serde(deserialize_with = "v_radiance")]
         radiance: [f32; 3],
         #[serde(default = "default_samples")]
         samples: u32,
@@ -273,6 +527,10 @@ fn default_samples() -> u32 {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneDesc {
+    /// The folder `$GONIO_SHARED_DATA` stands for in this file's paths when that environment
+    /// variable is not set (relative to the scene file).
+    #[serde(default)]
+    pub shared_data: Option<String>,
     #[serde(default)]
     pub render: Settings,
     pub camera: CameraDesc,
@@ -291,6 +549,39 @@ impl SceneDesc {
     pub fn parse(text: &str, file: &str) -> Result<Self, SceneError> {
         toml::from_str(text).map_err(|e| invalid(file, e.to_string()))
     }
+
+    /// Where a path in this file points: `$GONIO_SHARED_DATA/rest` under that environment
+    /// variable when set, else under `shared_data` (relative to `base`); anything else
+    /// relative to `base`, the scene file's folder.
+    pub fn resolve(
+        &self,
+        f: &str,
+        what: &str,
+        file: &str,
+        base: &Path,
+    ) -> Result<PathBuf, SceneError> {
+        let var = format!("${SHARED_DATA_VAR}");
+        let Some(rest) = f.strip_prefix(&var) else {
+            return Ok(base.join(f));
+        };
+        if !(rest.is_empty() || rest.starts_with('/') || rest.starts_with('\\')) {
+            return Ok(base.join(f));
+        }
+        let rest = rest.trim_start_matches(['/', '\\']);
+        let root = match std::env::var_os(SHARED_DATA_VAR).filter(|v| !v.is_empty()) {
+            Some(v) => PathBuf::from(v),
+            None => match &self.shared_data {
+                Some(d) => base.join(d),
+                None => {
+                    return Err(invalid(
+                        file,
+                        format!("{what}: '{f}': {SHARED_DATA_VAR} is not set and the scene gives no shared_data folder"),
+                    ))
+                }
+            },
+        };
+        Ok(root.join(rest))
+    }
 }
 
 /// A material ready to shade.
@@ -303,6 +594,7 @@ pub struct Material {
     pub mirror: Vec3,
     pub transmission: Vec3,
     pub ior: f32,
+    /// Unit length.
     pub tangent: Vec3,
 }
 
@@ -315,7 +607,7 @@ pub struct Scene {
     pub camera: CameraDesc,
     pub materials: Vec<Material>,
     /// (mesh, material index)
-    pub objects: Vec<(crate::geometry::Mesh, usize)>,
+    pub objects: Vec<(Mesh, usize)>,
     /// Per object: a tangent overriding its material's, if the scene gives one.
     pub tangents: Vec<Option<Vec3>>,
     pub lights: Vec<Light>,
@@ -325,189 +617,224 @@ fn v3(a: [f32; 3]) -> Vec3 {
     Vec3::from_array(a)
 }
 
-fn finite(file: &str, what: &str, v: &[f32]) -> Result<(), SceneError> {
-    if v.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(invalid(file, format!("{what}: not a finite number")))
+/// A position: finite, every coordinate within ±[`MAX_COORDINATE`].
+fn point(file: &str, what: &str, key: &str, v: [f32; 3]) -> Result<(), SceneError> {
+    if v.iter().all(|x| x.abs() <= MAX_COORDINATE) {
+        return Ok(());
     }
+    Err(invalid(
+        file,
+        format!("{what}: {key} {v:?}: each coordinate must be finite and within ±{MAX_COORDINATE:e} (MAX_COORDINATE)"),
+    ))
+}
+
+/// A direction: finite and long enough to normalise.
+fn direction(file: &str, what: &str, key: &str, v: [f32; 3]) -> Result<(), SceneError> {
+    if v3(v).is_finite() && v3(v).try_normalize().is_some() {
+        return Ok(());
+    }
+    Err(invalid(
+        file,
+        format!("{what}: {key} {v:?}: must be finite and not zero"),
+    ))
 }
 
 fn refl(v: Option<&Vec<f64>>, default: f64) -> Vec<f64> {
     v.cloned().unwrap_or_else(|| vec![default])
 }
 
+/// Object `i`'s numbers: finite, in range, coordinates within [`MAX_COORDINATE`].
+fn check_object(o: &ObjectDesc, what: &str, file: &str) -> Result<(), SceneError> {
+    let bad = |m: String| invalid(file, format!("{what}: {m}"));
+    match o {
+        ObjectDesc::Sphere {
+            center,
+            radius,
+            subdivisions,
+            ..
+        } => {
+            point(file, what, "center", *center)?;
+            if !(*radius > 0.0 && *radius <= MAX_COORDINATE) {
+                return Err(bad(format!(
+                    "radius {radius}: must lie in (0, {MAX_COORDINATE:e}]"
+                )));
+            }
+            let reach = v3(*center).abs() + *radius;
+            point(file, what, "center ± radius", reach.to_array())?;
+            if *subdivisions > MAX_SPHERE_SUBDIVISIONS {
+                return Err(bad(format!(
+                    "subdivisions {subdivisions}: at most {MAX_SPHERE_SUBDIVISIONS} (MAX_SPHERE_SUBDIVISIONS: 20·4^{MAX_SPHERE_SUBDIVISIONS} triangles)"
+                )));
+            }
+        }
+        ObjectDesc::Quad { corner, u, v, .. } => {
+            point(file, what, "corner", *corner)?;
+            point(file, what, "u", *u)?;
+            point(file, what, "v", *v)?;
+            point(
+                file,
+                what,
+                "corner + u + v",
+                (v3(*corner) + v3(*u) + v3(*v)).to_array(),
+            )?;
+            if v3(*u).cross(v3(*v)).try_normalize().is_none() {
+                return Err(bad(
+                    "quad edges u and v are parallel (or zero): the quad has no area".into(),
+                ));
+            }
+        }
+        ObjectDesc::Box { lo, hi, .. } => {
+            point(file, what, "lo", *lo)?;
+            point(file, what, "hi", *hi)?;
+            if (0..3).any(|k| hi[k] <= lo[k]) {
+                return Err(bad(format!(
+                    "box hi {hi:?} must exceed lo {lo:?} on every axis"
+                )));
+            }
+        }
+        ObjectDesc::Mesh {
+            scale, translate, ..
+        } => {
+            if !(scale.is_finite() && *scale > 0.0) {
+                return Err(bad(format!("scale {scale}: must be finite and > 0")));
+            }
+            point(file, what, "translate", *translate)?;
+        }
+    }
+    if let Some(t) = o.tangent() {
+        direction(file, what, "tangent", t)?;
+    }
+    Ok(())
+}
+
+/// Everything a material's numbers must satisfy, before anything is loaded.
+fn check_material(m: &MaterialDesc, what: &str, file: &str) -> Result<(), SceneError> {
+    let bad = |m: String| invalid(file, format!("{what}: {m}"));
+    if !m.tint.iter().all(|x| x.is_finite() && *x >= 0.0) {
+        return Err(bad(format!(
+            "tint {:?}: each value must be finite and ≥ 0",
+            m.tint
+        )));
+    }
+    for (key, v) in [("mirror", m.mirror), ("transmission", m.transmission)] {
+        if !v.iter().all(|x| (0.0..=1.0).contains(x)) {
+            return Err(bad(format!("{key} {v:?}: each value must lie in [0, 1]")));
+        }
+    }
+    // Each bounce then loses energy, so the ray tree's weights shrink with depth.
+    if (0..3).any(|k| m.mirror[k] + m.transmission[k] > 1.0) {
+        return Err(bad(format!(
+            "mirror {:?} + transmission {:?} exceeds 1 in a channel: the material would create energy",
+            m.mirror, m.transmission
+        )));
+    }
+    if !(m.ior > 0.0 && m.ior < 10.0) {
+        return Err(bad(format!("ior {}: must lie in (0, 10)", m.ior)));
+    }
+    direction(file, what, "tangent", m.tangent)?;
+    if let BrdfDesc::Generated {
+        model,
+        kd,
+        ks,
+        n,
+        f0,
+        alpha_x,
+        alpha_y,
+    } = &m.brdf
+    {
+        // Keys a model does not take would be ignored silently: refuse them.
+        let given = [
+            ("kd", kd.is_some()),
+            ("ks", ks.is_some()),
+            ("n", n.is_some()),
+            ("f0", f0.is_some()),
+            ("alpha_x", alpha_x.is_some()),
+            ("alpha_y", alpha_y.is_some()),
+        ];
+        let takes: &[&str] = match model.as_str() {
+            "lambert" => &["kd"],
+            "phong" | "blinn" => &["kd", "ks", "n"],
+            "ggx-aniso" => &["kd", "f0", "alpha_x", "alpha_y"],
+            other => {
+                return Err(bad(format!(
+                    "brdf.model '{other}': unknown (lambert, phong, blinn, ggx-aniso)"
+                )))
+            }
+        };
+        if let Some((key, _)) = given.iter().find(|(k, g)| *g && !takes.contains(k)) {
+            return Err(bad(format!(
+                "brdf.{key} does not apply to model '{model}' (it takes {})",
+                takes.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Thousands separated by commas, for counts in messages.
+fn count(n: u64) -> String {
+    let digits = n.to_string().into_bytes();
+    let mut out = Vec::with_capacity(digits.len() * 4 / 3);
+    for (i, d) in digits.iter().rev().enumerate() {
+        if i > 0 && i % 3 == 0 {
+            out.push(b',');
+        }
+        out.push(*d);
+    }
+    out.reverse();
+    String::from_utf8(out).unwrap_or_default()
+}
+
+/// The estimated memory of `vertices` and `triangles`.
+fn bytes(vertices: u64, triangles: u64) -> u64 {
+    vertices
+        .saturating_mul(BYTES_PER_VERTEX)
+        .saturating_add(triangles.saturating_mul(BYTES_PER_TRIANGLE))
+}
+
 impl Scene {
-    /// Resolve a description: load or generate tables, build meshes, check every value.
-    /// `base` is the folder relative paths are resolved against.
+    /// Resolve a description: check every value, budget the geometry, then load meshes and
+    /// tables and build the shapes. `base` is the folder relative paths are resolved against.
     pub fn from_desc(d: SceneDesc, file: &str, base: &Path) -> Result<Scene, SceneError> {
-        let s = &d.render;
-        if s.width == 0 || s.height == 0 || s.width > 16384 || s.height > 16384 {
-            return Err(invalid(
-                file,
-                format!(
-                    "render.width/height {}×{}: each must lie in 1..=16384",
-                    s.width, s.height
-                ),
-            ));
+        d.render.check(file)?;
+        d.camera.check(file)?;
+        for (what, n, max, name) in [
+            (
+                "materials",
+                d.materials.len(),
+                MAX_MATERIALS,
+                "MAX_MATERIALS",
+            ),
+            ("objects", d.objects.len(), MAX_OBJECTS, "MAX_OBJECTS"),
+            ("lights", d.lights.len(), MAX_LIGHTS, "MAX_LIGHTS"),
+        ] {
+            if n > max {
+                return Err(invalid(file, format!("{n} {what}: at most {max} ({name})")));
+            }
         }
-        if s.spp == 0 || s.spp > 4096 {
-            return Err(invalid(
-                file,
-                format!("render.spp {}: must lie in 1..=4096", s.spp),
-            ));
-        }
-        if s.max_depth > 64 {
-            return Err(invalid(file, "render.max_depth: at most 64"));
-        }
-        finite(file, "render.background", &s.background)?;
-        finite(file, "render.exposure", &[s.exposure])?;
-        let c = &d.camera;
-        finite(file, "camera", &[c.position, c.look_at, c.up].concat())?;
-        if !(c.fov > 0.0 && c.fov < 179.0) {
-            return Err(invalid(
-                file,
-                format!("camera.fov {}: must lie in (0, 179) degrees", c.fov),
-            ));
-        }
-        if (v3(c.look_at) - v3(c.position)).length() == 0.0
-            || (v3(c.look_at) - v3(c.position)).cross(v3(c.up)).length() == 0.0
-        {
-            return Err(invalid(
-                file,
-                "camera: look_at must differ from position and not lie along up",
-            ));
-        }
-        let mut materials = Vec::new();
-        for m in &d.materials {
-            if materials.iter().any(|x: &Material| x.name == m.name) {
+        for (i, m) in d.materials.iter().enumerate() {
+            if d.materials[..i].iter().any(|x| x.name == m.name) {
                 return Err(invalid(
                     file,
                     format!("material '{}' is defined twice", m.name),
                 ));
             }
-            let what = format!("material '{}'", m.name);
-            finite(
-                file,
-                &what,
-                &[m.tint, m.mirror, m.transmission, m.tangent].concat(),
-            )?;
-            let brdf = material_source(&m.brdf, &what, file, base)?;
-            // Preparing validates a model's parameters and builds a table's kernel axes.
-            let brdf = brdf
-                .map(PreparedBrdf::new)
-                .transpose()
-                .map_err(|e| invalid(file, format!("{what}: {e}")))?;
-            if !(m.ior > 0.0 && m.ior < 10.0) {
-                return Err(invalid(
-                    file,
-                    format!("{what}: ior {} must lie in (0, 10)", m.ior),
-                ));
-            }
-            materials.push(Material {
-                name: m.name.clone(),
-                brdf,
-                tint: v3(m.tint),
-                mirror: v3(m.mirror),
-                transmission: v3(m.transmission),
-                ior: m.ior,
-                tangent: v3(m.tangent).normalize_or(Vec3::X),
-            });
+            check_material(m, &format!("material '{}'", m.name), file)?;
         }
-        let mut objects = Vec::new();
-        let mut tangents = Vec::new();
+        let mut object_material = Vec::with_capacity(d.objects.len());
         for (i, o) in d.objects.iter().enumerate() {
-            let mi = materials
+            let what = o.label(i);
+            let mi = d
+                .materials
                 .iter()
                 .position(|m| m.name == o.material())
                 .ok_or_else(|| {
-                    invalid(
-                        file,
-                        format!("object {}: unknown material '{}'", i + 1, o.material()),
-                    )
+                    invalid(file, format!("{what}: unknown material '{}'", o.material()))
                 })?;
-            let mesh = match o {
-                ObjectDesc::Sphere {
-                    center,
-                    radius,
-                    subdivisions,
-                    ..
-                } => {
-                    finite(
-                        file,
-                        &format!("object {}", i + 1),
-                        &[center[0], center[1], center[2], *radius],
-                    )?;
-                    if *radius <= 0.0 || *subdivisions > 8 {
-                        return Err(invalid(
-                            file,
-                            format!("object {}: radius > 0 and subdivisions ≤ 8", i + 1),
-                        ));
-                    }
-                    crate::geometry::Mesh::icosphere(*subdivisions, v3(*center), *radius)
-                }
-                ObjectDesc::Quad { corner, u, v, .. } => {
-                    finite(
-                        file,
-                        &format!("object {}", i + 1),
-                        &[*corner, *u, *v].concat(),
-                    )?;
-                    if v3(*u).cross(v3(*v)).length() == 0.0 {
-                        return Err(invalid(
-                            file,
-                            format!("object {}: quad edges u and v are parallel", i + 1),
-                        ));
-                    }
-                    crate::geometry::Mesh::quad(v3(*corner), v3(*u), v3(*v))
-                }
-                ObjectDesc::Box { lo, hi, .. } => {
-                    finite(file, &format!("object {}", i + 1), &[*lo, *hi].concat())?;
-                    if (0..3).any(|k| hi[k] <= lo[k]) {
-                        return Err(invalid(
-                            file,
-                            format!("object {}: box hi must exceed lo on every axis", i + 1),
-                        ));
-                    }
-                    crate::geometry::Mesh::cuboid(v3(*lo), v3(*hi))
-                }
-                ObjectDesc::Mesh {
-                    file: f,
-                    scale,
-                    translate,
-                    ..
-                } => {
-                    finite(
-                        file,
-                        &format!("object {}", i + 1),
-                        &[*scale, translate[0], translate[1], translate[2]],
-                    )?;
-                    if *scale <= 0.0 {
-                        return Err(invalid(
-                            file,
-                            format!("object {}: scale must be > 0", i + 1),
-                        ));
-                    }
-                    let mut m = crate::meshio::load(&base.join(f))
-                        .map_err(|e| invalid(file, format!("object {}: {e}", i + 1)))?;
-                    for p in &mut m.positions {
-                        *p = *p * *scale + v3(*translate);
-                    }
-                    m
-                }
-            };
-            let tangent = match o.tangent() {
-                Some(t) => {
-                    finite(file, &format!("object {} tangent", i + 1), &t)?;
-                    Some(v3(t).try_normalize().ok_or_else(|| {
-                        invalid(file, format!("object {}: tangent must not be zero", i + 1))
-                    })?)
-                }
-                None => None,
-            };
-            tangents.push(tangent);
-            objects.push((mesh, mi));
+            check_object(o, &what, file)?;
+            object_material.push(mi);
         }
-        let mut lights = Vec::new();
+        let mut lights = Vec::with_capacity(d.lights.len());
         for (i, l) in d.lights.iter().enumerate() {
             lights.push(
                 Light::from_desc(l).map_err(|e| invalid(file, format!("light {}: {e}", i + 1)))?,
@@ -516,37 +843,250 @@ impl Scene {
         if lights.is_empty() {
             return Err(invalid(file, "the scene has no light"));
         }
-        Ok(Scene {
+        let samples: u64 = lights.iter().map(|l| l.sample_count() as u64).sum();
+        if samples > MAX_LIGHT_SAMPLES as u64 {
+            return Err(invalid(
+                file,
+                format!("the lights take {samples} samples per shading point (a rect light samples²), more than {MAX_LIGHT_SAMPLES} (MAX_LIGHT_SAMPLES)"),
+            ));
+        }
+        // The budget, before anything is built: analytic shapes by formula, mesh files
+        // against what is left of it as they are read.
+        let mut left_tris = MAX_SCENE_TRIANGLES;
+        let mut left_bytes = MAX_SCENE_BYTES;
+        let sizes: Vec<Option<(u64, u64)>> = d.objects.iter().map(ObjectDesc::size).collect();
+        let (vertices, triangles) = sizes
+            .iter()
+            .flatten()
+            .fold((0u64, 0u64), |(v, t), (a, b)| (v + a, t + b));
+        if triangles > left_tris || bytes(vertices, triangles) > left_bytes {
+            return Err(invalid(
+                file,
+                over_budget(&d.objects, &sizes, vertices, triangles),
+            ));
+        }
+        left_tris -= triangles;
+        left_bytes -= bytes(vertices, triangles);
+        // Mesh files first (their errors come before any shape is built), then the shapes.
+        let mut meshes: Vec<Mesh> = Vec::with_capacity(d.objects.len());
+        for (i, o) in d.objects.iter().enumerate() {
+            let ObjectDesc::Mesh {
+                file: f,
+                scale,
+                translate,
+                ..
+            } = o
+            else {
+                meshes.push(Mesh::default());
+                continue;
+            };
+            let what = o.label(i);
+            let path = d.resolve(f, &what, file, base)?;
+            let limits = MeshLimits {
+                max_vertices: (left_bytes / BYTES_PER_VERTEX).min(usize::MAX as u64) as usize,
+                max_triangles: left_tris
+                    .min(left_bytes / BYTES_PER_TRIANGLE)
+                    .min(usize::MAX as u64) as usize,
+            };
+            let mut m = crate::meshio::load(&path, limits)
+                .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+            let (v, t) = (m.positions.len() as u64, m.triangles.len() as u64);
+            if t > left_tris || bytes(v, t) > left_bytes {
+                return Err(invalid(
+                    file,
+                    format!("{what}: {} vertices and {} triangles exceed what the scene's budget leaves ({} triangles, {} MB: MAX_SCENE_TRIANGLES, MAX_SCENE_BYTES)", count(v), count(t), count(left_tris), left_bytes >> 20),
+                ));
+            }
+            left_tris -= t;
+            left_bytes -= bytes(v, t);
+            for p in &mut m.positions {
+                *p = *p * *scale + v3(*translate);
+            }
+            if let Some(p) = m
+                .positions
+                .iter()
+                .find(|p| p.is_nan() || p.abs().max_element() > MAX_COORDINATE)
+            {
+                return Err(invalid(
+                    file,
+                    format!("{what}: a vertex lands at {p} after scale and translate, beyond ±{MAX_COORDINATE:e} (MAX_COORDINATE)"),
+                ));
+            }
+            meshes.push(m);
+        }
+        for (o, m) in d.objects.iter().zip(&mut meshes) {
+            if let Some(shape) = shape(o) {
+                *m = shape;
+            }
+        }
+        let tangents = d
+            .objects
+            .iter()
+            .map(|o| o.tangent().map(|t| v3(t).normalize()))
+            .collect();
+        let objects = meshes.into_iter().zip(object_material).collect();
+        let mut materials = Vec::with_capacity(d.materials.len());
+        for m in &d.materials {
+            let what = format!("material '{}'", m.name);
+            let brdf = material_source(&d, &m.brdf, &what, file, base)?;
+            // Preparing validates a model's parameters and builds a table's kernel axes.
+            let brdf = brdf
+                .map(PreparedBrdf::new)
+                .transpose()
+                .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+            materials.push(Material {
+                name: m.name.clone(),
+                brdf,
+                tint: v3(m.tint),
+                mirror: v3(m.mirror),
+                transmission: v3(m.transmission),
+                ior: m.ior,
+                tangent: v3(m.tangent).normalize(),
+            });
+        }
+        let scene = Scene {
             settings: d.render,
             camera: d.camera,
             materials,
             objects,
             tangents,
             lights,
-        })
+        };
+        scene.check(file)?;
+        Ok(scene)
+    }
+
+    /// The invariants the renderer relies on (the fields are public and may have been changed
+    /// since loading): settings and camera in range, meshes valid, material indices and
+    /// tangents present, the triangle budget kept.
+    pub fn check(&self, file: &str) -> Result<(), SceneError> {
+        self.settings.check(file)?;
+        self.camera.check(file)?;
+        if self.tangents.len() != self.objects.len() {
+            return Err(invalid(
+                file,
+                format!(
+                    "{} object tangents for {} objects",
+                    self.tangents.len(),
+                    self.objects.len()
+                ),
+            ));
+        }
+        let mut triangles = 0u64;
+        for (i, (m, mi)) in self.objects.iter().enumerate() {
+            m.validate()
+                .map_err(|e| invalid(file, format!("object {}: {e}", i + 1)))?;
+            if *mi >= self.materials.len() {
+                return Err(invalid(
+                    file,
+                    format!("object {}: material index {mi} out of range", i + 1),
+                ));
+            }
+            triangles += m.triangles.len() as u64;
+        }
+        if triangles > MAX_SCENE_TRIANGLES {
+            return Err(invalid(
+                file,
+                format!(
+                    "{} triangles, more than {} (MAX_SCENE_TRIANGLES)",
+                    count(triangles),
+                    count(MAX_SCENE_TRIANGLES)
+                ),
+            ));
+        }
+        if self.lights.is_empty() {
+            return Err(invalid(file, "the scene has no light"));
+        }
+        Ok(())
     }
 
     /// Read a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        Scene::load_with(path, |_| {})
+    }
+
+    /// Read a scene file, letting `edit` change its render settings (command-line overrides)
+    /// before they are checked.
+    pub fn load_with(path: &Path, edit: impl FnOnce(&mut Settings)) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
+        let size = std::fs::metadata(path)
+            .map_err(|e| invalid(&file, e.to_string()))?
+            .len();
+        if size > MAX_SCENE_FILE_BYTES {
+            return Err(invalid(
+                &file,
+                format!("{size} bytes, more than {MAX_SCENE_FILE_BYTES} (MAX_SCENE_FILE_BYTES)"),
+            ));
+        }
         let text = std::fs::read_to_string(path).map_err(|e| invalid(&file, e.to_string()))?;
         let base = path.parent().unwrap_or(Path::new("."));
-        Scene::from_desc(SceneDesc::parse(&text, &file)?, &file, base)
+        let mut d = SceneDesc::parse(&text, &file)?;
+        edit(&mut d.render);
+        Scene::from_desc(d, &file, base)
     }
 
     /// The built-in scene.
     pub fn default_scene() -> Result<Scene, SceneError> {
-        Scene::from_desc(
-            SceneDesc::parse(DEFAULT_SCENE, "<built-in scene>")?,
-            "<built-in scene>",
-            Path::new("."),
-        )
+        Scene::default_scene_with(|_| {})
     }
+
+    /// The built-in scene, with `edit` applied to its render settings before they are checked.
+    pub fn default_scene_with(edit: impl FnOnce(&mut Settings)) -> Result<Scene, SceneError> {
+        let file = "<built-in scene>";
+        let mut d = SceneDesc::parse(DEFAULT_SCENE, file)?;
+        edit(&mut d.render);
+        Scene::from_desc(d, file, Path::new("."))
+    }
+}
+
+/// The mesh of an analytic shape; `None` for a mesh file.
+fn shape(o: &ObjectDesc) -> Option<Mesh> {
+    Some(match o {
+        ObjectDesc::Sphere {
+            center,
+            radius,
+            subdivisions,
+            ..
+        } => Mesh::icosphere(*subdivisions, v3(*center), *radius),
+        ObjectDesc::Quad { corner, u, v, .. } => Mesh::quad(v3(*corner), v3(*u), v3(*v)),
+        ObjectDesc::Box { lo, hi, .. } => Mesh::cuboid(v3(*lo), v3(*hi)),
+        ObjectDesc::Mesh { .. } => return None,
+    })
+}
+
+/// The budget error: totals, limits, and the largest objects by name.
+fn over_budget(objects: &[ObjectDesc], sizes: &[Option<(u64, u64)>], v: u64, t: u64) -> String {
+    let mut big: Vec<(usize, u64)> = sizes
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| s.map(|(_, t)| (i, t)))
+        .collect();
+    big.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let named: Vec<String> = big
+        .iter()
+        .take(3)
+        .map(|&(i, t)| format!("{}: {} triangles", objects[i].label(i), count(t)))
+        .collect();
+    let more = big.len().saturating_sub(3);
+    format!(
+        "the objects need {} triangles and about {} MB, more than the scene's budget of {} triangles (MAX_SCENE_TRIANGLES) and {} MB (MAX_SCENE_BYTES); the largest: {}{}",
+        count(t),
+        bytes(v, t) >> 20,
+        count(MAX_SCENE_TRIANGLES),
+        MAX_SCENE_BYTES >> 20,
+        named.join("; "),
+        if more > 0 {
+            format!("; and {more} more objects")
+        } else {
+            String::new()
+        }
+    )
 }
 
 /// The source a material's `[brdf]` describes: a file (native, Zemax, RGL, MERL; resampled into
 /// a table when asked), a generated table, or an analytic model; `None` for `type = "none"`.
 fn material_source(
+    d: &SceneDesc,
     desc: &BrdfDesc,
     what: &str,
     file: &str,
@@ -554,7 +1094,7 @@ fn material_source(
 ) -> Result<Option<Source>, SceneError> {
     let src = match desc {
         BrdfDesc::Table { file: f, resample } => {
-            let p: PathBuf = base.join(f);
+            let p = d.resolve(f, what, file, base)?;
             let bad = |e: gonio_brdf::BrdfError| invalid(file, format!("{what}: {e}"));
             let (_, src) = gonio_brdf::io::load(&p).map_err(bad)?;
             let c = src.brdf().channel_count();
@@ -562,7 +1102,13 @@ fn material_source(
                 return Err(invalid(file, format!("{what}: {} has {c} channels; the renderer shades monochrome or RGB materials", p.display())));
             }
             match (src, resample) {
-                (Source::Table(t), _) => Source::Table(t),
+                (Source::Table(_), true) => {
+                    return Err(invalid(
+                        file,
+                        format!("{what}: resample = true, but {} is already a table (resample applies to RGL and MERL measurements)", p.display()),
+                    ))
+                }
+                (Source::Table(t), false) => Source::Table(t),
                 (src, true) => {
                     // Seconds of work at load: say so (the renderer's own progress bar
                     // starts only after loading).
@@ -608,8 +1154,8 @@ fn material_source(
                     return Err(invalid(
                         file,
                         format!(
-                            "{what}: unknown model '{other}' (lambert, phong, blinn, ggx-aniso)"
-                        ),
+                        "{what}: brdf.model '{other}': unknown (lambert, phong, blinn, ggx-aniso)"
+                    ),
                     ))
                 }
             };

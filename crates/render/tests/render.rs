@@ -18,7 +18,7 @@ fn scene(text: &str) -> Scene {
 }
 
 fn draw(s: &Scene, opts: RenderOptions) -> Image {
-    let w = World::new(s);
+    let w = World::new(s).unwrap();
     render(&w, &opts, &|_| {}).0
 }
 
@@ -54,7 +54,7 @@ intensity = [2.0, 1.0, 0.5]
 
 /// ρ/π · I · cos θ / d² at the point each pixel-centre ray hits on z = 0.
 fn expected_lambert(s: &Scene, rho: f32, occluder: Option<(Vec3, Vec3)>) -> Vec<Option<Vec3>> {
-    let w = World::new(s);
+    let w = World::new(s).unwrap();
     let light = Vec3::new(0.5, 0.2, 1.5);
     let intensity = Vec3::new(2.0, 1.0, 0.5);
     let (nx, ny) = (s.settings.width, s.settings.height);
@@ -138,7 +138,7 @@ hi = [0.5, 0.2, 0.8]
     let (lo, hi) = (Vec3::new(0.1, -0.2, 0.6), Vec3::new(0.5, 0.2, 0.8));
     let want = expected_lambert(&s, 0.5, Some((lo, hi)));
     let img = draw(&s, RenderOptions::default());
-    let w = World::new(&s);
+    let w = World::new(&s).unwrap();
     let (mut dark, mut lit) = (0, 0);
     for (i, (got, want)) in img.rgb.iter().zip(&want).enumerate() {
         let Some(want) = want else { continue };
@@ -207,7 +207,7 @@ direction = [0.0, 1.0, -0.2]
 irradiance = [3.0, 3.0, 3.0]
 "#;
     let s = scene(text);
-    let w = World::new(&s);
+    let w = World::new(&s).unwrap();
     let img = draw(&s, RenderOptions::default());
     // Lit from the camera's side: the mirror image of the sphere's centre (z = −0.8) shows red.
     let (x, y) = w.camera.project(Vec3::new(0.0, 1.0, -0.8)).unwrap();

@@ -1,8 +1,8 @@
 //! `gonio render`: render a scene file (or the built-in scene) to PNG or OpenEXR.
 
 use anyhow::{bail, Context, Result};
-use gonio_render::render::{render, tile_count, RenderOptions, World};
-use gonio_render::scene::Scene;
+use gonio_render::render::{render, tile_count, RenderOptions, World, MAX_THREADS};
+use gonio_render::scene::{Scene, MAX_IMAGE_SIDE, MAX_SPP};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -14,17 +14,18 @@ pub struct Args {
     /// Output image: .png (sRGB, tone-mapped) or .exr (linear, 32-bit float).
     #[arg(long, short, default_value = "gonio.png")]
     pub output: PathBuf,
-    /// Image width in pixels (default: the scene's).
-    #[arg(long)]
+    /// Image width in pixels, 1 to 16384 (default: the scene's).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE as i64))]
     pub width: Option<u32>,
-    /// Image height in pixels (default: the scene's).
-    #[arg(long)]
+    /// Image height in pixels, 1 to 16384 (default: the scene's).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE as i64))]
     pub height: Option<u32>,
-    /// Samples per pixel, rounded up to a square (default: the scene's).
-    #[arg(long)]
+    /// Samples per pixel, 1 to 4096, rounded up to a square n×n of stratified samples: 2 or 3
+    /// take 4, 5 to 9 take 9 (default: the scene's). The summary reports the samples taken.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SPP as i64))]
     pub spp: Option<u32>,
-    /// Worker threads (default: all cores). The image does not depend on it.
-    #[arg(long, default_value_t = 0)]
+    /// Worker threads, at most 1024 (default 0: all cores). The image does not depend on it.
+    #[arg(long, default_value_t = 0, value_parser = threads_arg)]
     pub threads: usize,
     /// SIMD level of the BRDF kernel: scalar, sse4, avx2, avx512, neon, auto (or $GONIO_SIMD).
     #[arg(long, value_name = "LEVEL")]
@@ -42,6 +43,52 @@ pub struct Args {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+}
+
+fn threads_arg(s: &str) -> Result<usize, String> {
+    let n: usize = s.parse().map_err(|e| format!("{e}"))?;
+    if n > MAX_THREADS {
+        return Err(format!("at most {MAX_THREADS}"));
+    }
+    Ok(n)
+}
+
+/// Fail now rather than after the render if `path` cannot be written: its folder must exist
+/// and take a new file (probed by creating and removing one beside where it will go).
+fn check_writable(path: &Path, what: &str) -> Result<()> {
+    let name = path.display();
+    if path.is_dir() {
+        bail!("{name}: is a directory ({what})");
+    }
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!(
+            "{name}: the folder {} does not exist ({what})",
+            dir.display()
+        );
+    }
+    let file = path
+        .file_name()
+        .with_context(|| format!("{name}: not a file path ({what})"))?;
+    let probe = dir.join(format!(
+        ".{}.{}.probe",
+        file.to_string_lossy(),
+        std::process::id()
+    ));
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .with_context(|| format!("{name}: cannot create a file in {} ({what})", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 fn write_exr(img: &gonio_render::render::Image, path: &Path) -> Result<()> {
@@ -78,30 +125,7 @@ pub fn run(a: Args) -> Result<()> {
             a.output.display()
         );
     }
-    let t_load = Instant::now();
-    let mut scene = match &a.scene {
-        Some(p) => Scene::load(p)?,
-        None => Scene::default_scene()?,
-    };
-    let s = &mut scene.settings;
-    if let Some(w) = a.width {
-        s.width = w;
-    }
-    if let Some(h) = a.height {
-        s.height = h;
-    }
-    if let Some(n) = a.spp {
-        s.spp = n;
-    }
-    if s.width == 0
-        || s.height == 0
-        || s.width > 16384
-        || s.height > 16384
-        || s.spp == 0
-        || s.spp > 4096
-    {
-        bail!("--width/--height must lie in 1..=16384 and --spp in 1..=4096");
-    }
+    // Every argument is checked before the work starts.
     let level = super::eval::level_arg(a.simd.as_deref())?.unwrap_or_else(gonio_simd::Isa::best);
     let packet = match a.packet {
         None => gonio_simd::Isa::best(),
@@ -125,6 +149,29 @@ pub fn run(a: Args) -> Result<()> {
             }
         }
     };
+    check_writable(&a.output, "the output image")?;
+    if let Some(p) = a.stats_json.as_deref().filter(|p| *p != Path::new("-")) {
+        check_writable(p, "--stats-json")?;
+    }
+    let t_start = Instant::now();
+    // Overrides go in before the settings are checked (a scene's width = 0 with --width 64
+    // is fine).
+    let edit = |s: &mut gonio_render::scene::Settings| {
+        if let Some(w) = a.width {
+            s.width = w;
+        }
+        if let Some(h) = a.height {
+            s.height = h;
+        }
+        if let Some(n) = a.spp {
+            s.spp = n;
+        }
+    };
+    let scene = match &a.scene {
+        Some(p) => Scene::load_with(p, edit)?,
+        None => Scene::default_scene_with(edit)?,
+    };
+    let scene_s = t_start.elapsed().as_secs_f64();
     let opts = RenderOptions {
         level,
         packet,
@@ -132,8 +179,9 @@ pub fn run(a: Args) -> Result<()> {
         threads: a.threads,
         ..Default::default()
     };
-    let world = World::new(&scene);
-    let load_s = t_load.elapsed().as_secs_f64();
+    let t_bvh = Instant::now();
+    let world = World::new(&scene)?;
+    let bvh_s = t_bvh.elapsed().as_secs_f64();
     let tiles = tile_count(&scene, &opts);
     let bar = if a.quiet {
         indicatif::ProgressBar::hidden()
@@ -149,31 +197,65 @@ pub fn run(a: Args) -> Result<()> {
     );
     let t0 = Instant::now();
     let (img, st) = render(&world, &opts, &|n| bar.inc(n));
-    let wall = t0.elapsed().as_secs_f64();
+    let render_s = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    let t_write = Instant::now();
     match ext.as_deref() {
         Some("exr") => write_exr(&img, &a.output)?,
         _ => gonio_render::image::save_png(&img, scene.settings.exposure, &a.output)
             .map_err(|e| anyhow::anyhow!("{}: {e}", a.output.display()))?,
     }
+    let write_s = t_write.elapsed().as_secs_f64();
+    let total_s = t_start.elapsed().as_secs_f64();
     let cpu = st.trace_seconds + st.shade_seconds;
-    let rate = |n: u64| n as f64 / wall / 1e6;
+    let rate = |n: u64| n as f64 / render_s / 1e6;
     let tri: usize = scene.objects.iter().map(|(m, _)| m.triangles.len()).sum();
+    let set = &scene.settings;
+    let taken = set.samples_per_pixel();
+    let spp_text = if taken == set.spp {
+        plural(taken as usize, "sample per pixel", "samples per pixel")
+    } else {
+        format!(
+            "{taken} samples per pixel ({} rounded up to {n}×{n})",
+            set.spp,
+            n = set.strata()
+        )
+    };
+    let threads = if a.threads == 0 {
+        rayon::current_num_threads()
+    } else {
+        a.threads
+    };
+    let packet_text = if packet.lanes() == 1 {
+        "single rays".to_string()
+    } else {
+        format!("packets of {} rays", packet.lanes())
+    };
     eprintln!(
-        "{}: {}×{}, {} spp, {} triangles, {} threads, packets of {} rays, BRDF kernel {} ({} trig)\n  {:.2} s (scene load and BVH {:.2} s); rays/s: primary {:.2} M, shadow {:.2} M, secondary {:.2} M; BRDF evaluations {:.2} M/s\n  CPU time: traversal {:.0} %, shading {:.0} % (BRDF evaluation {:.0} % of all)",
-        a.output.display(), scene.settings.width, scene.settings.height, scene.settings.spp, tri,
-        if a.threads == 0 { rayon::current_num_threads() } else { a.threads }, packet.lanes(), level, opts.trig.name(),
-        wall, load_s, rate(st.primary_rays), rate(st.shadow_rays), rate(st.secondary_rays), rate(st.brdf_evals),
+        "{}: {}×{}, {spp_text}, {}, {}, {packet_text}, BRDF kernel {} ({} trig)\n  {total_s:.2} s in all: scene {scene_s:.2} s, BVH {bvh_s:.2} s, render {render_s:.2} s, output {write_s:.2} s\n  rays/s while rendering: primary {:.2} M, shadow {:.2} M, secondary {:.2} M; BRDF evaluations {:.2} M/s\n  CPU time: traversal {:.0} %, shading {:.0} % (BRDF evaluation {:.0} % of all)",
+        a.output.display(), set.width, set.height,
+        plural(tri, "triangle", "triangles"), plural(threads, "thread", "threads"), level, opts.trig.name(),
+        rate(st.primary_rays), rate(st.shadow_rays), rate(st.secondary_rays), rate(st.brdf_evals),
         100.0 * st.trace_seconds / cpu.max(1e-9), 100.0 * st.shade_seconds / cpu.max(1e-9), 100.0 * st.brdf_seconds / cpu.max(1e-9),
     );
+    if st.over_budget_rays > 0 {
+        eprintln!(
+            "  {} secondary rays not traced: their camera ray had spawned {} (MAX_SECONDARY_RAYS_PER_SAMPLE)",
+            st.over_budget_rays,
+            gonio_render::render::MAX_SECONDARY_RAYS_PER_SAMPLE
+        );
+    }
     if let Some(p) = a.stats_json {
         let j = json!({
-            "width": scene.settings.width, "height": scene.settings.height, "spp": scene.settings.spp,
+            "width": set.width, "height": set.height, "spp": taken, "spp_requested": set.spp,
             "triangles": tri, "simd": level.name(), "packet": packet.lanes(), "trig": opts.trig.name(),
-            "seconds": wall, "load_seconds": load_s,
-            "rays": {"primary": st.primary_rays, "shadow": st.shadow_rays, "secondary": st.secondary_rays},
-            "rays_per_second": {"primary": st.primary_rays as f64 / wall, "shadow": st.shadow_rays as f64 / wall, "secondary": st.secondary_rays as f64 / wall},
-            "brdf_evaluations": st.brdf_evals, "brdf_evaluations_per_second": st.brdf_evals as f64 / wall,
+            "threads": threads,
+            "seconds": render_s, "load_seconds": scene_s + bvh_s,
+            "scene_seconds": scene_s, "bvh_seconds": bvh_s, "write_seconds": write_s, "total_seconds": total_s,
+            "rays": {"primary": st.primary_rays, "shadow": st.shadow_rays, "secondary": st.secondary_rays,
+                     "negligible": st.negligible_rays, "over_budget": st.over_budget_rays},
+            "rays_per_second": {"primary": st.primary_rays as f64 / render_s, "shadow": st.shadow_rays as f64 / render_s, "secondary": st.secondary_rays as f64 / render_s},
+            "brdf_evaluations": st.brdf_evals, "brdf_evaluations_per_second": st.brdf_evals as f64 / render_s,
             "cpu_seconds": {"traversal": st.trace_seconds, "shading": st.shade_seconds, "brdf": st.brdf_seconds},
         });
         super::write_output(&p, serde_json::to_string_pretty(&j)?.as_bytes())?;
