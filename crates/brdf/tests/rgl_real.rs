@@ -541,6 +541,14 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
             }),
         ),
         (
+            // Was reported as "theta_i must hold…".
+            "phi_i",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "phi_i").unwrap();
+                f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
+            }),
+        ),
+        (
             // f carries NDF / (4 σ): a zero projected area would divide by zero.
             "sigma",
             Box::new(|t| {

@@ -75,15 +75,9 @@ pub fn load(path: &Path, limits: MeshLimits) -> Result<Mesh, String> {
             "{name}: unknown mesh format (expected .obj or .ply)"
         ));
     }
-    let size = std::fs::metadata(path)
-        .map_err(|e| format!("{name}: {e}"))?
-        .len();
-    if size > MAX_MESH_FILE_BYTES {
-        return Err(format!(
-            "{name}: {size} bytes, more than the limit of {MAX_MESH_FILE_BYTES} (MAX_MESH_FILE_BYTES)"
-        ));
-    }
-    let bytes = std::fs::read(path).map_err(|e| format!("{name}: {e}"))?;
+    // Capped while reading: a FIFO or device reports no length beforehand.
+    let bytes = gonio_brdf::io::read_bytes_within(path, MAX_MESH_FILE_BYTES)
+        .map_err(|e| e.to_string())?;
     let mesh = if ext.as_deref() == Some("obj") {
         let text =
             std::str::from_utf8(&bytes).map_err(|e| format!("{name}: not UTF-8 text ({e})"))?;

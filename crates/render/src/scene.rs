@@ -1009,16 +1009,10 @@ impl Scene {
     /// before they are checked.
     pub fn load_with(path: &Path, edit: impl FnOnce(&mut Settings)) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
-        let size = std::fs::metadata(path)
-            .map_err(|e| invalid(&file, e.to_string()))?
-            .len();
-        if size > MAX_SCENE_FILE_BYTES {
-            return Err(invalid(
-                &file,
-                format!("{size} bytes, more than {MAX_SCENE_FILE_BYTES} (MAX_SCENE_FILE_BYTES)"),
-            ));
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| invalid(&file, e.to_string()))?;
+        // Capped while reading: a FIFO or device reports no length beforehand.
+        let bytes = gonio_brdf::io::read_bytes_within(path, MAX_SCENE_FILE_BYTES)?;
+        let text = String::from_utf8(bytes)
+            .map_err(|e| invalid(&file, format!("not UTF-8 text ({})", e.utf8_error())))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut d = SceneDesc::parse(&text, &file)?;
         edit(&mut d.render);

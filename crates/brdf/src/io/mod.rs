@@ -125,19 +125,19 @@ pub fn excerpt(text: &str) -> String {
     }
 }
 
-fn too_large(path: &Path, what: String) -> BrdfError {
+fn too_large(path: &Path, what: String, limit: u64) -> BrdfError {
     BrdfError::Parse {
         at: Location {
             file: Some(path.to_path_buf()),
             line: None,
         },
-        msg: format!("{what} is larger than the {MAX_FILE_BYTES}-byte limit"),
+        msg: format!("{what} is larger than the {limit}-byte limit"),
     }
 }
 
-/// Open an input; its length when it is a regular file, checked against [`MAX_FILE_BYTES`]
-/// (pipes and devices report 0, so their reads are capped instead).
-fn open_input(path: &Path) -> Result<(std::fs::File, Option<u64>)> {
+/// Open an input; its length when it is a regular file, checked against `limit` (pipes and
+/// devices report 0, so their reads are capped instead).
+fn open_input(path: &Path, limit: u64) -> Result<(std::fs::File, Option<u64>)> {
     let io = |err| BrdfError::Io {
         path: path.to_path_buf(),
         err,
@@ -151,8 +151,8 @@ fn open_input(path: &Path) -> Result<(std::fs::File, Option<u64>)> {
         });
     }
     let len = meta.is_file().then_some(meta.len());
-    if let Some(len) = len.filter(|&l| l > MAX_FILE_BYTES) {
-        return Err(too_large(path, format!("{len} bytes")));
+    if let Some(len) = len.filter(|&l| l > limit) {
+        return Err(too_large(path, format!("{len} bytes"), limit));
     }
     Ok((file, len))
 }
@@ -168,14 +168,25 @@ fn read_up_to(r: &mut impl Read, limit: u64, buf: &mut Vec<u8>) -> std::io::Resu
 /// Read a file's bytes, at most [`MAX_FILE_BYTES`]: a regular file's size is checked before
 /// reading, and pipes and devices (a FIFO, `/dev/zero`) are read through the same cap.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    let (mut file, len) = open_input(path)?;
+    read_bytes_within(path, MAX_FILE_BYTES)
+}
+
+/// Read a file's bytes, at most `limit` (other readers' own caps: meshes, scenes), as
+/// [`read_bytes`] does.
+///
+/// ```
+/// let err = gonio_brdf::io::read_bytes_within("/dev/zero".as_ref(), 1024).unwrap_err();
+/// assert!(err.to_string().contains("1024-byte limit"), "{err}");
+/// ```
+pub fn read_bytes_within(path: &Path, limit: u64) -> Result<Vec<u8>> {
+    let (mut file, len) = open_input(path, limit)?;
     let mut bytes = Vec::with_capacity(len.unwrap_or(0) as usize);
-    let more = read_up_to(&mut file, MAX_FILE_BYTES, &mut bytes).map_err(|err| BrdfError::Io {
+    let more = read_up_to(&mut file, limit, &mut bytes).map_err(|err| BrdfError::Io {
         path: path.to_path_buf(),
         err,
     })?;
     if more {
-        return Err(too_large(path, "the input".into()));
+        return Err(too_large(path, "the input".into(), limit));
     }
     Ok(bytes)
 }
@@ -184,7 +195,7 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
 /// first bytes say it can go: not past [`SNIFF_BYTES`] when they match no format, not past
 /// the size a MERL header gives.
 fn read_source(path: &Path) -> Result<Vec<u8>> {
-    let (mut file, len) = open_input(path)?;
+    let (mut file, len) = open_input(path, MAX_FILE_BYTES)?;
     let io = |err| BrdfError::Io {
         path: path.to_path_buf(),
         err,
@@ -215,7 +226,7 @@ fn read_source(path: &Path) -> Result<Vec<u8>> {
     .map_err(io)?;
     match (more, merl_len) {
         (false, _) => Ok(bytes),
-        (true, None) => Err(too_large(path, "the input".into())),
+        (true, None) => Err(too_large(path, "the input".into(), MAX_FILE_BYTES)),
         (true, Some(n)) => Err(BrdfError::Parse {
             at: Location {
                 file: Some(path.to_path_buf()),
@@ -271,10 +282,9 @@ pub fn parse(format: Format, bytes: &[u8]) -> Result<Source> {
 /// content but the native and RGL magic numbers and text that is no MERL header, so that a
 /// damaged MERL file gets the MERL reader's diagnosis.
 fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
-    let is_merl_name = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("binary"));
+    let ext = path.extension().and_then(|e| e.to_str());
+    let is_merl_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("binary"));
+    let is_native_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("gonio"));
     let err = |msg: String| BrdfError::Parse {
         at: Location {
             file: Some(path.to_path_buf()),
@@ -286,6 +296,14 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
         Some(Format::Zemax) if is_merl_name && merl::expected_len(bytes).is_some() => {
             Ok(Format::Merl)
         }
+        // Text named .gonio is a cut or damaged table far more often than a renamed Zemax file:
+        // say so rather than report Zemax keywords.
+        Some(Format::Zemax) if is_native_name => Err(err(format!(
+            "not a gonio table: {} bytes that do not start with the magic {}{}",
+            bytes.len(),
+            excerpt(&String::from_utf8_lossy(native::MAGIC)),
+            if native::MAGIC.starts_with(bytes) { " (the file is cut short)" } else { "" }
+        ))),
         Some(f) => Ok(f),
         None if is_merl_name => Ok(Format::Merl),
         None if bytes.is_empty() => Err(err("the file is empty".into())),
@@ -570,6 +588,22 @@ mod tests {
     }
 
     const ZEMAX_HEAD: &str = "Source  Measured\nSymmetry  PlaneSymmetrical\n";
+
+    /// Issue 10 (messages): an empty or 4-byte `.gonio` got Zemax parser messages.
+    #[test]
+    fn short_gonio_files_are_named_as_such() {
+        for (bytes, want) in [
+            (&b""[..], "the file is empty"),
+            (b"GONI", "cut short"),
+            (b"Source Measured\n", "not a gonio table"),
+        ] {
+            let p = tmp("short.gonio");
+            std::fs::write(&p, bytes).unwrap();
+            let e = load(&p).unwrap_err().to_string();
+            assert!(e.contains(want) && e.contains("short.gonio"), "{bytes:?}: {e}");
+            assert!(!e.contains("keyword"), "{e}");
+        }
+    }
 
     #[test]
     fn sniff_takes_text_with_bom_cr_latin1_and_a_cut_last_character() {

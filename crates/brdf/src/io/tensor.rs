@@ -155,15 +155,17 @@ pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
         let name = std::str::from_utf8(c.take(len, "a field name")?)
             .map_err(|_| perr(format!("field {i}: the name is not UTF-8")))?
             .to_string();
+        // Names are quoted short and escaped: a file may hold 64 KB of anything there.
+        let shown = super::excerpt(&name);
         let ndim = c.u16("a dimension count")? as usize;
         if ndim > MAX_DIMS {
             return Err(perr(format!(
-                "field '{name}': {ndim} dimensions (at most {MAX_DIMS})"
+                "field {shown}: {ndim} dimensions (at most {MAX_DIMS})"
             )));
         }
         let code = c.u8("a dtype")?;
         let dtype = Dtype::from_code(code)
-            .ok_or_else(|| perr(format!("field '{name}': unknown dtype code {code}")))?;
+            .ok_or_else(|| perr(format!("field {shown}: unknown dtype code {code}")))?;
         let offset = c.u64("a data offset")?;
         let mut shape = Vec::with_capacity(ndim);
         let mut count: u64 = 1;
@@ -173,12 +175,12 @@ pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
                 .checked_mul(d)
                 .filter(|&n| n <= MAX_ELEMENTS)
                 .ok_or_else(|| {
-                    perr(format!("field '{name}': more than {MAX_ELEMENTS} elements"))
+                    perr(format!("field {shown}: more than {MAX_ELEMENTS} elements"))
                 })?;
             shape.push(d as usize);
         }
         let size = count * dtype.size() as u64;
-        let end = offset.checked_add(size).filter(|&e| e <= bytes.len() as u64).ok_or_else(|| perr(format!("field '{name}': data at bytes {offset}..{} lie past the end of the file ({} bytes)", offset.saturating_add(size), bytes.len())))?;
+        let end = offset.checked_add(size).filter(|&e| e <= bytes.len() as u64).ok_or_else(|| perr(format!("field {shown}: data at bytes {offset}..{} lie past the end of the file ({} bytes)", offset.saturating_add(size), bytes.len())))?;
         fields.push(Field {
             name,
             dtype,

@@ -14,6 +14,7 @@
 //! XYZ data are converted to linear sRGB, TIS included. BTDF files are refused for now.
 
 use crate::color::xyz_to_linear_srgb;
+use super::excerpt;
 use crate::error::{BrdfError, Location, Result};
 use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
 use crate::model::table::{checked_count, Channels, Table, MAX_VALUE};
@@ -124,20 +125,20 @@ impl<'a> Tokens<'a> {
         let v: f64 = t.text.parse().map_err(|_| {
             err(
                 t.line,
-                format!("expected a number for {what}, found '{}'", t.text),
+                format!("expected a number for {what}, found {}", excerpt(t.text)),
             )
         })?;
         if !v.is_finite() {
             return Err(err(
                 t.line,
-                format!("{what} is '{}', not a finite number", t.text),
+                format!("{what} is {}, not a finite number", excerpt(t.text)),
             ));
         }
         // Checked here, on the value's own line, rather than when the table is built.
         if v.abs() > MAX_VALUE as f64 {
             return Err(err(
                 t.line,
-                format!("{what} is {}: values lie within ±{MAX_VALUE:e}", t.text),
+                format!("{what} is {}: values lie within ±{MAX_VALUE:e}", excerpt(t.text)),
             ));
         }
         Ok((v, t.line))
@@ -148,7 +149,7 @@ impl<'a> Tokens<'a> {
         let n: usize = t.text.parse().map_err(|_| {
             err(
                 t.line,
-                format!("expected a whole number for {what}, found '{}'", t.text),
+                format!("expected a whole number for {what}, found {}", excerpt(t.text)),
             )
         })?;
         if n == 0 || n > MAX_KNOTS {
@@ -284,6 +285,7 @@ fn read_block(
 /// Parse a Zemax tabular BSDF from the bytes of a file: a UTF-8 byte-order mark is skipped, and
 /// a file that is not UTF-8 (comments written in Latin-1 or Windows-1252 by older tools) is read
 /// as Latin-1, which maps every byte to a character; the keywords and numbers are ASCII either way.
+/// A DOS end-of-file mark (0x1A) at the end is dropped.
 ///
 /// ```
 /// let t = gonio_brdf::io::zemax::parse_bytes(b"\xef\xbb\xbf# caf\xe9\rSource Measured\rSymmetry PlaneSymmetrical\rSpectralContent Monochrome\rScatterType BRDF\rSampleRotation 1\r0\rAngleOfIncidence 1\r0\rScatterAzimuth 1\r0\rScatterRadial 2\r0 90\rMonochrome\rDataBegin\r0.3 0.3\rDataEnd\r").unwrap();
@@ -291,6 +293,9 @@ fn read_block(
 /// ```
 pub fn parse_bytes(bytes: &[u8]) -> Result<Table> {
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
+    // DOS editors end a text with 0x1A; anywhere else it is a (bad) token.
+    let end = bytes.len() - bytes.iter().rev().take_while(|&&b| b == 0x1a).count();
+    let bytes = &bytes[..end];
     match std::str::from_utf8(bytes) {
         Ok(text) => parse(text),
         Err(_) => parse(&bytes.iter().map(|&b| b as char).collect::<String>()),
@@ -389,12 +394,12 @@ pub fn parse(text: &str) -> Result<Table> {
                 if let (Ok(_), Some((name, n, line))) = (tok.text.parse::<f64>(), last_list) {
                     return Err(err(
                         tok.line,
-                        format!("unexpected value '{}' after the {n} {name} values: is the count on line {line} right?", tok.text),
+                        format!("unexpected value {} after the {n} {name} values: is the count on line {line} right?", excerpt(tok.text)),
                     ));
                 }
                 return Err(err(
                     tok.line,
-                    format!("unknown keyword '{}' in the header", tok.text),
+                    format!("unknown keyword {} in the header", excerpt(tok.text)),
                 ));
             }
         }
@@ -483,21 +488,21 @@ pub fn parse(text: &str) -> Result<Table> {
                 err(
                     tok.line,
                     format!(
-                        "unexpected '{}': expected {expected} or DataBegin",
-                        tok.text
+                        "unexpected {}: expected {expected} or DataBegin",
+                        excerpt(tok.text)
                     ),
                 )
             })?
         };
         if seen[b] {
-            return Err(err(tok.line, format!("a second {} block", tok.text)));
+            return Err(err(tok.line, format!("a second {} block", excerpt(tok.text))));
         }
         seen[b] = true;
         let begin = t.word("DataBegin")?;
         if !begin.text.eq_ignore_ascii_case("databegin") {
             return Err(err(
                 begin.line,
-                format!("expected DataBegin, found '{}'", begin.text),
+                format!("expected DataBegin, found {}", excerpt(begin.text)),
             ));
         }
         blocks[b].reserve_exact(per_block);
@@ -509,13 +514,13 @@ pub fn parse(text: &str) -> Result<Table> {
         read_block(&mut t, &cells, &mut blocks[b], &mut tis[b])?;
         let end = t.word("DataEnd")?;
         if !end.text.eq_ignore_ascii_case("dataend") {
-            return Err(err(end.line, format!("expected DataEnd after {per_block} values, found '{}' (more values than the header's counts give?)", end.text)));
+            return Err(err(end.line, format!("expected DataEnd after {per_block} values, found {} (more values than the header's counts give?)", excerpt(end.text))));
         }
     }
     if let Some(tok) = t.peek() {
         return Err(err(
             tok.line,
-            format!("unexpected '{}' after the last DataEnd", tok.text),
+            format!("unexpected {} after the last DataEnd", excerpt(tok.text)),
         ));
     }
 
@@ -837,5 +842,19 @@ mod tests {
             );
         let e = parse(&text).unwrap_err().to_string();
         assert!(e.contains("limit"), "{e}");
+    }
+
+    /// Issue 10 (messages): a DOS end-of-file mark ends a file; junk tokens are quoted short
+    /// and escaped (a run of 4 KB of NUL bytes was echoed whole).
+    #[test]
+    fn dos_eof_mark_and_quoted_junk() {
+        let mut bytes = SMALL.as_bytes().to_vec();
+        bytes.extend_from_slice(b"\x1a");
+        assert_eq!(parse_bytes(&bytes).unwrap().samples(), parse(SMALL).unwrap().samples());
+        let junk = SMALL.replace("TIS 0.5\n1 2", &format!("TIS 0.5\n1 {}", "\0".repeat(4096)));
+        let e = parse_bytes(junk.as_bytes()).unwrap_err().to_string();
+        assert!(e.len() < 300 && e.contains(r"'\0\0") && e.contains("(4096 bytes)"), "{e}");
+        let e = parse_bytes(SMALL.replace("DataEnd", "\x1aDataEnd").as_bytes()).unwrap_err();
+        assert!(e.to_string().contains(r"\u{1a}"), "{e}");
     }
 }

@@ -18,6 +18,11 @@ pub struct Args {
     /// Skip the albedo computation (faster on large 4D tables).
     #[arg(long)]
     pub no_albedo: bool,
+    /// Largest number of incidences whose albedo is computed, spread evenly over the ψ and σ
+    /// knots (each takes a quadrature of the whole hemisphere).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_ALBEDO_INCIDENCES,
+          value_parser = clap::value_parser!(u32).range(1..=MAX_ALBEDO_INCIDENCES as i64))]
+    pub albedo_incidences: u32,
     /// Evaluator of the albedo quadrature: `reference` (f64 scalar oracle), or a SIMD kernel at
     /// `scalar`, `sse4`, `avx2`, `avx512`, `neon` or `auto`. Default: $GONIO_SIMD if set, else
     /// reference.
@@ -28,6 +33,36 @@ pub struct Args {
     pub trig: super::eval::TrigArg,
 }
 
+/// Incidences whose albedo `inspect` computes unless told otherwise: a 100 × 100 file took 24 s.
+const DEFAULT_ALBEDO_INCIDENCES: u32 = 256;
+/// Most incidences `--albedo-incidences` accepts.
+const MAX_ALBEDO_INCIDENCES: u32 = 1 << 20;
+
+/// `k` of the indices `0..n`, evenly spread, first and last included.
+fn spread(n: usize, k: usize) -> Vec<usize> {
+    if k >= n {
+        return (0..n).collect();
+    }
+    if k <= 1 {
+        return vec![0];
+    }
+    (0..k)
+        .map(|i| (i * (n - 1) + (k - 1) / 2) / (k - 1))
+        .collect()
+}
+
+/// The (ψ, σ) knot indices of at most `cap` incidences: all of them when they fit, else an
+/// even spread over both axes (σ first, since albedo varies most with elevation).
+fn incidences(np: usize, ns: usize, cap: usize) -> Vec<(usize, usize)> {
+    let ks = ns.min(cap.isqrt().max(1));
+    let kp = np.min(cap / ks).max(1);
+    let ks = ns.min(cap / kp).max(1);
+    let (ps, ss) = (spread(np, kp), spread(ns, ks));
+    ps.iter()
+        .flat_map(|&p| ss.iter().map(move |&s| (p, s)))
+        .collect()
+}
+
 /// One albedo row: (ψ°, σ°, per-channel albedo, file TIS per channel).
 type AlbedoRow = (f64, f64, Vec<f64>, Vec<Option<f32>>);
 
@@ -36,6 +71,7 @@ fn albedo_rows(
     t: &Table,
     level: Option<gonio_simd::Isa>,
     trig: gonio_simd::math::Trig,
+    cap: usize,
 ) -> Result<Vec<AlbedoRow>> {
     let prepared = match level {
         Some(_) => Some(
@@ -53,10 +89,17 @@ fn albedo_rows(
     };
     let psi = t.axis(PSI).knots();
     let sigma = t.axis(SIGMA).knots();
-    let jobs: Vec<(usize, usize)> = (0..psi.len())
-        .flat_map(|p| (0..sigma.len()).map(move |s| (p, s)))
-        .collect();
-    jobs.par_iter()
+    let all = psi.len() * sigma.len();
+    let jobs = incidences(psi.len(), sigma.len(), cap);
+    if jobs.len() < all {
+        eprintln!(
+            "inspect: albedo at {} of the {all} incidences, spread over the knots (--albedo-incidences {all} for every one)",
+            jobs.len()
+        );
+    }
+    let bar = super::progress(jobs.len() as u64, "albedo", jobs.len() >= 64);
+    let rows = jobs
+        .par_iter()
         .map(|&(p, s)| {
             let (sg, ps) = (sigma[s] as f64, psi[p] as f64);
             let a = match (level, &prepared) {
@@ -64,9 +107,12 @@ fn albedo_rows(
                 _ => t.albedo(sg, ps),
             };
             let tis = (0..t.channel_count()).map(|c| t.tis_at(p, s, c)).collect();
+            bar.inc(1);
             Ok((deg(psi[p]), deg(sigma[s]), a, tis))
         })
-        .collect()
+        .collect();
+    bar.finish_and_clear();
+    rows
 }
 
 use gonio_brdf::model::axis::knot_degrees as deg;
@@ -97,7 +143,7 @@ pub fn run(a: Args) -> Result<()> {
     let rows = if a.no_albedo {
         Vec::new()
     } else {
-        albedo_rows(&t, level, a.trig.into())?
+        albedo_rows(&t, level, a.trig.into(), a.albedo_incidences as usize)?
     };
     let axes: Vec<Value> = t
         .axes()
@@ -337,4 +383,23 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn incidences_are_capped_and_spread() {
+        assert_eq!(incidences(3, 4, 256).len(), 12);
+        let v = incidences(100, 100, 256);
+        assert!(v.len() <= 256 && v.len() >= 200, "{}", v.len());
+        for (p, s) in [(0, 0), (99, 99), (0, 99), (99, 0)] {
+            assert!(v.contains(&(p, s)), "corner ({p}, {s})");
+        }
+        let v = incidences(1, 5000, 256);
+        assert_eq!(v.len(), 256);
+        assert_eq!(incidences(100, 100, 1), vec![(0, 0)]);
+        assert_eq!(spread(10, 4), vec![0, 3, 6, 9]);
+    }
 }

@@ -40,6 +40,21 @@ pub fn check_output(path: &Path, flag: Option<&str>) -> Result<()> {
     })
 }
 
+/// A progress bar on stderr for `len` steps of `label` (hidden when `show` is false; indicatif
+/// also hides it when stderr is not a terminal).
+pub fn progress(len: u64, label: &str, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let template =
+        format!("{{spinner}} {label} [{{bar:40}}] {{pos}}/{{len}}, {{elapsed}} (eta {{eta}})");
+    indicatif::ProgressBar::new(len).with_style(
+        indicatif::ProgressStyle::with_template(&template)
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    )
+}
+
 /// A number flag within `[lo, hi]`; the error names the flag.
 pub fn in_range(flag: &str, v: f64, lo: f64, hi: f64) -> Result<f64> {
     if !(v >= lo && v <= hi) {

@@ -53,63 +53,24 @@ fn threads_arg(s: &str) -> Result<usize, String> {
     Ok(n)
 }
 
-/// Fail now rather than after the render if `path` cannot be written: its folder must exist
-/// and take a new file (probed by creating and removing one beside where it will go).
-fn check_writable(path: &Path, what: &str) -> Result<()> {
-    let name = path.display();
-    if path.is_dir() {
-        bail!("{name}: is a directory ({what})");
-    }
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !dir.is_dir() {
-        bail!(
-            "{name}: the folder {} does not exist ({what})",
-            dir.display()
-        );
-    }
-    let file = path
-        .file_name()
-        .with_context(|| format!("{name}: not a file path ({what})"))?;
-    let probe = dir.join(format!(
-        ".{}.{}.probe",
-        file.to_string_lossy(),
-        std::process::id()
-    ));
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&probe)
-        .with_context(|| format!("{name}: cannot create a file in {} ({what})", dir.display()))?;
-    let _ = std::fs::remove_file(&probe);
-    Ok(())
-}
-
 fn plural(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
 }
 
 fn write_exr(img: &gonio_render::render::Image, path: &Path) -> Result<()> {
-    // The exr crate writes to a path: write beside the target, then rename (atomic).
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp.exr", std::process::id()));
+    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
     let w = img.width as usize;
-    exr::prelude::write_rgb_file(&tmp, w, img.height as usize, |x, y| {
-        let v = img.rgb[y * w + x];
+    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+        let v = img.rgb[p.y() * w + p.x()];
         (v.x, v.y, v.z)
-    })
-    .with_context(|| format!("{}: writing OpenEXR", path.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| {
-        format!(
-            "{}: cannot rename the finished file into place",
-            path.display()
-        )
-    })?;
+    });
+    // Encoded in memory, then written like every other output (atomically, through links).
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    Image::from_channels((w, img.height as usize), channels)
+        .write()
+        .to_buffered(&mut bytes)
+        .with_context(|| format!("{}: encoding OpenEXR", path.display()))?;
+    gonio_brdf::io::write_atomic(path, bytes.get_ref())?;
     Ok(())
 }
 
@@ -149,9 +110,9 @@ pub fn run(a: Args) -> Result<()> {
             }
         }
     };
-    check_writable(&a.output, "the output image")?;
+    super::check_output(&a.output, Some("--output"))?;
     if let Some(p) = a.stats_json.as_deref().filter(|p| *p != Path::new("-")) {
-        check_writable(p, "--stats-json")?;
+        super::check_output(p, Some("--stats-json"))?;
     }
     let t_start = Instant::now();
     // Overrides go in before the settings are checked (a scene's width = 0 with --width 64
@@ -183,18 +144,7 @@ pub fn run(a: Args) -> Result<()> {
     let world = World::new(&scene)?;
     let bvh_s = t_bvh.elapsed().as_secs_f64();
     let tiles = tile_count(&scene, &opts);
-    let bar = if a.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        indicatif::ProgressBar::new(tiles)
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{spinner} rendering [{bar:40}] {pos}/{len} tiles, {elapsed} (eta {eta})",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
+    let bar = super::progress(tiles, "rendering tiles", !a.quiet);
     let t0 = Instant::now();
     let (img, st) = render(&world, &opts, &|n| bar.inc(n));
     let render_s = t0.elapsed().as_secs_f64();
@@ -261,4 +211,34 @@ pub fn run(a: Args) -> Result<()> {
         super::write_output(&p, serde_json::to_string_pretty(&j)?.as_bytes())?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec3;
+
+    #[test]
+    fn exr_round_trips_pixels_in_order() {
+        let img = gonio_render::render::Image {
+            width: 3,
+            height: 2,
+            rgb: (0..6).map(|i| Vec3::new(i as f32, 0.5, -1.0 / (i + 1) as f32)).collect(),
+        };
+        let path = std::env::temp_dir().join(format!("gonio-exr-{}.exr", std::process::id()));
+        write_exr(&img, &path).unwrap();
+        let read = exr::prelude::read_first_rgba_layer_from_file(
+            &path,
+            |size, _| vec![[0f32; 3]; size.0 * size.1],
+            |px: &mut Vec<[f32; 3]>, p, (r, g, b, _a): (f32, f32, f32, f32)| {
+                px[p.y() * 3 + p.x()] = [r, g, b]
+            },
+        )
+        .unwrap();
+        let _ = std::fs::remove_file(&path);
+        let got = &read.layer_data.channel_data.pixels;
+        for (i, v) in img.rgb.iter().enumerate() {
+            assert_eq!(got[i], [v.x, v.y, v.z], "pixel {i}");
+        }
+    }
 }
