@@ -60,7 +60,7 @@ impl GridSpec {
         }
     }
 
-    fn check(&self, anisotropic: bool) -> Result<()> {
+    fn check(&self, anisotropic: bool, channels: usize) -> Result<()> {
         let lim = crate::model::axis::MAX_KNOTS;
         for (name, n, min) in [
             ("psi", self.psi, if anisotropic { 2 } else { 1 }),
@@ -83,6 +83,18 @@ impl GridSpec {
         if !(self.theta_power >= 1.0 && self.theta_power <= 8.0) {
             return Err(BrdfError::invalid("theta-power must lie in [1, 8]"));
         }
+        // Before filling, which takes long for a large grid.
+        let psi = if anisotropic { self.psi } else { 1 };
+        crate::model::table::checked_count([psi, self.sigma, self.phi, self.theta].into_iter(), channels)
+            .map_err(|_| {
+                BrdfError::invalid(format!(
+                    "{psi} ψ × {} σ × {} φ × {} θ × {channels} channel(s) is more than the table limit of {} samples",
+                    self.sigma,
+                    self.phi,
+                    self.theta,
+                    crate::model::table::MAX_SAMPLES
+                ))
+            })?;
         // The first θ step is the smallest; axes keep knots MIN_KNOT_STEP apart.
         let first = self.theta_max_deg.to_radians()
             * (1.0 / (self.theta - 1) as f64).powf(self.theta_power);
@@ -130,7 +142,7 @@ impl GridSpec {
 pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
     model.validate()?;
     let aniso = model.is_anisotropic();
-    grid.check(aniso)?;
+    grid.check(aniso, model.channels())?;
     let lin = |n: usize, max: f64| -> Vec<f32> {
         (0..n)
             .map(|k| (max * k as f64 / (n - 1).max(1) as f64) as f32)

@@ -4,7 +4,6 @@ use super::{excerpt, in_range};
 use anyhow::{bail, Context, Result};
 use gonio_brdf::model::axis::MAX_KNOTS;
 use gonio_brdf::model::generate::{generate, GridSpec};
-use gonio_brdf::model::table::MAX_SAMPLES;
 use gonio_brdf::model::Model;
 use gonio_brdf::Format;
 use std::path::PathBuf;
@@ -215,22 +214,7 @@ pub fn run(a: Args) -> Result<()> {
         let (lo, hi) = THETA_POWER_RANGE;
         g.theta_power = in_range("--theta-power", v, lo, hi)?;
     }
-    // The library checks the size only after filling the table: refuse a grid too large for
-    // a table before hours of work.
     let psi = if aniso { g.psi } else { 1 };
-    let count = [psi, g.sigma, g.phi, g.theta, model.channels()]
-        .iter()
-        .try_fold(1usize, |n, &k| n.checked_mul(k))
-        .filter(|&n| n <= MAX_SAMPLES);
-    if count.is_none() {
-        bail!(
-            "--psi/--sigma/--phi/--theta: {psi} ψ × {} σ × {} φ × {} θ × {} channel(s) is more than the table limit of {MAX_SAMPLES} samples",
-            g.sigma,
-            g.phi,
-            g.theta,
-            model.channels()
-        );
-    }
     let table = generate(&model, &g).with_context(|| {
         format!(
             "a {psi} ψ × {} σ × {} φ × {} θ grid (--psi, --sigma, --phi, --theta, --sigma-max, --theta-max, --theta-power)",
@@ -242,7 +226,7 @@ pub fn run(a: Args) -> Result<()> {
         "{}: {} table, {} ψ × {} σ × {} φ × {} θ × {} channel(s) ({})",
         a.output.display(),
         model.name(),
-        g.psi.max(1) * aniso as usize + (!aniso) as usize,
+        psi,
         g.sigma,
         g.phi,
         g.theta,
