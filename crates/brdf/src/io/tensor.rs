@@ -174,9 +174,7 @@ pub fn parse(bytes: &[u8]) -> Result<TensorFile> {
             count = count
                 .checked_mul(d)
                 .filter(|&n| n <= MAX_ELEMENTS)
-                .ok_or_else(|| {
-                    perr(format!("field {shown}: more than {MAX_ELEMENTS} elements"))
-                })?;
+                .ok_or_else(|| perr(format!("field {shown}: more than {MAX_ELEMENTS} elements")))?;
             shape.push(d as usize);
         }
         let size = count * dtype.size() as u64;

@@ -13,8 +13,8 @@
 //! [0°, 180°]; `Asymmetrical`/`Asymmetrical4D` make φ (and ψ, with several rotations) periodic.
 //! XYZ data are converted to linear sRGB, TIS included. BTDF files are refused for now.
 
-use crate::color::xyz_to_linear_srgb;
 use super::excerpt;
+use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
 use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
 use crate::model::table::{checked_count, Channels, Table, MAX_VALUE};
@@ -138,7 +138,10 @@ impl<'a> Tokens<'a> {
         if v.abs() > MAX_VALUE as f64 {
             return Err(err(
                 t.line,
-                format!("{what} is {}: values lie within ±{MAX_VALUE:e}", excerpt(t.text)),
+                format!(
+                    "{what} is {}: values lie within ±{MAX_VALUE:e}",
+                    excerpt(t.text)
+                ),
             ));
         }
         Ok((v, t.line))
@@ -149,7 +152,10 @@ impl<'a> Tokens<'a> {
         let n: usize = t.text.parse().map_err(|_| {
             err(
                 t.line,
-                format!("expected a whole number for {what}, found {}", excerpt(t.text)),
+                format!(
+                    "expected a whole number for {what}, found {}",
+                    excerpt(t.text)
+                ),
             )
         })?;
         if n == 0 || n > MAX_KNOTS {
@@ -495,7 +501,10 @@ pub fn parse(text: &str) -> Result<Table> {
             })?
         };
         if seen[b] {
-            return Err(err(tok.line, format!("a second {} block", excerpt(tok.text))));
+            return Err(err(
+                tok.line,
+                format!("a second {} block", excerpt(tok.text)),
+            ));
         }
         seen[b] = true;
         let begin = t.word("DataBegin")?;
@@ -850,10 +859,16 @@ mod tests {
     fn dos_eof_mark_and_quoted_junk() {
         let mut bytes = SMALL.as_bytes().to_vec();
         bytes.extend_from_slice(b"\x1a");
-        assert_eq!(parse_bytes(&bytes).unwrap().samples(), parse(SMALL).unwrap().samples());
+        assert_eq!(
+            parse_bytes(&bytes).unwrap().samples(),
+            parse(SMALL).unwrap().samples()
+        );
         let junk = SMALL.replace("TIS 0.5\n1 2", &format!("TIS 0.5\n1 {}", "\0".repeat(4096)));
         let e = parse_bytes(junk.as_bytes()).unwrap_err().to_string();
-        assert!(e.len() < 300 && e.contains(r"'\0\0") && e.contains("(4096 bytes)"), "{e}");
+        assert!(
+            e.len() < 300 && e.contains(r"'\0\0") && e.contains("(4096 bytes)"),
+            "{e}"
+        );
         let e = parse_bytes(SMALL.replace("DataEnd", "\x1aDataEnd").as_bytes()).unwrap_err();
         assert!(e.to_string().contains(r"\u{1a}"), "{e}");
     }

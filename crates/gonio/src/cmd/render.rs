@@ -223,7 +223,9 @@ mod tests {
         let img = gonio_render::render::Image {
             width: 3,
             height: 2,
-            rgb: (0..6).map(|i| Vec3::new(i as f32, 0.5, -1.0 / (i + 1) as f32)).collect(),
+            rgb: (0..6)
+                .map(|i| Vec3::new(i as f32, 0.5, -1.0 / (i + 1) as f32))
+                .collect(),
         };
         let path = std::env::temp_dir().join(format!("gonio-exr-{}.exr", std::process::id()));
         write_exr(&img, &path).unwrap();
