@@ -1,16 +1,15 @@
-// Build script shared by the crates whose tests read ../shared/data (each crate's build.rs
-// includes this file): it sets `cfg(gonio_shared_data)` when the folder is there, so that the
-// tests that need it are compiled `#[ignore]`d with a reason otherwise, and libtest reports
-// them as ignored instead of passing. With GONIO_REQUIRE_SHARED_DATA=1 (CI) a missing folder
+// Build-script fragment for the crates whose tests read ../shared/data (each crate's build.rs
+// includes this file and calls `shared_data()`): it sets `cfg(gonio_shared_data)` when the
+// folder is there, so that the tests that need it are compiled `#[ignore]`d with a reason
+// otherwise, and libtest reports them as ignored instead of passing. With GONIO_REQUIRE_SHARED_DATA=1 (CI) a missing folder
 // fails the build.
 
 use std::path::PathBuf;
 
-fn main() {
+fn shared_data() {
     println!("cargo::rustc-check-cfg=cfg(gonio_shared_data)");
     println!("cargo::rerun-if-env-changed=GONIO_SHARED_DATA");
     println!("cargo::rerun-if-env-changed=GONIO_REQUIRE_SHARED_DATA");
-    println!("cargo::rerun-if-changed=build.rs");
     let manifest = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets it"));
     let shared = manifest.join("../../../shared");
     let data = match std::env::var_os("GONIO_SHARED_DATA") {

@@ -1,6 +1,7 @@
-//! SIMD kernels against their scalar references at every width the CPU has (others are reported
-//! as skipped): cell search by every method, and packet BRDF evaluation with every gather
-//! strategy on 3D, 4D and the real measured table, on coherent and incoherent packets.
+//! SIMD kernels against their scalar references, one test per width (`check::avx2`; libtest
+//! reports the widths this CPU lacks as ignored): cell search by every method, and packet BRDF
+//! evaluation with every gather strategy on 3D, 4D and the real measured table, on coherent and
+//! incoherent packets.
 
 use glam::DVec3;
 use gonio_brdf::coords::{from_specular, SpecularAngles};
@@ -13,20 +14,8 @@ use gonio_brdf::model::Model;
 use gonio_brdf::testdata::shared_path;
 use gonio_brdf::Table;
 use gonio_simd::math::Trig;
-use gonio_simd::{Isa, Level};
-
-fn levels() -> Vec<Isa> {
-    Level::ALL
-        .into_iter()
-        .filter_map(|l| {
-            let isa = Isa::new(l).ok();
-            if isa.is_none() {
-                eprintln!("SKIPPED {l}: this CPU lacks it");
-            }
-            isa
-        })
-        .collect()
-}
+use gonio_simd::{level_tests, Isa};
+use std::sync::OnceLock;
 
 struct Rng(u64);
 impl Rng {
@@ -118,50 +107,48 @@ fn search_inputs(a: &Axis, rng: &mut Rng) -> Vec<f32> {
     xs
 }
 
-#[test]
-fn search_matches_reference_at_every_width() {
+fn search_matches_reference(level: Isa) {
     let mut rng = Rng(3);
     for a in test_axes() {
         let sa = SimdAxis::new(&a);
         let xs = search_inputs(&a, &mut rng);
         let active: Vec<bool> = (0..xs.len()).map(|i| i % 7 != 3).collect();
-        for level in levels() {
-            for method in [
-                Search::Paper,
-                Search::Count,
-                Search::Bisect,
-                Search::Uniform,
-                Search::Indexed,
-                Search::Best,
-            ] {
-                let mut idx = vec![u32::MAX; xs.len()];
-                let mut w = vec![-7.0f32; xs.len()];
-                search_slice(level, method, &sa, &xs, Some(&active), &mut idx, &mut w);
-                for (i, &x) in xs.iter().enumerate() {
-                    if !active[i] {
-                        assert_eq!((idx[i], w[i]), (u32::MAX, -7.0), "masked-off lane written");
-                        continue;
-                    }
-                    let c = a.locate(x);
-                    assert_eq!(
-                        idx[i],
-                        c.index,
-                        "{level} {method:?} {:?} x={x}: {} vs {:?}",
-                        a.kind(),
-                        idx[i],
-                        c
-                    );
-                    assert!(
-                        (w[i] as f64 - c.weight).abs() <= 2e-6,
-                        "{level} {method:?} x={x}: w {} vs {}",
-                        w[i],
-                        c.weight
-                    );
+        for method in [
+            Search::Paper,
+            Search::Count,
+            Search::Bisect,
+            Search::Uniform,
+            Search::Indexed,
+            Search::Best,
+        ] {
+            let mut idx = vec![u32::MAX; xs.len()];
+            let mut w = vec![-7.0f32; xs.len()];
+            search_slice(level, method, &sa, &xs, Some(&active), &mut idx, &mut w);
+            for (i, &x) in xs.iter().enumerate() {
+                if !active[i] {
+                    assert_eq!((idx[i], w[i]), (u32::MAX, -7.0), "masked-off lane written");
+                    continue;
                 }
+                let c = a.locate(x);
+                assert_eq!(
+                    idx[i],
+                    c.index,
+                    "{level} {method:?} {:?} x={x}: {} vs {:?}",
+                    a.kind(),
+                    idx[i],
+                    c
+                );
+                assert!(
+                    (w[i] as f64 - c.weight).abs() <= 2e-6,
+                    "{level} {method:?} x={x}: w {} vs {}",
+                    w[i],
+                    c.weight
+                );
             }
         }
     }
 }
+level_tests!(search_matches_reference);
 
 /// Random pairs over the upper hemisphere (with 5 % below the horizon), unnormalised.
 fn incoherent(n: usize, rng: &mut Rng) -> Vec<(DVec3, DVec3)> {
@@ -210,15 +197,73 @@ fn soa(pairs: &[(DVec3, DVec3)]) -> [Vec<f32>; 6] {
     out
 }
 
+/// A table and pair sets with the reference's values at them, built once and shared by a
+/// check's level tests.
+struct Case {
+    name: &'static str,
+    table: Table,
+    /// 1e-3 × the table's largest value, the floor of the relative differences.
+    scale: f64,
+    sets: Vec<PairSet>,
+}
+
+struct PairSet {
+    name: &'static str,
+    /// The pairs as the kernels take them (f32, SoA).
+    soa: [Vec<f32>; 6],
+    /// The reference on the same f32 inputs, channel-major like the kernels' output.
+    want: Vec<f32>,
+}
+
+impl Case {
+    fn new(name: &'static str, table: Table, sets: &[(&'static str, &[(DVec3, DVec3)])]) -> Case {
+        let scale = table
+            .grid_values()
+            .iter()
+            .fold(0f32, |m, &v| m.max(v.abs())) as f64
+            * 1e-3;
+        let c = table.channel_count();
+        let sets = sets
+            .iter()
+            .map(|&(set, pairs)| {
+                let soa = soa(pairs);
+                let n = pairs.len();
+                let mut want = vec![0f32; n * c];
+                let mut r = vec![0f32; c];
+                for i in 0..n {
+                    let f = |k: usize| {
+                        DVec3::new(soa[k][i] as f64, soa[k + 1][i] as f64, soa[k + 2][i] as f64)
+                    };
+                    table.eval_reference(f(0), f(3), &mut r);
+                    for ch in 0..c {
+                        want[ch * n + i] = r[ch];
+                    }
+                }
+                PairSet {
+                    name: set,
+                    soa,
+                    want,
+                }
+            })
+            .collect();
+        Case {
+            name,
+            table,
+            scale,
+            sets,
+        }
+    }
+}
+
 /// Largest difference to the reference, relative to max(|reference|, 1e-3 × the table's
 /// largest value), over the active pairs; checks that inactive outputs stay untouched.
-fn max_rel_diff(t: &Table, pairs: &[(DVec3, DVec3)], level: Isa, opts: BatchOptions) -> f64 {
-    let s = soa(pairs);
-    let n = pairs.len();
-    let c = t.channel_count();
+fn max_rel_diff(case: &Case, set: &PairSet, level: Isa, opts: BatchOptions) -> f64 {
+    let s = &set.soa;
+    let n = s[0].len();
+    let c = case.table.channel_count();
     let active: Vec<bool> = (0..n).map(|i| i % 11 != 5).collect();
     let mut out = vec![-9.0f32; n * c];
-    let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
+    let st = PreparedBrdf::new(gonio_brdf::Source::Table(case.table.clone()))
         .unwrap()
         .with_options(opts);
     st.eval_batch(
@@ -228,22 +273,17 @@ fn max_rel_diff(t: &Table, pairs: &[(DVec3, DVec3)], level: Isa, opts: BatchOpti
         &mut out,
     )
     .unwrap();
-    let scale = t.grid_values().iter().fold(0f32, |m, &v| m.max(v.abs())) as f64 * 1e-3;
     let mut worst = 0f64;
-    let mut r = vec![0f32; c];
-    for (i, (wi, wo)) in pairs.iter().enumerate() {
+    for i in 0..n {
         if !active[i] {
             for ch in 0..c {
                 assert_eq!(out[ch * n + i], -9.0, "inactive pair {i} written");
             }
             continue;
         }
-        // The reference sees the same f32 inputs.
-        let f = |v: DVec3| DVec3::new(v.x as f32 as f64, v.y as f32 as f64, v.z as f32 as f64);
-        t.eval_reference(f(*wi), f(*wo), &mut r);
         for ch in 0..c {
-            let (a, b) = (out[ch * n + i] as f64, r[ch] as f64);
-            worst = worst.max((a - b).abs() / b.abs().max(scale));
+            let (a, b) = (out[ch * n + i] as f64, set.want[ch * n + i] as f64);
+            worst = worst.max((a - b).abs() / b.abs().max(case.scale));
         }
     }
     worst
@@ -306,60 +346,69 @@ fn measured() -> (&'static str, Table) {
     )
 }
 
-#[test]
-fn packet_eval_matches_reference_at_every_width() {
-    check_packet_eval(tables());
-}
-
-#[test]
-#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
-fn packet_eval_matches_reference_on_the_measured_table() {
-    check_packet_eval(vec![measured()]);
-}
-
-/// Every gather, search, trig and sort option at every width against the reference.
-fn check_packet_eval(tables: Vec<(&str, Table)>) {
+/// The incoherent and coherent pairs of the packet tests on each table.
+fn packet_cases(tables: Vec<(&'static str, Table)>) -> Vec<Case> {
     let mut rng = Rng(9);
     let inc = incoherent(4000, &mut rng);
     let coh = coherent(4000, &mut rng);
-    for (name, t) in tables {
-        for level in levels() {
-            for gather in [Gather::Paper, Gather::Hardware, Gather::Always] {
-                for search in [Search::Paper, Search::Best] {
-                    for trig in [Trig::Accurate, Trig::Fast] {
-                        for sort in [false, true] {
-                            let opts = BatchOptions {
-                                kernel: EvalOptions {
-                                    trig,
-                                    search,
-                                    gather,
-                                },
-                                sort,
+    tables
+        .into_iter()
+        .map(|(name, t)| Case::new(name, t, &[("incoherent", &inc), ("coherent", &coh)]))
+        .collect()
+}
+
+fn packet_eval_matches_reference(level: Isa) {
+    static CASES: OnceLock<Vec<Case>> = OnceLock::new();
+    check_packet_eval(CASES.get_or_init(|| packet_cases(tables())), level);
+}
+level_tests!(packet_eval_matches_reference);
+
+fn packet_eval_matches_reference_on_the_measured_table(level: Isa) {
+    static CASES: OnceLock<Vec<Case>> = OnceLock::new();
+    check_packet_eval(CASES.get_or_init(|| packet_cases(vec![measured()])), level);
+}
+level_tests!(
+    packet_eval_matches_reference_on_the_measured_table,
+    needs(gonio_shared_data, "needs ../shared/data")
+);
+
+/// Every gather, search, trig and sort option at one width against the reference.
+fn check_packet_eval(cases: &[Case], level: Isa) {
+    for case in cases {
+        let name = case.name;
+        for gather in [Gather::Paper, Gather::Hardware, Gather::Always] {
+            for search in [Search::Paper, Search::Best] {
+                for trig in [Trig::Accurate, Trig::Fast] {
+                    for sort in [false, true] {
+                        let opts = BatchOptions {
+                            kernel: EvalOptions {
+                                trig,
+                                search,
+                                gather,
+                            },
+                            sort,
+                        };
+                        for set in &case.sets {
+                            let d = max_rel_diff(case, set, level, opts);
+                            // Relative to max(|ref|, 1e-3 × table max). Accurate: what f32 angles
+                            // allow (≈1 ulp ≈ 1e-7 rad times the table's gradient); the measured
+                            // Zemax table drops from 9.7 to 0 within one 5° cell, hence its looser
+                            // bound. Fast: the 7e-5 / 1e-4 rad angle errors times the gradient.
+                            let measured = name.starts_with("zemax");
+                            let tol = match (trig, measured) {
+                                (Trig::Accurate, false) => 1e-5,
+                                (Trig::Accurate, true) => 3e-5,
+                                (Trig::Fast, false) => 2e-3,
+                                (Trig::Fast, true) => 2e-2,
                             };
-                            for (set, pairs) in [("incoherent", &inc), ("coherent", &coh)] {
-                                let d = max_rel_diff(&t, pairs, level, opts);
-                                // Relative to max(|ref|, 1e-3 × table max). Accurate: what f32 angles
-                                // allow (≈1 ulp ≈ 1e-7 rad times the table's gradient); the measured
-                                // Zemax table drops from 9.7 to 0 within one 5° cell, hence its looser
-                                // bound. Fast: the 7e-5 / 1e-4 rad angle errors times the gradient.
-                                let measured = name.starts_with("zemax");
-                                let tol = match (trig, measured) {
-                                    (Trig::Accurate, false) => 1e-5,
-                                    (Trig::Accurate, true) => 3e-5,
-                                    (Trig::Fast, false) => 2e-3,
-                                    (Trig::Fast, true) => 2e-2,
-                                };
-                                if gather == Gather::Hardware && search == Search::Best && !sort {
-                                    eprintln!(
-                                        "{name} {level} {} {set}: max rel diff {d:.2e}",
-                                        trig.name()
-                                    );
-                                }
-                                assert!(
-                                    d <= tol,
-                                    "{name} {level} {opts:?} {set}: {d:.3e} > {tol:e}"
+                            let set = set.name;
+                            if gather == Gather::Hardware && search == Search::Best && !sort {
+                                eprintln!(
+                                    "{name} {level} {} {set}: max rel diff {d:.2e}",
+                                    trig.name()
                                 );
                             }
+                            assert!(d <= tol, "{name} {level} {opts:?} {set}: {d:.3e} > {tol:e}");
                         }
                     }
                 }
@@ -381,40 +430,51 @@ fn with_clamped_azimuths(t: &Table) -> Table {
     Table::new(axes, t.channels().clone(), &t.samples()).unwrap()
 }
 
-#[test]
-fn clamped_azimuth_axes_match_the_reference_at_every_width() {
-    let mut rng = Rng(31);
-    let inc = incoherent(3000, &mut rng);
-    for (name, t) in tables().into_iter().take(3) {
-        let t = with_clamped_azimuths(&t);
-        assert_eq!(t.axes()[2].kind(), AxisKind::Clamped, "{name}");
-        for level in levels() {
-            let d = max_rel_diff(&t, &inc, level, BatchOptions::default());
-            assert!(d <= 1e-5, "{name} {level}: {d:.3e}");
-        }
+fn clamped_azimuth_axes_match_the_reference(level: Isa) {
+    static CASES: OnceLock<Vec<Case>> = OnceLock::new();
+    let cases = CASES.get_or_init(|| {
+        let inc = incoherent(3000, &mut Rng(31));
+        tables()
+            .into_iter()
+            .take(3)
+            .map(|(name, t)| Case::new(name, with_clamped_azimuths(&t), &[("incoherent", &inc)]))
+            .collect()
+    });
+    for case in cases {
+        let name = case.name;
+        assert_eq!(case.table.axes()[2].kind(), AxisKind::Clamped, "{name}");
+        let d = max_rel_diff(case, &case.sets[0], level, BatchOptions::default());
+        assert!(d <= 1e-5, "{name} {level}: {d:.3e}");
     }
 }
+level_tests!(clamped_azimuth_axes_match_the_reference);
 
-#[test]
-fn directions_far_from_unit_length_match_the_reference() {
-    // Lengths whose squares overflow (1e20) or underflow (1e-30, subnormal 1e-40) in f32,
-    // mixed within packets with ordinary ones.
-    let mut rng = Rng(47);
-    let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1.0, 1e-25];
-    let pairs: Vec<(DVec3, DVec3)> = incoherent(2000, &mut rng)
-        .into_iter()
-        .enumerate()
-        .map(|(i, (wi, wo))| (wi * scales[i % 7], wo * scales[(i / 7) % 7]))
-        .collect();
-    for (name, t) in tables() {
-        for level in levels() {
-            let d = max_rel_diff(&t, &pairs, level, BatchOptions::default());
-            let tol = if name.starts_with("zemax") {
-                3e-5
-            } else {
-                1e-5
-            };
-            assert!(d <= tol, "{name} {level}: {d:.3e}");
-        }
+fn directions_far_from_unit_length_match_the_reference(level: Isa) {
+    static CASES: OnceLock<Vec<Case>> = OnceLock::new();
+    let cases = CASES.get_or_init(|| {
+        // Lengths whose squares overflow (1e20) or underflow (1e-30, subnormal 1e-40) in f32,
+        // mixed within packets with ordinary ones.
+        let mut rng = Rng(47);
+        let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1.0, 1e-25];
+        let pairs: Vec<(DVec3, DVec3)> = incoherent(2000, &mut rng)
+            .into_iter()
+            .enumerate()
+            .map(|(i, (wi, wo))| (wi * scales[i % 7], wo * scales[(i / 7) % 7]))
+            .collect();
+        tables()
+            .into_iter()
+            .map(|(name, t)| Case::new(name, t, &[("far from unit length", &pairs)]))
+            .collect()
+    });
+    for case in cases {
+        let name = case.name;
+        let d = max_rel_diff(case, &case.sets[0], level, BatchOptions::default());
+        let tol = if name.starts_with("zemax") {
+            3e-5
+        } else {
+            1e-5
+        };
+        assert!(d <= tol, "{name} {level}: {d:.3e}");
     }
 }
+level_tests!(directions_far_from_unit_length_match_the_reference);

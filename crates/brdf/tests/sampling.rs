@@ -6,6 +6,8 @@ use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
 use gonio_brdf::testdata::shared_path;
 use gonio_brdf::{PreparedBrdf, Source};
+use gonio_simd::{level_tests, Isa};
+use std::sync::OnceLock;
 
 struct Rng(u64);
 impl Rng {
@@ -87,19 +89,6 @@ fn table_sampler_estimates_the_albedo_with_low_variance() {
     }
 }
 
-fn levels() -> Vec<gonio_simd::Isa> {
-    gonio_simd::Level::ALL
-        .into_iter()
-        .filter_map(|l| {
-            let isa = gonio_simd::Isa::new(l).ok();
-            if isa.is_none() {
-                eprintln!("SKIPPED {l}: this CPU lacks it");
-            }
-            isa
-        })
-        .collect()
-}
-
 /// The measured files of ../shared/data: the three RGL files and the Zemax table.
 fn measured() -> Vec<(&'static str, PreparedBrdf)> {
     [
@@ -111,6 +100,12 @@ fn measured() -> Vec<(&'static str, PreparedBrdf)> {
     .into_iter()
     .map(|(n, rel)| (n, gonio_brdf::load(&shared_path(rel)).unwrap()))
     .collect()
+}
+
+/// `measured()`, loaded once for the tests that share it.
+fn measured_once() -> &'static [(&'static str, PreparedBrdf)] {
+    static SOURCES: OnceLock<Vec<(&str, PreparedBrdf)>> = OnceLock::new();
+    SOURCES.get_or_init(measured)
 }
 
 fn merl() -> PreparedBrdf {
@@ -144,22 +139,28 @@ fn d3(v: [f32; 3]) -> DVec3 {
     DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
-#[test]
-fn pdf_and_sample_batches_match_the_reference_at_every_width() {
-    let mut sources = tables();
-    sources.push(("merl", merl()));
-    sources.extend(more_tables());
-    check_batches(&sources);
+fn pdf_and_sample_batches_match_the_reference(isa: Isa) {
+    static SOURCES: OnceLock<Vec<(&str, PreparedBrdf)>> = OnceLock::new();
+    let sources = SOURCES.get_or_init(|| {
+        let mut sources = tables();
+        sources.push(("merl", merl()));
+        sources.extend(more_tables());
+        sources
+    });
+    check_batches(sources, isa);
 }
+level_tests!(pdf_and_sample_batches_match_the_reference);
 
-#[test]
-#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
-fn pdf_and_sample_batches_match_the_reference_on_measured_files() {
-    check_batches(&measured());
+fn pdf_and_sample_batches_match_the_reference_on_measured_files(isa: Isa) {
+    check_batches(measured_once(), isa);
 }
+level_tests!(
+    pdf_and_sample_batches_match_the_reference_on_measured_files,
+    needs(gonio_shared_data, "needs ../shared/data")
+);
 
-/// pdf and sample batches at every width the CPU has against the scalar reference.
-fn check_batches(sources: &[(&str, PreparedBrdf)]) {
+/// pdf and sample batches at one width against the scalar reference.
+fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
     use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
     let n = 4099;
     let (wi, wo, u) = inputs(n, 21);
@@ -170,66 +171,64 @@ fn check_batches(sources: &[(&str, PreparedBrdf)]) {
     let active: Vec<bool> = (0..n).map(|i| i % 13 != 4).collect();
     for (name, b) in sources {
         let c = b.channel_count();
-        for isa in levels() {
-            // pdf
-            let mut pdf = vec![-7f32; n];
-            b.pdf_batch(isa, pairs.dirs(), Some(&active), &mut pdf)
-                .unwrap();
-            let mut worst = 0f64;
-            for i in 0..n {
-                if !active[i] {
-                    assert_eq!(pdf[i], -7.0, "{name} {isa}: inactive entry written");
-                    continue;
-                }
-                let want = b.pdf_reference(d3(wi[i]), d3(wo[i]));
-                worst = worst.max((pdf[i] as f64 - want).abs() / want.max(1e-3));
+        // pdf
+        let mut pdf = vec![-7f32; n];
+        b.pdf_batch(isa, pairs.dirs(), Some(&active), &mut pdf)
+            .unwrap();
+        let mut worst = 0f64;
+        for i in 0..n {
+            if !active[i] {
+                assert_eq!(pdf[i], -7.0, "{name} {isa}: inactive entry written");
+                continue;
             }
-            // sample
-            let (mut ox, mut oy, mut oz, mut op) =
-                (vec![-7f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-            let mut ow = vec![0f32; n * c];
-            let out = SampleOut {
-                wo: [&mut ox, &mut oy, &mut oz],
-                pdf: &mut op,
-                weight: &mut ow,
-            };
-            let input = SampleIn::new([&wx, &wy, &wz], [&u0, &u1]).unwrap();
-            b.sample_batch(isa, input, Some(&active), out).unwrap();
-            let (mut bad, mut worst_s) = (0, 0f64);
-            for i in 0..n {
-                if !active[i] {
-                    assert_eq!(ox[i], -7.0, "{name} {isa}: inactive sample written");
-                    continue;
-                }
-                let want = b.sample_reference(d3(wi[i]), [u[i][0] as f64, u[i][1] as f64]);
-                let got_wo = DVec3::new(ox[i] as f64, oy[i] as f64, oz[i] as f64);
-                match want {
-                    None => bad += (op[i] != 0.0) as usize,
-                    Some(w) => {
-                        let e = (got_wo - w.wo).length()
-                            + (op[i] as f64 - w.pdf).abs() / w.pdf
-                            + (0..c)
-                                .map(|ch| {
-                                    (ow[ch * n + i] as f64 - w.weight[ch]).abs()
-                                        / w.weight[ch].abs().max(1e-2)
-                                })
-                                .fold(0.0, f64::max);
-                        if e > 2e-3 {
-                            bad += 1;
-                        } else {
-                            worst_s = worst_s.max(e);
-                        }
+            let want = b.pdf_reference(d3(wi[i]), d3(wo[i]));
+            worst = worst.max((pdf[i] as f64 - want).abs() / want.max(1e-3));
+        }
+        // sample
+        let (mut ox, mut oy, mut oz, mut op) =
+            (vec![-7f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+        let mut ow = vec![0f32; n * c];
+        let out = SampleOut {
+            wo: [&mut ox, &mut oy, &mut oz],
+            pdf: &mut op,
+            weight: &mut ow,
+        };
+        let input = SampleIn::new([&wx, &wy, &wz], [&u0, &u1]).unwrap();
+        b.sample_batch(isa, input, Some(&active), out).unwrap();
+        let (mut bad, mut worst_s) = (0, 0f64);
+        for i in 0..n {
+            if !active[i] {
+                assert_eq!(ox[i], -7.0, "{name} {isa}: inactive sample written");
+                continue;
+            }
+            let want = b.sample_reference(d3(wi[i]), [u[i][0] as f64, u[i][1] as f64]);
+            let got_wo = DVec3::new(ox[i] as f64, oy[i] as f64, oz[i] as f64);
+            match want {
+                None => bad += (op[i] != 0.0) as usize,
+                Some(w) => {
+                    let e = (got_wo - w.wo).length()
+                        + (op[i] as f64 - w.pdf).abs() / w.pdf
+                        + (0..c)
+                            .map(|ch| {
+                                (ow[ch * n + i] as f64 - w.weight[ch]).abs()
+                                    / w.weight[ch].abs().max(1e-2)
+                            })
+                            .fold(0.0, f64::max);
+                    if e > 2e-3 {
+                        bad += 1;
+                    } else {
+                        worst_s = worst_s.max(e);
                     }
                 }
             }
-            eprintln!("{name} {isa}: pdf rel ≤ {worst:.1e}; samples: {bad} of {n} differ, the rest within {worst_s:.1e}");
-            // f32 near the mirror direction (θ < 1°): cos θ moves a table's bilinear weight by
-            // up to a few 1e-4 in the thin lattice cells there, and an RGL pdf, a ratio of two
-            // quantities that vanish at the pole of the half vector, by up to 1e-3.
-            assert!(worst < 2e-3, "{name} {isa}: pdf differs by {worst}");
-            // Node and row boundaries may fall either side in f32 and f64.
-            assert!(bad <= n / 500, "{name} {isa}: {bad} samples differ");
         }
+        eprintln!("{name} {isa}: pdf rel ≤ {worst:.1e}; samples: {bad} of {n} differ, the rest within {worst_s:.1e}");
+        // f32 near the mirror direction (θ < 1°): cos θ moves a table's bilinear weight by
+        // up to a few 1e-4 in the thin lattice cells there, and an RGL pdf, a ratio of two
+        // quantities that vanish at the pole of the half vector, by up to 1e-3.
+        assert!(worst < 2e-3, "{name} {isa}: pdf differs by {worst}");
+        // Node and row boundaries may fall either side in f32 and f64.
+        assert!(bad <= n / 500, "{name} {isa}: {bad} samples differ");
     }
 }
 
@@ -300,7 +299,7 @@ fn chi_square(
         weight: &mut ow,
     };
     b.sample_batch(
-        gonio_simd::Isa::best(),
+        Isa::best(),
         SampleIn::new([&w[0], &w[1], &w[2]], [&u0, &u1]).unwrap(),
         None,
         out,
@@ -422,7 +421,7 @@ fn merl_sampler_fits_its_pdf() {
 #[test]
 #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn measured_samplers_fit_their_pdf() {
-    for (k, (name, b)) in measured().iter().enumerate() {
+    for (k, (name, b)) in measured_once().iter().enumerate() {
         // RGL: Mitsuba's own incidences of the issue (20°, 55°, 80°), a measured θi (39.9°),
         // 85°. Zemax (3D): normal incidence, between knots, grazing.
         let inc: &[(f64, f64)] = if name.starts_with("zemax") {

@@ -1,6 +1,8 @@
 //! End-to-end tests of the `gonio` binary: inspect, eval, convert, generate, and bad input.
+//! Tests of the measured files are ignored without ../shared/data, and the per-SIMD-level ones
+//! on a CPU without the level (see build.rs).
 
-use gonio_brdf::testdata::shared_file;
+use gonio_brdf::testdata::shared_path;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -39,10 +41,9 @@ fn stderr(o: &Output) -> String {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn inspect_json_on_real_file() {
-    let Some(path) = shared_file("inspect_json_on_real_file", ZEMAX) else {
-        return;
-    };
+    let path = shared_path(ZEMAX);
     let o = gonio(&["inspect", s(&path), "--json"], None);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
@@ -75,10 +76,9 @@ fn inspect_json_on_real_file() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn eval_matches_library_and_handles_horizon() {
-    let Some(path) = shared_file("eval_matches_library", ZEMAX) else {
-        return;
-    };
+    let path = shared_path(ZEMAX);
     let input = "wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n0.5,0,0.8660254,-0.5,0,0.8660254\n0,0,2,0,0,3\n0.3,0.1,0.9,0.2,-0.4,0.5\n0,0,1,1,0,-0.1\n0,0,-1,0,0,1\n";
     let o = gonio(
         &["eval", s(&path), "--input", "-", "--output", "-"],
@@ -147,10 +147,9 @@ fn eval_bad_rows_name_the_line() {
 }
 
 #[test]
-fn convert_and_generate_round_trip() {
-    let Some(path) = shared_file("convert_round_trip", ZEMAX) else {
-        return;
-    };
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn convert_round_trip() {
+    let path = shared_path(ZEMAX);
     let native = tmp("vinyl.gonio");
     let o = gonio(&["convert", s(&path), s(&native)], None);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -168,6 +167,10 @@ fn convert_and_generate_round_trip() {
     assert!(!gonio(&["convert", s(&path), s(&tmp("x.unknown"))], None)
         .status
         .success());
+}
+
+#[test]
+fn generate_makes_tables_that_inspect_and_refuses_bad_ones() {
     // A generated 4D table inspects as anisotropic.
     let g = tmp("aniso.gonio");
     let o = gonio(
@@ -213,10 +216,9 @@ fn convert_and_generate_round_trip() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn bad_files_exit_non_zero_with_file_and_line() {
-    let Some(path) = shared_file("bad_files_exit_non_zero", ZEMAX) else {
-        return;
-    };
+    let path = shared_path(ZEMAX);
     let text = std::fs::read_to_string(&path).unwrap();
     let cases = [
         (
@@ -262,13 +264,18 @@ fn bad_files_exit_non_zero_with_file_and_line() {
         );
         assert!(!e.contains("panicked"), "{e}");
     }
+}
+
+#[test]
+fn a_missing_file_is_named() {
     let o = gonio(&["inspect", "/nonexistent/file.bsdf"], None);
     assert!(!o.status.success() && stderr(&o).contains("/nonexistent/file.bsdf"));
 }
 
-#[test]
-fn eval_simd_levels_agree_with_reference() {
-    let t = tmp("ggx4d.gonio");
+/// `eval --simd <level>` (accurate and fast trigonometry) against `--simd reference` on a
+/// generated 4D table; one test per level, ignored on a CPU without it.
+fn eval_agrees_with_reference(level: gonio_simd::Isa) {
+    let t = tmp(&format!("ggx4d-{level}.gonio"));
     let o = gonio(
         &["generate", "ggx-aniso", "--paper-grid", "-o", s(&t)],
         None,
@@ -305,23 +312,25 @@ fn eval_simd_levels_agree_with_reference() {
     };
     let reference = run(&["eval", s(&t), "--simd", "reference"]);
     let scale = reference.iter().fold(0f64, |m, v| m.max(*v)) * 1e-3;
-    for level in gonio_simd::Level::ALL {
-        if !level.supported() {
-            eprintln!("SKIPPED {level}: this CPU lacks it");
-            continue;
-        }
-        for (trig, tol) in [("accurate", 1e-5), ("fast", 2e-3)] {
-            let v = run(&["eval", s(&t), "--simd", level.name(), "--trig", trig]);
-            assert_eq!(v.len(), reference.len());
-            for (a, b) in v.iter().zip(&reference) {
-                assert!(
-                    (a - b).abs() <= tol * b.abs().max(scale),
-                    "{level} {trig}: {a} vs {b}"
-                );
-            }
+    for (trig, tol) in [("accurate", 1e-5), ("fast", 2e-3)] {
+        let v = run(&["eval", s(&t), "--simd", level.name(), "--trig", trig]);
+        assert_eq!(v.len(), reference.len());
+        for (a, b) in v.iter().zip(&reference) {
+            assert!(
+                (a - b).abs() <= tol * b.abs().max(scale),
+                "{level} {trig}: {a} vs {b}"
+            );
         }
     }
-    let bad = gonio(&["eval", s(&t), "--simd", "avx1024"], Some(&input));
+}
+gonio_simd::level_tests!(eval_agrees_with_reference);
+
+#[test]
+fn eval_refuses_an_unknown_simd_level() {
+    let t = tmp("unknown-level.gonio");
+    let o = gonio(&["generate", "lambert", "-o", s(&t)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bad = gonio(&["eval", s(&t), "--simd", "avx1024"], Some("0,0,1,0,0,1\n"));
     assert!(!bad.status.success() && stderr(&bad).contains("unknown SIMD level"));
 }
 
@@ -457,18 +466,62 @@ fn render_writes_png_and_exr_and_refuses_bad_input() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn measured_example_scene_renders() {
-    if shared_file("measured_example_scene_renders", ZEMAX).is_none() {
-        return;
-    }
     render_example_tiny("measured-vinyl.toml");
 }
 
-/// Render `examples/<name>` at 40×30, 1 spp; the PNG must be written.
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn rgl_example_scene_renders() {
+    render_example_tiny("rgl-materials.toml");
+}
+
+/// The files under `$GONIO_SHARED_DATA/` that a scene's strings name (its comments may
+/// mention the folder too).
+fn shared_files_of(scene: &str) -> Vec<String> {
+    const VAR: &str = "\"$GONIO_SHARED_DATA/";
+    scene
+        .split(VAR)
+        .skip(1)
+        .map(|rest| rest[..rest.find('"').unwrap_or(rest.len())].to_string())
+        .collect()
+}
+
+#[test]
+fn every_example_scene_is_rendered_by_a_test() {
+    // The example scenes read the shared data, so their tests are ignored without it: list
+    // them here, so that a new example does not go untested unnoticed.
+    let tested = ["measured-vinyl.toml", "rgl-materials.toml"];
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
+    let mut found: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    found.sort();
+    assert_eq!(
+        found, tested,
+        "examples/*.toml and the tests that render them"
+    );
+    for name in tested {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        assert!(
+            !shared_files_of(&text).is_empty(),
+            "{name} reads no shared data"
+        );
+    }
+}
+
+/// Render `examples/<name>` at 40×30, 1 spp; the PNG must be written. Every shared file the
+/// scene names must be there (a file missing from a present folder fails, not skips).
 fn render_example_tiny(name: &str) {
     let scene = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../examples")
         .join(name);
+    for rel in shared_files_of(&std::fs::read_to_string(&scene).unwrap()) {
+        shared_path(&rel);
+    }
     let out = tmp(&format!("{name}.png"));
     let o = gonio(
         &[
@@ -493,10 +546,9 @@ fn render_example_tiny(name: &str) {
 const RGL: &str = "rgl/paper_white_rgb.bsdf";
 
 #[test]
-fn rgl_files_inspect_eval_convert_and_render() {
-    let Some(path) = shared_file("rgl_files_inspect_eval_convert_and_render", RGL) else {
-        return;
-    };
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn rgl_files_inspect_eval_and_convert() {
+    let path = shared_path(RGL);
     // inspect: text and JSON, with the documented fields.
     let o = gonio(&["inspect", s(&path)], None);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -570,8 +622,6 @@ fn rgl_files_inspect_eval_convert_and_render() {
         .as_str()
         .unwrap()
         .contains("resampled by gonio from paper_white_rgb.bsdf"));
-    // render: the RGL example scene, tiny.
-    render_example_tiny("rgl-materials.toml");
 }
 
 #[test]
@@ -631,13 +681,9 @@ fn csv_rows(out: &[u8]) -> (String, Vec<Vec<f64>>) {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn sample_draws_deterministic_rows_whose_pdf_eval_agrees() {
-    let Some(path) = shared_file(
-        "sample_draws_deterministic_rows",
-        "rgl/paper_white_rgb.bsdf",
-    ) else {
-        return;
-    };
+    let path = shared_path(RGL);
     let args = [
         "sample",
         s(&path),
@@ -699,8 +745,52 @@ fn sample_draws_deterministic_rows_whose_pdf_eval_agrees() {
     }
 }
 
+/// `sample` draws unit directions above the surface (or a row of zeros for a failed sample),
+/// and `eval --pdf` adds a positive pdf column, by the reference and the SIMD path, on `f`.
+fn check_sample_and_eval_pdf(f: &Path) {
+    for simd in ["reference", "auto"] {
+        let o = gonio(
+            &[
+                "sample",
+                s(f),
+                "--wi",
+                "0,0.5,0.8",
+                "-n",
+                "50",
+                "--simd",
+                simd,
+            ],
+            None,
+        );
+        assert!(o.status.success(), "{}: {}", f.display(), stderr(&o));
+        let (header, rows) = csv_rows(&o.stdout);
+        assert!(header.starts_with("wo_x,wo_y,wo_z,pdf,w"), "{header}");
+        assert_eq!(rows.len(), 50);
+        assert!(
+            rows.iter().filter(|r| r[3] > 0.0).count() >= 40,
+            "{}",
+            f.display()
+        );
+        // A failed sample is a row of zeros; a kept one a unit direction above the surface.
+        for r in &rows {
+            let len = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            assert!(r.iter().all(|v| *v == 0.0) || (r[2] > 0.0 && (len - 1.0).abs() < 1e-4));
+        }
+        let e = gonio(
+            &["eval", s(f), "--pdf", "--simd", simd],
+            Some("0,0.5,0.8,0.1,-0.5,0.8\n"),
+        );
+        assert!(e.status.success(), "{}", stderr(&e));
+        let (header, v) = csv_rows(&e.stdout);
+        assert!(
+            header.ends_with(",pdf") && v[0].last().unwrap() > &0.0,
+            "{header} {v:?}"
+        );
+    }
+}
+
 #[test]
-fn sample_and_eval_pdf_work_on_every_format() {
+fn sample_and_eval_pdf_work_on_generated_formats() {
     let table = tmp("sample-phong.gonio");
     let g = gonio(
         &[
@@ -721,54 +811,11 @@ fn sample_and_eval_pdf_work_on_every_format() {
     let merl = tmp("sample-phong.binary");
     let c = gonio(&["convert", s(&table), s(&merl)], None);
     assert!(c.status.success(), "{}", stderr(&c));
-    let mut files = vec![table, merl];
-    files.extend(shared_file(
-        "sample_and_eval_pdf_work_on_every_format",
-        ZEMAX,
-    ));
-    for f in &files {
-        for simd in ["reference", "auto"] {
-            let o = gonio(
-                &[
-                    "sample",
-                    s(f),
-                    "--wi",
-                    "0,0.5,0.8",
-                    "-n",
-                    "50",
-                    "--simd",
-                    simd,
-                ],
-                None,
-            );
-            assert!(o.status.success(), "{}: {}", f.display(), stderr(&o));
-            let (header, rows) = csv_rows(&o.stdout);
-            assert!(header.starts_with("wo_x,wo_y,wo_z,pdf,w"), "{header}");
-            assert_eq!(rows.len(), 50);
-            assert!(
-                rows.iter().filter(|r| r[3] > 0.0).count() >= 40,
-                "{}",
-                f.display()
-            );
-            // A failed sample is a row of zeros; a kept one a unit direction above the surface.
-            for r in &rows {
-                let len = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-                assert!(r.iter().all(|v| *v == 0.0) || (r[2] > 0.0 && (len - 1.0).abs() < 1e-4));
-            }
-            let e = gonio(
-                &["eval", s(f), "--pdf", "--simd", simd],
-                Some("0,0.5,0.8,0.1,-0.5,0.8\n"),
-            );
-            assert!(e.status.success(), "{}", stderr(&e));
-            let (header, v) = csv_rows(&e.stdout);
-            assert!(
-                header.ends_with(",pdf") && v[0].last().unwrap() > &0.0,
-                "{header} {v:?}"
-            );
-        }
+    for f in [&table, &merl] {
+        check_sample_and_eval_pdf(f);
     }
     // Bad input: a direction below the surface, a malformed one, no samples, too many.
-    let f = s(&files[0]);
+    let f = s(&table);
     for (args, want) in [
         (vec!["--wi", "0,0,-1"], "above the surface"),
         (vec!["--wi", "1,2"], "three numbers"),
@@ -784,4 +831,10 @@ fn sample_and_eval_pdf_work_on_every_format() {
             stderr(&o)
         );
     }
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn sample_and_eval_pdf_work_on_the_measured_file() {
+    check_sample_and_eval_pdf(&shared_path(ZEMAX));
 }

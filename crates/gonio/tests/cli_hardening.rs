@@ -1,9 +1,10 @@
 //! Hardening of the `gonio` binary (issue 10): no panic, hang or unbounded read on any input;
 //! closed pipes, streams without end, links, devices and read-only files as inputs and outputs;
 //! strict CSV; negative and out-of-range flags named; outputs checked before the work; short
-//! quotations of bad input.
+//! quotations of bad input. The test of the measured file is ignored without ../shared/data
+//! (see build.rs), the FIFO one where there is no mkfifo.
 
-use gonio_brdf::testdata::shared_file;
+use gonio_brdf::testdata::shared_path;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -164,12 +165,17 @@ fn endless_inputs_are_refused_at_once() {
         // Only a short, escaped excerpt of the NUL bytes is quoted back.
         assert!(stderr(&o).len() < 400, "{args:?}: {}", stderr(&o));
     }
-    // A FIFO that a writer keeps filling with zeros: refused after its first bytes.
+}
+
+/// A FIFO that a writer keeps filling with zeros: refused after its first bytes. Every Unix
+/// has mkfifo (POSIX), so there its absence fails the test.
+#[test]
+#[cfg_attr(not(unix), ignore = "FIFOs and mkfifo need a Unix system")]
+fn an_endless_fifo_is_refused_at_once() {
     let fifo = tmp("zeros.fifo");
-    let made = Command::new("mkfifo").arg(&fifo).status();
-    if !made.is_ok_and(|st| st.success()) {
-        eprintln!("SKIPPED the FIFO case: mkfifo is not available");
-        return;
+    match Command::new("mkfifo").arg(&fifo).status() {
+        Ok(st) => assert!(st.success(), "mkfifo {}: {st}", fifo.display()),
+        Err(e) => panic!("mkfifo is not available: {e}"),
     }
     let path = fifo.clone();
     let writer = std::thread::spawn(move || {
@@ -602,13 +608,9 @@ fn errors_quote_input_briefly_and_escaped() {
 }
 
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn bench_table_is_made_when_absent_and_refused_when_it_does_not_match() {
-    let Some(rgl) = shared_file(
-        "bench_table_is_made_when_absent",
-        "rgl/paper_white_rgb.bsdf",
-    ) else {
-        return;
-    };
+    let rgl = shared_path("rgl/paper_white_rgb.bsdf");
     let pairs = tmp("bench-pairs.csv");
     std::fs::write(
         &pairs,
@@ -667,11 +669,18 @@ fn bench_table_is_made_when_absent_and_refused_when_it_does_not_match() {
         &["bench-other.gonio", "relative L2 error"],
         "other material",
     );
-    // --table needs --file, and a new table must be a .gonio.
-    let o = gonio(&["bench", "sampling", "--table", s(&made)], None);
-    fails_with(&o, &["--table needs --file"], "table without file");
+    // A new table must be a .gonio.
     let o = run(&tmp("bench-made.bsdf"));
     fails_with(&o, &["bench-made.bsdf", ".gonio"], "table as .bsdf");
+}
+
+#[test]
+fn bench_table_needs_a_file() {
+    let o = gonio(
+        &["bench", "sampling", "--table", s(&tmp("bench-lone.gonio"))],
+        None,
+    );
+    fails_with(&o, &["--table needs --file"], "table without file");
 }
 
 #[test]

@@ -1,8 +1,8 @@
 //! End-to-end tests of `gonio render` for issue 10 (hardening): overrides before checks,
 //! outputs checked before the work, a truthful summary, and example scenes that find the
-//! shared data through `$GONIO_SHARED_DATA`.
+//! shared data through `$GONIO_SHARED_DATA` (the real data's test is ignored without
+//! ../shared/data, see build.rs).
 
-use gonio_brdf::testdata::shared_file;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -151,7 +151,7 @@ fn unwritable_outputs_fail_before_rendering() {
     args.extend(big);
     let o = gonio_env(&args, &[], quick);
     assert!(
-        !o.status.success() && stderr(&o).contains("is a directory"),
+        !o.status.success() && stderr(&o).contains("a directory"),
         "{}",
         stderr(&o)
     );
@@ -248,18 +248,20 @@ fn summary_reports_what_was_done() {
     );
 }
 
+/// Render examples/measured-vinyl.toml tiny into `out`, with `env`.
+fn render_vinyl_example(out: &Path, env: &[(&str, Option<&str>)]) -> Output {
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/measured-vinyl.toml");
+    let mut args = vec!["render", s(&example), "-o", s(out)];
+    args.extend(["--width", "24", "--height", "18", "--spp", "1", "-q"]);
+    gonio_env(&args, env, Duration::from_secs(300))
+}
+
 /// Issue 10.10: the example scenes hard-coded `../../shared/data` and ignored
 /// `$GONIO_SHARED_DATA`.
 #[test]
 fn example_scenes_find_the_shared_data() {
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/measured-vinyl.toml");
     let out = tmp("vinyl.png");
-    let tiny = ["--width", "24", "--height", "18", "--spp", "1", "-q"];
-    let render = |env: &[(&str, Option<&str>)]| {
-        let mut args = vec!["render", s(&example), "-o", s(&out)];
-        args.extend(tiny);
-        gonio_env(&args, env, Duration::from_secs(300))
-    };
+    let render = |env: &[(&str, Option<&str>)]| render_vinyl_example(&out, env);
     // A stand-in for the measured file, in a folder of our own.
     let data = tmp("data");
     std::fs::create_dir_all(data.join("zemax")).unwrap();
@@ -290,17 +292,19 @@ fn example_scenes_find_the_shared_data() {
             stderr(&o)
         );
     }
-    // With the real data wherever the environment says (CI), the example renders as is.
-    if shared_file(
-        "example_scenes_find_the_shared_data",
-        "zemax/brown-vinyl-is-sa.bsdf",
-    )
-    .is_some()
-    {
-        let dir = gonio_brdf::testdata::shared_data_dir();
-        let o = render(&[("GONIO_SHARED_DATA", Some(s(&dir)))]);
-        assert!(o.status.success(), "{}", stderr(&o));
-    }
+}
+
+/// With the real data wherever the environment says (CI), the example renders as is.
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn example_scene_renders_with_the_real_shared_data() {
+    gonio_brdf::testdata::shared_path("zemax/brown-vinyl-is-sa.bsdf");
+    let dir = gonio_brdf::testdata::shared_data_dir();
+    let o = render_vinyl_example(
+        &tmp("vinyl-real.png"),
+        &[("GONIO_SHARED_DATA", Some(s(&dir)))],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 /// Issue 10.5 through the binary: a deep mirror-and-glass scene finishes at once and says

@@ -525,32 +525,41 @@ mod tests {
         v
     }
 
-    #[test]
-    fn packets_give_the_single_ray_answers_bit_for_bit() {
+    /// The single-ray (scalar) answers: the ones each packet width must reproduce.
+    fn single_ray_answers(bvh: &Bvh, rays: &[Ray]) -> (Vec<Option<Hit>>, Vec<bool>) {
+        let mut hits = vec![None; rays.len()];
+        intersect(bvh, Isa::scalar(), rays, &mut hits);
+        let mut occ = vec![false; rays.len()];
+        occluded(bvh, Isa::scalar(), rays, &mut occ);
+        (hits, occ)
+    }
+
+    /// Packets of `level`'s width give the single-ray answers bit for bit (one test per vector
+    /// level, ignored on a CPU without it: the scalar level is the reference itself).
+    fn packets_give_the_single_ray_answers(level: Isa) {
         let (bvh, tris) = scene();
         let rays = rays(&tris);
-        let mut single = vec![None; rays.len()];
-        intersect(&bvh, Isa::scalar(), &rays, &mut single);
-        let mut occ1 = vec![false; rays.len()];
-        occluded(&bvh, Isa::scalar(), &rays, &mut occ1);
-        for level in gonio_simd::Level::ALL {
-            let Ok(level) = Isa::new(level) else {
-                eprintln!("SKIPPED {level}: this CPU lacks it");
-                continue;
-            };
-            let mut got = vec![None; rays.len()];
-            intersect(&bvh, level, &rays, &mut got);
-            assert!(
-                got == single,
-                "{level}: packet hits differ from single-ray hits"
-            );
-            let mut occ = vec![false; rays.len()];
-            occluded(&bvh, level, &rays, &mut occ);
-            assert_eq!(occ, occ1, "{level}");
-        }
-        // And they agree with brute force (t to rounding; on shared edges either triangle).
+        let (single, occ1) = single_ray_answers(&bvh, &rays);
+        let mut got = vec![None; rays.len()];
+        intersect(&bvh, level, &rays, &mut got);
+        assert!(
+            got == single,
+            "{level}: packet hits differ from single-ray hits"
+        );
+        let mut occ = vec![false; rays.len()];
+        occluded(&bvh, level, &rays, &mut occ);
+        assert_eq!(occ, occ1, "{level}");
+    }
+    gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
+
+    #[test]
+    fn single_rays_agree_with_brute_force() {
+        let (bvh, tris) = scene();
+        let rays = rays(&tris);
+        let (single, occ1) = single_ray_answers(&bvh, &rays);
+        // t to rounding; on shared edges either triangle.
         let mut hits = 0;
-        for (r, h) in rays.iter().zip(&single) {
+        for ((r, h), occ) in rays.iter().zip(&single).zip(&occ1) {
             let mut best: Option<f32> = None;
             for t in &tris {
                 if let Some((t, _, _)) = t.intersect(r) {
@@ -569,10 +578,7 @@ mod tests {
                 (None, None) => {}
                 _ => panic!("{r:?}: traversal {h:?}, brute force {best:?}"),
             }
-            assert_eq!(
-                occ1[rays.iter().position(|x| std::ptr::eq(x, r)).unwrap()],
-                best.is_some()
-            );
+            assert_eq!(*occ, best.is_some(), "{r:?}");
         }
         assert!(hits > 1000, "{hits}");
     }

@@ -1,11 +1,12 @@
 //! Renderer tests against geometry and analytic radiance: a Lambert plane under a point light
-//! (exact per pixel), shadows, a mirror, thread-count invariance, scalar vs SIMD shading, and
-//! scene-file errors.
+//! (exact per pixel), shadows, a mirror, thread-count invariance, scalar vs SIMD shading (one
+//! test per level, ignored on a CPU without it), and scene-file errors.
 
 use glam::Vec3;
+use gonio_brdf::testdata::shared_path;
 use gonio_render::render::{render, Image, RenderOptions, World};
 use gonio_render::scene::{Scene, SceneDesc};
-use gonio_simd::{Isa, Level};
+use gonio_simd::Isa;
 use std::path::Path;
 
 fn scene(text: &str) -> Scene {
@@ -225,78 +226,62 @@ irradiance = [3.0, 3.0, 3.0]
     assert_eq!(img.rgb[(y as u32 * 64 + x as u32) as usize], Vec3::ZERO);
 }
 
-#[test]
-fn image_is_identical_for_any_thread_count_and_agrees_across_simd_levels() {
+/// The default scene, small.
+fn small_default_scene() -> Scene {
     let mut s = Scene::default_scene().unwrap();
     s.settings.width = 96;
     s.settings.height = 72;
     s.settings.spp = 4;
-    let a = draw(
-        &s,
-        RenderOptions {
-            threads: 1,
-            ..Default::default()
-        },
-    );
-    let b = draw(
-        &s,
-        RenderOptions {
-            threads: 2,
-            ..Default::default()
-        },
-    );
-    let c = draw(
-        &s,
-        RenderOptions {
-            threads: 3,
-            tile: 16,
-            ..Default::default()
-        },
-    );
+    s
+}
+
+#[test]
+fn image_is_identical_for_any_thread_count() {
+    let s = small_default_scene();
+    let [a, b, c] = [1, 2, 3].map(|threads| {
+        draw(
+            &s,
+            RenderOptions {
+                threads,
+                ..Default::default()
+            },
+        )
+    });
     assert!(a == b && b == c, "thread count changed the image");
-    // Packets of any width give the single-ray image, bit for bit.
-    for packet in Isa::available() {
-        let p = draw(
+}
+
+/// At `level`: packets of its width give the single-ray image bit for bit, and shading with
+/// its kernels agrees with the scalar ones (one test per vector level, ignored on a CPU
+/// without it: scalar is the reference of both).
+fn image_agrees_with_scalar(level: Isa) {
+    let s = small_default_scene();
+    let with = |packet: Isa, level: Isa| {
+        draw(
             &s,
             RenderOptions {
                 packet,
-                ..Default::default()
-            },
-        );
-        assert!(
-            p == a,
-            "packets of {} rays changed the image",
-            packet.lanes()
-        );
-    }
-    let reference = draw(
-        &s,
-        RenderOptions {
-            level: Isa::scalar(),
-            ..Default::default()
-        },
-    );
-    for level in Level::ALL {
-        let Ok(level) = Isa::new(level) else {
-            eprintln!("SKIPPED {level}: this CPU lacks it");
-            continue;
-        };
-        let img = draw(
-            &s,
-            RenderOptions {
                 level,
                 ..Default::default()
             },
-        );
-        let mut worst = 0f32;
-        for (p, q) in img.rgb.iter().zip(&reference.rgb) {
-            for k in 0..3 {
-                worst = worst.max((p[k] - q[k]).abs() / q[k].abs().max(1e-2));
-            }
+        )
+    };
+    let single = with(Isa::scalar(), Isa::best());
+    assert!(
+        with(level, Isa::best()) == single,
+        "packets of {} rays changed the image",
+        level.lanes()
+    );
+    let reference = with(Isa::best(), Isa::scalar());
+    let img = with(Isa::best(), level);
+    let mut worst = 0f32;
+    for (p, q) in img.rgb.iter().zip(&reference.rgb) {
+        for k in 0..3 {
+            worst = worst.max((p[k] - q[k]).abs() / q[k].abs().max(1e-2));
         }
-        assert!(worst <= 1e-4, "{level}: max relative difference {worst}");
     }
+    assert!(worst <= 1e-4, "{level}: max relative difference {worst}");
 }
+gonio_simd::level_tests!(image_agrees_with_scalar, except scalar);
 
 #[test]
 fn mesh_objects_load_from_ply() {
@@ -423,13 +408,9 @@ fn scene_errors_name_the_key() {
 /// An RGL material on the plane, evaluated directly (SIMD RGL kernel, and its scalar level)
 /// and through a table resampled at load: the images agree within the resampling error.
 #[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_material_renders_directly_and_resampled_alike() {
-    let Some(path) = gonio_brdf::testdata::shared_file(
-        "rgl_material_renders_directly_and_resampled_alike",
-        "rgl/colodur_napoli_4f_rgb.bsdf",
-    ) else {
-        return;
-    };
+    let path = shared_path("rgl/colodur_napoli_4f_rgb.bsdf");
     let file = path.to_str().unwrap().replace('\\', "/");
     let direct = scene(&PLANE.replace(
         "BRDF",

@@ -1,9 +1,10 @@
 //! The checked SIMD level ([`Isa`]), run-time detection, and [`dispatch`]: the only way from a
 //! [`Level`] to a backend token.
 //!
-//! Each x86 level lists its CPU features once ([`x86_level!`]); the same list makes both the
+//! Each x86 level lists its CPU features once (`x86_levels.rs`); the same list makes both the
 //! run-time check and the `#[target_feature]` wrapper the kernel runs in, so the wrapper never
-//! enables a feature that the check did not see.
+//! enables a feature that the check did not see (and the build scripts' `cfg(gonio_cpu_*)`, so
+//! the per-level tests are ignored exactly where the check fails, see [`crate::level_tests`]).
 
 use crate::{Level, LevelError, Scalar, Simd};
 use std::sync::OnceLock;
@@ -143,7 +144,7 @@ pub fn dispatch<K: Kernel>(isa: Isa, k: K) -> K::Output {
     match isa.level {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: an `Isa` exists only for a level whose features `supported()` found, and
-        // each wrapper enables exactly those (one list makes both, see `x86_level!`).
+        // each wrapper enables exactly those (one list makes both, see `x86_levels.rs`).
         Level::Sse4 => unsafe { x86::run_sse4(k, crate::Sse4::new_unchecked()) },
         #[cfg(target_arch = "x86_64")]
         Level::Avx2 => unsafe { x86::run_avx2(k, crate::Avx2::new_unchecked()) },
@@ -191,43 +192,24 @@ pub const X86_FEATURES: [(Level, &[&str]); 3] = [
 mod x86 {
     use crate::Kernel;
 
+    // The feature lists (crates/simd/src/x86_levels.rs, shared with the build scripts that
+    // set `cfg(gonio_cpu_<level>)` for the per-level tests).
+    include!("x86_levels.rs");
+
     /// One feature list per level makes the run-time check, the `#[target_feature]` wrapper
     /// and the documented list.
-    macro_rules! x86_level {
-        ($list:ident, $has:ident, $run:ident, $token:ty, [$($f:tt),+]) => {
+    macro_rules! x86_levels {
+        ($($name:ident $list:ident $has:ident $run:ident $token:ident [$($f:tt),+];)+) => {$(
             pub const $list: &[&str] = &[$($f),+];
             pub fn $has() -> bool {
                 true $(&& is_x86_feature_detected!($f))+
             }
             $(#[target_feature(enable = $f)])+
-            pub unsafe fn $run<K: Kernel>(k: K, t: $token) -> K::Output {
+            pub unsafe fn $run<K: Kernel>(k: K, t: crate::$token) -> K::Output {
                 k.run(t)
             }
-        };
+        )+};
     }
 
-    x86_level!(
-        SSE4,
-        has_sse4,
-        run_sse4,
-        crate::Sse4,
-        ["sse2", "sse3", "ssse3", "sse4.1", "popcnt"]
-    );
-    x86_level!(
-        AVX2,
-        has_avx2,
-        run_avx2,
-        crate::Avx2,
-        ["sse2", "sse3", "ssse3", "sse4.1", "popcnt", "avx", "avx2", "fma"]
-    );
-    x86_level!(
-        AVX512,
-        has_avx512,
-        run_avx512,
-        crate::Avx512,
-        [
-            "sse2", "sse3", "ssse3", "sse4.1", "popcnt", "avx", "avx2", "fma", "avx512f",
-            "avx512bw", "avx512dq", "avx512vl"
-        ]
-    );
+    with_x86_levels!(x86_levels);
 }

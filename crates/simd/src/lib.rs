@@ -35,6 +35,7 @@
 
 mod isa;
 mod level;
+mod level_tests;
 pub mod math;
 #[cfg(target_arch = "aarch64")]
 mod neon;
@@ -46,6 +47,8 @@ mod x86;
 pub use isa::X86_FEATURES;
 pub use isa::{dispatch, Isa, Kernel};
 pub use level::{Level, LevelError};
+#[doc(hidden)]
+pub use level_tests::__level_under_test;
 #[cfg(target_arch = "aarch64")]
 pub use neon::Neon;
 pub use scalar::Scalar;

@@ -1,7 +1,8 @@
 //! Every backend's loads and stores refuse a slice shorter than its lanes, whatever the mask:
-//! a kernel that would overrun on a wide backend fails on the scalar one too.
+//! a kernel that would overrun on a wide backend fails on the scalar one too. One test per
+//! level, ignored on a CPU without it.
 
-use gonio_simd::{dispatch, Isa, Kernel, Level, Simd};
+use gonio_simd::{dispatch, level_tests, Isa, Kernel, Simd};
 
 /// Store `v` through an all-off (or all-on) mask into `len` floats; return them.
 struct Store {
@@ -32,32 +33,26 @@ impl Kernel for Load {
     }
 }
 
-#[test]
-fn short_slices_panic_at_every_width() {
-    for level in Level::ALL {
-        let Ok(l) = Isa::new(level) else {
-            eprintln!("SKIPPED {level}: this CPU lacks it");
-            continue;
-        };
-        let n = l.lanes();
-        for on in [false, true] {
-            let short = std::panic::catch_unwind(|| dispatch(l, Store { len: n - 1, on }));
-            assert!(
-                short.is_err(),
-                "{l}: masked store (on = {on}) into {} floats",
-                n - 1
-            );
-            let want = if on { 2.0 } else { -1.0 };
-            assert_eq!(dispatch(l, Store { len: n + 1, on }), {
-                let mut v = vec![want; n];
-                v.push(-1.0);
-                v
-            });
-        }
+fn short_slices_panic(l: Isa) {
+    let n = l.lanes();
+    for on in [false, true] {
+        let short = std::panic::catch_unwind(|| dispatch(l, Store { len: n - 1, on }));
         assert!(
-            std::panic::catch_unwind(|| dispatch(l, Load(n - 1))).is_err(),
-            "{l}"
+            short.is_err(),
+            "{l}: masked store (on = {on}) into {} floats",
+            n - 1
         );
-        assert_eq!(dispatch(l, Load(n)), (n - 1) as f32);
+        let want = if on { 2.0 } else { -1.0 };
+        assert_eq!(dispatch(l, Store { len: n + 1, on }), {
+            let mut v = vec![want; n];
+            v.push(-1.0);
+            v
+        });
     }
+    assert!(
+        std::panic::catch_unwind(|| dispatch(l, Load(n - 1))).is_err(),
+        "{l}"
+    );
+    assert_eq!(dispatch(l, Load(n)), (n - 1) as f32);
 }
+level_tests!(short_slices_panic);

@@ -1,7 +1,8 @@
 //! `gather_pair` against two plain gathers at every width the CPU has (the AVX-512 backend
-//! fetches pairs as 64-bit elements), masked-off lanes included.
+//! fetches pairs as 64-bit elements), masked-off lanes included; one test per level, ignored on
+//! a CPU without it.
 
-use gonio_simd::{dispatch, Isa, Kernel, Level, Simd};
+use gonio_simd::{dispatch, level_tests, Isa, Kernel, Simd};
 
 struct Check<'a> {
     base: &'a [f32],
@@ -33,36 +34,30 @@ impl Kernel for Check<'_> {
     }
 }
 
-#[test]
-fn gather_pair_matches_two_gathers_at_every_width() {
+fn gather_pair_matches_two_gathers(l: Isa) {
     let base: Vec<f32> = (0..1000).map(|i| i as f32 * 0.5 - 3.0).collect();
     // Odd and even offsets (pairs that straddle 8-byte boundaries too), up to the last pair.
     let idx: Vec<i32> = (0..64).map(|k: i32| (k * 37 + k / 3) % 999).collect();
-    for level in Level::ALL {
-        let Ok(l) = Isa::new(level) else {
-            eprintln!("SKIPPED {level}: this CPU lacks it");
-            continue;
-        };
-        for bits in [u32::MAX, 0xA5A5_5A5A, 0] {
-            let got = dispatch(
-                l,
-                Check {
-                    base: &base,
-                    idx: &idx,
-                    bits,
-                },
-            );
-            assert_eq!(got.len(), idx.len());
-            for (k, (a, b, c, d)) in got.into_iter().enumerate() {
-                assert_eq!((a, b), (c, d), "{l} lane {k} bits {bits:#x}");
-                let on = bits >> (k % l.lanes()) & 1 == 1;
-                let want = if on {
-                    (base[idx[k] as usize], base[idx[k] as usize + 1])
-                } else {
-                    (0.0, 0.0)
-                };
-                assert_eq!((a, b), want, "{l} lane {k}");
-            }
+    for bits in [u32::MAX, 0xA5A5_5A5A, 0] {
+        let got = dispatch(
+            l,
+            Check {
+                base: &base,
+                idx: &idx,
+                bits,
+            },
+        );
+        assert_eq!(got.len(), idx.len());
+        for (k, (a, b, c, d)) in got.into_iter().enumerate() {
+            assert_eq!((a, b), (c, d), "{l} lane {k} bits {bits:#x}");
+            let on = bits >> (k % l.lanes()) & 1 == 1;
+            let want = if on {
+                (base[idx[k] as usize], base[idx[k] as usize + 1])
+            } else {
+                (0.0, 0.0)
+            };
+            assert_eq!((a, b), want, "{l} lane {k}");
         }
     }
 }
+level_tests!(gather_pair_matches_two_gathers);
