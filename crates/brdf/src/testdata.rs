@@ -2,8 +2,12 @@
 //! repo), and the invariants every accepted source must keep, shared by the fuzz targets and
 //! the regression tests that replay what they found.
 //!
-//! With `GONIO_REQUIRE_SHARED_DATA=1` (set by `.ci/run`) a missing file fails the test; otherwise
-//! the test prints that it skipped and returns.
+//! A test that reads the folder is compiled
+//! `#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]`: its crate's build
+//! script (build/shared_data.rs) sets the cfg when the folder exists, so without it libtest
+//! reports the test as ignored, with the reason; with `GONIO_REQUIRE_SHARED_DATA=1` (set by
+//! `.ci/run`) a missing folder fails the build instead. Where the folder is, [`shared_path`]
+//! fails the test on a missing file.
 
 use crate::eval::{DirBuf, SampleIn, SampleOut};
 use crate::{io, Format, PreparedBrdf};
@@ -33,26 +37,6 @@ pub fn shared_path(rel: &str) -> PathBuf {
         shared_data_dir().display()
     );
     p
-}
-
-/// The path of `rel` under the shared data folder, or `None` (after printing a skip notice)
-/// when it is missing and not required. Panics (fails the test) when required and missing.
-pub fn shared_file(test: &str, rel: &str) -> Option<PathBuf> {
-    let p = shared_data_dir().join(rel);
-    if p.is_file() {
-        return Some(p);
-    }
-    if std::env::var("GONIO_REQUIRE_SHARED_DATA").is_ok_and(|v| v == "1") {
-        panic!(
-            "{test}: required shared data file {} is missing (GONIO_REQUIRE_SHARED_DATA=1)",
-            p.display()
-        );
-    }
-    eprintln!(
-        "SKIPPED {test}: {} not found (set GONIO_REQUIRE_SHARED_DATA=1 to make this fail)",
-        p.display()
-    );
-    None
 }
 
 /// Direction pairs that reach every branch of the kernels: the pole, grazing and below-horizon
@@ -164,6 +148,94 @@ pub fn check_reader(format: Format, bytes: &[u8]) {
     if let Ok(src) = io::parse(format, bytes) {
         if let Ok(b) = PreparedBrdf::new(src) {
             check_invariants(&b);
+        }
+    }
+}
+
+/// Parse `bytes` as a CSV of direction pairs ([`io::pairs::parse_csv`]) and check what the
+/// parser promises (the body of the `csv` fuzz target and of the test that replays its
+/// findings): errors name the source; an accepted input gives at most one pair per line,
+/// counts that match the pairs, directions scaled into [0.5, 1) or zero, the same result when
+/// read through a small buffer, and values that a model evaluates to finite, non-negative
+/// numbers (0 for the pairs counted as evaluating to 0). Panics otherwise.
+///
+/// ```
+/// gonio_brdf::testdata::check_pairs_csv(b"wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n0,0,1,0.5,0,1\n");
+/// gonio_brdf::testdata::check_pairs_csv(b"0,0,1\n");
+/// ```
+pub fn check_pairs_csv(bytes: &[u8]) {
+    use glam::DVec3;
+    let name = std::path::Path::new("<fuzz>");
+    let parsed = io::pairs::parse_csv(bytes, name);
+    // Line breaks fall anywhere in the buffer's refills: the result must not depend on them.
+    let small = std::io::BufReader::with_capacity(7, bytes);
+    let again = io::pairs::parse_csv(small, name);
+    let p = match (parsed, again) {
+        (Err(e), Err(e2)) => {
+            let (e, e2) = (e.to_string(), e2.to_string());
+            assert!(
+                e.starts_with("<fuzz>"),
+                "the error does not name the source: {e}"
+            );
+            assert_eq!(e, e2, "read through a small buffer");
+            return;
+        }
+        (Ok(p), Ok(p2)) => {
+            assert!(p == p2, "read through a small buffer: {p:?} vs {p2:?}");
+            p
+        }
+        (a, b) => panic!("read whole: {a:?}; through a small buffer: {b:?}"),
+    };
+    let lines = bytes.split(|&b| b == b'\n').count();
+    assert!(
+        p.pairs.len() <= lines,
+        "{} pairs from {lines} lines",
+        p.pairs.len()
+    );
+    let zero = p
+        .pairs
+        .iter()
+        .filter(|(i, o)| *i == DVec3::ZERO || *o == DVec3::ZERO)
+        .count();
+    let below = p
+        .pairs
+        .iter()
+        .filter(|(i, o)| *i != DVec3::ZERO && *o != DVec3::ZERO && (i.z <= 0.0 || o.z <= 0.0))
+        .count();
+    assert_eq!((p.zero, p.below), (zero, below), "counts");
+    for (k, d) in p.pairs.iter().flat_map(|(i, o)| [i, o]).enumerate() {
+        let m = d.abs().max_element();
+        assert!(
+            *d == DVec3::ZERO || d.is_finite() && (0.5..1.0).contains(&m),
+            "direction {k}: {d}"
+        );
+    }
+    let model = crate::model::Model::Phong {
+        kd: vec![0.3],
+        ks: vec![0.6],
+        n: 20.0,
+    };
+    let b = PreparedBrdf::new(crate::Source::Model(model)).unwrap();
+    let mut v = [0f32];
+    for (k, (wi, wo)) in p.pairs.iter().enumerate() {
+        b.eval_reference(*wi, *wo, &mut v);
+        let zero = *wi == DVec3::ZERO || *wo == DVec3::ZERO || wi.z <= 0.0 || wo.z <= 0.0;
+        assert!(
+            v[0].is_finite() && v[0] >= 0.0 && (!zero || v[0] == 0.0),
+            "pair {k} ({wi}, {wo}): reference value {}",
+            v[0]
+        );
+    }
+    let dirs = DirBuf::from_pairs(
+        p.pairs
+            .iter()
+            .map(|(i, o)| (i.as_vec3().to_array(), o.as_vec3().to_array())),
+    );
+    for isa in [Isa::best(), Isa::scalar()] {
+        let mut f = vec![0f32; p.pairs.len()];
+        b.eval_batch(isa, dirs.dirs(), None, &mut f).unwrap();
+        if let Some(k) = f.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            panic!("{isa}: pair {k} {:?}: value {}", p.pairs[k], f[k]);
         }
     }
 }

@@ -56,3 +56,21 @@ fn fuzz_seeds_are_accepted_and_keep_the_invariants() {
         }
     }
 }
+
+/// The `csv` target (direction pairs for `gonio eval`): its findings and seeds through
+/// [`gonio_brdf::testdata::check_pairs_csv`]; every seed parses, and there must be seeds.
+#[test]
+fn csv_fuzz_seeds_and_findings_keep_the_invariants() {
+    let seeds = files(&fuzz_dir().join("seeds/csv"));
+    assert!(!seeds.is_empty(), "no seeds in fuzz/seeds/csv");
+    for p in &seeds {
+        let bytes = std::fs::read(p).unwrap();
+        gonio_brdf::io::pairs::parse_csv(&bytes[..], p)
+            .unwrap_or_else(|e| panic!("seed {}: {e}", p.display()));
+        gonio_brdf::testdata::check_pairs_csv(&bytes);
+    }
+    for p in files(&fuzz_dir().join("regressions/csv")) {
+        eprintln!("csv: {}", p.display());
+        gonio_brdf::testdata::check_pairs_csv(&std::fs::read(&p).unwrap());
+    }
+}

@@ -6,7 +6,8 @@
 //! - [`traverse`]: the same traversal over packets of 4, 8, 16 rays (width 1: single rays);
 //! - [`scene`]: the TOML scene description and the built-in default scene;
 //! - [`lights`], [`camera`];
-//! - [`render`]: the tiled wavefront integrator; [`image`]: PNG output.
+//! - [`render`]: the tiled wavefront integrator; [`image`]: PNG output;
+//! - `testdata`: the invariants the fuzz targets and their replay test check (hidden).
 
 pub mod bvh;
 pub mod camera;
@@ -16,4 +17,6 @@ pub mod lights;
 pub mod meshio;
 pub mod render;
 pub mod scene;
+#[doc(hidden)]
+pub mod testdata;
 pub mod traverse;

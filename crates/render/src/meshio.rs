@@ -76,8 +76,8 @@ pub fn load(path: &Path, limits: MeshLimits) -> Result<Mesh, String> {
         ));
     }
     // Capped while reading: a FIFO or device reports no length beforehand.
-    let bytes = gonio_brdf::io::read_bytes_within(path, MAX_MESH_FILE_BYTES)
-        .map_err(|e| e.to_string())?;
+    let bytes =
+        gonio_brdf::io::read_bytes_within(path, MAX_MESH_FILE_BYTES).map_err(|e| e.to_string())?;
     let mesh = if ext.as_deref() == Some("obj") {
         let text =
             std::str::from_utf8(&bytes).map_err(|e| format!("{name}: not UTF-8 text ({e})"))?;
@@ -106,7 +106,19 @@ pub fn vertex_normals(m: &Mesh) -> Vec<Vec3> {
             n[i as usize] += f;
         }
     }
-    n.into_iter().map(|v| v.normalize_or(Vec3::Z)).collect()
+    n.into_iter().map(|v| unit(v).unwrap_or(Vec3::Z)).collect()
+}
+
+/// `v` as a unit vector; `None` when it is zero or not finite. Scaled by its largest component
+/// first: a squared length that is subnormal (components below about 1e-19) normalises to a
+/// wrong length ((1e-22, 0, 0) came out 1.0097 long), one that overflows (above about 1e19)
+/// to none.
+fn unit(v: Vec3) -> Option<Vec3> {
+    let m = v.abs().max_element();
+    if !(m > 0.0 && m.is_finite()) {
+        return None;
+    }
+    (v / m).try_normalize()
 }
 
 /// Finish a parsed mesh: at least one triangle, indices checked, normals missing from the file
@@ -147,7 +159,7 @@ fn file_normal(v: Vec3) -> Result<Vec3, &'static str> {
     if !v.is_finite() {
         return Err("normal is not finite");
     }
-    Ok(v.try_normalize().unwrap_or(Vec3::ZERO))
+    Ok(unit(v).unwrap_or(Vec3::ZERO))
 }
 
 /// Parse OBJ text (see the module notes for what is read).

@@ -13,6 +13,7 @@
 mod bytes;
 pub mod merl;
 pub mod native;
+pub mod pairs;
 pub mod tensor;
 pub mod zemax;
 
@@ -302,7 +303,11 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
             "not a gonio table: {} bytes that do not start with the magic {}{}",
             bytes.len(),
             excerpt(&String::from_utf8_lossy(native::MAGIC)),
-            if native::MAGIC.starts_with(bytes) { " (the file is cut short)" } else { "" }
+            if native::MAGIC.starts_with(bytes) {
+                " (the file is cut short)"
+            } else {
+                ""
+            }
         ))),
         Some(f) => Ok(f),
         None if is_merl_name => Ok(Format::Merl),
@@ -600,7 +605,10 @@ mod tests {
             let p = tmp("short.gonio");
             std::fs::write(&p, bytes).unwrap();
             let e = load(&p).unwrap_err().to_string();
-            assert!(e.contains(want) && e.contains("short.gonio"), "{bytes:?}: {e}");
+            assert!(
+                e.contains(want) && e.contains("short.gonio"),
+                "{bytes:?}: {e}"
+            );
             assert!(!e.contains("keyword"), "{e}");
         }
     }

@@ -3,22 +3,11 @@
 use super::excerpt;
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
-use std::io::{BufRead, Read};
+use gonio_brdf::io::pairs::parse_csv;
 use std::path::{Path, PathBuf};
 
-/// Largest CSV input read (1 GiB, some 20 million rows); stdin and pipes are read through it.
-pub const MAX_CSV_BYTES: u64 = 1 << 30;
-
-/// Longest CSV line (six numbers take under 150 bytes): a longer one, or binary data without
-/// line breaks, is refused as soon as it is read.
-pub const MAX_CSV_LINE: usize = 4096;
-
-/// Most direction pairs one run takes (the values are kept in memory, 48 bytes a pair and
-/// 4 per channel).
-pub const MAX_PAIRS: usize = 10_000_000;
-
-/// The one header line a CSV of direction pairs may start with.
-pub const CSV_HEADER: [&str; 6] = ["wi_x", "wi_y", "wi_z", "wo_x", "wo_y", "wo_z"];
+// The parser lives in the library, shared with the fuzz target that checks it.
+pub use gonio_brdf::io::pairs::{scaled_direction, Pairs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -82,171 +71,6 @@ impl From<TrigArg> for gonio_simd::math::Trig {
     }
 }
 
-/// Direction pairs read from CSV, and how many of them evaluate to 0 by their directions.
-#[derive(Debug, Default)]
-pub struct Pairs {
-    /// The pairs (wi, wo), each direction scaled by a power of two (exactly, see
-    /// [`scaled_direction`]); a zero-length direction is the zero vector.
-    pub pairs: Vec<(DVec3, DVec3)>,
-    /// Pairs with a zero-length direction.
-    pub zero: usize,
-    /// The other pairs with a direction at or below the horizon (z ≤ 0).
-    pub below: usize,
-}
-
-impl Pairs {
-    /// One line for stderr when some pairs evaluate to 0 by their directions.
-    pub fn note(&self, source: &Path) -> Option<String> {
-        let n = self.zero + self.below;
-        (n > 0).then(|| {
-            format!(
-                "gonio: note: {}: {n} of {} direction pairs evaluate to 0 ({} with a zero-length direction, {} with a direction at or below the horizon, z ≤ 0); their rows are kept",
-                source.display(),
-                self.pairs.len(),
-                self.zero,
-                self.below
-            )
-        })
-    }
-}
-
-/// `v` scaled by a power of two so that its largest component lies in [0.5, 1): exact, so the
-/// direction and its normalisation are unchanged bit for bit, but normalising afterwards
-/// neither overflows (1e300) nor underflows (1e-300), in f64 or in the f32 of the kernels.
-/// `None` for the zero vector or a non-finite one.
-pub fn scaled_direction(v: DVec3) -> Option<DVec3> {
-    let m = v.abs().max_element();
-    if !(m > 0.0 && m.is_finite()) {
-        return None;
-    }
-    // Subnormal lengths first into the normal range (2^600 is exact and cannot overflow here).
-    let (v, m) = if m < f64::MIN_POSITIVE {
-        let s = 2f64.powi(600);
-        (v * s, m * s)
-    } else {
-        (v, m)
-    };
-    // m = 2^e · f with f in [1, 2): multiply by 2^-(e+1).
-    let e = ((m.to_bits() >> 52) & 0x7ff) as i32 - 1023;
-    Some(v * 2f64.powi(-(e + 1)))
-}
-
-/// Direction pairs parsed from CSV (a UTF-8 BOM and the header [`CSV_HEADER`] may come first),
-/// read as it goes: at most [`MAX_CSV_BYTES`] in all and [`MAX_CSV_LINE`] per line, so a
-/// stream without end (`/dev/zero`, a pipe) is refused, never read whole. Errors name the
-/// source and the line, and quote at most a short excerpt of it.
-pub fn parse_pairs_from(r: impl BufRead, source: &Path) -> Result<Pairs> {
-    let mut r = r.take(MAX_CSV_BYTES + 1);
-    let mut out = Pairs::default();
-    // No non-blank line yet: the next may be the header.
-    let mut first = true;
-    let mut buf = Vec::new();
-    let mut total = 0u64;
-    for i in 1.. {
-        let at = || format!("{}:{i}", source.display());
-        buf.clear();
-        let n = r
-            .by_ref()
-            .take(MAX_CSV_LINE as u64 + 1)
-            .read_until(b'\n', &mut buf)
-            .with_context(|| format!("{}: cannot read", at()))?;
-        if n == 0 {
-            break;
-        }
-        total += n as u64;
-        if total > MAX_CSV_BYTES {
-            bail!(
-                "{}: larger than the {MAX_CSV_BYTES}-byte limit of a CSV input; split it",
-                source.display()
-            );
-        }
-        if buf.len() > MAX_CSV_LINE {
-            // Quote its start only: the excerpt's byte count would be the buffer's.
-            let start: String = String::from_utf8_lossy(&buf[..64])
-                .chars()
-                .take(16)
-                .collect();
-            bail!(
-                "{}: a line longer than {MAX_CSV_LINE} bytes, starting '{}…': not a CSV of direction pairs",
-                at(),
-                start.escape_debug()
-            );
-        }
-        let Ok(line) = std::str::from_utf8(&buf) else {
-            bail!("{}: not UTF-8 text", at());
-        };
-        let line = if i == 1 {
-            line.strip_prefix('\u{feff}').unwrap_or(line)
-        } else {
-            line
-        };
-        let l = line.trim();
-        pair_line(&mut out, l, first, &at)?;
-        first &= l.is_empty();
-    }
-    Ok(out)
-}
-
-/// One CSV line into `out`: blank, the header (when `first`), or six numbers.
-fn pair_line(out: &mut Pairs, l: &str, first: bool, at: &dyn Fn() -> String) -> Result<()> {
-    if l.is_empty() {
-        return Ok(());
-    }
-    let fields: Vec<&str> = l.split(',').map(str::trim).collect();
-    if first && fields == CSV_HEADER {
-        return Ok(());
-    }
-    let mut nums = Vec::with_capacity(6);
-    for f in &fields {
-        match f.parse::<f64>() {
-            Ok(v) => nums.push(v),
-            Err(_) => {
-                let hint = if first {
-                    format!(
-                        " (the only header line accepted is {})",
-                        CSV_HEADER.join(",")
-                    )
-                } else {
-                    String::new()
-                };
-                bail!("{}: {} is not a number{hint}", at(), excerpt(f));
-            }
-        }
-    }
-    if nums.len() != 6 {
-        bail!(
-            "{}: expected 6 comma-separated numbers (wi_x,wi_y,wi_z,wo_x,wo_y,wo_z), found {}",
-            at(),
-            nums.len()
-        );
-    }
-    if let Some(v) = nums.iter().find(|v| !v.is_finite()) {
-        bail!("{}: {v} is not a finite number", at());
-    }
-    if out.pairs.len() == MAX_PAIRS {
-        bail!(
-            "{}: more than {MAX_PAIRS} direction pairs; split the input",
-            at()
-        );
-    }
-    let wi = scaled_direction(DVec3::new(nums[0], nums[1], nums[2]));
-    let wo = scaled_direction(DVec3::new(nums[3], nums[4], nums[5]));
-    match (wi, wo) {
-        (Some(wi), Some(wo)) => {
-            if wi.z <= 0.0 || wo.z <= 0.0 {
-                out.below += 1;
-            }
-            out.pairs.push((wi, wo));
-        }
-        (wi, wo) => {
-            out.zero += 1;
-            out.pairs
-                .push((wi.unwrap_or(DVec3::ZERO), wo.unwrap_or(DVec3::ZERO)));
-        }
-    }
-    Ok(())
-}
-
 /// Longest `--simd` / $GONIO_SIMD value looked up (level names are short; anything longer is
 /// refused without being echoed in full).
 const MAX_LEVEL_NAME: usize = 16;
@@ -305,11 +129,11 @@ pub fn load_prepared(
 pub fn read_pairs(input: &Path) -> Result<(Pairs, &Path)> {
     if input == Path::new("-") {
         let name = Path::new("<stdin>");
-        Ok((parse_pairs_from(std::io::stdin().lock(), name)?, name))
+        Ok((parse_csv(std::io::stdin().lock(), name)?, name))
     } else {
         let f = std::fs::File::open(input)
             .with_context(|| format!("{}: cannot read", input.display()))?;
-        Ok((parse_pairs_from(std::io::BufReader::new(f), input)?, input))
+        Ok((parse_csv(std::io::BufReader::new(f), input)?, input))
     }
 }
 
