@@ -127,7 +127,8 @@ use gonio_brdf::quadrature::reciprocity;
 use gonio_brdf::quadrature::resample::{
     albedo_rows, compare, random_pairs, resample, ResampleOptions,
 };
-use gonio_simd::{Isa, Level};
+use gonio_simd::Isa;
+use std::sync::OnceLock;
 
 /// The RGL kernel through the prepared API on SoA pairs (wi x, y, z, wo x, y, z).
 fn rgl_batch(r: &RglBrdf, isa: Isa, soa: &[Vec<f32>], out: &mut [f32]) {
@@ -346,123 +347,148 @@ fn rgl_negative_samples_are_kept_and_the_interpolated_value_clamped() {
     );
 }
 
-#[test]
-#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
-fn rgl_simd_kernel_matches_the_reference_at_every_width() {
-    let pairs = random_pairs(4099, 8);
-    let soa: Vec<Vec<f32>> = (0..6)
-        .map(|k| {
-            pairs
-                .iter()
-                .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
-                .collect()
-        })
-        .collect();
-    for rel in FILES {
-        let r = load_rgl(rel);
-        let n = pairs.len();
-        let mut want = vec![0f32; 3 * n];
-        let mut v = [0f32; 3];
-        for (i, (wi, wo)) in pairs.iter().enumerate() {
-            // The reference on the same f32 inputs the kernel sees.
-            let f = |k: usize| soa[k][i] as f64;
-            r.eval(
-                glam::DVec3::new(f(0), f(1), f(2)).normalize(),
-                glam::DVec3::new(f(3), f(4), f(5)).normalize(),
-                &mut v,
-            );
-            let _ = (wi, wo);
-            for c in 0..3 {
-                want[c * n + i] = v[c];
-            }
-        }
-        for l in Level::ALL {
-            let Ok(l) = Isa::new(l) else {
-                eprintln!("SKIPPED {l}: this CPU lacks it");
-                continue;
-            };
-            let mut got = vec![0f32; 3 * n];
-            rgl_batch(&r, l, &soa, &mut got);
-            let mut rel_err: Vec<f64> = want
-                .iter()
-                .zip(&got)
-                .filter(|(w, _)| **w > 1e-6)
-                .map(|(w, g)| ((g - w) / w).abs() as f64)
-                .collect();
-            rel_err.sort_by(f64::total_cmp);
-            let q = |p: f64| rel_err[((rel_err.len() as f64 * p) as usize).min(rel_err.len() - 1)];
-            let (med, p99, max) = (q(0.5), q(0.99), *rel_err.last().unwrap());
-            eprintln!("{rel} {l}: relative error median {med:.1e}, 99 % {p99:.1e}, max {max:.1e}");
-            // f32 arithmetic against f64: a few ulps typically; the tail is where f32 rounding
-            // of the angles moves a coordinate across a patch of the 128² VNDF grid, where the
-            // data have steep gradients (Mitsuba, in f32, shows the same tail against f64).
-            assert!(med < 2e-6 && p99 < 1e-3 && max < 5e-2, "{rel} {l}");
-            // Below the horizon and zero-clamped lanes agree exactly.
-            for (w, g) in want.iter().zip(&got) {
-                assert!(
-                    (*w == 0.0) == (*g == 0.0) || (w - g).abs() < 1e-6,
-                    "{w} vs {g}"
-                );
-            }
-        }
-    }
+/// SoA pairs (wi x, y, z, wo x, y, z) and, per file, the reference at them (channel-major,
+/// on the same f32 inputs the kernel sees): computed once for the level tests.
+struct KernelCase {
+    soa: Vec<Vec<f32>>,
+    files: Vec<(&'static str, RglBrdf, Vec<f32>)>,
 }
 
-#[test]
-#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
-fn rgl_kernel_normalises_directions_far_from_unit_length() {
-    let r = load_rgl(FILES[0]);
-    // Lengths whose squares overflow (1e20, 3e37) or underflow (1e-30, subnormal 1e-40) in f32.
-    let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1e-25];
-    let pairs = random_pairs(1200, 5);
-    let soa: Vec<Vec<f32>> = (0..6)
-        .map(|k| {
-            pairs
-                .iter()
-                .enumerate()
-                .map(|(i, (wi, wo))| {
-                    let (v, sc) = if k < 3 {
-                        (wi[k], scales[i % 6])
-                    } else {
-                        (wo[k - 3], scales[(i / 6) % 6])
-                    };
-                    (v * sc) as f32
-                })
-                .collect()
-        })
-        .collect();
-    let n = pairs.len();
-    let mut v = [0f32; 3];
-    let want: Vec<[f32; 3]> = (0..n)
-        .map(|i| {
-            let d = |k: usize| {
-                glam::DVec3::new(soa[k][i] as f64, soa[k + 1][i] as f64, soa[k + 2][i] as f64)
-            };
-            r.eval(d(0).normalize(), d(3).normalize(), &mut v);
-            v
-        })
-        .collect();
-    for l in Level::ALL {
-        let Ok(l) = Isa::new(l) else {
-            eprintln!("SKIPPED {l}: this CPU lacks it");
-            continue;
-        };
-        let mut got = vec![0f32; 3 * n];
-        rgl_batch(&r, l, &soa, &mut got);
-        let mut bad = 0;
-        for (i, w) in want.iter().enumerate() {
-            for c in 0..3 {
-                let g = got[c * n + i];
-                assert!(g.is_finite(), "{l} pair {i}: {g}");
-                if (g - w[c]).abs() > 1e-3 * w[c].abs().max(1e-3) {
-                    bad += 1;
+fn kernel_case() -> &'static KernelCase {
+    static CASE: OnceLock<KernelCase> = OnceLock::new();
+    CASE.get_or_init(|| {
+        let pairs = random_pairs(4099, 8);
+        let soa: Vec<Vec<f32>> = (0..6)
+            .map(|k| {
+                pairs
+                    .iter()
+                    .map(|(i, o)| if k < 3 { i[k] } else { o[k - 3] } as f32)
+                    .collect()
+            })
+            .collect();
+        let n = pairs.len();
+        let files = FILES
+            .into_iter()
+            .map(|rel| {
+                let r = load_rgl(rel);
+                let mut want = vec![0f32; 3 * n];
+                let mut v = [0f32; 3];
+                for i in 0..n {
+                    let f = |k: usize| soa[k][i] as f64;
+                    r.eval(
+                        glam::DVec3::new(f(0), f(1), f(2)).normalize(),
+                        glam::DVec3::new(f(3), f(4), f(5)).normalize(),
+                        &mut v,
+                    );
+                    for c in 0..3 {
+                        want[c * n + i] = v[c];
+                    }
                 }
-            }
+                (rel, r, want)
+            })
+            .collect();
+        KernelCase { soa, files }
+    })
+}
+
+fn rgl_simd_kernel_matches_the_reference(l: Isa) {
+    let KernelCase { soa, files } = kernel_case();
+    let n = soa[0].len();
+    for (rel, r, want) in files {
+        let mut got = vec![0f32; 3 * n];
+        rgl_batch(r, l, soa, &mut got);
+        let mut rel_err: Vec<f64> = want
+            .iter()
+            .zip(&got)
+            .filter(|(w, _)| **w > 1e-6)
+            .map(|(w, g)| ((g - w) / w).abs() as f64)
+            .collect();
+        rel_err.sort_by(f64::total_cmp);
+        let q = |p: f64| rel_err[((rel_err.len() as f64 * p) as usize).min(rel_err.len() - 1)];
+        let (med, p99, max) = (q(0.5), q(0.99), *rel_err.last().unwrap());
+        eprintln!("{rel} {l}: relative error median {med:.1e}, 99 % {p99:.1e}, max {max:.1e}");
+        // f32 arithmetic against f64: a few ulps typically; the tail is where f32 rounding
+        // of the angles moves a coordinate across a patch of the 128² VNDF grid, where the
+        // data have steep gradients (Mitsuba, in f32, shows the same tail against f64).
+        assert!(med < 2e-6 && p99 < 1e-3 && max < 5e-2, "{rel} {l}");
+        // Below the horizon and zero-clamped lanes agree exactly.
+        for (w, g) in want.iter().zip(&got) {
+            assert!(
+                (*w == 0.0) == (*g == 0.0) || (w - g).abs() < 1e-6,
+                "{w} vs {g}"
+            );
         }
-        // As in the kernel test above: a rare lane whose f32 angle crosses a steep VNDF patch.
-        assert!(bad * 100 < 3 * n, "{l}: {bad} of {} values differ", 3 * n);
     }
 }
+gonio_simd::level_tests!(
+    rgl_simd_kernel_matches_the_reference,
+    needs(gonio_shared_data, "needs ../shared/data")
+);
+
+/// Paper white, pairs scaled far from unit length (SoA) and the reference at them.
+type FarCase = (RglBrdf, Vec<Vec<f32>>, Vec<[f32; 3]>);
+
+/// The [`FarCase`], computed once for the level tests.
+fn far_case() -> &'static FarCase {
+    static CASE: OnceLock<FarCase> = OnceLock::new();
+    CASE.get_or_init(|| {
+        let r = load_rgl(FILES[0]);
+        // Lengths whose squares overflow (1e20, 3e37) or underflow (1e-30, subnormal 1e-40) in
+        // f32.
+        let scales = [1.0, 1e20, 1e-30, 1e-40, 3e37, 1e-25];
+        let pairs = random_pairs(1200, 5);
+        let soa: Vec<Vec<f32>> = (0..6)
+            .map(|k| {
+                pairs
+                    .iter()
+                    .enumerate()
+                    .map(|(i, (wi, wo))| {
+                        let (v, sc) = if k < 3 {
+                            (wi[k], scales[i % 6])
+                        } else {
+                            (wo[k - 3], scales[(i / 6) % 6])
+                        };
+                        (v * sc) as f32
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut v = [0f32; 3];
+        let want: Vec<[f32; 3]> = (0..pairs.len())
+            .map(|i| {
+                let d = |k: usize| {
+                    glam::DVec3::new(soa[k][i] as f64, soa[k + 1][i] as f64, soa[k + 2][i] as f64)
+                };
+                r.eval(d(0).normalize(), d(3).normalize(), &mut v);
+                v
+            })
+            .collect();
+        (r, soa, want)
+    })
+}
+
+fn rgl_kernel_normalises_directions_far_from_unit_length(l: Isa) {
+    let (r, soa, want) = far_case();
+    let n = want.len();
+    let mut got = vec![0f32; 3 * n];
+    rgl_batch(r, l, soa, &mut got);
+    let mut bad = 0;
+    for (i, w) in want.iter().enumerate() {
+        for c in 0..3 {
+            let g = got[c * n + i];
+            assert!(g.is_finite(), "{l} pair {i}: {g}");
+            if (g - w[c]).abs() > 1e-3 * w[c].abs().max(1e-3) {
+                bad += 1;
+            }
+        }
+    }
+    // As in the kernel test above: a rare lane whose f32 angle crosses a steep VNDF patch.
+    assert!(bad * 100 < 3 * n, "{l}: {bad} of {} values differ", 3 * n);
+}
+gonio_simd::level_tests!(
+    rgl_kernel_normalises_directions_far_from_unit_length,
+    needs(gonio_shared_data, "needs ../shared/data")
+);
 
 #[test]
 #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
@@ -538,6 +564,27 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
             Box::new(|t| {
                 let f = t.fields.iter_mut().find(|f| f.name == "sigma").unwrap();
                 f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
+            }),
+        ),
+        (
+            // Fuzzing: a negative density made a negative pdf.
+            "vndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
+                f.data[400..404].copy_from_slice(&(-1e-3f32).to_le_bytes());
+            }),
+        ),
+        (
+            // Fuzzing: a slice whose total is below f32's normal range normalised to ∞ and
+            // 0·∞ = NaN pdfs.
+            "luminance",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "luminance").unwrap();
+                let n = f.shape[2] * f.shape[3] * 4;
+                for c in f.data[..n].chunks_exact_mut(4) {
+                    let v = f32::from_le_bytes(c.try_into().unwrap());
+                    c.copy_from_slice(&(v * 1e-44).to_le_bytes());
+                }
             }),
         ),
         (
@@ -783,4 +830,30 @@ fn rgl_sample_and_pdf_agree_with_mitsuba_3() {
         assert!(checked > 50);
         assert!(worst_wo < 1e-5 && worst_pdf < 1e-4 && worst_w < 1e-4 && worst_point < 1e-4);
     }
+}
+
+/// Rows of zeros in a VNDF slice (no density there): the warp's inversion divided 0 by 0, so
+/// pdf and eval were NaN at every level and in the reference.
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn zero_rows_of_a_distribution_give_zero_density_not_nan() {
+    let mut t = parse(&std::fs::read(shared_path(FILES[0])).unwrap()).unwrap();
+    let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
+    let (ny, nx) = (f.shape[2], f.shape[3]);
+    // The first half and one more row of every slice: the normal's coordinates (0, ½), where
+    // the probes' mirror pairs fall, lie between two zero rows.
+    for slice in f.data.chunks_exact_mut(ny * nx * 4) {
+        slice[..(ny / 2 + 1) * nx * 4].fill(0);
+    }
+    let m = gonio_brdf::io::tensor::RglMaterial::from_tensors(t).unwrap();
+    let b = PreparedBrdf::new(gonio_brdf::Source::Rgl(
+        RglBrdf::new(m.parts().unwrap()).unwrap(),
+    ))
+    .unwrap();
+    gonio_brdf::testdata::check_invariants(&b);
+    let (wi, wo) = (
+        glam::DVec3::new(0.6, 0.0, 0.8),
+        glam::DVec3::new(-0.6, 0.0, 0.8),
+    );
+    assert_eq!(b.pdf_reference(wi, wo), 0.0);
 }

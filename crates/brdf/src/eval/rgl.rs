@@ -296,7 +296,10 @@ unsafe fn grid_invert<S: Simd>(
     let pdf = s.mul(s.mul_add(fx, s.sub(c1, c0), c0), s.splat(patches(g)));
     let mut x = s.mul(fx, s.mul_add(s.mul(half, fx), s.sub(c1, c0), c0));
     x = s.add(x, s.mul_add(fy, s.sub(k1, k0), k0));
-    x = s.div(x, s.mul_add(fy, s.sub(r1, r0), r0));
+    // As the reference: a zero row total gives x = 0, not 0/0.
+    let total = s.mul_add(fy, s.sub(r1, r0), r0);
+    let zero = s.splat(0.0);
+    x = s.select(s.gt(total, zero), s.div(x, total), zero);
     let y = s.mul_add(fy, s.mul_add(s.mul(half, fy), s.sub(r1, r0), r0), mg);
     ([x, y], pdf)
 }

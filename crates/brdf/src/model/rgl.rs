@@ -201,7 +201,9 @@ impl Grid2 {
             let total = marg[ny - 1];
             // The sums run in f64; an f32 total that overflows (or vanishes) would make the
             // normalised CDFs inf or NaN in the kernels.
-            if !(total.is_finite() && total > 0.0 && sum < f32::MAX as f64) {
+            // A total below f32's normal range makes 1/total infinite (0·∞ = NaN densities:
+            // found by fuzzing).
+            if !(total.is_finite() && total >= f32::MIN_POSITIVE && sum < f32::MAX as f64) {
                 return Err(invalid(format!(
                     "'{what}' slice {s} integrates to {sum:e}: a distribution must be positive and finite in f32"
                 )));
@@ -273,7 +275,10 @@ impl Grid2 {
             + fy * sl.lookup(&self.conditional, len, i + nx);
         let r0 = sl.lookup(&self.conditional, len, iy * nx + nx - 1);
         let r1 = sl.lookup(&self.conditional, len, (iy + 1) * nx + nx - 1);
-        x /= (1.0 - fy) * r0 + fy * r1;
+        // A row total of 0 (a row of zeros in the file) leaves no density here (pdf 0): x is
+        // then any point of the row, not 0/0.
+        let total = (1.0 - fy) * r0 + fy * r1;
+        x = if total > 0.0 { x / total } else { 0.0 };
         // The marginal along y: the integral of the linearly varying row total over [0, fy],
         // plus the marginal CDF up to the patch's lower row.
         let y = fy * (r0 + 0.5 * fy * (r1 - r0)) + sl.lookup(&self.marginal, self.ny, iy);
