@@ -732,7 +732,14 @@ fn check_material(m: &MaterialDesc, what: &str, file: &str) -> Result<(), SceneE
         return Err(bad(format!("ior {}: must lie in (0, 10)", m.ior)));
     }
     direction(file, what, "tangent", m.tangent)?;
-    if let BrdfDesc::Generated {
+    generated_keys(&m.brdf).map_err(bad)?;
+    Ok(())
+}
+
+/// A generated table's model is known and it is given only keys that model takes (others would
+/// be ignored silently); the message says what is wrong. Other BRDFs pass.
+pub(crate) fn generated_keys(b: &BrdfDesc) -> Result<(), String> {
+    let BrdfDesc::Generated {
         model,
         kd,
         ks,
@@ -740,35 +747,35 @@ fn check_material(m: &MaterialDesc, what: &str, file: &str) -> Result<(), SceneE
         f0,
         alpha_x,
         alpha_y,
-    } = &m.brdf
-    {
-        // Keys a model does not take would be ignored silently: refuse them.
-        let given = [
-            ("kd", kd.is_some()),
-            ("ks", ks.is_some()),
-            ("n", n.is_some()),
-            ("f0", f0.is_some()),
-            ("alpha_x", alpha_x.is_some()),
-            ("alpha_y", alpha_y.is_some()),
-        ];
-        let takes: &[&str] = match model.as_str() {
-            "lambert" => &["kd"],
-            "phong" | "blinn" => &["kd", "ks", "n"],
-            "ggx-aniso" => &["kd", "f0", "alpha_x", "alpha_y"],
-            other => {
-                return Err(bad(format!(
-                    "brdf.model '{other}': unknown (lambert, phong, blinn, ggx-aniso)"
-                )))
-            }
-        };
-        if let Some((key, _)) = given.iter().find(|(k, g)| *g && !takes.contains(k)) {
-            return Err(bad(format!(
-                "brdf.{key} does not apply to model '{model}' (it takes {})",
-                takes.join(", ")
-            )));
+    } = b
+    else {
+        return Ok(());
+    };
+    let given = [
+        ("kd", kd.is_some()),
+        ("ks", ks.is_some()),
+        ("n", n.is_some()),
+        ("f0", f0.is_some()),
+        ("alpha_x", alpha_x.is_some()),
+        ("alpha_y", alpha_y.is_some()),
+    ];
+    let takes: &[&str] = match model.as_str() {
+        "lambert" => &["kd"],
+        "phong" | "blinn" => &["kd", "ks", "n"],
+        "ggx-aniso" => &["kd", "f0", "alpha_x", "alpha_y"],
+        other => {
+            return Err(format!(
+                "brdf.model '{other}': unknown (lambert, phong, blinn, ggx-aniso)"
+            ))
         }
+    };
+    match given.iter().find(|(k, g)| *g && !takes.contains(k)) {
+        Some((key, _)) => Err(format!(
+            "brdf.{key} does not apply to model '{model}' (it takes {})",
+            takes.join(", ")
+        )),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Thousands separated by commas, for counts in messages.

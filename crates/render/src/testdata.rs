@@ -372,41 +372,11 @@ fn make_small(d: &mut SceneDesc) {
     for m in &mut d.materials {
         if matches!(m.brdf, BrdfDesc::Generated { .. }) {
             generated += 1;
-            if generated > MAX_CHECKED_GENERATED && generated_keys_ok(&m.brdf) {
+            // Only a table whose keys the loader accepts may be replaced without changing
+            // the outcome.
+            if generated > MAX_CHECKED_GENERATED && crate::scene::generated_keys(&m.brdf).is_ok() {
                 m.brdf = BrdfDesc::Lambert { albedo: [0.5; 3] };
             }
         }
     }
-}
-
-/// Whether the loader accepts a generated table's keys (its model and the keys it takes), as
-/// the scene's check says: only such a table may be replaced without changing the outcome.
-fn generated_keys_ok(b: &BrdfDesc) -> bool {
-    let BrdfDesc::Generated {
-        model,
-        kd,
-        ks,
-        n,
-        f0,
-        alpha_x,
-        alpha_y,
-    } = b
-    else {
-        return false;
-    };
-    let given = [
-        ("kd", kd.is_some()),
-        ("ks", ks.is_some()),
-        ("n", n.is_some()),
-        ("f0", f0.is_some()),
-        ("alpha_x", alpha_x.is_some()),
-        ("alpha_y", alpha_y.is_some()),
-    ];
-    let takes: &[&str] = match model.as_str() {
-        "lambert" => &["kd"],
-        "phong" | "blinn" => &["kd", "ks", "n"],
-        "ggx-aniso" => &["kd", "f0", "alpha_x", "alpha_y"],
-        _ => return false,
-    };
-    given.iter().all(|(k, g)| !g || takes.contains(k))
 }

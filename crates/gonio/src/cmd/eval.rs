@@ -3,11 +3,8 @@
 use super::excerpt;
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
-use gonio_brdf::io::pairs::parse_csv;
+use gonio_brdf::io::pairs::{parse_csv, Pairs};
 use std::path::{Path, PathBuf};
-
-// The parser lives in the library, shared with the fuzz target that checks it.
-pub use gonio_brdf::io::pairs::{scaled_direction, Pairs};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

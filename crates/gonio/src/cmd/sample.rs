@@ -55,7 +55,7 @@ pub fn parse_dir(s: &str, what: &str) -> Result<DVec3> {
     let d = DVec3::new(x, y, z);
     let Some(d) = d
         .is_finite()
-        .then(|| super::eval::scaled_direction(d))
+        .then(|| gonio_brdf::io::pairs::scaled_direction(d))
         .flatten()
     else {
         bail!(
