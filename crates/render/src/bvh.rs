@@ -6,6 +6,9 @@
 //! wins, or the node becomes a leaf (≤ 4 triangles, or no split is cheaper). Subtrees with more
 //! than 4096 triangles are built in parallel with `rayon::join`; the result does not depend on
 //! the thread count (the same splits are chosen, then concatenated in a fixed order).
+//! The tree is at most [`MAX_BVH_DEPTH`] levels deep: where the SAH splits would not leave
+//! room for the triangles below a node, it splits at the object median instead, so traversal
+//! can size its stack from the cap ([`TRAVERSAL_STACK`]) and never drop a child.
 
 use crate::geometry::{Ray, Tri};
 
@@ -14,6 +17,15 @@ use glam::Vec3;
 const BINS: usize = 16;
 const LEAF_MAX: usize = 4;
 const PARALLEL_MIN: usize = 4096;
+
+/// Most levels below the root of the binary tree (the 4-wide tree is no deeper). Median splits
+/// from `MAX_BVH_DEPTH − log2(n / 4)` on guarantee it for any input (the scene limit is
+/// 2^24 triangles, which balanced splits hold in 22 levels).
+pub const MAX_BVH_DEPTH: usize = 64;
+
+/// Entries a traversal stack needs: at most three siblings wait per level of the 4-wide tree,
+/// plus the four children of the deepest node.
+pub const TRAVERSAL_STACK: usize = 3 * MAX_BVH_DEPTH + 4;
 
 /// A node: bounds; for an inner node the right child index (the left is the next node) and the
 /// split axis; for a leaf the first triangle and count.
@@ -54,15 +66,19 @@ pub struct Node4 {
 /// The `count` of an unused child slot.
 pub const EMPTY: u32 = u32::MAX;
 
+/// A built tree. Its fields are private: traversal relies on the depth cap, which only
+/// [`Bvh::build`] guarantees.
 #[derive(Debug, Clone)]
 pub struct Bvh {
     /// The binary tree the SAH build makes.
-    pub nodes: Vec<Node>,
+    pub(crate) nodes: Vec<Node>,
     /// The same tree collapsed to 4-wide nodes (root first): what traversal walks.
-    pub wide: Vec<Node4>,
-    pub tris: Vec<Tri>,
+    pub(crate) wide: Vec<Node4>,
+    pub(crate) tris: Vec<Tri>,
     /// `original[i]`: the input index of reordered triangle `i`.
-    pub original: Vec<u32>,
+    pub(crate) original: Vec<u32>,
+    /// Levels below the root of the binary tree (≤ [`MAX_BVH_DEPTH`]).
+    depth: usize,
 }
 
 fn area(lo: Vec3, hi: Vec3) -> f32 {
@@ -77,7 +93,15 @@ struct Item {
     idx: u32,
 }
 
-fn build_rec(items: &mut [Item]) -> Vec<Node> {
+/// Levels a balanced tree needs below a node of `n` triangles.
+fn balanced_levels(n: usize) -> usize {
+    let leaves = n.div_ceil(LEAF_MAX).max(1);
+    leaves.next_power_of_two().trailing_zeros() as usize
+}
+
+/// Build the subtree of `items` whose root is `depth` levels below the tree's root; returns
+/// its nodes (child indices relative to the subtree) and its depth.
+fn build_rec(items: &mut [Item], depth: usize, cap: usize) -> (Vec<Node>, usize) {
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
     let (mut clo, mut chi) = (lo, hi);
     for it in items.iter() {
@@ -97,7 +121,21 @@ fn build_rec(items: &mut [Item]) -> Vec<Node> {
         }]
     };
     if n <= LEAF_MAX {
-        return leaf(items);
+        return (leaf(items), 0);
+    }
+    if depth + balanced_levels(n) >= cap {
+        // No room left for SAH's uneven splits: halve at the object median on the widest axis.
+        let ext = chi - clo;
+        let axis = if ext.x >= ext.y && ext.x >= ext.z {
+            0
+        } else if ext.y >= ext.z {
+            1
+        } else {
+            2
+        };
+        let mid = n / 2;
+        items.select_nth_unstable_by(mid, |a, b| a.c[axis].total_cmp(&b.c[axis]));
+        return join(items, mid, (depth, cap), lo, hi, axis);
     }
     // Best binned SAH split over the three axes.
     let mut best = (f32::INFINITY, 0usize, 0usize);
@@ -153,7 +191,7 @@ fn build_rec(items: &mut [Item]) -> Vec<Node> {
     // nodes whose best split does not pay become leaves.
     let leaf_cost = area(lo, hi) * n as f32;
     if best.0.is_finite() && best.0 + area(lo, hi) >= leaf_cost && n <= 16 {
-        return leaf(items);
+        return (leaf(items), 0);
     }
     let (axis, split) = if best.0.is_finite() {
         (best.1, best.2)
@@ -176,11 +214,27 @@ fn build_rec(items: &mut [Item]) -> Vec<Node> {
         }
         i
     };
+    join(items, mid, (depth, cap), lo, hi, axis)
+}
+
+/// An inner node over `items[..mid]` and `items[mid..]` (built in parallel when large).
+fn join(
+    items: &mut [Item],
+    mid: usize,
+    (depth, cap): (usize, usize),
+    lo: Vec3,
+    hi: Vec3,
+    axis: usize,
+) -> (Vec<Node>, usize) {
+    let n = items.len();
     let (l, r) = items.split_at_mut(mid);
-    let (left, right) = if n > PARALLEL_MIN {
-        rayon::join(|| build_rec(l), || build_rec(r))
+    let ((left, dl), (right, dr)) = if n > PARALLEL_MIN {
+        rayon::join(
+            || build_rec(l, depth + 1, cap),
+            || build_rec(r, depth + 1, cap),
+        )
     } else {
-        (build_rec(l), build_rec(r))
+        (build_rec(l, depth + 1, cap), build_rec(r, depth + 1, cap))
     };
     let mut nodes = Vec::with_capacity(1 + left.len() + right.len());
     nodes.push(Node {
@@ -192,12 +246,17 @@ fn build_rec(items: &mut [Item]) -> Vec<Node> {
     });
     nodes.extend(left);
     nodes.extend(right);
-    nodes
+    (nodes, 1 + dl.max(dr))
 }
 
 impl Bvh {
     /// Build over triangles (any order).
     pub fn build(tris: &[Tri]) -> Bvh {
+        Self::build_capped(tris, MAX_BVH_DEPTH)
+    }
+
+    /// Build with at most `cap` levels (tests use a small cap to exercise the median splits).
+    fn build_capped(tris: &[Tri], cap: usize) -> Bvh {
         let mut items: Vec<Item> = tris
             .iter()
             .enumerate()
@@ -217,9 +276,11 @@ impl Bvh {
                 wide: Vec::new(),
                 tris: Vec::new(),
                 original: Vec::new(),
+                depth: 0,
             };
         }
-        let mut nodes = build_rec(&mut items);
+        let (mut nodes, depth) = build_rec(&mut items, 0, cap.max(1));
+        debug_assert!(depth <= cap.max(balanced_levels(tris.len())));
         // Nodes were built with relative child indices per subtree; fix them up in one pass,
         // and assign leaf triangle ranges in depth-first order (the order of `items`).
         fix(&mut nodes, 0, &mut 0);
@@ -232,7 +293,28 @@ impl Bvh {
             wide,
             tris,
             original,
+            depth,
         }
+    }
+
+    /// Levels below the root of the binary tree (at most [`MAX_BVH_DEPTH`]).
+    pub fn depth(&self) -> usize {
+        self.depth
+    }
+
+    /// Nodes of the binary tree.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// The triangles, in the tree's order.
+    pub fn tris(&self) -> &[Tri] {
+        &self.tris
+    }
+
+    /// `original()[i]`: the input index of the tree's triangle `i`.
+    pub fn original(&self) -> &[u32] {
+        &self.original
     }
 
     /// Closest hit along the ray (the width-1 case of [`crate::traverse`]).
@@ -450,5 +532,40 @@ mod tests {
             })
             .unwrap();
         assert!((h.t - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn depth_cap_holds_and_the_tree_stays_correct() {
+        // 3000 random triangles need 10 levels when balanced and get more from SAH; a cap of 11
+        // forces median splits below some nodes.
+        let mut rng = Rng(7);
+        let tris: Vec<Tri> = (0..3000)
+            .map(|_| {
+                // Clustered: density grows steeply towards the origin.
+                let c = rng.v().powf(7.0) * 4.0;
+                let s = 0.001 + c.length() * 0.05;
+                Tri::new(c + rng.v() * s, c + rng.v() * s, c + rng.v() * s)
+            })
+            .collect();
+        let free = Bvh::build(&tris);
+        assert!(free.depth() > 11, "uncapped depth {}", free.depth());
+        assert!(free.depth() <= MAX_BVH_DEPTH);
+        let capped = Bvh::build_capped(&tris, 11);
+        assert!(capped.depth() <= 11, "capped depth {}", capped.depth());
+        for _ in 0..500 {
+            let r = Ray {
+                o: rng.v() * 6.0,
+                d: rng.v().normalize(),
+                t_min: 0.0,
+                t_max: f32::INFINITY,
+            };
+            let want = brute(&tris, &r).map(|b| b.1);
+            for bvh in [&free, &capped] {
+                let got = bvh
+                    .intersect(&r)
+                    .map(|h| bvh.original()[h.prim as usize] as usize);
+                assert_eq!(got, want);
+            }
+        }
     }
 }

@@ -163,7 +163,7 @@ fn traverse<S: Simd, const ANY: bool>(
         index: 0,
         count: 0,
         lanes: 0,
-    }; 96];
+    }; crate::bvh::TRAVERSAL_STACK];
     stack[0] = Entry {
         index: root,
         count: 0,
@@ -275,15 +275,14 @@ fn traverse<S: Simd, const ANY: bool>(
                 j -= 1;
             }
         }
+        // The stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
         for &(_, c, lanes) in kids[..nk].iter() {
-            if sp < stack.len() {
-                stack[sp] = Entry {
-                    index: node.child[c],
-                    count: node.count[c],
-                    lanes,
-                };
-                sp += 1;
-            }
+            stack[sp] = Entry {
+                index: node.child[c],
+                count: node.count[c],
+                lanes,
+            };
+            sp += 1;
         }
     }
 }

@@ -350,7 +350,7 @@ fn trace(a: &Args) -> Result<()> {
     outln!(
         "icosphere level 7: {} triangles, BVH {} nodes, built in {:.2} s (all threads)",
         tris.len(),
-        bvh.nodes.len(),
+        bvh.node_count(),
         t0.elapsed().as_secs_f64()
     );
     let cam = gonio_render::camera::Camera::new(
