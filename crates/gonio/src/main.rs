@@ -40,6 +40,8 @@ enum Command {
     Bench(cmd::bench::Args),
     /// Render a scene (or the built-in one) with measured materials, to PNG or OpenEXR.
     Render(cmd::render::Args),
+    /// Merge the EXR parts of a sharded render (--tile, --crop, --spp-range) into one image.
+    Merge(cmd::merge::Args),
 }
 
 /// Print one line on stdout. `println!` panics when stdout fails ("failed printing to stdout",
@@ -88,6 +90,7 @@ fn main() -> ExitCode {
         Command::Generate(a) => cmd::generate::run(a),
         Command::Bench(a) => cmd::bench::run(a),
         Command::Render(a) => cmd::render::run(a),
+        Command::Merge(a) => cmd::merge::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

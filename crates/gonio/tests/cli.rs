@@ -477,6 +477,12 @@ fn rgl_example_scene_renders() {
     render_example_tiny("rgl-materials.toml");
 }
 
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn rgl_envmap_example_scene_renders() {
+    render_example_tiny("rgl-envmap.toml");
+}
+
 /// The files under `$GONIO_SHARED_DATA/` that a scene's strings name (its comments may
 /// mention the folder too).
 fn shared_files_of(scene: &str) -> Vec<String> {
@@ -492,7 +498,11 @@ fn shared_files_of(scene: &str) -> Vec<String> {
 fn every_example_scene_is_rendered_by_a_test() {
     // The example scenes read the shared data, so their tests are ignored without it: list
     // them here, so that a new example does not go untested unnoticed.
-    let tested = ["measured-vinyl.toml", "rgl-materials.toml"];
+    let tested = [
+        "measured-vinyl.toml",
+        "rgl-envmap.toml",
+        "rgl-materials.toml",
+    ];
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples");
     let mut found: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()

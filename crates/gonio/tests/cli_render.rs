@@ -335,3 +335,103 @@ fn deep_scene_finishes_and_says_what_was_cut() {
         "{e}"
     );
 }
+
+/// Read an EXR's pixels (first layer, RGB).
+fn exr_pixels(p: &Path) -> (u32, u32, Vec<[f32; 3]>) {
+    let img = gonio_render::exrio::read_exr(p).unwrap();
+    let px = img.rgb.iter().map(|v| v.to_array()).collect();
+    (img.width, img.height, px)
+}
+
+/// Issue 11.4: `--tile`, `--spp-range` and `gonio merge` give the whole render, and parts
+/// that do not fit are refused with the reason.
+#[test]
+fn shards_merge_into_the_whole_render_from_the_shell() {
+    let scene = tmp("shard.toml");
+    std::fs::write(
+        &scene,
+        SCENE.replace("width = 0", "width = 20\nintegrator = \"path\""),
+    )
+    .unwrap();
+    let base = ["render", s(&scene), "-q", "--spp", "6"];
+    let whole = tmp("whole.exr");
+    let o = gonio(&[&base[..], &["-o", s(&whole)]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut parts = Vec::new();
+    for (i, range) in [("1/2", "0..4"), ("1/2", "4..6"), ("2/2", "0..6")] {
+        let p = tmp(&format!("part-{}-{}.exr", &i[..1], &range[..1]));
+        let o = gonio(&[&base[..], &["--tile", i, "--spp-range", range, "-o", s(&p)]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(stderr(&o).contains("samples"), "{}", stderr(&o));
+        parts.push(p);
+    }
+    let merged = tmp("merged.exr");
+    let names: Vec<&str> = parts.iter().map(|p| s(p)).collect();
+    let o = gonio(&[&["merge"][..], &names, &["-o", s(&merged)]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("3 parts merged"), "{}", stderr(&o));
+    let (a, b) = (exr_pixels(&whole), exr_pixels(&merged));
+    assert_eq!((a.0, a.1), (b.0, b.1));
+    for (p, q) in a.2.iter().zip(&b.2) {
+        for k in 0..3 {
+            assert!(
+                (p[k] - q[k]).abs() <= 1e-5 * p[k].abs().max(1e-3),
+                "{p:?} vs {q:?}"
+            );
+        }
+    }
+    // A PNG too.
+    let png = tmp("merged.png");
+    let o = gonio(&[&["merge"][..], &names, &["-o", s(&png)]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Overlapping sample ranges, and a part of another seed.
+    let seeded = tmp("seeded.exr");
+    let o = gonio(
+        &[
+            &base[..],
+            &["--tile", "2/2", "--seed", "3", "-o", s(&seeded)],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gonio(&["merge", names[0], names[0], "-o", s(&merged)]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("overlapping samples"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["merge", names[0], names[1], s(&seeded), "-o", s(&merged)]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("seeds"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["merge", names[0], "-o", s(&tmp("x.txt"))]);
+    assert!(
+        !o.status.success() && stderr(&o).contains(".png or .exr"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn shard_flags_are_checked_before_rendering() {
+    let scene = tmp("flags.toml");
+    std::fs::write(&scene, SCENE.replace("width = 0", "width = 20")).unwrap();
+    for (flags, want) in [
+        (&["--tile", "0/3"][..], "--tile 0/3"),
+        (&["--tile", "3/25"], "25 bands"),
+        (&["--tile", "3"], "I/N"),
+        (&["--crop", "0,0,21,4"], "--crop 0,0,21,4"),
+        (&["--crop", "1,2,3"], "four numbers"),
+        (&["--tile", "1/2", "--crop", "0,0,4,4"], "give one"),
+        (&["--spp-range", "3..2"], "--spp-range 3..2"),
+        (&["--spp-range", "0..2"], "need a < b ≤ 1"),
+        (&["--integrator", "path", "--max-depth", "0"], "max_depth 0"),
+    ] {
+        let out = tmp("flags.png");
+        let o = gonio(&[&["render", s(&scene), "-q", "-o", s(&out)][..], flags].concat());
+        assert!(!o.status.success(), "{flags:?} was accepted");
+        assert!(stderr(&o).contains(want), "{flags:?}: {}", stderr(&o));
+    }
+}

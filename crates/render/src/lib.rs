@@ -5,17 +5,22 @@
 //! - [`bvh`]: binned-SAH BVH, closest-hit and any-hit traversal;
 //! - [`traverse`]: the same traversal over packets of 4, 8, 16 rays (width 1: single rays);
 //! - [`scene`]: the TOML scene description and the built-in default scene;
-//! - [`lights`], [`camera`];
-//! - [`render`]: the tiled wavefront integrator; [`image`]: PNG output;
+//! - [`lights`], [`envmap`] (environment light), [`camera`];
+//! - [`render`]: tiles, shards and the Whitted integrator; [`path`]: the path tracer;
+//! - [`rng`]: counter-based random numbers; [`image`]: PNG output; [`exrio`]: OpenEXR images with their shard metadata;
 //! - `testdata`: the invariants the fuzz targets and their replay test check (hidden).
 
 pub mod bvh;
 pub mod camera;
+pub mod envmap;
+pub mod exrio;
 pub mod geometry;
 pub mod image;
 pub mod lights;
 pub mod meshio;
+pub mod path;
 pub mod render;
+pub mod rng;
 pub mod scene;
 #[doc(hidden)]
 pub mod testdata;

@@ -1,9 +1,12 @@
-//! Lights: point, spot, directional, and rectangular area lights (stratified samples, soft
-//! shadows). Each sample gives the direction to the light, its distance, and the irradiance it
-//! delivers to a surface facing it (the renderer multiplies by cos θ at the surface).
+//! Lights: point, spot, directional, rectangular area lights (stratified samples, soft
+//! shadows), and an environment map ([`crate::envmap`], importance sampled). Each sample gives
+//! the direction to the light, its distance, and the irradiance it delivers to a surface facing
+//! it (the renderer multiplies by cos θ at the surface).
 
-use crate::scene::{LightDesc, MAX_COORDINATE};
+use crate::envmap::EnvMap;
+use crate::scene::{LightDesc, MAX_COORDINATE, MAX_LIGHT_SAMPLES};
 use glam::Vec3;
+use std::sync::Arc;
 
 #[derive(Debug, Clone)]
 pub enum Light {
@@ -31,6 +34,12 @@ pub enum Light {
         samples: u32,
         area: f32,
     },
+    /// Radiance from infinitely far away, a latitude-longitude map (shared: a scene's clones
+    /// keep one copy), with `samples` importance-sampled directions per shading point.
+    Envmap {
+        map: Arc<EnvMap>,
+        samples: u32,
+    },
 }
 
 /// One light sample seen from a point.
@@ -38,7 +47,7 @@ pub enum Light {
 pub struct LightSample {
     /// Unit direction from the point to the light.
     pub wi: Vec3,
-    /// Distance to the light (∞ for directional lights).
+    /// Distance to the light (∞ for directional and environment lights).
     pub dist: f32,
     /// Irradiance on a surface facing the light (W/m² per channel), this sample's share.
     pub e: Vec3,
@@ -77,9 +86,17 @@ fn emission(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
 }
 
 impl Light {
-    /// Check a light's values (each error names the key) and prepare it.
+    /// Check a light's values (each error names the key) and prepare it. An `envmap` light
+    /// reads a file, relative to its scene: [`Light::envmap`] makes it from the loaded map
+    /// (as `Scene::from_desc` does).
     pub fn from_desc(d: &LightDesc) -> Result<Light, String> {
         Ok(match *d {
+            LightDesc::Envmap { .. } => {
+                return Err(
+                    "an envmap light is made from its loaded map (Light::envmap), with its scene"
+                        .into(),
+                )
+            }
             LightDesc::Point {
                 position,
                 intensity,
@@ -150,10 +167,18 @@ impl Light {
         })
     }
 
+    /// An environment light: `samples` (1..=[`MAX_LIGHT_SAMPLES`]) directions per shading
+    /// point drawn from `map`.
+    pub fn envmap(map: Arc<EnvMap>, samples: u32) -> Result<Light, String> {
+        check_envmap_samples(samples)?;
+        Ok(Light::Envmap { map, samples })
+    }
+
     /// How many samples a shading point takes of this light.
     pub fn sample_count(&self) -> u32 {
         match self {
             Light::Rect { samples, .. } => samples.max(&1).saturating_mul(*samples.max(&1)),
+            Light::Envmap { samples, .. } => *samples.max(&1),
             _ => 1,
         }
     }
@@ -218,24 +243,125 @@ impl Light {
                 let (i, j) = (k % samples, k / samples);
                 let s = (i as f32 + jitter.0) / samples as f32;
                 let t = (j as f32 + jitter.1) / samples as f32;
-                let p = corner + u * s + v * t;
-                let d = p - x;
-                let dist = d.length();
-                if dist == 0.0 {
-                    return None;
-                }
-                let wi = d / dist;
-                let cos_l = (-wi).dot(n);
-                if cos_l <= 0.0 {
-                    return None;
-                }
                 let share = area / (samples as f32 * samples as f32);
+                rect_point(corner + u * s + v * t, n, radiance * share, x)
+            }
+            Light::Envmap { ref map, samples } => {
+                // Stratified in the first dimension, the map's rows; `x` does not matter.
+                let samples = samples.max(1);
+                let u0 = ((k % samples) as f32 + jitter.0) / samples as f32;
+                let s = map.sample([u0, jitter.1])?;
                 Some(LightSample {
-                    wi,
-                    dist,
-                    e: radiance * cos_l * share / (dist * dist),
+                    wi: s.wi,
+                    dist: f32::INFINITY,
+                    e: s.radiance / (s.pdf * samples as f32),
                 })
             }
         }
+    }
+}
+
+/// An envmap light's `samples`: 1..=[`MAX_LIGHT_SAMPLES`].
+pub(crate) fn check_envmap_samples(samples: u32) -> Result<(), String> {
+    if samples == 0 || samples > MAX_LIGHT_SAMPLES {
+        return Err(format!(
+            "samples {samples}: must lie in 1..={MAX_LIGHT_SAMPLES} (MAX_LIGHT_SAMPLES)"
+        ));
+    }
+    Ok(())
+}
+
+/// A rect light's point `p` (normal `n`) seen from `x`: `weighted` is its radiance times the
+/// area this sample stands for.
+fn rect_point(p: Vec3, n: Vec3, weighted: Vec3, x: Vec3) -> Option<LightSample> {
+    let d = p - x;
+    let dist = d.length();
+    if dist == 0.0 {
+        return None;
+    }
+    let wi = d / dist;
+    let cos_l = (-wi).dot(n);
+    if cos_l <= 0.0 {
+        return None;
+    }
+    Some(LightSample {
+        wi,
+        dist,
+        e: weighted * cos_l / (dist * dist),
+    })
+}
+
+/// What the path tracer needs beyond [`Light::sample`]: one sample of the whole light, and
+/// the density of light sampling in a direction (for multiple importance sampling).
+impl Light {
+    /// One sample of the whole light seen from `x` with `u` ∈ [0, 1)²: a rect light's point is
+    /// uniform over its area (not over one of its strata); other lights as [`Light::sample`].
+    pub fn sample_whole(&self, x: Vec3, u: (f32, f32)) -> Option<LightSample> {
+        match *self {
+            Light::Rect {
+                corner,
+                u: eu,
+                v: ev,
+                n,
+                radiance,
+                area,
+                ..
+            } => rect_point(corner + eu * u.0 + ev * u.1, n, radiance * area, x),
+            // All of the map (not the first of its `samples` strata).
+            Light::Envmap { ref map, .. } => map.sample([u.0, u.1]).map(|s| LightSample {
+                wi: s.wi,
+                dist: f32::INFINITY,
+                e: s.radiance / s.pdf,
+            }),
+            _ => self.sample(x, 0, u),
+        }
+    }
+
+    /// The density per solid angle with which [`Light::sample_whole`] from `x` draws the
+    /// direction `wi` (unit); `None` for delta lights and directions that miss the light.
+    pub fn pdf_towards(&self, x: Vec3, wi: Vec3) -> Option<f32> {
+        let r = crate::geometry::Ray {
+            o: x,
+            d: wi,
+            t_min: 0.0,
+            t_max: f32::INFINITY,
+        };
+        self.crossed_by(&r, f32::INFINITY).map(|(_, pdf)| pdf)
+    }
+
+    /// Where the ray (unit direction) crosses a rect light from its front before `t_hit`: the
+    /// radiance it sees and [`Light::pdf_towards`] of that direction from the ray's origin.
+    /// `None` for other lights (they cannot be hit) and rays that miss.
+    pub fn crossed_by(&self, r: &crate::geometry::Ray, t_hit: f32) -> Option<(Vec3, f32)> {
+        let Light::Rect {
+            corner,
+            u,
+            v,
+            n,
+            radiance,
+            area,
+            ..
+        } = *self
+        else {
+            return None;
+        };
+        let cos_l = -r.d.dot(n);
+        // Also false for NaN.
+        if cos_l.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return None;
+        }
+        let t = (corner - r.o).dot(n) / -cos_l;
+        if !(t > r.t_min && t < t_hit && t < r.t_max) {
+            return None;
+        }
+        // The crossing point's coordinates along u and v.
+        let q = r.o + r.d * t - corner;
+        let un = u.cross(v).dot(n);
+        let (a, b) = (q.cross(v).dot(n) / un, u.cross(q).dot(n) / un);
+        if !((0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b)) {
+            return None;
+        }
+        let pdf = t * t / (cos_l * area);
+        pdf.is_finite().then_some((radiance, pdf))
     }
 }

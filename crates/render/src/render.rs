@@ -1,19 +1,29 @@
-//! The integrator: Whitted-style backward ray tracing, tile by tile, as a small wavefront per
-//! tile. The camera rays of a tile (in passes of at most [`MAX_WAVE_CAMERA_RAYS`]) and then all
-//! rays of one depth are traced together; their hits are shaded per light sample in one batch
-//! per material through the packet BRDF kernel (`PreparedBrdf::eval_batch`), in pixel order,
-//! so that packets hold neighbouring pixels (the paper's coherence); mirror and refraction rays
-//! form the next wave, except those of negligible throughput ([`MIN_THROUGHPUT`]) or beyond
-//! their camera ray's budget ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded
-//! whatever the depth. Tiles are independent and seeded by their position, so the image is
-//! identical for any thread count.
+//! Rendering: the prepared world, tiles and shards, and the Whitted integrator.
+//!
+//! An image is cut into square tiles on a grid fixed to the whole image; a shard ([`Shard`])
+//! renders the tiles inside a crop window and a range of sample indices. Every random number
+//! is a pure function of (seed, pixel, sample, use) ([`crate::rng`]), so any split of the work
+//! (threads, shards, packet widths) gives the same pixels, and shards merge exactly.
+//!
+//! Whitted: a small wavefront per tile. The camera rays of a tile (in passes of at most
+//! [`MAX_WAVE_CAMERA_RAYS`]) and then all rays of one depth are traced together; their hits are
+//! shaded per light sample in one batch per material through the packet BRDF kernel
+//! (`PreparedBrdf::eval_batch`), in pixel order, so that packets hold neighbouring pixels (the
+//! paper's coherence); mirror and refraction rays form the next wave, except those of
+//! negligible throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
+//! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth. The
+//! path tracer is in [`crate::path`].
 
 use crate::bvh::Bvh;
 use crate::camera::Camera;
 use crate::geometry::Ray;
-use crate::scene::{Scene, SceneError, MAX_IMAGE_SIDE, MAX_SPP};
+use crate::rng::{sample_key, uniform};
+use crate::scene::{
+    Integrator, Scene, SceneError, Settings, MAX_IMAGE_SIDE, MAX_LIGHTS, MAX_LIGHT_SAMPLES, MAX_SPP,
+};
 use glam::Vec3;
 use gonio_brdf::eval::{BatchOptions, DirBuf, EvalOptions};
+use gonio_brdf::PreparedBrdf;
 use gonio_simd::math::Trig;
 use gonio_simd::Isa;
 use rayon::prelude::*;
@@ -24,12 +34,13 @@ use std::time::Instant;
 pub struct World<'s> {
     pub scene: &'s Scene,
     pub bvh: Bvh,
-    tri_material: Vec<u32>,
-    tri_normals: Vec<[Vec3; 3]>,
+    pub(crate) tri_material: Vec<u32>,
+    pub(crate) tri_normals: Vec<[Vec3; 3]>,
     /// Tangent direction per triangle (the object's, else its material's).
-    tri_tangent: Vec<Vec3>,
+    pub(crate) tri_tangent: Vec<Vec3>,
     pub camera: Camera,
-    eps: f32,
+    /// Offset of secondary ray origins from surfaces.
+    pub(crate) eps: f32,
 }
 
 impl<'s> World<'s> {
@@ -59,9 +70,17 @@ impl<'s> World<'s> {
             }
         }
         let bvh = Bvh::build(&tris);
-        let tri_material = bvh.original.iter().map(|&i| mats[i as usize]).collect();
-        let tri_normals = bvh.original.iter().map(|&i| normals[i as usize]).collect();
-        let tri_tangent = bvh.original.iter().map(|&i| tangents[i as usize]).collect();
+        let tri_material = bvh.original().iter().map(|&i| mats[i as usize]).collect();
+        let tri_normals = bvh
+            .original()
+            .iter()
+            .map(|&i| normals[i as usize])
+            .collect();
+        let tri_tangent = bvh
+            .original()
+            .iter()
+            .map(|&i| tangents[i as usize])
+            .collect();
         let s = &scene.settings;
         Ok(World {
             scene,
@@ -105,8 +124,122 @@ pub struct RenderOptions {
     pub trig: Trig,
     /// Worker threads; 0 means all cores (at most [`MAX_THREADS`]).
     pub threads: usize,
-    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`]).
+    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`]). The Whitted integrator's light samples
+    /// are stratified per tile pass, so its image depends on it (the path tracer's does not).
     pub tile: u32,
+    /// The part to render; `None`: the whole image and every sample.
+    pub shard: Option<Shard>,
+    /// Path tracer: how light is found (MIS unless a test or study asks otherwise).
+    pub strategy: Strategy,
+}
+
+/// Which strategies the path tracer uses to find lights that both can reach (rect lights and
+/// environment maps; delta lights are always sampled, the plain background only found by
+/// BRDF sampling). Each alone is unbiased; MIS combines them with the power heuristic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Strategy {
+    #[default]
+    Mis,
+    /// BRDF sampling only.
+    Brdf,
+    /// Light sampling only (next-event estimation).
+    Light,
+}
+
+/// The part of the image and of the samples one render computes: the pixels of a crop
+/// window and a range of sample indices of each. Rendering the shards of any split and
+/// merging them (`gonio merge`) gives the whole render.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// Pixels `x0..x1` × `y0..y1` of the whole image (half-open), as `[x0, y0, x1, y1]`.
+    pub crop: [u32; 4],
+    /// Sample indices `a..b` of each pixel, as `[a, b]`.
+    pub samples: [u32; 2],
+}
+
+impl Shard {
+    /// The whole image, every sample.
+    pub fn whole(s: &Settings) -> Shard {
+        Shard {
+            crop: [0, 0, s.width, s.height],
+            samples: [0, s.samples_per_pixel()],
+        }
+    }
+
+    /// A shard from the command line's choices: `band` = (I, N), the I-th (1-based) of N
+    /// horizontal bands of rows; `crop` = `[x0, y0, x1, y1]`; `samples` = `[a, b]`. Each error
+    /// says which flag is wrong and why.
+    ///
+    /// ```
+    /// use gonio_render::render::Shard;
+    /// use gonio_render::scene::Settings;
+    /// let s = Settings { width: 100, height: 10, spp: 16, ..Settings::default() };
+    /// let band = Shard::new(&s, Some((2, 3)), None, Some([4, 8])).unwrap();
+    /// assert_eq!((band.crop, band.samples), ([0, 3, 100, 6], [4, 8]));
+    /// assert!(Shard::new(&s, None, Some([0, 0, 101, 10]), None).is_err());
+    /// assert!(Shard::new(&s, None, None, Some([8, 17])).is_err());
+    /// ```
+    pub fn new(
+        s: &Settings,
+        band: Option<(u32, u32)>,
+        crop: Option<[u32; 4]>,
+        samples: Option<[u32; 2]>,
+    ) -> Result<Shard, String> {
+        let mut shard = Shard::whole(s);
+        match (band, crop) {
+            (Some(_), Some(_)) => {
+                return Err("--tile and --crop both choose the pixels: give one".into())
+            }
+            (Some((i, n)), None) => {
+                if n == 0 || i == 0 || i > n {
+                    return Err(format!("--tile {i}/{n}: I must lie in 1..=N and N ≥ 1"));
+                }
+                if n > s.height {
+                    return Err(format!(
+                        "--tile {i}/{n}: {n} bands of rows, but the image has {} rows",
+                        s.height
+                    ));
+                }
+                let row = |k: u32| (k as u64 * s.height as u64 / n as u64) as u32;
+                shard.crop = [0, row(i - 1), s.width, row(i)];
+            }
+            (None, Some(c @ [x0, y0, x1, y1])) => {
+                if !(x0 < x1 && y0 < y1 && x1 <= s.width && y1 <= s.height) {
+                    return Err(format!(
+                        "--crop {x0},{y0},{x1},{y1}: need x0 < x1 ≤ {} and y0 < y1 ≤ {} (the image's size; half-open)",
+                        s.width, s.height
+                    ));
+                }
+                shard.crop = c;
+            }
+            (None, None) => {}
+        }
+        if let Some([a, b]) = samples {
+            let n = s.samples_per_pixel();
+            if !(a < b && b <= n) {
+                return Err(format!(
+                    "--spp-range {a}..{b}: need a < b ≤ {n} (the samples per pixel this render takes)"
+                ));
+            }
+            shard.samples = [a, b];
+        }
+        Ok(shard)
+    }
+
+    /// Width of the crop window.
+    pub fn width(&self) -> u32 {
+        self.crop[2] - self.crop[0]
+    }
+
+    /// Height of the crop window.
+    pub fn height(&self) -> u32 {
+        self.crop[3] - self.crop[1]
+    }
+
+    /// Samples per pixel this shard takes.
+    pub fn sample_count(&self) -> u32 {
+        self.samples[1] - self.samples[0]
+    }
 }
 
 impl Default for RenderOptions {
@@ -117,6 +250,8 @@ impl Default for RenderOptions {
             trig: Trig::Accurate,
             threads: 0,
             tile: 16,
+            shard: None,
+            strategy: Strategy::Mis,
         }
     }
 }
@@ -133,19 +268,28 @@ pub struct Stats {
     /// Secondary rays not traced: their camera ray had spawned
     /// [`MAX_SECONDARY_RAYS_PER_SAMPLE`] already.
     pub over_budget_rays: u64,
+    /// Path tracer: camera paths started, and path segments traced in all (a path of n
+    /// segments has n − 1 bounces).
+    pub paths: u64,
+    pub segments: u64,
+    /// Paths ended by Russian roulette.
+    pub roulette_kills: u64,
     pub trace_seconds: f64,
     pub shade_seconds: f64,
     pub brdf_seconds: f64,
 }
 
 impl Stats {
-    fn add(&mut self, o: &Stats) {
+    pub(crate) fn add(&mut self, o: &Stats) {
         self.primary_rays += o.primary_rays;
         self.shadow_rays += o.shadow_rays;
         self.secondary_rays += o.secondary_rays;
         self.brdf_evals += o.brdf_evals;
         self.negligible_rays += o.negligible_rays;
         self.over_budget_rays += o.over_budget_rays;
+        self.paths += o.paths;
+        self.segments += o.segments;
+        self.roulette_kills += o.roulette_kills;
         self.trace_seconds += o.trace_seconds;
         self.shade_seconds += o.shade_seconds;
         self.brdf_seconds += o.brdf_seconds;
@@ -160,21 +304,11 @@ pub struct Image {
     pub rgb: Vec<Vec3>,
 }
 
-/// A deterministic hash to [0, 1) (so that sampling does not depend on thread scheduling).
-fn rand01(a: u32, b: u32, c: u32) -> f32 {
-    let mut h =
-        a.wrapping_mul(0x9E37_79B9) ^ b.wrapping_mul(0x85EB_CA6B) ^ c.wrapping_mul(0xC2B2_AE35);
-    h ^= h >> 16;
-    h = h.wrapping_mul(0x7FEB_352D);
-    h ^= h >> 15;
-    h = h.wrapping_mul(0x846C_A68B);
-    h ^= h >> 16;
-    (h >> 8) as f32 / (1u32 << 24) as f32
-}
-
 struct Path {
     ray: Ray,
     pixel: u32,
+    /// Its camera sample's random-number key.
+    key: u64,
     /// Its camera ray, within the pass (the index of its secondary-ray budget).
     sample: u32,
     throughput: Vec3,
@@ -194,7 +328,7 @@ struct Point {
     entering: bool,
 }
 
-fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
+pub(crate) fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
     let mut t = tangent - ns * ns.dot(tangent);
     if t.length_squared() < 1e-8 {
         t = if ns.x.abs() < 0.9 { Vec3::X } else { Vec3::Y };
@@ -202,6 +336,17 @@ fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
     }
     let t = t.normalize();
     (t, ns.cross(t))
+}
+
+/// A smooth dielectric of index `ior` seen along `−wo` at the shading normal `ns` (on `wo`'s
+/// side; `entering`: from outside): the refracted direction and the Fresnel reflectance, or
+/// `None` on total internal reflection.
+pub(crate) fn dielectric(wo: Vec3, ns: Vec3, entering: bool, ior: f32) -> Option<(Vec3, f32)> {
+    let (n1, n2) = if entering { (1.0, ior) } else { (ior, 1.0) };
+    let cos_i = wo.dot(ns).clamp(0.0, 1.0);
+    let (f, cos_t) = fresnel(cos_i, n1, n2)?;
+    let eta = n1 / n2;
+    Some((-wo * eta + ns * (eta * cos_i - cos_t), f))
 }
 
 /// Fresnel reflectance of a smooth dielectric for unpolarised light; `None` on total internal
@@ -218,22 +363,15 @@ fn fresnel(cos_i: f32, n1: f32, n2: f32) -> Option<(f32, f32)> {
     Some((0.5 * (rs * rs + rp * rp), cos_t))
 }
 
-fn render_tile(
-    w: &World,
-    opts: &RenderOptions,
-    x0: u32,
-    y0: u32,
-    x1: u32,
-    y1: u32,
-) -> (Vec<Vec3>, Stats) {
-    let s = &w.scene.settings;
-    let n = s.strata();
-    let tw = x1 - x0;
-    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
-    let mut st = Stats::default();
-    // Primary rays in blocks of neighbouring pixels (4×4, 4×2, 2×2 for 16, 8, 4 lanes, fewer
-    // pixels when each has several strata), so that each traversal packet is coherent.
-    let per_packet = (opts.packet.lanes() as u32 / (n * n)).max(1);
+/// The order in which a tile's pixels start their paths: blocks of neighbouring pixels (4×4,
+/// 4×2, 2×2 for 16, 8, 4 lanes, fewer pixels when each has several samples), so that each
+/// traversal packet is coherent.
+pub(crate) fn pixel_order(
+    lanes: usize,
+    samples: u32,
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+) -> Vec<(u32, u32)> {
+    let per_packet = (lanes as u32 / samples.max(1)).max(1);
     let (bw, bh) = match per_packet {
         16.. => (4, 4),
         8..=15 => (4, 2),
@@ -241,7 +379,7 @@ fn render_tile(
         2..=3 => (2, 1),
         _ => (1, 1),
     };
-    let mut order = Vec::with_capacity(acc.len());
+    let mut order = Vec::with_capacity(((x1 - x0) * (y1 - y0)) as usize);
     for by in (y0..y1).step_by(bh as usize) {
         for bx in (x0..x1).step_by(bw as usize) {
             for y in by..(by + bh).min(y1) {
@@ -251,11 +389,26 @@ fn render_tile(
             }
         }
     }
-    let per_pass = (MAX_WAVE_CAMERA_RAYS / (n * n) as usize).max(1);
+    order
+}
+
+/// Whitted: the tile `x0..x1` × `y0..y1` (whole-image pixels), the shard's samples of each.
+fn render_tile(
+    w: &World,
+    opts: &RenderOptions,
+    samples: [u32; 2],
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+) -> (Vec<Vec3>, Stats) {
+    let count = samples[1] - samples[0];
+    let tw = x1 - x0;
+    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
+    let mut st = Stats::default();
+    let order = pixel_order(opts.packet.lanes(), count, (x0, y0, x1, y1));
+    let per_pass = (MAX_WAVE_CAMERA_RAYS / count as usize).max(1);
     for pixels in order.chunks(per_pass) {
-        trace_pass(w, opts, (x0, y0, tw), pixels, &mut acc, &mut st);
+        trace_pass(w, opts, (x0, y0, tw), samples, pixels, &mut acc, &mut st);
     }
-    let inv = 1.0 / (n * n) as f32;
+    let inv = 1.0 / count as f32;
     for a in &mut acc {
         *a *= inv;
     }
@@ -268,27 +421,29 @@ fn trace_pass(
     w: &World,
     opts: &RenderOptions,
     (x0, y0, tw): (u32, u32, u32),
+    samples: [u32; 2],
     pixels: &[(u32, u32)],
     acc: &mut [Vec3],
     st: &mut Stats,
 ) {
     let s = &w.scene.settings;
     let n = s.strata();
-    let mut paths = Vec::with_capacity(pixels.len() * (n * n) as usize);
+    let mut paths = Vec::with_capacity(pixels.len() * (samples[1] - samples[0]) as usize);
     for &(x, y) in pixels {
-        for k in 0..n * n {
+        for k in samples[0]..samples[1] {
+            let key = sample_key(s.seed, y * s.width + x, k);
             let (jx, jy) = if n == 1 {
                 (0.5, 0.5)
             } else {
-                let pix = y * s.width + x;
                 (
-                    ((k % n) as f32 + rand01(pix, k, 1)) / n as f32,
-                    ((k / n) as f32 + rand01(pix, k, 2)) / n as f32,
+                    ((k % n) as f32 + uniform(key, 0)) / n as f32,
+                    ((k / n) as f32 + uniform(key, 1)) / n as f32,
                 )
             };
             paths.push(Path {
                 ray: w.camera.ray(x as f32 + jx, y as f32 + jy),
                 pixel: (y - y0) * tw + (x - x0),
+                key,
                 sample: paths.len() as u32,
                 throughput: Vec3::ONE,
             });
@@ -297,7 +452,8 @@ fn trace_pass(
     let mut budget = vec![MAX_SECONDARY_RAYS_PER_SAMPLE; paths.len()];
     st.primary_rays += paths.len() as u64;
     let bg = Vec3::from_array(s.background);
-    for depth in 0..=s.max_depth {
+    let max_depth = s.max_depth();
+    for depth in 0..=max_depth {
         if paths.is_empty() {
             break;
         }
@@ -310,7 +466,7 @@ fn trace_pass(
         let mut points = Vec::new();
         for (i, (p, h)) in paths.iter().zip(&hits).enumerate() {
             let Some(h) = h else {
-                acc[p.pixel as usize] += p.throughput * bg;
+                acc[p.pixel as usize] += p.throughput * background(w, bg, p.ray.d);
                 continue;
             };
             let tri = &w.bvh.tris[h.prim as usize];
@@ -351,19 +507,13 @@ fn trace_pass(
                     if w.scene.materials[pt.mat].brdf.is_none() {
                         continue;
                     }
-                    let pix = paths[pt.path].pixel;
-                    let jit = (
-                        rand01(
-                            pix + x0 * 7919 + y0 * 104_729,
-                            k,
-                            3 + li as u32 * 2 + depth * 64,
-                        ),
-                        rand01(
-                            pix + x0 * 7919 + y0 * 104_729,
-                            k,
-                            4 + li as u32 * 2 + depth * 64,
-                        ),
-                    );
+                    // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
+                    let key = paths[pt.path].key;
+                    let dim = 2 + 2
+                        * ((depth as u64 * MAX_LIGHTS as u64 + li as u64)
+                            * MAX_LIGHT_SAMPLES as u64
+                            + k as u64);
+                    let jit = (uniform(key, dim), uniform(key, dim + 1));
                     let Some(ls) = light.sample(pt.x, k, jit) else {
                         continue;
                     };
@@ -414,7 +564,7 @@ fn trace_pass(
         }
         // The next wave: mirror reflection and refraction.
         let mut next = Vec::new();
-        if depth < s.max_depth {
+        if depth < max_depth {
             for pt in &points {
                 let mat = &w.scene.materials[pt.mat];
                 let p = &paths[pt.path];
@@ -447,6 +597,7 @@ fn trace_pass(
                             t_max: f32::INFINITY,
                         },
                         pixel: p.pixel,
+                        key: p.key,
                         sample: p.sample,
                         throughput,
                     });
@@ -455,20 +606,9 @@ fn trace_pass(
                     spawn(true, refl_dir, mat.mirror);
                 }
                 if mat.transmission.max_element() > 0.0 {
-                    let (n1, n2) = if pt.entering {
-                        (1.0, mat.ior)
-                    } else {
-                        (mat.ior, 1.0)
-                    };
-                    let cos_i = pt.wo.dot(pt.ns).clamp(0.0, 1.0);
-                    match fresnel(cos_i, n1, n2) {
-                        Some((f, cos_t)) => {
-                            let eta = n1 / n2;
-                            spawn(
-                                false,
-                                d * eta + pt.ns * (eta * cos_i - cos_t),
-                                mat.transmission * (1.0 - f),
-                            );
+                    match dielectric(pt.wo, pt.ns, pt.entering, mat.ior) {
+                        Some((refr_dir, f)) => {
+                            spawn(false, refr_dir, mat.transmission * (1.0 - f));
                             spawn(true, refl_dir, mat.transmission * f);
                         }
                         // Total internal reflection.
@@ -481,6 +621,18 @@ fn trace_pass(
         st.secondary_rays += next.len() as u64;
         paths = next;
     }
+}
+
+/// A material's BRDF with the render's kernel options (its trigonometry; the batches are in
+/// pixel order already, so not sorted again).
+pub(crate) fn with_render_options(b: &PreparedBrdf, opts: &RenderOptions) -> PreparedBrdf {
+    b.with_options(BatchOptions {
+        kernel: EvalOptions {
+            trig: opts.trig,
+            ..Default::default()
+        },
+        sort: false,
+    })
 }
 
 /// Channel-major values (1 or 3 channels) of `n` points as RGB.
@@ -510,13 +662,7 @@ fn eval_brdf(
     };
     let t0 = Instant::now();
     st.brdf_evals += list.len() as u64;
-    let brdf = brdf.with_options(BatchOptions {
-        kernel: EvalOptions {
-            trig: opts.trig,
-            ..Default::default()
-        },
-        sort: false,
-    });
+    let brdf = with_render_options(brdf, opts);
     let dirs = DirBuf::from_pairs(
         list.iter()
             .map(|(_, wi, wo, _)| (wi.to_array(), wo.to_array())),
@@ -532,21 +678,51 @@ fn eval_brdf(
     out
 }
 
-/// Render the whole image; `progress(tiles_done)` is called as tiles finish.
+/// The radiance of a ray that leaves the scene along `d`: the environment map, else the
+/// background colour.
+pub(crate) fn background(w: &World, bg: Vec3, d: Vec3) -> Vec3 {
+    match w.scene.envmap() {
+        Some(env) => env.eval(d),
+        None => bg,
+    }
+}
+
+/// The tiles of a shard: the cells of a grid of `opts.tile` pixels fixed to the whole image,
+/// cut to the crop window, as `(x0, y0, x1, y1)` in whole-image pixels.
+fn tiles(shard: &Shard, opts: &RenderOptions) -> Vec<(u32, u32, u32, u32)> {
+    let ts = opts.tile.clamp(1, MAX_IMAGE_SIDE);
+    let [cx0, cy0, cx1, cy1] = shard.crop;
+    let mut out = Vec::new();
+    for ty in cy0 / ts..cy1.div_ceil(ts) {
+        for tx in cx0 / ts..cx1.div_ceil(ts) {
+            let (x0, y0) = ((tx * ts).max(cx0), (ty * ts).max(cy0));
+            let (x1, y1) = ((tx * ts + ts).min(cx1), (ty * ts + ts).min(cy1));
+            out.push((x0, y0, x1, y1));
+        }
+    }
+    out
+}
+
+/// Render the shard of `opts` (the whole image unless it says otherwise): the image holds the
+/// crop window, each pixel the mean of the shard's samples. `progress(n)` is called as work
+/// finishes, in units of [`work_units`].
 pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) -> (Image, Stats) {
     let s = &w.scene.settings;
-    let ts = opts.tile.clamp(1, MAX_IMAGE_SIDE);
-    let tiles: Vec<(u32, u32)> = (0..s.height.div_ceil(ts))
-        .flat_map(|ty| (0..s.width.div_ceil(ts)).map(move |tx| (tx * ts, ty * ts)))
-        .collect();
+    let shard = opts.shard.unwrap_or_else(|| Shard::whole(s));
+    let tiles = tiles(&shard, opts);
+    let per_tile = |t: (u32, u32, u32, u32)| match s.integrator {
+        Integrator::Whitted => render_tile(w, opts, shard.samples, t),
+        Integrator::Path => crate::path::render_tile(w, opts, shard.samples, t, progress),
+    };
     let run = || {
         tiles
             .par_iter()
-            .map(|&(x0, y0)| {
-                let (x1, y1) = ((x0 + ts).min(s.width), (y0 + ts).min(s.height));
-                let r = render_tile(w, opts, x0, y0, x1, y1);
-                progress(1);
-                (x0, y0, x1, r)
+            .map(|&t| {
+                let r = per_tile(t);
+                if s.integrator == Integrator::Whitted {
+                    progress(1);
+                }
+                (t, r)
             })
             .collect::<Vec<_>>()
     };
@@ -561,25 +737,32 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
     } else {
         run()
     };
+    let (iw, ih) = (shard.width(), shard.height());
     let mut img = Image {
-        width: s.width,
-        height: s.height,
-        rgb: vec![Vec3::ZERO; (s.width * s.height) as usize],
+        width: iw,
+        height: ih,
+        rgb: vec![Vec3::ZERO; (iw * ih) as usize],
     };
     let mut stats = Stats::default();
-    for (x0, y0, x1, (px, st)) in done {
+    for ((x0, y0, x1, _), (px, st)) in done {
         let tw = x1 - x0;
         for (i, v) in px.into_iter().enumerate() {
             let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
-            img.rgb[(y * s.width + x) as usize] = v;
+            img.rgb[((y - shard.crop[1]) * iw + x - shard.crop[0]) as usize] = v;
         }
         stats.add(&st);
     }
     (img, stats)
 }
 
-/// Number of tiles `render` will report through `progress`.
-pub fn tile_count(scene: &Scene, opts: &RenderOptions) -> u64 {
-    let ts = opts.tile.clamp(1, MAX_IMAGE_SIDE);
-    (scene.settings.width.div_ceil(ts) * scene.settings.height.div_ceil(ts)) as u64
+/// How much work `render` reports through `progress`: tiles for the Whitted integrator,
+/// samples (pixels × samples) for the path tracer.
+pub fn work_units(scene: &Scene, opts: &RenderOptions) -> u64 {
+    let shard = opts.shard.unwrap_or_else(|| Shard::whole(&scene.settings));
+    match scene.settings.integrator {
+        Integrator::Whitted => tiles(&shard, opts).len() as u64,
+        Integrator::Path => {
+            shard.width() as u64 * shard.height() as u64 * shard.sample_count() as u64
+        }
+    }
 }

@@ -5,9 +5,9 @@
 //! model at load.
 //!
 //! Loading checks every value first, then the scene's size against its budget
-//! ([`MAX_SCENE_TRIANGLES`], [`MAX_SCENE_BYTES`]), and only then reads mesh and BRDF files and
-//! builds geometry, so that a scene too large to render fails at once, naming its largest
-//! objects.
+//! ([`MAX_SCENE_TRIANGLES`], [`MAX_SCENE_BYTES`]), and only then reads mesh, environment map
+//! and BRDF files and builds geometry, so that a scene too large to render fails at once,
+//! naming its largest objects.
 
 use crate::geometry::Mesh;
 use crate::meshio::MeshLimits;
@@ -25,8 +25,13 @@ pub const MAX_IMAGE_SIDE: u32 = 16384;
 pub const MAX_IMAGE_PIXELS: u64 = 1 << 26;
 /// Most samples per pixel (`spp`; 64 × 64 strata).
 pub const MAX_SPP: u32 = 4096;
-/// Longest chain of mirror and refraction bounces (`max_depth`).
+/// Largest `max_depth` (Whitted: mirror and refraction bounces; path: path vertices).
 pub const MAX_DEPTH: u32 = 64;
+/// The Whitted integrator's `max_depth` when the scene gives none.
+pub const WHITTED_DEFAULT_DEPTH: u32 = 4;
+/// The path integrator's `max_depth` when the scene gives none (Mitsuba 3's default is
+/// unbounded; 8 keeps glass and mirrors from dominating the time).
+pub const PATH_DEFAULT_DEPTH: u32 = 8;
 /// Most subdivision levels of a sphere: 20·4^8 = 1,310,720 triangles.
 pub const MAX_SPHERE_SUBDIVISIONS: u32 = 8;
 /// Most triangles in a scene. Traversal breaks ties between triangles by comparing their
@@ -126,17 +131,47 @@ fn opt_tangent<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f32; 3]>, D::E
     vec3(d, "tangent").map(Some)
 }
 
+/// How light is carried (`[render] integrator`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Backward ray tracing: direct light from every light sample, mirror and refraction rays.
+    #[default]
+    Whitted,
+    /// Unidirectional path tracing with next-event estimation and MIS.
+    Path,
+}
+
+impl Integrator {
+    /// The name in scene files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Whitted => "whitted",
+            Integrator::Path => "path",
+        }
+    }
+}
+
 /// Render settings.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Settings {
     pub width: u32,
     pub height: u32,
-    /// Samples per pixel asked for; rounded up to a square n×n for stratification
-    /// ([`Settings::samples_per_pixel`] is what is taken).
+    /// Samples per pixel asked for. The Whitted integrator rounds it up to a square n×n for
+    /// stratification ([`Settings::samples_per_pixel`] is what is taken); the path tracer
+    /// takes it as it is.
     pub spp: u32,
-    /// Longest chain of mirror/refraction bounces.
-    pub max_depth: u32,
+    pub integrator: Integrator,
+    /// Whitted: the longest chain of mirror/refraction bounces (default
+    /// [`WHITTED_DEFAULT_DEPTH`]). Path: Mitsuba 3's meaning, the most path vertices, 1 =
+    /// emitters seen directly, 2 = direct light, ... (default [`PATH_DEFAULT_DEPTH`]). See
+    /// [`Settings::max_depth`].
+    pub max_depth: Option<u32>,
+    /// Path tracer: Russian roulette from this depth on.
+    pub rr_depth: u32,
+    /// Seeds every random number (each is a pure function of seed, pixel, sample and use).
+    pub seed: u64,
     /// Radiance of rays that leave the scene (linear RGB).
     #[serde(deserialize_with = "v_background")]
     pub background: [f32; 3],
@@ -150,7 +185,10 @@ impl Default for Settings {
             width: 640,
             height: 480,
             spp: 4,
-            max_depth: 4,
+            integrator: Integrator::Whitted,
+            max_depth: None,
+            rr_depth: 5,
+            seed: 0,
             background: [0.02, 0.025, 0.035],
             exposure: 1.0,
         }
@@ -158,7 +196,15 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Strata per pixel side: the smallest n with n² ≥ `spp` (at least 1).
+    /// `max_depth`, or the integrator's default.
+    pub fn max_depth(&self) -> u32 {
+        self.max_depth.unwrap_or(match self.integrator {
+            Integrator::Whitted => WHITTED_DEFAULT_DEPTH,
+            Integrator::Path => PATH_DEFAULT_DEPTH,
+        })
+    }
+
+    /// Whitted: strata per pixel side, the smallest n with n² ≥ `spp` (at least 1).
     pub fn strata(&self) -> u32 {
         let spp = self.spp.max(1);
         let mut n = (spp as f64).sqrt() as u32;
@@ -168,9 +214,12 @@ impl Settings {
         n
     }
 
-    /// Samples taken per pixel: `spp` rounded up to a square, n×n.
+    /// Samples taken per pixel: Whitted, `spp` rounded up to a square n×n; path, `spp`.
     pub fn samples_per_pixel(&self) -> u32 {
-        self.strata() * self.strata()
+        match self.integrator {
+            Integrator::Whitted => self.strata() * self.strata(),
+            Integrator::Path => self.spp.max(1),
+        }
     }
 
     /// Check the ranges (every key named).
@@ -200,12 +249,27 @@ impl Settings {
                 format!("render.spp {}: must lie in 1..={MAX_SPP} (MAX_SPP)", s.spp),
             ));
         }
-        if s.max_depth > MAX_DEPTH {
+        if s.max_depth() > MAX_DEPTH {
             return Err(invalid(
                 file,
                 format!(
                     "render.max_depth {}: at most {MAX_DEPTH} (MAX_DEPTH)",
-                    s.max_depth
+                    s.max_depth()
+                ),
+            ));
+        }
+        if s.integrator == Integrator::Path && s.max_depth() == 0 {
+            return Err(invalid(
+                file,
+                "render.max_depth 0: the path tracer needs at least 1 (emitters seen directly)",
+            ));
+        }
+        if s.rr_depth == 0 || s.rr_depth > MAX_DEPTH {
+            return Err(invalid(
+                file,
+                format!(
+                    "render.rr_depth {}: must lie in 1..={MAX_DEPTH} (MAX_DEPTH)",
+                    s.rr_depth
                 ),
             ));
         }
@@ -514,6 +578,22 @@ pub enum LightDesc {
         #[serde(default = "default_samples")]
         samples: u32,
     },
+    /// Radiance from infinitely far away: a latitude-longitude map (OpenEXR or Radiance
+    /// `.hdr`, by content; the path as for tables) times `scale`, oriented by `up` (the map's
+    /// top row) and `center` (its centre column) as Mitsuba 3's `envmap` emitter (see
+    /// [`crate::envmap`]), with `samples` importance-sampled directions per shading point. It
+    /// is also the radiance of rays that leave the scene. At most one per scene.
+    Envmap {
+        file: String,
+        #[serde(default = "one")]
+        scale: f32,
+        #[serde(default = "default_up", deserialize_with = "v_up")]
+        up: [f32; 3],
+        #[serde(default = "default_envmap_center", deserialize_with = "v_center")]
+        center: [f32; 3],
+        #[serde(default = "default_envmap_samples")]
+        samples: u32,
+    },
 }
 
 fn default_falloff() -> f32 {
@@ -521,6 +601,12 @@ fn default_falloff() -> f32 {
 }
 fn default_samples() -> u32 {
     4
+}
+fn default_envmap_center() -> [f32; 3] {
+    [0.0, 1.0, 0.0]
+}
+fn default_envmap_samples() -> u32 {
+    16
 }
 
 /// The whole file.
@@ -842,19 +928,48 @@ impl Scene {
             object_material.push(mi);
         }
         let mut lights = Vec::with_capacity(d.lights.len());
+        // The envmap light (its index, and its `samples`): checked now, its file read with
+        // the others below.
+        let mut envmap: Option<(usize, u32)> = None;
         for (i, l) in d.lights.iter().enumerate() {
+            let what = format!("light {} (envmap)", i + 1);
+            if let LightDesc::Envmap {
+                scale,
+                up,
+                center,
+                samples,
+                ..
+            } = l
+            {
+                if let Some((j, _)) = envmap {
+                    return Err(invalid(
+                        file,
+                        format!("{what}: a second envmap light (light {} is one): a scene has at most one", j + 1),
+                    ));
+                }
+                crate::envmap::EnvMap::check_params(*scale, v3(*up), v3(*center))
+                    .and_then(|()| crate::lights::check_envmap_samples(*samples))
+                    .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+                envmap = Some((i, *samples));
+                continue;
+            }
             lights.push(
                 Light::from_desc(l).map_err(|e| invalid(file, format!("light {}: {e}", i + 1)))?,
             );
         }
-        if lights.is_empty() {
-            return Err(invalid(file, "the scene has no light"));
+        // The path tracer's background is itself an emitter (a constant environment).
+        if lights.is_empty() && envmap.is_none() && d.render.integrator != Integrator::Path {
+            return Err(invalid(
+                file,
+                "the scene has no light (only the path integrator lights a scene by its background)",
+            ));
         }
-        let samples: u64 = lights.iter().map(|l| l.sample_count() as u64).sum();
+        let samples: u64 = lights.iter().map(|l| l.sample_count() as u64).sum::<u64>()
+            + envmap.map_or(0, |(_, s)| s as u64);
         if samples > MAX_LIGHT_SAMPLES as u64 {
             return Err(invalid(
                 file,
-                format!("the lights take {samples} samples per shading point (a rect light samples²), more than {MAX_LIGHT_SAMPLES} (MAX_LIGHT_SAMPLES)"),
+                format!("the lights take {samples} samples per shading point (a rect light samples², an envmap samples), more than {MAX_LIGHT_SAMPLES} (MAX_LIGHT_SAMPLES)"),
             ));
         }
         // The budget, before anything is built: analytic shapes by formula, mesh files
@@ -920,6 +1035,25 @@ impl Scene {
                 ));
             }
             meshes.push(m);
+        }
+        if let Some((i, samples)) = envmap {
+            if let LightDesc::Envmap {
+                file: f,
+                scale,
+                up,
+                center,
+                ..
+            } = &d.lights[i]
+            {
+                let what = format!("light {} (envmap)", i + 1);
+                let path = d.resolve(f, &what, file, base)?;
+                let map = crate::envmap::EnvMap::load(&path, *scale, v3(*up), v3(*center))
+                    .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+                let light = Light::envmap(std::sync::Arc::new(map), samples)
+                    .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+                // In the file's order: the lights before it are all in `lights`.
+                lights.insert(i, light);
+            }
         }
         for (o, m) in d.objects.iter().zip(&mut meshes) {
             if let Some(shape) = shape(o) {
@@ -1001,10 +1135,22 @@ impl Scene {
                 ),
             ));
         }
-        if self.lights.is_empty() {
-            return Err(invalid(file, "the scene has no light"));
+        if self.lights.is_empty() && self.settings.integrator != Integrator::Path {
+            return Err(invalid(
+                file,
+                "the scene has no light (only the path integrator lights a scene by its background)",
+            ));
         }
         Ok(())
+    }
+
+    /// The environment map, if the scene has an envmap light: the radiance of rays that leave
+    /// the scene ([`crate::envmap::EnvMap::eval`]).
+    pub fn envmap(&self) -> Option<&crate::envmap::EnvMap> {
+        self.lights.iter().find_map(|l| match l {
+            Light::Envmap { map, .. } => Some(&**map),
+            _ => None,
+        })
     }
 
     /// Read a scene file.
@@ -1015,13 +1161,29 @@ impl Scene {
     /// Read a scene file, letting `edit` change its render settings (command-line overrides)
     /// before they are checked.
     pub fn load_with(path: &Path, edit: impl FnOnce(&mut Settings)) -> Result<Scene, SceneError> {
+        let text = Scene::read_text(path)?;
+        Scene::from_text_with(&text, path, edit)
+    }
+
+    /// A scene file's text (capped at [`MAX_SCENE_FILE_BYTES`], UTF-8).
+    pub fn read_text(path: &Path) -> Result<String, SceneError> {
         let file = path.display().to_string();
         // Capped while reading: a FIFO or device reports no length beforehand.
         let bytes = gonio_brdf::io::read_bytes_within(path, MAX_SCENE_FILE_BYTES)?;
-        let text = String::from_utf8(bytes)
-            .map_err(|e| invalid(&file, format!("not UTF-8 text ({})", e.utf8_error())))?;
+        String::from_utf8(bytes)
+            .map_err(|e| invalid(&file, format!("not UTF-8 text ({})", e.utf8_error())))
+    }
+
+    /// A scene from the text of the file at `path` (which names it in errors and anchors its
+    /// relative paths), with `edit` applied to the settings before they are checked.
+    pub fn from_text_with(
+        text: &str,
+        path: &Path,
+        edit: impl FnOnce(&mut Settings),
+    ) -> Result<Scene, SceneError> {
+        let file = path.display().to_string();
         let base = path.parent().unwrap_or(Path::new("."));
-        let mut d = SceneDesc::parse(&text, &file)?;
+        let mut d = SceneDesc::parse(text, &file)?;
         edit(&mut d.render);
         Scene::from_desc(d, &file, base)
     }
@@ -1032,6 +1194,11 @@ impl Scene {
     }
 
     /// The built-in scene, with `edit` applied to its render settings before they are checked.
+    /// The built-in scene's text.
+    pub fn default_text() -> &'static str {
+        DEFAULT_SCENE
+    }
+
     pub fn default_scene_with(edit: impl FnOnce(&mut Settings)) -> Result<Scene, SceneError> {
         let file = "<built-in scene>";
         let mut d = SceneDesc::parse(DEFAULT_SCENE, file)?;

@@ -217,9 +217,10 @@ fn render_mesh(m: &Mesh) {
             width: SIDE,
             height: SIDE,
             spp: 1,
-            max_depth: 3,
+            max_depth: Some(3),
             background: [0.1, 0.2, 0.3],
             exposure: 1.0,
+            ..Settings::default()
         },
         camera,
         materials: vec![Material {
@@ -321,6 +322,11 @@ fn make_small(d: &mut SceneDesc) {
             fix(file, &snapshot);
         }
     }
+    for l in &mut d.lights {
+        if let LightDesc::Envmap { file, .. } = l {
+            fix(file, &snapshot);
+        }
+    }
     if d.render.check(SCENE_FILE).is_ok() {
         d.render.width = d.render.width.min(SIDE);
         d.render.height = d.render.height.min(SIDE);
@@ -356,6 +362,7 @@ fn make_small(d: &mut SceneDesc) {
         .iter()
         .map(|l| match l {
             LightDesc::Rect { samples, .. } => (*samples as u64).pow(2),
+            LightDesc::Envmap { samples, .. } => *samples as u64,
             _ => 1,
         })
         .sum();

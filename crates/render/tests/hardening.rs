@@ -529,7 +529,7 @@ fn deep_whitted_trees_stay_bounded() {
     assert!(img.rgb.iter().any(|v| v.x > 0.0), "the scene is lit");
     // Shallow trees are not touched: at depth 2 nothing is cut (the weights stay ≥ 0.04).
     let mut shallow = s.clone();
-    shallow.settings.max_depth = 2;
+    shallow.settings.max_depth = Some(2);
     let (_, st) = draw(&shallow);
     assert_eq!((st.over_budget_rays, st.negligible_rays), (0, 0), "{st:?}");
     const { assert!(MIN_THROUGHPUT < 0.04 * 0.04) };

@@ -6,6 +6,7 @@ pub mod convert;
 pub mod eval;
 pub mod generate;
 pub mod inspect;
+pub mod merge;
 pub mod render;
 pub mod sample;
 
@@ -69,4 +70,19 @@ pub fn positive_up_to(flag: &str, v: f64, hi: f64) -> Result<f64> {
         bail!("{flag} {v}: give a number in (0, {hi}]");
     }
     Ok(v)
+}
+
+/// An image output's format from its extension: "png" or "exr", else an error naming the
+/// file.
+pub fn image_format(path: &Path) -> Result<&'static str> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("png") => Ok("png"),
+        Some("exr") => Ok("exr"),
+        _ => anyhow::bail!("{}: the output must end in .png or .exr", path.display()),
+    }
 }

@@ -1,8 +1,9 @@
 //! `gonio render`: render a scene file (or the built-in scene) to PNG or OpenEXR.
 
-use anyhow::{bail, Context, Result};
-use gonio_render::render::{render, tile_count, RenderOptions, World, MAX_THREADS};
-use gonio_render::scene::{Scene, MAX_IMAGE_SIDE, MAX_SPP};
+use anyhow::{bail, Result};
+use gonio_render::exrio::{fingerprint, save_exr, ShardInfo};
+use gonio_render::render::{render, work_units, RenderOptions, Shard, World, MAX_THREADS};
+use gonio_render::scene::{Integrator, Scene, MAX_DEPTH, MAX_IMAGE_SIDE, MAX_SPP};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -20,10 +21,34 @@ pub struct Args {
     /// Image height in pixels, 1 to 16384 (default: the scene's).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_IMAGE_SIDE as i64))]
     pub height: Option<u32>,
-    /// Samples per pixel, 1 to 4096, rounded up to a square n×n of stratified samples: 2 or 3
-    /// take 4, 5 to 9 take 9 (default: the scene's). The summary reports the samples taken.
+    /// Samples per pixel, 1 to 4096 (default: the scene's). The Whitted integrator rounds it
+    /// up to a square n×n of stratified samples (2 or 3 take 4, 5 to 9 take 9); the path
+    /// tracer takes it as it is. The summary reports the samples taken.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=MAX_SPP as i64))]
     pub spp: Option<u32>,
+    /// Integrator (default: the scene's `integrator`, else whitted).
+    #[arg(long, value_enum)]
+    pub integrator: Option<IntegratorArg>,
+    /// Whitted: most mirror/refraction bounces; path: most path vertices (1 = emitters seen
+    /// directly, 2 = direct light, ...). Default: the scene's, else 4 (whitted) or 8 (path).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=MAX_DEPTH as i64))]
+    pub max_depth: Option<u32>,
+    /// Seed of every random number (default: the scene's, else 0). Shards of one image must
+    /// share it.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Render only the I-th of N horizontal bands of rows (1-based), e.g. `--tile 3/8`: one
+    /// task of a job array. The EXR records the part; `gonio merge` assembles the parts.
+    #[arg(long, value_name = "I/N", value_parser = band_arg)]
+    pub tile: Option<(u32, u32)>,
+    /// Render only the pixels X0..X1 × Y0..Y1 (half-open, from the top left).
+    #[arg(long, value_name = "X0,Y0,X1,Y1", value_parser = crop_arg)]
+    pub crop: Option<[u32; 4]>,
+    /// Take only the sample indices A to B−1 of each pixel (of the samples per pixel the
+    /// render takes), e.g. `--spp-range 0..64`; parts with disjoint ranges merge into their
+    /// average weighted by sample count.
+    #[arg(long, value_name = "A..B", value_parser = range_arg)]
+    pub spp_range: Option<[u32; 2]>,
     /// Worker threads, at most 1024 (default 0: all cores). The image does not depend on it.
     #[arg(long, default_value_t = 0, value_parser = threads_arg)]
     pub threads: usize,
@@ -45,6 +70,47 @@ pub struct Args {
     pub quiet: bool,
 }
 
+/// The integrators by name.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum IntegratorArg {
+    Whitted,
+    Path,
+}
+
+impl From<IntegratorArg> for Integrator {
+    fn from(a: IntegratorArg) -> Integrator {
+        match a {
+            IntegratorArg::Whitted => Integrator::Whitted,
+            IntegratorArg::Path => Integrator::Path,
+        }
+    }
+}
+
+fn band_arg(s: &str) -> Result<(u32, u32), String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("{s:?}: write I/N, e.g. 3/8"))?;
+    let num = |t: &str| t.trim().parse::<u32>().map_err(|e| format!("{t:?}: {e}"));
+    Ok((num(i)?, num(n)?))
+}
+
+fn crop_arg(s: &str) -> Result<[u32; 4], String> {
+    let v: Vec<u32> = s
+        .split(',')
+        .map(|t| t.trim().parse::<u32>().map_err(|e| format!("{t:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    v.try_into()
+        .map_err(|_| format!("{s:?}: write four numbers X0,Y0,X1,Y1"))
+}
+
+fn range_arg(s: &str) -> Result<[u32; 2], String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("{s:?}: write A..B, e.g. 0..64"))?;
+    let num = |t: &str| t.trim().parse::<u32>().map_err(|e| format!("{t:?}: {e}"));
+    Ok([num(a)?, num(b)?])
+}
+
 fn threads_arg(s: &str) -> Result<usize, String> {
     let n: usize = s.parse().map_err(|e| format!("{e}"))?;
     if n > MAX_THREADS {
@@ -57,35 +123,8 @@ fn plural(n: usize, one: &str, many: &str) -> String {
     format!("{n} {}", if n == 1 { one } else { many })
 }
 
-fn write_exr(img: &gonio_render::render::Image, path: &Path) -> Result<()> {
-    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
-    let w = img.width as usize;
-    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
-        let v = img.rgb[p.y() * w + p.x()];
-        (v.x, v.y, v.z)
-    });
-    // Encoded in memory, then written like every other output (atomically, through links).
-    let mut bytes = std::io::Cursor::new(Vec::new());
-    Image::from_channels((w, img.height as usize), channels)
-        .write()
-        .to_buffered(&mut bytes)
-        .with_context(|| format!("{}: encoding OpenEXR", path.display()))?;
-    gonio_brdf::io::write_atomic(path, bytes.get_ref())?;
-    Ok(())
-}
-
 pub fn run(a: Args) -> Result<()> {
-    let ext = a
-        .output
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    if !matches!(ext.as_deref(), Some("png") | Some("exr")) {
-        bail!(
-            "{}: the output must end in .png or .exr",
-            a.output.display()
-        );
-    }
+    let format = super::image_format(&a.output)?;
     // Every argument is checked before the work starts.
     let level = super::eval::level_arg(a.simd.as_deref())?.unwrap_or_else(gonio_simd::Isa::best);
     let packet = match a.packet {
@@ -127,31 +166,53 @@ pub fn run(a: Args) -> Result<()> {
         if let Some(n) = a.spp {
             s.spp = n;
         }
+        if let Some(i) = a.integrator {
+            s.integrator = i.into();
+        }
+        if a.max_depth.is_some() {
+            s.max_depth = a.max_depth;
+        }
+        if let Some(seed) = a.seed {
+            s.seed = seed;
+        }
     };
-    let scene = match &a.scene {
-        Some(p) => Scene::load_with(p, edit)?,
-        None => Scene::default_scene_with(edit)?,
+    let (text, path) = match &a.scene {
+        Some(p) => (Scene::read_text(p)?, p.clone()),
+        None => (
+            Scene::default_text().to_string(),
+            PathBuf::from("<built-in scene>"),
+        ),
     };
+    let scene = Scene::from_text_with(&text, &path, edit)?;
     let scene_s = t_start.elapsed().as_secs_f64();
+    let set = &scene.settings;
+    let shard = Shard::new(set, a.tile, a.crop, a.spp_range).map_err(anyhow::Error::msg)?;
     let opts = RenderOptions {
         level,
         packet,
         trig: a.trig.into(),
         threads: a.threads,
+        shard: Some(shard),
         ..Default::default()
     };
     let t_bvh = Instant::now();
     let world = World::new(&scene)?;
     let bvh_s = t_bvh.elapsed().as_secs_f64();
-    let tiles = tile_count(&scene, &opts);
-    let bar = super::progress(tiles, "rendering tiles", !a.quiet);
+    let what = match set.integrator {
+        Integrator::Whitted => "rendering tiles",
+        Integrator::Path => "path tracing samples",
+    };
+    let bar = super::progress(work_units(&scene, &opts), what, !a.quiet);
     let t0 = Instant::now();
     let (img, st) = render(&world, &opts, &|n| bar.inc(n));
     let render_s = t0.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let t_write = Instant::now();
-    match ext.as_deref() {
-        Some("exr") => write_exr(&img, &a.output)?,
+    match format {
+        "exr" => {
+            let info = ShardInfo::new(set, &shard, fingerprint(&text, set));
+            save_exr(&img, Some(&info), &a.output).map_err(anyhow::Error::msg)?
+        }
         _ => gonio_render::image::save_png(&img, scene.settings.exposure, &a.output)
             .map_err(|e| anyhow::anyhow!("{}: {e}", a.output.display()))?,
     }
@@ -160,15 +221,30 @@ pub fn run(a: Args) -> Result<()> {
     let cpu = st.trace_seconds + st.shade_seconds;
     let rate = |n: u64| n as f64 / render_s / 1e6;
     let tri: usize = scene.objects.iter().map(|(m, _)| m.triangles.len()).sum();
-    let set = &scene.settings;
-    let taken = set.samples_per_pixel();
-    let spp_text = if taken == set.spp {
-        plural(taken as usize, "sample per pixel", "samples per pixel")
+    let taken = shard.sample_count();
+    let all = set.samples_per_pixel();
+    let mut spp_text = if all == set.spp {
+        plural(all as usize, "sample per pixel", "samples per pixel")
     } else {
         format!(
-            "{taken} samples per pixel ({} rounded up to {n}×{n})",
+            "{all} samples per pixel ({} rounded up to {n}×{n})",
             set.spp,
             n = set.strata()
+        )
+    };
+    if taken < all {
+        spp_text = format!(
+            "samples {}..{} of {spp_text}",
+            shard.samples[0], shard.samples[1]
+        );
+    }
+    let [x0, y0, x1, y1] = shard.crop;
+    let size_text = if shard == Shard::whole(set) || (x1 - x0, y1 - y0) == (set.width, set.height) {
+        format!("{}×{}", set.width, set.height)
+    } else {
+        format!(
+            "pixels {x0}..{x1} × {y0}..{y1} of {}×{}",
+            set.width, set.height
         )
     };
     let threads = if a.threads == 0 {
@@ -182,8 +258,8 @@ pub fn run(a: Args) -> Result<()> {
         format!("packets of {} rays", packet.lanes())
     };
     eprintln!(
-        "{}: {}×{}, {spp_text}, {}, {}, {packet_text}, BRDF kernel {} ({} trig)\n  {total_s:.2} s in all: scene {scene_s:.2} s, BVH {bvh_s:.2} s, render {render_s:.2} s, output {write_s:.2} s\n  rays/s while rendering: primary {:.2} M, shadow {:.2} M, secondary {:.2} M; BRDF evaluations {:.2} M/s\n  CPU time: traversal {:.0} %, shading {:.0} % (BRDF evaluation {:.0} % of all)",
-        a.output.display(), set.width, set.height,
+        "{}: {size_text}, {spp_text}, {} integrator, {}, {}, {packet_text}, BRDF kernel {} ({} trig)\n  {total_s:.2} s in all: scene {scene_s:.2} s, BVH {bvh_s:.2} s, render {render_s:.2} s, output {write_s:.2} s\n  rays/s while rendering: primary {:.2} M, shadow {:.2} M, secondary {:.2} M; BRDF evaluations {:.2} M/s\n  CPU time: traversal {:.0} %, shading {:.0} % (BRDF evaluation {:.0} % of all)",
+        a.output.display(), set.integrator.name(),
         plural(tri, "triangle", "triangles"), plural(threads, "thread", "threads"), level, opts.trig.name(),
         rate(st.primary_rays), rate(st.shadow_rays), rate(st.secondary_rays), rate(st.brdf_evals),
         100.0 * st.trace_seconds / cpu.max(1e-9), 100.0 * st.shade_seconds / cpu.max(1e-9), 100.0 * st.brdf_seconds / cpu.max(1e-9),
@@ -195,9 +271,23 @@ pub fn run(a: Args) -> Result<()> {
             gonio_render::render::MAX_SECONDARY_RAYS_PER_SAMPLE
         );
     }
+    if st.paths > 0 {
+        eprintln!(
+            "  paths: {}, mean length {:.2} segments (max_depth {}), {} ended by Russian roulette",
+            st.paths,
+            st.segments as f64 / st.paths as f64,
+            set.max_depth(),
+            st.roulette_kills
+        );
+    }
     if let Some(p) = a.stats_json {
         let j = json!({
             "width": set.width, "height": set.height, "spp": taken, "spp_requested": set.spp,
+            "integrator": set.integrator.name(), "max_depth": set.max_depth(), "rr_depth": set.rr_depth,
+            "seed": set.seed, "crop": shard.crop, "spp_range": shard.samples,
+            "paths": st.paths, "segments": st.segments,
+            "mean_path_length": if st.paths > 0 { st.segments as f64 / st.paths as f64 } else { 0.0 },
+            "roulette_kills": st.roulette_kills,
             "triangles": tri, "simd": level.name(), "packet": packet.lanes(), "trig": opts.trig.name(),
             "threads": threads,
             "seconds": render_s, "load_seconds": scene_s + bvh_s,
@@ -211,36 +301,4 @@ pub fn run(a: Args) -> Result<()> {
         super::write_output(&p, serde_json::to_string_pretty(&j)?.as_bytes())?;
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use glam::Vec3;
-
-    #[test]
-    fn exr_round_trips_pixels_in_order() {
-        let img = gonio_render::render::Image {
-            width: 3,
-            height: 2,
-            rgb: (0..6)
-                .map(|i| Vec3::new(i as f32, 0.5, -1.0 / (i + 1) as f32))
-                .collect(),
-        };
-        let path = std::env::temp_dir().join(format!("gonio-exr-{}.exr", std::process::id()));
-        write_exr(&img, &path).unwrap();
-        let read = exr::prelude::read_first_rgba_layer_from_file(
-            &path,
-            |size, _| vec![[0f32; 3]; size.0 * size.1],
-            |px: &mut Vec<[f32; 3]>, p, (r, g, b, _a): (f32, f32, f32, f32)| {
-                px[p.y() * 3 + p.x()] = [r, g, b]
-            },
-        )
-        .unwrap();
-        let _ = std::fs::remove_file(&path);
-        let got = &read.layer_data.channel_data.pixels;
-        for (i, v) in img.rgb.iter().enumerate() {
-            assert_eq!(got[i], [v.x, v.y, v.z], "pixel {i}");
-        }
-    }
 }

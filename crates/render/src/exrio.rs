@@ -1,0 +1,485 @@
+//! OpenEXR images: linear RGB (32-bit float) with the metadata of a render shard, written
+//! atomically, read back with their metadata, and shards merged into the whole render.
+
+use crate::render::{Image, Shard};
+use crate::scene::{Settings, MAX_IMAGE_PIXELS};
+use exr::prelude::{
+    AttributeValue, Encoding, Image as ExrImage, Layer, LayerAttributes, ReadChannels, ReadLayers,
+    SpecificChannels, Text, Vec2, WritableImage,
+};
+use glam::Vec3;
+use std::path::Path;
+
+/// Largest EXR file read (bytes): a whole image at the pixel limit, uncompressed, with room
+/// for its header.
+pub const MAX_EXR_BYTES: u64 = MAX_IMAGE_PIXELS * 16 + (1 << 20);
+
+/// What a render's EXR says about the part of the render it holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShardInfo {
+    /// Size of the whole image, `[width, height]`.
+    pub size: [u32; 2],
+    /// The pixels held, `[x0, y0, x1, y1]` of the whole image (half-open).
+    pub crop: [u32; 4],
+    /// The sample indices each pixel averages, `[a, b]` (half-open).
+    pub samples: [u32; 2],
+    pub seed: u64,
+    /// Identifies the scene and its settings (all but the seed): [`fingerprint`].
+    pub scene: String,
+    /// The scene's exposure (what a PNG made from the merged parts uses).
+    pub exposure: f32,
+}
+
+impl ShardInfo {
+    /// The metadata of a render of `shard` of a scene with `settings` and `fingerprint`.
+    pub fn new(settings: &Settings, shard: &Shard, fingerprint: String) -> ShardInfo {
+        ShardInfo {
+            size: [settings.width, settings.height],
+            crop: shard.crop,
+            samples: shard.samples,
+            seed: settings.seed,
+            scene: fingerprint,
+            exposure: settings.exposure,
+        }
+    }
+}
+
+/// A scene's identity for shard metadata: a 64-bit FNV-1a hash of its file's text and of
+/// its render settings after command-line overrides, with the seed left out (shards with
+/// different seeds are told apart by the seed itself).
+///
+/// ```
+/// use gonio_render::exrio::fingerprint;
+/// use gonio_render::scene::Settings;
+/// let s = Settings::default();
+/// let seeded = Settings { seed: 9, ..Settings::default() };
+/// assert_eq!(fingerprint("a", &s), fingerprint("a", &seeded));
+/// assert_ne!(fingerprint("a", &s), fingerprint("b", &s));
+/// ```
+pub fn fingerprint(text: &str, settings: &Settings) -> String {
+    let s = Settings {
+        seed: 0,
+        ..settings.clone()
+    };
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in text.bytes().chain(format!("{s:?}").into_bytes()) {
+        h = (h ^ b as u64).wrapping_mul(0x0100_0000_01B3);
+    }
+    format!("{h:016x}")
+}
+
+const KEYS: [&str; 6] = [
+    "gonio:size",
+    "gonio:crop",
+    "gonio:samples",
+    "gonio:seed",
+    "gonio:scene",
+    "gonio:exposure",
+];
+
+fn join<T: ToString>(v: &[T]) -> String {
+    v.iter().map(T::to_string).collect::<Vec<_>>().join(" ")
+}
+
+/// Encode `img` (with `info`, when it is a render) as OpenEXR bytes.
+pub fn exr_bytes(img: &Image, info: Option<&ShardInfo>) -> Result<Vec<u8>, String> {
+    let w = img.width as usize;
+    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+        let v = img.rgb[p.y() * w + p.x()];
+        (v.x, v.y, v.z)
+    });
+    let mut attrs = LayerAttributes::default();
+    if let Some(i) = info {
+        let values = [
+            join(&i.size),
+            join(&i.crop),
+            join(&i.samples),
+            i.seed.to_string(),
+            i.scene.clone(),
+            i.exposure.to_string(),
+        ];
+        for (k, v) in KEYS.iter().zip(values) {
+            attrs.other.insert(
+                Text::from(*k),
+                AttributeValue::Text(Text::new_or_panic(v.as_str())),
+            );
+        }
+    }
+    let layer = Layer::new(
+        (w, img.height as usize),
+        attrs,
+        Encoding::FAST_LOSSLESS,
+        channels,
+    );
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    ExrImage::from_layer(layer)
+        .write()
+        .to_buffered(&mut bytes)
+        .map_err(|e| format!("encoding OpenEXR: {e}"))?;
+    Ok(bytes.into_inner())
+}
+
+/// Write `img` as OpenEXR, atomically.
+pub fn save_exr(img: &Image, info: Option<&ShardInfo>, path: &Path) -> Result<(), String> {
+    let bytes = exr_bytes(img, info).map_err(|e| format!("{}: {e}", path.display()))?;
+    gonio_brdf::io::write_atomic(path, &bytes).map_err(|e| e.to_string())
+}
+
+/// An EXR image's first RGB(A) layer (alpha dropped) and its layer's text attributes.
+#[derive(Debug, Clone)]
+pub struct ExrRgb {
+    pub width: u32,
+    pub height: u32,
+    pub rgb: Vec<Vec3>,
+    attrs: Vec<(String, String)>,
+}
+
+impl ExrRgb {
+    /// A text attribute of the layer.
+    pub fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+/// Read an EXR file (at most [`MAX_EXR_BYTES`], an image of at most [`MAX_IMAGE_PIXELS`]).
+/// Errors name the file.
+pub fn read_exr(path: &Path) -> Result<ExrRgb, String> {
+    let name = path.display();
+    let bytes =
+        gonio_brdf::io::read_bytes_within(path, MAX_EXR_BYTES).map_err(|e| e.to_string())?;
+    decode_exr(&bytes).map_err(|e| format!("{name}: {e}"))
+}
+
+/// Decode EXR bytes (see [`read_exr`]): the first layer with R, G and B channels (any pixel
+/// type, alpha ignored). Every layer's size is checked in the header before any pixel is
+/// decoded, and a panic of the decoder on malformed data becomes an error.
+pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
+    use std::io::Cursor;
+    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
+        .map_err(|e| format!("not a readable OpenEXR file ({e})"))?;
+    for (k, h) in meta.headers.iter().enumerate() {
+        let (w, hh) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
+        if w == 0 || hh == 0 || w * hh > MAX_IMAGE_PIXELS {
+            return Err(format!(
+                "OpenEXR layer {}: {w}×{hh} pixels; need 1 to {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)",
+                k + 1
+            ));
+        }
+    }
+    let has = |h: &exr::meta::header::Header, n: &str| h.channels.list.iter().any(|c| c.name == *n);
+    if !meta
+        .headers
+        .iter()
+        .any(|h| has(h, "R") && has(h, "G") && has(h, "B"))
+    {
+        return Err("OpenEXR: no layer has R, G and B channels".into());
+    }
+    let result = std::panic::catch_unwind(|| {
+        exr::prelude::read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .rgb_channels(
+                |size: Vec2<usize>, _| {
+                    (size.width(), vec![Vec3::ZERO; size.width() * size.height()])
+                },
+                |(w, px): &mut (usize, Vec<Vec3>), p: Vec2<usize>, (r, g, b): (f32, f32, f32)| {
+                    if let Some(v) = px.get_mut(p.y() * *w + p.x()) {
+                        *v = Vec3::new(r, g, b);
+                    }
+                },
+            )
+            .first_valid_layer()
+            .all_attributes()
+            .non_parallel()
+            .from_buffered(Cursor::new(bytes))
+    });
+    let img = match result {
+        Ok(Ok(img)) => img,
+        Ok(Err(e)) => return Err(format!("OpenEXR: {e}")),
+        Err(_) => return Err("OpenEXR: the decoder failed on malformed data".into()),
+    };
+    let layer = img.layer_data;
+    let attrs = layer
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .collect();
+    let size = layer.size;
+    Ok(ExrRgb {
+        width: size.width() as u32,
+        height: size.height() as u32,
+        rgb: layer.channel_data.pixels.1,
+        attrs,
+    })
+}
+
+/// The shard metadata of a part read from `name`, or an error saying what is missing.
+pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
+    let get = |k: &str| {
+        part.attr(k).ok_or_else(|| {
+            format!("{name}: not a gonio render part (no {k} attribute; render with -o part.exr)")
+        })
+    };
+    fn nums<const N: usize, T: std::str::FromStr>(
+        name: &str,
+        k: &str,
+        v: &str,
+    ) -> Result<[T; N], String> {
+        let bad = || format!("{name}: attribute {k} {v:?}: expected {N} numbers");
+        let parsed: Vec<T> = v
+            .split_whitespace()
+            .map(|t| t.parse().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?;
+        parsed.try_into().map_err(|_| bad())
+    }
+    let info = ShardInfo {
+        size: nums(name, KEYS[0], get(KEYS[0])?)?,
+        crop: nums(name, KEYS[1], get(KEYS[1])?)?,
+        samples: nums(name, KEYS[2], get(KEYS[2])?)?,
+        seed: nums::<1, u64>(name, KEYS[3], get(KEYS[3])?)?[0],
+        scene: get(KEYS[4])?.to_string(),
+        exposure: nums::<1, f32>(name, KEYS[5], get(KEYS[5])?)?[0],
+    };
+    let [x0, y0, x1, y1] = info.crop;
+    let [a, b] = info.samples;
+    if !(x0 < x1 && y0 < y1 && x1 <= info.size[0] && y1 <= info.size[1] && a < b) {
+        return Err(format!(
+            "{name}: inconsistent metadata: crop {:?} of an image {:?}, samples {a}..{b}",
+            info.crop, info.size
+        ));
+    }
+    if (part.width, part.height) != (x1 - x0, y1 - y0) {
+        return Err(format!(
+            "{name}: the image is {}×{} but its crop {:?} is {}×{}",
+            part.width,
+            part.height,
+            info.crop,
+            x1 - x0,
+            y1 - y0
+        ));
+    }
+    Ok(info)
+}
+
+fn overlap(a: [u32; 4], b: [u32; 4]) -> bool {
+    a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
+}
+
+/// Merge render parts (named for errors): crops are assembled and the parts of one crop
+/// averaged weighted by their sample counts. Refused, saying which parts and why: different
+/// scenes, seeds or image sizes, crops that overlap without being equal, overlapping sample
+/// ranges, crops with different samples, and parts that do not fill their bounding box.
+///
+/// ```
+/// use gonio_render::exrio::{decode_exr, exr_bytes, merge, ShardInfo};
+/// use gonio_render::render::Image;
+/// use glam::Vec3;
+/// let part = |samples: [u32; 2], v: f32| {
+///     let info = ShardInfo { size: [2, 1], crop: [0, 0, 2, 1], samples, seed: 0,
+///                            scene: "s".into(), exposure: 1.0 };
+///     let img = Image { width: 2, height: 1, rgb: vec![Vec3::splat(v); 2] };
+///     decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap()
+/// };
+/// let (img, info) = merge(&[("a", part([0, 1], 1.0)), ("b", part([1, 4], 3.0))]).unwrap();
+/// assert_eq!(info.samples, [0, 4]);
+/// assert!((img.rgb[0].x - 2.5).abs() < 1e-6); // (1·1 + 3·3) / 4
+/// assert!(merge(&[("a", part([0, 2], 1.0)), ("b", part([1, 4], 3.0))]).is_err());
+/// ```
+pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
+    let Some((first_name, _)) = parts.first() else {
+        return Err("no parts to merge".into());
+    };
+    let infos: Vec<ShardInfo> = parts
+        .iter()
+        .map(|(n, p)| shard_info(n, p))
+        .collect::<Result<_, _>>()?;
+    let base = &infos[0];
+    for ((name, _), i) in parts.iter().zip(&infos).skip(1) {
+        let differs = if i.scene != base.scene {
+            Some("scenes (or settings)")
+        } else if i.seed != base.seed {
+            Some("seeds")
+        } else if i.size != base.size {
+            Some("image sizes")
+        } else {
+            None
+        };
+        if let Some(what) = differs {
+            return Err(format!(
+                "{first_name} and {name} are parts of different renders: their {what} differ \
+                 ({first_name}: scene {}, seed {}, {}×{}; {name}: scene {}, seed {}, {}×{})",
+                base.scene,
+                base.seed,
+                base.size[0],
+                base.size[1],
+                i.scene,
+                i.seed,
+                i.size[0],
+                i.size[1]
+            ));
+        }
+    }
+    // Group the parts by crop window, each group's parts in sample order.
+    let mut groups: Vec<([u32; 4], Vec<usize>)> = Vec::new();
+    for (k, i) in infos.iter().enumerate() {
+        if let Some((c, g)) = groups.iter_mut().find(|(c, _)| overlap(*c, i.crop)) {
+            if *c != i.crop {
+                let other = parts[g[0]].0;
+                return Err(format!(
+                    "{} (crop {:?}) and {other} (crop {c:?}) overlap without holding the same pixels",
+                    parts[k].0, i.crop
+                ));
+            }
+            g.push(k);
+        } else {
+            groups.push((i.crop, vec![k]));
+        }
+    }
+    let mut samples: Option<([u32; 2], [u32; 4])> = None;
+    for (crop, g) in &mut groups {
+        g.sort_by_key(|&k| infos[k].samples);
+        for w in g.windows(2) {
+            let (a, b) = (&infos[w[0]], &infos[w[1]]);
+            if b.samples[0] < a.samples[1] {
+                return Err(format!(
+                    "{} and {} hold overlapping samples ({}..{} and {}..{}) of the same pixels",
+                    parts[w[0]].0,
+                    parts[w[1]].0,
+                    a.samples[0],
+                    a.samples[1],
+                    b.samples[0],
+                    b.samples[1]
+                ));
+            }
+        }
+        let (lo, hi) = (infos[g[0]].samples[0], infos[g[g.len() - 1]].samples[1]);
+        let count: u32 = g
+            .iter()
+            .map(|&k| infos[k].samples[1] - infos[k].samples[0])
+            .sum();
+        let got = if count == hi - lo {
+            Some([lo, hi])
+        } else {
+            None
+        };
+        match (samples, got) {
+            (_, None) => {
+                return Err(format!(
+                    "the parts of crop {crop:?} hold samples with a gap between {lo} and {hi}: merge needs one contiguous range"
+                ))
+            }
+            (None, Some(r)) => samples = Some((r, *crop)),
+            (Some((r0, c0)), Some(r)) if r0 != r => {
+                return Err(format!(
+                    "crop {crop:?} holds samples {}..{} but crop {c0:?} holds {}..{}: every pixel needs the same samples",
+                    r[0], r[1], r0[0], r0[1]
+                ))
+            }
+            _ => {}
+        }
+    }
+    let bbox = groups.iter().fold([u32::MAX, u32::MAX, 0, 0], |b, (c, _)| {
+        [
+            b[0].min(c[0]),
+            b[1].min(c[1]),
+            b[2].max(c[2]),
+            b[3].max(c[3]),
+        ]
+    });
+    let area = |c: [u32; 4]| (c[2] - c[0]) as u64 * (c[3] - c[1]) as u64;
+    let covered: u64 = groups.iter().map(|(c, _)| area(*c)).sum();
+    if covered != area(bbox) {
+        return Err(format!(
+            "the parts cover {covered} of the {} pixels of their bounding box {bbox:?}: some are missing",
+            area(bbox)
+        ));
+    }
+    let (w, h) = (bbox[2] - bbox[0], bbox[3] - bbox[1]);
+    let mut img = Image {
+        width: w,
+        height: h,
+        rgb: vec![Vec3::ZERO; (w * h) as usize],
+    };
+    for (crop, g) in &groups {
+        let total: u32 = g
+            .iter()
+            .map(|&k| infos[k].samples[1] - infos[k].samples[0])
+            .sum();
+        let cw = crop[2] - crop[0];
+        for i in 0..(cw * (crop[3] - crop[1])) as usize {
+            let mut sum = Vec3::ZERO;
+            for &k in g {
+                let n = (infos[k].samples[1] - infos[k].samples[0]) as f32;
+                sum += parts[k].1.rgb[i] * n;
+            }
+            let (x, y) = (
+                crop[0] + i as u32 % cw - bbox[0],
+                crop[1] + i as u32 / cw - bbox[1],
+            );
+            img.rgb[(y * w + x) as usize] = sum / total as f32;
+        }
+    }
+    let info = ShardInfo {
+        crop: bbox,
+        samples: samples.map_or([0, 1], |s| s.0),
+        ..base.clone()
+    };
+    Ok((img, info))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trips_pixels_in_order_with_the_metadata() {
+        let img = Image {
+            width: 3,
+            height: 2,
+            rgb: (0..6)
+                .map(|i| Vec3::new(i as f32, 0.5, -1.0 / (i + 1) as f32))
+                .collect(),
+        };
+        let info = ShardInfo {
+            size: [10, 8],
+            crop: [4, 5, 7, 7],
+            samples: [3, 9],
+            seed: u64::MAX,
+            scene: "0123456789abcdef".into(),
+            exposure: 0.7,
+        };
+        let read = decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap();
+        assert_eq!((read.width, read.height), (3, 2));
+        assert_eq!(read.rgb, img.rgb, "pixels in row-major order, bit for bit");
+        assert_eq!(shard_info("x", &read).unwrap(), info);
+        // The metadata must agree with the image.
+        let wrong = ShardInfo {
+            crop: [4, 5, 8, 7],
+            ..info
+        };
+        let read = decode_exr(&exr_bytes(&img, Some(&wrong)).unwrap()).unwrap();
+        assert!(shard_info("x", &read).unwrap_err().contains("its crop"));
+    }
+
+    #[test]
+    fn exr_garbage_is_an_error() {
+        assert!(decode_exr(b"").is_err());
+        assert!(decode_exr(b"\x76\x2f\x31\x01garbage").is_err());
+        let img = Image {
+            width: 4,
+            height: 4,
+            rgb: vec![Vec3::ONE; 16],
+        };
+        let bytes = exr_bytes(&img, None).unwrap();
+        for cut in [8, bytes.len() / 2, bytes.len() - 1] {
+            assert!(decode_exr(&bytes[..cut]).is_err(), "cut at {cut}");
+        }
+    }
+}

@@ -1,0 +1,681 @@
+//! The path tracer: unidirectional path tracing with next-event estimation and multiple
+//! importance sampling, run as a wavefront of stages per tile pass.
+//!
+//! A pass starts the camera samples of a block of pixels. Each step then runs the stages over
+//! all live paths at once, in structure-of-arrays buffers of a per-thread arena that is reused
+//! across passes and tiles (no allocation per batch once it has grown):
+//!
+//! 1. **intersect** every path's ray (packets of coherent rays);
+//! 2. **emission** found by the ray: rect lights it crosses from the front and, on a miss, the
+//!    environment (or the background colour), weighted by MIS against light sampling;
+//! 3. **shade**: hits are sorted by material (a stable counting sort, so each material's batch
+//!    keeps pixel order and the BRDF kernels see coherent packets); each hit picks a lobe
+//!    (the BRDF, or the delta mirror or glass lobes) and one light;
+//! 4. **light sampling**: shadow rays of every hit in one batch of packets, then per material
+//!    one `eval_batch` and one `pdf_batch` (power heuristic);
+//! 5. **BRDF sampling**: per material one `sample_batch`; delta lobes exactly;
+//! 6. **Russian roulette** from `rr_depth`, then the survivors form the next wave.
+//!
+//! Conventions (as Mitsuba 3's `path`): the BRDF is queried with `wi` = the direction the
+//! path arrived from (towards the camera) and `wo` = the direction towards the light, in both
+//! strategies, so MIS weighs one function; for a reciprocal BRDF this is the measurement's
+//! own orientation. `max_depth` counts path vertices: 1 = emitters seen directly, 2 = direct
+//! light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
+//! sample index, use) ([`crate::rng`]), so any split of the work gives the same image.
+//!
+//! Rect lights are one-sided emitting sheets that do not occlude (as in the Whitted
+//! integrator, whose shadow rays pass through them): a path collects their emission when it
+//! crosses one from the front and goes on to the surface behind.
+
+use crate::geometry::Ray;
+use crate::lights::{Light, LightSample};
+use crate::render::{
+    background, dielectric, frame, pixel_order, with_render_options, RenderOptions, Stats,
+    Strategy, World,
+};
+use crate::rng::{sample_key, uniform};
+use crate::scene::Material;
+use glam::Vec3;
+use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
+use std::cell::RefCell;
+use std::time::Instant;
+
+/// Most camera samples traced together in one pass of a tile: bounds the arena.
+pub const MAX_WAVE_PATHS: usize = 4096;
+
+/// Random numbers one path vertex uses (the camera jitter takes the first two of a sample).
+const DIMS_PER_VERTEX: u64 = 8;
+
+/// The uses of a vertex's numbers.
+const U_LOBE: u64 = 0;
+const U_LIGHT: u64 = 1;
+const U_LIGHT_2D: u64 = 2; // and 3
+const U_BRDF_2D: u64 = 4; // and 5
+const U_FRESNEL: u64 = 6;
+const U_ROULETTE: u64 = 7;
+
+fn dim(depth: u32, use_: u64) -> u64 {
+    2 + depth as u64 * DIMS_PER_VERTEX + use_
+}
+
+/// A live path.
+#[derive(Debug, Clone, Copy)]
+struct PathState {
+    /// Index of its camera sample in the pass (where its radiance goes).
+    slot: u32,
+    key: u64,
+    throughput: Vec3,
+    /// Density (solid angle) with which the last vertex's BRDF lobe drew this ray, for MIS on
+    /// the emitters it finds; `None` after the camera or a delta lobe (no light sampling
+    /// could have found them).
+    prev_pdf: Option<f32>,
+}
+
+/// A hit being shaded.
+#[derive(Debug, Clone, Copy)]
+struct Vertex {
+    path: u32,
+    x: Vec3,
+    ng: Vec3,
+    ns: Vec3,
+    t: Vec3,
+    b: Vec3,
+    /// Unit direction back along the incoming ray.
+    wo: Vec3,
+    mat: u32,
+    entering: bool,
+}
+
+impl Vertex {
+    fn local(&self, v: Vec3) -> [f32; 3] {
+        [v.dot(self.t), v.dot(self.b), v.dot(self.ns)]
+    }
+    fn world(&self, l: [f32; 3]) -> Vec3 {
+        self.t * l[0] + self.b * l[1] + self.ns * l[2]
+    }
+    /// A ray leaving the surface on the side `dir` points to.
+    fn spawn(&self, dir: Vec3, eps: f32, t_max: f32) -> Ray {
+        let side = if dir.dot(self.ng) >= 0.0 { 1.0 } else { -1.0 };
+        Ray {
+            o: self.x + self.ng * (side * eps),
+            d: dir,
+            t_min: 0.0,
+            t_max,
+        }
+    }
+}
+
+/// A light sample waiting for its shadow ray.
+#[derive(Debug, Clone, Copy)]
+struct Shadow {
+    vertex: u32,
+    wi: Vec3,
+    /// Radiance over the light's sampling density, times cos θ at the surface, over the
+    /// light-selection probability.
+    e: Vec3,
+    /// Light sampling's density (solid angle, selection included); `None`: a delta light.
+    pdf: Option<f32>,
+}
+
+/// The lobe probabilities of a material: BRDF, mirror, glass (summing to 1, or all 0).
+fn lobes(m: &Material) -> [f32; 3] {
+    let b = if m.brdf.is_some() {
+        m.tint.max_element()
+    } else {
+        0.0
+    };
+    let (r, g) = (m.mirror.max_element(), m.transmission.max_element());
+    let sum = b + r + g;
+    if sum > 0.0 {
+        [b / sum, r / sum, g / sum]
+    } else {
+        [0.0; 3]
+    }
+}
+
+/// The weight of an emitter that BRDF sampling found (density `pb`) where light sampling
+/// draws it with density `pl`.
+fn weight_found(s: Strategy, pb: f32, pl: f32) -> f32 {
+    match s {
+        Strategy::Mis => power(pb, pl),
+        Strategy::Brdf => 1.0,
+        Strategy::Light => 0.0,
+    }
+}
+
+/// The weight of a light sample of density `pl` where BRDF sampling draws it with density
+/// `pb`.
+fn weight_sampled(s: Strategy, pl: f32, pb: f32) -> f32 {
+    match s {
+        Strategy::Mis => power(pl, pb),
+        Strategy::Brdf => 0.0,
+        Strategy::Light => 1.0,
+    }
+}
+
+/// The power heuristic (β = 2) weight of a strategy of density `a` against one of density `b`.
+fn power(a: f32, b: f32) -> f32 {
+    let (a2, b2) = (a * a, b * b);
+    if a2 + b2 > 0.0 {
+        a2 / (a2 + b2)
+    } else {
+        0.0
+    }
+}
+
+/// One sample of a light seen from `x` with `u`: the sample (its `e` is the radiance over the
+/// density, or a delta light's irradiance) and the density per solid angle (`None`: delta).
+fn sample_light(light: &Light, x: Vec3, u: (f32, f32)) -> Option<(LightSample, Option<f32>)> {
+    match light {
+        Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. } => {
+            light.sample(x, 0, u).map(|s| (s, None))
+        }
+        Light::Rect { .. } => {
+            let s = light.sample_whole(x, u)?;
+            let pdf = light.pdf_towards(x, s.wi)?;
+            Some((s, Some(pdf)))
+        }
+        Light::Envmap { map, .. } => {
+            let s = map.sample([u.0, u.1])?;
+            (s.pdf > 0.0).then(|| {
+                (
+                    LightSample {
+                        wi: s.wi,
+                        dist: f32::INFINITY,
+                        e: s.radiance / s.pdf,
+                    },
+                    Some(s.pdf),
+                )
+            })
+        }
+    }
+}
+
+/// Buffers of one thread, reused across passes and tiles.
+#[derive(Default)]
+struct Arena {
+    paths: Vec<PathState>,
+    rays: Vec<Ray>,
+    hits: Vec<Option<crate::bvh::Hit>>,
+    next_paths: Vec<PathState>,
+    next_rays: Vec<Ray>,
+    radiance: Vec<Vec3>,
+    verts: Vec<Vertex>,
+    /// Vertex indices grouped by material (`starts[m]..starts[m + 1]`).
+    by_mat: Vec<u32>,
+    starts: Vec<u32>,
+    lobe: Vec<u8>,
+    shadows: Vec<Shadow>,
+    shadow_rays: Vec<Ray>,
+    blocked: Vec<bool>,
+    /// Per-material batch buffers.
+    dirs: DirBuf,
+    batch: Vec<u32>,
+    f: Vec<f32>,
+    pdf: Vec<f32>,
+    su: [Vec<f32>; 2],
+    swi: [Vec<f32>; 3],
+    swo: [Vec<f32>; 3],
+    spdf: Vec<f32>,
+    sweight: Vec<f32>,
+}
+
+thread_local! {
+    static ARENA: RefCell<Arena> = RefCell::new(Arena::default());
+}
+
+/// Path-trace the tile `x0..x1` × `y0..y1` (whole-image pixels) with the shard's samples;
+/// `progress` gets the samples done after each pass.
+pub(crate) fn render_tile(
+    w: &World,
+    opts: &RenderOptions,
+    samples: [u32; 2],
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+    progress: &(dyn Fn(u64) + Sync),
+) -> (Vec<Vec3>, Stats) {
+    let count = samples[1] - samples[0];
+    let tw = x1 - x0;
+    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
+    let mut st = Stats::default();
+    let order = pixel_order(opts.packet.lanes(), count, (x0, y0, x1, y1));
+    let per_pass = (MAX_WAVE_PATHS / count as usize).max(1);
+    ARENA.with_borrow_mut(|a| {
+        for pixels in order.chunks(per_pass) {
+            trace_pass(w, opts, a, samples, pixels, &mut st);
+            // Each pixel's samples are consecutive slots: sum them in sample order.
+            for (p, &(x, y)) in pixels.iter().enumerate() {
+                let s = &a.radiance[p * count as usize..(p + 1) * count as usize];
+                let sum = s.iter().fold(Vec3::ZERO, |acc, v| acc + *v);
+                acc[((y - y0) * tw + (x - x0)) as usize] = sum / count as f32;
+            }
+            progress(pixels.len() as u64 * count as u64);
+        }
+    });
+    (acc, st)
+}
+
+/// Trace the samples of `pixels` to the end, leaving each sample's radiance in
+/// `a.radiance[slot]`.
+fn trace_pass(
+    w: &World,
+    opts: &RenderOptions,
+    a: &mut Arena,
+    samples: [u32; 2],
+    pixels: &[(u32, u32)],
+    st: &mut Stats,
+) {
+    let s = &w.scene.settings;
+    a.paths.clear();
+    a.rays.clear();
+    for &(x, y) in pixels {
+        for k in samples[0]..samples[1] {
+            let key = sample_key(s.seed, y * s.width + x, k);
+            let (jx, jy) = (uniform(key, 0), uniform(key, 1));
+            a.rays.push(w.camera.ray(x as f32 + jx, y as f32 + jy));
+            a.paths.push(PathState {
+                slot: a.paths.len() as u32,
+                key,
+                throughput: Vec3::ONE,
+                prev_pdf: None,
+            });
+        }
+    }
+    a.radiance.clear();
+    a.radiance.resize(a.paths.len(), Vec3::ZERO);
+    st.primary_rays += a.paths.len() as u64;
+    st.paths += a.paths.len() as u64;
+    let max_depth = s.max_depth();
+    for depth in 0..max_depth {
+        if a.paths.is_empty() {
+            break;
+        }
+        let t0 = Instant::now();
+        a.hits.clear();
+        a.hits.resize(a.rays.len(), None);
+        crate::traverse::intersect(&w.bvh, opts.packet, &a.rays, &mut a.hits);
+        st.trace_seconds += t0.elapsed().as_secs_f64();
+        st.segments += a.paths.len() as u64;
+        let t1 = Instant::now();
+        emission(w, opts.strategy, a);
+        if depth + 1 >= max_depth {
+            st.shade_seconds += t1.elapsed().as_secs_f64();
+            break;
+        }
+        vertices(w, a);
+        choose_lobes(w, a, depth);
+        light_samples(w, a, depth);
+        let t2 = Instant::now();
+        a.blocked.clear();
+        a.blocked.resize(a.shadow_rays.len(), false);
+        crate::traverse::occluded(&w.bvh, opts.packet, &a.shadow_rays, &mut a.blocked);
+        let dt = t2.elapsed().as_secs_f64();
+        st.trace_seconds += dt;
+        st.shadow_rays += a.shadow_rays.len() as u64;
+        direct_light(w, opts, a, st);
+        continue_paths(w, opts, a, depth, st);
+        st.shade_seconds += t1.elapsed().as_secs_f64() - dt;
+        std::mem::swap(&mut a.paths, &mut a.next_paths);
+        std::mem::swap(&mut a.rays, &mut a.next_rays);
+        st.secondary_rays += a.paths.len() as u64;
+    }
+}
+
+/// Stage 2: emitters the rays found. Paths that left the scene are marked by a `None` hit and
+/// dropped in [`vertices`].
+fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
+    let scene = w.scene;
+    let p_sel = 1.0 / scene.lights.len().max(1) as f32;
+    let bg = Vec3::from_array(scene.settings.background);
+    for ((p, r), h) in a.paths.iter().zip(&a.rays).zip(&a.hits) {
+        let t_hit = h.map_or(f32::INFINITY, |h| h.t);
+        let mut l = Vec3::ZERO;
+        for light in &scene.lights {
+            if let Some((le, pdf)) = light.crossed_by(r, t_hit) {
+                let mis = p
+                    .prev_pdf
+                    .map_or(1.0, |pb| weight_found(strategy, pb, p_sel * pdf));
+                l += le * mis;
+            }
+        }
+        if h.is_none() {
+            let le = background(w, bg, r.d);
+            let mis = match (p.prev_pdf, scene.envmap()) {
+                (Some(pb), Some(env)) => weight_found(strategy, pb, p_sel * env.pdf(r.d)),
+                _ => 1.0,
+            };
+            l += le * mis;
+        }
+        a.radiance[p.slot as usize] += p.throughput * l;
+    }
+}
+
+/// Stage 3a: the hits as shading vertices, grouped by material in path order.
+fn vertices(w: &World, a: &mut Arena) {
+    a.verts.clear();
+    for (i, (r, h)) in a.rays.iter().zip(&a.hits).enumerate() {
+        let Some(h) = h else { continue };
+        let prim = h.prim as usize;
+        let tri = &w.bvh.tris()[prim];
+        let wo = -r.d.normalize();
+        let mut ng = tri.e1.cross(tri.e2).normalize();
+        let entering = ng.dot(wo) > 0.0;
+        if !entering {
+            ng = -ng;
+        }
+        let nn = w.tri_normals[prim];
+        let mut ns = (nn[0] * (1.0 - h.u - h.v) + nn[1] * h.u + nn[2] * h.v).normalize_or(ng);
+        if ns.dot(ng) < 0.0 {
+            ns = -ns;
+        }
+        let (t, b) = frame(ns, w.tri_tangent[prim]);
+        a.verts.push(Vertex {
+            path: i as u32,
+            x: r.o + r.d * h.t,
+            ng,
+            ns,
+            t,
+            b,
+            wo,
+            mat: w.tri_material[prim],
+            entering,
+        });
+    }
+    // Stable counting sort by material.
+    let nm = w.scene.materials.len();
+    a.starts.clear();
+    a.starts.resize(nm + 1, 0);
+    for v in &a.verts {
+        a.starts[v.mat as usize + 1] += 1;
+    }
+    for m in 0..nm {
+        a.starts[m + 1] += a.starts[m];
+    }
+    a.by_mat.clear();
+    a.by_mat.resize(a.verts.len(), 0);
+    let mut next: Vec<u32> = a.starts[..nm].to_vec();
+    for (i, v) in a.verts.iter().enumerate() {
+        let slot = &mut next[v.mat as usize];
+        a.by_mat[*slot as usize] = i as u32;
+        *slot += 1;
+    }
+}
+
+/// Stage 3b: each vertex's lobe (0 BRDF, 1 mirror, 2 glass, 3 none).
+fn choose_lobes(w: &World, a: &mut Arena, depth: u32) {
+    a.lobe.clear();
+    for v in &a.verts {
+        let p = lobes(&w.scene.materials[v.mat as usize]);
+        let u = uniform(a.paths[v.path as usize].key, dim(depth, U_LOBE));
+        let lobe = if p == [0.0; 3] {
+            3
+        } else if u < p[0] {
+            0
+        } else if u < p[0] + p[1] || p[2] == 0.0 {
+            1
+        } else {
+            2
+        };
+        a.lobe.push(lobe);
+    }
+}
+
+/// Stage 4a: one light sample per vertex whose material has a BRDF, and its shadow ray.
+fn light_samples(w: &World, a: &mut Arena, depth: u32) {
+    a.shadows.clear();
+    a.shadow_rays.clear();
+    let lights = &w.scene.lights;
+    if lights.is_empty() {
+        return;
+    }
+    let p_sel = 1.0 / lights.len() as f32;
+    for &vi in &a.by_mat {
+        let v = &a.verts[vi as usize];
+        if w.scene.materials[v.mat as usize].brdf.is_none() {
+            continue;
+        }
+        let key = a.paths[v.path as usize].key;
+        let pick = uniform(key, dim(depth, U_LIGHT)) * lights.len() as f32;
+        let light = &lights[(pick as usize).min(lights.len() - 1)];
+        let u = (
+            uniform(key, dim(depth, U_LIGHT_2D)),
+            uniform(key, dim(depth, U_LIGHT_2D + 1)),
+        );
+        let Some((ls, pdf)) = sample_light(light, v.x, u) else {
+            continue;
+        };
+        let cos = ls.wi.dot(v.ns);
+        if cos <= 0.0 || ls.wi.dot(v.ng) <= 0.0 || ls.e.max_element() <= 0.0 {
+            continue;
+        }
+        let t_max = if ls.dist.is_finite() {
+            ls.dist - 2.0 * w.eps
+        } else {
+            f32::INFINITY
+        };
+        a.shadow_rays.push(v.spawn(ls.wi, w.eps, t_max));
+        a.shadows.push(Shadow {
+            vertex: vi,
+            wi: ls.wi,
+            e: ls.e * (cos / p_sel),
+            pdf: pdf.map(|p| p * p_sel),
+        });
+    }
+}
+
+/// The material's BRDF with the render's kernel options.
+fn kernel(m: &Material, opts: &RenderOptions) -> Option<gonio_brdf::PreparedBrdf> {
+    m.brdf.as_ref().map(|b| with_render_options(b, opts))
+}
+
+/// Channel `c` (of `n` values each) of a channel-major buffer, as RGB.
+fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
+    if channels == 1 {
+        Vec3::splat(f[i])
+    } else {
+        Vec3::new(f[i], f[n + i], f[2 * n + i])
+    }
+}
+
+/// Stage 4b: the unblocked light samples, evaluated per material in one batch each.
+fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) {
+    // Shadows are in material order already (they were made walking `by_mat`).
+    let mut i = 0;
+    while i < a.shadows.len() {
+        let mat = a.verts[a.shadows[i].vertex as usize].mat;
+        let mut j = i;
+        a.dirs.clear();
+        a.batch.clear();
+        while j < a.shadows.len() && a.verts[a.shadows[j].vertex as usize].mat == mat {
+            if !a.blocked[j] {
+                let sh = &a.shadows[j];
+                let v = &a.verts[sh.vertex as usize];
+                a.dirs.push(v.local(v.wo), v.local(sh.wi));
+                a.batch.push(j as u32);
+            }
+            j += 1;
+        }
+        let m = &w.scene.materials[mat as usize];
+        if let (Some(brdf), false) = (kernel(m, opts), a.batch.is_empty()) {
+            let t0 = Instant::now();
+            let (n, c) = (a.batch.len(), brdf.channel_count());
+            a.f.clear();
+            a.f.resize(n * c, 0.0);
+            a.pdf.clear();
+            a.pdf.resize(n, 0.0);
+            // Lengths fit by construction; an error leaves zeros (no light).
+            let _ = brdf.eval_batch(opts.level, a.dirs.dirs(), None, &mut a.f);
+            let lobe_b = lobes(m)[0];
+            if a.batch.iter().any(|&k| a.shadows[k as usize].pdf.is_some()) {
+                let _ = brdf.pdf_batch(opts.level, a.dirs.dirs(), None, &mut a.pdf);
+            }
+            st.brdf_evals += n as u64;
+            st.brdf_seconds += t0.elapsed().as_secs_f64();
+            for (bi, &k) in a.batch.iter().enumerate() {
+                let sh = &a.shadows[k as usize];
+                let p = &a.paths[a.verts[sh.vertex as usize].path as usize];
+                let mis = sh.pdf.map_or(1.0, |pl| {
+                    weight_sampled(opts.strategy, pl, lobe_b * a.pdf[bi])
+                });
+                let f = rgb(&a.f, n, bi, c) * m.tint;
+                a.radiance[p.slot as usize] += p.throughput * f * sh.e * mis;
+            }
+        }
+        i = j;
+    }
+}
+
+/// Stage 5 and 6: each vertex's next ray from its lobe, then Russian roulette.
+fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st: &mut Stats) {
+    a.next_paths.clear();
+    a.next_rays.clear();
+    let rr = depth + 1 >= w.scene.settings.rr_depth;
+    let nm = w.scene.materials.len();
+    for m in 0..nm {
+        let (s0, s1) = (a.starts[m] as usize, a.starts[m + 1] as usize);
+        if s0 == s1 {
+            continue;
+        }
+        let mat = &w.scene.materials[m];
+        let p = lobes(mat);
+        sample_brdf(w, opts, a, (m, s0, s1), depth, st);
+        for bi in s0..s1 {
+            let vi = a.by_mat[bi] as usize;
+            let lobe = a.lobe[vi];
+            if lobe != 1 && lobe != 2 {
+                continue;
+            }
+            let v = a.verts[vi];
+            let path = a.paths[v.path as usize];
+            let d = -v.wo;
+            let refl = d - v.ns * 2.0 * d.dot(v.ns);
+            let (dir, weight) = if lobe == 1 {
+                (refl, mat.mirror / p[1])
+            } else {
+                // Reflect with the Fresnel probability, else refract: weight T either way.
+                match dielectric(v.wo, v.ns, v.entering, mat.ior) {
+                    Some((refr, f)) if uniform(path.key, dim(depth, U_FRESNEL)) >= f => {
+                        (refr, mat.transmission / p[2])
+                    }
+                    _ => (refl, mat.transmission / p[2]),
+                }
+            };
+            push_next(w, a, &v, path, dir, weight, None, rr, depth, st);
+        }
+    }
+}
+
+/// Stage 5 for one material's BRDF-lobe vertices (`by_mat[s0..s1]`): one `sample_batch`.
+fn sample_brdf(
+    w: &World,
+    opts: &RenderOptions,
+    a: &mut Arena,
+    (m, s0, s1): (usize, usize, usize),
+    depth: u32,
+    st: &mut Stats,
+) {
+    let mat = &w.scene.materials[m];
+    let Some(brdf) = kernel(mat, opts) else {
+        return;
+    };
+    a.batch.clear();
+    for k in &mut a.swi {
+        k.clear();
+    }
+    for k in &mut a.su {
+        k.clear();
+    }
+    for bi in s0..s1 {
+        let vi = a.by_mat[bi];
+        if a.lobe[vi as usize] != 0 {
+            continue;
+        }
+        let v = &a.verts[vi as usize];
+        let key = a.paths[v.path as usize].key;
+        let l = v.local(v.wo);
+        for (buf, x) in a.swi.iter_mut().zip(l) {
+            buf.push(x);
+        }
+        a.su[0].push(uniform(key, dim(depth, U_BRDF_2D)));
+        a.su[1].push(uniform(key, dim(depth, U_BRDF_2D + 1)));
+        a.batch.push(vi);
+    }
+    let n = a.batch.len();
+    if n == 0 {
+        return;
+    }
+    let c = brdf.channel_count();
+    for k in &mut a.swo {
+        k.clear();
+        k.resize(n, 0.0);
+    }
+    a.spdf.clear();
+    a.spdf.resize(n, 0.0);
+    a.sweight.clear();
+    a.sweight.resize(n * c, 0.0);
+    let t0 = Instant::now();
+    let input = SampleIn::new([&a.swi[0], &a.swi[1], &a.swi[2]], [&a.su[0], &a.su[1]]);
+    let [wx, wy, wz] = &mut a.swo;
+    let out = SampleOut {
+        wo: [wx, wy, wz],
+        pdf: &mut a.spdf,
+        weight: &mut a.sweight,
+    };
+    // Lengths fit by construction; an error leaves zero weights (the paths end).
+    if let Ok(input) = input {
+        let _ = brdf.sample_batch(opts.level, input, None, out);
+    }
+    st.brdf_evals += n as u64;
+    st.brdf_seconds += t0.elapsed().as_secs_f64();
+    let p_b = lobes(mat)[0];
+    let rr = depth + 1 >= w.scene.settings.rr_depth;
+    for i in 0..n {
+        let vi = a.batch[i] as usize;
+        let pdf = a.spdf[i];
+        if pdf <= 0.0 {
+            continue;
+        }
+        let v = a.verts[vi];
+        let path = a.paths[v.path as usize];
+        let dir = v.world([a.swo[0][i], a.swo[1][i], a.swo[2][i]]);
+        if dir.dot(v.ng) <= 0.0 {
+            // Below the geometric surface though above the shading one: it would leak.
+            continue;
+        }
+        let weight = rgb(&a.sweight, n, i, c) * mat.tint / p_b;
+        push_next(w, a, &v, path, dir, weight, Some(p_b * pdf), rr, depth, st);
+    }
+}
+
+/// Queue the ray leaving `v` along `dir` with the path's throughput times `weight`, after
+/// Russian roulette when `rr`.
+#[allow(clippy::too_many_arguments)]
+fn push_next(
+    w: &World,
+    a: &mut Arena,
+    v: &Vertex,
+    mut path: PathState,
+    dir: Vec3,
+    weight: Vec3,
+    prev_pdf: Option<f32>,
+    rr: bool,
+    depth: u32,
+    st: &mut Stats,
+) {
+    let mut thr = path.throughput * weight;
+    let t_max = thr.max_element();
+    if t_max.is_nan() || t_max <= 0.0 || !thr.is_finite() {
+        return;
+    }
+    if rr {
+        let q = t_max.min(0.95);
+        if uniform(path.key, dim(depth, U_ROULETTE)) >= q {
+            st.roulette_kills += 1;
+            return;
+        }
+        thr /= q;
+    }
+    path.throughput = thr;
+    path.prev_pdf = prev_pdf;
+    a.next_paths.push(path);
+    a.next_rays.push(v.spawn(dir, w.eps, f32::INFINITY));
+}

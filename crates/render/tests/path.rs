@@ -1,0 +1,466 @@
+//! The path tracer against closed forms and against itself: furnace tests (a white Lambert and
+//! a constant table under a constant environment give their albedo), direct light equal to
+//! the Whitted integrator's, MIS against each strategy alone, shards merged equal to the whole
+//! render, and images independent of threads and packet width.
+
+use glam::Vec3;
+use gonio_render::envmap::write_hdr;
+use gonio_render::exrio::{decode_exr, exr_bytes, merge, ShardInfo};
+use gonio_render::render::{render, Image, RenderOptions, Shard, Strategy, World};
+use gonio_render::scene::Scene;
+use gonio_simd::Isa;
+use std::path::PathBuf;
+
+/// A folder of this test process for scene and map files.
+fn dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gonio-path-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scene_at(text: &str, name: &str) -> Scene {
+    let path = dir().join(name);
+    std::fs::write(&path, text).unwrap();
+    Scene::load(&path).unwrap()
+}
+
+fn draw(s: &Scene, opts: RenderOptions) -> Image {
+    let w = World::new(s).unwrap();
+    render(&w, &opts, &|_| {}).0
+}
+
+/// A constant environment map file of radiance `v`.
+fn constant_map(name: &str, v: f32) -> PathBuf {
+    let p = dir().join(name);
+    write_hdr(&p, 16, 8, &vec![[v; 3]; 16 * 8]).unwrap();
+    p
+}
+
+/// A sphere of `brdf` filling the middle of the frame, under `light` (TOML).
+fn sphere_scene(brdf: &str, light: &str, extra: &str) -> String {
+    format!(
+        r#"
+[render]
+integrator = "path"
+width = 24
+height = 24
+spp = 64
+max_depth = 12
+background = [1.0, 1.0, 1.0]
+{extra}
+
+[camera]
+position = [0.0, -4.0, 0.0]
+look_at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, 1.0]
+fov = 30
+
+[[material]]
+name = "m"
+brdf = {brdf}
+
+[[object]]
+type = "sphere"
+material = "m"
+center = [0.0, 0.0, 0.0]
+radius = 0.8
+subdivisions = 4
+
+{light}
+"#
+    )
+}
+
+/// Mean of the pixels within `r` pixels of the centre (all on the sphere).
+fn centre_mean(img: &Image, r: f32) -> Vec3 {
+    let (cx, cy) = (img.width as f32 / 2.0, img.height as f32 / 2.0);
+    let (mut sum, mut n) = (Vec3::ZERO, 0);
+    for y in 0..img.height {
+        for x in 0..img.width {
+            let (dx, dy) = (x as f32 + 0.5 - cx, y as f32 + 0.5 - cy);
+            if dx * dx + dy * dy < r * r {
+                sum += img.rgb[(y * img.width + x) as usize];
+                n += 1;
+            }
+        }
+    }
+    sum / n as f32
+}
+
+fn mean(img: &Image) -> Vec3 {
+    img.rgb.iter().fold(Vec3::ZERO, |a, v| a + *v) / img.rgb.len() as f32
+}
+
+#[test]
+fn furnace_lambert_under_the_background_gives_its_albedo() {
+    // A convex object under a constant environment of radiance 1: every pixel on it is ρ.
+    let s = scene_at(
+        &sphere_scene("{ type = \"lambert\", albedo = [0.8, 0.5, 0.2] }", "", ""),
+        "furnace-bg.toml",
+    );
+    let img = draw(&s, RenderOptions::default());
+    let m = centre_mean(&img, 6.0);
+    for (got, want) in m.to_array().into_iter().zip([0.8, 0.5, 0.2]) {
+        assert!((got - want).abs() < 0.01 * want + 0.003, "{m} vs ρ");
+    }
+    // Corners see the background.
+    assert!((img.rgb[0] - Vec3::ONE).abs().max_element() < 1e-6);
+}
+
+#[test]
+fn furnace_under_a_constant_envmap_with_mis_gives_the_albedo() {
+    // The same with the environment an importance-sampled map (light sampling and MIS), for
+    // a Lambert and for a generated table of constant f.
+    let map = constant_map("const.hdr", 1.0);
+    let light = format!(
+        "[[light]]\ntype = \"envmap\"\nfile = \"{}\"\n",
+        map.display()
+    );
+    for (brdf, rho) in [
+        ("{ type = \"lambert\", albedo = [0.8, 0.8, 0.8] }", 0.8),
+        (
+            "{ type = \"generated\", model = \"lambert\", kd = [0.6, 0.6, 0.6] }",
+            0.6,
+        ),
+    ] {
+        let s = scene_at(&sphere_scene(brdf, &light, ""), "furnace-env.toml");
+        for strategy in [Strategy::Mis, Strategy::Light, Strategy::Brdf] {
+            let img = draw(
+                &s,
+                RenderOptions {
+                    strategy,
+                    ..Default::default()
+                },
+            );
+            let m = centre_mean(&img, 6.0);
+            assert!(
+                (m - Vec3::splat(rho)).abs().max_element() < 0.012 * rho,
+                "{brdf}, {strategy:?}: {m} vs {rho}"
+            );
+        }
+    }
+}
+
+/// Point lights only, no mirrors: the path tracer's direct light (max_depth 2) is the Whitted
+/// image, up to pixel jitter (Whitted at 1 spp takes pixel centres).
+#[test]
+fn direct_light_equals_whitted_with_point_lights() {
+    let text = r#"
+[render]
+width = 40
+height = 30
+spp = 1
+max_depth = 0
+background = [0.0, 0.0, 0.0]
+
+[camera]
+position = [0.3, -4.0, 2.0]
+look_at = [0.0, 0.0, 0.4]
+up = [0.0, 0.0, 1.0]
+fov = 45
+
+[[material]]
+name = "floor"
+brdf = { type = "lambert", albedo = [0.6, 0.5, 0.4] }
+
+[[material]]
+name = "table"
+brdf = { type = "generated", model = "phong", kd = [0.3, 0.3, 0.3], ks = [0.4, 0.4, 0.4], n = 15 }
+
+[[object]]
+type = "quad"
+material = "floor"
+corner = [-4.0, -4.0, 0.0]
+u = [8.0, 0.0, 0.0]
+v = [0.0, 8.0, 0.0]
+
+[[object]]
+type = "sphere"
+material = "table"
+center = [0.0, 0.0, 0.6]
+radius = 0.6
+
+[[light]]
+type = "point"
+position = [1.5, -1.0, 3.0]
+intensity = [6.0, 5.0, 4.0]
+
+[[light]]
+type = "point"
+position = [-2.0, -2.0, 1.5]
+intensity = [2.0, 2.0, 3.0]
+"#;
+    let whitted = draw(&scene_at(text, "direct-w.toml"), RenderOptions::default());
+    let mut s = scene_at(text, "direct-p.toml");
+    s.settings.integrator = gonio_render::scene::Integrator::Path;
+    s.settings.max_depth = Some(2);
+    s.settings.spp = 64;
+    let path = draw(&s, RenderOptions::default());
+    let (a, b) = (mean(&whitted), mean(&path));
+    assert!(
+        (a - b).abs().max_element() < 0.01 * a.max_element(),
+        "{a} vs {b}"
+    );
+    // Block means (8×6 pixels) agree too: the same light in the same places.
+    for by in 0..5 {
+        for bx in 0..5 {
+            let block = |img: &Image| {
+                let mut s = Vec3::ZERO;
+                for y in by * 6..by * 6 + 6 {
+                    for x in bx * 8..bx * 8 + 8 {
+                        s += img.rgb[(y * 40 + x) as usize];
+                    }
+                }
+                s / 48.0
+            };
+            let (p, q) = (block(&whitted), block(&path));
+            assert!(
+                (p - q).abs().max_element() < 0.05 * p.max_element() + 2e-3,
+                "block {bx},{by}: {p} vs {q}"
+            );
+        }
+    }
+}
+
+/// A glossy table sphere on a Lambert floor under a rect light and an environment map: MIS,
+/// BRDF sampling alone and light sampling alone agree within their noise.
+#[test]
+fn mis_and_each_strategy_alone_agree() {
+    let map = constant_map("dim.hdr", 0.3);
+    let text = format!(
+        r#"
+[render]
+integrator = "path"
+width = 32
+height = 24
+spp = 128
+max_depth = 3
+
+[camera]
+position = [0.0, -4.0, 1.5]
+look_at = [0.0, 0.0, 0.5]
+up = [0.0, 0.0, 1.0]
+fov = 40
+
+[[material]]
+name = "floor"
+brdf = {{ type = "lambert", albedo = [0.5, 0.5, 0.5] }}
+
+[[material]]
+name = "glossy"
+brdf = {{ type = "generated", model = "phong", kd = [0.2, 0.2, 0.2], ks = [0.6, 0.6, 0.6], n = 30 }}
+
+[[object]]
+type = "quad"
+material = "floor"
+corner = [-3.0, -3.0, 0.0]
+u = [6.0, 0.0, 0.0]
+v = [0.0, 6.0, 0.0]
+
+[[object]]
+type = "sphere"
+material = "glossy"
+center = [0.0, 0.0, 0.6]
+radius = 0.6
+subdivisions = 4
+
+[[light]]
+type = "rect"
+corner = [-0.5, -0.5, 2.5]
+u = [1.0, 0.0, 0.0]
+v = [0.0, -1.0, 0.0]
+radiance = [4.0, 4.0, 4.0]
+
+[[light]]
+type = "envmap"
+file = "{}"
+"#,
+        map.display()
+    );
+    let s = scene_at(&text, "mis.toml");
+    let means = [Strategy::Mis, Strategy::Brdf, Strategy::Light].map(|strategy| {
+        mean(&draw(
+            &s,
+            RenderOptions {
+                strategy,
+                ..Default::default()
+            },
+        ))
+    });
+    for m in &means[1..] {
+        assert!(
+            (*m - means[0]).abs().max_element() < 0.03 * means[0].max_element(),
+            "{means:?}"
+        );
+    }
+    // The rect light is seen: the light alone would be much darker.
+    assert!(means[0].x > 0.05, "{means:?}");
+}
+
+/// The default scene, small, path traced (mirror, glass, rect and point lights).
+fn small_path_scene() -> Scene {
+    let mut s = Scene::default_scene().unwrap();
+    s.settings.width = 40;
+    s.settings.height = 30;
+    s.settings.spp = 6;
+    s.settings.integrator = gonio_render::scene::Integrator::Path;
+    s
+}
+
+#[test]
+fn path_image_is_identical_for_threads_and_packet_widths() {
+    let s = small_path_scene();
+    let base = draw(&s, RenderOptions::default());
+    for (threads, packet) in [(1, Isa::best()), (3, Isa::best()), (2, Isa::scalar())] {
+        let img = draw(
+            &s,
+            RenderOptions {
+                threads,
+                packet,
+                ..Default::default()
+            },
+        );
+        assert!(
+            img == base,
+            "threads {threads}, packet {} changed the image",
+            packet.lanes()
+        );
+    }
+    // A different tile size starts the same samples: the same image.
+    let img = draw(
+        &s,
+        RenderOptions {
+            tile: 7,
+            ..Default::default()
+        },
+    );
+    assert!(img == base, "the tile size changed the path-traced image");
+}
+
+/// Render `shard` of `s` as an EXR part (in memory).
+fn part(s: &Scene, shard: Shard) -> gonio_render::exrio::ExrRgb {
+    let img = draw(
+        s,
+        RenderOptions {
+            shard: Some(shard),
+            ..Default::default()
+        },
+    );
+    let info = ShardInfo::new(&s.settings, &shard, "scene".into());
+    decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap()
+}
+
+fn assert_close(a: &Image, b: &Image) {
+    assert_eq!((a.width, a.height), (b.width, b.height));
+    for (i, (p, q)) in a.rgb.iter().zip(&b.rgb).enumerate() {
+        let tol = 1e-5 * p.abs().max_element().max(1e-3);
+        assert!(
+            (*p - *q).abs().max_element() <= tol,
+            "pixel {i}: {p} vs {q}"
+        );
+    }
+}
+
+#[test]
+fn shards_merge_into_the_whole_render() {
+    for integrator in [
+        gonio_render::scene::Integrator::Path,
+        gonio_render::scene::Integrator::Whitted,
+    ] {
+        let mut s = small_path_scene();
+        s.settings.integrator = integrator;
+        let whole = draw(&s, RenderOptions::default());
+        let n = s.settings.samples_per_pixel();
+        let set = &s.settings;
+        // Three bands × two sample ranges, and a crop split in two columns.
+        let mut parts = Vec::new();
+        for band in 1..=3 {
+            for range in [[0, 2], [2, n]] {
+                parts.push(part(
+                    &s,
+                    Shard::new(set, Some((band, 3)), None, Some(range)).unwrap(),
+                ));
+            }
+        }
+        let named: Vec<(&str, _)> = parts.iter().map(|p| ("part", p.clone())).collect();
+        let (merged, info) = merge(&named).unwrap();
+        assert_eq!(info.crop, [0, 0, 40, 30]);
+        assert_eq!(info.samples, [0, n]);
+        assert_close(&merged, &whole);
+        // A crop renders exactly the whole render's pixels there.
+        let c = part(
+            &s,
+            Shard::new(set, None, Some([5, 3, 29, 17]), None).unwrap(),
+        );
+        for y in 3..17 {
+            for x in 5..29 {
+                assert_eq!(
+                    c.rgb[((y - 3) * 24 + x - 5) as usize],
+                    whole.rgb[(y * 40 + x) as usize],
+                    "{integrator:?} pixel {x},{y}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn merge_refuses_parts_that_do_not_fit() {
+    let s = small_path_scene();
+    let set = &s.settings;
+    let a = part(
+        &s,
+        Shard::new(set, Some((1, 2)), None, Some([0, 3])).unwrap(),
+    );
+    let b = part(
+        &s,
+        Shard::new(set, Some((1, 2)), None, Some([2, 6])).unwrap(),
+    );
+    let err = merge(&[("a.exr", a.clone()), ("b.exr", b)]).unwrap_err();
+    assert!(
+        err.contains("overlapping samples") && err.contains("b.exr"),
+        "{err}"
+    );
+    // Only half the image, and the half there is fine: its own bounding box.
+    let (img, info) = merge(&[("a.exr", a.clone())]).unwrap();
+    assert_eq!((img.height, info.crop), (15, [0, 0, 40, 15]));
+    // A band and a crop overlapping it.
+    let c = part(
+        &s,
+        Shard::new(set, None, Some([0, 10, 40, 30]), Some([0, 3])).unwrap(),
+    );
+    let err = merge(&[("a.exr", a.clone()), ("c.exr", c)]).unwrap_err();
+    assert!(err.contains("overlap"), "{err}");
+    // Another seed.
+    let mut t = small_path_scene();
+    t.settings.seed = 5;
+    let d = part(
+        &t,
+        Shard::new(&t.settings, Some((2, 2)), None, Some([0, 3])).unwrap(),
+    );
+    let err = merge(&[("a.exr", a), ("d.exr", d)]).unwrap_err();
+    assert!(err.contains("seeds"), "{err}");
+    // Not a part at all.
+    let plain = Image {
+        width: 2,
+        height: 2,
+        rgb: vec![Vec3::ZERO; 4],
+    };
+    let e = decode_exr(&exr_bytes(&plain, None).unwrap()).unwrap();
+    assert!(merge(&[("plain.exr", e)])
+        .unwrap_err()
+        .contains("not a gonio render part"));
+}
+
+#[test]
+fn path_max_depth_one_sees_only_emitters() {
+    // max_depth 1: the camera sees the background and lights, surfaces are black.
+    let s = scene_at(
+        &sphere_scene("{ type = \"lambert\", albedo = [0.8, 0.8, 0.8] }", "", "")
+            .replace("max_depth = 12", "max_depth = 1"),
+        "depth1.toml",
+    );
+    let img = draw(&s, RenderOptions::default());
+    assert_eq!(centre_mean(&img, 6.0), Vec3::ZERO);
+    assert_eq!(img.rgb[0], Vec3::ONE);
+}
