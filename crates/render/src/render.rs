@@ -124,8 +124,7 @@ pub struct RenderOptions {
     pub trig: Trig,
     /// Worker threads; 0 means all cores (at most [`MAX_THREADS`]).
     pub threads: usize,
-    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`]). The Whitted integrator's light samples
-    /// are stratified per tile pass, so its image depends on it (the path tracer's does not).
+    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`]); the image does not depend on it.
     pub tile: u32,
     /// The part to render; `None`: the whole image and every sample.
     pub shard: Option<Shard>,

@@ -308,12 +308,22 @@ fn small_path_scene() -> Scene {
 }
 
 #[test]
-fn path_image_is_identical_for_threads_and_packet_widths() {
-    let s = small_path_scene();
-    let base = draw(&s, RenderOptions::default());
+fn images_are_identical_for_threads_packet_widths_and_tile_sizes() {
+    for integrator in [
+        gonio_render::scene::Integrator::Path,
+        gonio_render::scene::Integrator::Whitted,
+    ] {
+        let mut s = small_path_scene();
+        s.settings.integrator = integrator;
+        same_image_for_any_split(&s);
+    }
+}
+
+fn same_image_for_any_split(s: &Scene) {
+    let base = draw(s, RenderOptions::default());
     for (threads, packet) in [(1, Isa::best()), (3, Isa::best()), (2, Isa::scalar())] {
         let img = draw(
-            &s,
+            s,
             RenderOptions {
                 threads,
                 packet,
@@ -328,13 +338,13 @@ fn path_image_is_identical_for_threads_and_packet_widths() {
     }
     // A different tile size starts the same samples: the same image.
     let img = draw(
-        &s,
+        s,
         RenderOptions {
             tile: 7,
             ..Default::default()
         },
     );
-    assert!(img == base, "the tile size changed the path-traced image");
+    assert!(img == base, "the tile size changed the image");
 }
 
 /// Render `shard` of `s` as an EXR part (in memory).
