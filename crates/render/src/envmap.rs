@@ -371,9 +371,20 @@ impl EnvMap {
     /// Scaled radiance seen along world direction `d` (need not be unit; zero for a zero or
     /// non-finite `d`): bilinear between the four pixels around it, as Mitsuba 3 looks it up.
     pub fn eval(&self, d: Vec3) -> Vec3 {
+        self.lattice(d)
+            .map_or(Vec3::ZERO, |(x, y)| self.radiance_at(x, y))
+    }
+
+    /// [`EnvMap::eval`] and [`EnvMap::pdf`] of one direction, finding it on the map once.
+    pub fn eval_pdf(&self, d: Vec3) -> (Vec3, f32) {
         let Some((x, y)) = self.lattice(d) else {
-            return Vec3::ZERO;
+            return (Vec3::ZERO, 0.0);
         };
+        (self.radiance_at(x, y), self.pdf_at(x, y))
+    }
+
+    /// The bilinear radiance at lattice point `(x, y)`.
+    fn radiance_at(&self, x: f32, y: f32) -> Vec3 {
         let (i, j) = self.cell(x, y);
         let (fx, fy) = (x - i as f32, y - j as f32);
         let i1 = if i + 1 == self.width { 0 } else { i + 1 };
@@ -381,6 +392,15 @@ impl EnvMap {
         let top = px(i, j) * (1.0 - fx) + px(i1, j) * fx;
         let bottom = px(i, j + 1) * (1.0 - fx) + px(i1, j + 1) * fx;
         (top * (1.0 - fy) + bottom * fy) * self.scale
+    }
+
+    /// The density at lattice point `(x, y)` (0 on a map that samples nothing).
+    fn pdf_at(&self, x: f32, y: f32) -> f32 {
+        if self.marginal.is_empty() {
+            return 0.0;
+        }
+        let (i, j) = self.cell(x, y);
+        self.cell_pdf(i, j)
     }
 
     /// The conditional distribution of cell row `j`.
@@ -399,14 +419,7 @@ impl EnvMap {
     /// Density of [`EnvMap::sample`] at world direction `d`, per unit solid angle (0 for a zero
     /// or non-finite `d`, and everywhere on a map that samples nothing).
     pub fn pdf(&self, d: Vec3) -> f32 {
-        if self.marginal.is_empty() {
-            return 0.0;
-        }
-        let Some((x, y)) = self.lattice(d) else {
-            return 0.0;
-        };
-        let (i, j) = self.cell(x, y);
-        self.cell_pdf(i, j)
+        self.lattice(d).map_or(0.0, |(x, y)| self.pdf_at(x, y))
     }
 
     /// Draw a cell and a direction in it from `u` in `[0, 1)²` (clamped; NaN counts as 0):
@@ -444,12 +457,8 @@ impl EnvMap {
         let (wi, _) = self.sample_cell(u)?;
         // The pdf of the cell the direction is found in: on a cell edge rounding may put it in
         // the neighbour, and the pdf must agree with `pdf` exactly.
-        let pdf = self.pdf(wi);
-        (pdf > 0.0).then(|| EnvSample {
-            wi,
-            radiance: self.eval(wi),
-            pdf,
-        })
+        let (radiance, pdf) = self.eval_pdf(wi);
+        (pdf > 0.0).then_some(EnvSample { wi, radiance, pdf })
     }
 }
 

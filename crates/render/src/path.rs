@@ -30,8 +30,7 @@
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample};
 use crate::render::{
-    background, dielectric, frame, pixel_order, with_render_options, RenderOptions, Stats,
-    Strategy, World,
+    dielectric, frame, pixel_order, with_render_options, RenderOptions, Stats, Strategy, World,
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
@@ -117,19 +116,33 @@ struct Shadow {
     pdf: Option<f32>,
 }
 
-/// The lobe probabilities of a material: BRDF, mirror, glass (summing to 1, or all 0).
-fn lobes(m: &Material) -> [f32; 3] {
+/// The lobes of a material, by index in [`lobes`].
+const BRDF: u8 = 0;
+const MIRROR: u8 = 1;
+const GLASS: u8 = 2;
+const REFRACTION: u8 = 3;
+/// No lobe: the path ends.
+const NONE: u8 = 4;
+
+/// The lobe probabilities of a material: BRDF, mirror, glass, a table's specular
+/// transmittance (summing to 1, or all 0), each in proportion to its largest channel.
+fn lobes(m: &Material) -> [f32; 4] {
     let b = if m.brdf.is_some() {
         m.tint.max_element()
     } else {
         0.0
     };
-    let (r, g) = (m.mirror.max_element(), m.transmission.max_element());
-    let sum = b + r + g;
+    let w = [
+        b,
+        m.mirror.max_element(),
+        m.transmission.max_element(),
+        m.refraction.max_element(),
+    ];
+    let sum: f32 = w.iter().sum();
     if sum > 0.0 {
-        [b / sum, r / sum, g / sum]
+        w.map(|x| x / sum)
     } else {
-        [0.0; 3]
+        [0.0; 4]
     }
 }
 
@@ -338,12 +351,16 @@ fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
             }
         }
         if h.is_none() {
-            let le = background(w, bg, r.d);
-            let mis = match (p.prev_pdf, scene.envmap()) {
-                (Some(pb), Some(env)) => weight_found(strategy, pb, p_sel * env.pdf(r.d)),
-                _ => 1.0,
+            l += match scene.envmap() {
+                Some(env) => {
+                    let (le, pdf) = env.eval_pdf(r.d);
+                    let mis = p
+                        .prev_pdf
+                        .map_or(1.0, |pb| weight_found(strategy, pb, p_sel * pdf));
+                    le * mis
+                }
+                None => bg,
             };
-            l += le * mis;
         }
         a.radiance[p.slot as usize] += p.throughput * l;
     }
@@ -400,21 +417,26 @@ fn vertices(w: &World, a: &mut Arena) {
     }
 }
 
-/// Stage 3b: each vertex's lobe (0 BRDF, 1 mirror, 2 glass, 3 none).
+/// Stage 3b: each vertex's lobe ([`BRDF`], [`MIRROR`], [`GLASS`], [`REFRACTION`] or
+/// [`NONE`]).
 fn choose_lobes(w: &World, a: &mut Arena, depth: u32) {
     a.lobe.clear();
     for v in &a.verts {
         let p = lobes(&w.scene.materials[v.mat as usize]);
         let u = uniform(a.paths[v.path as usize].key, dim(depth, U_LOBE));
-        let lobe = if p == [0.0; 3] {
-            3
-        } else if u < p[0] {
-            0
-        } else if u < p[0] + p[1] || p[2] == 0.0 {
-            1
-        } else {
-            2
-        };
+        // The first lobe whose cumulative probability exceeds u (the last with any, against
+        // rounding).
+        let mut lobe = NONE;
+        let mut cum = 0.0;
+        for (k, pk) in p.iter().enumerate() {
+            if *pk > 0.0 {
+                lobe = k as u8;
+                cum += pk;
+                if u < cum {
+                    break;
+                }
+            }
+        }
         a.lobe.push(lobe);
     }
 }
@@ -504,7 +526,7 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) 
             a.pdf.resize(n, 0.0);
             // Lengths fit by construction; an error leaves zeros (no light).
             let _ = brdf.eval_batch(opts.level, a.dirs.dirs(), None, &mut a.f);
-            let lobe_b = lobes(m)[0];
+            let lobe_b = lobes(m)[BRDF as usize];
             if a.batch.iter().any(|&k| a.shadows[k as usize].pdf.is_some()) {
                 let _ = brdf.pdf_batch(opts.level, a.dirs.dirs(), None, &mut a.pdf);
             }
@@ -541,23 +563,27 @@ fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st
         for bi in s0..s1 {
             let vi = a.by_mat[bi] as usize;
             let lobe = a.lobe[vi];
-            if lobe != 1 && lobe != 2 {
+            if !matches!(lobe, MIRROR | GLASS | REFRACTION) {
                 continue;
             }
             let v = a.verts[vi];
             let path = a.paths[v.path as usize];
             let d = -v.wo;
             let refl = d - v.ns * 2.0 * d.dot(v.ns);
-            let (dir, weight) = if lobe == 1 {
-                (refl, mat.mirror / p[1])
-            } else {
+            let p_lobe = p[lobe as usize];
+            let (dir, weight) = match lobe {
+                MIRROR => (refl, mat.mirror / p_lobe),
                 // Reflect with the Fresnel probability, else refract: weight T either way.
-                match dielectric(v.wo, v.ns, v.entering, mat.ior) {
+                GLASS => match dielectric(v.wo, v.ns, v.entering, mat.ior) {
                     Some((refr, f)) if uniform(path.key, dim(depth, U_FRESNEL)) >= f => {
-                        (refr, mat.transmission / p[2])
+                        (refr, mat.transmission / p_lobe)
                     }
-                    _ => (refl, mat.transmission / p[2]),
-                }
+                    _ => (refl, mat.transmission / p_lobe),
+                },
+                _ => match dielectric(v.wo, v.ns, v.entering, mat.refraction_ior) {
+                    Some((refr, _)) => (refr, mat.refraction / p_lobe),
+                    None => continue,
+                },
             };
             push_next(w, a, &v, path, dir, weight, None, rr, depth, st);
         }
@@ -586,7 +612,7 @@ fn sample_brdf(
     }
     for bi in s0..s1 {
         let vi = a.by_mat[bi];
-        if a.lobe[vi as usize] != 0 {
+        if a.lobe[vi as usize] != BRDF {
             continue;
         }
         let v = &a.verts[vi as usize];
@@ -626,7 +652,7 @@ fn sample_brdf(
     }
     st.brdf_evals += n as u64;
     st.brdf_seconds += t0.elapsed().as_secs_f64();
-    let p_b = lobes(mat)[0];
+    let p_b = lobes(mat)[BRDF as usize];
     let rr = depth + 1 >= w.scene.settings.rr_depth;
     for i in 0..n {
         let vi = a.batch[i] as usize;

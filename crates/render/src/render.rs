@@ -604,6 +604,15 @@ fn trace_pass(
                 if mat.mirror.max_element() > 0.0 {
                     spawn(true, refl_dir, mat.mirror);
                 }
+                if mat.refraction.max_element() > 0.0 {
+                    // A table's measured specular transmittance (no total internal reflection
+                    // in it: a ray that cannot leave is not traced).
+                    if let Some((dir, _)) =
+                        dielectric(pt.wo, pt.ns, pt.entering, mat.refraction_ior)
+                    {
+                        spawn(false, dir, mat.refraction);
+                    }
+                }
                 if mat.transmission.max_element() > 0.0 {
                     match dielectric(pt.wo, pt.ns, pt.entering, mat.ior) {
                         Some((refr_dir, f)) => {

@@ -677,9 +677,14 @@ pub struct Material {
     /// The diffuse/glossy part, through the prepared API (None: only the specular parts).
     pub brdf: Option<PreparedBrdf>,
     pub tint: Vec3,
+    /// Mirror reflectance: the material's `mirror` plus a table's specular reflectance.
     pub mirror: Vec3,
     pub transmission: Vec3,
     pub ior: f32,
+    /// A table's specular transmittance: the measured fraction refracted (Fresnel included in
+    /// the measurement), into a medium of index `refraction_ior`.
+    pub refraction: Vec3,
+    pub refraction_ior: f32,
     /// Unit length.
     pub tangent: Vec3,
 }
@@ -791,6 +796,24 @@ fn check_object(o: &ObjectDesc, what: &str, file: &str) -> Result<(), SceneError
         direction(file, what, "tangent", t)?;
     }
     Ok(())
+}
+
+/// A table's specular part as RGB: (reflectance, transmittance, index of refraction); zeros
+/// (and index 1) without one. One channel is grey; more than three use the first three.
+fn specular_part(b: Option<&PreparedBrdf>) -> (Vec3, Vec3, f32) {
+    let part = match b.map(|b| b.source()) {
+        Some(gonio_brdf::eval::SourceRef::Table(t)) => t.specular.as_ref(),
+        _ => None,
+    };
+    let Some(p) = part else {
+        return (Vec3::ZERO, Vec3::ZERO, 1.0);
+    };
+    let rgb = |v: &[f32]| match v {
+        [g] => Vec3::splat(*g),
+        [r, g, b, ..] => Vec3::new(*r, *g, *b),
+        _ => Vec3::ZERO,
+    };
+    (rgb(&p.reflectance), rgb(&p.transmittance), p.ior)
 }
 
 /// Everything a material's numbers must satisfy, before anything is loaded.
@@ -1075,13 +1098,26 @@ impl Scene {
                 .map(PreparedBrdf::new)
                 .transpose()
                 .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+            let (spec_r, refraction, refraction_ior) = specular_part(brdf.as_ref());
+            let mirror = v3(m.mirror) + spec_r;
+            let transmission = v3(m.transmission);
+            if (mirror + transmission + refraction).max_element() > 1.0 {
+                return Err(invalid(
+                    file,
+                    format!(
+                        "{what}: mirror {mirror} + transmission {transmission} + the table's specular transmittance {refraction} exceed 1 in a channel (with the table's specular reflectance {spec_r}): the material would create energy"
+                    ),
+                ));
+            }
             materials.push(Material {
                 name: m.name.clone(),
                 brdf,
                 tint: v3(m.tint),
-                mirror: v3(m.mirror),
-                transmission: v3(m.transmission),
+                mirror,
+                transmission,
                 ior: m.ior,
+                refraction,
+                refraction_ior,
                 tangent: v3(m.tangent).normalize(),
             });
         }

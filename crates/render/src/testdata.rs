@@ -230,6 +230,8 @@ fn render_mesh(m: &Mesh) {
             mirror: Vec3::splat(0.2),
             transmission: Vec3::splat(0.3),
             ior: 1.5,
+            refraction: Vec3::ZERO,
+            refraction_ior: 1.0,
             tangent: Vec3::X,
         }],
         objects: vec![(m.clone(), 0)],

@@ -474,3 +474,51 @@ fn path_max_depth_one_sees_only_emitters() {
     assert_eq!(centre_mean(&img, 6.0), Vec3::ZERO);
     assert_eq!(img.rgb[0], Vec3::ONE);
 }
+
+/// A table's specular part is a delta lobe in both integrators: its reflectance mirrors the
+/// background (radiance 1) on a sphere whose BRDF is black.
+#[test]
+fn a_tables_specular_part_is_rendered_as_delta_lobes() {
+    use gonio_brdf::model::generate::{generate, GridSpec};
+    use gonio_brdf::model::Model;
+    use gonio_brdf::SpecularPart;
+    let black = Model::Lambert { rho: vec![0.0] };
+    let mut t = generate(&black, &GridSpec::paper_3d()).unwrap();
+    let plain = dir().join("plain.gonio");
+    std::fs::write(&plain, gonio_brdf::io::native::write(&t)).unwrap();
+    t.specular = Some(SpecularPart {
+        reflectance: vec![0.5],
+        transmittance: vec![0.0],
+        ior: 1.5,
+    });
+    let shiny = dir().join("shiny.gonio");
+    std::fs::write(&shiny, gonio_brdf::io::native::write(&t)).unwrap();
+    for integrator in ["whitted", "path"] {
+        let centre = |file: &std::path::Path| {
+            let brdf = format!("{{ type = \"table\", file = \"{}\" }}", file.display());
+            let text = sphere_scene(
+                &brdf,
+                "[[light]]\ntype = \"point\"\nposition = [0.0, -3.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n",
+                "",
+            )
+            .replace("integrator = \"path\"", &format!("integrator = \"{integrator}\""))
+            .replace("spp = 64", "spp = 256");
+            centre_mean(
+                &draw(&scene_at(&text, "spec.toml"), RenderOptions::default()),
+                4.0,
+            )
+        };
+        let (a, b) = (centre(&plain), centre(&shiny));
+        assert!(
+            a.max_element() < 1e-6,
+            "{integrator}: a black BRDF gave {a}"
+        );
+        // Whitted traces the mirror ray always; the path tracer picks it with probability 1/3
+        // (weight 1.5): σ ≈ 0.006 over these 50 pixels × 256 samples.
+        let tol = if integrator == "whitted" { 1e-3 } else { 0.025 };
+        assert!(
+            (b - Vec3::splat(0.5)).abs().max_element() < tol,
+            "{integrator}: {b}"
+        );
+    }
+}
