@@ -6,7 +6,8 @@
 //! - [`traverse`]: the same traversal over packets of 4, 8, 16 rays (width 1: single rays);
 //! - [`scene`]: the TOML scene description and the built-in default scene;
 //! - [`lights`], [`envmap`] (environment light), [`camera`];
-//! - [`render`]: tiles, shards and the Whitted integrator; [`path`]: the path tracer;
+//! - [`render`]: the world, options, tiles and shards; [`whitted`] and [`path`]: the two
+//!   integrators, on shared stages (`stages`);
 //! - [`rng`]: counter-based random numbers; [`image`]: PNG output; [`exrio`]: OpenEXR images with their shard metadata;
 //! - `testdata`: the invariants the fuzz targets and their replay test check (hidden).
 
@@ -22,6 +23,8 @@ pub mod path;
 pub mod render;
 pub mod rng;
 pub mod scene;
+mod stages;
 #[doc(hidden)]
 pub mod testdata;
 pub mod traverse;
+pub mod whitted;

@@ -174,6 +174,11 @@ impl Light {
         Ok(Light::Envmap { map, samples })
     }
 
+    /// Whether [`Light::sample`] uses its jitter (area and environment lights).
+    pub fn is_area(&self) -> bool {
+        matches!(self, Light::Rect { .. } | Light::Envmap { .. })
+    }
+
     /// How many samples a shading point takes of this light.
     pub fn sample_count(&self) -> u32 {
         match self {

@@ -30,12 +30,13 @@
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample};
 use crate::render::{
-    dielectric, frame, pixel_order, with_render_options, RenderOptions, Stats, Strategy, World,
+    dielectric, pixel_order, with_render_options, RenderOptions, Stats, Strategy, World,
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
+use crate::stages::{intersect, occluded, rgb, EvalBatch, Vertex, Vertices};
 use glam::Vec3;
-use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
+use gonio_brdf::eval::{SampleIn, SampleOut};
 use std::cell::RefCell;
 use std::time::Instant;
 
@@ -68,40 +69,6 @@ struct PathState {
     /// the emitters it finds; `None` after the camera or a delta lobe (no light sampling
     /// could have found them).
     prev_pdf: Option<f32>,
-}
-
-/// A hit being shaded.
-#[derive(Debug, Clone, Copy)]
-struct Vertex {
-    path: u32,
-    x: Vec3,
-    ng: Vec3,
-    ns: Vec3,
-    t: Vec3,
-    b: Vec3,
-    /// Unit direction back along the incoming ray.
-    wo: Vec3,
-    mat: u32,
-    entering: bool,
-}
-
-impl Vertex {
-    fn local(&self, v: Vec3) -> [f32; 3] {
-        [v.dot(self.t), v.dot(self.b), v.dot(self.ns)]
-    }
-    fn world(&self, l: [f32; 3]) -> Vec3 {
-        self.t * l[0] + self.b * l[1] + self.ns * l[2]
-    }
-    /// A ray leaving the surface on the side `dir` points to.
-    fn spawn(&self, dir: Vec3, eps: f32, t_max: f32) -> Ray {
-        let side = if dir.dot(self.ng) >= 0.0 { 1.0 } else { -1.0 };
-        Ray {
-            o: self.x + self.ng * (side * eps),
-            d: dir,
-            t_min: 0.0,
-            t_max,
-        }
-    }
 }
 
 /// A light sample waiting for its shadow ray.
@@ -213,19 +180,14 @@ struct Arena {
     next_paths: Vec<PathState>,
     next_rays: Vec<Ray>,
     radiance: Vec<Vec3>,
-    verts: Vec<Vertex>,
-    /// Vertex indices grouped by material (`starts[m]..starts[m + 1]`).
-    by_mat: Vec<u32>,
-    starts: Vec<u32>,
+    verts: Vertices,
     lobe: Vec<u8>,
     shadows: Vec<Shadow>,
     shadow_rays: Vec<Ray>,
     blocked: Vec<bool>,
-    /// Per-material batch buffers.
-    dirs: DirBuf,
-    batch: Vec<u32>,
-    f: Vec<f32>,
-    pdf: Vec<f32>,
+    /// A material's batch: light samples to evaluate, or BRDF samples to draw.
+    batch: EvalBatch,
+    owners: Vec<u32>,
     su: [Vec<f32>; 2],
     swi: [Vec<f32>; 3],
     swo: [Vec<f32>; 3],
@@ -302,11 +264,7 @@ fn trace_pass(
         if a.paths.is_empty() {
             break;
         }
-        let t0 = Instant::now();
-        a.hits.clear();
-        a.hits.resize(a.rays.len(), None);
-        crate::traverse::intersect(&w.bvh, opts.packet, &a.rays, &mut a.hits);
-        st.trace_seconds += t0.elapsed().as_secs_f64();
+        intersect(w, opts, &a.rays, &mut a.hits, st);
         st.segments += a.paths.len() as u64;
         let t1 = Instant::now();
         emission(w, opts.strategy, a);
@@ -314,16 +272,10 @@ fn trace_pass(
             st.shade_seconds += t1.elapsed().as_secs_f64();
             break;
         }
-        vertices(w, a);
+        a.verts.build(w, &a.rays, &a.hits);
         choose_lobes(w, a, depth);
         light_samples(w, a, depth);
-        let t2 = Instant::now();
-        a.blocked.clear();
-        a.blocked.resize(a.shadow_rays.len(), false);
-        crate::traverse::occluded(&w.bvh, opts.packet, &a.shadow_rays, &mut a.blocked);
-        let dt = t2.elapsed().as_secs_f64();
-        st.trace_seconds += dt;
-        st.shadow_rays += a.shadow_rays.len() as u64;
+        let dt = occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
         direct_light(w, opts, a, st);
         continue_paths(w, opts, a, depth, st);
         st.shade_seconds += t1.elapsed().as_secs_f64() - dt;
@@ -366,62 +318,11 @@ fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
     }
 }
 
-/// Stage 3a: the hits as shading vertices, grouped by material in path order.
-fn vertices(w: &World, a: &mut Arena) {
-    a.verts.clear();
-    for (i, (r, h)) in a.rays.iter().zip(&a.hits).enumerate() {
-        let Some(h) = h else { continue };
-        let prim = h.prim as usize;
-        let tri = &w.bvh.tris()[prim];
-        let wo = -r.d.normalize();
-        let mut ng = tri.e1.cross(tri.e2).normalize();
-        let entering = ng.dot(wo) > 0.0;
-        if !entering {
-            ng = -ng;
-        }
-        let nn = w.tri_normals[prim];
-        let mut ns = (nn[0] * (1.0 - h.u - h.v) + nn[1] * h.u + nn[2] * h.v).normalize_or(ng);
-        if ns.dot(ng) < 0.0 {
-            ns = -ns;
-        }
-        let (t, b) = frame(ns, w.tri_tangent[prim]);
-        a.verts.push(Vertex {
-            path: i as u32,
-            x: r.o + r.d * h.t,
-            ng,
-            ns,
-            t,
-            b,
-            wo,
-            mat: w.tri_material[prim],
-            entering,
-        });
-    }
-    // Stable counting sort by material.
-    let nm = w.scene.materials.len();
-    a.starts.clear();
-    a.starts.resize(nm + 1, 0);
-    for v in &a.verts {
-        a.starts[v.mat as usize + 1] += 1;
-    }
-    for m in 0..nm {
-        a.starts[m + 1] += a.starts[m];
-    }
-    a.by_mat.clear();
-    a.by_mat.resize(a.verts.len(), 0);
-    let mut next: Vec<u32> = a.starts[..nm].to_vec();
-    for (i, v) in a.verts.iter().enumerate() {
-        let slot = &mut next[v.mat as usize];
-        a.by_mat[*slot as usize] = i as u32;
-        *slot += 1;
-    }
-}
-
 /// Stage 3b: each vertex's lobe ([`BRDF`], [`MIRROR`], [`GLASS`], [`REFRACTION`] or
 /// [`NONE`]).
 fn choose_lobes(w: &World, a: &mut Arena, depth: u32) {
     a.lobe.clear();
-    for v in &a.verts {
+    for v in &a.verts.verts {
         let p = lobes(&w.scene.materials[v.mat as usize]);
         let u = uniform(a.paths[v.path as usize].key, dim(depth, U_LOBE));
         // The first lobe whose cumulative probability exceeds u (the last with any, against
@@ -450,8 +351,8 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
         return;
     }
     let p_sel = 1.0 / lights.len() as f32;
-    for &vi in &a.by_mat {
-        let v = &a.verts[vi as usize];
+    for &vi in &a.verts.by_mat {
+        let v = &a.verts.verts[vi as usize];
         if w.scene.materials[v.mat as usize].brdf.is_none() {
             continue;
         }
@@ -489,56 +390,37 @@ fn kernel(m: &Material, opts: &RenderOptions) -> Option<gonio_brdf::PreparedBrdf
     m.brdf.as_ref().map(|b| with_render_options(b, opts))
 }
 
-/// Channel `c` (of `n` values each) of a channel-major buffer, as RGB.
-fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
-    if channels == 1 {
-        Vec3::splat(f[i])
-    } else {
-        Vec3::new(f[i], f[n + i], f[2 * n + i])
-    }
-}
-
 /// Stage 4b: the unblocked light samples, evaluated per material in one batch each.
 fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) {
-    // Shadows are in material order already (they were made walking `by_mat`).
+    // Shadows are in material order already (they were made walking the material groups).
     let mut i = 0;
     while i < a.shadows.len() {
-        let mat = a.verts[a.shadows[i].vertex as usize].mat;
+        let mat = a.verts.verts[a.shadows[i].vertex as usize].mat;
         let mut j = i;
-        a.dirs.clear();
         a.batch.clear();
-        while j < a.shadows.len() && a.verts[a.shadows[j].vertex as usize].mat == mat {
+        a.owners.clear();
+        let mut any_pdf = false;
+        while j < a.shadows.len() && a.verts.verts[a.shadows[j].vertex as usize].mat == mat {
             if !a.blocked[j] {
                 let sh = &a.shadows[j];
-                let v = &a.verts[sh.vertex as usize];
-                a.dirs.push(v.local(v.wo), v.local(sh.wi));
-                a.batch.push(j as u32);
+                let v = &a.verts.verts[sh.vertex as usize];
+                a.batch.dirs.push(v.local(v.wo), v.local(sh.wi));
+                a.owners.push(j as u32);
+                any_pdf |= sh.pdf.is_some();
             }
             j += 1;
         }
-        let m = &w.scene.materials[mat as usize];
-        if let (Some(brdf), false) = (kernel(m, opts), a.batch.is_empty()) {
-            let t0 = Instant::now();
-            let (n, c) = (a.batch.len(), brdf.channel_count());
-            a.f.clear();
-            a.f.resize(n * c, 0.0);
-            a.pdf.clear();
-            a.pdf.resize(n, 0.0);
-            // Lengths fit by construction; an error leaves zeros (no light).
-            let _ = brdf.eval_batch(opts.level, a.dirs.dirs(), None, &mut a.f);
+        if !a.owners.is_empty() {
+            let m = &w.scene.materials[mat as usize];
+            a.batch.run(w, opts, mat as usize, any_pdf, st);
             let lobe_b = lobes(m)[BRDF as usize];
-            if a.batch.iter().any(|&k| a.shadows[k as usize].pdf.is_some()) {
-                let _ = brdf.pdf_batch(opts.level, a.dirs.dirs(), None, &mut a.pdf);
-            }
-            st.brdf_evals += n as u64;
-            st.brdf_seconds += t0.elapsed().as_secs_f64();
-            for (bi, &k) in a.batch.iter().enumerate() {
+            for (bi, &k) in a.owners.iter().enumerate() {
                 let sh = &a.shadows[k as usize];
-                let p = &a.paths[a.verts[sh.vertex as usize].path as usize];
+                let p = &a.paths[a.verts.verts[sh.vertex as usize].path as usize];
                 let mis = sh.pdf.map_or(1.0, |pl| {
-                    weight_sampled(opts.strategy, pl, lobe_b * a.pdf[bi])
+                    weight_sampled(opts.strategy, pl, lobe_b * a.batch.pdf[bi])
                 });
-                let f = rgb(&a.f, n, bi, c) * m.tint;
+                let f = a.batch.rgb(bi) * m.tint;
                 a.radiance[p.slot as usize] += p.throughput * f * sh.e * mis;
             }
         }
@@ -551,22 +433,20 @@ fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st
     a.next_paths.clear();
     a.next_rays.clear();
     let rr = depth + 1 >= w.scene.settings.rr_depth;
-    let nm = w.scene.materials.len();
-    for m in 0..nm {
-        let (s0, s1) = (a.starts[m] as usize, a.starts[m + 1] as usize);
-        if s0 == s1 {
+    for m in 0..w.scene.materials.len() {
+        if a.verts.of_material(m).is_empty() {
             continue;
         }
         let mat = &w.scene.materials[m];
         let p = lobes(mat);
-        sample_brdf(w, opts, a, (m, s0, s1), depth, st);
-        for bi in s0..s1 {
-            let vi = a.by_mat[bi] as usize;
+        sample_brdf(w, opts, a, m, depth, st);
+        for bi in 0..a.verts.of_material(m).len() {
+            let vi = a.verts.of_material(m)[bi] as usize;
             let lobe = a.lobe[vi];
             if !matches!(lobe, MIRROR | GLASS | REFRACTION) {
                 continue;
             }
-            let v = a.verts[vi];
+            let v = a.verts.verts[vi];
             let path = a.paths[v.path as usize];
             let d = -v.wo;
             let refl = d - v.ns * 2.0 * d.dot(v.ns);
@@ -590,12 +470,12 @@ fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st
     }
 }
 
-/// Stage 5 for one material's BRDF-lobe vertices (`by_mat[s0..s1]`): one `sample_batch`.
+/// Stage 5 for material `m`'s BRDF-lobe vertices: one `sample_batch`.
 fn sample_brdf(
     w: &World,
     opts: &RenderOptions,
     a: &mut Arena,
-    (m, s0, s1): (usize, usize, usize),
+    m: usize,
     depth: u32,
     st: &mut Stats,
 ) {
@@ -603,19 +483,18 @@ fn sample_brdf(
     let Some(brdf) = kernel(mat, opts) else {
         return;
     };
-    a.batch.clear();
+    a.owners.clear();
     for k in &mut a.swi {
         k.clear();
     }
     for k in &mut a.su {
         k.clear();
     }
-    for bi in s0..s1 {
-        let vi = a.by_mat[bi];
+    for &vi in a.verts.of_material(m) {
         if a.lobe[vi as usize] != BRDF {
             continue;
         }
-        let v = &a.verts[vi as usize];
+        let v = &a.verts.verts[vi as usize];
         let key = a.paths[v.path as usize].key;
         let l = v.local(v.wo);
         for (buf, x) in a.swi.iter_mut().zip(l) {
@@ -623,9 +502,9 @@ fn sample_brdf(
         }
         a.su[0].push(uniform(key, dim(depth, U_BRDF_2D)));
         a.su[1].push(uniform(key, dim(depth, U_BRDF_2D + 1)));
-        a.batch.push(vi);
+        a.owners.push(vi);
     }
-    let n = a.batch.len();
+    let n = a.owners.len();
     if n == 0 {
         return;
     }
@@ -655,12 +534,12 @@ fn sample_brdf(
     let p_b = lobes(mat)[BRDF as usize];
     let rr = depth + 1 >= w.scene.settings.rr_depth;
     for i in 0..n {
-        let vi = a.batch[i] as usize;
+        let vi = a.owners[i] as usize;
         let pdf = a.spdf[i];
         if pdf <= 0.0 {
             continue;
         }
-        let v = a.verts[vi];
+        let v = a.verts.verts[vi];
         let path = a.paths[v.path as usize];
         let dir = v.world([a.swo[0][i], a.swo[1][i], a.swo[2][i]]);
         if dir.dot(v.ng) <= 0.0 {

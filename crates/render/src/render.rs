@@ -1,46 +1,44 @@
-//! Rendering: the prepared world, tiles and shards, and the Whitted integrator.
+//! Rendering: the prepared world, options, tiles and shards; the integrators are in
+//! [`crate::whitted`] and [`crate::path`], their shared stages in [`crate::stages`].
 //!
 //! An image is cut into square tiles on a grid fixed to the whole image; a shard ([`Shard`])
 //! renders the tiles inside a crop window and a range of sample indices. Every random number
 //! is a pure function of (seed, pixel, sample, use) ([`crate::rng`]), so any split of the work
-//! (threads, shards, packet widths) gives the same pixels, and shards merge exactly.
-//!
-//! Whitted: a small wavefront per tile. The camera rays of a tile (in passes of at most
-//! [`MAX_WAVE_CAMERA_RAYS`]) and then all rays of one depth are traced together; their hits are
-//! shaded per light sample in one batch per material through the packet BRDF kernel
-//! (`PreparedBrdf::eval_batch`), in pixel order, so that packets hold neighbouring pixels (the
-//! paper's coherence); mirror and refraction rays form the next wave, except those of
-//! negligible throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
-//! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth. The
-//! path tracer is in [`crate::path`].
+//! (threads, shards, tile sizes, packet widths) gives the same pixels, and shards merge
+//! exactly.
 
 use crate::bvh::Bvh;
 use crate::camera::Camera;
-use crate::geometry::Ray;
-use crate::rng::{sample_key, uniform};
-use crate::scene::{
-    Integrator, Scene, SceneError, Settings, MAX_IMAGE_SIDE, MAX_LIGHTS, MAX_LIGHT_SAMPLES, MAX_SPP,
-};
+use crate::scene::{Integrator, Scene, SceneError, Settings, MAX_IMAGE_SIDE, MAX_SPP};
 use glam::Vec3;
-use gonio_brdf::eval::{BatchOptions, DirBuf, EvalOptions};
+use gonio_brdf::eval::{BatchOptions, EvalOptions};
 use gonio_brdf::PreparedBrdf;
 use gonio_simd::math::Trig;
 use gonio_simd::Isa;
 use rayon::prelude::*;
-use std::time::Instant;
 
 /// A scene prepared for rendering: BVH, per-triangle material and normals, kernel tables.
 #[derive(Debug)]
 pub struct World<'s> {
     pub scene: &'s Scene,
     pub bvh: Bvh,
-    pub(crate) tri_material: Vec<u32>,
-    pub(crate) tri_normals: Vec<[Vec3; 3]>,
-    /// Tangent direction per triangle (the object's, else its material's).
-    pub(crate) tri_tangent: Vec<Vec3>,
+    /// What shading needs of each triangle, in the BVH's order.
+    pub(crate) shading: Vec<TriShading>,
     pub camera: Camera,
     /// Offset of secondary ray origins from surfaces.
     pub(crate) eps: f32,
+}
+
+/// A triangle's shading data, together so that a hit fetches it from one place.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TriShading {
+    /// Unit geometric normal (e1 × e2).
+    pub ng: Vec3,
+    /// Vertex normals.
+    pub normals: [Vec3; 3],
+    /// Tangent direction (the object's, else its material's).
+    pub tangent: Vec3,
+    pub material: u32,
 }
 
 impl<'s> World<'s> {
@@ -70,24 +68,22 @@ impl<'s> World<'s> {
             }
         }
         let bvh = Bvh::build(&tris);
-        let tri_material = bvh.original().iter().map(|&i| mats[i as usize]).collect();
-        let tri_normals = bvh
+        let shading = bvh
             .original()
             .iter()
-            .map(|&i| normals[i as usize])
-            .collect();
-        let tri_tangent = bvh
-            .original()
-            .iter()
-            .map(|&i| tangents[i as usize])
+            .zip(bvh.tris())
+            .map(|(&i, tri)| TriShading {
+                ng: tri.e1.cross(tri.e2).normalize(),
+                normals: normals[i as usize],
+                tangent: tangents[i as usize],
+                material: mats[i as usize],
+            })
             .collect();
         let s = &scene.settings;
         Ok(World {
             scene,
             bvh,
-            tri_material,
-            tri_normals,
-            tri_tangent,
+            shading,
             camera: Camera::new(&scene.camera, s.width, s.height),
             eps: 1e-4 * extent,
         })
@@ -303,30 +299,6 @@ pub struct Image {
     pub rgb: Vec<Vec3>,
 }
 
-struct Path {
-    ray: Ray,
-    pixel: u32,
-    /// Its camera sample's random-number key.
-    key: u64,
-    /// Its camera ray, within the pass (the index of its secondary-ray budget).
-    sample: u32,
-    throughput: Vec3,
-}
-
-/// A hit ready to shade: position, normals (facing the incoming ray), frame, view direction.
-struct Point {
-    path: usize,
-    x: Vec3,
-    ng: Vec3,
-    ns: Vec3,
-    t: Vec3,
-    b: Vec3,
-    wo: Vec3,
-    mat: usize,
-    /// The triangle's outward normal points away from the incoming ray.
-    entering: bool,
-}
-
 pub(crate) fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
     let mut t = tangent - ns * ns.dot(tangent);
     if t.length_squared() < 1e-8 {
@@ -391,246 +363,6 @@ pub(crate) fn pixel_order(
     order
 }
 
-/// Whitted: the tile `x0..x1` × `y0..y1` (whole-image pixels), the shard's samples of each.
-fn render_tile(
-    w: &World,
-    opts: &RenderOptions,
-    samples: [u32; 2],
-    (x0, y0, x1, y1): (u32, u32, u32, u32),
-) -> (Vec<Vec3>, Stats) {
-    let count = samples[1] - samples[0];
-    let tw = x1 - x0;
-    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
-    let mut st = Stats::default();
-    let order = pixel_order(opts.packet.lanes(), count, (x0, y0, x1, y1));
-    let per_pass = (MAX_WAVE_CAMERA_RAYS / count as usize).max(1);
-    for pixels in order.chunks(per_pass) {
-        trace_pass(w, opts, (x0, y0, tw), samples, pixels, &mut acc, &mut st);
-    }
-    let inv = 1.0 / count as f32;
-    for a in &mut acc {
-        *a *= inv;
-    }
-    (acc, st)
-}
-
-/// Trace the camera rays of `pixels` (of the tile at `x0, y0`, `tw` wide) and all their
-/// bounces, adding radiance to `acc` (tile pixels, row-major).
-fn trace_pass(
-    w: &World,
-    opts: &RenderOptions,
-    (x0, y0, tw): (u32, u32, u32),
-    samples: [u32; 2],
-    pixels: &[(u32, u32)],
-    acc: &mut [Vec3],
-    st: &mut Stats,
-) {
-    let s = &w.scene.settings;
-    let n = s.strata();
-    let mut paths = Vec::with_capacity(pixels.len() * (samples[1] - samples[0]) as usize);
-    for &(x, y) in pixels {
-        for k in samples[0]..samples[1] {
-            let key = sample_key(s.seed, y * s.width + x, k);
-            let (jx, jy) = if n == 1 {
-                (0.5, 0.5)
-            } else {
-                (
-                    ((k % n) as f32 + uniform(key, 0)) / n as f32,
-                    ((k / n) as f32 + uniform(key, 1)) / n as f32,
-                )
-            };
-            paths.push(Path {
-                ray: w.camera.ray(x as f32 + jx, y as f32 + jy),
-                pixel: (y - y0) * tw + (x - x0),
-                key,
-                sample: paths.len() as u32,
-                throughput: Vec3::ONE,
-            });
-        }
-    }
-    let mut budget = vec![MAX_SECONDARY_RAYS_PER_SAMPLE; paths.len()];
-    st.primary_rays += paths.len() as u64;
-    let bg = Vec3::from_array(s.background);
-    let max_depth = s.max_depth();
-    for depth in 0..=max_depth {
-        if paths.is_empty() {
-            break;
-        }
-        let t0 = Instant::now();
-        let rays: Vec<Ray> = paths.iter().map(|p| p.ray).collect();
-        let mut hits = vec![None; rays.len()];
-        crate::traverse::intersect(&w.bvh, opts.packet, &rays, &mut hits);
-        st.trace_seconds += t0.elapsed().as_secs_f64();
-        let t1 = Instant::now();
-        let mut points = Vec::new();
-        for (i, (p, h)) in paths.iter().zip(&hits).enumerate() {
-            let Some(h) = h else {
-                acc[p.pixel as usize] += p.throughput * background(w, bg, p.ray.d);
-                continue;
-            };
-            let tri = &w.bvh.tris[h.prim as usize];
-            let x = p.ray.o + p.ray.d * h.t;
-            let wo = -p.ray.d.normalize();
-            let mut ng = tri.e1.cross(tri.e2).normalize();
-            let entering = ng.dot(wo) > 0.0;
-            if !entering {
-                ng = -ng;
-            }
-            let nn = w.tri_normals[h.prim as usize];
-            let mut ns = (nn[0] * (1.0 - h.u - h.v) + nn[1] * h.u + nn[2] * h.v).normalize_or(ng);
-            if ns.dot(ng) < 0.0 {
-                ns = -ns;
-            }
-            let mat = w.tri_material[h.prim as usize] as usize;
-            let (t, b) = frame(ns, w.tri_tangent[h.prim as usize]);
-            points.push(Point {
-                path: i,
-                x,
-                ng,
-                ns,
-                t,
-                b,
-                wo,
-                mat,
-                entering,
-            });
-        }
-        // Direct light, one batch per (light sample, material).
-        for (li, light) in w.scene.lights.iter().enumerate() {
-            for k in 0..light.sample_count() {
-                let mut cand: Vec<Vec<(usize, Vec3, Vec3, Vec3)>> =
-                    vec![Vec::new(); w.scene.materials.len()];
-                let mut shadow: Vec<Ray> = Vec::new();
-                let mut owner: Vec<(usize, Vec3, Vec3)> = Vec::new();
-                for (pi, pt) in points.iter().enumerate() {
-                    if w.scene.materials[pt.mat].brdf.is_none() {
-                        continue;
-                    }
-                    // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
-                    let key = paths[pt.path].key;
-                    let dim = 2 + 2
-                        * ((depth as u64 * MAX_LIGHTS as u64 + li as u64)
-                            * MAX_LIGHT_SAMPLES as u64
-                            + k as u64);
-                    let jit = (uniform(key, dim), uniform(key, dim + 1));
-                    let Some(ls) = light.sample(pt.x, k, jit) else {
-                        continue;
-                    };
-                    let cos = ls.wi.dot(pt.ns);
-                    if cos <= 0.0 || ls.wi.dot(pt.ng) <= 0.0 {
-                        continue;
-                    }
-                    let o = pt.x + pt.ng * w.eps;
-                    let tmax = if ls.dist.is_finite() {
-                        ls.dist - 2.0 * w.eps
-                    } else {
-                        f32::INFINITY
-                    };
-                    shadow.push(Ray {
-                        o,
-                        d: ls.wi,
-                        t_min: 0.0,
-                        t_max: tmax,
-                    });
-                    owner.push((pi, ls.wi, ls.e * cos));
-                }
-                st.shadow_rays += shadow.len() as u64;
-                let t2 = Instant::now();
-                let mut blocked = vec![false; shadow.len()];
-                crate::traverse::occluded(&w.bvh, opts.packet, &shadow, &mut blocked);
-                let dt = t2.elapsed().as_secs_f64();
-                st.trace_seconds += dt;
-                st.shade_seconds -= dt;
-                for ((pi, wi, e), b) in owner.into_iter().zip(blocked) {
-                    if !b {
-                        let pt = &points[pi];
-                        let local = |v: Vec3| Vec3::new(v.dot(pt.t), v.dot(pt.b), v.dot(pt.ns));
-                        cand[pt.mat].push((pi, local(wi), local(pt.wo), e));
-                    }
-                }
-                for (m, list) in cand.iter().enumerate() {
-                    if list.is_empty() {
-                        continue;
-                    }
-                    let mat = &w.scene.materials[m];
-                    let rgb = eval_brdf(w, opts, m, list, st);
-                    for ((pi, _, _, e), f) in list.iter().zip(rgb) {
-                        let p = &paths[points[*pi].path];
-                        acc[p.pixel as usize] += p.throughput * mat.tint * f * *e;
-                    }
-                }
-            }
-        }
-        // The next wave: mirror reflection and refraction.
-        let mut next = Vec::new();
-        if depth < max_depth {
-            for pt in &points {
-                let mat = &w.scene.materials[pt.mat];
-                let p = &paths[pt.path];
-                let d = -pt.wo;
-                let refl_dir = d - pt.ns * 2.0 * d.dot(pt.ns);
-                // A secondary ray leaving the front (reflection) or back (refraction) side,
-                // unless negligible or over its camera ray's budget.
-                let mut spawn = |front: bool, dir: Vec3, weight: Vec3| {
-                    let throughput = p.throughput * weight;
-                    if throughput.max_element() < MIN_THROUGHPUT || throughput.is_nan() {
-                        st.negligible_rays += 1;
-                        return;
-                    }
-                    let left = &mut budget[p.sample as usize];
-                    if *left == 0 {
-                        st.over_budget_rays += 1;
-                        return;
-                    }
-                    *left -= 1;
-                    let o = if front {
-                        pt.x + pt.ng * w.eps
-                    } else {
-                        pt.x - pt.ng * w.eps
-                    };
-                    next.push(Path {
-                        ray: Ray {
-                            o,
-                            d: dir,
-                            t_min: 0.0,
-                            t_max: f32::INFINITY,
-                        },
-                        pixel: p.pixel,
-                        key: p.key,
-                        sample: p.sample,
-                        throughput,
-                    });
-                };
-                if mat.mirror.max_element() > 0.0 {
-                    spawn(true, refl_dir, mat.mirror);
-                }
-                if mat.refraction.max_element() > 0.0 {
-                    // A table's measured specular transmittance (no total internal reflection
-                    // in it: a ray that cannot leave is not traced).
-                    if let Some((dir, _)) =
-                        dielectric(pt.wo, pt.ns, pt.entering, mat.refraction_ior)
-                    {
-                        spawn(false, dir, mat.refraction);
-                    }
-                }
-                if mat.transmission.max_element() > 0.0 {
-                    match dielectric(pt.wo, pt.ns, pt.entering, mat.ior) {
-                        Some((refr_dir, f)) => {
-                            spawn(false, refr_dir, mat.transmission * (1.0 - f));
-                            spawn(true, refl_dir, mat.transmission * f);
-                        }
-                        // Total internal reflection.
-                        None => spawn(true, refl_dir, mat.transmission),
-                    }
-                }
-            }
-        }
-        st.shade_seconds += t1.elapsed().as_secs_f64();
-        st.secondary_rays += next.len() as u64;
-        paths = next;
-    }
-}
-
 /// A material's BRDF with the render's kernel options (its trigonometry; the batches are in
 /// pixel order already, so not sorted again).
 pub(crate) fn with_render_options(b: &PreparedBrdf, opts: &RenderOptions) -> PreparedBrdf {
@@ -641,49 +373,6 @@ pub(crate) fn with_render_options(b: &PreparedBrdf, opts: &RenderOptions) -> Pre
         },
         sort: false,
     })
-}
-
-/// Channel-major values (1 or 3 channels) of `n` points as RGB.
-fn channels_to_rgb(f: &[f32], n: usize, c: usize) -> Vec<Vec3> {
-    (0..n)
-        .map(|i| {
-            if c == 1 {
-                Vec3::splat(f[i])
-            } else {
-                Vec3::new(f[i], f[n + i], f[2 * n + i])
-            }
-        })
-        .collect()
-}
-
-/// BRDF values (RGB) for a list of (point, local wi, local wo, irradiance·cos) of one material,
-/// in one batch through the prepared API.
-fn eval_brdf(
-    w: &World,
-    opts: &RenderOptions,
-    m: usize,
-    list: &[(usize, Vec3, Vec3, Vec3)],
-    st: &mut Stats,
-) -> Vec<Vec3> {
-    let Some(brdf) = &w.scene.materials[m].brdf else {
-        return vec![Vec3::ZERO; list.len()];
-    };
-    let t0 = Instant::now();
-    st.brdf_evals += list.len() as u64;
-    let brdf = with_render_options(brdf, opts);
-    let dirs = DirBuf::from_pairs(
-        list.iter()
-            .map(|(_, wi, wo, _)| (wi.to_array(), wo.to_array())),
-    );
-    let (n, c) = (list.len(), brdf.channel_count());
-    let mut f = vec![0f32; n * c];
-    let out = match brdf.eval_batch(opts.level, dirs.dirs(), None, &mut f) {
-        Ok(()) => channels_to_rgb(&f, n, c),
-        // Lengths are made to fit above; nothing else fails.
-        Err(_) => vec![Vec3::ZERO; n],
-    };
-    st.brdf_seconds += t0.elapsed().as_secs_f64();
-    out
 }
 
 /// The radiance of a ray that leaves the scene along `d`: the environment map, else the
@@ -719,7 +408,7 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
     let shard = opts.shard.unwrap_or_else(|| Shard::whole(s));
     let tiles = tiles(&shard, opts);
     let per_tile = |t: (u32, u32, u32, u32)| match s.integrator {
-        Integrator::Whitted => render_tile(w, opts, shard.samples, t),
+        Integrator::Whitted => crate::whitted::render_tile(w, opts, shard.samples, t),
         Integrator::Path => crate::path::render_tile(w, opts, shard.samples, t, progress),
     };
     let run = || {

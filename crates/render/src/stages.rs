@@ -1,0 +1,213 @@
+//! The stages both integrators run over a wave of rays, on buffers they reuse: hits turned
+//! into shading vertices and grouped by material (so that each material's BRDF kernel gets one
+//! batch, in pixel order: coherent packets), and a material's light samples evaluated in one
+//! batch.
+
+use crate::bvh::Hit;
+use crate::geometry::Ray;
+use crate::render::{frame, with_render_options, RenderOptions, Stats, World};
+use glam::Vec3;
+use gonio_brdf::eval::DirBuf;
+use std::time::Instant;
+
+/// A hit being shaded: position, normals and frame facing the incoming ray.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Vertex {
+    /// Index of the ray (path) in its wave.
+    pub path: u32,
+    pub x: Vec3,
+    /// Geometric and shading normals, on the side the ray came from.
+    pub ng: Vec3,
+    pub ns: Vec3,
+    /// Tangent and bitangent of the shading frame.
+    pub t: Vec3,
+    pub b: Vec3,
+    /// Unit direction back along the incoming ray.
+    pub wo: Vec3,
+    pub mat: u32,
+    /// The triangle's outward normal points away from the incoming ray.
+    pub entering: bool,
+}
+
+impl Vertex {
+    /// A world direction in the shading frame.
+    pub fn local(&self, v: Vec3) -> [f32; 3] {
+        [v.dot(self.t), v.dot(self.b), v.dot(self.ns)]
+    }
+
+    /// A shading-frame direction in the world.
+    pub fn world(&self, l: [f32; 3]) -> Vec3 {
+        self.t * l[0] + self.b * l[1] + self.ns * l[2]
+    }
+
+    /// A ray leaving the surface on the side `dir` points to, offset by `eps`.
+    pub fn spawn(&self, dir: Vec3, eps: f32, t_max: f32) -> Ray {
+        let side = if dir.dot(self.ng) >= 0.0 { 1.0 } else { -1.0 };
+        Ray {
+            o: self.x + self.ng * (side * eps),
+            d: dir,
+            t_min: 0.0,
+            t_max,
+        }
+    }
+}
+
+/// Shading vertices of a wave, and their indices grouped by material.
+#[derive(Debug, Default)]
+pub(crate) struct Vertices {
+    pub verts: Vec<Vertex>,
+    /// Vertex indices by material: material `m`'s are `by_mat[starts[m]..starts[m + 1]]`,
+    /// in wave order.
+    pub by_mat: Vec<u32>,
+    pub starts: Vec<u32>,
+    next: Vec<u32>,
+}
+
+impl Vertices {
+    /// The vertices of the rays that hit, then grouped by material (a stable counting sort).
+    pub fn build(&mut self, w: &World, rays: &[Ray], hits: &[Option<Hit>]) {
+        self.verts.clear();
+        for (i, (r, h)) in rays.iter().zip(hits).enumerate() {
+            let Some(h) = h else { continue };
+            let tri = &w.shading[h.prim as usize];
+            let wo = -r.d.normalize();
+            let mut ng = tri.ng;
+            let entering = ng.dot(wo) > 0.0;
+            if !entering {
+                ng = -ng;
+            }
+            let nn = tri.normals;
+            let mut ns = (nn[0] * (1.0 - h.u - h.v) + nn[1] * h.u + nn[2] * h.v).normalize_or(ng);
+            if ns.dot(ng) < 0.0 {
+                ns = -ns;
+            }
+            let (t, b) = frame(ns, tri.tangent);
+            self.verts.push(Vertex {
+                path: i as u32,
+                x: r.o + r.d * h.t,
+                ng,
+                ns,
+                t,
+                b,
+                wo,
+                mat: tri.material,
+                entering,
+            });
+        }
+        let nm = w.scene.materials.len();
+        self.starts.clear();
+        self.starts.resize(nm + 1, 0);
+        for v in &self.verts {
+            self.starts[v.mat as usize + 1] += 1;
+        }
+        for m in 0..nm {
+            self.starts[m + 1] += self.starts[m];
+        }
+        self.by_mat.clear();
+        self.by_mat.resize(self.verts.len(), 0);
+        self.next.clear();
+        self.next.extend_from_slice(&self.starts[..nm]);
+        for (i, v) in self.verts.iter().enumerate() {
+            let slot = &mut self.next[v.mat as usize];
+            self.by_mat[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+    }
+
+    /// Material `m`'s vertex indices, in wave order.
+    pub fn of_material(&self, m: usize) -> &[u32] {
+        &self.by_mat[self.starts[m] as usize..self.starts[m + 1] as usize]
+    }
+}
+
+/// Buffers of one material's batch of BRDF evaluations.
+#[derive(Debug, Default)]
+pub(crate) struct EvalBatch {
+    /// (wi, wo) in the shading frame.
+    pub dirs: DirBuf,
+    /// Channel-major values, `channels` per pair.
+    pub f: Vec<f32>,
+    /// Densities of BRDF sampling at the pairs (when asked for).
+    pub pdf: Vec<f32>,
+    pub channels: usize,
+}
+
+impl EvalBatch {
+    /// Empty the batch, keeping its memory.
+    pub fn clear(&mut self) {
+        self.dirs.clear();
+    }
+
+    /// Evaluate material `m`'s BRDF at the batch's pairs (and its sampling pdf when `pdf`),
+    /// counting the time and evaluations in `st`. A material without a BRDF gives zeros.
+    pub fn run(&mut self, w: &World, opts: &RenderOptions, m: usize, pdf: bool, st: &mut Stats) {
+        let n = self.dirs.dirs().len();
+        let Some(brdf) = &w.scene.materials[m].brdf else {
+            self.channels = 1;
+            self.f.clear();
+            self.f.resize(n, 0.0);
+            return;
+        };
+        let t0 = Instant::now();
+        let brdf = with_render_options(brdf, opts);
+        self.channels = brdf.channel_count();
+        self.f.clear();
+        self.f.resize(n * self.channels, 0.0);
+        // Lengths fit by construction: nothing else fails (an error would leave zeros).
+        let _ = brdf.eval_batch(opts.level, self.dirs.dirs(), None, &mut self.f);
+        if pdf {
+            self.pdf.clear();
+            self.pdf.resize(n, 0.0);
+            let _ = brdf.pdf_batch(opts.level, self.dirs.dirs(), None, &mut self.pdf);
+        }
+        st.brdf_evals += n as u64;
+        st.brdf_seconds += t0.elapsed().as_secs_f64();
+    }
+
+    /// The value of pair `i` as RGB (one channel is grey; more than three use the first).
+    pub fn rgb(&self, i: usize) -> Vec3 {
+        rgb(&self.f, self.dirs.dirs().len(), i, self.channels)
+    }
+}
+
+/// Value `i` of `n` in a channel-major buffer of `channels` channels, as RGB.
+pub(crate) fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
+    if channels == 1 {
+        Vec3::splat(f[i])
+    } else {
+        Vec3::new(f[i], f[n + i], f[2 * n + i])
+    }
+}
+
+/// Trace `rays` for their closest hits into `hits` (resized), counting the time.
+pub(crate) fn intersect(
+    w: &World,
+    opts: &RenderOptions,
+    rays: &[Ray],
+    hits: &mut Vec<Option<Hit>>,
+    st: &mut Stats,
+) {
+    let t0 = Instant::now();
+    hits.clear();
+    hits.resize(rays.len(), None);
+    crate::traverse::intersect(&w.bvh, opts.packet, rays, hits);
+    st.trace_seconds += t0.elapsed().as_secs_f64();
+}
+
+/// Trace shadow rays into `blocked` (resized), counting them and the time; returns the time.
+pub(crate) fn occluded(
+    w: &World,
+    opts: &RenderOptions,
+    rays: &[Ray],
+    blocked: &mut Vec<bool>,
+    st: &mut Stats,
+) -> f64 {
+    let t0 = Instant::now();
+    blocked.clear();
+    blocked.resize(rays.len(), false);
+    crate::traverse::occluded(&w.bvh, opts.packet, rays, blocked);
+    let dt = t0.elapsed().as_secs_f64();
+    st.trace_seconds += dt;
+    st.shadow_rays += rays.len() as u64;
+    dt
+}

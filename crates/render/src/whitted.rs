@@ -1,0 +1,307 @@
+//! The Whitted integrator: backward ray tracing as a small wavefront per tile, on buffers
+//! each thread reuses across passes and tiles.
+//!
+//! The camera rays of a tile (in passes of at most [`MAX_WAVE_CAMERA_RAYS`]) and then all rays
+//! of one depth are traced together. Their hits become shading vertices grouped by material
+//! ([`crate::stages`]); every vertex takes every sample of every light, and all those shadow
+//! rays go in one batch of packets; the unblocked samples are evaluated in one BRDF batch per
+//! material, in pixel order, so that packets hold neighbouring pixels (the paper's
+//! coherence). Mirror and refraction rays form the next wave, except those of negligible
+//! throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
+//! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth.
+
+use crate::geometry::Ray;
+use crate::render::{
+    background, dielectric, pixel_order, RenderOptions, Stats, World,
+    MAX_SECONDARY_RAYS_PER_SAMPLE, MAX_WAVE_CAMERA_RAYS, MIN_THROUGHPUT,
+};
+use crate::rng::{sample_key, uniform};
+use crate::scene::{MAX_LIGHTS, MAX_LIGHT_SAMPLES};
+use crate::stages::{intersect, occluded, EvalBatch, Vertex, Vertices};
+use glam::Vec3;
+use std::cell::RefCell;
+use std::time::Instant;
+
+/// A ray of the wave and what it carries.
+#[derive(Debug, Clone, Copy)]
+struct Path {
+    /// Tile pixel (row-major) its radiance goes to.
+    pixel: u32,
+    /// Its camera sample's random-number key.
+    key: u64,
+    /// Its camera ray within the pass (the index of its secondary-ray budget).
+    sample: u32,
+    throughput: Vec3,
+}
+
+/// A light sample waiting for its shadow ray: the vertex, the direction to the light and the
+/// irradiance times cos θ it brings.
+#[derive(Debug, Clone, Copy)]
+struct Shadow {
+    vertex: u32,
+    wi: Vec3,
+    e: Vec3,
+}
+
+/// Buffers of one thread, reused across passes and tiles.
+#[derive(Default)]
+struct Arena {
+    paths: Vec<Path>,
+    rays: Vec<Ray>,
+    next_paths: Vec<Path>,
+    next_rays: Vec<Ray>,
+    budget: Vec<u32>,
+    hits: Vec<Option<crate::bvh::Hit>>,
+    verts: Vertices,
+    shadows: Vec<Shadow>,
+    shadow_rays: Vec<Ray>,
+    blocked: Vec<bool>,
+    batch: EvalBatch,
+    owners: Vec<u32>,
+}
+
+thread_local! {
+    static ARENA: RefCell<Arena> = RefCell::new(Arena::default());
+}
+
+/// Render the tile `x0..x1` × `y0..y1` (whole-image pixels) with the shard's samples.
+pub(crate) fn render_tile(
+    w: &World,
+    opts: &RenderOptions,
+    samples: [u32; 2],
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+) -> (Vec<Vec3>, Stats) {
+    let count = samples[1] - samples[0];
+    let tw = x1 - x0;
+    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
+    let mut st = Stats::default();
+    let order = pixel_order(opts.packet.lanes(), count, (x0, y0, x1, y1));
+    let per_pass = (MAX_WAVE_CAMERA_RAYS / count as usize).max(1);
+    ARENA.with_borrow_mut(|a| {
+        for pixels in order.chunks(per_pass) {
+            trace_pass(w, opts, a, (x0, y0, tw), samples, pixels, &mut acc, &mut st);
+        }
+    });
+    let inv = 1.0 / count as f32;
+    for a in &mut acc {
+        *a *= inv;
+    }
+    (acc, st)
+}
+
+/// Trace the camera rays of `pixels` (of the tile at `x0, y0`, `tw` wide) and all their
+/// bounces, adding radiance to `acc` (tile pixels, row-major).
+#[allow(clippy::too_many_arguments)]
+fn trace_pass(
+    w: &World,
+    opts: &RenderOptions,
+    a: &mut Arena,
+    (x0, y0, tw): (u32, u32, u32),
+    samples: [u32; 2],
+    pixels: &[(u32, u32)],
+    acc: &mut [Vec3],
+    st: &mut Stats,
+) {
+    let s = &w.scene.settings;
+    let n = s.strata();
+    a.paths.clear();
+    a.rays.clear();
+    for &(x, y) in pixels {
+        for k in samples[0]..samples[1] {
+            let key = sample_key(s.seed, y * s.width + x, k);
+            let (jx, jy) = if n == 1 {
+                (0.5, 0.5)
+            } else {
+                (
+                    ((k % n) as f32 + uniform(key, 0)) / n as f32,
+                    ((k / n) as f32 + uniform(key, 1)) / n as f32,
+                )
+            };
+            a.rays.push(w.camera.ray(x as f32 + jx, y as f32 + jy));
+            a.paths.push(Path {
+                pixel: (y - y0) * tw + (x - x0),
+                key,
+                sample: a.paths.len() as u32,
+                throughput: Vec3::ONE,
+            });
+        }
+    }
+    a.budget.clear();
+    a.budget
+        .resize(a.paths.len(), MAX_SECONDARY_RAYS_PER_SAMPLE);
+    st.primary_rays += a.paths.len() as u64;
+    let bg = Vec3::from_array(s.background);
+    let max_depth = s.max_depth();
+    for depth in 0..=max_depth {
+        if a.paths.is_empty() {
+            break;
+        }
+        intersect(w, opts, &a.rays, &mut a.hits, st);
+        let t1 = Instant::now();
+        for ((p, r), h) in a.paths.iter().zip(&a.rays).zip(&a.hits) {
+            if h.is_none() {
+                acc[p.pixel as usize] += p.throughput * background(w, bg, r.d);
+            }
+        }
+        a.verts.build(w, &a.rays, &a.hits);
+        light_samples(w, a, depth);
+        let dt = occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        direct_light(w, opts, a, acc, st);
+        a.next_paths.clear();
+        a.next_rays.clear();
+        if depth < max_depth {
+            spawn_secondary(w, a, st);
+        }
+        st.shade_seconds += t1.elapsed().as_secs_f64() - dt;
+        st.secondary_rays += a.next_paths.len() as u64;
+        std::mem::swap(&mut a.paths, &mut a.next_paths);
+        std::mem::swap(&mut a.rays, &mut a.next_rays);
+    }
+}
+
+/// Every sample of every light at every vertex with a BRDF, by material, and their shadow
+/// rays.
+fn light_samples(w: &World, a: &mut Arena, depth: u32) {
+    a.shadows.clear();
+    a.shadow_rays.clear();
+    for m in 0..w.scene.materials.len() {
+        if w.scene.materials[m].brdf.is_none() {
+            continue;
+        }
+        for &vi in a.verts.of_material(m) {
+            let v = &a.verts.verts[vi as usize];
+            let key = a.paths[v.path as usize].key;
+            for (li, light) in w.scene.lights.iter().enumerate() {
+                for k in 0..light.sample_count() {
+                    // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
+                    let dim = 2 + 2
+                        * ((depth as u64 * MAX_LIGHTS as u64 + li as u64)
+                            * MAX_LIGHT_SAMPLES as u64
+                            + k as u64);
+                    // A point-like light ignores its jitter: skip the hashing.
+                    let jit = if light.is_area() {
+                        (uniform(key, dim), uniform(key, dim + 1))
+                    } else {
+                        (0.5, 0.5)
+                    };
+                    let Some(ls) = light.sample(v.x, k, jit) else {
+                        continue;
+                    };
+                    let cos = ls.wi.dot(v.ns);
+                    if cos <= 0.0 || ls.wi.dot(v.ng) <= 0.0 {
+                        continue;
+                    }
+                    let t_max = if ls.dist.is_finite() {
+                        ls.dist - 2.0 * w.eps
+                    } else {
+                        f32::INFINITY
+                    };
+                    a.shadow_rays.push(Ray {
+                        o: v.x + v.ng * w.eps,
+                        d: ls.wi,
+                        t_min: 0.0,
+                        t_max,
+                    });
+                    a.shadows.push(Shadow {
+                        vertex: vi,
+                        wi: ls.wi,
+                        e: ls.e * cos,
+                    });
+                }
+            }
+        }
+    }
+}
+
+/// The unblocked light samples, one BRDF batch per material, added to the pixels.
+fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3], st: &mut Stats) {
+    // The shadows are in material order (made walking the material groups).
+    let mut i = 0;
+    while i < a.shadows.len() {
+        let m = a.verts.verts[a.shadows[i].vertex as usize].mat;
+        a.batch.clear();
+        a.owners.clear();
+        let mut j = i;
+        while j < a.shadows.len() && a.verts.verts[a.shadows[j].vertex as usize].mat == m {
+            if !a.blocked[j] {
+                let sh = &a.shadows[j];
+                let v = &a.verts.verts[sh.vertex as usize];
+                a.batch.dirs.push(v.local(sh.wi), v.local(v.wo));
+                a.owners.push(j as u32);
+            }
+            j += 1;
+        }
+        if !a.owners.is_empty() {
+            a.batch.run(w, opts, m as usize, false, st);
+            let tint = w.scene.materials[m as usize].tint;
+            for (bi, &k) in a.owners.iter().enumerate() {
+                let sh = &a.shadows[k as usize];
+                let p = &a.paths[a.verts.verts[sh.vertex as usize].path as usize];
+                acc[p.pixel as usize] += p.throughput * tint * a.batch.rgb(bi) * sh.e;
+            }
+        }
+        i = j;
+    }
+}
+
+/// The next wave: mirror reflection and refraction rays of every vertex, in wave order.
+fn spawn_secondary(w: &World, a: &mut Arena, st: &mut Stats) {
+    for v in &a.verts.verts {
+        let mat = &w.scene.materials[v.mat as usize];
+        let p = a.paths[v.path as usize];
+        let d = -v.wo;
+        let refl_dir = d - v.ns * 2.0 * d.dot(v.ns);
+        // A secondary ray leaving the front (reflection) or back (refraction) side, unless
+        // negligible or over its camera ray's budget.
+        let mut spawn = |front: bool, dir: Vec3, weight: Vec3| {
+            let throughput = p.throughput * weight;
+            if throughput.max_element() < MIN_THROUGHPUT || throughput.is_nan() {
+                st.negligible_rays += 1;
+                return;
+            }
+            let left = &mut a.budget[p.sample as usize];
+            if *left == 0 {
+                st.over_budget_rays += 1;
+                return;
+            }
+            *left -= 1;
+            a.next_rays.push(offset(v, front, dir, w.eps));
+            a.next_paths.push(Path { throughput, ..p });
+        };
+        if mat.mirror.max_element() > 0.0 {
+            spawn(true, refl_dir, mat.mirror);
+        }
+        if mat.refraction.max_element() > 0.0 {
+            // A table's measured specular transmittance (no total internal reflection in it:
+            // a ray that cannot leave is not traced).
+            if let Some((dir, _)) = dielectric(v.wo, v.ns, v.entering, mat.refraction_ior) {
+                spawn(false, dir, mat.refraction);
+            }
+        }
+        if mat.transmission.max_element() > 0.0 {
+            match dielectric(v.wo, v.ns, v.entering, mat.ior) {
+                Some((refr_dir, f)) => {
+                    spawn(false, refr_dir, mat.transmission * (1.0 - f));
+                    spawn(true, refl_dir, mat.transmission * f);
+                }
+                // Total internal reflection.
+                None => spawn(true, refl_dir, mat.transmission),
+            }
+        }
+    }
+}
+
+/// A ray from `v` along `dir`, started off the front (reflection) or back (refraction) side.
+fn offset(v: &Vertex, front: bool, dir: Vec3, eps: f32) -> Ray {
+    let o = if front {
+        v.x + v.ng * eps
+    } else {
+        v.x - v.ng * eps
+    };
+    Ray {
+        o,
+        d: dir,
+        t_min: 0.0,
+        t_max: f32::INFINITY,
+    }
+}
