@@ -117,6 +117,9 @@ pub struct EnvMap {
     /// Per cell row, the cumulative distribution over its `width` cells (`width + 1` entries,
     /// 0 to 1).
     conditional: Vec<f32>,
+    /// Where the searches start: [`Guide`]s of the marginal and of each conditional.
+    marginal_guide: Guide,
+    conditional_guide: Vec<Guide>,
     /// cos θ of each row, `θ_j = jπ/(height − 1)`.
     cos_row: Vec<f64>,
     /// Solid angle of one cell of each cell row.
@@ -251,6 +254,8 @@ impl EnvMap {
             frame,
             marginal: Vec::new(),
             conditional: Vec::new(),
+            marginal_guide: Guide::default(),
+            conditional_guide: Vec::new(),
             cos_row: Vec::new(),
             cell_solid_angle: Vec::new(),
         };
@@ -334,6 +339,11 @@ impl EnvMap {
         for m in &mut marginal {
             *m /= total;
         }
+        self.marginal_guide = Guide::new(&marginal);
+        self.conditional_guide = conditional
+            .chunks(w + 1)
+            .map(Guide::new)
+            .collect();
         self.marginal = marginal;
         self.conditional = conditional;
     }
@@ -428,8 +438,23 @@ impl EnvMap {
         if self.marginal.is_empty() {
             return None;
         }
-        let (j, ty) = search(&self.marginal, unit(u[0]) as f64);
-        let (i, tx) = search(self.row_cdf(j), unit(u[1]));
+        let (j, ty) = self.row(u[0]);
+        let (i, tx) = self.column(j, u[1]);
+        Some((self.direction(i, tx, j, ty), self.cell_pdf(i, j)))
+    }
+
+    /// The cell row `u0` picks, and where in it.
+    fn row(&self, u0: f32) -> (usize, f64) {
+        self.marginal_guide.search(&self.marginal, unit(u0) as f64)
+    }
+
+    /// The cell of row `j` that `u1` picks, and where in it.
+    fn column(&self, j: usize, u1: f32) -> (usize, f32) {
+        self.conditional_guide[j].search(self.row_cdf(j), unit(u1))
+    }
+
+    /// The world direction at fractions `tx` (of φ) and `ty` (of cos θ) in cell `(i, j)`.
+    fn direction(&self, i: usize, tx: f32, j: usize, ty: f64) -> Vec3 {
         let phi = TAU * (i as f64 + tx as f64 + 0.5) / self.width as f64;
         // Uniform in cos θ between the row's edges: uniform in solid angle.
         let (z0, z1) = (self.cos_row[j], self.cos_row[j + 1]);
@@ -438,7 +463,82 @@ impl EnvMap {
         let (sp, cp) = phi.sin_cos();
         let [fx, fy, fz] = self.frame.map(|a| a.as_dvec3());
         let d: DVec3 = fx * (sp * sin) + fy * cos + fz * (-cp * sin);
-        Some((d.normalize().as_vec3(), self.cell_pdf(i, j)))
+        d.normalize().as_vec3()
+    }
+
+    /// [`EnvMap::sample`] of every `u` into `out` (cleared first): the same results, computed
+    /// in phases over chunks of the batch (row searches, column searches, directions,
+    /// lookups), so that the cache misses of neighbouring samples overlap instead of queueing
+    /// one after the other.
+    ///
+    /// ```
+    /// use gonio_render::envmap::EnvMap;
+    /// use glam::Vec3;
+    /// let map = EnvMap::new(4, 3, (0..12).map(|i| [i as f32; 3]).collect(), 1.0, Vec3::Z, Vec3::Y).unwrap();
+    /// let u = [[0.1, 0.7], [0.9, 0.2], [0.5, 0.5]];
+    /// let mut out = Vec::new();
+    /// map.sample_batch(&u, &mut out);
+    /// for (u, s) in u.iter().zip(&out) {
+    ///     assert_eq!(s.map(|s| (s.wi, s.pdf)), map.sample(*u).map(|s| (s.wi, s.pdf)));
+    /// }
+    /// ```
+    pub fn sample_batch(&self, u: &[[f32; 2]], out: &mut Vec<Option<EnvSample>>) {
+        out.clear();
+        if self.marginal.is_empty() {
+            out.resize(u.len(), None);
+            return;
+        }
+        const CHUNK: usize = 32;
+        for us in u.chunks(CHUNK) {
+            let mut rows = [(0usize, 0f64); CHUNK];
+            let mut cols = [(0usize, 0f32); CHUNK];
+            let mut dirs = [Vec3::ZERO; CHUNK];
+            for (r, u) in rows.iter_mut().zip(us) {
+                *r = self.row(u[0]);
+            }
+            for ((c, r), u) in cols.iter_mut().zip(&rows).zip(us) {
+                *c = self.column(r.0, u[1]);
+            }
+            for ((d, r), c) in dirs.iter_mut().zip(&rows).zip(&cols).take(us.len()) {
+                *d = self.direction(c.0, c.1, r.0, r.1);
+            }
+            let mut found = [(Vec3::ZERO, 0f32); CHUNK];
+            self.eval_pdf_chunk(&dirs[..us.len()], &mut found);
+            out.extend(
+                dirs.iter()
+                    .zip(&found)
+                    .take(us.len())
+                    .map(|(&wi, &(radiance, pdf))| {
+                        (pdf > 0.0).then_some(EnvSample { wi, radiance, pdf })
+                    }),
+            );
+        }
+    }
+
+    /// [`EnvMap::eval_pdf`] of every direction into `out` (cleared first), in phases over
+    /// chunks as [`EnvMap::sample_batch`].
+    pub fn eval_pdf_batch(&self, dirs: &[Vec3], out: &mut Vec<(Vec3, f32)>) {
+        out.clear();
+        const CHUNK: usize = 32;
+        for ds in dirs.chunks(CHUNK) {
+            let mut found = [(Vec3::ZERO, 0f32); CHUNK];
+            self.eval_pdf_chunk(ds, &mut found);
+            out.extend_from_slice(&found[..ds.len()]);
+        }
+    }
+
+    /// [`EnvMap::eval_pdf`] of up to 32 directions: all lattice positions first, then all
+    /// lookups.
+    fn eval_pdf_chunk(&self, dirs: &[Vec3], out: &mut [(Vec3, f32); 32]) {
+        let mut at = [None; 32];
+        for (a, d) in at.iter_mut().zip(dirs) {
+            *a = self.lattice(*d);
+        }
+        for (o, a) in out.iter_mut().zip(&at).take(dirs.len()) {
+            *o = a.map_or((Vec3::ZERO, 0.0), |(x, y)| {
+                (self.radiance_at(x, y), self.pdf_at(x, y))
+            });
+        }
     }
 
     /// Draw a direction with density [`EnvMap::pdf`] (per unit solid angle) from `u` in
@@ -471,13 +571,56 @@ fn unit(x: f32) -> f32 {
     }
 }
 
-/// In a cumulative distribution `cdf` (non-decreasing, from 0 to 1), the bin `k` with
-/// `cdf[k] ≤ x < cdf[k + 1]` (never an empty one) and where `x` lies in it, in `[0, 1)`.
+/// Entries of a [`Guide`]: a search starts from the span of bins that `GUIDE_SLOTS` equal
+/// parts of [0, 1) fall in (the cut-point method), so it touches few entries of the CDF
+/// instead of log₂ of all of them; most of a map's mass sits in few cells, which then get
+/// many slots.
+const GUIDE_SLOTS: usize = 64;
+
+/// Cut points of a cumulative distribution: `first[g]` is the first index whose value
+/// exceeds `g / GUIDE_SLOTS`.
+#[derive(Debug, Clone, Default)]
+struct Guide {
+    first: Vec<u32>,
+}
+
+impl Guide {
+    fn new<T: Copy + PartialOrd + From<f32>>(cdf: &[T]) -> Guide {
+        let first = (0..=GUIDE_SLOTS)
+            .map(|g| {
+                let t = T::from(g as f32 / GUIDE_SLOTS as f32);
+                cdf.partition_point(|&c| c <= t) as u32
+            })
+            .collect();
+        Guide { first }
+    }
+
+    /// In `cdf` (non-decreasing, from 0 to 1), the bin `k` with `cdf[k] ≤ x < cdf[k + 1]`
+    /// (never an empty one) and where `x` lies in it, in `[0, 1)`: the same answer as a
+    /// search of the whole CDF, from the slots around `x`.
+    fn search<T>(&self, cdf: &[T], x: T) -> (usize, T)
+    where
+        T: Copy + PartialOrd + Into<f64> + std::ops::Sub<Output = T> + std::ops::Div<Output = T>,
+    {
+        // The first index with cdf > x lies between the cut points of the slots below and
+        // above x's; one slot of margin each way absorbs the rounding of x·GUIDE_SLOTS.
+        let g = ((x.into() * GUIDE_SLOTS as f64) as usize).min(GUIDE_SLOTS);
+        let lo = self.first[g.saturating_sub(1)] as usize;
+        let hi = (self.first[(g + 2).min(GUIDE_SLOTS)] as usize).min(cdf.len());
+        let p = lo + cdf[lo..hi].partition_point(|&c| c <= x);
+        // cdf[0] = 0 ≤ x, and x < 1 = cdf[last]: k lies in 0..last.
+        let k = p.saturating_sub(1).min(cdf.len() - 2);
+        let t = (x - cdf[k]) / (cdf[k + 1] - cdf[k]);
+        (k, t)
+    }
+}
+
+/// The search of a whole CDF that [`Guide::search`] must equal (tests).
+#[cfg(test)]
 fn search<T>(cdf: &[T], x: T) -> (usize, T)
 where
     T: Copy + PartialOrd + std::ops::Sub<Output = T> + std::ops::Div<Output = T>,
 {
-    // cdf[0] = 0 ≤ x, and x < 1 = cdf[last]: k lies in 0..last.
     let k = cdf
         .partition_point(|&c| c <= x)
         .saturating_sub(1)
@@ -959,6 +1102,45 @@ mod tests {
                 (a.x - got.x).abs() < near && (b.x - got.x).abs() < near,
                 "eps {eps}: {a} and {b} vs {got}"
             );
+        }
+    }
+
+    #[test]
+    fn envmap_guided_search_equals_the_full_search() {
+        let mut rng = Rng(11);
+        for case in 0..40 {
+            // Bins of random widths, many empty, some holding most of the mass.
+            let n = 1 + (rng.next() % 600) as usize;
+            let mut w: Vec<f64> = (0..n)
+                .map(|_| match rng.next() % 4 {
+                    0 => 0.0,
+                    1 => 1000.0 * (rng.next() % 100) as f64,
+                    _ => (rng.next() % 100) as f64,
+                })
+                .collect();
+            w[(rng.next() as usize) % n] += 1.0;
+            let total: f64 = w.iter().sum();
+            let mut cdf = vec![0.0f64];
+            for x in &w {
+                cdf.push(cdf.last().unwrap() + x / total);
+            }
+            *cdf.last_mut().unwrap() = 1.0;
+            let cdf32: Vec<f32> = cdf.iter().map(|&c| c as f32).collect();
+            let (g64, g32) = (Guide::new(&cdf), Guide::new(&cdf32));
+            for k in 0..2000 {
+                let x = if k < 64 {
+                    k as f64 / 64.0 // the slot edges themselves
+                } else {
+                    (rng.next() % (1 << 24)) as f64 / (1u64 << 24) as f64
+                };
+                assert_eq!(g64.search(&cdf, x), search(&cdf, x), "case {case}, x {x}");
+                let x32 = x as f32;
+                assert_eq!(
+                    g32.search(&cdf32, x32),
+                    search(&cdf32, x32),
+                    "case {case}, x {x}"
+                );
+            }
         }
     }
 

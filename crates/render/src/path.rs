@@ -143,31 +143,15 @@ fn power(a: f32, b: f32) -> f32 {
     }
 }
 
-/// One sample of a light seen from `x` with `u`: the sample (its `e` is the radiance over the
-/// density, or a delta light's irradiance) and the density per solid angle (`None`: delta).
+/// One sample of a light (not the environment, whose samples are drawn in batches) seen from
+/// `x` with `u`: the sample (its `e` is the radiance over the density, or a delta light's
+/// irradiance) and the density per solid angle (`None`: delta).
 fn sample_light(light: &Light, x: Vec3, u: (f32, f32)) -> Option<(LightSample, Option<f32>)> {
-    match light {
-        Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. } => {
-            light.sample(x, 0, u).map(|s| (s, None))
-        }
-        Light::Rect { .. } => {
-            let s = light.sample_whole(x, u)?;
-            let pdf = light.pdf_towards(x, s.wi)?;
-            Some((s, Some(pdf)))
-        }
-        Light::Envmap { map, .. } => {
-            let s = map.sample([u.0, u.1])?;
-            (s.pdf > 0.0).then(|| {
-                (
-                    LightSample {
-                        wi: s.wi,
-                        dist: f32::INFINITY,
-                        e: s.radiance / s.pdf,
-                    },
-                    Some(s.pdf),
-                )
-            })
-        }
+    let s = light.sample_whole(x, u)?;
+    if light.is_area() {
+        Some((s, Some(light.pdf_towards(x, s.wi)?)))
+    } else {
+        Some((s, None))
     }
 }
 
@@ -188,6 +172,13 @@ struct Arena {
     /// A material's batch: light samples to evaluate, or BRDF samples to draw.
     batch: EvalBatch,
     owners: Vec<u32>,
+    /// Light sampling: each vertex's (vertex, light, numbers); the environment's share.
+    picks: Vec<(u32, u32, (f32, f32))>,
+    env_u: Vec<[f32; 2]>,
+    env_samples: Vec<Option<crate::envmap::EnvSample>>,
+    /// Emission: the directions of the rays that left the scene, and what they see.
+    env_dirs: Vec<Vec3>,
+    env_found: Vec<(Vec3, f32)>,
     su: [Vec<f32>; 2],
     swi: [Vec<f32>; 3],
     swo: [Vec<f32>; 3],
@@ -291,6 +282,8 @@ fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
     let scene = w.scene;
     let p_sel = 1.0 / scene.lights.len().max(1) as f32;
     let bg = Vec3::from_array(scene.settings.background);
+    let env = scene.envmap();
+    a.env_dirs.clear();
     for ((p, r), h) in a.paths.iter().zip(&a.rays).zip(&a.hits) {
         let t_hit = h.map_or(f32::INFINITY, |h| h.t);
         let mut l = Vec3::ZERO;
@@ -303,18 +296,23 @@ fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
             }
         }
         if h.is_none() {
-            l += match scene.envmap() {
-                Some(env) => {
-                    let (le, pdf) = env.eval_pdf(r.d);
-                    let mis = p
-                        .prev_pdf
-                        .map_or(1.0, |pb| weight_found(strategy, pb, p_sel * pdf));
-                    le * mis
-                }
-                None => bg,
-            };
+            // The environment's radiance comes below, for all misses at once.
+            match env {
+                Some(_) => a.env_dirs.push(r.d),
+                None => l += bg,
+            }
         }
         a.radiance[p.slot as usize] += p.throughput * l;
+    }
+    let Some(env) = env else { return };
+    env.eval_pdf_batch(&a.env_dirs, &mut a.env_found);
+    let misses = a.hits.iter().enumerate().filter(|(_, h)| h.is_none());
+    for ((i, _), &(le, pdf)) in misses.zip(&a.env_found) {
+        let p = &a.paths[i];
+        let mis = p
+            .prev_pdf
+            .map_or(1.0, |pb| weight_found(strategy, pb, p_sel * pdf));
+        a.radiance[p.slot as usize] += p.throughput * le * mis;
     }
 }
 
@@ -351,6 +349,9 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
         return;
     }
     let p_sel = 1.0 / lights.len() as f32;
+    // Each vertex's light and numbers; the environment's samples are then drawn in one batch.
+    a.picks.clear();
+    a.env_u.clear();
     for &vi in &a.verts.by_mat {
         let v = &a.verts.verts[vi as usize];
         if w.scene.materials[v.mat as usize].brdf.is_none() {
@@ -358,12 +359,35 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
         }
         let key = a.paths[v.path as usize].key;
         let pick = uniform(key, dim(depth, U_LIGHT)) * lights.len() as f32;
-        let light = &lights[(pick as usize).min(lights.len() - 1)];
+        let li = (pick as usize).min(lights.len() - 1);
         let u = (
             uniform(key, dim(depth, U_LIGHT_2D)),
             uniform(key, dim(depth, U_LIGHT_2D + 1)),
         );
-        let Some((ls, pdf)) = sample_light(light, v.x, u) else {
+        if let Light::Envmap { .. } = lights[li] {
+            a.env_u.push([u.0, u.1]);
+        }
+        a.picks.push((vi, li as u32, u));
+    }
+    if let Some(env) = w.scene.envmap() {
+        env.sample_batch(&a.env_u, &mut a.env_samples);
+    }
+    let mut env_next = a.env_samples.iter();
+    for &(vi, li, u) in &a.picks {
+        let v = &a.verts.verts[vi as usize];
+        let light = &lights[li as usize];
+        let sample = match light {
+            Light::Envmap { .. } => env_next.next().copied().flatten().map(|s| {
+                let ls = LightSample {
+                    wi: s.wi,
+                    dist: f32::INFINITY,
+                    e: s.radiance / s.pdf,
+                };
+                (ls, Some(s.pdf))
+            }),
+            _ => sample_light(light, v.x, u),
+        };
+        let Some((ls, pdf)) = sample else {
             continue;
         };
         let cos = ls.wi.dot(v.ns);
