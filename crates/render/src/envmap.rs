@@ -35,16 +35,19 @@
 //! point's row (`θ_j = jπ/(H − 1)`, so 0 on the pole rows; b45b0a9 lines 519-528, v3.8.0
 //! lines 158-215) and hands that `(W + 1) × H` array to `Hierarchical2D`, a piecewise-bilinear
 //! warp of `[0, 1]²`; its solid-angle pdf is `p_uv / (2π² sin θ)` (lines 356, 384). This module
-//! uses a marginal-conditional distribution instead, constant per cell of the bilinear lattice
+//! uses a marginal-conditional distribution instead over the cells of the bilinear lattice
 //! (the cell between columns `i, i + 1` and rows `j, j + 1`), so that the pdf and the sampler
 //! are exact inverses of each other by construction and the sampler can be checked against the
 //! pdf directly. A cell's weight is the mean of its four corner luminances
-//! (`0.2126 R + 0.7152 G + 0.0722 B`, in f64) times its exact solid angle, and inside a cell the
-//! directions are uniform in solid angle (uniform in φ and in cos θ). So the density is positive
-//! wherever the bilinear radiance can be (a cell is dark only when all four corners are), which
-//! Mitsuba's is not next to the poles (its pole rows weigh 0), and the pdf is finite everywhere,
-//! the poles included. Per unit solid angle the pdf is `p_uv / (2π² sin θ)` with `p_uv` the
-//! density in `(u, v)`, as in Mitsuba. An all-black map (or `scale = 0`) samples nothing and has
+//! (`0.2126 R + 0.7152 G + 0.0722 B`, in f64) times its exact solid angle; inside a cell the
+//! density per solid angle is the bilinear interpolation of the corner luminances in the
+//! column fraction and the cos θ fraction (in which the solid angle is uniform), drawn by
+//! inverting two linear CDFs, so it follows the bilinear radiance (up to θ against cos θ across
+//! one cell) as Mitsuba's bilinear warp does. The density is positive wherever the bilinear
+//! radiance is (a cell is dark only when all four corners are), which Mitsuba's is not next to
+//! the poles (its pole rows weigh 0), and the pdf is finite everywhere, the poles included:
+//! per unit solid angle it is the interpolated luminance over the map's integral of it. An
+//! all-black map (or `scale = 0`) samples nothing and has
 //! pdf 0. The conditionals are stored as f32 (4 bytes a pixel): a cell holding less than about
 //! 6·10⁻⁸ of its row's weight (a dynamic range beyond 10⁷ within a row) gets pdf 0, and
 //! multiple importance sampling then leaves it to BRDF sampling.
@@ -124,6 +127,8 @@ pub struct EnvMap {
     cos_row: Vec<f64>,
     /// Solid angle of one cell of each cell row.
     cell_solid_angle: Vec<f64>,
+    /// 1 / ∫ (bilinear corner luminance) dω over the sphere: the pdf's normalisation.
+    inv_total: f64,
 }
 
 impl std::fmt::Debug for EnvMap {
@@ -258,6 +263,7 @@ impl EnvMap {
             conditional_guide: Vec::new(),
             cos_row: Vec::new(),
             cell_solid_angle: Vec::new(),
+            inv_total: 0.0,
         };
         map.build_distribution();
         Ok(map)
@@ -339,11 +345,9 @@ impl EnvMap {
         for m in &mut marginal {
             *m /= total;
         }
+        self.inv_total = 1.0 / total;
         self.marginal_guide = Guide::new(&marginal);
-        self.conditional_guide = conditional
-            .chunks(w + 1)
-            .map(Guide::new)
-            .collect();
+        self.conditional_guide = conditional.chunks(w + 1).map(Guide::new).collect();
         self.marginal = marginal;
         self.conditional = conditional;
     }
@@ -359,14 +363,21 @@ impl EnvMap {
     /// Lattice coordinates of a direction: `x` in `[0, W]` (columns, texel-centred, wrapped),
     /// `y` in `[0, H − 1]` (rows), as Mitsuba's `eval_spectrum`.
     fn lattice(&self, d: Vec3) -> Option<(f32, f32)> {
+        self.lattice_cos(d).map(|(x, y, _)| (x, y))
+    }
+
+    /// [`EnvMap::lattice`] and cos θ (from `up`) of a direction.
+    fn lattice_cos(&self, d: Vec3) -> Option<(f32, f32, f32)> {
         let l = self.local(d)?;
         let u = l.x.atan2(-l.z) * (0.5 * std::f32::consts::FRAC_1_PI);
-        let v = l.y.clamp(-1.0, 1.0).acos() * std::f32::consts::FRAC_1_PI;
+        let cos = l.y.clamp(-1.0, 1.0);
+        let v = cos.acos() * std::f32::consts::FRAC_1_PI;
         let mut u = u - 0.5 / self.width as f32;
         u -= u.floor();
         Some((
             u * self.width as f32,
             v.clamp(0.0, 1.0) * (self.height - 1) as f32,
+            cos,
         ))
     }
 
@@ -387,10 +398,10 @@ impl EnvMap {
 
     /// [`EnvMap::eval`] and [`EnvMap::pdf`] of one direction, finding it on the map once.
     pub fn eval_pdf(&self, d: Vec3) -> (Vec3, f32) {
-        let Some((x, y)) = self.lattice(d) else {
+        let Some((x, y, cos)) = self.lattice_cos(d) else {
             return (Vec3::ZERO, 0.0);
         };
-        (self.radiance_at(x, y), self.pdf_at(x, y))
+        (self.radiance_at(x, y), self.pdf_at(x, y, cos))
     }
 
     /// The bilinear radiance at lattice point `(x, y)`.
@@ -404,13 +415,32 @@ impl EnvMap {
         (top * (1.0 - fy) + bottom * fy) * self.scale
     }
 
-    /// The density at lattice point `(x, y)` (0 on a map that samples nothing).
-    fn pdf_at(&self, x: f32, y: f32) -> f32 {
+    /// The density at lattice point `(x, y)` whose cos θ is `cos` (0 on a map that samples
+    /// nothing): the cell's corner luminances interpolated bilinearly at its column fraction
+    /// and its cos θ fraction, over the map's total (see [`EnvMap::direction`]).
+    fn pdf_at(&self, x: f32, y: f32, cos: f32) -> f32 {
         if self.marginal.is_empty() {
             return 0.0;
         }
         let (i, j) = self.cell(x, y);
-        self.cell_pdf(i, j)
+        let fx = (x - i as f32).clamp(0.0, 1.0) as f64;
+        let (z0, z1) = (self.cos_row[j], self.cos_row[j + 1]);
+        let t = ((cos as f64 - z0) / (z1 - z0)).clamp(0.0, 1.0);
+        let [a, b, c, d] = self.corner_luminances(i, j);
+        let top = a + (b - a) * fx;
+        let bottom = c + (d - c) * fx;
+        ((top + (bottom - top) * t) * self.inv_total) as f32
+    }
+
+    /// Luminances of the corners of cell `(i, j)`: `(i, j), (i + 1, j), (i, j + 1), (i + 1,
+    /// j + 1)`, the column wrapping around.
+    fn corner_luminances(&self, i: usize, j: usize) -> [f64; 4] {
+        let i1 = if i + 1 == self.width { 0 } else { i + 1 };
+        let lum = |i: usize, j: usize| {
+            let p = self.rgb[j * self.width + i];
+            (0..3).map(|c| LUMINANCE[c] * p[c] as f64).sum::<f64>()
+        };
+        [lum(i, j), lum(i1, j), lum(i, j + 1), lum(i1, j + 1)]
     }
 
     /// The conditional distribution of cell row `j`.
@@ -418,29 +448,21 @@ impl EnvMap {
         &self.conditional[j * (self.width + 1)..(j + 1) * (self.width + 1)]
     }
 
-    /// Density of cell `(i, j)` per unit solid angle.
-    fn cell_pdf(&self, i: usize, j: usize) -> f32 {
-        let c = self.row_cdf(j);
-        let pc = (c[i + 1] - c[i]) as f64;
-        let pm = self.marginal[j + 1] - self.marginal[j];
-        (pc * pm / self.cell_solid_angle[j]) as f32
-    }
-
     /// Density of [`EnvMap::sample`] at world direction `d`, per unit solid angle (0 for a zero
     /// or non-finite `d`, and everywhere on a map that samples nothing).
     pub fn pdf(&self, d: Vec3) -> f32 {
-        self.lattice(d).map_or(0.0, |(x, y)| self.pdf_at(x, y))
+        self.lattice_cos(d)
+            .map_or(0.0, |(x, y, cos)| self.pdf_at(x, y, cos))
     }
 
-    /// Draw a cell and a direction in it from `u` in `[0, 1)²` (clamped; NaN counts as 0):
-    /// `(world direction, cell pdf)`.
-    fn sample_cell(&self, u: [f32; 2]) -> Option<(Vec3, f32)> {
+    /// Draw a cell and a direction in it from `u` in `[0, 1)²` (clamped; NaN counts as 0).
+    fn sample_cell(&self, u: [f32; 2]) -> Option<Vec3> {
         if self.marginal.is_empty() {
             return None;
         }
         let (j, ty) = self.row(u[0]);
         let (i, tx) = self.column(j, u[1]);
-        Some((self.direction(i, tx, j, ty), self.cell_pdf(i, j)))
+        Some(self.direction(i, tx, j, ty))
     }
 
     /// The cell row `u0` picks, and where in it.
@@ -453,12 +475,21 @@ impl EnvMap {
         self.conditional_guide[j].search(self.row_cdf(j), unit(u1))
     }
 
-    /// The world direction at fractions `tx` (of φ) and `ty` (of cos θ) in cell `(i, j)`.
+    /// The world direction that the numbers `tx`, `ty` in [0, 1) pick in cell `(i, j)`:
+    /// inside the cell, coordinates are the column fraction `fx` (linear in φ) and the cos θ
+    /// fraction `t` (so that the solid angle is uniform in `(fx, t)`), and the density is the
+    /// bilinear interpolation of the four corner luminances at `(fx, t)`: `t` is drawn from
+    /// its marginal (linear in t) with `ty`, then `fx` from the conditional (linear in fx)
+    /// with `tx`, each by inverting a linear CDF. So light sampling follows the bilinear
+    /// radiance within a cell (up to the difference between θ and cos θ across it), as
+    /// Mitsuba's bilinear warp does, and a small bright sun is sampled with little variance.
     fn direction(&self, i: usize, tx: f32, j: usize, ty: f64) -> Vec3 {
-        let phi = TAU * (i as f64 + tx as f64 + 0.5) / self.width as f64;
-        // Uniform in cos θ between the row's edges: uniform in solid angle.
+        let [a, b, c, d] = self.corner_luminances(i, j);
+        let t = invert_linear(ty, a + b, c + d);
+        let fx = invert_linear(tx as f64, a + (c - a) * t, b + (d - b) * t);
+        let phi = TAU * (i as f64 + fx + 0.5) / self.width as f64;
         let (z0, z1) = (self.cos_row[j], self.cos_row[j + 1]);
-        let cos = (z0 + (z1 - z0) * ty).clamp(-1.0, 1.0);
+        let cos = (z0 + (z1 - z0) * t).clamp(-1.0, 1.0);
         let sin = ((1.0 - cos) * (1.0 + cos)).max(0.0).sqrt();
         let (sp, cp) = phi.sin_cos();
         let [fx, fy, fz] = self.frame.map(|a| a.as_dvec3());
@@ -532,11 +563,11 @@ impl EnvMap {
     fn eval_pdf_chunk(&self, dirs: &[Vec3], out: &mut [(Vec3, f32); 32]) {
         let mut at = [None; 32];
         for (a, d) in at.iter_mut().zip(dirs) {
-            *a = self.lattice(*d);
+            *a = self.lattice_cos(*d);
         }
         for (o, a) in out.iter_mut().zip(&at).take(dirs.len()) {
-            *o = a.map_or((Vec3::ZERO, 0.0), |(x, y)| {
-                (self.radiance_at(x, y), self.pdf_at(x, y))
+            *o = a.map_or((Vec3::ZERO, 0.0), |(x, y, cos)| {
+                (self.radiance_at(x, y), self.pdf_at(x, y, cos))
             });
         }
     }
@@ -554,7 +585,7 @@ impl EnvMap {
     /// assert_eq!(map.pdf(Vec3::Z), 0.0);
     /// ```
     pub fn sample(&self, u: [f32; 2]) -> Option<EnvSample> {
-        let (wi, _) = self.sample_cell(u)?;
+        let wi = self.sample_cell(u)?;
         // The pdf of the cell the direction is found in: on a cell edge rounding may put it in
         // the neighbour, and the pdf must agree with `pdf` exactly.
         let (radiance, pdf) = self.eval_pdf(wi);
@@ -568,6 +599,18 @@ fn unit(x: f32) -> f32 {
         x.min(1.0 - f32::EPSILON / 2.0)
     } else {
         0.0
+    }
+}
+
+/// The fraction t ∈ [0, 1] where the CDF of the density ∝ `p0·(1 − t) + p1·t` reaches `u`
+/// (a quadratic, in a form without cancellation); `u` itself when both ends are 0.
+fn invert_linear(u: f64, p0: f64, p1: f64) -> f64 {
+    let (p0, p1) = (p0.max(0.0), p1.max(0.0));
+    let den = p0 + (p0 * p0 + (p1 * p1 - p0 * p0) * u).max(0.0).sqrt();
+    if den > 0.0 {
+        (u * (p0 + p1) / den).clamp(0.0, 1.0)
+    } else {
+        u
     }
 }
 
@@ -1164,9 +1207,12 @@ mod tests {
                 assert!(s.radiance.is_finite() && s.radiance.min_element() >= 0.0);
                 // The cell drawn is the cell the pdf finds the direction in, but for rounding
                 // on its edges.
-                let (wi, cell_pdf) = map.sample_cell(u).unwrap();
+                let wi = map.sample_cell(u).unwrap();
                 assert_eq!(wi, s.wi);
-                if (cell_pdf - p).abs() > 1e-4 * p {
+                let (j, _) = map.row(u[0]);
+                let (i, _) = map.column(j, u[1]);
+                let (x, y) = map.lattice(wi).unwrap();
+                if map.cell(x, y) != (i, j) {
                     edge += 1;
                 }
             }
