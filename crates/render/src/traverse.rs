@@ -141,15 +141,25 @@ fn slab4(
 
 /// A stack entry: a child reference (inner: wide node index; leaf: first triangle), its
 /// triangle count (0 for an inner node), and the lanes that want it.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct Entry {
     index: u32,
     count: u32,
     lanes: u32,
 }
 
-/// Closest-hit (or, with ANY, any-hit) traversal of the lanes in `active` from wide node `root`.
+/// The stacks of one batch of rays: one for packets, one for the lanes a packet finishes one
+/// by one ([`single_from`], which runs while the packet's stack is in use). Made once per
+/// batch, not per packet: each is [`crate::bvh::TRAVERSAL_STACK`] entries.
+struct Stacks {
+    packet: [Entry; crate::bvh::TRAVERSAL_STACK],
+    single: [Entry; crate::bvh::TRAVERSAL_STACK],
+}
+
+/// Closest-hit (or, with ANY, any-hit) traversal of the lanes in `active` from wide node `root`,
+/// on `stack` (and `single` for lanes finished one by one; `None` for single rays).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn traverse<S: Simd, const ANY: bool>(
     s: S,
     bvh: &Bvh,
@@ -158,12 +168,9 @@ fn traverse<S: Simd, const ANY: bool>(
     active: S::M,
     root: u32,
     stats: &mut u64,
+    stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
+    mut single: Option<&mut [Entry; crate::bvh::TRAVERSAL_STACK]>,
 ) {
-    let mut stack = [Entry {
-        index: 0,
-        count: 0,
-        lanes: 0,
-    }; crate::bvh::TRAVERSAL_STACK];
     stack[0] = Entry {
         index: root,
         count: 0,
@@ -217,9 +224,11 @@ fn traverse<S: Simd, const ANY: bool>(
             continue;
         }
         if S::LANES > 1 && mb.count_ones() <= FALLBACK {
-            // Few lanes left: continue them one by one from this node.
-            single_from::<S, ANY>(s, bvh, r, best, mb, e.index, stats);
-            continue;
+            if let Some(single) = single.as_deref_mut() {
+                // Few lanes left: continue them one by one from this node.
+                single_from::<S, ANY>(s, bvh, r, best, mb, e.index, stats, single);
+                continue;
+            }
         }
         let node = &bvh.wide[e.index as usize];
         // Children hit by any lane, with the entry distance of the first lane for ordering.
@@ -288,8 +297,9 @@ fn traverse<S: Simd, const ANY: bool>(
 }
 
 /// Lanes `bits` of a packet traversed one at a time from node `root` (scalar backend, the same
-/// operations), merged back into `best`.
+/// operations) on `stack`, merged back into `best`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn single_from<S: Simd, const ANY: bool>(
     s: S,
     bvh: &Bvh,
@@ -298,6 +308,7 @@ fn single_from<S: Simd, const ANY: bool>(
     bits: u32,
     root: u32,
     stats: &mut u64,
+    stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
 ) {
     let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
     s.store(best.t, &mut t);
@@ -324,7 +335,7 @@ fn single_from<S: Simd, const ANY: bool>(
             u: u[k],
             v: v[k],
         };
-        traverse::<Scalar, ANY>(Scalar, bvh, &one, &mut bk, true, root, stats);
+        traverse::<Scalar, ANY>(Scalar, bvh, &one, &mut bk, true, root, stats, stack, None);
         (t[k], prim[k], u[k], v[k]) = (bk.t, bk.prim, bk.u, bk.v);
     }
     best.t = s.load(&t);
@@ -364,6 +375,10 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     }
     let mut i = 0;
     let mut buf = [[0f32; 16]; 8];
+    let mut stacks = Stacks {
+        packet: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
+        single: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
+    };
     while i < n {
         let m = (n - i).min(l);
         for (k, ray) in tr.rays[i..i + m].iter().enumerate() {
@@ -402,7 +417,18 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             v: s.splat(0.0),
         };
         let active = s.mask_from_bits((1u32 << m) - 1);
-        traverse::<S, ANY>(s, tr.bvh, &rays, &mut best, active, 0, &mut tr.tests);
+        let Stacks { packet, single } = &mut stacks;
+        traverse::<S, ANY>(
+            s,
+            tr.bvh,
+            &rays,
+            &mut best,
+            active,
+            0,
+            &mut tr.tests,
+            packet,
+            Some(single),
+        );
         let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
         s.store(best.t, &mut t);
         s.store_i(best.prim, &mut prim);
