@@ -65,7 +65,7 @@
 //! [`MAX_ENVMAP_FILE_BYTES`]. Values must be finite, ≥ 0 and at most [`MAX_ENVMAP_RADIANCE`]
 //! (also once scaled).
 
-use glam::{DVec3, Vec3};
+use glam::Vec3;
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
 
@@ -455,14 +455,14 @@ impl EnvMap {
             .map_or(0.0, |(x, y, cos)| self.pdf_at(x, y, cos))
     }
 
-    /// Draw a cell and a direction in it from `u` in `[0, 1)²` (clamped; NaN counts as 0).
-    fn sample_cell(&self, u: [f32; 2]) -> Option<Vec3> {
+    /// Draw a cell and a sample in it from `u` in `[0, 1)²` (clamped; NaN counts as 0).
+    fn sample_cell(&self, u: [f32; 2]) -> Option<EnvSample> {
         if self.marginal.is_empty() {
             return None;
         }
         let (j, ty) = self.row(u[0]);
         let (i, tx) = self.column(j, u[1]);
-        Some(self.direction(i, tx, j, ty))
+        self.in_cell(i, tx, j, ty)
     }
 
     /// The cell row `u0` picks, and where in it.
@@ -475,26 +475,49 @@ impl EnvMap {
         self.conditional_guide[j].search(self.row_cdf(j), unit(u1))
     }
 
-    /// The world direction that the numbers `tx`, `ty` in [0, 1) pick in cell `(i, j)`:
-    /// inside the cell, coordinates are the column fraction `fx` (linear in φ) and the cos θ
-    /// fraction `t` (so that the solid angle is uniform in `(fx, t)`), and the density is the
-    /// bilinear interpolation of the four corner luminances at `(fx, t)`: `t` is drawn from
-    /// its marginal (linear in t) with `ty`, then `fx` from the conditional (linear in fx)
-    /// with `tx`, each by inverting a linear CDF. So light sampling follows the bilinear
-    /// radiance within a cell (up to the difference between θ and cos θ across it), as
-    /// Mitsuba's bilinear warp does, and a small bright sun is sampled with little variance.
-    fn direction(&self, i: usize, tx: f32, j: usize, ty: f64) -> Vec3 {
-        let [a, b, c, d] = self.corner_luminances(i, j);
+    /// The sample that the numbers `tx`, `ty` in [0, 1) pick in cell `(i, j)`. Inside the
+    /// cell, coordinates are the column fraction `fx` (linear in φ) and the cos θ fraction
+    /// `t` (so that the solid angle is uniform in `(fx, t)`), and the density is the bilinear
+    /// interpolation of the four corner luminances at `(fx, t)`: `t` is drawn from its
+    /// marginal (linear in t) with `ty`, then `fx` from the conditional (linear in fx) with
+    /// `tx`, each by inverting a linear CDF. So light sampling follows the bilinear radiance
+    /// within a cell (up to the difference between θ and cos θ across it), as Mitsuba's
+    /// bilinear warp does, and a small bright sun is sampled with little variance. The pdf and
+    /// radiance come from the cell's own corners (what [`EnvMap::pdf`] and [`EnvMap::eval`]
+    /// find at the direction, up to rounding), so no lookup of the direction is needed.
+    fn in_cell(&self, i: usize, tx: f32, j: usize, ty: f64) -> Option<EnvSample> {
+        let i1 = if i + 1 == self.width { 0 } else { i + 1 };
+        let w = self.width;
+        let px = [
+            self.rgb[j * w + i],
+            self.rgb[j * w + i1],
+            self.rgb[(j + 1) * w + i],
+            self.rgb[(j + 1) * w + i1],
+        ];
+        let [a, b, c, d] = px.map(|p| (0..3).map(|k| LUMINANCE[k] * p[k] as f64).sum::<f64>());
         let t = invert_linear(ty, a + b, c + d);
         let fx = invert_linear(tx as f64, a + (c - a) * t, b + (d - b) * t);
-        let phi = TAU * (i as f64 + fx + 0.5) / self.width as f64;
+        let (top, bottom) = (a + (b - a) * fx, c + (d - c) * fx);
+        let pdf = ((top + (bottom - top) * t) * self.inv_total) as f32;
+        if pdf.is_nan() || pdf <= 0.0 {
+            return None;
+        }
+        let phi = (TAU * (i as f64 + fx + 0.5) / w as f64) as f32;
         let (z0, z1) = (self.cos_row[j], self.cos_row[j + 1]);
-        let cos = (z0 + (z1 - z0) * t).clamp(-1.0, 1.0);
+        let cos = (z0 + (z1 - z0) * t).clamp(-1.0, 1.0) as f32;
         let sin = ((1.0 - cos) * (1.0 + cos)).max(0.0).sqrt();
         let (sp, cp) = phi.sin_cos();
-        let [fx, fy, fz] = self.frame.map(|a| a.as_dvec3());
-        let d: DVec3 = fx * (sp * sin) + fy * cos + fz * (-cp * sin);
-        d.normalize().as_vec3()
+        let [ex, ey, ez] = self.frame;
+        let wi = (ex * (sp * sin) + ey * cos + ez * (-cp * sin)).normalize();
+        // The radiance is bilinear in θ (the lattice rows), not in cos θ.
+        let rows = (self.height - 1) as f32;
+        let fy = (cos.acos() * std::f32::consts::FRAC_1_PI * rows - j as f32).clamp(0.0, 1.0);
+        let fx = fx as f32;
+        let v = px.map(Vec3::from_array);
+        let radiance = ((v[0] * (1.0 - fx) + v[1] * fx) * (1.0 - fy)
+            + (v[2] * (1.0 - fx) + v[3] * fx) * fy)
+            * self.scale;
+        Some(EnvSample { wi, radiance, pdf })
     }
 
     /// [`EnvMap::sample`] of every `u` into `out` (cleared first): the same results, computed
@@ -523,25 +546,17 @@ impl EnvMap {
         for us in u.chunks(CHUNK) {
             let mut rows = [(0usize, 0f64); CHUNK];
             let mut cols = [(0usize, 0f32); CHUNK];
-            let mut dirs = [Vec3::ZERO; CHUNK];
             for (r, u) in rows.iter_mut().zip(us) {
                 *r = self.row(u[0]);
             }
             for ((c, r), u) in cols.iter_mut().zip(&rows).zip(us) {
                 *c = self.column(r.0, u[1]);
             }
-            for ((d, r), c) in dirs.iter_mut().zip(&rows).zip(&cols).take(us.len()) {
-                *d = self.direction(c.0, c.1, r.0, r.1);
-            }
-            let mut found = [(Vec3::ZERO, 0f32); CHUNK];
-            self.eval_pdf_chunk(&dirs[..us.len()], &mut found);
             out.extend(
-                dirs.iter()
-                    .zip(&found)
+                rows.iter()
+                    .zip(&cols)
                     .take(us.len())
-                    .map(|(&wi, &(radiance, pdf))| {
-                        (pdf > 0.0).then_some(EnvSample { wi, radiance, pdf })
-                    }),
+                    .map(|(r, c)| self.in_cell(c.0, c.1, r.0, r.1)),
             );
         }
     }
@@ -585,11 +600,7 @@ impl EnvMap {
     /// assert_eq!(map.pdf(Vec3::Z), 0.0);
     /// ```
     pub fn sample(&self, u: [f32; 2]) -> Option<EnvSample> {
-        let wi = self.sample_cell(u)?;
-        // The pdf of the cell the direction is found in: on a cell edge rounding may put it in
-        // the neighbour, and the pdf must agree with `pdf` exactly.
-        let (radiance, pdf) = self.eval_pdf(wi);
-        (pdf > 0.0).then_some(EnvSample { wi, radiance, pdf })
+        self.sample_cell(u)
     }
 }
 
@@ -940,6 +951,7 @@ pub fn write_hdr(path: &Path, width: u32, height: u32, rgb: &[[f32; 3]]) -> Resu
 #[cfg(test)]
 mod tests {
     use super::*;
+    use glam::DVec3;
     use gonio_brdf::chisq::ChiSquare;
     use std::path::PathBuf;
 
@@ -1197,17 +1209,26 @@ mod tests {
                 let u = [rng.f32(), rng.f32()];
                 let s = map.sample(u).expect("a non-black map samples");
                 assert!((s.wi.length() - 1.0).abs() < 1e-5, "{}", s.wi);
+                // The sampler's pdf comes from the cell's own coordinates, `pdf` from the f32
+                // direction: they agree to its rounding (cos θ across a thin cell, ~1e-5 of it,
+                // times the slope of the bilinear density).
                 let p = map.pdf(s.wi);
                 assert!(
-                    s.pdf > 0.0 && (s.pdf - p).abs() <= 1e-4 * p,
+                    s.pdf > 0.0 && (s.pdf - p).abs() <= 1e-3 * p,
                     "{u:?}: {} vs {p}",
                     s.pdf
                 );
-                assert_eq!(s.radiance, map.eval(s.wi));
+                // From the cell's corners: what a lookup of the direction finds, to rounding.
+                let e = map.eval(s.wi);
+                assert!(
+                    (s.radiance - e).abs().max_element() <= 1e-3 * e.max_element() + 1e-6,
+                    "{u:?}: radiance {} vs {e}",
+                    s.radiance
+                );
                 assert!(s.radiance.is_finite() && s.radiance.min_element() >= 0.0);
                 // The cell drawn is the cell the pdf finds the direction in, but for rounding
                 // on its edges.
-                let wi = map.sample_cell(u).unwrap();
+                let wi = map.sample_cell(u).unwrap().wi;
                 assert_eq!(wi, s.wi);
                 let (j, _) = map.row(u[0]);
                 let (i, _) = map.column(j, u[1]);
