@@ -3,6 +3,7 @@
 //! the table kernel, the RGL kernel; generic over `gonio_simd::Simd`, no intrinsics here).
 //! Each kernel has its scalar reference in `model/`.
 
+mod lambert;
 mod lanes;
 mod rgl;
 mod sample;
@@ -424,6 +425,7 @@ impl PreparedBrdf {
         match &*self.inner {
             Inner::Table(k, _) => k.eval_batch(isa, self.opts, dirs, active, out),
             Inner::Rgl(r) => rgl::eval_batch(r, isa, dirs, active, out),
+            Inner::Model(Model::Lambert { rho }) => lambert::eval(rho, dirs, active, out),
             Inner::Merl(..) | Inner::Model(_) => self.eval_scalar(dirs, active, out),
         }
         Ok(())
@@ -459,6 +461,7 @@ impl PreparedBrdf {
             }
             Inner::Merl(_, sp) => sample::pdf_specular(isa, sp, false, dirs, active, out),
             Inner::Rgl(r) => rgl::pdf_batch(r, isa, dirs, active, out),
+            Inner::Model(Model::Lambert { .. }) => lambert::pdf(dirs, active, out),
             Inner::Model(_) => {
                 let (wi, wo) = (dirs.wi(), dirs.wo());
                 for i in 0..n {
@@ -526,6 +529,7 @@ impl PreparedBrdf {
             ),
             Inner::Merl(m, sp) => run(sp, false, sample::AtSample::Lanes(m), out),
             Inner::Rgl(r) => rgl::sample_batch(r, isa, input, active, out),
+            Inner::Model(Model::Lambert { rho }) => lambert::sample(rho, input, active, out),
             Inner::Model(_) => self.sample_scalar(input, active, out),
         }
         Ok(())

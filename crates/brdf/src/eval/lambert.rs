@@ -1,0 +1,164 @@
+//! The Lambert model's batch entry points in f32, closed form: a renderer's diffuse floors and
+//! walls take half its shading points, and the general model path (the f64 reference per
+//! lane) costs several times these few operations. Each agrees with the reference
+//! (`Model::eval`, `Model::pdf`, `Model::sample`) to f32 rounding (tested below).
+
+use super::sample::{SampleIn, SampleOut};
+use super::Dirs;
+use std::f32::consts::{FRAC_1_PI, TAU};
+
+/// `z / |v|` of pair `i` of `v` when `v` is finite and above the horizon, else `None`.
+fn cos_above(v: [&[f32]; 3], i: usize) -> Option<f32> {
+    let (x, y, z) = (v[0][i], v[1][i], v[2][i]);
+    let len = (x * x + y * y + z * z).sqrt();
+    (z > 0.0 && len.is_finite()).then(|| z / len)
+}
+
+/// ρ/π per channel where both directions are above the horizon, else 0 (channel-major).
+pub(super) fn eval(rho: &[f64], dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
+    let n = dirs.len();
+    for i in 0..n {
+        if active.is_some_and(|a| !a[i]) {
+            continue;
+        }
+        let up = cos_above(dirs.wi(), i).is_some() && cos_above(dirs.wo(), i).is_some();
+        for (c, r) in rho.iter().enumerate() {
+            out[c * n + i] = if up {
+                (r / std::f64::consts::PI) as f32
+            } else {
+                0.0
+            };
+        }
+    }
+}
+
+/// cos θo / π where both directions are above the horizon, else 0.
+pub(super) fn pdf(dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
+    for (i, o) in out.iter_mut().enumerate().take(dirs.len()) {
+        if active.is_some_and(|a| !a[i]) {
+            continue;
+        }
+        *o = match (cos_above(dirs.wi(), i), cos_above(dirs.wo(), i)) {
+            (Some(_), Some(c)) => c * FRAC_1_PI,
+            _ => 0.0,
+        };
+    }
+}
+
+/// Cosine-weighted directions (`r = √u₀`, `φ = 2π u₁`, as the reference), weight ρ; zeros
+/// where `wi` is below the horizon or the drawn direction lies on it.
+pub(super) fn sample(rho: &[f64], input: SampleIn, active: Option<&[bool]>, mut out: SampleOut) {
+    let n = input.len();
+    let (wi, u) = (input.wi(), input.u());
+    for i in 0..n {
+        if active.is_some_and(|a| !a[i]) {
+            continue;
+        }
+        // u₀ clamped below 1 as the reference does, so z > 0 unless u₀ rounds to 1.
+        let u0 = u[0][i].clamp(0.0, 1.0 - f32::EPSILON / 2.0);
+        let z = (1.0 - u0).max(0.0).sqrt();
+        let drawn = cos_above(wi, i).filter(|_| z > 0.0 && u[1][i].is_finite());
+        let r = u0.sqrt();
+        let (s, c) = (TAU * u[1][i]).sin_cos();
+        let wo = [r * c, r * s, z];
+        for (o, v) in out.wo.iter_mut().zip(wo) {
+            o[i] = if drawn.is_some() { v } else { 0.0 };
+        }
+        out.pdf[i] = if drawn.is_some() { z * FRAC_1_PI } else { 0.0 };
+        for (ch, r) in rho.iter().enumerate() {
+            out.weight[ch * n + i] = if drawn.is_some() { *r as f32 } else { 0.0 };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::eval::{DirBuf, SampleIn, SampleOut};
+    use crate::model::{Model, Source};
+    use crate::PreparedBrdf;
+    use glam::DVec3;
+    use gonio_simd::Isa;
+
+    /// The closed forms against the f64 references on random pairs, including directions
+    /// below the horizon, unnormalised ones and non-finite ones.
+    #[test]
+    fn lambert_batches_match_the_reference() {
+        let rho = vec![0.2, 0.5, 0.8];
+        let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: rho.clone() })).unwrap();
+        let mut state = 12345u64;
+        let mut rnd = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let n = 4000;
+        let mut pairs = Vec::new();
+        for k in 0..n {
+            let mut v = || [rnd() * 2.0 - 1.0, rnd() * 2.0 - 1.0, rnd() * 2.0 - 0.6];
+            let (mut wi, wo) = (v(), v());
+            if k % 97 == 0 {
+                wi[0] = f32::INFINITY;
+            }
+            pairs.push((wi, wo.map(|x| x * 3.0)));
+        }
+        let dirs = DirBuf::from_pairs(pairs.iter().copied());
+        let (mut f, mut p) = (vec![0f32; 3 * n], vec![0f32; n]);
+        b.eval_batch(Isa::best(), dirs.dirs(), None, &mut f)
+            .unwrap();
+        b.pdf_batch(Isa::best(), dirs.dirs(), None, &mut p).unwrap();
+        let d = |v: [f32; 3]| DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64);
+        for (i, (wi, wo)) in pairs.iter().enumerate() {
+            let mut r = [0f32; 3];
+            b.eval_reference(d(*wi), d(*wo), &mut r);
+            for c in 0..3 {
+                assert!(
+                    (f[c * n + i] - r[c]).abs() <= 1e-6,
+                    "pair {i}: {} vs {}",
+                    f[c * n + i],
+                    r[c]
+                );
+            }
+            let rp = b.pdf_reference(d(*wi), d(*wo)) as f32;
+            assert!((p[i] - rp).abs() <= 1e-6, "pair {i}: pdf {} vs {rp}", p[i]);
+        }
+        // Sampling: the same directions, densities and weights as the reference.
+        let wi: [Vec<f32>; 3] = [0, 1, 2].map(|k| pairs.iter().map(|p| p.0[k]).collect());
+        let u: [Vec<f32>; 2] = [0, 1].map(|_| (0..n).map(|_| rnd()).collect());
+        let (mut x, mut y, mut z, mut pdf, mut w) = (
+            vec![0f32; n],
+            vec![0f32; n],
+            vec![0f32; n],
+            vec![0f32; n],
+            vec![0f32; 3 * n],
+        );
+        let input = SampleIn::new([&wi[0], &wi[1], &wi[2]], [&u[0], &u[1]]).unwrap();
+        let out = SampleOut {
+            wo: [&mut x, &mut y, &mut z],
+            pdf: &mut pdf,
+            weight: &mut w,
+        };
+        b.sample_batch(Isa::best(), input, None, out).unwrap();
+        for i in 0..n {
+            let s = b.sample_reference(d(pairs[i].0), [u[0][i] as f64, u[1][i] as f64]);
+            match s {
+                Some(s) => {
+                    let got = DVec3::new(x[i] as f64, y[i] as f64, z[i] as f64);
+                    assert!(
+                        (got - s.wo).length() < 1e-5,
+                        "sample {i}: {got} vs {}",
+                        s.wo
+                    );
+                    assert!((pdf[i] as f64 - s.pdf).abs() < 1e-5, "sample {i}");
+                    for c in 0..3 {
+                        assert!(
+                            (w[c * n + i] as f64 - s.weight[c]).abs() < 1e-5,
+                            "sample {i}"
+                        );
+                    }
+                }
+                None => assert_eq!((pdf[i], w[i]), (0.0, 0.0), "sample {i} should fail"),
+            }
+        }
+    }
+}
