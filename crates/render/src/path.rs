@@ -29,19 +29,14 @@
 
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample};
-use crate::render::{
-    dielectric, pixel_order, with_render_options, RenderOptions, Stats, Strategy, World,
-};
+use crate::render::{dielectric, with_render_options, RenderOptions, Stats, Strategy, World};
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, rgb, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, rgb, tile_passes, EvalBatch, Vertex, Vertices};
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
 use std::cell::RefCell;
 use std::time::Instant;
-
-/// Most camera samples traced together in one pass of a tile: bounds the arena.
-pub const MAX_WAVE_PATHS: usize = 4096;
 
 /// Random numbers one path vertex uses (the camera jitter takes the first two of a sample).
 const DIMS_PER_VERTEX: u64 = 8;
@@ -203,8 +198,7 @@ pub(crate) fn render_tile(
     let tw = x1 - x0;
     let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
     let mut st = Stats::default();
-    let order = pixel_order(opts.packet.lanes(), count, (x0, y0, x1, y1));
-    let per_pass = (MAX_WAVE_PATHS / count as usize).max(1);
+    let (order, per_pass) = tile_passes(opts, samples, (x0, y0, x1, y1));
     ARENA.with_borrow_mut(|a| {
         for pixels in order.chunks(per_pass) {
             trace_pass(w, opts, a, samples, pixels, &mut st);

@@ -1,5 +1,5 @@
 //! Rendering: the prepared world, options, tiles and shards; the integrators are in
-//! [`crate::whitted`] and [`crate::path`], their shared stages in [`crate::stages`].
+//! [`crate::whitted`] and [`crate::path`], their shared stages in `stages.rs`.
 //!
 //! An image is cut into square tiles on a grid fixed to the whole image; a shard ([`Shard`])
 //! renders the tiles inside a crop window and a range of sample indices. Every random number

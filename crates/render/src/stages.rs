@@ -5,10 +5,25 @@
 
 use crate::bvh::Hit;
 use crate::geometry::Ray;
-use crate::render::{frame, with_render_options, RenderOptions, Stats, World};
+use crate::render::{
+    frame, pixel_order, with_render_options, RenderOptions, Stats, World, MAX_WAVE_CAMERA_RAYS,
+};
 use glam::Vec3;
 use gonio_brdf::eval::DirBuf;
 use std::time::Instant;
+
+/// The pixels of the tile `x0..x1` × `y0..y1` in the order their camera rays start (blocks of
+/// neighbouring pixels, [`pixel_order`]), and how many make one pass: whole pixels with all
+/// of the shard's `samples`, at most [`MAX_WAVE_CAMERA_RAYS`] camera rays (at least one pixel).
+pub(crate) fn tile_passes(
+    opts: &RenderOptions,
+    samples: [u32; 2],
+    tile: (u32, u32, u32, u32),
+) -> (Vec<(u32, u32)>, usize) {
+    let count = samples[1] - samples[0];
+    let order = pixel_order(opts.packet.lanes(), count, tile);
+    (order, (MAX_WAVE_CAMERA_RAYS / count as usize).max(1))
+}
 
 /// A hit being shaded: position, normals and frame facing the incoming ray.
 #[derive(Debug, Clone, Copy)]

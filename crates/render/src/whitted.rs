@@ -1,9 +1,10 @@
 //! The Whitted integrator: backward ray tracing as a small wavefront per tile, on buffers
 //! each thread reuses across passes and tiles.
 //!
-//! The camera rays of a tile (in passes of at most [`MAX_WAVE_CAMERA_RAYS`]) and then all rays
+//! The camera rays of a tile (in passes of at most
+//! [`MAX_WAVE_CAMERA_RAYS`](crate::render::MAX_WAVE_CAMERA_RAYS)) and then all rays
 //! of one depth are traced together. Their hits become shading vertices grouped by material
-//! ([`crate::stages`]); every vertex takes every sample of every light, and all those shadow
+//! (`stages.rs`); every vertex takes every sample of every light, and all those shadow
 //! rays go in one batch of packets; the unblocked samples are evaluated in one BRDF batch per
 //! material, in pixel order, so that packets hold neighbouring pixels (the paper's
 //! coherence). Mirror and refraction rays form the next wave, except those of negligible
@@ -12,12 +13,12 @@
 
 use crate::geometry::Ray;
 use crate::render::{
-    background, dielectric, pixel_order, RenderOptions, Stats, World,
-    MAX_SECONDARY_RAYS_PER_SAMPLE, MAX_WAVE_CAMERA_RAYS, MIN_THROUGHPUT,
+    background, dielectric, RenderOptions, Stats, World, MAX_SECONDARY_RAYS_PER_SAMPLE,
+    MIN_THROUGHPUT,
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::{MAX_LIGHTS, MAX_LIGHT_SAMPLES};
-use crate::stages::{intersect, occluded, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, tile_passes, EvalBatch, Vertex, Vertices};
 use glam::Vec3;
 use std::cell::RefCell;
 use std::time::Instant;
@@ -75,8 +76,7 @@ pub(crate) fn render_tile(
     let tw = x1 - x0;
     let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
     let mut st = Stats::default();
-    let order = pixel_order(opts.packet.lanes(), count, (x0, y0, x1, y1));
-    let per_pass = (MAX_WAVE_CAMERA_RAYS / count as usize).max(1);
+    let (order, per_pass) = tile_passes(opts, samples, (x0, y0, x1, y1));
     ARENA.with_borrow_mut(|a| {
         for pixels in order.chunks(per_pass) {
             trace_pass(w, opts, a, (x0, y0, tw), samples, pixels, &mut acc, &mut st);
