@@ -325,6 +325,9 @@ impl Light {
     /// The density per solid angle with which [`Light::sample_whole`] from `x` draws the
     /// direction `wi` (unit); `None` for delta lights and directions that miss the light.
     pub fn pdf_towards(&self, x: Vec3, wi: Vec3) -> Option<f32> {
+        if let Light::Envmap { map, .. } = self {
+            return Some(map.pdf(wi));
+        }
         let r = crate::geometry::Ray {
             o: x,
             d: wi,

@@ -205,7 +205,16 @@ pub(crate) fn render_tile(
             // Each pixel's samples are consecutive slots: sum them in sample order.
             for (p, &(x, y)) in pixels.iter().enumerate() {
                 let s = &a.radiance[p * count as usize..(p + 1) * count as usize];
-                let sum = s.iter().fold(Vec3::ZERO, |acc, v| acc + *v);
+                // A sample that is not finite (an overflow in a near-singular density) would
+                // spoil the pixel and every merge with it: counted as 0, and reported.
+                let mut sum = Vec3::ZERO;
+                for v in s {
+                    if v.is_finite() {
+                        sum += *v;
+                    } else {
+                        st.nonfinite_samples += 1;
+                    }
+                }
                 acc[((y - y0) * tw + (x - x0)) as usize] = sum / count as f32;
             }
             progress(pixels.len() as u64 * count as u64);

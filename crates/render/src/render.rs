@@ -269,6 +269,8 @@ pub struct Stats {
     pub segments: u64,
     /// Paths ended by Russian roulette.
     pub roulette_kills: u64,
+    /// Path samples whose radiance was not finite (counted as 0 in their pixel).
+    pub nonfinite_samples: u64,
     pub trace_seconds: f64,
     pub shade_seconds: f64,
     pub brdf_seconds: f64,
@@ -285,6 +287,7 @@ impl Stats {
         self.paths += o.paths;
         self.segments += o.segments;
         self.roulette_kills += o.roulette_kills;
+        self.nonfinite_samples += o.nonfinite_samples;
         self.trace_seconds += o.trace_seconds;
         self.shade_seconds += o.shade_seconds;
         self.brdf_seconds += o.brdf_seconds;

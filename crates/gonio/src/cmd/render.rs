@@ -271,6 +271,12 @@ pub fn run(a: Args) -> Result<()> {
             gonio_render::render::MAX_SECONDARY_RAYS_PER_SAMPLE
         );
     }
+    if st.nonfinite_samples > 0 {
+        eprintln!(
+            "  {} samples were not finite and were counted as 0",
+            st.nonfinite_samples
+        );
+    }
     if st.paths > 0 {
         eprintln!(
             "  paths: {}, mean length {:.2} segments (max_depth {}), {} ended by Russian roulette",
@@ -287,7 +293,7 @@ pub fn run(a: Args) -> Result<()> {
             "seed": set.seed, "crop": shard.crop, "spp_range": shard.samples,
             "paths": st.paths, "segments": st.segments,
             "mean_path_length": if st.paths > 0 { st.segments as f64 / st.paths as f64 } else { 0.0 },
-            "roulette_kills": st.roulette_kills,
+            "roulette_kills": st.roulette_kills, "nonfinite_samples": st.nonfinite_samples,
             "triangles": tri, "simd": level.name(), "packet": packet.lanes(), "trig": opts.trig.name(),
             "threads": threads,
             "seconds": render_s, "load_seconds": scene_s + bvh_s,
