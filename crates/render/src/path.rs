@@ -16,10 +16,12 @@
 //! 5. **BRDF sampling**: per material one `sample_batch`; delta lobes exactly;
 //! 6. **Russian roulette** from `rr_depth`, then the survivors form the next wave.
 //!
-//! Conventions (as Mitsuba 3's `path`): the BRDF is queried with `wi` = the direction the
-//! path arrived from (towards the camera) and `wo` = the direction towards the light, in both
-//! strategies, so MIS weighs one function; for a reciprocal BRDF this is the measurement's
-//! own orientation. `max_depth` counts path vertices: 1 = emitters seen directly, 2 = direct
+//! Conventions: the BRDF is the measurement as measured (DESIGN.md 1), f(wi = towards the
+//! light, wo = towards the viewer), in both strategies. BRDF sampling proposes the light side
+//! given the viewer's by running the sampler with its `wi` := the viewer's direction (its pdf
+//! is that density, in MIS too), and weights the drawn direction by an evaluation of the
+//! measurement in its own orientation, so a non-reciprocal measurement renders as measured
+//! (Mitsuba 3 queries it the other way round, relying on reciprocity). `max_depth` counts path vertices: 1 = emitters seen directly, 2 = direct
 //! light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
 //! sample index, use) ([`crate::rng`]), so any split of the work gives the same image.
 //!
@@ -32,7 +34,7 @@ use crate::lights::{Light, LightSample};
 use crate::render::{dielectric, with_render_options, RenderOptions, Stats, Strategy, World};
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, rgb, tile_passes, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, tile_passes, EvalBatch, Vertex, Vertices};
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
 use std::cell::RefCell;
@@ -431,7 +433,7 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) 
             if !a.blocked[j] {
                 let sh = &a.shadows[j];
                 let v = &a.verts.verts[sh.vertex as usize];
-                a.batch.dirs.push(v.local(v.wo), v.local(sh.wi));
+                a.batch.dirs.push(v.local(sh.wi), v.local(v.wo));
                 a.owners.push(j as u32);
                 any_pdf |= sh.pdf.is_some();
             }
@@ -556,8 +558,18 @@ fn sample_brdf(
     if let Ok(input) = input {
         let _ = brdf.sample_batch(opts.level, input, None, out);
     }
+    // The sampler proposes the light side given the viewer's (its wi := the viewer); the
+    // path's weight is the measurement as measured, f(wi = light side, wo = viewer)·cos / pdf.
+    a.batch.clear();
+    for i in 0..n {
+        let v = &a.verts.verts[a.owners[i] as usize];
+        a.batch
+            .dirs
+            .push([a.swo[0][i], a.swo[1][i], a.swo[2][i]], v.local(v.wo));
+    }
     st.brdf_evals += n as u64;
     st.brdf_seconds += t0.elapsed().as_secs_f64();
+    a.batch.run(w, opts, m, false, st);
     let p_b = lobes(mat)[BRDF as usize];
     let rr = depth + 1 >= w.scene.settings.rr_depth;
     for i in 0..n {
@@ -573,7 +585,8 @@ fn sample_brdf(
             // Below the geometric surface though above the shading one: it would leak.
             continue;
         }
-        let weight = rgb(&a.sweight, n, i, c) * mat.tint / p_b;
+        // The drawn direction is unit: its z is cos θ.
+        let weight = a.batch.rgb(i) * (a.swo[2][i] / pdf) * mat.tint / p_b;
         push_next(w, a, &v, path, dir, weight, Some(p_b * pdf), rr, depth, st);
     }
 }

@@ -142,7 +142,8 @@ pub(crate) struct EvalBatch {
     pub dirs: DirBuf,
     /// Channel-major values, `channels` per pair.
     pub f: Vec<f32>,
-    /// Densities of BRDF sampling at the pairs (when asked for).
+    /// Densities with which BRDF sampling from the viewer's side (the sampler run with
+    /// `wi` := the pair's `wo`) draws each pair's `wi` (when asked for).
     pub pdf: Vec<f32>,
     pub channels: usize,
 }
@@ -153,7 +154,8 @@ impl EvalBatch {
         self.dirs.clear();
     }
 
-    /// Evaluate material `m`'s BRDF at the batch's pairs (and its sampling pdf when `pdf`),
+    /// Evaluate material `m`'s BRDF at the batch's pairs (and, when `pdf`, the density of
+    /// sampling each `wi` from its `wo`),
     /// counting the time and evaluations in `st`. A material without a BRDF gives zeros.
     pub fn run(&mut self, w: &World, opts: &RenderOptions, m: usize, pdf: bool, st: &mut Stats) {
         let n = self.dirs.dirs().len();
@@ -173,7 +175,11 @@ impl EvalBatch {
         if pdf {
             self.pdf.clear();
             self.pdf.resize(n, 0.0);
-            let _ = brdf.pdf_batch(opts.level, self.dirs.dirs(), None, &mut self.pdf);
+            let d = self.dirs.dirs();
+            // The path tracer samples the light side given the viewer's: the swapped pairs.
+            if let Ok(swapped) = gonio_brdf::eval::Dirs::new(d.wo(), d.wi()) {
+                let _ = brdf.pdf_batch(opts.level, swapped, None, &mut self.pdf);
+            }
         }
         st.brdf_evals += n as u64;
         st.brdf_seconds += t0.elapsed().as_secs_f64();

@@ -222,6 +222,73 @@ intensity = [2.0, 2.0, 3.0]
     }
 }
 
+/// The same with a measurement that is not reciprocal (the Ibiza Sunset film): both
+/// integrators evaluate it as measured (DESIGN.md 1: wi towards the light), so the path
+/// tracer's direct light still equals the Whitted image block by block, highlights included;
+/// querying it the other way round (as Mitsuba does) moves its highlights.
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn direct_light_equals_whitted_for_a_non_reciprocal_measurement() {
+    let file = gonio_brdf::testdata::shared_path("rgl/cc_ibiza_sunset_rgb.bsdf");
+    let text = format!(
+        r#"
+[render]
+width = 40
+height = 40
+spp = 1
+max_depth = 0
+background = [0.0, 0.0, 0.0]
+
+[camera]
+position = [0.0, -3.0, 0.6]
+look_at = [0.0, 0.0, 0.6]
+up = [0.0, 0.0, 1.0]
+fov = 30
+
+[[material]]
+name = "film"
+brdf = {{ type = "table", file = "{}" }}
+
+[[object]]
+type = "sphere"
+material = "film"
+center = [0.0, 0.0, 0.6]
+radius = 0.6
+
+[[light]]
+type = "point"
+position = [2.0, -3.0, 2.5]
+intensity = [6.0, 6.0, 6.0]
+"#,
+        file.display()
+    );
+    let whitted = draw(&scene_at(&text, "ibiza-w.toml"), RenderOptions::default());
+    let mut s = scene_at(&text, "ibiza-p.toml");
+    s.settings.integrator = gonio_render::scene::Integrator::Path;
+    s.settings.max_depth = Some(2);
+    s.settings.spp = 64;
+    let path = draw(&s, RenderOptions::default());
+    let block = |img: &Image, bx: u32, by: u32| {
+        let mut s = Vec3::ZERO;
+        for y in by * 8..by * 8 + 8 {
+            for x in bx * 8..bx * 8 + 8 {
+                s += img.rgb[(y * 40 + x) as usize];
+            }
+        }
+        s / 64.0
+    };
+    let peak = mean(&whitted).max_element();
+    for by in 0..5 {
+        for bx in 0..5 {
+            let (p, q) = (block(&whitted, bx, by), block(&path, bx, by));
+            assert!(
+                (p - q).abs().max_element() < 0.04 * p.max_element() + 0.02 * peak,
+                "block {bx},{by}: {p} vs {q}"
+            );
+        }
+    }
+}
+
 /// A glossy table sphere on a Lambert floor under a rect light and an environment map: MIS,
 /// BRDF sampling alone and light sampling alone agree within their noise.
 #[test]
