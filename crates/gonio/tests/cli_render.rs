@@ -226,6 +226,32 @@ fn summary_reports_what_was_done() {
         secs("scene_seconds") + secs("bvh_seconds") + secs("seconds") + secs("write_seconds")
             <= secs("total_seconds") + 1e-6
     );
+    // Issue 11.5: time per stage; the stages a Whitted frame runs took time, the path
+    // tracer's own did not, and the stages add up to the traversal and shading CPU time.
+    let stage = |k: &str| v["stage_seconds"][k].as_f64().unwrap();
+    for k in [
+        "camera",
+        "intersect",
+        "vertices",
+        "light_sampling",
+        "shadow",
+        "direct",
+    ] {
+        assert!(stage(k) > 0.0, "{k}: {}", v["stage_seconds"]);
+    }
+    assert_eq!(stage("brdf_sampling"), 0.0);
+    assert_eq!(stage("lobes"), 0.0);
+    let sum: f64 = v["stage_seconds"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|x| x.as_f64().unwrap())
+        .sum();
+    let cpu = v["cpu_seconds"]["traversal"].as_f64().unwrap()
+        + v["cpu_seconds"]["shading"].as_f64().unwrap();
+    assert!((sum - cpu).abs() <= 1e-9 * (1.0 + cpu), "{sum} vs {cpu}");
+    assert!(stage("intersect") + stage("shadow") <= cpu);
+    assert!(e.contains("CPU time by stage: "), "{e}");
     // Square counts are said plainly, and plurals are right.
     let o = gonio(&[
         "render",
@@ -355,8 +381,23 @@ fn shards_merge_into_the_whole_render_from_the_shell() {
     .unwrap();
     let base = ["render", s(&scene), "-q", "--spp", "6"];
     let whole = tmp("whole.exr");
-    let o = gonio(&[&base[..], &["-o", s(&whole)]].concat());
+    let stats = tmp("whole.json");
+    let o = gonio(&[&base[..], &["-o", s(&whole), "--stats-json", s(&stats)]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
+    // Issue 11.5: the path tracer's stages and paths are reported.
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&stats).unwrap()).unwrap();
+    for k in [
+        "intersect",
+        "emission",
+        "lobes",
+        "light_sampling",
+        "direct",
+        "brdf_sampling",
+    ] {
+        assert!(v["stage_seconds"][k].as_f64().unwrap() > 0.0, "{k}: {v}");
+    }
+    assert_eq!(v["paths"], 20 * v["height"].as_u64().unwrap() * 6);
+    assert!(v["mean_path_length"].as_f64().unwrap() >= 1.0, "{v}");
     let mut parts = Vec::new();
     for (i, range) in [("1/2", "0..4"), ("1/2", "4..6"), ("2/2", "0..6")] {
         let p = tmp(&format!("part-{}-{}.exr", &i[..1], &range[..1]));

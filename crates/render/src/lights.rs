@@ -190,6 +190,10 @@ impl Light {
 
     /// Sample `k` of [`Light::sample_count`] seen from `x`, with a jitter in [0, 1)² inside
     /// the stratum; `None` where the light sends nothing towards `x`.
+    // Inlined into the light-sampling loops, which then keep `x` in registers and return no
+    // `Option` through memory (measured: that call was half of the Whitted frame's light
+    // sampling stage).
+    #[inline(always)]
     pub fn sample(&self, x: Vec3, k: u32, jitter: (f32, f32)) -> Option<LightSample> {
         match *self {
             Light::Point { p, intensity } => {

@@ -31,7 +31,9 @@
 
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample};
-use crate::render::{dielectric, with_render_options, RenderOptions, Stats, Strategy, World};
+use crate::render::{
+    dielectric, with_render_options, RenderOptions, Stage, Stats, Strategy, World,
+};
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
 use crate::stages::{intersect, occluded, tile_passes, EvalBatch, Vertex, Vertices};
@@ -204,6 +206,7 @@ pub(crate) fn render_tile(
     ARENA.with_borrow_mut(|a| {
         for pixels in order.chunks(per_pass) {
             trace_pass(w, opts, a, samples, pixels, &mut st);
+            let t = Instant::now();
             // Each pixel's samples are consecutive slots: sum them in sample order.
             for (p, &(x, y)) in pixels.iter().enumerate() {
                 let s = &a.radiance[p * count as usize..(p + 1) * count as usize];
@@ -219,6 +222,7 @@ pub(crate) fn render_tile(
                 }
                 acc[((y - y0) * tw + (x - x0)) as usize] = sum / count as f32;
             }
+            st.stage(Stage::Accumulate, t);
             progress(pixels.len() as u64 * count as u64);
         }
     });
@@ -236,6 +240,7 @@ fn trace_pass(
     st: &mut Stats,
 ) {
     let s = &w.scene.settings;
+    let mut t = Instant::now();
     a.paths.clear();
     a.rays.clear();
     for &(x, y) in pixels {
@@ -255,26 +260,31 @@ fn trace_pass(
     a.radiance.resize(a.paths.len(), Vec3::ZERO);
     st.primary_rays += a.paths.len() as u64;
     st.paths += a.paths.len() as u64;
+    t = st.stage(Stage::Camera, t);
     let max_depth = s.max_depth();
     for depth in 0..max_depth {
         if a.paths.is_empty() {
             break;
         }
-        intersect(w, opts, &a.rays, &mut a.hits, st);
+        intersect(w, opts, &a.rays, &mut a.hits);
         st.segments += a.paths.len() as u64;
-        let t1 = Instant::now();
+        t = st.stage(Stage::Intersect, t);
         emission(w, opts.strategy, a);
+        t = st.stage(Stage::Emission, t);
         if depth + 1 >= max_depth {
-            st.shade_seconds += t1.elapsed().as_secs_f64();
             break;
         }
         a.verts.build(w, &a.rays, &a.hits);
+        t = st.stage(Stage::Vertices, t);
         choose_lobes(w, a, depth);
+        t = st.stage(Stage::Lobes, t);
         light_samples(w, a, depth);
-        let dt = occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        t = st.stage(Stage::LightSampling, t);
+        occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        t = st.stage(Stage::Shadow, t);
         direct_light(w, opts, a, st);
-        continue_paths(w, opts, a, depth, st);
-        st.shade_seconds += t1.elapsed().as_secs_f64() - dt;
+        t = st.stage(Stage::Direct, t);
+        continue_paths(w, opts, a, depth, &mut t, st);
         std::mem::swap(&mut a.paths, &mut a.next_paths);
         std::mem::swap(&mut a.rays, &mut a.next_rays);
         st.secondary_rays += a.paths.len() as u64;
@@ -433,7 +443,7 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) 
             if !a.blocked[j] {
                 let sh = &a.shadows[j];
                 let v = &a.verts.verts[sh.vertex as usize];
-                a.batch.dirs.push(v.local(sh.wi), v.local(v.wo));
+                a.batch.dirs.push(v.local(sh.wi), v.wo_local);
                 a.owners.push(j as u32);
                 any_pdf |= sh.pdf.is_some();
             }
@@ -458,7 +468,16 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) 
 }
 
 /// Stage 5 and 6: each vertex's next ray from its lobe, then Russian roulette.
-fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st: &mut Stats) {
+/// `t` is where the stage started (moved on as it charges [`Stage::BrdfSampling`] and
+/// [`Stage::Spawn`]).
+fn continue_paths(
+    w: &World,
+    opts: &RenderOptions,
+    a: &mut Arena,
+    depth: u32,
+    t: &mut Instant,
+    st: &mut Stats,
+) {
     a.next_paths.clear();
     a.next_rays.clear();
     let rr = depth + 1 >= w.scene.settings.rr_depth;
@@ -468,7 +487,9 @@ fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st
         }
         let mat = &w.scene.materials[m];
         let p = lobes(mat);
+        *t = st.stage(Stage::Spawn, *t);
         sample_brdf(w, opts, a, m, depth, st);
+        *t = st.stage(Stage::BrdfSampling, *t);
         for bi in 0..a.verts.of_material(m).len() {
             let vi = a.verts.of_material(m)[bi] as usize;
             let lobe = a.lobe[vi];
@@ -497,6 +518,7 @@ fn continue_paths(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32, st
             push_next(w, a, &v, path, dir, weight, None, rr, depth, st);
         }
     }
+    *t = st.stage(Stage::Spawn, *t);
 }
 
 /// Stage 5 for material `m`'s BRDF-lobe vertices: one `sample_batch`.
@@ -525,7 +547,7 @@ fn sample_brdf(
         }
         let v = &a.verts.verts[vi as usize];
         let key = a.paths[v.path as usize].key;
-        let l = v.local(v.wo);
+        let l = v.wo_local;
         for (buf, x) in a.swi.iter_mut().zip(l) {
             buf.push(x);
         }
@@ -565,7 +587,7 @@ fn sample_brdf(
         let v = &a.verts.verts[a.owners[i] as usize];
         a.batch
             .dirs
-            .push([a.swo[0][i], a.swo[1][i], a.swo[2][i]], v.local(v.wo));
+            .push([a.swo[0][i], a.swo[1][i], a.swo[2][i]], v.wo_local);
     }
     st.brdf_evals += n as u64;
     st.brdf_seconds += t0.elapsed().as_secs_f64();

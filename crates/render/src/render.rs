@@ -16,6 +16,7 @@ use gonio_brdf::PreparedBrdf;
 use gonio_simd::math::Trig;
 use gonio_simd::Isa;
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// A scene prepared for rendering: BVH, per-triangle material and normals, kernel tables.
 #[derive(Debug)]
@@ -251,6 +252,72 @@ impl Default for RenderOptions {
     }
 }
 
+/// The stages of a wave, for the time spent in each ([`Stats::stage_seconds`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Camera rays of a pass made.
+    Camera,
+    /// Closest hits of a wave traced.
+    Intersect,
+    /// What the rays that found no surface (or crossed a rect light) see: background,
+    /// environment, emission with its MIS weight.
+    Emission,
+    /// Hits turned into shading vertices, grouped by material.
+    Vertices,
+    /// Path tracer: each vertex's lobe picked.
+    Lobes,
+    /// Light samples drawn and their shadow rays made.
+    LightSampling,
+    /// Shadow rays traced.
+    Shadow,
+    /// Unblocked light samples evaluated (BRDF batches) and added to the pixels.
+    Direct,
+    /// Path tracer: BRDF samples drawn and weighted.
+    BrdfSampling,
+    /// The next wave's rays (delta lobes, Russian roulette, secondary rays).
+    Spawn,
+    /// Samples summed into the tile's pixels.
+    Accumulate,
+}
+
+impl Stage {
+    pub const ALL: [Stage; 11] = [
+        Stage::Camera,
+        Stage::Intersect,
+        Stage::Emission,
+        Stage::Vertices,
+        Stage::Lobes,
+        Stage::LightSampling,
+        Stage::Shadow,
+        Stage::Direct,
+        Stage::BrdfSampling,
+        Stage::Spawn,
+        Stage::Accumulate,
+    ];
+
+    /// Its name in `--stats-json` (snake case).
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Camera => "camera",
+            Stage::Intersect => "intersect",
+            Stage::Emission => "emission",
+            Stage::Vertices => "vertices",
+            Stage::Lobes => "lobes",
+            Stage::LightSampling => "light_sampling",
+            Stage::Shadow => "shadow",
+            Stage::Direct => "direct",
+            Stage::BrdfSampling => "brdf_sampling",
+            Stage::Spawn => "spawn",
+            Stage::Accumulate => "accumulate",
+        }
+    }
+
+    /// The stage traces rays through the BVH.
+    pub fn is_traversal(self) -> bool {
+        matches!(self, Stage::Intersect | Stage::Shadow)
+    }
+}
+
 /// Counts and times (summed over threads: CPU seconds).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Stats {
@@ -271,8 +338,10 @@ pub struct Stats {
     pub roulette_kills: u64,
     /// Path samples whose radiance was not finite (counted as 0 in their pixel).
     pub nonfinite_samples: u64,
-    pub trace_seconds: f64,
-    pub shade_seconds: f64,
+    /// Seconds in each stage, indexed as [`Stage::ALL`].
+    pub stage_seconds: [f64; Stage::ALL.len()],
+    /// Seconds in the BRDF kernels (eval, pdf, sample batches), part of
+    /// [`Stage::Direct`] and [`Stage::BrdfSampling`].
     pub brdf_seconds: f64,
 }
 
@@ -288,9 +357,40 @@ impl Stats {
         self.segments += o.segments;
         self.roulette_kills += o.roulette_kills;
         self.nonfinite_samples += o.nonfinite_samples;
-        self.trace_seconds += o.trace_seconds;
-        self.shade_seconds += o.shade_seconds;
+        for (a, b) in self.stage_seconds.iter_mut().zip(&o.stage_seconds) {
+            *a += b;
+        }
         self.brdf_seconds += o.brdf_seconds;
+    }
+
+    /// Add the time since `since` to `stage`; returns now, where the next stage starts.
+    pub(crate) fn stage(&mut self, stage: Stage, since: Instant) -> Instant {
+        let now = Instant::now();
+        self.stage_seconds[stage as usize] += (now - since).as_secs_f64();
+        now
+    }
+
+    /// Seconds in `stage`.
+    pub fn seconds(&self, stage: Stage) -> f64 {
+        self.stage_seconds[stage as usize]
+    }
+
+    /// Seconds tracing rays (intersect and shadow stages).
+    pub fn trace_seconds(&self) -> f64 {
+        Stage::ALL
+            .iter()
+            .filter(|s| s.is_traversal())
+            .map(|&s| self.seconds(s))
+            .sum()
+    }
+
+    /// Seconds in every other stage (BRDF evaluation included).
+    pub fn shade_seconds(&self) -> f64 {
+        Stage::ALL
+            .iter()
+            .filter(|s| !s.is_traversal())
+            .map(|&s| self.seconds(s))
+            .sum()
     }
 }
 

@@ -37,8 +37,9 @@ pub(crate) struct Vertex {
     /// Tangent and bitangent of the shading frame.
     pub t: Vec3,
     pub b: Vec3,
-    /// Unit direction back along the incoming ray.
+    /// Unit direction back along the incoming ray, in the world and in the shading frame.
     pub wo: Vec3,
+    pub wo_local: [f32; 3],
     pub mat: u32,
     /// The triangle's outward normal points away from the incoming ray.
     pub entering: bool,
@@ -85,7 +86,10 @@ impl Vertices {
         for (i, (r, h)) in rays.iter().zip(hits).enumerate() {
             let Some(h) = h else { continue };
             let tri = &w.shading[h.prim as usize];
-            let wo = -r.d.normalize();
+            // Every ray the integrators make has a unit direction (camera rays are normalised,
+            // the rest are reflections, refractions and samples of unit vectors).
+            debug_assert!((r.d.length_squared() - 1.0).abs() < 1e-3);
+            let wo = -r.d;
             let mut ng = tri.ng;
             let entering = ng.dot(wo) > 0.0;
             if !entering {
@@ -105,6 +109,7 @@ impl Vertices {
                 t,
                 b,
                 wo,
+                wo_local: [wo.dot(t), wo.dot(b), wo.dot(ns)],
                 mat: tri.material,
                 entering,
             });
@@ -200,35 +205,28 @@ pub(crate) fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
     }
 }
 
-/// Trace `rays` for their closest hits into `hits` (resized), counting the time.
+/// Trace `rays` for their closest hits into `hits` (resized).
 pub(crate) fn intersect(
     w: &World,
     opts: &RenderOptions,
     rays: &[Ray],
     hits: &mut Vec<Option<Hit>>,
-    st: &mut Stats,
 ) {
-    let t0 = Instant::now();
     hits.clear();
     hits.resize(rays.len(), None);
     crate::traverse::intersect(&w.bvh, opts.packet, rays, hits);
-    st.trace_seconds += t0.elapsed().as_secs_f64();
 }
 
-/// Trace shadow rays into `blocked` (resized), counting them and the time; returns the time.
+/// Trace shadow rays into `blocked` (resized), counting them.
 pub(crate) fn occluded(
     w: &World,
     opts: &RenderOptions,
     rays: &[Ray],
     blocked: &mut Vec<bool>,
     st: &mut Stats,
-) -> f64 {
-    let t0 = Instant::now();
+) {
     blocked.clear();
     blocked.resize(rays.len(), false);
     crate::traverse::occluded(&w.bvh, opts.packet, rays, blocked);
-    let dt = t0.elapsed().as_secs_f64();
-    st.trace_seconds += dt;
     st.shadow_rays += rays.len() as u64;
-    dt
 }

@@ -13,7 +13,7 @@
 
 use crate::geometry::Ray;
 use crate::render::{
-    background, dielectric, RenderOptions, Stats, World, MAX_SECONDARY_RAYS_PER_SAMPLE,
+    background, dielectric, RenderOptions, Stage, Stats, World, MAX_SECONDARY_RAYS_PER_SAMPLE,
     MIN_THROUGHPUT,
 };
 use crate::rng::{sample_key, uniform};
@@ -104,6 +104,7 @@ fn trace_pass(
 ) {
     let s = &w.scene.settings;
     let n = s.strata();
+    let mut t = Instant::now();
     a.paths.clear();
     a.rays.clear();
     for &(x, y) in pixels {
@@ -130,29 +131,35 @@ fn trace_pass(
     a.budget
         .resize(a.paths.len(), MAX_SECONDARY_RAYS_PER_SAMPLE);
     st.primary_rays += a.paths.len() as u64;
+    t = st.stage(Stage::Camera, t);
     let bg = Vec3::from_array(s.background);
     let max_depth = s.max_depth();
     for depth in 0..=max_depth {
         if a.paths.is_empty() {
             break;
         }
-        intersect(w, opts, &a.rays, &mut a.hits, st);
-        let t1 = Instant::now();
+        intersect(w, opts, &a.rays, &mut a.hits);
+        t = st.stage(Stage::Intersect, t);
         for ((p, r), h) in a.paths.iter().zip(&a.rays).zip(&a.hits) {
             if h.is_none() {
                 acc[p.pixel as usize] += p.throughput * background(w, bg, r.d);
             }
         }
+        t = st.stage(Stage::Emission, t);
         a.verts.build(w, &a.rays, &a.hits);
+        t = st.stage(Stage::Vertices, t);
         light_samples(w, a, depth);
-        let dt = occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        t = st.stage(Stage::LightSampling, t);
+        occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        t = st.stage(Stage::Shadow, t);
         direct_light(w, opts, a, acc, st);
+        t = st.stage(Stage::Direct, t);
         a.next_paths.clear();
         a.next_rays.clear();
         if depth < max_depth {
             spawn_secondary(w, a, st);
         }
-        st.shade_seconds += t1.elapsed().as_secs_f64() - dt;
+        t = st.stage(Stage::Spawn, t);
         st.secondary_rays += a.next_paths.len() as u64;
         std::mem::swap(&mut a.paths, &mut a.next_paths);
         std::mem::swap(&mut a.rays, &mut a.next_rays);
@@ -160,7 +167,9 @@ fn trace_pass(
 }
 
 /// Every sample of every light at every vertex with a BRDF, by material, and their shadow
-/// rays.
+/// rays. Within a material the samples go light by light, each over the vertices in wave
+/// order: neighbouring pixels see a light from nearly the same direction, so the BRDF
+/// packets stay coherent, and the inner loop has one light.
 fn light_samples(w: &World, a: &mut Arena, depth: u32) {
     a.shadows.clear();
     a.shadow_rays.clear();
@@ -168,18 +177,18 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
         if w.scene.materials[m].brdf.is_none() {
             continue;
         }
-        for &vi in a.verts.of_material(m) {
-            let v = &a.verts.verts[vi as usize];
-            let key = a.paths[v.path as usize].key;
-            for (li, light) in w.scene.lights.iter().enumerate() {
-                for k in 0..light.sample_count() {
-                    // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
-                    let dim = 2 + 2
-                        * ((depth as u64 * MAX_LIGHTS as u64 + li as u64)
-                            * MAX_LIGHT_SAMPLES as u64
-                            + k as u64);
+        for (li, light) in w.scene.lights.iter().enumerate() {
+            let area = light.is_area();
+            for k in 0..light.sample_count() {
+                // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
+                let dim = 2 + 2
+                    * ((depth as u64 * MAX_LIGHTS as u64 + li as u64) * MAX_LIGHT_SAMPLES as u64
+                        + k as u64);
+                for &vi in a.verts.of_material(m) {
+                    let v = &a.verts.verts[vi as usize];
                     // A point-like light ignores its jitter: skip the hashing.
-                    let jit = if light.is_area() {
+                    let jit = if area {
+                        let key = a.paths[v.path as usize].key;
                         (uniform(key, dim), uniform(key, dim + 1))
                     } else {
                         (0.5, 0.5)
@@ -226,7 +235,7 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3]
             if !a.blocked[j] {
                 let sh = &a.shadows[j];
                 let v = &a.verts.verts[sh.vertex as usize];
-                a.batch.dirs.push(v.local(sh.wi), v.local(v.wo));
+                a.batch.dirs.push(v.local(sh.wi), v.wo_local);
                 a.owners.push(j as u32);
             }
             j += 1;

@@ -96,6 +96,7 @@ impl DirBuf {
         b
     }
     /// Append one pair.
+    #[inline]
     pub fn push(&mut self, wi: [f32; 3], wo: [f32; 3]) {
         for k in 0..3 {
             self.wi[k].push(wi[k]);

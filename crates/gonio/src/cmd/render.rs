@@ -2,7 +2,9 @@
 
 use anyhow::{bail, Result};
 use gonio_render::exrio::{fingerprint, save_exr, ShardInfo};
-use gonio_render::render::{render, work_units, RenderOptions, Shard, World, MAX_THREADS};
+use gonio_render::render::{
+    render, work_units, RenderOptions, Shard, Stage, Stats, World, MAX_THREADS,
+};
 use gonio_render::scene::{Integrator, Scene, MAX_DEPTH, MAX_IMAGE_SIDE, MAX_SPP};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -218,7 +220,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let write_s = t_write.elapsed().as_secs_f64();
     let total_s = t_start.elapsed().as_secs_f64();
-    let cpu = st.trace_seconds + st.shade_seconds;
+    let cpu = st.trace_seconds() + st.shade_seconds();
     let rate = |n: u64| n as f64 / render_s / 1e6;
     let tri: usize = scene.objects.iter().map(|(m, _)| m.triangles.len()).sum();
     let taken = shard.sample_count();
@@ -262,8 +264,9 @@ pub fn run(a: Args) -> Result<()> {
         a.output.display(), set.integrator.name(),
         plural(tri, "triangle", "triangles"), plural(threads, "thread", "threads"), level, opts.trig.name(),
         rate(st.primary_rays), rate(st.shadow_rays), rate(st.secondary_rays), rate(st.brdf_evals),
-        100.0 * st.trace_seconds / cpu.max(1e-9), 100.0 * st.shade_seconds / cpu.max(1e-9), 100.0 * st.brdf_seconds / cpu.max(1e-9),
+        100.0 * st.trace_seconds() / cpu.max(1e-9), 100.0 * st.shade_seconds() / cpu.max(1e-9), 100.0 * st.brdf_seconds / cpu.max(1e-9),
     );
+    eprintln!("  CPU time by stage: {}", stage_shares(&st));
     if st.over_budget_rays > 0 {
         eprintln!(
             "  {} secondary rays not traced: their camera ray had spawned {} (MAX_SECONDARY_RAYS_PER_SAMPLE)",
@@ -302,9 +305,31 @@ pub fn run(a: Args) -> Result<()> {
                      "negligible": st.negligible_rays, "over_budget": st.over_budget_rays},
             "rays_per_second": {"primary": st.primary_rays as f64 / render_s, "shadow": st.shadow_rays as f64 / render_s, "secondary": st.secondary_rays as f64 / render_s},
             "brdf_evaluations": st.brdf_evals, "brdf_evaluations_per_second": st.brdf_evals as f64 / render_s,
-            "cpu_seconds": {"traversal": st.trace_seconds, "shading": st.shade_seconds, "brdf": st.brdf_seconds},
+            "cpu_seconds": {"traversal": st.trace_seconds(), "shading": st.shade_seconds(), "brdf": st.brdf_seconds},
+            "stage_seconds": Stage::ALL.iter().map(|&s| (s.name().to_string(), json!(st.seconds(s)))).collect::<serde_json::Map<_, _>>(),
         });
         super::write_output(&p, serde_json::to_string_pretty(&j)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// The stages that took time, with their shares of the CPU time ("intersect 31 %, ...").
+fn stage_shares(st: &Stats) -> String {
+    let cpu: f64 = Stage::ALL
+        .iter()
+        .map(|&s| st.seconds(s))
+        .sum::<f64>()
+        .max(1e-9);
+    let shares: Vec<String> = Stage::ALL
+        .iter()
+        .filter(|&&s| st.seconds(s) / cpu >= 0.005)
+        .map(|&s| {
+            format!(
+                "{} {:.0} %",
+                s.name().replace('_', " "),
+                100.0 * st.seconds(s) / cpu
+            )
+        })
+        .collect();
+    shares.join(", ")
 }
