@@ -269,7 +269,7 @@ fn trace_pass(
         intersect(w, opts, &a.rays, &mut a.hits);
         st.segments += a.paths.len() as u64;
         t = st.stage(Stage::Intersect, t);
-        emission(w, opts.strategy, a);
+        emission(w, opts, a);
         t = st.stage(Stage::Emission, t);
         if depth + 1 >= max_depth {
             break;
@@ -293,7 +293,8 @@ fn trace_pass(
 
 /// Stage 2: emitters the rays found. Paths that left the scene are marked by a `None` hit and
 /// dropped in [`vertices`].
-fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
+fn emission(w: &World, opts: &RenderOptions, a: &mut Arena) {
+    let strategy = opts.strategy;
     let scene = w.scene;
     let p_sel = 1.0 / scene.lights.len().max(1) as f32;
     let bg = Vec3::from_array(scene.settings.background);
@@ -320,7 +321,7 @@ fn emission(w: &World, strategy: Strategy, a: &mut Arena) {
         a.radiance[p.slot as usize] += p.throughput * l;
     }
     let Some(env) = env else { return };
-    env.eval_pdf_batch(&a.env_dirs, &mut a.env_found);
+    env.eval_pdf_batch(opts.level, &a.env_dirs, &mut a.env_found);
     let misses = a.hits.iter().enumerate().filter(|(_, h)| h.is_none());
     for ((i, _), &(le, pdf)) in misses.zip(&a.env_found) {
         let p = &a.paths[i];

@@ -66,8 +66,11 @@
 //! (also once scaled).
 
 use glam::Vec3;
+use gonio_simd::Isa;
 use std::f64::consts::{PI, TAU};
 use std::path::Path;
+
+mod simd;
 
 /// Widest and tallest map, pixels.
 pub const MAX_ENVMAP_SIDE: u32 = 16384;
@@ -109,8 +112,9 @@ const LUMINANCE: [f64; 3] = [0.2126, 0.7152, 0.0722];
 pub struct EnvMap {
     width: usize,
     height: usize,
-    /// Row-major, row 0 at the top (v = 0, along `up`).
-    rgb: Vec<[f32; 3]>,
+    /// Row-major, row 0 at the top (v = 0, along `up`): r, g, b and the luminance (as f32),
+    /// together so that a vector lane fetches a texel in two 64-bit gathers.
+    texels: Vec<[f32; 4]>,
     scale: f32,
     /// World axes of the local frame: x', y' (`up`), z' (`center`).
     frame: [Vec3; 3],
@@ -123,8 +127,9 @@ pub struct EnvMap {
     /// Where the searches start: [`Guide`]s of the marginal and of each conditional.
     marginal_guide: Guide,
     conditional_guide: Vec<Guide>,
-    /// cos θ of each row, `θ_j = jπ/(height − 1)`.
+    /// cos θ of each row, `θ_j = jπ/(height − 1)`, and in f32 for the vector lookup.
     cos_row: Vec<f64>,
+    cos_row32: Vec<f32>,
     /// Solid angle of one cell of each cell row.
     cell_solid_angle: Vec<f64>,
     /// 1 / ∫ (bilinear corner luminance) dω over the sphere: the pdf's normalisation.
@@ -251,10 +256,15 @@ impl EnvMap {
                 "scale {scale} times the largest value {max} exceeds {MAX_ENVMAP_RADIANCE:e} (MAX_ENVMAP_RADIANCE)"
             ));
         }
+        let texels = rgb
+            .iter()
+            .map(|&p| [p[0], p[1], p[2], luminance(p) as f32])
+            .collect();
+        drop(rgb);
         let mut map = EnvMap {
             width: w,
             height: h,
-            rgb,
+            texels,
             scale,
             frame,
             marginal: Vec::new(),
@@ -262,6 +272,7 @@ impl EnvMap {
             marginal_guide: Guide::default(),
             conditional_guide: Vec::new(),
             cos_row: Vec::new(),
+            cos_row32: Vec::new(),
             cell_solid_angle: Vec::new(),
             inv_total: 0.0,
         };
@@ -301,6 +312,7 @@ impl EnvMap {
         self.cos_row = (0..h)
             .map(|j| (j as f64 * PI / rows as f64).cos())
             .collect();
+        self.cos_row32 = self.cos_row.iter().map(|&c| c as f32).collect();
         // cos θ_j − cos θ_{j+1} = 2 sin(θ_mid) sin(Δθ/2): no cancellation next to the poles.
         let dtheta = PI / rows as f64;
         self.cell_solid_angle = (0..rows)
@@ -310,9 +322,9 @@ impl EnvMap {
             })
             .collect();
         let lum = |j: usize| -> Vec<f64> {
-            self.rgb[j * w..(j + 1) * w]
+            self.texels[j * w..(j + 1) * w]
                 .iter()
-                .map(|p| (0..3).map(|c| LUMINANCE[c] * p[c] as f64).sum())
+                .map(|p| luminance([p[0], p[1], p[2]]))
                 .collect()
         };
         let mut conditional = Vec::with_capacity(rows * (w + 1));
@@ -409,7 +421,7 @@ impl EnvMap {
         let (i, j) = self.cell(x, y);
         let (fx, fy) = (x - i as f32, y - j as f32);
         let i1 = if i + 1 == self.width { 0 } else { i + 1 };
-        let px = |i: usize, j: usize| Vec3::from_array(self.rgb[j * self.width + i]);
+        let px = |i: usize, j: usize| Vec3::from_slice(&self.texels[j * self.width + i][..3]);
         let top = px(i, j) * (1.0 - fx) + px(i1, j) * fx;
         let bottom = px(i, j + 1) * (1.0 - fx) + px(i1, j + 1) * fx;
         (top * (1.0 - fy) + bottom * fy) * self.scale
@@ -435,12 +447,24 @@ impl EnvMap {
     /// Luminances of the corners of cell `(i, j)`: `(i, j), (i + 1, j), (i, j + 1), (i + 1,
     /// j + 1)`, the column wrapping around.
     fn corner_luminances(&self, i: usize, j: usize) -> [f64; 4] {
+        self.corners(i, j).map(luminance)
+    }
+
+    /// The pixels at the corners of cell `(i, j)`, in the order of
+    /// [`EnvMap::corner_luminances`].
+    fn corners(&self, i: usize, j: usize) -> [[f32; 3]; 4] {
         let i1 = if i + 1 == self.width { 0 } else { i + 1 };
-        let lum = |i: usize, j: usize| {
-            let p = self.rgb[j * self.width + i];
-            (0..3).map(|c| LUMINANCE[c] * p[c] as f64).sum::<f64>()
+        let w = self.width;
+        let rgb = |k: usize| {
+            let p = self.texels[k];
+            [p[0], p[1], p[2]]
         };
-        [lum(i, j), lum(i1, j), lum(i, j + 1), lum(i1, j + 1)]
+        [
+            rgb(j * w + i),
+            rgb(j * w + i1),
+            rgb((j + 1) * w + i),
+            rgb((j + 1) * w + i1),
+        ]
     }
 
     /// The conditional distribution of cell row `j`.
@@ -462,7 +486,7 @@ impl EnvMap {
         }
         let (j, ty) = self.row(u[0]);
         let (i, tx) = self.column(j, u[1]);
-        self.in_cell(i, tx, j, ty)
+        self.in_cell(i, tx, j, ty, self.corners(i, j))
     }
 
     /// The cell row `u0` picks, and where in it.
@@ -485,16 +509,17 @@ impl EnvMap {
     /// bilinear warp does, and a small bright sun is sampled with little variance. The pdf and
     /// radiance come from the cell's own corners (what [`EnvMap::pdf`] and [`EnvMap::eval`]
     /// find at the direction, up to rounding), so no lookup of the direction is needed.
-    fn in_cell(&self, i: usize, tx: f32, j: usize, ty: f64) -> Option<EnvSample> {
-        let i1 = if i + 1 == self.width { 0 } else { i + 1 };
+    /// `px` are the cell's [`EnvMap::corners`].
+    fn in_cell(
+        &self,
+        i: usize,
+        tx: f32,
+        j: usize,
+        ty: f64,
+        px: [[f32; 3]; 4],
+    ) -> Option<EnvSample> {
         let w = self.width;
-        let px = [
-            self.rgb[j * w + i],
-            self.rgb[j * w + i1],
-            self.rgb[(j + 1) * w + i],
-            self.rgb[(j + 1) * w + i1],
-        ];
-        let [a, b, c, d] = px.map(|p| (0..3).map(|k| LUMINANCE[k] * p[k] as f64).sum::<f64>());
+        let [a, b, c, d] = px.map(luminance);
         let t = invert_linear(ty, a + b, c + d);
         let fx = invert_linear(tx as f64, a + (c - a) * t, b + (d - b) * t);
         let (top, bottom) = (a + (b - a) * fx, c + (d - c) * fx);
@@ -556,35 +581,40 @@ impl EnvMap {
                 rows.iter()
                     .zip(&cols)
                     .take(us.len())
-                    .map(|(r, c)| self.in_cell(c.0, c.1, r.0, r.1)),
+                    .map(|(r, c)| self.in_cell(c.0, c.1, r.0, r.1, self.corners(c.0, r.0))),
             );
         }
     }
 
-    /// [`EnvMap::eval_pdf`] of every direction into `out` (cleared first), in phases over
-    /// chunks as [`EnvMap::sample_batch`].
-    pub fn eval_pdf_batch(&self, dirs: &[Vec3], out: &mut Vec<(Vec3, f32)>) {
+    /// [`EnvMap::eval_pdf`] of every direction into `out` (cleared first), on `isa`'s SIMD
+    /// lanes: the same values to f32 rounding and the accurate polynomial trigonometry
+    /// (≤ 5e-7 rad), which moves a lookup by under 1e-6 of a texel on a 16384-column map.
+    ///
+    /// ```
+    /// use gonio_render::envmap::EnvMap;
+    /// use gonio_simd::Isa;
+    /// use glam::Vec3;
+    /// let map = EnvMap::new(4, 3, (0..12).map(|i| [i as f32; 3]).collect(), 1.0, Vec3::Z, Vec3::Y).unwrap();
+    /// let dirs = [Vec3::X, Vec3::new(0.3, -0.2, 0.9), Vec3::ZERO];
+    /// let mut out = Vec::new();
+    /// map.eval_pdf_batch(Isa::best(), &dirs, &mut out);
+    /// for (d, (l, pdf)) in dirs.iter().zip(&out) {
+    ///     let (l0, pdf0) = map.eval_pdf(*d);
+    ///     assert!((*l - l0).abs().max_element() <= 1e-5 * (1.0 + l0.max_element()));
+    ///     assert!((pdf - pdf0).abs() <= 1e-5 * (1.0 + pdf0));
+    /// }
+    /// ```
+    pub fn eval_pdf_batch(&self, isa: Isa, dirs: &[Vec3], out: &mut Vec<(Vec3, f32)>) {
         out.clear();
-        const CHUNK: usize = 32;
-        for ds in dirs.chunks(CHUNK) {
-            let mut found = [(Vec3::ZERO, 0f32); CHUNK];
-            self.eval_pdf_chunk(ds, &mut found);
-            out.extend_from_slice(&found[..ds.len()]);
-        }
-    }
-
-    /// [`EnvMap::eval_pdf`] of up to 32 directions: all lattice positions first, then all
-    /// lookups.
-    fn eval_pdf_chunk(&self, dirs: &[Vec3], out: &mut [(Vec3, f32); 32]) {
-        let mut at = [None; 32];
-        for (a, d) in at.iter_mut().zip(dirs) {
-            *a = self.lattice_cos(*d);
-        }
-        for (o, a) in out.iter_mut().zip(&at).take(dirs.len()) {
-            *o = a.map_or((Vec3::ZERO, 0.0), |(x, y, cos)| {
-                (self.radiance_at(x, y), self.pdf_at(x, y, cos))
-            });
-        }
+        out.reserve(dirs.len());
+        gonio_simd::dispatch(
+            isa,
+            simd::EvalPdf {
+                map: self,
+                dirs,
+                out,
+            },
+        );
     }
 
     /// Draw a direction with density [`EnvMap::pdf`] (per unit solid angle) from `u` in
@@ -602,6 +632,11 @@ impl EnvMap {
     pub fn sample(&self, u: [f32; 2]) -> Option<EnvSample> {
         self.sample_cell(u)
     }
+}
+
+/// The luminance of a pixel (in f64, as the sampling tables are made).
+fn luminance(p: [f32; 3]) -> f64 {
+    (0..3).map(|k| LUMINANCE[k] * p[k] as f64).sum()
 }
 
 /// `x` clamped into `[0, 1)`; NaN gives 0.
@@ -995,7 +1030,7 @@ mod tests {
     }
 
     fn lum(v: Vec3) -> f64 {
-        (0..3).map(|c| LUMINANCE[c] * v[c] as f64).sum()
+        luminance(v.to_array())
     }
 
     /// Pixel `(i, j)` holds `[i, j, j·W + i]`.
@@ -1051,6 +1086,84 @@ mod tests {
 
     fn tilted() -> (Vec3, Vec3) {
         (Vec3::new(0.3, -0.4, 1.0), Vec3::new(1.0, 0.5, 0.2))
+    }
+
+    /// The vector lookup (`simd.rs`) against the scalar reference, at every width this CPU
+    /// runs: random directions of every length, the poles, the seam, the lattice points, and
+    /// directions that see nothing; batch lengths that are not a multiple of the lanes.
+    #[test]
+    fn envmap_eval_pdf_batch_matches_the_scalar_lookup_at_every_width() {
+        let (up, center) = tilted();
+        let black = EnvMap::new(8, 5, vec![[0.0; 3]; 40], 1.0, up, center).unwrap();
+        let maps = [
+            sky(up, center),
+            patchy(Vec3::Y, Vec3::Z),
+            index_map(7, 4, up, center),
+            black,
+        ];
+        let mut rng = Rng(11);
+        for map in &maps {
+            let mut dirs: Vec<Vec3> = (0..997)
+                .map(|k| rng.dir() * [1.0, 1e-3, 37.0, 1e15][k % 4])
+                .collect();
+            let (w, h) = (map.width as f64, map.height as f64);
+            for j in 0..map.height {
+                for i in 0..map.width {
+                    dirs.push(dir(up, center, (i as f64 + 0.5) / w, j as f64 / (h - 1.0)));
+                }
+            }
+            dirs.extend([
+                up,
+                -up,
+                center,
+                -center,
+                Vec3::ZERO,
+                Vec3::NAN,
+                Vec3::INFINITY,
+            ]);
+            dirs.extend([
+                Vec3::splat(1e30),
+                Vec3::splat(1e-30),
+                Vec3::new(0.0, f32::NAN, 1.0),
+            ]);
+            let max = map
+                .texels
+                .iter()
+                .map(|p| p[0].max(p[1]).max(p[2]))
+                .fold(0f32, f32::max);
+            for isa in Isa::available() {
+                for n in [dirs.len(), 1, 15, 17, 33] {
+                    let mut out = vec![(Vec3::ONE, 1.0)]; // cleared by the call
+                    map.eval_pdf_batch(isa, &dirs[..n], &mut out);
+                    assert_eq!(out.len(), n);
+                    for (d, &(l, pdf)) in dirs.iter().zip(&out) {
+                        assert!(l.is_finite() && pdf.is_finite(), "{isa:?} {d}: {l} {pdf}");
+                        // At a pole the column is rounding noise (any is right).
+                        let pole = map.local(*d).is_some_and(|l| l.y.abs() > 1.0 - 1e-6);
+                        if pole {
+                            continue;
+                        }
+                        let (l0, pdf0) = map.eval_pdf(*d);
+                        // The lattice point moves by the trigonometry's error (≤ 5e-7 rad, a
+                        // few 1e-6 of a texel here): values move by that times the texel
+                        // steps, up to the map's largest.
+                        let tol = 1e-5 * max * map.scale + 1e-5 * l0.max_element();
+                        assert!(
+                            (l - l0).abs().max_element() <= tol,
+                            "{isa:?} {d}: {l} vs {l0}"
+                        );
+                        let ptol = 1e-5 * (pdf0 + max * map.scale * map.inv_total as f32);
+                        assert!(
+                            (pdf - pdf0).abs() <= ptol,
+                            "{isa:?} {d}: pdf {pdf} vs {pdf0}"
+                        );
+                        if map.local(*d).is_none() {
+                            assert_eq!((l, pdf), (Vec3::ZERO, 0.0), "{isa:?} {d}");
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -1,0 +1,149 @@
+//! The environment map's lookup on SIMD lanes: [`EnvMap::eval_pdf`] of a batch of directions
+//! on every `gonio_simd` backend, in f32 with the accurate polynomial trigonometry (≤ 5e-7
+//! rad). The scalar [`EnvMap::eval_pdf`] (f64 density, the platform's trigonometry) is its
+//! reference; the tests hold them together at every width.
+
+use super::EnvMap;
+use glam::Vec3;
+use gonio_simd::math::{acos, atan2, Trig};
+use gonio_simd::{Kernel, Simd};
+use std::f32::consts::FRAC_1_PI;
+
+/// [`EnvMap::eval_pdf`] of every direction of `dirs`, appended to `out`.
+pub(super) struct EvalPdf<'a> {
+    pub map: &'a EnvMap,
+    pub dirs: &'a [Vec3],
+    pub out: &'a mut Vec<(Vec3, f32)>,
+}
+
+impl Kernel for EvalPdf<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        let n = S::LANES;
+        let (mut x, mut y, mut z) = ([0f32; 16], [0f32; 16], [0f32; 16]);
+        let mut res = [[0f32; 16]; 4];
+        for chunk in self.dirs.chunks(n) {
+            // Lanes past the end hold the zero direction, which sees nothing.
+            x[..n].fill(0.0);
+            y[..n].fill(0.0);
+            z[..n].fill(0.0);
+            for (k, d) in chunk.iter().enumerate() {
+                (x[k], y[k], z[k]) = (d.x, d.y, d.z);
+            }
+            let (rgb, pdf) = lanes(s, self.map, [s.load(&x), s.load(&y), s.load(&z)]);
+            for (r, v) in res.iter_mut().zip([rgb[0], rgb[1], rgb[2], pdf]) {
+                s.store(v, r);
+            }
+            self.out.extend(
+                (0..chunk.len()).map(|k| (Vec3::new(res[0][k], res[1][k], res[2][k]), res[3][k])),
+            );
+        }
+    }
+}
+
+/// Scaled radiance and density along the directions `d` (world, any length; zero, tiny,
+/// huge or non-finite ones give 0 and 0, as the scalar lookup).
+#[inline(always)]
+fn lanes<S: Simd>(s: S, m: &EnvMap, d: [S::F; 3]) -> ([S::F; 3], S::F) {
+    let zero = s.splat(0.0);
+    let one = s.splat(1.0);
+    let len2 = s.mul_add(d[0], d[0], s.mul_add(d[1], d[1], s.mul(d[2], d[2])));
+    let ok = s.m_and(s.gt(len2, zero), s.lt(len2, s.splat(f32::INFINITY)));
+    let inv = s.div(one, s.sqrt(len2));
+    let [ex, ey, ez] = m.frame;
+    let (lx, ly, lz) = (
+        s.mul(dot(s, d, ex), inv),
+        s.mul(dot(s, d, ey), inv),
+        s.mul(dot(s, d, ez), inv),
+    );
+    // The lattice point, as `EnvMap::lattice_cos`.
+    let (w, h) = (m.width as f32, m.height as f32);
+    let u = s.mul(
+        atan2(s, lx, s.sub(zero, lz), Trig::Accurate),
+        s.splat(0.5 * FRAC_1_PI),
+    );
+    let cos = s.max(s.splat(-1.0), s.min(one, ly));
+    let v = s.mul(acos(s, cos, Trig::Accurate), s.splat(FRAC_1_PI));
+    let u = s.sub(u, s.splat(0.5 / w));
+    let u = s.sub(u, s.floor(u));
+    let x = s.mul(u, s.splat(w));
+    let y = s.mul(s.min(one, s.max(v, zero)), s.splat(h - 1.0));
+    // The cell, as `EnvMap::cell`; `max(·, 0)` first sends NaN lanes to 0, so every index is
+    // in range whatever the lane holds.
+    let i = s.to_i(s.min(s.max(x, zero), s.splat(w - 1.0)));
+    let j = s.to_i(s.min(s.max(y, zero), s.splat(h - 2.0)));
+    let fx = s.sub(x, s.to_f(i));
+    let fy = s.sub(y, s.to_f(j));
+    let i1 = s.add_i(i, s.splat_i(1));
+    let i1 = s.select_i(s.eq_i(i1, s.splat_i(m.width as i32)), s.splat_i(0), i1);
+    let row0 = s.mul_i(j, s.splat_i(m.width as i32));
+    let row1 = s.add_i(row0, s.splat_i(m.width as i32));
+    let texels = m.texels.as_flattened();
+    // SAFETY: i, i1 ≤ W − 1 and j ≤ H − 2 (clamped above), so every texel index
+    // 4·((j + 1)·W + i) + 3 is below 4·W·H = texels.len().
+    let (c00, c10, c01, c11) = unsafe {
+        (
+            corner(s, texels, row0, i),
+            corner(s, texels, row0, i1),
+            corner(s, texels, row1, i),
+            corner(s, texels, row1, i1),
+        )
+    };
+    let scale = s.splat(m.scale);
+    let mut rgb = [zero; 3];
+    for (k, c) in rgb.iter_mut().enumerate() {
+        let top = lerp(s, c00[k], c10[k], fx);
+        let bottom = lerp(s, c01[k], c11[k], fx);
+        *c = s.select(ok, s.mul(lerp(s, top, bottom, fy), scale), zero);
+    }
+    // The density, as `EnvMap::pdf_at`: corner luminances bilinear in the column fraction and
+    // the cos θ fraction.
+    if m.marginal.is_empty() {
+        return (rgb, zero);
+    }
+    // SAFETY: j + 1 ≤ H − 1 < cos_row32.len() = H.
+    let (z0, z1) = unsafe { s.gather_pair(&m.cos_row32, j, s.m_all()) };
+    let t = s.div(s.sub(cos, z0), s.sub(z1, z0));
+    let t = s.min(one, s.max(t, zero));
+    let fxc = s.min(one, s.max(fx, zero));
+    let top = lerp(s, c00[3], c10[3], fxc);
+    let bottom = lerp(s, c01[3], c11[3], fxc);
+    let pdf = s.mul(lerp(s, top, bottom, t), s.splat(m.inv_total as f32));
+    (rgb, s.select(ok, pdf, zero))
+}
+
+/// `a·b` per lane for a fixed `b`. (Helpers are functions, not closures: a closure is not
+/// inlined into the backend's `#[target_feature]` function, and its intrinsics become calls.)
+#[inline(always)]
+fn dot<S: Simd>(s: S, a: [S::F; 3], b: Vec3) -> S::F {
+    s.mul_add(
+        a[0],
+        s.splat(b.x),
+        s.mul_add(a[1], s.splat(b.y), s.mul(a[2], s.splat(b.z))),
+    )
+}
+
+/// `a + (b − a)·t` per lane.
+#[inline(always)]
+fn lerp<S: Simd>(s: S, a: S::F, b: S::F, t: S::F) -> S::F {
+    s.mul_add(s.sub(b, a), t, a)
+}
+
+/// Texel (`col`, `row / W`) of `texels` (r, g, b, luminance at 4·(row + col)): two pairs.
+///
+/// # Safety
+/// Every lane's `4·(row + col) + 3` must lie in `texels`.
+#[inline(always)]
+unsafe fn corner<S: Simd>(s: S, texels: &[f32], row: S::I, col: S::I) -> [S::F; 4] {
+    let at = s.mul_i(s.add_i(row, col), s.splat_i(4));
+    let all = s.m_all();
+    // SAFETY: the caller's promise: at + 3 lies in `texels` in every lane.
+    let ((r, g), (b, l)) = unsafe {
+        (
+            s.gather_pair(texels, at, all),
+            s.gather_pair(texels, s.add_i(at, s.splat_i(2)), all),
+        )
+    };
+    [r, g, b, l]
+}
