@@ -278,7 +278,7 @@ fn trace_pass(
         t = st.stage(Stage::Vertices, t);
         choose_lobes(w, a, depth);
         t = st.stage(Stage::Lobes, t);
-        light_samples(w, a, depth);
+        light_samples(w, opts, a, depth);
         t = st.stage(Stage::LightSampling, t);
         occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
         t = st.stage(Stage::Shadow, t);
@@ -357,7 +357,7 @@ fn choose_lobes(w: &World, a: &mut Arena, depth: u32) {
 }
 
 /// Stage 4a: one light sample per vertex whose material has a BRDF, and its shadow ray.
-fn light_samples(w: &World, a: &mut Arena, depth: u32) {
+fn light_samples(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32) {
     a.shadows.clear();
     a.shadow_rays.clear();
     let lights = &w.scene.lights;
@@ -386,7 +386,7 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
         a.picks.push((vi, li as u32, u));
     }
     if let Some(env) = w.scene.envmap() {
-        env.sample_batch(&a.env_u, &mut a.env_samples);
+        env.sample_batch(opts.level, &a.env_u, &mut a.env_samples);
     }
     let mut env_next = a.env_samples.iter();
     for &(vi, li, u) in &a.picks {

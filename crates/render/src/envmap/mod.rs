@@ -127,9 +127,12 @@ pub struct EnvMap {
     /// Where the searches start: [`Guide`]s of the marginal and of each conditional.
     marginal_guide: Guide,
     conditional_guide: Vec<Guide>,
-    /// cos θ of each row, `θ_j = jπ/(height − 1)`, and in f32 for the vector lookup.
+    /// cos θ of each row, `θ_j = jπ/(height − 1)`; in f32 for the vector lookups, with
+    /// 1 − cos θ and 1 + cos θ (made in f64: without them sin θ next to a pole is lost).
     cos_row: Vec<f64>,
     cos_row32: Vec<f32>,
+    one_minus_cos_row32: Vec<f32>,
+    one_plus_cos_row32: Vec<f32>,
     /// Solid angle of one cell of each cell row.
     cell_solid_angle: Vec<f64>,
     /// 1 / ∫ (bilinear corner luminance) dω over the sphere: the pdf's normalisation.
@@ -273,6 +276,8 @@ impl EnvMap {
             conditional_guide: Vec::new(),
             cos_row: Vec::new(),
             cos_row32: Vec::new(),
+            one_minus_cos_row32: Vec::new(),
+            one_plus_cos_row32: Vec::new(),
             cell_solid_angle: Vec::new(),
             inv_total: 0.0,
         };
@@ -313,6 +318,14 @@ impl EnvMap {
             .map(|j| (j as f64 * PI / rows as f64).cos())
             .collect();
         self.cos_row32 = self.cos_row.iter().map(|&c| c as f32).collect();
+        let half = |j: usize| 0.5 * j as f64 * PI / rows as f64;
+        // 1 − cos θ = 2 sin²(θ/2) and 1 + cos θ = 2 cos²(θ/2), exact next to the poles.
+        self.one_minus_cos_row32 = (0..h)
+            .map(|j| (2.0 * half(j).sin().powi(2)) as f32)
+            .collect();
+        self.one_plus_cos_row32 = (0..h)
+            .map(|j| (2.0 * half(j).cos().powi(2)) as f32)
+            .collect();
         // cos θ_j − cos θ_{j+1} = 2 sin(θ_mid) sin(Δθ/2): no cancellation next to the poles.
         let dtheta = PI / rows as f64;
         self.cell_solid_angle = (0..rows)
@@ -529,8 +542,10 @@ impl EnvMap {
         }
         let phi = (TAU * (i as f64 + fx + 0.5) / w as f64) as f32;
         let (z0, z1) = (self.cos_row[j], self.cos_row[j + 1]);
-        let cos = (z0 + (z1 - z0) * t).clamp(-1.0, 1.0) as f32;
-        let sin = ((1.0 - cos) * (1.0 + cos)).max(0.0).sqrt();
+        let cos = (z0 + (z1 - z0) * t).clamp(-1.0, 1.0);
+        // sin θ from the f64 cos θ: next to a pole the f32 one has lost it.
+        let sin = ((1.0 - cos) * (1.0 + cos)).max(0.0).sqrt() as f32;
+        let cos = cos as f32;
         let (sp, cp) = phi.sin_cos();
         let [ex, ey, ez] = self.frame;
         let wi = (ex * (sp * sin) + ey * cos + ez * (-cp * sin)).normalize();
@@ -545,43 +560,50 @@ impl EnvMap {
         Some(EnvSample { wi, radiance, pdf })
     }
 
-    /// [`EnvMap::sample`] of every `u` into `out` (cleared first): the same results, computed
-    /// in phases over chunks of the batch (row searches, column searches, directions,
-    /// lookups), so that the cache misses of neighbouring samples overlap instead of queueing
-    /// one after the other.
+    /// [`EnvMap::sample`] of every `u` into `out` (cleared first), the point inside each cell
+    /// on `isa`'s SIMD lanes: the same samples to f32 rounding and the accurate polynomial
+    /// trigonometry (the searches for the cells are the scalar ones, over chunks so that
+    /// their cache misses overlap).
     ///
     /// ```
     /// use gonio_render::envmap::EnvMap;
+    /// use gonio_simd::Isa;
     /// use glam::Vec3;
     /// let map = EnvMap::new(4, 3, (0..12).map(|i| [i as f32; 3]).collect(), 1.0, Vec3::Z, Vec3::Y).unwrap();
     /// let u = [[0.1, 0.7], [0.9, 0.2], [0.5, 0.5]];
     /// let mut out = Vec::new();
-    /// map.sample_batch(&u, &mut out);
+    /// map.sample_batch(Isa::best(), &u, &mut out);
     /// for (u, s) in u.iter().zip(&out) {
-    ///     assert_eq!(s.map(|s| (s.wi, s.pdf)), map.sample(*u).map(|s| (s.wi, s.pdf)));
+    ///     let (s, s0) = (s.unwrap(), map.sample(*u).unwrap());
+    ///     assert!((s.wi - s0.wi).length() < 1e-5 && (s.pdf / s0.pdf - 1.0).abs() < 1e-4);
     /// }
     /// ```
-    pub fn sample_batch(&self, u: &[[f32; 2]], out: &mut Vec<Option<EnvSample>>) {
+    pub fn sample_batch(&self, isa: Isa, u: &[[f32; 2]], out: &mut Vec<Option<EnvSample>>) {
         out.clear();
         if self.marginal.is_empty() {
             out.resize(u.len(), None);
             return;
         }
-        const CHUNK: usize = 32;
+        out.reserve(u.len());
+        const CHUNK: usize = 64;
+        let mut cells = [simd::Cell::default(); CHUNK];
         for us in u.chunks(CHUNK) {
-            let mut rows = [(0usize, 0f64); CHUNK];
-            let mut cols = [(0usize, 0f32); CHUNK];
-            for (r, u) in rows.iter_mut().zip(us) {
-                *r = self.row(u[0]);
+            for (c, u) in cells.iter_mut().zip(us) {
+                let (j, ty) = self.row(u[0]);
+                (c.j, c.ty) = (j as u32, ty as f32);
             }
-            for ((c, r), u) in cols.iter_mut().zip(&rows).zip(us) {
-                *c = self.column(r.0, u[1]);
+            for (c, u) in cells.iter_mut().zip(us) {
+                let (i, tx) = self.column(c.j as usize, u[1]);
+                (c.i, c.tx) = (i as u32, tx);
             }
-            out.extend(
-                rows.iter()
-                    .zip(&cols)
-                    .take(us.len())
-                    .map(|(r, c)| self.in_cell(c.0, c.1, r.0, r.1, self.corners(c.0, r.0))),
+            let cells = &cells[..us.len()];
+            gonio_simd::dispatch(
+                isa,
+                simd::InCell {
+                    map: self,
+                    cells,
+                    out,
+                },
             );
         }
     }
@@ -1402,8 +1424,11 @@ mod tests {
     /// A chi-square test of `map`'s sampler against `pdf` on one hemisphere of world z
     /// (`sign` +1 or −1; samples in the other one fail, as the expected counts come from ∫pdf
     /// over this one).
-    fn chisq(
+    /// The chi-square test of the scalar sampler (`isa` None) or of the batch one on `isa`,
+    /// on the hemisphere of `sign`, against `pdf`.
+    fn chisq_with(
         map: &EnvMap,
+        isa: Option<Isa>,
         pdf: &(dyn Fn(Vec3) -> f32 + Sync),
         sign: f64,
         seed: u64,
@@ -1417,14 +1442,119 @@ mod tests {
             ..ChiSquare::default()
         };
         let mut rng = Rng(seed);
+        let u: Vec<[f32; 2]> = (0..test.samples).map(|_| [rng.f32(), rng.f32()]).collect();
+        let mut batch = Vec::new();
+        if let Some(isa) = isa {
+            map.sample_batch(isa, &u, &mut batch);
+        }
         test.run(
-            |_| {
-                let s = map.sample([rng.f32(), rng.f32()])?;
+            |k| {
+                let s = match isa {
+                    Some(_) => batch[k],
+                    None => map.sample(u[k]),
+                }?;
                 let w = s.wi.as_dvec3();
                 (w.z * sign > 0.0).then(|| DVec3::new(w.x, w.y, w.z * sign))
             },
             |w| pdf(DVec3::new(w.x, w.y, w.z * sign).as_vec3()) as f64,
         )
+    }
+
+    fn chisq(
+        map: &EnvMap,
+        pdf: &(dyn Fn(Vec3) -> f32 + Sync),
+        sign: f64,
+        seed: u64,
+    ) -> gonio_brdf::chisq::ChiSquareReport {
+        chisq_with(map, None, pdf, sign, seed)
+    }
+
+    /// The batch sampler (`simd.rs`) against the scalar one at every width: the same cells,
+    /// directions, radiance and densities to f32 rounding; and its own chi-square test.
+    #[test]
+    fn envmap_sample_batch_matches_the_scalar_sampler_at_every_width() {
+        let (up, center) = tilted();
+        let black = EnvMap::new(8, 5, vec![[0.0; 3]; 40], 1.0, up, center).unwrap();
+        let bright = EnvMap::new(16, 9, sky_pixels(16, 9, 3, 2), 1e15, up, center).unwrap();
+        let maps = [
+            sky(up, center),
+            patchy(Vec3::Y, Vec3::Z),
+            index_map(7, 4, up, center),
+            black,
+            bright,
+        ];
+        let mut rng = Rng(5);
+        let mut u: Vec<[f32; 2]> = (0..2000).map(|_| [rng.f32(), rng.f32()]).collect();
+        u.extend([
+            [0.0, 0.0],
+            [1.0, 1.0],
+            [0.0, 1.0],
+            [f32::NAN, 0.5],
+            [0.5, -1.0],
+            [2.0, 0.3],
+        ]);
+        u.push([1.0 - f32::EPSILON / 2.0; 2]);
+        for map in &maps {
+            let max_pdf = u
+                .iter()
+                .filter_map(|&u| map.sample(u))
+                .map(|s| s.pdf)
+                .fold(0f32, f32::max);
+            let max_l = map
+                .texels
+                .iter()
+                .map(|p| p[0].max(p[1]).max(p[2]))
+                .fold(0f32, f32::max)
+                * map.scale;
+            for isa in Isa::available() {
+                for n in [u.len(), 1, 15, 17, 65] {
+                    let mut out = vec![None; 3]; // cleared by the call
+                    map.sample_batch(isa, &u[..n], &mut out);
+                    assert_eq!(out.len(), n);
+                    for (u, s) in u.iter().zip(&out) {
+                        match (*s, map.sample(*u)) {
+                            (Some(s), Some(s0)) => {
+                                // The trigonometry's error moves a direction by ~1e-6; next
+                                // to a pole, the f32 cell fraction's rounding (~6e-8) moves
+                                // it by up to that over sin θ more.
+                                let cos = s0.wi.dot(map.frame[1]);
+                                let sin = (1.0 - cos * cos).max(1e-12).sqrt();
+                                assert!(
+                                    (s.wi - s0.wi).length() < 2e-5 + 1e-7 / sin,
+                                    "{isa:?} {u:?}: {} vs {}",
+                                    s.wi,
+                                    s0.wi
+                                );
+                                assert!((s.wi.length() - 1.0).abs() < 1e-5);
+                                assert!(
+                                    (s.pdf - s0.pdf).abs() <= 1e-4 * s0.pdf + 1e-6 * max_pdf,
+                                    "{isa:?} {u:?}: pdf {} vs {}",
+                                    s.pdf,
+                                    s0.pdf
+                                );
+                                let dl = (s.radiance - s0.radiance).abs().max_element();
+                                assert!(
+                                    dl <= 1e-4 * s0.radiance.max_element() + 1e-5 * max_l,
+                                    "{isa:?} {u:?}: {} vs {}",
+                                    s.radiance,
+                                    s0.radiance
+                                );
+                            }
+                            (None, None) => {}
+                            // Only where the density is 0 to rounding.
+                            (Some(s), None) | (None, Some(s)) => {
+                                assert!(s.pdf <= 1e-6 * max_pdf, "{isa:?} {u:?}: {s:?}")
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let map = sky(up, center);
+        for sign in [1.0, -1.0] {
+            let r = chisq_with(&map, Some(Isa::best()), &|d| map.pdf(d), sign, 7);
+            assert!(r.passed, "hemisphere {sign}: {r}");
+        }
     }
 
     #[test]

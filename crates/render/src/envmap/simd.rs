@@ -1,13 +1,14 @@
-//! The environment map's lookup on SIMD lanes: [`EnvMap::eval_pdf`] of a batch of directions
-//! on every `gonio_simd` backend, in f32 with the accurate polynomial trigonometry (≤ 5e-7
-//! rad). The scalar [`EnvMap::eval_pdf`] (f64 density, the platform's trigonometry) is its
-//! reference; the tests hold them together at every width.
+//! The environment map on SIMD lanes, on every `gonio_simd` backend, in f32 with the accurate
+//! polynomial trigonometry (≤ 5e-7 rad): [`EnvMap::eval_pdf`] of a batch of directions, and
+//! the sample inside each cell that [`EnvMap::sample`] draws (the searches stay scalar). The
+//! scalar functions (f64 densities, the platform's trigonometry) are the references; the
+//! tests hold them together at every width.
 
-use super::EnvMap;
+use super::{EnvMap, EnvSample};
 use glam::Vec3;
-use gonio_simd::math::{acos, atan2, Trig};
+use gonio_simd::math::{acos, atan2, sincos, Trig};
 use gonio_simd::{Kernel, Simd};
-use std::f32::consts::FRAC_1_PI;
+use std::f32::consts::{FRAC_1_PI, TAU};
 
 /// [`EnvMap::eval_pdf`] of every direction of `dirs`, appended to `out`.
 pub(super) struct EvalPdf<'a> {
@@ -111,6 +112,167 @@ fn lanes<S: Simd>(s: S, m: &EnvMap, d: [S::F; 3]) -> ([S::F; 3], S::F) {
     let bottom = lerp(s, c01[3], c11[3], fxc);
     let pdf = s.mul(lerp(s, top, bottom, t), s.splat(m.inv_total as f32));
     (rgb, s.select(ok, pdf, zero))
+}
+
+/// A cell the searches picked and where in it: column `i`, row `j`, and the numbers `tx`,
+/// `ty` in [0, 1) that pick the point inside (as [`EnvMap::in_cell`] takes them).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Cell {
+    pub i: u32,
+    pub j: u32,
+    pub tx: f32,
+    pub ty: f32,
+}
+
+/// [`EnvMap::in_cell`] of every cell (each in the map: `i < W`, `j < H − 1`), appended to
+/// `out`.
+pub(super) struct InCell<'a> {
+    pub map: &'a EnvMap,
+    pub cells: &'a [Cell],
+    pub out: &'a mut Vec<Option<EnvSample>>,
+}
+
+impl Kernel for InCell<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        let n = S::LANES;
+        let (w, h) = (self.map.width as u32, self.map.height as u32);
+        let (mut ii, mut jj) = ([0i32; 16], [0i32; 16]);
+        let (mut tx, mut ty) = ([0f32; 16], [0f32; 16]);
+        let mut res = [[0f32; 16]; 7];
+        for chunk in self.cells.chunks(n) {
+            // Lanes past the end pick cell (0, 0); their results are dropped.
+            ii[..n].fill(0);
+            jj[..n].fill(0);
+            for (k, c) in chunk.iter().enumerate() {
+                // Out-of-range cells would index past the texels: clamped (never happens).
+                ii[k] = c.i.min(w - 1) as i32;
+                jj[k] = c.j.min(h - 2) as i32;
+                (tx[k], ty[k]) = (c.tx, c.ty);
+            }
+            let idx = (s.load_i(&ii), s.load_i(&jj));
+            // SAFETY: every lane's column is below W and its row below H − 1 (clamped above).
+            let (wi, rgb, pdf) =
+                unsafe { sample_lanes(s, self.map, idx, s.load(&tx), s.load(&ty)) };
+            for (r, v) in res
+                .iter_mut()
+                .zip([wi[0], wi[1], wi[2], rgb[0], rgb[1], rgb[2], pdf])
+            {
+                s.store(v, r);
+            }
+            self.out.extend((0..chunk.len()).map(|k| {
+                let pdf = res[6][k];
+                // As the scalar: no sample where the density is 0 (or NaN).
+                (pdf > 0.0).then(|| EnvSample {
+                    wi: Vec3::new(res[0][k], res[1][k], res[2][k]),
+                    radiance: Vec3::new(res[3][k], res[4][k], res[5][k]),
+                    pdf,
+                })
+            }));
+        }
+    }
+}
+
+/// The direction, scaled radiance and density of the point `(tx, ty)` picks in cell
+/// `(i, j)`, as [`EnvMap::in_cell`].
+///
+/// # Safety
+/// Every lane's `i` must lie in `0..W` and `j` in `0..H − 1`.
+#[inline(always)]
+unsafe fn sample_lanes<S: Simd>(
+    s: S,
+    m: &EnvMap,
+    (i, j): (S::I, S::I),
+    tx: S::F,
+    ty: S::F,
+) -> ([S::F; 3], [S::F; 3], S::F) {
+    let zero = s.splat(0.0);
+    let one = s.splat(1.0);
+    let width = s.splat_i(m.width as i32);
+    let i1 = s.add_i(i, s.splat_i(1));
+    let i1 = s.select_i(s.eq_i(i1, width), s.splat_i(0), i1);
+    let row0 = s.mul_i(j, width);
+    let row1 = s.add_i(row0, width);
+    let texels = m.texels.as_flattened();
+    // SAFETY: the caller's promise (i, i1 < W, j + 1 < H): every texel is in `texels`.
+    let (c00, c10, c01, c11) = unsafe {
+        (
+            corner(s, texels, row0, i),
+            corner(s, texels, row0, i1),
+            corner(s, texels, row1, i),
+            corner(s, texels, row1, i1),
+        )
+    };
+    let (a, b, c, d) = (c00[3], c10[3], c01[3], c11[3]);
+    let t = invert_linear(s, ty, s.add(a, b), s.add(c, d));
+    let fx = invert_linear(s, tx, lerp(s, a, c, t), lerp(s, b, d, t));
+    let top = lerp(s, a, b, fx);
+    let bottom = lerp(s, c, d, fx);
+    let pdf = s.mul(lerp(s, top, bottom, t), s.splat(m.inv_total as f32));
+    let phi = s.mul(
+        s.add(s.to_f(i), s.add(fx, s.splat(0.5))),
+        s.splat(TAU / m.width as f32),
+    );
+    // SAFETY: j + 1 < H, the length of the three row tables.
+    let ((z0, z1), (m0, m1), (p0, p1)) = unsafe {
+        let all = s.m_all();
+        (
+            s.gather_pair(&m.cos_row32, j, all),
+            s.gather_pair(&m.one_minus_cos_row32, j, all),
+            s.gather_pair(&m.one_plus_cos_row32, j, all),
+        )
+    };
+    let cos = s.max(s.splat(-1.0), s.min(one, lerp(s, z0, z1, t)));
+    // (1 − cos θ)(1 + cos θ) from the rows' own, without the cancellation of 1 ± cos θ.
+    let sin2 = s.mul(lerp(s, m0, m1, t), lerp(s, p0, p1, t));
+    let sin = s.sqrt(s.max(sin2, zero));
+    let (sp, cp) = sincos(s, phi);
+    let [ex, ey, ez] = m.frame;
+    let (a0, a2) = (s.mul(sp, sin), s.sub(zero, s.mul(cp, sin)));
+    let mut wi = [zero; 3];
+    for (k, o) in wi.iter_mut().enumerate() {
+        *o = s.mul_add(
+            a0,
+            s.splat(ex[k]),
+            s.mul_add(cos, s.splat(ey[k]), s.mul(a2, s.splat(ez[k]))),
+        );
+    }
+    let len = s.sqrt(s.mul_add(wi[0], wi[0], s.mul_add(wi[1], wi[1], s.mul(wi[2], wi[2]))));
+    let inv = s.div(one, len);
+    for o in &mut wi {
+        *o = s.mul(*o, inv);
+    }
+    // The radiance is bilinear in θ (the lattice rows), not in cos θ.
+    let rows = (m.height - 1) as f32;
+    let theta = s.mul(acos(s, cos, Trig::Accurate), s.splat(FRAC_1_PI * rows));
+    let fy = s.min(one, s.max(s.sub(theta, s.to_f(j)), zero));
+    let scale = s.splat(m.scale);
+    let mut rgb = [zero; 3];
+    for (k, o) in rgb.iter_mut().enumerate() {
+        let top = lerp(s, c00[k], c10[k], fx);
+        let bottom = lerp(s, c01[k], c11[k], fx);
+        *o = s.mul(lerp(s, top, bottom, fy), scale);
+    }
+    (wi, rgb, pdf)
+}
+
+/// The fraction where the CDF of the density ∝ `p0·(1 − t) + p1·t` reaches `u`, as the
+/// scalar `invert_linear`; the ends are first divided by the larger, so their squares cannot
+/// overflow f32.
+#[inline(always)]
+fn invert_linear<S: Simd>(s: S, u: S::F, p0: S::F, p1: S::F) -> S::F {
+    let zero = s.splat(0.0);
+    let (p0, p1) = (s.max(p0, zero), s.max(p1, zero));
+    let big = s.max(p0, p1);
+    let pos = s.gt(big, zero);
+    let inv = s.div(s.splat(1.0), s.select(pos, big, s.splat(1.0)));
+    let (p0, p1) = (s.mul(p0, inv), s.mul(p1, inv));
+    let q = s.mul_add(s.sub(s.mul(p1, p1), s.mul(p0, p0)), u, s.mul(p0, p0));
+    let den = s.add(p0, s.sqrt(s.max(q, zero)));
+    let t = s.div(s.mul(u, s.add(p0, p1)), s.select(pos, den, s.splat(1.0)));
+    let t = s.min(s.splat(1.0), s.max(t, zero));
+    s.select(pos, t, u)
 }
 
 /// `a·b` per lane for a fixed `b`. (Helpers are functions, not closures: a closure is not
