@@ -76,27 +76,11 @@ fn lanes<S: Simd>(s: S, m: &EnvMap, d: [S::F; 3]) -> ([S::F; 3], S::F) {
     let j = s.to_i(s.min(s.max(y, zero), s.splat(h - 2.0)));
     let fx = s.sub(x, s.to_f(i));
     let fy = s.sub(y, s.to_f(j));
-    let i1 = s.add_i(i, s.splat_i(1));
-    let i1 = s.select_i(s.eq_i(i1, s.splat_i(m.width as i32)), s.splat_i(0), i1);
-    let row0 = s.mul_i(j, s.splat_i(m.width as i32));
-    let row1 = s.add_i(row0, s.splat_i(m.width as i32));
-    let texels = m.texels.as_flattened();
-    // SAFETY: i, i1 ≤ W − 1 and j ≤ H − 2 (clamped above), so every texel index
-    // 4·((j + 1)·W + i) + 3 is below 4·W·H = texels.len().
-    let (c00, c10, c01, c11) = unsafe {
-        (
-            corner(s, texels, row0, i),
-            corner(s, texels, row0, i1),
-            corner(s, texels, row1, i),
-            corner(s, texels, row1, i1),
-        )
-    };
-    let scale = s.splat(m.scale);
-    let mut rgb = [zero; 3];
-    for (k, c) in rgb.iter_mut().enumerate() {
-        let top = lerp(s, c00[k], c10[k], fx);
-        let bottom = lerp(s, c01[k], c11[k], fx);
-        *c = s.select(ok, s.mul(lerp(s, top, bottom, fy), scale), zero);
+    // SAFETY: i ≤ W − 1 and j ≤ H − 2, clamped above.
+    let c = unsafe { cell_corners(s, m, i, j) };
+    let mut rgb = bilinear_rgb(s, m, &c, fx, fy);
+    for v in &mut rgb {
+        *v = s.select(ok, *v, zero);
     }
     // The density, as `EnvMap::pdf_at`: corner luminances bilinear in the column fraction and
     // the cos θ fraction.
@@ -108,8 +92,8 @@ fn lanes<S: Simd>(s: S, m: &EnvMap, d: [S::F; 3]) -> ([S::F; 3], S::F) {
     let t = s.div(s.sub(cos, z0), s.sub(z1, z0));
     let t = s.min(one, s.max(t, zero));
     let fxc = s.min(one, s.max(fx, zero));
-    let top = lerp(s, c00[3], c10[3], fxc);
-    let bottom = lerp(s, c01[3], c11[3], fxc);
+    let top = lerp(s, c[0][3], c[1][3], fxc);
+    let bottom = lerp(s, c[2][3], c[3][3], fxc);
     let pdf = s.mul(lerp(s, top, bottom, t), s.splat(m.inv_total as f32));
     (rgb, s.select(ok, pdf, zero))
 }
@@ -189,22 +173,9 @@ unsafe fn sample_lanes<S: Simd>(
 ) -> ([S::F; 3], [S::F; 3], S::F) {
     let zero = s.splat(0.0);
     let one = s.splat(1.0);
-    let width = s.splat_i(m.width as i32);
-    let i1 = s.add_i(i, s.splat_i(1));
-    let i1 = s.select_i(s.eq_i(i1, width), s.splat_i(0), i1);
-    let row0 = s.mul_i(j, width);
-    let row1 = s.add_i(row0, width);
-    let texels = m.texels.as_flattened();
-    // SAFETY: the caller's promise (i, i1 < W, j + 1 < H): every texel is in `texels`.
-    let (c00, c10, c01, c11) = unsafe {
-        (
-            corner(s, texels, row0, i),
-            corner(s, texels, row0, i1),
-            corner(s, texels, row1, i),
-            corner(s, texels, row1, i1),
-        )
-    };
-    let (a, b, c, d) = (c00[3], c10[3], c01[3], c11[3]);
+    // SAFETY: the caller's promise.
+    let corners = unsafe { cell_corners(s, m, i, j) };
+    let (a, b, c, d) = (corners[0][3], corners[1][3], corners[2][3], corners[3][3]);
     let t = invert_linear(s, ty, s.add(a, b), s.add(c, d));
     let fx = invert_linear(s, tx, lerp(s, a, c, t), lerp(s, b, d, t));
     let top = lerp(s, a, b, fx);
@@ -247,14 +218,7 @@ unsafe fn sample_lanes<S: Simd>(
     let rows = (m.height - 1) as f32;
     let theta = s.mul(acos(s, cos, Trig::Accurate), s.splat(FRAC_1_PI * rows));
     let fy = s.min(one, s.max(s.sub(theta, s.to_f(j)), zero));
-    let scale = s.splat(m.scale);
-    let mut rgb = [zero; 3];
-    for (k, o) in rgb.iter_mut().enumerate() {
-        let top = lerp(s, c00[k], c10[k], fx);
-        let bottom = lerp(s, c01[k], c11[k], fx);
-        *o = s.mul(lerp(s, top, bottom, fy), scale);
-    }
-    (wi, rgb, pdf)
+    (wi, bilinear_rgb(s, m, &corners, fx, fy), pdf)
 }
 
 /// The fraction where the CDF of the density ∝ `p0·(1 − t) + p1·t` reaches `u`, as the
@@ -275,8 +239,48 @@ fn invert_linear<S: Simd>(s: S, u: S::F, p0: S::F, p1: S::F) -> S::F {
     s.select(pos, t, u)
 }
 
-/// `a·b` per lane for a fixed `b`. (Helpers are functions, not closures: a closure is not
-/// inlined into the backend's `#[target_feature]` function, and its intrinsics become calls.)
+/// The corner texels of the cells `(i, j)`: `(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)`,
+/// the column wrapping around, each r, g, b, luminance.
+///
+/// # Safety
+/// Every lane's `i` must lie in `0..W` and `j` in `0..H − 1`.
+#[inline(always)]
+unsafe fn cell_corners<S: Simd>(s: S, m: &EnvMap, i: S::I, j: S::I) -> [[S::F; 4]; 4] {
+    let width = s.splat_i(m.width as i32);
+    let i1 = s.add_i(i, s.splat_i(1));
+    let i1 = s.select_i(s.eq_i(i1, width), s.splat_i(0), i1);
+    let row0 = s.mul_i(j, width);
+    let row1 = s.add_i(row0, width);
+    let texels = m.texels.as_flattened();
+    // SAFETY: the caller's promise: i, i1 < W and j + 1 < H, so every texel index
+    // 4·((j + 1)·W + i) + 3 is below 4·W·H = texels.len().
+    unsafe {
+        [
+            corner(s, texels, row0, i),
+            corner(s, texels, row0, i1),
+            corner(s, texels, row1, i),
+            corner(s, texels, row1, i1),
+        ]
+    }
+}
+
+/// The scaled radiance bilinear between a cell's corners at column fraction `fx` and row
+/// fraction `fy`.
+#[inline(always)]
+fn bilinear_rgb<S: Simd>(s: S, m: &EnvMap, c: &[[S::F; 4]; 4], fx: S::F, fy: S::F) -> [S::F; 3] {
+    let scale = s.splat(m.scale);
+    let mut rgb = [scale; 3];
+    for (k, o) in rgb.iter_mut().enumerate() {
+        let top = lerp(s, c[0][k], c[1][k], fx);
+        let bottom = lerp(s, c[2][k], c[3][k], fx);
+        *o = s.mul(lerp(s, top, bottom, fy), scale);
+    }
+    rgb
+}
+
+/// `a·b` per lane for a fixed `b`. (Helpers here are functions, and loops are not closures:
+/// a closure is not inlined into the backend's `#[target_feature]` function, and its
+/// intrinsics become calls, 5x slower.)
 #[inline(always)]
 fn dot<S: Simd>(s: S, a: [S::F; 3], b: Vec3) -> S::F {
     s.mul_add(
