@@ -64,7 +64,8 @@ pub struct Args {
     /// Trigonometry of the BRDF kernel.
     #[arg(long, value_enum, default_value = "accurate")]
     pub trig: super::eval::TrigArg,
-    /// Write ray counts, rates and times as JSON here.
+    /// Write ray counts, rates, paths and the CPU time of every stage as JSON here (`-`:
+    /// standard output).
     #[arg(long)]
     pub stats_json: Option<PathBuf>,
     /// No progress bar.
