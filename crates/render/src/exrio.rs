@@ -135,6 +135,11 @@ pub struct ExrRgb {
 }
 
 impl ExrRgb {
+    /// Every text attribute of the layer, as (name, value).
+    pub fn attrs(&self) -> &[(String, String)] {
+        &self.attrs
+    }
+
     /// A text attribute of the layer.
     pub fn attr(&self, key: &str) -> Option<&str> {
         self.attrs

@@ -143,11 +143,79 @@ pub enum Integrator {
 }
 
 impl Integrator {
+    /// Every integrator.
+    pub const ALL: [Integrator; 2] = [Integrator::Whitted, Integrator::Path];
+
     /// The name in scene files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
             Integrator::Whitted => "whitted",
             Integrator::Path => "path",
+        }
+    }
+
+    /// The integrator of this name; the error lists the names.
+    ///
+    /// ```
+    /// use gonio_render::scene::Integrator;
+    /// assert_eq!(Integrator::parse("path"), Ok(Integrator::Path));
+    /// assert!(Integrator::parse("bdpt").unwrap_err().contains("whitted, path"));
+    /// ```
+    pub fn parse(name: &str) -> Result<Integrator, String> {
+        Integrator::ALL
+            .into_iter()
+            .find(|i| i.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<_> = Integrator::ALL.iter().map(|i| i.name()).collect();
+                format!(
+                    "integrator {}: unknown (one of {})",
+                    gonio_brdf::io::excerpt(name),
+                    names.join(", ")
+                )
+            })
+    }
+}
+
+/// Settings given outside the scene file (the CLI's flags, the Python package's keywords),
+/// applied before the settings are checked (so a scene's `width = 0` with a width given is
+/// fine).
+///
+/// ```
+/// use gonio_render::scene::{Overrides, Settings};
+/// let mut s = Settings::default();
+/// Overrides { width: Some(64), spp: Some(2), ..Overrides::default() }.apply(&mut s);
+/// assert_eq!((s.width, s.spp), (64, 2));
+/// ```
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub spp: Option<u32>,
+    pub integrator: Option<Integrator>,
+    pub max_depth: Option<u32>,
+    pub seed: Option<u64>,
+}
+
+impl Overrides {
+    /// Put the given values into `s`.
+    pub fn apply(&self, s: &mut Settings) {
+        if let Some(w) = self.width {
+            s.width = w;
+        }
+        if let Some(h) = self.height {
+            s.height = h;
+        }
+        if let Some(n) = self.spp {
+            s.spp = n;
+        }
+        if let Some(i) = self.integrator {
+            s.integrator = i;
+        }
+        if self.max_depth.is_some() {
+            s.max_depth = self.max_depth;
+        }
+        if let Some(seed) = self.seed {
+            s.seed = seed;
         }
     }
 }

@@ -37,6 +37,14 @@ pub enum Format {
 }
 
 impl Format {
+    /// Every format.
+    pub const ALL: [Format; 4] = [
+        Format::Native,
+        Format::Zemax,
+        Format::RglTensor,
+        Format::Merl,
+    ];
+
     /// The format's name as messages print it.
     pub fn name(self) -> &'static str {
         match self {
@@ -339,10 +347,16 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
 /// # Ok::<(), gonio_brdf::BrdfError>(())
 /// ```
 pub fn load(path: &Path) -> Result<(Format, Source)> {
+    load_with_bytes(path).map(|(f, _, s)| (f, s))
+}
+
+/// [`load`], also returning the file's bytes (so that a copy can be made from them with
+/// [`parse`] elsewhere: the Python package pickles them).
+pub fn load_with_bytes(path: &Path) -> Result<(Format, Vec<u8>, Source)> {
     let bytes = read_source(path)?;
     let format = format_of(path, &bytes)?;
     let src = parse(format, &bytes).map_err(|e| e.in_file(path))?;
-    Ok((format, src))
+    Ok((format, bytes, src))
 }
 
 /// Load a table file (native or Zemax); measurements are refused with a hint to resample.

@@ -5,7 +5,7 @@ use gonio_render::exrio::{fingerprint, save_exr, ShardInfo};
 use gonio_render::render::{
     render, work_units, RenderOptions, Shard, Stage, Stats, World, MAX_THREADS,
 };
-use gonio_render::scene::{Integrator, Scene, MAX_DEPTH, MAX_IMAGE_SIDE, MAX_SPP};
+use gonio_render::scene::{Integrator, Overrides, Scene, MAX_DEPTH, MAX_IMAGE_SIDE, MAX_SPP};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -157,27 +157,13 @@ pub fn run(a: Args) -> Result<()> {
         super::check_output(p, Some("--stats-json"))?;
     }
     let t_start = Instant::now();
-    // Overrides go in before the settings are checked (a scene's width = 0 with --width 64
-    // is fine).
-    let edit = |s: &mut gonio_render::scene::Settings| {
-        if let Some(w) = a.width {
-            s.width = w;
-        }
-        if let Some(h) = a.height {
-            s.height = h;
-        }
-        if let Some(n) = a.spp {
-            s.spp = n;
-        }
-        if let Some(i) = a.integrator {
-            s.integrator = i.into();
-        }
-        if a.max_depth.is_some() {
-            s.max_depth = a.max_depth;
-        }
-        if let Some(seed) = a.seed {
-            s.seed = seed;
-        }
+    let overrides = Overrides {
+        width: a.width,
+        height: a.height,
+        spp: a.spp,
+        integrator: a.integrator.map(Into::into),
+        max_depth: a.max_depth,
+        seed: a.seed,
     };
     let (text, path) = match &a.scene {
         Some(p) => (Scene::read_text(p)?, p.clone()),
@@ -186,7 +172,7 @@ pub fn run(a: Args) -> Result<()> {
             PathBuf::from("<built-in scene>"),
         ),
     };
-    let scene = Scene::from_text_with(&text, &path, edit)?;
+    let scene = Scene::from_text_with(&text, &path, |s| overrides.apply(s))?;
     let scene_s = t_start.elapsed().as_secs_f64();
     let set = &scene.settings;
     let shard = Shard::new(set, a.tile, a.crop, a.spp_range).map_err(anyhow::Error::msg)?;

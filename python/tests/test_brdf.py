@@ -1,0 +1,122 @@
+"""gonio.load and Brdf: shapes, dtypes, equality with the CLI, sampling, pickling, errors."""
+
+import csv
+import io
+import pickle
+
+import numpy as np
+import pytest
+
+import gonio
+
+
+def random_dirs(rng, n, upper=True):
+    v = rng.normal(size=(n, 3))
+    if upper:
+        v[:, 2] = np.abs(v[:, 2]) + 0.05
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def test_eval_shapes_broadcast_and_dtypes(rgl):
+    b = gonio.load(rgl)
+    assert b.channels == 3 and b.info["format"] == "RGL tensor file"
+    rng = np.random.default_rng(1)
+    wi, wo = random_dirs(rng, 6), random_dirs(rng, 6)
+    f = b.eval(wi, wo)
+    assert f.shape == (6, 3) and f.dtype == np.float64
+    f32 = b.eval(wi.astype(np.float32), wo.astype(np.float32))
+    assert f32.dtype == np.float32
+    np.testing.assert_allclose(f32, f, rtol=1e-6)
+    # One incidence against a (2, 3) grid of views broadcasts to (2, 3, C).
+    grid = b.eval(wi[0], wo.reshape(2, 3, 3))
+    assert grid.shape == (2, 3, 3)
+    np.testing.assert_allclose(grid.reshape(6, 3), b.eval(np.broadcast_to(wi[0], (6, 3)), wo))
+    assert b.eval([0, 0, 1], [0, 0, 1]).shape == (3,)
+    # Lists of ints work; cos=True is Mitsuba's f·cos θo.
+    c = b.eval([0, 0, 1], wo, cos=True)
+    np.testing.assert_allclose(c, b.eval([0, 0, 1], wo) * wo[:, 2:3], rtol=1e-6)
+
+
+def test_eval_equals_the_cli(rgl, zemax, cli, tmp_path):
+    rng = np.random.default_rng(2)
+    wi, wo = random_dirs(rng, 40), random_dirs(rng, 40)
+    pairs = tmp_path / "pairs.csv"
+    with open(pairs, "w") as f:
+        f.write("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n")
+        for a, b in zip(wi, wo):
+            f.write(",".join(f"{x:.9g}" for x in [*a, *b]) + "\n")
+    for path in (rgl, zemax):
+        for simd in ("reference", "auto"):
+            out = cli("eval", path, "-i", pairs, "--simd", simd).stdout
+            rows = list(csv.reader(io.StringIO(out)))
+            want = np.array([[float(x) for x in r] for r in rows[1:]])
+            got = gonio.load(path, simd=simd).eval(wi, wo)
+            np.testing.assert_allclose(got, want, rtol=2e-6, atol=1e-9, err_msg=f"{path} {simd}")
+
+
+def test_every_level_agrees(rgl):
+    rng = np.random.default_rng(3)
+    wi, wo = random_dirs(rng, 100), random_dirs(rng, 100)
+    ref = gonio.load(rgl, simd="reference").eval(wi, wo)
+    for level in ("scalar", "auto"):
+        np.testing.assert_allclose(gonio.load(rgl, simd=level).eval(wi, wo), ref, rtol=2e-3, atol=1e-6)
+
+
+def test_sample_matches_pdf_and_eval(rgl):
+    b = gonio.load(rgl)
+    rng = np.random.default_rng(4)
+    wi = random_dirs(rng, 500)
+    u = rng.random((500, 2))
+    wo, weight, pdf = b.sample(wi, u)
+    assert wo.shape == (500, 3) and weight.shape == (500, 3) and pdf.shape == (500,)
+    ok = pdf > 0
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(np.linalg.norm(wo[ok], axis=1), 1, atol=1e-5)
+    np.testing.assert_allclose(b.pdf(wi[ok], wo[ok]), pdf[ok], rtol=2e-3)
+    want = b.eval(wi[ok], wo[ok], cos=True) / pdf[ok][:, None]
+    np.testing.assert_allclose(weight[ok], want, rtol=5e-3, atol=1e-6)
+    # The albedo is the mean weight.
+    a = b.albedo([0, 0, 1])
+    w1 = b.sample(np.broadcast_to([0, 0, 1.0], (20000, 3)), rng.random((20000, 2)))[1]
+    np.testing.assert_allclose(w1.mean(axis=0), a, rtol=0.03)
+
+
+def test_every_format_loads(rgl, zemax, cli, tmp_path):
+    native = tmp_path / "vinyl.gonio"
+    cli("convert", zemax, native)
+    for path, fmt in ((rgl, "RGL tensor file"), (zemax, "Zemax tabular BSDF"), (native, "gonio native")):
+        b = gonio.load(path)
+        assert b.info["format"] == fmt
+        assert np.all(np.isfinite(b.eval([0, 0, 1], [0.3, 0.1, 0.9])))
+    z, n = gonio.load(zemax), gonio.load(native)
+    assert "axes_deg" in z.info and len(z.info["axes_deg"]["theta"]) > 1
+    np.testing.assert_allclose(z.eval([0.2, 0, 0.9], [0, 0.3, 0.9]), n.eval([0.2, 0, 0.9], [0, 0.3, 0.9]), rtol=1e-6)
+
+
+def test_pickle_round_trip(rgl):
+    b = gonio.load(rgl, simd="scalar")
+    c = pickle.loads(pickle.dumps(b))
+    assert c.info == b.info
+    wi, wo = [0.1, 0.2, 0.9], [[0.3, 0, 0.95], [-0.2, 0.1, 0.9]]
+    np.testing.assert_array_equal(c.eval(wi, wo), b.eval(wi, wo))
+
+
+def test_bad_inputs_raise_gonio_errors(rgl, tmp_path):
+    b = gonio.load(rgl)
+    cases = [
+        (lambda: b.eval([0, 0], [0, 0, 1]), "expected (..., 3)"),
+        (lambda: b.eval(np.zeros((2, 3)), np.zeros((3, 3))), "do not broadcast"),
+        (lambda: b.eval([0, 0, np.nan], [0, 0, 1]), "not finite"),
+        (lambda: b.eval(["a", "b", "c"], [0, 0, 1]), "array of numbers"),
+        (lambda: b.sample([0, 0, 1], [0.5]), "expected (..., 2)"),
+        (lambda: b.sample([0, 0, 1], [0.5, np.inf]), "not finite"),
+        (lambda: b.albedo([0, 0, 0]), "zero length"),
+        (lambda: gonio.load(tmp_path / "missing.bsdf"), "missing.bsdf"),
+        (lambda: gonio.load(rgl, simd="avx1024"), "avx1024"),
+    ]
+    (tmp_path / "junk.bsdf").write_bytes(b"\x00\x01\x02" * 100)
+    cases.append((lambda: gonio.load(tmp_path / "junk.bsdf"), "junk.bsdf"))
+    for call, words in cases:
+        with pytest.raises(gonio.GonioError) as e:
+            call()
+        assert words in str(e.value), str(e.value)
