@@ -7,7 +7,9 @@ use glam::DVec3;
 use gonio_brdf::eval::{Dirs, SampleIn, SampleOut};
 use gonio_brdf::io::Format;
 use gonio_brdf::{PreparedBrdf, Source};
-use gonio_render::exrio::read_exr as read_exr_file;
+use gonio_render::exrio::{
+    decode_exr, exr_bytes, fingerprint, merge, read_exr as read_exr_file, ShardInfo,
+};
 use gonio_render::render::{render as render_world, RenderOptions, Shard, World};
 use gonio_render::scene::{Integrator, Overrides, Scene};
 use gonio_simd::Isa;
@@ -308,6 +310,26 @@ impl Brdf {
         Ok(d)
     }
 
+    /// Write a table (a gonio table or Zemax file, as loaded) to `path` in the format its
+    /// extension names (.gonio, .bsdf Zemax, .binary MERL), as `gonio convert` does; RGL and
+    /// MERL measurements are not tables (`gonio convert --resample` makes one).
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let gonio_brdf::eval::SourceRef::Table(t) = self.prepared.source() else {
+            return Err(err(format!(
+                "{}: a {} is not a table; make one with `gonio convert IN OUT.gonio --resample`",
+                self.name, self.kind
+            )));
+        };
+        let format = Format::for_output(&path).ok_or_else(|| {
+            err(format!(
+                "{}: cannot tell the format from the extension; name it .gonio, .bsdf or .binary",
+                path.display()
+            ))
+        })?;
+        py.detach(|| gonio_brdf::save(&path, format, t))
+            .map_err(err)
+    }
+
     /// Number of channels.
     #[getter]
     fn channels(&self) -> usize {
@@ -379,15 +401,18 @@ fn _from_bytes(format: usize, bytes: Vec<u8>, name: String, simd: String) -> PyR
 }
 
 /// Render the scene file at `path`, or the scene given as `json` (a dict in the TOML schema;
-/// its relative paths are relative to the working directory), with the CLI's overrides;
-/// (height, width, 3) float32 linear RGB of the rendered crop.
+/// its relative paths are relative to the working directory), with the CLI's overrides.
+/// `mode` "image": (height, width, 3) float32 linear RGB of the rendered crop; "exr": the
+/// bytes of the EXR `gonio render -o part.exr` writes (pixels and shard record); "info": the
+/// settings after the overrides (width, height, samples per pixel taken), without rendering.
 #[pyfunction]
-#[pyo3(signature = (path=None, json=None, width=None, height=None, spp=None, integrator=None, max_depth=None, seed=None, threads=0, simd=None, tile=None, crop=None, spp_range=None))]
+#[pyo3(signature = (path=None, json=None, mode="image", width=None, height=None, spp=None, integrator=None, max_depth=None, seed=None, threads=0, simd=None, tile=None, crop=None, spp_range=None))]
 #[allow(clippy::too_many_arguments)]
 fn render<'py>(
     py: Python<'py>,
     path: Option<PathBuf>,
     json: Option<&str>,
+    mode: &str,
     width: Option<u32>,
     height: Option<u32>,
     spp: Option<u32>,
@@ -399,7 +424,7 @@ fn render<'py>(
     tile: Option<(u32, u32)>,
     crop: Option<[u32; 4]>,
     spp_range: Option<[u32; 2]>,
-) -> PyResult<Bound<'py, PyArray3<f32>>> {
+) -> PyResult<Bound<'py, PyAny>> {
     let level = match simd {
         Some(s) => Isa::parse(s).map_err(err)?,
         None => Isa::from_env().map_err(err)?,
@@ -420,9 +445,23 @@ fn render<'py>(
         ),
         _ => return Err(err("render: give a scene path or a scene dict")),
     };
+    let scene = py
+        .detach(|| Scene::from_text_with(&text, &path, |s| overrides.apply(s)))
+        .map_err(err)?;
+    let set = &scene.settings;
+    let shard = Shard::new(set, tile, crop, spp_range).map_err(err)?;
+    if mode == "info" {
+        let d = PyDict::new(py);
+        d.set_item("width", set.width)?;
+        d.set_item("height", set.height)?;
+        d.set_item("samples", set.samples_per_pixel())?;
+        d.set_item("integrator", set.integrator.name())?;
+        return Ok(d.into_any());
+    }
+    if mode != "image" && mode != "exr" {
+        return Err(err(format!("render: mode {mode:?} (image, exr or info)")));
+    }
     let img = py.detach(|| -> PyResult<_> {
-        let scene = Scene::from_text_with(&text, &path, |s| overrides.apply(s)).map_err(err)?;
-        let shard = Shard::new(&scene.settings, tile, crop, spp_range).map_err(err)?;
         let world = World::new(&scene).map_err(err)?;
         let opts = RenderOptions {
             level,
@@ -433,7 +472,41 @@ fn render<'py>(
         };
         Ok(render_world(&world, &opts, &|_| {}).0)
     })?;
-    image_array(py, img.width, img.height, &img.rgb)
+    if mode == "exr" {
+        let info = ShardInfo::new(set, &shard, fingerprint(&text, set));
+        let bytes = exr_bytes(&img, Some(&info)).map_err(err)?;
+        return Ok(PyBytes::new(py, &bytes).into_any());
+    }
+    Ok(image_array(py, img.width, img.height, &img.rgb)?.into_any())
+}
+
+/// `gonio merge` of EXR parts given as (name, bytes): the merged (height, width, 3) image
+/// and the merged shard record's attributes.
+#[pyfunction]
+fn merge_exr<'py>(
+    py: Python<'py>,
+    parts: Vec<(String, Vec<u8>)>,
+) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
+    let (img, info) = py
+        .detach(|| -> Result<_, String> {
+            let decoded = parts
+                .iter()
+                .map(|(n, b)| {
+                    decode_exr(b)
+                        .map(|e| (n.as_str(), e))
+                        .map_err(|e| format!("{n}: {e}"))
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            merge(&decoded)
+        })
+        .map_err(err)?;
+    let d = PyDict::new(py);
+    d.set_item("size", info.size)?;
+    d.set_item("crop", info.crop)?;
+    d.set_item("samples", info.samples)?;
+    d.set_item("seed", info.seed)?;
+    d.set_item("exposure", info.exposure)?;
+    Ok((image_array(py, img.width, img.height, &img.rgb)?, d))
 }
 
 /// A scene in the TOML schema given as JSON (a Python dict) as TOML text.
@@ -478,5 +551,6 @@ fn _gonio(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(_from_bytes, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(read_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_exr, m)?)?;
     Ok(())
 }

@@ -120,3 +120,17 @@ def test_bad_inputs_raise_gonio_errors(rgl, tmp_path):
         with pytest.raises(gonio.GonioError) as e:
             call()
         assert words in str(e.value), str(e.value)
+
+
+def test_save_round_trips_a_table(zemax, rgl, tmp_path):
+    z = gonio.load(zemax)
+    out = tmp_path / "vinyl.gonio"
+    z.save(out)
+    n = gonio.load(out)
+    assert n.info["format"] == "gonio native"
+    wi, wo = [0.2, 0, 0.9], [[0, 0.3, 0.9], [0.4, -0.2, 0.8]]
+    np.testing.assert_allclose(n.eval(wi, wo), z.eval(wi, wo), rtol=1e-6)
+    with pytest.raises(gonio.GonioError, match="not a table"):
+        gonio.load(rgl).save(tmp_path / "x.gonio")
+    with pytest.raises(gonio.GonioError, match="extension"):
+        z.save(tmp_path / "x.txt")

@@ -114,6 +114,11 @@ class Brdf:
         a = self._b.albedo(_flat(wi, lead))
         return a.reshape(lead + (a.shape[-1],)).astype(dtype, copy=False)
 
+    def save(self, path):
+        """Write a table (gonio or Zemax, as loaded) in the format of ``path``'s extension
+        (.gonio, .bsdf Zemax, .binary MERL), as ``gonio convert`` does."""
+        self._b.save(os.fspath(path))
+
     @property
     def info(self):
         """A dict: file, format, kind, channels (names), channel_kind, wavelengths (spectral),
@@ -163,7 +168,7 @@ def render(scene, **overrides):
         if overrides.get(k) is not None:
             overrides[k] = tuple(overrides[k])
     try:
-        return _gonio.render(**where, **overrides)
+        return _gonio.render(**where, mode="image", **overrides)
     except (TypeError, OverflowError) as e:
         raise GonioError(f"render: {e}") from None
 
