@@ -13,7 +13,9 @@ use gonio_render::exrio::{
 use gonio_render::render::{render as render_world, RenderOptions, Shard, World};
 use gonio_render::scene::{Integrator, Overrides, Scene};
 use gonio_simd::Isa;
-use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, ToPyArray};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, ToPyArray,
+};
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
@@ -90,23 +92,51 @@ fn columns(a: &PyReadonlyArray2<'_, f32>, what: &str) -> PyResult<[Vec<f32>; 3]>
             v.ncols()
         )));
     }
-    let mut c = [Vec::new(), Vec::new(), Vec::new()];
-    for (i, row) in v.rows().into_iter().enumerate() {
-        if !row.iter().all(|x| x.is_finite()) {
-            return Err(err(format!("{what}[{i}] = {row}: not finite")));
+    let n = v.nrows();
+    let mut c = [
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    ];
+    let mut push = |i: usize, r: [f32; 3]| {
+        if !r.iter().all(|x| x.is_finite()) {
+            return Err(err(format!("{what}[{i}] = {r:?}: not finite")));
         }
         for k in 0..3 {
-            c[k].push(row[k]);
+            c[k].push(r[k]);
+        }
+        Ok(())
+    };
+    // The Python side passes C-contiguous arrays: one pass over the memory.
+    match a.as_slice() {
+        Ok(flat) => {
+            for (i, r) in flat.chunks_exact(3).enumerate() {
+                push(i, [r[0], r[1], r[2]])?;
+            }
+        }
+        Err(_) => {
+            for (i, r) in v.rows().into_iter().enumerate() {
+                push(i, [r[0], r[1], r[2]])?;
+            }
         }
     }
     Ok(c)
 }
 
-/// Channel-major values (`c` blocks of `n`) as `(n, c)` rows.
-fn rows(f: &[f32], n: usize, c: usize) -> Vec<Vec<f32>> {
-    (0..n)
-        .map(|i| (0..c).map(|k| f[k * n + i]).collect())
-        .collect()
+/// Channel-major values (`c` blocks of `n`) as a row-major `(n, c)` array.
+fn row_major<'py>(
+    py: Python<'py>,
+    f: &[f32],
+    n: usize,
+    c: usize,
+) -> PyResult<Bound<'py, PyArray2<f32>>> {
+    let mut v = vec![0f32; n * c];
+    for k in 0..c {
+        for (i, x) in f[k * n..(k + 1) * n].iter().enumerate() {
+            v[i * c + k] = *x;
+        }
+    }
+    v.into_pyarray(py).reshape([n, c]).map_err(err)
 }
 
 impl Brdf {
@@ -180,7 +210,33 @@ impl Brdf {
             }
             Ok(f)
         })?;
-        PyArray2::from_vec2(py, &rows(&f, n, c)).map_err(err)
+        row_major(py, &f, n, c)
+    }
+
+    /// Seconds of each of `repeats` evaluations of the pairs by the Rust batch call alone
+    /// (the columns made once, no conversion): what `bench/python-eval.py` compares `eval`
+    /// with.
+    fn _time_eval_batch(
+        &self,
+        py: Python<'_>,
+        wi: PyReadonlyArray2<'_, f32>,
+        wo: PyReadonlyArray2<'_, f32>,
+        repeats: usize,
+    ) -> PyResult<Vec<f64>> {
+        let (wi, wo, n) = pair_columns(&wi, &wo)?;
+        let mut f = vec![0f32; n * self.prepared.channel_count()];
+        let isa = self.eval.isa();
+        py.detach(|| {
+            (0..repeats)
+                .map(|_| {
+                    let t = std::time::Instant::now();
+                    self.prepared
+                        .eval_batch(isa, dirs(&wi, &wo)?, None, &mut f)
+                        .map_err(err)?;
+                    Ok(t.elapsed().as_secs_f64())
+                })
+                .collect()
+        })
     }
 
     /// Density per unit solid angle with which `sample` draws each wo given its wi; (n,).
@@ -198,7 +254,7 @@ impl Brdf {
                 .map_err(err)?;
             Ok(p)
         })?;
-        Ok(p.to_pyarray(py))
+        Ok(p.into_pyarray(py))
     }
 
     /// One wo per wi with the uniform numbers u (n, 2): (wo (n, 3), weight (n, C), pdf (n,)).
@@ -244,13 +300,14 @@ impl Brdf {
             self.prepared
                 .sample_batch(self.eval.isa(), input, None, out)
                 .map_err(err)?;
-            let wo: Vec<Vec<f32>> = (0..n).map(|i| vec![x[i], y[i], z[i]]).collect();
-            Ok((wo, rows(&weight, n, c), pdf))
+            x.extend_from_slice(&y);
+            x.extend_from_slice(&z);
+            Ok((x, weight, pdf))
         })?;
         Ok((
-            PyArray2::from_vec2(py, &wo).map_err(err)?,
-            PyArray2::from_vec2(py, &weight).map_err(err)?,
-            pdf.to_pyarray(py),
+            row_major(py, &wo, n, 3)?,
+            row_major(py, &weight, n, c)?,
+            pdf.into_pyarray(py),
         ))
     }
 
@@ -262,6 +319,7 @@ impl Brdf {
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let wi = columns(&wi, "wi")?;
         let n = wi[0].len();
+        let c = self.prepared.channel_count();
         let a = py.detach(|| -> PyResult<Vec<Vec<f32>>> {
             (0..n)
                 .map(|i| {
@@ -281,7 +339,8 @@ impl Brdf {
                 })
                 .collect()
         })?;
-        PyArray2::from_vec2(py, &a).map_err(err)
+        let flat: Vec<f32> = a.into_iter().flatten().collect();
+        flat.into_pyarray(py).reshape([n, c]).map_err(err)
     }
 
     /// What `gonio inspect` says first: format, kind, channels, axes.
