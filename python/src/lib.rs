@@ -6,6 +6,7 @@
 use glam::DVec3;
 use gonio_brdf::eval::{Dirs, SampleIn, SampleOut};
 use gonio_brdf::io::Format;
+use gonio_brdf::quadrature::resample::{resample, ResampleOptions};
 use gonio_brdf::{PreparedBrdf, Source};
 use gonio_render::exrio::{
     decode_exr, exr_bytes, fingerprint, merge, read_exr as read_exr_file, ShardInfo,
@@ -387,6 +388,48 @@ impl Brdf {
         })?;
         py.detach(|| gonio_brdf::save(&path, format, t))
             .map_err(err)
+    }
+
+    /// `gonio convert IN OUT.gonio --resample`: a specular table of this source on knots
+    /// refined to the targets, and its report (errors on random pairs, knots, whether the
+    /// target was met). `max_knots` is (θ, σ, φ, ψ) as the CLI's `--max-knots`.
+    #[pyo3(signature = (max_error=None, max_albedo_error=None, max_knots=None))]
+    fn resample<'py>(
+        &self,
+        py: Python<'py>,
+        max_error: Option<f64>,
+        max_albedo_error: Option<f64>,
+        max_knots: Option<[usize; 4]>,
+    ) -> PyResult<(Brdf, Bound<'py, PyDict>)> {
+        let d = ResampleOptions::default();
+        let opts = ResampleOptions {
+            max_error: max_error.unwrap_or(d.max_error),
+            max_albedo_error: max_albedo_error.unwrap_or(d.max_albedo_error),
+            max_knots: max_knots.map_or(d.max_knots, |[t, s, p, q]| [q, s, p, t]),
+            ..d
+        };
+        let (table, rep) = py
+            .detach(|| resample(self.prepared.brdf(), &opts, &mut |_| {}))
+            .map_err(|e| err(format!("{}: {e}", self.name)))?;
+        let bytes = gonio_brdf::io::native::write(&table);
+        let eval = self.eval;
+        let name = format!("{} (resampled)", self.name);
+        let b = Brdf::new(
+            Format::Native,
+            Arc::new(bytes),
+            Source::Table(table),
+            eval,
+            name,
+        )?;
+        let r = PyDict::new(py);
+        let [q, s, p, t] = rep.knots;
+        r.set_item("knots", (t, s, p, q))?;
+        r.set_item("rel_l2", rep.error.rel_l2)?;
+        r.set_item("rel_l2_85", rep.error.rel_l2_85)?;
+        r.set_item("median_rel", rep.error.median_rel)?;
+        r.set_item("pairs", rep.error.pairs)?;
+        r.set_item("target_met", rep.target_met)?;
+        Ok((b, r))
     }
 
     /// Number of channels.

@@ -134,3 +134,24 @@ def test_save_round_trips_a_table(zemax, rgl, tmp_path):
         gonio.load(rgl).save(tmp_path / "x.gonio")
     with pytest.raises(gonio.GonioError, match="extension"):
         z.save(tmp_path / "x.txt")
+
+
+def test_resample_makes_a_table_within_its_report(rgl, tmp_path):
+    b = gonio.load(rgl)
+    t, rep = b.resample(max_error=0.05, max_knots=(32, 16, 16))
+    assert t.info["format"] == "gonio native" and "axes_deg" in t.info
+    assert set(rep) >= {"knots", "rel_l2", "median_rel", "pairs", "target_met"}
+    assert rep["knots"][0] <= 32 and rep["knots"][1] <= 16 and rep["pairs"] > 0
+    # The reported error holds on fresh pairs (f·cos θo, relative L2, generous for noise).
+    rng = np.random.default_rng(9)
+    wi, wo = random_dirs(rng, 4000), random_dirs(rng, 4000)
+    a, c = t.eval(wi, wo, cos=True), b.eval(wi, wo, cos=True)
+    err = np.sqrt(np.sum((a - c) ** 2) / np.sum(c ** 2))
+    assert err <= 2 * rep["rel_l2"] + 0.02, (err, rep)
+    # It saves and pickles like a loaded table.
+    t.save(tmp_path / "t.gonio")
+    np.testing.assert_allclose(gonio.load(tmp_path / "t.gonio").eval(wi[:5], wo[:5]), t.eval(wi[:5], wo[:5]))
+    with pytest.raises(gonio.GonioError, match="max error -1"):
+        b.resample(max_error=-1)
+    with pytest.raises(gonio.GonioError, match="sigma knot limit 2"):
+        b.resample(max_knots=(8, 2, 8))

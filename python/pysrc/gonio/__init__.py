@@ -119,6 +119,17 @@ class Brdf:
         (.gonio, .bsdf Zemax, .binary MERL), as ``gonio convert`` does."""
         self._b.save(os.fspath(path))
 
+    def resample(self, max_error=None, max_albedo_error=None, max_knots=None):
+        """``gonio convert IN OUT.gonio --resample``: a specular table of this source (a new
+        :class:`Brdf`) on knots refined to the targets, and the report (a dict: knots as
+        (θ, σ, φ, ψ), rel_l2, rel_l2_85, median_rel, pairs, target_met). Defaults are the
+        CLI's (0.01, 0.005, (160, 96, 64, 16))."""
+        knots = None if max_knots is None else tuple(int(k) for k in max_knots)
+        if knots is not None and len(knots) == 3:
+            knots = knots + (16,)
+        b, report = self._b.resample(max_error, max_albedo_error, knots)
+        return Brdf(b), report
+
     @property
     def info(self):
         """A dict: file, format, kind, channels (names), channel_kind, wavelengths (spectral),
