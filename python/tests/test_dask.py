@@ -31,8 +31,8 @@ def test_dask_render_equals_the_whole_render(shared, client):
     img = gonio.dask.render(SCENE, client, tiles=3, spp_chunks=2, **args)
     assert img.shape == whole.shape
     np.testing.assert_allclose(img, whole, rtol=1e-5, atol=1e-6)
-    # More chunks than samples, one band: still the whole render.
-    img = gonio.dask.render(SCENE, client, tiles=1, spp_chunks=9, **args)
+    # More chunks than samples, one band: still the whole render (with Dask's progress bar).
+    img = gonio.dask.render(SCENE, client, tiles=1, spp_chunks=9, progress=True, **args)
     np.testing.assert_allclose(img, whole, rtol=1e-5, atol=1e-6)
     with pytest.raises(gonio.GonioError, match="tiles=99"):
         gonio.dask.render(SCENE, client, tiles=99, **args)

@@ -36,7 +36,7 @@ use crate::render::{
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, tile_passes, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertex, Vertices};
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
 use std::cell::RefCell;
@@ -200,12 +200,13 @@ pub(crate) fn render_tile(
 ) -> (Vec<Vec3>, Stats) {
     let count = samples[1] - samples[0];
     let tw = x1 - x0;
-    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
-    let mut st = Stats::default();
-    let (order, per_pass) = tile_passes(opts, samples, (x0, y0, x1, y1));
-    ARENA.with_borrow_mut(|a| {
-        for pixels in order.chunks(per_pass) {
-            trace_pass(w, opts, a, samples, pixels, &mut st);
+    run_tile(
+        &ARENA,
+        opts,
+        samples,
+        (x0, y0, x1, y1),
+        |a, pixels, acc, st| {
+            trace_pass(w, opts, a, samples, pixels, st);
             let t = Instant::now();
             // Each pixel's samples are consecutive slots: sum them in sample order.
             for (p, &(x, y)) in pixels.iter().enumerate() {
@@ -224,9 +225,8 @@ pub(crate) fn render_tile(
             }
             st.stage(Stage::Accumulate, t);
             progress(pixels.len() as u64 * count as u64);
-        }
-    });
-    (acc, st)
+        },
+    )
 }
 
 /// Trace the samples of `pixels` to the end, leaving each sample's radiance in

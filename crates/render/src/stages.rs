@@ -15,7 +15,7 @@ use std::time::Instant;
 /// The pixels of the tile `x0..x1` × `y0..y1` in the order their camera rays start (blocks of
 /// neighbouring pixels, [`pixel_order`]), and how many make one pass: whole pixels with all
 /// of the shard's `samples`, at most [`MAX_WAVE_CAMERA_RAYS`] camera rays (at least one pixel).
-pub(crate) fn tile_passes(
+fn tile_passes(
     opts: &RenderOptions,
     samples: [u32; 2],
     tile: (u32, u32, u32, u32),
@@ -23,6 +23,29 @@ pub(crate) fn tile_passes(
     let count = samples[1] - samples[0];
     let order = pixel_order(opts.packet.lanes(), count, tile);
     (order, (MAX_WAVE_CAMERA_RAYS / count as usize).max(1))
+}
+
+/// Run an integrator over the tile `x0..x1` × `y0..y1`: `pass` once per block of pixels of
+/// [`tile_passes`], with the thread's arena (reused across passes and tiles), the tile's
+/// radiance buffer (tile pixels, row-major, zeroed) and the stats; returns the buffer and the
+/// stats.
+pub(crate) fn run_tile<A: 'static>(
+    arena: &'static std::thread::LocalKey<std::cell::RefCell<A>>,
+    opts: &RenderOptions,
+    samples: [u32; 2],
+    tile: (u32, u32, u32, u32),
+    mut pass: impl FnMut(&mut A, &[(u32, u32)], &mut [Vec3], &mut Stats),
+) -> (Vec<Vec3>, Stats) {
+    let (x0, y0, x1, y1) = tile;
+    let mut acc = vec![Vec3::ZERO; ((x1 - x0) * (y1 - y0)) as usize];
+    let mut st = Stats::default();
+    let (order, per_pass) = tile_passes(opts, samples, tile);
+    arena.with_borrow_mut(|a| {
+        for pixels in order.chunks(per_pass) {
+            pass(a, pixels, &mut acc, &mut st);
+        }
+    });
+    (acc, st)
 }
 
 /// A hit being shaded: position, normals and frame facing the incoming ray.

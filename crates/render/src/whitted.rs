@@ -18,7 +18,7 @@ use crate::render::{
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::{MAX_LIGHTS, MAX_LIGHT_SAMPLES};
-use crate::stages::{intersect, occluded, tile_passes, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertex, Vertices};
 use glam::Vec3;
 use std::cell::RefCell;
 use std::time::Instant;
@@ -74,14 +74,13 @@ pub(crate) fn render_tile(
 ) -> (Vec<Vec3>, Stats) {
     let count = samples[1] - samples[0];
     let tw = x1 - x0;
-    let mut acc = vec![Vec3::ZERO; (tw * (y1 - y0)) as usize];
-    let mut st = Stats::default();
-    let (order, per_pass) = tile_passes(opts, samples, (x0, y0, x1, y1));
-    ARENA.with_borrow_mut(|a| {
-        for pixels in order.chunks(per_pass) {
-            trace_pass(w, opts, a, (x0, y0, tw), samples, pixels, &mut acc, &mut st);
-        }
-    });
+    let (mut acc, st) = run_tile(
+        &ARENA,
+        opts,
+        samples,
+        (x0, y0, x1, y1),
+        |a, pixels, acc, st| trace_pass(w, opts, a, (x0, y0, tw), samples, pixels, acc, st),
+    );
     let inv = 1.0 / count as f32;
     for a in &mut acc {
         *a *= inv;
