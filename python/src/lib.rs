@@ -539,17 +539,7 @@ fn render<'py>(
         max_depth,
         seed,
     };
-    let (text, path) = match (path, json) {
-        (Some(p), None) => (py.detach(|| Scene::read_text(&p)).map_err(err)?, p),
-        (None, Some(j)) => (
-            json_to_toml(j)?,
-            std::env::current_dir()?.join("<dict scene>"),
-        ),
-        _ => return Err(err("render: give a scene path or a scene dict")),
-    };
-    let scene = py
-        .detach(|| Scene::from_text_with(&text, &path, |s| overrides.apply(s)))
-        .map_err(err)?;
+    let (text, scene) = load_scene(py, path, json, &overrides)?;
     let set = &scene.settings;
     let shard = Shard::new(set, tile, crop, spp_range).map_err(err)?;
     if mode == "info" {
@@ -580,6 +570,28 @@ fn render<'py>(
         return Ok(PyBytes::new(py, &bytes).into_any());
     }
     Ok(image_array(py, img.width, img.height, &img.rgb)?.into_any())
+}
+
+/// The scene's text (for its fingerprint) and the scene, from a file or a JSON dict, with the
+/// overrides applied before the settings are checked.
+fn load_scene(
+    py: Python<'_>,
+    path: Option<PathBuf>,
+    json: Option<&str>,
+    overrides: &Overrides,
+) -> PyResult<(String, Scene)> {
+    let (text, path) = match (path, json) {
+        (Some(p), None) => (py.detach(|| Scene::read_text(&p)).map_err(err)?, p),
+        (None, Some(j)) => (
+            json_to_toml(j)?,
+            std::env::current_dir()?.join("<dict scene>"),
+        ),
+        _ => return Err(err("render: give a scene path or a scene dict")),
+    };
+    let scene = py
+        .detach(|| Scene::from_text_with(&text, &path, |s| overrides.apply(s)))
+        .map_err(err)?;
+    Ok((text, scene))
 }
 
 /// `gonio merge` of EXR parts given as (name, bytes): the merged (height, width, 3) image
