@@ -82,9 +82,16 @@ def test_sample_matches_pdf_and_eval(rgl):
 
 
 def test_every_format_loads(rgl, zemax, cli, tmp_path):
-    native = tmp_path / "vinyl.gonio"
+    native, merl = tmp_path / "vinyl.gonio", tmp_path / "vinyl.binary"
     cli("convert", zemax, native)
-    for path, fmt in ((rgl, "RGL tensor file"), (zemax, "Zemax tabular BSDF"), (native, "gonio native")):
+    cli("convert", zemax, merl)
+    every = (
+        (rgl, "RGL tensor file"),
+        (zemax, "Zemax tabular BSDF"),
+        (native, "gonio native"),
+        (merl, "MERL binary"),
+    )
+    for path, fmt in every:
         b = gonio.load(path)
         assert b.info["format"] == fmt
         assert np.all(np.isfinite(b.eval([0, 0, 1], [0.3, 0.1, 0.9])))
