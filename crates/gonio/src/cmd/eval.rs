@@ -126,6 +126,10 @@ pub fn load_prepared(
 pub fn read_pairs(input: &Path) -> Result<(Pairs, &Path)> {
     if input == Path::new("-") {
         let name = Path::new("<stdin>");
+        // Typed at a terminal, a silent wait would look like a hang.
+        if std::io::IsTerminal::is_terminal(&std::io::stdin()) {
+            eprintln!("reading wi_x,wi_y,wi_z,wo_x,wo_y,wo_z rows from standard input (end with Ctrl-D; --input FILE reads a file)");
+        }
         Ok((parse_csv(std::io::stdin().lock(), name)?, name))
     } else {
         let f = std::fs::File::open(input)
