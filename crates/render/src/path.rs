@@ -21,8 +21,8 @@
 //! given the viewer's by running the sampler with its `wi` := the viewer's direction (its pdf
 //! is that density, in MIS too), and weights the drawn direction by an evaluation of the
 //! measurement in its own orientation, so a non-reciprocal measurement renders as measured
-//! (Mitsuba 3 queries it the other way round, relying on reciprocity). `max_depth` counts path vertices: 1 = emitters seen directly, 2 = direct
-//! light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
+//! (Mitsuba 3 queries it the other way round, relying on reciprocity). `max_depth` counts
+//! path vertices: 1 = emitters seen directly, 2 = direct light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
 //! sample index, use) ([`crate::rng`]), so any split of the work gives the same image.
 //!
 //! Rect lights are one-sided emitting sheets that do not occlude (as in the Whitted

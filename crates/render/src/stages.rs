@@ -220,7 +220,7 @@ impl EvalBatch {
 }
 
 /// Value `i` of `n` in a channel-major buffer of `channels` channels, as RGB.
-pub(crate) fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
+fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
     if channels == 1 {
         Vec3::splat(f[i])
     } else {

@@ -253,7 +253,7 @@ pub fn run(a: Args) -> Result<()> {
         rate(st.primary_rays), rate(st.shadow_rays), rate(st.secondary_rays), rate(st.brdf_evals),
         100.0 * st.trace_seconds() / cpu.max(1e-9), 100.0 * st.shade_seconds() / cpu.max(1e-9), 100.0 * st.brdf_seconds / cpu.max(1e-9),
     );
-    eprintln!("  CPU time by stage: {}", stage_shares(&st));
+    eprintln!("  CPU time by stage: {}", stage_shares(&st, cpu));
     if st.over_budget_rays > 0 {
         eprintln!(
             "  {} secondary rays not traced: their camera ray had spawned {} (MAX_SECONDARY_RAYS_PER_SAMPLE)",
@@ -300,13 +300,9 @@ pub fn run(a: Args) -> Result<()> {
     Ok(())
 }
 
-/// The stages that took time, with their shares of the CPU time ("intersect 31 %, ...").
-fn stage_shares(st: &Stats) -> String {
-    let cpu: f64 = Stage::ALL
-        .iter()
-        .map(|&s| st.seconds(s))
-        .sum::<f64>()
-        .max(1e-9);
+/// The stages that took time, with their shares of the CPU time `cpu` ("intersect 31 %, ...").
+fn stage_shares(st: &Stats, cpu: f64) -> String {
+    let cpu = cpu.max(1e-9);
     let shares: Vec<String> = Stage::ALL
         .iter()
         .filter(|&&s| st.seconds(s) / cpu >= 0.005)

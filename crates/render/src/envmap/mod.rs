@@ -74,7 +74,8 @@ mod simd;
 
 /// Widest and tallest map, pixels.
 pub const MAX_ENVMAP_SIDE: u32 = 16384;
-/// Most pixels in a map (width × height): 12 bytes each as f32 RGB, and 4 more for the sampler.
+/// Most pixels in a map (width × height): 16 bytes each as f32 RGB and luminance, and 4 more
+/// for the sampler.
 pub const MAX_ENVMAP_PIXELS: u64 = 1 << 26;
 /// Largest map file read (bytes): an uncompressed f32 RGBA OpenEXR at [`MAX_ENVMAP_PIXELS`]
 /// takes 1 GiB, with room for its offset tables and other channels.
@@ -221,7 +222,8 @@ impl EnvMap {
 
     /// A map of `width × height` pixels (row-major, row 0 at the top, along `up`), each value
     /// finite, ≥ 0 and at most [`MAX_ENVMAP_RADIANCE`] (also times `scale`); `up` and `center`
-    /// set the frame (module docs). Builds the sampling distribution (about 4 bytes a pixel).
+    /// set the frame (module docs). Keeps each pixel's luminance beside it and builds the
+    /// sampling distribution (about 4 + 4 bytes a pixel).
     pub fn new(
         width: u32,
         height: u32,
@@ -499,7 +501,7 @@ impl EnvMap {
         }
         let (j, ty) = self.row(u[0]);
         let (i, tx) = self.column(j, u[1]);
-        self.in_cell(i, tx, j, ty, self.corners(i, j))
+        self.in_cell(i, tx, j, ty)
     }
 
     /// The cell row `u0` picks, and where in it.
@@ -522,16 +524,9 @@ impl EnvMap {
     /// bilinear warp does, and a small bright sun is sampled with little variance. The pdf and
     /// radiance come from the cell's own corners (what [`EnvMap::pdf`] and [`EnvMap::eval`]
     /// find at the direction, up to rounding), so no lookup of the direction is needed.
-    /// `px` are the cell's [`EnvMap::corners`].
-    fn in_cell(
-        &self,
-        i: usize,
-        tx: f32,
-        j: usize,
-        ty: f64,
-        px: [[f32; 3]; 4],
-    ) -> Option<EnvSample> {
+    fn in_cell(&self, i: usize, tx: f32, j: usize, ty: f64) -> Option<EnvSample> {
         let w = self.width;
+        let px = self.corners(i, j);
         let [a, b, c, d] = px.map(luminance);
         let t = invert_linear(ty, a + b, c + d);
         let fx = invert_linear(tx as f64, a + (c - a) * t, b + (d - b) * t);
