@@ -848,3 +848,57 @@ fn sample_and_eval_pdf_work_on_generated_formats() {
 fn sample_and_eval_pdf_work_on_the_measured_file() {
     check_sample_and_eval_pdf(&shared_path(ZEMAX));
 }
+
+/// Issue 14: `convert --to rgl` writes a file every command reads as an RGL material, close
+/// to its source; `--to rgl` is needed (`.bsdf` alone is Zemax) and `--resample` refused.
+#[test]
+fn convert_to_rgl_writes_a_material_gonio_reads_back() {
+    let g = tmp("rgl-src.gonio");
+    let o = gonio(&["generate", "blinn", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = tmp("blinn-rgl.bsdf");
+    let o = gonio(&["convert", s(&g), s(&out), "--to", "rgl"], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("32 θi × 1 φi incidences")
+            && err.contains("relative L2 error")
+            && err.contains("albedo per incidence (source → RGL file"),
+        "{err}"
+    );
+    let o = gonio(&["inspect", s(&out), "--json", "--no-albedo"], None);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["format"], "RGL tensor file");
+    // The RGL file evaluates like its source (3 channels from a monochrome table).
+    let rows = "0.3,0.1,0.9487,-0.25,-0.05,0.967\n0.5,0,0.866,0.2,0.3,0.933\n";
+    let val = |o: &Output| -> Vec<f64> {
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .collect()
+    };
+    let a = val(&gonio(&["eval", s(&g)], Some(rows)));
+    let b = val(&gonio(&["eval", s(&out)], Some(rows)));
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 0.05 * x, "{a:?} {b:?}");
+    }
+    // Without --to, .bsdf is Zemax text; --resample does not apply to a sampled output.
+    let o = gonio(
+        &["convert", s(&g), s(&out), "--to", "rgl", "--resample"],
+        None,
+    );
+    assert!(
+        !o.status.success() && stderr(&o).contains("RGL tensor file output samples"),
+        "{}",
+        stderr(&o)
+    );
+    let z = tmp("blinn-zemax.bsdf");
+    let o = gonio(&["convert", s(&g), s(&z)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(&z).unwrap().is_ascii());
+    // `generate --to rgl` writes one too.
+    let o = gonio(&["generate", "lambert", "--to", "rgl", "-o", s(&out)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read(&out).unwrap().starts_with(b"tensor_file\0"));
+}

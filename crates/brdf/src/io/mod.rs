@@ -581,13 +581,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result.map_err(io)
 }
 
-/// Save a table in the given format, atomically.
+/// Save a table in the given format, atomically (an RGL file samples it: [`crate::quadrature::rgl_fit`]).
 pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
     let bytes = match format {
         Format::Native => native::write(table),
         Format::Zemax => zemax::write(table)?.into_bytes(),
         Format::RglTensor => {
-            return Err(BrdfError::invalid("gonio does not write RGL tensor files"));
+            tensor::write_rgl(&crate::quadrature::rgl_fit::fit(table, &table.provenance)?.parts)
         }
         Format::Merl => merl::write(&MerlBrdf::from_brdf(table, crate::model::merl::DIMS)?),
     };

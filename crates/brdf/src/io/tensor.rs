@@ -429,6 +429,134 @@ impl RglMaterial {
     }
 }
 
+impl Dtype {
+    fn code(self) -> u8 {
+        match self {
+            Dtype::U8 => 1,
+            Dtype::I8 => 2,
+            Dtype::U16 => 3,
+            Dtype::I16 => 4,
+            Dtype::U32 => 5,
+            Dtype::I32 => 6,
+            Dtype::U64 => 7,
+            Dtype::I64 => 8,
+            Dtype::F16 => 9,
+            Dtype::F32 => 10,
+            Dtype::F64 => 11,
+        }
+    }
+}
+
+impl Field {
+    /// An f32 field.
+    pub fn from_f32s(name: &str, shape: &[usize], values: &[f32]) -> Field {
+        debug_assert_eq!(shape.iter().product::<usize>(), values.len());
+        Field {
+            name: name.into(),
+            dtype: Dtype::F32,
+            shape: shape.to_vec(),
+            data: values.iter().flat_map(|v| v.to_le_bytes()).collect(),
+        }
+    }
+    /// A one-dimensional u8 field.
+    pub fn from_bytes(name: &str, bytes: &[u8]) -> Field {
+        Field {
+            name: name.into(),
+            dtype: Dtype::U8,
+            shape: vec![bytes.len()],
+            data: bytes.to_vec(),
+        }
+    }
+}
+
+/// Alignment of each field's data in a written file (the RGL files align to 8 bytes).
+const DATA_ALIGN: usize = 8;
+
+/// The bytes of a tensor file (the layout of the module comment), each field's data aligned to
+/// 8 bytes.
+///
+/// ```
+/// use gonio_brdf::io::tensor::{parse, write, Field, TensorFile};
+/// let t = TensorFile {
+///     version: (1, 0),
+///     fields: vec![Field::from_f32s("x", &[2, 1], &[1.5, -2.0]), Field::from_bytes("d", b"hi")],
+/// };
+/// assert_eq!(parse(&write(&t))?, t);
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
+pub fn write(t: &TensorFile) -> Vec<u8> {
+    let header: usize = MAGIC.len()
+        + 2
+        + 4
+        + t.fields
+            .iter()
+            .map(|f| 2 + f.name.len() + 2 + 1 + 8 + 8 * f.shape.len())
+            .sum::<usize>();
+    let align = |x: usize| x.div_ceil(DATA_ALIGN) * DATA_ALIGN;
+    let mut offsets = Vec::with_capacity(t.fields.len());
+    let mut at = align(header);
+    for f in &t.fields {
+        offsets.push(at);
+        at = align(at + f.data.len());
+    }
+    let mut out = Vec::with_capacity(at);
+    out.extend_from_slice(MAGIC);
+    out.extend([t.version.0, t.version.1]);
+    out.extend((t.fields.len() as u32).to_le_bytes());
+    for (f, &off) in t.fields.iter().zip(&offsets) {
+        out.extend((f.name.len() as u16).to_le_bytes());
+        out.extend(f.name.as_bytes());
+        out.extend((f.shape.len() as u16).to_le_bytes());
+        out.push(f.dtype.code());
+        out.extend((off as u64).to_le_bytes());
+        f.shape
+            .iter()
+            .for_each(|&d| out.extend((d as u64).to_le_bytes()));
+    }
+    for (f, &off) in t.fields.iter().zip(&offsets) {
+        out.resize(off, 0);
+        out.extend_from_slice(&f.data);
+    }
+    out.resize(at, 0);
+    out
+}
+
+/// The bytes of an RGL material file holding `p`, with the fields Mitsuba 3's `measured`
+/// plugin reads (`description`, `version`, `theta_i`, `phi_i`, `ndf`, `sigma`, `vndf`,
+/// `luminance`, `rgb` or `spectra` and `wavelengths`, `jacobian`).
+pub fn write_rgl(p: &RglParts) -> Vec<u8> {
+    let mut fields = vec![
+        Field::from_bytes("description", p.description.as_bytes()),
+        Field {
+            name: "version".into(),
+            dtype: Dtype::U32,
+            shape: vec![2],
+            data: [1u32, 0].iter().flat_map(|v| v.to_le_bytes()).collect(),
+        },
+        Field::from_f32s("phi_i", &[p.phi_i.len()], &p.phi_i),
+        Field::from_f32s("theta_i", &[p.theta_i.len()], &p.theta_i),
+        Field::from_f32s("sigma", &p.sigma.1, &p.sigma.0),
+        Field::from_f32s("ndf", &p.ndf.1, &p.ndf.0),
+        Field::from_f32s("vndf", &p.vndf.1, &p.vndf.0),
+        Field::from_f32s("luminance", &p.luminance.1, &p.luminance.0),
+    ];
+    if p.wavelengths.is_empty() {
+        fields.push(Field::from_f32s("rgb", &p.values.1, &p.values.0));
+    } else {
+        fields.push(Field::from_f32s("spectra", &p.values.1, &p.values.0));
+        fields.push(Field::from_f32s(
+            "wavelengths",
+            &[p.wavelengths.len()],
+            &p.wavelengths,
+        ));
+    }
+    fields.push(Field::from_bytes("jacobian", &[p.jacobian as u8]));
+    write(&TensorFile {
+        version: (1, 0),
+        fields,
+    })
+}
+
 /// Parse an RGL material file's bytes into an evaluator.
 pub fn parse_rgl(bytes: &[u8]) -> Result<RglBrdf> {
     RglBrdf::new(parse_material(bytes)?.parts()?)

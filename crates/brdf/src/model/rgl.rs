@@ -69,6 +69,14 @@ pub(crate) struct Slices {
 }
 
 impl Slices {
+    /// Slice `k` alone (a file's own incidence, as the writer evaluates it).
+    pub(crate) fn single(k: usize) -> Self {
+        Slices {
+            index: [k; 4],
+            weight: [1.0, 0.0, 0.0, 0.0],
+        }
+    }
+
     fn new(phi: &ParamAxis, theta: &ParamAxis, phi_i: f64, theta_i: f64) -> Self {
         let (ip, wp) = phi.weights(phi_i);
         let (it, wt) = theta.weights(theta_i);
@@ -667,10 +675,7 @@ impl RglBrdf {
     /// The optional change of variables from the warped domain back to the BRDF.
     fn jacobian_scale(&self, u_m: [f64; 2], u_wi: [f64; 2]) -> f64 {
         if self.jacobian {
-            let none = Slices {
-                index: [0; 4],
-                weight: [1.0, 0.0, 0.0, 0.0],
-            };
+            let none = Slices::single(0);
             self.ndf.eval(u_m, &none, 0) / (4.0 * self.sigma.eval(u_wi, &none, 0))
         } else {
             1.0

@@ -3,6 +3,7 @@
 
 pub mod albedo;
 pub mod resample;
+pub mod rgl_fit;
 
 pub use albedo::{albedo, albedo_batch, albedo_with};
 pub use resample::{resample, ResampleOptions, ResampleReport};

@@ -171,10 +171,13 @@ pub fn compare(src: &dyn Brdf, table: &dyn Brdf, pairs: &[(DVec3, DVec3)]) -> Er
     }
 }
 
-/// Albedo of source and table at each incidence σ (degrees), ψ = 0.
-pub fn albedo_rows(src: &dyn Brdf, table: &Table, sigmas_deg: &[f64]) -> Vec<AlbedoRow> {
+/// Albedo of a source and of a table made from it (or any other BRDF: an RGL file written
+/// from it) at each incidence σ (degrees), ψ = 0.
+pub fn albedo_rows(src: &dyn Brdf, table: &dyn Brdf, sigmas_deg: &[f64]) -> Vec<AlbedoRow> {
     let mut tb = src.theta_breaks();
-    tb.extend(table.axis(THETA).knots().iter().map(|&k| k as f64));
+    if let Some(t) = table.as_table() {
+        tb.extend(t.axis(THETA).knots().iter().map(|&k| k as f64));
+    }
     let pb = src.phi_breaks();
     sigmas_deg
         .par_iter()
@@ -183,7 +186,7 @@ pub fn albedo_rows(src: &dyn Brdf, table: &Table, sigmas_deg: &[f64]) -> Vec<Alb
             let a = albedo_with(s, 0.0, src.channel_count(), &tb, &pb, |_, wi, wo, out| {
                 src.eval(wi, wo, out)
             });
-            let t = table.albedo(s, 0.0);
+            let t = crate::quadrature::albedo(table, s, 0.0);
             let rel_diff = a
                 .iter()
                 .zip(&t)

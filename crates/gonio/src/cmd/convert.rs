@@ -1,10 +1,12 @@
-//! `gonio convert`: any readable BRDF file to gonio's native format, Zemax text or MERL binary;
-//! with `--resample`, any source (RGL, MERL, a table) to a specular table with a target error.
+//! `gonio convert`: any readable BRDF file to gonio's native format, Zemax text, MERL binary or
+//! an RGL material file (Mitsuba 3's `measured`); with `--resample`, any source (RGL, MERL, a
+//! table) to a specular table with a target error.
 
 use super::excerpt;
 use anyhow::{bail, Result};
-use gonio_brdf::model::MerlBrdf;
-use gonio_brdf::quadrature::resample::{albedo_rows, resample, ResampleOptions};
+use gonio_brdf::model::{Brdf, MerlBrdf};
+use gonio_brdf::quadrature::resample::{albedo_rows, resample, ErrorStats, ResampleOptions};
+use gonio_brdf::quadrature::rgl_fit;
 use gonio_brdf::{Format, Source};
 use std::path::{Path, PathBuf};
 
@@ -19,7 +21,7 @@ pub struct Args {
     /// Input file (any format gonio reads: .gonio, Zemax .bsdf, RGL .bsdf, MERL .binary).
     pub input: PathBuf,
     /// Output file; the format follows the extension (.gonio native, .bsdf Zemax, .binary
-    /// MERL); another extension needs --to.
+    /// MERL); another extension needs --to, and so does an RGL file (`--to rgl`, also .bsdf).
     pub output: PathBuf,
     /// Output format, for an output name without one of those extensions (it must agree with
     /// the extension when there is one).
@@ -64,6 +66,8 @@ pub enum To {
     Native,
     Zemax,
     Merl,
+    /// An RGL material file, as Mitsuba 3's `measured` plugin and pbrt-v4 read it.
+    Rgl,
 }
 
 impl From<To> for Format {
@@ -72,6 +76,7 @@ impl From<To> for Format {
             To::Native => Format::Native,
             To::Zemax => Format::Zemax,
             To::Merl => Format::Merl,
+            To::Rgl => Format::RglTensor,
         }
     }
 }
@@ -80,6 +85,8 @@ impl From<To> for Format {
 /// disagree (a `.gonio` holding MERL data would mislead every reader of the name).
 pub fn output_format(output: &Path, to: Option<To>) -> Result<Format> {
     match (to.map(Format::from), Format::for_output(output)) {
+        // RGL files end in .bsdf as Zemax files do: --to rgl says which.
+        (Some(Format::RglTensor), Some(Format::Zemax)) => Ok(Format::RglTensor),
         (Some(t), Some(e)) if t != e => bail!(
             "{}: the extension names {}, but --to asks for {}: rename the output or drop --to",
             output.display(),
@@ -88,7 +95,7 @@ pub fn output_format(output: &Path, to: Option<To>) -> Result<Format> {
         ),
         (Some(f), _) | (None, Some(f)) => Ok(f),
         (None, None) => bail!(
-            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf or .binary, or pass --to native|zemax|merl",
+            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf or .binary, or pass --to native|zemax|merl|rgl",
             output.display()
         ),
     }
@@ -122,88 +129,157 @@ fn parse_knots(s: &str) -> Result<[usize; 4]> {
     }
 }
 
+/// The error line of a sampled output against its source.
+fn error_line(e: &ErrorStats) -> String {
+    format!(
+        "relative L2 error {:.2} % ({:.2} % with both directions within 85° of the normal), median relative error {:.2} %, over {} random pairs",
+        100.0 * e.rel_l2,
+        100.0 * e.rel_l2_85,
+        100.0 * e.median_rel,
+        e.pairs
+    )
+}
+
+/// Albedo of source and output per incidence, every 5°, on stderr.
+fn print_albedo(src: &dyn Brdf, out: &dyn Brdf, what: &str) {
+    let sig: Vec<f64> = (0..18).map(|i| 5.0 * i as f64).collect();
+    eprintln!("albedo per incidence (source → {what}, largest channel difference):");
+    for r in albedo_rows(src, out, &sig) {
+        let s: Vec<String> = r.source.iter().map(|v| format!("{v:.4}")).collect();
+        let tt: Vec<String> = r.table.iter().map(|v| format!("{v:.4}")).collect();
+        eprintln!(
+            "  σ {:>4.1}°  {} → {}  ({:.2} %)",
+            r.sigma_deg,
+            s.join(" "),
+            tt.join(" "),
+            100.0 * r.rel_diff
+        );
+    }
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Sample any source into an RGL material file and report how well it holds the source.
+fn write_rgl(a: &Args, in_format: Format, src: &Source) -> Result<()> {
+    let t0 = std::time::Instant::now();
+    let description = match src {
+        Source::Rgl(r) if !r.description().is_empty() => r.description().to_string(),
+        _ => format!(
+            "{} ({}), sampled by gonio",
+            file_name(&a.input),
+            in_format.name()
+        ),
+    };
+    let made = rgl_fit::fit(src.brdf(), &description)?;
+    let parts = &made.parts;
+    gonio_brdf::io::write_atomic(&a.output, &gonio_brdf::io::tensor::write_rgl(parts))?;
+    let [_, _, _, ny, nx] = parts.values.1;
+    let [_, _, wy, wx] = parts.vndf.1;
+    eprintln!(
+        "sampled in {:.1} s: {} θi × {} φi incidences, {ny}×{nx} reflectance nodes on a {wy}×{wx} warp ({:.0} % following each incidence's lobe); {}",
+        t0.elapsed().as_secs_f64(),
+        parts.theta_i.len(),
+        parts.phi_i.len(),
+        100.0 * made.lobe_share,
+        error_line(&made.error),
+    );
+    print_albedo(src.brdf(), &made.brdf, "RGL file");
+    Ok(())
+}
+
+/// Resample any source into a specular table, reporting the error and the albedo.
+fn resample_table(a: &Args, in_format: Format, src: &Source) -> Result<gonio_brdf::Table> {
+    let opts = ResampleOptions {
+        max_error: a.max_error,
+        max_albedo_error: a.max_albedo_error,
+        max_knots: parse_knots(&a.max_knots)?,
+        ..Default::default()
+    };
+    let t0 = std::time::Instant::now();
+    let quiet = a.quiet;
+    let (mut t, rep) = resample(src.brdf(), &opts, &mut |m| {
+        if !quiet {
+            eprintln!("  {m}");
+        }
+    })?;
+    let e = rep.error;
+    eprintln!(
+        "resampled in {:.1} s: {} θ × {} σ × {} φ{} knots; {}{}",
+        t0.elapsed().as_secs_f64(),
+        rep.knots[3],
+        rep.knots[1],
+        rep.knots[2],
+        if src.brdf().is_isotropic() {
+            String::new()
+        } else {
+            format!(" × {} ψ", rep.knots[0])
+        },
+        error_line(&e),
+        if rep.target_met {
+            String::new()
+        } else {
+            format!(
+                " — target {:.2} % not met within the knot limits",
+                100.0 * a.max_error
+            )
+        }
+    );
+    print_albedo(src.brdf(), &t, "table");
+    t.provenance = format!(
+        "resampled by gonio from {} ({}): relative L2 error {:.4} ({:.4} within 85°), target {}",
+        file_name(&a.input),
+        in_format.name(),
+        e.rel_l2,
+        e.rel_l2_85,
+        a.max_error
+    );
+    Ok(t)
+}
+
 pub fn run(a: Args) -> Result<()> {
     // Everything that can be refused is refused before the file is read or resampled.
     let format = output_format(&a.output, a.to)?;
     super::check_output(&a.output, None)?;
-    let max_knots = parse_knots(&a.max_knots)?;
+    parse_knots(&a.max_knots)?;
     super::positive_up_to("--max-error", a.max_error, MAX_TARGET_ERROR)?;
     super::positive_up_to("--max-albedo-error", a.max_albedo_error, MAX_TARGET_ERROR)?;
-    if a.resample && format == Format::Merl {
-        bail!("--resample makes a specular table, and a MERL output samples the source itself: drop --resample, or write .gonio");
+    if a.resample && matches!(format, Format::Merl | Format::RglTensor) {
+        bail!("--resample makes a specular table, and a {} output samples the source itself: drop --resample, or write .gonio", format.name());
     }
     if a.resample && format == Format::Zemax {
         bail!("{}: a resampled table holds f·cos θo, which Zemax files cannot say: write it as .gonio", a.output.display());
     }
     let (in_format, src) = gonio_brdf::io::load(&a.input)?;
-    if format == Format::Merl {
-        let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::model::merl::DIMS)?;
-        gonio_brdf::io::write_atomic(&a.output, &gonio_brdf::io::merl::write(&m))?;
-        eprintln!(
-            "{} ({}) → {} (MERL binary, 90×90×180 samples)",
-            a.input.display(),
-            in_format.name(),
-            a.output.display()
-        );
-        return Ok(());
-    }
-    let table = match (&src, a.resample) {
-        (Source::Table(t), false) => t.clone(),
-        (_, false) => bail!(
-            "{} ({}) is a measurement, not a specular table: add --resample to turn it into one",
-            a.input.display(),
-            in_format.name()
-        ),
-        (_, true) => {
-            let opts = ResampleOptions {
-                max_error: a.max_error,
-                max_albedo_error: a.max_albedo_error,
-                max_knots,
-                ..Default::default()
-            };
-            let t0 = std::time::Instant::now();
-            let quiet = a.quiet;
-            let (mut t, rep) = resample(src.brdf(), &opts, &mut |m| {
-                if !quiet {
-                    eprintln!("  {m}");
-                }
-            })?;
-            let e = rep.error;
-            eprintln!(
-                "resampled in {:.1} s: {} θ × {} σ × {} φ{} knots; relative L2 error {:.2} % ({:.2} % with both directions within 85° of the normal), median relative error {:.2} %, over {} random pairs{}",
-                t0.elapsed().as_secs_f64(),
-                rep.knots[3], rep.knots[1], rep.knots[2],
-                if src.brdf().is_isotropic() { String::new() } else { format!(" × {} ψ", rep.knots[0]) },
-                100.0 * e.rel_l2, 100.0 * e.rel_l2_85, 100.0 * e.median_rel, e.pairs,
-                if rep.target_met { String::new() } else { format!(" — target {:.2} % not met within the knot limits", 100.0 * a.max_error) }
-            );
-            let sig: Vec<f64> = (0..18).map(|i| 5.0 * i as f64).collect();
-            eprintln!("albedo per incidence (source → table, largest channel difference):");
-            for r in albedo_rows(src.brdf(), &t, &sig) {
-                let s: Vec<String> = r.source.iter().map(|v| format!("{v:.4}")).collect();
-                let tt: Vec<String> = r.table.iter().map(|v| format!("{v:.4}")).collect();
-                eprintln!(
-                    "  σ {:>4.1}°  {} → {}  ({:.2} %)",
-                    r.sigma_deg,
-                    s.join(" "),
-                    tt.join(" "),
-                    100.0 * r.rel_diff
-                );
-            }
-            t.provenance = format!(
-                "resampled by gonio from {} ({}): relative L2 error {:.4} ({:.4} within 85°), target {}",
-                a.input.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
-                in_format.name(),
-                e.rel_l2,
-                e.rel_l2_85,
-                a.max_error
-            );
-            t
+    match format {
+        Format::Merl => {
+            let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::model::merl::DIMS)?;
+            gonio_brdf::io::write_atomic(&a.output, &gonio_brdf::io::merl::write(&m))?;
         }
+        Format::RglTensor => write_rgl(&a, in_format, &src)?,
+        _ => {
+            let table = match (&src, a.resample) {
+                (Source::Table(t), false) => t.clone(),
+                (_, false) => bail!(
+                    "{} ({}) is a measurement, not a specular table: add --resample to turn it into one, or write it with --to rgl or as .binary",
+                    a.input.display(),
+                    in_format.name()
+                ),
+                (_, true) => resample_table(&a, in_format, &src)?,
+            };
+            gonio_brdf::save(&a.output, format, &table)?;
+        }
+    }
+    let extra = if format == Format::Merl {
+        ", 90×90×180 samples"
+    } else {
+        ""
     };
-    gonio_brdf::save(&a.output, format, &table)?;
     eprintln!(
-        "{} ({}) → {} ({})",
+        "{} ({}) → {} ({}{extra})",
         a.input.display(),
         in_format.name(),
         a.output.display(),

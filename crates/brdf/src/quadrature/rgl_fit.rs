@@ -1,0 +1,399 @@
+//! Making an RGL material (the arrays of Mitsuba 3's `measured` format) from any BRDF, so that
+//! gonio tables, MERL files and models render in Mitsuba 3 and pbrt-v4.
+//!
+//! The file samples the BRDF on warped grids: per incidence, a "VNDF" grid over the half
+//! vector's unit coordinates whose sample warp sends a regular grid of nodes to the directions
+//! where the reflectance f·cos θo is tabulated. The writer builds that warp from a density D̂
+//! over half vectors shared by every incidence (the mean of lum(f·cos θo)·cos θi over the
+//! incidences, as a microfacet NDF would give it), optionally mixed with each incidence's own
+//! lobe, and keeps the mix that holds the source best on random pairs ([`fit`]). The file's
+//! Jacobian flag is 0: the reflectance grids hold f·cos θo itself and nothing is divided by an
+//! NDF afterwards; the `ndf` and `sigma` fields hold D̂ and its projected area.
+
+use super::resample::{compare, random_pairs, ErrorStats, ResampleOptions};
+use crate::color::luminance;
+use crate::error::{BrdfError, Result};
+use crate::model::rgl::{Grid2, RglBrdf, RglParts, Slices, MIN_SIGMA};
+use crate::model::{Brdf, Channels};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+/// The grid sizes of a written file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Resolution {
+    /// Incidence elevations θi, uniform in θ from 0 to 90°.
+    pub theta_i: usize,
+    /// Incidence azimuths φi: 1 (isotropic), or a full turn with both ends.
+    pub phi_i: usize,
+    /// Nodes per side of the warp grid.
+    pub vndf: usize,
+    /// Nodes per side of the reflectance and luminance grids.
+    pub values: usize,
+}
+
+/// The grids of an isotropic file: 3° between incidences (the error of the interpolation
+/// between incidences dominates at 16 of them, 6° apart: 11.6 % against 6.3 % on the shared
+/// Zemax file), the RGL database's 128² warp, 48² reflectance nodes (≈ 1.3 MB in all).
+pub const ISOTROPIC: Resolution = Resolution {
+    theta_i: 32,
+    phi_i: 1,
+    vndf: 128,
+    values: 48,
+};
+
+/// The grids of an anisotropic file (17 × 16 incidences; ≈ 5.6 MB in all).
+pub const ANISOTROPIC: Resolution = Resolution {
+    theta_i: 16,
+    phi_i: 17,
+    vndf: 64,
+    values: 32,
+};
+/// Share of the warp's NDF that is constant (so that every half vector has nodes).
+pub const UNIFORM_SHARE: f64 = 0.1;
+/// The shares of each incidence's own lobe in the warps tried (the rest is the shared NDF's);
+/// [`fit`] keeps the one that holds the source best.
+pub const LOBE_SHARES: [f64; 3] = [0.0, 0.5, 0.9];
+/// The grazing incidence slice (θi = 90°) is evaluated this far above the horizon, where the
+/// source still has values.
+pub const GRAZING_DEG: f64 = 89.5;
+
+/// θ on the RGL grids' square-root mapping.
+fn u2theta(u: f64) -> f64 {
+    u * u * FRAC_PI_2
+}
+
+/// φ from its unit coordinate.
+fn u2phi(u: f64) -> f64 {
+    (2.0 * u - 1.0) * PI
+}
+
+fn unit(theta: f64, phi: f64) -> DVec3 {
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    DVec3::new(cp * st, sp * st, ct)
+}
+
+/// The node coordinates of an `n`-node axis of the unit square.
+fn node(i: usize, n: usize) -> f64 {
+    i as f64 / (n - 1) as f64
+}
+
+/// How the source's channels go into the file: RGB as is, monochrome as three equal
+/// channels, spectra as spectra.
+fn file_channels(c: &Channels) -> (usize, Vec<f32>) {
+    match c {
+        Channels::Spectral(w) => (w.len(), w.clone()),
+        _ => (3, Vec::new()),
+    }
+}
+
+/// Evaluates the source into the file's channels (f·cos θo), and their luminance.
+struct Probe<'a> {
+    src: &'a dyn Brdf,
+    mono: bool,
+    nc: usize,
+}
+
+impl Probe<'_> {
+    /// f·cos θo per file channel into `out`; 0 below either horizon.
+    fn value(&self, wi: DVec3, wo: DVec3, out: &mut [f32]) {
+        out.fill(0.0);
+        if wi.z <= 0.0 || wo.z <= 0.0 {
+            return;
+        }
+        self.src.eval(wi, wo, &mut out[..self.src.channel_count()]);
+        if self.mono {
+            out[1] = out[0];
+            out[2] = out[0];
+        }
+        out.iter_mut()
+            .for_each(|v| *v = (*v * wo.z as f32).max(0.0));
+    }
+
+    /// Luminance of file channels (CIE Y of RGB; the mean of spectra: it only guides sampling).
+    fn lum(&self, v: &[f32]) -> f64 {
+        if self.nc == 3 {
+            luminance([v[0], v[1], v[2]]) as f64
+        } else {
+            v.iter().map(|&x| x as f64).sum::<f64>() / self.nc as f64
+        }
+    }
+}
+
+/// The half vector at unit coordinates `u` (θm on the √ mapping, φm; isotropic files measure
+/// φm from the incidence plane) and the Jacobian from `u` to the solid angle of wo.
+fn half_vector(u: [f64; 2], phi_i: f64, isotropic: bool, wi: DVec3) -> (DVec3, f64) {
+    let theta_m = u2theta(u[0]);
+    let phi_m = u2phi(u[1]) + if isotropic { phi_i } else { 0.0 };
+    let m = unit(theta_m, phi_m);
+    let jac = 2.0 * PI * PI * u[0] * theta_m.sin() * 4.0 * wi.dot(m).max(0.0);
+    (m, jac)
+}
+
+fn mirror(wi: DVec3, m: DVec3) -> DVec3 {
+    2.0 * wi.dot(m) * m - wi
+}
+
+/// The microfacet-like density D̂ over the half vector's unit coordinates (`n × n`, rows φm,
+/// columns θm) that every incidence's warp shares: the mean over the file's incidences of
+/// lum(f·cos θo)·cos θi at wo, the mirror of wi about m (for a microfacet BRDF, D·F·G/4), scaled
+/// to mean 1 and mixed with a constant share so that no half vector is left without nodes.
+/// One D̂ for all incidences keeps a node's half vector nearly fixed from one incidence to the
+/// next, so that the evaluator's interpolation between incidences blends values of nearly the
+/// same half vector (a warp fitted to each incidence's own lobe does not: 29 % error on an
+/// anisotropic GGX table, against 3 % this way).
+fn shared_ndf(p: &Probe, n: usize, incidences: &[(DVec3, f64)], isotropic: bool) -> Vec<f64> {
+    let d: Vec<f64> = (0..n * n)
+        .into_par_iter()
+        .map(|k| {
+            let u = [node(k % n, n), node(k / n, n)];
+            let mut v = vec![0f32; p.nc];
+            let mut sum = 0.0;
+            for &(wi, phi_i) in incidences {
+                let (m, jac) = half_vector(u, phi_i, isotropic, wi);
+                if jac > 0.0 {
+                    p.value(wi, mirror(wi, m), &mut v);
+                    sum += p.lum(&v) * wi.z;
+                }
+            }
+            sum
+        })
+        .collect();
+    let mean = d.iter().sum::<f64>() / d.len() as f64;
+    let w = if mean > 0.0 {
+        (1.0 - UNIFORM_SHARE) / mean
+    } else {
+        0.0
+    };
+    let floor = if mean > 0.0 { UNIFORM_SHARE } else { 1.0 };
+    d.iter().map(|x| x * w + floor).collect()
+}
+
+/// One incidence's warp, a density over the unit square of the half vector's coordinates: the
+/// visible share of D̂, D̂(m)·(wi·m), and with weight `lobe_share` the incidence's own lobe
+/// lum(f·cos θo) (wo the mirror of wi about m), each over its total.
+fn warp_slice(
+    p: &Probe,
+    ndf: &[f64],
+    n: usize,
+    inc: (DVec3, f64),
+    iso: bool,
+    lobe_share: f64,
+) -> Vec<f32> {
+    let (wi, phi_i) = inc;
+    let mut v = vec![0f32; p.nc];
+    let (mut shared, mut lobe) = (vec![0f64; n * n], vec![0f64; n * n]);
+    for k in 0..n * n {
+        let (m, jac) = half_vector([node(k % n, n), node(k / n, n)], phi_i, iso, wi);
+        shared[k] = ndf[k] * jac;
+        if lobe_share > 0.0 && jac > 0.0 {
+            p.value(wi, mirror(wi, m), &mut v);
+            lobe[k] = p.lum(&v) * jac;
+        }
+    }
+    let (ts, tl) = (shared.iter().sum::<f64>(), lobe.iter().sum::<f64>());
+    let wl = if tl > 0.0 { lobe_share / tl } else { 0.0 };
+    let ws = if tl > 0.0 { 1.0 - lobe_share } else { 1.0 } / ts;
+    shared
+        .iter()
+        .zip(&lobe)
+        .map(|(s, l)| (s * ws + l * wl) as f32)
+        .collect()
+}
+
+/// One incidence's reflectance (`[nc, n, n]`) at the points the warp sends the grid's nodes
+/// to, and the luminance grid the sampler draws those nodes' points from: the density, per
+/// unit square of the warp's variates, of wo drawn in proportion to lum(f·cos θo), that is
+/// lum(f·cos θo) over the warp's own density per solid angle of wo (a uniform slice where the
+/// source reflects nothing). (With the Jacobian flag set, the RGL files' values are already
+/// f·cos θo over that density, and their luminance is the values' own.)
+fn value_slice(
+    p: &Probe,
+    n: usize,
+    warp: &Grid2,
+    wi: DVec3,
+    phi_i: f64,
+    isotropic: bool,
+) -> (Vec<f32>, Vec<f32>) {
+    let one = Slices::single(0);
+    let mut values = vec![0f32; p.nc * n * n];
+    let mut lum = vec![0f32; n * n];
+    let mut v = vec![0f32; p.nc];
+    for iy in 0..n {
+        for ix in 0..n {
+            let (u_m, pdf) = warp.sample([node(ix, n), node(iy, n)], &one);
+            let (m, jac) = half_vector(u_m, phi_i, isotropic, wi);
+            if jac <= 0.0 || pdf <= 0.0 {
+                continue;
+            }
+            p.value(wi, mirror(wi, m), &mut v);
+            for (c, x) in v.iter().enumerate() {
+                values[(c * n + iy) * n + ix] = *x;
+            }
+            // The warp's density per solid angle of wo is pdf / jac.
+            lum[iy * n + ix] = (p.lum(&v) * jac / pdf) as f32;
+        }
+    }
+    if lum.iter().all(|&l| l <= 0.0) {
+        lum.fill(1.0);
+    }
+    (values, lum)
+}
+
+/// The `ndf` and `sigma` fields from D̂ (φm-averaged, on two rows, for an isotropic file):
+/// the NDF scaled so that ∫ D cos θm dω = 1, and its projected area σ(w) = ∫ D max(0, w·m) dω,
+/// both at the warp grid's nodes and by the rectangle rule over them.
+fn ndf_and_sigma(ndf: &[f64], n: usize, isotropic: bool) -> (Vec<f32>, Vec<f32>, [usize; 2]) {
+    let rows = if isotropic { 2 } else { n };
+    let d: Vec<f64> = if isotropic {
+        let col = |ix: usize| (0..n).map(|iy| ndf[iy * n + ix]).sum::<f64>() / n as f64;
+        let c: Vec<f64> = (0..n).map(col).collect();
+        c.iter().chain(&c).copied().collect()
+    } else {
+        ndf.to_vec()
+    };
+    // Half vectors and solid angles of the nodes: dω = sin θ (π u0 du0) (2π du1).
+    let dirs: Vec<(DVec3, f64)> = (0..rows * n)
+        .map(|k| {
+            let u = [node(k % n, n), node(k / n, rows)];
+            let theta = u2theta(u[0]);
+            let dw = theta.sin() * PI * u[0] / (n - 1) as f64 * TAU / (rows - 1) as f64;
+            (unit(theta, u2phi(u[1])), dw)
+        })
+        .collect();
+    let norm: f64 = d.iter().zip(&dirs).map(|(x, (m, dw))| x * m.z * dw).sum();
+    let d: Vec<f64> = d.iter().map(|x| x / norm).collect();
+    let sigma: Vec<f32> = dirs
+        .par_iter()
+        .map(|(w, _)| {
+            let s: f64 = d
+                .iter()
+                .zip(&dirs)
+                .map(|(x, (m, dw))| x * w.dot(*m).max(0.0) * dw)
+                .sum();
+            s.max(MIN_SIGMA as f64) as f32
+        })
+        .collect();
+    (d.iter().map(|&x| x as f32).collect(), sigma, [rows, n])
+}
+
+/// The arrays of an RGL material sampling `src` with warps whose share `lobe_share` follows
+/// each incidence's own lobe (see the module comment), described by `description`.
+pub fn fit_with(src: &dyn Brdf, description: &str, lobe_share: f64) -> Result<RglParts> {
+    let channels = src.channels();
+    let (nc, wavelengths) = file_channels(&channels);
+    if nc == 0 {
+        return Err(BrdfError::invalid("the source has no channels"));
+    }
+    let isotropic = src.is_isotropic();
+    let probe = Probe {
+        src,
+        mono: channels == Channels::Mono,
+        nc,
+    };
+    let res = if isotropic { ISOTROPIC } else { ANISOTROPIC };
+    let theta_i: Vec<f32> = (0..res.theta_i)
+        .map(|k| (FRAC_PI_2 * node(k, res.theta_i)) as f32)
+        .collect();
+    let phi_i: Vec<f32> = if isotropic {
+        vec![0.0]
+    } else {
+        (0..res.phi_i)
+            .map(|k| (u2phi(node(k, res.phi_i))) as f32)
+            .collect()
+    };
+    let incidences: Vec<(f64, f64)> = phi_i
+        .iter()
+        .flat_map(|&p| theta_i.iter().map(move |&t| (p as f64, t as f64)))
+        .collect();
+    // Each incidence's wi (the grazing one a little above the horizon) and azimuth.
+    let wis: Vec<(DVec3, f64)> = incidences
+        .iter()
+        .map(|&(phi, theta)| (unit(theta.min(GRAZING_DEG.to_radians()), phi), phi))
+        .collect();
+    let d = shared_ndf(&probe, res.vndf, &wis, isotropic);
+    let slices: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = wis
+        .par_iter()
+        .map(|&(wi, phi)| {
+            let warp = warp_slice(&probe, &d, res.vndf, (wi, phi), isotropic, lobe_share);
+            let grid = Grid2::new(&warp, res.vndf, res.vndf, true, "vndf")?;
+            let (values, lum) = value_slice(&probe, res.values, &grid, wi, phi, isotropic);
+            Ok((warp, values, lum))
+        })
+        .collect::<Result<_>>()?;
+    let (ndf, sigma, ndf_shape) = ndf_and_sigma(&d, res.vndf, isotropic);
+    let (np, nt) = (phi_i.len(), theta_i.len());
+    let cat = |k: usize| -> Vec<f32> {
+        slices
+            .iter()
+            .flat_map(|s| [&s.0, &s.1, &s.2][k].iter().copied())
+            .collect()
+    };
+    Ok(RglParts {
+        description: description.to_string(),
+        phi_i,
+        theta_i,
+        ndf: (ndf, ndf_shape),
+        sigma: (sigma, ndf_shape),
+        vndf: (cat(0), [np, nt, res.vndf, res.vndf]),
+        luminance: (cat(2), [np, nt, res.values, res.values]),
+        values: (cat(1), [np, nt, nc, res.values, res.values]),
+        wavelengths,
+        jacobian: false,
+    })
+}
+
+/// An RGL material made from a source, with its evaluator and its error against the source.
+#[derive(Debug, Clone)]
+pub struct Fitted {
+    /// The arrays to write ([`crate::io::tensor::write_rgl`]).
+    pub parts: RglParts,
+    /// Their evaluator.
+    pub brdf: RglBrdf,
+    /// Its error against the source on [`ResampleOptions::default`]'s check pairs.
+    pub error: ErrorStats,
+    /// The share of the incidences' own lobes in the warp kept ([`LOBE_SHARES`]).
+    pub lobe_share: f64,
+}
+
+/// The RGL material that holds `src` best of the warps of [`LOBE_SHARES`] (the smallest
+/// relative L2 error with both directions within 85° of the normal: grazing spikes dominate
+/// the full figure on measured files), described by `description`.
+///
+/// ```
+/// use gonio_brdf::model::{Brdf, Model};
+/// use gonio_brdf::quadrature::rgl_fit::fit;
+/// use glam::DVec3;
+///
+/// let src = Model::Lambert { rho: vec![0.5, 0.4, 0.3] };
+/// let made = fit(&src, "a Lambert")?;
+/// assert!(made.error.rel_l2_85 < 0.01, "{:?}", made.error);
+/// let (wi, wo) = (DVec3::new(0.6, 0.0, 0.8), DVec3::new(-0.3, 0.4, 0.866_025_4));
+/// let mut f = [0f32; 3];
+/// Brdf::eval(&made.brdf, wi, wo, &mut f);
+/// assert!((f[0] - 0.5 / std::f32::consts::PI).abs() < 2e-3, "{f:?}");
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
+pub fn fit(src: &dyn Brdf, description: &str) -> Result<Fitted> {
+    let check = ResampleOptions::default();
+    let pairs = random_pairs(check.check_pairs, check.seed);
+    let mut best: Option<Fitted> = None;
+    for lobe_share in LOBE_SHARES {
+        let parts = fit_with(src, description, lobe_share)?;
+        let brdf = RglBrdf::new(parts.clone())?;
+        let error = compare(src, &brdf, &pairs);
+        if best
+            .as_ref()
+            .is_none_or(|b| error.rel_l2_85 < b.error.rel_l2_85)
+        {
+            best = Some(Fitted {
+                parts,
+                brdf,
+                error,
+                lobe_share,
+            });
+        }
+    }
+    Ok(best.expect("LOBE_SHARES is not empty"))
+}
