@@ -21,16 +21,17 @@ import time
 
 import numpy as np
 
+from pairs import hemisphere
+
+
+def hemisphere32(rng, n):
+    return hemisphere(rng, n).astype(np.float32)
+
 import gonio
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "..", "shared", "data", "rgl")
 
-
-def hemisphere(rng, n):
-    v = rng.normal(size=(n, 3))
-    v[:, 2] = np.abs(v[:, 2])
-    return (v / np.linalg.norm(v, axis=1, keepdims=True)).astype(np.float32)
 
 
 def median_time(f, runs):
@@ -85,7 +86,7 @@ def main():
     ap.add_argument("--json")
     a = ap.parse_args()
     rng = np.random.default_rng(13)
-    wi, wo = hemisphere(rng, a.n), hemisphere(rng, a.n)
+    wi, wo = hemisphere32(rng, a.n), hemisphere32(rng, a.n)
     rows = []
     for path in sorted(glob.glob(os.path.join(DATA, "*.bsdf"))):
         b = gonio.load(path)

@@ -25,14 +25,11 @@ import tempfile
 
 import numpy as np
 
+from pairs import hemisphere
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DATA = os.path.join(ROOT, "..", "shared", "data")
 
-
-def hemisphere(rng, n):
-    v = rng.normal(size=(n, 3))
-    v[:, 2] = np.abs(v[:, 2])
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def gonio_eval(gonio, path, pairs_csv):

@@ -11,10 +11,12 @@
 //! devices and pipes in place.
 
 mod bytes;
+pub mod ddr;
 pub mod merl;
 pub mod native;
 pub mod pairs;
 pub mod tensor;
+mod text;
 pub mod zemax;
 
 use crate::error::{BrdfError, Location, Result};
@@ -34,15 +36,18 @@ pub enum Format {
     /// MERL `.binary` (a BRDF source; the format has no magic: told by its `.binary`
     /// extension, or by a header whose three dimensions give the file's length).
     Merl,
+    /// Integra DDR text (a specular table: ψ, σ, φ, θ as gonio's).
+    Ddr,
 }
 
 impl Format {
     /// Every format.
-    pub const ALL: [Format; 4] = [
+    pub const ALL: [Format; 5] = [
         Format::Native,
         Format::Zemax,
         Format::RglTensor,
         Format::Merl,
+        Format::Ddr,
     ];
 
     /// The format's name as messages print it.
@@ -52,12 +57,14 @@ impl Format {
             Format::Zemax => "Zemax tabular BSDF",
             Format::RglTensor => "RGL tensor file",
             Format::Merl => "MERL binary",
+            Format::Ddr => "Integra DDR",
         }
     }
 
     /// Identify a format from a file's bytes: the magic numbers of native and RGL files, a
     /// MERL header whose dimensions give exactly `bytes.len()` (so pass the whole file for
-    /// MERL), else Zemax text when the first [`SNIFF_BYTES`] look like text ([`looks_like_text`]).
+    /// MERL), else, when the first [`SNIFF_BYTES`] look like text ([`looks_like_text`]), DDR
+    /// when a line starts with one of its header keywords ([`ddr::looks_like`]), or Zemax.
     ///
     /// ```
     /// use gonio_brdf::Format;
@@ -73,7 +80,12 @@ impl Format {
         } else if merl::expected_len(bytes) == Some(bytes.len()) {
             Some(Format::Merl)
         } else if looks_like_text(&bytes[..bytes.len().min(SNIFF_BYTES)]) {
-            Some(Format::Zemax)
+            let head = &bytes[..bytes.len().min(SNIFF_BYTES)];
+            if ddr::looks_like(&text::decode(head)) {
+                Some(Format::Ddr)
+            } else {
+                Some(Format::Zemax)
+            }
         } else {
             None
         }
@@ -85,6 +97,7 @@ impl Format {
             "gonio" => Some(Format::Native),
             "bsdf" | "zemax" => Some(Format::Zemax),
             "binary" => Some(Format::Merl),
+            "ddr" => Some(Format::Ddr),
             _ => None,
         }
     }
@@ -254,6 +267,7 @@ pub fn parse_table(format: Format, bytes: &[u8]) -> Result<Table> {
         Format::Native => native::parse(bytes),
         // The reader takes the bytes: it skips a BOM and reads non-UTF-8 text as Latin-1.
         Format::Zemax => zemax::parse_bytes(bytes),
+        Format::Ddr => ddr::parse_bytes(bytes),
         Format::RglTensor | Format::Merl => {
             // Measured sources are not tables: they are evaluated as they are, or turned into
             // a table by the resampler.
@@ -294,6 +308,7 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
     let ext = path.extension().and_then(|e| e.to_str());
     let is_merl_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("binary"));
     let is_native_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("gonio"));
+    let transmission = ext.filter(|e| ["ddt", "sdt"].iter().any(|t| e.eq_ignore_ascii_case(t)));
     let err = |msg: String| BrdfError::Parse {
         at: Location {
             file: Some(path.to_path_buf()),
@@ -301,6 +316,16 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
         },
         msg,
     };
+    if let Some(e) = transmission {
+        // Nothing inside a DDT says it is one: read as a DDR it would be a wrong BRDF.
+        return Err(BrdfError::Unsupported {
+            at: Location {
+                file: Some(path.to_path_buf()),
+                line: None,
+            },
+            msg: format!("a .{e} file holds transmission (a BTDF); gonio reads reflection tables only so far"),
+        });
+    }
     match Format::sniff(bytes) {
         Some(Format::Zemax) if is_merl_name && merl::expected_len(bytes).is_some() => {
             Ok(Format::Merl)
@@ -586,6 +611,7 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
     let bytes = match format {
         Format::Native => native::write(table),
         Format::Zemax => zemax::write(table)?.into_bytes(),
+        Format::Ddr => ddr::write(table)?.into_bytes(),
         Format::RglTensor => {
             tensor::write_rgl(&crate::quadrature::rgl_fit::fit(table, &table.provenance)?.parts)
         }

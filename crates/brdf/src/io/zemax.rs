@@ -16,161 +16,10 @@
 use super::excerpt;
 use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
-use crate::model::axis::{knot_degrees, Axis, AxisKind, MAX_KNOTS};
-use crate::model::table::{checked_count, Channels, Table, MAX_VALUE};
+use crate::model::axis::{knot_degrees, Axis, AxisKind};
+use crate::model::table::{checked_count, Channels, Table};
 
-/// One whitespace-separated token and its 1-based line.
-#[derive(Debug, Clone, Copy)]
-struct Tok<'a> {
-    text: &'a str,
-    line: usize,
-}
-
-/// The lines of a text, ended by LF, CRLF or a lone CR (old Mac files).
-struct Lines<'a>(Option<&'a str>);
-
-impl<'a> Iterator for Lines<'a> {
-    type Item = &'a str;
-    fn next(&mut self) -> Option<&'a str> {
-        let r = self.0?;
-        match r.find(['\n', '\r']) {
-            Some(p) => {
-                let skip = if r[p..].starts_with("\r\n") { 2 } else { 1 };
-                self.0 = Some(&r[p + skip..]).filter(|r| !r.is_empty());
-                Some(&r[..p])
-            }
-            None => {
-                self.0 = None;
-                Some(r)
-            }
-        }
-    }
-}
-
-fn lines(text: &str) -> Lines<'_> {
-    Lines(Some(text).filter(|t| !t.is_empty()))
-}
-
-/// The file's tokens, read one at a time (a file of millions of values is never held as a
-/// token list), skipping `#` comment lines.
-struct Tokens<'a> {
-    lines: Lines<'a>,
-    line: std::str::SplitWhitespace<'a>,
-    /// 1-based number of the line `line` comes from (the last line at the end).
-    line_no: usize,
-    peeked: Option<Tok<'a>>,
-}
-
-fn err(line: usize, msg: impl Into<String>) -> BrdfError {
-    BrdfError::Parse {
-        at: Location {
-            file: None,
-            line: Some(line),
-        },
-        msg: msg.into(),
-    }
-}
-
-impl<'a> Tokens<'a> {
-    fn new(text: &'a str) -> Self {
-        Tokens {
-            lines: lines(text),
-            line: "".split_whitespace(),
-            line_no: 0,
-            peeked: None,
-        }
-    }
-
-    fn peek(&mut self) -> Option<Tok<'a>> {
-        if self.peeked.is_none() {
-            self.peeked = loop {
-                if let Some(text) = self.line.next() {
-                    break Some(Tok {
-                        text,
-                        line: self.line_no,
-                    });
-                }
-                let l = self.lines.next()?;
-                self.line_no += 1;
-                let l = l.trim_start();
-                self.line = if l.starts_with('#') { "" } else { l }.split_whitespace();
-            };
-        }
-        self.peeked
-    }
-
-    /// The line the reader is on: the next token's, or the file's last at the end.
-    fn last_line(&mut self) -> usize {
-        self.peek().map_or(self.line_no.max(1), |t| t.line)
-    }
-
-    /// Drop the token `peek` returned.
-    fn bump(&mut self) {
-        self.peeked = None;
-    }
-
-    fn next(&mut self, what: &str) -> Result<Tok<'a>> {
-        let t = self.peek().ok_or_else(|| {
-            err(
-                self.line_no.max(1),
-                format!("the file ends early, while reading {what}"),
-            )
-        })?;
-        self.bump();
-        Ok(t)
-    }
-
-    fn number(&mut self, what: &str) -> Result<(f64, usize)> {
-        let t = self.next(what)?;
-        let v: f64 = t.text.parse().map_err(|_| {
-            err(
-                t.line,
-                format!("expected a number for {what}, found {}", excerpt(t.text)),
-            )
-        })?;
-        if !v.is_finite() {
-            return Err(err(
-                t.line,
-                format!("{what} is {}, not a finite number", excerpt(t.text)),
-            ));
-        }
-        // Checked here, on the value's own line, rather than when the table is built.
-        if v.abs() > MAX_VALUE as f64 {
-            return Err(err(
-                t.line,
-                format!(
-                    "{what} is {}: values lie within ±{MAX_VALUE:e}",
-                    excerpt(t.text)
-                ),
-            ));
-        }
-        Ok((v, t.line))
-    }
-
-    fn count(&mut self, what: &str) -> Result<usize> {
-        let t = self.next(what)?;
-        let n: usize = t.text.parse().map_err(|_| {
-            err(
-                t.line,
-                format!(
-                    "expected a whole number for {what}, found {}",
-                    excerpt(t.text)
-                ),
-            )
-        })?;
-        if n == 0 || n > MAX_KNOTS {
-            return Err(err(
-                t.line,
-                format!("{what} is {n}; it must lie in 1..={MAX_KNOTS}"),
-            ));
-        }
-        Ok(n)
-    }
-
-    fn word(&mut self, what: &str) -> Result<Tok<'a>> {
-        self.next(what)
-    }
-}
+use super::text::{err, lines, Comments, Tok, Tokens};
 
 /// The four header lists in the file's (and the table's ψ, σ, φ, θ) order.
 const LIST_NAMES: [&str; 4] = [
@@ -298,19 +147,12 @@ fn read_block(
 /// assert_eq!(t.provenance, "café\nSource Measured");
 /// ```
 pub fn parse_bytes(bytes: &[u8]) -> Result<Table> {
-    let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
-    // DOS editors end a text with 0x1A; anywhere else it is a (bad) token.
-    let end = bytes.len() - bytes.iter().rev().take_while(|&&b| b == 0x1a).count();
-    let bytes = &bytes[..end];
-    match std::str::from_utf8(bytes) {
-        Ok(text) => parse(text),
-        Err(_) => parse(&bytes.iter().map(|&b| b as char).collect::<String>()),
-    }
+    parse(&super::text::decode(bytes))
 }
 
 /// Parse a Zemax tabular BSDF from text. Errors carry the line; callers add the file.
 pub fn parse(text: &str) -> Result<Table> {
-    let mut t = Tokens::new(text);
+    let mut t = Tokens::new(text, Comments::HashLines);
     let mut symmetry = None;
     let mut spectral = None;
     let mut scatter_type_seen = false;

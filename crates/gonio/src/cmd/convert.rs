@@ -18,10 +18,11 @@ pub const KNOT_LIMITS: (usize, usize) = (4, 4096);
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Input file (any format gonio reads: .gonio, Zemax .bsdf, RGL .bsdf, MERL .binary).
+    /// Input file (any format gonio reads: .gonio, Zemax .bsdf, RGL .bsdf, MERL .binary,
+    /// Integra .ddr).
     pub input: PathBuf,
     /// Output file; the format follows the extension (.gonio native, .bsdf Zemax, .binary
-    /// MERL); another extension needs --to, and so does an RGL file (`--to rgl`, also .bsdf).
+    /// MERL, .ddr Integra); another extension needs --to, and so does an RGL file (`--to rgl`, also .bsdf).
     pub output: PathBuf,
     /// Output format, for an output name without one of those extensions (it must agree with
     /// the extension when there is one).
@@ -68,6 +69,8 @@ pub enum To {
     Merl,
     /// An RGL material file, as Mitsuba 3's `measured` plugin and pbrt-v4 read it.
     Rgl,
+    /// Integra DDR text (`.ddr`).
+    Ddr,
 }
 
 impl From<To> for Format {
@@ -77,6 +80,7 @@ impl From<To> for Format {
             To::Zemax => Format::Zemax,
             To::Merl => Format::Merl,
             To::Rgl => Format::RglTensor,
+            To::Ddr => Format::Ddr,
         }
     }
 }
@@ -95,7 +99,7 @@ pub fn output_format(output: &Path, to: Option<To>) -> Result<Format> {
         ),
         (Some(f), _) | (None, Some(f)) => Ok(f),
         (None, None) => bail!(
-            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf or .binary, or pass --to native|zemax|merl|rgl",
+            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf, .binary or .ddr, or pass --to native|zemax|merl|rgl|ddr",
             output.display()
         ),
     }

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file: a table (.gonio, Zemax .bsdf) or a measurement (RGL .bsdf, MERL .binary).
+    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr) or a measurement (RGL .bsdf,
+    /// MERL .binary).
     pub file: PathBuf,
     /// Input CSV, `-` for stdin: rows `wi_x,wi_y,wi_z,wo_x,wo_y,wo_z` (an optional first line
     /// of exactly these names; vectors are normalised; wi points to the light, wo to the

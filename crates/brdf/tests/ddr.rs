@@ -1,0 +1,137 @@
+//! Integra DDR files: what gonio writes reads back to the same table (3D, 4D, plane-symmetric,
+//! RGB, spectral, cosine-weighted), files are told by content, DDT files are refused by name,
+//! and malformed files never panic the reader.
+
+use gonio_brdf::io::{ddr, load, save};
+use gonio_brdf::model::generate::{generate, GridSpec};
+use gonio_brdf::model::{Axis, AxisKind, Brdf, Channels, Model, Table};
+use gonio_brdf::quadrature::resample::random_pairs;
+use gonio_brdf::testdata::{check_reader, shared_path};
+use gonio_brdf::Format;
+use proptest::prelude::*;
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gonio-ddr-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// The table written as DDR reads back evaluating identically at random pairs.
+fn round_trip(t: &Table) -> Table {
+    let text = ddr::write(t).unwrap();
+    assert_eq!(Format::sniff(text.as_bytes()), Some(Format::Ddr));
+    let back = ddr::parse(&text).unwrap();
+    assert_eq!(back.channels(), t.channels());
+    assert_eq!(back.cosine_weighted, t.cosine_weighted);
+    let c = t.channel_count();
+    for (wi, wo) in random_pairs(2000, 3) {
+        let (mut a, mut b) = (vec![0f32; c], vec![0f32; c]);
+        Brdf::eval(t, wi, wo, &mut a);
+        Brdf::eval(&back, wi, wo, &mut b);
+        for (x, y) in a.iter().zip(&b) {
+            assert!(
+                (x - y).abs() <= 1e-6 * x.abs().max(1e-3),
+                "{wi} {wo}: {a:?} {b:?}"
+            );
+        }
+    }
+    back
+}
+
+#[test]
+fn ddr_round_trips_generated_tables() {
+    let blinn = Model::BlinnPhong {
+        kd: vec![0.2, 0.3, 0.4],
+        ks: vec![0.5, 0.4, 0.3],
+        n: 40.0,
+    };
+    let t = generate(&blinn, &GridSpec::default_for(false)).unwrap();
+    assert_eq!(t.axis(2).kind(), AxisKind::PlaneSymmetric);
+    let back = round_trip(&t);
+    // A plane-symmetric table stays one, with the same knots and samples.
+    assert_eq!(back.axes(), t.axes());
+    assert_eq!(back.samples(), t.samples());
+    let ggx = Model::AnisoGgx {
+        kd: vec![0.3],
+        f0: vec![0.6],
+        alpha_x: 0.1,
+        alpha_y: 0.3,
+    };
+    let t = generate(&ggx, &GridSpec::paper_4d()).unwrap();
+    assert!(t.axis(0).len() > 1);
+    round_trip(&t);
+}
+
+#[test]
+fn ddr_round_trips_spectra_and_cosine_weighted_tables() {
+    let deg = |k, v: &[f64]| Axis::from_degrees(k, v).unwrap();
+    let axes = [
+        deg(AxisKind::Constant, &[0.0]),
+        deg(AxisKind::Clamped, &[0.0, 40.0, 80.0]),
+        deg(AxisKind::Periodic, &[0.0, 120.0, 240.0]),
+        deg(AxisKind::Clamped, &[0.0, 10.0, 90.0, 180.0]),
+    ];
+    let s: Vec<f32> = (0..36 * 2).map(|i| 0.01 + 0.013 * i as f32).collect();
+    let mut t = Table::new(axes, Channels::Spectral(vec![450.0, 650.0]), &s).unwrap();
+    round_trip(&t);
+    t.cosine_weighted = true;
+    let text = ddr::write(&t).unwrap();
+    assert!(text.contains("TypeData Intensity Absolute"), "{text}");
+    round_trip(&t);
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn ddr_holds_the_shared_zemax_file_and_loads_by_content() {
+    let (_, src) = load(&shared_path("zemax/brown-vinyl-is-sa.bsdf")).unwrap();
+    let t = src.table().unwrap().clone();
+    let p = tmp("vinyl.ddr");
+    save(&p, Format::Ddr, &t).unwrap();
+    // Under any name, the content says DDR.
+    let q = tmp("vinyl.txt");
+    std::fs::copy(&p, &q).unwrap();
+    let (f, back) = load(&q).unwrap();
+    assert_eq!(f, Format::Ddr);
+    assert_eq!(back.table().unwrap().samples(), t.samples());
+    // The same text named .ddt is a transmission table: refused, not read as a BRDF.
+    let d = tmp("vinyl.ddt");
+    std::fs::copy(&p, &d).unwrap();
+    let e = load(&d).unwrap_err().to_string();
+    assert!(e.contains("vinyl.ddt") && e.contains("transmission"), "{e}");
+}
+
+fn tiny() -> String {
+    let t = generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d()).unwrap();
+    ddr::write(&t).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, .. ProptestConfig::default() })]
+
+    #[test]
+    fn ddr_reader_never_panics_on_truncation(cut in 0.0f64..1.0) {
+        let b = tiny().into_bytes();
+        let n = (cut * b.len() as f64) as usize;
+        check_reader(Format::Ddr, &b[..n]);
+    }
+
+    #[test]
+    fn ddr_reader_never_panics_on_byte_flips(flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 1..8)) {
+        let mut b = tiny().into_bytes();
+        for (pos, byte) in flips {
+            let i = (pos * b.len() as f64) as usize;
+            b[i] = byte;
+        }
+        check_reader(Format::Ddr, &b);
+    }
+
+    #[test]
+    fn ddr_reader_never_panics_on_token_edits(k in 0usize..400, word in "[a-zA-Z0-9.;-]{0,6}") {
+        let text = tiny();
+        let mut toks: Vec<&str> = text.split(' ').collect();
+        let i = k % toks.len();
+        toks[i] = &word;
+        check_reader(Format::Ddr, toks.join(" ").as_bytes());
+    }
+}
