@@ -32,9 +32,9 @@ pub struct Resolution {
     pub values: usize,
 }
 
-/// The grids of an isotropic file: 3° between incidences (the error of the interpolation
-/// between incidences dominates at 16 of them, 6° apart: 11.6 % against 6.3 % on the shared
-/// Zemax file), the RGL database's 128² warp, 48² reflectance nodes (≈ 1.3 MB in all).
+/// The grids of an isotropic file: 3° between incidences (the interpolation between
+/// incidences bounds the error: 16 of them, 6° apart, left about twice the error on the shared
+/// Zemax file), the RGL database's 128² warp, 48² reflectance nodes (≈ 3.3 MB in all).
 pub const ISOTROPIC: Resolution = Resolution {
     theta_i: 32,
     phi_i: 1,
@@ -42,7 +42,7 @@ pub const ISOTROPIC: Resolution = Resolution {
     values: 48,
 };
 
-/// The grids of an anisotropic file (17 × 16 incidences; ≈ 5.6 MB in all).
+/// The grids of an anisotropic file (17 × 16 incidences; ≈ 9 MB in all).
 pub const ANISOTROPIC: Resolution = Resolution {
     theta_i: 16,
     phi_i: 17,
