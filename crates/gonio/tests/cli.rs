@@ -902,3 +902,33 @@ fn convert_to_rgl_writes_a_material_gonio_reads_back() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(std::fs::read(&out).unwrap().starts_with(b"tensor_file\0"));
 }
+
+/// Issue 14: `.ddr` and `.ssdd` (text or `--binary`) outputs from the shell evaluate as their
+/// source does; `--binary` is for SSDD only.
+#[test]
+fn convert_writes_ddr_and_ssdd_that_evaluate_as_the_source() {
+    let g = tmp("spec-src.gonio");
+    let o = gonio(&["generate", "ggx-aniso", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = "0.3,0.1,0.9487,-0.25,-0.05,0.967\n0.5,0,0.866,0.2,0.3,0.933\n";
+    let want = gonio(&["eval", s(&g)], Some(rows)).stdout;
+    for (name, flags) in [
+        ("spec.ddr", &[][..]),
+        ("spec.ssdd", &[][..]),
+        ("spec-bin.ssdd", &["--binary"][..]),
+    ] {
+        let out = tmp(name);
+        let mut args = vec!["convert", s(&g), s(&out)];
+        args.extend(flags);
+        let o = gonio(&args, None);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let got = gonio(&["eval", s(&out)], Some(rows)).stdout;
+        assert_eq!(got, want, "{name}");
+    }
+    let o = gonio(&["convert", s(&g), s(&tmp("x.ddr")), "--binary"], None);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--binary is for SSDD"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -20,7 +20,7 @@
 
 use super::text::{err, lines, Comments, Tokens};
 use crate::error::{BrdfError, Location, Result};
-use crate::model::axis::{knot_degrees, Axis, AxisKind};
+use crate::model::axis::{Axis, AxisKind};
 use crate::model::table::{checked_count, Channels, Table, PHI, PSI, SIGMA, THETA};
 use std::f64::consts::PI;
 use std::fmt::Write;
@@ -294,17 +294,6 @@ pub fn parse(text: &str) -> Result<Table> {
     Ok(table)
 }
 
-/// Knots in degrees, and whether a periodic axis needs the copy of its first knot one turn on
-/// (libbsdf interpolates without wrapping, so its files close every turn).
-fn knots_for_file(a: &Axis) -> (Vec<f64>, bool) {
-    let mut d: Vec<f64> = a.knots().iter().map(|&k| knot_degrees(k)).collect();
-    let close = a.kind() == AxisKind::Periodic && a.grid().len() > a.len();
-    if close {
-        d.push(d[0] + 360.0);
-    }
-    (d, close)
-}
-
 fn list_line(s: &mut String, name: &str, v: &[f64]) {
     let _ = writeln!(s, "{name} {}", v.len());
     let vals: Vec<String> = v.iter().map(|x| format!(" {x}")).collect();
@@ -312,9 +301,9 @@ fn list_line(s: &mut String, name: &str, v: &[f64]) {
 }
 
 /// Write a table as DDR text (Luminance Absolute, π·f; Intensity Absolute for a table that
-/// holds f·cos θo), readable by libbsdf: periodic azimuths close their turn, a constant φ is
-/// written as two equal knots 0° and 360°, values carry 17 significant digits so that they
-/// read back to the same f32. Lost: a specular part and TIS values (DDR has neither).
+/// holds f·cos θo), readable by libbsdf: knots as [`super::closed_knots`] gives them, values
+/// with the shortest decimals that read back to the same f32 (×π in f64). Lost: a specular
+/// part and TIS values (DDR has neither).
 pub fn write(table: &Table) -> Result<String> {
     let mut s = String::new();
     for l in table.provenance.lines() {
@@ -344,28 +333,17 @@ pub fn write(table: &Table) -> Result<String> {
         s,
         "Source Measured\nTypeSym {sym}\nTypeColorModel {model}\nTypeData {data} Absolute"
     );
-    let (psi, close_psi) = knots_for_file(table.axis(PSI));
+    let (psi, psi_ix) = super::closed_knots(table, PSI);
     if table.axis(PSI).len() > 1 {
         list_line(&mut s, "psi", &psi);
     }
-    let (sigma, _) = knots_for_file(table.axis(SIGMA));
+    let (sigma, _) = super::closed_knots(table, SIGMA);
     list_line(&mut s, "sigma", &sigma);
-    let (mut phis, close_phi) = knots_for_file(phi);
-    let const_phi = phi.kind() == AxisKind::Constant;
-    if const_phi {
-        phis = vec![0.0, 360.0];
-    }
+    let (phis, phi_ix) = super::closed_knots(table, PHI);
     list_line(&mut s, "phi", &phis);
-    let (theta, _) = knots_for_file(table.axis(THETA));
+    let (theta, _) = super::closed_knots(table, THETA);
     list_line(&mut s, "theta", &theta);
     let n: [usize; 4] = std::array::from_fn(|k| table.axis(k).len());
-    // File index → table index along ψ and φ (a closing knot repeats the first).
-    let psi_ix: Vec<usize> = (0..n[PSI]).chain(close_psi.then_some(0)).collect();
-    let phi_ix: Vec<usize> = if const_phi {
-        vec![0, 0]
-    } else {
-        (0..n[PHI]).chain(close_phi.then_some(0)).collect()
-    };
     let keys: Vec<String> = match table.channels() {
         Channels::Mono => vec!["bw".into()],
         Channels::Rgb => vec!["red".into(), "gre".into(), "blu".into()],

@@ -15,6 +15,7 @@ pub mod ddr;
 pub mod merl;
 pub mod native;
 pub mod pairs;
+pub mod ssdd;
 pub mod tensor;
 mod text;
 pub mod zemax;
@@ -38,16 +39,19 @@ pub enum Format {
     Merl,
     /// Integra DDR text (a specular table: ψ, σ, φ, θ as gonio's).
     Ddr,
+    /// SSDD, libbsdf's open format (its BRDF block in specular coordinates; ASCII or binary).
+    Ssdd,
 }
 
 impl Format {
     /// Every format.
-    pub const ALL: [Format; 5] = [
+    pub const ALL: [Format; 6] = [
         Format::Native,
         Format::Zemax,
         Format::RglTensor,
         Format::Merl,
         Format::Ddr,
+        Format::Ssdd,
     ];
 
     /// The format's name as messages print it.
@@ -58,12 +62,13 @@ impl Format {
             Format::RglTensor => "RGL tensor file",
             Format::Merl => "MERL binary",
             Format::Ddr => "Integra DDR",
+            Format::Ssdd => "SSDD",
         }
     }
 
     /// Identify a format from a file's bytes: the magic numbers of native and RGL files, a
     /// MERL header whose dimensions give exactly `bytes.len()` (so pass the whole file for
-    /// MERL), else, when the first [`SNIFF_BYTES`] look like text ([`looks_like_text`]), DDR
+    /// MERL), an SSDD header ([`ssdd::looks_like`]), else, when the first [`SNIFF_BYTES`] look like text ([`looks_like_text`]), DDR
     /// when a line starts with one of its header keywords ([`ddr::looks_like`]), or Zemax.
     ///
     /// ```
@@ -79,6 +84,9 @@ impl Format {
             Some(Format::RglTensor)
         } else if merl::expected_len(bytes) == Some(bytes.len()) {
             Some(Format::Merl)
+        } else if ssdd::looks_like(&bytes[..bytes.len().min(SNIFF_BYTES)]) {
+            // Before the text test: a binary SSDD has f32 data after its text header.
+            Some(Format::Ssdd)
         } else if looks_like_text(&bytes[..bytes.len().min(SNIFF_BYTES)]) {
             let head = &bytes[..bytes.len().min(SNIFF_BYTES)];
             if ddr::looks_like(&text::decode(head)) {
@@ -98,6 +106,7 @@ impl Format {
             "bsdf" | "zemax" => Some(Format::Zemax),
             "binary" => Some(Format::Merl),
             "ddr" => Some(Format::Ddr),
+            "ssdd" => Some(Format::Ssdd),
             _ => None,
         }
     }
@@ -268,6 +277,7 @@ pub fn parse_table(format: Format, bytes: &[u8]) -> Result<Table> {
         // The reader takes the bytes: it skips a BOM and reads non-UTF-8 text as Latin-1.
         Format::Zemax => zemax::parse_bytes(bytes),
         Format::Ddr => ddr::parse_bytes(bytes),
+        Format::Ssdd => ssdd::parse(bytes),
         Format::RglTensor | Format::Merl => {
             // Measured sources are not tables: they are evaluated as they are, or turned into
             // a table by the resampler.
@@ -606,12 +616,31 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result.map_err(io)
 }
 
+/// An axis's knots as files read by interpolators that never wrap (libbsdf's DDR and SSDD
+/// readers) need them: degrees, a periodic axis closed by a copy of its first knot one turn on,
+/// a constant φ written as two equal knots 0° and 360°; with each file knot's table index.
+pub(crate) fn closed_knots(table: &Table, axis: usize) -> (Vec<f64>, Vec<usize>) {
+    use crate::model::axis::{knot_degrees, AxisKind};
+    let a = table.axis(axis);
+    if axis == crate::model::table::PHI && a.kind() == AxisKind::Constant {
+        return (vec![0.0, 360.0], vec![0, 0]);
+    }
+    let mut d: Vec<f64> = a.knots().iter().map(|&k| knot_degrees(k)).collect();
+    let mut ix: Vec<usize> = (0..a.len()).collect();
+    if a.kind() == AxisKind::Periodic && a.grid().len() > a.len() {
+        d.push(d[0] + 360.0);
+        ix.push(0);
+    }
+    (d, ix)
+}
+
 /// Save a table in the given format, atomically (an RGL file samples it: [`crate::quadrature::rgl_fit`]).
 pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
     let bytes = match format {
         Format::Native => native::write(table),
         Format::Zemax => zemax::write(table)?.into_bytes(),
         Format::Ddr => ddr::write(table)?.into_bytes(),
+        Format::Ssdd => ssdd::write(table, false)?,
         Format::RglTensor => {
             tensor::write_rgl(&crate::quadrature::rgl_fit::fit(table, &table.provenance)?.parts)
         }

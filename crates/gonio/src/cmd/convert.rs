@@ -22,7 +22,7 @@ pub struct Args {
     /// Integra .ddr).
     pub input: PathBuf,
     /// Output file; the format follows the extension (.gonio native, .bsdf Zemax, .binary
-    /// MERL, .ddr Integra); another extension needs --to, and so does an RGL file (`--to rgl`, also .bsdf).
+    /// MERL, .ddr Integra, .ssdd SSDD); another extension needs --to, and so does an RGL file (`--to rgl`, also .bsdf).
     pub output: PathBuf,
     /// Output format, for an output name without one of those extensions (it must agree with
     /// the extension when there is one).
@@ -57,6 +57,10 @@ pub struct Args {
         allow_hyphen_values = true
     )]
     pub max_knots: String,
+    /// SSDD output: binary f32 data (compact, exact) instead of text (exact too: every value
+    /// is written with the shortest decimals that read back to it).
+    #[arg(long)]
+    pub binary: bool,
     /// Do not print progress.
     #[arg(long, short)]
     pub quiet: bool,
@@ -71,6 +75,8 @@ pub enum To {
     Rgl,
     /// Integra DDR text (`.ddr`).
     Ddr,
+    /// SSDD (`.ssdd`), text unless --binary.
+    Ssdd,
 }
 
 impl From<To> for Format {
@@ -81,6 +87,7 @@ impl From<To> for Format {
             To::Merl => Format::Merl,
             To::Rgl => Format::RglTensor,
             To::Ddr => Format::Ddr,
+            To::Ssdd => Format::Ssdd,
         }
     }
 }
@@ -99,7 +106,7 @@ pub fn output_format(output: &Path, to: Option<To>) -> Result<Format> {
         ),
         (Some(f), _) | (None, Some(f)) => Ok(f),
         (None, None) => bail!(
-            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf, .binary or .ddr, or pass --to native|zemax|merl|rgl|ddr",
+            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf, .binary, .ddr or .ssdd, or pass --to native|zemax|merl|rgl|ddr|ssdd",
             output.display()
         ),
     }
@@ -254,6 +261,12 @@ pub fn run(a: Args) -> Result<()> {
     if a.resample && matches!(format, Format::Merl | Format::RglTensor) {
         bail!("--resample makes a specular table, and a {} output samples the source itself: drop --resample, or write .gonio", format.name());
     }
+    if a.binary && format != Format::Ssdd {
+        bail!(
+            "--binary is for SSDD outputs; {} has one form",
+            format.name()
+        );
+    }
     if a.resample && format == Format::Zemax {
         bail!("{}: a resampled table holds f·cos θo, which Zemax files cannot say: write it as .gonio", a.output.display());
     }
@@ -274,7 +287,12 @@ pub fn run(a: Args) -> Result<()> {
                 ),
                 (_, true) => resample_table(&a, in_format, &src)?,
             };
-            gonio_brdf::save(&a.output, format, &table)?;
+            if format == Format::Ssdd && a.binary {
+                let bytes = gonio_brdf::io::ssdd::write(&table, true)?;
+                gonio_brdf::io::write_atomic(&a.output, &bytes)?;
+            } else {
+                gonio_brdf::save(&a.output, format, &table)?;
+            }
         }
     }
     let extra = if format == Format::Merl {

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr) or a measurement (RGL .bsdf,
+    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr, .ssdd) or a measurement (RGL .bsdf,
     /// MERL .binary).
     pub file: PathBuf,
     /// Input CSV, `-` for stdin: rows `wi_x,wi_y,wi_z,wo_x,wo_y,wo_z` (an optional first line

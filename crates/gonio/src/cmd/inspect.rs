@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file: a table (gonio .gonio, Zemax .bsdf, Integra .ddr) or a measurement (RGL
+    /// The BRDF file: a table (gonio .gonio, Zemax .bsdf, Integra .ddr, .ssdd) or a measurement (RGL
     /// .bsdf, MERL .binary).
     pub file: PathBuf,
     /// Print one JSON object on stdout instead of text.

@@ -1,8 +1,8 @@
-//! Integra DDR files: what gonio writes reads back to the same table (3D, 4D, plane-symmetric,
-//! RGB, spectral, cosine-weighted), files are told by content, DDT files are refused by name,
-//! and malformed files never panic the reader.
+//! Integra DDR and SSDD files: what gonio writes reads back to the same table (3D, 4D,
+//! plane-symmetric, RGB, spectral; DDR also cosine-weighted; SSDD text and binary), files are
+//! told by content, DDT files are refused by name, and malformed files never panic the readers.
 
-use gonio_brdf::io::{ddr, load, save};
+use gonio_brdf::io::{ddr, load, save, ssdd};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::{Axis, AxisKind, Brdf, Channels, Model, Table};
 use gonio_brdf::quadrature::resample::random_pairs;
@@ -17,18 +17,31 @@ fn tmp(name: &str) -> PathBuf {
     d.join(name)
 }
 
-/// The table written as DDR reads back evaluating identically at random pairs.
+/// The table written as DDR (and, unless it holds f·cos θo, as SSDD text and binary) reads back
+/// evaluating identically at random pairs; the DDR copy is returned.
 fn round_trip(t: &Table) -> Table {
+    if !t.cosine_weighted {
+        for binary in [false, true] {
+            let bytes = ssdd::write(t, binary).unwrap();
+            assert_eq!(Format::sniff(&bytes), Some(Format::Ssdd));
+            same_values(t, &ssdd::parse(&bytes).unwrap());
+        }
+    }
     let text = ddr::write(t).unwrap();
     assert_eq!(Format::sniff(text.as_bytes()), Some(Format::Ddr));
     let back = ddr::parse(&text).unwrap();
+    same_values(t, &back);
+    back
+}
+
+fn same_values(t: &Table, back: &Table) {
     assert_eq!(back.channels(), t.channels());
     assert_eq!(back.cosine_weighted, t.cosine_weighted);
     let c = t.channel_count();
     for (wi, wo) in random_pairs(2000, 3) {
         let (mut a, mut b) = (vec![0f32; c], vec![0f32; c]);
         Brdf::eval(t, wi, wo, &mut a);
-        Brdf::eval(&back, wi, wo, &mut b);
+        Brdf::eval(back, wi, wo, &mut b);
         for (x, y) in a.iter().zip(&b) {
             assert!(
                 (x - y).abs() <= 1e-6 * x.abs().max(1e-3),
@@ -36,7 +49,6 @@ fn round_trip(t: &Table) -> Table {
             );
         }
     }
-    back
 }
 
 #[test]
@@ -99,11 +111,22 @@ fn ddr_holds_the_shared_zemax_file_and_loads_by_content() {
     std::fs::copy(&p, &d).unwrap();
     let e = load(&d).unwrap_err().to_string();
     assert!(e.contains("vinyl.ddt") && e.contains("transmission"), "{e}");
+    // SSDD, text and binary, also by content under any name.
+    for binary in [false, true] {
+        let s = tmp("vinyl.dat");
+        std::fs::write(&s, ssdd::write(&t, binary).unwrap()).unwrap();
+        let (f, back) = load(&s).unwrap();
+        assert_eq!(f, Format::Ssdd);
+        assert_eq!(back.table().unwrap().samples(), t.samples());
+    }
+}
+
+fn tiny_table() -> Table {
+    generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d()).unwrap()
 }
 
 fn tiny() -> String {
-    let t = generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d()).unwrap();
-    ddr::write(&t).unwrap()
+    ddr::write(&tiny_table()).unwrap()
 }
 
 proptest! {
@@ -124,6 +147,18 @@ proptest! {
             b[i] = byte;
         }
         check_reader(Format::Ddr, &b);
+    }
+
+    #[test]
+    fn ssdd_reader_never_panics_on_truncation_and_flips(cut in 0.0f64..1.0, binary in any::<bool>(), flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6)) {
+        let mut b = ssdd::write(&tiny_table(), binary).unwrap();
+        let n = (cut * b.len() as f64) as usize;
+        check_reader(Format::Ssdd, &b[..n]);
+        for (pos, byte) in flips {
+            let i = (pos * b.len() as f64) as usize;
+            b[i] = byte;
+        }
+        check_reader(Format::Ssdd, &b);
     }
 
     #[test]

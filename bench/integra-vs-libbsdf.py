@@ -1,19 +1,19 @@
 #!/usr/bin/env python3
-"""Cross-check of gonio's Integra DDR reader and writer (issue 14) against libbsdf.
+"""Cross-check of gonio's Integra DDR and SSDD readers and writers (issue 14) against libbsdf.
 
 Two directions, on random direction pairs (uniform on the upper hemisphere, seeded):
 
 1. gonio writes: tables (the shared Zemax file, a generated blinn table, a generated
-   anisotropic GGX table) go through `gonio convert T out.ddr`; libbsdf reads out.ddr and
-   evaluates it; gonio evaluates the same file. No resampling is involved: the median relative
+   anisotropic GGX table) go through `gonio convert T out.ddr` (and `out.ssdd`, text and
+   `--binary`); libbsdf reads the file and evaluates it; gonio evaluates the same file. No resampling is involved: the median relative
    difference must be ≤ 1e-4.
-2. libbsdf writes: its DDR writer converts the shared Zemax file (`libbsdf-tool convert`);
-   gonio reads libbsdf's .ddr and evaluates it beside libbsdf's own evaluation of it.
+2. libbsdf writes: its DDR and SSDD writers convert the shared Zemax file (`libbsdf-tool
+   convert`); gonio reads libbsdf's files and evaluates them beside libbsdf's own evaluation.
 
 libbsdf extrapolates past the end knots and never clamps negative interpolated values;
 `--clamp-angles --nonneg` makes it follow DESIGN.md's table rules (clamp, ≥ 0), which is
 what gonio does. Needs libbsdf and bench/libbsdf-tool built (bench/libbsdf-tool/README.md).
-Usage: bench/ddr-vs-libbsdf.py [--gonio target/release/gonio]
+Usage: bench/integra-vs-libbsdf.py [--gonio target/release/gonio]
        [--tool /work/peers/libbsdf/build/libbsdf-tool] [--n 20000] [--json F]
 """
 
@@ -68,22 +68,27 @@ def main():
     run([a.gonio, "generate", "blinn", "-o", blinn])
     run([a.gonio, "generate", "ggx-aniso", "-o", ggx])
     rows = []
+    outputs = [(".ddr", []), (".ssdd", []), (".binary.ssdd", ["--binary"])]
     for src in [os.path.join(DATA, "zemax", "brown-vinyl-is-sa.bsdf"), blinn, ggx]:
-        out = os.path.join(tmp, os.path.basename(src) + ".ddr")
-        run([a.gonio, "convert", src, out])
-        med, p99, mx = compare(g(src), lb(out))
-        gm, _, _ = compare(g(src), g(out))
-        rows.append({"direction": "gonio writes, libbsdf reads", "source": os.path.basename(src),
-                     "median_rel": med, "p99_rel": p99, "max_rel": mx,
-                     "gonio_round_trip_median_rel": gm})
-    # libbsdf writes the Zemax file as DDR; gonio reads it.
-    lbddr = os.path.join(tmp, "vinyl-by-libbsdf.ddr")
-    run([a.tool, "-q", "convert", os.path.join(DATA, "zemax", "brown-vinyl-is-sa.bsdf"), lbddr])
-    med, p99, mx = compare(lb(lbddr), g(lbddr))
-    rows.append({"direction": "libbsdf writes, gonio reads", "source": "brown-vinyl-is-sa.bsdf",
-                 "median_rel": med, "p99_rel": p99, "max_rel": mx})
+        for ext, flags in outputs:
+            out = os.path.join(tmp, os.path.basename(src) + ext)
+            run([a.gonio, "convert", src, out, *flags])
+            med, p99, mx = compare(g(src), lb(out))
+            gm, _, _ = compare(g(src), g(out))
+            rows.append({"direction": "gonio writes, libbsdf reads", "format": ext,
+                         "source": os.path.basename(src), "median_rel": med, "p99_rel": p99,
+                         "max_rel": mx, "gonio_round_trip_median_rel": gm})
+    # libbsdf writes the Zemax file as DDR and SSDD; gonio reads them.
+    zemax = os.path.join(DATA, "zemax", "brown-vinyl-is-sa.bsdf")
+    for ext, flags in outputs:
+        out = os.path.join(tmp, "vinyl-by-libbsdf" + ext)
+        run([a.tool, "-q", "convert", zemax, out, *flags])
+        med, p99, mx = compare(lb(out), g(out))
+        rows.append({"direction": "libbsdf writes, gonio reads", "format": ext,
+                     "source": "brown-vinyl-is-sa.bsdf", "median_rel": med, "p99_rel": p99,
+                     "max_rel": mx})
     for r in rows:
-        print(f"{r['direction']:28s} {r['source']:26s} median {r['median_rel']:.1e}  "
+        print(f"{r['direction']:28s} {r['format']:13s} {r['source']:26s} median {r['median_rel']:.1e}  "
               f"p99 {r['p99_rel']:.1e}  max {r['max_rel']:.1e}")
     if a.json:
         with open(a.json, "w") as f:

@@ -1,0 +1,572 @@
+//! SSDD ("surface scattering distribution data", libbsdf's open format, spec 0.3): reader and
+//! writer of its BRDF blocks in the specular coordinate system, which is gonio's (PARAM0 = σ,
+//! PARAM1 = ψ, PARAM2 = θ, PARAM3 = φ, degrees), ASCII or binary.
+//!
+//! A file is lines: an optional header (`VERSION`, `SOFTWARE`, `API`, `DATE`), then blocks,
+//! each `DATA_TYPE brdf|btdf|specular_reflectance|specular_transmittance`, meta-data lines
+//! (`COLOR_MODEL monochrome|rgb|xyz|spectrum`, `WAVELENGTH_LIST`, `PARAM_TYPE`,
+//! `REDUCTION_TYPE bilateral_symmetry` (φ covers [0°, 180°]: gonio's plane-symmetric axis),
+//! `PARAM0_LIST`…`PARAM4_LIST`, `SOURCE_TYPE`, …) and `DATA ascii|binary`, then the samples,
+//! PARAM0 fastest and PARAM3 slowest, the channels of a sample adjacent: one sample per line
+//! (`#` starts a comment), or little-endian f32 right after the `DATA binary` line's LF. Values
+//! are f in 1/sr.
+//!
+//! Read: the `brdf` block (specular coordinates), XYZ converted to linear sRGB as for Zemax
+//! files. Refused, naming the line: a file without one, other parameterisations, specular
+//! offsets (PARAM4, a tilted axis), sample counts that disagree with the lists. Other blocks
+//! (`btdf`, `specular_*`) are skipped and named in the table's provenance.
+
+use super::excerpt;
+use crate::color::xyz_to_linear_srgb;
+use crate::error::{BrdfError, Location, Result};
+use crate::model::axis::{Axis, AxisKind};
+use crate::model::table::{checked_count, Channels, Table, MAX_VALUE, PHI, PSI, SIGMA, THETA};
+use std::fmt::Write;
+
+fn err(line: usize, msg: impl Into<String>) -> BrdfError {
+    BrdfError::Parse {
+        at: Location {
+            file: None,
+            line: Some(line),
+        },
+        msg: msg.into(),
+    }
+}
+
+/// True when a file starts (after comments and blank lines) with an SSDD keyword.
+pub fn looks_like(head: &[u8]) -> bool {
+    let mut r = Reader::new(head);
+    while let Some((_, l)) = r.line() {
+        let l = strip(&l);
+        if let Some(w) = l.split_whitespace().next() {
+            return ["VERSION", "DATA_TYPE", "SOFTWARE", "API"].contains(&w);
+        }
+    }
+    false
+}
+
+/// A line without its `#` comment.
+fn strip(line: &str) -> &str {
+    line.split('#').next().unwrap_or("")
+}
+
+/// Lines of the file (LF or CRLF; a file without LF splits at CR), read on from any byte
+/// offset, which the binary payloads need.
+struct Reader<'a> {
+    b: &'a [u8],
+    pos: usize,
+    line_no: usize,
+    cr_only: bool,
+}
+
+impl<'a> Reader<'a> {
+    fn new(b: &'a [u8]) -> Self {
+        let b = b.strip_prefix(b"\xef\xbb\xbf").unwrap_or(b);
+        Reader {
+            b,
+            pos: 0,
+            line_no: 0,
+            cr_only: !b.contains(&b'\n'),
+        }
+    }
+
+    /// The next line (1-based number, text; Latin-1 where not UTF-8).
+    fn line(&mut self) -> Option<(usize, std::borrow::Cow<'a, str>)> {
+        if self.pos >= self.b.len() {
+            return None;
+        }
+        let end_byte = if self.cr_only { b'\r' } else { b'\n' };
+        let rest = &self.b[self.pos..];
+        let n = rest.iter().position(|&c| c == end_byte);
+        let mut l = &rest[..n.unwrap_or(rest.len())];
+        self.pos += n.map_or(rest.len(), |n| n + 1);
+        if let Some(x) = l.strip_suffix(b"\r") {
+            l = x;
+        }
+        self.line_no += 1;
+        Some((self.line_no, super::text::decode(l)))
+    }
+}
+
+/// A block as read.
+#[derive(Debug, Default)]
+struct Block {
+    kind: String,
+    line: usize,
+    color: Option<(String, usize)>,
+    wavelengths: Vec<f32>,
+    param_type: Option<(String, usize)>,
+    bilateral: bool,
+    /// PARAM0..PARAM4 lists in degrees.
+    lists: [Option<Vec<f64>>; 5],
+    source: Option<String>,
+    /// nσ·nψ·nθ·nφ samples × channels, file order.
+    data: Vec<f32>,
+}
+
+fn numbers(line: usize, key: &str, rest: &str) -> Result<Vec<f64>> {
+    rest.split_whitespace()
+        .map(|w| match w.parse::<f64>() {
+            Ok(v) if v.is_finite() && v.abs() <= MAX_VALUE as f64 => Ok(v),
+            _ => Err(err(
+                line,
+                format!("{key}: {} is not a finite number", excerpt(w)),
+            )),
+        })
+        .collect()
+}
+
+impl Block {
+    fn channels(&self) -> Result<usize> {
+        let (c, line) = self.color.as_ref().ok_or_else(|| {
+            err(
+                self.line,
+                format!("the {} block has no COLOR_MODEL", self.kind),
+            )
+        })?;
+        match c.as_str() {
+            "monochrome" => Ok(1),
+            "rgb" | "xyz" => Ok(3),
+            "spectrum" if !self.wavelengths.is_empty() => Ok(self.wavelengths.len()),
+            "spectrum" => Err(err(*line, "COLOR_MODEL spectrum needs a WAVELENGTH_LIST")),
+            _ => Err(err(
+                *line,
+                format!(
+                    "unknown COLOR_MODEL {}: expected monochrome, rgb, xyz or spectrum",
+                    excerpt(c)
+                ),
+            )),
+        }
+    }
+
+    /// Knot counts (PARAM0..PARAM3; PARAM1 defaults to one knot).
+    fn counts(&self) -> Result<[usize; 4]> {
+        let mut n = [1; 4];
+        for (k, m) in n.iter_mut().enumerate() {
+            match &self.lists[k] {
+                Some(l) => *m = l.len(),
+                None if k == 1 => {}
+                None if k == 0 || self.kind == "brdf" || self.kind == "btdf" => {
+                    return Err(err(
+                        self.line,
+                        format!("the {} block has no PARAM{k}_LIST", self.kind),
+                    ))
+                }
+                None => {}
+            }
+        }
+        Ok(n)
+    }
+
+    /// Read the samples after a `DATA` line.
+    fn read_data(&mut self, r: &mut Reader, line: usize, mode: &str) -> Result<()> {
+        let nc = self.channels()?;
+        let n = checked_count(self.counts()?.into_iter(), nc)?;
+        match mode {
+            "binary" => {
+                let bytes = n * 4;
+                let rest = &r.b[r.pos..];
+                if rest.len() < bytes {
+                    return Err(err(line, format!("DATA binary announces {n} f32 values ({bytes} bytes) but the file has {} bytes left", rest.len())));
+                }
+                self.data = rest[..bytes]
+                    .chunks_exact(4)
+                    .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+                    .collect();
+                if let Some(i) = self
+                    .data
+                    .iter()
+                    .position(|v| !v.is_finite() || v.abs() > MAX_VALUE)
+                {
+                    return Err(err(
+                        line,
+                        format!(
+                            "binary value {i} is {}: values are finite, within ±{MAX_VALUE:e}",
+                            self.data[i]
+                        ),
+                    ));
+                }
+                r.pos += bytes;
+            }
+            "ascii" => {
+                self.data = Vec::with_capacity(n.min(1 << 20));
+                while self.data.len() < n {
+                    let (no, l) = r.line().ok_or_else(|| {
+                        err(
+                            r.line_no,
+                            format!(
+                                "the file ends after {} of the {} block's {} samples",
+                                self.data.len() / nc,
+                                self.kind,
+                                n / nc
+                            ),
+                        )
+                    })?;
+                    let l = strip(&l);
+                    if l.trim().is_empty() {
+                        continue;
+                    }
+                    let v = numbers(no, "a sample", l)?;
+                    if v.len() != nc {
+                        return Err(err(
+                            no,
+                            format!(
+                                "{} numbers on a sample line; the {} block has {nc} channels",
+                                v.len(),
+                                self.kind
+                            ),
+                        ));
+                    }
+                    self.data.extend(v.iter().map(|&x| x as f32));
+                }
+            }
+            _ => {
+                return Err(err(
+                    line,
+                    format!("DATA {}: expected ascii or binary", excerpt(mode)),
+                ))
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Parse an SSDD file's bytes. Errors carry the line; callers add the file.
+pub fn parse(bytes: &[u8]) -> Result<Table> {
+    let mut r = Reader::new(bytes);
+    let mut blocks: Vec<Block> = Vec::new();
+    let mut comments = Vec::new();
+    while let Some((no, line)) = r.line() {
+        let t = line.trim();
+        if blocks.is_empty() && t.starts_with('#') {
+            comments.push(t.trim_start_matches('#').trim().to_string());
+        }
+        let l = strip(t);
+        let Some(key) = l.split_whitespace().next() else {
+            continue;
+        };
+        let rest = l[key.len()..].trim();
+        if key == "DATA_TYPE" {
+            blocks.push(Block {
+                kind: rest.to_string(),
+                line: no,
+                ..Default::default()
+            });
+            continue;
+        }
+        let Some(b) = blocks.last_mut() else {
+            if ["VERSION", "SOFTWARE", "API", "DATE"].contains(&key) {
+                continue;
+            }
+            return Err(err(no, format!("{} before the first DATA_TYPE: expected VERSION, SOFTWARE, API, DATE or DATA_TYPE", excerpt(key))));
+        };
+        match key {
+            "COLOR_MODEL" => b.color = Some((rest.to_string(), no)),
+            "WAVELENGTH_LIST" => {
+                b.wavelengths = numbers(no, key, rest)?.iter().map(|&w| w as f32).collect()
+            }
+            "PARAM_TYPE" => b.param_type = Some((rest.to_string(), no)),
+            "REDUCTION_TYPE" => {
+                b.bilateral = rest.split_whitespace().any(|w| w == "bilateral_symmetry")
+            }
+            "SOURCE_TYPE" => b.source = Some(rest.to_string()),
+            "DATA" => {
+                let mode = rest.to_string();
+                b.read_data(&mut r, no, &mode)?;
+            }
+            k if k.starts_with("PARAM") && k.ends_with("_LIST") => {
+                let i = k[5..k.len() - 5]
+                    .parse::<usize>()
+                    .ok()
+                    .filter(|&i| i < 5)
+                    .ok_or_else(|| err(no, format!("unknown list {}", excerpt(k))))?;
+                b.lists[i] = Some(numbers(no, k, rest)?);
+            }
+            // NAME, DEVICE, dates and keywords of later versions: meta-data only.
+            _ => {}
+        }
+    }
+    let skipped: Vec<String> = blocks
+        .iter()
+        .filter(|b| b.kind != "brdf")
+        .map(|b| b.kind.clone())
+        .collect();
+    let b = blocks
+        .into_iter()
+        .find(|b| b.kind == "brdf")
+        .ok_or_else(|| BrdfError::Unsupported {
+            at: Location::default(),
+            msg: format!(
+                "no brdf block (the file holds {}): gonio reads reflection tables only so far",
+                if skipped.is_empty() {
+                    "none".into()
+                } else {
+                    skipped.join(", ")
+                }
+            ),
+        })?;
+    table_of(b, &comments, &skipped)
+}
+
+fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> {
+    match &b.param_type {
+        Some((p, _)) if p == "specular_coordinate_system" => {}
+        Some((p, line)) => {
+            return Err(BrdfError::Unsupported {
+                at: Location {
+                    file: None,
+                    line: Some(*line),
+                },
+                msg: format!(
+                    "PARAM_TYPE {}: gonio reads the specular coordinate system",
+                    excerpt(p)
+                ),
+            })
+        }
+        None => return Err(err(b.line, "the brdf block has no PARAM_TYPE")),
+    }
+    if let Some(off) = &b.lists[4] {
+        if off.len() == b.lists[0].as_ref().map_or(0, |l| l.len()) && off.iter().any(|&o| o != 0.0)
+        {
+            return Err(BrdfError::Unsupported {
+                at: Location { file: None, line: Some(b.line) },
+                msg: "PARAM4_LIST offsets tilt the specular axis away from the mirror direction; gonio's tables measure θ from it".into(),
+            });
+        }
+    }
+    if b.data.is_empty() {
+        return Err(err(b.line, "the brdf block has no DATA"));
+    }
+    let nc = b.channels()?;
+    let [n0, n1, n2, n3] = b.counts()?;
+    // gonio's axes (ψ, σ, φ, θ) from PARAM1, PARAM0, PARAM3, PARAM2.
+    let deg = |k: usize| b.lists[k].clone().unwrap_or_else(|| vec![0.0]);
+    let phi_kind = if b.bilateral {
+        AxisKind::PlaneSymmetric
+    } else {
+        AxisKind::Periodic
+    };
+    let names = ["PARAM1 (ψ)", "PARAM0 (σ)", "PARAM3 (φ)", "PARAM2 (θ)"];
+    let axes: Vec<Axis> = [
+        (AxisKind::Periodic, 1),
+        (AxisKind::Clamped, 0),
+        (phi_kind, 3),
+        (AxisKind::Clamped, 2),
+    ]
+    .iter()
+    .zip(names)
+    .map(|(&(kind, k), name)| {
+        Axis::from_degrees(kind, &deg(k)).map_err(|e| err(b.line, format!("{name}: {e}")))
+    })
+    .collect::<Result<_>>()?;
+    let xyz = b.color.as_ref().is_some_and(|c| c.0 == "xyz");
+    let mut values = vec![0f32; b.data.len()];
+    for i3 in 0..n3 {
+        for i2 in 0..n2 {
+            for i1 in 0..n1 {
+                for i0 in 0..n0 {
+                    let src = (i0 + n0 * (i1 + n1 * (i2 + n2 * i3))) * nc;
+                    let dst = (((i1 * n0 + i0) * n3 + i3) * n2 + i2) * nc;
+                    let mut v = b.data[src..src + nc].to_vec();
+                    if xyz {
+                        v = xyz_to_linear_srgb([v[0], v[1], v[2]]).to_vec();
+                    }
+                    values[dst..dst + nc].copy_from_slice(&v);
+                }
+            }
+        }
+    }
+    let channels = match nc {
+        _ if !b.wavelengths.is_empty() => Channels::Spectral(b.wavelengths.clone()),
+        1 => Channels::Mono,
+        _ => Channels::Rgb,
+    };
+    let mut t = Table::new(axes.try_into().expect("four axes"), channels, &values)?;
+    let mut prov: Vec<String> = comments.iter().filter(|c| !c.is_empty()).cloned().collect();
+    if let Some(s) = &b.source {
+        prov.push(format!("SOURCE_TYPE {s}"));
+    }
+    if !skipped.is_empty() {
+        prov.push(format!("blocks not read: {}", skipped.join(", ")));
+    }
+    t.provenance = prov.join("\n");
+    Ok(t)
+}
+
+/// Write a table as SSDD: one `brdf` block in the specular coordinate system, ASCII (values
+/// with the shortest decimals that read back to the same f32) or binary (little-endian f32).
+/// A binary payload whose first byte (after whitespace) would be `#` is written as ASCII
+/// instead: libbsdf's reader would take it for a comment. Tables holding f·cos θo are
+/// refused (SSDD values are f), as are 4D tables with a plane-symmetric φ. Lost: a specular
+/// part and TIS values.
+///
+/// ```
+/// use gonio_brdf::io::ssdd;
+/// use gonio_brdf::model::{generate::{generate, GridSpec}, Model};
+/// let t = generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d())?;
+/// for binary in [false, true] {
+///     let back = ssdd::parse(&ssdd::write(&t, binary)?)?;
+///     assert_eq!(back.samples(), t.samples());
+/// }
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
+pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
+    if table.cosine_weighted {
+        return Err(BrdfError::invalid("this table holds f·cos θo (a resampled measurement), and SSDD values are f: write it as .gonio or .ddr"));
+    }
+    let phi = table.axis(PHI);
+    let aniso = table.axis(PSI).len() > 1;
+    if aniso && phi.kind() == AxisKind::PlaneSymmetric {
+        return Err(BrdfError::invalid(
+            "a 4D table with a plane-symmetric φ has no SSDD form",
+        ));
+    }
+    let mut s = String::new();
+    for l in table.provenance.lines() {
+        let _ = writeln!(s, "# {l}");
+    }
+    let _ = writeln!(
+        s,
+        "VERSION 0.3\nSOFTWARE gonio-{}\n\nDATA_TYPE brdf",
+        env!("CARGO_PKG_VERSION")
+    );
+    let color = match table.channels() {
+        Channels::Mono => "monochrome".to_string(),
+        Channels::Rgb => "rgb".to_string(),
+        Channels::Spectral(w) => {
+            let l: Vec<String> = w.iter().map(|x| x.to_string()).collect();
+            format!("spectrum\nWAVELENGTH_LIST {}", l.join(" "))
+        }
+    };
+    let _ = writeln!(
+        s,
+        "COLOR_MODEL {color}\nPARAM_TYPE specular_coordinate_system"
+    );
+    if phi.kind() == AxisKind::PlaneSymmetric {
+        let _ = writeln!(s, "REDUCTION_TYPE bilateral_symmetry");
+    }
+    let list = |v: &[f64]| {
+        v.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let (sig, sig_ix) = super::closed_knots(table, SIGMA);
+    let (psi, psi_ix) = super::closed_knots(table, PSI);
+    let (th, th_ix) = super::closed_knots(table, THETA);
+    let (ph, ph_ix) = super::closed_knots(table, PHI);
+    let _ = writeln!(s, "PARAM0_LIST {}", list(&sig));
+    if aniso {
+        let _ = writeln!(s, "PARAM1_LIST {}", list(&psi));
+    }
+    let _ = writeln!(s, "PARAM2_LIST {}\nPARAM3_LIST {}", list(&th), list(&ph));
+    let nc = table.channel_count();
+    let mut samples =
+        Vec::with_capacity(sig_ix.len() * psi_ix.len() * th_ix.len() * ph_ix.len() * nc);
+    for &p3 in &ph_ix {
+        for &p2 in &th_ix {
+            for &p1 in &psi_ix {
+                for &p0 in &sig_ix {
+                    for c in 0..nc {
+                        samples.push(table.sample(p1, p0, p3, p2, c));
+                    }
+                }
+            }
+        }
+    }
+    let payload: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let hash_first = payload.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'#');
+    let mut out;
+    if binary && !hash_first {
+        s.push_str("DATA binary\n");
+        out = s.into_bytes();
+        out.extend_from_slice(&payload);
+        out.push(b'\n');
+    } else {
+        s.push_str("DATA ascii\n");
+        for row in samples.chunks(nc) {
+            let r: Vec<String> = row.iter().map(|v| v.to_string()).collect();
+            let _ = writeln!(s, "{}", r.join(" "));
+        }
+        out = s.into_bytes();
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TINY: &str = "VERSION 0.3\n# a test\nDATA_TYPE brdf\nCOLOR_MODEL rgb\nPARAM_TYPE specular_coordinate_system\n\
+        PARAM0_LIST 0 45\nPARAM2_LIST 0 90\nPARAM3_LIST 0 180 360\nDATA ascii\n\
+        # PARAM3: 0\n1 2 3\n4 5 6\n7 8 9\n10 11 12\n# PARAM3: 180\n13 14 15\n16 17 18\n19 20 21\n22 23 24\n\
+        # PARAM3: 360\n1 2 3\n4 5 6\n7 8 9\n10 11 12\n\nDATA_TYPE specular_reflectance\nCOLOR_MODEL monochrome\nPARAM0_LIST 0 45\nDATA ascii\n0.04\n0.05\n";
+
+    #[test]
+    fn ssdd_reads_the_order_and_names_skipped_blocks() {
+        let t = parse(TINY.as_bytes()).unwrap();
+        assert_eq!(t.channels(), &Channels::Rgb);
+        // σ 45° (PARAM0 index 1), θ 90° (PARAM2 index 1), φ 180° (PARAM3 index 1): line 8, red 22.
+        assert_eq!(t.sample(0, 1, 1, 1, 0), 22.0);
+        assert_eq!(t.sample(0, 1, 0, 0, 2), 6.0);
+        assert!(
+            t.provenance.contains("a test") && t.provenance.contains("specular_reflectance"),
+            "{}",
+            t.provenance
+        );
+        assert!(looks_like(TINY.as_bytes()));
+        assert!(!looks_like(b"Source Measured\n"));
+    }
+
+    #[test]
+    fn ssdd_write_reads_back_ascii_and_binary() {
+        let t = parse(TINY.as_bytes()).unwrap();
+        for binary in [false, true] {
+            let back = parse(&write(&t, binary).unwrap()).unwrap();
+            assert_eq!(back.samples(), t.samples());
+            assert_eq!(back.axes(), t.axes());
+        }
+    }
+
+    #[test]
+    fn ssdd_errors_name_the_line() {
+        for (bad, want) in [
+            (
+                TINY.replace("10 11 12\n# PARAM3: 180", "10 11\n# PARAM3: 180"),
+                "line 14",
+            ),
+            (TINY.replace("rgb", "cmyk"), "unknown COLOR_MODEL"),
+            (
+                TINY.replace("specular_coordinate_system", "spherical_coordinate_system"),
+                "PARAM_TYPE",
+            ),
+            (TINY.replace("PARAM2_LIST 0 90\n", ""), "no PARAM2_LIST"),
+            (
+                TINY.replace("DATA_TYPE brdf", "DATA_TYPE btdf"),
+                "no brdf block",
+            ),
+            (TINY.replace("19 20 21", "19 inf 21"), "not a finite number"),
+            (
+                TINY.replace("VERSION 0.3", "COLOUR rgb"),
+                "before the first DATA_TYPE",
+            ),
+            (
+                TINY.replace(
+                    "PARAM0_LIST 0 45\nPARAM2",
+                    "PARAM0_LIST 0 45\nPARAM4_LIST 0 -20\nPARAM2",
+                ),
+                "PARAM4_LIST",
+            ),
+            (
+                TINY[..TINY.find("# PARAM3: 360").unwrap()].to_string(),
+                "the file ends",
+            ),
+        ] {
+            let e = parse(bad.as_bytes()).unwrap_err().to_string();
+            assert!(e.contains(want), "{want}: {e}");
+        }
+        let mut b = write(&parse(TINY.as_bytes()).unwrap(), true).unwrap();
+        b.truncate(b.len() - 9);
+        assert!(parse(&b).unwrap_err().to_string().contains("bytes left"));
+    }
+}
