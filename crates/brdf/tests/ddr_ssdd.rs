@@ -1,6 +1,7 @@
 //! Integra DDR and SSDD files: what gonio writes reads back to the same table (3D, 4D,
 //! plane-symmetric, RGB, spectral; DDR also cosine-weighted; SSDD text and binary), files are
-//! told by content, DDT files are refused by name, and malformed files never panic the readers.
+//! told by content, DDT files (by name) and SSDD btdf blocks are transmission tables, and
+//! malformed files never panic the readers.
 
 use gonio_brdf::io::{ddr, load, save, ssdd};
 use gonio_brdf::model::generate::{generate, GridSpec};
@@ -106,11 +107,10 @@ fn ddr_holds_the_shared_zemax_file_and_loads_by_content() {
     let (f, back) = load(&q).unwrap();
     assert_eq!(f, Format::Ddr);
     assert_eq!(back.table().unwrap().samples(), t.samples());
-    // The same text named .ddt is a transmission table: refused, not read as a BRDF.
+    // The same text named .ddt is a transmission table, never read as a BRDF.
     let d = tmp("vinyl.ddt");
     std::fs::copy(&p, &d).unwrap();
-    let e = load(&d).unwrap_err().to_string();
-    assert!(e.contains("vinyl.ddt") && e.contains("transmission"), "{e}");
+    assert!(load(&d).unwrap().1.table().unwrap().transmission);
     // SSDD, text and binary, also by content under any name.
     for binary in [false, true] {
         let s = tmp("vinyl.dat");
@@ -169,4 +169,60 @@ proptest! {
         toks[i] = &word;
         check_reader(Format::Ddr, toks.join(" ").as_bytes());
     }
+}
+
+/// Issue 14, item 5: transmission tables (DDT, SSDD `btdf`) are kept: they evaluate below the
+/// horizon as the mirror image of their table, keep their kind through .gonio, .ddt and .ssdd,
+/// are refused where only reflection is handled, and are never written as a reflection file.
+#[test]
+fn transmission_tables_are_kept_and_evaluated_below_the_horizon() {
+    let t = generate(
+        &Model::BlinnPhong {
+            kd: vec![0.2],
+            ks: vec![0.5],
+            n: 30.0,
+        },
+        &GridSpec::paper_3d(),
+    )
+    .unwrap();
+    let p = tmp("slab.ddt");
+    assert!(
+        save(&p, Format::Ddr, &t).is_err(),
+        "a reflection table is no .ddt"
+    );
+    let mut bt = t.clone();
+    bt.transmission = true;
+    save(&p, Format::Ddr, &bt).unwrap();
+    let (f, src) = load(&p).unwrap();
+    assert_eq!(f, Format::Ddr);
+    let back = src.table().unwrap();
+    assert!(back.transmission);
+    for (wi, wo) in random_pairs(500, 9) {
+        let below = glam::DVec3::new(wo.x, wo.y, -wo.z);
+        let (mut a, mut b, mut r) = ([0f32], [0f32], [0f32]);
+        Brdf::eval(&t, wi, wo, &mut a);
+        Brdf::eval(back, wi, below, &mut b);
+        Brdf::eval(back, wi, wo, &mut r);
+        assert!((a[0] - b[0]).abs() <= 1e-6 * a[0].max(1e-3), "{a:?} {b:?}");
+        assert_eq!(r[0], 0.0, "a BTDF reflects nothing");
+    }
+    // Its albedo is the directional transmittance of the mirrored table.
+    assert_eq!(back.albedo(0.5, 0.0), t.albedo(0.5, 0.0));
+    // Kept through .gonio and .ssdd (a btdf block); refused as .ddr, Zemax, by the SIMD API.
+    for name in ["slab.gonio", "slab.ssdd"] {
+        let q = tmp(name);
+        save(&q, Format::for_output(&q).unwrap(), back).unwrap();
+        assert!(load(&q).unwrap().1.table().unwrap().transmission, "{name}");
+    }
+    let ssdd_text = std::fs::read_to_string(tmp("slab.ssdd")).unwrap();
+    assert!(ssdd_text.contains("DATA_TYPE btdf"));
+    let e = save(&tmp("slab.ddr"), Format::Ddr, back)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("goes to .ddt"), "{e}");
+    assert!(save(&tmp("slab.bsdf"), Format::Zemax, back).is_err());
+    let e = gonio_brdf::PreparedBrdf::new(src.clone())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("transmission table"), "{e}");
 }

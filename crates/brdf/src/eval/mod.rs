@@ -186,6 +186,12 @@ impl PreparedBrdf {
     pub fn new(source: Source) -> Result<Self> {
         let channels = source.brdf().channels();
         let inner = match source {
+            Source::Table(t) if t.transmission => {
+                return Err(BrdfError::Unsupported {
+                    at: Default::default(),
+                    msg: "a transmission table (BTDF): `gonio inspect` shows it and the reference evaluates it (`Table::eval_reference`); the SIMD kernels, sampling and the renderer take reflection tables only so far".into(),
+                })
+            }
             Source::Table(t) => {
                 let sampler = SpecularSampler::for_table(&t)?;
                 Inner::Table(TableKernel::new(Arc::new(t)), sampler)

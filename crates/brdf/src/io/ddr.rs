@@ -16,7 +16,7 @@
 //! albedo by the reader's own quadrature), `sigmaT` axes that differ from σ (a tilted specular
 //! axis gonio's tables do not have), counts that disagree with the values, and non-finite
 //! values. DDT (transmission) files have the same grammar and nothing inside that says so:
-//! `io::load` refuses them by their `.ddt` name.
+//! `io::load` makes a file named `.ddt` a transmission table (`Table::transmission`).
 
 use super::text::{err, lines, Comments, Tokens};
 use crate::error::{BrdfError, Location, Result};

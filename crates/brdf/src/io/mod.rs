@@ -105,7 +105,7 @@ impl Format {
             "gonio" => Some(Format::Native),
             "bsdf" | "zemax" => Some(Format::Zemax),
             "binary" => Some(Format::Merl),
-            "ddr" => Some(Format::Ddr),
+            "ddr" | "ddt" => Some(Format::Ddr),
             "ssdd" => Some(Format::Ssdd),
             _ => None,
         }
@@ -318,7 +318,7 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
     let ext = path.extension().and_then(|e| e.to_str());
     let is_merl_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("binary"));
     let is_native_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("gonio"));
-    let transmission = ext.filter(|e| ["ddt", "sdt"].iter().any(|t| e.eq_ignore_ascii_case(t)));
+    let transmission = ext.filter(|e| e.eq_ignore_ascii_case("sdt"));
     let err = |msg: String| BrdfError::Parse {
         at: Location {
             file: Some(path.to_path_buf()),
@@ -327,13 +327,14 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
         msg,
     };
     if let Some(e) = transmission {
-        // Nothing inside a DDT says it is one: read as a DDR it would be a wrong BRDF.
         return Err(BrdfError::Unsupported {
             at: Location {
                 file: Some(path.to_path_buf()),
                 line: None,
             },
-            msg: format!("a .{e} file holds transmission (a BTDF); gonio reads reflection tables only so far"),
+            msg: format!(
+                "a .{e} file holds a specular transmittance, which gonio does not read yet"
+            ),
         });
     }
     match Format::sniff(bytes) {
@@ -390,15 +391,41 @@ pub fn load(path: &Path) -> Result<(Format, Source)> {
 pub fn load_with_bytes(path: &Path) -> Result<(Format, Vec<u8>, Source)> {
     let bytes = read_source(path)?;
     let format = format_of(path, &bytes)?;
-    let src = parse(format, &bytes).map_err(|e| e.in_file(path))?;
+    let mut src = parse(format, &bytes).map_err(|e| e.in_file(path))?;
+    if let Source::Table(t) = &mut src {
+        mark_transmission(path, format, t)?;
+    }
     Ok((format, bytes, src))
+}
+
+fn is_ddt(path: &Path) -> bool {
+    path.extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("ddt"))
+}
+
+/// A DDT file is DDR text whose name says transmission (nothing inside does).
+fn mark_transmission(path: &Path, format: Format, t: &mut Table) -> Result<()> {
+    if is_ddt(path) {
+        if format != Format::Ddr {
+            return Err(BrdfError::Parse {
+                at: Location {
+                    file: Some(path.to_path_buf()),
+                    line: None,
+                },
+                msg: format!("a .ddt file holds Integra DDT text, not {}", format.name()),
+            });
+        }
+        t.transmission = true;
+    }
+    Ok(())
 }
 
 /// Load a table file (native or Zemax); measurements are refused with a hint to resample.
 pub fn load_table(path: &Path) -> Result<(Format, Table)> {
     let bytes = read_source(path)?;
     let format = format_of(path, &bytes)?;
-    let table = parse_table(format, &bytes).map_err(|e| e.in_file(path))?;
+    let mut table = parse_table(format, &bytes).map_err(|e| e.in_file(path))?;
+    mark_transmission(path, format, &mut table)?;
     Ok((format, table))
 }
 
@@ -636,6 +663,30 @@ pub(crate) fn closed_knots(table: &Table, axis: usize) -> (Vec<f64>, Vec<usize>)
 
 /// Save a table in the given format, atomically (an RGL file samples it: [`crate::quadrature::rgl_fit`]).
 pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
+    let named_ddt = is_ddt(path);
+    let fits = match format {
+        Format::Native | Format::Ssdd => true,
+        Format::Ddr => named_ddt == table.transmission,
+        _ => !table.transmission,
+    };
+    if !fits {
+        return Err(io_err(
+            path,
+            match (table.transmission, format) {
+                (true, Format::Ddr) => {
+                    "a transmission table (BTDF) goes to .ddt, not .ddr".to_string()
+                }
+                (false, Format::Ddr) => {
+                    "a .ddt file holds transmission; this is a reflection table: write .ddr"
+                        .to_string()
+                }
+                _ => format!(
+                    "a transmission table (BTDF) has no {} form: write .gonio, .ddt or .ssdd",
+                    format.name()
+                ),
+            },
+        ));
+    }
     let bytes = match format {
         Format::Native => native::write(table),
         Format::Zemax => zemax::write(table)?.into_bytes(),

@@ -19,6 +19,7 @@ const MAX_PROVENANCE: usize = 1 << 20;
 const FLAG_TIS: u32 = 1;
 const FLAG_SPECULAR: u32 = 2;
 const FLAG_COSINE: u32 = 4;
+const FLAG_TRANSMISSION: u32 = 8;
 
 fn perr(msg: impl Into<String>) -> BrdfError {
     BrdfError::Parse {
@@ -55,6 +56,11 @@ pub fn write(table: &Table) -> Vec<u8> {
         }
         | if table.cosine_weighted {
             FLAG_COSINE
+        } else {
+            0
+        }
+        | if table.transmission {
+            FLAG_TRANSMISSION
         } else {
             0
         };
@@ -133,7 +139,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             "channel count {nch} outside 1..={MAX_CHANNELS}"
         )));
     }
-    if flags & !(FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE) != 0 {
+    if flags & !(FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE | FLAG_TRANSMISSION) != 0 {
         return Err(perr(format!("unknown flags {flags:#x}")));
     }
     let mut kinds = [AxisKind::Constant; 4];
@@ -227,6 +233,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     table.specular = specular;
     table.provenance = provenance;
     table.cosine_weighted = flags & FLAG_COSINE != 0;
+    table.transmission = flags & FLAG_TRANSMISSION != 0;
     Ok(table)
 }
 

@@ -11,10 +11,10 @@
 //! (`#` starts a comment), or little-endian f32 right after the `DATA binary` line's LF. Values
 //! are f in 1/sr.
 //!
-//! Read: the `brdf` block (specular coordinates), XYZ converted to linear sRGB as for Zemax
-//! files. Refused, naming the line: a file without one, other parameterisations, specular
-//! offsets (PARAM4, a tilted axis), sample counts that disagree with the lists. Other blocks
-//! (`btdf`, `specular_*`) are skipped and named in the table's provenance.
+//! Read: the `brdf` block in specular coordinates (else a `btdf` block, as a transmission
+//! table), XYZ converted to linear sRGB as for Zemax files. Refused, naming the line: a file
+//! without either, other parameterisations, specular offsets (PARAM4, a tilted axis), sample
+//! counts that disagree with the lists. Other blocks are skipped and named in the provenance.
 
 use super::excerpt;
 use crate::color::xyz_to_linear_srgb;
@@ -286,18 +286,24 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             _ => {}
         }
     }
+    // The brdf block, else a btdf block (a transmission table).
+    let kind = if blocks.iter().any(|b| b.kind == "brdf") {
+        "brdf"
+    } else {
+        "btdf"
+    };
     let skipped: Vec<String> = blocks
         .iter()
-        .filter(|b| b.kind != "brdf")
+        .filter(|b| b.kind != kind)
         .map(|b| b.kind.clone())
         .collect();
     let b = blocks
         .into_iter()
-        .find(|b| b.kind == "brdf")
+        .find(|b| b.kind == kind)
         .ok_or_else(|| BrdfError::Unsupported {
             at: Location::default(),
             msg: format!(
-                "no brdf block (the file holds {}): gonio reads reflection tables only so far",
+                "no brdf or btdf block (the file holds {}): gonio reads scattering tables only so far",
                 if skipped.is_empty() {
                     "none".into()
                 } else {
@@ -305,7 +311,9 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
                 }
             ),
         })?;
-    table_of(b, &comments, &skipped)
+    let mut t = table_of(b, &comments, &skipped)?;
+    t.transmission = kind == "btdf";
+    Ok(t)
 }
 
 fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> {
@@ -323,7 +331,12 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
                 ),
             })
         }
-        None => return Err(err(b.line, "the brdf block has no PARAM_TYPE")),
+        None => {
+            return Err(err(
+                b.line,
+                format!("the {} block has no PARAM_TYPE", b.kind),
+            ))
+        }
     }
     if let Some(off) = &b.lists[4] {
         if off.len() == b.lists[0].as_ref().map_or(0, |l| l.len()) && off.iter().any(|&o| o != 0.0)
@@ -335,7 +348,7 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
         }
     }
     if b.data.is_empty() {
-        return Err(err(b.line, "the brdf block has no DATA"));
+        return Err(err(b.line, format!("the {} block has no DATA", b.kind)));
     }
     let nc = b.channels()?;
     let [n0, n1, n2, n3] = b.counts()?;
@@ -427,8 +440,9 @@ pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
     }
     let _ = writeln!(
         s,
-        "VERSION 0.3\nSOFTWARE gonio-{}\n\nDATA_TYPE brdf",
-        env!("CARGO_PKG_VERSION")
+        "VERSION 0.3\nSOFTWARE gonio-{}\n\nDATA_TYPE {}",
+        env!("CARGO_PKG_VERSION"),
+        if table.transmission { "btdf" } else { "brdf" }
     );
     let color = match table.channels() {
         Channels::Mono => "monochrome".to_string(),
@@ -542,8 +556,8 @@ mod tests {
             ),
             (TINY.replace("PARAM2_LIST 0 90\n", ""), "no PARAM2_LIST"),
             (
-                TINY.replace("DATA_TYPE brdf", "DATA_TYPE btdf"),
-                "no brdf block",
+                TINY.replace("DATA_TYPE brdf", "DATA_TYPE specular_transmittance"),
+                "no brdf or btdf block",
             ),
             (TINY.replace("19 20 21", "19 inf 21"), "not a finite number"),
             (

@@ -114,6 +114,12 @@ pub struct Table {
     /// interpolated value by the query's cos θo. Measured f·cos θo stays finite at the horizon
     /// while f grows like 1/cos θo, so resampled tables interpolate the smooth quantity.
     pub cosine_weighted: bool,
+    /// A transmission table (BTDF, from a DDT file or an SSDD `btdf` block): it scatters into
+    /// the lower hemisphere, and holds the values of the mirror image (x, y, −z) of each
+    /// transmitted direction, so that θ = 0 is the straight-through direction −wi. Evaluated by
+    /// the reference only so far: the SIMD kernels, the samplers and the renderer take
+    /// reflection tables ([`crate::PreparedBrdf::new`] refuses this one).
+    pub transmission: bool,
 }
 
 impl Table {
@@ -235,6 +241,7 @@ impl Table {
             specular: None,
             provenance: String::new(),
             cosine_weighted: false,
+            transmission: false,
         })
     }
 
@@ -324,6 +331,12 @@ impl Table {
         let (Some(wi), Some(wo)) = (normalize(wi), normalize(wo)) else {
             out.fill(0.0);
             return;
+        };
+        // A transmission table scatters below the horizon: it holds the mirror image of wo.
+        let wo = if self.transmission {
+            DVec3::new(wo.x, wo.y, -wo.z)
+        } else {
+            wo
         };
         if wi.z <= 0.0 || wo.z <= 0.0 {
             out.fill(0.0);

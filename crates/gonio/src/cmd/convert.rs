@@ -271,6 +271,14 @@ pub fn run(a: Args) -> Result<()> {
         bail!("{}: a resampled table holds f·cos θo, which Zemax files cannot say: write it as .gonio", a.output.display());
     }
     let (in_format, src) = gonio_brdf::io::load(&a.input)?;
+    if src.table().is_some_and(|t| t.transmission)
+        && (a.resample || matches!(format, Format::Merl | Format::RglTensor))
+    {
+        bail!(
+            "{} is a transmission table (BTDF): it converts to .gonio, .ddt or .ssdd; MERL and RGL files and --resample are reflection only",
+            a.input.display()
+        );
+    }
     match format {
         Format::Merl => {
             let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::model::merl::DIMS)?;

@@ -120,7 +120,8 @@ pub fn load_prepared(
     if let gonio_brdf::Source::Merl(m) = &mut source {
         m.set_lookup(merl.into());
     }
-    Ok((format, gonio_brdf::PreparedBrdf::new(source)?))
+    let prepared = gonio_brdf::PreparedBrdf::new(source).map_err(|e| e.in_file(path))?;
+    Ok((format, prepared))
 }
 
 /// Read direction pairs from a CSV input (`-` for stdin), and the name its errors quote.

@@ -185,6 +185,7 @@ pub fn run(a: Args) -> Result<()> {
             "specular": t.specular.as_ref().map(|s| json!({"reflectance": s.reflectance, "transmittance": s.transmittance, "ior": s.ior})),
             "provenance": t.provenance,
             "cosine_weighted": t.cosine_weighted,
+            "scatter": if t.transmission { "transmission" } else { "reflection" },
             "albedo": albedo,
         });
         outln!("{}", serde_json::to_string_pretty(&out)?);
@@ -236,6 +237,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     if t.cosine_weighted {
         outln!("weighting  the samples hold f·cos θo (evaluation divides by cos θo)");
+    }
+    if t.transmission {
+        outln!("scatter    transmission (BTDF) into the lower hemisphere; θ from the straight-through direction −wi; the albedo below is the directional transmittance. The reference evaluates it; the SIMD kernels, sampling and the renderer take reflection only so far");
     }
     if !t.provenance.is_empty() {
         outln!("provenance {}", t.provenance.replace('\n', "\n           "));
