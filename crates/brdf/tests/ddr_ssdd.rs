@@ -226,3 +226,25 @@ fn transmission_tables_are_kept_and_evaluated_below_the_horizon() {
         .to_string();
     assert!(e.contains("transmission table"), "{e}");
 }
+
+/// Found in review: a 4D table with a plane-symmetric φ reads from both formats, so both write
+/// it; axes the files cannot say are refused, not rewritten.
+#[test]
+fn ddr_and_ssdd_write_4d_plane_symmetric_tables_and_refuse_what_they_cannot_say() {
+    let deg = |k, v: &[f64]| Axis::from_degrees(k, v).unwrap();
+    let axes = [
+        deg(AxisKind::Periodic, &[0.0, 120.0, 240.0]),
+        deg(AxisKind::Clamped, &[0.0, 60.0]),
+        deg(AxisKind::PlaneSymmetric, &[0.0, 90.0, 180.0]),
+        deg(AxisKind::Clamped, &[0.0, 30.0, 180.0]),
+    ];
+    let s: Vec<f32> = (0..3 * 2 * 3 * 3).map(|i| 0.05 + 0.01 * i as f32).collect();
+    let t = Table::new(axes.clone(), Channels::Mono, &s).unwrap();
+    round_trip(&t);
+    let mut shifted = axes;
+    shifted[2] = deg(AxisKind::Periodic, &[10.0, 130.0, 250.0]);
+    let t = Table::new(shifted, Channels::Mono, &s).unwrap();
+    let e = ddr::write(&t).unwrap_err().to_string();
+    assert!(e.contains("phi axis is periodic from 10°"), "{e}");
+    assert!(ssdd::write(&t, false).is_err());
+}

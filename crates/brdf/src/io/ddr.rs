@@ -29,12 +29,14 @@ use std::fmt::Write;
 const MARKS: [&str; 4] = ["typesym", "typecolormodel", "typedata", "sigmat"];
 
 /// True when the first lines of a text look like a DDR file: a line that starts with one of
-/// its header keywords (Zemax files use other words).
+/// its header keywords, or (all of those being optional) lines that start with `sigma` and with
+/// `theta` (Zemax files use other words).
 pub fn looks_like(head: &str) -> bool {
-    lines(head).any(|l| {
-        let first = Comments::Semicolon.strip(l).split_whitespace().next();
-        first.is_some_and(|w| MARKS.iter().any(|m| w.eq_ignore_ascii_case(m)))
-    })
+    let firsts: Vec<&str> = lines(head)
+        .filter_map(|l| Comments::Semicolon.strip(l).split_whitespace().next())
+        .collect();
+    let has = |w: &str| firsts.iter().any(|f| f.eq_ignore_ascii_case(w));
+    MARKS.iter().any(|m| has(m)) || has("sigma") && has("theta")
 }
 
 fn is(tok: &str, word: &str) -> bool {
@@ -103,6 +105,15 @@ fn read_header(t: &mut Tokens) -> Result<Header> {
             let s = t.word("the TypeColorModel word")?;
             if is(s.text, "spectral") {
                 let n = t.count("the number of spectral channels")?;
+                if n > crate::model::table::MAX_CHANNELS {
+                    return Err(err(
+                        s.line,
+                        format!(
+                            "spectral {n}: a table has at most {} channels",
+                            crate::model::table::MAX_CHANNELS
+                        ),
+                    ));
+                }
                 h.spectral = Some(n);
             } else if is(s.text, "bw") {
                 h.mono = true;
@@ -210,10 +221,11 @@ pub fn parse(text: &str) -> Result<Table> {
         if h.spectral.is_some() {
             wavelengths.push(t.number("the channel's wavelength")?.0 as f32);
         }
-        let mut kbdf = vec![1.0; n[PSI] * n[SIGMA]];
+        // Factors only where the file gives them (read as they come: no allocation from counts).
+        let mut kbdf = None;
         if t.peek().is_some_and(|k| is(k.text, "kbdf")) {
             t.bump();
-            kbdf = read_list(&mut t, "kbdf", kbdf.len())?;
+            kbdf = Some(read_list(&mut t, "kbdf", n[PSI] * n[SIGMA])?);
         }
         let def = t.word("def")?;
         if !is(def.text, "def") {
@@ -237,7 +249,7 @@ pub fn parse(text: &str) -> Result<Table> {
                 (i / (n[PHI] * n[THETA])) % n[SIGMA],
                 i / (n[SIGMA] * n[PHI] * n[THETA]),
             );
-            let k = kbdf[isig + n[SIGMA] * ipsi];
+            let k = kbdf.as_ref().map_or(1.0, |f| f[isig + n[SIGMA] * ipsi]);
             v[c] = (if h.intensity { x * k } else { x * k / PI }) as f32;
         }
         if t.peek().is_some_and(|k| is(k.text, "enddef")) {
@@ -312,13 +324,10 @@ pub fn write(table: &Table) -> Result<String> {
     let _ = writeln!(s, ";; written by gonio {}\n", env!("CARGO_PKG_VERSION"));
     let phi = table.axis(PHI);
     let sym = match (phi.kind(), table.axis(PSI).len() > 1) {
-        (AxisKind::PlaneSymmetric, false) => "PlaneSymmetrical",
+        (AxisKind::PlaneSymmetric, _) => "PlaneSymmetrical",
         (_, false) => "ASymmetrical",
         (_, true) => "ASymmetrical 4D",
     };
-    if table.axis(PSI).len() > 1 && phi.kind() == AxisKind::PlaneSymmetric {
-        return Err(BrdfError::invalid("a 4D table with a plane-symmetric φ has no DDR form (TypeSym ASymmetrical 4D means a full turn)"));
-    }
     let model = match table.channels() {
         Channels::Mono => "BW".to_string(),
         Channels::Rgb => "RGB".to_string(),
@@ -333,15 +342,15 @@ pub fn write(table: &Table) -> Result<String> {
         s,
         "Source Measured\nTypeSym {sym}\nTypeColorModel {model}\nTypeData {data} Absolute"
     );
-    let (psi, psi_ix) = super::closed_knots(table, PSI);
+    let (psi, psi_ix) = super::closed_knots(table, PSI)?;
     if table.axis(PSI).len() > 1 {
         list_line(&mut s, "psi", &psi);
     }
-    let (sigma, _) = super::closed_knots(table, SIGMA);
+    let (sigma, _) = super::closed_knots(table, SIGMA)?;
     list_line(&mut s, "sigma", &sigma);
-    let (phis, phi_ix) = super::closed_knots(table, PHI);
+    let (phis, phi_ix) = super::closed_knots(table, PHI)?;
     list_line(&mut s, "phi", &phis);
-    let (theta, _) = super::closed_knots(table, THETA);
+    let (theta, _) = super::closed_knots(table, THETA)?;
     list_line(&mut s, "theta", &theta);
     let n: [usize; 4] = std::array::from_fn(|k| table.axis(k).len());
     let keys: Vec<String> = match table.channels() {
@@ -394,6 +403,10 @@ mod tests {
         assert_eq!(t.provenance, "a test\nSource Generated");
         assert!(looks_like(TINY));
         assert!(!looks_like("Source Measured\nSymmetry PlaneSymmetrical\n"));
+        // Every header keyword is optional: sigma and theta lines mark a DDR too.
+        assert!(looks_like(
+            "sigma 1\n0\nphi 2\n0 180\ntheta 2\n0 90\nbw\ndef\n1 1 1 1\n"
+        ));
     }
 
     #[test]

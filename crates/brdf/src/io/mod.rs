@@ -239,6 +239,7 @@ fn read_source(path: &Path) -> Result<Vec<u8>> {
     let (limit, merl_len) = if len.is_some()
         || bytes.starts_with(native::MAGIC)
         || bytes.starts_with(RGL_MAGIC)
+        || ssdd::looks_like(&bytes)
         || looks_like_text(&bytes)
     {
         // A regular file's size was checked on opening.
@@ -318,7 +319,9 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
     let ext = path.extension().and_then(|e| e.to_str());
     let is_merl_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("binary"));
     let is_native_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("gonio"));
-    let transmission = ext.filter(|e| e.eq_ignore_ascii_case("sdt"));
+    let specular_only = ext.filter(|e| ["sdr", "sdt"].iter().any(|t| e.eq_ignore_ascii_case(t)));
+    let named =
+        |names: &[&str]| ext.is_some_and(|e| names.iter().any(|n| e.eq_ignore_ascii_case(n)));
     let err = |msg: String| BrdfError::Parse {
         at: Location {
             file: Some(path.to_path_buf()),
@@ -326,18 +329,22 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
         },
         msg,
     };
-    if let Some(e) = transmission {
+    if let Some(e) = specular_only {
         return Err(BrdfError::Unsupported {
             at: Location {
                 file: Some(path.to_path_buf()),
                 line: None,
             },
             msg: format!(
-                "a .{e} file holds a specular transmittance, which gonio does not read yet"
+                "a .{e} file holds a specular (mirror) reflectance or transmittance per incidence, which gonio does not read yet"
             ),
         });
     }
     match Format::sniff(bytes) {
+        // The name decides where the content could be either (a DDR whose header keywords lie
+        // past the sniffed head), and an SSDD name gets the SSDD reader's diagnosis.
+        Some(Format::Zemax) if named(&["ddr", "ddt"]) => Ok(Format::Ddr),
+        Some(Format::Zemax) | None if named(&["ssdd"]) => Ok(Format::Ssdd),
         Some(Format::Zemax) if is_merl_name && merl::expected_len(bytes).is_some() => {
             Ok(Format::Merl)
         }
@@ -368,7 +375,7 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
                 String::new()
             };
             Err(err(format!(
-                "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file nor a MERL .binary){hint}"
+                "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file, a MERL .binary, an Integra DDR nor an SSDD file){hint}"
             )))
         }
     }
@@ -646,11 +653,29 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 /// An axis's knots as files read by interpolators that never wrap (libbsdf's DDR and SSDD
 /// readers) need them: degrees, a periodic axis closed by a copy of its first knot one turn on,
 /// a constant φ written as two equal knots 0° and 360°; with each file knot's table index.
-pub(crate) fn closed_knots(table: &Table, axis: usize) -> (Vec<f64>, Vec<usize>) {
+/// Refused: axes the files cannot say (a clamped or plane-symmetric ψ, a clamped φ, a periodic
+/// axis that does not start at 0°).
+pub(crate) fn closed_knots(table: &Table, axis: usize) -> Result<(Vec<f64>, Vec<usize>)> {
     use crate::model::axis::{knot_degrees, AxisKind};
+    use crate::model::table::{AXIS_NAMES, PHI, PSI};
     let a = table.axis(axis);
-    if axis == crate::model::table::PHI && a.kind() == AxisKind::Constant {
-        return (vec![0.0, 360.0], vec![0, 0]);
+    if axis == PHI && a.kind() == AxisKind::Constant {
+        return Ok((vec![0.0, 360.0], vec![0, 0]));
+    }
+    let azimuth = axis == PHI || axis == PSI;
+    let sayable = match a.kind() {
+        AxisKind::Periodic => a.knots()[0] == 0.0,
+        AxisKind::PlaneSymmetric => axis == PHI,
+        AxisKind::Clamped => !azimuth,
+        AxisKind::Constant => true,
+    };
+    if !sayable {
+        return Err(BrdfError::invalid(format!(
+            "the table's {} axis is {} from {}°: DDR and SSDD files say periodic azimuths from 0°, plane-symmetric φ, and clamped σ and θ",
+            AXIS_NAMES[axis],
+            a.kind().name(),
+            knot_degrees(a.knots()[0])
+        )));
     }
     let mut d: Vec<f64> = a.knots().iter().map(|&k| knot_degrees(k)).collect();
     let mut ix: Vec<usize> = (0..a.len()).collect();
@@ -658,7 +683,7 @@ pub(crate) fn closed_knots(table: &Table, axis: usize) -> (Vec<f64>, Vec<usize>)
         d.push(d[0] + 360.0);
         ix.push(0);
     }
-    (d, ix)
+    Ok((d, ix))
 }
 
 /// Save a table in the given format, atomically (an RGL file samples it: [`crate::quadrature::rgl_fit`]).

@@ -39,7 +39,7 @@ pub fn looks_like(head: &[u8]) -> bool {
     while let Some((_, l)) = r.line() {
         let l = strip(&l);
         if let Some(w) = l.split_whitespace().next() {
-            return ["VERSION", "DATA_TYPE", "SOFTWARE", "API"].contains(&w);
+            return ["VERSION", "DATA_TYPE", "SOFTWARE", "API", "DATE"].contains(&w);
         }
     }
     false
@@ -125,6 +125,13 @@ impl Block {
             )
         })?;
         match c.as_str() {
+            _ if c != "spectrum" && !self.wavelengths.is_empty() => Err(err(
+                *line,
+                format!(
+                    "a WAVELENGTH_LIST belongs to COLOR_MODEL spectrum, not {}",
+                    excerpt(c)
+                ),
+            )),
             "monochrome" => Ok(1),
             "rgb" | "xyz" => Ok(3),
             "spectrum" if !self.wavelengths.is_empty() => Ok(self.wavelengths.len()),
@@ -254,7 +261,21 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             });
             continue;
         }
-        let Some(b) = blocks.last_mut() else {
+        let Some(b) = blocks.last_mut().filter(|b| b.data.is_empty()) else {
+            if let Some(b) = blocks.last() {
+                // After a block's samples only a new block may begin: more meta-data would
+                // change the meaning of the samples read, and a number means too many samples.
+                let what = if key.parse::<f64>().is_ok() {
+                    format!("a sample line beyond the {} block's samples (do its lists have too few knots?)", b.kind)
+                } else {
+                    format!(
+                        "{} after the {} block's DATA: expected DATA_TYPE",
+                        excerpt(key),
+                        b.kind
+                    )
+                };
+                return Err(err(no, what));
+            }
             if ["VERSION", "SOFTWARE", "API", "DATE"].contains(&key) {
                 continue;
             }
@@ -283,7 +304,18 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
                 b.lists[i] = Some(numbers(no, k, rest)?);
             }
             // NAME, DEVICE, dates and keywords of later versions: meta-data only.
-            _ => {}
+            k if k
+                .bytes()
+                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == b'_') => {}
+            k => {
+                return Err(err(
+                    no,
+                    format!(
+                        "{} where a keyword (such as COLOR_MODEL or DATA) belongs",
+                        excerpt(k)
+                    ),
+                ))
+            }
         }
     }
     // The brdf block, else a btdf block (a transmission table).
@@ -352,6 +384,8 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
     }
     let nc = b.channels()?;
     let [n0, n1, n2, n3] = b.counts()?;
+    // Meta-data cannot follow DATA (refused above), so the samples read fit the lists.
+    debug_assert_eq!(b.data.len(), n0 * n1 * n2 * n3 * nc);
     // gonio's axes (ψ, σ, φ, θ) from PARAM1, PARAM0, PARAM3, PARAM2.
     let deg = |k: usize| b.lists[k].clone().unwrap_or_else(|| vec![0.0]);
     let phi_kind = if b.bilateral {
@@ -410,7 +444,7 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
 /// with the shortest decimals that read back to the same f32) or binary (little-endian f32).
 /// A binary payload whose first byte (after whitespace) would be `#` is written as ASCII
 /// instead: libbsdf's reader would take it for a comment. Tables holding f·cos θo are
-/// refused (SSDD values are f), as are 4D tables with a plane-symmetric φ. Lost: a specular
+/// refused (SSDD values are f), as are axes the format cannot say ([`super::closed_knots`]). Lost: a specular
 /// part and TIS values.
 ///
 /// ```
@@ -429,19 +463,19 @@ pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
     }
     let phi = table.axis(PHI);
     let aniso = table.axis(PSI).len() > 1;
-    if aniso && phi.kind() == AxisKind::PlaneSymmetric {
-        return Err(BrdfError::invalid(
-            "a 4D table with a plane-symmetric φ has no SSDD form",
-        ));
-    }
     let mut s = String::new();
+    // VERSION first (as the spec asks), so that detection sees it before any comment.
+    let _ = writeln!(
+        s,
+        "VERSION 0.3\nSOFTWARE gonio-{}",
+        env!("CARGO_PKG_VERSION")
+    );
     for l in table.provenance.lines() {
         let _ = writeln!(s, "# {l}");
     }
     let _ = writeln!(
         s,
-        "VERSION 0.3\nSOFTWARE gonio-{}\n\nDATA_TYPE {}",
-        env!("CARGO_PKG_VERSION"),
+        "\nDATA_TYPE {}",
         if table.transmission { "btdf" } else { "brdf" }
     );
     let color = match table.channels() {
@@ -465,10 +499,10 @@ pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
             .collect::<Vec<_>>()
             .join(" ")
     };
-    let (sig, sig_ix) = super::closed_knots(table, SIGMA);
-    let (psi, psi_ix) = super::closed_knots(table, PSI);
-    let (th, th_ix) = super::closed_knots(table, THETA);
-    let (ph, ph_ix) = super::closed_knots(table, PHI);
+    let (sig, sig_ix) = super::closed_knots(table, SIGMA)?;
+    let (psi, psi_ix) = super::closed_knots(table, PSI)?;
+    let (th, th_ix) = super::closed_knots(table, THETA)?;
+    let (ph, ph_ix) = super::closed_knots(table, PHI)?;
     let _ = writeln!(s, "PARAM0_LIST {}", list(&sig));
     if aniso {
         let _ = writeln!(s, "PARAM1_LIST {}", list(&psi));
@@ -489,7 +523,9 @@ pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
         }
     }
     let payload: Vec<u8> = samples.iter().flat_map(|v| v.to_le_bytes()).collect();
-    let hash_first = payload.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'#');
+    // libbsdf skips 0x09-0x0D and spaces before peeking for a comment.
+    let blank = |b: &&u8| matches!(**b, 0x09..=0x0d | b' ');
+    let hash_first = payload.iter().find(|b| !blank(b)) == Some(&b'#');
     let mut out;
     if binary && !hash_first {
         s.push_str("DATA binary\n");
@@ -575,6 +611,27 @@ mod tests {
                 TINY[..TINY.find("# PARAM3: 360").unwrap()].to_string(),
                 "the file ends",
             ),
+            // Found in review: meta-data after DATA changed the counts under the samples read
+            // (a panic), and surplus sample lines were skipped as unknown keywords.
+            (
+                TINY.replace(
+                    "\n\nDATA_TYPE specular_reflectance",
+                    "\nPARAM0_LIST 0 45 60\n\nDATA_TYPE specular_reflectance",
+                ),
+                "after the brdf block's DATA",
+            ),
+            (
+                TINY.replace(
+                    "\n\nDATA_TYPE specular_reflectance",
+                    "\n1 2 3\n\nDATA_TYPE specular_reflectance",
+                ),
+                "beyond the brdf block's samples",
+            ),
+            (
+                TINY.replace("COLOR_MODEL rgb", "COLOR_MODEL rgb\nWAVELENGTH_LIST 1 2 3"),
+                "belongs to COLOR_MODEL spectrum",
+            ),
+            (TINY.replace("PARAM_TYPE", "param_type"), "where a keyword"),
         ] {
             let e = parse(bad.as_bytes()).unwrap_err().to_string();
             assert!(e.contains(want), "{want}: {e}");

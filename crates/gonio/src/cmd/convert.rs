@@ -267,6 +267,9 @@ pub fn run(a: Args) -> Result<()> {
             format.name()
         );
     }
+    if a.resample && format == Format::Ssdd {
+        bail!("{}: a resampled table holds f·cos θo, and SSDD values are f: write it as .gonio or .ddr", a.output.display());
+    }
     if a.resample && format == Format::Zemax {
         bail!("{}: a resampled table holds f·cos θo, which Zemax files cannot say: write it as .gonio", a.output.display());
     }
