@@ -110,7 +110,7 @@ fn rgl_writer_makes_anisotropic_files_over_a_full_turn() {
     assert_eq!(back.reduction(), 1);
     assert_eq!(back.phi_i().len(), ANISOTROPIC.phi_i);
     // Measured: 8.8 % within 85° (the interpolation between 16 × 17 incidences bounds it; see
-    // docs/format.md).
+    // docs/formats.md).
     assert!(made.error.rel_l2_85 < 0.1, "{:?}", made.error);
     // It is anisotropic as its source is: turning the pair by 90° changes the values alike.
     let (wi, wo) = (DVec3::new(0.5, 0.0, 0.866), DVec3::new(-0.3, 0.3, 0.906));
