@@ -152,6 +152,9 @@ fn read_header(t: &mut Tokens) -> Result<Header> {
             .iter()
             .position(|k| is(w, k))
         {
+            if h.lists[k].is_some() {
+                return Err(err(tok.line, format!("a second {w} list")));
+            }
             let n = t.count(&format!("the number of {w} values"))?;
             h.lists[k] = Some(read_list(t, w, n)?);
         } else if is(w, "sigmat") {
@@ -168,6 +171,12 @@ fn read_header(t: &mut Tokens) -> Result<Header> {
                     msg: "sigmaT tilts the specular axis away from the mirror direction (a transmission or off-specular table); gonio's tables measure θ from the mirror direction".into(),
                 });
             }
+        } else if w.parse::<f64>().is_ok() {
+            // A number where a keyword belongs: a list holds more values than its count says.
+            return Err(err(
+                tok.line,
+                format!("{} where a header keyword belongs: does a count say fewer values than its list has?", super::excerpt(w)),
+            ));
         }
         // Other words are ignored, as libbsdf ignores them.
     }
@@ -239,11 +248,9 @@ pub fn parse(text: &str) -> Result<Table> {
             ));
         }
         for (i, v) in (0..per_channel).zip(values.chunks_mut(nc)) {
-            let (x, _) = t.number(&format!(
-                "value {} of {per_channel} of channel {}",
-                i + 1,
-                c + 1
-            ))?;
+            // A fixed label (the error has the line): a label formatted per value would cost
+            // more than the parse on a large file.
+            let (x, _) = t.number("a table value")?;
             // i = ((iψ·nσ + iσ)·nφ + iφ)·nθ + iθ; kbdf has σ fastest.
             let (isig, ipsi) = (
                 (i / (n[PHI] * n[THETA])) % n[SIGMA],
@@ -441,6 +448,14 @@ mod tests {
             (format!("{TINY}red\n"), "after the 3 channel blocks"),
             (TINY.replace("phi 3\n0 180 360\n", ""), "no phi list"),
             (TINY.replace("gre\ndef", "gre\n1"), "expected def"),
+            (
+                TINY.replace("theta 2\n0 90", "theta 2\n0 30 90"),
+                "where a header keyword belongs",
+            ),
+            (
+                TINY.replace("theta 2\n0 90", "theta 2\n0 90\ntheta 2\n0 80"),
+                "a second theta list",
+            ),
         ] {
             let e = parse(&bad).unwrap_err().to_string();
             assert!(e.contains(want), "{want}: {e}");
