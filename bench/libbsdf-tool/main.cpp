@@ -339,27 +339,39 @@ bool parseNumbers(const std::string& line, double v[6])
     return true;
 }
 
+// One parser for the subcommands' arguments: each known flag sets its bool, other words are
+// positional; false (after printing the usage) on an unknown option or a wrong count.
+bool parseArgs(const std::vector<std::string>& args,
+               const std::vector<std::pair<const char*, bool*>>& flags,
+               size_t positional, std::vector<std::string>* pos)
+{
+    for (const std::string& a : args) {
+        auto f = std::find_if(flags.begin(), flags.end(),
+                              [&](const std::pair<const char*, bool*>& x) { return a == x.first; });
+        if (f != flags.end()) *f->second = true;
+        else if (a.size() > 1 && a[0] == '-' && a[1] == '-') {
+            std::cerr << "error: unknown option " << a << "\n" << kUsage;
+            return false;
+        }
+        else pos->push_back(a);
+    }
+    if (pos->size() != positional) {
+        std::cerr << kUsage;
+        return false;
+    }
+    return true;
+}
+
 int cmdEval(const std::vector<std::string>& args)
 {
     EvalOptions opt;
     std::vector<std::string> pos;
-    for (const std::string& a : args) {
-        if (a == "--clamp-angles") opt.clampAngles = true;
-        else if (a == "--nonneg") opt.nonneg = true;
-        else if (a == "--srgb") opt.srgb = true;
-        else if (a == "--echo") opt.echo = true;
-        else if (a == "--angles") opt.angles = true;
-        else if (a == "--btdf") opt.preferBtdf = true;
-        else if (a.size() > 1 && a[0] == '-' && a[1] == '-') {
-            std::cerr << "error: unknown option " << a << "\n" << kUsage;
-            return 2;
-        }
-        else pos.push_back(a);
-    }
-    if (pos.size() != 2) {
-        std::cerr << kUsage;
+    if (!parseArgs(args,
+                   {{"--clamp-angles", &opt.clampAngles}, {"--nonneg", &opt.nonneg},
+                    {"--srgb", &opt.srgb}, {"--echo", &opt.echo}, {"--angles", &opt.angles},
+                    {"--btdf", &opt.preferBtdf}},
+                   2, &pos))
         return 2;
-    }
     Loaded l;
     if (!load(pos[0], &l)) return 1;
     if (opt.preferBtdf) {
@@ -566,19 +578,7 @@ int cmdConvert(const std::vector<std::string>& args)
 {
     bool arrange = false, binary = false;
     std::vector<std::string> pos;
-    for (const std::string& a : args) {
-        if (a == "--arrange") arrange = true;
-        else if (a == "--binary") binary = true;
-        else if (a.size() > 1 && a[0] == '-' && a[1] == '-') {
-            std::cerr << "error: unknown option " << a << "\n" << kUsage;
-            return 2;
-        }
-        else pos.push_back(a);
-    }
-    if (pos.size() != 2) {
-        std::cerr << kUsage;
-        return 2;
-    }
+    if (!parseArgs(args, {{"--arrange", &arrange}, {"--binary", &binary}}, 2, &pos)) return 2;
     const std::string& inPath = pos[0];
     const std::string& outPath = pos[1];
     if (endsWith(outPath, ".bsdf")) {
