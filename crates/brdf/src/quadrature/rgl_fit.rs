@@ -281,67 +281,102 @@ fn ndf_and_sigma(ndf: &[f64], n: usize, isotropic: bool) -> (Vec<f32>, Vec<f32>,
 /// The arrays of an RGL material sampling `src` with warps whose share `lobe_share` follows
 /// each incidence's own lobe (see the module comment), described by `description`.
 pub fn fit_with(src: &dyn Brdf, description: &str, lobe_share: f64) -> Result<RglParts> {
-    let channels = src.channels();
-    let (nc, wavelengths) = file_channels(&channels);
-    if nc == 0 {
-        return Err(BrdfError::invalid("the source has no channels"));
-    }
-    let isotropic = src.is_isotropic();
-    let probe = Probe {
-        src,
-        mono: channels == Channels::Mono,
-        nc,
-    };
-    let res = if isotropic { ISOTROPIC } else { ANISOTROPIC };
-    let theta_i: Vec<f32> = (0..res.theta_i)
-        .map(|k| (FRAC_PI_2 * node(k, res.theta_i)) as f32)
-        .collect();
-    let phi_i: Vec<f32> = if isotropic {
-        vec![0.0]
-    } else {
-        (0..res.phi_i)
-            .map(|k| (u2phi(node(k, res.phi_i))) as f32)
-            .collect()
-    };
-    let incidences: Vec<(f64, f64)> = phi_i
-        .iter()
-        .flat_map(|&p| theta_i.iter().map(move |&t| (p as f64, t as f64)))
-        .collect();
-    // Each incidence's wi (the grazing one a little above the horizon) and azimuth.
-    let wis: Vec<(DVec3, f64)> = incidences
-        .iter()
-        .map(|&(phi, theta)| (unit(theta.min(GRAZING_DEG.to_radians()), phi), phi))
-        .collect();
-    let d = shared_ndf(&probe, res.vndf, &wis, isotropic);
-    let slices: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = wis
-        .par_iter()
-        .map(|&(wi, phi)| {
-            let warp = warp_slice(&probe, &d, res.vndf, (wi, phi), isotropic, lobe_share);
-            let grid = Grid2::new(&warp, res.vndf, res.vndf, true, "vndf")?;
-            let (values, lum) = value_slice(&probe, res.values, &grid, wi, phi, isotropic);
-            Ok((warp, values, lum))
-        })
-        .collect::<Result<_>>()?;
-    let (ndf, sigma, ndf_shape) = ndf_and_sigma(&d, res.vndf, isotropic);
-    let (np, nt) = (phi_i.len(), theta_i.len());
-    let cat = |k: usize| -> Vec<f32> {
-        slices
+    Plan::new(src)?.parts(description, lobe_share)
+}
+
+/// What every warp tried for one source shares: its grids, incidences, the shared density D̂
+/// and the `ndf`/`sigma` fields made from it (computed once, whatever the lobe share).
+struct Plan<'a> {
+    probe: Probe<'a>,
+    res: Resolution,
+    isotropic: bool,
+    theta_i: Vec<f32>,
+    phi_i: Vec<f32>,
+    /// Each incidence's wi (the grazing one a little above the horizon) and azimuth.
+    wis: Vec<(DVec3, f64)>,
+    d: Vec<f64>,
+    ndf: (Vec<f32>, Vec<f32>, [usize; 2]),
+    wavelengths: Vec<f32>,
+}
+
+impl<'a> Plan<'a> {
+    fn new(src: &'a dyn Brdf) -> Result<Self> {
+        let channels = src.channels();
+        let (nc, wavelengths) = file_channels(&channels);
+        if nc == 0 {
+            return Err(BrdfError::invalid("the source has no channels"));
+        }
+        let isotropic = src.is_isotropic();
+        let probe = Probe {
+            src,
+            mono: channels == Channels::Mono,
+            nc,
+        };
+        let res = if isotropic { ISOTROPIC } else { ANISOTROPIC };
+        let theta_i: Vec<f32> = (0..res.theta_i)
+            .map(|k| (FRAC_PI_2 * node(k, res.theta_i)) as f32)
+            .collect();
+        let phi_i: Vec<f32> = if isotropic {
+            vec![0.0]
+        } else {
+            (0..res.phi_i)
+                .map(|k| (u2phi(node(k, res.phi_i))) as f32)
+                .collect()
+        };
+        let wis: Vec<(DVec3, f64)> = phi_i
             .iter()
-            .flat_map(|s| [&s.0, &s.1, &s.2][k].iter().copied())
-            .collect()
-    };
-    Ok(RglParts {
-        description: description.to_string(),
-        phi_i,
-        theta_i,
-        ndf: (ndf, ndf_shape),
-        sigma: (sigma, ndf_shape),
-        vndf: (cat(0), [np, nt, res.vndf, res.vndf]),
-        luminance: (cat(2), [np, nt, res.values, res.values]),
-        values: (cat(1), [np, nt, nc, res.values, res.values]),
-        wavelengths,
-        jacobian: false,
-    })
+            .flat_map(|&p| theta_i.iter().map(move |&t| (p as f64, t as f64)))
+            .map(|(phi, theta)| (unit(theta.min(GRAZING_DEG.to_radians()), phi), phi))
+            .collect();
+        let d = shared_ndf(&probe, res.vndf, &wis, isotropic);
+        let ndf = ndf_and_sigma(&d, res.vndf, isotropic);
+        Ok(Plan {
+            probe,
+            res,
+            isotropic,
+            theta_i,
+            phi_i,
+            wis,
+            d,
+            ndf,
+            wavelengths,
+        })
+    }
+
+    /// The arrays with warps whose share `lobe_share` follows each incidence's own lobe.
+    fn parts(&self, description: &str, lobe_share: f64) -> Result<RglParts> {
+        let (res, iso) = (self.res, self.isotropic);
+        let slices: Vec<(Vec<f32>, Vec<f32>, Vec<f32>)> = self
+            .wis
+            .par_iter()
+            .map(|&(wi, phi)| {
+                let warp = warp_slice(&self.probe, &self.d, res.vndf, (wi, phi), iso, lobe_share);
+                let grid = Grid2::new(&warp, res.vndf, res.vndf, true, "vndf")?;
+                let (values, lum) = value_slice(&self.probe, res.values, &grid, wi, phi, iso);
+                Ok((warp, values, lum))
+            })
+            .collect::<Result<_>>()?;
+        let (np, nt, nc) = (self.phi_i.len(), self.theta_i.len(), self.probe.nc);
+        let cat = |k: usize| -> Vec<f32> {
+            slices
+                .iter()
+                .flat_map(|s| [&s.0, &s.1, &s.2][k].iter().copied())
+                .collect()
+        };
+        let (ndf, sigma, ndf_shape) = self.ndf.clone();
+        Ok(RglParts {
+            description: description.to_string(),
+            phi_i: self.phi_i.clone(),
+            theta_i: self.theta_i.clone(),
+            ndf: (ndf, ndf_shape),
+            sigma: (sigma, ndf_shape),
+            vndf: (cat(0), [np, nt, res.vndf, res.vndf]),
+            luminance: (cat(2), [np, nt, res.values, res.values]),
+            values: (cat(1), [np, nt, nc, res.values, res.values]),
+            wavelengths: self.wavelengths.clone(),
+            jacobian: false,
+        })
+    }
 }
 
 /// An RGL material made from a source, with its evaluator and its error against the source.
@@ -378,9 +413,10 @@ pub struct Fitted {
 pub fn fit(src: &dyn Brdf, description: &str) -> Result<Fitted> {
     let check = ResampleOptions::default();
     let pairs = random_pairs(check.check_pairs, check.seed);
+    let plan = Plan::new(src)?;
     let mut best: Option<Fitted> = None;
     for lobe_share in LOBE_SHARES {
-        let parts = fit_with(src, description, lobe_share)?;
+        let parts = plan.parts(description, lobe_share)?;
         let brdf = RglBrdf::new(parts.clone())?;
         let error = compare(src, &brdf, &pairs);
         if best
