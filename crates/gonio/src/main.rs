@@ -11,7 +11,7 @@ macro_rules! outln {
 }
 
 mod cmd;
-mod plot;
+mod figure;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -40,6 +40,8 @@ enum Command {
     Bench(cmd::bench::Args),
     /// Render a scene (or the built-in one) with measured materials, to PNG or OpenEXR.
     Render(cmd::render::Args),
+    /// Draw a BRDF file: polar plot, heat map, albedo curve or 3D lobe, to PNG or SVG.
+    Plot(cmd::plot::Args),
     /// Merge the EXR parts of a sharded render (--tile, --crop, --spp-range) into one image.
     Merge(cmd::merge::Args),
 }
@@ -91,6 +93,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => cmd::bench::run(a),
         Command::Render(a) => cmd::render::run(a),
         Command::Merge(a) => cmd::merge::run(a),
+        Command::Plot(a) => cmd::plot::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -932,3 +932,176 @@ fn convert_writes_ddr_and_ssdd_that_evaluate_as_the_source() {
         stderr(&o)
     );
 }
+
+/// Width and height of a PNG file, and whether any pixel is neither white nor grey (a plot
+/// drew its data in colour).
+fn png_info(p: &Path) -> ((u32, u32), bool) {
+    let bytes = std::fs::read(p).unwrap();
+    let mut dec = png::Decoder::new(std::io::Cursor::new(bytes))
+        .read_info()
+        .unwrap();
+    let mut buf = vec![0; dec.output_buffer_size()];
+    let info = dec.next_frame(&mut buf).unwrap();
+    let coloured = buf[..info.buffer_size()]
+        .chunks(3)
+        .any(|p| p[0].abs_diff(p[1]) > 40 || p[1].abs_diff(p[2]) > 40);
+    ((info.width, info.height), coloured)
+}
+
+/// Issue 15: `gonio plot` draws every kind, as PNG and SVG, from every format gonio writes
+/// (native, Zemax, MERL, RGL, DDR, SSDD), titled with the file's name.
+#[test]
+fn plot_draws_every_kind_from_every_format() {
+    let g = tmp("plot-src.gonio");
+    let o = gonio(&["generate", "ggx-aniso", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut files = vec![g.clone()];
+    for (name, to) in [
+        ("plot.bsdf", None),
+        ("plot.binary", None),
+        ("plot-rgl.bsdf", Some("rgl")),
+        ("plot.ddr", None),
+        ("plot.ssdd", None),
+    ] {
+        let out = tmp(name);
+        let mut args = vec!["convert", s(&g), s(&out)];
+        if let Some(t) = to {
+            args.extend(["--to", t]);
+        }
+        let o = gonio(&args, None);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        files.push(out);
+    }
+    let sizes = [
+        ("polar", (1000, 640)),
+        ("heatmap", (900, 520)),
+        ("albedo", (900, 560)),
+        ("lobe", (700, 600)),
+    ];
+    for f in &files {
+        let name = f.file_name().unwrap().to_str().unwrap();
+        for (kind, size) in sizes {
+            // Albedo integrates the hemisphere per incidence: once per format is enough.
+            if kind == "albedo" && f != &g && !name.ends_with(".binary") {
+                continue;
+            }
+            let p = tmp(&format!("{name}.{kind}.png"));
+            let o = gonio(&["plot", s(f), "--kind", kind, "-o", s(&p)], None);
+            assert!(o.status.success(), "{name} {kind}: {}", stderr(&o));
+            assert_eq!(png_info(&p), (size, true), "{name} {kind}");
+        }
+        let p = tmp(&format!("{name}.svg"));
+        let o = gonio(&["plot", s(f), "--wi-deg", "45,90", "-o", s(&p)], None);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let svg = std::fs::read_to_string(&p).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains(name), "{name}");
+        assert!(
+            svg.contains("θi 45°, φi 90°") && svg.contains("1/sr"),
+            "{name}"
+        );
+    }
+}
+
+/// Issue 15: `gonio plot A B` overlays two sources and prints their difference: none between
+/// a table and its lossless DDR copy, a large one between two materials.
+#[test]
+fn plot_overlays_two_files_and_prints_their_difference() {
+    let g = tmp("ov-ggx.gonio");
+    let d = tmp("ov-ggx.ddr");
+    let l = tmp("ov-lambert.gonio");
+    for args in [
+        &["generate", "ggx-aniso", "-o", s(&g)][..],
+        &["convert", s(&g), s(&d)],
+        &["generate", "lambert", "-o", s(&l)],
+    ] {
+        let o = gonio(args, None);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let rel = |o: &Output| -> f64 {
+        let out = String::from_utf8_lossy(&o.stdout).into_owned();
+        let v = out.split("relative L2 error ").nth(1).expect(&out);
+        v.split(' ').next().unwrap().parse().unwrap()
+    };
+    let p = tmp("ov.png");
+    let o = gonio(&["plot", s(&g), s(&d), "-o", s(&p)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(rel(&o) < 0.01, "{}", String::from_utf8_lossy(&o.stdout));
+    let o = gonio(
+        &["plot", s(&g), s(&l), "--kind", "heatmap", "-o", s(&p)],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(rel(&o) > 10.0, "{}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(png_info(&p).0, (1620, 520), "two panels side by side");
+}
+
+/// Issue 15: bad `gonio plot` flags are refused before the work, naming the flag.
+#[test]
+fn plot_refuses_bad_flags() {
+    let g = tmp("bad-plot.gonio");
+    let o = gonio(&["generate", "lambert", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png = tmp("bad-plot.png");
+    let nested = tmp("no-such-dir").join("x.png");
+    for (args, says) in [
+        (vec!["--wi-deg", "95"], "--wi-deg '95'"),
+        (vec!["--wi-deg", "10,x"], "--wi-deg '10,x'"),
+        (vec!["--channel", "q"], "--channel 'q'"),
+        (
+            vec!["--kind", "heatmap", "--wi-deg", "10", "--wi-deg", "20"],
+            "only --kind polar",
+        ),
+        (vec!["--kind", "pie"], "invalid value 'pie'"),
+    ] {
+        let mut a = vec!["plot", s(&g), "-o", s(&png)];
+        a.extend(args);
+        let o = gonio(&a, None);
+        assert!(
+            !o.status.success() && stderr(&o).contains(says),
+            "{a:?}: {}",
+            stderr(&o)
+        );
+    }
+    for (out, says) in [(tmp("x.jpg"), ".png or .svg"), (nested, "no-such-dir")] {
+        let o = gonio(&["plot", s(&g), "-o", s(&out)], None);
+        assert!(
+            !o.status.success() && stderr(&o).contains(says),
+            "{}",
+            stderr(&o)
+        );
+    }
+    let o = gonio(&["plot", s(&tmp("missing.gonio")), "-o", s(&png)], None);
+    assert!(!o.status.success() && stderr(&o).contains("missing.gonio"));
+}
+
+/// Issue 15: the shared measured files plot, and the Zemax file's albedo figure carries its
+/// TIS.
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn plot_draws_the_shared_measured_files() {
+    for f in [RGL, ZEMAX] {
+        let p = tmp("shared-lobe.png");
+        let o = gonio(
+            &["plot", s(&shared_path(f)), "--kind", "lobe", "-o", s(&p)],
+            None,
+        );
+        assert!(o.status.success(), "{f}: {}", stderr(&o));
+        assert!(png_info(&p).1);
+    }
+    let p = tmp("shared-albedo.svg");
+    let o = gonio(
+        &[
+            "plot",
+            s(&shared_path(ZEMAX)),
+            "--kind",
+            "albedo",
+            "-o",
+            s(&p),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let svg = std::fs::read_to_string(&p).unwrap();
+    // The TIS dots: one circle per σ knot with a TIS.
+    assert!(svg.matches("<circle").count() >= 5, "no TIS dots");
+}

@@ -141,7 +141,7 @@ fn parse_knots(s: &str) -> Result<[usize; 4]> {
 }
 
 /// The error line of a sampled output against its source.
-fn error_line(e: &ErrorStats) -> String {
+pub fn error_line(e: &ErrorStats) -> String {
     format!(
         "relative L2 error {:.2} % ({:.2} % with both directions within 85° of the normal), median relative error {:.2} %, over {} random pairs",
         100.0 * e.rel_l2,

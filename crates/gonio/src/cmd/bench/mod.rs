@@ -265,23 +265,24 @@ fn print_paper(kernel: &str) {
 
 /// The paper's figure 2, for our fast (its A&S 4.4.45) and accurate (A&S 4.4.46) acos.
 fn figure2(path: &std::path::Path) -> Result<()> {
-    let (w, h) = (1000usize, 640usize);
-    let cols = w - 140;
+    use crate::figure::envelope::{Envelope, Series};
+    use plotters::style::RGBColor;
+    let cols = 860;
     let level = Isa::best();
     let per = 4000;
     let mut panels = Vec::new();
-    for (trig, title, ymax, color) in [
+    for (trig, title, y_max, color) in [
         (
             Trig::Fast,
             "fast acos: A&S 4.4.45, 4 terms (the paper)",
             8e-5,
-            [200, 60, 40],
+            RGBColor(200, 60, 40),
         ),
         (
             Trig::Accurate,
             "accurate acos: A&S 4.4.46, 8 terms",
             5e-7,
-            [40, 90, 200],
+            RGBColor(40, 90, 200),
         ),
     ] {
         let mut columns = Vec::with_capacity(cols);
@@ -306,17 +307,23 @@ fn figure2(path: &std::path::Path) -> Result<()> {
                 }),
             );
         }
-        panels.push(crate::plot::Panel {
-            title,
-            y_max: ymax,
-            y_label: "error, rad",
+        panels.push(Series {
+            title: title.into(),
+            y_max,
             color,
             columns,
         });
     }
-    let mut c = crate::plot::Canvas::new(w, h);
-    crate::plot::draw_panels(&mut c, &panels, -1.0, 1.0);
-    c.save_png(path)?;
+    let fig = Envelope {
+        title: "acos(x) − acos_f64(x)".into(),
+        subtitle: format!(
+            "the paper's figure 2: min and max of the error per pixel column, {level} kernel"
+        ),
+        x: (-1.0, 1.0),
+        labels: ("x".into(), "error (rad)".into()),
+        series: panels,
+    };
+    crate::figure::save(path, &fig)?;
     eprintln!(
         "wrote {} (acos(x) − acos_f64(x), min/max per pixel column, {level})",
         path.display()
