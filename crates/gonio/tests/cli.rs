@@ -1105,3 +1105,40 @@ fn plot_draws_the_shared_measured_files() {
     // The TIS dots: one circle per σ knot with a TIS.
     assert!(svg.matches("<circle").count() >= 5, "no TIS dots");
 }
+
+/// Issue 15: a `--trig fast` that changes nothing says so on stderr, and `eval` on a table
+/// with a SIMD level does not.
+#[test]
+fn trig_fast_says_when_it_does_nothing() {
+    let t = tmp("trig.gonio");
+    let r = tmp("trig-rgl.bsdf");
+    for args in [
+        &["generate", "lambert", "-o", s(&t)][..],
+        &["generate", "lambert", "--to", "rgl", "-o", s(&r)],
+    ] {
+        let o = gonio(args, None);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let row = Some("0,0,1,0.3,0,0.95\n");
+    let o = gonio(&["eval", s(&r), "--trig", "fast", "--simd", "auto"], row);
+    assert!(
+        o.status.success()
+            && stderr(&o).contains("--trig fast does nothing for this file (RGL tensor file)"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["eval", s(&t), "--trig", "fast"], row);
+    assert!(
+        stderr(&o).contains("f64 reference evaluator"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["eval", s(&t), "--trig", "fast", "--simd", "auto"], row);
+    assert!(
+        o.status.success() && !stderr(&o).contains("note"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["inspect", s(&r), "--trig", "fast", "--no-albedo"], None);
+    assert!(stderr(&o).contains("does nothing"), "{}", stderr(&o));
+}

@@ -43,6 +43,20 @@ pub enum MerlLookup {
     Trilinear,
 }
 
+impl MerlLookup {
+    /// The lookup's name as the command line spells it.
+    ///
+    /// ```
+    /// assert_eq!(gonio_brdf::model::MerlLookup::Trilinear.name(), "trilinear");
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            MerlLookup::Nearest => "nearest",
+            MerlLookup::Trilinear => "trilinear",
+        }
+    }
+}
+
 /// A MERL BRDF, values stored scaled (1/sr), channel-major.
 #[derive(Debug, Clone)]
 pub struct MerlBrdf {

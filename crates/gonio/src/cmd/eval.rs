@@ -21,12 +21,14 @@ pub struct Args {
     #[arg(long, short, default_value = "-")]
     pub output: PathBuf,
     /// Evaluator: `reference` (the f64 scalar oracle), or a SIMD kernel at `scalar`, `sse4`,
-    /// `avx2`, `avx512` or `auto` (widest available): the packet kernel for tables, the RGL
+    /// `avx2`, `avx512`, `neon` or `auto` (widest available): the packet kernel for tables, the RGL
     /// kernel for RGL files (MERL files always use their lookup). Default: $GONIO_SIMD if set,
     /// else reference.
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
-    /// Trigonometry of the SIMD kernel: `accurate` (≤ 5e-7 rad) or `fast` (the paper's, ≤ 1e-4 rad).
+    /// Trigonometry of the SIMD table kernel: `accurate` (≤ 5e-7 rad) or `fast` (the paper's,
+    /// ≤ 1e-4 rad). Other sources and the reference are evaluated alike either way (a notice
+    /// says so).
     #[arg(long, value_enum, default_value = "accurate")]
     pub trig: TrigArg,
     /// MERL files: `nearest` (the database's own lookup) or `trilinear` interpolation.
@@ -111,6 +113,28 @@ pub fn top_level_arg(flag: Option<&str>) -> Result<gonio_simd::Isa> {
     }
 }
 
+/// The notice for a `--trig fast` that changes nothing: under the f64 reference (`level`
+/// `None`), or for a source other than a table, which no kernel evaluates with fast trig.
+pub fn trig_notice(
+    trig: TrigArg,
+    format: gonio_brdf::Format,
+    table: bool,
+    level: Option<gonio_simd::Isa>,
+) -> Option<String> {
+    if !matches!(trig, TrigArg::Fast) {
+        return None;
+    }
+    if !table {
+        return Some(format!(
+            "note: --trig fast does nothing for this file ({}): only tables have a fast-trigonometry kernel",
+            format.name()
+        ));
+    }
+    level.is_none().then(|| {
+        "note: --trig fast does nothing for the f64 reference evaluator: add --simd auto (or a level) to use the fast kernel".to_string()
+    })
+}
+
 /// Load a BRDF file for evaluation or sampling, with the MERL lookup chosen.
 pub fn load_prepared(
     path: &Path,
@@ -143,7 +167,11 @@ pub fn read_pairs(input: &Path) -> Result<(Pairs, &Path)> {
 pub fn run(a: Args) -> Result<()> {
     super::check_output(&a.output, Some("--output"))?;
     let level = level_arg(a.simd.as_deref())?;
-    let (_, brdf) = load_prepared(&a.file, a.merl_lookup)?;
+    let (format, brdf) = load_prepared(&a.file, a.merl_lookup)?;
+    let table = matches!(brdf.source(), gonio_brdf::eval::SourceRef::Table(_));
+    if let Some(note) = trig_notice(a.trig, format, table, level) {
+        eprintln!("{note}");
+    }
     let (parsed, name) = read_pairs(&a.input)?;
     if let Some(note) = parsed.note(name) {
         eprintln!("{note}");

@@ -63,6 +63,14 @@ fn incidences(np: usize, ns: usize, cap: usize) -> Vec<(usize, usize)> {
         .collect()
 }
 
+/// Values as `0.04 0.05 0.06`.
+fn list(v: &[f32]) -> String {
+    v.iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// One albedo row: (ψ°, σ°, per-channel albedo, file TIS per channel).
 type AlbedoRow = (f64, f64, Vec<f64>, Vec<Option<f32>>);
 
@@ -128,6 +136,11 @@ fn tis_number(tis: &[Option<f32>]) -> Option<f64> {
 
 pub fn run(a: Args) -> Result<()> {
     let (format, source) = gonio_brdf::io::load(&a.file)?;
+    let table = matches!(source, gonio_brdf::Source::Table(_));
+    let level = super::eval::level_arg(a.simd.as_deref())?;
+    if let Some(note) = super::eval::trig_notice(a.trig, format, table, level) {
+        eprintln!("{note}");
+    }
     let t = match source {
         gonio_brdf::Source::Table(t) => t,
         other => return inspect_measured(&a, &other),
@@ -139,7 +152,6 @@ pub fn run(a: Args) -> Result<()> {
             (lo.min(v), hi.max(v))
         });
     let negative = samples.iter().filter(|&&v| v < 0.0).count();
-    let level = super::eval::level_arg(a.simd.as_deref())?;
     let rows = if a.no_albedo {
         Vec::new()
     } else {
@@ -229,9 +241,9 @@ pub fn run(a: Args) -> Result<()> {
     );
     if let Some(s) = &t.specular {
         outln!(
-            "specular   reflectance {:?}, transmittance {:?}, ior {}",
-            s.reflectance,
-            s.transmittance,
+            "specular   reflectance {}, transmittance {}, ior {}",
+            list(&s.reflectance),
+            list(&s.transmittance),
             s.ior
         );
     }
@@ -288,7 +300,7 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
             "MERL binary",
             json!({
                 "dims": m.dims(),
-                "lookup": format!("{:?}", m.lookup()).to_lowercase(),
+                "lookup": m.lookup().name(),
                 "values": {"count": m.values().len(), "unmeasured": m.unmeasured()},
             }),
             (0..18).map(|i| 5.0 * i as f64).collect(),
@@ -361,11 +373,11 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
         }
         Source::Merl(m) => {
             outln!(
-                "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {:?}",
+                "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {}",
                 m.dims()[0],
                 m.dims()[1],
                 m.dims()[2],
-                m.lookup()
+                m.lookup().name()
             );
             outln!(
                 "values     {} samples, {} unmeasured (negative; evaluate to 0)",

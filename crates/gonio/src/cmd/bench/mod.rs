@@ -38,7 +38,8 @@ pub struct Args {
     /// Fewer calls and repetitions, a strided acos sweep: under 60 s.
     #[arg(long)]
     pub quick: bool,
-    /// Highest SIMD level to measure (default: all the CPU has; also $GONIO_SIMD).
+    /// Highest SIMD level to measure: scalar, sse4, avx2, avx512, neon or auto (default: all
+    /// the CPU has; also $GONIO_SIMD).
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
     /// Output image of `figure2`.
@@ -387,7 +388,7 @@ fn trace(a: &Args) -> Result<()> {
     );
     for (lanes, name, level) in rows {
         let Ok(level) = Isa::new(level) else {
-            outln!("SKIPPED {name}: this CPU lacks {level}");
+            eprintln!("skipped {name}: this CPU lacks {level}");
             continue;
         };
         let (bw, bh) = match lanes {
@@ -549,7 +550,7 @@ pub fn run(a: Args) -> Result<()> {
         .collect();
     for l in Level::ALL {
         if !l.supported() {
-            outln!("SKIPPED {l}: this CPU lacks it");
+            eprintln!("skipped {l}: this CPU lacks it");
         }
     }
     let quick = a.quick;
