@@ -42,6 +42,8 @@ enum Command {
     Render(cmd::render::Args),
     /// Draw a BRDF file: polar plot, heat map, albedo curve or 3D lobe, to PNG or SVG.
     Plot(cmd::plot::Args),
+    /// Write a self-contained HTML report on a BRDF file: inspect, figures, an interactive view.
+    Report(cmd::report::Args),
     /// Merge the EXR parts of a sharded render (--tile, --crop, --spp-range) into one image.
     Merge(cmd::merge::Args),
 }
@@ -94,6 +96,7 @@ fn main() -> ExitCode {
         Command::Render(a) => cmd::render::run(a),
         Command::Merge(a) => cmd::merge::run(a),
         Command::Plot(a) => cmd::plot::run(a),
+        Command::Report(a) => cmd::report::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

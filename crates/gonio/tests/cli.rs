@@ -3,41 +3,16 @@
 //! on a CPU without the level (see build.rs).
 
 use gonio_brdf::testdata::shared_path;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::Output;
+
+mod common;
+use common::{gonio, s, stderr};
 
 const ZEMAX: &str = "zemax/brown-vinyl-is-sa.bsdf";
 
-fn gonio(args: &[&str], stdin: Option<&str>) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_gonio"))
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut pipe = child.stdin.take().unwrap();
-    if let Some(s) = stdin {
-        // A run that fails before reading its input closes the pipe: not an error here.
-        let _ = pipe.write_all(s.as_bytes());
-    }
-    drop(pipe);
-    child.wait_with_output().unwrap()
-}
-
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gonio-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    common::tmp_in("cli", name)
 }
 
 #[test]
@@ -1141,4 +1116,30 @@ fn trig_fast_says_when_it_does_nothing() {
     );
     let o = gonio(&["inspect", s(&r), "--trig", "fast", "--no-albedo"], None);
     assert!(stderr(&o).contains("does nothing"), "{}", stderr(&o));
+}
+
+/// Issue 15: `gonio report` writes one self-contained page (no address outside it) holding
+/// inspect's text, the four figures and the table; a non-HTML output is refused first.
+#[test]
+fn report_writes_a_self_contained_page() {
+    let g = tmp("report.gonio");
+    let o = gonio(&["generate", "blinn", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let html = tmp("report.html");
+    let o = gonio(&["report", s(&g), "-o", s(&html)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = std::fs::read_to_string(&html).unwrap();
+    assert!(page.contains("<title>report.gonio: gonio report</title>"));
+    assert!(
+        page.contains("symmetry   PlaneSymmetrical"),
+        "inspect's text"
+    );
+    assert_eq!(page.matches("src=\"data:image/png;base64,").count(), 4);
+    assert!(page.contains("\"cosine_weighted\":false") && page.contains("\"values\":\""));
+    assert!(!page.contains("{{"), "a field left unfilled");
+    for remote in ["http://", "https://", "//cdn"] {
+        assert!(!page.contains(remote), "the page loads {remote}");
+    }
+    let o = gonio(&["report", s(&g), "-o", s(&tmp("report.txt"))], None);
+    assert!(!o.status.success() && stderr(&o).contains("name it .html"));
 }

@@ -7,6 +7,14 @@ use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::path::PathBuf;
 
+/// `writeln!` into the description (writing to a String cannot fail).
+macro_rules! put {
+    ($o:expr, $($t:tt)*) => {{
+        use std::fmt::Write as _;
+        let _ = writeln!($o, $($t)*);
+    }};
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The BRDF file: a table (gonio .gonio, Zemax .bsdf, Integra .ddr, .ssdd) or a measurement (RGL
@@ -135,6 +143,12 @@ fn tis_number(tis: &[Option<f32>]) -> Option<f64> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    super::write_output(std::path::Path::new("-"), describe(&a)?.as_bytes())
+}
+
+/// What `inspect` prints for `a` (text or JSON, by `a.json`), as one string.
+pub fn describe(a: &Args) -> Result<String> {
+    let mut o = String::new();
     let (format, source) = gonio_brdf::io::load(&a.file)?;
     let table = matches!(source, gonio_brdf::Source::Table(_));
     let level = super::eval::level_arg(a.simd.as_deref())?;
@@ -143,7 +157,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let t = match source {
         gonio_brdf::Source::Table(t) => t,
-        other => return inspect_measured(&a, &other),
+        other => return inspect_measured(a, &other),
     };
     let samples = t.samples();
     let (min, max) = samples
@@ -200,12 +214,13 @@ pub fn run(a: Args) -> Result<()> {
             "scatter": if t.transmission { "transmission" } else { "reflection" },
             "albedo": albedo,
         });
-        outln!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
+        put!(o, "{}", serde_json::to_string_pretty(&out)?);
+        return Ok(o);
     }
-    outln!("file       {}", a.file.display());
-    outln!("format     {}", format.name());
-    outln!(
+    put!(o, "file       {}", a.file.display());
+    put!(o, "format     {}", format.name());
+    put!(
+        o,
         "symmetry   {} ({})",
         t.symmetry(),
         if t.is_isotropic() {
@@ -214,18 +229,20 @@ pub fn run(a: Args) -> Result<()> {
             "anisotropic, 4D"
         }
     );
-    outln!(
+    put!(
+        o,
         "channels   {} ({})",
         t.channels().label(),
         t.channels().names().join(",")
     );
-    outln!("axes");
+    put!(o, "axes");
     for ax in &axes {
         let step = match (ax["min_step_deg"].as_f64(), ax["max_step_deg"].as_f64()) {
             (Some(lo), Some(hi)) => format!("steps {lo:.3}°..{hi:.3}°"),
             _ => String::new(),
         };
-        outln!(
+        put!(
+            o,
             "  {:<6} {:<16} {:>5} knots  {:>8.3}° .. {:>8.3}°  {step}",
             ax["name"].as_str().unwrap_or(""),
             ax["kind"].as_str().unwrap_or(""),
@@ -234,13 +251,14 @@ pub fn run(a: Args) -> Result<()> {
             ax["max_deg"].as_f64().unwrap_or(0.0),
         );
     }
-    outln!(
+    put!(o,
         "values     {} samples, {min:.6e} .. {max:.6e} 1/sr, {negative} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)",
         samples.len(),
         100.0 * negative as f64 / samples.len().max(1) as f64
     );
     if let Some(s) = &t.specular {
-        outln!(
+        put!(
+            o,
             "specular   reflectance {}, transmittance {}, ior {}",
             list(&s.reflectance),
             list(&s.transmittance),
@@ -248,16 +266,23 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     if t.cosine_weighted {
-        outln!("weighting  the samples hold f·cos θo (evaluation divides by cos θo)");
+        put!(
+            o,
+            "weighting  the samples hold f·cos θo (evaluation divides by cos θo)"
+        );
     }
     if t.transmission {
-        outln!("scatter    transmission (BTDF) into the lower hemisphere; θ from the straight-through direction −wi; the albedo below is the directional transmittance. The reference evaluates it; the SIMD kernels, sampling and the renderer take reflection only so far");
+        put!(o, "scatter    transmission (BTDF) into the lower hemisphere; θ from the straight-through direction −wi; the albedo below is the directional transmittance. The reference evaluates it; the SIMD kernels, sampling and the renderer take reflection only so far");
     }
     if !t.provenance.is_empty() {
-        outln!("provenance {}", t.provenance.replace('\n', "\n           "));
+        put!(
+            o,
+            "provenance {}",
+            t.provenance.replace('\n', "\n           ")
+        );
     }
     if !rows.is_empty() {
-        outln!("albedo     ∫ f cos θo dωo per incidence (per channel); file TIS and ratio where the file has one");
+        put!(o, "albedo     ∫ f cos θo dωo per incidence (per channel); file TIS and ratio where the file has one");
         for (psi, sigma, alb, tis) in &rows {
             let a: Vec<String> = alb.iter().map(|v| format!("{v:.4}")).collect();
             let mut line = format!("  ψ {psi:>7.2}°  σ {sigma:>6.2}°  albedo {}", a.join(" "));
@@ -270,15 +295,16 @@ pub fn run(a: Args) -> Result<()> {
                 let tv: Vec<String> = tis.iter().map(|t| format!("{:.4}", t.unwrap())).collect();
                 line += &format!("  TIS {}  ratio {}", tv.join(" "), r.join(" "));
             }
-            outln!("{line}");
+            put!(o, "{line}");
         }
     }
-    Ok(())
+    Ok(o)
 }
 
 /// `inspect` of an RGL or MERL measurement: what it holds, albedo per incidence (direct
 /// evaluation), reciprocity.
-fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
+fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<String> {
+    let mut o = String::new();
     use gonio_brdf::quadrature::reciprocity;
     use gonio_brdf::Source;
     let b = src.brdf();
@@ -329,12 +355,13 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
             "measurement": info,
             "albedo": albedo.iter().map(|(s, v)| json!({"psi_deg": 0.0, "sigma_deg": s, "albedo": v})).collect::<Vec<_>>(),
         });
-        outln!("{}", serde_json::to_string_pretty(&out)?);
-        return Ok(());
+        put!(o, "{}", serde_json::to_string_pretty(&out)?);
+        return Ok(o);
     }
-    outln!("file       {}", a.file.display());
-    outln!("format     {kind} (a measurement, evaluated directly; `gonio convert --resample` makes a fast table)");
-    outln!(
+    put!(o, "file       {}", a.file.display());
+    put!(o, "format     {kind} (a measurement, evaluated directly; `gonio convert --resample` makes a fast table)");
+    put!(
+        o,
         "symmetry   {}",
         if b.is_isotropic() {
             "isotropic"
@@ -342,26 +369,29 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
             "anisotropic"
         }
     );
-    outln!(
+    put!(
+        o,
         "channels   {} ({})",
         b.channels().label(),
         b.channels().names().join(",")
     );
     match src {
         Source::Rgl(r) => {
-            outln!("material   {}", r.description());
+            put!(o, "material   {}", r.description());
             let th: Vec<String> = r
                 .theta_i()
                 .iter()
                 .map(|t| format!("{:.1}", deg(*t)))
                 .collect();
-            outln!(
+            put!(
+                o,
                 "incidences {} φi × {} θi: θi = {}°",
                 r.phi_i().len(),
                 th.len(),
                 th.join(", ")
             );
-            outln!(
+            put!(
+                o,
                 "grid       {}×{} reflectance samples per incidence, VNDF {}×{}, jacobian {}",
                 r.values_grid().ny(),
                 r.values_grid().nx(),
@@ -369,17 +399,19 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
                 r.vndf_grid().nx(),
                 r.jacobian()
             );
-            outln!("values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count(), r.negative(), 100.0 * r.negative() as f64 / r.sample_count().max(1) as f64);
+            put!(o, "values     {} samples, {} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)", r.sample_count(), r.negative(), 100.0 * r.negative() as f64 / r.sample_count().max(1) as f64);
         }
         Source::Merl(m) => {
-            outln!(
+            put!(
+                o,
                 "grid       θh {} × θd {} × φd {} (θh on the square-root mapping), lookup {}",
                 m.dims()[0],
                 m.dims()[1],
                 m.dims()[2],
                 m.lookup().name()
             );
-            outln!(
+            put!(
+                o,
                 "values     {} samples, {} unmeasured (negative; evaluate to 0)",
                 m.values().len(),
                 m.unmeasured()
@@ -387,18 +419,21 @@ fn inspect_measured(a: &Args, src: &gonio_brdf::Source) -> Result<()> {
         }
         Source::Table(..) | Source::Model(..) => {}
     }
-    outln!(
+    put!(o,
         "reciprocity |f(wi,wo) − f(wo,wi)| / mean over {} random pairs: median {:.2e} ({:.2e} with both within 75° of the normal), 90th percentile {:.2e}; cos-weighted relative L2 {:.2e}",
         rec.pairs, rec.median_rel, rec.median_rel_75, rec.p90_rel, rec.rel_l2
     );
     if !albedo.is_empty() {
-        outln!("albedo     ∫ f cos θo dωo per incidence (per channel), direct evaluation");
+        put!(
+            o,
+            "albedo     ∫ f cos θo dωo per incidence (per channel), direct evaluation"
+        );
         for (s, v) in &albedo {
             let t: Vec<String> = v.iter().map(|x| format!("{x:.4}")).collect();
-            outln!("  σ {s:>6.2}°  albedo {}", t.join(" "));
+            put!(o, "  σ {s:>6.2}°  albedo {}", t.join(" "));
         }
     }
-    Ok(())
+    Ok(o)
 }
 
 #[cfg(test)]

@@ -9,6 +9,7 @@ pub mod inspect;
 pub mod merge;
 pub mod plot;
 pub mod render;
+pub mod report;
 pub mod sample;
 
 use anyhow::{bail, Context, Result};

@@ -105,6 +105,10 @@ fn png_bytes(rgb: &[u8], (w, h): (u32, u32)) -> Result<Vec<u8>> {
         let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // Figures are mostly flat colour: adaptive filtering and strong compression shrink
+        // them several times over (they are embedded in reports and kept in docs/).
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
+        enc.set_compression(png::Compression::Best);
         let mut wr = enc.write_header()?;
         wr.write_image_data(rgb)?;
     }
