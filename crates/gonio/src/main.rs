@@ -16,7 +16,8 @@ mod figure;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
-/// gonio: measured BRDF tables (Zemax/Radiant, gonio native), evaluated fast, and rendered.
+/// gonio: measured BRDFs (Zemax, RGL, MERL, Integra DDR, SSDD, gonio tables), evaluated fast,
+/// sampled, converted, plotted and rendered.
 #[derive(Debug, Parser)]
 #[command(name = "gonio", version, about, long_about = None, propagate_version = true)]
 struct Cli {
@@ -32,7 +33,7 @@ enum Command {
     Eval(cmd::eval::Args),
     /// Draw outgoing directions from a BRDF file's importance sampler, given an incidence.
     Sample(cmd::sample::Args),
-    /// Convert a BRDF file to gonio's native format (or to Zemax text).
+    /// Convert a BRDF file to another format (gonio, Zemax, MERL, RGL, DDR, SSDD), or resample it.
     Convert(cmd::convert::Args),
     /// Fill a table from an analytic model (lambert, phong, blinn, ggx-aniso).
     Generate(cmd::generate::Args),
