@@ -165,6 +165,7 @@ pub fn parse(text: &str) -> Result<Table> {
         .collect();
 
     // Header: keywords until the first spectral indicator or DataBegin.
+    let mut keywords = 0usize;
     loop {
         let Some(tok) = t.peek() else {
             return Err(err(
@@ -178,6 +179,7 @@ pub fn parse(text: &str) -> Result<Table> {
             _ => {}
         }
         t.bump();
+        keywords += 1;
         match key.as_str() {
             "source" => {
                 let v = t.word("the Source value")?;
@@ -245,9 +247,15 @@ pub fn parse(text: &str) -> Result<Table> {
                         format!("unexpected value {} after the {n} {name} values: is the count on line {line} right?", excerpt(tok.text)),
                     ));
                 }
+                // Text with no Zemax keyword before this one is most likely not a BRDF file.
+                let hint = if keywords == 1 {
+                    ", its first word after the comments: this text is in no BRDF format gonio knows (Zemax/Radiant BSDF, Integra DDR, SSDD, RGL, MERL, gonio; docs/formats.md)"
+                } else {
+                    ""
+                };
                 return Err(err(
                     tok.line,
-                    format!("unknown keyword {} in the header", excerpt(tok.text)),
+                    format!("unknown keyword {} in the header{hint}", excerpt(tok.text)),
                 ));
             }
         }
@@ -579,8 +587,17 @@ mod tests {
         fails(
             &SMALL.replace("Source Measured", "Sauce Measured"),
             2,
-            "unknown keyword",
+            "unknown keyword 'Sauce' in the header, its first word after the comments",
         );
+        fails(
+            &SMALL.replace("Symmetry PlaneSymmetrical", "Symetry PlaneSymmetrical"),
+            3,
+            "unknown keyword 'Symetry' in the header",
+        );
+        assert!(!parse(&SMALL.replace("Symmetry", "Symetry"))
+            .unwrap_err()
+            .to_string()
+            .contains("first word"));
         fails(&SMALL.replace("DataBegin", "DataBogus"), 16, "DataBegin");
         // A surplus value is blamed on the cell that holds it, not on the next one.
         fails(
