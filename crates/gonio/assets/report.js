@@ -170,7 +170,8 @@ function fmt(v) {
   return v === 0 ? "0" : Math.abs(v) >= 1e-3 && Math.abs(v) < 1e5 ? String(Number(v.toPrecision(4))) : v.toExponential(0);
 }
 
-const HEAT = { rows: 90, cols: 180 };
+// The grid of the heat map and the angles of the polar curve: those of `gonio plot`.
+const HEAT = DATA.heat;
 
 function drawHeat(wi, inc) {
   const cv = document.getElementById("heat");
@@ -225,8 +226,7 @@ function drawPolar(wi, inc) {
   const ctx = cv.getContext("2d");
   const pts = [];
   let max = 0;
-  for (let i = 0; i <= 358; i++) {
-    const t = -89.5 + 0.5 * i;
+  for (const t of DATA.plane_angles) {
     const wo = t >= 0 ? dir(t, inc.phi + 180) : dir(-t, inc.phi);
     const v = picked(evalBrdf(wi, wo));
     pts.push([t, v]);

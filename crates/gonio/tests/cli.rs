@@ -361,12 +361,8 @@ fn figure2_draws_a_png() {
     let p = tmp("fig2.png");
     let o = gonio(&["bench", "figure2", "-o", s(&p)], None);
     assert!(o.status.success(), "{}", stderr(&o));
-    let bytes = std::fs::read(&p).unwrap();
-    assert_eq!(&bytes[1..4], b"PNG");
-    let dec = png::Decoder::new(std::io::Cursor::new(bytes))
-        .read_info()
-        .unwrap();
-    assert_eq!((dec.info().width, dec.info().height), (1000, 640));
+    assert_eq!(&std::fs::read(&p).unwrap()[1..4], b"PNG");
+    assert_eq!(png_info(&p).0, (1000, 640));
 }
 
 #[test]

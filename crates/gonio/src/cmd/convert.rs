@@ -36,7 +36,7 @@ pub struct Args {
     /// pairs).
     #[arg(
         long,
-        default_value_t = 0.01,
+        default_value_t = ResampleOptions::default().max_error,
         value_name = "E",
         allow_negative_numbers = true
     )]
@@ -44,7 +44,7 @@ pub struct Args {
     /// Largest albedo difference accepted between σ knots.
     #[arg(
         long,
-        default_value_t = 0.005,
+        default_value_t = ResampleOptions::default().max_albedo_error,
         value_name = "E",
         allow_negative_numbers = true
     )]
@@ -53,7 +53,7 @@ pub struct Args {
     #[arg(
         long,
         value_name = "LIST",
-        default_value = "160,96,64,16",
+        default_value_t = default_knots(),
         allow_hyphen_values = true
     )]
     pub max_knots: String,
@@ -138,6 +138,13 @@ fn parse_knots(s: &str) -> Result<[usize; 4]> {
             excerpt(s)
         ),
     }
+}
+
+/// The resampler's own knot limits as `--max-knots` spells them (`θ,σ,φ,ψ`), so that the
+/// command's defaults are the library's (`gonio report` resamples with the library's).
+fn default_knots() -> String {
+    let [psi, sigma, phi, theta] = ResampleOptions::default().max_knots;
+    format!("{theta},{sigma},{phi},{psi}")
 }
 
 /// The error line of a sampled output against its source.

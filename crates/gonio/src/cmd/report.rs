@@ -5,7 +5,7 @@
 
 use super::eval::MerlLookupArg;
 use super::plot::{draw_figure, load_shown, KindArg, View};
-use crate::figure::data::{Incidence, Pick, Shown};
+use crate::figure::data::{self, Incidence, Pick, Shown};
 use crate::figure::draw::{Scale, LOG_DECADES};
 use crate::figure::ImageKind;
 use anyhow::{bail, Result};
@@ -209,11 +209,7 @@ fn page_data(name: &str, t: &Table) -> Result<String> {
     let luminance = match t.channels() {
         Channels::Rgb => json!("rgb"),
         Channels::Mono => json!(0),
-        Channels::Spectral(_) => {
-            // The channel Pick::Luminance stands for.
-            let all: Vec<f32> = (0..t.channel_count()).map(|i| i as f32).collect();
-            json!(Pick::Luminance.of(t.channels(), &all) as usize)
-        }
+        Channels::Spectral(w) => json!(Pick::spectral_index(w)),
     };
     let viridis: Vec<[u8; 3]> = (0..VIRIDIS_STEPS)
         .map(|i| {
@@ -232,6 +228,8 @@ fn page_data(name: &str, t: &Table) -> Result<String> {
         "values": base64::engine::general_purpose::STANDARD.encode(bytes),
         "viridis": viridis,
         "log_decades": LOG_DECADES,
+        "heat": {"rows": data::HEAT_THETA, "cols": data::HEAT_PHI},
+        "plane_angles": data::plane_angles(),
     });
     // Inside <script>, "</" could close the element: JSON may spell it "<\/".
     Ok(serde_json::to_string(&data)?.replace("</", "<\\/"))

@@ -59,8 +59,9 @@ impl Pick {
         }
     }
 
-    /// The channel index a spectral source's luminance stands for.
-    fn spectral_index(w: &[f32]) -> usize {
+    /// The channel a spectral source's luminance stands for: the one nearest
+    /// [`SPECTRAL_DEFAULT_NM`].
+    pub fn spectral_index(w: &[f32]) -> usize {
         (0..w.len())
             .min_by(|&a, &b| {
                 (w[a] - SPECTRAL_DEFAULT_NM)
