@@ -904,6 +904,109 @@ fn convert_writes_ddr_and_ssdd_that_evaluate_as_the_source() {
     );
 }
 
+/// Issue 14: Integra SDR/SDT from the shell: `convert --specular` adds an SDR's reflectance
+/// and an SDT's transmittance to a table, which `inspect` lists per σ knot; `.sdr`/`.sdt`
+/// outputs hold their half and the run says what they drop; an SDR alone evaluates to 0.
+#[test]
+fn convert_adds_sdr_and_sdt_parts_and_says_what_an_output_drops() {
+    let sdr = tmp("coat.sdr");
+    std::fs::write(
+        &sdr,
+        "TypeColorModel BW\nsigma 3\n0 40 85\nbw\ndef\n0.04 0.05 0.6\nenddef\n",
+    )
+    .unwrap();
+    let sdt = tmp("pane.sdt");
+    std::fs::write(
+        &sdt,
+        "TypeColorModel BW\nsigma 2\n0 60\nbw\ndef\n0.3 0.1\nenddef\n",
+    )
+    .unwrap();
+    let g = tmp("lambert-src.gonio");
+    let o = gonio(&["generate", "lambert", "--rho", "0.5", "-o", s(&g)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let both = tmp("coated.gonio");
+    let o = gonio(
+        &[
+            "convert",
+            s(&g),
+            s(&both),
+            "--specular",
+            s(&sdr),
+            "--specular",
+            s(&sdt),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = String::from_utf8_lossy(&gonio(&["inspect", s(&both)], None).stdout).to_string();
+    assert!(info.contains("4 σ knots"), "{info}");
+    assert!(
+        info.contains("σ  40.00°  reflectance 0.05  transmittance 0.16666666"),
+        "{info}"
+    );
+    let out = tmp("coat-again.sdr");
+    let o = gonio(&["convert", s(&both), s(&out)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("does not hold the tabulated BRDF, the specular transmittance"),
+        "{}",
+        stderr(&o)
+    );
+    let info = String::from_utf8_lossy(&gonio(&["inspect", s(&out)], None).stdout).to_string();
+    assert!(info.contains("format     Integra SDR"), "{info}");
+    assert!(info.contains("the tabulated BRDF is zero"), "{info}");
+    let f = gonio(
+        &["eval", s(&out)],
+        Some("0.3,0.1,0.9487,-0.3,-0.1,0.9487\n"),
+    );
+    assert_eq!(String::from_utf8_lossy(&f.stdout), "f\n0\n");
+    // eval --specular gives the part at wi's incidence: 20° lies halfway between 0° and 40°.
+    let (sn, cs) = (20f64.to_radians().sin(), 20f64.to_radians().cos());
+    let row = format!("{sn},0,{cs},0,0,1\n");
+    let f = gonio(&["eval", s(&both), "--specular"], Some(&row));
+    let text = String::from_utf8_lossy(&f.stdout).to_string();
+    let vals: Vec<f32> = text
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(text.starts_with("f,R_f,T_f\n"), "{text}");
+    assert!(
+        (vals[1] - 0.045).abs() < 1e-6 && (vals[2] - 0.3 + 0.2 / 3.0).abs() < 1e-6,
+        "{text}"
+    );
+    // Channels must agree, and a DDR keeps no specular part (said).
+    let rgb = tmp("rgb.gonio");
+    let o = gonio(
+        &["generate", "lambert", "--rho", "0.5,0.5,0.5", "-o", s(&rgb)],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = gonio(
+        &[
+            "convert",
+            s(&rgb),
+            s(&tmp("x.gonio")),
+            "--specular",
+            s(&sdr),
+        ],
+        None,
+    );
+    assert!(
+        stderr(&o).contains("1 channels for a table of 3"),
+        "{}",
+        stderr(&o)
+    );
+    let o = gonio(&["convert", s(&both), s(&tmp("coated.ddr"))], None);
+    assert!(
+        stderr(&o).contains("does not hold the specular part"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 /// Width and height of a PNG file, and whether any pixel is neither white nor grey (a plot
 /// drew its data in colour).
 fn png_info(p: &Path) -> ((u32, u32), bool) {

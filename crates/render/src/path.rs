@@ -502,8 +502,9 @@ fn continue_paths(
             let d = -v.wo;
             let refl = d - v.ns * 2.0 * d.dot(v.ns);
             let p_lobe = p[lobe as usize];
+            let (mirror, refraction) = mat.delta_at(v.wo.dot(v.ns));
             let (dir, weight) = match lobe {
-                MIRROR => (refl, mat.mirror / p_lobe),
+                MIRROR => (refl, mirror / p_lobe),
                 // Reflect with the Fresnel probability, else refract: weight T either way.
                 GLASS => match dielectric(v.wo, v.ns, v.entering, mat.ior) {
                     Some((refr, f)) if uniform(path.key, dim(depth, U_FRESNEL)) >= f => {
@@ -512,7 +513,7 @@ fn continue_paths(
                     _ => (refl, mat.transmission / p_lobe),
                 },
                 _ => match dielectric(v.wo, v.ns, v.entering, mat.refraction_ior) {
-                    Some((refr, _)) => (refr, mat.refraction / p_lobe),
+                    Some((refr, _)) => (refr, refraction / p_lobe),
                     None => continue,
                 },
             };

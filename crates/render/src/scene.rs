@@ -14,7 +14,7 @@ use crate::meshio::MeshLimits;
 use glam::Vec3;
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::{Model, Source};
-use gonio_brdf::PreparedBrdf;
+use gonio_brdf::{PreparedBrdf, SpecularPart};
 use serde::{Deserialize, Deserializer};
 use std::path::{Path, PathBuf};
 
@@ -745,14 +745,20 @@ pub struct Material {
     /// The diffuse/glossy part, through the prepared API (None: only the specular parts).
     pub brdf: Option<PreparedBrdf>,
     pub tint: Vec3,
-    /// Mirror reflectance: the material's `mirror` plus a table's specular reflectance.
+    /// Mirror reflectance: the material's `mirror` plus a table's specular reflectance (its
+    /// largest over σ when it depends on the incidence: [`Material::delta_at`] gives it at one).
     pub mirror: Vec3,
+    /// The material's own `mirror` key.
+    pub own_mirror: Vec3,
     pub transmission: Vec3,
     pub ior: f32,
     /// A table's specular transmittance: the measured fraction refracted (Fresnel included in
-    /// the measurement), into a medium of index `refraction_ior`.
+    /// the measurement), into a medium of index `refraction_ior` (its largest over σ, as
+    /// `mirror`).
     pub refraction: Vec3,
     pub refraction_ior: f32,
+    /// The table's specular part in RGB, if it has one.
+    pub table_specular: Option<SpecularPart>,
     /// Unit length.
     pub tangent: Vec3,
 }
@@ -866,22 +872,86 @@ fn check_object(o: &ObjectDesc, what: &str, file: &str) -> Result<(), SceneError
     Ok(())
 }
 
-/// A table's specular part as RGB: (reflectance, transmittance, index of refraction); zeros
-/// (and index 1) without one. One channel is grey; more than three use the first three.
-fn specular_part(b: Option<&PreparedBrdf>) -> (Vec3, Vec3, f32) {
-    let part = match b.map(|b| b.source()) {
-        Some(gonio_brdf::eval::SourceRef::Table(t)) => t.specular.as_ref(),
-        _ => None,
+/// A table's specular part in RGB (one channel is grey; more than three use the first three),
+/// or None without one.
+fn specular_rgb(b: Option<&PreparedBrdf>) -> Option<SpecularPart> {
+    let Some(gonio_brdf::eval::SourceRef::Table(t)) = b.map(|b| b.source()) else {
+        return None;
     };
-    let Some(p) = part else {
-        return (Vec3::ZERO, Vec3::ZERO, 1.0);
+    let p = t.specular()?;
+    let c = p.channel_count();
+    let rgb = |v: &[f32]| -> Vec<f32> {
+        v.chunks(c)
+            .flat_map(|k| match k {
+                [g] => [*g; 3],
+                [r, g, b, ..] => [*r, *g, *b],
+                _ => [0.0; 3],
+            })
+            .collect()
     };
-    let rgb = |v: &[f32]| match v {
-        [g] => Vec3::splat(*g),
-        [r, g, b, ..] => Vec3::new(*r, *g, *b),
-        _ => Vec3::ZERO,
-    };
-    (rgb(&p.reflectance), rgb(&p.transmittance), p.ior)
+    let part = SpecularPart::new(
+        p.sigma_deg().to_vec(),
+        rgb(p.reflectance()),
+        rgb(p.transmittance()),
+        p.ior(),
+    );
+    Some(part.expect("the same knots and values, three channels a knot"))
+}
+
+fn rgb_at(p: &SpecularPart, transmitted: bool, sigma_deg: f32) -> Vec3 {
+    let mut v = [0f32; 3];
+    if transmitted {
+        p.transmittance_at(sigma_deg, &mut v);
+    } else {
+        p.reflectance_at(sigma_deg, &mut v);
+    }
+    Vec3::from(v)
+}
+
+impl Material {
+    /// The mirror reflectance and the table's specular transmittance where the ray direction
+    /// makes `cos_i` with the normal (a table's specular part may depend on the incidence).
+    pub fn delta_at(&self, cos_i: f32) -> (Vec3, Vec3) {
+        match &self.table_specular {
+            Some(p) if !p.is_constant() => {
+                let sigma = cos_i.abs().min(1.0).acos().to_degrees();
+                (
+                    self.own_mirror + rgb_at(p, false, sigma),
+                    rgb_at(p, true, sigma),
+                )
+            }
+            _ => (self.mirror, self.refraction),
+        }
+    }
+}
+
+/// Refuse a material whose delta lobes create energy at some incidence: its own mirror and
+/// transmission plus the table's specular part at each of its σ knots (linear between them,
+/// so the knots bound it).
+fn check_energy(
+    what: &str,
+    own_mirror: Vec3,
+    transmission: Vec3,
+    table: Option<&SpecularPart>,
+) -> Result<(), String> {
+    let knots: Vec<f32> = table.map_or(vec![0.0], |p| p.sigma_deg().to_vec());
+    for s in knots {
+        let (r, t) = table.map_or((Vec3::ZERO, Vec3::ZERO), |p| {
+            (rgb_at(p, false, s), rgb_at(p, true, s))
+        });
+        if (own_mirror + r + transmission + t).max_element() > 1.0 {
+            let at = if table.is_some_and(|p| !p.is_constant()) {
+                format!(" at σ = {s}°")
+            } else {
+                String::new()
+            };
+            return Err(format!(
+                "{what}: mirror {} + transmission {transmission} + the table's specular transmittance {t} exceed 1 in a channel{at} (with the table's specular reflectance {r}): the material would create energy",
+                own_mirror + r
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Everything a material's numbers must satisfy, before anything is loaded.
@@ -1166,26 +1236,29 @@ impl Scene {
                 .map(PreparedBrdf::new)
                 .transpose()
                 .map_err(|e| invalid(file, format!("{what}: {e}")))?;
-            let (spec_r, refraction, refraction_ior) = specular_part(brdf.as_ref());
-            let mirror = v3(m.mirror) + spec_r;
+            let table_specular = specular_rgb(brdf.as_ref());
+            let own_mirror = v3(m.mirror);
             let transmission = v3(m.transmission);
-            if (mirror + transmission + refraction).max_element() > 1.0 {
-                return Err(invalid(
-                    file,
-                    format!(
-                        "{what}: mirror {mirror} + transmission {transmission} + the table's specular transmittance {refraction} exceed 1 in a channel (with the table's specular reflectance {spec_r}): the material would create energy"
-                    ),
-                ));
-            }
+            check_energy(&what, own_mirror, transmission, table_specular.as_ref())
+                .map_err(|e| invalid(file, e))?;
+            let bound = |transmitted| {
+                table_specular.as_ref().map_or(Vec3::ZERO, |p| {
+                    let m = p.max_per_channel(transmitted);
+                    Vec3::new(m[0], m[1], m[2])
+                })
+            };
+            let refraction_ior = table_specular.as_ref().map_or(1.0, |p| p.ior());
             materials.push(Material {
                 name: m.name.clone(),
                 brdf,
                 tint: v3(m.tint),
-                mirror,
+                mirror: own_mirror + bound(false),
+                own_mirror,
                 transmission,
                 ior: m.ior,
-                refraction,
+                refraction: bound(true),
                 refraction_ior,
+                table_specular,
                 tangent: v3(m.tangent).normalize(),
             });
         }

@@ -276,14 +276,15 @@ fn spawn_secondary(w: &World, a: &mut Arena, st: &mut Stats) {
             a.next_rays.push(offset(v, front, dir, w.eps));
             a.next_paths.push(Path { throughput, ..p });
         };
-        if mat.mirror.max_element() > 0.0 {
-            spawn(true, refl_dir, mat.mirror);
+        let (mirror, refraction) = mat.delta_at(v.wo.dot(v.ns));
+        if mirror.max_element() > 0.0 {
+            spawn(true, refl_dir, mirror);
         }
-        if mat.refraction.max_element() > 0.0 {
+        if refraction.max_element() > 0.0 {
             // A table's measured specular transmittance (no total internal reflection in it:
             // a ray that cannot leave is not traced).
             if let Some((dir, _)) = dielectric(v.wo, v.ns, v.entering, mat.refraction_ior) {
-                spawn(false, dir, mat.refraction);
+                spawn(false, dir, refraction);
             }
         }
         if mat.transmission.max_element() > 0.0 {

@@ -542,6 +542,28 @@ fn path_max_depth_one_sees_only_emitters() {
     assert_eq!(img.rgb[0], Vec3::ONE);
 }
 
+/// A sphere of the table `file` on a white background, lit by a point light, rendered by
+/// `integrator` at 256 samples per pixel.
+fn table_sphere(file: &std::path::Path, integrator: &str) -> Image {
+    let brdf = format!("{{ type = \"table\", file = \"{}\" }}", file.display());
+    let text = sphere_scene(
+        &brdf,
+        "[[light]]\ntype = \"point\"\nposition = [0.0, -3.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n",
+        "",
+    )
+    .replace(
+        "integrator = \"path\"",
+        &format!("integrator = \"{integrator}\""),
+    )
+    .replace("spp = 64", "spp = 256");
+    // A scene file per table and integrator: tests run in parallel.
+    let name = format!(
+        "{}-{integrator}.toml",
+        file.file_stem().unwrap().to_string_lossy()
+    );
+    draw(&scene_at(&text, &name), RenderOptions::default())
+}
+
 /// A table's specular part is a delta lobe in both integrators: its reflectance mirrors the
 /// background (radiance 1) on a sphere whose BRDF is black.
 #[test]
@@ -553,28 +575,12 @@ fn a_tables_specular_part_is_rendered_as_delta_lobes() {
     let mut t = generate(&black, &GridSpec::paper_3d()).unwrap();
     let plain = dir().join("plain.gonio");
     std::fs::write(&plain, gonio_brdf::io::native::write(&t)).unwrap();
-    t.specular = Some(SpecularPart {
-        reflectance: vec![0.5],
-        transmittance: vec![0.0],
-        ior: 1.5,
-    });
+    t.set_specular(SpecularPart::constant(vec![0.5], vec![0.0], 1.5).unwrap())
+        .unwrap();
     let shiny = dir().join("shiny.gonio");
     std::fs::write(&shiny, gonio_brdf::io::native::write(&t)).unwrap();
     for integrator in ["whitted", "path"] {
-        let centre = |file: &std::path::Path| {
-            let brdf = format!("{{ type = \"table\", file = \"{}\" }}", file.display());
-            let text = sphere_scene(
-                &brdf,
-                "[[light]]\ntype = \"point\"\nposition = [0.0, -3.0, 3.0]\nintensity = [1.0, 1.0, 1.0]\n",
-                "",
-            )
-            .replace("integrator = \"path\"", &format!("integrator = \"{integrator}\""))
-            .replace("spp = 64", "spp = 256");
-            centre_mean(
-                &draw(&scene_at(&text, "spec.toml"), RenderOptions::default()),
-                4.0,
-            )
-        };
+        let centre = |file: &std::path::Path| centre_mean(&table_sphere(file, integrator), 4.0);
         let (a, b) = (centre(&plain), centre(&shiny));
         assert!(
             a.max_element() < 1e-6,
@@ -586,6 +592,44 @@ fn a_tables_specular_part_is_rendered_as_delta_lobes() {
         assert!(
             (b - Vec3::splat(0.5)).abs().max_element() < tol,
             "{integrator}: {b}"
+        );
+    }
+}
+
+/// A specular part that depends on the incidence (an Integra SDR file's) is evaluated at each
+/// hit's angle: on a black sphere under a white background, the centre (σ near 0) mirrors 0.2
+/// of it, as a constant 0.2 part does, and the rim (σ near 90°) more.
+#[test]
+fn a_specular_part_per_incidence_is_rendered_at_the_hits_angle() {
+    let sdr = dir().join("coat.sdr");
+    std::fs::write(
+        &sdr,
+        "TypeColorModel BW\nsigma 3\n0 30 90\nbw\ndef\n0.2 0.2 0.9\nenddef\n",
+    )
+    .unwrap();
+    let flat = dir().join("flat.sdr");
+    std::fs::write(
+        &flat,
+        "TypeColorModel BW\nsigma 1\n0\nbw\ndef\n0.2\nenddef\n",
+    )
+    .unwrap();
+    for integrator in ["whitted", "path"] {
+        let image = |file: &std::path::Path| table_sphere(file, integrator);
+        let (curve, flat) = (image(&sdr), image(&flat));
+        let tol = if integrator == "whitted" { 1e-3 } else { 0.03 };
+        for (name, img) in [("per-σ", &curve), ("constant", &flat)] {
+            let c = centre_mean(img, 3.0);
+            assert!(
+                (c - Vec3::splat(0.2)).abs().max_element() < tol,
+                "{integrator}, {name}: centre {c}"
+            );
+        }
+        let total = |img: &Image| img.rgb.iter().map(|p| p.x as f64).sum::<f64>();
+        assert!(
+            total(&curve) > total(&flat) + 5.0,
+            "{integrator}: the rim mirrors more: {} vs {}",
+            total(&curve),
+            total(&flat)
         );
     }
 }

@@ -39,32 +39,32 @@ pub fn looks_like(head: &str) -> bool {
     MARKS.iter().any(|m| has(m)) || has("sigma") && has("theta")
 }
 
-fn is(tok: &str, word: &str) -> bool {
+pub(super) fn is(tok: &str, word: &str) -> bool {
     tok.eq_ignore_ascii_case(word)
 }
 
 /// Channel keywords.
-fn is_channel(tok: &str) -> bool {
+pub(super) fn is_channel(tok: &str) -> bool {
     ["wl", "bw", "red", "gre", "green", "blu", "blue"]
         .iter()
         .any(|w| is(tok, w))
 }
 
-/// The header as read.
+/// The header as read (DDR and SDR share it).
 #[derive(Debug, Default)]
-struct Header {
-    plane_symmetric: bool,
+pub(super) struct Header {
+    pub plane_symmetric: bool,
     /// Channels: None is RGB (the default).
-    spectral: Option<usize>,
-    mono: bool,
+    pub spectral: Option<usize>,
+    pub mono: bool,
     /// Intensity (f·cos θo) rather than luminance (π·f).
-    intensity: bool,
+    pub intensity: bool,
     /// ψ, σ, φ, θ knots in degrees (ψ: none means one knot at 0).
-    lists: [Option<Vec<f64>>; 4],
-    source: Option<String>,
+    pub lists: [Option<Vec<f64>>; 4],
+    pub source: Option<String>,
 }
 
-fn read_list(t: &mut Tokens, name: &str, n: usize) -> Result<Vec<f64>> {
+pub(super) fn read_list(t: &mut Tokens, name: &str, n: usize) -> Result<Vec<f64>> {
     (0..n)
         .map(|i| {
             t.number(&format!("{name} value {} of {n}", i + 1))
@@ -73,7 +73,7 @@ fn read_list(t: &mut Tokens, name: &str, n: usize) -> Result<Vec<f64>> {
         .collect()
 }
 
-fn read_header(t: &mut Tokens) -> Result<Header> {
+pub(super) fn read_header(t: &mut Tokens) -> Result<Header> {
     let mut h = Header {
         plane_symmetric: true,
         ..Default::default()
@@ -213,22 +213,14 @@ pub fn parse(text: &str) -> Result<Table> {
         need(THETA, "theta")?,
     ];
     let n: [usize; 4] = std::array::from_fn(|k| lists[k].len());
-    let nc = match (h.spectral, h.mono) {
-        (Some(n), _) => n,
-        (None, true) => 1,
-        (None, false) => 3,
-    };
+    let nc = channel_count(&h);
     let per_channel = checked_count(n.iter().copied(), 1)?;
     checked_count(n.iter().copied(), nc)?;
     let mut wavelengths = Vec::new();
     let mut values = vec![0f32; per_channel * nc];
     for c in 0..nc {
-        let key = t.word(&format!("the keyword of channel {} of {nc}", c + 1))?;
-        if !is_channel(key.text) {
-            return Err(err(key.line, format!("expected the keyword of channel {} of {nc} (bw, red, gre, blu or wl), found {}", c + 1, super::excerpt(key.text))));
-        }
-        if h.spectral.is_some() {
-            wavelengths.push(t.number("the channel's wavelength")?.0 as f32);
+        if let Some(w) = channel_key(&mut t, c, nc, h.spectral.is_some())? {
+            wavelengths.push(w);
         }
         // Factors only where the file gives them (read as they come: no allocation from counts).
         let mut kbdf = None;
@@ -236,17 +228,7 @@ pub fn parse(text: &str) -> Result<Table> {
             t.bump();
             kbdf = Some(read_list(&mut t, "kbdf", n[PSI] * n[SIGMA])?);
         }
-        let def = t.word("def")?;
-        if !is(def.text, "def") {
-            return Err(err(
-                def.line,
-                format!(
-                    "expected def before the values of channel {}, found {}",
-                    c + 1,
-                    super::excerpt(def.text)
-                ),
-            ));
-        }
+        expect_def(&mut t, c)?;
         for (i, v) in (0..per_channel).zip(values.chunks_mut(nc)) {
             // A fixed label (the error has the line): a label formatted per value would cost
             // more than the parse on a large file.
@@ -259,19 +241,9 @@ pub fn parse(text: &str) -> Result<Table> {
             let k = kbdf.as_ref().map_or(1.0, |f| f[isig + n[SIGMA] * ipsi]);
             v[c] = (if h.intensity { x * k } else { x * k / PI }) as f32;
         }
-        if t.peek().is_some_and(|k| is(k.text, "enddef")) {
-            t.bump();
-        }
+        skip_enddef(&mut t);
     }
-    if let Some(extra) = t.peek() {
-        return Err(err(
-            extra.line,
-            format!(
-                "{} after the {nc} channel blocks the header announces",
-                super::excerpt(extra.text)
-            ),
-        ));
-    }
+    no_more(&mut t, nc)?;
     let kind = |k: usize| {
         if k == PHI && h.plane_symmetric {
             AxisKind::PlaneSymmetric
@@ -290,30 +262,125 @@ pub fn parse(text: &str) -> Result<Table> {
             })
         })
         .collect::<Result<_>>()?;
-    let channels = match (h.spectral, h.mono) {
-        (Some(_), _) => Channels::Spectral(wavelengths),
-        (None, true) => Channels::Mono,
-        (None, false) => Channels::Rgb,
-    };
+    let channels = channels(&h, wavelengths);
     let mut table = Table::new(axes.try_into().expect("four axes"), channels, &values)?;
     table.cosine_weighted = h.intensity;
+    let prov = provenance(text, h.source);
+    table.provenance = prov;
+    Ok(table)
+}
+
+/// A channel block's keyword (`bw`, `red`/`gre`/`blu`, `wl`) and, for spectral data, its
+/// wavelength.
+pub(super) fn channel_key(
+    t: &mut Tokens,
+    c: usize,
+    nc: usize,
+    spectral: bool,
+) -> Result<Option<f32>> {
+    let key = t.word(&format!("the keyword of channel {} of {nc}", c + 1))?;
+    if !is_channel(key.text) {
+        return Err(err(
+            key.line,
+            format!(
+                "expected the keyword of channel {} of {nc} (bw, red, gre, blu or wl), found {}",
+                c + 1,
+                super::excerpt(key.text)
+            ),
+        ));
+    }
+    Ok(if spectral {
+        Some(t.number("the channel's wavelength")?.0 as f32)
+    } else {
+        None
+    })
+}
+
+/// The `def` before a channel's values.
+pub(super) fn expect_def(t: &mut Tokens, c: usize) -> Result<()> {
+    let def = t.word("def")?;
+    if !is(def.text, "def") {
+        return Err(err(
+            def.line,
+            format!(
+                "expected def before the values of channel {}, found {}",
+                c + 1,
+                super::excerpt(def.text)
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The optional `enddef` after a channel's values.
+pub(super) fn skip_enddef(t: &mut Tokens) {
+    if t.peek().is_some_and(|k| is(k.text, "enddef")) {
+        t.bump();
+    }
+}
+
+/// Nothing may follow the last channel block.
+pub(super) fn no_more(t: &mut Tokens, nc: usize) -> Result<()> {
+    match t.peek() {
+        Some(extra) => Err(err(
+            extra.line,
+            format!(
+                "{} after the {nc} channel blocks the header announces",
+                super::excerpt(extra.text)
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
+/// The comment lines heading the file, then its `Source` word.
+pub(super) fn provenance(text: &str, source: Option<String>) -> String {
     let comments: Vec<&str> = lines(text)
         .take_while(|l| l.trim_start().starts_with(';') || l.trim().is_empty())
         .map(|l| l.trim_start().trim_start_matches(';').trim())
         .filter(|l| !l.is_empty())
         .collect();
     let mut prov = comments.join("\n");
-    if let Some(s) = h.source {
+    if let Some(s) = source {
         prov.push_str(&format!(
             "{}Source {s}",
             if prov.is_empty() { "" } else { "\n" }
         ));
     }
-    table.provenance = prov;
-    Ok(table)
+    prov
 }
 
-fn list_line(s: &mut String, name: &str, v: &[f64]) {
+/// The header's channels and their count.
+pub(super) fn channel_count(h: &Header) -> usize {
+    match (h.spectral, h.mono) {
+        (Some(n), _) => n,
+        (None, true) => 1,
+        (None, false) => 3,
+    }
+}
+
+/// The header's channels, given the wavelengths read from the blocks.
+pub(super) fn channels(h: &Header, wavelengths: Vec<f32>) -> Channels {
+    match (h.spectral, h.mono) {
+        (Some(_), _) => Channels::Spectral(wavelengths),
+        (None, true) => Channels::Mono,
+        (None, false) => Channels::Rgb,
+    }
+}
+
+/// The `TypeColorModel` word and the channel block keywords of a table's channels.
+pub(super) fn channel_words(ch: &Channels) -> (String, Vec<String>) {
+    match ch {
+        Channels::Mono => ("BW".into(), vec!["bw".into()]),
+        Channels::Rgb => ("RGB".into(), vec!["red".into(), "gre".into(), "blu".into()]),
+        Channels::Spectral(w) => (
+            format!("spectral {}", w.len()),
+            w.iter().map(|l| format!("wl {l}")).collect(),
+        ),
+    }
+}
+
+pub(super) fn list_line(s: &mut String, name: &str, v: &[f64]) {
     let _ = writeln!(s, "{name} {}", v.len());
     let vals: Vec<String> = v.iter().map(|x| format!(" {x}")).collect();
     let _ = writeln!(s, "{}", vals.concat());
@@ -335,11 +402,7 @@ pub fn write(table: &Table) -> Result<String> {
         (_, false) => "ASymmetrical",
         (_, true) => "ASymmetrical 4D",
     };
-    let model = match table.channels() {
-        Channels::Mono => "BW".to_string(),
-        Channels::Rgb => "RGB".to_string(),
-        Channels::Spectral(w) => format!("spectral {}", w.len()),
-    };
+    let (model, keys) = channel_words(table.channels());
     let data = if table.cosine_weighted {
         "Intensity"
     } else {
@@ -360,11 +423,6 @@ pub fn write(table: &Table) -> Result<String> {
     let (theta, _) = super::closed_knots(table, THETA)?;
     list_line(&mut s, "theta", &theta);
     let n: [usize; 4] = std::array::from_fn(|k| table.axis(k).len());
-    let keys: Vec<String> = match table.channels() {
-        Channels::Mono => vec!["bw".into()],
-        Channels::Rgb => vec!["red".into(), "gre".into(), "blu".into()],
-        Channels::Spectral(w) => w.iter().map(|l| format!("wl {l}")).collect(),
-    };
     let scale = if table.cosine_weighted { 1.0 } else { PI };
     for (c, key) in keys.iter().enumerate() {
         let ones = vec![" 1.0"; psi_ix.len() * n[SIGMA]].concat();

@@ -15,6 +15,7 @@ pub mod ddr;
 pub mod merl;
 pub mod native;
 pub mod pairs;
+pub mod sdr;
 pub mod ssdd;
 pub mod tensor;
 mod text;
@@ -41,17 +42,24 @@ pub enum Format {
     Ddr,
     /// SSDD, libbsdf's open format (its BRDF block in specular coordinates; ASCII or binary).
     Ssdd,
+    /// Integra SDR text: a specular (mirror) reflectance per incidence (a table whose BRDF is
+    /// zero, with a σ-dependent [`crate::SpecularPart`]).
+    Sdr,
+    /// Integra SDT text: the same grammar as SDR, a specular (straight-through) transmittance.
+    Sdt,
 }
 
 impl Format {
-    /// Every format.
-    pub const ALL: [Format; 6] = [
+    /// Every format (new ones at the end: the Python package pickles the index).
+    pub const ALL: [Format; 8] = [
         Format::Native,
         Format::Zemax,
         Format::RglTensor,
         Format::Merl,
         Format::Ddr,
         Format::Ssdd,
+        Format::Sdr,
+        Format::Sdt,
     ];
 
     /// The format's name as messages print it.
@@ -63,6 +71,8 @@ impl Format {
             Format::Merl => "MERL binary",
             Format::Ddr => "Integra DDR",
             Format::Ssdd => "SSDD",
+            Format::Sdr => "Integra SDR",
+            Format::Sdt => "Integra SDT",
         }
     }
 
@@ -88,8 +98,11 @@ impl Format {
             // Before the text test: a binary SSDD has f32 data after its text header.
             Some(Format::Ssdd)
         } else if looks_like_text(&bytes[..bytes.len().min(SNIFF_BYTES)]) {
-            let head = &bytes[..bytes.len().min(SNIFF_BYTES)];
-            if ddr::looks_like(&text::decode(head)) {
+            let head = text::decode(&bytes[..bytes.len().min(SNIFF_BYTES)]);
+            // Before DDR: an SDR header has DDR keywords but only a sigma list.
+            if sdr::looks_like(&head) {
+                Some(Format::Sdr)
+            } else if ddr::looks_like(&head) {
                 Some(Format::Ddr)
             } else {
                 Some(Format::Zemax)
@@ -107,6 +120,8 @@ impl Format {
             "binary" => Some(Format::Merl),
             "ddr" | "ddt" => Some(Format::Ddr),
             "ssdd" => Some(Format::Ssdd),
+            "sdr" => Some(Format::Sdr),
+            "sdt" => Some(Format::Sdt),
             _ => None,
         }
     }
@@ -279,6 +294,8 @@ pub fn parse_table(format: Format, bytes: &[u8]) -> Result<Table> {
         Format::Zemax => zemax::parse_bytes(bytes),
         Format::Ddr => ddr::parse_bytes(bytes),
         Format::Ssdd => ssdd::parse(bytes),
+        Format::Sdr => sdr::parse_bytes(bytes, false),
+        Format::Sdt => sdr::parse_bytes(bytes, true),
         Format::RglTensor | Format::Merl => {
             // Measured sources are not tables: they are evaluated as they are, or turned into
             // a table by the resampler.
@@ -319,7 +336,6 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
     let ext = path.extension().and_then(|e| e.to_str());
     let is_merl_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("binary"));
     let is_native_name = ext.is_some_and(|e| e.eq_ignore_ascii_case("gonio"));
-    let specular_only = ext.filter(|e| ["sdr", "sdt"].iter().any(|t| e.eq_ignore_ascii_case(t)));
     let named =
         |names: &[&str]| ext.is_some_and(|e| names.iter().any(|n| e.eq_ignore_ascii_case(n)));
     let err = |msg: String| BrdfError::Parse {
@@ -329,21 +345,14 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
         },
         msg,
     };
-    if let Some(e) = specular_only {
-        return Err(BrdfError::Unsupported {
-            at: Location {
-                file: Some(path.to_path_buf()),
-                line: None,
-            },
-            msg: format!(
-                "a .{e} file holds a specular (mirror) reflectance or transmittance per incidence, which gonio does not read yet"
-            ),
-        });
-    }
     match Format::sniff(bytes) {
         // The name decides where the content could be either (a DDR whose header keywords lie
         // past the sniffed head), and an SSDD name gets the SSDD reader's diagnosis.
-        Some(Format::Zemax) if named(&["ddr", "ddt"]) => Ok(Format::Ddr),
+        Some(Format::Zemax | Format::Sdr) if named(&["ddr", "ddt"]) => Ok(Format::Ddr),
+        // SDR and SDT share a grammar: the name tells them apart (and gives a DDR-looking or
+        // plain text named so the SDR reader's diagnosis).
+        Some(Format::Zemax | Format::Ddr | Format::Sdr) if named(&["sdt"]) => Ok(Format::Sdt),
+        Some(Format::Zemax | Format::Ddr) if named(&["sdr"]) => Ok(Format::Sdr),
         Some(Format::Zemax) | None if named(&["ssdd"]) => Ok(Format::Ssdd),
         Some(Format::Zemax) if is_merl_name && merl::expected_len(bytes).is_some() => {
             Ok(Format::Merl)
@@ -375,7 +384,7 @@ fn format_of(path: &Path, bytes: &[u8]) -> Result<Format> {
                 String::new()
             };
             Err(err(format!(
-                "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file, a MERL .binary, an Integra DDR nor an SSDD file){hint}"
+                "unknown file format (neither a gonio table, a Zemax tabular BSDF, an RGL tensor file, a MERL .binary, an Integra DDR/SDR nor an SSDD file){hint}"
             )))
         }
     }
@@ -686,11 +695,60 @@ pub(crate) fn closed_knots(table: &Table, axis: usize) -> Result<(Vec<f64>, Vec<
     Ok((d, ix))
 }
 
+/// What a file of `format` cannot hold of `table`, one phrase each (empty when nothing is
+/// lost): the CLI prints them when it converts.
+///
+/// ```
+/// use gonio_brdf::{io, model::generate::{generate, GridSpec}, model::Model, Format, SpecularPart};
+/// let mut t = generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d())?;
+/// assert!(io::dropped(Format::Ddr, &t).is_empty());
+/// t.set_specular(SpecularPart::constant(vec![0.1], vec![0.0], 1.5)?)?;
+/// assert_eq!(io::dropped(Format::Ddr, &t), ["the specular part"]);
+/// assert_eq!(io::dropped(Format::Sdr, &t), ["the tabulated BRDF", "the index of refraction 1.5"]);
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
+pub fn dropped(format: Format, table: &Table) -> Vec<String> {
+    let mut out = Vec::new();
+    let spec = table.specular();
+    let any = |v: &[f32]| v.iter().any(|&x| x != 0.0);
+    match format {
+        Format::Native => {}
+        Format::Sdr | Format::Sdt => {
+            if any(table.grid_values()) {
+                out.push("the tabulated BRDF".to_string());
+            }
+            let other = spec.map(|s| {
+                if format == Format::Sdr {
+                    s.transmittance()
+                } else {
+                    s.reflectance()
+                }
+            });
+            if other.is_some_and(any) {
+                out.push(if format == Format::Sdr {
+                    "the specular transmittance".to_string()
+                } else {
+                    "the specular reflectance".to_string()
+                });
+            }
+            if let Some(s) = spec.filter(|s| s.ior() != 1.0) {
+                out.push(format!("the index of refraction {}", s.ior()));
+            }
+        }
+        _ if spec.is_some() => out.push("the specular part".to_string()),
+        _ => {}
+    }
+    if table.tis.is_some() && !matches!(format, Format::Native | Format::Zemax) {
+        out.push("the file's TIS values".to_string());
+    }
+    out
+}
+
 /// Save a table in the given format, atomically (an RGL file samples it: [`crate::quadrature::rgl_fit`]).
 pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
     let named_ddt = is_ddt(path);
     let fits = match format {
-        Format::Native | Format::Ssdd => true,
+        Format::Native | Format::Ssdd | Format::Sdr | Format::Sdt => true,
         Format::Ddr => named_ddt == table.transmission,
         _ => !table.transmission,
     };
@@ -717,6 +775,8 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
         Format::Zemax => zemax::write(table)?.into_bytes(),
         Format::Ddr => ddr::write(table)?.into_bytes(),
         Format::Ssdd => ssdd::write(table, false)?,
+        Format::Sdr => sdr::write(table, false)?.into_bytes(),
+        Format::Sdt => sdr::write(table, true)?.into_bytes(),
         Format::RglTensor => {
             tensor::write_rgl(&crate::quadrature::rgl_fit::fit(table, &table.provenance)?.parts)
         }

@@ -5,7 +5,9 @@
 use super::bytes::Cursor;
 use crate::error::{BrdfError, Location, Result};
 use crate::model::axis::{Axis, AxisKind};
-use crate::model::table::{checked_count, Channels, SpecularPart, Table, MAX_CHANNELS};
+use crate::model::table::{
+    checked_count, Channels, SpecularPart, Table, MAX_CHANNELS, MAX_SPECULAR_KNOTS,
+};
 
 /// The first 8 bytes of every native file.
 pub const MAGIC: &[u8; 8] = b"GONIOTBL";
@@ -20,6 +22,9 @@ const FLAG_TIS: u32 = 1;
 const FLAG_SPECULAR: u32 = 2;
 const FLAG_COSINE: u32 = 4;
 const FLAG_TRANSMISSION: u32 = 8;
+/// With [`FLAG_SPECULAR`]: the specular part depends on σ (a knot count and knots precede its
+/// values). Without it, the part is constant and laid out as in files before this flag.
+const FLAG_SPECULAR_SIGMA: u32 = 16;
 
 fn perr(msg: impl Into<String>) -> BrdfError {
     BrdfError::Parse {
@@ -49,7 +54,7 @@ pub fn write(table: &Table) -> Vec<u8> {
         },
     );
     let flags = if table.tis.is_some() { FLAG_TIS } else { 0 }
-        | if table.specular.is_some() {
+        | if table.specular().is_some() {
             FLAG_SPECULAR
         } else {
             0
@@ -63,6 +68,10 @@ pub fn write(table: &Table) -> Vec<u8> {
             FLAG_TRANSMISSION
         } else {
             0
+        }
+        | match table.specular() {
+            Some(s) if !(s.is_constant() && s.sigma_deg()[0] == 0.0) => FLAG_SPECULAR_SIGMA,
+            _ => 0,
         };
     put_u32(&mut h, flags);
     put_u32(&mut h, 0);
@@ -85,14 +94,18 @@ pub fn write(table: &Table) -> Vec<u8> {
             put_f32(&mut h, v.unwrap_or(f32::NAN));
         }
     }
-    if let Some(s) = &table.specular {
-        for i in 0..c {
-            put_f32(&mut h, s.reflectance.get(i).copied().unwrap_or(0.0));
+    if let Some(s) = table.specular() {
+        if flags & FLAG_SPECULAR_SIGMA != 0 {
+            put_u32(&mut h, s.sigma_deg().len() as u32);
+            for &k in s.sigma_deg() {
+                put_f32(&mut h, k);
+            }
         }
-        for i in 0..c {
-            put_f32(&mut h, s.transmittance.get(i).copied().unwrap_or(0.0));
+        // The part's channels are the table's (Table::set_specular checks it).
+        for &v in s.reflectance().iter().chain(s.transmittance()) {
+            put_f32(&mut h, v);
         }
-        put_f32(&mut h, s.ior);
+        put_f32(&mut h, s.ior());
     }
     put_u32(&mut h, table.provenance.len() as u32);
     h.extend_from_slice(table.provenance.as_bytes());
@@ -139,7 +152,10 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             "channel count {nch} outside 1..={MAX_CHANNELS}"
         )));
     }
-    if flags & !(FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE | FLAG_TRANSMISSION) != 0 {
+    if flags & !(FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE | FLAG_TRANSMISSION | FLAG_SPECULAR_SIGMA)
+        != 0
+        || (flags & FLAG_SPECULAR_SIGMA != 0 && flags & FLAG_SPECULAR == 0)
+    {
         return Err(perr(format!("unknown flags {flags:#x}")));
     }
     let mut kinds = [AxisKind::Constant; 4];
@@ -186,22 +202,24 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
         None
     };
     let specular = if flags & FLAG_SPECULAR != 0 {
-        let reflectance = c.f32s(nch, "the specular reflectance")?;
-        let transmittance = c.f32s(nch, "the specular transmittance")?;
+        let sigma = if flags & FLAG_SPECULAR_SIGMA != 0 {
+            let n = c.u32("the specular knot count")? as usize;
+            if n == 0 || n > MAX_SPECULAR_KNOTS {
+                return Err(perr(format!(
+                    "{n} specular σ knots: a specular part has 1 to {MAX_SPECULAR_KNOTS}"
+                )));
+            }
+            c.f32s(n, "the specular σ knots")?
+        } else {
+            vec![0.0]
+        };
+        let reflectance = c.f32s(nch * sigma.len(), "the specular reflectance")?;
+        let transmittance = c.f32s(nch * sigma.len(), "the specular transmittance")?;
         let ior = c.f32s(1, "the index of refraction")?[0];
-        if reflectance
-            .iter()
-            .chain(&transmittance)
-            .chain([&ior])
-            .any(|v| !v.is_finite())
-        {
-            return Err(perr("the specular part holds a non-finite number"));
-        }
-        Some(SpecularPart {
-            reflectance,
-            transmittance,
-            ior,
-        })
+        Some(
+            SpecularPart::new(sigma, reflectance, transmittance, ior)
+                .map_err(|e| perr(e.to_string()))?,
+        )
     } else {
         None
     };
@@ -230,7 +248,9 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     let axes: [Axis; 4] = axes.try_into().expect("four axes");
     let mut table = Table::new(axes, channels, &samples).map_err(|e| perr(e.to_string()))?;
     table.tis = tis;
-    table.specular = specular;
+    if let Some(s) = specular {
+        table.set_specular(s).map_err(|e| perr(e.to_string()))?;
+    }
     table.provenance = provenance;
     table.cosine_weighted = flags & FLAG_COSINE != 0;
     table.transmission = flags & FLAG_TRANSMISSION != 0;
@@ -256,11 +276,8 @@ mod tests {
                 .map(|i| if i % 5 == 0 { None } else { Some(i as f32) })
                 .collect(),
         );
-        t.specular = Some(SpecularPart {
-            reflectance: vec![0.1, 0.2, 0.3],
-            transmittance: vec![0.0; 3],
-            ior: 1.5,
-        });
+        t.set_specular(SpecularPart::constant(vec![0.1, 0.2, 0.3], vec![0.0; 3], 1.5).unwrap())
+            .unwrap();
         t
     }
 

@@ -66,16 +66,226 @@ impl Channels {
     }
 }
 
+/// Largest number of σ knots a specular part holds (an Integra SDR/SDT file has one per
+/// measured incidence: tens).
+pub const MAX_SPECULAR_KNOTS: usize = 1 << 12;
+
 /// The specular (delta) part a material may add: a mirror reflectance per channel, traced as a
-/// reflection ray, and a transmittance per channel with an index of refraction.
+/// reflection ray, and a transmittance per channel with an index of refraction. Both may depend
+/// on the incidence angle σ: they are given at σ knots and interpolated linearly between them,
+/// constant beyond the end knots (as a table's axes clamp). One knot is a constant part.
+///
+/// ```
+/// use gonio_brdf::SpecularPart;
+/// // Mono reflectance 0.04 at normal incidence rising to 0.5 at 80°; no transmittance.
+/// let s = SpecularPart::new(vec![0.0, 80.0], vec![0.04, 0.5], vec![0.0, 0.0], 1.0)?;
+/// let mut r = [0.0];
+/// s.reflectance_at(40.0, &mut r);
+/// assert!((r[0] - 0.27).abs() < 1e-6);
+/// s.reflectance_at(89.0, &mut r); // constant past the last knot
+/// assert_eq!(r[0], 0.5);
+/// # Ok::<(), gonio_brdf::BrdfError>(())
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct SpecularPart {
-    /// Fraction of the incident power mirrored, per channel (one value per table channel).
-    pub reflectance: Vec<f32>,
-    /// Fraction of the incident power refracted, per channel (one value per table channel).
-    pub transmittance: Vec<f32>,
+    /// Incidence angles σ in degrees, strictly increasing within [0, 90]; at least one.
+    sigma_deg: Vec<f32>,
+    /// Fraction of the incident power mirrored, per (σ knot, channel), σ outermost.
+    reflectance: Vec<f32>,
+    /// Fraction of the incident power refracted, per (σ knot, channel), σ outermost.
+    transmittance: Vec<f32>,
     /// Index of refraction for the transmitted ray (the material's relative to the outside).
-    pub ior: f32,
+    ior: f32,
+}
+
+impl SpecularPart {
+    /// A part at σ knots (degrees): `reflectance` and `transmittance` hold one value per
+    /// (knot, channel), knots outermost. Refused: no knot, more than [`MAX_SPECULAR_KNOTS`],
+    /// knots not strictly increasing within [0°, 90°], lengths that are no multiple of the
+    /// knot count or differ, non-finite values, an index of refraction that is not finite and > 0.
+    /// Negative values are kept (measurement noise); evaluation clamps them to 0.
+    pub fn new(
+        sigma_deg: Vec<f32>,
+        reflectance: Vec<f32>,
+        transmittance: Vec<f32>,
+        ior: f32,
+    ) -> Result<Self> {
+        let n = sigma_deg.len();
+        if n == 0 || n > MAX_SPECULAR_KNOTS {
+            return Err(BrdfError::invalid(format!(
+                "a specular part has 1 to {MAX_SPECULAR_KNOTS} σ knots, not {n}"
+            )));
+        }
+        if let Some(i) = (0..n).find(|&i| {
+            let s = sigma_deg[i];
+            !(0.0..=90.0).contains(&s) || (i > 0 && s <= sigma_deg[i - 1])
+        }) {
+            return Err(BrdfError::invalid(format!(
+                "specular σ knot {i} is {}°: the knots increase strictly within [0°, 90°]",
+                sigma_deg[i]
+            )));
+        }
+        if reflectance.is_empty()
+            || !reflectance.len().is_multiple_of(n)
+            || transmittance.len() != reflectance.len()
+        {
+            return Err(BrdfError::invalid(format!(
+                "a specular part with {n} σ knots holds {} reflectance and {} transmittance values: want one per knot and channel each",
+                reflectance.len(),
+                transmittance.len()
+            )));
+        }
+        if reflectance
+            .iter()
+            .chain(&transmittance)
+            .any(|v| !v.is_finite())
+        {
+            return Err(BrdfError::invalid(
+                "the specular part holds a non-finite number",
+            ));
+        }
+        if !(ior.is_finite() && ior > 0.0) {
+            return Err(BrdfError::invalid(format!(
+                "specular index of refraction {ior}: must be finite and > 0"
+            )));
+        }
+        Ok(SpecularPart {
+            sigma_deg,
+            reflectance,
+            transmittance,
+            ior,
+        })
+    }
+
+    /// A part that does not depend on the incidence (one knot at σ = 0).
+    ///
+    /// ```
+    /// let s = gonio_brdf::SpecularPart::constant(vec![0.1, 0.2, 0.3], vec![0.0; 3], 1.5)?;
+    /// assert!(s.is_constant());
+    /// assert_eq!(s.channel_count(), 3);
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
+    pub fn constant(reflectance: Vec<f32>, transmittance: Vec<f32>, ior: f32) -> Result<Self> {
+        Self::new(vec![0.0], reflectance, transmittance, ior)
+    }
+
+    /// The σ knots in degrees.
+    pub fn sigma_deg(&self) -> &[f32] {
+        &self.sigma_deg
+    }
+    /// Channels per knot.
+    pub fn channel_count(&self) -> usize {
+        self.reflectance.len() / self.sigma_deg.len()
+    }
+    /// Whether the part is the same at every incidence (one knot).
+    pub fn is_constant(&self) -> bool {
+        self.sigma_deg.len() == 1
+    }
+    /// Every reflectance value, per (σ knot, channel), knots outermost.
+    pub fn reflectance(&self) -> &[f32] {
+        &self.reflectance
+    }
+    /// Every transmittance value, per (σ knot, channel), knots outermost.
+    pub fn transmittance(&self) -> &[f32] {
+        &self.transmittance
+    }
+    /// The index of refraction of the transmitted ray.
+    pub fn ior(&self) -> f32 {
+        self.ior
+    }
+
+    /// The reflectance per channel at incidence `sigma_deg` into `out` (one value per channel;
+    /// extra entries of `out` are left alone).
+    pub fn reflectance_at(&self, sigma_deg: f32, out: &mut [f32]) {
+        self.interpolate(&self.reflectance, sigma_deg, out)
+    }
+    /// The transmittance per channel at incidence `sigma_deg` into `out`.
+    pub fn transmittance_at(&self, sigma_deg: f32, out: &mut [f32]) {
+        self.interpolate(&self.transmittance, sigma_deg, out)
+    }
+
+    /// Largest value of each channel over the knots (an upper bound at every σ, the values being
+    /// linear between knots): `reflectance` when `transmitted` is false.
+    pub fn max_per_channel(&self, transmitted: bool) -> Vec<f32> {
+        let v = if transmitted {
+            &self.transmittance
+        } else {
+            &self.reflectance
+        };
+        let c = self.channel_count();
+        (0..c)
+            .map(|k| v.iter().skip(k).step_by(c).fold(0f32, |m, &x| m.max(x)))
+            .collect()
+    }
+
+    /// The sum of two parts of the same channels (an SDR's reflectance and an SDT's
+    /// transmittance) on the union of their σ knots, where each is exactly what it was (both
+    /// being linear between their knots, to f32 rounding; negative values, which evaluation
+    /// clamps, become 0). The index of refraction is that of
+    /// the part with a transmittance (`self`'s when both or neither have one).
+    ///
+    /// ```
+    /// use gonio_brdf::SpecularPart;
+    /// let r = SpecularPart::new(vec![0.0, 60.0], vec![0.1, 0.4], vec![0.0; 2], 1.0)?;
+    /// let t = SpecularPart::new(vec![30.0], vec![0.0], vec![0.5], 1.0)?;
+    /// let both = r.add(&t)?;
+    /// assert_eq!(both.sigma_deg(), &[0.0, 30.0, 60.0]);
+    /// assert_eq!(both.reflectance(), &[0.1, 0.25, 0.4]);
+    /// assert_eq!(both.transmittance(), &[0.5, 0.5, 0.5]);
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
+    pub fn add(&self, other: &SpecularPart) -> Result<SpecularPart> {
+        let c = self.channel_count();
+        if other.channel_count() != c {
+            return Err(BrdfError::invalid(format!(
+                "specular parts of {c} and {} channels cannot be added",
+                other.channel_count()
+            )));
+        }
+        let mut knots: Vec<f32> = self
+            .sigma_deg
+            .iter()
+            .chain(&other.sigma_deg)
+            .copied()
+            .collect();
+        knots.sort_by(f32::total_cmp);
+        knots.dedup();
+        let (mut r, mut t) = (vec![0f32; knots.len() * c], vec![0f32; knots.len() * c]);
+        let mut buf = vec![0f32; c];
+        for (i, &k) in knots.iter().enumerate() {
+            for p in [self, other] {
+                for (values, out) in [(&p.reflectance, &mut r), (&p.transmittance, &mut t)] {
+                    p.interpolate(values, k, &mut buf);
+                    for (o, b) in out[i * c..(i + 1) * c].iter_mut().zip(&buf) {
+                        *o += b;
+                    }
+                }
+            }
+        }
+        let has_t = |p: &SpecularPart| p.transmittance.iter().any(|&v| v != 0.0);
+        let ior = if has_t(other) && !has_t(self) {
+            other.ior
+        } else {
+            self.ior
+        };
+        SpecularPart::new(knots, r, t, ior)
+    }
+
+    fn interpolate(&self, values: &[f32], sigma_deg: f32, out: &mut [f32]) {
+        let c = self.channel_count();
+        let k = &self.sigma_deg;
+        // Knot pair and weight; NaN goes to the first knot.
+        let (i, t) = match k.partition_point(|&x| x <= sigma_deg) {
+            0 => (0, 0.0),
+            j if j == k.len() => (j - 1, 0.0),
+            j => (j - 1, (sigma_deg - k[j - 1]) / (k[j] - k[j - 1])),
+        };
+        for (ch, o) in out.iter_mut().take(c).enumerate() {
+            let a = values[i * c + ch];
+            let b = values.get((i + 1) * c + ch).copied().unwrap_or(a);
+            *o = (a + t * (b - a)).max(0.0);
+        }
+    }
 }
 
 /// Index of the ψ axis (incidence azimuth) in [`Table::axes`].
@@ -106,8 +316,9 @@ pub struct Table {
     strides: [usize; 4],
     /// Total integrated scatter from the file, per (ψ knot, σ knot, channel), if it had one.
     pub tis: Option<Vec<Option<f32>>>,
-    /// The mirror (and refraction) part the file adds to the tabulated BRDF, if any.
-    pub specular: Option<SpecularPart>,
+    /// The mirror (and refraction) part the file adds to the tabulated BRDF, if any; its
+    /// channels are the table's ([`Table::set_specular`]).
+    specular: Option<SpecularPart>,
     /// Free text: where the table came from (file header comments, model parameters).
     pub provenance: String,
     /// The samples hold f·cos θo (at each knot's own θo), and evaluation divides the
@@ -253,6 +464,40 @@ impl Table {
     pub fn axis(&self, i: usize) -> &Axis {
         &self.axes[i]
     }
+    /// The mirror (and refraction) part the file adds to the tabulated BRDF, if any.
+    pub fn specular(&self) -> Option<&SpecularPart> {
+        self.specular.as_ref()
+    }
+
+    /// Give the table a specular part (replacing any); refused when its channel count is not
+    /// the table's.
+    ///
+    /// ```
+    /// use gonio_brdf::model::generate::{generate, GridSpec};
+    /// use gonio_brdf::{model::Model, SpecularPart};
+    /// let mut t = generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d())?;
+    /// assert!(t.set_specular(SpecularPart::constant(vec![0.1; 3], vec![0.0; 3], 1.5)?).is_err());
+    /// t.set_specular(SpecularPart::constant(vec![0.1], vec![0.0], 1.5)?)?;
+    /// assert_eq!(t.specular().unwrap().reflectance(), &[0.1]);
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
+    pub fn set_specular(&mut self, part: SpecularPart) -> Result<()> {
+        if part.channel_count() != self.channel_count() {
+            return Err(BrdfError::invalid(format!(
+                "a specular part of {} channels for a table of {}",
+                part.channel_count(),
+                self.channel_count()
+            )));
+        }
+        self.specular = Some(part);
+        Ok(())
+    }
+
+    /// Remove the specular part, returning it.
+    pub fn take_specular(&mut self) -> Option<SpecularPart> {
+        self.specular.take()
+    }
+
     /// What the channels mean.
     pub fn channels(&self) -> &Channels {
         &self.channels

@@ -1,13 +1,14 @@
-//! `gonio convert`: any readable BRDF file to gonio's native format, Zemax text, MERL binary or
-//! an RGL material file (Mitsuba 3's `measured`); with `--resample`, any source (RGL, MERL, a
-//! table) to a specular table with a target error.
+//! `gonio convert`: any readable BRDF file to gonio's native format, Zemax text, MERL binary,
+//! Integra DDR/DDT/SDR/SDT, SSDD or an RGL material file (Mitsuba 3's `measured`); with
+//! `--resample`, any source (RGL, MERL, a table) to a specular table with a target error;
+//! with `--specular`, a table with an SDR/SDT file's delta part added.
 
 use super::excerpt;
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use gonio_brdf::model::{Brdf, MerlBrdf};
 use gonio_brdf::quadrature::resample::{albedo_rows, resample, ErrorStats, ResampleOptions};
 use gonio_brdf::quadrature::rgl_fit;
-use gonio_brdf::{Format, Source};
+use gonio_brdf::{Format, Source, SpecularPart};
 use std::path::{Path, PathBuf};
 
 /// Largest `--max-error` and `--max-albedo-error` (relative, so 1 is 100 %).
@@ -19,11 +20,17 @@ pub const KNOT_LIMITS: (usize, usize) = (4, 4096);
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Input file (any format gonio reads: .gonio, Zemax .bsdf, RGL .bsdf, MERL .binary,
-    /// Integra .ddr).
+    /// Integra .ddr/.ddt/.sdr/.sdt, .ssdd).
     pub input: PathBuf,
     /// Output file; the format follows the extension (.gonio native, .bsdf Zemax, .binary
-    /// MERL, .ddr Integra, .ssdd SSDD); another extension needs --to, and so does an RGL file (`--to rgl`, also .bsdf).
+    /// MERL, .ddr/.ddt/.sdr/.sdt Integra, .ssdd SSDD); another extension needs --to, and so
+    /// does an RGL file (`--to rgl`, also .bsdf). What the output cannot hold is printed.
     pub output: PathBuf,
+    /// Add the specular (delta) part of this file to the table: an Integra .sdr (mirror
+    /// reflectance per incidence) or .sdt (straight-through transmittance), or any table with
+    /// one. Twice (an .sdr and an .sdt) adds both. Replaces the input's own specular part.
+    #[arg(long, value_name = "FILE")]
+    pub specular: Vec<PathBuf>,
     /// Output format, for an output name without one of those extensions (it must agree with
     /// the extension when there is one).
     #[arg(long, value_enum)]
@@ -68,6 +75,8 @@ pub struct Args {
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum To {
+    /// gonio's own table format (`.gonio`).
+    #[value(alias = "gonio")]
     Native,
     Zemax,
     Merl,
@@ -75,6 +84,12 @@ pub enum To {
     Rgl,
     /// Integra DDR text (`.ddr`).
     Ddr,
+    /// Integra DDT text (`.ddt`: DDR text of a transmission table; the name must say .ddt).
+    Ddt,
+    /// Integra SDR text (`.sdr`): the table's specular reflectance per incidence only.
+    Sdr,
+    /// Integra SDT text (`.sdt`): the table's specular transmittance per incidence only.
+    Sdt,
     /// SSDD (`.ssdd`), text unless --binary.
     Ssdd,
 }
@@ -86,7 +101,9 @@ impl From<To> for Format {
             To::Zemax => Format::Zemax,
             To::Merl => Format::Merl,
             To::Rgl => Format::RglTensor,
-            To::Ddr => Format::Ddr,
+            To::Ddr | To::Ddt => Format::Ddr,
+            To::Sdr => Format::Sdr,
+            To::Sdt => Format::Sdt,
             To::Ssdd => Format::Ssdd,
         }
     }
@@ -106,7 +123,7 @@ pub fn output_format(output: &Path, to: Option<To>) -> Result<Format> {
         ),
         (Some(f), _) | (None, Some(f)) => Ok(f),
         (None, None) => bail!(
-            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf, .binary, .ddr or .ssdd, or pass --to native|zemax|merl|rgl|ddr|ssdd",
+            "{}: cannot tell the output format from the extension; name it .gonio, .bsdf, .binary, .ddr, .ddt, .sdr, .sdt or .ssdd, or pass --to gonio|zemax|merl|rgl|ddr|ddt|sdr|sdt|ssdd",
             output.display()
         ),
     }
@@ -258,6 +275,24 @@ fn resample_table(a: &Args, in_format: Format, src: &Source) -> Result<gonio_brd
     Ok(t)
 }
 
+/// The specular parts of the `--specular` files, added together (None without one).
+fn specular_part(files: &[PathBuf]) -> Result<Option<SpecularPart>> {
+    let mut sum: Option<SpecularPart> = None;
+    for f in files {
+        let (_, t) = gonio_brdf::io::load_table(f)?;
+        let part = t.specular().cloned().with_context(|| {
+            format!("--specular {}: the file has no specular part", f.display())
+        })?;
+        sum = Some(match sum {
+            None => part,
+            Some(s) => s
+                .add(&part)
+                .with_context(|| format!("--specular {}", f.display()))?,
+        });
+    }
+    Ok(sum)
+}
+
 pub fn run(a: Args) -> Result<()> {
     // Everything that can be refused is refused before the file is read or resampled.
     let format = output_format(&a.output, a.to)?;
@@ -280,6 +315,19 @@ pub fn run(a: Args) -> Result<()> {
     if a.resample && format == Format::Zemax {
         bail!("{}: a resampled table holds f·cos θo, which Zemax files cannot say: write it as .gonio", a.output.display());
     }
+    if a.specular.len() > 2 {
+        bail!(
+            "--specular is given {} times: at most twice (an .sdr and an .sdt)",
+            a.specular.len()
+        );
+    }
+    if !a.specular.is_empty() && matches!(format, Format::Merl | Format::RglTensor) {
+        bail!(
+            "--specular adds a delta part to a table; a {} file cannot hold one: write .gonio",
+            format.name()
+        );
+    }
+    let specular = specular_part(&a.specular)?;
     let (in_format, src) = gonio_brdf::io::load(&a.input)?;
     if src.table().is_some_and(|t| t.transmission)
         && (a.resample || matches!(format, Format::Merl | Format::RglTensor))
@@ -296,7 +344,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         Format::RglTensor => write_rgl(&a, in_format, &src)?,
         _ => {
-            let table = match (&src, a.resample) {
+            let mut table = match (&src, a.resample) {
                 (Source::Table(t), false) => t.clone(),
                 (_, false) => bail!(
                     "{} ({}) is a measurement, not a specular table: add --resample to turn it into one, or write it with --to rgl or as .binary",
@@ -305,6 +353,20 @@ pub fn run(a: Args) -> Result<()> {
                 ),
                 (_, true) => resample_table(&a, in_format, &src)?,
             };
+            if let Some(part) = specular {
+                table
+                    .set_specular(part)
+                    .with_context(|| format!("--specular on {}", a.input.display()))?;
+            }
+            let lost = gonio_brdf::io::dropped(format, &table);
+            if !lost.is_empty() {
+                eprintln!(
+                    "note: {} ({}) does not hold {}",
+                    a.output.display(),
+                    format.name(),
+                    lost.join(", ")
+                );
+            }
             if format == Format::Ssdd && a.binary {
                 let bytes = gonio_brdf::io::ssdd::write(&table, true)?;
                 gonio_brdf::io::write_atomic(&a.output, &bytes)?;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr, .ssdd) or a measurement (RGL .bsdf,
+    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr/.sdr/.sdt, .ssdd) or a measurement (RGL .bsdf,
     /// MERL .binary).
     pub file: PathBuf,
     /// Input CSV, `-` for stdin: rows `wi_x,wi_y,wi_z,wo_x,wo_y,wo_z` (an optional first line
@@ -38,6 +38,11 @@ pub struct Args {
     /// draws wo given wi.
     #[arg(long)]
     pub pdf: bool,
+    /// Append the table's specular (delta) part at wi's incidence angle: columns `R_<channel>`
+    /// (mirror reflectance) then `T_<channel>` (transmittance), fractions; 0 without one
+    /// (an Integra .sdr/.sdt file holds only this part). Tables only.
+    #[arg(long)]
+    pub specular: bool,
 }
 
 #[derive(Debug, Clone, Copy, Default, clap::ValueEnum)]
@@ -183,6 +188,22 @@ pub fn run(a: Args) -> Result<()> {
     if a.pdf {
         out.push_str(",pdf");
     }
+    let specular = match (a.specular, brdf.source()) {
+        (false, _) => None,
+        (true, gonio_brdf::eval::SourceRef::Table(t)) => Some(t.specular()),
+        (true, _) => bail!(
+            "--specular: {} ({}) is not a table; only tables have a specular part",
+            a.file.display(),
+            format.name()
+        ),
+    };
+    if specular.is_some() {
+        for k in ["R", "T"] {
+            for name in brdf.channels().names() {
+                out.push_str(&format!(",{k}_{name}"));
+            }
+        }
+    }
     out.push('\n');
     let n = pairs.len();
     // Channel-major like the kernels.
@@ -227,9 +248,28 @@ pub fn run(a: Args) -> Result<()> {
             out.push(',');
             out.push_str(&pdf[i].to_string());
         }
+        if let Some(part) = specular {
+            push_specular(&mut out, part, pairs[i].0, c);
+        }
         out.push('\n');
     }
     super::write_output(&a.output, out.as_bytes())
+}
+
+/// The specular part's reflectance then transmittance per channel at `wi`'s incidence, as CSV
+/// fields each after a comma (zeros without a part, or for wi at or below the horizon).
+fn push_specular(out: &mut String, part: Option<&gonio_brdf::SpecularPart>, wi: DVec3, c: usize) {
+    let (mut r, mut t) = (vec![0f32; c], vec![0f32; c]);
+    let len = wi.length();
+    if let Some(p) = part.filter(|_| len > 0.0 && wi.z > 0.0) {
+        let sigma = (wi.z / len).min(1.0).acos().to_degrees() as f32;
+        p.reflectance_at(sigma, &mut r);
+        p.transmittance_at(sigma, &mut t);
+    }
+    for v in r.iter().chain(&t) {
+        out.push(',');
+        out.push_str(&v.to_string());
+    }
 }
 
 /// Directions as structure-of-arrays f32; the kernels normalise.

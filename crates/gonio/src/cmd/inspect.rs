@@ -17,7 +17,7 @@ macro_rules! put {
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file: a table (gonio .gonio, Zemax .bsdf, Integra .ddr, .ssdd) or a measurement (RGL
+    /// The BRDF file: a table (gonio .gonio, Zemax .bsdf, Integra .ddr/.sdr/.sdt, .ssdd) or a measurement (RGL
     /// .bsdf, MERL .binary).
     pub file: PathBuf,
     /// Print one JSON object on stdout instead of text.
@@ -77,6 +77,33 @@ fn list(v: &[f32]) -> String {
         .map(|x| x.to_string())
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// The specular part: one line if constant, else a line per σ knot.
+fn specular_lines(s: &gonio_brdf::SpecularPart) -> String {
+    let c = s.channel_count();
+    let (r, tr) = (s.reflectance(), s.transmittance());
+    if s.is_constant() {
+        return format!(
+            "specular   reflectance {}, transmittance {}, ior {}",
+            list(r),
+            list(tr),
+            s.ior()
+        );
+    }
+    let mut out = format!(
+        "specular   {} σ knots (linear between them, constant beyond); ior {}",
+        s.sigma_deg().len(),
+        s.ior()
+    );
+    for (i, k) in s.sigma_deg().iter().enumerate() {
+        out.push_str(&format!(
+            "\n  σ {k:>6.2}°  reflectance {}  transmittance {}",
+            list(&r[i * c..(i + 1) * c]),
+            list(&tr[i * c..(i + 1) * c])
+        ));
+    }
+    out
 }
 
 /// One albedo row: (ψ°, σ°, per-channel albedo, file TIS per channel).
@@ -208,7 +235,10 @@ pub fn describe(a: &Args) -> Result<String> {
             "channels": {"kind": t.channels().label(), "count": t.channel_count(), "names": t.channels().names()},
             "axes": axes,
             "values": {"count": samples.len(), "min": min, "max": max, "negative": negative},
-            "specular": t.specular.as_ref().map(|s| json!({"reflectance": s.reflectance, "transmittance": s.transmittance, "ior": s.ior})),
+            "specular": t.specular().map(|s| {
+                let per_knot = |v: &[f32]| v.chunks(s.channel_count()).map(|c| c.to_vec()).collect::<Vec<_>>();
+                json!({"sigma_deg": s.sigma_deg(), "reflectance": per_knot(s.reflectance()), "transmittance": per_knot(s.transmittance()), "ior": s.ior()})
+            }),
             "provenance": t.provenance,
             "cosine_weighted": t.cosine_weighted,
             "scatter": if t.transmission { "transmission" } else { "reflection" },
@@ -251,19 +281,17 @@ pub fn describe(a: &Args) -> Result<String> {
             ax["max_deg"].as_f64().unwrap_or(0.0),
         );
     }
-    put!(o,
-        "values     {} samples, {min:.6e} .. {max:.6e} 1/sr, {negative} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)",
-        samples.len(),
-        100.0 * negative as f64 / samples.len().max(1) as f64
-    );
-    if let Some(s) = &t.specular {
-        put!(
-            o,
-            "specular   reflectance {}, transmittance {}, ior {}",
-            list(&s.reflectance),
-            list(&s.transmittance),
-            s.ior
+    if max == 0.0 && min == 0.0 && t.specular().is_some() {
+        put!(o, "values     none: the tabulated BRDF is zero; the file holds only the specular (delta) part below");
+    } else {
+        put!(o,
+            "values     {} samples, {min:.6e} .. {max:.6e} 1/sr, {negative} negative ({:.2} %; kept, interpolated values clamp to ≥ 0)",
+            samples.len(),
+            100.0 * negative as f64 / samples.len().max(1) as f64
         );
+    }
+    if let Some(s) = t.specular() {
+        put!(o, "{}", specular_lines(s));
     }
     if t.cosine_weighted {
         put!(

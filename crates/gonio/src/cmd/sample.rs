@@ -11,7 +11,7 @@ pub const MAX_SAMPLES: usize = 10_000_000;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr, .ssdd) or a measurement (RGL .bsdf,
+    /// The BRDF file: a table (.gonio, Zemax .bsdf, Integra .ddr/.sdr/.sdt, .ssdd) or a measurement (RGL .bsdf,
     /// MERL .binary).
     pub file: PathBuf,
     /// The incident direction `X,Y,Z` in the local frame (+z the normal; towards the light, as
