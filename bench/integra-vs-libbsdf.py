@@ -9,6 +9,10 @@ Two directions, on random direction pairs (uniform on the upper hemisphere, seed
    difference must be ≤ 1e-4.
 2. libbsdf writes: its DDR and SSDD writers convert the shared Zemax file (`libbsdf-tool
    convert`); gonio reads libbsdf's files and evaluates them beside libbsdf's own evaluation.
+3. SDR/SDT: a specular reflectance and a transmittance per incidence (an RGB and a spectral
+   file), written by gonio (`convert --specular`, then `.sdr`/`.sdt`) and by libbsdf's
+   SdrWriter, evaluated by both at random incidences within the knots (`gonio eval
+   --specular`, `libbsdf-tool specular`).
 
 libbsdf extrapolates past the end knots and never clamps negative interpolated values;
 `--clamp-angles --nonneg` makes it follow DESIGN.md's table rules (clamp, ≥ 0), which is
@@ -46,6 +50,75 @@ def compare(a, b):
     scale = np.maximum(np.abs(a), 1e-3 * np.abs(a).max())
     d = np.abs(a - b) / scale
     return float(np.median(d)), float(np.quantile(d, 0.99)), float(d.max())
+
+
+SDR_RGB = """;; a clear coat (made-up numbers)
+Source Measured
+TypeColorModel RGB
+sigma 7
+ 0 10 25 40 55 70 85
+red def 0.04 0.0401 0.041 0.047 0.07 0.18 0.61 enddef
+gre def 0.042 0.0421 0.043 0.049 0.072 0.185 0.62 enddef
+blu def 0.05 0.0501 0.051 0.057 0.08 0.19 0.63 enddef
+"""
+
+SDT_SPECTRAL = """;; a tinted pane (made-up numbers)
+Source Measured
+TypeColorModel spectral 3
+sigma 5
+ 0 20 45 70 89
+wl 450 def 0.8 0.79 0.75 0.5 0.05 enddef
+wl 550 def 0.85 0.84 0.8 0.55 0.06 enddef
+wl 650 def 0.7 0.69 0.66 0.45 0.04 enddef
+"""
+
+
+def sdr_rows(a, tmp, rng):
+    """SDR and SDT values of gonio and libbsdf at random incidences inside the knots."""
+    rows = []
+    lam = os.path.join(tmp, "black.gonio")
+    for name, text, rho in [("coat.sdr", SDR_RGB, "0,0,0"), ("pane.sdt", SDT_SPECTRAL, None)]:
+        src = os.path.join(tmp, name)
+        with open(src, "w") as f:
+            f.write(text)
+        lo, hi = (0.0, 85.0) if name.endswith(".sdr") else (0.0, 89.0)
+        sig = np.sort(rng.uniform(lo, hi, 2000))
+        kind = "reflectance" if name.endswith(".sdr") else "transmittance"
+
+        def gonio_at(f):
+            rad = np.radians(sig)
+            wi = np.stack([np.sin(rad), np.zeros_like(rad), np.cos(rad)], axis=1)
+            p = os.path.join(tmp, "sigma-pairs.csv")
+            np.savetxt(p, np.hstack([wi, np.tile([0.0, 0.0, 1.0], (len(sig), 1))]), delimiter=",",
+                       fmt="%.12f", header="wi_x,wi_y,wi_z,wo_x,wo_y,wo_z", comments="")
+            v = csv_values(run([a.gonio, "eval", f, "-i", p, "--specular"]))
+            c = v.shape[1] // 3  # f, then R and T per channel
+            return v[:, c:2 * c] if kind == "reflectance" else v[:, 2 * c:]
+
+        def lb_at(f):
+            out = run([a.tool, "-q", "specular", f, *[f"{x:.12f}" for x in sig]])
+            lines = [l.split(",") for l in out.strip().splitlines()[1:] if l.startswith(kind)]
+            return np.array([[float(x) for x in l[2:]] for l in lines])
+
+        # gonio writes: the file attached to a table, then written alone as .sdr/.sdt.
+        table = os.path.join(tmp, name + ".gonio")
+        if rho is not None:
+            run([a.gonio, "generate", "lambert", "--rho", rho, "-o", lam])
+            run([a.gonio, "convert", lam, table, "--specular", src])
+        else:
+            run([a.gonio, "convert", src, table])
+        out = os.path.join(tmp, "by-gonio-" + name)
+        run([a.gonio, "convert", table, out])
+        med, p99, mx = compare(gonio_at(src), lb_at(out))
+        rows.append({"direction": "gonio writes, libbsdf reads", "format": name[-4:],
+                     "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
+        # libbsdf writes (its SdrWriter), gonio reads.
+        out = os.path.join(tmp, "by-libbsdf-" + name)
+        run([a.tool, "-q", "convert", src, out])
+        med, p99, mx = compare(lb_at(out), gonio_at(out))
+        rows.append({"direction": "libbsdf writes, gonio reads", "format": name[-4:],
+                     "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
+    return rows
 
 
 def main():
@@ -87,6 +160,7 @@ def main():
         rows.append({"direction": "libbsdf writes, gonio reads", "format": ext,
                      "source": "brown-vinyl-is-sa.bsdf", "median_rel": med, "p99_rel": p99,
                      "max_rel": mx})
+    rows += sdr_rows(a, tmp, rng)
     for r in rows:
         print(f"{r['direction']:28s} {r['format']:13s} {r['source']:26s} median {r['median_rel']:.1e}  "
               f"p99 {r['p99_rel']:.1e}  max {r['max_rel']:.1e}")

@@ -68,6 +68,7 @@
 #include <libbsdf/Common/Version.h>
 #include <libbsdf/Reader/ReaderUtility.h>
 #include <libbsdf/Writer/DdrWriter.h>
+#include <libbsdf/Writer/SdrWriter.h>
 #include <libbsdf/Writer/SsddWriter.h>
 
 namespace {
@@ -88,8 +89,13 @@ const char* kUsage =
     "      --echo          prefix each output line with the input pair\n"
     "      --angles        append libbsdf's four parameters (degrees) for each pair\n"
     "      --btdf          use the file's BTDF when it holds both (SSDD, LightTools)\n"
+    "  specular FILE SIGMA_DEG...\n"
+    "      The file's specular reflectance and transmittance (SDR/SDT, SSDD specular blocks)\n"
+    "      at each incidence, by libbsdf's interpolation (it extrapolates past the end knots).\n"
+    "      Prints a header line, then one CSV line per angle: kind,sigma_deg,values...\n"
     "  convert IN OUT [--arrange] [--binary]\n"
-    "      OUT extension: .ddr/.ddt (lb::DdrWriter), .ssdd (lb::SsddWriter).\n"
+    "      OUT extension: .ddr/.ddt (lb::DdrWriter), .ssdd (lb::SsddWriter), .sdr/.sdt\n"
+    "      (lb::SdrWriter: the input's specular reflectance / transmittance).\n"
     "      --arrange  apply lb::DdrWriter::arrange (what lbconv -arrangement does: add 0/90 deg\n"
     "                 knots by extrapolation, copy phi 0 to 360, fix energy conservation)\n"
     "      --binary   SSDD tabular data in binary instead of ASCII\n"
@@ -572,6 +578,38 @@ int cmdInfo(const std::vector<std::string>& args)
     return 0;
 }
 
+// ----------------------------------------------------------------------------- specular
+
+int cmdSpecular(const std::vector<std::string>& args)
+{
+    if (args.size() < 2) {
+        std::cerr << kUsage;
+        return 2;
+    }
+    Loaded l;
+    if (!load(args[0], &l)) return 1;
+    std::ostream& out = *g_out;
+    out << "kind,sigma_deg,values\n";
+    bool any = false;
+    for (auto [kind, ss] : {std::pair{"reflectance", l.material->getSpecularReflectances()},
+                            std::pair{"transmittance", l.material->getSpecularTransmittances()}}) {
+        if (!ss) continue;
+        any = true;
+        for (size_t i = 1; i < args.size(); ++i) {
+            double deg = std::strtod(args[i].c_str(), nullptr);
+            lb::Spectrum sp = ss->getSpectrum(deg * M_PI / 180.0);
+            out << kind << "," << num(deg);
+            for (int k = 0; k < sp.size(); ++k) out << "," << num(sp[k]);
+            out << "\n";
+        }
+    }
+    if (!any) {
+        std::cerr << "error: " << args[0] << " holds no specular reflectance or transmittance\n";
+        return 1;
+    }
+    return 0;
+}
+
 // ----------------------------------------------------------------------------- convert
 
 int cmdConvert(const std::vector<std::string>& args)
@@ -588,8 +626,9 @@ int cmdConvert(const std::vector<std::string>& args)
     }
     bool toDdr = endsWith(outPath, ".ddr"), toDdt = endsWith(outPath, ".ddt");
     bool toSsdd = endsWith(outPath, ".ssdd");
-    if (!toDdr && !toDdt && !toSsdd) {
-        std::cerr << "error: output extension must be .ddr, .ddt or .ssdd\n";
+    bool toSdr = endsWith(outPath, ".sdr"), toSdt = endsWith(outPath, ".sdt");
+    if (!toDdr && !toDdt && !toSsdd && !toSdr && !toSdt) {
+        std::cerr << "error: output extension must be .ddr, .ddt, .ssdd, .sdr or .sdt\n";
         return 1;
     }
 
@@ -597,6 +636,22 @@ int cmdConvert(const std::vector<std::string>& args)
     if (!load(inPath, &l)) return 1;
     std::string comments = std::string("Converted by gonio's libbsdf-tool (libbsdf ") + lb::getVersion() +
                            ") from " + inPath;
+
+    if (toSdr || toSdt) {
+        auto ss = toSdr ? l.material->getSpecularReflectances()
+                        : l.material->getSpecularTransmittances();
+        if (!ss) {
+            std::cerr << "error: " << inPath << " holds no specular "
+                      << (toSdr ? "reflectance" : "transmittance") << "\n";
+            return 1;
+        }
+        if (!lb::SdrWriter::write(outPath, *ss, comments)) {
+            std::cerr << "error: lb::SdrWriter failed for " << outPath << "\n";
+            return 1;
+        }
+        std::cerr << "wrote " << outPath << " (SDR writer)\n";
+        return 0;
+    }
 
     if (toSsdd) {
         // Everything the input holds (BRDF/BTDF/specular parts), values as stored: 1/sr,
@@ -682,6 +737,7 @@ int main(int argc, char** argv)
     if (cmd == "eval") rc = cmdEval(args);
     else if (cmd == "convert") rc = cmdConvert(args);
     else if (cmd == "info") rc = cmdInfo(args);
+    else if (cmd == "specular") rc = cmdSpecular(args);
     else {
         std::cerr << "error: unknown command " << cmd << "\n" << kUsage;
         rc = 2;
