@@ -78,17 +78,47 @@ pub fn to_specular(wi: DVec3, wo: DVec3) -> SpecularAngles {
     } else {
         0.0
     };
-    let (r, e1, e2) = specular_frame(wi);
-    // θ = acos(wo·r), taken as atan2(|wo × r|, wo·r).
-    let theta = wo.cross(r).length().atan2(wo.dot(r));
-    // φ = atan2(wo·e2, wo·e1): 0 points from r towards n.
-    let phi = turn(wo.dot(e2).atan2(wo.dot(e1)));
+    let (theta, phi) = angles_in_frame(specular_frame(wi), wo);
     SpecularAngles {
         sigma,
         psi,
         theta,
         phi,
     }
+}
+
+/// The frame `(r, e1, e2)` of an incidence given by its angles (σ, ψ): [`specular_frame`] of
+/// that direction for σ > 0, and at σ = 0 the frame turned by ψ rather than the ψ = 0
+/// convention. A tilted table ([`crate::model::Table::tilt`]) measures θ and φ about the mirror
+/// direction of σ + offset with the true wi's ψ, also where σ + offset is 0.
+///
+/// ```
+/// use gonio_brdf::coords::{specular_frame, specular_frame_of};
+/// use glam::DVec3;
+/// let wi = DVec3::new(0.3, 0.4, 0.75f64.sqrt());
+/// let (a, b) = (specular_frame(wi), specular_frame_of(30f64.to_radians(), 0.4f64.atan2(0.3)));
+/// assert!((a.0 - b.0).length() < 1e-12 && (a.1 - b.1).length() < 1e-12);
+/// // At normal incidence the mirror is the normal and e2 keeps ψ.
+/// let (r, _, e2) = specular_frame_of(0.0, std::f64::consts::FRAC_PI_2);
+/// assert!((r - DVec3::Z).length() < 1e-12 && (e2 + DVec3::X).length() < 1e-12);
+/// ```
+pub fn specular_frame_of(sigma: f64, psi: f64) -> (DVec3, DVec3, DVec3) {
+    let (ss, cs) = sigma.sin_cos();
+    let (sp, cp) = psi.sin_cos();
+    let r = DVec3::new(-ss * cp, -ss * sp, cs);
+    let e1 = DVec3::new(cs * cp, cs * sp, ss);
+    let e2 = DVec3::new(-sp, cp, 0.0);
+    (r, e1, e2)
+}
+
+/// θ (from `r`) and φ (about `r`, from `e1`) of a unit direction `wo` in a frame `(r, e1, e2)`.
+pub fn angles_in_frame(frame: (DVec3, DVec3, DVec3), wo: DVec3) -> (f64, f64) {
+    let (r, e1, e2) = frame;
+    // θ = acos(wo·r), taken as atan2(|wo × r|, wo·r).
+    let theta = wo.cross(r).length().atan2(wo.dot(r));
+    // φ = atan2(wo·e2, wo·e1): 0 points from r towards n.
+    let phi = turn(wo.dot(e2).atan2(wo.dot(e1)));
+    (theta, phi)
 }
 
 /// Directions of given specular angles: `wi` from (σ, ψ), then

@@ -3,7 +3,7 @@
 
 use glam::DVec3;
 use gonio_brdf::model::generate::{generate, GridSpec};
-use gonio_brdf::model::Model;
+use gonio_brdf::model::{Model, Table};
 use gonio_brdf::testdata::shared_path;
 use gonio_brdf::{PreparedBrdf, Source};
 use gonio_simd::{level_tests, Isa};
@@ -237,7 +237,7 @@ fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
 use gonio_brdf::chisq::{ChiSquare, ChiSquareReport};
 
 /// The chi-square tests of this file, for the Šidák correction.
-const CHI2_TESTS: usize = 40;
+const CHI2_TESTS: usize = 48;
 
 /// A Lambert table and a cosine-weighted table, beside `tables()`.
 fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
@@ -253,7 +253,21 @@ fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
     .unwrap();
     // The same samples read as f·cos θo (flag bit 2): a different BRDF, f = value / cos θo.
     cw.cosine_weighted = true;
+    // Tilted lobe axes (DDR sigmaT): the reference per lane, the table's lattice sampler.
+    let tilted = |mut t: Table, per_radian: f32| {
+        let k = t.axis(gonio_brdf::model::table::SIGMA).knots().to_vec();
+        t.set_tilt(Some(k.iter().map(|x| per_radian * x).collect()))
+            .unwrap();
+        PreparedBrdf::new(Source::Table(t)).unwrap()
+    };
+    let (phong, ggx) = (tables()[0].1.clone(), tables()[1].1.clone());
+    let table = |b: &PreparedBrdf| match b.source() {
+        gonio_brdf::eval::SourceRef::Table(t) => t.clone(),
+        _ => unreachable!(),
+    };
     vec![
+        ("tilted-3d", tilted(table(&phong), 0.15)),
+        ("tilted-4d", tilted(table(&ggx), -0.3)),
         (
             "lambert-3d",
             PreparedBrdf::new(Source::Table(lambert)).unwrap(),

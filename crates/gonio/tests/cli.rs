@@ -1242,3 +1242,81 @@ fn report_writes_a_self_contained_page() {
     let o = gonio(&["report", s(&g), "-o", s(&tmp("report.txt"))], None);
     assert!(!o.status.success() && stderr(&o).contains("name it .html"));
 }
+
+/// A tilted DDT (sigmaT: the lobe on the refracted direction): inspect names the axis, eval's
+/// reference gives the BTDF below the horizon (peak on the refracted direction, not on −wi),
+/// --simd and --pdf say why not, .ssdd keeps the tilt and a Zemax output is refused.
+#[test]
+fn a_tilted_ddt_is_inspected_evaluated_and_converted() {
+    let ddt = tmp("pane.ddt");
+    // σ 0° and 60°; the axis at 0° and 35.26° (refraction into n = 1.5); a lobe 10° wide.
+    let theta = [0, 10, 20, 90, 180];
+    let lobe: Vec<String> = theta
+        .iter()
+        .map(|&t| {
+            if t == 0 {
+                "6.2832".into()
+            } else if t == 10 {
+                "3.1416".into()
+            } else {
+                "0".into()
+            }
+        })
+        .collect();
+    let block = format!("{} {}\n", lobe.join(" "), lobe.join(" ")).repeat(2);
+    let text = format!(
+        "TypeSym PlaneSymmetrical\nTypeColorModel BW\nsigma 2\n0 60\nsigmaT\n0 35.2644\nphi 2\n0 180\ntheta 5\n0 10 20 90 180\nbw\ndef\n{block}enddef\n"
+    );
+    std::fs::write(&ddt, text).unwrap();
+    let o = gonio(&["inspect", s(&ddt)], None);
+    let info = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(info.contains("lobe axis  tilted"), "{info}");
+    assert!(info.contains("σ 60.00° → 35.26° (-24.74°)"), "{info}");
+    // wi at 60°; wo on the refracted direction (35.26° below, on the far side) and straight through.
+    let (s60, c60) = (60f64.to_radians().sin(), 60f64.to_radians().cos());
+    let r = 35.2644f64.to_radians();
+    let rows = format!(
+        "{s60},0,{c60},{},0,{}\n{s60},0,{c60},{},0,{}\n",
+        -r.sin(),
+        -r.cos(),
+        -s60,
+        -c60
+    );
+    let o = gonio(&["eval", s(&ddt)], Some(&rows));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Vec<f32> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .skip(1)
+        .map(|l| l.parse().unwrap())
+        .collect();
+    assert!((v[0] - 2.0).abs() < 1e-3, "{v:?}"); // 6.2832 / π on the axis
+    assert!(v[1] < 0.5 * v[0], "{v:?}"); // −wi lies 24.7° off the axis
+    for (flag, want) in [
+        ("--simd=auto", "only the f64 reference"),
+        ("--pdf", "cannot sample"),
+    ] {
+        let o = gonio(&["eval", s(&ddt), flag], Some(&rows));
+        assert!(!o.status.success());
+        assert!(stderr(&o).contains(want), "{flag}: {}", stderr(&o));
+    }
+    let ssdd = tmp("pane-tilted.ssdd");
+    let o = gonio(&["convert", s(&ddt), s(&ssdd)], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::read_to_string(&ssdd)
+        .unwrap()
+        .contains("PARAM4_LIST 0 -24.7"));
+    let o = gonio(&["eval", s(&ssdd)], Some(&rows));
+    let w: Vec<f32> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .skip(1)
+        .map(|l| l.parse().unwrap())
+        .collect();
+    assert_eq!(v, w);
+    // A tilted reflection table has no Zemax form.
+    let ddr = tmp("tilted.ddr");
+    std::fs::write(&ddr, std::fs::read_to_string(&ddt).unwrap()).unwrap();
+    let o = gonio(&["convert", s(&ddr), s(&tmp("tilted.bsdf"))], None);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("tilted table"), "{}", stderr(&o));
+}

@@ -136,6 +136,8 @@ enum Inner {
     Table(TableKernel, SpecularSampler),
     Rgl(rgl::RglKernel),
     Merl(MerlBrdf, SpecularSampler),
+    /// A tilted table (`Table::tilt`): the reference per lane, the table's sampler.
+    Tilted(Table, SpecularSampler),
     Model(Model),
 }
 
@@ -192,6 +194,10 @@ impl PreparedBrdf {
                     msg: "a transmission table (BTDF): `gonio inspect` shows it and the reference evaluates it (`Table::eval_reference`); the SIMD kernels, sampling and the renderer take reflection tables only so far".into(),
                 })
             }
+            Source::Table(t) if t.tilt().is_some() => {
+                let sampler = SpecularSampler::for_table(&t)?;
+                Inner::Tilted(t, sampler)
+            }
             Source::Table(t) => {
                 let sampler = SpecularSampler::for_table(&t)?;
                 Inner::Table(TableKernel::new(Arc::new(t)), sampler)
@@ -245,6 +251,7 @@ impl PreparedBrdf {
     pub fn source(&self) -> SourceRef<'_> {
         match &*self.inner {
             Inner::Table(k, _) => SourceRef::Table(k.table()),
+            Inner::Tilted(t, _) => SourceRef::Table(t),
             Inner::Rgl(r) => SourceRef::Rgl(r.brdf()),
             Inner::Merl(m, _) => SourceRef::Merl(m),
             Inner::Model(m) => SourceRef::Model(m),
@@ -329,7 +336,9 @@ impl PreparedBrdf {
     pub fn pdf_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
         let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
         match &*self.inner {
-            Inner::Table(_, sp) | Inner::Merl(_, sp) => sp.pdf_reference(wi, wo),
+            Inner::Table(_, sp) | Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
+                sp.pdf_reference(wi, wo)
+            }
             Inner::Rgl(r) => r.brdf().pdf_reference(wi, wo),
             Inner::Model(m) => m.pdf(wi, wo),
         }
@@ -352,7 +361,7 @@ impl PreparedBrdf {
     pub fn sample_reference(&self, wi: DVec3, u: [f64; 2]) -> Option<Sample> {
         let wi = wi.normalize_or_zero();
         let (wo, pdf) = match &*self.inner {
-            Inner::Table(_, sp) | Inner::Merl(_, sp) => {
+            Inner::Table(_, sp) | Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
                 let d = sp.sample_reference(wi, u)?;
                 (d.wo, d.pdf)
             }
@@ -433,7 +442,9 @@ impl PreparedBrdf {
             Inner::Table(k, _) => k.eval_batch(isa, self.opts, dirs, active, out),
             Inner::Rgl(r) => rgl::eval_batch(r, isa, dirs, active, out),
             Inner::Model(Model::Lambert { rho }) => lambert::eval(rho, dirs, active, out),
-            Inner::Merl(..) | Inner::Model(_) => self.eval_scalar(dirs, active, out),
+            Inner::Merl(..) | Inner::Tilted(..) | Inner::Model(_) => {
+                self.eval_scalar(dirs, active, out)
+            }
         }
         Ok(())
     }
@@ -463,10 +474,9 @@ impl PreparedBrdf {
         let n = dirs.len();
         self.check(n, active, out.len(), 1)?;
         match &*self.inner {
-            Inner::Table(k, sp) => {
-                sample::pdf_specular(isa, sp, !k.is_isotropic(), dirs, active, out)
+            Inner::Table(_, sp) | Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
+                sample::pdf_specular(isa, sp, !self.is_isotropic(), dirs, active, out)
             }
-            Inner::Merl(_, sp) => sample::pdf_specular(isa, sp, false, dirs, active, out),
             Inner::Rgl(r) => rgl::pdf_batch(r, isa, dirs, active, out),
             Inner::Model(Model::Lambert { .. }) => lambert::pdf(dirs, active, out),
             Inner::Model(_) => {
@@ -534,7 +544,10 @@ impl PreparedBrdf {
                 sample::AtSample::Table(k, self.opts.kernel),
                 out,
             ),
-            Inner::Merl(m, sp) => run(sp, false, sample::AtSample::Lanes(m), out),
+            Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
+                let at = sample::AtSample::Lanes(self.brdf());
+                run(sp, !self.is_isotropic(), at, out)
+            }
             Inner::Rgl(r) => rgl::sample_batch(r, isa, input, active, out),
             Inner::Model(Model::Lambert { rho }) => lambert::sample(rho, input, active, out),
             Inner::Model(_) => self.sample_scalar(input, active, out),
@@ -575,18 +588,14 @@ impl PreparedBrdf {
     /// ```
     pub fn pdf_packet<S: Simd>(&self, s: S, wi: [S::F; 3], wo: [S::F; 3], active: S::M) -> S::F {
         match &*self.inner {
-            Inner::Table(k, sp) => {
+            Inner::Table(_, sp) | Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
                 let p = specular::SamplerPacket::new(s, sp);
                 match table::frame(s, wi, wo, active, true) {
-                    Some(f) if k.is_isotropic() => p.pdf::<false>(&f),
+                    Some(f) if self.is_isotropic() => p.pdf::<false>(&f),
                     Some(f) => p.pdf::<true>(&f),
                     None => s.splat(0.0),
                 }
             }
-            Inner::Merl(_, sp) => match table::frame(s, wi, wo, active, true) {
-                Some(f) => specular::SamplerPacket::new(s, sp).pdf::<false>(&f),
-                None => s.splat(0.0),
-            },
             Inner::Rgl(r) => rgl::pdf_packet(s, r, wi, wo, active),
             Inner::Model(_) => lanes::from_lanes(s, s.bits(active), |k| {
                 self.pdf_reference(lane3(s, wi, k), lane3(s, wo, k)) as f32
@@ -642,17 +651,14 @@ impl PreparedBrdf {
                     sample::sample_packet::<S, true>(s, &p, at, wi, u, active, weight)
                 }
             }
-            Inner::Merl(m, sp) => {
+            Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
                 let p = specular::SamplerPacket::new(s, sp);
-                sample::sample_packet::<S, false>(
-                    s,
-                    &p,
-                    sample::AtSample::Lanes(m),
-                    wi,
-                    u,
-                    active,
-                    weight,
-                )
+                let at = sample::AtSample::Lanes(self.brdf());
+                if self.is_isotropic() {
+                    sample::sample_packet::<S, false>(s, &p, at, wi, u, active, weight)
+                } else {
+                    sample::sample_packet::<S, true>(s, &p, at, wi, u, active, weight)
+                }
             }
             Inner::Rgl(r) => {
                 let smp = rgl::sample_packet(s, r, wi, u, active, weight);
@@ -684,7 +690,8 @@ impl PreparedBrdf {
         })
     }
 
-    /// Sources without a SIMD kernel (MERL lookups, analytic models): the reference per pair.
+    /// Sources without a SIMD kernel (MERL lookups, tilted tables, analytic models): the
+    /// reference per pair.
     fn eval_scalar(&self, dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
         let n = dirs.len();
         let c = self.channel_count();
@@ -745,7 +752,7 @@ impl PreparedBrdf {
                 }
             }
             Inner::Rgl(r) => rgl::packet(s, r, wi, wo, active, out),
-            Inner::Merl(..) | Inner::Model(_) => {
+            Inner::Merl(..) | Inner::Tilted(..) | Inner::Model(_) => {
                 let c = self.channel_count();
                 let mut per_lane = vec![[0f32; 16]; c];
                 let mut v = vec![0f32; c];

@@ -200,10 +200,23 @@ impl SpecularSampler {
                 big.resize(c, 0.0);
                 &mut big
             };
-            t.eval_angles_reference(psi, sigma, phi, theta, out);
-            let mean = out.iter().map(|&v| v as f64).sum::<f64>() / c as f64;
             let cos_o = theta.cos() * sigma.cos() + theta.sin() * phi.cos() * sigma.sin();
-            match (cos_o > 0.0, cosine_weighted) {
+            if t.tilt().is_some() {
+                // The lattice lies about the mirror direction; a tilted lobe is seen through
+                // the reference at the lattice's directions (still the sampler's own pdf).
+                let a = crate::coords::SpecularAngles {
+                    sigma,
+                    psi,
+                    theta,
+                    phi,
+                };
+                let (wi, wo) = crate::coords::from_specular(a);
+                t.eval_reference(wi, wo, out);
+            } else {
+                t.eval_angles_reference(psi, sigma, phi, theta, out);
+            }
+            let mean = out.iter().map(|&v| v as f64).sum::<f64>() / c as f64;
+            match (cos_o > 0.0, cosine_weighted && t.tilt().is_none()) {
                 (false, _) => 0.0,
                 (true, true) => mean,
                 (true, false) => mean * cos_o,

@@ -12,9 +12,10 @@
 //! factor per (σ, ψ) with σ fastest, the token `def`, the values with ψ outermost, then σ, φ,
 //! and θ fastest, and optionally `enddef`. `;` starts a comment to the end of the line.
 //!
+//! `sigmaT` axes that differ from σ tilt the table's lobe axis (`Table::set_tilt`).
+//!
 //! Refused, with the line: the relative `TypeData` modes (their values are rescaled to a target
-//! albedo by the reader's own quadrature), `sigmaT` axes that differ from σ (a tilted specular
-//! axis gonio's tables do not have), counts that disagree with the values, and non-finite
+//! albedo by the reader's own quadrature), counts that disagree with the values, and non-finite
 //! values. DDT (transmission) files have the same grammar and nothing inside that says so:
 //! `io::load` makes a file named `.ddt` a transmission table (`Table::transmission`).
 
@@ -61,6 +62,8 @@ pub(super) struct Header {
     pub intensity: bool,
     /// ψ, σ, φ, θ knots in degrees (ψ: none means one knot at 0).
     pub lists: [Option<Vec<f64>>; 4],
+    /// `sigmaT`: the lobe axis's incidence angle per σ knot (degrees), and its line.
+    pub sigma_t: Option<(Vec<f64>, usize)>,
     pub source: Option<String>,
 }
 
@@ -164,13 +167,10 @@ pub(super) fn read_header(t: &mut Tokens) -> Result<Header> {
                     "sigmaT comes before sigma: it gives one angle per σ knot",
                 )
             })?;
-            let st = read_list(t, "sigmaT", sigma.len())?;
-            if st.iter().zip(&sigma).any(|(a, b)| (a - b).abs() > 1e-6) {
-                return Err(BrdfError::Unsupported {
-                    at: Location { file: None, line: Some(tok.line) },
-                    msg: "sigmaT tilts the specular axis away from the mirror direction (a transmission or off-specular table); gonio's tables measure θ from the mirror direction".into(),
-                });
+            if h.sigma_t.is_some() {
+                return Err(err(tok.line, "a second sigmaT list"));
             }
+            h.sigma_t = Some((read_list(t, "sigmaT", sigma.len())?, tok.line));
         } else if w.parse::<f64>().is_ok() {
             // A number where a keyword belongs: a list holds more values than its count says.
             return Err(err(
@@ -265,6 +265,14 @@ pub fn parse(text: &str) -> Result<Table> {
     let channels = channels(&h, wavelengths);
     let mut table = Table::new(axes.try_into().expect("four axes"), channels, &values)?;
     table.cosine_weighted = h.intensity;
+    if let Some((st, line)) = &h.sigma_t {
+        // sigmaT gives the axis's incidence angle; the table keeps its offset from σ.
+        let off = st.iter().zip(&lists[SIGMA]);
+        let off = off.map(|(a, s)| (a - s).to_radians() as f32).collect();
+        table
+            .set_tilt(Some(off))
+            .map_err(|e| err(*line, format!("sigmaT: {e}")))?;
+    }
     let prov = provenance(text, h.source);
     table.provenance = prov;
     Ok(table)
@@ -416,8 +424,16 @@ pub fn write(table: &Table) -> Result<String> {
     if table.axis(PSI).len() > 1 {
         list_line(&mut s, "psi", &psi);
     }
-    let (sigma, _) = super::closed_knots(table, SIGMA)?;
+    let (sigma, sigma_ix) = super::closed_knots(table, SIGMA)?;
     list_line(&mut s, "sigma", &sigma);
+    if let Some(o) = table.tilt() {
+        // No count: sigmaT has one angle per σ knot.
+        let at = sigma_ix.iter().zip(&sigma);
+        let at: Vec<String> = at
+            .map(|(&i, sd)| format!(" {}", sd + (o[i] as f64).to_degrees()))
+            .collect();
+        let _ = writeln!(s, "sigmaT\n{}", at.concat());
+    }
     let (phis, phi_ix) = super::closed_knots(table, PHI)?;
     list_line(&mut s, "phi", &phis);
     let (theta, _) = super::closed_knots(table, THETA)?;
@@ -496,8 +512,12 @@ mod tests {
             ),
             (TINY.replace("9 10", "9 nan"), "not a finite number"),
             (
-                TINY.replace("sigma 2\n0 45", "sigma 2\n0 45\nsigmaT 0 30"),
-                "tilts the specular axis",
+                TINY.replace("sigma 2\n0 45", "sigma 2\n0 45\nsigmaT 0 150"),
+                "sigmaT: axis offset 1 is 105°",
+            ),
+            (
+                TINY.replace("sigma 2\n0 45", "sigma 2\n0 45\nsigmaT 0 30\nsigmaT 0 30"),
+                "a second sigmaT list",
             ),
             (
                 TINY.replace("blu\ndef\n0 0 0 0 0 0 0 0 0 0 0 0\n", ""),

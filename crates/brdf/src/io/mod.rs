@@ -770,6 +770,13 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
             },
         ));
     }
+    if table.tilt().is_some() && format == Format::Zemax {
+        // Zemax files measure θ from the mirror direction; writing the knots would move the lobe.
+        return Err(io_err(
+            path,
+            "a tilted table (DDR sigmaT, SSDD PARAM4_LIST) has no Zemax form: write .gonio, .ddr/.ddt or .ssdd, or resample it (convert --resample) first",
+        ));
+    }
     let bytes = match format {
         Format::Native => native::write(table),
         Format::Zemax => zemax::write(table)?.into_bytes(),

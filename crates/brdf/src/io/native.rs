@@ -25,6 +25,11 @@ const FLAG_TRANSMISSION: u32 = 8;
 /// With [`FLAG_SPECULAR`]: the specular part depends on σ (a knot count and knots precede its
 /// values). Without it, the part is constant and laid out as in files before this flag.
 const FLAG_SPECULAR_SIGMA: u32 = 16;
+/// The lobe axis is tilted (`Table::tilt`): one f32 offset (radians) per σ knot follows the
+/// specular part.
+const FLAG_TILT: u32 = 32;
+const KNOWN_FLAGS: u32 =
+    FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE | FLAG_TRANSMISSION | FLAG_SPECULAR_SIGMA | FLAG_TILT;
 
 fn perr(msg: impl Into<String>) -> BrdfError {
     BrdfError::Parse {
@@ -72,7 +77,8 @@ pub fn write(table: &Table) -> Vec<u8> {
         | match table.specular() {
             Some(s) if !(s.is_constant() && s.sigma_deg()[0] == 0.0) => FLAG_SPECULAR_SIGMA,
             _ => 0,
-        };
+        }
+        | if table.tilt().is_some() { FLAG_TILT } else { 0 };
     put_u32(&mut h, flags);
     put_u32(&mut h, 0);
     for a in table.axes() {
@@ -106,6 +112,9 @@ pub fn write(table: &Table) -> Vec<u8> {
             put_f32(&mut h, v);
         }
         put_f32(&mut h, s.ior());
+    }
+    for &o in table.tilt().unwrap_or_default() {
+        put_f32(&mut h, o);
     }
     put_u32(&mut h, table.provenance.len() as u32);
     h.extend_from_slice(table.provenance.as_bytes());
@@ -152,9 +161,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             "channel count {nch} outside 1..={MAX_CHANNELS}"
         )));
     }
-    if flags & !(FLAG_TIS | FLAG_SPECULAR | FLAG_COSINE | FLAG_TRANSMISSION | FLAG_SPECULAR_SIGMA)
-        != 0
-        || (flags & FLAG_SPECULAR_SIGMA != 0 && flags & FLAG_SPECULAR == 0)
+    if flags & !KNOWN_FLAGS != 0 || (flags & FLAG_SPECULAR_SIGMA != 0 && flags & FLAG_SPECULAR == 0)
     {
         return Err(perr(format!("unknown flags {flags:#x}")));
     }
@@ -223,6 +230,11 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     } else {
         None
     };
+    let tilt = if flags & FLAG_TILT != 0 {
+        Some(c.f32s(lens[1], "the axis offsets")?)
+    } else {
+        None
+    };
     let plen = c.u32("the provenance length")? as usize;
     if plen > MAX_PROVENANCE {
         return Err(perr(format!(
@@ -251,6 +263,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     if let Some(s) = specular {
         table.set_specular(s).map_err(|e| perr(e.to_string()))?;
     }
+    table.set_tilt(tilt).map_err(|e| perr(e.to_string()))?;
     table.provenance = provenance;
     table.cosine_weighted = flags & FLAG_COSINE != 0;
     table.transmission = flags & FLAG_TRANSMISSION != 0;

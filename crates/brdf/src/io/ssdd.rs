@@ -12,9 +12,10 @@
 //! are f in 1/sr.
 //!
 //! Read: the `brdf` block in specular coordinates (else a `btdf` block, as a transmission
-//! table), XYZ converted to linear sRGB as for Zemax files. Refused, naming the line: a file
-//! without either, other parameterisations, specular offsets (PARAM4, a tilted axis), sample
-//! counts that disagree with the lists. Other blocks are skipped and named in the provenance.
+//! table), XYZ converted to linear sRGB as for Zemax files, PARAM4 offsets as the table's tilted
+//! lobe axis (`Table::set_tilt`). Refused, naming the line: a file without either, other
+//! parameterisations, a PARAM4 list that is not one offset per PARAM0 angle, sample counts that
+//! disagree with the lists. Other blocks are skipped and named in the provenance.
 
 use super::excerpt;
 use crate::color::xyz_to_linear_srgb;
@@ -370,13 +371,16 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
             ))
         }
     }
+    let n_sigma = b.lists[0].as_ref().map_or(1, |l| l.len());
     if let Some(off) = &b.lists[4] {
-        if off.len() == b.lists[0].as_ref().map_or(0, |l| l.len()) && off.iter().any(|&o| o != 0.0)
-        {
-            return Err(BrdfError::Unsupported {
-                at: Location { file: None, line: Some(b.line) },
-                msg: "PARAM4_LIST offsets tilt the specular axis away from the mirror direction; gonio's tables measure θ from it".into(),
-            });
+        if off.len() != n_sigma {
+            return Err(err(
+                b.line,
+                format!(
+                    "PARAM4_LIST has {} offsets for {n_sigma} incidence angles (PARAM0_LIST): one per angle",
+                    off.len()
+                ),
+            ));
         }
     }
     if b.data.is_empty() {
@@ -429,6 +433,12 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
         _ => Channels::Rgb,
     };
     let mut t = Table::new(axes.try_into().expect("four axes"), channels, &values)?;
+    // PARAM4 offsets (degrees) tilt the lobe axis per incidence angle.
+    let tilt = b.lists[4]
+        .as_ref()
+        .map(|o| o.iter().map(|d| d.to_radians() as f32).collect());
+    t.set_tilt(tilt)
+        .map_err(|e| err(b.line, format!("PARAM4_LIST: {e}")))?;
     let mut prov: Vec<String> = comments.iter().filter(|c| !c.is_empty()).cloned().collect();
     if let Some(s) = &b.source {
         prov.push(format!("SOURCE_TYPE {s}"));
@@ -508,6 +518,10 @@ pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
         let _ = writeln!(s, "PARAM1_LIST {}", list(&psi));
     }
     let _ = writeln!(s, "PARAM2_LIST {}\nPARAM3_LIST {}", list(&th), list(&ph));
+    if let Some(o) = table.tilt() {
+        let deg: Vec<f64> = sig_ix.iter().map(|&i| (o[i] as f64).to_degrees()).collect();
+        let _ = writeln!(s, "PARAM4_LIST {}", list(&deg));
+    }
     let nc = table.channel_count();
     let mut samples =
         Vec::with_capacity(sig_ix.len() * psi_ix.len() * th_ix.len() * ph_ix.len() * nc);
@@ -603,9 +617,16 @@ mod tests {
             (
                 TINY.replace(
                     "PARAM0_LIST 0 45\nPARAM2",
-                    "PARAM0_LIST 0 45\nPARAM4_LIST 0 -20\nPARAM2",
+                    "PARAM0_LIST 0 45\nPARAM4_LIST -20\nPARAM2",
                 ),
-                "PARAM4_LIST",
+                "1 offsets for 2 incidence angles",
+            ),
+            (
+                TINY.replace(
+                    "PARAM0_LIST 0 45\nPARAM2",
+                    "PARAM0_LIST 0 45\nPARAM4_LIST 0 -100\nPARAM2",
+                ),
+                "PARAM4_LIST: axis offset 1 is -100°",
             ),
             (
                 TINY[..TINY.find("# PARAM3: 360").unwrap()].to_string(),

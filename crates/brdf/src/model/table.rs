@@ -12,7 +12,7 @@
 //! corner are contiguous. The order matches the Zemax files (rotation, incidence, azimuth, radial).
 
 use super::axis::{knot_degrees, Axis, AxisKind};
-use crate::coords::{normalize, to_specular};
+use crate::coords::{angles_in_frame, normalize, specular_frame_of, to_specular};
 use crate::error::{BrdfError, Result};
 use glam::DVec3;
 
@@ -331,6 +331,9 @@ pub struct Table {
     /// the reference only so far: the SIMD kernels, the samplers and the renderer take
     /// reflection tables ([`crate::PreparedBrdf::new`] refuses this one).
     pub transmission: bool,
+    /// The lobe axis's offset from the mirror direction per σ knot (radians), if the file tilts
+    /// it (DDR `sigmaT`, SSDD `PARAM4_LIST`): see [`Table::set_tilt`].
+    tilt: Option<Vec<f32>>,
 }
 
 impl Table {
@@ -453,6 +456,7 @@ impl Table {
             provenance: String::new(),
             cosine_weighted: false,
             transmission: false,
+            tilt: None,
         })
     }
 
@@ -496,6 +500,80 @@ impl Table {
     /// Remove the specular part, returning it.
     pub fn take_specular(&mut self) -> Option<SpecularPart> {
         self.specular.take()
+    }
+
+    /// Tilt the lobe axis: at incidence σ the table's θ and φ are measured about the mirror
+    /// direction of an incidence at σ + offset(σ) (clamped to [0°, 90°]; same ψ), where
+    /// offset interpolates `offsets` (radians, one per σ knot) linearly and is constant beyond
+    /// the end knots. A transmission table whose offsets follow refraction
+    /// (asin(sin σ / n) − σ) thus centres its lobe on the refracted direction. This is
+    /// libbsdf's "specular offset" (DDR `sigmaT` − σ, SSDD `PARAM4_LIST`). All-zero offsets
+    /// (or `None`) remove the tilt. Refused: a count other than the σ knots', or an offset
+    /// that is not finite or exceeds ±90°.
+    ///
+    /// ```
+    /// use gonio_brdf::model::generate::{generate, GridSpec};
+    /// use gonio_brdf::model::Model;
+    /// let mut t = generate(&Model::Lambert { rho: vec![0.5] }, &GridSpec::paper_3d())?;
+    /// let n = t.axis(gonio_brdf::model::table::SIGMA).len();
+    /// t.set_tilt(Some(vec![-0.1; n]))?;
+    /// assert_eq!(t.tilt_at(0.5), -0.1f32 as f64);
+    /// assert!(t.set_tilt(Some(vec![0.0; n + 1])).is_err());
+    /// t.set_tilt(Some(vec![0.0; n]))?; // no tilt after all
+    /// assert!(t.tilt().is_none());
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
+    pub fn set_tilt(&mut self, offsets: Option<Vec<f32>>) -> Result<()> {
+        let Some(o) = offsets else {
+            self.tilt = None;
+            return Ok(());
+        };
+        let n = self.axes[SIGMA].len();
+        if o.len() != n {
+            return Err(BrdfError::invalid(format!(
+                "{} axis offsets for {n} σ knots: one offset per incidence angle",
+                o.len()
+            )));
+        }
+        let right = std::f32::consts::FRAC_PI_2 + 1e-6;
+        if let Some(i) = o.iter().position(|x| !x.is_finite() || x.abs() > right) {
+            return Err(BrdfError::invalid(format!(
+                "axis offset {i} is {}°: offsets lie within ±90°",
+                knot_degrees(o[i])
+            )));
+        }
+        self.tilt = o.iter().any(|&x| x != 0.0).then_some(o);
+        Ok(())
+    }
+
+    /// The lobe axis's offsets per σ knot (radians), if the table is tilted ([`Table::set_tilt`]).
+    pub fn tilt(&self) -> Option<&[f32]> {
+        self.tilt.as_deref()
+    }
+
+    /// The axis offset (radians) at incidence σ: 0 for an untilted table.
+    pub fn tilt_at(&self, sigma: f64) -> f64 {
+        let Some(o) = &self.tilt else { return 0.0 };
+        let k = self.axes[SIGMA].knots();
+        let j = k.partition_point(|&x| (x as f64) <= sigma);
+        match j {
+            0 => o[0] as f64,
+            j if j == k.len() => o[j - 1] as f64,
+            j => {
+                let (a, b) = (k[j - 1] as f64, k[j] as f64);
+                let t = (sigma - a) / (b - a);
+                o[j - 1] as f64 + t * (o[j] as f64 - o[j - 1] as f64)
+            }
+        }
+    }
+
+    /// The incidence whose mirror direction is the lobe axis at incidence σ: σ + offset,
+    /// clamped to [0, π/2]; σ itself for an untilted table.
+    pub fn axis_sigma(&self, sigma: f64) -> f64 {
+        match self.tilt {
+            None => sigma,
+            Some(_) => (sigma + self.tilt_at(sigma)).clamp(0.0, std::f64::consts::FRAC_PI_2),
+        }
     }
 
     /// What the channels mean.
@@ -587,8 +665,13 @@ impl Table {
             out.fill(0.0);
             return;
         }
-        // 2. The specular angles (DESIGN.md 1).
-        let a = to_specular(wi, wo);
+        // 2. The specular angles (DESIGN.md 1); a tilted table measures θ and φ about its
+        //    lobe axis instead of the mirror direction.
+        let mut a = to_specular(wi, wo);
+        if self.tilt.is_some() {
+            let frame = specular_frame_of(self.axis_sigma(a.sigma), a.psi);
+            (a.theta, a.phi) = angles_in_frame(frame, wo);
+        }
         self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
         // 3. Cosine-weighted tables hold f·cos θo.
         if self.cosine_weighted {

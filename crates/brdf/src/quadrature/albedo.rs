@@ -178,14 +178,16 @@ impl Table {
     /// break points).
     pub fn albedo(&self, sigma: f64, psi: f64) -> Vec<f64> {
         let (tb, pb) = self.breaks();
+        // A tilted table's θ and φ are about its lobe axis: integrate about that axis (the
+        // knots stay the break points) and look up at the true σ and ψ.
         albedo_with(
-            sigma,
+            self.axis_sigma(sigma),
             psi,
             self.channel_count(),
             &tb,
             &pb,
             |a, _, wo, out| {
-                self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
+                self.eval_angles_reference(psi, sigma, a.phi, a.theta, out);
                 if self.cosine_weighted {
                     out.iter_mut().for_each(|v| *v = (*v as f64 / wo.z) as f32);
                 }

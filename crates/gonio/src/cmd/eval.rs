@@ -4,6 +4,7 @@ use super::excerpt;
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
 use gonio_brdf::io::pairs::{parse_csv, Pairs};
+use gonio_brdf::Source;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
@@ -140,17 +141,76 @@ pub fn trig_notice(
     })
 }
 
+/// Load a BRDF file, with the MERL lookup chosen.
+fn load_source(path: &Path, merl: MerlLookupArg) -> Result<(gonio_brdf::Format, Source)> {
+    let (format, mut source) = gonio_brdf::io::load(path)?;
+    if let Source::Merl(m) = &mut source {
+        m.set_lookup(merl.into());
+    }
+    Ok((format, source))
+}
+
 /// Load a BRDF file for evaluation or sampling, with the MERL lookup chosen.
 pub fn load_prepared(
     path: &Path,
     merl: MerlLookupArg,
 ) -> Result<(gonio_brdf::Format, gonio_brdf::PreparedBrdf)> {
-    let (format, mut source) = gonio_brdf::io::load(path)?;
-    if let gonio_brdf::Source::Merl(m) = &mut source {
-        m.set_lookup(merl.into());
-    }
+    let (format, source) = load_source(path, merl)?;
     let prepared = gonio_brdf::PreparedBrdf::new(source).map_err(|e| e.in_file(path))?;
     Ok((format, prepared))
+}
+
+/// What `eval` evaluates: a prepared BRDF, or a transmission table, which only the f64
+/// reference evaluates so far (the prepared API takes reflection).
+enum Evaluator {
+    Prepared(gonio_brdf::PreparedBrdf),
+    Transmission(Box<gonio_brdf::Table>),
+}
+
+impl Evaluator {
+    fn load(a: &Args, level: Option<gonio_simd::Isa>) -> Result<(gonio_brdf::Format, Self)> {
+        let (format, source) = load_source(&a.file, a.merl_lookup)?;
+        let t = match source {
+            Source::Table(t) if t.transmission => t,
+            source => {
+                let b = gonio_brdf::PreparedBrdf::new(source).map_err(|e| e.in_file(&a.file))?;
+                return Ok((format, Evaluator::Prepared(b)));
+            }
+        };
+        let file = a.file.display();
+        if level.is_some() {
+            bail!("{file} is a transmission table (BTDF): only the f64 reference evaluates it so far; drop --simd (and $GONIO_SIMD) or pass --simd reference");
+        }
+        if a.pdf {
+            bail!("--pdf: {file} is a transmission table (BTDF), which gonio cannot sample yet");
+        }
+        Ok((format, Evaluator::Transmission(Box::new(t))))
+    }
+
+    fn channels(&self) -> &gonio_brdf::model::Channels {
+        match self {
+            Evaluator::Prepared(b) => b.channels(),
+            Evaluator::Transmission(t) => t.channels(),
+        }
+    }
+
+    fn table(&self) -> Option<&gonio_brdf::Table> {
+        match self {
+            Evaluator::Prepared(b) => match b.source() {
+                gonio_brdf::eval::SourceRef::Table(t) => Some(t),
+                _ => None,
+            },
+            Evaluator::Transmission(t) => Some(t),
+        }
+    }
+
+    fn eval_reference(&self, wi: DVec3, wo: DVec3, out: &mut [f32]) {
+        match self {
+            Evaluator::Prepared(b) => b.eval_reference(wi, wo, out),
+            // Normalised as the prepared API does; the table maps zero vectors to 0 itself.
+            Evaluator::Transmission(t) => t.eval_reference(wi, wo, out),
+        }
+    }
 }
 
 /// Read direction pairs from a CSV input (`-` for stdin), and the name its errors quote.
@@ -172,9 +232,8 @@ pub fn read_pairs(input: &Path) -> Result<(Pairs, &Path)> {
 pub fn run(a: Args) -> Result<()> {
     super::check_output(&a.output, Some("--output"))?;
     let level = level_arg(a.simd.as_deref())?;
-    let (format, brdf) = load_prepared(&a.file, a.merl_lookup)?;
-    let table = matches!(brdf.source(), gonio_brdf::eval::SourceRef::Table(_));
-    if let Some(note) = trig_notice(a.trig, format, table, level) {
+    let (format, ev) = Evaluator::load(&a, level)?;
+    if let Some(note) = trig_notice(a.trig, format, ev.table().is_some(), level) {
         eprintln!("{note}");
     }
     let (parsed, name) = read_pairs(&a.input)?;
@@ -182,16 +241,16 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("{note}");
     }
     let pairs = parsed.pairs;
-    let c = brdf.channel_count();
+    let c = ev.channels().count();
     let mut out = String::with_capacity(pairs.len() * 12 * c + 16);
-    out.push_str(&brdf.channels().names().join(","));
+    out.push_str(&ev.channels().names().join(","));
     if a.pdf {
         out.push_str(",pdf");
     }
-    let specular = match (a.specular, brdf.source()) {
+    let specular = match (a.specular, ev.table()) {
         (false, _) => None,
-        (true, gonio_brdf::eval::SourceRef::Table(t)) => Some(t.specular()),
-        (true, _) => bail!(
+        (true, Some(t)) => Some(t.specular()),
+        (true, None) => bail!(
             "--specular: {} ({}) is not a table; only tables have a specular part",
             a.file.display(),
             format.name()
@@ -199,7 +258,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     if specular.is_some() {
         for k in ["R", "T"] {
-            for name in brdf.channels().names() {
+            for name in ev.channels().names() {
                 out.push_str(&format!(",{k}_{name}"));
             }
         }
@@ -209,20 +268,20 @@ pub fn run(a: Args) -> Result<()> {
     // Channel-major like the kernels.
     let mut values = vec![0f32; n * c];
     let mut pdf = vec![0f32; if a.pdf { n } else { 0 }];
-    match level {
-        None => {
+    match (level, &ev) {
+        (None, _) | (_, Evaluator::Transmission(_)) => {
             let mut v = vec![0.0f32; c];
             for (i, (wi, wo)) in pairs.iter().enumerate() {
-                brdf.eval_reference(*wi, *wo, &mut v);
+                ev.eval_reference(*wi, *wo, &mut v);
                 for ch in 0..c {
                     values[ch * n + i] = v[ch];
                 }
-                if a.pdf {
-                    pdf[i] = brdf.pdf_reference(*wi, *wo) as f32;
+                if let (true, Evaluator::Prepared(b)) = (a.pdf, &ev) {
+                    pdf[i] = b.pdf_reference(*wi, *wo) as f32;
                 }
             }
         }
-        Some(isa) => {
+        (Some(isa), Evaluator::Prepared(brdf)) => {
             let brdf = brdf.with_options(gonio_brdf::eval::BatchOptions {
                 kernel: gonio_brdf::eval::EvalOptions {
                     trig: a.trig.into(),

@@ -80,6 +80,24 @@ fn list(v: &[f32]) -> String {
 }
 
 /// The specular part: one line if constant, else a line per σ knot.
+/// The lobe axis of a tilted table, per σ knot (None for an untilted one).
+fn tilt_line(t: &gonio_brdf::Table) -> Option<String> {
+    let o = t.tilt()?;
+    let knots = t.axis(gonio_brdf::model::table::SIGMA).knots();
+    let at: Vec<String> = knots
+        .iter()
+        .zip(o)
+        .map(|(&k, &x)| {
+            let (s, d) = ((k as f64).to_degrees(), (x as f64).to_degrees());
+            format!("σ {s:.2}° → {:.2}° ({d:+.2}°)", (s + d).clamp(0.0, 90.0))
+        })
+        .collect();
+    Some(format!(
+        "lobe axis  tilted (DDR sigmaT / SSDD PARAM4_LIST): θ and φ are measured about the mirror direction of the axis incidence, not of σ; evaluated and sampled through the f64 reference per lane (no SIMD kernel)\n           {}",
+        at.join(", ")
+    ))
+}
+
 fn specular_lines(s: &gonio_brdf::SpecularPart) -> String {
     let c = s.channel_count();
     let (r, tr) = (s.reflectance(), s.transmittance());
@@ -241,6 +259,7 @@ pub fn describe(a: &Args) -> Result<String> {
             }),
             "provenance": t.provenance,
             "cosine_weighted": t.cosine_weighted,
+            "axis_offset_deg": t.tilt().map(|o| o.iter().map(|&x| (x as f64).to_degrees()).collect::<Vec<_>>()),
             "scatter": if t.transmission { "transmission" } else { "reflection" },
             "albedo": albedo,
         });
@@ -298,6 +317,9 @@ pub fn describe(a: &Args) -> Result<String> {
             o,
             "weighting  the samples hold f·cos θo (evaluation divides by cos θo)"
         );
+    }
+    if let Some(line) = tilt_line(&t) {
+        put!(o, "{line}");
     }
     if t.transmission {
         put!(o, "scatter    transmission (BTDF) into the lower hemisphere; θ from the straight-through direction −wi; the albedo below is the directional transmittance. The reference evaluates it; the SIMD kernels, sampling and the renderer take reflection only so far");

@@ -154,11 +154,14 @@ fn page_table(shown: &Shown) -> Result<(Table, String)> {
         interpolation of the 16 corners of the cell, negative values clamped to 0. The probe's \
         values equal what <code>gonio eval</code> prints for the same directions (hover over the \
         heat map to move the probe).";
-    if let SourceRef::Table(t) = shown.brdf.source() {
-        return Ok((t.clone(), same.into()));
-    }
+    // The page's evaluator measures θ from the mirror direction: a tilted table is resampled.
+    let what = match shown.brdf.source() {
+        SourceRef::Table(t) if t.tilt().is_none() => return Ok((t.clone(), same.into())),
+        SourceRef::Table(_) => "a table with a tilted lobe axis (sigmaT / PARAM4_LIST)",
+        _ => "a measurement",
+    };
     eprintln!(
-        "{} is a measurement: resampling it into a table for the page (`gonio convert --resample` with its defaults)",
+        "{} is {what}: resampling it into a table for the page (`gonio convert --resample` with its defaults)",
         shown.name
     );
     let opts = ResampleOptions::default();
