@@ -13,6 +13,9 @@ Two directions, on random direction pairs (uniform on the upper hemisphere, seed
    file), written by gonio (`convert --specular`, then `.sdr`/`.sdt`) and by libbsdf's
    SdrWriter, evaluated by both at random incidences within the knots (`gonio eval
    --specular`, `libbsdf-tool specular`).
+4. Tilted lobe axes: a made-up off-specular `.ddr` and a refracting `.ddt` with `sigmaT`, read by
+   both, written by gonio as .ddr/.ddt and .ssdd (PARAM4_LIST) for libbsdf, and by libbsdf as
+   .ssdd for gonio; the .ddt rows compare BTDF values (wo below the horizon).
 
 libbsdf extrapolates past the end knots and never clamps negative interpolated values;
 `--clamp-angles --nonneg` makes it follow DESIGN.md's table rules (clamp, ≥ 0), which is
@@ -121,6 +124,69 @@ def sdr_rows(a, tmp, rng):
     return rows
 
 
+def tilted_text(transmission):
+    """A DDR (or DDT) file whose lobe axis is tilted per incidence (sigmaT): off-specular
+    reflection (the axis 10 % further from the normal than the mirror direction, made-up) or
+    refraction into glass (n = 1.5). Smooth made-up RGB lobes, plane-symmetric."""
+    sig = [0, 15, 30, 45, 60, 75, 90]
+    if transmission:
+        axis = [np.degrees(np.arcsin(np.sin(np.radians(x)) / 1.5)) for x in sig]
+    else:
+        axis = [min(1.1 * x, 90.0) for x in sig]
+    phi = list(range(0, 181, 15))
+    theta = [0, 1, 2, 4, 7, 11, 16, 22, 30, 40, 55, 70, 90, 120, 150, 180]
+    out = [f";; a {'refracting pane' if transmission else 'off-specular coat'} (made-up numbers)",
+           "Source Generated", "TypeSym PlaneSymmetrical", "TypeColorModel RGB",
+           "TypeData Luminance Absolute",
+           f"sigma {len(sig)}", " ".join(map(str, sig)), "sigmaT", " ".join(f"{x:.9g}" for x in axis),
+           f"phi {len(phi)}", " ".join(map(str, phi)), f"theta {len(theta)}", " ".join(map(str, theta))]
+    for ch, (kd, w) in zip(["red", "gre", "blu"], [(0.02, 20.0), (0.015, 30.0), (0.01, 40.0)]):
+        out += [ch, "def"]
+        for s in sig:
+            for f in phi:
+                row = [np.pi * (kd + 3.0 * (1 + s / 180) * np.exp(-(t / (w + s / 20)) ** 2)
+                                * (1 + 0.2 * np.cos(np.radians(f)))) for t in theta]
+                out.append(" ".join(f"{v:.9g}" for v in row))
+        out.append("enddef")
+    return "\n".join(out) + "\n"
+
+
+def tilted_rows(a, tmp, g, lb, pairs):
+    """Tilted lobe axes (DDR/DDT sigmaT, SSDD PARAM4_LIST): a hand-written file read by both,
+    gonio's .ddr/.ddt and .ssdd read by libbsdf, libbsdf's SSDD read by gonio. Transmission
+    pairs are the reflection pairs with wo mirrored below the horizon."""
+    tpairs = os.path.join(tmp, "pairs-below.csv")
+    p = np.loadtxt(pairs, delimiter=",", skiprows=1)
+    p[:, 5] = -p[:, 5]
+    np.savetxt(tpairs, p, delimiter=",", fmt="%.9f", header="wi_x,wi_y,wi_z,wo_x,wo_y,wo_z",
+               comments="")
+    rows = []
+    for ext in [".ddr", ".ddt"]:
+        pp = tpairs if ext == ".ddt" else pairs
+        gv = lambda f: csv_values(run([a.gonio, "eval", f, "-i", pp, "--simd", "reference"]))
+        lv = lambda f: csv_values(run([a.tool, "-q", "eval", f, pp, "--clamp-angles", "--nonneg"]))
+        src = os.path.join(tmp, "tilted" + ext)
+        with open(src, "w") as f:
+            f.write(tilted_text(ext == ".ddt"))
+        name = os.path.basename(src)
+        med, p99, mx = compare(lv(src), gv(src))
+        rows.append({"direction": "both read", "format": ext + " sigmaT", "source": name,
+                     "median_rel": med, "p99_rel": p99, "max_rel": mx})
+        for out_ext in [ext, ".ssdd"]:
+            out = os.path.join(tmp, "tilted-by-gonio" + ext + out_ext)
+            run([a.gonio, "convert", src, out])
+            med, p99, mx = compare(gv(src), lv(out))
+            rows.append({"direction": "gonio writes, libbsdf reads", "source": name,
+                         "format": out_ext + (" sigmaT" if out_ext != ".ssdd" else " PARAM4"),
+                         "median_rel": med, "p99_rel": p99, "max_rel": mx})
+        out = os.path.join(tmp, "tilted-by-libbsdf" + ext + ".ssdd")
+        run([a.tool, "-q", "convert", src, out])
+        med, p99, mx = compare(lv(out), gv(out))
+        rows.append({"direction": "libbsdf writes, gonio reads", "format": ".ssdd PARAM4",
+                     "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--gonio", default=os.path.join(ROOT, "target/release/gonio"))
@@ -161,6 +227,7 @@ def main():
                      "source": "brown-vinyl-is-sa.bsdf", "median_rel": med, "p99_rel": p99,
                      "max_rel": mx})
     rows += sdr_rows(a, tmp, rng)
+    rows += tilted_rows(a, tmp, g, lb, pairs)
     for r in rows:
         print(f"{r['direction']:28s} {r['format']:13s} {r['source']:26s} median {r['median_rel']:.1e}  "
               f"p99 {r['p99_rel']:.1e}  max {r['max_rel']:.1e}")
