@@ -53,7 +53,11 @@ fn tables() -> Vec<(&'static str, PreparedBrdf)> {
 
 #[test]
 fn table_sampler_estimates_the_albedo_with_low_variance() {
-    for (name, b) in tables() {
+    // Tilted tables too: their mean checks the albedo about the axis against Monte Carlo.
+    let tilted = more_tables()
+        .into_iter()
+        .filter(|(n, _)| n.starts_with("tilted"));
+    for (name, b) in tables().into_iter().chain(tilted) {
         let t = match b.source() {
             gonio_brdf::eval::SourceRef::Table(t) => t,
             _ => unreachable!(),
@@ -80,8 +84,10 @@ fn table_sampler_estimates_the_albedo_with_low_variance() {
                 (mean - want).abs() < 4.0 * sd / (n as f64).sqrt() + 1e-3 * want,
                 "{name} σ {s}"
             );
+            // A tilted lobe is drawn from a lattice about the mirror direction: less efficient.
+            let bound = if name.starts_with("tilted") { 1.0 } else { 0.5 };
             assert!(
-                sd / mean < 0.5,
+                sd / mean < bound,
                 "{name} σ {s}: weights vary by {}",
                 sd / mean
             );
@@ -237,7 +243,7 @@ fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
 use gonio_brdf::chisq::{ChiSquare, ChiSquareReport};
 
 /// The chi-square tests of this file, for the Šidák correction.
-const CHI2_TESTS: usize = 48;
+const CHI2_TESTS: usize = 51;
 
 /// A Lambert table and a cosine-weighted table, beside `tables()`.
 fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
@@ -268,6 +274,7 @@ fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
     vec![
         ("tilted-3d", tilted(table(&phong), 0.15)),
         ("tilted-4d", tilted(table(&ggx), -0.3)),
+        ("tilted-cosine-weighted-3d", tilted(cw.clone(), 0.2)),
         (
             "lambert-3d",
             PreparedBrdf::new(Source::Table(lambert)).unwrap(),

@@ -171,3 +171,58 @@ proptest! {
         check_reader(Format::Sdr, toks.join(" ").as_bytes());
     }
 }
+
+/// SSDD keeps a specular part as `specular_reflectance` / `specular_transmittance` blocks: a
+/// table with a σ-dependent RGB part (text and binary), and an SDR file's part alone (a file of
+/// only specular blocks, read back as a zero table), both bit for bit; the index of refraction
+/// is what SSDD drops, and `io::dropped` says so.
+#[test]
+fn ssdd_keeps_a_specular_part_per_incidence() {
+    let mut t = generate(
+        &Model::Lambert {
+            rho: vec![0.2, 0.3, 0.4],
+        },
+        &GridSpec::paper_3d(),
+    )
+    .unwrap();
+    let r = vec![0.04, 0.05, 0.06, 0.1, 0.11, 0.12, 0.6, 0.61, 0.62];
+    let tr = vec![0.5, 0.5, 0.5, 0.4, 0.4, 0.4, 0.0, 0.0, 0.0];
+    t.set_specular(SpecularPart::new(vec![0.0, 45.0, 85.0], r, tr, 1.5).unwrap())
+        .unwrap();
+    for binary in [false, true] {
+        let bytes = io::ssdd::write(&t, binary).unwrap();
+        let text = String::from_utf8_lossy(&bytes);
+        assert!(text.contains("DATA_TYPE specular_reflectance"));
+        assert!(text.contains("DATA_TYPE specular_transmittance"));
+        let back = io::ssdd::parse(&bytes).unwrap();
+        let (a, b) = (t.specular().unwrap(), back.specular().unwrap());
+        assert_eq!(a.sigma_deg(), b.sigma_deg());
+        assert_eq!(a.reflectance(), b.reflectance());
+        assert_eq!(a.transmittance(), b.transmittance());
+        assert_eq!(b.ior(), 1.0);
+        assert_eq!(back.samples(), t.samples());
+    }
+    assert_eq!(
+        io::dropped(Format::Ssdd, &t),
+        vec!["the index of refraction 1.5".to_string()]
+    );
+    let coat = sdr::parse(COAT, false).unwrap();
+    let bytes = io::ssdd::write(&coat, false).unwrap();
+    assert!(!String::from_utf8_lossy(&bytes).contains("specular_transmittance"));
+    let back = io::ssdd::parse(&bytes).unwrap();
+    assert_eq!(back.specular(), coat.specular());
+    assert!(back.grid_values().iter().all(|&v| v == 0.0));
+    // SSDD back to SDR: the same file content.
+    assert_eq!(
+        sdr::write(&back, false)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with(";;"))
+            .collect::<Vec<_>>(),
+        sdr::write(&coat, false)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with(";;"))
+            .collect::<Vec<_>>()
+    );
+}

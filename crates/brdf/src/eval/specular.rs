@@ -202,21 +202,23 @@ impl SpecularSampler {
             };
             let cos_o = theta.cos() * sigma.cos() + theta.sin() * phi.cos() * sigma.sin();
             if t.tilt().is_some() {
-                // The lattice lies about the mirror direction; a tilted lobe is seen through
-                // the reference at the lattice's directions (still the sampler's own pdf).
+                // The lattice lies about the mirror direction; a tilted table is read at the
+                // lattice point's angles about its own axis (still the sampler's own pdf).
                 let a = crate::coords::SpecularAngles {
                     sigma,
                     psi,
                     theta,
                     phi,
                 };
-                let (wi, wo) = crate::coords::from_specular(a);
-                t.eval_reference(wi, wo, out);
+                let (_, wo) = crate::coords::from_specular(a);
+                let frame = crate::coords::specular_frame_of(t.axis_sigma(sigma), psi);
+                let (th, ph) = crate::coords::angles_in_frame(frame, wo);
+                t.eval_angles_reference(psi, sigma, ph, th, out);
             } else {
                 t.eval_angles_reference(psi, sigma, phi, theta, out);
             }
             let mean = out.iter().map(|&v| v as f64).sum::<f64>() / c as f64;
-            match (cos_o > 0.0, cosine_weighted && t.tilt().is_none()) {
+            match (cos_o > 0.0, cosine_weighted) {
                 (false, _) => 0.0,
                 (true, true) => mean,
                 (true, false) => mean * cos_o,

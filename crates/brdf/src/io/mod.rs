@@ -735,6 +735,11 @@ pub fn dropped(format: Format, table: &Table) -> Vec<String> {
                 out.push(format!("the index of refraction {}", s.ior()));
             }
         }
+        Format::Ssdd => {
+            if let Some(s) = spec.filter(|s| s.ior() != 1.0) {
+                out.push(format!("the index of refraction {}", s.ior()));
+            }
+        }
         _ if spec.is_some() => out.push("the specular part".to_string()),
         _ => {}
     }
@@ -774,7 +779,7 @@ pub fn save(path: &Path, format: Format, table: &Table) -> Result<()> {
         // Zemax files measure θ from the mirror direction; writing the knots would move the lobe.
         return Err(io_err(
             path,
-            "a tilted table (DDR sigmaT, SSDD PARAM4_LIST) has no Zemax form: write .gonio, .ddr/.ddt or .ssdd, or resample it (convert --resample) first",
+            "a tilted table (DDR sigmaT, SSDD PARAM4_LIST) has no Zemax form (Zemax measures θ from the mirror direction): write .gonio, .ddr/.ddt or .ssdd",
         ));
     }
     let bytes = match format {

@@ -20,7 +20,6 @@ use super::ddr::{
 };
 use super::text::{err, lines, Comments, Tokens};
 use crate::error::{BrdfError, Location, Result};
-use crate::model::axis::{Axis, AxisKind};
 use crate::model::table::{SpecularPart, Table, AXIS_NAMES, SIGMA};
 use std::fmt::Write;
 
@@ -67,6 +66,10 @@ pub fn parse(text: &str, transmitted: bool) -> Result<Table> {
             ),
         ));
     }
+    if let Some((_, l)) = &h.sigma_t {
+        // A specular part is a delta lobe about the mirror (or straight-through) direction.
+        return Err(err(*l, "sigmaT: an SDR/SDT file's part has no tilted axis (a DDT file holds a tilted table: name it .ddt)"));
+    }
     let sigma: Vec<f32> = h.lists[SIGMA]
         .as_ref()
         .ok_or_else(|| err(line, "no sigma list before the data"))?
@@ -102,10 +105,7 @@ pub fn parse(text: &str, transmitted: bool) -> Result<Table> {
         },
         msg: format!("the sigma list: {e}"),
     })?;
-    let zero = || Axis::new(AxisKind::Clamped, vec![0.0]);
-    let axes = [zero()?, zero()?, zero()?, zero()?];
-    let mut table = Table::new(axes, channels, &vec![0.0; nc])?;
-    table.set_specular(part)?;
+    let mut table = Table::specular_only(channels, part)?;
     table.provenance = provenance(text, h.source);
     Ok(table)
 }
@@ -216,6 +216,13 @@ mod tests {
                     "sigma 4\n 0 30 60 85\ntheta 2\n 0 90\n",
                 ),
                 "only a sigma list",
+            ),
+            (
+                RGB.replace(
+                    "sigma 4\n 0 30 60 85\n",
+                    "sigma 4\n 0 30 60 85\nsigmaT\n 0 20 35 41\n",
+                ),
+                "sigmaT: an SDR/SDT file's part has no tilted axis",
             ),
             (
                 RGB.replace("TypeColorModel RGB", "TypeColorModel XYZ"),

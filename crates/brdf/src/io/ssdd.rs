@@ -15,13 +15,18 @@
 //! table), XYZ converted to linear sRGB as for Zemax files, PARAM4 offsets as the table's tilted
 //! lobe axis (`Table::set_tilt`). Refused, naming the line: a file without either, other
 //! parameterisations, a PARAM4 list that is not one offset per PARAM0 angle, sample counts that
-//! disagree with the lists. Other blocks are skipped and named in the provenance.
+//! disagree with the lists. The first `specular_reflectance` and `specular_transmittance`
+//! blocks with one incidence azimuth become the table's specular part (per σ; a file of only
+//! such blocks is a table whose BRDF is zero, as an SDR file is). Other blocks are skipped and
+//! named in the provenance.
 
 use super::excerpt;
 use crate::color::xyz_to_linear_srgb;
 use crate::error::{BrdfError, Location, Result};
 use crate::model::axis::{Axis, AxisKind};
-use crate::model::table::{checked_count, Channels, Table, MAX_VALUE, PHI, PSI, SIGMA, THETA};
+use crate::model::table::{
+    checked_count, Channels, SpecularPart, Table, MAX_VALUE, PHI, PSI, SIGMA, THETA,
+};
 use std::fmt::Write;
 
 fn err(line: usize, msg: impl Into<String>) -> BrdfError {
@@ -100,6 +105,8 @@ struct Block {
     bilateral: bool,
     /// PARAM0..PARAM4 lists in degrees.
     lists: [Option<Vec<f64>>; 5],
+    /// The line of each list (0 where absent).
+    list_lines: [usize; 5],
     source: Option<String>,
     /// nσ·nψ·nθ·nφ samples × channels, file order.
     data: Vec<f32>,
@@ -303,6 +310,7 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
                     .filter(|&i| i < 5)
                     .ok_or_else(|| err(no, format!("unknown list {}", excerpt(k))))?;
                 b.lists[i] = Some(numbers(no, k, rest)?);
+                b.list_lines[i] = no;
             }
             // NAME, DEVICE, dates and keywords of later versions: meta-data only.
             k if k
@@ -319,34 +327,142 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
             }
         }
     }
-    // The brdf block, else a btdf block (a transmission table).
+    // The brdf block, else a btdf block (a transmission table); the first specular_reflectance
+    // and specular_transmittance blocks of one incidence angle list (isotropic) become the
+    // table's specular part. Other blocks are skipped and named.
     let kind = if blocks.iter().any(|b| b.kind == "brdf") {
         "brdf"
     } else {
         "btdf"
     };
-    let skipped: Vec<String> = blocks
-        .iter()
-        .filter(|b| b.kind != kind)
-        .map(|b| b.kind.clone())
-        .collect();
-    let b = blocks
-        .into_iter()
-        .find(|b| b.kind == kind)
-        .ok_or_else(|| BrdfError::Unsupported {
-            at: Location::default(),
-            msg: format!(
-                "no brdf or btdf block (the file holds {}): gonio reads scattering tables only so far",
-                if skipped.is_empty() {
-                    "none".into()
-                } else {
-                    skipped.join(", ")
-                }
-            ),
+    let mut scatter = None;
+    let mut specular: [Option<Block>; 2] = [None, None];
+    let mut skipped = Vec::new();
+    for b in blocks {
+        let slot = SPECULAR_KINDS.iter().position(|k| *k == b.kind);
+        match slot {
+            _ if b.kind == kind && scatter.is_none() => scatter = Some(b),
+            Some(i) if specular[i].is_none() && b.isotropic_specular() => specular[i] = Some(b),
+            Some(_) => skipped.push(format!("{} (not read: one per kind, isotropic)", b.kind)),
+            None => skipped.push(b.kind.clone()),
+        }
+    }
+    let part = specular_part(&specular)?;
+    let btdf = scatter.as_ref().is_some_and(|b| b.kind == "btdf");
+    let mut t = match (scatter, &part) {
+        (Some(b), _) => table_of(b, &comments, &skipped)?,
+        (None, Some((channels, p))) => {
+            let mut t = Table::specular_only(channels.clone(), p.clone())?;
+            t.provenance = provenance(&comments, None, &skipped);
+            t
+        }
+        (None, None) => {
+            return Err(BrdfError::Unsupported {
+                at: Location::default(),
+                msg: format!(
+                    "no brdf, btdf or specular block (the file holds {})",
+                    if skipped.is_empty() {
+                        "none".into()
+                    } else {
+                        skipped.join(", ")
+                    }
+                ),
+            })
+        }
+    };
+    t.transmission = btdf;
+    if let Some((c, mut p)) = part {
+        // A monochrome part of a coloured table is grey: one value for every channel.
+        if c == Channels::Mono && t.channel_count() > 1 {
+            let n = t.channel_count();
+            let wide = |v: &[f32]| v.iter().flat_map(|&x| std::iter::repeat_n(x, n)).collect();
+            let (r, tr) = (wide(p.reflectance()), wide(p.transmittance()));
+            p = SpecularPart::new(p.sigma_deg().to_vec(), r, tr, p.ior())?;
+        }
+        let line = specular.iter().flatten().map(|b| b.line).min().unwrap_or(0);
+        t.set_specular(p).map_err(|e| {
+            err(
+                line,
+                format!("the specular blocks: {e} (the brdf/btdf block's)"),
+            )
         })?;
-    let mut t = table_of(b, &comments, &skipped)?;
-    t.transmission = kind == "btdf";
+    }
     Ok(t)
+}
+
+/// The SSDD block kinds of a specular part: reflectance, then transmittance.
+const SPECULAR_KINDS: [&str; 2] = ["specular_reflectance", "specular_transmittance"];
+
+impl Block {
+    /// A specular block gonio's part can hold: one incidence azimuth, no PARAM2/PARAM3 knots.
+    fn isotropic_specular(&self) -> bool {
+        (1..4).all(|k| self.lists[k].as_ref().is_none_or(|l| l.len() <= 1))
+    }
+}
+
+/// The specular part of the specular blocks (reflectance, transmittance) and its channels.
+fn specular_part(blocks: &[Option<Block>; 2]) -> Result<Option<(Channels, SpecularPart)>> {
+    let mut out: Option<(Channels, SpecularPart)> = None;
+    for (i, b) in blocks.iter().enumerate() {
+        let Some(b) = b else { continue };
+        if b.data.is_empty() {
+            return Err(err(b.line, format!("the {} block has no DATA", b.kind)));
+        }
+        let nc = b.channels()?;
+        let sigma: Vec<f32> = b.lists[0].iter().flatten().map(|&d| d as f32).collect();
+        let mut values = b.data.clone();
+        if b.color.as_ref().is_some_and(|c| c.0 == "xyz") {
+            for v in values.chunks_mut(3) {
+                v.copy_from_slice(&xyz_to_linear_srgb([v[0], v[1], v[2]]));
+            }
+        }
+        let zeros = vec![0f32; values.len()];
+        let (r, t) = if i == 0 {
+            (values, zeros)
+        } else {
+            (zeros, values)
+        };
+        let at = |e: BrdfError| err(b.line, format!("the {} block: {e}", b.kind));
+        let part = SpecularPart::new(sigma, r, t, 1.0).map_err(at)?;
+        let channels = channels_of(b, nc);
+        out = Some(match out {
+            None => (channels, part),
+            Some((c, p)) if c == channels => (c, p.add(&part).map_err(at)?),
+            Some((c, _)) => {
+                return Err(err(
+                    b.line,
+                    format!(
+                        "the {} block's channels ({}) differ from the specular_reflectance block's ({})",
+                        b.kind,
+                        channels.label(),
+                        c.label()
+                    ),
+                ))
+            }
+        });
+    }
+    Ok(out)
+}
+
+/// The channels a block's values become (XYZ is read as linear sRGB).
+fn channels_of(b: &Block, nc: usize) -> Channels {
+    match nc {
+        _ if !b.wavelengths.is_empty() => Channels::Spectral(b.wavelengths.clone()),
+        1 => Channels::Mono,
+        _ => Channels::Rgb,
+    }
+}
+
+/// A table's provenance: the file's leading comments, the block's SOURCE_TYPE, skipped blocks.
+fn provenance(comments: &[String], source: Option<&str>, skipped: &[String]) -> String {
+    let mut prov: Vec<String> = comments.iter().filter(|c| !c.is_empty()).cloned().collect();
+    if let Some(s) = source {
+        prov.push(format!("SOURCE_TYPE {s}"));
+    }
+    if !skipped.is_empty() {
+        prov.push(format!("blocks not read: {}", skipped.join(", ")));
+    }
+    prov.join("\n")
 }
 
 fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> {
@@ -375,7 +491,7 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
     if let Some(off) = &b.lists[4] {
         if off.len() != n_sigma {
             return Err(err(
-                b.line,
+                b.list_lines[4],
                 format!(
                     "PARAM4_LIST has {} offsets for {n_sigma} incidence angles (PARAM0_LIST): one per angle",
                     off.len()
@@ -427,26 +543,15 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
             }
         }
     }
-    let channels = match nc {
-        _ if !b.wavelengths.is_empty() => Channels::Spectral(b.wavelengths.clone()),
-        1 => Channels::Mono,
-        _ => Channels::Rgb,
-    };
+    let channels = channels_of(&b, nc);
     let mut t = Table::new(axes.try_into().expect("four axes"), channels, &values)?;
     // PARAM4 offsets (degrees) tilt the lobe axis per incidence angle.
     let tilt = b.lists[4]
         .as_ref()
         .map(|o| o.iter().map(|d| d.to_radians() as f32).collect());
     t.set_tilt(tilt)
-        .map_err(|e| err(b.line, format!("PARAM4_LIST: {e}")))?;
-    let mut prov: Vec<String> = comments.iter().filter(|c| !c.is_empty()).cloned().collect();
-    if let Some(s) = &b.source {
-        prov.push(format!("SOURCE_TYPE {s}"));
-    }
-    if !skipped.is_empty() {
-        prov.push(format!("blocks not read: {}", skipped.join(", ")));
-    }
-    t.provenance = prov.join("\n");
+        .map_err(|e| err(b.list_lines[4], format!("PARAM4_LIST: {e}")))?;
+    t.provenance = provenance(comments, b.source.as_deref(), skipped);
     Ok(t)
 }
 
@@ -454,8 +559,9 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
 /// with the shortest decimals that read back to the same f32) or binary (little-endian f32).
 /// A binary payload whose first byte (after whitespace) would be `#` is written as ASCII
 /// instead: libbsdf's reader would take it for a comment. Tables holding f·cos θo are
-/// refused (SSDD values are f), as are axes the format cannot say ([`super::closed_knots`]). Lost: a specular
-/// part and TIS values.
+/// refused (SSDD values are f), as are axes the format cannot say ([`super::closed_knots`]).
+/// A specular part follows as `specular_reflectance` / `specular_transmittance` blocks (text).
+/// Lost: the specular part's index of refraction and TIS values.
 ///
 /// ```
 /// use gonio_brdf::io::ssdd;
@@ -554,7 +660,36 @@ pub fn write(table: &Table, binary: bool) -> Result<Vec<u8>> {
         }
         out = s.into_bytes();
     }
+    out.extend_from_slice(specular_blocks(table, &color).as_bytes());
     Ok(out)
+}
+
+/// The table's specular part as `specular_reflectance` and `specular_transmittance` blocks
+/// (text; each only where it is nonzero); its index of refraction has no SSDD form.
+fn specular_blocks(table: &Table, color: &str) -> String {
+    let mut s = String::new();
+    let Some(p) = table.specular() else {
+        return s;
+    };
+    let knots: Vec<String> = p.sigma_deg().iter().map(|k| k.to_string()).collect();
+    for (kind, v) in SPECULAR_KINDS
+        .iter()
+        .zip([p.reflectance(), p.transmittance()])
+    {
+        if v.iter().all(|&x| x == 0.0) {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "\nDATA_TYPE {kind}\nCOLOR_MODEL {color}\nPARAM0_LIST {}\nDATA ascii",
+            knots.join(" ")
+        );
+        for row in v.chunks(p.channel_count()) {
+            let r: Vec<String> = row.iter().map(|x| x.to_string()).collect();
+            let _ = writeln!(s, "{}", r.join(" "));
+        }
+    }
+    s
 }
 
 #[cfg(test)]
@@ -573,11 +708,12 @@ mod tests {
         // σ 45° (PARAM0 index 1), θ 90° (PARAM2 index 1), φ 180° (PARAM3 index 1): line 8, red 22.
         assert_eq!(t.sample(0, 1, 1, 1, 0), 22.0);
         assert_eq!(t.sample(0, 1, 0, 0, 2), 6.0);
-        assert!(
-            t.provenance.contains("a test") && t.provenance.contains("specular_reflectance"),
-            "{}",
-            t.provenance
-        );
+        assert!(t.provenance.contains("a test"), "{}", t.provenance);
+        // The monochrome specular block is the RGB table's grey part.
+        let p = t.specular().unwrap();
+        assert_eq!(p.sigma_deg(), &[0.0, 45.0]);
+        assert_eq!(p.reflectance(), &[0.04, 0.04, 0.04, 0.05, 0.05, 0.05]);
+        assert!(p.transmittance().iter().all(|&v| v == 0.0));
         assert!(looks_like(TINY.as_bytes()));
         assert!(!looks_like(b"Source Measured\n"));
     }
@@ -606,8 +742,23 @@ mod tests {
             ),
             (TINY.replace("PARAM2_LIST 0 90\n", ""), "no PARAM2_LIST"),
             (
-                TINY.replace("DATA_TYPE brdf", "DATA_TYPE specular_transmittance"),
-                "no brdf or btdf block",
+                TINY.replace("DATA_TYPE brdf", "DATA_TYPE ndf")
+                    .replace("specular_reflectance", "ndf_too"),
+                "no brdf, btdf or specular block (the file holds ndf, ndf_too)",
+            ),
+            (
+                TINY.replace(
+                    "monochrome\nPARAM0_LIST 0 45",
+                    "monochrome\nPARAM0_LIST 45 0",
+                ),
+                "line 26: the specular_reflectance block: ",
+            ),
+            (
+                TINY.replace(
+                    "COLOR_MODEL monochrome",
+                    "COLOR_MODEL spectrum\nWAVELENGTH_LIST 500",
+                ),
+                "a specular part of 1 channels for a table of 3",
             ),
             (TINY.replace("19 20 21", "19 inf 21"), "not a finite number"),
             (
@@ -619,14 +770,14 @@ mod tests {
                     "PARAM0_LIST 0 45\nPARAM2",
                     "PARAM0_LIST 0 45\nPARAM4_LIST -20\nPARAM2",
                 ),
-                "1 offsets for 2 incidence angles",
+                "line 7: PARAM4_LIST has 1 offsets for 2 incidence angles",
             ),
             (
                 TINY.replace(
                     "PARAM0_LIST 0 45\nPARAM2",
                     "PARAM0_LIST 0 45\nPARAM4_LIST 0 -100\nPARAM2",
                 ),
-                "PARAM4_LIST: axis offset 1 is -100°",
+                "line 7: PARAM4_LIST: axis offset 1 is -100°",
             ),
             (
                 TINY[..TINY.find("# PARAM3: 360").unwrap()].to_string(),
@@ -657,7 +808,10 @@ mod tests {
             let e = parse(bad.as_bytes()).unwrap_err().to_string();
             assert!(e.contains(want), "{want}: {e}");
         }
-        let mut b = write(&parse(TINY.as_bytes()).unwrap(), true).unwrap();
+        // Without the specular part, which follows the payload as text.
+        let mut t = parse(TINY.as_bytes()).unwrap();
+        t.take_specular();
+        let mut b = write(&t, true).unwrap();
         b.truncate(b.len() - 9);
         assert!(parse(&b).unwrap_err().to_string().contains("bytes left"));
     }

@@ -327,7 +327,8 @@ pub struct Table {
     pub cosine_weighted: bool,
     /// A transmission table (BTDF, from a DDT file or an SSDD `btdf` block): it scatters into
     /// the lower hemisphere, and holds the values of the mirror image (x, y, −z) of each
-    /// transmitted direction, so that θ = 0 is the straight-through direction −wi. Evaluated by
+    /// transmitted direction, so that θ = 0 is the straight-through direction −wi (for a tilted
+    /// table: the axis [`Table::set_tilt`] gives, such as the refracted direction). Evaluated by
     /// the reference only so far: the SIMD kernels, the samplers and the renderer take
     /// reflection tables ([`crate::PreparedBrdf::new`] refuses this one).
     pub transmission: bool,
@@ -497,6 +498,25 @@ impl Table {
         Ok(())
     }
 
+    /// A table whose tabulated BRDF is zero, holding only a specular part (an Integra SDR/SDT
+    /// file, an SSDD file of `specular_*` blocks): one knot per axis, one zero per channel.
+    ///
+    /// ```
+    /// use gonio_brdf::{Channels, SpecularPart, Table};
+    /// let part = SpecularPart::new(vec![0.0, 60.0], vec![0.04, 0.1], vec![0.0; 2], 1.0)?;
+    /// let t = Table::specular_only(Channels::Mono, part)?;
+    /// assert!(t.grid_values().iter().all(|&v| v == 0.0));
+    /// assert_eq!(t.specular().unwrap().sigma_deg(), &[0.0, 60.0]);
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
+    pub fn specular_only(channels: Channels, part: SpecularPart) -> Result<Table> {
+        let zero = || Axis::new(AxisKind::Clamped, vec![0.0]);
+        let axes = [zero()?, zero()?, zero()?, zero()?];
+        let mut table = Table::new(axes, channels.clone(), &vec![0.0; channels.count()])?;
+        table.set_specular(part)?;
+        Ok(table)
+    }
+
     /// Remove the specular part, returning it.
     pub fn take_specular(&mut self) -> Option<SpecularPart> {
         self.specular.take()
@@ -504,8 +524,9 @@ impl Table {
 
     /// Tilt the lobe axis: at incidence σ the table's θ and φ are measured about the mirror
     /// direction of an incidence at σ + offset(σ) (clamped to [0°, 90°]; same ψ), where
-    /// offset interpolates `offsets` (radians, one per σ knot) linearly and is constant beyond
-    /// the end knots. A transmission table whose offsets follow refraction
+    /// offset interpolates `offsets` (radians, one per σ knot) linearly and extrapolates the end
+    /// cells beyond the end knots (as libbsdf does; for refraction that follows the refracted
+    /// direction better than a constant). A transmission table whose offsets follow refraction
     /// (asin(sin σ / n) − σ) thus centres its lobe on the refracted direction. This is
     /// libbsdf's "specular offset" (DDR `sigmaT` − σ, SSDD `PARAM4_LIST`). All-zero offsets
     /// (or `None`) remove the tilt. Refused: a count other than the σ knots', or an offset
@@ -551,20 +572,21 @@ impl Table {
         self.tilt.as_deref()
     }
 
-    /// The axis offset (radians) at incidence σ: 0 for an untilted table.
+    /// The axis offset (radians) at incidence σ: 0 for an untilted table; linear in σ on each
+    /// cell of the σ knots, the end cells extended beyond the end knots.
     pub fn tilt_at(&self, sigma: f64) -> f64 {
         let Some(o) = &self.tilt else { return 0.0 };
         let k = self.axes[SIGMA].knots();
-        let j = k.partition_point(|&x| (x as f64) <= sigma);
-        match j {
-            0 => o[0] as f64,
-            j if j == k.len() => o[j - 1] as f64,
-            j => {
-                let (a, b) = (k[j - 1] as f64, k[j] as f64);
-                let t = (sigma - a) / (b - a);
-                o[j - 1] as f64 + t * (o[j] as f64 - o[j - 1] as f64)
-            }
+        if k.len() == 1 {
+            return o[0] as f64;
         }
+        // The cell [j − 1, j], with j clamped to the end cells.
+        let j = k
+            .partition_point(|&x| (x as f64) < sigma)
+            .clamp(1, k.len() - 1);
+        let (a, b) = (k[j - 1] as f64, k[j] as f64);
+        let t = (sigma - a) / (b - a);
+        o[j - 1] as f64 + t * (o[j] as f64 - o[j - 1] as f64)
     }
 
     /// The incidence whose mirror direction is the lobe axis at incidence σ: σ + offset,

@@ -147,6 +147,10 @@ pub fn albedo(brdf: &dyn Brdf, sigma: f64, psi: f64) -> Vec<f64> {
 /// kernels) on `isa`: a check of the kernels on the user's own data, and faster on large 4D
 /// tables.
 pub fn albedo_batch(brdf: &PreparedBrdf, isa: Isa, sigma: f64, psi: f64) -> Result<Vec<f64>> {
+    // A tilted table has no SIMD kernel, and its nodes lie about its axis: the reference rule.
+    if let Some(t) = brdf.brdf().as_table().filter(|t| t.tilt().is_some()) {
+        return Ok(t.albedo(sigma, psi));
+    }
     let (tb, pb) = match brdf.brdf().as_table() {
         Some(t) => t.breaks(),
         None => (brdf.brdf().theta_breaks(), brdf.brdf().phi_breaks()),

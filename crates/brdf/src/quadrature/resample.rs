@@ -183,9 +183,13 @@ pub fn albedo_rows(src: &dyn Brdf, table: &dyn Brdf, sigmas_deg: &[f64]) -> Vec<
         .par_iter()
         .map(|&d| {
             let s = d.to_radians();
-            let a = albedo_with(s, 0.0, src.channel_count(), &tb, &pb, |_, wi, wo, out| {
-                src.eval(wi, wo, out)
-            });
+            // A tilted table integrates about its own axis (Table::albedo).
+            let a = match src.as_table().filter(|t| t.tilt().is_some()) {
+                Some(t) => t.albedo(s, 0.0),
+                None => albedo_with(s, 0.0, src.channel_count(), &tb, &pb, |_, wi, wo, out| {
+                    src.eval(wi, wo, out)
+                }),
+            };
             let t = crate::quadrature::albedo(table, s, 0.0);
             let rel_diff = a
                 .iter()

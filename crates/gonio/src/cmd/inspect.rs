@@ -92,8 +92,13 @@ fn tilt_line(t: &gonio_brdf::Table) -> Option<String> {
             format!("σ {s:.2}° → {:.2}° ({d:+.2}°)", (s + d).clamp(0.0, 90.0))
         })
         .collect();
+    let how = if t.transmission {
+        "θ and φ are measured about the axis (the refracted direction of a DDT) instead of −wi"
+    } else {
+        "θ and φ are measured about the mirror direction of the axis incidence, not of σ; evaluated and sampled through the f64 reference per lane (no SIMD kernel)"
+    };
     Some(format!(
-        "lobe axis  tilted (DDR sigmaT / SSDD PARAM4_LIST): θ and φ are measured about the mirror direction of the axis incidence, not of σ; evaluated and sampled through the f64 reference per lane (no SIMD kernel)\n           {}",
+        "lobe axis  tilted (DDR sigmaT / SSDD PARAM4_LIST): {how}\n           {}",
         at.join(", ")
     ))
 }
@@ -322,7 +327,7 @@ pub fn describe(a: &Args) -> Result<String> {
         put!(o, "{line}");
     }
     if t.transmission {
-        put!(o, "scatter    transmission (BTDF) into the lower hemisphere; θ from the straight-through direction −wi; the albedo below is the directional transmittance. The reference evaluates it; the SIMD kernels, sampling and the renderer take reflection only so far");
+        put!(o, "scatter    transmission (BTDF) into the lower hemisphere; θ from the straight-through direction −wi (or the tilted axis above); the albedo below is the directional transmittance. The reference evaluates it; the SIMD kernels, sampling and the renderer take reflection only so far");
     }
     if !t.provenance.is_empty() {
         put!(

@@ -167,12 +167,12 @@ fn page_table(shown: &Shown) -> Result<(Table, String)> {
     let opts = ResampleOptions::default();
     let (t, rep) = resample(shown.brdf.brdf(), &opts, &mut |m| eprintln!("  {m}"))?;
     let note = format!(
-        "This file is a {} measurement, which the page cannot evaluate directly: the view \
+        "This file ({}) is {what}, which the page cannot evaluate directly: the view \
          evaluates a table resampled from it by <code>gonio convert {} table.gonio --resample</code> \
          (the same table: relative L2 error {:.2} % against the file over {} random pairs, {} θ × \
          {} σ × {} φ knots). The probe's values equal what <code>gonio eval table.gonio</code> \
          prints; the figures below and <code>gonio eval</code> of the file itself evaluate the \
-         measurement. {same}",
+         file. {same}",
         escape(shown.format),
         escape(&shown.name),
         100.0 * rep.error.rel_l2,
