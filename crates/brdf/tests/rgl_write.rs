@@ -10,15 +10,24 @@ use gonio_brdf::quadrature::resample::random_pairs;
 use gonio_brdf::quadrature::rgl_fit::{fit, ANISOTROPIC, ISOTROPIC};
 use gonio_brdf::testdata::shared_path;
 
-/// The written bytes read back into an evaluator equal to the one the writer measured.
+/// The written bytes read back into an evaluator equal to the one the writer measured; and
+/// equal again with the Jacobian flag set, which is how pbrt-v4 reads every file (it scales by
+/// ndf / (4 σ) whatever the flag says, and the writer makes that ratio 1).
 fn read_back(made: &gonio_brdf::quadrature::rgl_fit::Fitted) -> gonio_brdf::model::RglBrdf {
     let back = parse_rgl(&write_rgl(&made.parts)).unwrap();
+    let mut as_pbrt = made.parts.clone();
+    as_pbrt.jacobian = true;
+    let as_pbrt = gonio_brdf::model::RglBrdf::new(as_pbrt).unwrap();
     let c = made.brdf.channel_count();
     for (wi, wo) in random_pairs(500, 7) {
-        let (mut a, mut b) = (vec![0f32; c], vec![0f32; c]);
+        let (mut a, mut b, mut p) = (vec![0f32; c], vec![0f32; c], vec![0f32; c]);
         made.brdf.eval_reference(wi, wo, &mut a);
         back.eval_reference(wi, wo, &mut b);
+        as_pbrt.eval_reference(wi, wo, &mut p);
         assert_eq!(a, b, "{wi} {wo}");
+        for (x, y) in a.iter().zip(&p) {
+            assert!((x - y).abs() <= 1e-6 * x.abs(), "{wi} {wo}: {a:?} {p:?}");
+        }
     }
     back
 }

@@ -1,5 +1,6 @@
 //! Making an RGL material (the arrays of Mitsuba 3's `measured` format) from any BRDF, so that
-//! gonio tables, MERL files and models render in Mitsuba 3 and pbrt-v4.
+//! gonio tables, MERL files and models render in Mitsuba 3 (and, spectral ones, in pbrt-v4:
+//! docs/formats.md).
 //!
 //! The file samples the BRDF on warped grids: per incidence, a "VNDF" grid over the half
 //! vector's unit coordinates whose sample warp sends a regular grid of nodes to the directions
@@ -8,16 +9,17 @@
 //! incidences, as a microfacet NDF would give it), optionally mixed with each incidence's own
 //! lobe, and keeps the mix that holds the source best on random pairs ([`fit`]). The file's
 //! Jacobian flag is 0: the reflectance grids hold f·cos θo itself and nothing is divided by an
-//! NDF afterwards; the `ndf` and `sigma` fields hold D̂ and its projected area.
+//! NDF afterwards; the `ndf` and `sigma` fields are constants whose ratio ndf / (4 σ) is 1,
+//! because pbrt-v4 applies that ratio whatever the flag says.
 
 use super::resample::{compare, random_pairs, ErrorStats, ResampleOptions};
 use crate::color::luminance;
 use crate::error::{BrdfError, Result};
-use crate::model::rgl::{Grid2, RglBrdf, RglParts, Slices, MIN_SIGMA};
+use crate::model::rgl::{Grid2, RglBrdf, RglParts, Slices};
 use crate::model::{Brdf, Channels};
 use glam::DVec3;
 use rayon::prelude::*;
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI};
 
 /// The grid sizes of a written file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -241,41 +243,12 @@ fn value_slice(
     (values, lum)
 }
 
-/// The `ndf` and `sigma` fields from D̂ (φm-averaged, on two rows, for an isotropic file):
-/// the NDF scaled so that ∫ D cos θm dω = 1, and its projected area σ(w) = ∫ D max(0, w·m) dω,
-/// both at the warp grid's nodes and by the rectangle rule over them.
-fn ndf_and_sigma(ndf: &[f64], n: usize, isotropic: bool) -> (Vec<f32>, Vec<f32>, [usize; 2]) {
-    let rows = if isotropic { 2 } else { n };
-    let d: Vec<f64> = if isotropic {
-        let col = |ix: usize| (0..n).map(|iy| ndf[iy * n + ix]).sum::<f64>() / n as f64;
-        let c: Vec<f64> = (0..n).map(col).collect();
-        c.iter().chain(&c).copied().collect()
-    } else {
-        ndf.to_vec()
-    };
-    // Half vectors and solid angles of the nodes: dω = sin θ (π u0 du0) (2π du1).
-    let dirs: Vec<(DVec3, f64)> = (0..rows * n)
-        .map(|k| {
-            let u = [node(k % n, n), node(k / n, rows)];
-            let theta = u2theta(u[0]);
-            let dw = theta.sin() * PI * u[0] / (n - 1) as f64 * TAU / (rows - 1) as f64;
-            (unit(theta, u2phi(u[1])), dw)
-        })
-        .collect();
-    let norm: f64 = d.iter().zip(&dirs).map(|(x, (m, dw))| x * m.z * dw).sum();
-    let d: Vec<f64> = d.iter().map(|x| x / norm).collect();
-    let sigma: Vec<f32> = dirs
-        .par_iter()
-        .map(|(w, _)| {
-            let s: f64 = d
-                .iter()
-                .zip(&dirs)
-                .map(|(x, (m, dw))| x * w.dot(*m).max(0.0) * dw)
-                .sum();
-            s.max(MIN_SIGMA as f64) as f32
-        })
-        .collect();
-    (d.iter().map(|&x| x as f32).collect(), sigma, [rows, n])
+/// The `ndf` and `sigma` fields: constants 1 and 1/4 on a 2 × 2 grid, so that
+/// ndf(m) / (4 σ(wi)) = 1 everywhere. Mitsuba 3 (and gonio) read them only when the Jacobian
+/// flag is set, which it is not; pbrt-v4's `MeasuredBxDF` ignores the flag and always scales by
+/// them, so with these values it reads the reflectance grids as they are, as Mitsuba does.
+fn unit_jacobian_fields() -> (Vec<f32>, Vec<f32>, [usize; 2]) {
+    (vec![1.0; 4], vec![0.25; 4], [2, 2])
 }
 
 /// The arrays of an RGL material sampling `src` with warps whose share `lobe_share` follows
@@ -285,7 +258,7 @@ pub fn fit_with(src: &dyn Brdf, description: &str, lobe_share: f64) -> Result<Rg
 }
 
 /// What every warp tried for one source shares: its grids, incidences, the shared density D̂
-/// and the `ndf`/`sigma` fields made from it (computed once, whatever the lobe share).
+/// (computed once, whatever the lobe share).
 struct Plan<'a> {
     probe: Probe<'a>,
     res: Resolution,
@@ -295,7 +268,6 @@ struct Plan<'a> {
     /// Each incidence's wi (the grazing one a little above the horizon) and azimuth.
     wis: Vec<(DVec3, f64)>,
     d: Vec<f64>,
-    ndf: (Vec<f32>, Vec<f32>, [usize; 2]),
     wavelengths: Vec<f32>,
 }
 
@@ -329,7 +301,6 @@ impl<'a> Plan<'a> {
             .map(|(phi, theta)| (unit(theta.min(GRAZING_DEG.to_radians()), phi), phi))
             .collect();
         let d = shared_ndf(&probe, res.vndf, &wis, isotropic);
-        let ndf = ndf_and_sigma(&d, res.vndf, isotropic);
         Ok(Plan {
             probe,
             res,
@@ -338,7 +309,6 @@ impl<'a> Plan<'a> {
             phi_i,
             wis,
             d,
-            ndf,
             wavelengths,
         })
     }
@@ -363,7 +333,7 @@ impl<'a> Plan<'a> {
                 .flat_map(|s| [&s.0, &s.1, &s.2][k].iter().copied())
                 .collect()
         };
-        let (ndf, sigma, ndf_shape) = self.ndf.clone();
+        let (ndf, sigma, ndf_shape) = unit_jacobian_fields();
         Ok(RglParts {
             description: description.to_string(),
             phi_i: self.phi_i.clone(),
