@@ -110,25 +110,30 @@ def sdr_rows(a, tmp, rng):
             run([a.gonio, "convert", lam, table, "--specular", src])
         else:
             run([a.gonio, "convert", src, table])
-        out = os.path.join(tmp, "by-gonio-" + name)
-        run([a.gonio, "convert", table, out])
-        med, p99, mx = compare(gonio_at(src), lb_at(out))
-        rows.append({"direction": "gonio writes, libbsdf reads", "format": name[-4:],
-                     "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
-        # libbsdf writes (its SdrWriter), gonio reads.
-        out = os.path.join(tmp, "by-libbsdf-" + name)
-        run([a.tool, "-q", "convert", src, out])
-        med, p99, mx = compare(lb_at(out), gonio_at(out))
-        rows.append({"direction": "libbsdf writes, gonio reads", "format": name[-4:],
-                     "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
+        # ... and as SSDD specular_* blocks (.ssdd).
+        for ext in [name[-4:], ".ssdd"]:
+            out = os.path.join(tmp, "by-gonio-" + name + ext)
+            run([a.gonio, "convert", table, out])
+            med, p99, mx = compare(gonio_at(src), lb_at(out))
+            rows.append({"direction": "gonio writes, libbsdf reads", "format": ext,
+                         "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
+        # libbsdf writes (its SdrWriter, its SsddWriter), gonio reads.
+        for ext in [name[-4:], ".ssdd"]:
+            out = os.path.join(tmp, "by-libbsdf-" + name + ext)
+            run([a.tool, "-q", "convert", src, out])
+            med, p99, mx = compare(lb_at(out), gonio_at(out))
+            rows.append({"direction": "libbsdf writes, gonio reads", "format": ext,
+                         "source": name, "median_rel": med, "p99_rel": p99, "max_rel": mx})
     return rows
 
 
 def tilted_text(transmission):
     """A DDR (or DDT) file whose lobe axis is tilted per incidence (sigmaT): off-specular
     reflection (the axis 10 % further from the normal than the mirror direction, made-up) or
-    refraction into glass (n = 1.5). Smooth made-up RGB lobes, plane-symmetric."""
-    sig = [0, 15, 30, 45, 60, 75, 90]
+    refraction into glass (n = 1.5). Smooth made-up RGB lobes, plane-symmetric. The σ knots
+    stop short of 0° (DDR) and 90° (DDT), so that the offsets are extrapolated past the end
+    knots (both programs extend the end cells)."""
+    sig = [0, 15, 30, 45, 60, 80] if transmission else [5, 20, 35, 50, 65, 80, 90]
     if transmission:
         axis = [np.degrees(np.arcsin(np.sin(np.radians(x)) / 1.5)) for x in sig]
     else:
