@@ -155,3 +155,56 @@ fn rgl_writer_holds_the_shared_measurements() {
         read_back(&made);
     }
 }
+
+/// `--spectra` (pbrt-v4 reads only spectra): an RGB source seen through `Upsampled` becomes a
+/// spectral RGL file whose spectra have the source's sRGB (gonio's colour model), greys flat.
+#[test]
+fn rgl_writer_upsamples_rgb_sources_to_spectra() {
+    use gonio_brdf::color::{spectrum_to_rgb, UPSAMPLED_NM};
+    use gonio_brdf::model::Brdf;
+    use gonio_brdf::quadrature::rgl_fit::Upsampled;
+    let rho = [0.6f32, 0.3, 0.1];
+    let src = Model::Lambert {
+        rho: rho.iter().map(|&v| v as f64).collect(),
+    };
+    let up = Upsampled::new(&src).unwrap();
+    let made = fit(&up, "upsampled").unwrap();
+    let back = read_back(&made);
+    assert_eq!(
+        back.channels(),
+        &Channels::Spectral(UPSAMPLED_NM.to_vec()),
+        "the file holds wavelengths"
+    );
+    for (wi, wo) in random_pairs(200, 3) {
+        let mut f = [0f32; 21];
+        back.eval_reference(wi, wo, &mut f);
+        // Grazing pairs carry the RGL layout's largest interpolation errors.
+        if f.iter().all(|&v| v == 0.0) || wi.z < 0.2 || wo.z < 0.2 {
+            continue;
+        }
+        // The level carries the file's interpolation error (about 1 %, more at grazing
+        // angles); the colour is the source's to the colour model's rounding.
+        let rgb = spectrum_to_rgb(&f.map(|v| v * std::f32::consts::PI));
+        let (a, b) = (rgb.iter().sum::<f32>(), rho.iter().sum::<f32>());
+        assert!((a / b - 1.0).abs() < 0.05, "{wi} {wo}: {rgb:?} {rho:?}");
+        for k in 0..3 {
+            assert!(
+                (rgb[k] / a - rho[k] / b).abs() < 1e-4,
+                "{wi} {wo}: {rgb:?} {rho:?}"
+            );
+        }
+    }
+    // A spectral source needs no upsampling.
+    let spectral = Table::new(
+        [
+            Axis::new(AxisKind::Constant, vec![0.0]).unwrap(),
+            Axis::new(AxisKind::Clamped, vec![0.0]).unwrap(),
+            Axis::new(AxisKind::Constant, vec![0.0]).unwrap(),
+            Axis::new(AxisKind::Clamped, vec![0.0]).unwrap(),
+        ],
+        Channels::Spectral(vec![500.0, 600.0]),
+        &[0.1, 0.2],
+    )
+    .unwrap();
+    assert!(Upsampled::new(&spectral as &dyn Brdf).is_err());
+}

@@ -1320,3 +1320,50 @@ fn a_tilted_ddt_is_inspected_evaluated_and_converted() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("tilted table"), "{}", stderr(&o));
 }
+
+/// `convert --to rgl --spectra` writes a spectral RGL file from an RGB table (what pbrt-v4
+/// reads); other outputs refuse the flag.
+#[test]
+fn convert_to_rgl_with_spectra_upsamples_an_rgb_table() {
+    let src = tmp("rgb-lambert.gonio");
+    let o = gonio(
+        &["generate", "lambert", "--rho", "0.6,0.3,0.1", "-o", s(&src)],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = tmp("rgb-lambert-spectra.bsdf");
+    let o = gonio(
+        &[
+            "convert",
+            s(&src),
+            s(&out),
+            "--to",
+            "rgl",
+            "--spectra",
+            "-q",
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = String::from_utf8_lossy(&gonio(&["inspect", s(&out)], None).stdout).to_string();
+    assert!(info.contains("spectral (21 samples)"), "{info}");
+    let f = gonio(&["eval", s(&out)], Some("0,0,1,0,0,1\n"));
+    let text = String::from_utf8_lossy(&f.stdout).to_string();
+    assert!(text.starts_with("nm380,nm400"), "{text}");
+    let v: Vec<f32> = text
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // Red source: the long-wavelength end reflects most, the short end least.
+    assert!(v[20] > 3.0 * v[0], "{v:?}");
+    let o = gonio(&["convert", s(&src), s(&tmp("x.gonio")), "--spectra"], None);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--spectra is for RGL outputs"),
+        "{}",
+        stderr(&o)
+    );
+}

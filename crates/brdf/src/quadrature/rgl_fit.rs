@@ -403,3 +403,63 @@ pub fn fit(src: &dyn Brdf, description: &str) -> Result<Fitted> {
     }
     Ok(best.expect("LOBE_SHARES is not empty"))
 }
+
+/// An RGB or monochrome source seen as spectra at [`crate::color::UPSAMPLED_NM`]
+/// ([`crate::color::rgb_to_spectrum`] of its value): what an RGL file for pbrt-v4, which reads
+/// only spectra, is made from.
+///
+/// ```
+/// use gonio_brdf::model::{Brdf, Model};
+/// use gonio_brdf::quadrature::rgl_fit::Upsampled;
+/// let grey = Model::Lambert { rho: vec![0.5] };
+/// let s = Upsampled::new(&grey).unwrap();
+/// assert_eq!(s.channel_count(), 21);
+/// let mut f = [0f32; 21];
+/// s.eval(glam::DVec3::Z, glam::DVec3::Z, &mut f);
+/// assert!(f.iter().all(|v| (v - 0.5 / std::f32::consts::PI).abs() < 1e-6));
+/// ```
+pub struct Upsampled<'a>(&'a dyn Brdf);
+
+impl std::fmt::Debug for Upsampled<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Upsampled({})", self.0.channels().label())
+    }
+}
+
+impl<'a> Upsampled<'a> {
+    /// Refused for a spectral source (it has spectra of its own).
+    pub fn new(src: &'a dyn Brdf) -> Result<Self> {
+        match src.channels() {
+            Channels::Spectral(_) => Err(BrdfError::invalid(
+                "the source is spectral already: it needs no upsampling",
+            )),
+            _ => Ok(Upsampled(src)),
+        }
+    }
+}
+
+impl Brdf for Upsampled<'_> {
+    fn channels(&self) -> Channels {
+        Channels::Spectral(crate::color::UPSAMPLED_NM.to_vec())
+    }
+    fn is_isotropic(&self) -> bool {
+        self.0.is_isotropic()
+    }
+    fn eval(&self, wi: DVec3, wo: DVec3, out: &mut [f32]) {
+        let mut rgb = [0f32; 3];
+        self.0.eval(wi, wo, &mut rgb[..self.0.channel_count()]);
+        if self.0.channel_count() == 1 {
+            rgb = [rgb[0]; 3];
+        }
+        out[..21].copy_from_slice(&crate::color::rgb_to_spectrum(rgb));
+    }
+    fn theta_breaks(&self) -> Vec<f64> {
+        self.0.theta_breaks()
+    }
+    fn phi_breaks(&self) -> Vec<f64> {
+        self.0.phi_breaks()
+    }
+    fn sigma_breaks(&self) -> Vec<f64> {
+        self.0.sigma_breaks()
+    }
+}

@@ -68,6 +68,11 @@ pub struct Args {
     /// is written with the shortest decimals that read back to it).
     #[arg(long)]
     pub binary: bool,
+    /// RGL output: write spectra (380-780 nm every 20 nm) instead of RGB, an RGB or
+    /// monochrome source upsampled by smooth bands whose sRGB is the source's. pbrt-v4 reads
+    /// only such files; Mitsuba 3 reads them in its spectral variants only.
+    #[arg(long)]
+    pub spectra: bool,
     /// Do not print progress.
     #[arg(long, short)]
     pub quiet: bool,
@@ -209,7 +214,20 @@ fn write_rgl(a: &Args, in_format: Format, src: &Source) -> Result<()> {
             in_format.name()
         ),
     };
-    let made = rgl_fit::fit(src.brdf(), &description)?;
+    // --spectra: the file holds spectra (pbrt-v4 reads nothing else); a spectral source has them.
+    let upsampled = match (a.spectra, src.brdf().channels()) {
+        (true, gonio_brdf::Channels::Spectral(_)) => {
+            eprintln!("note: --spectra: the source is spectral, so the file holds its own spectra");
+            None
+        }
+        (true, _) => Some(rgl_fit::Upsampled::new(src.brdf())?),
+        (false, _) => None,
+    };
+    let source: &dyn gonio_brdf::Brdf = match &upsampled {
+        Some(u) => u,
+        None => src.brdf(),
+    };
+    let made = rgl_fit::fit(source, &description)?;
     let parts = &made.parts;
     gonio_brdf::io::write_atomic(&a.output, &gonio_brdf::io::tensor::write_rgl(parts))?;
     let [_, _, _, ny, nx] = parts.values.1;
@@ -222,7 +240,7 @@ fn write_rgl(a: &Args, in_format: Format, src: &Source) -> Result<()> {
         100.0 * made.lobe_share,
         error_line(&made.error),
     );
-    print_albedo(src.brdf(), &made.brdf, "RGL file");
+    print_albedo(source, &made.brdf, "RGL file");
     Ok(())
 }
 
@@ -302,6 +320,12 @@ pub fn run(a: Args) -> Result<()> {
     super::positive_up_to("--max-albedo-error", a.max_albedo_error, MAX_TARGET_ERROR)?;
     if a.resample && matches!(format, Format::Merl | Format::RglTensor) {
         bail!("--resample makes a specular table, and a {} output samples the source itself: drop --resample, or write .gonio", format.name());
+    }
+    if a.spectra && format != Format::RglTensor {
+        bail!(
+            "--spectra is for RGL outputs (--to rgl); {} keeps the source's channels",
+            format.name()
+        );
     }
     if a.binary && format != Format::Ssdd {
         bail!(
