@@ -129,6 +129,18 @@ fn tiny() -> String {
     ddr::write(&tiny_table()).unwrap()
 }
 
+/// The small table with a tilted axis (`sigmaT`, `PARAM4_LIST`) and a specular part per σ
+/// (SSDD `specular_*` blocks), so that the fuzzing reaches those readers too.
+fn tiny_tilted() -> Table {
+    let mut t = tiny_table();
+    let n = t.axis(gonio_brdf::model::table::SIGMA).len();
+    let k: Vec<f32> = (0..n).map(|i| -0.2 * i as f32 / n as f32).collect();
+    t.set_tilt(Some(k)).unwrap();
+    let part = gonio_brdf::SpecularPart::new(vec![0.0, 60.0], vec![0.04, 0.1], vec![0.5, 0.3], 1.0);
+    t.set_specular(part.unwrap()).unwrap();
+    t
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 300, .. ProptestConfig::default() })]
 
@@ -159,6 +171,24 @@ proptest! {
             b[i] = byte;
         }
         check_reader(Format::Ssdd, &b);
+    }
+
+    #[test]
+    fn tilted_ddr_and_ssdd_with_specular_blocks_never_panic_the_readers(cut in 0.0f64..1.0, binary in any::<bool>(), flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6)) {
+        let t = tiny_tilted();
+        let (d, sd) = (ddr::write(&t).unwrap(), ssdd::write(&t, false).unwrap());
+        prop_assert!(d.contains("sigmaT"));
+        let sd = String::from_utf8_lossy(&sd);
+        prop_assert!(sd.contains("PARAM4_LIST") && sd.contains("specular_transmittance"));
+        for (format, mut b) in [(Format::Ddr, ddr::write(&t).unwrap().into_bytes()), (Format::Ssdd, ssdd::write(&t, binary).unwrap())] {
+            let n = (cut * b.len() as f64) as usize;
+            check_reader(format, &b[..n]);
+            for (pos, byte) in &flips {
+                let i = (pos * b.len() as f64) as usize;
+                b[i] = *byte;
+            }
+            check_reader(format, &b);
+        }
     }
 
     #[test]
