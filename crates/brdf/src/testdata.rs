@@ -152,6 +152,31 @@ pub fn check_reader(format: Format, bytes: &[u8]) {
     }
 }
 
+/// [`check_reader`] for each of `formats` on the first `cut` share of `bytes`, then on `bytes`
+/// with each `(position share, byte)` of `flips` written in: the body of the readers'
+/// truncate-and-flip proptests.
+///
+/// ```
+/// use gonio_brdf::{testdata::check_reader_mutated, Format};
+/// check_reader_mutated(&[Format::Sdr, Format::Sdt], b"sigma 1\n0\nbw def 0.1", 0.5, &[(0.2, b'x')]);
+/// ```
+pub fn check_reader_mutated(formats: &[Format], bytes: &[u8], cut: f64, flips: &[(f64, u8)]) {
+    let n = (cut * bytes.len() as f64) as usize;
+    for &f in formats {
+        check_reader(f, &bytes[..n]);
+    }
+    let mut b = bytes.to_vec();
+    for &(pos, byte) in flips {
+        let i = ((pos * b.len() as f64) as usize).min(b.len().saturating_sub(1));
+        if let Some(x) = b.get_mut(i) {
+            *x = byte;
+        }
+    }
+    for &f in formats {
+        check_reader(f, &b);
+    }
+}
+
 /// Parse `bytes` as a CSV of direction pairs ([`io::pairs::parse_csv`]) and check what the
 /// parser promises (the body of the `csv` fuzz target and of the test that replays its
 /// findings): errors name the source; an accepted input gives at most one pair per line,

@@ -7,7 +7,7 @@ use gonio_brdf::io::{ddr, load, save, ssdd};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::{Axis, AxisKind, Brdf, Channels, Model, Table};
 use gonio_brdf::quadrature::resample::random_pairs;
-use gonio_brdf::testdata::{check_reader, shared_path};
+use gonio_brdf::testdata::{check_reader, check_reader_mutated, shared_path};
 use gonio_brdf::Format;
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -163,32 +163,19 @@ proptest! {
 
     #[test]
     fn ssdd_reader_never_panics_on_truncation_and_flips(cut in 0.0f64..1.0, binary in any::<bool>(), flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6)) {
-        let mut b = ssdd::write(&tiny_table(), binary).unwrap();
-        let n = (cut * b.len() as f64) as usize;
-        check_reader(Format::Ssdd, &b[..n]);
-        for (pos, byte) in flips {
-            let i = (pos * b.len() as f64) as usize;
-            b[i] = byte;
-        }
-        check_reader(Format::Ssdd, &b);
+        let b = ssdd::write(&tiny_table(), binary).unwrap();
+        check_reader_mutated(&[Format::Ssdd], &b, cut, &flips);
     }
 
     #[test]
     fn tilted_ddr_and_ssdd_with_specular_blocks_never_panic_the_readers(cut in 0.0f64..1.0, binary in any::<bool>(), flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6)) {
         let t = tiny_tilted();
-        let (d, sd) = (ddr::write(&t).unwrap(), ssdd::write(&t, false).unwrap());
+        let (d, sd) = (ddr::write(&t).unwrap(), ssdd::write(&t, binary).unwrap());
         prop_assert!(d.contains("sigmaT"));
-        let sd = String::from_utf8_lossy(&sd);
-        prop_assert!(sd.contains("PARAM4_LIST") && sd.contains("specular_transmittance"));
-        for (format, mut b) in [(Format::Ddr, ddr::write(&t).unwrap().into_bytes()), (Format::Ssdd, ssdd::write(&t, binary).unwrap())] {
-            let n = (cut * b.len() as f64) as usize;
-            check_reader(format, &b[..n]);
-            for (pos, byte) in &flips {
-                let i = (pos * b.len() as f64) as usize;
-                b[i] = *byte;
-            }
-            check_reader(format, &b);
-        }
+        let text = String::from_utf8_lossy(&sd);
+        prop_assert!(text.contains("PARAM4_LIST") && text.contains("specular_transmittance"));
+        check_reader_mutated(&[Format::Ddr], d.as_bytes(), cut, &flips);
+        check_reader_mutated(&[Format::Ssdd], &sd, cut, &flips);
     }
 
     #[test]

@@ -5,7 +5,7 @@
 use gonio_brdf::io::{self, load, load_table, sdr};
 use gonio_brdf::model::generate::{generate, GridSpec};
 use gonio_brdf::model::Model;
-use gonio_brdf::testdata::check_reader;
+use gonio_brdf::testdata::{check_reader, check_reader_mutated};
 use gonio_brdf::{Format, PreparedBrdf, SpecularPart};
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -152,15 +152,7 @@ proptest! {
 
     #[test]
     fn sdr_reader_never_panics_on_truncation_and_flips(cut in 0.0f64..1.0, flips in proptest::collection::vec((0.0f64..1.0, any::<u8>()), 0..6)) {
-        let mut b = COAT.as_bytes().to_vec();
-        let n = (cut * b.len() as f64) as usize;
-        check_reader(Format::Sdr, &b[..n]);
-        for (pos, byte) in flips {
-            let i = (pos * b.len() as f64) as usize;
-            b[i] = byte;
-        }
-        check_reader(Format::Sdr, &b);
-        check_reader(Format::Sdt, &b);
+        check_reader_mutated(&[Format::Sdr, Format::Sdt], COAT.as_bytes(), cut, &flips);
     }
 
     #[test]
