@@ -112,6 +112,11 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     fn max(self, a: Self::F, b: Self::F) -> Self::F;
     /// The correctly rounded square root per lane; NaN for negative lanes (`−0` stays `−0`).
     fn sqrt(self, a: Self::F) -> Self::F;
+    /// An estimate of `1/sqrt(a)` for positive normal lanes, relative error ≤ 1.5·2⁻¹²: the
+    /// hardware estimate (`rsqrtps` 2⁻¹¹·⁵, AVX-512 `rsqrt14` 2⁻¹⁴, NEON refined once) where
+    /// there is one, else the exact quotient. Which bits it returns differs between backends
+    /// and CPUs: only for approximations whose bound allows it (the fast acos).
+    fn rsqrt_est(self, a: Self::F) -> Self::F;
     /// `a` with its sign bit cleared (NaN lanes included).
     fn abs(self, a: Self::F) -> Self::F;
     /// Round towards −∞ to an integral value per lane (exact; infinities and NaN unchanged).

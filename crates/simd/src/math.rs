@@ -2,7 +2,8 @@
 //!
 //! - `acos` fast: the paper's choice, Abramowitz & Stegun 4.4.45,
 //!   `acos(x) ≈ sqrt(1−x)·(a0 + a1 x + a2 x² + a3 x³)` for x ≥ 0 (|ε| ≤ 6.7e-5 rad), and
-//!   `acos(x) = π − acos(−x)` for x < 0.
+//!   `acos(x) = π − acos(−x)` for x < 0; the square root from the hardware's reciprocal
+//!   estimate and one Newton step (relative error ≤ 3.4e-7, far inside the bound).
 //! - `acos` accurate: A&S 4.4.46, the same form with 8 terms (|ε| ≤ 2e-8 rad in exact arithmetic;
 //!   f32 rounding brings it to a few 1e-7).
 //! - `atan2`: octant reduction to `t = min(|x|,|y|)/max(|x|,|y|) ∈ [0, 1]`, an odd polynomial
@@ -87,14 +88,40 @@ fn horner<S: Simd>(s: S, x: S::F, c: &[f32]) -> S::F {
 /// acos per lane.
 #[inline(always)]
 pub fn acos<S: Simd>(s: S, x: S::F, trig: Trig) -> S::F {
-    let x = s.max(s.splat(-1.0), s.min(s.splat(1.0), x));
-    let a = s.abs(x);
-    let p = match trig {
-        Trig::Fast => horner::<S>(s, a, &ACOS_FAST),
-        Trig::Accurate => horner::<S>(s, a, &ACOS_ACCURATE),
+    // |x| clamped to 1; a NaN lane stays NaN (min returns its second operand then).
+    let a = s.min(s.splat(1.0), s.abs(x));
+    let d = s.sub(s.splat(1.0), a);
+    let r = match trig {
+        Trig::Fast => sqrt_times_twice(s, d, horner::<S>(s, a, &ACOS_FAST_HALF)),
+        Trig::Accurate => s.mul(s.sqrt(d), horner::<S>(s, a, &ACOS_ACCURATE)),
     };
-    let r = s.mul(s.sqrt(s.sub(s.splat(1.0), a)), p);
     s.select(s.lt(x, s.splat(0.0)), s.sub(s.splat(PI), r), r)
+}
+
+/// [`ACOS_FAST`] halved (exactly), for [`sqrt_times_twice`].
+const ACOS_FAST_HALF: [f32; 4] = [
+    ACOS_FAST[0] * 0.5,
+    ACOS_FAST[1] * 0.5,
+    ACOS_FAST[2] * 0.5,
+    ACOS_FAST[3] * 0.5,
+];
+
+/// Smallest argument [`sqrt_times_twice`] takes as it is: 2⁻¹⁰⁰, a normal f32, so the
+/// reciprocal estimate is finite and `d = 0` gives 2⁻⁴⁹·h rather than 0·∞.
+const SQRT_TINY: f32 = 7.888_609e-31;
+
+/// `2·sqrt(d)·h` from the reciprocal-square-root estimate y and one Newton step, which squares
+/// its relative error (≤ 3.4e-7 from SSE's 12-bit estimate; rounding-limited from AVX-512's
+/// 14-bit one): four multiplications and a subtraction instead of a square root. The step is
+/// y·(3 − d·y²)/2, so sqrt(d) ≈ (d·y)·(3 − (d·y)·y)/2; the caller's halved polynomial
+/// absorbs the /2 and saves a multiplication (the fast acos is bound by them).
+#[inline(always)]
+fn sqrt_times_twice<S: Simd>(s: S, d: S::F, h: S::F) -> S::F {
+    // max with the constant first keeps a NaN lane NaN.
+    let d = s.max(s.splat(SQRT_TINY), d);
+    let y = s.rsqrt_est(d);
+    let r = s.mul(d, y);
+    s.mul(s.mul(r, h), s.sub(s.splat(3.0), s.mul(r, y)))
 }
 
 /// atan2(y, x) per lane.

@@ -105,6 +105,14 @@ impl Simd for Neon {
         unsafe { vsqrtq_f32(a) }
     }
     #[inline(always)]
+    fn rsqrt_est(self, a: float32x4_t) -> float32x4_t {
+        // frsqrte gives 8 bits; one step (frsqrts) brings it within the trait's bound.
+        unsafe {
+            let e = vrsqrteq_f32(a);
+            vmulq_f32(e, vrsqrtsq_f32(vmulq_f32(a, e), e))
+        }
+    }
+    #[inline(always)]
     fn abs(self, a: float32x4_t) -> float32x4_t {
         unsafe { vabsq_f32(a) }
     }

@@ -93,6 +93,10 @@ impl Simd for Scalar {
         a.sqrt()
     }
     #[inline(always)]
+    fn rsqrt_est(self, a: f32) -> f32 {
+        1.0 / a.sqrt()
+    }
+    #[inline(always)]
     fn abs(self, a: f32) -> f32 {
         a.abs()
     }

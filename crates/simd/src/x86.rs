@@ -152,6 +152,10 @@ impl Simd for Sse4 {
         unsafe { _mm_sqrt_ps(a) }
     }
     #[inline(always)]
+    fn rsqrt_est(self, a: __m128) -> __m128 {
+        unsafe { _mm_rsqrt_ps(a) }
+    }
+    #[inline(always)]
     fn abs(self, a: __m128) -> __m128 {
         unsafe { _mm_andnot_ps(_mm_castsi128_ps(_mm_set1_epi32(SIGN)), a) }
     }
@@ -345,6 +349,10 @@ impl Simd for Avx2 {
     #[inline(always)]
     fn sqrt(self, a: __m256) -> __m256 {
         unsafe { _mm256_sqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn rsqrt_est(self, a: __m256) -> __m256 {
+        unsafe { _mm256_rsqrt_ps(a) }
     }
     #[inline(always)]
     fn abs(self, a: __m256) -> __m256 {
@@ -571,6 +579,10 @@ impl Simd for Avx512 {
     #[inline(always)]
     fn sqrt(self, a: __m512) -> __m512 {
         unsafe { _mm512_sqrt_ps(a) }
+    }
+    #[inline(always)]
+    fn rsqrt_est(self, a: __m512) -> __m512 {
+        unsafe { _mm512_rsqrt14_ps(a) }
     }
     #[inline(always)]
     fn abs(self, a: __m512) -> __m512 {
