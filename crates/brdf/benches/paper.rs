@@ -74,6 +74,12 @@ fn bench_search(c: &mut Criterion) {
             b.iter(|| search_bench(sse4, Search::Paper, &sa, black_box(&xs), &mut idx, &mut w))
         });
     }
+    // Best beside the two methods it chooses between on this axis.
+    for m in [Search::Count, Search::Indexed] {
+        g.bench_function(BenchmarkId::new(m.name(), Level::best().name()), |b| {
+            b.iter(|| search_bench(Isa::best(), m, &sa, black_box(&xs), &mut idx, &mut w))
+        });
+    }
     g.bench_function(BenchmarkId::new("best", Level::best().name()), |b| {
         b.iter(|| {
             search_bench(

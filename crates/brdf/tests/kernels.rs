@@ -478,3 +478,48 @@ fn directions_far_from_unit_length_match_the_reference(level: Isa) {
     }
 }
 level_tests!(directions_far_from_unit_length_match_the_reference);
+
+/// Unit-length lanes are used as they are and the others normalised, lane by lane: a unit pair
+/// gives the same bits whether its packet-mates are unit or not (so a renderer's pixel does not
+/// depend on which hits share its packet), and the normalised lanes match the reference.
+fn unit_lanes_do_not_depend_on_their_packet_mates(level: Isa) {
+    let mut rng = Rng(53);
+    let unit = coherent(512, &mut rng);
+    // Every third pair lengthened (×1.7, and one just outside the slack: 1 + 2⁻¹⁹).
+    let mixed: Vec<(DVec3, DVec3)> = unit
+        .iter()
+        .enumerate()
+        .map(|(i, &(wi, wo))| match i % 3 {
+            0 => (wi * 1.7, wo),
+            1 => (wi, wo * (1.0 + 2f64.powi(-19))),
+            _ => (wi, wo),
+        })
+        .collect();
+    for (name, t) in tables() {
+        let case = Case::new(name, t, &[("unit", &unit), ("mixed", &mixed)]);
+        let eval = |set: &PairSet| {
+            let s = &set.soa;
+            let mut out = vec![0f32; s[0].len() * case.table.channel_count()];
+            PreparedBrdf::new(gonio_brdf::Source::Table(case.table.clone()))
+                .unwrap()
+                .eval_batch(
+                    level,
+                    Dirs::new([&s[0], &s[1], &s[2]], [&s[3], &s[4], &s[5]]).unwrap(),
+                    None,
+                    &mut out,
+                )
+                .unwrap();
+            out
+        };
+        let (a, b) = (eval(&case.sets[0]), eval(&case.sets[1]));
+        let n = unit.len();
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            if k % n % 3 == 2 {
+                assert_eq!(x.to_bits(), y.to_bits(), "{name} {level}: pair {}", k % n);
+            }
+        }
+        let d = max_rel_diff(&case, &case.sets[1], level, BatchOptions::default());
+        assert!(d <= 3e-5, "{name} {level}: {d:.3e}");
+    }
+}
+level_tests!(unit_lanes_do_not_depend_on_their_packet_mates);

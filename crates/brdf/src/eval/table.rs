@@ -158,8 +158,14 @@ struct Broadcast<'a, S: Simd> {
 impl<S: Simd> Corners<S> for Broadcast<'_, S> {
     #[inline(always)]
     fn fetch(&self, k: usize, ch: usize) -> S::F {
-        self.s
-            .splat(self.values[self.base + self.corners[k] as usize + ch])
+        // SAFETY: as for the gathers below: base is a cell's lowest corner (the searches keep
+        // every axis index in 0..cells), so each corner and channel lies inside the values.
+        // Unchecked because 48 bounds checks a packet cost more than the loads they guard.
+        self.s.splat(unsafe {
+            *self
+                .values
+                .get_unchecked(self.base + self.corners[k] as usize + ch)
+        })
     }
 }
 
@@ -247,26 +253,43 @@ fn interpolate<S: Simd, const ANISO: bool>(
     reduce::<S>(s, &mut v, n, w)
 }
 
-/// Unit vectors per lane, robust to lengths far from 1: a packet holding a vector whose
-/// largest component lies outside [2⁻⁶⁰, 2⁶⁰] divides by that component first, so squaring
-/// neither overflows (1e20) nor underflows (1e-30, subnormals); other packets take the plain
-/// path (bit for bit as before). Zero-length and non-finite vectors become NaN, which fails
-/// every horizon test, as the reference maps them to 0.
+/// How far from 1 a squared length may be for [`unit`] to take the vector as it is: 2⁻²¹,
+/// so its length is within 2.4e-7 of 1 (what normalising in f32 leaves; the angles move by
+/// at most that many radians, inside the accurate trigonometry's 5e-7).
+pub const UNIT_SLACK: f32 = 4.768_371_6e-7;
+
+/// Unit vectors per lane. A lane whose squared length is within [`UNIT_SLACK`] of 1 is kept
+/// as it is: callers that normalised already (the renderer does) skip a square root and a
+/// division per packet, and the choice is per lane, so a lane's result does not depend on
+/// its neighbours. Other lanes are normalised, robust to lengths far from 1: a packet holding
+/// a vector whose largest component lies outside [2⁻⁶⁰, 2⁶⁰] divides by that component
+/// first, so squaring neither overflows (1e20) nor underflows (1e-30, subnormals).
+/// Zero-length and non-finite vectors become NaN, which fails every horizon test, as the
+/// reference maps them to 0.
 #[inline(always)]
 pub(crate) fn unit<S: Simd>(s: S, v: [S::F; 3]) -> [S::F; 3] {
+    let l2 = s.mul_add(v[0], v[0], s.mul_add(v[1], v[1], s.mul(v[2], v[2])));
+    let near = s.le(s.abs(s.sub(l2, s.splat(1.0))), s.splat(UNIT_SLACK));
+    if s.bits(near) == s.bits(s.m_all()) {
+        return v;
+    }
     let m = s.max(s.max(s.abs(v[0]), s.abs(v[1])), s.abs(v[2]));
     let far = s.m_or(
         s.gt(m, s.splat(f32::from_bits(0x5d80_0000))), // 2^60
         s.lt(m, s.splat(f32::from_bits(0x2180_0000))), // 2^-60
     );
-    let v = if s.bits(far) != 0 {
+    let u = if s.bits(far) != 0 {
         let d = s.select(far, m, s.splat(1.0));
         [s.div(v[0], d), s.div(v[1], d), s.div(v[2], d)]
     } else {
         v
     };
-    let l = s.div(s.splat(1.0), length::<S>(s, v));
-    [s.mul(v[0], l), s.mul(v[1], l), s.mul(v[2], l)]
+    let l = s.div(s.splat(1.0), length::<S>(s, u));
+    [
+        s.select(near, v[0], s.mul(u[0], l)),
+        s.select(near, v[1], s.mul(u[1], l)),
+        s.select(near, v[2], s.mul(u[2], l)),
+    ]
 }
 
 /// Length of a vector of lanes (shared with the RGL kernel).
