@@ -410,7 +410,9 @@ impl PreparedBrdf {
     /// The BRDF (1/sr) at every pair of `dirs`, on `isa`'s backend, into channel-major `out`
     /// (`out[ch·n + i]`, n pairs, at least n × [`channel_count`](Self::channel_count)
     /// values). Entries whose `active` flag is clear are left untouched; pairs with either
-    /// direction at or below the horizon give 0.
+    /// direction at or below the horizon give 0. Directions need not be unit vectors; the
+    /// table and RGL kernels take those whose squared length is within 2⁻²¹ of 1 as they are
+    /// (angles within 2.4e-7 rad), which saves normalising what a renderer normalised already.
     ///
     /// ```
     /// use gonio_brdf::eval::DirBuf;
