@@ -878,24 +878,8 @@ fn specular_rgb(b: Option<&PreparedBrdf>) -> Option<SpecularPart> {
     let Some(gonio_brdf::eval::SourceRef::Table(t)) = b.map(|b| b.source()) else {
         return None;
     };
-    let p = t.specular()?;
-    let c = p.channel_count();
-    let rgb = |v: &[f32]| -> Vec<f32> {
-        v.chunks(c)
-            .flat_map(|k| match k {
-                [g] => [*g; 3],
-                [r, g, b, ..] => [*r, *g, *b],
-                _ => [0.0; 3],
-            })
-            .collect()
-    };
-    let part = SpecularPart::new(
-        p.sigma_deg().to_vec(),
-        rgb(p.reflectance()),
-        rgb(p.transmittance()),
-        p.ior(),
-    );
-    Some(part.expect("the same knots and values, three channels a knot"))
+    // A monochrome part is grey; a part of two channels has no RGB meaning: none.
+    t.specular()?.with_channels(3)
 }
 
 fn rgb_at(p: &SpecularPart, transmitted: bool, sigma_deg: f32) -> Vec3 {

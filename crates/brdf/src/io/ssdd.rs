@@ -373,11 +373,9 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     t.transmission = btdf;
     if let Some((c, mut p)) = part {
         // A monochrome part of a coloured table is grey: one value for every channel.
-        if c == Channels::Mono && t.channel_count() > 1 {
-            let n = t.channel_count();
-            let wide = |v: &[f32]| v.iter().flat_map(|&x| std::iter::repeat_n(x, n)).collect();
-            let (r, tr) = (wide(p.reflectance()), wide(p.transmittance()));
-            p = SpecularPart::new(p.sigma_deg().to_vec(), r, tr, p.ior())?;
+        if c == Channels::Mono {
+            // Always Some: a monochrome part widens to any count.
+            p = p.with_channels(t.channel_count()).unwrap_or(p);
         }
         let line = specular.iter().flatten().map(|b| b.line).min().unwrap_or(0);
         t.set_specular(p).map_err(|e| {

@@ -169,6 +169,37 @@ impl SpecularPart {
         Self::new(vec![0.0], reflectance, transmittance, ior)
     }
 
+    /// This part with `n` channels (n ≥ 1): a monochrome part is grey, its value repeated in
+    /// every channel; a part of at least `n` channels keeps its first `n`; `None` for a part
+    /// of 2 to n − 1 channels, which has no meaning for the others.
+    ///
+    /// ```
+    /// let grey = gonio_brdf::SpecularPart::constant(vec![0.25], vec![0.5], 1.5)?;
+    /// let rgb = grey.with_channels(3).unwrap();
+    /// assert_eq!(rgb.reflectance(), &[0.25; 3]);
+    /// assert_eq!(rgb.transmittance(), &[0.5; 3]);
+    /// assert!(rgb.with_channels(4).is_none());
+    /// assert_eq!(rgb.with_channels(1).unwrap().reflectance(), &[0.25]);
+    /// # Ok::<(), gonio_brdf::BrdfError>(())
+    /// ```
+    pub fn with_channels(&self, n: usize) -> Option<SpecularPart> {
+        let c = self.channel_count();
+        if n == 0 || (c != 1 && c < n) {
+            return None;
+        }
+        let map = |v: &[f32]| -> Vec<f32> {
+            v.chunks(c)
+                .flat_map(|k| (0..n).map(move |ch| k[if c == 1 { 0 } else { ch }]))
+                .collect()
+        };
+        Some(SpecularPart {
+            sigma_deg: self.sigma_deg.clone(),
+            reflectance: map(&self.reflectance),
+            transmittance: map(&self.transmittance),
+            ior: self.ior,
+        })
+    }
+
     /// The σ knots in degrees.
     pub fn sigma_deg(&self) -> &[f32] {
         &self.sigma_deg
