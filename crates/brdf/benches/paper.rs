@@ -6,19 +6,11 @@ use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criteri
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
 use gonio_brdf::model::axis::{Axis, AxisKind};
-use gonio_brdf::model::generate::{generate, GridSpec};
-use gonio_brdf::model::Model;
+use gonio_brdf::testdata::bench_lcg as lcg;
 use gonio_simd::math::{acos_slice, Trig};
 use gonio_simd::{Isa, Level};
 
 const N: usize = 1 << 14;
-
-fn lcg(seed: &mut u64) -> f32 {
-    *seed = seed
-        .wrapping_mul(6364136223846793005)
-        .wrapping_add(1442695040888963407);
-    (*seed >> 40) as f32 / (1u64 << 24) as f32
-}
 
 fn bench_acos(c: &mut Criterion) {
     let mut s = 1;
@@ -98,47 +90,9 @@ fn bench_search(c: &mut Criterion) {
 // Structure-of-arrays inputs read clearest by index.
 #[allow(clippy::needless_range_loop)]
 fn bench_brdf(c: &mut Criterion) {
-    let t4 = generate(
-        &Model::AnisoGgx {
-            kd: vec![0.2, 0.25, 0.3],
-            f0: vec![0.6, 0.5, 0.4],
-            alpha_x: 0.1,
-            alpha_y: 0.35,
-        },
-        &GridSpec::paper_4d(),
-    )
-    .unwrap();
-    let t3 = generate(
-        &Model::Phong {
-            kd: vec![0.3, 0.2, 0.1],
-            ks: vec![0.5, 0.5, 0.5],
-            n: 30.0,
-        },
-        &GridSpec::paper_3d(),
-    )
-    .unwrap();
+    let (t4, t3) = gonio_brdf::testdata::paper_bench_tables();
     let n = 1 << 12;
-    // Coherent: packets of 16 view directions 2e-4 apart under one light.
-    let mut s = 3;
-    let mut d: [Vec<f32>; 6] = Default::default();
-    for _ in 0..n / 16 {
-        let wi = [
-            lcg(&mut s) - 0.5,
-            lcg(&mut s) - 0.5,
-            0.4 + lcg(&mut s) * 0.6,
-        ];
-        let wo = [
-            lcg(&mut s) - 0.5,
-            lcg(&mut s) - 0.5,
-            0.4 + lcg(&mut s) * 0.6,
-        ];
-        for k in 0..16 {
-            for a in 0..3 {
-                d[a].push(wi[a]);
-                d[3 + a].push(wo[a] + if a == 0 { k as f32 * 2e-4 } else { 0.0 });
-            }
-        }
-    }
+    let d = gonio_brdf::testdata::coherent_bench_dirs(n, false);
     for (name, t) in [
         ("table3_brdf4d_coherent", &t4),
         ("table4_brdf3d_coherent", &t3),

@@ -8,11 +8,83 @@
 //! reports the test as ignored, with the reason; with `GONIO_REQUIRE_SHARED_DATA=1` (set by
 //! `.ci/run`) a missing folder fails the build instead. Where the folder is, [`shared_path`]
 //! fails the test on a missing file.
+//!
+//! Also the inputs the kernel benchmarks share (criterion's `paper` bench and the CPU-time
+//! example), so the two measure the same work.
 
 use crate::eval::{DirBuf, SampleIn, SampleOut};
 use crate::{io, Format, PreparedBrdf};
 use gonio_simd::Isa;
 use std::path::PathBuf;
+
+/// The benchmarks' random numbers in [0, 1): a 64-bit LCG's top 24 bits.
+pub fn bench_lcg(seed: &mut u64) -> f32 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*seed >> 40) as f32 / (1u64 << 24) as f32
+}
+
+/// The kernel benchmarks' tables at the paper's grid sizes, RGB: 4D anisotropic GGX and 3D
+/// Phong.
+pub fn paper_bench_tables() -> (crate::Table, crate::Table) {
+    use crate::model::generate::{generate, GridSpec};
+    use crate::model::Model;
+    let t4 = generate(
+        &Model::AnisoGgx {
+            kd: vec![0.2, 0.25, 0.3],
+            f0: vec![0.6, 0.5, 0.4],
+            alpha_x: 0.1,
+            alpha_y: 0.35,
+        },
+        &GridSpec::paper_4d(),
+    );
+    let t3 = generate(
+        &Model::Phong {
+            kd: vec![0.3, 0.2, 0.1],
+            ks: vec![0.5, 0.5, 0.5],
+            n: 30.0,
+        },
+        &GridSpec::paper_3d(),
+    );
+    (
+        t4.expect("a valid model and grid"),
+        t3.expect("a valid model and grid"),
+    )
+}
+
+/// The kernel benchmarks' coherent pairs (SoA, `n` a multiple of 16): packets of 16 view
+/// directions 2e-4 apart under one light. `unit` normalises them (as a renderer's are);
+/// criterion's bench keeps them as drawn, so its history stays comparable.
+pub fn coherent_bench_dirs(n: usize, unit: bool) -> [Vec<f32>; 6] {
+    let norm = |v: [f32; 3]| {
+        if !unit {
+            return v;
+        }
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / l, v[1] / l, v[2] / l]
+    };
+    let mut s = 3;
+    let mut d: [Vec<f32>; 6] = Default::default();
+    for _ in 0..n / 16 {
+        let mut v = || {
+            [
+                bench_lcg(&mut s) - 0.5,
+                bench_lcg(&mut s) - 0.5,
+                0.4 + bench_lcg(&mut s) * 0.6,
+            ]
+        };
+        let (wi, wo) = (norm(v()), v());
+        for k in 0..16 {
+            let o = norm([wo[0] + k as f32 * 2e-4, wo[1], wo[2]]);
+            for a in 0..3 {
+                d[a].push(wi[a]);
+                d[3 + a].push(o[a]);
+            }
+        }
+    }
+    d
+}
 
 /// The shared data folder: `$GONIO_SHARED_DATA`, or `shared/data` beside the checkout.
 pub fn shared_data_dir() -> PathBuf {
