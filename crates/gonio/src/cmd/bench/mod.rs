@@ -9,8 +9,6 @@ use gonio_brdf::coords::{from_specular, SpecularAngles};
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, Gather, Search};
 use gonio_brdf::model::axis::{Axis, AxisKind};
-use gonio_brdf::model::generate::{generate, GridSpec};
-use gonio_brdf::model::Model;
 use gonio_brdf::Table;
 use gonio_simd::math::{acos_max_error, acos_slice, atan2_max_error, atan2_slice, Trig};
 use gonio_simd::{Isa, Level};
@@ -800,23 +798,7 @@ pub fn run(a: Args) -> Result<()> {
     }
 
     // ---- Tables 3 and 4: BRDF evaluation (RGB tables, as the paper's renderer).
-    let t4 = generate(
-        &Model::AnisoGgx {
-            kd: vec![0.2, 0.25, 0.3],
-            f0: vec![0.6, 0.5, 0.4],
-            alpha_x: 0.1,
-            alpha_y: 0.35,
-        },
-        &GridSpec::paper_4d(),
-    )?;
-    let t3 = generate(
-        &Model::Phong {
-            kd: vec![0.3, 0.2, 0.1],
-            ks: vec![0.5, 0.5, 0.5],
-            n: 30.0,
-        },
-        &GridSpec::paper_3d(),
-    )?;
+    let (t4, t3) = gonio_brdf::testdata::paper_bench_tables();
     for (kernel, table) in [("brdf4d", &t4), ("brdf3d", &t3)] {
         print_paper(kernel);
         brdf_table(&mut b, kernel, table, &levels, sse, quick);

@@ -5,8 +5,6 @@
 use super::{machine, Args, Bench};
 use anyhow::Result;
 use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
-use gonio_brdf::model::generate::{generate, GridSpec};
-use gonio_brdf::model::Model;
 use gonio_brdf::{PreparedBrdf, Source};
 use gonio_simd::Isa;
 use serde_json::json;
@@ -102,29 +100,15 @@ pub fn run(a: &Args) -> Result<()> {
     if !(MIN_CALLS..=MAX_CALLS).contains(&n) {
         anyhow::bail!("--n {n}: give {MIN_CALLS} to {MAX_CALLS} calls");
     }
+    let (t4, t3) = gonio_brdf::testdata::paper_bench_tables();
     let mut sources: Vec<(String, PreparedBrdf)> = vec![
         (
             "paper 4D table (17 ψ × 7 σ × 17 φ × 13 θ, GGX)".into(),
-            PreparedBrdf::new(Source::Table(generate(
-                &Model::AnisoGgx {
-                    kd: vec![0.2, 0.25, 0.3],
-                    f0: vec![0.6, 0.5, 0.4],
-                    alpha_x: 0.1,
-                    alpha_y: 0.35,
-                },
-                &GridSpec::paper_4d(),
-            )?))?,
+            PreparedBrdf::new(Source::Table(t4))?,
         ),
         (
             "paper 3D table (7 σ × 8 φ × 13 θ, Phong)".into(),
-            PreparedBrdf::new(Source::Table(generate(
-                &Model::Phong {
-                    kd: vec![0.3, 0.2, 0.1],
-                    ks: vec![0.5; 3],
-                    n: 30.0,
-                },
-                &GridSpec::paper_3d(),
-            )?))?,
+            PreparedBrdf::new(Source::Table(t3))?,
         ),
     ];
     if let Some(file) = &a.file {
