@@ -64,6 +64,7 @@ Usage:
 """
 
 import argparse
+import contextlib
 import datetime
 import glob
 import hashlib
@@ -276,12 +277,30 @@ def mitsuba_scene_dict(mi, scene_path, doc, width, height, integrator, tmp, anal
 
 
 def read_exr(mi, path):
-    a = np.array(mi.Bitmap(path), dtype=np.float64)
+    with exr_threads():
+        a = np.array(mi.Bitmap(path), dtype=np.float64)
     return a[..., :3]
 
 
+@contextlib.contextmanager
+def exr_threads():
+    """Mitsuba 3.9.1's OpenEXR reader and writer deadlock when Dr.Jit's pool has one thread
+    (measured: a hang, and an empty file when writing), so the pool gets two while they run."""
+    import drjit as dr
+    threads = dr.thread_count()
+    dr.set_thread_count(max(2, threads))
+    try:
+        yield
+    finally:
+        dr.set_thread_count(threads)
+
+
 def write_exr(mi, path, img):
-    mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(path)
+    """Write `img` as OpenEXR, atomically (a killed run leaves no truncated reference behind)."""
+    tmp = f"{path}.tmp.exr"
+    with exr_threads():
+        mi.Bitmap(np.ascontiguousarray(img, dtype=np.float32)).write(tmp)
+    os.replace(tmp, path)
 
 
 def write_png(mi, path, img, exposure=1.0):
