@@ -13,6 +13,7 @@
 
 pub mod bvh;
 pub mod camera;
+mod direct;
 pub mod envmap;
 pub mod exrio;
 pub mod geometry;
@@ -27,4 +28,6 @@ mod stages;
 #[doc(hidden)]
 pub mod testdata;
 pub mod traverse;
+mod v3;
+mod vertex;
 pub mod whitted;

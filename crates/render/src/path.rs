@@ -36,7 +36,8 @@ use crate::render::{
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertices};
+use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
 use std::cell::RefCell;
@@ -158,6 +159,8 @@ fn sample_light(light: &Light, x: Vec3, u: (f32, f32)) -> Option<(LightSample, O
 #[derive(Default)]
 struct Arena {
     paths: Vec<PathState>,
+    /// Image positions of the camera rays.
+    xy: Vec<[f32; 2]>,
     rays: Vec<Ray>,
     hits: Vec<Option<crate::bvh::Hit>>,
     next_paths: Vec<PathState>,
@@ -243,11 +246,12 @@ fn trace_pass(
     let mut t = Instant::now();
     a.paths.clear();
     a.rays.clear();
+    a.xy.clear();
     for &(x, y) in pixels {
         for k in samples[0]..samples[1] {
             let key = sample_key(s.seed, y * s.width + x, k);
             let (jx, jy) = (uniform(key, 0), uniform(key, 1));
-            a.rays.push(w.camera.ray(x as f32 + jx, y as f32 + jy));
+            a.xy.push([x as f32 + jx, y as f32 + jy]);
             a.paths.push(PathState {
                 slot: a.paths.len() as u32,
                 key,
@@ -256,6 +260,7 @@ fn trace_pass(
             });
         }
     }
+    w.camera.rays(opts.level, &a.xy, &mut a.rays);
     a.radiance.clear();
     a.radiance.resize(a.paths.len(), Vec3::ZERO);
     st.primary_rays += a.paths.len() as u64;
@@ -274,7 +279,7 @@ fn trace_pass(
         if depth + 1 >= max_depth {
             break;
         }
-        a.verts.build(w, &a.rays, &a.hits);
+        a.verts.build(w, opts.level, &a.rays, &a.hits);
         t = st.stage(Stage::Vertices, t);
         choose_lobes(w, a, depth);
         t = st.stage(Stage::Lobes, t);

@@ -16,6 +16,7 @@ use gonio_brdf::PreparedBrdf;
 use gonio_simd::math::Trig;
 use gonio_simd::Isa;
 use rayon::prelude::*;
+use std::sync::{Mutex, PoisonError};
 use std::time::Instant;
 
 /// A scene prepared for rendering: BVH, per-triangle material and normals, kernel tables.
@@ -402,16 +403,6 @@ pub struct Image {
     pub rgb: Vec<Vec3>,
 }
 
-pub(crate) fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
-    let mut t = tangent - ns * ns.dot(tangent);
-    if t.length_squared() < 1e-8 {
-        t = if ns.x.abs() < 0.9 { Vec3::X } else { Vec3::Y };
-        t -= ns * ns.dot(t);
-    }
-    let t = t.normalize();
-    (t, ns.cross(t))
-}
-
 /// A smooth dielectric of index `ior` seen along `−wo` at the shading normal `ns` (on `wo`'s
 /// side; `entering`: from outside): the refracted direction and the Fresnel reflectance, or
 /// `None` on total internal reflection.
@@ -514,19 +505,36 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
         Integrator::Whitted => crate::whitted::render_tile(w, opts, shard.samples, t),
         Integrator::Path => crate::path::render_tile(w, opts, shard.samples, t, progress),
     };
+    let (iw, ih) = (shard.width(), shard.height());
+    // Each tile's pixels go into the image as soon as it is done: its buffer is freed for the
+    // next tile (one image's worth of tile buffers alive at once would fault in fresh pages).
+    let out = Mutex::new((
+        Image {
+            width: iw,
+            height: ih,
+            rgb: vec![Vec3::ZERO; (iw * ih) as usize],
+        },
+        Stats::default(),
+    ));
     let run = || {
-        tiles
-            .par_iter()
-            .map(|&t| {
-                let r = per_tile(t);
-                if s.integrator == Integrator::Whitted {
-                    progress(1);
-                }
-                (t, r)
-            })
-            .collect::<Vec<_>>()
+        tiles.par_iter().for_each(|&(x0, y0, x1, y1)| {
+            let (px, st) = per_tile((x0, y0, x1, y1));
+            if s.integrator == Integrator::Whitted {
+                progress(1);
+            }
+            // (A tile that panics fails the whole render: a poisoned lock holds nothing torn.)
+            let mut guard = out.lock().unwrap_or_else(PoisonError::into_inner);
+            let (img, stats) = &mut *guard;
+            // Row by row: the tile's rows are contiguous runs of the image's.
+            let tw = (x1 - x0) as usize;
+            for (dy, row) in px.chunks_exact(tw).take((y1 - y0) as usize).enumerate() {
+                let start = ((y0 + dy as u32 - shard.crop[1]) * iw + x0 - shard.crop[0]) as usize;
+                img.rgb[start..start + tw].copy_from_slice(row);
+            }
+            stats.add(&st);
+        })
     };
-    let done = if opts.threads > 0 {
+    if opts.threads > 0 {
         match rayon::ThreadPoolBuilder::new()
             .num_threads(opts.threads.min(MAX_THREADS))
             .build()
@@ -537,21 +545,7 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
     } else {
         run()
     };
-    let (iw, ih) = (shard.width(), shard.height());
-    let mut img = Image {
-        width: iw,
-        height: ih,
-        rgb: vec![Vec3::ZERO; (iw * ih) as usize],
-    };
-    let mut stats = Stats::default();
-    for ((x0, y0, x1, _), (px, st)) in done {
-        let tw = x1 - x0;
-        for (i, v) in px.into_iter().enumerate() {
-            let (x, y) = (x0 + i as u32 % tw, y0 + i as u32 / tw);
-            img.rgb[((y - shard.crop[1]) * iw + x - shard.crop[0]) as usize] = v;
-        }
-        stats.add(&st);
-    }
+    let (img, stats) = out.into_inner().unwrap_or_else(PoisonError::into_inner);
     (img, stats)
 }
 

@@ -893,6 +893,18 @@ fn rgb_at(p: &SpecularPart, transmitted: bool, sigma_deg: f32) -> Vec3 {
 }
 
 impl Material {
+    /// True when some incidence gives a mirror or transmitted ray ([`Material::delta_at`]
+    /// nonzero, or the glass transmission): materials without one spawn no secondary rays.
+    pub fn has_delta(&self) -> bool {
+        let any = |v: Vec3| v.max_element() > 0.0;
+        self.table_specular
+            .as_ref()
+            .is_some_and(|p| !p.is_constant())
+            || any(self.mirror)
+            || any(self.refraction)
+            || any(self.transmission)
+    }
+
     /// The mirror reflectance and the table's specular transmittance where the ray direction
     /// makes `cos_i` with the normal (a table's specular part may depend on the incidence).
     pub fn delta_at(&self, cos_i: f32) -> (Vec3, Vec3) {

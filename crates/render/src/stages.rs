@@ -6,10 +6,12 @@
 use crate::bvh::Hit;
 use crate::geometry::Ray;
 use crate::render::{
-    frame, pixel_order, with_render_options, RenderOptions, Stats, World, MAX_WAVE_CAMERA_RAYS,
+    pixel_order, with_render_options, RenderOptions, Stats, World, MAX_WAVE_CAMERA_RAYS,
 };
+use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_brdf::eval::DirBuf;
+use gonio_simd::Isa;
 use std::time::Instant;
 
 /// The pixels of the tile `x0..x1` × `y0..y1` in the order their camera rays start (blocks of
@@ -48,49 +50,6 @@ pub(crate) fn run_tile<A: 'static>(
     (acc, st)
 }
 
-/// A hit being shaded: position, normals and frame facing the incoming ray.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Vertex {
-    /// Index of the ray (path) in its wave.
-    pub path: u32,
-    pub x: Vec3,
-    /// Geometric and shading normals, on the side the ray came from.
-    pub ng: Vec3,
-    pub ns: Vec3,
-    /// Tangent and bitangent of the shading frame.
-    pub t: Vec3,
-    pub b: Vec3,
-    /// Unit direction back along the incoming ray, in the world and in the shading frame.
-    pub wo: Vec3,
-    pub wo_local: [f32; 3],
-    pub mat: u32,
-    /// The triangle's outward normal points away from the incoming ray.
-    pub entering: bool,
-}
-
-impl Vertex {
-    /// A world direction in the shading frame.
-    pub fn local(&self, v: Vec3) -> [f32; 3] {
-        [v.dot(self.t), v.dot(self.b), v.dot(self.ns)]
-    }
-
-    /// A shading-frame direction in the world.
-    pub fn world(&self, l: [f32; 3]) -> Vec3 {
-        self.t * l[0] + self.b * l[1] + self.ns * l[2]
-    }
-
-    /// A ray leaving the surface on the side `dir` points to, offset by `eps`.
-    pub fn spawn(&self, dir: Vec3, eps: f32, t_max: f32) -> Ray {
-        let side = if dir.dot(self.ng) >= 0.0 { 1.0 } else { -1.0 };
-        Ray {
-            o: self.x + self.ng * (side * eps),
-            d: dir,
-            t_min: 0.0,
-            t_max,
-        }
-    }
-}
-
 /// Shading vertices of a wave, and their indices grouped by material.
 #[derive(Debug, Default)]
 pub(crate) struct Vertices {
@@ -100,43 +59,28 @@ pub(crate) struct Vertices {
     pub by_mat: Vec<u32>,
     pub starts: Vec<u32>,
     next: Vec<u32>,
+    /// The wave's hits: (ray index, hit).
+    hits: Vec<(u32, Hit)>,
 }
 
 impl Vertices {
-    /// The vertices of the rays that hit, then grouped by material (a stable counting sort).
-    pub fn build(&mut self, w: &World, rays: &[Ray], hits: &[Option<Hit>]) {
+    /// The vertices of the rays that hit, on `isa`'s lanes, then grouped by material (a
+    /// stable counting sort).
+    pub fn build(&mut self, w: &World, isa: Isa, rays: &[Ray], hits: &[Option<Hit>]) {
+        // Every ray the integrators make has a unit direction (camera rays are normalised,
+        // the rest are reflections, refractions and samples of unit vectors).
+        debug_assert!(rays
+            .iter()
+            .zip(hits)
+            .all(|(r, h)| h.is_none() || (r.d.length_squared() - 1.0).abs() < 1e-3));
+        self.hits.clear();
+        self.hits.extend(
+            hits.iter()
+                .enumerate()
+                .filter_map(|(i, h)| h.map(|h| (i as u32, h))),
+        );
         self.verts.clear();
-        for (i, (r, h)) in rays.iter().zip(hits).enumerate() {
-            let Some(h) = h else { continue };
-            let tri = &w.shading[h.prim as usize];
-            // Every ray the integrators make has a unit direction (camera rays are normalised,
-            // the rest are reflections, refractions and samples of unit vectors).
-            debug_assert!((r.d.length_squared() - 1.0).abs() < 1e-3);
-            let wo = -r.d;
-            let mut ng = tri.ng;
-            let entering = ng.dot(wo) > 0.0;
-            if !entering {
-                ng = -ng;
-            }
-            let nn = tri.normals;
-            let mut ns = (nn[0] * (1.0 - h.u - h.v) + nn[1] * h.u + nn[2] * h.v).normalize_or(ng);
-            if ns.dot(ng) < 0.0 {
-                ns = -ns;
-            }
-            let (t, b) = frame(ns, tri.tangent);
-            self.verts.push(Vertex {
-                path: i as u32,
-                x: r.o + r.d * h.t,
-                ng,
-                ns,
-                t,
-                b,
-                wo,
-                wo_local: [wo.dot(t), wo.dot(b), wo.dot(ns)],
-                mat: tri.material,
-                entering,
-            });
-        }
+        Vertex::at_hits(isa, &w.shading, rays, &self.hits, &mut self.verts);
         let nm = w.scene.materials.len();
         self.starts.clear();
         self.starts.resize(nm + 1, 0);

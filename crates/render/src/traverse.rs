@@ -8,6 +8,7 @@
 
 use crate::bvh::{Bvh, Hit, Node4, EMPTY};
 use crate::geometry::{Ray, Tri};
+use crate::v3::{cross3, dot3, splat3};
 use gonio_simd::{Isa, Kernel, Scalar, Simd};
 
 /// Lanes at or below which a packet continues ray by ray.
@@ -31,28 +32,6 @@ struct Best<S: Simd> {
     v: S::F,
 }
 
-#[inline(always)]
-fn cross<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> [S::F; 3] {
-    [
-        s.sub(s.mul(a[1], b[2]), s.mul(b[1], a[2])),
-        s.sub(s.mul(a[2], b[0]), s.mul(b[2], a[0])),
-        s.sub(s.mul(a[0], b[1]), s.mul(b[0], a[1])),
-    ]
-}
-
-#[inline(always)]
-fn dot<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> S::F {
-    s.add(
-        s.add(s.mul(a[0], b[0]), s.mul(a[1], b[1])),
-        s.mul(a[2], b[2]),
-    )
-}
-
-#[inline(always)]
-fn splat3<S: Simd>(s: S, v: glam::Vec3) -> [S::F; 3] {
-    [s.splat(v.x), s.splat(v.y), s.splat(v.z)]
-}
-
 /// Möller-Trumbore against every lane: (hit mask, t, u, v), hits with t ∈ (t_min, t_max].
 #[inline(always)]
 fn triangle<S: Simd>(
@@ -62,13 +41,9 @@ fn triangle<S: Simd>(
     t_max: S::F,
     active: S::M,
 ) -> (S::M, S::F, S::F, S::F) {
-    let (e1, e2, v0) = (
-        splat3::<S>(s, tri.e1),
-        splat3::<S>(s, tri.e2),
-        splat3::<S>(s, tri.v0),
-    );
-    let p = cross::<S>(s, r.d, e2);
-    let det = dot::<S>(s, e1, p);
+    let (e1, e2, v0) = (splat3(s, tri.e1), splat3(s, tri.e2), splat3(s, tri.v0));
+    let p = cross3(s, r.d, e2);
+    let det = dot3(s, e1, p);
     let ok = s.m_and(active, s.gt(s.abs(det), s.splat(1e-12)));
     let inv = s.div(s.splat(1.0), det);
     let o = [
@@ -76,10 +51,10 @@ fn triangle<S: Simd>(
         s.sub(r.o[1], v0[1]),
         s.sub(r.o[2], v0[2]),
     ];
-    let u = s.mul(dot::<S>(s, o, p), inv);
-    let q = cross::<S>(s, o, e1);
-    let v = s.mul(dot::<S>(s, r.d, q), inv);
-    let t = s.mul(dot::<S>(s, e2, q), inv);
+    let u = s.mul(dot3(s, o, p), inv);
+    let q = cross3(s, o, e1);
+    let v = s.mul(dot3(s, r.d, q), inv);
+    let t = s.mul(dot3(s, e2, q), inv);
     let zero = s.splat(0.0);
     let inside = s.m_and(
         s.m_and(s.ge(u, zero), s.le(u, s.splat(1.0))),

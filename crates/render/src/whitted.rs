@@ -11,15 +11,19 @@
 //! throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
 //! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth.
 
+use crate::direct::{light_sample, point_samples, Shadow};
 use crate::geometry::Ray;
+use crate::lights::Light;
 use crate::render::{
     background, dielectric, RenderOptions, Stage, Stats, World, MAX_SECONDARY_RAYS_PER_SAMPLE,
     MIN_THROUGHPUT,
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::{MAX_LIGHTS, MAX_LIGHT_SAMPLES};
-use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertex, Vertices};
+use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertices};
+use crate::vertex::Vertex;
 use glam::Vec3;
+use gonio_simd::Isa;
 use std::cell::RefCell;
 use std::time::Instant;
 
@@ -35,19 +39,12 @@ struct Path {
     throughput: Vec3,
 }
 
-/// A light sample waiting for its shadow ray: the vertex, the direction to the light and the
-/// irradiance times cos θ it brings.
-#[derive(Debug, Clone, Copy)]
-struct Shadow {
-    vertex: u32,
-    wi: Vec3,
-    e: Vec3,
-}
-
 /// Buffers of one thread, reused across passes and tiles.
 #[derive(Default)]
 struct Arena {
     paths: Vec<Path>,
+    /// Image positions of the camera rays.
+    xy: Vec<[f32; 2]>,
     rays: Vec<Ray>,
     next_paths: Vec<Path>,
     next_rays: Vec<Ray>,
@@ -106,6 +103,7 @@ fn trace_pass(
     let mut t = Instant::now();
     a.paths.clear();
     a.rays.clear();
+    a.xy.clear();
     for &(x, y) in pixels {
         for k in samples[0]..samples[1] {
             let key = sample_key(s.seed, y * s.width + x, k);
@@ -117,7 +115,7 @@ fn trace_pass(
                     ((k / n) as f32 + uniform(key, 1)) / n as f32,
                 )
             };
-            a.rays.push(w.camera.ray(x as f32 + jx, y as f32 + jy));
+            a.xy.push([x as f32 + jx, y as f32 + jy]);
             a.paths.push(Path {
                 pixel: (y - y0) * tw + (x - x0),
                 key,
@@ -126,6 +124,7 @@ fn trace_pass(
             });
         }
     }
+    w.camera.rays(opts.level, &a.xy, &mut a.rays);
     a.budget.clear();
     a.budget
         .resize(a.paths.len(), MAX_SECONDARY_RAYS_PER_SAMPLE);
@@ -145,9 +144,9 @@ fn trace_pass(
             }
         }
         t = st.stage(Stage::Emission, t);
-        a.verts.build(w, &a.rays, &a.hits);
+        a.verts.build(w, opts.level, &a.rays, &a.hits);
         t = st.stage(Stage::Vertices, t);
-        light_samples(w, a, depth);
+        light_samples(w, opts.level, a, depth);
         t = st.stage(Stage::LightSampling, t);
         occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
         t = st.stage(Stage::Shadow, t);
@@ -169,7 +168,7 @@ fn trace_pass(
 /// rays. Within a material the samples go light by light, each over the vertices in wave
 /// order: neighbouring pixels see a light from nearly the same direction, so the BRDF
 /// packets stay coherent, and the inner loop has one light.
-fn light_samples(w: &World, a: &mut Arena, depth: u32) {
+fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
     a.shadows.clear();
     a.shadow_rays.clear();
     for m in 0..w.scene.materials.len() {
@@ -183,6 +182,13 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
                 let dim = 2 + 2
                     * ((depth as u64 * MAX_LIGHTS as u64 + li as u64) * MAX_LIGHT_SAMPLES as u64
                         + k as u64);
+                if let Light::Point { p, intensity } = *light {
+                    let which = a.verts.of_material(m);
+                    let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
+                    let verts = &a.verts.verts;
+                    point_samples(level, (p, intensity), w.eps, verts, which, rays, shadows);
+                    continue;
+                }
                 for &vi in a.verts.of_material(m) {
                     let v = &a.verts.verts[vi as usize];
                     // A point-like light ignores its jitter: skip the hashing.
@@ -192,29 +198,10 @@ fn light_samples(w: &World, a: &mut Arena, depth: u32) {
                     } else {
                         (0.5, 0.5)
                     };
-                    let Some(ls) = light.sample(v.x, k, jit) else {
-                        continue;
-                    };
-                    let cos = ls.wi.dot(v.ns);
-                    if cos <= 0.0 || ls.wi.dot(v.ng) <= 0.0 {
-                        continue;
+                    if let Some((ray, shadow)) = light_sample(v, vi, light, k, jit, w.eps) {
+                        a.shadow_rays.push(ray);
+                        a.shadows.push(shadow);
                     }
-                    let t_max = if ls.dist.is_finite() {
-                        ls.dist - 2.0 * w.eps
-                    } else {
-                        f32::INFINITY
-                    };
-                    a.shadow_rays.push(Ray {
-                        o: v.x + v.ng * w.eps,
-                        d: ls.wi,
-                        t_min: 0.0,
-                        t_max,
-                    });
-                    a.shadows.push(Shadow {
-                        vertex: vi,
-                        wi: ls.wi,
-                        e: ls.e * cos,
-                    });
                 }
             }
         }
@@ -234,7 +221,7 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3]
             if !a.blocked[j] {
                 let sh = &a.shadows[j];
                 let v = &a.verts.verts[sh.vertex as usize];
-                a.batch.dirs.push(v.local(sh.wi), v.wo_local);
+                a.batch.dirs.push(sh.wi_local, v.wo_local);
                 a.owners.push(j as u32);
             }
             j += 1;
@@ -256,6 +243,9 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3]
 fn spawn_secondary(w: &World, a: &mut Arena, st: &mut Stats) {
     for v in &a.verts.verts {
         let mat = &w.scene.materials[v.mat as usize];
+        if !mat.has_delta() {
+            continue;
+        }
         let p = a.paths[v.path as usize];
         let d = -v.wo;
         let refl_dir = d - v.ns * 2.0 * d.dot(v.ns);

@@ -1,0 +1,273 @@
+//! Light samples at shading vertices and the shadow rays that test them: one at a time for
+//! every kind of light (the reference), and on SIMD lanes for point lights, with the
+//! reference's bits on every backend (`crate::v3`).
+
+use crate::geometry::Ray;
+use crate::lights::Light;
+use crate::v3::{add3, dot3, scale3, splat3, sub3, Rows, MAX_LANES, V3};
+use crate::vertex::Vertex;
+use glam::Vec3;
+use gonio_simd::{Isa, Kernel, Simd};
+
+/// A light sample waiting for its shadow ray: the vertex, the direction to the light in the
+/// vertex's shading frame and the irradiance times cos θ it brings.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Shadow {
+    pub vertex: u32,
+    pub wi_local: [f32; 3],
+    pub e: Vec3,
+}
+
+/// Light sample `k` of `light` (with `jitter` for area lights) at vertex `vi` (= `v`): its
+/// shadow ray (offset by `eps` off the surface, stopping `2·eps` short of the light) and
+/// what it brings, unless the light is behind the shading or the geometric surface.
+pub(crate) fn light_sample(
+    v: &Vertex,
+    vi: u32,
+    light: &Light,
+    k: u32,
+    jitter: (f32, f32),
+    eps: f32,
+) -> Option<(Ray, Shadow)> {
+    let ls = light.sample(v.x, k, jitter)?;
+    let cos = ls.wi.dot(v.ns);
+    if cos <= 0.0 || ls.wi.dot(v.ng) <= 0.0 {
+        return None;
+    }
+    let t_max = if ls.dist.is_finite() {
+        ls.dist - 2.0 * eps
+    } else {
+        f32::INFINITY
+    };
+    let ray = Ray {
+        o: v.x + v.ng * eps,
+        d: ls.wi,
+        t_min: 0.0,
+        t_max,
+    };
+    let shadow = Shadow {
+        vertex: vi,
+        wi_local: v.local(ls.wi),
+        e: ls.e * cos,
+    };
+    Some((ray, shadow))
+}
+
+/// [`light_sample`] of the point light at `p` of `intensity` at the vertices `verts[vi]` for
+/// `vi` in `which`, on `isa`'s lanes: the samples that pass are appended to `rays` and
+/// `shadows`, in `which`'s order.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn point_samples(
+    isa: Isa,
+    (p, intensity): (Vec3, Vec3),
+    eps: f32,
+    verts: &[Vertex],
+    which: &[u32],
+    rays: &mut Vec<Ray>,
+    shadows: &mut Vec<Shadow>,
+) {
+    gonio_simd::dispatch(
+        isa,
+        PointSamples {
+            p,
+            intensity,
+            eps,
+            verts,
+            which,
+            rays,
+            shadows,
+        },
+    );
+}
+
+struct PointSamples<'a> {
+    p: Vec3,
+    intensity: Vec3,
+    eps: f32,
+    verts: &'a [Vertex],
+    which: &'a [u32],
+    rays: &'a mut Vec<Ray>,
+    shadows: &'a mut Vec<Shadow>,
+}
+
+// Input rows: the vertex's position, normals and frame.
+const I_X: usize = 0;
+const I_NG: usize = 3;
+const I_NS: usize = 6;
+const I_T: usize = 9;
+const I_B: usize = 12;
+const INPUTS: usize = 15;
+// Output rows.
+const O_ORIGIN: usize = 0;
+const O_WI: usize = 3;
+const O_TMAX: usize = 6;
+const O_E: usize = 7;
+const O_LOCAL: usize = 10;
+const OUTPUTS: usize = 13;
+
+impl Kernel for PointSamples<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<S: Simd>(self, s: S) {
+        let mut inp = Rows::<INPUTS>::new();
+        let mut res = Rows::<OUTPUTS>::new();
+        for chunk in self.which.chunks(S::LANES) {
+            // Lanes past the chunk keep earlier (or zero) inputs; their results are not read.
+            for (k, &vi) in chunk.iter().enumerate() {
+                let v = &self.verts[vi as usize];
+                for (r, x) in [
+                    (I_X, v.x),
+                    (I_NG, v.ng),
+                    (I_NS, v.ns),
+                    (I_T, v.t),
+                    (I_B, v.b),
+                ] {
+                    inp.put3(r, k, x);
+                }
+            }
+            let ok = point_lanes(s, &self, &inp, &mut res);
+            let mut bits = s.bits(ok) & ((1u32 << chunk.len()) - 1);
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                self.rays.push(Ray {
+                    o: res.get3(O_ORIGIN, k),
+                    d: res.get3(O_WI, k),
+                    t_min: 0.0,
+                    t_max: res.0[O_TMAX][k],
+                });
+                self.shadows.push(Shadow {
+                    vertex: chunk[k],
+                    wi_local: res.get3(O_LOCAL, k).to_array(),
+                    e: res.get3(O_E, k),
+                });
+            }
+        }
+    }
+}
+
+/// [`light_sample`] of a point light on lanes: the input rows to the output rows; returns
+/// the lanes whose sample passes.
+#[inline(always)]
+fn point_lanes<S: Simd>(
+    s: S,
+    k: &PointSamples,
+    inp: &Rows<INPUTS>,
+    res: &mut Rows<OUTPUTS>,
+) -> S::M {
+    let zero = s.splat(0.0);
+    let x = inp.load3(s, I_X);
+    let ng = inp.load3(s, I_NG);
+    let ns = inp.load3(s, I_NS);
+    // Light::sample of a point light.
+    let d = sub3(s, splat3(s, k.p), x);
+    let dist = s.sqrt(dot3(s, d, d));
+    let wi: V3<S> = [s.div(d[0], dist), s.div(d[1], dist), s.div(d[2], dist)];
+    let dist2 = s.mul(dist, dist);
+    let i = splat3(s, k.intensity);
+    let e = [s.div(i[0], dist2), s.div(i[1], dist2), s.div(i[2], dist2)];
+    // The reference's tests, NaN included: a sample is refused where cos ≤ 0 or wi·ng ≤ 0.
+    let cos = dot3(s, wi, ns);
+    let refused = s.m_or(s.le(cos, zero), s.le(dot3(s, wi, ng), zero));
+    let ok = s.m_andnot(s.gt(dist, zero), refused);
+    let t_max = s.select(
+        s.lt(dist, s.splat(f32::INFINITY)),
+        s.sub(dist, s.splat(2.0 * k.eps)),
+        s.splat(f32::INFINITY),
+    );
+    res.store3(s, O_ORIGIN, add3(s, x, scale3(s, ng, s.splat(k.eps))));
+    res.store3(s, O_WI, wi);
+    s.store(t_max, &mut res.0[O_TMAX]);
+    res.store3(s, O_E, scale3(s, e, cos));
+    let (t, b) = (inp.load3(s, I_T), inp.load3(s, I_B));
+    res.store3(
+        s,
+        O_LOCAL,
+        [dot3(s, wi, t), dot3(s, wi, b), dot3(s, wi, ns)],
+    );
+    ok
+}
+
+// One row per lane of the widest backend: the chunk's mask bits fit in a u32.
+const _: () = assert!(MAX_LANES <= 32);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::World;
+    use crate::scene::Scene;
+    use crate::stages::Vertices;
+
+    /// The point-light samples of a scene's camera hits on `isa`'s lanes are the reference's,
+    /// bit for bit: the same samples pass, with the same rays and values.
+    fn lanes_give_the_reference_bits(isa: Isa) {
+        let scene = Scene::default_scene_with(|s| (s.width, s.height) = (160, 128)).unwrap();
+        let w = World::new(&scene).unwrap();
+        let s = &scene.settings;
+        let xy: Vec<[f32; 2]> = (0..s.height)
+            .step_by(2)
+            .flat_map(|y| {
+                (0..s.width)
+                    .step_by(2)
+                    .map(move |x| [x as f32 + 0.5, y as f32])
+            })
+            .collect();
+        let mut rays = Vec::new();
+        w.camera.rays(isa, &xy, &mut rays);
+        let mut hits = vec![None; rays.len()];
+        crate::traverse::intersect(&w.bvh, Isa::scalar(), &rays, &mut hits);
+        let mut verts = Vertices::default();
+        verts.build(&w, isa, &rays, &hits);
+        let which: Vec<u32> = (0..verts.verts.len() as u32).collect();
+        // Lights on both sides of the floor, one at a vertex: refused samples in every chunk.
+        let mut lights = vec![(Vec3::new(-3.0, -4.0, 5.0), Vec3::new(60.0, 54.0, 46.0))];
+        lights.push((Vec3::new(0.5, 0.2, -2.0), Vec3::splat(7.0)));
+        lights.push((verts.verts[which.len() / 2].x, Vec3::ONE));
+        let mut refused = 0;
+        for (p, intensity) in lights {
+            let (mut got_rays, mut got) = (Vec::new(), Vec::new());
+            point_samples(
+                isa,
+                (p, intensity),
+                w.eps,
+                &verts.verts,
+                &which,
+                &mut got_rays,
+                &mut got,
+            );
+            let light = Light::Point { p, intensity };
+            let want: Vec<(Ray, Shadow)> = which
+                .iter()
+                .filter_map(|&vi| {
+                    let v = &verts.verts[vi as usize];
+                    light_sample(v, vi, &light, 0, (0.5, 0.5), w.eps)
+                })
+                .collect();
+            assert_eq!(got.len(), want.len(), "{isa}");
+            refused += which.len() - want.len();
+            let bits3 = |v: Vec3| v.to_array().map(f32::to_bits);
+            for ((r, sh), (wr, wsh)) in got_rays.iter().zip(&got).zip(&want) {
+                assert_eq!(sh.vertex, wsh.vertex, "{isa}");
+                assert_eq!(
+                    (bits3(r.o), bits3(r.d), r.t_min.to_bits(), r.t_max.to_bits()),
+                    (
+                        bits3(wr.o),
+                        bits3(wr.d),
+                        wr.t_min.to_bits(),
+                        wr.t_max.to_bits()
+                    ),
+                    "{isa}: vertex {}",
+                    sh.vertex
+                );
+                assert_eq!(
+                    (sh.wi_local.map(f32::to_bits), bits3(sh.e)),
+                    (wsh.wi_local.map(f32::to_bits), bits3(wsh.e)),
+                    "{isa}: vertex {}",
+                    sh.vertex
+                );
+            }
+        }
+        assert!(refused > 100, "{refused}");
+    }
+    gonio_simd::level_tests!(lanes_give_the_reference_bits);
+}
