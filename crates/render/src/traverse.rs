@@ -64,7 +64,8 @@ fn triangle<S: Simd>(
     (s.m_and(ok, s.m_and(inside, range)), t, u, v)
 }
 
-/// Slab test of a node's box against every lane (`t ∈ [t_min, t_max]`).
+/// Slab test of a node's box against every lane (`t ∈ [t_min, t_max]`): the lanes that hit
+/// it and every lane's entry distance.
 #[inline(always)]
 fn slab<S: Simd>(
     s: S,
@@ -73,7 +74,7 @@ fn slab<S: Simd>(
     r: &Rays<S>,
     t_max: S::F,
     active: S::M,
-) -> S::M {
+) -> (S::M, S::F) {
     let mut tn = r.t_min;
     let mut tf = t_max;
     for k in 0..3 {
@@ -82,7 +83,7 @@ fn slab<S: Simd>(
         tn = s.max(s.min(a, b), tn);
         tf = s.min(s.max(a, b), tf);
     }
-    s.m_and(active, s.le(tn, tf))
+    (s.m_and(active, s.le(tn, tf)), tn)
 }
 
 /// Slab tests of a 4-wide node's children for one ray (lane `k` of `r`), with exactly the
@@ -224,29 +225,19 @@ fn traverse<S: Simd, const ANY: bool>(
                 }
             }
         } else {
+            // Children in the order of the first active lane's entry distances (which do
+            // not depend on t_max: the scalar slab4's for that lane).
             let lead = mb.trailing_zeros() as usize;
-            let (o, inv) = (
-                [
-                    s.lane(r.o[0], lead),
-                    s.lane(r.o[1], lead),
-                    s.lane(r.o[2], lead),
-                ],
-                [
-                    s.lane(r.inv[0], lead),
-                    s.lane(r.inv[1], lead),
-                    s.lane(r.inv[2], lead),
-                ],
-            );
-            let (_, tn_lead) = slab4(node, o, inv, s.lane(r.t_min, lead), f32::INFINITY);
-            for (c, &tn) in tn_lead.iter().enumerate() {
+            for c in 0..4 {
                 if node.count[c] == EMPTY {
                     continue;
                 }
                 let lo = glam::Vec3::new(node.lo[0][c], node.lo[1][c], node.lo[2][c]);
                 let hi = glam::Vec3::new(node.hi[0][c], node.hi[1][c], node.hi[2][c]);
-                let hb = s.bits(slab::<S>(s, lo, hi, r, best.t, m));
+                let (hit, tn) = slab::<S>(s, lo, hi, r, best.t, m);
+                let hb = s.bits(hit);
                 if hb != 0 {
-                    kids[nk] = (tn, c, hb);
+                    kids[nk] = (s.lane(tn, lead), c, hb);
                     nk += 1;
                 }
             }
