@@ -21,6 +21,50 @@ struct Rays<S: Simd> {
     d: [S::F; 3],
     inv: [S::F; 3],
     t_min: S::F,
+    /// Per axis, the lanes whose `inv` is negative: they enter a box by its high plane.
+    neg: [S::M; 3],
+    /// Per axis, whether all the packet's lanes enter boxes on the same side.
+    sides: [Sides; 3],
+}
+
+/// Which planes of a box the lanes of a packet enter by, on one axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Sides {
+    /// Every lane by the low plane (`inv ≥ 0` or NaN).
+    Low,
+    /// Every lane by the high plane (`inv < 0`).
+    High,
+    Mixed,
+}
+
+impl<S: Simd> Rays<S> {
+    /// The packet of origins `o`, directions `d` (reciprocals `inv`) and `t_min` of which
+    /// `active` lanes are rays.
+    #[inline(always)]
+    fn new(s: S, o: [S::F; 3], d: [S::F; 3], inv: [S::F; 3], t_min: S::F, active: S::M) -> Self {
+        // Explicit per-axis code, no closures: those would not inherit the kernel's target
+        // features.
+        let zero = s.splat(0.0);
+        let neg = [s.lt(inv[0], zero), s.lt(inv[1], zero), s.lt(inv[2], zero)];
+        let all = s.bits(active);
+        let mut sides = [Sides::Mixed; 3];
+        for k in 0..3 {
+            let b = s.bits(neg[k]) & all;
+            if b == 0 {
+                sides[k] = Sides::Low;
+            } else if b == all {
+                sides[k] = Sides::High;
+            }
+        }
+        Rays {
+            o,
+            d,
+            inv,
+            t_min,
+            neg,
+            sides,
+        }
+    }
 }
 
 /// Closest hits so far, per lane.
@@ -65,12 +109,14 @@ fn triangle<S: Simd>(
 }
 
 /// Slab test of a node's box against every lane (`t ∈ [t_min, t_max]`): the lanes that hit
-/// it and every lane's entry distance.
+/// it and every lane's entry distance. Each lane enters by the plane its direction's sign
+/// picks on each axis (the low one for `inv ≥ 0` or NaN), exactly as [`slab4`] does; a packet
+/// whose lanes agree on an axis picks it once.
 #[inline(always)]
 fn slab<S: Simd>(
     s: S,
-    lo: glam::Vec3,
-    hi: glam::Vec3,
+    node: &Node4,
+    c: usize,
     r: &Rays<S>,
     t_max: S::F,
     active: S::M,
@@ -78,16 +124,22 @@ fn slab<S: Simd>(
     let mut tn = r.t_min;
     let mut tf = t_max;
     for k in 0..3 {
-        let a = s.mul(s.sub(s.splat(lo[k]), r.o[k]), r.inv[k]);
-        let b = s.mul(s.sub(s.splat(hi[k]), r.o[k]), r.inv[k]);
-        tn = s.max(s.min(a, b), tn);
-        tf = s.min(s.max(a, b), tf);
+        let (lo, hi) = (s.splat(node.lo[k][c]), s.splat(node.hi[k][c]));
+        let (near, far) = match r.sides[k] {
+            Sides::Low => (lo, hi),
+            Sides::High => (hi, lo),
+            Sides::Mixed => (s.select(r.neg[k], hi, lo), s.select(r.neg[k], lo, hi)),
+        };
+        let a = s.mul(s.sub(near, r.o[k]), r.inv[k]);
+        let b = s.mul(s.sub(far, r.o[k]), r.inv[k]);
+        tn = s.max(a, tn);
+        tf = s.min(b, tf);
     }
     (s.m_and(active, s.le(tn, tf)), tn)
 }
 
-/// Slab tests of a 4-wide node's children for one ray (lane `k` of `r`), with exactly the
-/// operations of [`slab`] per child: `(hit, entry distance)` per child.
+/// Slab tests of a 4-wide node's children for one ray, with exactly the operations of
+/// [`slab`] per child: `(hit, entry distance)` per child.
 #[inline(always)]
 fn slab4(
     node: &Node4,
@@ -99,13 +151,17 @@ fn slab4(
     let mut tn = [t_min; 4];
     let mut tf = [t_max; 4];
     for a in 0..3 {
+        let (near, far) = if inv[a] < 0.0 {
+            (&node.hi[a], &node.lo[a])
+        } else {
+            (&node.lo[a], &node.hi[a])
+        };
         for c in 0..4 {
-            let x = (node.lo[a][c] - o[a]) * inv[a];
-            let y = (node.hi[a][c] - o[a]) * inv[a];
-            // Scalar::min / Scalar::max, so as to round and order NaN as the lane version does.
-            let (mn, mx) = (if x < y { x } else { y }, if x > y { x } else { y });
-            tn[c] = if mn > tn[c] { mn } else { tn[c] };
-            tf[c] = if mx < tf[c] { mx } else { tf[c] };
+            let x = (near[c] - o[a]) * inv[a];
+            let y = (far[c] - o[a]) * inv[a];
+            // Scalar::max / Scalar::min, so as to order NaN as the lane version does.
+            tn[c] = if x > tn[c] { x } else { tn[c] };
+            tf[c] = if y < tf[c] { y } else { tf[c] };
         }
     }
     let mut hit = [false; 4];
@@ -232,9 +288,7 @@ fn traverse<S: Simd, const ANY: bool>(
                 if node.count[c] == EMPTY {
                     continue;
                 }
-                let lo = glam::Vec3::new(node.lo[0][c], node.lo[1][c], node.lo[2][c]);
-                let hi = glam::Vec3::new(node.hi[0][c], node.hi[1][c], node.hi[2][c]);
-                let (hit, tn) = slab::<S>(s, lo, hi, r, best.t, m);
+                let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
                 let hb = s.bits(hit);
                 if hb != 0 {
                     kids[nk] = (s.lane(tn, lead), c, hb);
@@ -285,16 +339,18 @@ fn single_from<S: Simd, const ANY: bool>(
     while b != 0 {
         let k = b.trailing_zeros() as usize;
         b &= b - 1;
-        let one = Rays::<Scalar> {
-            o: [s.lane(r.o[0], k), s.lane(r.o[1], k), s.lane(r.o[2], k)],
-            d: [s.lane(r.d[0], k), s.lane(r.d[1], k), s.lane(r.d[2], k)],
-            inv: [
+        let one = Rays::<Scalar>::new(
+            Scalar,
+            [s.lane(r.o[0], k), s.lane(r.o[1], k), s.lane(r.o[2], k)],
+            [s.lane(r.d[0], k), s.lane(r.d[1], k), s.lane(r.d[2], k)],
+            [
                 s.lane(r.inv[0], k),
                 s.lane(r.inv[1], k),
                 s.lane(r.inv[2], k),
             ],
-            t_min: s.lane(r.t_min, k),
-        };
+            s.lane(r.t_min, k),
+            true,
+        );
         let mut bk = Best::<Scalar> {
             t: t[k],
             prim: prim[k],
@@ -360,12 +416,15 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
         }
         let d = [s.load(&buf[3]), s.load(&buf[4]), s.load(&buf[5])];
         let one = s.splat(1.0);
-        let rays = Rays::<S> {
-            o: [s.load(&buf[0]), s.load(&buf[1]), s.load(&buf[2])],
+        let active = s.mask_from_bits((1u32 << m) - 1);
+        let rays = Rays::<S>::new(
+            s,
+            [s.load(&buf[0]), s.load(&buf[1]), s.load(&buf[2])],
             d,
-            inv: [s.div(one, d[0]), s.div(one, d[1]), s.div(one, d[2])],
-            t_min: s.load(&buf[6]),
-        };
+            [s.div(one, d[0]), s.div(one, d[1]), s.div(one, d[2])],
+            s.load(&buf[6]),
+            active,
+        );
         let t_max = s.load(&buf[7]);
         // A hit must have t ≤ best.t; start from the ray's own t_max, made exclusive by
         // stepping one ulp down (triangle tests accept t ≤ best.t).
@@ -382,7 +441,6 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             u: s.splat(0.0),
             v: s.splat(0.0),
         };
-        let active = s.mask_from_bits((1u32 << m) - 1);
         let Stacks { packet, single } = &mut stacks;
         traverse::<S, ANY>(
             s,
@@ -498,6 +556,23 @@ mod tests {
                 t_min: 1e-4,
                 t_max: 2.0 + r() * 2.0,
             });
+        }
+        // Axis-aligned rays (directions with zero components: infinite reciprocals), both
+        // signs, some on the quad's plane.
+        for k in 0..200 {
+            let (a, b) = ((k % 20) as f32 * 0.3 - 3.0, (k / 20) as f32 * 0.6 - 3.0);
+            for (o, d) in [
+                (Vec3::new(a, -4.0, b), Vec3::Y),
+                (Vec3::new(a, b, 3.0), -Vec3::Z),
+                (Vec3::new(4.0, a, -1.0), -Vec3::X),
+            ] {
+                v.push(Ray {
+                    o,
+                    d,
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                });
+            }
         }
         for t in tris.iter().step_by(37) {
             v.push(Ray {
