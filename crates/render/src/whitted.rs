@@ -52,6 +52,8 @@ struct Arena {
     hits: Vec<Option<crate::bvh::Hit>>,
     verts: Vertices,
     shadows: Vec<Shadow>,
+    /// Where each material's shadows start in `shadows`: (material, first index).
+    shadow_runs: Vec<(u32, u32)>,
     shadow_rays: Vec<Ray>,
     blocked: Vec<bool>,
     batch: EvalBatch,
@@ -171,10 +173,12 @@ fn trace_pass(
 fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
     a.shadows.clear();
     a.shadow_rays.clear();
+    a.shadow_runs.clear();
     for m in 0..w.scene.materials.len() {
-        if w.scene.materials[m].brdf.is_none() {
+        if w.scene.materials[m].brdf.is_none() || a.verts.of_material(m).is_empty() {
             continue;
         }
+        a.shadow_runs.push((m as u32, a.shadows.len() as u32));
         for (li, light) in w.scene.lights.iter().enumerate() {
             let area = light.is_area();
             for k in 0..light.sample_count() {
@@ -210,32 +214,29 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
 
 /// The unblocked light samples, one BRDF batch per material, added to the pixels.
 fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3], st: &mut Stats) {
-    // The shadows are in material order (made walking the material groups).
-    let mut i = 0;
-    while i < a.shadows.len() {
-        let m = a.verts.verts[a.shadows[i].vertex as usize].mat;
+    for (r, &(m, start)) in a.shadow_runs.iter().enumerate() {
+        let end = a.shadow_runs.get(r + 1).map_or(a.shadows.len(), |n| n.1 as usize);
         a.batch.clear();
         a.owners.clear();
-        let mut j = i;
-        while j < a.shadows.len() && a.verts.verts[a.shadows[j].vertex as usize].mat == m {
+        for j in start as usize..end {
             if !a.blocked[j] {
                 let sh = &a.shadows[j];
-                let v = &a.verts.verts[sh.vertex as usize];
-                a.batch.dirs.push(sh.wi_local, v.wo_local);
+                a.batch
+                    .dirs
+                    .push(sh.wi_local, a.verts.verts[sh.vertex as usize].wo_local);
                 a.owners.push(j as u32);
             }
-            j += 1;
         }
-        if !a.owners.is_empty() {
-            a.batch.run(w, opts, m as usize, false, st);
-            let tint = w.scene.materials[m as usize].tint;
-            for (bi, &k) in a.owners.iter().enumerate() {
-                let sh = &a.shadows[k as usize];
-                let p = &a.paths[a.verts.verts[sh.vertex as usize].path as usize];
-                acc[p.pixel as usize] += p.throughput * tint * a.batch.rgb(bi) * sh.e;
-            }
+        if a.owners.is_empty() {
+            continue;
         }
-        i = j;
+        a.batch.run(w, opts, m as usize, false, st);
+        let tint = w.scene.materials[m as usize].tint;
+        for (bi, &k) in a.owners.iter().enumerate() {
+            let sh = &a.shadows[k as usize];
+            let p = &a.paths[a.verts.verts[sh.vertex as usize].path as usize];
+            acc[p.pixel as usize] += p.throughput * tint * a.batch.rgb(bi) * sh.e;
+        }
     }
 }
 
