@@ -32,7 +32,8 @@ use std::time::Instant;
 struct Path {
     /// Tile pixel (row-major) its radiance goes to.
     pixel: u32,
-    /// Its camera sample's random-number key.
+    /// Its camera sample's random-number key (0 when the scene draws no numbers:
+    /// spp 1 and no area light).
     key: u64,
     /// Its camera ray within the pass (the index of its secondary-ray budget).
     sample: u32,
@@ -106,9 +107,15 @@ fn trace_pass(
     a.paths.clear();
     a.rays.clear();
     a.xy.clear();
+    // Keys feed only the pixel jitter and area-light samples: without either, none is made.
+    let keyed = n > 1 || w.scene.lights.iter().any(|l| l.is_area());
     for &(x, y) in pixels {
         for k in samples[0]..samples[1] {
-            let key = sample_key(s.seed, y * s.width + x, k);
+            let key = if keyed {
+                sample_key(s.seed, y * s.width + x, k)
+            } else {
+                0
+            };
             let (jx, jy) = if n == 1 {
                 (0.5, 0.5)
             } else {
@@ -215,7 +222,10 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
 /// The unblocked light samples, one BRDF batch per material, added to the pixels.
 fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3], st: &mut Stats) {
     for (r, &(m, start)) in a.shadow_runs.iter().enumerate() {
-        let end = a.shadow_runs.get(r + 1).map_or(a.shadows.len(), |n| n.1 as usize);
+        let end = a
+            .shadow_runs
+            .get(r + 1)
+            .map_or(a.shadows.len(), |n| n.1 as usize);
         a.batch.clear();
         a.owners.clear();
         for j in start as usize..end {
@@ -242,6 +252,9 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3]
 
 /// The next wave: mirror reflection and refraction rays of every vertex, in wave order.
 fn spawn_secondary(w: &World, a: &mut Arena, st: &mut Stats) {
+    if !w.scene.materials.iter().any(|m| m.has_delta()) {
+        return;
+    }
     for v in &a.verts.verts {
         let mat = &w.scene.materials[v.mat as usize];
         if !mat.has_delta() {
