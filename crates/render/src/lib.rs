@@ -7,7 +7,9 @@
 //! - [`scene`]: the TOML scene description and the built-in default scene;
 //! - [`lights`], [`envmap`] (environment light), [`camera`];
 //! - [`render`]: the world, options, tiles and shards; [`whitted`] and [`path`]: the two
-//!   integrators, on shared stages (`stages`);
+//!   integrators, on shared stages (`stages`), whose per-ray arithmetic runs on SIMD lanes
+//!   with its scalar reference's bits (`v3`; shading vertices in `vertex`, point-light samples
+//!   and shadow rays in `direct`, camera rays in [`camera`]);
 //! - [`rng`]: counter-based random numbers; [`image`]: PNG output; [`exrio`]: OpenEXR images with their shard metadata;
 //! - `testdata`: the invariants the fuzz targets and their replay test check (hidden).
 

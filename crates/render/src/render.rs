@@ -115,7 +115,8 @@ pub const MAX_THREADS: usize = 1024;
 /// Render settings that are not part of the scene.
 #[derive(Debug, Clone, Copy)]
 pub struct RenderOptions {
-    /// SIMD level of the BRDF kernel.
+    /// SIMD level of the BRDF kernel and of the shading stages' lanes (camera rays, shading
+    /// vertices, point-light samples: the same bits at every level).
     pub level: Isa,
     /// SIMD level of ray traversal: its lane count is the packet size (scalar: single rays).
     pub packet: Isa,

@@ -54,7 +54,7 @@ pub struct Args {
     /// Worker threads, at most 1024 (default 0: all cores). The image does not depend on it.
     #[arg(long, default_value_t = 0, value_parser = threads_arg)]
     pub threads: usize,
-    /// SIMD level of the BRDF kernel: scalar, sse4, avx2, avx512, neon, auto (or $GONIO_SIMD).
+    /// SIMD level of the BRDF kernel and the shading stages: scalar, sse4, avx2, avx512, neon, auto (or $GONIO_SIMD). The stages give the same bits at every level.
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
     /// Rays per traversal packet: 1 (single rays), 4, 8 or 16 (needs SSE4.1/NEON, AVX2,
