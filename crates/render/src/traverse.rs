@@ -139,23 +139,36 @@ fn slab<S: Simd>(
 }
 
 /// Slab tests of a 4-wide node's children for one ray, with exactly the operations of
-/// [`slab`] per child: `(hit, entry distance)` per child.
+/// [`slab`] per child: the children hit (bit `c` for child `c`) and each child's entry
+/// distance. Four children at once on x86-64 (SSE2 is part of it: no run-time check).
 #[inline(always)]
-fn slab4(
+fn slab4(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    {
+        slab4_sse2(node, o, inv, t_min, t_max)
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    {
+        slab4_scalar(node, o, inv, t_min, t_max)
+    }
+}
+
+/// [`slab4`] one child at a time: the reference (and the code off x86-64).
+#[cfg_attr(
+    all(target_arch = "x86_64", target_feature = "sse2", not(test)),
+    allow(dead_code)
+)]
+fn slab4_scalar(
     node: &Node4,
     o: [f32; 3],
     inv: [f32; 3],
     t_min: f32,
     t_max: f32,
-) -> ([bool; 4], [f32; 4]) {
+) -> (u32, [f32; 4]) {
     let mut tn = [t_min; 4];
     let mut tf = [t_max; 4];
     for a in 0..3 {
-        let (near, far) = if inv[a] < 0.0 {
-            (&node.hi[a], &node.lo[a])
-        } else {
-            (&node.lo[a], &node.hi[a])
-        };
+        let (near, far) = near_far(node, inv, a);
         for c in 0..4 {
             let x = (near[c] - o[a]) * inv[a];
             let y = (far[c] - o[a]) * inv[a];
@@ -164,11 +177,52 @@ fn slab4(
             tf[c] = if y < tf[c] { y } else { tf[c] };
         }
     }
-    let mut hit = [false; 4];
+    let mut hit = 0;
     for c in 0..4 {
-        hit[c] = node.count[c] != EMPTY && tn[c] <= tf[c];
+        hit |= u32::from(node.count[c] != EMPTY && tn[c] <= tf[c]) << c;
     }
     (hit, tn)
+}
+
+/// The planes of axis `a` a ray with reciprocal direction `inv` enters and leaves the
+/// children's boxes by.
+#[inline(always)]
+fn near_far(node: &Node4, inv: [f32; 3], a: usize) -> (&[f32; 4], &[f32; 4]) {
+    if inv[a] < 0.0 {
+        (&node.hi[a], &node.lo[a])
+    } else {
+        (&node.lo[a], &node.hi[a])
+    }
+}
+
+/// [`slab4`] on SSE2: `maxps`/`minps` are the scalar `if x > t { x } else { t }` and
+/// `if y < t { y } else { t }`, NaN and signed zeros included.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
+    use std::arch::x86_64::*;
+    let mut used = 0;
+    for c in 0..4 {
+        used |= u32::from(node.count[c] != EMPTY) << c;
+    }
+    let mut out = [0f32; 4];
+    // SAFETY: SSE2 is enabled at compile time (the cfg above; every x86-64 CPU has it); the
+    // loads and the store are of whole [f32; 4] arrays, 16 bytes, in their unaligned forms.
+    let hit = unsafe {
+        let mut tn = _mm_set1_ps(t_min);
+        let mut tf = _mm_set1_ps(t_max);
+        for a in 0..3 {
+            let (near, far) = near_far(node, inv, a);
+            let (oa, ia) = (_mm_set1_ps(o[a]), _mm_set1_ps(inv[a]));
+            let x = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(near.as_ptr()), oa), ia);
+            let y = _mm_mul_ps(_mm_sub_ps(_mm_loadu_ps(far.as_ptr()), oa), ia);
+            tn = _mm_max_ps(x, tn);
+            tf = _mm_min_ps(y, tf);
+        }
+        _mm_storeu_ps(out.as_mut_ptr(), tn);
+        _mm_movemask_ps(_mm_cmple_ps(tn, tf)) as u32
+    };
+    (hit & used, out)
 }
 
 /// A stack entry: a child reference (inner: wide node index; leaf: first triangle), its
@@ -274,11 +328,12 @@ fn traverse<S: Simd, const ANY: bool>(
                 s.lane(r.inv[2], 0),
             ];
             let (hit, tn) = slab4(node, o, inv, s.lane(r.t_min, 0), s.lane(best.t, 0));
-            for c in 0..4 {
-                if hit[c] {
-                    kids[nk] = (tn[c], c, 1);
-                    nk += 1;
-                }
+            let mut b = hit;
+            while b != 0 {
+                let c = b.trailing_zeros() as usize;
+                b &= b - 1;
+                kids[nk] = (tn[c], c, 1);
+                nk += 1;
             }
         } else {
             // Children in the order of the first active lane's entry distances (which do
@@ -617,6 +672,62 @@ mod tests {
         assert_eq!(occ, occ1, "{level}");
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
+
+    /// The four-at-once slab test gives the one-at-a-time answers bit for bit, on nodes of
+    /// random boxes (empty slots, flat and inverted boxes) and rays with zero, infinite and
+    /// NaN reciprocals.
+    #[test]
+    fn slab4_matches_its_reference() {
+        let mut seed = 11u64;
+        let mut r = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
+        };
+        let specials = [0.0, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1.0];
+        let mut hits = 0;
+        for i in 0..20_000 {
+            let mut node = Node4 {
+                lo: [[0.0; 4]; 3],
+                hi: [[0.0; 4]; 3],
+                child: [0; 4],
+                count: [0, 3, EMPTY, 1],
+            };
+            for a in 0..3 {
+                for c in 0..4 {
+                    let (p, q) = (r(), r());
+                    (node.lo[a][c], node.hi[a][c]) = match i % 7 {
+                        0 => (p, p),
+                        1 => (p.max(q), p.min(q)),
+                        _ => (p.min(q), p.max(q)),
+                    };
+                }
+            }
+            let o = [r(), r(), r()];
+            let mut inv = [1.0 / r(), 1.0 / r(), 1.0 / r()];
+            if i % 5 == 0 {
+                inv[i % 3] = specials[i / 5 % specials.len()];
+            }
+            let (t_min, t_max) = (
+                0.0,
+                if i % 3 == 0 {
+                    f32::INFINITY
+                } else {
+                    r().abs() * 3.0
+                },
+            );
+            let (h, tn) = slab4(&node, o, inv, t_min, t_max);
+            let (h0, tn0) = slab4_scalar(&node, o, inv, t_min, t_max);
+            assert_eq!(
+                (h, tn.map(f32::to_bits)),
+                (h0, tn0.map(f32::to_bits)),
+                "{node:?} {o:?} {inv:?}"
+            );
+            hits += h.count_ones();
+        }
+        assert!(hits > 2000, "{hits}");
+    }
 
     #[test]
     fn single_rays_agree_with_brute_force() {
