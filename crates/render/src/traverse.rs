@@ -140,24 +140,27 @@ fn slab<S: Simd>(
 
 /// Slab tests of a 4-wide node's children for one ray, with exactly the operations of
 /// [`slab`] per child: the children hit (bit `c` for child `c`) and each child's entry
-/// distance. Four children at once on x86-64 (SSE2 is part of it: no run-time check).
+/// distance. With `SSE2`, four children at once on x86-64 (SSE2 is part of it: no run-time
+/// check): single rays traced on their own. Lanes a packet kernel finishes one by one keep
+/// the loop, which the compiler vectorises with the kernel's own registers: the SSE2 form
+/// there made the path tracer's intersect stage 1.23× slower (measured).
 #[inline(always)]
-fn slab4(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
+fn slab4<const SSE2: bool>(
+    node: &Node4,
+    o: [f32; 3],
+    inv: [f32; 3],
+    t_min: f32,
+    t_max: f32,
+) -> (u32, [f32; 4]) {
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-    {
-        slab4_sse2(node, o, inv, t_min, t_max)
+    if SSE2 {
+        return slab4_sse2(node, o, inv, t_min, t_max);
     }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-    {
-        slab4_scalar(node, o, inv, t_min, t_max)
-    }
+    slab4_scalar(node, o, inv, t_min, t_max)
 }
 
-/// [`slab4`] one child at a time: the reference (and the code off x86-64).
-#[cfg_attr(
-    all(target_arch = "x86_64", target_feature = "sse2", not(test)),
-    allow(dead_code)
-)]
+/// [`slab4`] one child at a time: the reference.
+#[inline(always)]
 fn slab4_scalar(
     node: &Node4,
     o: [f32; 3],
@@ -246,7 +249,7 @@ struct Stacks {
 /// on `stack` (and `single` for lanes finished one by one; `None` for single rays).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn traverse<S: Simd, const ANY: bool>(
+fn traverse<S: Simd, const ANY: bool, const SSE2: bool>(
     s: S,
     bvh: &Bvh,
     r: &Rays<S>,
@@ -327,7 +330,7 @@ fn traverse<S: Simd, const ANY: bool>(
                 s.lane(r.inv[1], 0),
                 s.lane(r.inv[2], 0),
             ];
-            let (hit, tn) = slab4(node, o, inv, s.lane(r.t_min, 0), s.lane(best.t, 0));
+            let (hit, tn) = slab4::<SSE2>(node, o, inv, s.lane(r.t_min, 0), s.lane(best.t, 0));
             let mut b = hit;
             while b != 0 {
                 let c = b.trailing_zeros() as usize;
@@ -412,7 +415,7 @@ fn single_from<S: Simd, const ANY: bool>(
             u: u[k],
             v: v[k],
         };
-        traverse::<Scalar, ANY>(Scalar, bvh, &one, &mut bk, true, root, stats, stack, None);
+        traverse::<Scalar, ANY, false>(Scalar, bvh, &one, &mut bk, true, root, stats, stack, None);
         (t[k], prim[k], u[k], v[k]) = (bk.t, bk.prim, bk.u, bk.v);
     }
     best.t = s.load(&t);
@@ -497,7 +500,8 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             v: s.splat(0.0),
         };
         let Stacks { packet, single } = &mut stacks;
-        traverse::<S, ANY>(
+        // Single rays on their own (the scalar backend) take SSE2 box tests.
+        traverse::<S, ANY, true>(
             s,
             tr.bvh,
             &rays,
@@ -717,7 +721,7 @@ mod tests {
                     r().abs() * 3.0
                 },
             );
-            let (h, tn) = slab4(&node, o, inv, t_min, t_max);
+            let (h, tn) = slab4::<true>(&node, o, inv, t_min, t_max);
             let (h0, tn0) = slab4_scalar(&node, o, inv, t_min, t_max);
             assert_eq!(
                 (h, tn.map(f32::to_bits)),
