@@ -188,8 +188,8 @@ fn point_lanes<S: Simd>(
     ok
 }
 
-// One row per lane of the widest backend: the chunk's mask bits fit in a u32.
-const _: () = assert!(MAX_LANES <= 32);
+// The chunk's mask `(1 << len) − 1` needs len < 32.
+const _: () = assert!(MAX_LANES < 32);
 
 #[cfg(test)]
 mod tests {

@@ -528,6 +528,7 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
             let (img, stats) = &mut *guard;
             // Row by row: the tile's rows are contiguous runs of the image's.
             let tw = (x1 - x0) as usize;
+            debug_assert_eq!(px.len(), tw * (y1 - y0) as usize);
             for (dy, row) in px.chunks_exact(tw).take((y1 - y0) as usize).enumerate() {
                 let start = ((y0 + dy as u32 - shard.crop[1]) * iw + x0 - shard.crop[0]) as usize;
                 img.rgb[start..start + tw].copy_from_slice(row);

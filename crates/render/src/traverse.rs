@@ -246,7 +246,8 @@ struct Stacks {
 }
 
 /// Closest-hit (or, with ANY, any-hit) traversal of the lanes in `active` from wide node `root`,
-/// on `stack` (and `single` for lanes finished one by one; `None` for single rays).
+/// on `stack` (and `single` for lanes finished one by one; `None` for single rays). `SSE2`:
+/// single rays test boxes with [`slab4`]'s SSE2 form (see there).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn traverse<S: Simd, const ANY: bool, const SSE2: bool>(

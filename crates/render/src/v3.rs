@@ -61,10 +61,15 @@ pub(crate) fn splat3<S: Simd>(s: S, v: Vec3) -> V3<S> {
     [s.splat(v.x), s.splat(v.y), s.splat(v.z)]
 }
 
-/// `−a`, exactly (signed zeros included), as glam's `Neg`.
+/// `−a`: every sign bit flipped (signed zeros and NaN included), as glam's `Neg`.
 #[inline(always)]
 pub(crate) fn neg3<S: Simd>(s: S, a: V3<S>) -> V3<S> {
-    scale3(s, a, s.splat(-1.0))
+    let m = s.splat(-0.0);
+    [
+        s.xor_sign(a[0], m),
+        s.xor_sign(a[1], m),
+        s.xor_sign(a[2], m),
+    ]
 }
 
 /// glam's `Vec3::length_recip`: `1 / sqrt(a·a)`.

@@ -56,7 +56,7 @@ impl Vertex {
     /// The shading vertex of the ray `r` (index `path` in its wave) at its hit `h` on a
     /// triangle with shading data `tri`: the reference of [`Vertex::at_hits`] (which the
     /// renderer runs; the tests hold them together).
-    #[cfg_attr(not(test), allow(dead_code))]
+    #[cfg(test)]
     pub fn at_hit(path: u32, r: &Ray, h: &Hit, tri: &TriShading) -> Vertex {
         let wo = -r.d;
         let mut ng = tri.ng;
@@ -178,7 +178,7 @@ impl Kernel for AtHits<'_> {
 
 /// The shading frame (tangent, bitangent) at the unit normal `ns`: `tangent` made orthogonal
 /// to it, else the x axis (y when the normal is near x).
-#[cfg_attr(not(test), allow(dead_code))]
+#[cfg(test)]
 fn frame(ns: Vec3, tangent: Vec3) -> (Vec3, Vec3) {
     let mut t = tangent - ns * ns.dot(tangent);
     if t.length_squared() < 1e-8 {
@@ -237,14 +237,14 @@ fn vertex_lanes<S: Simd>(s: S, inp: &Rows<INPUTS>, res: &mut Rows<OUTPUTS>) -> S
 fn frame_lanes<S: Simd>(s: S, ns: V3<S>, tangent: V3<S>) -> (V3<S>, V3<S>) {
     let t0 = project(s, ns, tangent);
     // A tangent along the normal: x unless the normal is near it, else y.
-    let near_x = s.lt(s.abs(ns[0]), s.splat(0.9));
+    let away_from_x = s.lt(s.abs(ns[0]), s.splat(0.9));
     let (one, zero) = (s.splat(1.0), s.splat(0.0));
     let alt = project(
         s,
         ns,
         [
-            s.select(near_x, one, zero),
-            s.select(near_x, zero, one),
+            s.select(away_from_x, one, zero),
+            s.select(away_from_x, zero, one),
             zero,
         ],
     );
@@ -361,9 +361,14 @@ mod tests {
         let mut entering = [0; 2];
         for (v, (i, h)) in verts.iter().zip(&hits) {
             let r = Vertex::at_hit(*i, &rays[*i as usize], h, &shading[h.prim as usize]);
-            let bits = |v: &Vertex| [v.x, v.ng, v.ns, v.t, v.b, v.wo].map(bits3);
+            let bits = |v: &Vertex| {
+                (
+                    [v.x, v.ng, v.ns, v.t, v.b, v.wo].map(bits3),
+                    v.wo_local.map(f32::to_bits),
+                )
+            };
             assert_eq!(bits(v), bits(&r), "{isa}: {h:?}");
-            assert_eq!((v.entering, v.mat), (r.entering, 3));
+            assert_eq!((v.entering, v.mat, v.path), (r.entering, 3, *i));
             entering[usize::from(v.entering)] += 1;
         }
         assert!(entering[0] > 0 && entering[1] > 0, "{entering:?}");

@@ -3,8 +3,8 @@
 //!
 //! The camera rays of a tile (in passes of at most
 //! [`MAX_WAVE_CAMERA_RAYS`](crate::render::MAX_WAVE_CAMERA_RAYS)) and then all rays
-//! of one depth are traced together. Their hits become shading vertices grouped by material
-//! (`stages.rs`); every vertex takes every sample of every light, and all those shadow
+//! of one depth are traced together. Their hits become shading vertices (`vertex.rs`, on SIMD
+//! lanes) grouped by material (`stages.rs`); every vertex takes every sample of every light, and all those shadow
 //! rays go in one batch of packets; the unblocked samples are evaluated in one BRDF batch per
 //! material, in pixel order, so that packets hold neighbouring pixels (the paper's
 //! coherence). Mirror and refraction rays form the next wave, except those of negligible
@@ -189,10 +189,6 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
         for (li, light) in w.scene.lights.iter().enumerate() {
             let area = light.is_area();
             for k in 0..light.sample_count() {
-                // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
-                let dim = 2 + 2
-                    * ((depth as u64 * MAX_LIGHTS as u64 + li as u64) * MAX_LIGHT_SAMPLES as u64
-                        + k as u64);
                 if let Light::Point { p, intensity } = *light {
                     let which = a.verts.of_material(m);
                     let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
@@ -200,6 +196,10 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
                     point_samples(level, (p, intensity), w.eps, verts, which, rays, shadows);
                     continue;
                 }
+                // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
+                let dim = 2 + 2
+                    * ((depth as u64 * MAX_LIGHTS as u64 + li as u64) * MAX_LIGHT_SAMPLES as u64
+                        + k as u64);
                 for &vi in a.verts.of_material(m) {
                     let v = &a.verts.verts[vi as usize];
                     // A point-like light ignores its jitter: skip the hashing.
