@@ -3,7 +3,7 @@
 //! reference's bits on every backend (`crate::v3`).
 
 use crate::geometry::Ray;
-use crate::lights::Light;
+use crate::lights::{Light, LightSample};
 use crate::v3::{add3, dot3, scale3, splat3, sub3, Rows, MAX_LANES, V3};
 use crate::vertex::Vertex;
 use glam::Vec3;
@@ -30,6 +30,20 @@ pub(crate) fn light_sample(
     eps: f32,
 ) -> Option<(Ray, Shadow)> {
     let ls = light.sample(v.x, k, jitter)?;
+    let (ray, cos) = shadow_ray(v, &ls, eps)?;
+    let shadow = Shadow {
+        vertex: vi,
+        wi_local: v.local(ls.wi),
+        e: ls.e * cos,
+    };
+    Some((ray, shadow))
+}
+
+/// The shadow ray from vertex `v` towards the light sample `ls` (offset by `eps` off the
+/// surface, stopping `2·eps` short of a light at a finite distance) and cos θ at the shading
+/// normal, unless the light is behind the shading or the geometric surface: both integrators'
+/// rule.
+pub(crate) fn shadow_ray(v: &Vertex, ls: &LightSample, eps: f32) -> Option<(Ray, f32)> {
     let cos = ls.wi.dot(v.ns);
     if cos <= 0.0 || ls.wi.dot(v.ng) <= 0.0 {
         return None;
@@ -39,18 +53,8 @@ pub(crate) fn light_sample(
     } else {
         f32::INFINITY
     };
-    let ray = Ray {
-        o: v.x + v.ng * eps,
-        d: ls.wi,
-        t_min: 0.0,
-        t_max,
-    };
-    let shadow = Shadow {
-        vertex: vi,
-        wi_local: v.local(ls.wi),
-        e: ls.e * cos,
-    };
-    Some((ray, shadow))
+    // wi·ng > 0: the ray leaves by the front, where `spawn` offsets it.
+    Some((v.spawn(ls.wi, eps, t_max), cos))
 }
 
 /// [`light_sample`] of the point light at `p` of `intensity` at the vertices `verts[vi]` for

@@ -29,6 +29,7 @@
 //! integrator, whose shadow rays pass through them): a path collects their emission when it
 //! crosses one from the front and goes on to the surface behind.
 
+use crate::direct::shadow_ray;
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample};
 use crate::render::{
@@ -411,16 +412,13 @@ fn light_samples(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32) {
         let Some((ls, pdf)) = sample else {
             continue;
         };
-        let cos = ls.wi.dot(v.ns);
-        if cos <= 0.0 || ls.wi.dot(v.ng) <= 0.0 || ls.e.max_element() <= 0.0 {
+        let Some((ray, cos)) = shadow_ray(v, &ls, w.eps) else {
+            continue;
+        };
+        if ls.e.max_element() <= 0.0 {
             continue;
         }
-        let t_max = if ls.dist.is_finite() {
-            ls.dist - 2.0 * w.eps
-        } else {
-            f32::INFINITY
-        };
-        a.shadow_rays.push(v.spawn(ls.wi, w.eps, t_max));
+        a.shadow_rays.push(ray);
         a.shadows.push(Shadow {
             vertex: vi,
             wi: ls.wi,
