@@ -60,7 +60,6 @@ pub(crate) fn shadow_ray(v: &Vertex, ls: &LightSample, eps: f32) -> Option<(Ray,
 /// [`light_sample`] of the point light at `p` of `intensity` at the vertices `verts[vi]` for
 /// `vi` in `which`, on `isa`'s lanes: the samples that pass are appended to `rays` and
 /// `shadows`, in `which`'s order.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn point_samples(
     isa: Isa,
     (p, intensity): (Vec3, Vec3),

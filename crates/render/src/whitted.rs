@@ -4,10 +4,10 @@
 //! The camera rays of a tile (in passes of at most
 //! [`MAX_WAVE_CAMERA_RAYS`](crate::render::MAX_WAVE_CAMERA_RAYS)) and then all rays
 //! of one depth are traced together. Their hits become shading vertices (`vertex.rs`, on SIMD
-//! lanes) grouped by material (`stages.rs`); every vertex takes every sample of every light, and all those shadow
-//! rays go in one batch of packets; the unblocked samples are evaluated in one BRDF batch per
-//! material, in pixel order, so that packets hold neighbouring pixels (the paper's
-//! coherence). Mirror and refraction rays form the next wave, except those of negligible
+//! lanes) grouped by material (`stages.rs`); every vertex takes every sample of every light
+//! (point lights on lanes, `direct.rs`), and all those shadow rays go in one batch of
+//! packets; the unblocked samples are evaluated in one BRDF batch per material, in pixel
+//! order, so that packets hold neighbouring pixels (the paper's coherence). Mirror and refraction rays form the next wave, except those of negligible
 //! throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
 //! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth.
 
