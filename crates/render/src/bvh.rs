@@ -57,10 +57,70 @@ pub struct Node4 {
     /// Per axis, per child.
     pub lo: [[f32; 4]; 3],
     pub hi: [[f32; 4]; 3],
-    /// Inner child: its index in `wide`; leaf child: its first triangle.
+    /// Inner child: its index in `wide`; leaf child: its first [`Tri4`] in the tree's quads.
     pub child: [u32; 4],
     /// 0: inner child; > 0: a leaf of that many triangles; [`EMPTY`]: no child.
     pub count: [u32; 4],
+}
+
+/// Up to four triangles of one leaf in structure-of-arrays form (`[axis][lane]`), so that a
+/// single ray tests them in one 4-wide operation. A leaf of n triangles has ⌈n / 4⌉ of them,
+/// its triangles in order; unused lanes hold a zero triangle (its determinant, 0, fails every
+/// test) and prim `u32::MAX`.
+#[derive(Debug, Clone, Copy)]
+pub struct Tri4 {
+    pub v0: [[f32; 4]; 3],
+    pub e1: [[f32; 4]; 3],
+    pub e2: [[f32; 4]; 3],
+    /// Each lane's triangle: its index in the tree's order.
+    pub prim: [u32; 4],
+}
+
+impl Tri4 {
+    /// Lane `j`'s triangle.
+    #[inline(always)]
+    pub fn tri(&self, j: usize) -> Tri {
+        let v = |a: &[[f32; 4]; 3]| Vec3::new(a[0][j], a[1][j], a[2][j]);
+        Tri {
+            v0: v(&self.v0),
+            e1: v(&self.e1),
+            e2: v(&self.e2),
+        }
+    }
+}
+
+/// Pack each leaf's triangles into [`Tri4`]s and point the leaf children at them.
+fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
+    let mut quads = Vec::with_capacity(tris.len() / 3 + 1);
+    for node in wide.iter_mut() {
+        for c in 0..4 {
+            if node.count[c] == 0 || node.count[c] == EMPTY {
+                continue;
+            }
+            let first = node.child[c] as usize;
+            node.child[c] = quads.len() as u32;
+            let end = first + node.count[c] as usize;
+            for start in (first..end).step_by(4) {
+                let mut q = Tri4 {
+                    v0: [[0.0; 4]; 3],
+                    e1: [[0.0; 4]; 3],
+                    e2: [[0.0; 4]; 3],
+                    prim: [u32::MAX; 4],
+                };
+                for (j, i) in (start..end.min(start + 4)).enumerate() {
+                    let t = &tris[i];
+                    for a in 0..3 {
+                        q.v0[a][j] = t.v0[a];
+                        q.e1[a][j] = t.e1[a];
+                        q.e2[a][j] = t.e2[a];
+                    }
+                    q.prim[j] = i as u32;
+                }
+                quads.push(q);
+            }
+        }
+    }
+    quads
 }
 
 /// The `count` of an unused child slot.
@@ -74,6 +134,8 @@ pub struct Bvh {
     pub(crate) nodes: Vec<Node>,
     /// The same tree collapsed to 4-wide nodes (root first): what traversal walks.
     pub(crate) wide: Vec<Node4>,
+    /// The leaves' triangles, four to a [`Tri4`]: what traversal tests.
+    pub(crate) quads: Vec<Tri4>,
     pub(crate) tris: Vec<Tri>,
     /// `original[i]`: the input index of reordered triangle `i`.
     pub(crate) original: Vec<u32>,
@@ -274,6 +336,7 @@ impl Bvh {
             return Bvh {
                 nodes: Vec::new(),
                 wide: Vec::new(),
+                quads: Vec::new(),
                 tris: Vec::new(),
                 original: Vec::new(),
                 depth: 0,
@@ -285,12 +348,14 @@ impl Bvh {
         // and assign leaf triangle ranges in depth-first order (the order of `items`).
         fix(&mut nodes, 0, &mut 0);
         let original: Vec<u32> = items.iter().map(|it| it.idx).collect();
-        let tris = original.iter().map(|&i| tris[i as usize]).collect();
+        let tris: Vec<Tri> = original.iter().map(|&i| tris[i as usize]).collect();
         let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
         collapse(&nodes, &[0], &mut wide);
+        let quads = pack_leaves(&mut wide, &tris);
         Bvh {
             nodes,
             wide,
+            quads,
             tris,
             original,
             depth,

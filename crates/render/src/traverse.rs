@@ -1,12 +1,14 @@
-//! BVH traversal written once over the SIMD lane types: a packet of `LANES` rays (SoA) with an
-//! active mask, closest-hit and any-hit, over the 4-wide nodes (single rays test a node's four
-//! child boxes in one 4-wide operation; packets test each child box against all their lanes). Width 1 (the scalar backend) *is* the single-ray
-//! traversal, so packets and single rays compute every box and triangle test with the same
-//! operations: no fused multiply-add here, so every backend rounds alike, and ties at equal t go
-//! to the lowest triangle index, so the traversal order cannot change the answer. Packet
-//! traversal falls back to single rays for a subtree when at most `FALLBACK` lanes still want it.
+//! BVH traversal over the 4-wide nodes, closest-hit and any-hit. Packets of `LANES` rays
+//! (SoA, an active mask) are written once over the SIMD lane types and test each child box
+//! and each triangle against all their lanes. Single rays have their own loop (descending
+//! straight into the nearest child) and test a node's four child boxes, and a leaf's
+//! triangles, four at a time (SSE2 on x86-64). Both compute every box and triangle test with
+//! the same operations (no fused multiply-add, so every backend rounds alike), and ties at
+//! equal t go to the lowest triangle index, so the traversal order cannot change the answer:
+//! packets give the single-ray answers bit for bit. Packet traversal falls back to single
+//! rays for a subtree when at most `FALLBACK` lanes still want it.
 
-use crate::bvh::{Bvh, Hit, Node4, EMPTY};
+use crate::bvh::{Bvh, Hit, Node4, Tri4, EMPTY};
 use crate::geometry::{Ray, Tri};
 use crate::v3::{cross3, dot3, splat3};
 use gonio_simd::{Isa, Kernel, Scalar, Simd};
@@ -204,14 +206,17 @@ fn near_far(node: &Node4, inv: [f32; 3], a: usize) -> (&[f32; 4], &[f32; 4]) {
 #[inline(always)]
 fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
     use std::arch::x86_64::*;
-    let mut used = 0;
-    for c in 0..4 {
-        used |= u32::from(node.count[c] != EMPTY) << c;
-    }
     let mut out = [0f32; 4];
     // SAFETY: SSE2 is enabled at compile time (the cfg above; every x86-64 CPU has it); the
-    // loads and the store are of whole [f32; 4] arrays, 16 bytes, in their unaligned forms.
+    // loads and the store are of whole [f32; 4] / [u32; 4] arrays, 16 bytes, in their
+    // unaligned forms.
     let hit = unsafe {
+        // The used slots: count ≠ EMPTY (all ones), one compare for the four.
+        let empty = _mm_cmpeq_epi32(
+            _mm_loadu_si128(node.count.as_ptr().cast()),
+            _mm_set1_epi32(EMPTY as i32),
+        );
+        let used = !_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32 & 0xf;
         let mut tn = _mm_set1_ps(t_min);
         let mut tf = _mm_set1_ps(t_max);
         for a in 0..3 {
@@ -223,18 +228,33 @@ fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) 
             tf = _mm_min_ps(y, tf);
         }
         _mm_storeu_ps(out.as_mut_ptr(), tn);
-        _mm_movemask_ps(_mm_cmple_ps(tn, tf)) as u32
+        _mm_movemask_ps(_mm_cmple_ps(tn, tf)) as u32 & used
     };
-    (hit & used, out)
+    (hit, out)
 }
 
 /// A stack entry: a child reference (inner: wide node index; leaf: first triangle), its
-/// triangle count (0 for an inner node), and the lanes that want it.
+/// triangle count (0 for an inner node), the lanes that want it, and the entry distance
+/// (of the packet's first active lane) it is ordered by.
 #[derive(Clone, Copy, Default)]
 struct Entry {
     index: u32,
     count: u32,
     lanes: u32,
+    tn: f32,
+}
+
+impl Node4 {
+    /// The stack entry of child `c` for `lanes` entering its box at `tn`.
+    #[inline(always)]
+    fn entry(&self, c: usize, lanes: u32, tn: f32) -> Entry {
+        Entry {
+            index: self.child[c],
+            count: self.count[c],
+            lanes,
+            tn,
+        }
+    }
 }
 
 /// The stacks of one batch of rays: one for packets, one for the lanes a packet finishes one
@@ -245,12 +265,12 @@ struct Stacks {
     single: [Entry; crate::bvh::TRAVERSAL_STACK],
 }
 
-/// Closest-hit (or, with ANY, any-hit) traversal of the lanes in `active` from wide node `root`,
-/// on `stack` (and `single` for lanes finished one by one; `None` for single rays). `SSE2`:
-/// single rays test boxes with [`slab4`]'s SSE2 form (see there).
+/// Closest-hit (or, with ANY, any-hit) traversal of a packet's lanes `active` from wide node
+/// `root`, on `stack`, continuing lanes one by one on `single` when at most [`FALLBACK`] are
+/// left in a subtree.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn traverse<S: Simd, const ANY: bool, const SSE2: bool>(
+fn traverse<S: Simd, const ANY: bool>(
     s: S,
     bvh: &Bvh,
     r: &Rays<S>,
@@ -258,13 +278,17 @@ fn traverse<S: Simd, const ANY: bool, const SSE2: bool>(
     active: S::M,
     root: u32,
     stats: &mut u64,
-    stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
-    mut single: Option<&mut [Entry; crate::bvh::TRAVERSAL_STACK]>,
+    stacks: &mut Stacks,
 ) {
+    let Stacks {
+        packet: stack,
+        single,
+    } = stacks;
     stack[0] = Entry {
         index: root,
         count: 0,
         lanes: s.bits(active),
+        tn: f32::NEG_INFINITY,
     };
     let mut sp = 1;
     while sp > 0 {
@@ -284,78 +308,33 @@ fn traverse<S: Simd, const ANY: bool, const SSE2: bool>(
             continue;
         }
         if e.count > 0 {
-            for i in e.index..e.index + e.count {
-                *stats += 1;
-                let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
-                if s.bits(h) == 0 {
-                    continue;
-                }
-                if ANY {
-                    // Mark hit lanes with t = −∞ (done) and keep going for the others.
-                    best.t = s.select(h, s.splat(f32::NEG_INFINITY), best.t);
-                    best.prim = s.select_i(h, s.splat_i(i as i32), best.prim);
-                    continue;
-                }
-                // Ties at equal t go to the lowest index: order-independent answers. (Indices are
-                // compared as f32: exact below 2^24 triangles.)
-                let better = s.m_or(
-                    s.lt(t, best.t),
-                    s.m_and(
-                        s.le(t, best.t),
-                        s.lt(s.to_f(s.splat_i(i as i32)), s.to_f(best.prim)),
-                    ),
-                );
-                let take = s.m_and(h, better);
-                best.t = s.select(take, t, best.t);
-                best.prim = s.select_i(take, s.splat_i(i as i32), best.prim);
-                best.u = s.select(take, u, best.u);
-                best.v = s.select(take, v, best.v);
-            }
+            leaf::<S, ANY>(s, bvh, e, r, best, m, stats);
             continue;
         }
-        if S::LANES > 1 && mb.count_ones() <= FALLBACK {
-            if let Some(single) = single.as_deref_mut() {
-                // Few lanes left: continue them one by one from this node.
-                single_from::<S, ANY>(s, bvh, r, best, mb, e.index, stats, single);
-                continue;
-            }
+        if mb.count_ones() <= FALLBACK {
+            // Few lanes left: continue them one by one from this node.
+            single_from::<S, ANY, false>(s, bvh, r, best, mb, e.index, stats, single);
+            continue;
         }
         let node = &bvh.wide[e.index as usize];
-        // Children hit by any lane, with the entry distance of the first lane for ordering.
+        // Children hit by any lane, ordered by the first active lane's entry distances (which
+        // do not depend on t_max: the scalar slab4's for that lane).
+        let lead = mb.trailing_zeros() as usize;
         let mut kids = [(0f32, 0usize, 0u32); 4];
         let mut nk = 0;
-        if S::LANES == 1 {
-            let o = [s.lane(r.o[0], 0), s.lane(r.o[1], 0), s.lane(r.o[2], 0)];
-            let inv = [
-                s.lane(r.inv[0], 0),
-                s.lane(r.inv[1], 0),
-                s.lane(r.inv[2], 0),
-            ];
-            let (hit, tn) = slab4::<SSE2>(node, o, inv, s.lane(r.t_min, 0), s.lane(best.t, 0));
-            let mut b = hit;
-            while b != 0 {
-                let c = b.trailing_zeros() as usize;
-                b &= b - 1;
-                kids[nk] = (tn[c], c, 1);
+        for c in 0..4 {
+            if node.count[c] == EMPTY {
+                continue;
+            }
+            let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
+            let hb = s.bits(hit);
+            if hb != 0 {
+                kids[nk] = (s.lane(tn, lead), c, hb);
                 nk += 1;
             }
-        } else {
-            // Children in the order of the first active lane's entry distances (which do
-            // not depend on t_max: the scalar slab4's for that lane).
-            let lead = mb.trailing_zeros() as usize;
-            for c in 0..4 {
-                if node.count[c] == EMPTY {
-                    continue;
-                }
-                let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
-                let hb = s.bits(hit);
-                if hb != 0 {
-                    kids[nk] = (s.lane(tn, lead), c, hb);
-                    nk += 1;
-                }
-            }
         }
-        // Push far to near, so the nearest child is visited first (insertion sort: ≤ 4 items).
+        // Far to near, so the nearest child is visited first (insertion sort: ≤ 4 items). The
+        // stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
         for i in 1..nk {
             let mut j = i;
             while j > 0 && kids[j - 1].0 < kids[j].0 {
@@ -363,23 +342,271 @@ fn traverse<S: Simd, const ANY: bool, const SSE2: bool>(
                 j -= 1;
             }
         }
-        // The stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
-        for &(_, c, lanes) in kids[..nk].iter() {
-            stack[sp] = Entry {
-                index: node.child[c],
-                count: node.count[c],
-                lanes,
-            };
+        for &(tn, c, lanes) in &kids[..nk] {
+            stack[sp] = node.entry(c, lanes, tn);
             sp += 1;
         }
     }
 }
 
-/// Lanes `bits` of a packet traversed one at a time from node `root` (scalar backend, the same
-/// operations) on `stack`, merged back into `best`.
+/// One ray's closest-hit (with ANY, any-hit) traversal from wide node `root` on `stack`:
+/// the packets' box tests, and their triangle tests four at a time ([`leaf_single`]). It
+/// descends straight into the nearest child hit and stacks the others far to near. A stacked
+/// inner node the ray now enters beyond its closest hit is skipped: every box below lies
+/// inside it, so (the slab test being monotonic in the planes) none of them would pass. A
+/// stacked leaf is not: a triangle's rounded t can fall short of its box's rounded entry (at
+/// a vertex), and the packets, which test it, must find what single rays find. `SSE2`: boxes
+/// and triangles tested with [`slab4`]'s and [`tri4`]'s SSE2 forms (see there).
+#[inline(always)]
+fn traverse_single<const ANY: bool, const SSE2: bool>(
+    bvh: &Bvh,
+    r: &Rays<Scalar>,
+    best: &mut Best<Scalar>,
+    root: u32,
+    stats: &mut u64,
+    stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
+) {
+    let mut sp = 0;
+    let mut cur = Entry {
+        index: root,
+        count: 0,
+        lanes: 1,
+        tn: f32::NEG_INFINITY,
+    };
+    loop {
+        if cur.count > 0 {
+            if leaf_single::<ANY, SSE2>(bvh, cur, r, best, stats) {
+                return;
+            }
+        } else {
+            let node = &bvh.wide[cur.index as usize];
+            let (hit, tn) = slab4::<SSE2>(node, r.o, r.inv, r.t_min, best.t);
+            if hit != 0 {
+                let mut kids = [Entry::default(); 4];
+                let mut nk = 0;
+                let mut b = hit;
+                while b != 0 {
+                    let c = b.trailing_zeros() as usize;
+                    b &= b - 1;
+                    kids[nk] = node.entry(c, 1, tn[c]);
+                    nk += 1;
+                }
+                far_to_near(&mut kids[..nk]);
+                for &k in &kids[..nk - 1] {
+                    stack[sp] = k;
+                    sp += 1;
+                }
+                cur = kids[nk - 1];
+                continue;
+            }
+        }
+        // The next stacked child the ray may still hit in (see above for why leaves stay).
+        loop {
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            cur = stack[sp];
+            if cur.count > 0 || cur.tn <= best.t {
+                break;
+            }
+        }
+    }
+}
+
+/// Children ordered by decreasing entry distance (insertion sort: ≤ 4 items).
+#[inline(always)]
+fn far_to_near(kids: &mut [Entry]) {
+    for i in 1..kids.len() {
+        let mut j = i;
+        while j > 0 && kids[j - 1].tn < kids[j].tn {
+            kids.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+}
+
+/// The triangles of leaf entry `e` against lanes `m`, merged into `best`.
+#[inline(always)]
+fn leaf<S: Simd, const ANY: bool>(
+    s: S,
+    bvh: &Bvh,
+    e: Entry,
+    r: &Rays<S>,
+    best: &mut Best<S>,
+    m: S::M,
+    stats: &mut u64,
+) {
+    for k in 0..e.count {
+        *stats += 1;
+        let q = &bvh.quads[(e.index + k / 4) as usize];
+        let (i, tri) = (q.prim[(k % 4) as usize], q.tri((k % 4) as usize));
+        let (h, t, u, v) = triangle::<S>(s, &tri, r, best.t, m);
+        if s.bits(h) == 0 {
+            continue;
+        }
+        if ANY {
+            // Mark hit lanes with t = −∞ (done) and keep going for the others.
+            best.t = s.select(h, s.splat(f32::NEG_INFINITY), best.t);
+            best.prim = s.select_i(h, s.splat_i(i as i32), best.prim);
+            continue;
+        }
+        // Ties at equal t go to the lowest index: order-independent answers. (Indices are
+        // compared as f32: exact below 2^24 triangles.)
+        let better = s.m_or(
+            s.lt(t, best.t),
+            s.m_and(
+                s.le(t, best.t),
+                s.lt(s.to_f(s.splat_i(i as i32)), s.to_f(best.prim)),
+            ),
+        );
+        let take = s.m_and(h, better);
+        best.t = s.select(take, t, best.t);
+        best.prim = s.select_i(take, s.splat_i(i as i32), best.prim);
+        best.u = s.select(take, u, best.u);
+        best.v = s.select(take, v, best.v);
+    }
+}
+
+/// The triangles of leaf entry `e` against one ray, merged into `best`; returns whether an
+/// any-hit ray is done. With `SSE2`, four at a time ([`tri4`]), merged in triangle order with
+/// [`leaf`]'s rule, which gives the one-at-a-time answer: a lane tested against the group's
+/// starting `best.t` that the sequential test would reject fails the merge instead. Else one
+/// at a time ([`leaf`]).
+#[inline(always)]
+fn leaf_single<const ANY: bool, const SSE2: bool>(
+    bvh: &Bvh,
+    e: Entry,
+    r: &Rays<Scalar>,
+    best: &mut Best<Scalar>,
+    stats: &mut u64,
+) -> bool {
+    if !SSE2 {
+        // Lanes a packet kernel finishes one by one: one triangle at a time (the compiler
+        // vectorises the arithmetic with the kernel's registers; no work on unused lanes).
+        leaf::<Scalar, ANY>(Scalar, bvh, e, r, best, true, stats);
+        return ANY && best.t == f32::NEG_INFINITY;
+    }
+    for g in 0..e.count.div_ceil(4) {
+        let q = &bvh.quads[(e.index + g) as usize];
+        *stats += u64::from((e.count - 4 * g).min(4));
+        let (mut hit, t, u, v) = tri4::<SSE2>(q, r, best.t);
+        while hit != 0 {
+            let j = hit.trailing_zeros() as usize;
+            hit &= hit - 1;
+            let i = q.prim[j] as i32;
+            if ANY {
+                (best.t, best.prim) = (f32::NEG_INFINITY, i);
+                return true;
+            }
+            // leaf's rule (indices compared as f32 there too).
+            if t[j] < best.t || (t[j] <= best.t && (i as f32) < best.prim as f32) {
+                (best.t, best.prim, best.u, best.v) = (t[j], i, u[j], v[j]);
+            }
+        }
+    }
+    false
+}
+
+/// [`triangle`] for one ray against the four lanes of `q` (hits with t ∈ (t_min, t_max]):
+/// the lanes hit (bit `j` for lane `j`) and each lane's t, u, v. With `SSE2`, the four at
+/// once on x86-64 with the same operations (so the same bits).
+#[inline(always)]
+fn tri4<const SSE2: bool>(
+    q: &Tri4,
+    r: &Rays<Scalar>,
+    t_max: f32,
+) -> (u32, [f32; 4], [f32; 4], [f32; 4]) {
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    if SSE2 {
+        return tri4_sse2(q, r, t_max);
+    }
+    tri4_scalar(q, r, t_max)
+}
+
+/// [`tri4`] one lane at a time: the reference.
+#[inline(always)]
+fn tri4_scalar(q: &Tri4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4], [f32; 4], [f32; 4]) {
+    let (mut hit, mut t, mut u, mut v) = (0, [0f32; 4], [0f32; 4], [0f32; 4]);
+    for j in 0..4 {
+        let (h, tj, uj, vj) = triangle::<Scalar>(Scalar, &q.tri(j), r, t_max, true);
+        hit |= u32::from(h) << j;
+        (t[j], u[j], v[j]) = (tj, uj, vj);
+    }
+    (hit, t, u, v)
+}
+
+/// [`tri4`] on SSE2: [`triangle`]'s operations in its order (`cross3`, `dot3`), the
+/// triangles on the lanes and the ray broadcast; SSE2's ordered compares are the scalar
+/// `<`, `<=`, `>`, `>=` (false for NaN).
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn tri4_sse2(q: &Tri4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4], [f32; 4], [f32; 4]) {
+    use std::arch::x86_64::*;
+    let (mut t, mut u, mut v) = ([0f32; 4], [0f32; 4], [0f32; 4]);
+    // SAFETY: SSE2 is enabled at compile time (the cfg above; every x86-64 CPU has it); the
+    // loads and stores are of whole [f32; 4] arrays, 16 bytes, in their unaligned forms.
+    let hit = unsafe {
+        let ld = |a: &[[f32; 4]; 3]| {
+            [
+                _mm_loadu_ps(a[0].as_ptr()),
+                _mm_loadu_ps(a[1].as_ptr()),
+                _mm_loadu_ps(a[2].as_ptr()),
+            ]
+        };
+        let (e1, e2, v0) = (ld(&q.e1), ld(&q.e2), ld(&q.v0));
+        let d = r.d.map(|x| _mm_set1_ps(x));
+        let (mul, sub, add) = (
+            |a, b| _mm_mul_ps(a, b),
+            |a, b| _mm_sub_ps(a, b),
+            |a, b| _mm_add_ps(a, b),
+        );
+        let cross = |a: [__m128; 3], b: [__m128; 3]| {
+            [
+                sub(mul(a[1], b[2]), mul(b[1], a[2])),
+                sub(mul(a[2], b[0]), mul(b[2], a[0])),
+                sub(mul(a[0], b[1]), mul(b[0], a[1])),
+            ]
+        };
+        let dot = |a: [__m128; 3], b: [__m128; 3]| {
+            add(add(mul(a[0], b[0]), mul(a[1], b[1])), mul(a[2], b[2]))
+        };
+        let p = cross(d, e2);
+        let det = dot(e1, p);
+        let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), det);
+        let ok = _mm_cmpgt_ps(abs, _mm_set1_ps(1e-12));
+        let inv = _mm_div_ps(_mm_set1_ps(1.0), det);
+        let o = [
+            sub(_mm_set1_ps(r.o[0]), v0[0]),
+            sub(_mm_set1_ps(r.o[1]), v0[1]),
+            sub(_mm_set1_ps(r.o[2]), v0[2]),
+        ];
+        let uu = mul(dot(o, p), inv);
+        let qq = cross(o, e1);
+        let vv = mul(dot(d, qq), inv);
+        let tt = mul(dot(e2, qq), inv);
+        let (zero, one) = (_mm_setzero_ps(), _mm_set1_ps(1.0));
+        let inside = _mm_and_ps(
+            _mm_and_ps(_mm_cmpge_ps(uu, zero), _mm_cmple_ps(uu, one)),
+            _mm_and_ps(_mm_cmpge_ps(vv, zero), _mm_cmple_ps(add(uu, vv), one)),
+        );
+        let range = _mm_and_ps(
+            _mm_cmpgt_ps(tt, _mm_set1_ps(r.t_min)),
+            _mm_cmple_ps(tt, _mm_set1_ps(t_max)),
+        );
+        _mm_storeu_ps(t.as_mut_ptr(), tt);
+        _mm_storeu_ps(u.as_mut_ptr(), uu);
+        _mm_storeu_ps(v.as_mut_ptr(), vv);
+        _mm_movemask_ps(_mm_and_ps(ok, _mm_and_ps(inside, range))) as u32
+    };
+    (hit, t, u, v)
+}
+
+/// Lanes `bits` of a packet traversed one at a time from node `root` ([`traverse_single`],
+/// with SSE2 box tests if `SSE2`) on `stack`, merged back into `best`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn single_from<S: Simd, const ANY: bool>(
+fn single_from<S: Simd, const ANY: bool, const SSE2: bool>(
     s: S,
     bvh: &Bvh,
     r: &Rays<S>,
@@ -416,7 +643,7 @@ fn single_from<S: Simd, const ANY: bool>(
             u: u[k],
             v: v[k],
         };
-        traverse::<Scalar, ANY, false>(Scalar, bvh, &one, &mut bk, true, root, stats, stack, None);
+        traverse_single::<ANY, SSE2>(bvh, &one, &mut bk, root, stats, stack);
         (t[k], prim[k], u[k], v[k]) = (bk.t, bk.prim, bk.u, bk.v);
     }
     best.t = s.load(&t);
@@ -500,19 +727,22 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             u: s.splat(0.0),
             v: s.splat(0.0),
         };
-        let Stacks { packet, single } = &mut stacks;
-        // Single rays on their own (the scalar backend) take SSE2 box tests.
-        traverse::<S, ANY, true>(
-            s,
-            tr.bvh,
-            &rays,
-            &mut best,
-            active,
-            0,
-            &mut tr.tests,
-            packet,
-            Some(single),
-        );
+        if l == 1 {
+            // Single rays on their own (the scalar backend) take SSE2 box tests.
+            let stack = &mut stacks.single;
+            single_from::<S, ANY, true>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
+        } else {
+            traverse::<S, ANY>(
+                s,
+                tr.bvh,
+                &rays,
+                &mut best,
+                active,
+                0,
+                &mut tr.tests,
+                &mut stacks,
+            );
+        }
         let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
         s.store(best.t, &mut t);
         s.store_i(best.prim, &mut prim);
@@ -668,9 +898,14 @@ mod tests {
         let (single, occ1) = single_ray_answers(&bvh, &rays);
         let mut got = vec![None; rays.len()];
         intersect(&bvh, level, &rays, &mut got);
+        let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
         assert!(
-            got == single,
-            "{level}: packet hits differ from single-ray hits"
+            diff.is_empty(),
+            "{level}: packet hits differ from single-ray hits for {} rays, first {:?}: {:?} vs {:?}",
+            diff.len(),
+            diff.first().map(|&i| rays[i]),
+            diff.first().map(|&i| got[i]),
+            diff.first().map(|&i| single[i]),
         );
         let mut occ = vec![false; rays.len()];
         occluded(&bvh, level, &rays, &mut occ);
@@ -732,6 +967,80 @@ mod tests {
             hits += h.count_ones();
         }
         assert!(hits > 2000, "{hits}");
+    }
+
+    /// The four-at-once triangle test gives the one-at-a-time answers bit for bit: random
+    /// triangles (some degenerate, some with a zero lane), rays through their vertices and
+    /// edges, random rays and axis-aligned ones, t_max cutting some hits.
+    #[test]
+    fn tri4_matches_its_reference() {
+        let mut seed = 5u64;
+        let mut r = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
+        };
+        let mut hits = 0;
+        for i in 0..20_000 {
+            let mut q = Tri4 {
+                v0: [[0.0; 4]; 3],
+                e1: [[0.0; 4]; 3],
+                e2: [[0.0; 4]; 3],
+                prim: [0, 1, 2, u32::MAX],
+            };
+            for j in 0..4 {
+                for a in 0..3 {
+                    q.v0[a][j] = r();
+                    q.e1[a][j] = r();
+                    q.e2[a][j] = if i % 11 == 0 { q.e1[a][j] * 2.0 } else { r() };
+                }
+            }
+            if i % 3 == 0 {
+                // An unused lane, as the BVH pads a leaf.
+                for a in 0..3 {
+                    (q.v0[a][3], q.e1[a][3], q.e2[a][3]) = (0.0, 0.0, 0.0);
+                }
+            }
+            let o = [r() * 2.0, r() * 2.0, r() * 2.0];
+            let tri = q.tri(i % 4);
+            let aim = match i % 4 {
+                0 => tri.v0,
+                1 => tri.v0 + tri.e1 * 0.5,
+                2 => tri.v0 + (tri.e1 + tri.e2) * 0.25,
+                _ => Vec3::new(r(), r(), r()),
+            };
+            let mut d = (aim - Vec3::from(o)).to_array();
+            if i % 13 == 0 {
+                d[i % 3] = 0.0;
+            }
+            let one = Rays::<Scalar>::new(
+                Scalar,
+                o,
+                d,
+                d.map(|x| 1.0 / x),
+                if i % 2 == 0 { 0.0 } else { 0.5 },
+                true,
+            );
+            let t_max = if i % 5 == 0 {
+                f32::INFINITY
+            } else {
+                r().abs() * 2.0
+            };
+            let (h, t, u, v) = tri4::<true>(&q, &one, t_max);
+            let (h0, t0, u0, v0) = tri4_scalar(&q, &one, t_max);
+            assert_eq!(h, h0, "{q:?} {o:?} {d:?} {t_max}");
+            // Lanes hit carry finite values; the others' NaNs may differ in payload.
+            for j in (0..4).filter(|j| h & 1 << j != 0) {
+                assert_eq!(
+                    (t[j].to_bits(), u[j].to_bits(), v[j].to_bits()),
+                    (t0[j].to_bits(), u0[j].to_bits(), v0[j].to_bits()),
+                    "{q:?} {o:?} {d:?} lane {j}"
+                );
+            }
+            hits += h.count_ones();
+        }
+        assert!(hits > 5000, "{hits}");
     }
 
     #[test]
