@@ -9,21 +9,10 @@
 //! 4096 unit-length pairs, in one-second loops; prints the median and least of five.
 
 use gonio_brdf::eval::{Dirs, PreparedBrdf};
-use gonio_brdf::testdata::{bench_lcg as lcg, coherent_bench_dirs, paper_bench_tables};
+use gonio_brdf::testdata::{
+    bench_lcg as lcg, coherent_bench_dirs, paper_bench_tables, thread_cpu_seconds,
+};
 use gonio_simd::Isa;
-
-/// This thread's CPU seconds (user + system; 10 ms resolution).
-fn cpu_seconds() -> f64 {
-    let stat = std::fs::read_to_string("/proc/thread-self/stat").expect("Linux /proc");
-    // Fields after the parenthesised name: utime and stime are the 12th and 13th.
-    let f: Vec<&str> = stat
-        .rsplit(')')
-        .next()
-        .unwrap()
-        .split_whitespace()
-        .collect();
-    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
-}
 
 fn unit(v: [f32; 3]) -> [f32; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
@@ -66,14 +55,14 @@ fn main() {
     let mut out = vec![0f32; n * t.channel_count()];
     let mut ns = Vec::new();
     for _ in 0..5 {
-        let (start, mut calls) = (cpu_seconds(), 0u64);
-        while cpu_seconds() - start < 1.0 {
+        let (start, mut calls) = (thread_cpu_seconds(), 0u64);
+        while thread_cpu_seconds() - start < 1.0 {
             for _ in 0..50 {
                 st.eval_batch(Isa::best(), dirs, None, &mut out).unwrap();
             }
             calls += 50;
         }
-        ns.push((cpu_seconds() - start) * 1e9 / (calls as f64 * n as f64));
+        ns.push((thread_cpu_seconds() - start) * 1e9 / (calls as f64 * n as f64));
     }
     ns.sort_by(f64::total_cmp);
     // The checksum keeps the results live and shows whether a change moved them.

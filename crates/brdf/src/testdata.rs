@@ -25,6 +25,20 @@ pub fn bench_lcg(seed: &mut u64) -> f32 {
     (*seed >> 40) as f32 / (1u64 << 24) as f32
 }
 
+/// This thread's CPU seconds (user + system, 10 ms resolution; Linux `/proc`): what the
+/// profiling examples time by, as this shared machine's steal time makes wall time vary.
+pub fn thread_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").expect("Linux /proc");
+    // Fields after the parenthesised name: utime and stime are the 12th and 13th.
+    let f: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    (f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap()) / 100.0
+}
+
 /// The kernel benchmarks' tables at the paper's grid sizes, RGB: 4D anisotropic GGX and 3D
 /// Phong.
 pub fn paper_bench_tables() -> (crate::Table, crate::Table) {

@@ -11,8 +11,11 @@
 //!   with its scalar reference's bits (`v3`; shading vertices in `vertex`, point-light samples
 //!   and shadow rays in `direct`, camera rays in [`camera`]);
 //! - [`rng`]: counter-based random numbers; [`image`]: PNG output; [`exrio`]: OpenEXR images with their shard metadata;
+//! - `benchdata`: the workload of `gonio bench trace` (hidden).
 //! - `testdata`: the invariants the fuzz targets and their replay test check (hidden).
 
+#[doc(hidden)]
+pub mod benchdata;
 pub mod bvh;
 pub mod camera;
 mod direct;

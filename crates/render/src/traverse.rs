@@ -804,6 +804,7 @@ mod tests {
     use super::*;
     use crate::geometry::Mesh;
     use glam::Vec3;
+    use gonio_brdf::testdata::bench_lcg;
 
     fn scene() -> (Bvh, Vec<Tri>) {
         let mut m = Mesh::icosphere(4, Vec3::ZERO, 1.0);
@@ -833,12 +834,7 @@ mod tests {
             }
         }
         let mut s = 7u64;
-        let mut r = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 40) as f32 / (1u64 << 24) as f32 * 2.0 - 1.0
-        };
+        let mut r = || bench_lcg(&mut s) * 2.0 - 1.0;
         for _ in 0..2000 {
             v.push(Ray {
                 o: Vec3::new(r(), r(), r()) * 4.0,
@@ -919,12 +915,7 @@ mod tests {
     #[test]
     fn slab4_matches_its_reference() {
         let mut seed = 11u64;
-        let mut r = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
-        };
+        let mut r = || bench_lcg(&mut seed) * 4.0 - 2.0;
         let specials = [0.0, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1.0];
         let mut hits = 0;
         for i in 0..20_000 {
@@ -975,12 +966,7 @@ mod tests {
     #[test]
     fn tri4_matches_its_reference() {
         let mut seed = 5u64;
-        let mut r = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
-        };
+        let mut r = || bench_lcg(&mut seed) * 4.0 - 2.0;
         let mut hits = 0;
         for i in 0..20_000 {
             let mut q = Tri4 {

@@ -335,11 +335,11 @@ fn figure2(path: &std::path::Path) -> Result<()> {
 /// all threads, for single rays and packets of 4, 8, 16.
 fn trace(a: &Args) -> Result<()> {
     use gonio_render::bvh::Bvh;
-    use gonio_render::geometry::{Mesh, Ray, Tri};
+    use gonio_render::geometry::{Ray, Tri};
     use rayon::prelude::*;
     let res: u32 = if a.quick { 1024 } else { 2048 };
     let t0 = Instant::now();
-    let mesh = Mesh::icosphere(7, glam::Vec3::ZERO, 1.0);
+    let mesh = gonio_render::benchdata::trace_mesh();
     let tris: Vec<Tri> = mesh.tris();
     if let Some(p) = &a.dump_mesh {
         let mut bytes = Vec::with_capacity(tris.len() * 36);
@@ -359,16 +359,7 @@ fn trace(a: &Args) -> Result<()> {
         bvh.node_count(),
         t0.elapsed().as_secs_f64()
     );
-    let cam = gonio_render::camera::Camera::new(
-        &gonio_render::scene::CameraDesc {
-            position: [0.0, -3.0, 0.0],
-            look_at: [0.0, 0.0, 0.0],
-            up: [0.0, 0.0, 1.0],
-            fov: 60.0,
-        },
-        res,
-        res,
-    );
+    let cam = gonio_render::benchdata::trace_camera(res);
     let mut b = Bench {
         reps: if a.quick { 3 } else { 5 },
         records: Vec::new(),
@@ -389,23 +380,7 @@ fn trace(a: &Args) -> Result<()> {
             eprintln!("skipped {name}: this CPU lacks {level}");
             continue;
         };
-        let (bw, bh) = match lanes {
-            16 => (4, 4),
-            8 => (4, 2),
-            4 => (2, 2),
-            _ => (1, 1),
-        };
-        // Rays per row of blocks (one packet after another, neighbours together).
-        let mut rays = Vec::with_capacity((res * res) as usize);
-        for by in (0..res).step_by(bh) {
-            for bx in (0..res).step_by(bw) {
-                for y in by..by + bh as u32 {
-                    for x in bx..bx + bw as u32 {
-                        rays.push(cam.ray(x as f32 + 0.5, y as f32 + 0.5));
-                    }
-                }
-            }
-        }
+        let rays = gonio_render::benchdata::trace_rays(&cam, res, lanes);
         let chunk = 4096;
         for threads in [1usize, 0] {
             let pool = rayon::ThreadPoolBuilder::new()
