@@ -57,9 +57,11 @@ pub struct Node4 {
     /// Per axis, per child.
     pub lo: [[f32; 4]; 3],
     pub hi: [[f32; 4]; 3],
-    /// Inner child: its index in `wide`; leaf child: its first [`Tri4`] in the tree's quads.
+    /// Inner child: its index in `wide`; leaf child: its first triangle.
     pub child: [u32; 4],
-    /// 0: inner child; > 0: a leaf of that many triangles; [`EMPTY`]: no child.
+    /// 0: inner child; [`EMPTY`]: no child; else a leaf: its triangle count in the low
+    /// [`LEAF_BITS`] bits and the index of its first [`Tri4`] (in the tree's quads) above
+    /// them ([`leaf_count`], [`leaf_quad`]).
     pub count: [u32; 4],
 }
 
@@ -89,7 +91,7 @@ impl Tri4 {
     }
 }
 
-/// Pack each leaf's triangles into [`Tri4`]s and point the leaf children at them.
+/// Pack each leaf's triangles into [`Tri4`]s and record the first in the leaf's count.
 fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
     let mut quads = Vec::with_capacity(tris.len() / 3 + 1);
     for node in wide.iter_mut() {
@@ -98,8 +100,14 @@ fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
                 continue;
             }
             let first = node.child[c] as usize;
-            node.child[c] = quads.len() as u32;
             let end = first + node.count[c] as usize;
+            debug_assert!(node.count[c] < 1 << LEAF_BITS);
+            // Scenes hold at most 2^24 triangles (MAX_SCENE_TRIANGLES), far below this.
+            assert!(
+                quads.len() < 1 << (32 - LEAF_BITS),
+                "a BVH holds at most 2^27 leaves' quads"
+            );
+            node.count[c] |= (quads.len() as u32) << LEAF_BITS;
             for start in (first..end).step_by(4) {
                 let mut q = Tri4 {
                     v0: [[0.0; 4]; 3],
@@ -121,6 +129,21 @@ fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
         }
     }
     quads
+}
+
+/// Bits of a leaf's [`Node4::count`] that hold its triangle count (at most 16).
+pub const LEAF_BITS: u32 = 5;
+
+/// The triangle count of a leaf's [`Node4::count`].
+#[inline(always)]
+pub fn leaf_count(count: u32) -> u32 {
+    count & ((1 << LEAF_BITS) - 1)
+}
+
+/// The first [`Tri4`] of a leaf's [`Node4::count`].
+#[inline(always)]
+pub fn leaf_quad(count: u32) -> u32 {
+    count >> LEAF_BITS
 }
 
 /// The `count` of an unused child slot.
@@ -312,7 +335,7 @@ fn join(
 }
 
 impl Bvh {
-    /// Build over triangles (any order).
+    /// Build over triangles (any order; at most 2^27, far above a scene's limit of 2^24).
     pub fn build(tris: &[Tri]) -> Bvh {
         Self::build_capped(tris, MAX_BVH_DEPTH)
     }

@@ -8,7 +8,7 @@
 //! packets give the single-ray answers bit for bit. Packet traversal falls back to single
 //! rays for a subtree when at most `FALLBACK` lanes still want it.
 
-use crate::bvh::{Bvh, Hit, Node4, Tri4, EMPTY};
+use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Tri4, EMPTY};
 use crate::geometry::{Ray, Tri};
 use crate::v3::{cross3, dot3, splat3};
 use gonio_simd::{Isa, Kernel, Scalar, Simd};
@@ -234,8 +234,9 @@ fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) 
 }
 
 /// A stack entry: a child reference (inner: wide node index; leaf: first triangle), its
-/// triangle count (0 for an inner node), the lanes that want it, and the entry distance
-/// (of the packet's first active lane) it is ordered by.
+/// [`Node4::count`] (0 for an inner node; a leaf's triangle count and first [`Tri4`]), the
+/// lanes that want it, and the entry distance (of the packet's first active lane) it is
+/// ordered by.
 #[derive(Clone, Copy, Default)]
 struct Entry {
     index: u32,
@@ -437,11 +438,10 @@ fn leaf<S: Simd, const ANY: bool>(
     m: S::M,
     stats: &mut u64,
 ) {
-    for k in 0..e.count {
+    // One at a time from the tree's array: fewer cache lines than the leaf's quads.
+    for i in e.index..e.index + leaf_count(e.count) {
         *stats += 1;
-        let q = &bvh.quads[(e.index + k / 4) as usize];
-        let (i, tri) = (q.prim[(k % 4) as usize], q.tri((k % 4) as usize));
-        let (h, t, u, v) = triangle::<S>(s, &tri, r, best.t, m);
+        let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
         if s.bits(h) == 0 {
             continue;
         }
@@ -487,9 +487,10 @@ fn leaf_single<const ANY: bool, const SSE2: bool>(
         leaf::<Scalar, ANY>(Scalar, bvh, e, r, best, true, stats);
         return ANY && best.t == f32::NEG_INFINITY;
     }
-    for g in 0..e.count.div_ceil(4) {
-        let q = &bvh.quads[(e.index + g) as usize];
-        *stats += u64::from((e.count - 4 * g).min(4));
+    let n = leaf_count(e.count);
+    for g in 0..n.div_ceil(4) {
+        let q = &bvh.quads[(leaf_quad(e.count) + g) as usize];
+        *stats += u64::from((n - 4 * g).min(4));
         let (mut hit, t, u, v) = tri4::<SSE2>(q, r, best.t);
         while hit != 0 {
             let j = hit.trailing_zeros() as usize;
