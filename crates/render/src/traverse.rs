@@ -142,26 +142,18 @@ fn slab<S: Simd>(
 
 /// Slab tests of a 4-wide node's children for one ray, with exactly the operations of
 /// [`slab`] per child: the children hit (bit `c` for child `c`) and each child's entry
-/// distance. With `SSE2`, four children at once on x86-64 (SSE2 is part of it: no run-time
-/// check): single rays traced on their own. Lanes a packet kernel finishes one by one keep
-/// the loop, which the compiler vectorises with the kernel's own registers: the SSE2 form
-/// there made the path tracer's intersect stage 1.23× slower (measured).
+/// distance. On x86-64, four children at once with SSE2 (part of x86-64: no run-time check).
 #[inline(always)]
-fn slab4<const SSE2: bool>(
-    node: &Node4,
-    o: [f32; 3],
-    inv: [f32; 3],
-    t_min: f32,
-    t_max: f32,
-) -> (u32, [f32; 4]) {
+fn slab4(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-    if SSE2 {
-        return slab4_sse2(node, o, inv, t_min, t_max);
-    }
+    return slab4_sse2(node, o, inv, t_min, t_max);
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     slab4_scalar(node, o, inv, t_min, t_max)
 }
 
 /// [`slab4`] one child at a time: the reference.
+// On x86-64 the reference only runs in the tests.
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), cfg(test))]
 #[inline(always)]
 fn slab4_scalar(
     node: &Node4,
@@ -314,7 +306,7 @@ fn traverse<S: Simd, const ANY: bool>(
         }
         if mb.count_ones() <= FALLBACK {
             // Few lanes left: continue them one by one from this node.
-            single_from::<S, ANY, false>(s, bvh, r, best, mb, e.index, stats, single);
+            single_from::<S, ANY>(s, bvh, r, best, mb, e.index, stats, single);
             continue;
         }
         let node = &bvh.wide[e.index as usize];
@@ -356,10 +348,9 @@ fn traverse<S: Simd, const ANY: bool>(
 /// inner node the ray now enters beyond its closest hit is skipped: every box below lies
 /// inside it, so (the slab test being monotonic in the planes) none of them would pass. A
 /// stacked leaf is not: a triangle's rounded t can fall short of its box's rounded entry (at
-/// a vertex), and the packets, which test it, must find what single rays find. `SSE2`: boxes
-/// and triangles tested with [`slab4`]'s and [`tri4`]'s SSE2 forms (see there).
+/// a vertex), and the packets, which test it, must find what single rays find.
 #[inline(always)]
-fn traverse_single<const ANY: bool, const SSE2: bool>(
+fn traverse_single<const ANY: bool>(
     bvh: &Bvh,
     r: &Rays<Scalar>,
     best: &mut Best<Scalar>,
@@ -376,12 +367,12 @@ fn traverse_single<const ANY: bool, const SSE2: bool>(
     };
     loop {
         if cur.count > 0 {
-            if leaf_single::<ANY, SSE2>(bvh, cur, r, best, stats) {
+            if leaf_single::<ANY>(bvh, cur, r, best, stats) {
                 return;
             }
         } else {
             let node = &bvh.wide[cur.index as usize];
-            let (hit, tn) = slab4::<SSE2>(node, r.o, r.inv, r.t_min, best.t);
+            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, best.t);
             if hit != 0 {
                 let mut kids = [Entry::default(); 4];
                 let mut nk = 0;
@@ -468,30 +459,23 @@ fn leaf<S: Simd, const ANY: bool>(
     }
 }
 
-/// The triangles of leaf entry `e` against one ray, merged into `best`; returns whether an
-/// any-hit ray is done. With `SSE2`, four at a time ([`tri4`]), merged in triangle order with
-/// [`leaf`]'s rule, which gives the one-at-a-time answer: a lane tested against the group's
-/// starting `best.t` that the sequential test would reject fails the merge instead. Else one
-/// at a time ([`leaf`]).
+/// The triangles of leaf entry `e` against one ray, four at a time ([`tri4`]), merged into
+/// `best` in triangle order with [`leaf`]'s rule, which gives the one-at-a-time answer: a
+/// lane tested against the group's starting `best.t` that the sequential test would reject
+/// fails the merge instead. Returns whether an any-hit ray is done.
 #[inline(always)]
-fn leaf_single<const ANY: bool, const SSE2: bool>(
+fn leaf_single<const ANY: bool>(
     bvh: &Bvh,
     e: Entry,
     r: &Rays<Scalar>,
     best: &mut Best<Scalar>,
     stats: &mut u64,
 ) -> bool {
-    if !SSE2 {
-        // Lanes a packet kernel finishes one by one: one triangle at a time (the compiler
-        // vectorises the arithmetic with the kernel's registers; no work on unused lanes).
-        leaf::<Scalar, ANY>(Scalar, bvh, e, r, best, true, stats);
-        return ANY && best.t == f32::NEG_INFINITY;
-    }
     let n = leaf_count(e.count);
     for g in 0..n.div_ceil(4) {
         let q = &bvh.quads[(leaf_quad(e.count) + g) as usize];
         *stats += u64::from((n - 4 * g).min(4));
-        let (mut hit, t, u, v) = tri4::<SSE2>(q, r, best.t);
+        let (mut hit, t, u, v) = tri4(q, r, best.t);
         while hit != 0 {
             let j = hit.trailing_zeros() as usize;
             hit &= hit - 1;
@@ -510,22 +494,19 @@ fn leaf_single<const ANY: bool, const SSE2: bool>(
 }
 
 /// [`triangle`] for one ray against the four lanes of `q` (hits with t ∈ (t_min, t_max]):
-/// the lanes hit (bit `j` for lane `j`) and each lane's t, u, v. With `SSE2`, the four at
-/// once on x86-64 with the same operations (so the same bits).
+/// the lanes hit (bit `j` for lane `j`) and each lane's t, u, v. On x86-64, the four at once
+/// with SSE2 and the same operations (so the same bits).
 #[inline(always)]
-fn tri4<const SSE2: bool>(
-    q: &Tri4,
-    r: &Rays<Scalar>,
-    t_max: f32,
-) -> (u32, [f32; 4], [f32; 4], [f32; 4]) {
+fn tri4(q: &Tri4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4], [f32; 4], [f32; 4]) {
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-    if SSE2 {
-        return tri4_sse2(q, r, t_max);
-    }
+    return tri4_sse2(q, r, t_max);
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
     tri4_scalar(q, r, t_max)
 }
 
 /// [`tri4`] one lane at a time: the reference.
+// On x86-64 the reference only runs in the tests.
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), cfg(test))]
 #[inline(always)]
 fn tri4_scalar(q: &Tri4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4], [f32; 4], [f32; 4]) {
     let (mut hit, mut t, mut u, mut v) = (0, [0f32; 4], [0f32; 4], [0f32; 4]);
@@ -603,11 +584,11 @@ fn tri4_sse2(q: &Tri4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4], [f32; 4]
     (hit, t, u, v)
 }
 
-/// Lanes `bits` of a packet traversed one at a time from node `root` ([`traverse_single`],
-/// with SSE2 box tests if `SSE2`) on `stack`, merged back into `best`.
+/// Lanes `bits` of a packet traversed one at a time from node `root` ([`traverse_single`])
+/// on `stack`, merged back into `best`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn single_from<S: Simd, const ANY: bool, const SSE2: bool>(
+fn single_from<S: Simd, const ANY: bool>(
     s: S,
     bvh: &Bvh,
     r: &Rays<S>,
@@ -644,7 +625,7 @@ fn single_from<S: Simd, const ANY: bool, const SSE2: bool>(
             u: u[k],
             v: v[k],
         };
-        traverse_single::<ANY, SSE2>(bvh, &one, &mut bk, root, stats, stack);
+        traverse_single::<ANY>(bvh, &one, &mut bk, root, stats, stack);
         (t[k], prim[k], u[k], v[k]) = (bk.t, bk.prim, bk.u, bk.v);
     }
     best.t = s.load(&t);
@@ -729,9 +710,9 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             v: s.splat(0.0),
         };
         if l == 1 {
-            // Single rays on their own (the scalar backend) take SSE2 box tests.
+            // Single rays on their own (the scalar backend).
             let stack = &mut stacks.single;
-            single_from::<S, ANY, true>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
+            single_from::<S, ANY>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
         } else {
             traverse::<S, ANY>(
                 s,
@@ -949,7 +930,7 @@ mod tests {
                     r().abs() * 3.0
                 },
             );
-            let (h, tn) = slab4::<true>(&node, o, inv, t_min, t_max);
+            let (h, tn) = slab4(&node, o, inv, t_min, t_max);
             let (h0, tn0) = slab4_scalar(&node, o, inv, t_min, t_max);
             assert_eq!(
                 (h, tn.map(f32::to_bits)),
@@ -1014,7 +995,7 @@ mod tests {
             } else {
                 r().abs() * 2.0
             };
-            let (h, t, u, v) = tri4::<true>(&q, &one, t_max);
+            let (h, t, u, v) = tri4(&q, &one, t_max);
             let (h0, t0, u0, v0) = tri4_scalar(&q, &one, t_max);
             assert_eq!(h, h0, "{q:?} {o:?} {d:?} {t_max}");
             // Lanes hit carry finite values; the others' NaNs may differ in payload.
