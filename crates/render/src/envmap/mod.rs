@@ -682,7 +682,7 @@ fn invert_linear(u: f64, p0: f64, p1: f64) -> f64 {
 /// instead of log₂ of all of them; most of a map's mass sits in few cells, which then get
 /// many slots. 256 rather than 64: the binary search inside the span, a chain of dependent
 /// loads, was most of the column search's time (the path frame's light sampling stage 0.90×;
-/// 1 KB more per row than 64 slots).
+/// 768 bytes more per row than 64 slots).
 const GUIDE_SLOTS: usize = 256;
 
 /// Cut points of a cumulative distribution: `first[g]` is the first index whose value
