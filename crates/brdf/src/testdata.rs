@@ -25,8 +25,9 @@ pub fn bench_lcg(seed: &mut u64) -> f32 {
     (*seed >> 40) as f32 / (1u64 << 24) as f32
 }
 
-/// This thread's CPU seconds (user + system, 10 ms resolution; Linux `/proc`): what the
-/// profiling examples time by, as this shared machine's steal time makes wall time vary.
+/// This thread's CPU seconds (user + system, in Linux `/proc`'s ticks of 10 ms: Linux only,
+/// and it panics elsewhere): what the profiling examples time by, as a shared machine's steal
+/// time makes wall time vary.
 pub fn thread_cpu_seconds() -> f64 {
     let stat = std::fs::read_to_string("/proc/thread-self/stat").expect("Linux /proc");
     // Fields after the parenthesised name: utime and stime are the 12th and 13th.

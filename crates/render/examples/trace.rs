@@ -31,7 +31,11 @@ fn main() {
     // the median of REPS.
     // REPS 0: one pass, untimed (instruction counts under callgrind).
     if reps == 0 {
-        gonio_render::traverse::intersect(&bvh, isa, &rays, &mut hits);
+        if any {
+            gonio_render::traverse::occluded(&bvh, isa, &rays, &mut occ);
+        } else {
+            gonio_render::traverse::intersect(&bvh, isa, &rays, &mut hits);
+        }
         return;
     }
     let mut rates = Vec::new();

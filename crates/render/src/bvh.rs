@@ -67,8 +67,8 @@ pub struct Node4 {
 
 /// Up to four triangles of one leaf in structure-of-arrays form (`[axis][lane]`), so that a
 /// single ray tests them in one 4-wide operation. A leaf of n triangles has ⌈n / 4⌉ of them,
-/// its triangles in order; unused lanes hold a zero triangle (its determinant, 0, fails every
-/// test) and prim `u32::MAX`.
+/// its triangles in order; unused lanes hold a zero triangle (its determinant, 0 or NaN, fails
+/// every test) and prim `u32::MAX`.
 #[derive(Debug, Clone, Copy)]
 pub struct Tri4 {
     pub v0: [[f32; 4]; 3],
@@ -101,7 +101,10 @@ fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
             }
             let first = node.child[c] as usize;
             let end = first + node.count[c] as usize;
-            debug_assert!(node.count[c] < 1 << LEAF_BITS);
+            assert!(
+                node.count[c] < 1 << LEAF_BITS,
+                "a leaf holds at most 31 triangles"
+            );
             // Scenes hold at most 2^24 triangles (MAX_SCENE_TRIANGLES), far below this.
             assert!(
                 quads.len() < 1 << (32 - LEAF_BITS),
@@ -157,7 +160,7 @@ pub struct Bvh {
     pub(crate) nodes: Vec<Node>,
     /// The same tree collapsed to 4-wide nodes (root first): what traversal walks.
     pub(crate) wide: Vec<Node4>,
-    /// The leaves' triangles, four to a [`Tri4`]: what traversal tests.
+    /// The leaves' triangles, four to a [`Tri4`]: what single rays test (packets test `tris`).
     pub(crate) quads: Vec<Tri4>,
     pub(crate) tris: Vec<Tri>,
     /// `original[i]`: the input index of reordered triangle `i`.
@@ -405,7 +408,7 @@ impl Bvh {
         &self.original
     }
 
-    /// Closest hit along the ray (the width-1 case of [`crate::traverse`]).
+    /// Closest hit along the ray (single-ray traversal, [`crate::traverse`]).
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let mut out = [None];
         crate::traverse::intersect(

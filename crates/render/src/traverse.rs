@@ -4,9 +4,14 @@
 //! straight into the nearest child) and test a node's four child boxes, and a leaf's
 //! triangles, four at a time (SSE2 on x86-64). Both compute every box and triangle test with
 //! the same operations (no fused multiply-add, so every backend rounds alike), and ties at
-//! equal t go to the lowest triangle index, so the traversal order cannot change the answer:
-//! packets give the single-ray answers bit for bit. Packet traversal falls back to single
-//! rays for a subtree when at most `FALLBACK` lanes still want it.
+//! equal t go to the lowest triangle index, so the order in which a ray meets the triangles
+//! it tests does not change its answer. Which boxes it tests can depend on the order (a box
+//! is rejected against the closest hit so far, and at a vertex a triangle's rounded t can
+//! fall short of its box's rounded entry), and packets order children by their first active
+//! lane: that packets give the single-ray answers bit for bit is what
+//! `packets_give_the_single_ray_answers` checks, on rays through vertices and edges among
+//! others. Packet traversal falls back to single rays for a subtree when at most `FALLBACK`
+//! lanes still want it.
 
 use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Tri4, EMPTY};
 use crate::geometry::{Ray, Tri};
