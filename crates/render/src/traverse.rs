@@ -32,6 +32,10 @@ struct Rays<S: Simd> {
     neg: [S::M; 3],
     /// Per axis, whether all the packet's lanes enter boxes on the same side.
     sides: [Sides; 3],
+    /// Whether some axis is [`Sides::Mixed`]; if none is, per axis the plane the lanes enter
+    /// by (0: low, 1: high), an index into `[lo, hi]`.
+    mixed: bool,
+    near: [usize; 3],
 }
 
 /// Which planes of a box the lanes of a packet enter by, on one axis.
@@ -63,6 +67,7 @@ impl<S: Simd> Rays<S> {
                 sides[k] = Sides::High;
             }
         }
+        let near = sides.map(|k| usize::from(k == Sides::High));
         Rays {
             o,
             d,
@@ -70,6 +75,8 @@ impl<S: Simd> Rays<S> {
             t_min,
             neg,
             sides,
+            mixed: sides.contains(&Sides::Mixed),
+            near,
         }
     }
 }
@@ -120,6 +127,7 @@ fn triangle<S: Simd>(
 /// picks on each axis (the low one for `inv ≥ 0` or NaN), exactly as [`slab4`] does; a packet
 /// whose lanes agree on an axis picks it once.
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // k indexes the rays' and the node's parallel arrays
 fn slab<S: Simd>(
     s: S,
     node: &Node4,
@@ -130,12 +138,19 @@ fn slab<S: Simd>(
 ) -> (S::M, S::F) {
     let mut tn = r.t_min;
     let mut tf = t_max;
+    let planes = [&node.lo, &node.hi];
     for k in 0..3 {
-        let (lo, hi) = (s.splat(node.lo[k][c]), s.splat(node.hi[k][c]));
-        let (near, far) = match r.sides[k] {
-            Sides::Low => (lo, hi),
-            Sides::High => (hi, lo),
-            Sides::Mixed => (s.select(r.neg[k], hi, lo), s.select(r.neg[k], lo, hi)),
+        let (near, far) = if !r.mixed {
+            // Planes picked once for the packet (an index, no branch per axis).
+            let n = r.near[k] & 1;
+            (s.splat(planes[n][k][c]), s.splat(planes[n ^ 1][k][c]))
+        } else {
+            let (lo, hi) = (s.splat(node.lo[k][c]), s.splat(node.hi[k][c]));
+            match r.sides[k] {
+                Sides::Low => (lo, hi),
+                Sides::High => (hi, lo),
+                Sides::Mixed => (s.select(r.neg[k], hi, lo), s.select(r.neg[k], lo, hi)),
+            }
         };
         let a = s.mul(s.sub(near, r.o[k]), r.inv[k]);
         let b = s.mul(s.sub(far, r.o[k]), r.inv[k]);
