@@ -32,10 +32,8 @@ struct Rays<S: Simd> {
     neg: [S::M; 3],
     /// Per axis, whether all the packet's lanes enter boxes on the same side.
     sides: [Sides; 3],
-    /// Whether some axis is [`Sides::Mixed`]; if none is, per axis the plane the lanes enter
-    /// by (0: low, 1: high), an index into `[lo, hi]`.
+    /// Whether some axis is [`Sides::Mixed`].
     mixed: bool,
-    near: [usize; 3],
 }
 
 /// Which planes of a box the lanes of a packet enter by, on one axis.
@@ -67,7 +65,6 @@ impl<S: Simd> Rays<S> {
                 sides[k] = Sides::High;
             }
         }
-        let near = sides.map(|k| usize::from(k == Sides::High));
         Rays {
             o,
             d,
@@ -76,7 +73,6 @@ impl<S: Simd> Rays<S> {
             neg,
             sides,
             mixed: sides.contains(&Sides::Mixed),
-            near,
         }
     }
 }
@@ -141,8 +137,8 @@ fn slab<S: Simd>(
     let planes = [&node.lo, &node.hi];
     for k in 0..3 {
         let (near, far) = if !r.mixed {
-            // Planes picked once for the packet (an index, no branch per axis).
-            let n = r.near[k] & 1;
+            // Each axis's planes by an index into [lo, hi]: no branch per axis.
+            let n = usize::from(r.sides[k] == Sides::High);
             (s.splat(planes[n][k][c]), s.splat(planes[n ^ 1][k][c]))
         } else {
             let (lo, hi) = (s.splat(node.lo[k][c]), s.splat(node.hi[k][c]));
@@ -346,15 +342,8 @@ fn traverse<S: Simd, const ANY: bool>(
                 nk += 1;
             }
         }
-        // Far to near, so the nearest child is visited first (insertion sort: ≤ 4 items). The
-        // stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
-        for i in 1..nk {
-            let mut j = i;
-            while j > 0 && kids[j - 1].0 < kids[j].0 {
-                kids.swap(j - 1, j);
-                j -= 1;
-            }
-        }
+        // Far to near, so the nearest child is visited first. The stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
+        far_to_near(&mut kids[..nk], |k| k.0);
         for &(tn, c, lanes) in &kids[..nk] {
             stack[sp] = node.entry(c, lanes, tn);
             sp += 1;
@@ -403,7 +392,7 @@ fn traverse_single<const ANY: bool>(
                     kids[nk] = node.entry(c, 1, tn[c]);
                     nk += 1;
                 }
-                far_to_near(&mut kids[..nk]);
+                far_to_near(&mut kids[..nk], |k| k.tn);
                 for &k in &kids[..nk - 1] {
                     stack[sp] = k;
                     sp += 1;
@@ -426,12 +415,12 @@ fn traverse_single<const ANY: bool>(
     }
 }
 
-/// Children ordered by decreasing entry distance (insertion sort: ≤ 4 items).
+/// Children ordered by decreasing entry distance `tn` (insertion sort: ≤ 4 items).
 #[inline(always)]
-fn far_to_near(kids: &mut [Entry]) {
+fn far_to_near<T: Copy>(kids: &mut [T], tn: impl Fn(&T) -> f32) {
     for i in 1..kids.len() {
         let mut j = i;
-        while j > 0 && kids[j - 1].tn < kids[j].tn {
+        while j > 0 && tn(&kids[j - 1]) < tn(&kids[j]) {
             kids.swap(j - 1, j);
             j -= 1;
         }
@@ -453,34 +442,47 @@ fn leaf<S: Simd, const ANY: bool>(
     for i in e.index..e.index + leaf_count(e.count) {
         *stats += 1;
         let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
-        if s.bits(h) == 0 {
-            continue;
+        if s.bits(h) != 0 {
+            merge::<S, ANY>(s, best, h, t, u, v, i);
         }
-        if ANY {
-            // Mark hit lanes with t = −∞ (done) and keep going for the others.
-            best.t = s.select(h, s.splat(f32::NEG_INFINITY), best.t);
-            best.prim = s.select_i(h, s.splat_i(i as i32), best.prim);
-            continue;
-        }
-        // Ties at equal t go to the lowest index: order-independent answers. (Indices are
-        // compared as f32: exact below 2^24 triangles.)
-        let better = s.m_or(
-            s.lt(t, best.t),
-            s.m_and(
-                s.le(t, best.t),
-                s.lt(s.to_f(s.splat_i(i as i32)), s.to_f(best.prim)),
-            ),
-        );
-        let take = s.m_and(h, better);
-        best.t = s.select(take, t, best.t);
-        best.prim = s.select_i(take, s.splat_i(i as i32), best.prim);
-        best.u = s.select(take, u, best.u);
-        best.v = s.select(take, v, best.v);
     }
 }
 
+/// Triangle `i`'s hits `h` (at t, u, v) merged into `best`.
+#[inline(always)]
+fn merge<S: Simd, const ANY: bool>(
+    s: S,
+    best: &mut Best<S>,
+    h: S::M,
+    t: S::F,
+    u: S::F,
+    v: S::F,
+    i: u32,
+) {
+    if ANY {
+        // Mark hit lanes with t = −∞ (done) and keep going for the others.
+        best.t = s.select(h, s.splat(f32::NEG_INFINITY), best.t);
+        best.prim = s.select_i(h, s.splat_i(i as i32), best.prim);
+        return;
+    }
+    // Ties at equal t go to the lowest index: order-independent answers. (Indices are
+    // compared as f32: exact below 2^24 triangles.)
+    let better = s.m_or(
+        s.lt(t, best.t),
+        s.m_and(
+            s.le(t, best.t),
+            s.lt(s.to_f(s.splat_i(i as i32)), s.to_f(best.prim)),
+        ),
+    );
+    let take = s.m_and(h, better);
+    best.t = s.select(take, t, best.t);
+    best.prim = s.select_i(take, s.splat_i(i as i32), best.prim);
+    best.u = s.select(take, u, best.u);
+    best.v = s.select(take, v, best.v);
+}
+
 /// The triangles of leaf entry `e` against one ray, four at a time ([`tri4`]), merged into
-/// `best` in triangle order with [`leaf`]'s rule, which gives the one-at-a-time answer: a
+/// `best` in triangle order with [`merge`], which gives the one-at-a-time answer: a
 /// lane tested against the group's starting `best.t` that the sequential test would reject
 /// fails the merge instead. Returns whether an any-hit ray is done.
 #[inline(always)]
@@ -499,14 +501,9 @@ fn leaf_single<const ANY: bool>(
         while hit != 0 {
             let j = hit.trailing_zeros() as usize;
             hit &= hit - 1;
-            let i = q.prim[j] as i32;
+            merge::<Scalar, ANY>(Scalar, best, true, t[j], u[j], v[j], q.prim[j]);
             if ANY {
-                (best.t, best.prim) = (f32::NEG_INFINITY, i);
                 return true;
-            }
-            // leaf's rule (indices compared as f32 there too).
-            if t[j] < best.t || (t[j] <= best.t && (i as f32) < best.prim as f32) {
-                (best.t, best.prim, best.u, best.v) = (t[j], i, u[j], v[j]);
             }
         }
     }
