@@ -25,31 +25,29 @@ fn main() {
     };
     let isa = Isa::new(level).expect("this CPU lacks the level");
     let rays = benchdata::trace_rays(&benchdata::trace_camera(res), res, lanes);
-    let mut hits = vec![None; rays.len()];
-    let mut occ = vec![false; rays.len()];
-    // Thread CPU time (this VM's steal time makes wall time vary 20-40 %): one-second loops,
-    // the median of REPS.
-    // REPS 0: one pass, untimed (instruction counts under callgrind).
-    if reps == 0 {
+    let (mut hits, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
+    // One pass; the rays hit.
+    let mut pass = || {
         if any {
             gonio_render::traverse::occluded(&bvh, isa, &rays, &mut occ);
+            occ.iter().filter(|&&o| o).count()
         } else {
             gonio_render::traverse::intersect(&bvh, isa, &rays, &mut hits);
+            hits.iter().filter(|h| h.is_some()).count()
         }
+    };
+    // REPS 0: one pass, untimed (instruction counts under callgrind).
+    if reps == 0 {
+        pass();
         return;
     }
-    let mut rates = Vec::new();
-    let mut n = 0;
+    // Thread CPU time (this VM's steal time makes wall time vary 20-40 %): one-second loops,
+    // the median of REPS.
+    let (mut rates, mut n) = (Vec::new(), 0);
     for _ in 0..reps {
         let (start, mut passes) = (thread_cpu_seconds(), 0);
         while thread_cpu_seconds() - start < 1.0 {
-            n = if any {
-                gonio_render::traverse::occluded(&bvh, isa, &rays, &mut occ);
-                occ.iter().filter(|&&o| o).count()
-            } else {
-                gonio_render::traverse::intersect(&bvh, isa, &rays, &mut hits);
-                hits.iter().filter(|h| h.is_some()).count()
-            };
+            n = pass();
             passes += 1;
         }
         rates.push((passes * rays.len()) as f64 / (thread_cpu_seconds() - start) / 1e6);
