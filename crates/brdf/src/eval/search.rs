@@ -10,7 +10,8 @@
 //! - [`Search::Count`]: compare against every interior knot and count (no branches, no loads
 //!   beyond broadcasts), then the cell's knots by lane permutes from registers (AVX2 ≤ 16 knots,
 //!   AVX-512 ≤ 32) or gathers.
-//! - [`Search::Bisect`]: branchless binary search, a gather per step; for long axes.
+//! - [`Search::Bisect`]: branchless binary search, a knot per step: a lane permute from
+//!   registers where the knots fit, else a gather (long axes).
 //! - [`Search::Uniform`]: for (nearly) evenly spaced knots, the cell `⌊(x − k0)/step⌋`, then
 //!   one correction step against the real knots either way, which makes it exact.
 //! - [`Search::Indexed`]: for any long axis, a table of the cell at the start of each of M
@@ -18,13 +19,17 @@
 //!   entry, then one correction step either way as for Uniform. Three gathers instead of
 //!   log2(n); the table (≤ [`INDEX_MAX`] entries) is built when the grid is not uniform.
 //! - [`Search::Best`]: Uniform where the axis is uniform and its knots fit in registers, else
-//!   Count up to [`COUNT_MAX`] knots, else Uniform, Indexed or Bisect.
+//!   Bisect from registers at 16 lanes, else Count up to [`COUNT_MAX`] knots, else Uniform,
+//!   Indexed or Bisect.
 
 use crate::model::axis::{Axis, AxisKind, INV_TWO_PI_F32, PI_F32, TWO_PI_F32};
 use gonio_simd::{KnotRegs, Simd};
 
 /// Longest grid searched by counting under [`Search::Best`]; beyond, bisection.
 pub const COUNT_MAX: usize = 48;
+
+/// Longest non-uniform axis (cells) whose padded cell starts [`bisect`] searches in registers.
+pub const STARTS_MAX: usize = 32;
 
 /// Largest bin table of [`Search::Indexed`] (entries, i32).
 pub const INDEX_MAX: usize = 1 << 15;
@@ -36,7 +41,7 @@ pub enum Search {
     Paper,
     /// Compare against every knot and count.
     Count,
-    /// Branchless bisection with gathers.
+    /// Branchless bisection (knots from registers or gathers).
     Bisect,
     /// O(1) on (nearly) uniform grids.
     Uniform,
@@ -87,6 +92,10 @@ pub struct SimdAxis {
     /// so the f32 gather serves), and bins per radian (empty and 0 when not built).
     index: Vec<f32>,
     index_scale: f32,
+    /// A non-uniform axis of at most [`STARTS_MAX`] cells: the cell starts `grid[..cells]`,
+    /// padded with +∞ to 8, 16 or 32 entries, for [`bisect`]'s fixed number of steps (a
+    /// padded entry is never ≤ x, so it never lands on the last knot); else empty.
+    starts: Vec<f32>,
 }
 
 impl SimdAxis {
@@ -118,9 +127,17 @@ impl SimdAxis {
         } else {
             build_index(&grid)
         };
+        let starts = if uniform || cells > STARTS_MAX {
+            Vec::new()
+        } else {
+            let mut v = grid[..cells].to_vec();
+            v.resize(cells.next_power_of_two().max(8), f32::INFINITY);
+            v
+        };
         SimdAxis {
             kind: a.kind(),
             k0: grid[0],
+            starts,
             grid,
             inv_step,
             uniform_inv_step,
@@ -140,6 +157,16 @@ impl SimdAxis {
     /// The axis kind.
     pub fn kind(&self) -> AxisKind {
         self.kind
+    }
+    /// What the knot registers hold: the cell starts when padded ones were built, else the
+    /// grid. The two agree on every cell start, the only entries the weights look up; the
+    /// end of a cell is looked up only on uniform axes, which keep the grid.
+    fn reg_knots(&self) -> &[f32] {
+        if self.starts.is_empty() {
+            &self.grid
+        } else {
+            &self.starts
+        }
     }
     /// True when the bin table of [`Search::Indexed`] was built.
     pub fn has_index(&self) -> bool {
@@ -183,7 +210,7 @@ impl<S: Simd> AxisRegs<S> {
     #[inline(always)]
     pub(crate) fn new(s: S, a: &SimdAxis) -> Self {
         AxisRegs {
-            knots: s.knot_regs(&a.grid),
+            knots: s.knot_regs(a.reg_knots()),
             inv: s.knot_regs(&a.inv_step),
         }
     }
@@ -240,8 +267,8 @@ fn uniform<S: Simd>(s: S, a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
     // SAFETY: idx ∈ 0..cells, so idx and idx + 1 index the grid.
     let (lo, hi) = unsafe {
         (
-            s.lookup(&regs.knots, &a.grid, idx, all),
-            s.lookup(&regs.knots, &a.grid, s.add_i(idx, s.splat_i(1)), all),
+            s.lookup(&regs.knots, a.reg_knots(), idx, all),
+            s.lookup(&regs.knots, a.reg_knots(), s.add_i(idx, s.splat_i(1)), all),
         )
     };
     let one = s.splat_i(1);
@@ -276,9 +303,19 @@ fn indexed<S: Simd>(s: S, a: &SimdAxis, x: S::F) -> S::I {
     }
 }
 
-/// Branchless lower-bound search with a gather per step.
+/// Branchless lower-bound search: a knot per step, by a lane permute when the cell starts are
+/// in registers (a fixed number of steps), else a gather.
 #[inline(always)]
-fn bisect<S: Simd>(s: S, a: &SimdAxis, x: S::F, m: S::M) -> S::I {
+fn bisect<S: Simd>(s: S, a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
+    if !a.starts.is_empty() {
+        match regs.knots.len() {
+            8 => return bisect_regs::<S, 3>(s, a, regs, x),
+            16 => return bisect_regs::<S, 4>(s, a, regs, x),
+            32 => return bisect_regs::<S, 5>(s, a, regs, x),
+            _ => {}
+        }
+    }
+    let m = s.m_all();
     let mut base = s.splat_i(0);
     let mut len = a.cells();
     while len > 1 {
@@ -288,6 +325,21 @@ fn bisect<S: Simd>(s: S, a: &SimdAxis, x: S::F, m: S::M) -> S::I {
         let v = unsafe { s.gather(&a.grid, probe, m) };
         base = s.select_i(s.le(v, x), probe, base);
         len -= half;
+    }
+    base
+}
+
+/// [`bisect`] over the 2^STEPS padded cell starts in registers ([`AxisRegs::new`]): the
+/// largest start ≤ x, which the padding keeps inside `0..cells`.
+#[inline(always)]
+fn bisect_regs<S: Simd, const STEPS: u32>(s: S, a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
+    let m = s.m_all();
+    let mut base = s.splat_i(0);
+    for k in (0..STEPS).rev() {
+        let probe = s.add_i(base, s.splat_i(1 << k));
+        // SAFETY: probes stay below 2^STEPS, the length of the starts the registers hold.
+        let v = unsafe { s.lookup(&regs.knots, &a.starts, probe, m) };
+        base = s.select_i(s.le(v, x), probe, base);
     }
     base
 }
@@ -353,25 +405,28 @@ pub(crate) fn locate<S: Simd>(
     let idx = match method {
         Search::Paper => paper::<S>(s, a, xc, active),
         Search::Count => count::<S>(s, a, xc),
-        Search::Bisect => bisect::<S>(s, a, xc, s.m_all()),
+        Search::Bisect => bisect::<S>(s, a, regs, xc),
         Search::Uniform if a.uniform_inv_step > 0.0 => uniform::<S>(s, a, regs, xc),
         Search::Uniform => count::<S>(s, a, xc),
         Search::Indexed if !a.index.is_empty() => indexed::<S>(s, a, xc),
-        Search::Indexed => bisect::<S>(s, a, xc, s.m_all()),
+        Search::Indexed => bisect::<S>(s, a, regs, xc),
         // Uniform needs four knot lookups: cheap from registers (AVX2 ≤ 16, AVX-512 ≤ 32 knots),
         // dearer than counting where they would be gathers (SSE: 2.7 vs 1.4 ns on 7 knots).
         Search::Best if a.uniform_inv_step > 0.0 && !regs.knots.is_empty() => {
             uniform::<S>(s, a, regs, xc)
         }
+        // Four steps (add, permute, compare, move) instead of two per knot for 13 knots; on
+        // AVX2 a 9-16-knot lookup takes three operations, and counting is as fast.
+        Search::Best if !regs.knots.is_empty() && S::LANES == 16 => bisect::<S>(s, a, regs, xc),
         Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(s, a, xc),
         Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(s, a, regs, xc),
         Search::Best if !a.index.is_empty() => indexed::<S>(s, a, xc),
-        Search::Best => bisect::<S>(s, a, xc, s.m_all()),
+        Search::Best => bisect::<S>(s, a, regs, xc),
     };
     // SAFETY: every index lies in 0..cells, and grid/inv_step hold cells + 1 values.
     let (lo, inv) = unsafe {
         (
-            s.lookup(&regs.knots, &a.grid, idx, s.m_all()),
+            s.lookup(&regs.knots, a.reg_knots(), idx, s.m_all()),
             s.lookup(&regs.inv, &a.inv_step, idx, s.m_all()),
         )
     };
