@@ -7,11 +7,17 @@
 //! `cargo run --release -p gonio-brdf --example cputime -- [4d|3d] [coherent|incoherent]`
 //! (Linux only): the criterion bench's tables (the paper's 4D GGX or 3D Phong grids, RGB),
 //! 4096 unit-length pairs, in one-second loops; prints the median and least of five.
+//! `-- acos` and `-- search` time the fast acos and the 13-knot search on the criterion
+//! bench's 16384 values instead, the same work as `bench/c-kernels.c`'s peers.
+//! `GONIO_SIMD=avx2` (or another level) runs a narrower backend.
 
-use gonio_brdf::eval::{Dirs, PreparedBrdf};
+use gonio_brdf::eval::search::{search_bench, SimdAxis};
+use gonio_brdf::eval::{Dirs, PreparedBrdf, Search};
+use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::testdata::{
     bench_lcg as lcg, coherent_bench_dirs, paper_bench_tables, thread_cpu_seconds,
 };
+use gonio_simd::math::{acos_slice, Trig};
 use gonio_simd::Isa;
 
 fn unit(v: [f32; 3]) -> [f32; 3] {
@@ -38,8 +44,60 @@ fn incoherent(n: usize) -> [Vec<f32>; 6] {
     d
 }
 
+/// `GONIO_SIMD`'s level, else the widest.
+fn isa() -> Isa {
+    Isa::from_env().expect("GONIO_SIMD names a level this CPU runs")
+}
+
+/// Median and least of five one-second loops of `f`, in ns per item (`items` per call).
+fn time(items: usize, mut f: impl FnMut()) -> (f64, f64) {
+    let mut ns = Vec::new();
+    for _ in 0..5 {
+        let (start, mut calls) = (thread_cpu_seconds(), 0u64);
+        while thread_cpu_seconds() - start < 1.0 {
+            for _ in 0..50 {
+                f();
+            }
+            calls += 50;
+        }
+        ns.push((thread_cpu_seconds() - start) * 1e9 / (calls as f64 * items as f64));
+    }
+    ns.sort_by(f64::total_cmp);
+    (ns[2], ns[0])
+}
+
+/// The criterion bench's fast acos (16384 values in [−1, 1)) or 13-knot quadratic θ search.
+fn building_block(acos: bool) {
+    const N: usize = 1 << 14;
+    let l = isa();
+    let mut s = if acos { 1 } else { 2 };
+    let mut out = vec![0f32; N];
+    if acos {
+        let xs: Vec<f32> = (0..N).map(|_| lcg(&mut s) * 2.0 - 1.0).collect();
+        let (med, least) = time(N, || acos_slice(l, Trig::Fast, &xs, &mut out));
+        let sum: f64 = out.iter().map(|&v| v as f64).sum();
+        println!("acos: {med:.4} ns per value (CPU time, median of 5; least {least:.4}); checksum {sum:.6}");
+        return;
+    }
+    let knots = (0..13)
+        .map(|k| (std::f64::consts::PI * (k as f64 / 12.0).powi(2)) as f32)
+        .collect();
+    let sa = SimdAxis::new(&Axis::new(AxisKind::Clamped, knots).unwrap());
+    let xs: Vec<f32> = (0..N).map(|_| lcg(&mut s) * 3.3 - 0.05).collect();
+    let mut idx = vec![0i32; N];
+    let (med, least) = time(N, || {
+        search_bench(l, Search::Best, &sa, &xs, &mut idx, &mut out)
+    });
+    let sum: f64 = out.iter().map(|&v| v as f64).sum();
+    let isum: i64 = idx.iter().map(|&v| v as i64).sum();
+    println!("search: {med:.4} ns per value (CPU time, median of 5; least {least:.4}); checksum {sum:.6}, {isum}");
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(m) = args.iter().find(|a| *a == "acos" || *a == "search") {
+        return building_block(m == "acos");
+    }
     let three = args.iter().any(|a| a == "3d");
     let coherent = !args.iter().any(|a| a == "incoherent");
     let (t4, t3) = paper_bench_tables();
@@ -53,25 +111,15 @@ fn main() {
     let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone())).unwrap();
     let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).unwrap();
     let mut out = vec![0f32; n * t.channel_count()];
-    let mut ns = Vec::new();
-    for _ in 0..5 {
-        let (start, mut calls) = (thread_cpu_seconds(), 0u64);
-        while thread_cpu_seconds() - start < 1.0 {
-            for _ in 0..50 {
-                st.eval_batch(Isa::best(), dirs, None, &mut out).unwrap();
-            }
-            calls += 50;
-        }
-        ns.push((thread_cpu_seconds() - start) * 1e9 / (calls as f64 * n as f64));
-    }
-    ns.sort_by(f64::total_cmp);
+    let l = isa();
+    let (med, least) = time(n, || st.eval_batch(l, dirs, None, &mut out).unwrap());
     // The checksum keeps the results live and shows whether a change moved them.
     let sum: f32 = out.iter().sum();
     println!(
         "{} {}: {:.2} ns per evaluation (CPU time, median of 5; least {:.2}); checksum {sum}",
         if three { "3D" } else { "4D" },
         if coherent { "coherent" } else { "incoherent" },
-        ns[2],
-        ns[0]
+        med,
+        least
     );
 }
