@@ -1,11 +1,12 @@
-// Hand-written AVX-512 C kernels of two of the paper's building blocks, the same-run peers of
-// gonio's fast acos and 13-knot cell search (issue 12, items 3 and 5). Not part of the product:
-// a measuring stick. Same inputs as `cputime acos|search` (crates/brdf/examples/cputime.rs):
-// the criterion bench's 16384 values from the benchmarks' LCG, timed the same way (thread CPU
-// time, one-second loops, median of five), with a checksum to show equal results.
+// Hand-written AVX-512 C kernels, the same-run peers of gonio's fast acos, 13-knot cell search
+// and coherent 4D RGB evaluation (issue 12). Not part of the product: a measuring stick. Same
+// inputs as `cputime acos|search|4d fast` (crates/brdf/examples/cputime.rs): the criterion
+// bench's values, timed the same way (thread CPU time, one-second loops, median of five), with
+// a checksum or a comparison against gonio's results to show equal work.
 //
-//   gcc -O2 -march=native -ffp-contract=off -o /tmp/c-kernels bench/c-kernels.c -lm
+//   gcc -O3 -march=native -ffp-contract=off -o /tmp/c-kernels bench/c-kernels.c -lm
 //   /tmp/c-kernels acos|count|bisect
+//   cputime dump4d /tmp/t4.bin && /tmp/c-kernels 4d /tmp/t4.bin
 #include <immintrin.h>
 #include <math.h>
 #include <stdint.h>
@@ -113,8 +114,11 @@ static double median5(void (*f)(void)) {
     return ns[2];
 }
 
+#include "c-kernels-4d.h"
+
 int main(int argc, char **argv) {
     const char *mode = argc > 1 ? argv[1] : "acos";
+    if (!strcmp(mode, "4d")) return main_4d(argc > 2 ? argv[2] : "/tmp/t4.bin");
     if (!strcmp(mode, "acos")) {
         seed = 1;
         for (int i = 0; i < N; i++) xs[i] = lcg() * 2.0f - 1.0f;

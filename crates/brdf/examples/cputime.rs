@@ -9,10 +9,12 @@
 //! 4096 unit-length pairs, in one-second loops; prints the median and least of five.
 //! `-- acos` and `-- search` time the fast acos and the 13-knot search on the criterion
 //! bench's 16384 values instead, the same work as `bench/c-kernels.c`'s peers.
-//! `GONIO_SIMD=avx2` (or another level) runs a narrower backend.
+//! `GONIO_SIMD=avx2` (or another level) runs a narrower backend. `-- dump4d FILE` writes the
+//! 4D table, pairs and results for the C peer (`bench/c-kernels.c 4d FILE`); `-- 4d fast`
+//! times gonio's kernel with fast trigonometry, the C peer's work.
 
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
-use gonio_brdf::eval::{Dirs, PreparedBrdf, Search};
+use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
 use gonio_brdf::model::axis::{Axis, AxisKind};
 use gonio_brdf::testdata::{
     bench_lcg as lcg, coherent_bench_dirs, paper_bench_tables, thread_cpu_seconds,
@@ -93,8 +95,63 @@ fn building_block(acos: bool) {
     println!("search: {med:.4} ns per value (CPU time, median of 5; least {least:.4}); checksum {sum:.6}, {isum}");
 }
 
+/// The default kernel with fast trigonometry.
+fn fast() -> BatchOptions {
+    BatchOptions {
+        kernel: EvalOptions {
+            trig: Trig::Fast,
+            ..EvalOptions::default()
+        },
+        sort: false,
+    }
+}
+
+/// Write the 4D table, its 4096 coherent unit pairs and gonio's results (fast trigonometry,
+/// broadcast or gathers) to `path`, for `bench/c-kernels.c`'s 4D kernel: little-endian u32
+/// and f32 words, in the order the C reader takes them.
+fn dump_4d(path: &str) {
+    let t = paper_bench_tables().0;
+    let n = 1 << 12;
+    let d = coherent_bench_dirs(n, true);
+    let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
+        .unwrap()
+        .with_options(fast());
+    let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).unwrap();
+    let mut out = vec![0f32; n * t.channel_count()];
+    st.eval_batch(isa(), dirs, None, &mut out).unwrap();
+    let mut w: Vec<u8> = Vec::new();
+    let mut u = |v: usize| w.extend((v as u32).to_le_bytes());
+    for k in 0..4 {
+        u(match t.axis(k).kind() {
+            AxisKind::Clamped => 0,
+            AxisKind::Periodic => 1,
+            AxisKind::PlaneSymmetric => 2,
+            AxisKind::Constant => 3,
+        });
+        u(t.axis(k).grid().len());
+    }
+    for k in 0..4 {
+        u(t.strides()[k]);
+    }
+    u(t.channel_count());
+    u(t.cosine_weighted as usize);
+    u(t.grid_values().len());
+    u(n);
+    let mut f = |v: &[f32]| w.extend(v.iter().flat_map(|x| x.to_le_bytes()));
+    for k in 0..4 {
+        f(t.axis(k).grid());
+    }
+    f(t.grid_values());
+    d.iter().for_each(|a| f(a));
+    f(&out);
+    std::fs::write(path, w).expect("the dump file is writable");
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "dump4d") {
+        return dump_4d(args.get(i + 1).expect("dump4d FILE"));
+    }
     if let Some(m) = args.iter().find(|a| *a == "acos" || *a == "search") {
         return building_block(m == "acos");
     }
@@ -108,7 +165,10 @@ fn main() {
     } else {
         incoherent(n)
     };
-    let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone())).unwrap();
+    let mut st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone())).unwrap();
+    if args.iter().any(|a| a == "fast") {
+        st = st.with_options(fast());
+    }
     let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).unwrap();
     let mut out = vec![0f32; n * t.channel_count()];
     let l = isa();
