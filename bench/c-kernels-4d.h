@@ -164,6 +164,21 @@ static void eval4d(void) {
     }
 }
 
+// The machine's gather limit for the incoherent kernel: 48 gathers (16 corners × 3 channels)
+// of 16 lanes per packet from the table, random cells, summed (nothing else).
+static int32_t *rand_base;
+static float gsink[16];
+static void gathers(void) {
+    __m512 acc = _mm512_setzero_ps();
+    for (int i = 0; i < n4; i += 16) {
+        __m512i base = _mm512_loadu_si512(rand_base + i);
+        for (int c = 0; c < 16; c++)
+            for (int ch = 0; ch < 3; ch++)
+                acc = _mm512_add_ps(acc, _mm512_i32gather_ps(_mm512_add_epi32(base, _mm512_set1_epi32(corners[c] + ch)), gvals, 4));
+    }
+    _mm512_storeu_ps(gsink, acc);
+}
+
 static int main_4d(const char *path) {
     FILE *f = fopen(path, "rb");
     if (!f || fread(hdr, 4, 16, f) != 16) { fprintf(stderr, "%s: cannot read (cputime dump4d %s)\n", path, path); return 1; }
@@ -207,7 +222,15 @@ static int main_4d(const char *path) {
     for (int a = 0; a < 5; a++)
         for (int b = a + 1; b < 5; b++)
             if (ns[b] < ns[a]) { double t = ns[a]; ns[a] = ns[b]; ns[b] = t; }
-    printf("C 4D coherent, fast trig: %.2f ns per evaluation (CPU time, median of 5; least %.2f); "
+    if (getenv("GATHERS_ONLY")) {
+        rand_base = malloc(n4 * sizeof(int32_t));
+        seed = 5;
+        int span = (int)hdr[14] - corners[15] - 3;
+        for (int j = 0; j < n4; j++) rand_base[j] = (int)(lcg() * span) / 3 * 3;
+        double g = median5_n(gathers, n4);
+        printf("C gathers alone: %.2f ns per evaluation (48 gathered values per lane; sink %g)\n", g, (double)gsink[0]);
+    }
+    printf("C 4D, fast trig: %.2f ns per evaluation (CPU time, median of 5; least %.2f); "
            "checksum %.4f; %d of %d values differ from gonio's, by at most %.3g\n",
            ns[2], ns[0], sum, differ, 3 * n4, maxd);
     return 0;

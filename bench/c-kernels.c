@@ -97,6 +97,23 @@ static void bisect16(void) {
     }
 }
 
+static double median5_n(void (*f)(void), int n) {
+    double ns[5];
+    for (int r = 0; r < 5; r++) {
+        double start = cpu_seconds();
+        long calls = 0;
+        while (cpu_seconds() - start < 1.0) {
+            for (int j = 0; j < 50; j++) f();
+            calls += 50;
+        }
+        ns[r] = (cpu_seconds() - start) * 1e9 / ((double)calls * n);
+    }
+    for (int a = 0; a < 5; a++)
+        for (int b = a + 1; b < 5; b++)
+            if (ns[b] < ns[a]) { double t = ns[a]; ns[a] = ns[b]; ns[b] = t; }
+    return ns[2];
+}
+
 static double median5(void (*f)(void)) {
     double ns[5];
     for (int r = 0; r < 5; r++) {

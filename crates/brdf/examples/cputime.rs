@@ -10,7 +10,8 @@
 //! `-- acos` and `-- search` time the fast acos and the 13-knot search on the criterion
 //! bench's 16384 values instead, the same work as `bench/c-kernels.c`'s peers.
 //! `GONIO_SIMD=avx2` (or another level) runs a narrower backend. `-- dump4d FILE` writes the
-//! 4D table, pairs and results for the C peer (`bench/c-kernels.c 4d FILE`); `-- 4d fast`
+//! 4D table, pairs (`incoherent` ones too) and results for the C peer (`bench/c-kernels.c 4d
+//! FILE`); `-- 4d fast`
 //! times gonio's kernel with fast trigonometry, the C peer's work.
 
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
@@ -109,10 +110,14 @@ fn fast() -> BatchOptions {
 /// Write the 4D table, its 4096 coherent unit pairs and gonio's results (fast trigonometry,
 /// broadcast or gathers) to `path`, for `bench/c-kernels.c`'s 4D kernel: little-endian u32
 /// and f32 words, in the order the C reader takes them.
-fn dump_4d(path: &str) {
+fn dump_4d(path: &str, coherent: bool) {
     let t = paper_bench_tables().0;
     let n = 1 << 12;
-    let d = coherent_bench_dirs(n, true);
+    let d = if coherent {
+        coherent_bench_dirs(n, true)
+    } else {
+        incoherent(n)
+    };
     let st = PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
         .unwrap()
         .with_options(fast());
@@ -150,7 +155,8 @@ fn dump_4d(path: &str) {
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     if let Some(i) = args.iter().position(|a| a == "dump4d") {
-        return dump_4d(args.get(i + 1).expect("dump4d FILE"));
+        let coherent = !args.iter().any(|a| a == "incoherent");
+        return dump_4d(args.get(i + 1).expect("dump4d FILE"), coherent);
     }
     if let Some(m) = args.iter().find(|a| *a == "acos" || *a == "search") {
         return building_block(m == "acos");
