@@ -221,11 +221,15 @@ fn map_slices<S: Simd, F: LaneFn2>(s: S, f: &F, inputs: [&[f32]; 2], out: &mut [
     let n = out.len();
     let l = S::LANES;
     let full = n - n % l;
-    let mut i = 0;
-    while i < full {
-        let v = f.apply::<S>(s, s.load(&inputs[0][i..]), s.load(&inputs[1][i..]));
-        s.store(v, &mut out[i..]);
-        i += l;
+    // Exact chunks: their lengths are known, so the loads and stores need no bounds checks
+    // (three branches per packet of a loop of some 20 instructions).
+    let (a, b) = (&inputs[0][..full], &inputs[1][..full]);
+    for ((o, x), y) in out[..full]
+        .chunks_exact_mut(l)
+        .zip(a.chunks_exact(l))
+        .zip(b.chunks_exact(l))
+    {
+        s.store(f.apply::<S>(s, s.load(x), s.load(y)), o);
     }
     if full < n {
         let mut a = [0f32; 16];
