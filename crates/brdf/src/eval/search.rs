@@ -527,13 +527,17 @@ impl gonio_simd::Kernel for SearchBench<'_> {
         let l = S::LANES;
         let regs = AxisRegs::<S>::new(s, self.axis);
         let all = s.m_all();
-        let mut i = 0;
-        while i + l <= self.xs.len() {
-            let (idx, w) =
-                locate::<S>(s, self.axis, &regs, self.method, s.load(&self.xs[i..]), all);
-            s.store_i(idx, &mut self.idx[i..]);
-            s.store(w, &mut self.w[i..]);
-            i += l;
+        // Exact chunks, so that the loop's loads and stores carry no bounds checks (the C
+        // peer's loop has none either).
+        for ((x, i), w) in self
+            .xs
+            .chunks_exact(l)
+            .zip(self.idx.chunks_exact_mut(l))
+            .zip(self.w.chunks_exact_mut(l))
+        {
+            let (idx, wv) = locate::<S>(s, self.axis, &regs, self.method, s.load(x), all);
+            s.store_i(idx, i);
+            s.store(wv, w);
         }
     }
 }
