@@ -9,7 +9,8 @@
 //! 4096 unit-length pairs, in one-second loops; prints the median and least of five.
 //! `-- acos` and `-- search` time the fast acos and the 13-knot search on the criterion
 //! bench's 16384 values instead, the same work as `bench/c-kernels.c`'s peers.
-//! `GONIO_SIMD=avx2` (or another level) runs a narrower backend. `-- dump4d FILE` writes the
+//! `-- file PATH [spread RADIANS]` times a measured file's direct kernel (the RGL kernel for
+//! `.bsdf`) on random pairs, or on packets sharing wi whose wo lie that far apart. `GONIO_SIMD=avx2` (or another level) runs a narrower backend. `-- dump4d FILE` writes the
 //! 4D table, pairs (`incoherent` ones too) and results for the C peer (`bench/c-kernels.c 4d
 //! FILE`); `-- 4d fast`
 //! times gonio's kernel with fast trigonometry, the C peer's work.
@@ -96,6 +97,42 @@ fn building_block(acos: bool) {
     println!("search: {med:.4} ns per value (CPU time, median of 5; least {least:.4}); checksum {sum:.6}, {isum}");
 }
 
+/// Packets of 16 unit pairs sharing wi, their wo `spread` radians apart in θ (SoA).
+fn spread_pairs(n: usize, spread: f32) -> [Vec<f32>; 6] {
+    let mut s = 7;
+    let mut d: [Vec<f32>; 6] = Default::default();
+    for _ in 0..n / 16 {
+        let wi = unit([lcg(&mut s) - 0.5, lcg(&mut s) - 0.5, 0.3 + lcg(&mut s)]);
+        let (t, p) = (lcg(&mut s) * 1.3, lcg(&mut s) * std::f32::consts::TAU);
+        for k in 0..16 {
+            let t = t + k as f32 * spread;
+            let wo = [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()];
+            for a in 0..3 {
+                d[a].push(wi[a]);
+                d[3 + a].push(wo[a]);
+            }
+        }
+    }
+    d
+}
+
+/// A measured file's direct kernel (for RGL files, the RGL kernel) on 4096 unit pairs: random,
+/// or packets sharing wi with wo `spread` radians apart.
+fn measured(path: &str, spread: Option<f32>) {
+    let b = gonio_brdf::load(std::path::Path::new(path)).expect("a readable BRDF file");
+    let n = 1 << 12;
+    let d = match spread {
+        Some(sp) => spread_pairs(n, sp),
+        None => incoherent(n),
+    };
+    let dirs = Dirs::new([&d[0], &d[1], &d[2]], [&d[3], &d[4], &d[5]]).unwrap();
+    let mut out = vec![0f32; n * b.channel_count()];
+    let l = isa();
+    let (med, least) = time(n, || b.eval_batch(l, dirs, None, &mut out).unwrap());
+    let sum: f64 = out.iter().map(|&v| v as f64).sum();
+    println!("{path}: {med:.2} ns per evaluation (CPU time, median of 5; least {least:.2}); checksum {sum:.4}");
+}
+
 /// The default kernel with fast trigonometry.
 fn fast() -> BatchOptions {
     BatchOptions {
@@ -154,6 +191,13 @@ fn dump_4d(path: &str, coherent: bool) {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "file") {
+        let spread = match args.iter().position(|a| a == "spread") {
+            Some(j) => Some(args[j + 1].parse().expect("spread RADIANS")),
+            None => args.iter().any(|a| a == "coherent").then_some(2e-4),
+        };
+        return measured(args.get(i + 1).expect("file PATH"), spread);
+    }
     if let Some(i) = args.iter().position(|a| a == "dump4d") {
         let coherent = !args.iter().any(|a| a == "incoherent");
         return dump_4d(args.get(i + 1).expect("dump4d FILE"), coherent);

@@ -157,6 +157,55 @@ fn slices<S: Simd>(s: S, r: &RglBrdf, phi_i: S::F, theta_i: S::F, m: S::M) -> Sl
     }
 }
 
+/// Most groups of lanes whose samples are read once each and broadcast (the paper's coherent
+/// fetch) before a read gathers instead. A group costs a lane extract, scalar loads and blends
+/// per read; a gather of 16 lanes about 14 cycles on the machine of BENCHMARKS.md. Packets
+/// within one patch take 0.57× the gathers' time there, two or three patches about the same
+/// time, random pairs the same (they stop looking after one group). In the Whitted frame of
+/// `bench/scenes`, 15 % of the patch reads have one group, 40 % two and 24 % three.
+const GROUPS_MAX: usize = 3;
+
+/// The active lanes of a packet in groups that read the same samples: the same patch `i` of
+/// a grid and the same incidence slices. Lane `lead[j]` stands for the lanes of `mask[j]`.
+#[derive(Clone, Copy)]
+struct Groups<S: Simd> {
+    n: usize,
+    lead: [usize; GROUPS_MAX],
+    mask: [S::M; GROUPS_MAX],
+}
+
+/// The [`Groups`] of the active lanes `m` at patch `i`, or `None` (gathers) beyond
+/// [`GROUPS_MAX`] of them.
+#[inline(always)]
+fn groups<S: Simd>(s: S, sl: &SlicesV<S>, i: S::I, m: S::M) -> Option<Groups<S>> {
+    let mut left = s.bits(m);
+    let mut g = Groups {
+        n: 0,
+        lead: [0; GROUPS_MAX],
+        mask: [m; GROUPS_MAX],
+    };
+    while left != 0 {
+        if g.n == GROUPS_MAX {
+            return None;
+        }
+        let lane = left.trailing_zeros() as usize;
+        let same = s.m_and(
+            s.eq_i(i, s.splat_i(s.lane_i(i, lane))),
+            s.eq_i(sl.k, s.splat_i(s.lane_i(sl.k, lane))),
+        );
+        let bits = s.bits(same) & left;
+        (g.lead[g.n], g.mask[g.n]) = (lane, s.mask_from_bits(bits));
+        g.n += 1;
+        left &= !bits;
+        // A first lane alone among many is an incoherent packet: stop looking (gathers then;
+        // either way gives the same values). Random pairs take one step, not three.
+        if g.n == 1 && bits.count_ones() == 1 && left.count_ones() as usize >= GROUPS_MAX {
+            return None;
+        }
+    }
+    Some(g)
+}
+
 /// Σ weight · value over the lanes' slices of interleaved sample `i` (`arr[i·slices + k]`).
 ///
 /// # Safety
@@ -169,16 +218,17 @@ unsafe fn lookup<S: Simd>(
     slices: usize,
     i: S::I,
     m: S::M,
+    gr: Option<&Groups<S>>,
 ) -> S::F {
     let base = s.add_i(s.mul_i(i, s.splat_i(slices as i32)), sl.k);
-    let (a, b) = unsafe { slice_pair(s, sl.theta, arr, base, m) };
+    let (a, b) = unsafe { slice_pair(s, sl.theta, arr, base, m, gr) };
     let mut acc = s.mul(sl.weight[0], a);
     if sl.theta {
         acc = s.mul_add(sl.weight[1], b, acc);
     }
     if sl.phi != 0 {
         let at = s.add_i(base, s.splat_i(sl.phi));
-        let (c, d) = unsafe { slice_pair(s, sl.theta, arr, at, m) };
+        let (c, d) = unsafe { slice_pair(s, sl.theta, arr, at, m, gr) };
         acc = s.mul_add(sl.weight[2], c, acc);
         if sl.theta {
             acc = s.mul_add(sl.weight[3], d, acc);
@@ -187,20 +237,41 @@ unsafe fn lookup<S: Simd>(
     acc
 }
 
-/// Slices `at` and `at + 1` (one 64-bit gather) when `pair`, else slice `at` alone. Not a
-/// closure: closure bodies do not inherit the `#[target_feature]` context of the dispatch.
+/// Slices `at` and `at + 1` (one 64-bit gather, or per group of lanes one read each,
+/// broadcast) when `pair`, else slice `at` alone. Not a closure: closure bodies do not inherit
+/// the `#[target_feature]` context of the dispatch.
 ///
 /// # Safety
-/// As [`lookup`].
+/// As [`lookup`]; `gr` must group lanes of equal `at` (see [`groups`]).
 #[inline(always)]
-unsafe fn slice_pair<S: Simd>(s: S, pair: bool, arr: &[f32], at: S::I, m: S::M) -> (S::F, S::F) {
-    unsafe {
+unsafe fn slice_pair<S: Simd>(
+    s: S,
+    pair: bool,
+    arr: &[f32],
+    at: S::I,
+    m: S::M,
+    gr: Option<&Groups<S>>,
+) -> (S::F, S::F) {
+    let Some(g) = gr else {
+        return unsafe {
+            if pair {
+                s.gather_pair(arr, at, m)
+            } else {
+                (s.gather(arr, at, m), s.splat(0.0))
+            }
+        };
+    };
+    let (mut a, mut b) = (s.splat(0.0), s.splat(0.0));
+    for j in 0..g.n {
+        // A lead is an active lane, so its index is in bounds (checked all the same: a few
+        // scalar reads, where the gather above is the unchecked operation).
+        let k = s.lane_i(at, g.lead[j]) as usize;
+        a = s.select(g.mask[j], s.splat(arr[k]), a);
         if pair {
-            s.gather_pair(arr, at, m)
-        } else {
-            (s.gather(arr, at, m), s.splat(0.0))
+            b = s.select(g.mask[j], s.splat(arr[k + 1]), b);
         }
     }
+    (a, b)
 }
 
 /// Patch index (clamped to n − 2) and fraction for `u` in [0, 1].
@@ -233,6 +304,7 @@ unsafe fn corners<S: Simd>(
     i: S::I,
     c: usize,
     m: S::M,
+    gr: Option<&Groups<S>>,
 ) -> [S::F; 4] {
     // Sample index of a cell: cell·inner + c (channels of the reflectance are inner).
     let inner = s.splat_i(g.inner as i32);
@@ -241,28 +313,42 @@ unsafe fn corners<S: Simd>(
     let (d, n) = (&g.data, g.slices);
     unsafe {
         [
-            lookup::<S>(s, sl, d, n, at, m),
-            lookup::<S>(s, sl, d, n, s.add_i(at, right), m),
-            lookup::<S>(s, sl, d, n, s.add_i(at, down), m),
-            lookup::<S>(s, sl, d, n, s.add_i(s.add_i(at, down), right), m),
+            lookup::<S>(s, sl, d, n, at, m, gr),
+            lookup::<S>(s, sl, d, n, s.add_i(at, right), m, gr),
+            lookup::<S>(s, sl, d, n, s.add_i(at, down), m, gr),
+            lookup::<S>(s, sl, d, n, s.add_i(s.add_i(at, down), right), m, gr),
         ]
     }
 }
 
-/// `Grid2::eval` per lane, of channel `c`.
+/// `Grid2::eval` per lane of channels `0..out.len()`, each times `scale`: the lanes' patch
+/// and its groups of equal lanes are found once for all channels.
 #[inline(always)]
 unsafe fn grid_eval<S: Simd>(
     s: S,
     g: &GridV,
     sl: &SlicesV<S>,
     u: [S::F; 2],
-    c: usize,
+    scale: S::F,
     m: S::M,
-) -> S::F {
+    out: &mut [S::F],
+) {
     let (ix, fx) = patch::<S>(s, u[0], g.nx());
     let (iy, fy) = patch::<S>(s, u[1], g.ny());
     let i = s.add_i(s.mul_i(iy, s.splat_i(g.nx() as i32)), ix);
-    bilerp::<S>(s, fx, fy, unsafe { corners::<S>(s, g, sl, i, c, m) })
+    let gr = groups(s, sl, i, m);
+    for (c, o) in out.iter_mut().enumerate() {
+        let v = unsafe { corners::<S>(s, g, sl, i, c, m, gr.as_ref()) };
+        *o = s.mul(bilerp::<S>(s, fx, fy, v), scale);
+    }
+}
+
+/// [`grid_eval`] of a grid's only channel.
+#[inline(always)]
+unsafe fn grid_eval1<S: Simd>(s: S, g: &GridV, sl: &SlicesV<S>, u: [S::F; 2], m: S::M) -> S::F {
+    let mut v = [s.splat(0.0)];
+    unsafe { grid_eval::<S>(s, g, sl, u, s.splat(1.0), m, &mut v) };
+    v[0]
 }
 
 /// `Grid2::invert` per lane: the point and the warp's density there.
@@ -279,18 +365,21 @@ unsafe fn grid_invert<S: Simd>(
     let nx = s.splat_i(g.nx() as i32);
     let row = s.mul_i(iy, nx);
     let i = s.add_i(row, ix);
-    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, 0, m) };
+    let gr = groups(s, sl, i, m);
+    let gr = gr.as_ref();
+    let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, sl, i, 0, m, gr) };
     let half = s.splat(0.5);
     let c0 = s.mul_add(fy, s.sub(v01, v00), v00);
     let c1 = s.mul_add(fy, s.sub(v11, v10), v10);
     let last = s.add_i(row, s.sub_i(nx, s.splat_i(1)));
     let (k0, k1, r0, r1, mg) = unsafe {
         (
-            lookup::<S>(s, sl, &g.conditional, g.slices, i, m),
-            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(i, nx), m),
-            lookup::<S>(s, sl, &g.conditional, g.slices, last, m),
-            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(last, nx), m),
-            lookup::<S>(s, sl, &g.marginal, g.slices, iy, m),
+            // Lanes of a group share the patch, so its row, the row's end and `iy` too.
+            lookup::<S>(s, sl, &g.conditional, g.slices, i, m, gr),
+            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(i, nx), m, gr),
+            lookup::<S>(s, sl, &g.conditional, g.slices, last, m, gr),
+            lookup::<S>(s, sl, &g.conditional, g.slices, s.add_i(last, nx), m, gr),
+            lookup::<S>(s, sl, &g.marginal, g.slices, iy, m, gr),
         )
     };
     let pdf = s.mul(s.mul_add(fx, s.sub(c1, c0), c0), s.splat(patches(g)));
@@ -335,6 +424,7 @@ impl<S: Simd> Lookup<S> for Marginal<'_, S> {
                 self.g.slices,
                 k,
                 self.s.m_all(),
+                None,
             )
         }
     }
@@ -360,8 +450,8 @@ impl<S: Simd> Lookup<S> for Conditional<'_, S> {
         // SAFETY: row ≤ (ny − 2)·nx and k ≤ nx − 1, so both rows' entries are in the grid.
         let (a, b) = unsafe {
             (
-                lookup::<S>(s, self.sl, &g.conditional, g.slices, i, all),
-                lookup::<S>(s, self.sl, &g.conditional, g.slices, next, all),
+                lookup::<S>(s, self.sl, &g.conditional, g.slices, i, all, None),
+                lookup::<S>(s, self.sl, &g.conditional, g.slices, next, all, None),
             )
         };
         s.mul_add(self.y, s.sub(b, a), a)
@@ -446,7 +536,7 @@ unsafe fn grid_sample_n<S: Simd, const N: usize>(
         let last = s.add_i(s.mul_i(row[p], nxi), s.sub_i(nxi, s.splat_i(1)));
         let (r0, r1) = unsafe {
             (
-                lookup::<S>(s, &sl[p], &g.conditional, g.slices, last, m[p]),
+                lookup::<S>(s, &sl[p], &g.conditional, g.slices, last, m[p], None),
                 lookup::<S>(
                     s,
                     &sl[p],
@@ -454,6 +544,7 @@ unsafe fn grid_sample_n<S: Simd, const N: usize>(
                     g.slices,
                     s.add_i(last, nxi),
                     m[p],
+                    None,
                 ),
             )
         };
@@ -482,7 +573,7 @@ unsafe fn grid_sample_n<S: Simd, const N: usize>(
     for p in 0..N {
         let ux = s.sub(ux[p], cond[p].at(col[p]));
         let i = s.add_i(s.mul_i(row[p], nxi), col[p]);
-        let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, &sl[p], i, 0, m[p]) };
+        let [v00, v10, v01, v11] = unsafe { corners::<S>(s, g, &sl[p], i, 0, m[p], None) };
         let c0 = s.mul_add(y[p], s.sub(v01, v00), v00);
         let c1 = s.mul_add(y[p], s.sub(v11, v10), v10);
         let x = warp_solve(s, c0, c1, ux, true);
@@ -638,8 +729,8 @@ unsafe fn jacobian_scale<S: Simd>(
     let one = SlicesV::one(s);
     unsafe {
         s.div(
-            grid_eval::<S>(s, ndf, &one, u_m, 0, m),
-            s.mul(s.splat(4.0), grid_eval::<S>(s, sigma, &one, u_wi, 0, m)),
+            grid_eval1::<S>(s, ndf, &one, u_m, m),
+            s.mul(s.splat(4.0), grid_eval1::<S>(s, sigma, &one, u_wi, m)),
         )
     }
 }
@@ -659,9 +750,7 @@ unsafe fn reflectance<S: Simd>(
     out: &mut [S::F],
 ) {
     let values = &k.grids[4];
-    for (c, o) in out.iter_mut().enumerate().take(values.inner) {
-        *o = s.mul(unsafe { grid_eval::<S>(s, values, sl, pos, c, m) }, scale);
-    }
+    unsafe { grid_eval::<S>(s, values, sl, pos, scale, m, &mut out[..values.inner]) };
 }
 
 /// The normalised half vector of two unit directions.
@@ -758,7 +847,7 @@ pub(crate) fn pdf_packet<S: Simd>(
     let [_, _, vndf, luminance, _] = &k.grids;
     // SAFETY: as in `packet`.
     let (pos, vndf_pdf) = unsafe { grid_invert::<S>(s, vndf, &inc.sl, u_m, m) };
-    let lum = unsafe { grid_eval::<S>(s, luminance, &inc.sl, pos, 0, m) };
+    let lum = unsafe { grid_eval1::<S>(s, luminance, &inc.sl, pos, m) };
     let lum = s.mul(lum, s.splat(patches(luminance)));
     let sin_m = s.sqrt(s.max(zero, s.sub(s.splat(1.0), s.mul(h[2], h[2]))));
     let p = s.div(
