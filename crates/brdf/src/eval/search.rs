@@ -417,13 +417,16 @@ pub(crate) fn locate<S: Simd>(
         }
         // Four steps (add, permute, compare, move) instead of two per knot for 13 knots; on
         // AVX2 a 9-16-knot lookup takes three operations, and counting is as fast.
-        Search::Best if !regs.knots.is_empty() && S::LANES == 16 => bisect::<S>(s, a, regs, xc),
+        Search::Best if !a.starts.is_empty() && !regs.knots.is_empty() && S::LANES == 16 => {
+            bisect::<S>(s, a, regs, xc)
+        }
         Search::Best if a.grid.len() <= COUNT_MAX => count::<S>(s, a, xc),
         Search::Best if a.uniform_inv_step > 0.0 => uniform::<S>(s, a, regs, xc),
         Search::Best if !a.index.is_empty() => indexed::<S>(s, a, xc),
         Search::Best => bisect::<S>(s, a, regs, xc),
     };
-    // SAFETY: every index lies in 0..cells, and grid/inv_step hold cells + 1 values.
+    // SAFETY: every index lies in 0..cells; grid and inv_step hold cells + 1 values, the
+    // padded starts at least cells.
     let (lo, inv) = unsafe {
         (
             s.lookup(&regs.knots, a.reg_knots(), idx, s.m_all()),
