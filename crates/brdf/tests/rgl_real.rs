@@ -858,19 +858,26 @@ fn zero_rows_of_a_distribution_give_zero_density_not_nan() {
     assert_eq!(b.pdf_reference(wi, wo), 0.0);
 }
 
-/// Render-like packets for the RGL kernel: 16 pairs share wi, and their wo lie `spread`
-/// radians apart along one direction (SoA), so that a packet's lanes fall in one patch of
-/// the warped grids, or in a few.
-fn coherent_rgl_pairs(packets: usize, spread: f64) -> Vec<Vec<f32>> {
+/// Render-like packets for the RGL kernel: 16 pairs whose wo lie `spread` radians apart along
+/// one direction, and whose wi tilt `wi_spread` radians apart (0: one wi), so that a packet's
+/// lanes fall in one patch of the warped grids, or in a few, and with a tilt sometimes in
+/// two incidence slices at one patch. Every fourth packet has one lane below the horizon (an
+/// inactive lane). SoA.
+fn coherent_rgl_pairs(packets: usize, spread: f64, wi_spread: f64) -> Vec<Vec<f32>> {
     let mut soa = vec![Vec::new(); 6];
     let mut seed = 11u64;
     let mut f = || gonio_brdf::testdata::bench_lcg(&mut seed) as f64;
-    for _ in 0..packets {
-        let wi = glam::DVec3::new(f() - 0.5, f() - 0.5, 0.3 + f()).normalize();
+    for j in 0..packets {
+        let (ti, pi) = (0.2 + f() * 1.1, f() * std::f64::consts::TAU);
         let (t, p) = (f() * 1.3, f() * std::f64::consts::TAU);
         for k in 0..16 {
+            let ti = ti + k as f64 * wi_spread;
+            let wi = glam::DVec3::new(ti.sin() * pi.cos(), ti.sin() * pi.sin(), ti.cos());
             let t = t + k as f64 * spread;
-            let wo = glam::DVec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
+            let mut wo = glam::DVec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos());
+            if j % 4 == 0 && k == 5 {
+                wo.z = -wo.z.abs() - 0.1;
+            }
             for a in 0..3 {
                 soa[a].push(wi[a] as f32);
                 soa[3 + a].push(wo[a] as f32);
@@ -882,16 +889,16 @@ fn coherent_rgl_pairs(packets: usize, spread: f64) -> Vec<Vec<f32>> {
 
 /// Lanes of a packet that read the same samples may be served by one read (the coherent
 /// path), and that must not change a bit: at every level, a pair gives the same value in a
-/// coherent packet (spreads that put it in one patch, or in two to four) as among pairs from
-/// other packets (gathers).
+/// coherent packet (spreads that put it in one patch, or in two to four; lanes at one patch
+/// in two incidence slices; an inactive lane) as among pairs from other packets (gathers).
 #[test]
 #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_kernel_values_do_not_depend_on_packet_mates() {
     let packets = 64;
     for rel in FILES {
         let r = load_rgl(rel);
-        for spread in [1e-5, 1e-3, 4e-3] {
-            let soa = coherent_rgl_pairs(packets, spread);
+        for (spread, wi_spread) in [(1e-5, 0.0), (1e-3, 0.0), (4e-3, 0.0), (1e-5, 4e-3)] {
+            let soa = coherent_rgl_pairs(packets, spread, wi_spread);
             let n = soa[0].len();
             // Pair j of packet p moves to j·packets + p: each packet then holds 16 packets'
             // pairs.
@@ -912,7 +919,7 @@ fn rgl_kernel_values_do_not_depend_on_packet_mates() {
                         assert_eq!(
                             w.to_bits(),
                             g.to_bits(),
-                            "{rel} {l} spread {spread}: channel {c} pair {i}: {w} vs {g}"
+                            "{rel} {l} spread {spread}, {wi_spread}: channel {c} pair {i}: {w} vs {g}"
                         );
                     }
                 }

@@ -264,7 +264,10 @@ fn uniform<S: Simd>(s: S, a: &SimdAxis, regs: &AxisRegs<S>, x: S::F) -> S::I {
     let f = s.mul(s.sub(x, s.splat(a.k0)), s.splat(a.uniform_inv_step));
     let mut idx = s.to_i(s.min(s.max(f, s.splat(0.0)), s.splat(last)));
     let all = s.m_all();
-    // SAFETY: idx ∈ 0..cells, so idx and idx + 1 index the grid.
+    // A uniform axis keeps its whole grid in the registers (no padded starts), so a cell's
+    // end is there too.
+    debug_assert!(a.starts.is_empty());
+    // SAFETY: idx ∈ 0..cells, so idx and idx + 1 index the grid, which `reg_knots` is here.
     let (lo, hi) = unsafe {
         (
             s.lookup(&regs.knots, a.reg_knots(), idx, all),
