@@ -212,26 +212,17 @@ static int main_4d(const char *path) {
         differ += cout4[j] != gout[j];
         sum += cout4[j];
     }
-    double ns[5];
-    for (int r = 0; r < 5; r++) {
-        double start = cpu_seconds();
-        long calls = 0;
-        while (cpu_seconds() - start < 1.0) { for (int j = 0; j < 50; j++) eval4d(); calls += 50; }
-        ns[r] = (cpu_seconds() - start) * 1e9 / ((double)calls * n4);
-    }
-    for (int a = 0; a < 5; a++)
-        for (int b = a + 1; b < 5; b++)
-            if (ns[b] < ns[a]) { double t = ns[a]; ns[a] = ns[b]; ns[b] = t; }
+    double least, med = timed(eval4d, n4, &least);
     if (getenv("GATHERS_ONLY")) {
         rand_base = malloc(n4 * sizeof(int32_t));
         seed = 5;
         int span = (int)hdr[14] - corners[15] - 3;
         for (int j = 0; j < n4; j++) rand_base[j] = (int)(lcg() * span) / 3 * 3;
-        double g = median5_n(gathers, n4);
+        double g = timed(gathers, n4, NULL);
         printf("C gathers alone: %.2f ns per evaluation (48 gathered values per lane; sink %g)\n", g, (double)gsink[0]);
     }
     printf("C 4D, fast trig: %.2f ns per evaluation (CPU time, median of 5; least %.2f); "
            "checksum %.4f; %d of %d values differ from gonio's, by at most %.3g\n",
-           ns[2], ns[0], sum, differ, 3 * n4, maxd);
+           med, least, sum, differ, 3 * n4, maxd);
     return 0;
 }

@@ -97,7 +97,9 @@ static void bisect16(void) {
     }
 }
 
-static double median5_n(void (*f)(void), int n) {
+// Median of five one-second loops of `f` (each call `n` items), ns per item; the least of the
+// five into `*least` when given.
+static double timed(void (*f)(void), int n, double *least) {
     double ns[5];
     for (int r = 0; r < 5; r++) {
         double start = cpu_seconds();
@@ -111,23 +113,7 @@ static double median5_n(void (*f)(void), int n) {
     for (int a = 0; a < 5; a++)
         for (int b = a + 1; b < 5; b++)
             if (ns[b] < ns[a]) { double t = ns[a]; ns[a] = ns[b]; ns[b] = t; }
-    return ns[2];
-}
-
-static double median5(void (*f)(void)) {
-    double ns[5];
-    for (int r = 0; r < 5; r++) {
-        double start = cpu_seconds();
-        long calls = 0;
-        while (cpu_seconds() - start < 1.0) {
-            for (int j = 0; j < 200; j++) f();
-            calls += 200;
-        }
-        ns[r] = (cpu_seconds() - start) * 1e9 / ((double)calls * N);
-    }
-    for (int a = 0; a < 5; a++)
-        for (int b = a + 1; b < 5; b++)
-            if (ns[b] < ns[a]) { double t = ns[a]; ns[a] = ns[b]; ns[b] = t; }
+    if (least) *least = ns[0];
     return ns[2];
 }
 
@@ -139,7 +125,7 @@ int main(int argc, char **argv) {
     if (!strcmp(mode, "acos")) {
         seed = 1;
         for (int i = 0; i < N; i++) xs[i] = lcg() * 2.0f - 1.0f;
-        double ns = median5(acos16);
+        double ns = timed(acos16, N, NULL);
         double sum = 0;
         for (int i = 0; i < N; i++) sum += out[i];
         printf("C acos: %.4f ns per value (CPU time, median of 5); checksum %.6f\n", ns, sum);
@@ -152,7 +138,7 @@ int main(int argc, char **argv) {
     seed = 2;
     for (int i = 0; i < N; i++) xs[i] = lcg() * 3.3f - 0.05f;
     void (*f)(void) = !strcmp(mode, "count") ? count16 : bisect16;
-    double ns = median5(f);
+    double ns = timed(f, N, NULL);
     double sum = 0;
     long isum = 0;
     for (int i = 0; i < N; i++) sum += out[i], isum += idx_out[i];

@@ -5,7 +5,7 @@
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
-use gonio_brdf::model::axis::{Axis, AxisKind};
+
 use gonio_brdf::testdata::bench_lcg as lcg;
 use gonio_simd::math::{acos_slice, Trig};
 use gonio_simd::{Isa, Level};
@@ -40,13 +40,7 @@ fn bench_acos(c: &mut Criterion) {
 }
 
 fn bench_search(c: &mut Criterion) {
-    let axis = Axis::new(
-        AxisKind::Clamped,
-        (0..13)
-            .map(|k| (std::f64::consts::PI * (k as f64 / 12.0).powi(2)) as f32)
-            .collect(),
-    )
-    .unwrap();
+    let axis = gonio_brdf::testdata::paper_theta_axis();
     let sa = SimdAxis::new(&axis);
     let mut s = 2;
     let xs: Vec<f32> = (0..N).map(|_| lcg(&mut s) * 3.3 - 0.05).collect();

@@ -7,19 +7,21 @@
 //! `cargo run --release -p gonio-brdf --example cputime -- [4d|3d] [coherent|incoherent]`
 //! (Linux only): the criterion bench's tables (the paper's 4D GGX or 3D Phong grids, RGB),
 //! 4096 unit-length pairs, in one-second loops; prints the median and least of five.
-//! `-- acos` and `-- search` time the fast acos and the 13-knot search on the criterion
-//! bench's 16384 values instead, the same work as `bench/c-kernels.c`'s peers.
-//! `-- file PATH [spread RADIANS]` times a measured file's direct kernel (the RGL kernel for
-//! `.bsdf`) on random pairs, or on packets sharing wi whose wo lie that far apart. `GONIO_SIMD=avx2` (or another level) runs a narrower backend. `-- dump4d FILE` writes the
-//! 4D table, pairs (`incoherent` ones too) and results for the C peer (`bench/c-kernels.c 4d
-//! FILE`); `-- 4d fast`
-//! times gonio's kernel with fast trigonometry, the C peer's work.
+//! Other modes, each timed the same way:
+//! - `-- acos`, `-- search`: the fast acos and the 13-knot search on the criterion bench's
+//!   16384 values, the same work as `bench/c-kernels.c`'s peers;
+//! - `-- 4d fast`: the 4D kernel with fast trigonometry, the C peer's work; `-- dump4d FILE
+//!   [incoherent]` writes its table, pairs and results for `bench/c-kernels.c 4d FILE`;
+//! - `-- file PATH [spread RADIANS]`: a measured file's direct kernel (the RGL kernel for
+//!   `.bsdf`) on random pairs, or on packets sharing wi whose wo lie that far apart.
+//!
+//! `GONIO_SIMD=avx2` (or another level) runs a narrower backend.
 
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
-use gonio_brdf::model::axis::{Axis, AxisKind};
+use gonio_brdf::model::axis::AxisKind;
 use gonio_brdf::testdata::{
-    bench_lcg as lcg, coherent_bench_dirs, paper_bench_tables, thread_cpu_seconds,
+    bench_lcg as lcg, coherent_bench_dirs, paper_bench_tables, paper_theta_axis, thread_cpu_seconds,
 };
 use gonio_simd::math::{acos_slice, Trig};
 use gonio_simd::Isa;
@@ -83,10 +85,7 @@ fn building_block(acos: bool) {
         println!("acos: {med:.4} ns per value (CPU time, median of 5; least {least:.4}); checksum {sum:.6}");
         return;
     }
-    let knots = (0..13)
-        .map(|k| (std::f64::consts::PI * (k as f64 / 12.0).powi(2)) as f32)
-        .collect();
-    let sa = SimdAxis::new(&Axis::new(AxisKind::Clamped, knots).unwrap());
+    let sa = SimdAxis::new(&paper_theta_axis());
     let xs: Vec<f32> = (0..N).map(|_| lcg(&mut s) * 3.3 - 0.05).collect();
     let mut idx = vec![0i32; N];
     let (med, least) = time(N, || {

@@ -68,6 +68,14 @@ pub fn paper_bench_tables() -> (crate::Table, crate::Table) {
     )
 }
 
+/// The search benchmarks' axis: the paper's θ axis, 13 knots π (k/12)², clamped.
+pub fn paper_theta_axis() -> crate::model::Axis {
+    let knots = (0..13)
+        .map(|k| (std::f64::consts::PI * (k as f64 / 12.0).powi(2)) as f32)
+        .collect();
+    crate::model::Axis::new(crate::model::AxisKind::Clamped, knots).expect("sorted knots")
+}
+
 /// The kernel benchmarks' coherent pairs (SoA, `n` a multiple of 16): packets of 16 view
 /// directions 2e-4 apart under one light. `unit` normalises them (as a renderer's are);
 /// criterion's bench keeps them as drawn, so its history stays comparable.
