@@ -894,34 +894,98 @@ fn coherent_rgl_pairs(packets: usize, spread: f64, wi_spread: f64) -> Vec<Vec<f3
 #[test]
 #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn rgl_kernel_values_do_not_depend_on_packet_mates() {
-    let packets = 64;
     for rel in FILES {
-        let r = load_rgl(rel);
-        for (spread, wi_spread) in [(1e-5, 0.0), (1e-3, 0.0), (4e-3, 0.0), (1e-5, 4e-3)] {
-            let soa = coherent_rgl_pairs(packets, spread, wi_spread);
-            let n = soa[0].len();
-            // Pair j of packet p moves to j·packets + p: each packet then holds 16 packets'
-            // pairs.
-            let to = |i: usize| (i % 16) * packets + i / 16;
-            let mut mixed = vec![vec![0f32; n]; 6];
-            for (a, m) in soa.iter().zip(&mut mixed) {
-                for (i, v) in a.iter().enumerate() {
-                    m[to(i)] = *v;
-                }
+        packet_mates_do_not_matter(&load_rgl(rel), rel);
+    }
+}
+
+/// As above for an anisotropic file (the φi pair of slices: the files in `shared/` have one
+/// φi), made by the writer from an anisotropic GGX.
+#[test]
+fn anisotropic_rgl_kernel_values_do_not_depend_on_packet_mates() {
+    use gonio_brdf::model::generate::{generate, GridSpec};
+    let m = gonio_brdf::model::Model::AnisoGgx {
+        kd: vec![0.3],
+        f0: vec![0.5],
+        alpha_x: 0.2,
+        alpha_y: 0.4,
+    };
+    let t = generate(&m, &GridSpec::default_for(true)).unwrap();
+    let made = gonio_brdf::quadrature::rgl_fit::fit(&t, "ggx").unwrap();
+    assert!(!made.brdf.is_isotropic() && made.brdf.phi_i().len() > 1);
+    packet_mates_do_not_matter(&made.brdf, "anisotropic GGX");
+}
+
+/// The eval, pdf and sample batches of `r` give each pair (or incidence and variates) the
+/// same bits in coherent packets and mixed among other packets' pairs, at every level.
+fn packet_mates_do_not_matter(r: &RglBrdf, name: &str) {
+    use gonio_brdf::eval::{SampleIn, SampleOut};
+    let packets = 64;
+    let p = PreparedBrdf::new(gonio_brdf::Source::Rgl(r.clone())).unwrap();
+    let c = p.channel_count();
+    for (spread, wi_spread) in [(1e-5, 0.0), (1e-3, 0.0), (4e-3, 0.0), (1e-5, 4e-3)] {
+        let mut soa = coherent_rgl_pairs(packets, spread, wi_spread);
+        let n = soa[0].len();
+        // Variates for the samples, as close within a packet as the directions.
+        soa.push(
+            (0..n)
+                .map(|i| 0.3 + (i % 16) as f32 * spread as f32)
+                .collect(),
+        );
+        soa.push((0..n).map(|i| 0.6 + (i / 16 % 7) as f32 * 0.05).collect());
+        // Pair j of packet p moves to j·packets + p: each packet then holds 16 packets'
+        // pairs.
+        let to = |i: usize| (i % 16) * packets + i / 16;
+        let mut mixed = vec![vec![0f32; n]; soa.len()];
+        for (a, m) in soa.iter().zip(&mut mixed) {
+            for (i, v) in a.iter().enumerate() {
+                m[to(i)] = *v;
             }
-            for l in Isa::available() {
-                let (mut want, mut got) = (vec![0f32; 3 * n], vec![0f32; 3 * n]);
-                rgl_batch(&r, l, &soa, &mut want);
-                rgl_batch(&r, l, &mixed, &mut got);
-                for c in 0..3 {
-                    for i in 0..n {
-                        let (w, g) = (want[c * n + i], got[c * n + to(i)]);
-                        assert_eq!(
-                            w.to_bits(),
-                            g.to_bits(),
-                            "{rel} {l} spread {spread}, {wi_spread}: channel {c} pair {i}: {w} vs {g}"
-                        );
-                    }
+        }
+        // Per input order: eval (c per pair), pdf, then wo, pdf and weights of a sample.
+        let run = |l: Isa, v: &[Vec<f32>]| -> Vec<Vec<f32>> {
+            let d = Dirs::new([&v[0], &v[1], &v[2]], [&v[3], &v[4], &v[5]]).unwrap();
+            let (mut f, mut pdf) = (vec![0f32; c * n], vec![0f32; n]);
+            p.eval_batch(l, d, None, &mut f).unwrap();
+            p.pdf_batch(l, d, None, &mut pdf).unwrap();
+            let mut o = vec![vec![0f32; n]; 4];
+            let mut w = vec![0f32; c * n];
+            let [ox, oy, oz, op] = &mut o[..] else {
+                unreachable!()
+            };
+            let out = SampleOut {
+                wo: [ox, oy, oz],
+                pdf: op,
+                weight: &mut w,
+            };
+            let input = SampleIn::new([&v[0], &v[1], &v[2]], [&v[6], &v[7]]).unwrap();
+            p.sample_batch(l, input, None, out).unwrap();
+            let mut all = vec![f, pdf];
+            all.extend(o);
+            all.push(w);
+            all
+        };
+        let what = [
+            "eval",
+            "pdf",
+            "sample wo.x",
+            "wo.y",
+            "wo.z",
+            "sample pdf",
+            "weight",
+        ];
+        for l in Isa::available() {
+            let (want, got) = (run(l, &soa), run(l, &mixed));
+            for (k, (w, g)) in want.iter().zip(&got).enumerate() {
+                for (j, wv) in w.iter().enumerate() {
+                    let (ch, i) = (j / n, j % n);
+                    let gv = g[ch * n + to(i)];
+                    assert_eq!(
+                        wv.to_bits(),
+                        gv.to_bits(),
+                        "{name} {l} spread {spread}, {wi_spread}: {} channel {ch} pair {i}: {wv} vs {gv}",
+                        what[k]
+                    );
                 }
             }
         }

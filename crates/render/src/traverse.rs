@@ -859,6 +859,30 @@ mod tests {
                 });
             }
         }
+        // Packets of one axis-aligned direction each (their lanes agree on every sign, with
+        // infinite reciprocals), some on the quad's plane z = −1.
+        for (o, d) in [
+            (Vec3::new(-3.0, -4.0, -3.0), Vec3::Y),
+            (Vec3::new(-3.0, -3.0, 3.0), -Vec3::Z),
+            (Vec3::new(4.0, -3.0, -2.0), -Vec3::X),
+        ] {
+            for k in 0..64 {
+                let (a, b) = ((k % 8) as f32 * 0.75, (k / 8) as f32 * 0.5);
+                let off = if d.x != 0.0 {
+                    Vec3::new(0.0, a, b)
+                } else if d.y != 0.0 {
+                    Vec3::new(a, 0.0, b)
+                } else {
+                    Vec3::new(a, b, 0.0)
+                };
+                v.push(Ray {
+                    o: o + off,
+                    d,
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                });
+            }
+        }
         for t in tris.iter().step_by(37) {
             v.push(Ray {
                 o: eye,

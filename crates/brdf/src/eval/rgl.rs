@@ -1,7 +1,8 @@
 //! The SIMD path of the RGL evaluator: the steps of [`RglBrdf::eval_reference`] in f32, one
 //! packet of lanes at a time, on any [`Simd`] backend. Angles come from the accurate atan2
 //! (elevation as `atan2(√(x² + y²), z)`, exact near the normal like the reference's chord form);
-//! every table access is a gather.
+//! a table access gathers, or, where a few groups of lanes read the same samples, reads them
+//! once per group and broadcasts ([`Groups`]).
 
 use super::lanes::{load2, load3, scatter, scatter_channels, Span};
 use super::table::unit;
