@@ -1,6 +1,6 @@
 /* Embree 3 primary-ray throughput on the mesh `gonio bench trace --dump-mesh` writes, with the
  * same camera and rays as `gonio bench trace` (camera at (0,−3,0) looking at the origin, z up,
- * 60° vertical field of view, pixel centres, 4×4 pixel blocks per rtcIntersect16 packet).
+ * 60° vertical field of view, pixel centres; packets of 16 / 8 from 4×4 / 4×2 pixel blocks).
  * Single thread. Build: gcc -O2 -o embree_trace embree_trace.c -lembree3 -lm
  * Usage: embree_trace MESH.bin RESOLUTION REPS  → prints JSON lines. For comparison only: not
  * part of gonio. */
@@ -31,6 +31,30 @@ static void ray(int res, float x, float y, float *d) {
     d[0] = v[0] / l; d[1] = v[1] / l; d[2] = v[2] / l;
 }
 
+/* Packets of W rays from 4 × BH pixel blocks (gonio's: 4×4 for 16, 4×2 for 8), coherent flag. */
+#define PACKETS(W, BH, HIT, FN)                                                                  \
+    do {                                                                                         \
+        int valid[W];                                                                            \
+        for (int k = 0; k < W; k++) valid[k] = -1;                                               \
+        for (int by = 0; by < res; by += BH)                                                     \
+            for (int bx = 0; bx < res; bx += 4) {                                                \
+                struct HIT rh __attribute__((aligned(64)));                                      \
+                for (int k = 0; k < W; k++) {                                                    \
+                    float d[3];                                                                  \
+                    ray(res, bx + (k % 4) + 0.5f, by + (k / 4) + 0.5f, d);                       \
+                    rh.ray.org_x[k] = 0; rh.ray.org_y[k] = -3; rh.ray.org_z[k] = 0;              \
+                    rh.ray.dir_x[k] = d[0]; rh.ray.dir_y[k] = d[1]; rh.ray.dir_z[k] = d[2];      \
+                    rh.ray.tnear[k] = 0; rh.ray.tfar[k] = INFINITY; rh.ray.mask[k] = -1;         \
+                    rh.ray.flags[k] = 0; rh.ray.time[k] = 0;                                     \
+                    rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;                                  \
+                }                                                                                \
+                rtcInitIntersectContext(&ctx);                                                   \
+                ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;                                 \
+                FN(valid, scene, &ctx, &rh);                                                     \
+                for (int k = 0; k < W; k++) hits += rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID; \
+            }                                                                                    \
+    } while (0)
+
 int main(int argc, char **argv) {
     if (argc < 4) { fprintf(stderr, "usage: %s MESH.bin RES REPS\n", argv[0]); return 2; }
     FILE *f = fopen(argv[1], "rb");
@@ -56,7 +80,8 @@ int main(int argc, char **argv) {
     rtcReleaseGeometry(g);
     rtcCommitScene(scene);
     struct RTCIntersectContext ctx;
-    for (int mode = 0; mode < 2; mode++) {
+    const char *names[3] = {"embree3-rtcIntersect1", "embree3-rtcIntersect8", "embree3-rtcIntersect16"};
+    for (int mode = 0; mode < 3; mode++) {
         double *t = malloc(sizeof(double) * reps);
         long hits = 0;
         for (int r = 0; r <= reps; r++) {
@@ -76,32 +101,17 @@ int main(int argc, char **argv) {
                         rtcIntersect1(scene, &ctx, &rh);
                         hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
                     }
+            } else if (mode == 1) {
+                PACKETS(8, 2, RTCRayHit8, rtcIntersect8);
             } else {
-                int valid[16];
-                for (int k = 0; k < 16; k++) valid[k] = -1;
-                for (int by = 0; by < res; by += 4)
-                    for (int bx = 0; bx < res; bx += 4) {
-                        struct RTCRayHit16 rh __attribute__((aligned(64)));
-                        for (int k = 0; k < 16; k++) {
-                            float d[3];
-                            ray(res, bx + (k % 4) + 0.5f, by + (k / 4) + 0.5f, d);
-                            rh.ray.org_x[k] = 0; rh.ray.org_y[k] = -3; rh.ray.org_z[k] = 0;
-                            rh.ray.dir_x[k] = d[0]; rh.ray.dir_y[k] = d[1]; rh.ray.dir_z[k] = d[2];
-                            rh.ray.tnear[k] = 0; rh.ray.tfar[k] = INFINITY; rh.ray.mask[k] = -1; rh.ray.flags[k] = 0; rh.ray.time[k] = 0;
-                            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
-                        }
-                        rtcInitIntersectContext(&ctx);
-                        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
-                        rtcIntersect16(valid, scene, &ctx, &rh);
-                        for (int k = 0; k < 16; k++) hits += rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID;
-                    }
+                PACKETS(16, 4, RTCRayHit16, rtcIntersect16);
             }
             if (r > 0) t[r - 1] = now() - t0; /* the first run warms up */
         }
         qsort(t, reps, sizeof(double), cmp);
         double med = t[reps / 2];
         printf("{\"impl\": \"%s\", \"threads\": 1, \"mrays_per_s\": %.3f, \"seconds\": %.4f, \"hit_fraction\": %.4f, \"triangles\": %ld}\n",
-               mode == 0 ? "embree3-rtcIntersect1" : "embree3-rtcIntersect16", (double)res * res / med / 1e6, med,
+               names[mode], (double)res * res / med / 1e6, med,
                (double)hits / ((double)res * res), ntri);
         free(t);
     }
