@@ -11,15 +11,11 @@
 //! lane: that packets give the single-ray answers bit for bit is what
 //! `packets_give_the_single_ray_answers` checks, on rays through vertices and edges among
 //! others. Packet traversal falls back to single rays for a subtree when at most `FALLBACK`
-//! lanes still want it. A coherent packet tests inner nodes as a frustum (`frustum.rs`): one
-//! test bounds all its lanes' for a node's four children; leaves still get each lane's test.
-
-mod frustum;
+//! lanes still want it.
 
 use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Tri4, EMPTY};
 use crate::geometry::{Ray, Tri};
 use crate::v3::{cross3, dot3, splat3};
-use frustum::{frustum4, Frusta, Frustum};
 use gonio_simd::{Isa, Kernel, Scalar, Simd};
 
 /// Lanes at or below which a packet continues ray by ray.
@@ -212,23 +208,6 @@ fn near_far(node: &Node4, inv: [f32; 3], a: usize) -> (&[f32; 4], &[f32; 4]) {
     }
 }
 
-/// The used child slots of `node` (bit `c`: `count[c]` ≠ [`EMPTY`]), one SSE2 compare for
-/// the four.
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-#[inline(always)]
-fn used_slots_sse2(node: &Node4) -> u32 {
-    use std::arch::x86_64::*;
-    // SAFETY: SSE2 is enabled at compile time (every x86-64 CPU has it); the load is of the
-    // whole [u32; 4] array, unaligned.
-    unsafe {
-        let empty = _mm_cmpeq_epi32(
-            _mm_loadu_si128(node.count.as_ptr().cast()),
-            _mm_set1_epi32(EMPTY as i32),
-        );
-        !_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32 & 0xf
-    }
-}
-
 /// [`slab4`] on SSE2: `maxps`/`minps` are the scalar `if x > t { x } else { t }` and
 /// `if y < t { y } else { t }`, NaN and signed zeros included.
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
@@ -240,7 +219,12 @@ fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) 
     // loads and the store are of whole [f32; 4] / [u32; 4] arrays, 16 bytes, in their
     // unaligned forms.
     let hit = unsafe {
-        let used = used_slots_sse2(node);
+        // The used slots: count ≠ EMPTY (all ones), one compare for the four.
+        let empty = _mm_cmpeq_epi32(
+            _mm_loadu_si128(node.count.as_ptr().cast()),
+            _mm_set1_epi32(EMPTY as i32),
+        );
+        let used = !_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32 & 0xf;
         let mut tn = _mm_set1_ps(t_min);
         let mut tf = _mm_set1_ps(t_max);
         for a in 0..3 {
@@ -304,13 +288,11 @@ fn traverse<S: Simd, const ANY: bool>(
     root: u32,
     stats: &mut u64,
     stacks: &mut Stacks,
-    frustum: Option<Frustum>,
 ) {
     let Stacks {
         packet: stack,
         single,
     } = stacks;
-    let mut fr = frustum;
     stack[0] = Entry {
         index: root,
         count: 0,
@@ -335,22 +317,7 @@ fn traverse<S: Simd, const ANY: bool>(
             continue;
         }
         if e.count > 0 {
-            if leaf::<S, ANY>(s, bvh, e, r, best, m, stats) {
-                if let Some(f) = &mut fr {
-                    // The frustum reaches as far as its lanes' closest hits now.
-                    let open = if ANY {
-                        s.m_and(active, s.gt(best.t, s.splat(f32::NEG_INFINITY)))
-                    } else {
-                        active
-                    };
-                    f.reach(s, best.t, open);
-                }
-            }
-            continue;
-        }
-        if fr.is_some_and(|f| f.beyond(e.tn)) {
-            // An inner node every lane now enters beyond its closest hit (see
-            // `traverse_single`): none of its boxes would pass.
+            leaf::<S, ANY>(s, bvh, e, r, best, m, stats);
             continue;
         }
         if mb.count_ones() <= FALLBACK {
@@ -364,34 +331,15 @@ fn traverse<S: Simd, const ANY: bool>(
         let lead = mb.trailing_zeros() as usize;
         let mut kids = [(0f32, 0usize, 0u32); 4];
         let mut nk = 0;
-        if let Some(f) = &fr {
-            // One test for the four children; lanes box by box only for the leaves, so a leaf
-            // gets the lanes the test without a frustum gives it.
-            let (mut hit, tn) = frustum4(node, f);
-            while hit != 0 {
-                let c = hit.trailing_zeros() as usize;
-                hit &= hit - 1;
-                let lanes = if node.count[c] == 0 {
-                    mb
-                } else {
-                    s.bits(slab::<S>(s, node, c, r, best.t, m).0)
-                };
-                if lanes != 0 {
-                    kids[nk] = (tn[c], c, lanes);
-                    nk += 1;
-                }
+        for c in 0..4 {
+            if node.count[c] == EMPTY {
+                continue;
             }
-        } else {
-            for c in 0..4 {
-                if node.count[c] == EMPTY {
-                    continue;
-                }
-                let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
-                let hb = s.bits(hit);
-                if hb != 0 {
-                    kids[nk] = (s.lane(tn, lead), c, hb);
-                    nk += 1;
-                }
+            let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
+            let hb = s.bits(hit);
+            if hb != 0 {
+                kids[nk] = (s.lane(tn, lead), c, hb);
+                nk += 1;
             }
         }
         // Far to near, so the nearest child is visited first. The stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
@@ -479,7 +427,7 @@ fn far_to_near<T: Copy>(kids: &mut [T], tn: impl Fn(&T) -> f32) {
     }
 }
 
-/// The triangles of leaf entry `e` against lanes `m`, merged into `best`; whether any hit.
+/// The triangles of leaf entry `e` against lanes `m`, merged into `best`.
 #[inline(always)]
 fn leaf<S: Simd, const ANY: bool>(
     s: S,
@@ -489,18 +437,15 @@ fn leaf<S: Simd, const ANY: bool>(
     best: &mut Best<S>,
     m: S::M,
     stats: &mut u64,
-) -> bool {
+) {
     // One at a time from the tree's array: fewer cache lines than the leaf's quads.
-    let mut any = false;
     for i in e.index..e.index + leaf_count(e.count) {
         *stats += 1;
         let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
         if s.bits(h) != 0 {
             merge::<S, ANY>(s, best, h, t, u, v, i);
-            any = true;
         }
     }
-    any
 }
 
 /// Triangle `i`'s hits `h` (at t, u, v) merged into `best`.
@@ -710,7 +655,6 @@ struct Trace<'a> {
     bvh: &'a Bvh,
     rays: &'a [Ray],
     any: bool,
-    frusta: Frusta,
     out: &'a mut [Option<Hit>],
     occluded: &'a mut [bool],
     tests: u64,
@@ -736,7 +680,6 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     if tr.bvh.wide.is_empty() {
         return;
     }
-    let extent = tr.bvh.extent();
     let mut i = 0;
     let mut buf = [[0f32; 16]; 8];
     let mut stacks = Stacks {
@@ -788,7 +731,6 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             let stack = &mut stacks.single;
             single_from::<S, ANY>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
         } else {
-            let f = Frustum::of(s, &rays, best.t, active, tr.frusta, extent);
             traverse::<S, ANY>(
                 s,
                 tr.bvh,
@@ -798,7 +740,6 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
                 0,
                 &mut tr.tests,
                 &mut stacks,
-                f,
             );
         }
         let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
@@ -827,22 +768,6 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
 /// Closest hits of `rays` in packets of `level.lanes()` (level `Scalar`: single rays).
 /// Returns the number of ray-triangle packet tests.
 pub fn intersect(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [Option<Hit>]) -> u64 {
-    intersect_with(bvh, isa, rays, out, Frusta::Auto)
-}
-
-/// Any-hit (shadow) queries in packets.
-pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
-    occluded_with(bvh, isa, rays, out, Frusta::Auto)
-}
-
-/// [`intersect`] with packets traversing as frusta where `frusta` says.
-pub(crate) fn intersect_with(
-    bvh: &Bvh,
-    isa: Isa,
-    rays: &[Ray],
-    out: &mut [Option<Hit>],
-    frusta: Frusta,
-) -> u64 {
     assert!(out.len() >= rays.len());
     gonio_simd::dispatch(
         isa,
@@ -850,7 +775,6 @@ pub(crate) fn intersect_with(
             bvh,
             rays,
             any: false,
-            frusta,
             out,
             occluded: &mut [],
             tests: 0,
@@ -858,14 +782,8 @@ pub(crate) fn intersect_with(
     )
 }
 
-/// [`occluded`] with packets traversing as frusta where `frusta` says.
-pub(crate) fn occluded_with(
-    bvh: &Bvh,
-    isa: Isa,
-    rays: &[Ray],
-    out: &mut [bool],
-    frusta: Frusta,
-) -> u64 {
+/// Any-hit (shadow) queries in packets.
+pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
     assert!(out.len() >= rays.len());
     gonio_simd::dispatch(
         isa,
@@ -873,7 +791,6 @@ pub(crate) fn occluded_with(
             bvh,
             rays,
             any: true,
-            frusta,
             out: &mut [],
             occluded: out,
             tests: 0,
@@ -942,8 +859,8 @@ mod tests {
                 });
             }
         }
-        // Packets of one axis-aligned direction each (a frustum with infinite reciprocals),
-        // some on the quad's plane z = −1.
+        // Packets of one axis-aligned direction each (their lanes agree on every sign, with
+        // infinite reciprocals), some on the quad's plane z = −1.
         for (o, d) in [
             (Vec3::new(-3.0, -4.0, -3.0), Vec3::Y),
             (Vec3::new(-3.0, -3.0, 3.0), -Vec3::Z),
@@ -998,47 +915,22 @@ mod tests {
         let (bvh, tris) = scene();
         let rays = rays(&tris);
         let (single, occ1) = single_ray_answers(&bvh, &rays);
-        // As frusta where coherent, wherever possible, and never.
-        for frusta in [Frusta::Auto, Frusta::Always, Frusta::Never] {
-            let mut got = vec![None; rays.len()];
-            intersect_with(&bvh, level, &rays, &mut got, frusta);
-            let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
-            assert!(
-                diff.is_empty(),
-                "{level} {frusta:?}: packet hits differ from single-ray hits for {} rays, first {:?}: {:?} vs {:?}",
-                diff.len(),
-                diff.first().map(|&i| rays[i]),
-                diff.first().map(|&i| got[i]),
-                diff.first().map(|&i| single[i]),
-            );
-            let mut occ = vec![false; rays.len()];
-            occluded_with(&bvh, level, &rays, &mut occ, frusta);
-            assert_eq!(occ, occ1, "{level} {frusta:?}");
-        }
+        let mut got = vec![None; rays.len()];
+        intersect(&bvh, level, &rays, &mut got);
+        let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
+        assert!(
+            diff.is_empty(),
+            "{level}: packet hits differ from single-ray hits for {} rays, first {:?}: {:?} vs {:?}",
+            diff.len(),
+            diff.first().map(|&i| rays[i]),
+            diff.first().map(|&i| got[i]),
+            diff.first().map(|&i| single[i]),
+        );
+        let mut occ = vec![false; rays.len()];
+        occluded(&bvh, level, &rays, &mut occ);
+        assert_eq!(occ, occ1, "{level}");
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
-
-    /// A node of random boxes for the box tests: every seventh flat, every seventh but one
-    /// inverted (empty), slot 2 unused.
-    pub(super) fn random_node(i: usize, r: &mut impl FnMut() -> f32) -> Node4 {
-        let mut node = Node4 {
-            lo: [[0.0; 4]; 3],
-            hi: [[0.0; 4]; 3],
-            child: [0; 4],
-            count: [0, 3, EMPTY, 1],
-        };
-        for a in 0..3 {
-            for c in 0..4 {
-                let (p, q) = (r(), r());
-                (node.lo[a][c], node.hi[a][c]) = match i % 7 {
-                    0 => (p, p),
-                    1 => (p.max(q), p.min(q)),
-                    _ => (p.min(q), p.max(q)),
-                };
-            }
-        }
-        node
-    }
 
     /// The four-at-once slab test gives the one-at-a-time answers bit for bit, on nodes of
     /// random boxes (empty slots, flat and inverted boxes) and rays with zero, infinite and
@@ -1050,7 +942,22 @@ mod tests {
         let specials = [0.0, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1.0];
         let mut hits = 0;
         for i in 0..20_000 {
-            let node = random_node(i, &mut r);
+            let mut node = Node4 {
+                lo: [[0.0; 4]; 3],
+                hi: [[0.0; 4]; 3],
+                child: [0; 4],
+                count: [0, 3, EMPTY, 1],
+            };
+            for a in 0..3 {
+                for c in 0..4 {
+                    let (p, q) = (r(), r());
+                    (node.lo[a][c], node.hi[a][c]) = match i % 7 {
+                        0 => (p, p),
+                        1 => (p.max(q), p.min(q)),
+                        _ => (p.min(q), p.max(q)),
+                    };
+                }
+            }
             let o = [r(), r(), r()];
             let mut inv = [1.0 / r(), 1.0 / r(), 1.0 / r()];
             if i % 5 == 0 {
