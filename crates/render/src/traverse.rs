@@ -5,12 +5,12 @@
 //! triangles, four at a time (SSE2 on x86-64). Both compute every box and triangle test with
 //! the same operations (no fused multiply-add, so every backend rounds alike), and ties at
 //! equal t go to the lowest triangle index, so the order in which a ray meets the triangles
-//! it tests does not change its answer. Which boxes it tests can depend on the order (a box
+//! it tests does not change its answer. Which boxes it tests could depend on the order (a box
 //! is rejected against the closest hit so far, and at a vertex a triangle's rounded t can
-//! fall short of its box's rounded entry), and packets order children by their first active
-//! lane: that packets give the single-ray answers bit for bit is what
-//! `packets_give_the_single_ray_answers` checks, on rays through vertices and edges among
-//! others. Packet traversal falls back to single rays for a subtree when at most `FALLBACK`
+//! fall short of its box's rounded entry), so boxes pass up to `BOX_MARGIN` beyond the
+//! closest hit: that packets give the single-ray answers bit for bit is what
+//! `packets_give_the_single_ray_answers` and `packets_agree_at_rounding_ties` check, on rays
+//! through vertices and edges among others. Packet traversal falls back to single rays for a subtree when at most `FALLBACK`
 //! lanes still want it.
 
 use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Tri4, EMPTY};
@@ -20,6 +20,26 @@ use gonio_simd::{Isa, Kernel, Scalar, Simd};
 
 /// Lanes at or below which a packet continues ray by ray.
 pub const FALLBACK: u32 = 1;
+
+/// How far beyond the closest hit so far a box still passes, relative (2^-18, 64 ulps): a
+/// triangle's rounded t can fall a few ulps short of its box's rounded entry, and without
+/// the margin whether that triangle is tested, so which of two at (nearly) the same t wins,
+/// would depend on the order a ray meets the boxes, which differs between packets and single
+/// rays (`packets_agree_at_rounding_ties`).
+const BOX_MARGIN: f32 = 1.0 / 262_144.0;
+
+/// The far bound box tests take for a closest hit so far at `t`: `t` widened by
+/// [`BOX_MARGIN`] (the same operations as the packets' `max(t, t·(1 + m))`).
+#[inline(always)]
+fn reach(t: f32) -> f32 {
+    let w = t * (1.0 + BOX_MARGIN);
+    // Scalar::max's order: the second operand unless the first is greater.
+    if w > t {
+        w
+    } else {
+        t
+    }
+}
 
 /// Rays of one packet, structure of arrays.
 #[derive(Debug, Clone, Copy)]
@@ -331,11 +351,12 @@ fn traverse<S: Simd, const ANY: bool>(
         let lead = mb.trailing_zeros() as usize;
         let mut kids = [(0f32, 0usize, 0u32); 4];
         let mut nk = 0;
+        let reach = s.max(best.t, s.mul(best.t, s.splat(1.0 + BOX_MARGIN)));
         for c in 0..4 {
             if node.count[c] == EMPTY {
                 continue;
             }
-            let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
+            let (hit, tn) = slab::<S>(s, node, c, r, reach, m);
             let hb = s.bits(hit);
             if hb != 0 {
                 kids[nk] = (s.lane(tn, lead), c, hb);
@@ -381,7 +402,7 @@ fn traverse_single<const ANY: bool>(
             }
         } else {
             let node = &bvh.wide[cur.index as usize];
-            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, best.t);
+            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, reach(best.t));
             if hit != 0 {
                 let mut kids = [Entry::default(); 4];
                 let mut nk = 0;
@@ -408,7 +429,7 @@ fn traverse_single<const ANY: bool>(
             }
             sp -= 1;
             cur = stack[sp];
-            if cur.count > 0 || cur.tn <= best.t {
+            if cur.count > 0 || cur.tn <= reach(best.t) {
                 break;
             }
         }
@@ -931,6 +952,71 @@ mod tests {
         assert_eq!(occ, occ1, "{level}");
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
+
+    /// Packets give the single-ray answers bit for bit where the order of the visits could
+    /// matter: rays through the vertices of a bumpy height field, in packets of one sign per
+    /// axis, whose triangles' rounded t can fall a few ulps short of their boxes' rounded
+    /// entries (a case a review found: without a margin on the boxes' far bound, a packet and
+    /// a single ray that meet the boxes in different orders keep different triangles).
+    fn packets_agree_at_rounding_ties(level: Isa) {
+        let mut seed = 99u64;
+        let mut r = || bench_lcg(&mut seed);
+        let n = 32;
+        let mut verts = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let z = (r() - 0.5) * 0.3;
+                verts.push(Vec3::new(i as f32 * 0.25 - 4.0, j as f32 * 0.25 - 4.0, z));
+            }
+        }
+        let mut tris = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                let a = j * (n + 1) + i;
+                let (b, c, d) = (a + 1, a + n + 1, a + n + 2);
+                tris.push(Tri::new(verts[a], verts[b], verts[d]));
+                tris.push(Tri::new(verts[a], verts[d], verts[c]));
+            }
+        }
+        let bvh = Bvh::build(&tris);
+        let mut rays = Vec::new();
+        for _ in 0..6000 {
+            let base = Vec3::new(r() * 6.0 - 3.0, r() * 6.0 - 3.0, 2.0 + r() * 3.0);
+            let spread = [0.01f32, 0.3, 2.0][rays.len() / 16 % 3];
+            let (tx, ty) = (r() * 6.0 - 3.0, r() * 6.0 - 3.0);
+            for _ in 0..16 {
+                let o = base + Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * spread;
+                // The vertex nearest a point about the packet's target.
+                let (x, y) = (tx + (r() - 0.5) * spread, ty + (r() - 0.5) * spread);
+                let i = (((x + 4.0) / 0.25).round() as usize).min(n);
+                let j = (((y + 4.0) / 0.25).round() as usize).min(n);
+                let v = verts[j * (n + 1) + i];
+                rays.push(Ray {
+                    o,
+                    d: v - o,
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                });
+            }
+        }
+        let (single, occ1) = single_ray_answers(&bvh, &rays);
+        let mut got = vec![None; rays.len()];
+        intersect(&bvh, level, &rays, &mut got);
+        let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
+        assert!(
+            diff.is_empty(),
+            "{level}: {} of {} rays differ, first {:?}: {:?} vs {:?}",
+            diff.len(),
+            rays.len(),
+            diff.first().map(|&i| rays[i]),
+            diff.first().map(|&i| got[i]),
+            diff.first().map(|&i| single[i]),
+        );
+        let mut occ = vec![false; rays.len()];
+        occluded(&bvh, level, &rays, &mut occ);
+        assert_eq!(occ, occ1, "{level}");
+    }
+    gonio_simd::level_tests!(packets_agree_at_rounding_ties, except scalar);
 
     /// The four-at-once slab test gives the one-at-a-time answers bit for bit, on nodes of
     /// random boxes (empty slots, flat and inverted boxes) and rays with zero, infinite and
