@@ -5,7 +5,6 @@
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use gonio_brdf::eval::search::{search_bench, SimdAxis};
 use gonio_brdf::eval::{BatchOptions, Dirs, EvalOptions, PreparedBrdf, Search};
-
 use gonio_brdf::testdata::bench_lcg as lcg;
 use gonio_simd::math::{acos_slice, Trig};
 use gonio_simd::{Isa, Level};

@@ -28,17 +28,12 @@ pub const FALLBACK: u32 = 1;
 /// rays (`packets_agree_at_rounding_ties`).
 const BOX_MARGIN: f32 = 1.0 / 262_144.0;
 
-/// The far bound box tests take for a closest hit so far at `t`: `t` widened by
-/// [`BOX_MARGIN`] (the same operations as the packets' `max(t, t·(1 + m))`).
+/// The far bound box tests take for closest hits so far at `t`: `t` widened by
+/// [`BOX_MARGIN`], `max(t, t·(1 + m))` (no wider for negative t). Packets and single rays
+/// (`Scalar`) share it, so they round alike.
 #[inline(always)]
-fn reach(t: f32) -> f32 {
-    let w = t * (1.0 + BOX_MARGIN);
-    // Scalar::max's order: the second operand unless the first is greater.
-    if w > t {
-        w
-    } else {
-        t
-    }
+fn reach<S: Simd>(s: S, t: S::F) -> S::F {
+    s.max(t, s.mul(t, s.splat(1.0 + BOX_MARGIN)))
 }
 
 /// Rays of one packet, structure of arrays.
@@ -351,12 +346,12 @@ fn traverse<S: Simd, const ANY: bool>(
         let lead = mb.trailing_zeros() as usize;
         let mut kids = [(0f32, 0usize, 0u32); 4];
         let mut nk = 0;
-        let reach = s.max(best.t, s.mul(best.t, s.splat(1.0 + BOX_MARGIN)));
+        let far = reach(s, best.t);
         for c in 0..4 {
             if node.count[c] == EMPTY {
                 continue;
             }
-            let (hit, tn) = slab::<S>(s, node, c, r, reach, m);
+            let (hit, tn) = slab::<S>(s, node, c, r, far, m);
             let hb = s.bits(hit);
             if hb != 0 {
                 kids[nk] = (s.lane(tn, lead), c, hb);
@@ -402,7 +397,7 @@ fn traverse_single<const ANY: bool>(
             }
         } else {
             let node = &bvh.wide[cur.index as usize];
-            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, reach(best.t));
+            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, reach(Scalar, best.t));
             if hit != 0 {
                 let mut kids = [Entry::default(); 4];
                 let mut nk = 0;
@@ -429,7 +424,7 @@ fn traverse_single<const ANY: bool>(
             }
             sp -= 1;
             cur = stack[sp];
-            if cur.count > 0 || cur.tn <= reach(best.t) {
+            if cur.count > 0 || cur.tn <= reach(Scalar, best.t) {
                 break;
             }
         }
@@ -930,26 +925,31 @@ mod tests {
         (hits, occ)
     }
 
-    /// Packets of `level`'s width give the single-ray answers bit for bit (one test per vector
-    /// level, ignored on a CPU without it: the scalar level is the reference itself).
-    fn packets_give_the_single_ray_answers(level: Isa) {
-        let (bvh, tris) = scene();
-        let rays = rays(&tris);
-        let (single, occ1) = single_ray_answers(&bvh, &rays);
+    /// Packets of `level`'s width give `rays` the single-ray hits and occlusions bit for bit.
+    fn assert_packets_match_single_rays(bvh: &Bvh, rays: &[Ray], level: Isa) {
+        let (single, occ1) = single_ray_answers(bvh, rays);
         let mut got = vec![None; rays.len()];
-        intersect(&bvh, level, &rays, &mut got);
+        intersect(bvh, level, rays, &mut got);
         let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
         assert!(
             diff.is_empty(),
-            "{level}: packet hits differ from single-ray hits for {} rays, first {:?}: {:?} vs {:?}",
+            "{level}: packet hits differ from single-ray hits for {} of {} rays, first {:?}: {:?} vs {:?}",
             diff.len(),
+            rays.len(),
             diff.first().map(|&i| rays[i]),
             diff.first().map(|&i| got[i]),
             diff.first().map(|&i| single[i]),
         );
         let mut occ = vec![false; rays.len()];
-        occluded(&bvh, level, &rays, &mut occ);
+        occluded(bvh, level, rays, &mut occ);
         assert_eq!(occ, occ1, "{level}");
+    }
+
+    /// Packets of `level`'s width give the single-ray answers bit for bit (one test per vector
+    /// level, ignored on a CPU without it: the scalar level is the reference itself).
+    fn packets_give_the_single_ray_answers(level: Isa) {
+        let (bvh, tris) = scene();
+        assert_packets_match_single_rays(&bvh, &rays(&tris), level);
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
 
@@ -999,22 +999,7 @@ mod tests {
                 });
             }
         }
-        let (single, occ1) = single_ray_answers(&bvh, &rays);
-        let mut got = vec![None; rays.len()];
-        intersect(&bvh, level, &rays, &mut got);
-        let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
-        assert!(
-            diff.is_empty(),
-            "{level}: {} of {} rays differ, first {:?}: {:?} vs {:?}",
-            diff.len(),
-            rays.len(),
-            diff.first().map(|&i| rays[i]),
-            diff.first().map(|&i| got[i]),
-            diff.first().map(|&i| single[i]),
-        );
-        let mut occ = vec![false; rays.len()];
-        occluded(&bvh, level, &rays, &mut occ);
-        assert_eq!(occ, occ1, "{level}");
+        assert_packets_match_single_rays(&bvh, &rays, level);
     }
     gonio_simd::level_tests!(packets_agree_at_rounding_ties, except scalar);
 
