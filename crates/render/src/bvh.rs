@@ -388,6 +388,13 @@ impl Bvh {
         }
     }
 
+    /// The largest side of the scene's box (0 for an empty tree).
+    pub fn extent(&self) -> f32 {
+        self.nodes
+            .first()
+            .map_or(0.0, |n| (n.hi - n.lo).max_element())
+    }
+
     /// Levels below the root of the binary tree (at most [`MAX_BVH_DEPTH`]).
     pub fn depth(&self) -> usize {
         self.depth

@@ -10,12 +10,17 @@
 //! fall short of its box's rounded entry), so boxes pass up to `BOX_MARGIN` beyond the
 //! closest hit: that packets give the single-ray answers bit for bit is what
 //! `packets_give_the_single_ray_answers` and `packets_agree_at_rounding_ties` check, on rays
-//! through vertices and edges among others. Packet traversal falls back to single rays for a subtree when at most `FALLBACK`
-//! lanes still want it.
+//! through vertices and edges among others. Packet traversal falls back to single rays for a
+//! subtree when at most `FALLBACK` lanes still want it. A coherent packet tests inner nodes as
+//! a frustum (`frustum.rs`): one test bounds all its lanes' for a node's four children; leaves
+//! still get each lane's test, and the margin makes the order it visits them in harmless.
+
+mod frustum;
 
 use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Tri4, EMPTY};
 use crate::geometry::{Ray, Tri};
 use crate::v3::{cross3, dot3, splat3};
+use frustum::{frustum4, Frusta, Frustum};
 use gonio_simd::{Isa, Kernel, Scalar, Simd};
 
 /// Lanes at or below which a packet continues ray by ray.
@@ -223,6 +228,23 @@ fn near_far(node: &Node4, inv: [f32; 3], a: usize) -> (&[f32; 4], &[f32; 4]) {
     }
 }
 
+/// The used child slots of `node` (bit `c`: `count[c]` ≠ [`EMPTY`]), one SSE2 compare for
+/// the four.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn used_slots_sse2(node: &Node4) -> u32 {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is enabled at compile time (every x86-64 CPU has it); the load is of the
+    // whole [u32; 4] array, unaligned.
+    unsafe {
+        let empty = _mm_cmpeq_epi32(
+            _mm_loadu_si128(node.count.as_ptr().cast()),
+            _mm_set1_epi32(EMPTY as i32),
+        );
+        !_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32 & 0xf
+    }
+}
+
 /// [`slab4`] on SSE2: `maxps`/`minps` are the scalar `if x > t { x } else { t }` and
 /// `if y < t { y } else { t }`, NaN and signed zeros included.
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
@@ -234,12 +256,7 @@ fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) 
     // loads and the store are of whole [f32; 4] / [u32; 4] arrays, 16 bytes, in their
     // unaligned forms.
     let hit = unsafe {
-        // The used slots: count ≠ EMPTY (all ones), one compare for the four.
-        let empty = _mm_cmpeq_epi32(
-            _mm_loadu_si128(node.count.as_ptr().cast()),
-            _mm_set1_epi32(EMPTY as i32),
-        );
-        let used = !_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32 & 0xf;
+        let used = used_slots_sse2(node);
         let mut tn = _mm_set1_ps(t_min);
         let mut tf = _mm_set1_ps(t_max);
         for a in 0..3 {
@@ -303,11 +320,13 @@ fn traverse<S: Simd, const ANY: bool>(
     root: u32,
     stats: &mut u64,
     stacks: &mut Stacks,
+    frustum: Option<Frustum>,
 ) {
     let Stacks {
         packet: stack,
         single,
     } = stacks;
+    let mut fr = frustum;
     stack[0] = Entry {
         index: root,
         count: 0,
@@ -332,7 +351,22 @@ fn traverse<S: Simd, const ANY: bool>(
             continue;
         }
         if e.count > 0 {
-            leaf::<S, ANY>(s, bvh, e, r, best, m, stats);
+            if leaf::<S, ANY>(s, bvh, e, r, best, m, stats) {
+                if let Some(f) = &mut fr {
+                    // The frustum reaches as far as its lanes' closest hits now.
+                    let open = if ANY {
+                        s.m_and(active, s.gt(best.t, s.splat(f32::NEG_INFINITY)))
+                    } else {
+                        active
+                    };
+                    f.shrink(s, best.t, open);
+                }
+            }
+            continue;
+        }
+        if fr.is_some_and(|f| f.beyond(e.tn)) {
+            // An inner node every lane now enters beyond its closest hit (see
+            // `traverse_single`): none of its boxes would pass.
             continue;
         }
         if mb.count_ones() <= FALLBACK {
@@ -347,15 +381,34 @@ fn traverse<S: Simd, const ANY: bool>(
         let mut kids = [(0f32, 0usize, 0u32); 4];
         let mut nk = 0;
         let far = reach(s, best.t);
-        for c in 0..4 {
-            if node.count[c] == EMPTY {
-                continue;
+        if let Some(f) = &fr {
+            // One test for the four children; lanes box by box only for the leaves, so a leaf
+            // gets the lanes the test without a frustum gives it.
+            let (mut hit, tn) = frustum4(node, f);
+            while hit != 0 {
+                let c = hit.trailing_zeros() as usize;
+                hit &= hit - 1;
+                let lanes = if node.count[c] == 0 {
+                    mb
+                } else {
+                    s.bits(slab::<S>(s, node, c, r, far, m).0)
+                };
+                if lanes != 0 {
+                    kids[nk] = (tn[c], c, lanes);
+                    nk += 1;
+                }
             }
-            let (hit, tn) = slab::<S>(s, node, c, r, far, m);
-            let hb = s.bits(hit);
-            if hb != 0 {
-                kids[nk] = (s.lane(tn, lead), c, hb);
-                nk += 1;
+        } else {
+            for c in 0..4 {
+                if node.count[c] == EMPTY {
+                    continue;
+                }
+                let (hit, tn) = slab::<S>(s, node, c, r, far, m);
+                let hb = s.bits(hit);
+                if hb != 0 {
+                    kids[nk] = (s.lane(tn, lead), c, hb);
+                    nk += 1;
+                }
             }
         }
         // Far to near, so the nearest child is visited first. The stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
@@ -443,7 +496,7 @@ fn far_to_near<T: Copy>(kids: &mut [T], tn: impl Fn(&T) -> f32) {
     }
 }
 
-/// The triangles of leaf entry `e` against lanes `m`, merged into `best`.
+/// The triangles of leaf entry `e` against lanes `m`, merged into `best`; whether any hit.
 #[inline(always)]
 fn leaf<S: Simd, const ANY: bool>(
     s: S,
@@ -453,15 +506,18 @@ fn leaf<S: Simd, const ANY: bool>(
     best: &mut Best<S>,
     m: S::M,
     stats: &mut u64,
-) {
+) -> bool {
     // One at a time from the tree's array: fewer cache lines than the leaf's quads.
+    let mut any = false;
     for i in e.index..e.index + leaf_count(e.count) {
         *stats += 1;
         let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
         if s.bits(h) != 0 {
             merge::<S, ANY>(s, best, h, t, u, v, i);
+            any = true;
         }
     }
+    any
 }
 
 /// Triangle `i`'s hits `h` (at t, u, v) merged into `best`.
@@ -671,6 +727,7 @@ struct Trace<'a> {
     bvh: &'a Bvh,
     rays: &'a [Ray],
     any: bool,
+    frusta: Frusta,
     out: &'a mut [Option<Hit>],
     occluded: &'a mut [bool],
     tests: u64,
@@ -696,6 +753,7 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     if tr.bvh.wide.is_empty() {
         return;
     }
+    let extent = tr.bvh.extent();
     let mut i = 0;
     let mut buf = [[0f32; 16]; 8];
     let mut stacks = Stacks {
@@ -747,6 +805,7 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             let stack = &mut stacks.single;
             single_from::<S, ANY>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
         } else {
+            let f = Frustum::of(s, &rays, best.t, active, tr.frusta, extent);
             traverse::<S, ANY>(
                 s,
                 tr.bvh,
@@ -756,6 +815,7 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
                 0,
                 &mut tr.tests,
                 &mut stacks,
+                f,
             );
         }
         let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
@@ -784,6 +844,22 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
 /// Closest hits of `rays` in packets of `level.lanes()` (level `Scalar`: single rays).
 /// Returns the number of ray-triangle packet tests.
 pub fn intersect(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [Option<Hit>]) -> u64 {
+    intersect_with(bvh, isa, rays, out, Frusta::Auto)
+}
+
+/// Any-hit (shadow) queries in packets.
+pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
+    occluded_with(bvh, isa, rays, out, Frusta::Auto)
+}
+
+/// [`intersect`] with packets traversing as frusta where `frusta` says.
+pub(crate) fn intersect_with(
+    bvh: &Bvh,
+    isa: Isa,
+    rays: &[Ray],
+    out: &mut [Option<Hit>],
+    frusta: Frusta,
+) -> u64 {
     assert!(out.len() >= rays.len());
     gonio_simd::dispatch(
         isa,
@@ -791,6 +867,7 @@ pub fn intersect(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [Option<Hit>]) -> 
             bvh,
             rays,
             any: false,
+            frusta,
             out,
             occluded: &mut [],
             tests: 0,
@@ -798,8 +875,14 @@ pub fn intersect(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [Option<Hit>]) -> 
     )
 }
 
-/// Any-hit (shadow) queries in packets.
-pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
+/// [`occluded`] with packets traversing as frusta where `frusta` says.
+pub(crate) fn occluded_with(
+    bvh: &Bvh,
+    isa: Isa,
+    rays: &[Ray],
+    out: &mut [bool],
+    frusta: Frusta,
+) -> u64 {
     assert!(out.len() >= rays.len());
     gonio_simd::dispatch(
         isa,
@@ -807,6 +890,7 @@ pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
             bvh,
             rays,
             any: true,
+            frusta,
             out: &mut [],
             occluded: out,
             tests: 0,
@@ -875,8 +959,8 @@ mod tests {
                 });
             }
         }
-        // Packets of one axis-aligned direction each (their lanes agree on every sign, with
-        // infinite reciprocals), some on the quad's plane z = −1.
+        // Packets of one axis-aligned direction each (a frustum with infinite reciprocals),
+        // some on the quad's plane z = −1.
         for (o, d) in [
             (Vec3::new(-3.0, -4.0, -3.0), Vec3::Y),
             (Vec3::new(-3.0, -3.0, 3.0), -Vec3::Z),
@@ -925,24 +1009,27 @@ mod tests {
         (hits, occ)
     }
 
-    /// Packets of `level`'s width give `rays` the single-ray hits and occlusions bit for bit.
+    /// Packets of `level`'s width give `rays` the single-ray hits and occlusions bit for bit,
+    /// as frusta where coherent, wherever possible, and never.
     fn assert_packets_match_single_rays(bvh: &Bvh, rays: &[Ray], level: Isa) {
         let (single, occ1) = single_ray_answers(bvh, rays);
-        let mut got = vec![None; rays.len()];
-        intersect(bvh, level, rays, &mut got);
-        let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
-        assert!(
-            diff.is_empty(),
-            "{level}: packet hits differ from single-ray hits for {} of {} rays, first {:?}: {:?} vs {:?}",
-            diff.len(),
-            rays.len(),
-            diff.first().map(|&i| rays[i]),
-            diff.first().map(|&i| got[i]),
-            diff.first().map(|&i| single[i]),
-        );
-        let mut occ = vec![false; rays.len()];
-        occluded(bvh, level, rays, &mut occ);
-        assert_eq!(occ, occ1, "{level}");
+        for frusta in [Frusta::Auto, Frusta::Always, Frusta::Never] {
+            let mut got = vec![None; rays.len()];
+            intersect_with(bvh, level, rays, &mut got, frusta);
+            let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
+            assert!(
+                diff.is_empty(),
+                "{level} {frusta:?}: packet hits differ from single-ray hits for {} of {} rays, first {:?}: {:?} vs {:?}",
+                diff.len(),
+                rays.len(),
+                diff.first().map(|&i| rays[i]),
+                diff.first().map(|&i| got[i]),
+                diff.first().map(|&i| single[i]),
+            );
+            let mut occ = vec![false; rays.len()];
+            occluded_with(bvh, level, rays, &mut occ, frusta);
+            assert_eq!(occ, occ1, "{level} {frusta:?}");
+        }
     }
 
     /// Packets of `level`'s width give the single-ray answers bit for bit (one test per vector
@@ -957,7 +1044,9 @@ mod tests {
     /// matter: rays through the vertices of a bumpy height field, in packets of one sign per
     /// axis, whose triangles' rounded t can fall a few ulps short of their boxes' rounded
     /// entries (a case a review found: without a margin on the boxes' far bound, a packet and
-    /// a single ray that meet the boxes in different orders keep different triangles).
+    /// a single ray that meet the boxes in different orders keep different triangles). A
+    /// quarter of the packets are one ray sixteen times: their frustum's far end is that
+    /// ray's, so a frustum not widened as the ray's own box tests are fails here.
     fn packets_agree_at_rounding_ties(level: Isa) {
         let mut seed = 99u64;
         let mut r = || bench_lcg(&mut seed);
@@ -982,7 +1071,7 @@ mod tests {
         let mut rays = Vec::new();
         for _ in 0..6000 {
             let base = Vec3::new(r() * 6.0 - 3.0, r() * 6.0 - 3.0, 2.0 + r() * 3.0);
-            let spread = [0.01f32, 0.3, 2.0][rays.len() / 16 % 3];
+            let spread = [0.0f32, 0.01, 0.3, 2.0][rays.len() / 16 % 4];
             let (tx, ty) = (r() * 6.0 - 3.0, r() * 6.0 - 3.0);
             for _ in 0..16 {
                 let o = base + Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5) * spread;
@@ -1003,6 +1092,28 @@ mod tests {
     }
     gonio_simd::level_tests!(packets_agree_at_rounding_ties, except scalar);
 
+    /// A node of random boxes for the box tests: every seventh flat, every seventh but one
+    /// inverted (empty), slot 2 unused.
+    pub(super) fn random_node(i: usize, r: &mut impl FnMut() -> f32) -> Node4 {
+        let mut node = Node4 {
+            lo: [[0.0; 4]; 3],
+            hi: [[0.0; 4]; 3],
+            child: [0; 4],
+            count: [0, 3, EMPTY, 1],
+        };
+        for a in 0..3 {
+            for c in 0..4 {
+                let (p, q) = (r(), r());
+                (node.lo[a][c], node.hi[a][c]) = match i % 7 {
+                    0 => (p, p),
+                    1 => (p.max(q), p.min(q)),
+                    _ => (p.min(q), p.max(q)),
+                };
+            }
+        }
+        node
+    }
+
     /// The four-at-once slab test gives the one-at-a-time answers bit for bit, on nodes of
     /// random boxes (empty slots, flat and inverted boxes) and rays with zero, infinite and
     /// NaN reciprocals.
@@ -1013,22 +1124,7 @@ mod tests {
         let specials = [0.0, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1.0];
         let mut hits = 0;
         for i in 0..20_000 {
-            let mut node = Node4 {
-                lo: [[0.0; 4]; 3],
-                hi: [[0.0; 4]; 3],
-                child: [0; 4],
-                count: [0, 3, EMPTY, 1],
-            };
-            for a in 0..3 {
-                for c in 0..4 {
-                    let (p, q) = (r(), r());
-                    (node.lo[a][c], node.hi[a][c]) = match i % 7 {
-                        0 => (p, p),
-                        1 => (p.max(q), p.min(q)),
-                        _ => (p.min(q), p.max(q)),
-                    };
-                }
-            }
+            let node = random_node(i, &mut r);
             let o = [r(), r(), r()];
             let mut inv = [1.0 / r(), 1.0 / r(), 1.0 / r()];
             if i % 5 == 0 {

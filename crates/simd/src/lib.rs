@@ -173,6 +173,26 @@ pub trait Simd: Copy + Send + Sync + 'static + std::fmt::Debug {
     /// ignores `k`).
     fn lane(self, v: Self::F, k: usize) -> f32;
 
+    /// The least lane of `v` (for vectors without NaN lanes; with one, some lane).
+    #[inline(always)]
+    fn reduce_min(self, v: Self::F) -> f32 {
+        let mut a = [0f32; 16];
+        self.store(v, &mut a);
+        a[1..Self::LANES]
+            .iter()
+            .fold(a[0], |m, &x| if x < m { x } else { m })
+    }
+
+    /// The greatest lane of `v` (for vectors without NaN lanes; with one, some lane).
+    #[inline(always)]
+    fn reduce_max(self, v: Self::F) -> f32 {
+        let mut a = [0f32; 16];
+        self.store(v, &mut a);
+        a[1..Self::LANES]
+            .iter()
+            .fold(a[0], |m, &x| if x > m { x } else { m })
+    }
+
     /// `base[idx[k]]` for lanes in `m`, 0.0 elsewhere; the indices of lanes outside `m` are
     /// never used.
     ///

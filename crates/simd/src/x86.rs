@@ -75,6 +75,53 @@ macro_rules! arr_lane {
 
 // SAFETY (all backends): a token value proves the CPU has the backend's features (see the
 // module comment), so each intrinsic runs on hardware that implements it.
+/// `_mm_min_ps` (`MIN`) or `_mm_max_ps`.
+#[inline(always)]
+fn min_max<const MIN: bool>(a: __m128, b: __m128) -> __m128 {
+    // SAFETY: SSE is part of x86-64.
+    unsafe {
+        if MIN {
+            _mm_min_ps(a, b)
+        } else {
+            _mm_max_ps(a, b)
+        }
+    }
+}
+
+/// The least (`MIN`) or greatest of the four lanes of `v`: two steps of halves.
+#[inline(always)]
+fn fold4<const MIN: bool>(v: __m128) -> f32 {
+    // SAFETY: SSE is part of x86-64.
+    unsafe {
+        let m = min_max::<MIN>(v, _mm_movehl_ps(v, v));
+        _mm_cvtss_f32(min_max::<MIN>(m, _mm_shuffle_ps::<0b01>(m, m)))
+    }
+}
+
+/// The lanes of the two 128-bit halves of `v` paired by [`min_max`].
+///
+/// # Safety
+/// AVX must be enabled.
+#[inline(always)]
+unsafe fn fold8<const MIN: bool>(v: __m256) -> __m128 {
+    unsafe { min_max::<MIN>(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v)) }
+}
+
+/// The low (`k` = 0) or high 256-bit half of `v`.
+///
+/// # Safety
+/// AVX-512 F must be enabled.
+#[inline(always)]
+unsafe fn half16(v: __m512, k: usize) -> __m256 {
+    unsafe {
+        if k == 0 {
+            _mm512_castps512_ps256(v)
+        } else {
+            _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(v)))
+        }
+    }
+}
+
 impl Simd for Sse4 {
     const LANES: usize = 4;
     const LEVEL: Level = Level::Sse4;
@@ -257,6 +304,14 @@ impl Simd for Sse4 {
     #[inline(always)]
     fn lane(self, v: __m128, k: usize) -> f32 {
         arr_lane!(v, k, f32, 4)
+    }
+    #[inline(always)]
+    fn reduce_min(self, v: __m128) -> f32 {
+        fold4::<true>(v)
+    }
+    #[inline(always)]
+    fn reduce_max(self, v: __m128) -> f32 {
+        fold4::<false>(v)
     }
     #[inline(always)]
     unsafe fn gather(self, base: &[f32], idx: __m128i, m: __m128) -> __m128 {
@@ -466,6 +521,14 @@ impl Simd for Avx2 {
     #[inline(always)]
     fn lane(self, v: __m256, k: usize) -> f32 {
         arr_lane!(v, k, f32, 8)
+    }
+    #[inline(always)]
+    fn reduce_min(self, v: __m256) -> f32 {
+        fold4::<true>(unsafe { fold8::<true>(v) })
+    }
+    #[inline(always)]
+    fn reduce_max(self, v: __m256) -> f32 {
+        fold4::<false>(unsafe { fold8::<false>(v) })
     }
     #[inline(always)]
     unsafe fn gather(self, base: &[f32], idx: __m256i, m: __m256) -> __m256 {
@@ -687,6 +750,20 @@ impl Simd for Avx512 {
     #[inline(always)]
     fn lane(self, v: __m512, k: usize) -> f32 {
         arr_lane!(v, k, f32, 16)
+    }
+    #[inline(always)]
+    fn reduce_min(self, v: __m512) -> f32 {
+        unsafe {
+            let h = _mm256_min_ps(half16(v, 0), half16(v, 1));
+            fold4::<true>(fold8::<true>(h))
+        }
+    }
+    #[inline(always)]
+    fn reduce_max(self, v: __m512) -> f32 {
+        unsafe {
+            let h = _mm256_max_ps(half16(v, 0), half16(v, 1));
+            fold4::<false>(fold8::<false>(h))
+        }
     }
     #[inline(always)]
     unsafe fn gather(self, base: &[f32], idx: __m512i, m: __mmask16) -> __m512 {
