@@ -116,7 +116,48 @@ pub fn exr_bytes(img: &Image, info: Option<&ShardInfo>) -> Result<Vec<u8>, Strin
         .write()
         .to_buffered(&mut bytes)
         .map_err(|e| format!("encoding OpenEXR: {e}"))?;
-    Ok(bytes.into_inner())
+    let mut bytes = bytes.into_inner();
+    sort_header_attributes(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// Put the attributes of a single-part EXR header in name order, in place. The encoder
+/// writes custom attributes in a hash map's order, which changes from run to run, so the
+/// same image would give different bytes; a permutation of the header's attributes keeps its
+/// length, so the offset table after it stays right.
+fn sort_header_attributes(bytes: &mut [u8]) -> Result<(), String> {
+    let bad = || "encoding OpenEXR: unexpected header layout".to_string();
+    // After the magic number and version: (name\0, type\0, i32 size, value)... then \0.
+    let start = 8;
+    let mut at = start;
+    let mut attrs: Vec<(usize, usize)> = Vec::new();
+    let nul = |from: usize| -> Result<usize, String> {
+        let tail = bytes.get(from..).ok_or_else(bad)?;
+        Ok(from + tail.iter().position(|&b| b == 0).ok_or_else(bad)?)
+    };
+    while *bytes.get(at).ok_or_else(bad)? != 0 {
+        let type_end = nul(nul(at)? + 1)?;
+        let size = bytes.get(type_end + 1..type_end + 5).ok_or_else(bad)?;
+        let size = i32::from_le_bytes(size.try_into().map_err(|_| bad())?);
+        let end = type_end + 5 + usize::try_from(size).map_err(|_| bad())?;
+        if end > bytes.len() {
+            return Err(bad());
+        }
+        attrs.push((at, end));
+        at = end;
+    }
+    let header = &bytes[start..at];
+    let name = |&(a, _): &(usize, usize)| {
+        let n = &bytes[a..];
+        n[..n.iter().position(|&b| b == 0).unwrap_or(n.len())].to_vec()
+    };
+    attrs.sort_by_key(name);
+    let sorted: Vec<u8> = attrs
+        .iter()
+        .flat_map(|&(a, e)| header[a - start..e - start].iter().copied())
+        .collect();
+    bytes[start..at].copy_from_slice(&sorted);
+    Ok(())
 }
 
 /// Write `img` as OpenEXR, atomically.
@@ -442,6 +483,31 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The same image and metadata give the same bytes every time (the encoder's custom
+    /// attributes come in a hash map, whose order changes with each map), and the sorted
+    /// header still reads back.
+    #[test]
+    fn exr_bytes_do_not_depend_on_the_attribute_map_order() {
+        let img = Image {
+            width: 2,
+            height: 2,
+            rgb: vec![Vec3::ONE; 4],
+        };
+        let info = ShardInfo {
+            size: [2, 2],
+            crop: [0, 0, 2, 2],
+            samples: [0, 4],
+            seed: 7,
+            scene: "0123456789abcdef".into(),
+            exposure: 1.0,
+        };
+        let first = exr_bytes(&img, Some(&info)).unwrap();
+        for _ in 0..8 {
+            assert_eq!(exr_bytes(&img, Some(&info)).unwrap(), first);
+        }
+        assert_eq!(shard_info("x", &decode_exr(&first).unwrap()).unwrap(), info);
+    }
 
     #[test]
     fn exr_round_trips_pixels_in_order_with_the_metadata() {
