@@ -3,17 +3,23 @@
 //! and each triangle against all their lanes. Single rays have their own loop (descending
 //! straight into the nearest child) and test a node's four child boxes, and a leaf's
 //! triangles, four at a time (SSE2 on x86-64). Both compute every box and triangle test with
-//! the same operations (no fused multiply-add, so every backend rounds alike), and ties at
-//! equal t go to the lowest triangle index, so the order in which a ray meets the triangles
-//! it tests does not change its answer. Which boxes it tests could depend on the order (a box
-//! is rejected against the closest hit so far, and at a vertex a triangle's rounded t can
-//! fall short of its box's rounded entry), so boxes pass up to `BOX_MARGIN` beyond the
-//! closest hit: that packets give the single-ray answers bit for bit is what
-//! `packets_give_the_single_ray_answers` and `packets_agree_at_rounding_ties` check, on rays
-//! through vertices and edges among others. Packet traversal falls back to single rays for a
-//! subtree when at most `FALLBACK` lanes still want it. A coherent packet tests inner nodes as
-//! a frustum (`frustum.rs`): one test bounds all its lanes' for a node's four children; leaves
-//! still get each lane's test, and the margin makes the order it visits them in harmless.
+//! the same operations (no fused multiply-add, so every backend rounds alike).
+//!
+//! Packets give the single rays' answers bit for bit, whatever order either visits the
+//! boxes in, by two rules. Ties at equal t go to the lowest triangle index. And a hit's t is
+//! never taken before the ray's entry into the triangle's leaf box: where Möller-Trumbore's
+//! rounded t falls short of it (a few ulps at a vertex, far more for a ray grazing a sliver),
+//! the hit counts at the entry ([`clamp_to_entry`]). So every box on the way to the winning
+//! triangle is entered no later than its t, passes against any closest hit found so far, and
+//! the answer is the least (t, index) over the triangles a ray can reach, not the first one it
+//! happened to meet. `packets_give_the_single_ray_answers`, `packets_agree_at_rounding_ties`
+//! and `packets_agree_on_grazing_slivers` check this on rays through vertices and edges,
+//! grazing rays and slivers, with and without frusta.
+//!
+//! Packet traversal falls back to single rays for a subtree when at most `FALLBACK` lanes
+//! still want it. A coherent packet tests inner nodes as a frustum (`frustum.rs`): one test
+//! bounds all its lanes' for a node's four children (its inner children then carry all the
+//! lanes, so such a packet never falls back); leaves still get each lane's test.
 
 mod frustum;
 
@@ -26,19 +32,12 @@ use gonio_simd::{Isa, Kernel, Scalar, Simd};
 /// Lanes at or below which a packet continues ray by ray.
 pub const FALLBACK: u32 = 1;
 
-/// How far beyond the closest hit so far a box still passes, relative (2^-18, 64 ulps): a
-/// triangle's rounded t can fall a few ulps short of its box's rounded entry, and without
-/// the margin whether that triangle is tested, so which of two at (nearly) the same t wins,
-/// would depend on the order a ray meets the boxes, which differs between packets and single
-/// rays (`packets_agree_at_rounding_ties`).
-const BOX_MARGIN: f32 = 1.0 / 262_144.0;
-
-/// The far bound box tests take for closest hits so far at `t`: `t` widened by
-/// [`BOX_MARGIN`], `max(t, t·(1 + m))` (no wider for negative t). Packets and single rays
-/// (`Scalar`) share it, so they round alike.
+/// A triangle hit at Möller-Trumbore's `t` counted no earlier than the ray's entry `tn` into
+/// the triangle's leaf box (see the module doc). Packets and single rays (`Scalar`) share it,
+/// so they round alike.
 #[inline(always)]
-fn reach<S: Simd>(s: S, t: S::F) -> S::F {
-    s.max(t, s.mul(t, s.splat(1.0 + BOX_MARGIN)))
+fn clamp_to_entry<S: Simd>(s: S, t: S::F, tn: S::F) -> S::F {
+    s.max(t, tn)
 }
 
 /// Rays of one packet, structure of arrays.
@@ -275,8 +274,9 @@ fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) 
 
 /// A stack entry: a child reference (inner: wide node index; leaf: first triangle), its
 /// [`Node4::count`] (0 for an inner node; a leaf's triangle count and first [`Tri4`]), the
-/// lanes that want it, and the entry distance (of the packet's first active lane) it is
-/// ordered by.
+/// lanes that want it, and an entry distance: a single ray's own, a packet's first active
+/// lane's, or a frustum's lower bound of its lanes' (packets keep each lane's own for leaves
+/// in [`Stacks::tn`]).
 #[derive(Clone, Copy, Default)]
 struct Entry {
     index: u32,
@@ -298,11 +298,13 @@ impl Node4 {
     }
 }
 
-/// The stacks of one batch of rays: one for packets, one for the lanes a packet finishes one
-/// by one ([`single_from`], which runs while the packet's stack is in use). Made once per
-/// batch, not per packet: each is [`crate::bvh::TRAVERSAL_STACK`] entries.
-struct Stacks {
+/// The stacks of one batch of rays: one for packets (with, beside each leaf entry, its lanes'
+/// own entry distances), one for the lanes a packet finishes one by one ([`single_from`],
+/// which runs while the packet's stack is in use). Made once per batch, not per packet: each
+/// is [`crate::bvh::TRAVERSAL_STACK`] entries.
+struct Stacks<S: Simd> {
     packet: [Entry; crate::bvh::TRAVERSAL_STACK],
+    tn: [S::F; crate::bvh::TRAVERSAL_STACK],
     single: [Entry; crate::bvh::TRAVERSAL_STACK],
 }
 
@@ -319,11 +321,12 @@ fn traverse<S: Simd, const ANY: bool>(
     active: S::M,
     root: u32,
     stats: &mut u64,
-    stacks: &mut Stacks,
+    stacks: &mut Stacks<S>,
     frustum: Option<Frustum>,
 ) {
     let Stacks {
         packet: stack,
+        tn: lane_tn,
         single,
     } = stacks;
     let mut fr = frustum;
@@ -351,7 +354,7 @@ fn traverse<S: Simd, const ANY: bool>(
             continue;
         }
         if e.count > 0 {
-            if leaf::<S, ANY>(s, bvh, e, r, best, m, stats) {
+            if leaf::<S, ANY>(s, bvh, e, lane_tn[sp], r, best, m, stats) {
                 if let Some(f) = &mut fr {
                     // The frustum reaches as far as its lanes' closest hits now.
                     let open = if ANY {
@@ -366,7 +369,7 @@ fn traverse<S: Simd, const ANY: bool>(
         }
         if fr.is_some_and(|f| f.beyond(e.tn)) {
             // An inner node every lane now enters beyond its closest hit (see
-            // `traverse_single`): none of its boxes would pass.
+            // `traverse_single`): nothing below it can give a closer hit.
             continue;
         }
         if mb.count_ones() <= FALLBACK {
@@ -375,12 +378,12 @@ fn traverse<S: Simd, const ANY: bool>(
             continue;
         }
         let node = &bvh.wide[e.index as usize];
-        // Children hit by any lane, ordered by the first active lane's entry distances (which
-        // do not depend on t_max: the scalar slab4's for that lane).
-        let lead = mb.trailing_zeros() as usize;
+        // Children hit by any lane (for a leaf, with each lane's entry distance), ordered by
+        // the frustum's entry bounds or else the first active lane's entries (the scalar
+        // slab4's for that lane). The order does not change the answers (module doc).
         let mut kids = [(0f32, 0usize, 0u32); 4];
+        let mut tns = [s.splat(0.0); 4];
         let mut nk = 0;
-        let far = reach(s, best.t);
         if let Some(f) = &fr {
             // One test for the four children; lanes box by box only for the leaves, so a leaf
             // gets the lanes the test without a frustum gives it.
@@ -391,7 +394,11 @@ fn traverse<S: Simd, const ANY: bool>(
                 let lanes = if node.count[c] == 0 {
                     mb
                 } else {
-                    s.bits(slab::<S>(s, node, c, r, far, m).0)
+                    let (h, t) = slab::<S>(s, node, c, r, best.t, m);
+                    if !ANY {
+                        tns[c] = t;
+                    }
+                    s.bits(h)
                 };
                 if lanes != 0 {
                     kids[nk] = (tn[c], c, lanes);
@@ -399,22 +406,31 @@ fn traverse<S: Simd, const ANY: bool>(
                 }
             }
         } else {
-            for c in 0..4 {
+            let lead = mb.trailing_zeros() as usize;
+            for (c, lane_tn) in tns.iter_mut().enumerate() {
                 if node.count[c] == EMPTY {
                     continue;
                 }
-                let (hit, tn) = slab::<S>(s, node, c, r, far, m);
+                let (hit, tn) = slab::<S>(s, node, c, r, best.t, m);
                 let hb = s.bits(hit);
                 if hb != 0 {
                     kids[nk] = (s.lane(tn, lead), c, hb);
+                    if !ANY {
+                        *lane_tn = tn;
+                    }
                     nk += 1;
                 }
             }
         }
-        // Far to near, so the nearest child is visited first. The stack is sized from the depth cap that `Bvh::build` guarantees: it cannot fill.
+        // Far to near, so the nearest child is visited first. The stack is sized from the
+        // depth cap that `Bvh::build` guarantees: it cannot fill.
         far_to_near(&mut kids[..nk], |k| k.0);
         for &(tn, c, lanes) in &kids[..nk] {
             stack[sp] = node.entry(c, lanes, tn);
+            if !ANY {
+                // Any-hit needs no clamp: its boxes' far bound stays t_max until it is done.
+                lane_tn[sp] = tns[c];
+            }
             sp += 1;
         }
     }
@@ -423,10 +439,9 @@ fn traverse<S: Simd, const ANY: bool>(
 /// One ray's closest-hit (with ANY, any-hit) traversal from wide node `root` on `stack`:
 /// the packets' box tests, and their triangle tests four at a time ([`leaf_single`]). It
 /// descends straight into the nearest child hit and stacks the others far to near. A stacked
-/// inner node the ray now enters beyond its closest hit is skipped: every box below lies
-/// inside it, so (the slab test being monotonic in the planes) none of them would pass. A
-/// stacked leaf is not: a triangle's rounded t can fall short of its box's rounded entry (at
-/// a vertex), and the packets, which test it, must find what single rays find.
+/// node the ray now enters beyond its closest hit is skipped: a hit in it would count at its
+/// entry or later ([`clamp_to_entry`]; every box below lies inside it, and the slab test is
+/// monotonic in the planes), so none would be taken.
 #[inline(always)]
 fn traverse_single<const ANY: bool>(
     bvh: &Bvh,
@@ -450,7 +465,7 @@ fn traverse_single<const ANY: bool>(
             }
         } else {
             let node = &bvh.wide[cur.index as usize];
-            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, reach(Scalar, best.t));
+            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, best.t);
             if hit != 0 {
                 let mut kids = [Entry::default(); 4];
                 let mut nk = 0;
@@ -470,14 +485,14 @@ fn traverse_single<const ANY: bool>(
                 continue;
             }
         }
-        // The next stacked child the ray may still hit in (see above for why leaves stay).
+        // The next stacked child the ray may still hit in.
         loop {
             if sp == 0 {
                 return;
             }
             sp -= 1;
             cur = stack[sp];
-            if cur.count > 0 || cur.tn <= reach(Scalar, best.t) {
+            if cur.tn <= best.t {
                 break;
             }
         }
@@ -496,12 +511,15 @@ fn far_to_near<T: Copy>(kids: &mut [T], tn: impl Fn(&T) -> f32) {
     }
 }
 
-/// The triangles of leaf entry `e` against lanes `m`, merged into `best`; whether any hit.
+/// The triangles of leaf entry `e` (which lanes enter at `tn`) against lanes `m`, merged into
+/// `best` ([`clamp_to_entry`]); whether any hit.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn leaf<S: Simd, const ANY: bool>(
     s: S,
     bvh: &Bvh,
     e: Entry,
+    tn: S::F,
     r: &Rays<S>,
     best: &mut Best<S>,
     m: S::M,
@@ -513,7 +531,7 @@ fn leaf<S: Simd, const ANY: bool>(
         *stats += 1;
         let (h, t, u, v) = triangle::<S>(s, &bvh.tris[i as usize], r, best.t, m);
         if s.bits(h) != 0 {
-            merge::<S, ANY>(s, best, h, t, u, v, i);
+            merge::<S, ANY>(s, best, h, clamp_to_entry(s, t, tn), u, v, i);
             any = true;
         }
     }
@@ -573,7 +591,8 @@ fn leaf_single<const ANY: bool>(
         while hit != 0 {
             let j = hit.trailing_zeros() as usize;
             hit &= hit - 1;
-            merge::<Scalar, ANY>(Scalar, best, true, t[j], u[j], v[j], q.prim[j]);
+            let tj = clamp_to_entry(Scalar, t[j], e.tn);
+            merge::<Scalar, ANY>(Scalar, best, true, tj, u[j], v[j], q.prim[j]);
             if ANY {
                 return true;
             }
@@ -756,8 +775,9 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     let extent = tr.bvh.extent();
     let mut i = 0;
     let mut buf = [[0f32; 16]; 8];
-    let mut stacks = Stacks {
+    let mut stacks = Stacks::<S> {
         packet: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
+        tn: [s.splat(0.0); crate::bvh::TRAVERSAL_STACK],
         single: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
     };
     while i < n {
@@ -1040,21 +1060,15 @@ mod tests {
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
 
-    /// Packets give the single-ray answers bit for bit where the order of the visits could
-    /// matter: rays through the vertices of a bumpy height field, in packets of one sign per
-    /// axis, whose triangles' rounded t can fall a few ulps short of their boxes' rounded
-    /// entries (a case a review found: without a margin on the boxes' far bound, a packet and
-    /// a single ray that meet the boxes in different orders keep different triangles). A
-    /// quarter of the packets are one ray sixteen times: their frustum's far end is that
-    /// ray's, so a frustum not widened as the ray's own box tests are fails here.
-    fn packets_agree_at_rounding_ties(level: Isa) {
-        let mut seed = 99u64;
-        let mut r = || bench_lcg(&mut seed);
+    /// A 32 × 32 height field of side 8 about the origin in z = 0, heights within ±amp/2: its
+    /// vertices and two triangles a cell.
+    fn height_field(amp: f32, seed: u64) -> (Vec<Vec3>, Vec<Tri>) {
+        let mut seed = seed;
         let n = 32;
         let mut verts = Vec::new();
         for j in 0..=n {
             for i in 0..=n {
-                let z = (r() - 0.5) * 0.3;
+                let z = (bench_lcg(&mut seed) - 0.5) * amp;
                 verts.push(Vec3::new(i as f32 * 0.25 - 4.0, j as f32 * 0.25 - 4.0, z));
             }
         }
@@ -1067,6 +1081,20 @@ mod tests {
                 tris.push(Tri::new(verts[a], verts[d], verts[c]));
             }
         }
+        (verts, tris)
+    }
+
+    /// Packets give the single-ray answers bit for bit where the order of the visits could
+    /// matter: rays through the vertices of a bumpy height field, in packets of one sign per
+    /// axis, whose triangles' rounded t can fall a few ulps short of their boxes' rounded
+    /// entries (a case a review found: a packet and a single ray that met the boxes in
+    /// different orders kept different triangles). A quarter of the packets are one ray
+    /// sixteen times, so that a frustum's far end is one ray's own.
+    fn packets_agree_at_rounding_ties(level: Isa) {
+        let (verts, tris) = height_field(0.3, 99);
+        let n = 32;
+        let mut seed = 98u64;
+        let mut r = || bench_lcg(&mut seed);
         let bvh = Bvh::build(&tris);
         let mut rays = Vec::new();
         for _ in 0..6000 {
@@ -1091,6 +1119,86 @@ mod tests {
         assert_packets_match_single_rays(&bvh, &rays, level);
     }
     gonio_simd::level_tests!(packets_agree_at_rounding_ties, except scalar);
+
+    /// Packets give the single-ray answers where Möller-Trumbore's rounded t falls far short
+    /// of the box entry, beyond any fixed margin (cases a review found): a ray grazing a large
+    /// triangle A (t 0.5 against its box's entry 0.97) and a ray nearly in the plane of a
+    /// sliver A (0.47 % short), each with a tiny triangle C on the ray between the two, in
+    /// another subtree, and a near-parallel second lane, in either lane order (single rays
+    /// meet C first; a frustum, or the other lane leading, enters A's subtree first). Then
+    /// camera-like packets at grazing angles over flatter and flatter height fields.
+    fn packets_agree_on_grazing_slivers(level: Isa) {
+        let speck = |o: Vec3, d: Vec3, t: f32, side: Vec3| {
+            let q = o + d * t;
+            let u1 = d.normalize().cross(side).normalize() * 1e-4;
+            let u2 = d.normalize().cross(u1).normalize() * 1e-4;
+            Tri::new(q - u1 - u2, q + u1 * 2.0 - u2, q - u1 + u2 * 2.0)
+        };
+        let shifted = |t: &Tri, by: Vec3| Tri::new(t.v0 + by, t.v0 + t.e1 + by, t.v0 + t.e2 + by);
+        let ray = |o, d| Ray {
+            o,
+            d,
+            t_min: 0.0,
+            t_max: f32::INFINITY,
+        };
+        // Grazing: A, C at t = 0.967, clutter beside A (so its leaf lies below inner nodes).
+        let a = Tri::new(
+            Vec3::new(0.666788, 0.63782406, 0.05230689),
+            Vec3::new(-0.91576004, -0.04073441, -0.19004087),
+            Vec3::new(-0.8286433, 0.6699587, -0.17043915),
+        );
+        let o = Vec3::new(-5.332845, -1.3349886, -0.8608872);
+        let d = Vec3::new(-0.78231114, 0.61617094, -0.1640288) - o;
+        let mut tris = vec![a, speck(o, d, 0.967, Vec3::Z)];
+        for k in 0..64 {
+            let v = Vec3::new(
+                -0.41 + 0.0125 * (k % 8) as f32,
+                0.37 + 0.0125 * (k / 8) as f32,
+                -0.1,
+            );
+            tris.push(Tri::new(v, v + Vec3::X * 0.005, v + Vec3::Y * 0.005));
+        }
+        let dl = d + Vec3::new(0.04, 0.0, 0.0);
+        let rays = [ray(o, d), ray(o, dl), ray(o, dl), ray(o, d)];
+        assert_packets_match_single_rays(&Bvh::build(&tris), &rays[..2], level);
+        assert_packets_match_single_rays(&Bvh::build(&tris), &rays[2..], level);
+        // Sliver: A, C at t = 0.9945, copies of each beside them.
+        let a = Tri::new(
+            Vec3::new(0.04131162, 0.9699756, 0.1311328),
+            Vec3::new(-0.20927536, 0.12288165, 0.11705706),
+            Vec3::new(-0.43607163, -0.6396146, 0.15038963),
+        );
+        let o = Vec3::new(-0.163905, 0.54485255, 3.0722158);
+        let d = Vec3::new(-0.10601443, -0.6245984, -2.9323432);
+        let c = speck(o, d, 0.9945, Vec3::X);
+        let mut tris = vec![a, c];
+        tris.extend((1..=32).map(|k| shifted(&a, Vec3::X * (0.05 * k as f32))));
+        tris.extend((1..16).map(|k| shifted(&c, Vec3::X * (-0.005 * k as f32))));
+        let bvh = Bvh::build(&tris);
+        let dl = d * Vec3::new(1.0, 1.0, 1.004);
+        assert_packets_match_single_rays(&bvh, &[ray(o, d), ray(o, dl)], level);
+        assert_packets_match_single_rays(&bvh, &[ray(o, dl), ray(o, d)], level);
+        // Grazing camera packets (4 × 4 fans) over height fields down to a flat one.
+        let mut seed = 7u64;
+        let mut r = || bench_lcg(&mut seed);
+        for (amp, h) in [(0.3f32, 0.4f32), (0.02, 0.03), (0.002, 0.003), (0.0, 0.001)] {
+            let bvh = Bvh::build(&height_field(amp, 99).1);
+            let mut rays = Vec::new();
+            for _ in 0..1000 {
+                let eye = Vec3::new(r() * 2.0 - 5.0, r() * 6.0 - 3.0, h * (1.0 + r()));
+                let yaw = (r() - 0.5) * 1.0;
+                let spread = [0.0f32, 0.002, 0.01, 0.05][rays.len() / 16 % 4];
+                for k in 0..16 {
+                    let (dx, dy) = ((k % 4) as f32 - 1.5, (k / 4) as f32 - 1.5);
+                    let ang = yaw + dx * spread;
+                    let el = -(h / 4.0) * (1.0 + dy * spread * 10.0);
+                    rays.push(ray(eye, Vec3::new(ang.cos(), ang.sin(), el)));
+                }
+            }
+            assert_packets_match_single_rays(&bvh, &rays, level);
+        }
+    }
+    gonio_simd::level_tests!(packets_agree_on_grazing_slivers, except scalar);
 
     /// A node of random boxes for the box tests: every seventh flat, every seventh but one
     /// inverted (empty), slot 2 unused.

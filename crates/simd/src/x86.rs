@@ -73,8 +73,6 @@ macro_rules! arr_lane {
     }};
 }
 
-// SAFETY (all backends): a token value proves the CPU has the backend's features (see the
-// module comment), so each intrinsic runs on hardware that implements it.
 /// `_mm_min_ps` (`MIN`) or `_mm_max_ps`.
 #[inline(always)]
 fn min_max<const MIN: bool>(a: __m128, b: __m128) -> __m128 {
@@ -122,6 +120,8 @@ unsafe fn half16(v: __m512, k: usize) -> __m256 {
     }
 }
 
+// SAFETY (all backends): a token value proves the CPU has the backend's features (see the
+// module comment), so each intrinsic runs on hardware that implements it.
 impl Simd for Sse4 {
     const LANES: usize = 4;
     const LEVEL: Level = Level::Sse4;

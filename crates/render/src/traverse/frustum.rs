@@ -3,11 +3,12 @@
 //! lanes' own slab tests at inner nodes (a box the frustum rejects, every lane rejects). Used
 //! by [`super::traverse`] for packets whose lanes agree on every direction sign and spread
 //! little ([`FRUSTUM_SPREAD`], [`FRUSTUM_ORIGINS`]); leaves still get each lane's own test,
-//! so answers stay the single rays' bit for bit.
+//! and the order the frustum visits children in does not change the answers (the rules in
+//! `traverse.rs`'s module doc), so they stay the single rays' bit for bit.
 
-use super::{reach, Rays, Sides};
+use super::{Rays, Sides};
 use crate::bvh::Node4;
-use gonio_simd::{Scalar, Simd};
+use gonio_simd::Simd;
 
 /// Most spread of a packet's directions (the largest range of a component, over the least
 /// length the ranges allow) for which it traverses as a frustum: a 4×4 pixel block of a 60°
@@ -33,8 +34,7 @@ pub(crate) enum Frusta {
 }
 
 /// A packet's rays as intervals: per axis the least and greatest origin and reciprocal
-/// direction of its active lanes, their least `t_min`, and their greatest closest hit so far
-/// widened as the lanes' own box tests widen theirs ([`super::reach`]).
+/// direction of its active lanes, their least `t_min`, and their greatest closest hit so far.
 /// Its box test ([`frustum4`]) bounds every lane's slab test from below and above with the
 /// same operations on the interval ends (rounding is monotonic), so a box it rejects, every
 /// lane's own test rejects: an inner node then takes one test for four children, not one per
@@ -85,7 +85,7 @@ impl Frustum {
             i_hi: [0.0; 3],
             high: [false; 3],
             t_lo: lane_range(s, r.t_min, m)?.0,
-            t_hi: reach(Scalar, lane_range(s, t, m)?.1),
+            t_hi: lane_range(s, t, m)?.1,
         };
         // The directions' spread from the reciprocals' ranges (1/inv keeps the sign and
         // order), against the least length they allow.
@@ -104,15 +104,15 @@ impl Frustum {
         (frusta == Frusta::Always || coherent).then_some(f)
     }
 
-    /// Reach as far as the closest hits `t` of the lanes `open` (those still looking) reach.
+    /// Reach as far as the closest hits `t` of the lanes `open` (those still looking).
     #[inline(always)]
     pub(super) fn shrink<S: Simd>(&mut self, s: S, t: S::F, open: S::M) {
         if let Some((_, hi)) = lane_range(s, t, open) {
-            self.t_hi = reach(Scalar, hi);
+            self.t_hi = hi;
         }
     }
 
-    /// Whether an entry distance lies beyond every lane's reach ([`super::reach`]) so far.
+    /// Whether an entry distance lies beyond every lane's closest hit so far.
     #[inline(always)]
     pub(super) fn beyond(&self, tn: f32) -> bool {
         tn > self.t_hi
