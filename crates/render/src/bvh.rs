@@ -43,6 +43,9 @@ pub struct Node {
 /// A closest hit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hit {
+    /// Distance along the ray: Möller-Trumbore's t, or the ray's entry into the triangle's
+    /// leaf box where that t fell short of it (by a few ulps at a vertex, more at grazing
+    /// incidence), which keeps answers independent of the traversal order.
     pub t: f32,
     /// Index into the BVH's (reordered) triangles; map with [`Bvh::original`].
     pub prim: u32,

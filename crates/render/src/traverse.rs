@@ -298,8 +298,8 @@ impl Node4 {
     }
 }
 
-/// The stacks of one batch of rays: one for packets (with, beside each leaf entry, its lanes'
-/// own entry distances), one for the lanes a packet finishes one by one ([`single_from`],
+/// The stacks of one batch of rays: one for packets (with, beside each closest-hit leaf entry,
+/// its lanes' own entry distances; other slots are not read), one for the lanes a packet finishes one by one ([`single_from`],
 /// which runs while the packet's stack is in use). Made once per batch, not per packet: each
 /// is [`crate::bvh::TRAVERSAL_STACK`] entries.
 struct Stacks<S: Simd> {
@@ -407,7 +407,7 @@ fn traverse<S: Simd, const ANY: bool>(
             }
         } else {
             let lead = mb.trailing_zeros() as usize;
-            for (c, lane_tn) in tns.iter_mut().enumerate() {
+            for (c, kid_tn) in tns.iter_mut().enumerate() {
                 if node.count[c] == EMPTY {
                     continue;
                 }
@@ -416,7 +416,7 @@ fn traverse<S: Simd, const ANY: bool>(
                 if hb != 0 {
                     kids[nk] = (s.lane(tn, lead), c, hb);
                     if !ANY {
-                        *lane_tn = tn;
+                        *kid_tn = tn;
                     }
                     nk += 1;
                 }
@@ -1029,14 +1029,19 @@ mod tests {
         (hits, occ)
     }
 
-    /// Packets of `level`'s width give `rays` the single-ray hits and occlusions bit for bit,
-    /// as frusta where coherent, wherever possible, and never.
+    /// Packets of `level`'s width give `rays` the single-ray hits (t, u, v compared as bits)
+    /// and occlusions, as frusta where coherent, wherever possible, and never; and a ray is
+    /// occluded exactly when it has a closest hit.
     fn assert_packets_match_single_rays(bvh: &Bvh, rays: &[Ray], level: Isa) {
+        let key =
+            |h: &Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.u.to_bits(), h.v.to_bits()));
         let (single, occ1) = single_ray_answers(bvh, rays);
         for frusta in [Frusta::Auto, Frusta::Always, Frusta::Never] {
             let mut got = vec![None; rays.len()];
             intersect_with(bvh, level, rays, &mut got, frusta);
-            let diff: Vec<_> = (0..rays.len()).filter(|&i| got[i] != single[i]).collect();
+            let diff: Vec<_> = (0..rays.len())
+                .filter(|&i| key(&got[i]) != key(&single[i]))
+                .collect();
             assert!(
                 diff.is_empty(),
                 "{level} {frusta:?}: packet hits differ from single-ray hits for {} of {} rays, first {:?}: {:?} vs {:?}",
@@ -1049,6 +1054,12 @@ mod tests {
             let mut occ = vec![false; rays.len()];
             occluded_with(bvh, level, rays, &mut occ, frusta);
             assert_eq!(occ, occ1, "{level} {frusta:?}");
+            let odd = (0..rays.len()).find(|&i| got[i].is_some() != occ[i]);
+            assert!(
+                odd.is_none(),
+                "{level} {frusta:?}: hit and occlusion disagree for {:?}",
+                odd.map(|i| rays[i])
+            );
         }
     }
 
@@ -1199,6 +1210,192 @@ mod tests {
         }
     }
     gonio_simd::level_tests!(packets_agree_on_grazing_slivers, except scalar);
+
+    /// Scenes where rounding decides (from a review): flat and bumpy height fields, duplicate
+    /// triangles in other leaves, coplanar shifted copies, axis-aligned walls, and the field
+    /// scaled up by 10^6, down by 10^-6 and moved by 1000.
+    fn adversarial_scenes() -> Vec<(&'static str, Vec<Tri>)> {
+        let flat = height_field(0.0, 1).1;
+        let bumpy = height_field(0.05, 3).1;
+        let mut dup = flat.clone();
+        dup.extend(flat.iter().rev().cloned()); // duplicates in other leaves
+                                                // Coplanar overlapping copies shifted by a fraction of a cell.
+        let mut cop = flat.clone();
+        cop.extend(flat.iter().map(|t| {
+            Tri::new(
+                t.v0 + Vec3::new(0.125, 0.0625, 0.0),
+                t.v0 + t.e1 + Vec3::new(0.125, 0.0625, 0.0),
+                t.v0 + t.e2 + Vec3::new(0.125, 0.0625, 0.0),
+            )
+        }));
+        let scale = |ts: &[Tri], k: f32, off: Vec3| -> Vec<Tri> {
+            ts.iter()
+                .map(|t| {
+                    Tri::new(
+                        t.v0 * k + off,
+                        (t.v0 + t.e1) * k + off,
+                        (t.v0 + t.e2) * k + off,
+                    )
+                })
+                .collect()
+        };
+        // Vertical walls (axis-aligned flat boxes on x and y) plus the floor.
+        let mut walls = flat.clone();
+        for i in 0..16 {
+            let x = -4.0 + i as f32 * 0.5;
+            walls.push(Tri::new(
+                Vec3::new(x, -4.0, 0.0),
+                Vec3::new(x, 4.0, 0.0),
+                Vec3::new(x, 0.0, 0.5),
+            ));
+            walls.push(Tri::new(
+                Vec3::new(-4.0, x, 0.0),
+                Vec3::new(4.0, x, 0.0),
+                Vec3::new(0.0, x, 0.5),
+            ));
+        }
+        vec![
+            ("flat", flat.clone()),
+            ("bumpy", bumpy.clone()),
+            ("dup", dup),
+            ("coplanar", cop),
+            ("walls", walls),
+            ("huge", scale(&bumpy, 1e6, Vec3::new(3e7, -1e7, 5e6))),
+            ("tiny", scale(&bumpy, 1e-6, Vec3::new(1e-5, 0.0, -1e-6))),
+            (
+                "offset",
+                scale(&flat, 1.0, Vec3::new(1000.0, 1000.0, 1000.0)),
+            ),
+        ]
+    }
+
+    /// Rays from vertices and box planes, with ±0 and tiny direction components and negative
+    /// or positive t_min, in packets of 8 that are coherent or mix signs.
+    fn adversarial_rays(tris: &[Tri], seed: u64, coherent: bool) -> Vec<Ray> {
+        let mut s = seed;
+        let mut r = || bench_lcg(&mut s);
+        let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for t in tris {
+            for p in [t.v0, t.v0 + t.e1, t.v0 + t.e2] {
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        let ext = (hi - lo).max_element().max(1e-30);
+        let c = (lo + hi) * 0.5;
+        let zs = [0.0f32, -0.0, 1e-7, -1e-7, 1e-3, -1e-3, 1e-30, -1e-30];
+        let mut v = Vec::new();
+        for p in 0..600 {
+            // an origin on a grid plane or a vertex, or random
+            let t = &tris[(r() * tris.len() as f32) as usize % tris.len()];
+            let vert = [t.v0, t.v0 + t.e1, t.v0 + t.e2][p % 3];
+            let base = match p % 4 {
+                0 => vert,
+                1 => Vec3::new(vert.x, vert.y, vert.z + ext * 0.01),
+                2 => Vec3::new(vert.x, c.y, c.z),
+                _ => c + (Vec3::new(r(), r(), r()) - 0.5) * ext,
+            };
+            let back = Vec3::new(r() - 0.5, r() - 0.5, 0.0) * 2.0;
+            let o = base - back * ext * 0.7 + Vec3::new(0.0, 0.0, zs[p % zs.len()].abs() * ext);
+            let mut dir = back + Vec3::new(0.0, 0.0, zs[(p / 3) % zs.len()]);
+            if p % 5 == 0 {
+                dir.x = if p % 2 == 0 { 0.0 } else { -0.0 };
+            }
+            if p % 7 == 0 {
+                dir.y = if p % 3 == 0 { 0.0 } else { -0.0 };
+            }
+            let t_min = [0.0f32, -1.0, 1e-4, 0.3][p % 4] * (if p % 4 == 1 { ext } else { 1.0 });
+            for k in 0..8 {
+                let mut d = dir;
+                if coherent {
+                    d.x += (k % 4) as f32 * 1e-6;
+                    d.z += (k / 4) as f32 * 1e-7;
+                } else {
+                    // mixed signs
+                    if k & 1 == 1 {
+                        d.x = -d.x;
+                    }
+                    if k & 2 == 2 {
+                        d.z = -d.z;
+                    }
+                    if k & 4 == 4 {
+                        d.y = -d.y * 0.5;
+                    }
+                }
+                v.push(Ray {
+                    o,
+                    d,
+                    t_min,
+                    t_max: f32::INFINITY,
+                });
+            }
+        }
+        v
+    }
+
+    /// Packets give the single-ray answers on [`adversarial_scenes`], also with t_max at,
+    /// one ulp about and just below each single-ray hit.
+    fn packets_agree_on_adversarial_scenes(level: Isa) {
+        for (name, tris) in adversarial_scenes() {
+            let bvh = Bvh::build(&tris);
+            for (seed, coherent) in [(11u64, true), (12, false), (13, true)] {
+                let mut rays = adversarial_rays(&tris, seed, coherent);
+                assert_packets_match_single_rays(&bvh, &rays, level);
+                // finite t_max at, just above, just below the single-ray hit t (and at MT t)
+                let (single, _) = single_ray_answers(&bvh, &rays);
+                let mut extra = Vec::new();
+                for (i, h) in single.iter().enumerate() {
+                    if let Some(h) = h {
+                        for tm in [
+                            h.t,
+                            f32::from_bits(h.t.to_bits() + 1),
+                            f32::from_bits(h.t.to_bits().wrapping_sub(1)),
+                            h.t * 0.999,
+                        ] {
+                            let mut ray = rays[i];
+                            ray.t_max = tm;
+                            extra.push(ray);
+                        }
+                    }
+                }
+                rays = extra;
+                if !rays.is_empty() {
+                    assert_packets_match_single_rays(&bvh, &rays, level);
+                }
+            }
+        }
+    }
+    gonio_simd::level_tests!(packets_agree_on_adversarial_scenes, except scalar);
+
+    /// Packets give the single-ray answers grazing a flat tessellated floor (many leaves with
+    /// flat boxes): fans of rays nearly in z = 0 from just above it.
+    fn packets_agree_grazing_a_flat_floor(level: Isa) {
+        let tris = height_field(0.0, 1).1;
+        let bvh = Bvh::build(&tris);
+        let mut s = 5u64;
+        let mut r = || bench_lcg(&mut s);
+        let mut rays = Vec::new();
+        for p in 0..2000 {
+            let eye = Vec3::new(
+                -5.0 + r() * 0.1,
+                (r() - 0.5) * 7.0,
+                [1e-6f32, 1e-4, 0.0, 1e-3][p % 4],
+            );
+            let yaw = (r() - 0.5) * 1.2;
+            let dz = -[1e-7f32, 1e-5, 1e-4, 0.0, 1e-3][p % 5] * (1.0 + r());
+            for k in 0..16 {
+                let ang = yaw + (k % 4) as f32 * 1e-3;
+                rays.push(Ray {
+                    o: eye,
+                    d: Vec3::new(ang.cos(), ang.sin(), dz * (1.0 + (k / 4) as f32 * 0.01)),
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                });
+            }
+        }
+        assert_packets_match_single_rays(&bvh, &rays, level);
+    }
+    gonio_simd::level_tests!(packets_agree_grazing_a_flat_floor, except scalar);
 
     /// A node of random boxes for the box tests: every seventh flat, every seventh but one
     /// inverted (empty), slot 2 unused.
