@@ -1337,6 +1337,8 @@ mod tests {
     /// one ulp about and just below each single-ray hit.
     fn packets_agree_on_adversarial_scenes(level: Isa) {
         for (name, tris) in adversarial_scenes() {
+            // Printed with the output of a failure: which scene.
+            eprintln!("scene {name}");
             let bvh = Bvh::build(&tris);
             for (seed, coherent) in [(11u64, true), (12, false), (13, true)] {
                 let mut rays = adversarial_rays(&tris, seed, coherent);
