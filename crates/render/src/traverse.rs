@@ -12,9 +12,9 @@
 //! the hit counts at the entry ([`clamp_to_entry`]). So every box on the way to the winning
 //! triangle is entered no later than its t, passes against any closest hit found so far, and
 //! the answer is the least (t, index) over the triangles a ray can reach, not the first one it
-//! happened to meet. `packets_give_the_single_ray_answers`, `packets_agree_at_rounding_ties`
-//! and `packets_agree_on_grazing_slivers` check this on rays through vertices and edges,
-//! grazing rays and slivers, with and without frusta.
+//! happened to meet. The `packets_give_the_single_ray_answers` and `packets_agree_*` tests
+//! check this on rays through vertices and edges, grazing rays, slivers and other adversarial
+//! scenes, with and without frusta.
 //!
 //! Packet traversal falls back to single rays for a subtree when at most `FALLBACK` lanes
 //! still want it. A coherent packet tests inner nodes as a frustum (`frustum.rs`): one test
@@ -299,9 +299,9 @@ impl Node4 {
 }
 
 /// The stacks of one batch of rays: one for packets (with, beside each closest-hit leaf entry,
-/// its lanes' own entry distances; other slots are not read), one for the lanes a packet finishes one by one ([`single_from`],
-/// which runs while the packet's stack is in use). Made once per batch, not per packet: each
-/// is [`crate::bvh::TRAVERSAL_STACK`] entries.
+/// its lanes' own entry distances; other slots are not read), one for the lanes a packet
+/// finishes one by one ([`single_from`], which runs while the packet's stack is in use). Made
+/// once per batch, not per packet: each is [`crate::bvh::TRAVERSAL_STACK`] entries.
 struct Stacks<S: Simd> {
     packet: [Entry; crate::bvh::TRAVERSAL_STACK],
     tn: [S::F; crate::bvh::TRAVERSAL_STACK],
@@ -1171,8 +1171,9 @@ mod tests {
         }
         let dl = d + Vec3::new(0.04, 0.0, 0.0);
         let rays = [ray(o, d), ray(o, dl), ray(o, dl), ray(o, d)];
-        assert_packets_match_single_rays(&Bvh::build(&tris), &rays[..2], level);
-        assert_packets_match_single_rays(&Bvh::build(&tris), &rays[2..], level);
+        let bvh = Bvh::build(&tris);
+        assert_packets_match_single_rays(&bvh, &rays[..2], level);
+        assert_packets_match_single_rays(&bvh, &rays[2..], level);
         // Sliver: A, C at t = 0.9945, copies of each beside them.
         let a = Tri::new(
             Vec3::new(0.04131162, 0.9699756, 0.1311328),
