@@ -177,7 +177,9 @@ impl Tri {
     pub fn intersect(&self, r: &Ray) -> Option<(f32, f32, f32)> {
         let p = r.d.cross(self.e2);
         let det = self.e1.dot(p);
-        if det.abs() < 1e-12 {
+        // Only a ray parallel to the plane is refused, as in `traverse` (no fixed cutoff:
+        // det scales with the scene's size squared).
+        if det == 0.0 {
             return None;
         }
         let inv = 1.0 / det;

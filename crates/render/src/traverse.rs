@@ -117,7 +117,10 @@ fn triangle<S: Simd>(
     let (e1, e2, v0) = (splat3(s, tri.e1), splat3(s, tri.e2), splat3(s, tri.v0));
     let p = cross3(s, r.d, e2);
     let det = dot3(s, e1, p);
-    let ok = s.m_and(active, s.gt(s.abs(det), s.splat(1e-12)));
+    // Only det = 0 (the ray parallel to the plane) is refused: det scales as the square of
+    // the scene's size, so any fixed cutoff would lose every hit of a scene drawn small
+    // enough. A tiny det's infinite 1/det makes u or v fail the inside test instead.
+    let ok = s.m_and(active, s.gt(s.abs(det), s.splat(0.0)));
     let inv = s.div(s.splat(1.0), det);
     let o = [
         s.sub(r.o[0], v0[0]),
@@ -664,7 +667,7 @@ fn tri4_sse2(q: &Tri4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4], [f32; 4]
         let p = cross(d, e2);
         let det = dot(e1, p);
         let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), det);
-        let ok = _mm_cmpgt_ps(abs, _mm_set1_ps(1e-12));
+        let ok = _mm_cmpgt_ps(abs, _mm_setzero_ps());
         let inv = _mm_div_ps(_mm_set1_ps(1.0), det);
         let o = [
             sub(_mm_set1_ps(r.o[0]), v0[0]),
@@ -1070,6 +1073,61 @@ mod tests {
         assert_packets_match_single_rays(&bvh, &rays(&tris), level);
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
+
+    /// Traversal does not depend on the scene's scale: the scene and the rays' origins and
+    /// intervals scaled by a power of two (exact in floating point, far from underflow and
+    /// overflow) give the same triangles, u and v bit for bit, and t scaled by the same
+    /// factor. A fixed cutoff on Möller-Trumbore's determinant (which scales as the square)
+    /// lost every hit in the small scenes.
+    fn hits_scale_exactly_with_the_scene(level: Isa) {
+        let (bvh, tris) = scene();
+        let rays = rays(&tris);
+        let key = |h: Option<Hit>, f: f32| {
+            h.map(|h| ((h.t * f).to_bits(), h.prim, h.u.to_bits(), h.v.to_bits()))
+        };
+        let mut base = vec![None; rays.len()];
+        intersect(&bvh, level, &rays, &mut base);
+        let mut base_occ = vec![false; rays.len()];
+        occluded(&bvh, level, &rays, &mut base_occ);
+        let n_hit = base.iter().filter(|h| h.is_some()).count();
+        assert!(n_hit > rays.len() / 4, "{n_hit} of {} rays hit", rays.len());
+        for k in [-30, -16, 16, 30] {
+            let f = 2f32.powi(k);
+            let small: Vec<Tri> = tris
+                .iter()
+                .map(|t| Tri {
+                    v0: t.v0 * f,
+                    e1: t.e1 * f,
+                    e2: t.e2 * f,
+                })
+                .collect();
+            let scaled: Vec<Ray> = rays
+                .iter()
+                .map(|r| Ray {
+                    o: r.o * f,
+                    d: r.d,
+                    t_min: r.t_min * f,
+                    t_max: r.t_max * f,
+                })
+                .collect();
+            let bvh = Bvh::build(&small);
+            let mut got = vec![None; rays.len()];
+            intersect(&bvh, level, &scaled, &mut got);
+            let diff = (0..rays.len())
+                .filter(|&i| key(got[i], 1.0) != key(base[i], f))
+                .count();
+            assert_eq!(
+                diff,
+                0,
+                "{level} scale 2^{k}: {diff} of {} rays",
+                rays.len()
+            );
+            let mut occ = vec![false; rays.len()];
+            occluded(&bvh, level, &scaled, &mut occ);
+            assert_eq!(occ, base_occ, "{level} scale 2^{k}");
+        }
+    }
+    gonio_simd::level_tests!(hits_scale_exactly_with_the_scene);
 
     /// A 32 × 32 height field of side 8 about the origin in z = 0, heights within ±amp/2: its
     /// vertices and two triangles a cell.
