@@ -27,7 +27,8 @@ pub struct World<'s> {
     /// What shading needs of each triangle, in the BVH's order.
     pub(crate) shading: Vec<TriShading>,
     pub camera: Camera,
-    /// Offset of secondary ray origins from surfaces.
+    /// Offset of secondary ray origins from surfaces: [`RAY_OFFSET`] of the largest
+    /// coordinate's magnitude (what the rounding of a hit point scales with).
     pub(crate) eps: f32,
 }
 
@@ -52,7 +53,9 @@ impl<'s> World<'s> {
         let mut mats = Vec::new();
         let mut normals = Vec::new();
         let mut tangents = Vec::new();
-        let mut extent = 1f32;
+        // No floor under it: a fixed one (it was 1) made the offset larger than the scene
+        // itself for scenes drawn small, and their shadows vanished.
+        let mut extent = 0f32;
         for (oi, (mesh, m)) in scene.objects.iter().enumerate() {
             let tangent = scene
                 .tangents
@@ -87,10 +90,14 @@ impl<'s> World<'s> {
             bvh,
             shading,
             camera: Camera::new(&scene.camera, s.width, s.height),
-            eps: 1e-4 * extent,
+            eps: RAY_OFFSET * extent,
         })
     }
 }
+
+/// Secondary rays start this fraction of the scene's largest coordinate magnitude off the
+/// surface (far above f32's rounding of a hit point, 6e-8 of it).
+pub const RAY_OFFSET: f32 = 1e-4;
 
 /// A secondary ray whose throughput (largest channel) falls below this fraction of its camera
 /// ray's (which is 1) is not traced: it would add at most a thousandth of the radiance it

@@ -5,7 +5,7 @@
 use glam::Vec3;
 use gonio_brdf::testdata::shared_path;
 use gonio_render::render::{render, Image, RenderOptions, World};
-use gonio_render::scene::{Scene, SceneDesc};
+use gonio_render::scene::{Integrator, Light, Scene, SceneDesc};
 use gonio_simd::Isa;
 use std::path::Path;
 
@@ -282,6 +282,61 @@ fn image_agrees_with_scalar(level: Isa) {
     assert!(worst <= 1e-4, "{level}: max relative difference {worst}");
 }
 gonio_simd::level_tests!(image_agrees_with_scalar, except scalar);
+
+/// `s` drawn `f` times as large (f a power of two, so every coordinate scales exactly), its
+/// lights as bright per pixel: point and spot intensities scale by f², rect lights' areas too.
+fn scaled(s: &Scene, f: f32) -> Scene {
+    let mut s = s.clone();
+    s.camera.position = s.camera.position.map(|x| x * f);
+    s.camera.look_at = s.camera.look_at.map(|x| x * f);
+    for (mesh, _) in &mut s.objects {
+        mesh.positions.iter_mut().for_each(|p| *p *= f);
+    }
+    for l in &mut s.lights {
+        match l {
+            Light::Point { p, intensity } | Light::Spot { p, intensity, .. } => {
+                *p *= f;
+                *intensity *= f * f;
+            }
+            Light::Rect {
+                corner, u, v, area, ..
+            } => {
+                (*corner, *u, *v) = (*corner * f, *u * f, *v * f);
+                *area *= f * f;
+            }
+            Light::Directional { .. } | Light::Envmap { .. } => {}
+        }
+    }
+    s
+}
+
+/// Nothing in the renderer depends on the scene's unit of length: the default scene (point
+/// and rect lights, tables, a mirror, glass) drawn at 2^-20 and 2^10 of its size gives the
+/// same image bit for bit, in both integrators. (The ray offset had a floor of 1e-4 and
+/// Möller-Trumbore a fixed cutoff on its determinant: in the small scene, shadows vanished.)
+#[test]
+fn images_do_not_depend_on_the_scene_scale() {
+    for integrator in [Integrator::Whitted, Integrator::Path] {
+        let mut s = small_default_scene();
+        (s.settings.width, s.settings.height) = (64, 48);
+        s.settings.integrator = integrator;
+        let base = draw(&s, RenderOptions::default());
+        assert!(base.rgb.iter().any(|p| p.max_element() > 0.0));
+        for k in [-20, 10] {
+            let img = draw(&scaled(&s, 2f32.powi(k)), RenderOptions::default());
+            let diff = img
+                .rgb
+                .iter()
+                .zip(&base.rgb)
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(
+                diff, 0,
+                "{integrator:?} at scale 2^{k}: {diff} pixels differ"
+            );
+        }
+    }
+}
 
 #[test]
 fn mesh_objects_load_from_ply() {
