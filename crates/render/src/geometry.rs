@@ -3,7 +3,8 @@
 
 use glam::Vec3;
 
-/// A ray: origin, direction (not necessarily unit), and the interval [t_min, t_max].
+/// A ray: origin, direction (not necessarily unit), and the open interval (t_min, t_max) of
+/// distances (in units of `d`) at which a hit counts.
 #[derive(Debug, Clone, Copy)]
 pub struct Ray {
     pub o: Vec3,

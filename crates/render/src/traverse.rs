@@ -809,12 +809,12 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
         );
         let t_max = s.load(&buf[7]);
         // A hit must have t ≤ best.t; start from the ray's own t_max, made exclusive by
-        // stepping one ulp down (triangle tests accept t ≤ best.t).
+        // stepping one ulp down (triangle tests accept t ≤ best.t), whatever its sign.
         let mut tm = [0f32; 16];
         s.store(t_max, &mut tm);
         for v in tm.iter_mut() {
-            if v.is_finite() && *v > 0.0 {
-                *v = f32::from_bits(v.to_bits() - 1);
+            if v.is_finite() {
+                *v = v.next_down();
             }
         }
         let mut best = Best::<S> {
@@ -1073,6 +1073,51 @@ mod tests {
         assert_packets_match_single_rays(&bvh, &rays(&tris), level);
     }
     gonio_simd::level_tests!(packets_give_the_single_ray_answers, except scalar);
+
+    /// A ray's interval is open at both ends, whatever their signs: a triangle at t = ±1 is
+    /// hit with t_max one ulp beyond it, not at it, and not at t_min.
+    fn interval_is_open(level: Isa) {
+        let tri = Tri::new(
+            Vec3::new(-1.0, -1.0, 1.0),
+            Vec3::new(1.0, -1.0, 1.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        );
+        let bvh = Bvh::build(&[tri]);
+        for (o, t) in [(Vec3::ZERO, 1f32), (Vec3::new(0.0, 0.0, 2.0), -1.0)] {
+            let ray = |t_min: f32, t_max: f32| Ray {
+                o,
+                d: Vec3::Z,
+                t_min,
+                t_max,
+            };
+            let below = t.next_down();
+            let cases = [
+                (ray(-4.0, t), false),
+                (ray(-4.0, t.next_up()), true),
+                (ray(t, 4.0), false),
+                (ray(below, 4.0), true),
+                (ray(below, t), false),
+            ];
+            // Eight copies each, so that packets of every width are full.
+            let rays: Vec<Ray> = cases.iter().flat_map(|c| [c.0; 8]).collect();
+            let mut hits = vec![None; rays.len()];
+            intersect(&bvh, level, &rays, &mut hits);
+            let mut occ = vec![false; rays.len()];
+            occluded(&bvh, level, &rays, &mut occ);
+            for (i, (r, want)) in rays
+                .iter()
+                .zip(cases.iter().flat_map(|c| [c.1; 8]))
+                .enumerate()
+            {
+                assert_eq!(hits[i].is_some(), want, "{level} {r:?}");
+                assert_eq!(occ[i], want, "{level} {r:?}");
+                if let Some(h) = hits[i] {
+                    assert_eq!(h.t, t, "{level} {r:?}");
+                }
+            }
+        }
+    }
+    gonio_simd::level_tests!(interval_is_open);
 
     /// Traversal does not depend on the scene's scale: the scene and the rays' origins and
     /// intervals scaled by a power of two (exact in floating point, far from underflow and
