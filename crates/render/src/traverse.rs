@@ -1198,6 +1198,12 @@ mod tests {
         (verts, tris)
     }
 
+    /// Triangle `t` with its vertices scaled by `k` about the origin, then moved by `off`.
+    fn moved(t: &Tri, k: f32, off: Vec3) -> Tri {
+        let p = |v: Vec3| v * k + off;
+        Tri::new(p(t.v0), p(t.v0 + t.e1), p(t.v0 + t.e2))
+    }
+
     /// Packets give the single-ray answers bit for bit where the order of the visits could
     /// matter: rays through the vertices of a bumpy height field, in packets of one sign per
     /// axis, whose triangles' rounded t can fall a few ulps short of their boxes' rounded
@@ -1248,7 +1254,6 @@ mod tests {
             let u2 = d.normalize().cross(u1).normalize() * 1e-4;
             Tri::new(q - u1 - u2, q + u1 * 2.0 - u2, q - u1 + u2 * 2.0)
         };
-        let shifted = |t: &Tri, by: Vec3| Tri::new(t.v0 + by, t.v0 + t.e1 + by, t.v0 + t.e2 + by);
         let ray = |o, d| Ray {
             o,
             d,
@@ -1287,8 +1292,8 @@ mod tests {
         let d = Vec3::new(-0.10601443, -0.6245984, -2.9323432);
         let c = speck(o, d, 0.9945, Vec3::X);
         let mut tris = vec![a, c];
-        tris.extend((1..=32).map(|k| shifted(&a, Vec3::X * (0.05 * k as f32))));
-        tris.extend((1..16).map(|k| shifted(&c, Vec3::X * (-0.005 * k as f32))));
+        tris.extend((1..=32).map(|k| moved(&a, 1.0, Vec3::X * (0.05 * k as f32))));
+        tris.extend((1..16).map(|k| moved(&c, 1.0, Vec3::X * (-0.005 * k as f32))));
         let bvh = Bvh::build(&tris);
         let dl = d * Vec3::new(1.0, 1.0, 1.004);
         assert_packets_match_single_rays(&bvh, &[ray(o, d), ray(o, dl)], level);
@@ -1333,15 +1338,7 @@ mod tests {
             )
         }));
         let scale = |ts: &[Tri], k: f32, off: Vec3| -> Vec<Tri> {
-            ts.iter()
-                .map(|t| {
-                    Tri::new(
-                        t.v0 * k + off,
-                        (t.v0 + t.e1) * k + off,
-                        (t.v0 + t.e2) * k + off,
-                    )
-                })
-                .collect()
+            ts.iter().map(|t| moved(t, k, off)).collect()
         };
         // Vertical walls (axis-aligned flat boxes on x and y) plus the floor.
         let mut walls = flat.clone();
