@@ -796,9 +796,19 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
         for row in buf.iter_mut() {
             row[m..].fill(0.0);
         }
+        // A hit must have t ≤ best.t: start from the ray's own t_max made exclusive, one ulp
+        // down whatever its sign (+∞ becomes f32::MAX: no hit at a t that overflowed). A lane
+        // whose interval is then empty, or NaN, takes no part: its best.t could be −∞, which
+        // marks an any-hit lane done.
+        let mut tm = buf[7];
+        let mut live = 0u32;
+        for k in 0..m {
+            tm[k] = tm[k].next_down();
+            live |= u32::from(tm[k] > buf[6][k]) << k;
+        }
         let d = [s.load(&buf[3]), s.load(&buf[4]), s.load(&buf[5])];
         let one = s.splat(1.0);
-        let active = s.mask_from_bits((1u32 << m) - 1);
+        let active = s.mask_from_bits(live);
         let rays = Rays::<S>::new(
             s,
             [s.load(&buf[0]), s.load(&buf[1]), s.load(&buf[2])],
@@ -807,23 +817,15 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             s.load(&buf[6]),
             active,
         );
-        let t_max = s.load(&buf[7]);
-        // A hit must have t ≤ best.t; start from the ray's own t_max, made exclusive by
-        // stepping one ulp down (triangle tests accept t ≤ best.t), whatever its sign.
-        let mut tm = [0f32; 16];
-        s.store(t_max, &mut tm);
-        for v in tm.iter_mut() {
-            if v.is_finite() {
-                *v = v.next_down();
-            }
-        }
         let mut best = Best::<S> {
             t: s.load(&tm),
             prim: s.splat_i(i32::MAX),
             u: s.splat(0.0),
             v: s.splat(0.0),
         };
-        if l == 1 {
+        if live == 0 {
+            // Nothing to trace.
+        } else if l == 1 {
             // Single rays on their own (the scalar backend).
             let stack = &mut stacks.single;
             single_from::<S, ANY>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
@@ -848,7 +850,7 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
         s.store(best.v, &mut v);
         for k in 0..m {
             if ANY {
-                tr.occluded[i + k] = t[k] == f32::NEG_INFINITY;
+                tr.occluded[i + k] = live & (1 << k) != 0 && t[k] == f32::NEG_INFINITY;
             } else if prim[k] != i32::MAX {
                 tr.out[i + k] = Some(Hit {
                     t: t[k],
@@ -1097,6 +1099,13 @@ mod tests {
                 (ray(t, 4.0), false),
                 (ray(below, 4.0), true),
                 (ray(below, t), false),
+                // Empty and NaN intervals: nothing is hit, nothing occludes.
+                (ray(-4.0, f32::MIN), false),
+                (ray(-4.0, f32::NEG_INFINITY), false),
+                (ray(t, t), false),
+                (ray(4.0, -4.0), false),
+                (ray(f32::NAN, 4.0), false),
+                (ray(-4.0, f32::NAN), false),
             ];
             // Eight copies each, so that packets of every width are full.
             let rays: Vec<Ray> = cases.iter().flat_map(|c| [c.0; 8]).collect();
@@ -1118,6 +1127,30 @@ mod tests {
         }
     }
     gonio_simd::level_tests!(interval_is_open);
+
+    /// A hit whose t overflows to +∞ (a tiny determinant from a tiny direction) is not taken
+    /// by a ray with t_max = +∞: its interval is open there too.
+    fn no_hit_at_infinity(level: Isa) {
+        let tri = Tri::new(Vec3::ZERO, Vec3::X, Vec3::Y);
+        let bvh = Bvh::build(&[tri]);
+        let ray = Ray {
+            o: Vec3::new(0.25, 0.25, -10.0),
+            d: Vec3::new(0.0, 0.0, f32::MIN_POSITIVE),
+            t_min: 0.0,
+            t_max: f32::INFINITY,
+        };
+        let rays = [ray; 8];
+        let mut hits = [None; 8];
+        intersect(&bvh, level, &rays, &mut hits);
+        let mut occ = [false; 8];
+        occluded(&bvh, level, &rays, &mut occ);
+        assert_eq!((hits[0], occ[0]), (None, false), "{level}");
+        // The same ray with a unit direction does hit, at t = 10.
+        let unit = [Ray { d: Vec3::Z, ..ray }; 8];
+        intersect(&bvh, level, &unit, &mut hits);
+        assert_eq!(hits[0].map(|h| h.t), Some(10.0), "{level}");
+    }
+    gonio_simd::level_tests!(no_hit_at_infinity);
 
     /// Traversal does not depend on the scene's scale: the scene and the rays' origins and
     /// intervals scaled by a power of two (exact in floating point, far from underflow and
