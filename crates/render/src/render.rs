@@ -28,7 +28,8 @@ pub struct World<'s> {
     pub(crate) shading: Vec<TriShading>,
     pub camera: Camera,
     /// Offset of secondary ray origins from surfaces: [`RAY_OFFSET`] of the largest
-    /// coordinate's magnitude (what the rounding of a hit point scales with).
+    /// coordinate's magnitude, vertices' and the camera's (what the rounding of a hit point
+    /// scales with).
     pub(crate) eps: f32,
 }
 
@@ -54,8 +55,9 @@ impl<'s> World<'s> {
         let mut normals = Vec::new();
         let mut tangents = Vec::new();
         // No floor under it: a fixed one (it was 1) made the offset larger than the scene
-        // itself for scenes drawn small, and their shadows vanished.
-        let mut extent = 0f32;
+        // itself for scenes drawn small, and their shadows vanished. The camera counts: a
+        // camera ray's hit point o + d·t rounds with the camera's coordinates too.
+        let mut extent = Vec3::from_array(scene.camera.position).abs().max_element();
         for (oi, (mesh, m)) in scene.objects.iter().enumerate() {
             let tangent = scene
                 .tangents
@@ -95,8 +97,8 @@ impl<'s> World<'s> {
     }
 }
 
-/// Secondary rays start this fraction of the scene's largest coordinate magnitude off the
-/// surface (far above f32's rounding of a hit point, 6e-8 of it).
+/// Secondary rays start this fraction of the largest coordinate magnitude (of the vertices and
+/// the camera) off the surface: far above f32's rounding of a hit point, 6e-8 of it.
 pub const RAY_OFFSET: f32 = 1e-4;
 
 /// A secondary ray whose throughput (largest channel) falls below this fraction of its camera
