@@ -326,23 +326,24 @@ impl Light {
         }
     }
 
-    /// The density per solid angle with which [`Light::sample_whole`] from `x` draws the
-    /// direction `wi` (unit); `None` for delta lights and directions that miss the light.
-    pub fn pdf_towards(&self, x: Vec3, wi: Vec3) -> Option<f32> {
-        if let Light::Envmap { map, .. } = self {
-            return Some(map.pdf(wi));
+    /// The density per solid angle of a sample `s` that [`Light::sample_whole`] drew: from
+    /// its own distance and angle (a rect light smaller than the rounding of its corner's
+    /// coordinates is missed by a ray cast back at it with [`Light::crossed_by`]);
+    /// `None` for delta lights.
+    pub fn pdf_of_sample(&self, s: &LightSample) -> Option<f32> {
+        match *self {
+            Light::Rect { n, area, .. } => {
+                let pdf = s.dist * s.dist / ((-s.wi).dot(n) * area);
+                (pdf.is_finite() && pdf > 0.0).then_some(pdf)
+            }
+            Light::Envmap { ref map, .. } => Some(map.pdf(s.wi)),
+            _ => None,
         }
-        let r = crate::geometry::Ray {
-            o: x,
-            d: wi,
-            t_min: 0.0,
-            t_max: f32::INFINITY,
-        };
-        self.crossed_by(&r, f32::INFINITY).map(|(_, pdf)| pdf)
     }
 
     /// Where the ray (unit direction) crosses a rect light from its front before `t_hit`: the
-    /// radiance it sees and [`Light::pdf_towards`] of that direction from the ray's origin.
+    /// radiance it sees and the density per solid angle with which [`Light::sample_whole`] from
+    /// the ray's origin draws its direction.
     /// `None` for other lights (they cannot be hit) and rays that miss.
     pub fn crossed_by(&self, r: &crate::geometry::Ray, t_hit: f32) -> Option<(Vec3, f32)> {
         let Light::Rect {

@@ -134,14 +134,20 @@ fn weight_sampled(s: Strategy, pl: f32, pb: f32) -> f32 {
     }
 }
 
-/// The power heuristic (β = 2) weight of a strategy of density `a` against one of density `b`.
+/// The power heuristic (β = 2) weight of a strategy of density `a` against one of density `b`,
+/// a²/(a² + b²), written with the ratio b/a so that it neither overflows nor underflows: the
+/// densities of a tiny light exceed 1e19, whose squares are infinite in f32 (the weight was
+/// NaN and the light's contribution was lost).
 fn power(a: f32, b: f32) -> f32 {
-    let (a2, b2) = (a * a, b * b);
-    if a2 + b2 > 0.0 {
-        a2 / (a2 + b2)
-    } else {
-        0.0
+    if a.is_nan() || a <= 0.0 {
+        return 0.0;
     }
+    let r = b / a;
+    if r.is_nan() {
+        // Both infinite.
+        return 0.5;
+    }
+    1.0 / (1.0 + r * r)
 }
 
 /// One sample of a light (not the environment, whose samples are drawn in batches) seen from
@@ -150,7 +156,7 @@ fn power(a: f32, b: f32) -> f32 {
 fn sample_light(light: &Light, x: Vec3, u: (f32, f32)) -> Option<(LightSample, Option<f32>)> {
     let s = light.sample_whole(x, u)?;
     if light.is_area() {
-        Some((s, Some(light.pdf_towards(x, s.wi)?)))
+        Some((s, Some(light.pdf_of_sample(&s)?)))
     } else {
         Some((s, None))
     }
@@ -650,4 +656,43 @@ fn push_next(
     path.prev_pdf = prev_pdf;
     a.next_paths.push(path);
     a.next_rays.push(v.spawn(dir, w.eps, f32::INFINITY));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::power;
+
+    /// The two weights of a pair of densities sum to one and lie in [0, 1], over the whole
+    /// range of f32 (where the squares overflow or underflow too), and a zero density gets 0.
+    #[test]
+    fn power_heuristic_weights_sum_to_one_at_any_scale() {
+        let xs = [
+            0.0,
+            1e-38,
+            1e-30,
+            1e-20,
+            1e-3,
+            0.5,
+            1.0,
+            3.0,
+            1e19,
+            1e20,
+            1e30,
+            f32::MAX,
+            f32::INFINITY,
+        ];
+        for &a in &xs {
+            for &b in &xs {
+                let (wa, wb) = (power(a, b), power(b, a));
+                assert!((0.0..=1.0).contains(&wa), "power({a}, {b}) = {wa}");
+                if a > 0.0 || b > 0.0 {
+                    assert!((wa + wb - 1.0).abs() < 1e-6, "power({a}, {b}) = {wa}, {wb}");
+                }
+            }
+            assert_eq!(power(0.0, a), 0.0);
+        }
+        assert_eq!(power(1e20, 1.0), 1.0);
+        assert_eq!(power(1e-30, 1e-30), 0.5);
+        assert!((power(3.0, 1.0) - 0.9).abs() < 1e-6);
+    }
 }

@@ -364,6 +364,38 @@ file = "{}"
     assert!(means[0].x > 0.05, "{means:?}");
 }
 
+/// A rect light far smaller than the scene (densities above 1e19 per steradian, whose squares
+/// overflow f32; smaller than the rounding of its corner's coordinates) lights it as a larger
+/// one of the same power does. (The MIS weights were NaN, and a ray cast back at a sampled
+/// point missed the light: it gave half its light, or darkened the image below none.)
+#[test]
+fn a_tiny_rect_light_gives_the_light_of_its_power() {
+    let light = |side: f32| {
+        format!(
+            "[[light]]\ntype = \"rect\"\ncorner = [-2.0, -3.0, 1.0]\nu = [0.0, {side:e}, 0.0]\nv = [{side:e}, 0.0, 0.0]\nradiance = [{r:e}, {r:e}, {r:e}]\n",
+            r = 2.0 / (side * side)
+        )
+    };
+    let means = [1e-10f32, 1e-2].map(|side| {
+        let text = sphere_scene(
+            r#"{ type = "lambert", albedo = [0.8, 0.8, 0.8] }"#,
+            &light(side),
+            "",
+        )
+        .replace(
+            "background = [1.0, 1.0, 1.0]",
+            "background = [0.0, 0.0, 0.0]",
+        );
+        let img = draw(&scene_at(&text, "tiny-rect.toml"), RenderOptions::default());
+        centre_mean(&img, 6.0)
+    });
+    assert!(means[1].x > 0.002, "{means:?}");
+    assert!(
+        (means[0] - means[1]).abs().max_element() < 0.02 * means[1].x,
+        "{means:?}"
+    );
+}
+
 /// The default scene, small, path traced (mirror, glass, rect and point lights).
 fn small_path_scene() -> Scene {
     let mut s = Scene::default_scene().unwrap();
