@@ -78,11 +78,19 @@ fn direction(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
 }
 
 /// An emission: every channel finite and ≥ 0.
-fn emission(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
-    if v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+/// Most of any emitted quantity per channel (a light's intensity, irradiance or radiance, the
+/// background): far below f32's overflow, so that sums of samples stay finite (a background
+/// of 1e38 gave infinite pixels). Environment maps have [`crate::envmap::MAX_ENVMAP_RADIANCE`].
+pub const MAX_EMISSION: f32 = 1e20;
+
+/// An emitted colour: each value finite, ≥ 0 and at most [`MAX_EMISSION`].
+pub(crate) fn emission(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
+    if v.iter().all(|x| (0.0..=MAX_EMISSION).contains(x)) {
         return Ok(v3(v));
     }
-    Err(format!("{key} {v:?}: each value must be finite and ≥ 0"))
+    Err(format!(
+        "{key} {v:?}: each value must be finite, ≥ 0 and at most {MAX_EMISSION:e} (MAX_EMISSION)"
+    ))
 }
 
 impl Light {

@@ -341,14 +341,8 @@ impl Settings {
                 ),
             ));
         }
-        if !s.background.iter().all(|x| x.is_finite() && *x >= 0.0) {
-            return Err(invalid(
-                file,
-                format!(
-                    "render.background {:?}: each value must be finite and ≥ 0",
-                    s.background
-                ),
-            ));
+        if let Err(e) = crate::lights::emission("render.background", s.background) {
+            return Err(invalid(file, e));
         }
         if !(s.exposure.is_finite() && s.exposure > 0.0) {
             return Err(invalid(

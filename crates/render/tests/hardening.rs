@@ -318,6 +318,17 @@ fn invalid_values_are_errors_naming_the_key() {
         &with("spp = 1", "spp = 1\nbackground = [-1.0, 0.0, 0.0]"),
         &["render.background"],
     );
+    bad(
+        &with("spp = 1", "spp = 1\nbackground = [1e38, 0.0, 0.0]"),
+        &["render.background", "MAX_EMISSION"],
+    );
+    bad(
+        &with(
+            "intensity = [5.0, 5.0, 5.0]",
+            "intensity = [5.0, 2e20, 5.0]",
+        ),
+        &["light 1", "intensity", "MAX_EMISSION"],
+    );
     bad(&with("spp = 1", "spp = 0"), &["render.spp 0", "MAX_SPP"]);
     bad(
         &with("spp = 1", "spp = 1\nmax_depth = 65"),

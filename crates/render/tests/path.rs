@@ -364,7 +364,7 @@ file = "{}"
     assert!(means[0].x > 0.05, "{means:?}");
 }
 
-/// A rect light far smaller than the scene (densities above 1e19 per steradian, whose squares
+/// A rect light far smaller than the scene (2^-32 m: densities above 1e19 per steradian, whose squares
 /// overflow f32; smaller than the rounding of its corner's coordinates) lights it as a larger
 /// one of the same power does. (The MIS weights were NaN, and a ray cast back at a sampled
 /// point missed the light: it gave half its light, or darkened the image below none.)
@@ -376,7 +376,7 @@ fn a_tiny_rect_light_gives_the_light_of_its_power() {
             r = 2.0 / (side * side)
         )
     };
-    let means = [1e-10f32, 1e-2].map(|side| {
+    let means = [2f32.powi(-32), 1e-2].map(|side| {
         let text = sphere_scene(
             r#"{ type = "lambert", albedo = [0.8, 0.8, 0.8] }"#,
             &light(side),
