@@ -134,8 +134,8 @@ const RGL_MAGIC: &[u8] = b"tensor_file";
 /// length is unknown beforehand, are read through the same cap.
 pub const MAX_FILE_BYTES: u64 = 4 << 30;
 
-/// Bytes at the start of a file that detection looks at; a stream (pipe, device) that no
-/// format recognises is not read further.
+/// Bytes at the start of a file that detection looks at; a file or stream that no format
+/// recognises is not read further.
 pub const SNIFF_BYTES: usize = 4096;
 
 /// Characters of input that an error message quotes ([`excerpt`]).
@@ -211,6 +211,15 @@ fn read_up_to(r: &mut impl Read, limit: u64, buf: &mut Vec<u8>) -> std::io::Resu
     Ok(buf.len() as u64 - before > limit)
 }
 
+/// Room in `buf` for `more` bytes of `path`, or an error (not an abort) when memory is short.
+fn reserve(path: &Path, buf: &mut Vec<u8>, more: u64) -> Result<()> {
+    let n = usize::try_from(more).unwrap_or(usize::MAX);
+    buf.try_reserve_exact(n).map_err(|_| BrdfError::Io {
+        path: path.to_path_buf(),
+        err: std::io::Error::other(format!("not enough memory to read its {more} bytes")),
+    })
+}
+
 /// Read a file's bytes, at most [`MAX_FILE_BYTES`]: a regular file's size is checked before
 /// reading, and pipes and devices (a FIFO, `/dev/zero`) are read through the same cap.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
@@ -226,7 +235,8 @@ pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
 /// ```
 pub fn read_bytes_within(path: &Path, limit: u64) -> Result<Vec<u8>> {
     let (mut file, len) = open_input(path, limit)?;
-    let mut bytes = Vec::with_capacity(len.unwrap_or(0) as usize);
+    let mut bytes = Vec::new();
+    reserve(path, &mut bytes, len.unwrap_or(0))?;
     let more = read_up_to(&mut file, limit, &mut bytes).map_err(|err| BrdfError::Io {
         path: path.to_path_buf(),
         err,
@@ -237,22 +247,21 @@ pub fn read_bytes_within(path: &Path, limit: u64) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Read a BRDF file for [`load`]: like [`read_bytes`], but a stream is read only as far as its
-/// first bytes say it can go: not past [`SNIFF_BYTES`] when they match no format, not past
-/// the size a MERL header gives.
+/// Read a BRDF file for [`load`]: like [`read_bytes`], but a file or stream is read only as
+/// far as its first bytes say it can go: not past [`SNIFF_BYTES`] when they match no format
+/// (a 4 GB file of junk was read whole, to be refused), not past the size a MERL header gives.
 fn read_source(path: &Path) -> Result<Vec<u8>> {
     let (mut file, len) = open_input(path, MAX_FILE_BYTES)?;
     let io = |err| BrdfError::Io {
         path: path.to_path_buf(),
         err,
     };
-    let mut bytes = Vec::with_capacity(len.unwrap_or(SNIFF_BYTES as u64) as usize);
+    let mut bytes = Vec::with_capacity(SNIFF_BYTES + 1);
     let more = read_up_to(&mut file, SNIFF_BYTES as u64, &mut bytes).map_err(io)?;
     if !more {
         return Ok(bytes);
     }
-    let (limit, merl_len) = if len.is_some()
-        || bytes.starts_with(native::MAGIC)
+    let (limit, merl_len) = if bytes.starts_with(native::MAGIC)
         || bytes.starts_with(RGL_MAGIC)
         || ssdd::looks_like(&bytes)
         || looks_like_text(&bytes)
@@ -265,6 +274,11 @@ fn read_source(path: &Path) -> Result<Vec<u8>> {
         // Binary data no reader takes (a device, random bytes): detection reports it.
         return Ok(bytes);
     };
+    // A regular file's own length (checked on opening), else the limit, bounds the rest.
+    let rest = len
+        .map_or(limit, |l| l.min(limit))
+        .saturating_sub(bytes.len() as u64);
+    reserve(path, &mut bytes, rest)?;
     let more = read_up_to(
         &mut file,
         limit.saturating_sub(bytes.len() as u64),
@@ -810,6 +824,22 @@ mod tests {
     }
 
     const ZEMAX_HEAD: &str = "Source  Measured\nSymmetry  PlaneSymmetrical\n";
+
+    /// A large regular file whose first bytes no format takes is read no further than them
+    /// (it was read whole first: a 4 GB file of junk took 4 GB to refuse), and refused.
+    #[test]
+    fn unrecognised_files_are_read_only_as_far_as_detection() {
+        let p = tmp("junk.bin");
+        let f = std::fs::File::create(&p).unwrap();
+        // Sparse: 1 GiB of zeros (no MERL header gives that length) without writing them.
+        f.set_len(1 << 30).unwrap();
+        drop(f);
+        let bytes = read_source(&p).unwrap();
+        assert_eq!(bytes.len(), SNIFF_BYTES + 1);
+        let err = load(&p).unwrap_err().to_string();
+        assert!(err.contains("junk.bin"), "{err}");
+        std::fs::remove_file(&p).unwrap();
+    }
 
     /// Issue 10 (messages): an empty or 4-byte `.gonio` got Zemax parser messages.
     #[test]
