@@ -199,6 +199,48 @@ pub fn read_exr(path: &Path) -> Result<ExrRgb, String> {
     decode_exr(&bytes).map_err(|e| format!("{name}: {e}"))
 }
 
+/// Most decoded bytes per byte of file for each OpenEXR compression the decoder takes, where
+/// the format bounds it: deflate packs at most 1032:1 (ZIP, and PXR24's 3 bytes per f32), RLE
+/// 128 bytes into 2, PIZ's run codes 255 16-bit values into 9 bits. DWAA/DWAB and HTJ2K have no
+/// such bound: their layers are held to [`MAX_IMAGE_PIXELS`] alone.
+fn max_packing(c: exr::compression::Compression) -> Option<u64> {
+    use exr::compression::Compression::*;
+    match c {
+        Uncompressed => Some(1),
+        RLE => Some(64),
+        ZIP1 | ZIP16 | PIZ | B44 | B44A => Some(1032),
+        PXR24 => Some(1376),
+        _ => None,
+    }
+}
+
+/// A layer's pixels, decoded, fit the file's `file_len` bytes under its compression's
+/// [`max_packing`]: checked before the decoder allocates them (a 4 KB file whose header
+/// claimed 8192 × 8192 pixels had 800 MB allocated, then failed on missing bytes).
+fn check_packing(h: &exr::meta::header::Header, file_len: u64) -> Result<(), String> {
+    let Some(ratio) = max_packing(h.compression) else {
+        return Ok(());
+    };
+    let (w, hh) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
+    // Each channel's samples (a subsampled one has fewer), at its sample size.
+    let need: u64 = h
+        .channels
+        .list
+        .iter()
+        .map(|c| {
+            let (sx, sy) = (c.sampling.x().max(1) as u64, c.sampling.y().max(1) as u64);
+            c.sample_type.bytes_per_sample() as u64 * (w / sx) * (hh / sy)
+        })
+        .sum();
+    if need > file_len.saturating_mul(ratio) {
+        return Err(format!(
+            "{w}×{hh} pixels need {need} bytes decoded, more than its compression ({:?}, at most {ratio}:1) packs into the file's {file_len} bytes: the file is truncated or its header is wrong",
+            h.compression,
+        ));
+    }
+    Ok(())
+}
+
 /// Decode EXR bytes (see [`read_exr`]): the first layer with R, G and B channels (any pixel
 /// type, alpha ignored). Every layer's size is checked in the header before any pixel is
 /// decoded, and a panic of the decoder on malformed data becomes an error.
@@ -214,6 +256,10 @@ pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
                 k + 1
             ));
         }
+    }
+    for (k, h) in meta.headers.iter().enumerate() {
+        check_packing(h, bytes.len() as u64)
+            .map_err(|e| format!("OpenEXR layer {}: {e}", k + 1))?;
     }
     let has = |h: &exr::meta::header::Header, n: &str| h.channels.list.iter().any(|c| c.name == *n);
     if !meta
@@ -487,6 +533,28 @@ mod tests {
     /// The same image and metadata give the same bytes every time (the encoder's custom
     /// attributes come in a hash map, whose order changes with each map), and the sorted
     /// header still reads back.
+    #[test]
+    fn a_header_claiming_more_pixels_than_the_file_can_hold_is_refused_before_decoding() {
+        let img = Image {
+            width: 16,
+            height: 16,
+            rgb: vec![Vec3::splat(0.5); 256],
+        };
+        let mut bytes = exr_bytes(&img, None).unwrap();
+        assert!(decode_exr(&bytes).is_ok());
+        // The data window's maximum corner (two i32 after its minimum) made 8191, 8191:
+        // 8192² pixels that a file of a few KB cannot hold under any compression it names.
+        let key = b"dataWindow\0box2i\0";
+        let at = bytes.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4;
+        bytes[at + 8..at + 12].copy_from_slice(&8191i32.to_le_bytes());
+        bytes[at + 12..at + 16].copy_from_slice(&8191i32.to_le_bytes());
+        let err = decode_exr(&bytes).unwrap_err();
+        assert!(
+            err.contains("8192×8192") && err.contains("packs into"),
+            "{err}"
+        );
+    }
+
     #[test]
     fn exr_bytes_do_not_depend_on_the_attribute_map_order() {
         let img = Image {
