@@ -174,6 +174,17 @@ fn generate_makes_tables_that_inspect_and_refuses_bad_ones() {
         }
         assert!(row["file_tis"].is_null());
     }
+    // To MERL (isotropic): the output's error against the source is printed, and the loss of
+    // the anisotropy is named.
+    let m = tmp("aniso.binary");
+    let o = gonio(&["convert", s(&g), s(&m)], None);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("MERL file against the source: relative L2 error")
+            && err.contains("MERL files are isotropic"),
+        "{err}"
+    );
     let bad = gonio(
         &[
             "generate",

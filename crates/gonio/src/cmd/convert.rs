@@ -6,7 +6,9 @@
 use super::excerpt;
 use anyhow::{bail, Context, Result};
 use gonio_brdf::model::{Brdf, MerlBrdf};
-use gonio_brdf::quadrature::resample::{albedo_rows, resample, ErrorStats, ResampleOptions};
+use gonio_brdf::quadrature::resample::{
+    albedo_rows, compare, random_pairs, resample, ErrorStats, ResampleOptions,
+};
 use gonio_brdf::quadrature::rgl_fit;
 use gonio_brdf::{Format, Source, SpecularPart};
 use std::path::{Path, PathBuf};
@@ -365,6 +367,17 @@ pub fn run(a: Args) -> Result<()> {
         Format::Merl => {
             let m = MerlBrdf::from_brdf(src.brdf(), gonio_brdf::model::merl::DIMS)?;
             gonio_brdf::io::write_atomic(&a.output, &gonio_brdf::io::merl::write(&m))?;
+            // MERL's grid is isotropic (and bilinear in its own angles): say what it kept, as
+            // an RGL output does.
+            let check = ResampleOptions::default();
+            let pairs = random_pairs(check.check_pairs, check.seed);
+            eprintln!(
+                "MERL file against the source: {}",
+                error_line(&compare(src.brdf(), &m, &pairs))
+            );
+            if !src.brdf().is_isotropic() {
+                eprintln!("note: MERL files are isotropic: the source's anisotropy is lost (each φ difference is read at one orientation)");
+            }
         }
         Format::RglTensor => write_rgl(&a, in_format, &src)?,
         _ => {
