@@ -339,6 +339,26 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
         scene: get(KEYS[4])?.to_string(),
         exposure: nums::<1, f32>(name, KEYS[5], get(KEYS[5])?)?[0],
     };
+    if !(info.exposure.is_finite() && info.exposure > 0.0) {
+        return Err(format!(
+            "{name}: attribute {} {}: must be finite and > 0, as a scene's exposure is",
+            KEYS[5], info.exposure
+        ));
+    }
+    // A render writes finite values ≥ 0; anything else is not one of its parts.
+    if let Some(k) = part
+        .rgb
+        .iter()
+        .position(|p| !(p.is_finite() && p.min_element() >= 0.0))
+    {
+        let w = part.width.max(1) as usize;
+        return Err(format!(
+            "{name}: pixel (x {}, y {}) = {:?}: a render part holds finite values ≥ 0",
+            k % w,
+            k / w,
+            part.rgb[k]
+        ));
+    }
     let [x0, y0, x1, y1] = info.crop;
     let [a, b] = info.samples;
     if !(x0 < x1 && y0 < y1 && x1 <= info.size[0] && y1 <= info.size[1] && a < b) {
@@ -366,7 +386,7 @@ fn overlap(a: [u32; 4], b: [u32; 4]) -> bool {
 
 /// Merge render parts (named for errors): crops are assembled and the parts of one crop
 /// averaged weighted by their sample counts. Refused, saying which parts and why: different
-/// scenes, seeds or image sizes, crops that overlap without being equal, overlapping sample
+/// scenes, seeds, image sizes or exposures, crops that overlap without being equal, overlapping sample
 /// ranges, crops with different samples, and parts that do not fill their bounding box.
 ///
 /// ```
@@ -400,6 +420,8 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
             Some("seeds")
         } else if i.size != base.size {
             Some("image sizes")
+        } else if i.exposure != base.exposure {
+            Some("exposures")
         } else {
             None
         };
@@ -533,6 +555,43 @@ mod tests {
     /// The same image and metadata give the same bytes every time (the encoder's custom
     /// attributes come in a hash map, whose order changes with each map), and the sorted
     /// header still reads back.
+    /// Parts whose metadata or pixels no render writes are refused, naming the part: an
+    /// exposure that is NaN or negative, pixels that are NaN, infinite or negative, and two
+    /// parts that differ in exposure (the merged PNG depended on their order).
+    #[test]
+    fn merge_refuses_forged_parts() {
+        let part = |samples: [u32; 2], exposure: f32, v: f32| {
+            let info = ShardInfo {
+                size: [2, 1],
+                crop: [0, 0, 2, 1],
+                samples,
+                seed: 0,
+                scene: "s".into(),
+                exposure,
+            };
+            let img = Image {
+                width: 2,
+                height: 1,
+                rgb: vec![Vec3::new(0.5, 0.5, 0.5), Vec3::new(0.5, v, 0.5)],
+            };
+            decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap()
+        };
+        assert!(merge(&[("a", part([0, 1], 1.0, 0.5)), ("b", part([1, 2], 1.0, 0.5))]).is_ok());
+        for (e, v, want) in [
+            (f32::NAN, 0.5, "gonio:exposure"),
+            (-1.0, 0.5, "gonio:exposure"),
+            (1.0, f32::NAN, "pixel (x 1, y 0)"),
+            (1.0, f32::INFINITY, "pixel (x 1, y 0)"),
+            (1.0, -0.25, "pixel (x 1, y 0)"),
+        ] {
+            let err = merge(&[("bad.exr", part([0, 1], e, v))]).unwrap_err();
+            assert!(err.contains("bad.exr") && err.contains(want), "{err}");
+        }
+        let err =
+            merge(&[("a", part([0, 1], 1.0, 0.5)), ("b", part([1, 2], 2.0, 0.5))]).unwrap_err();
+        assert!(err.contains("exposures"), "{err}");
+    }
+
     #[test]
     fn a_header_claiming_more_pixels_than_the_file_can_hold_is_refused_before_decoding() {
         let img = Image {
@@ -583,7 +642,7 @@ mod tests {
             width: 3,
             height: 2,
             rgb: (0..6)
-                .map(|i| Vec3::new(i as f32, 0.5, -1.0 / (i + 1) as f32))
+                .map(|i| Vec3::new(i as f32, 0.5, 1.0 / (i + 1) as f32))
                 .collect(),
         };
         let info = ShardInfo {
