@@ -241,6 +241,13 @@ fn check_packing(h: &exr::meta::header::Header, file_len: u64) -> Result<(), Str
     Ok(())
 }
 
+/// The decoder's pixel storage: the image row-major, and a bit per pixel set once decoded.
+struct Pixels {
+    width: usize,
+    rgb: Vec<Vec3>,
+    written: Vec<u64>,
+}
+
 /// Decode EXR bytes (see [`read_exr`]): the first layer with R, G and B channels (any pixel
 /// type, alpha ignored). Every layer's size is checked in the header before any pixel is
 /// decoded, and a panic of the decoder on malformed data becomes an error.
@@ -275,11 +282,18 @@ pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
             .largest_resolution_level()
             .rgb_channels(
                 |size: Vec2<usize>, _| {
-                    (size.width(), vec![Vec3::ZERO; size.width() * size.height()])
+                    let n = size.width() * size.height();
+                    Pixels {
+                        width: size.width(),
+                        rgb: vec![Vec3::ZERO; n],
+                        written: vec![0; n.div_ceil(64)],
+                    }
                 },
-                |(w, px): &mut (usize, Vec<Vec3>), p: Vec2<usize>, (r, g, b): (f32, f32, f32)| {
-                    if let Some(v) = px.get_mut(p.y() * *w + p.x()) {
+                |px: &mut Pixels, p: Vec2<usize>, (r, g, b): (f32, f32, f32)| {
+                    let i = p.y() * px.width + p.x();
+                    if let Some(v) = px.rgb.get_mut(i) {
                         *v = Vec3::new(r, g, b);
+                        px.written[i / 64] |= 1 << (i % 64);
                     }
                 },
             )
@@ -294,6 +308,16 @@ pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
         Err(_) => return Err("OpenEXR: the decoder failed on malformed data".into()),
     };
     let layer = img.layer_data;
+    let px = layer.channel_data.pixels;
+    // The decoder places each chunk where its header says: a chunk whose place was changed
+    // (a duplicate) leaves another unwritten, which would read as black.
+    if let Some(i) = (0..px.rgb.len()).find(|&i| px.written[i / 64] & (1 << (i % 64)) == 0) {
+        return Err(format!(
+            "OpenEXR: pixel (x {}, y {}) is in no chunk: a chunk is missing or duplicated",
+            i % px.width.max(1),
+            i / px.width.max(1)
+        ));
+    }
     let attrs = layer
         .attributes
         .other
@@ -307,7 +331,7 @@ pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
     Ok(ExrRgb {
         width: size.width() as u32,
         height: size.height() as u32,
-        rgb: layer.channel_data.pixels.1,
+        rgb: px.rgb,
         attrs,
     })
 }
@@ -590,6 +614,35 @@ mod tests {
         let err =
             merge(&[("a", part([0, 1], 1.0, 0.5)), ("b", part([1, 2], 2.0, 0.5))]).unwrap_err();
         assert!(err.contains("exposures"), "{err}");
+    }
+
+    /// A chunk whose coordinates were changed (so one place is decoded twice, another never)
+    /// is an error, not black pixels.
+    #[test]
+    fn a_missing_or_duplicated_chunk_of_rows_is_an_error() {
+        let img = Image {
+            width: 128,
+            height: 16,
+            rgb: vec![Vec3::splat(0.5); 128 * 16],
+        };
+        let mut bytes = exr_bytes(&img, None).unwrap();
+        assert!(decode_exr(&bytes).is_ok());
+        // The offset table's first entry points just past the table.
+        let meta =
+            exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false).unwrap();
+        let n = meta.headers[0].chunk_count;
+        assert!(n > 1, "{n} chunks");
+        let u64_at = |b: &[u8], i: usize| u64::from_le_bytes(b[i..i + 8].try_into().unwrap());
+        let table = (0..bytes.len() - 8)
+            .find(|&i| u64_at(&bytes, i) == (i + n * 8) as u64)
+            .unwrap();
+        let chunk = u64_at(&bytes, table) as usize;
+        // The writer's 64 × 64 tiles: the first chunk claims the second's place (tile x 1).
+        let second = u64_at(&bytes, table + 8) as usize;
+        assert_eq!(&bytes[chunk..chunk + 4], &0i32.to_le_bytes());
+        bytes.copy_within(second..second + 4, chunk);
+        let err = decode_exr(&bytes).unwrap_err();
+        assert!(err.contains("pixel (x 0, y 0) is in no chunk"), "{err}");
     }
 
     #[test]
