@@ -348,7 +348,15 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
         k: &str,
         v: &str,
     ) -> Result<[T; N], String> {
-        let bad = || format!("{name}: attribute {k} {v:?}: expected {N} numbers");
+        let bad = || {
+            let what = if N == 1 { "a number" } else { "numbers" };
+            let n = if N == 1 {
+                String::new()
+            } else {
+                format!("{N} ")
+            };
+            format!("{name}: attribute {k} {v:?}: expected {n}{what} in range")
+        };
         let parsed: Vec<T> = v
             .split_whitespace()
             .map(|t| t.parse().map_err(|_| bad()))

@@ -39,8 +39,9 @@ pub fn png_bytes(img: &Image, exposure: f32) -> Result<Vec<u8>, String> {
     Ok(bytes)
 }
 
-/// Write a PNG atomically.
+/// Write a PNG atomically. Errors name the file.
 pub fn save_png(img: &Image, exposure: f32, path: &Path) -> Result<(), String> {
-    let bytes = png_bytes(img, exposure)?;
+    let bytes = png_bytes(img, exposure).map_err(|e| format!("{}: {e}", path.display()))?;
+    // write_atomic's errors name the file already.
     gonio_brdf::io::write_atomic(path, &bytes).map_err(|e| e.to_string())
 }

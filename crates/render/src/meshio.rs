@@ -274,7 +274,12 @@ fn obj_index(s: &str, count: usize, what: &str) -> Result<u32, String> {
     let k = if i > 0 { i - 1 } else { count as i64 + i };
     if i == 0 || k < 0 || k >= count as i64 {
         return Err(format!(
-            "{what} index {i} does not refer to one of the {count} {what}s read so far"
+            "{what} index {i} does not refer to one of the {count} {} read so far",
+            if what == "vertex" {
+                "vertices"
+            } else {
+                "normals"
+            }
         ));
     }
     Ok(k as u32)

@@ -140,9 +140,13 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     }
     let version = c.u32("the version")?;
     if version != VERSION {
-        let age = if version > VERSION { "newer" } else { "older" };
+        let age = if version > VERSION {
+            "a newer"
+        } else {
+            "an older"
+        };
         return Err(perr(format!(
-            "written in format version {version}, a {age} version than this gonio reads ({VERSION}); convert it with a gonio that reads version {version}"
+            "written in format version {version}, {age} version than this gonio reads ({VERSION}); convert it with a gonio that reads version {version}"
         )));
     }
     let header_len = c.u32("the header length")? as usize;

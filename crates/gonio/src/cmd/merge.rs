@@ -27,8 +27,7 @@ pub fn run(a: Args) -> Result<()> {
     let (img, info) = merge(&parts).map_err(anyhow::Error::msg)?;
     match format {
         "exr" => save_exr(&img, Some(&info), &a.output),
-        _ => gonio_render::image::save_png(&img, info.exposure, &a.output)
-            .map_err(|e| format!("{}: {e}", a.output.display())),
+        _ => gonio_render::image::save_png(&img, info.exposure, &a.output),
     }
     .map_err(anyhow::Error::msg)?;
     let [x0, y0, x1, y1] = info.crop;

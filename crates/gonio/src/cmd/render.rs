@@ -203,7 +203,7 @@ pub fn run(a: Args) -> Result<()> {
             save_exr(&img, Some(&info), &a.output).map_err(anyhow::Error::msg)?
         }
         _ => gonio_render::image::save_png(&img, scene.settings.exposure, &a.output)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", a.output.display()))?,
+            .map_err(anyhow::Error::msg)?,
     }
     let write_s = t_write.elapsed().as_secs_f64();
     let total_s = t_start.elapsed().as_secs_f64();

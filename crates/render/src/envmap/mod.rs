@@ -804,7 +804,7 @@ fn decode_hdr(bytes: &[u8]) -> Result<Image, String> {
     let (first, mut at) = hdr_line(bytes, 0)?;
     if first != b"#?RADIANCE" && first != b"#?RGBE" {
         return Err(format!(
-            "Radiance header: first line '{}', expected #?RADIANCE or #?RGBE",
+            "Radiance header: first line {}, expected #?RADIANCE or #?RGBE",
             shown(first)
         ));
     }
@@ -839,7 +839,7 @@ fn decode_hdr(bytes: &[u8]) -> Result<Image, String> {
             (Some(h), Some(w)) => (h, w),
             _ => {
                 return Err(format!(
-                    "Radiance resolution line '{}': the sizes must be whole numbers",
+                    "Radiance resolution line {}: the sizes must be whole numbers",
                     shown(res)
                 ))
             }
@@ -848,13 +848,13 @@ fn decode_hdr(bytes: &[u8]) -> Result<Image, String> {
             if ["-Y", "+Y", "-X", "+X"].contains(a) && ["-Y", "+Y", "-X", "+X"].contains(b) =>
         {
             return Err(format!(
-                "Radiance resolution line '{}': only the standard orientation -Y H +X W (rows top to bottom, columns left to right) is supported",
+                "Radiance resolution line {}: only the standard orientation -Y H +X W (rows top to bottom, columns left to right) is supported",
                 shown(res)
             ))
         }
         _ => {
             return Err(format!(
-                "Radiance resolution line '{}': expected -Y H +X W",
+                "Radiance resolution line {}: expected -Y H +X W",
                 shown(res)
             ))
         }
