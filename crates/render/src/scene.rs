@@ -690,12 +690,89 @@ pub struct SceneDesc {
     pub lights: Vec<LightDesc>,
 }
 
+/// A table given as an array of tables or the other way round (`[[render]]`, `[material]`),
+/// which the parser reports by its expected field types: said in the file's terms.
+fn shape_error(text: &str) -> Option<String> {
+    let top: toml::Table = text.parse().ok()?;
+    // The line of the header `[key]` or `[[key]]`, if the file has one.
+    let line = |header: String| {
+        text.lines()
+            .position(|l| l.trim_start().starts_with(&header))
+            .map_or(String::new(), |i| format!("line {}: ", i + 1))
+    };
+    for key in ["render", "camera"] {
+        if matches!(top.get(key), Some(toml::Value::Array(_))) {
+            let at = line(format!("[[{key}]]"));
+            return Some(format!(
+                "{at}[[{key}]]: a scene has one [{key}] table: write [{key}]"
+            ));
+        }
+    }
+    for key in ["material", "object", "light"] {
+        match top.get(key) {
+            Some(toml::Value::Array(a)) if a.iter().all(|v| v.is_table()) => {}
+            Some(_) => {
+                let at = line(format!("[{key}]"));
+                return Some(format!(
+                    "{at}{key}: each {key} is a [[{key}]] table (an array of tables): write [[{key}]]"
+                ));
+            }
+            None => {}
+        }
+    }
+    None
+}
+
+/// The parser's message with the scene's terms for its Rust type names.
+fn plain(msg: &str) -> String {
+    const TERMS: [(&str, &str); 8] = [
+        (
+            "internally tagged enum BrdfDesc",
+            "a BRDF table with a type, e.g. { type = \"lambert\", albedo = [0.5, 0.5, 0.5] }",
+        ),
+        (
+            "internally tagged enum ObjectDesc",
+            "an [[object]] table with a type",
+        ),
+        (
+            "internally tagged enum LightDesc",
+            "a [[light]] table with a type",
+        ),
+        ("struct Settings", "the table [render]"),
+        ("struct CameraDesc", "the table [camera]"),
+        ("struct MaterialDesc", "a [[material]] table"),
+        (
+            "struct SceneDesc",
+            "a scene: tables [render], [camera], [[material]], [[object]], [[light]]",
+        ),
+        ("struct Overrides", "settings"),
+    ];
+    TERMS
+        .iter()
+        .fold(msg.to_string(), |m, (from, to)| m.replace(from, to))
+}
+
 /// The built-in scene (`gonio render` with no file): in the spirit of the paper's figures 3-4.
 pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");
 
 impl SceneDesc {
+    /// Parse a scene file's text (`file` names it in errors). Errors say what the file should
+    /// hold in the scene's own terms, not the parser's type names.
+    ///
+    /// ```
+    /// use gonio_render::scene::SceneDesc;
+    /// let e = SceneDesc::parse("[[render]]\nwidth = 8\n", "s.toml").unwrap_err().to_string();
+    /// assert!(e.contains("write [render]"), "{e}");
+    /// let e = SceneDesc::parse("brdf = 1\n[camera]\n", "s.toml").unwrap_err().to_string();
+    /// assert!(!e.contains("Desc"), "{e}");
+    /// ```
     pub fn parse(text: &str, file: &str) -> Result<Self, SceneError> {
-        toml::from_str(text).map_err(|e| invalid(file, e.to_string()))
+        toml::from_str(text).map_err(|e| {
+            invalid(
+                file,
+                shape_error(text).unwrap_or_else(|| plain(&e.to_string())),
+            )
+        })
     }
 
     /// Where a path in this file points: `$GONIO_SHARED_DATA/rest` under that environment

@@ -219,6 +219,48 @@ fn vectors_need_exactly_three_numbers() {
 
 /// Issue 10.6: values accepted but invalid (a zero material tangent was silently replaced by
 /// x, `resample = true` on a table ignored, NaN and out-of-range numbers passed).
+/// A table written as an array of tables or the other way round, or a value where a table
+/// belongs, is said in the file's terms (the parser's own words named Rust types and field
+/// types: '[[render]]' gave 'invalid type: map, expected u32').
+#[test]
+fn misshapen_tables_are_said_in_the_files_terms() {
+    let ok = format!("{HEAD}{QUAD}");
+    for (text, needles) in [
+        (
+            ok.replacen("[render]", "[[render]]", 1),
+            &["line 2", "write [render]"][..],
+        ),
+        (
+            ok.replacen("[camera]", "[[camera]]", 1),
+            &["[[camera]]", "write [camera]"][..],
+        ),
+        (
+            ok.replacen("[[material]]", "[material]", 1),
+            &["material", "write [[material]]"][..],
+        ),
+        (
+            format!(
+                "render = \"fast\"\n{}",
+                ok.replacen("[render]", "[unused]", 1)
+            ),
+            &["expected the table [render]"][..],
+        ),
+        (
+            ok.replace(
+                r#"brdf = { type = "lambert", albedo = [0.5, 0.5, 0.5] }"#,
+                r#"brdf = "lambert""#,
+            ),
+            &["a BRDF table with a type"][..],
+        ),
+    ] {
+        let err = load(&text).unwrap_err();
+        assert!(!err.contains("Desc") && !err.contains("struct "), "{err}");
+        for n in needles {
+            assert!(err.contains(n), "{n}: {err}");
+        }
+    }
+}
+
 #[test]
 fn invalid_values_are_errors_naming_the_key() {
     let ok = format!("{HEAD}{QUAD}");
