@@ -261,10 +261,12 @@ fn read_source(path: &Path) -> Result<Vec<u8>> {
     if !more {
         return Ok(bytes);
     }
-    let (limit, merl_len) = if bytes.starts_with(native::MAGIC)
-        || bytes.starts_with(RGL_MAGIC)
-        || ssdd::looks_like(&bytes)
-        || looks_like_text(&bytes)
+    // Detection's own window, as `Format::sniff` sees it.
+    let head = &bytes[..SNIFF_BYTES];
+    let (limit, merl_len) = if head.starts_with(native::MAGIC)
+        || head.starts_with(RGL_MAGIC)
+        || ssdd::looks_like(head)
+        || looks_like_text(head)
     {
         // A regular file's size was checked on opening.
         (MAX_FILE_BYTES, None)
@@ -274,11 +276,12 @@ fn read_source(path: &Path) -> Result<Vec<u8>> {
         // Binary data no reader takes (a device, random bytes): detection reports it.
         return Ok(bytes);
     };
-    // A regular file's own length (checked on opening), else the limit, bounds the rest.
-    let rest = len
-        .map_or(limit, |l| l.min(limit))
-        .saturating_sub(bytes.len() as u64);
-    reserve(path, &mut bytes, rest)?;
+    // Room for the rest where its length is known (a regular file's, checked on opening, or
+    // a MERL header's); a stream's buffer grows as it is read.
+    if let Some(n) = len.or(merl_len.map(|n| n as u64)) {
+        let rest = n.min(limit).saturating_sub(bytes.len() as u64);
+        reserve(path, &mut bytes, rest)?;
+    }
     let more = read_up_to(
         &mut file,
         limit.saturating_sub(bytes.len() as u64),
@@ -824,6 +827,29 @@ mod tests {
     }
 
     const ZEMAX_HEAD: &str = "Source  Measured\nSymmetry  PlaneSymmetrical\n";
+
+    /// A stream (a FIFO) of text longer than the detection window is read whole into a buffer
+    /// that grows with it: its length is unknown, and reserving the cap (4 GiB) up front failed
+    /// under a memory limit.
+    #[cfg(unix)]
+    #[test]
+    fn a_stream_is_read_into_a_buffer_that_grows() {
+        let p = tmp("stream.bsdf");
+        let made = std::process::Command::new("mkfifo").arg(&p).status();
+        assert!(
+            made.as_ref().is_ok_and(|s| s.success()),
+            "mkfifo {}: {made:?}",
+            p.display()
+        );
+        let text = format!("{ZEMAX_HEAD}{}", "# comment line\n".repeat(1000));
+        let (q, t) = (p.clone(), text.clone());
+        let writer = std::thread::spawn(move || std::fs::write(&q, t).unwrap());
+        let bytes = read_source(&p).unwrap();
+        writer.join().unwrap();
+        assert_eq!(bytes, text.as_bytes());
+        assert!(bytes.capacity() < 1 << 20, "capacity {}", bytes.capacity());
+        std::fs::remove_file(&p).unwrap();
+    }
 
     /// A large regular file whose first bytes no format takes is read no further than them
     /// (it was read whole first: a 4 GB file of junk took 4 GB to refuse), and refused.
