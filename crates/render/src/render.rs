@@ -27,9 +27,9 @@ pub struct World<'s> {
     /// What shading needs of each triangle, in the BVH's order.
     pub(crate) shading: Vec<TriShading>,
     pub camera: Camera,
-    /// Offset of secondary ray origins from surfaces: [`RAY_OFFSET`] of the largest
-    /// coordinate's magnitude, vertices' and the camera's (what the rounding of a hit point
-    /// scales with).
+    /// Offset of secondary ray origins from surfaces: [`RAY_OFFSET`] of the vertices' largest
+    /// coordinate magnitude, or [`CAMERA_RAY_OFFSET`] of the camera's if more (what the
+    /// rounding of a hit point scales with).
     pub(crate) eps: f32,
 }
 
@@ -55,9 +55,8 @@ impl<'s> World<'s> {
         let mut normals = Vec::new();
         let mut tangents = Vec::new();
         // No floor under it: a fixed one (it was 1) made the offset larger than the scene
-        // itself for scenes drawn small, and their shadows vanished. The camera counts: a
-        // camera ray's hit point o + d·t rounds with the camera's coordinates too.
-        let mut extent = Vec3::from_array(scene.camera.position).abs().max_element();
+        // itself for scenes drawn small, and their shadows vanished.
+        let mut extent = 0f32;
         for (oi, (mesh, m)) in scene.objects.iter().enumerate() {
             let tangent = scene
                 .tangents
@@ -92,14 +91,23 @@ impl<'s> World<'s> {
             bvh,
             shading,
             camera: Camera::new(&scene.camera, s.width, s.height),
-            eps: RAY_OFFSET * extent,
+            // A camera ray's hit point o + d·t also rounds with the camera's coordinates:
+            // that term only counts for a camera far off (counting it in full took contact
+            // shadows from a scene seen from afar).
+            eps: (RAY_OFFSET * extent).max(
+                CAMERA_RAY_OFFSET * Vec3::from_array(scene.camera.position).abs().max_element(),
+            ),
         })
     }
 }
 
-/// Secondary rays start this fraction of the largest coordinate magnitude (of the vertices and
-/// the camera) off the surface: far above f32's rounding of a hit point, 6e-8 of it.
+/// Secondary rays start this fraction of the vertices' largest coordinate magnitude off the
+/// surface: far above f32's rounding of a hit point, 6e-8 of it.
 pub const RAY_OFFSET: f32 = 1e-4;
+
+/// ... or this fraction of the camera's largest coordinate magnitude, if more: 16 times the
+/// rounding (2^-24 of it) of a camera ray's hit point o + d·t.
+pub const CAMERA_RAY_OFFSET: f32 = 1e-6;
 
 /// A secondary ray whose throughput (largest channel) falls below this fraction of its camera
 /// ray's (which is 1) is not traced: it would add at most a thousandth of the radiance it
