@@ -218,7 +218,8 @@ fn max_packing(c: exr::compression::Compression) -> Option<u64> {
 /// [`max_packing`]: checked before the decoder allocates them (a 4 KB file whose header
 /// claimed 8192 × 8192 pixels had 800 MB allocated, then failed on missing bytes).
 fn check_packing(h: &exr::meta::header::Header, file_len: u64) -> Result<(), String> {
-    let Some(ratio) = max_packing(h.compression) else {
+    // Deep parts hold any number of samples a pixel (and the reader skips them).
+    let Some(ratio) = max_packing(h.compression).filter(|_| !h.deep) else {
         return Ok(());
     };
     let (w, hh) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
@@ -584,9 +585,6 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
 mod tests {
     use super::*;
 
-    /// The same image and metadata give the same bytes every time (the encoder's custom
-    /// attributes come in a hash map, whose order changes with each map), and the sorted
-    /// header still reads back.
     /// Parts whose metadata or pixels no render writes are refused, naming the part: an
     /// exposure that is NaN or negative, pixels that are NaN, infinite or negative, and two
     /// parts that differ in exposure (the merged PNG depended on their order).
@@ -653,6 +651,8 @@ mod tests {
         assert!(err.contains("pixel (x 0, y 0) is in no chunk"), "{err}");
     }
 
+    /// A header whose data window needs more decoded bytes than its compression can pack into
+    /// the file is refused before the decoder allocates them.
     #[test]
     fn a_header_claiming_more_pixels_than_the_file_can_hold_is_refused_before_decoding() {
         let img = Image {
@@ -675,6 +675,9 @@ mod tests {
         );
     }
 
+    /// The same image and metadata give the same bytes every time (the encoder's custom
+    /// attributes come in a hash map, whose order changes with each map), and the sorted
+    /// header still reads back.
     #[test]
     fn exr_bytes_do_not_depend_on_the_attribute_map_order() {
         let img = Image {

@@ -142,10 +142,13 @@ fn power(a: f32, b: f32) -> f32 {
     if a.is_nan() || a <= 0.0 {
         return 0.0;
     }
+    if a.is_infinite() && b.is_infinite() {
+        return 0.5;
+    }
     let r = b / a;
     if r.is_nan() {
-        // Both infinite.
-        return 0.5;
+        // b is NaN: no weight, as a NaN density had before.
+        return 0.0;
     }
     1.0 / (1.0 + r * r)
 }
@@ -691,6 +694,9 @@ mod tests {
             }
             assert_eq!(power(0.0, a), 0.0);
         }
+        assert_eq!(power(1.0, f32::NAN), 0.0);
+        assert_eq!(power(f32::NAN, 1.0), 0.0);
+        assert_eq!(power(f32::INFINITY, f32::INFINITY), 0.5);
         assert_eq!(power(1e20, 1.0), 1.0);
         assert_eq!(power(1e-30, 1e-30), 0.5);
         assert!((power(3.0, 1.0) - 0.9).abs() < 1e-6);

@@ -217,8 +217,6 @@ fn vectors_need_exactly_three_numbers() {
     }
 }
 
-/// Issue 10.6: values accepted but invalid (a zero material tangent was silently replaced by
-/// x, `resample = true` on a table ignored, NaN and out-of-range numbers passed).
 /// A table written as an array of tables or the other way round, or a value where a table
 /// belongs, is said in the file's terms (the parser's own words named Rust types and field
 /// types: '[[render]]' gave 'invalid type: map, expected u32').
@@ -261,6 +259,8 @@ fn misshapen_tables_are_said_in_the_files_terms() {
     }
 }
 
+/// Issue 10.6: values accepted but invalid (a zero material tangent was silently replaced by
+/// x, `resample = true` on a table ignored, NaN and out-of-range numbers passed).
 #[test]
 fn invalid_values_are_errors_naming_the_key() {
     let ok = format!("{HEAD}{QUAD}");
