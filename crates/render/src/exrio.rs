@@ -585,6 +585,18 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
 mod tests {
     use super::*;
 
+    /// The bytes of a grey `width` × `height` image with no part metadata, checked to read.
+    fn grey_exr(width: u32, height: u32) -> Vec<u8> {
+        let img = Image {
+            width,
+            height,
+            rgb: vec![Vec3::splat(0.5); (width * height) as usize],
+        };
+        let bytes = exr_bytes(&img, None).unwrap();
+        assert!(decode_exr(&bytes).is_ok());
+        bytes
+    }
+
     /// Parts whose metadata or pixels no render writes are refused, naming the part: an
     /// exposure that is NaN or negative, pixels that are NaN, infinite or negative, and two
     /// parts that differ in exposure (the merged PNG depended on their order).
@@ -626,13 +638,7 @@ mod tests {
     /// is an error, not black pixels.
     #[test]
     fn a_missing_or_duplicated_chunk_of_rows_is_an_error() {
-        let img = Image {
-            width: 128,
-            height: 16,
-            rgb: vec![Vec3::splat(0.5); 128 * 16],
-        };
-        let mut bytes = exr_bytes(&img, None).unwrap();
-        assert!(decode_exr(&bytes).is_ok());
+        let mut bytes = grey_exr(128, 16);
         // The offset table's first entry points just past the table.
         let meta =
             exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false).unwrap();
@@ -655,13 +661,7 @@ mod tests {
     /// the file is refused before the decoder allocates them.
     #[test]
     fn a_header_claiming_more_pixels_than_the_file_can_hold_is_refused_before_decoding() {
-        let img = Image {
-            width: 16,
-            height: 16,
-            rgb: vec![Vec3::splat(0.5); 256],
-        };
-        let mut bytes = exr_bytes(&img, None).unwrap();
-        assert!(decode_exr(&bytes).is_ok());
+        let mut bytes = grey_exr(16, 16);
         // The data window's maximum corner (two i32 after its minimum) made 8191, 8191:
         // 8192² pixels that a file of a few KB cannot hold under any compression it names.
         let key = b"dataWindow\0box2i\0";

@@ -77,7 +77,6 @@ fn direction(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
         .ok_or_else(|| format!("{key} {v:?}: must be finite and not zero"))
 }
 
-/// An emission: every channel finite and ≥ 0.
 /// Most of any emitted quantity per channel (a light's intensity, irradiance or radiance, the
 /// background): far below f32's overflow, so that sums of samples stay finite (a background
 /// of 1e38 gave infinite pixels). Environment maps have [`crate::envmap::MAX_ENVMAP_RADIANCE`].

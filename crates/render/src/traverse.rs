@@ -119,7 +119,8 @@ fn triangle<S: Simd>(
     let det = dot3(s, e1, p);
     // Only det = 0 (the ray parallel to the plane) is refused: det scales as the square of
     // the scene's size, so any fixed cutoff would lose every hit of a scene drawn small
-    // enough. A tiny det's infinite 1/det makes u or v fail the inside test instead.
+    // enough. A det so small that 1/det is infinite makes u or v infinite or NaN, which fail
+    // the inside test; a t that overflows to ∞ lies beyond every t_max (`trace_all`).
     let ok = s.m_and(active, s.gt(s.abs(det), s.splat(0.0)));
     let inv = s.div(s.splat(1.0), det);
     let o = [
