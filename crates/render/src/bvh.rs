@@ -12,7 +12,7 @@
 
 use crate::geometry::{Ray, Tri};
 
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 const BINS: usize = 16;
 const LEAF_MAX: usize = 4;
@@ -177,11 +177,88 @@ fn area(lo: Vec3, hi: Vec3) -> f32 {
     2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
 }
 
+/// [`area`] of a box held in SIMD vectors: the same products and sums in the same order, so
+/// the same bits.
+fn area_a(lo: Vec3A, hi: Vec3A) -> f32 {
+    let d = (hi - lo).max(Vec3A::ZERO);
+    let p = d * Vec3A::new(d.y, d.z, d.x);
+    2.0 * (p.x + p.y + p.z)
+}
+
+/// A triangle during the build: its bounds and centroid, in SIMD vectors (a min or max of
+/// two is one instruction), and its index.
 struct Item {
-    lo: Vec3,
-    hi: Vec3,
-    c: Vec3,
+    lo: Vec3A,
+    hi: Vec3A,
+    c: Vec3A,
     idx: u32,
+}
+
+/// The bounds of the triangles that fall into one bin, and their number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Bin {
+    lo: Vec3A,
+    hi: Vec3A,
+    n: u32,
+}
+
+const EMPTY_BIN: Bin = Bin {
+    lo: Vec3A::INFINITY,
+    hi: Vec3A::NEG_INFINITY,
+    n: 0,
+};
+
+impl Bin {
+    fn add(&mut self, lo: Vec3A, hi: Vec3A, n: u32) {
+        self.lo = self.lo.min(lo);
+        self.hi = self.hi.max(hi);
+        self.n += n;
+    }
+}
+
+/// The bin of a centroid coordinate `c` on an axis whose centroids start at `a`, with
+/// `scale` = BINS / the centroids' extent.
+fn bin_of(c: f32, a: f32, scale: f32) -> usize {
+    (((c - a) * scale) as usize).min(BINS - 1)
+}
+
+/// The items binned along all three axes in one pass (an axis of `scale` 0 puts every item
+/// into its bin 0): per axis, bin `k` holds the items whose [`bin_of`] is `k`.
+fn bin3(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
+    let mut bins = [[EMPTY_BIN; BINS]; 3];
+    for it in items {
+        // Lane by lane the operations of `bin_of`, so the same bins.
+        let k = ((it.c - clo) * scale).to_array();
+        for (axis, b) in bins.iter_mut().enumerate() {
+            b[(k[axis] as usize).min(BINS - 1)].add(it.lo, it.hi, 1);
+        }
+    }
+    bins
+}
+
+/// The cheapest SAH split of one axis's bins: (cost, first bin of the right side), or an
+/// infinite cost when no split has triangles on both sides.
+fn best_split(bins: &[Bin; BINS]) -> (f32, usize) {
+    let mut right = [(0f32, 0u32); BINS];
+    let mut r = EMPTY_BIN;
+    for k in (1..BINS).rev() {
+        r.add(bins[k].lo, bins[k].hi, bins[k].n);
+        right[k] = (area_a(r.lo, r.hi), r.n);
+    }
+    let mut l = EMPTY_BIN;
+    let mut best = (f32::INFINITY, 0);
+    for k in 0..BINS - 1 {
+        l.add(bins[k].lo, bins[k].hi, bins[k].n);
+        let (ra, rn) = right[k + 1];
+        if l.n == 0 || rn == 0 {
+            continue;
+        }
+        let cost = area_a(l.lo, l.hi) * l.n as f32 + ra * rn as f32;
+        if cost < best.0 {
+            best = (cost, k + 1);
+        }
+    }
+    best
 }
 
 /// Levels a balanced tree needs below a node of `n` triangles.
@@ -190,10 +267,11 @@ fn balanced_levels(n: usize) -> usize {
     leaves.next_power_of_two().trailing_zeros() as usize
 }
 
-/// Build the subtree of `items` whose root is `depth` levels below the tree's root; returns
-/// its nodes (child indices relative to the subtree) and its depth.
-fn build_rec(items: &mut [Item], depth: usize, cap: usize) -> (Vec<Node>, usize) {
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+/// Build the subtree of `items` whose root is `depth` levels below the tree's root, appending
+/// its nodes to `out` depth first (a right child's index relative to its parent); returns its
+/// depth.
+fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) -> usize {
+    let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let (mut clo, mut chi) = (lo, hi);
     for it in items.iter() {
         lo = lo.min(it.lo);
@@ -201,18 +279,20 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize) -> (Vec<Node>, usize)
         clo = clo.min(it.c);
         chi = chi.max(it.c);
     }
+    let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
     let n = items.len();
-    let leaf = |items: &[Item]| {
-        vec![Node {
+    let leaf = |out: &mut Vec<Node>| {
+        out.push(Node {
             lo,
             hi,
             index: 0,
-            count: items.len() as u16,
+            count: n as u16,
             axis: 0,
-        }]
+        });
+        0
     };
     if n <= LEAF_MAX {
-        return (leaf(items), 0);
+        return leaf(out);
     }
     if depth + balanced_levels(n) >= cap {
         // No room left for SAH's uneven splits: halve at the object median on the widest axis.
@@ -226,118 +306,84 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize) -> (Vec<Node>, usize)
         };
         let mid = n / 2;
         items.select_nth_unstable_by(mid, |a, b| a.c[axis].total_cmp(&b.c[axis]));
-        return join(items, mid, (depth, cap), lo, hi, axis);
+        return join(items, mid, (depth, cap), (lo, hi, axis), out);
     }
-    // Best binned SAH split over the three axes.
+    // Best binned SAH split over the three axes (an axis whose centroids coincide has none).
+    let ext = chi - clo;
+    let scale =
+        Vec3A::from_array(
+            ext.to_array()
+                .map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }),
+        );
+    let bins = bin3(items, clo, scale);
     let mut best = (f32::INFINITY, 0usize, 0usize);
-    for axis in 0..3 {
-        let (a, b) = (clo[axis], chi[axis]);
-        if b - a <= 0.0 {
-            continue;
-        }
-        let scale = BINS as f32 / (b - a);
-        let mut bins = [(
-            Vec3::splat(f32::INFINITY),
-            Vec3::splat(f32::NEG_INFINITY),
-            0usize,
-        ); BINS];
-        for it in items.iter() {
-            let k = (((it.c[axis] - a) * scale) as usize).min(BINS - 1);
-            bins[k].0 = bins[k].0.min(it.lo);
-            bins[k].1 = bins[k].1.max(it.hi);
-            bins[k].2 += 1;
-        }
-        let mut right = [(0f32, 0usize); BINS];
-        let (mut rlo, mut rhi, mut rn) = (
-            Vec3::splat(f32::INFINITY),
-            Vec3::splat(f32::NEG_INFINITY),
-            0,
-        );
-        for k in (1..BINS).rev() {
-            rlo = rlo.min(bins[k].0);
-            rhi = rhi.max(bins[k].1);
-            rn += bins[k].2;
-            right[k] = (area(rlo, rhi), rn);
-        }
-        let (mut llo, mut lhi, mut ln) = (
-            Vec3::splat(f32::INFINITY),
-            Vec3::splat(f32::NEG_INFINITY),
-            0,
-        );
-        for k in 0..BINS - 1 {
-            llo = llo.min(bins[k].0);
-            lhi = lhi.max(bins[k].1);
-            ln += bins[k].2;
-            let (ra, rn) = right[k + 1];
-            if ln == 0 || rn == 0 {
-                continue;
-            }
-            let cost = area(llo, lhi) * ln as f32 + ra * rn as f32;
-            if cost < best.0 {
-                best = (cost, axis, k + 1);
-            }
+    for axis in (0..3).filter(|&a| ext[a] > 0.0) {
+        let (cost, split) = best_split(&bins[axis]);
+        if cost < best.0 {
+            best = (cost, axis, split);
         }
     }
     // SAH: a split costs one traversal (∝ parent area) plus its children's triangles; small
     // nodes whose best split does not pay become leaves.
     let leaf_cost = area(lo, hi) * n as f32;
     if best.0.is_finite() && best.0 + area(lo, hi) >= leaf_cost && n <= 16 {
-        return (leaf(items), 0);
+        return leaf(out);
     }
-    let (axis, split) = if best.0.is_finite() {
-        (best.1, best.2)
-    } else {
-        // All centroids coincide: split in the middle by index (rare; keeps leaves small).
-        (0, usize::MAX)
-    };
-    let mid = if split == usize::MAX {
-        n / 2
-    } else {
-        let (a, b) = (clo[axis], chi[axis]);
-        let scale = BINS as f32 / (b - a);
+    let (axis, mid) = if best.0.is_finite() {
+        let (axis, split) = (best.1, best.2);
         let mut i = 0;
         for j in 0..n {
-            let k = (((items[j].c[axis] - a) * scale) as usize).min(BINS - 1);
-            if k < split {
+            if bin_of(items[j].c[axis], clo[axis], scale[axis]) < split {
                 items.swap(i, j);
                 i += 1;
             }
         }
-        i
+        (axis, i)
+    } else {
+        // All centroids coincide: split in the middle by index (rare; keeps leaves small).
+        (0, n / 2)
     };
-    join(items, mid, (depth, cap), lo, hi, axis)
+    join(items, mid, (depth, cap), (lo, hi, axis), out)
 }
 
-/// An inner node over `items[..mid]` and `items[mid..]` (built in parallel when large).
+/// An inner node over `items[..mid]` and `items[mid..]` (built in parallel when large),
+/// appended to `out` with its subtrees; returns its depth.
 fn join(
     items: &mut [Item],
     mid: usize,
     (depth, cap): (usize, usize),
-    lo: Vec3,
-    hi: Vec3,
-    axis: usize,
-) -> (Vec<Node>, usize) {
+    (lo, hi, axis): (Vec3, Vec3, usize),
+    out: &mut Vec<Node>,
+) -> usize {
     let n = items.len();
-    let (l, r) = items.split_at_mut(mid);
-    let ((left, dl), (right, dr)) = if n > PARALLEL_MIN {
-        rayon::join(
-            || build_rec(l, depth + 1, cap),
-            || build_rec(r, depth + 1, cap),
-        )
-    } else {
-        (build_rec(l, depth + 1, cap), build_rec(r, depth + 1, cap))
-    };
-    let mut nodes = Vec::with_capacity(1 + left.len() + right.len());
-    nodes.push(Node {
+    let at = out.len();
+    out.push(Node {
         lo,
         hi,
-        index: (1 + left.len()) as u32,
+        index: 0,
         count: 0,
         axis: axis as u16,
     });
-    nodes.extend(left);
-    nodes.extend(right);
-    (nodes, 1 + dl.max(dr))
+    let (l, r) = items.split_at_mut(mid);
+    let (dl, dr) = if n > PARALLEL_MIN {
+        // The right subtree in a buffer of its own, appended after the left one.
+        let (dl, (right, dr)) = rayon::join(
+            || build_rec(l, depth + 1, cap, out),
+            || {
+                let mut right = Vec::with_capacity(2 * r.len().div_ceil(LEAF_MAX));
+                let dr = build_rec(r, depth + 1, cap, &mut right);
+                (right, dr)
+            },
+        );
+        out[at].index = (out.len() - at) as u32;
+        out.extend(right);
+        (dl, dr)
+    } else {
+        let dl = build_rec(l, depth + 1, cap, out);
+        out[at].index = (out.len() - at) as u32;
+        (dl, build_rec(r, depth + 1, cap, out))
+    };
+    1 + dl.max(dr)
 }
 
 impl Bvh {
@@ -354,9 +400,9 @@ impl Bvh {
             .map(|(i, t)| {
                 let (lo, hi) = t.bounds();
                 Item {
-                    lo,
-                    hi,
-                    c: t.centroid(),
+                    lo: lo.into(),
+                    hi: hi.into(),
+                    c: t.centroid().into(),
                     idx: i as u32,
                 }
             })
@@ -371,7 +417,8 @@ impl Bvh {
                 depth: 0,
             };
         }
-        let (mut nodes, depth) = build_rec(&mut items, 0, cap.max(1));
+        let mut nodes = Vec::with_capacity(2 * tris.len().div_ceil(LEAF_MAX));
+        let depth = build_rec(&mut items, 0, cap.max(1), &mut nodes);
         debug_assert!(depth <= cap.max(balanced_levels(tris.len())));
         // Nodes were built with relative child indices per subtree; fix them up in one pass,
         // and assign leaf triangle ranges in depth-first order (the order of `items`).
@@ -542,6 +589,71 @@ mod tests {
             }
         }
         best
+    }
+
+    /// Per axis, the bins of `items` one item at a time with [`bin_of`]: the reference of
+    /// [`bin3`].
+    fn bins_reference(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
+        let mut bins = [[EMPTY_BIN; BINS]; 3];
+        for (axis, b) in bins.iter_mut().enumerate() {
+            for it in items {
+                b[bin_of(it.c[axis], clo[axis], scale[axis])].add(it.lo, it.hi, 1);
+            }
+        }
+        bins
+    }
+
+    #[test]
+    fn binning_all_axes_at_once_matches_its_reference() {
+        let mut g = Rng(7);
+        for case in 0..200 {
+            let n = 1 + case * 7;
+            // Flat and point-like clusters too: an axis of extent 0 has scale 0.
+            let squash = Vec3A::new(1.0, [1.0, 0.0, 1e-6][case % 3], 1.0);
+            let items: Vec<Item> = (0..n)
+                .map(|i| {
+                    let t = Tri::new(g.v(), g.v(), g.v());
+                    let (lo, hi) = t.bounds();
+                    Item {
+                        lo: Vec3A::from(lo) * squash,
+                        hi: Vec3A::from(hi) * squash,
+                        c: Vec3A::from(t.centroid()) * squash,
+                        idx: i as u32,
+                    }
+                })
+                .collect();
+            let clo = items.iter().fold(Vec3A::INFINITY, |m, it| m.min(it.c));
+            let chi = items.iter().fold(Vec3A::NEG_INFINITY, |m, it| m.max(it.c));
+            let ext = (chi - clo).to_array();
+            let scale = Vec3A::from_array(ext.map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }));
+            let (fast, slow) = (bin3(&items, clo, scale), bins_reference(&items, clo, scale));
+            assert_eq!(fast, slow, "case {case}");
+            // Every item lands in a bin, and the top bin holds the greatest centroid.
+            for (axis, b) in fast.iter().enumerate() {
+                assert_eq!(b.iter().map(|b| b.n).sum::<u32>(), n as u32);
+                if ext[axis] > 0.0 {
+                    assert!(b[BINS - 1].n > 0, "case {case} axis {axis}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn simd_area_is_the_scalar_area() {
+        let mut g = Rng(3);
+        for _ in 0..10_000 {
+            let (a, b) = (g.v() * 100.0, g.v() * 1e-3);
+            let (lo, hi) = (a.min(a + b), a.max(a + b) + g.v().abs());
+            assert_eq!(
+                area_a(lo.into(), hi.into()).to_bits(),
+                area(lo, hi).to_bits()
+            );
+            // Empty boxes (lo above hi) have area 0 in both.
+            assert_eq!(
+                area_a(hi.into(), lo.into()).to_bits(),
+                area(hi, lo).to_bits()
+            );
+        }
     }
 
     #[test]
