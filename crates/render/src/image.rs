@@ -7,6 +7,16 @@ use std::path::Path;
 
 /// Linear → display: exposure, then `x·(1 + x/4²)/(1 + x)` (Reinhard with white point 4, so
 /// values up to ~1 stay nearly linear), then the sRGB transfer function.
+///
+/// ```
+/// use gonio_render::image::to_srgb8;
+/// // Black, mid grey (linear 0.18, rolled off to 0.154, is 43 % on the display) and a bright
+/// // highlight.
+/// let px = to_srgb8(glam::Vec3::new(0.0, 0.18, 1e6), 1.0);
+/// assert_eq!(px[0], 0);
+/// assert!((105..=112).contains(&px[1]));
+/// assert_eq!(px[2], 255);
+/// ```
 pub fn to_srgb8(v: Vec3, exposure: f32) -> [u8; 3] {
     let tone = |x: f32| {
         let x = (x * exposure).max(0.0);
