@@ -310,11 +310,10 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) 
     }
     // Best binned SAH split over the three axes (an axis whose centroids coincide has none).
     let ext = chi - clo;
-    let scale =
-        Vec3A::from_array(
-            ext.to_array()
-                .map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }),
-        );
+    let scale = Vec3A::from_array(
+        ext.to_array()
+            .map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }),
+    );
     let bins = bin3(items, clo, scale);
     let mut best = (f32::INFINITY, 0usize, 0usize);
     for axis in (0..3).filter(|&a| ext[a] > 0.0) {
