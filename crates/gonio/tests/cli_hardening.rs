@@ -645,6 +645,26 @@ fn bench_table_is_made_when_absent_and_refused_when_it_does_not_match() {
     let o = run(&made);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stderr(&o).contains("resampling"), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("resampled table, packet kernel"));
+    // A file that is itself a table is timed as it is, and not called resampled.
+    let o = gonio(
+        &[
+            "bench",
+            "measured",
+            "--quick",
+            "--file",
+            s(&made),
+            "--pairs",
+            s(&pairs),
+        ],
+        None,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        out.contains("  table, packet kernel") && !out.contains("resampled"),
+        "{out}"
+    );
     // Tables of something else: refused, naming both files.
     let mono = table("bench-mono.gonio", &["lambert"]);
     let o = run(&mono);

@@ -114,27 +114,30 @@ pub struct Incidence {
 /// Largest incidence angle a figure takes (at 90° the light grazes and every BRDF is 0).
 pub const MAX_THETA_I: f64 = 89.0;
 
+/// Largest azimuth magnitude a figure takes, degrees (ten turns: enough for any way of
+/// writing an angle, small enough that its sine and cosine keep their precision).
+pub const MAX_PHI_I: f64 = 3600.0;
+
 impl Incidence {
-    /// `--wi-deg θ[,φ]`, degrees; the error names the flag.
+    /// `--wi-deg θ[,φ]`, degrees; the error names the flag, and the angle when one is out of
+    /// range.
     pub fn parse(s: &str) -> Result<Self> {
-        let bad = || {
-            anyhow::anyhow!(
-                "--wi-deg {}: give θ or θ,φ in degrees, θ in [0, {MAX_THETA_I}]",
-                gonio_brdf::io::excerpt(s)
-            )
-        };
+        let arg = gonio_brdf::io::excerpt(s);
+        let bad = || anyhow::anyhow!("--wi-deg {arg}: give θ or θ,φ in degrees");
         let mut it = s.split(',').map(|v| v.trim().parse::<f64>());
         let theta = it.next().ok_or_else(bad)?.map_err(|_| bad())?;
         let phi = match it.next() {
             Some(p) => p.map_err(|_| bad())?,
             None => 0.0,
         };
-        if it.next().is_some()
-            || !(0.0..=MAX_THETA_I).contains(&theta)
-            || !phi.is_finite()
-            || phi.abs() > 3600.0
-        {
+        if it.next().is_some() {
             return Err(bad());
+        }
+        if !(0.0..=MAX_THETA_I).contains(&theta) {
+            anyhow::bail!("--wi-deg {arg}: θ is outside [0, {MAX_THETA_I}] degrees");
+        }
+        if !phi.is_finite() || phi.abs() > MAX_PHI_I {
+            anyhow::bail!("--wi-deg {arg}: φ is outside ±{MAX_PHI_I} degrees");
         }
         Ok(Incidence { theta, phi })
     }
@@ -413,5 +416,10 @@ mod tests {
             let e = Incidence::parse(bad).unwrap_err().to_string();
             assert!(e.starts_with("--wi-deg"), "{bad}: {e}");
         }
+        // An angle out of range is named, with its bounds.
+        let e = Incidence::parse("30,1e30").unwrap_err().to_string();
+        assert_eq!(e, "--wi-deg '30,1e30': φ is outside ±3600 degrees");
+        let e = Incidence::parse("95,0").unwrap_err().to_string();
+        assert_eq!(e, "--wi-deg '95,0': θ is outside [0, 89] degrees");
     }
 }

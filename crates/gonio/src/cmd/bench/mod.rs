@@ -999,9 +999,10 @@ fn measured(a: &Args) -> Result<()> {
         }
     };
     let (format, src) = gonio_brdf::io::load(file)?;
-    let table = match (table_for(file, a.table.as_deref(), &src)?, &src) {
-        (Some(t), _) => t,
-        (None, Source::Table(t)) => t.clone(),
+    // A file that is itself a table is timed as it is, and labelled so.
+    let (table, kind) = match (table_for(file, a.table.as_deref(), &src)?, &src) {
+        (Some(t), _) => (t, "resampled table"),
+        (None, Source::Table(t)) => (t.clone(), "table"),
         (None, _) => anyhow::bail!("{}: no table to time beside it", file.display()),
     };
     let c = src.brdf().channel_count();
@@ -1082,7 +1083,7 @@ fn measured(a: &Args) -> Result<()> {
             });
             let ns = b.record(
                 "measured",
-                "resampled-table",
+                &kind.replace(' ', "-"),
                 l.name(),
                 l.lanes(),
                 Some(dname),
@@ -1091,7 +1092,7 @@ fn measured(a: &Args) -> Result<()> {
                 json!({"knots_psi_sigma_phi_theta": knots}),
             );
             line(
-                &format!("resampled table, packet kernel {}", l.name()),
+                &format!("{kind}, packet kernel {}", l.name()),
                 l.lanes(),
                 secs,
                 ns,
