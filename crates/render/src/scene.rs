@@ -48,6 +48,9 @@ pub const MAX_SCENE_BYTES: u64 = 4 << 30;
 /// Largest magnitude of a coordinate (positions, after a mesh's scale and translation): f32
 /// keeps about 1 m of precision there, and edges cannot overflow.
 pub const MAX_COORDINATE: f32 = 1.0e7;
+/// Largest value of a material's `tint`: room to rescale a measurement stored in other
+/// units (percent, or per 100 sr), far below what would carry a sample's value past f32.
+pub const MAX_TINT: f32 = 1e3;
 /// Most `[[material]]` tables in a scene.
 pub const MAX_MATERIALS: usize = 1024;
 /// Most `[[object]]` tables in a scene.
@@ -723,6 +726,53 @@ fn shape_error(text: &str) -> Option<String> {
     None
 }
 
+/// The first number of the file that a 32-bit float cannot hold (non-zero but rounding to 0,
+/// or finite but beyond `f32::MAX`), by its place in the file: the scene's checks see it only
+/// as rounded (`radius = 1e-300` would be reported as a radius of 0).
+fn f32_range_error(text: &str) -> Option<String> {
+    fn walk(v: &toml::Value, at: &str) -> Option<String> {
+        match v {
+            toml::Value::Float(x) => {
+                let y = *x as f32;
+                let lost = (*x != 0.0 && y == 0.0) || (x.is_finite() && !y.is_finite());
+                lost.then(|| {
+                    format!(
+                        "{at} = {x:e}: a 32-bit float cannot hold it (its magnitudes run from \
+                         about 1.4e-45 to 3.4e38, and 0)"
+                    )
+                })
+            }
+            toml::Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .find_map(|(i, v)| walk(v, &format!("{at}[{i}]"))),
+            toml::Value::Table(t) => t.iter().find_map(|(k, v)| walk(v, &join(at, k))),
+            _ => None,
+        }
+    }
+    fn join(at: &str, k: &str) -> String {
+        if at.is_empty() {
+            k.to_string()
+        } else {
+            format!("{at}.{k}")
+        }
+    }
+    let top: toml::Table = text.parse().ok()?;
+    top.iter().find_map(|(k, v)| match v {
+        // Arrays of tables as the scene's messages name their entries: "object 2: radius".
+        toml::Value::Array(a) if a.iter().all(|e| e.is_table()) => {
+            a.iter().enumerate().find_map(|(i, e)| match e {
+                toml::Value::Table(t) => {
+                    let at = format!("{k} {}", i + 1);
+                    t.iter().find_map(|(f, v)| walk(v, &format!("{at}: {f}")))
+                }
+                _ => None,
+            })
+        }
+        _ => walk(v, k),
+    })
+}
+
 /// The parser's message with the scene's terms for its Rust type names.
 fn plain(msg: &str) -> String {
     const TERMS: [(&str, &str); 8] = [
@@ -767,6 +817,9 @@ impl SceneDesc {
     /// assert!(!e.contains("Desc"), "{e}");
     /// ```
     pub fn parse(text: &str, file: &str) -> Result<Self, SceneError> {
+        if let Some(msg) = f32_range_error(text) {
+            return Err(invalid(file, msg));
+        }
         toml::from_str(text).map_err(|e| {
             invalid(
                 file,
@@ -1024,9 +1077,9 @@ fn check_energy(
 /// Everything a material's numbers must satisfy, before anything is loaded.
 fn check_material(m: &MaterialDesc, what: &str, file: &str) -> Result<(), SceneError> {
     let bad = |m: String| invalid(file, format!("{what}: {m}"));
-    if !m.tint.iter().all(|x| x.is_finite() && *x >= 0.0) {
+    if !m.tint.iter().all(|x| (0.0..=MAX_TINT).contains(x)) {
         return Err(bad(format!(
-            "tint {:?}: each value must be finite and ≥ 0",
+            "tint {:?}: each value must be finite, ≥ 0 and at most {MAX_TINT:e} (MAX_TINT)",
             m.tint
         )));
     }

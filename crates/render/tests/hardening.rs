@@ -292,6 +292,27 @@ fn invalid_values_are_errors_naming_the_key() {
         &["create energy"],
     );
     bad(&material("tint = [-1.0, 1.0, 1.0]"), &["tint"]);
+    bad(
+        &material("tint = [1.0, 1e30, 1.0]"),
+        &["material 'm'", "tint", "at most 1e3 (MAX_TINT)"],
+    );
+    // Numbers a 32-bit float cannot hold are said as written, not as rounded (a radius of
+    // 1e-300 was reported as a radius of 0), with their place in the file.
+    bad(
+        &material("tint = [1.0, 1e39, 1.0]"),
+        &["material 1: tint[1] = 1e39", "32-bit float"],
+    );
+    bad(
+        &with(
+            brdf,
+            r#"brdf = { type = "lambert", albedo = [0.5, 1e-300, 0.5] }"#,
+        ),
+        &["material 1: brdf.albedo[1] = 1e-300", "32-bit float"],
+    );
+    bad(
+        &with("[render]", "[render]\nexposure = -1e40"),
+        &["render.exposure = -1e40", "32-bit float"],
+    );
     bad(&material("ior = nan"), &["ior"]);
     bad(
         &with(
