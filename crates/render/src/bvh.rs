@@ -210,10 +210,22 @@ const EMPTY_BIN: Bin = Bin {
 
 impl Bin {
     fn add(&mut self, lo: Vec3A, hi: Vec3A, n: u32) {
-        self.lo = self.lo.min(lo);
-        self.hi = self.hi.max(hi);
+        self.lo = least(lo, self.lo);
+        self.hi = greatest(hi, self.hi);
         self.n += n;
     }
+}
+
+/// `x.min(acc)` with the new value first: `minps` returns its second operand when either is
+/// NaN, so a NaN component of `x` leaves `acc` as it was, as `f32::min` did (a public
+/// `Bvh::build` may get NaN vertices; scenes cannot).
+fn least(x: Vec3A, acc: Vec3A) -> Vec3A {
+    x.min(acc)
+}
+
+/// [`least`] for the maximum.
+fn greatest(x: Vec3A, acc: Vec3A) -> Vec3A {
+    x.max(acc)
 }
 
 /// The bin of a centroid coordinate `c` on an axis whose centroids start at `a`, with
@@ -274,10 +286,10 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) 
     let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let (mut clo, mut chi) = (lo, hi);
     for it in items.iter() {
-        lo = lo.min(it.lo);
-        hi = hi.max(it.hi);
-        clo = clo.min(it.c);
-        chi = chi.max(it.c);
+        lo = least(it.lo, lo);
+        hi = greatest(it.hi, hi);
+        clo = least(it.c, clo);
+        chi = greatest(it.c, chi);
     }
     let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
     let n = items.len();
@@ -635,6 +647,31 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_nan_vertex_does_not_shrink_the_boxes_of_its_neighbours() {
+        // The NaN triangle sits between two finite ones in the build's order; the running
+        // bounds must skip its NaN, as f32::min does, or the root leaves out the first.
+        let nan = f32::NAN;
+        let tris = [
+            Tri::new(
+                Vec3::new(-5.0, 0.0, 0.0),
+                Vec3::new(-4.0, 0.0, 0.0),
+                Vec3::new(-5.0, 1.0, 0.0),
+            ),
+            Tri::new(Vec3::new(nan, 0.0, 0.0), Vec3::ZERO, Vec3::Y),
+            Tri::new(Vec3::X, Vec3::new(2.0, 0.0, 0.0), Vec3::new(1.0, 1.0, 0.0)),
+        ];
+        let bvh = Bvh::build(&tris);
+        let r = Ray {
+            o: Vec3::new(-4.5, 0.25, 1.0),
+            d: Vec3::new(0.1, 0.0, -1.0).normalize(),
+            t_min: 0.0,
+            t_max: f32::INFINITY,
+        };
+        let hit = bvh.intersect(&r).expect("the first triangle is hit");
+        assert_eq!(bvh.original()[hit.prim as usize], 0);
     }
 
     #[test]

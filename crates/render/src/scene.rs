@@ -726,9 +726,10 @@ fn shape_error(text: &str) -> Option<String> {
     None
 }
 
-/// The first number of the file that a 32-bit float cannot hold (non-zero but rounding to 0,
-/// or finite but beyond `f32::MAX`), by its place in the file: the scene's checks see it only
-/// as rounded (`radius = 1e-300` would be reported as a radius of 0).
+/// A number of the file that a 32-bit float cannot hold (non-zero but rounding to 0, or finite
+/// but beyond `f32::MAX`), named as the scene's other messages name its place: the scene's
+/// checks see it only as rounded (`radius = 1e-300` would be reported as a radius of 0).
+/// Generated BRDFs' parameters are f64 and are not looked at.
 fn f32_range_error(text: &str) -> Option<String> {
     fn walk(v: &toml::Value, at: &str) -> Option<String> {
         match v {
@@ -746,30 +747,31 @@ fn f32_range_error(text: &str) -> Option<String> {
                 .iter()
                 .enumerate()
                 .find_map(|(i, v)| walk(v, &format!("{at}[{i}]"))),
-            toml::Value::Table(t) => t.iter().find_map(|(k, v)| walk(v, &join(at, k))),
+            toml::Value::Table(t)
+                if t.get("type").and_then(|v| v.as_str()) == Some("generated") =>
+            {
+                None
+            }
+            toml::Value::Table(t) => t.iter().find_map(|(k, v)| walk(v, &format!("{at}.{k}"))),
             _ => None,
         }
     }
-    fn join(at: &str, k: &str) -> String {
-        if at.is_empty() {
-            k.to_string()
-        } else {
-            format!("{at}.{k}")
-        }
-    }
     let top: toml::Table = text.parse().ok()?;
-    top.iter().find_map(|(k, v)| match v {
-        // Arrays of tables as the scene's messages name their entries: "object 2: radius".
-        toml::Value::Array(a) if a.iter().all(|e| e.is_table()) => {
-            a.iter().enumerate().find_map(|(i, e)| match e {
-                toml::Value::Table(t) => {
-                    let at = format!("{k} {}", i + 1);
-                    t.iter().find_map(|(f, v)| walk(v, &format!("{at}: {f}")))
-                }
-                _ => None,
+    top.iter().find_map(|(key, v)| match (key.as_str(), v) {
+        // Entries of [[material]], [[object]], [[light]] as the scene's checks name them.
+        (what @ ("material" | "object" | "light"), toml::Value::Array(a)) => {
+            a.iter().enumerate().find_map(|(i, e)| {
+                let t = e.as_table()?;
+                let name = |k: &str| t.get(k).and_then(|v| v.as_str());
+                let at = match (what, name("name"), name("type")) {
+                    ("material", Some(n), _) => format!("material '{n}'"),
+                    (_, _, Some(ty)) if what != "material" => format!("{what} {} ({ty})", i + 1),
+                    _ => format!("{what} {}", i + 1),
+                };
+                t.iter().find_map(|(k, v)| walk(v, &format!("{at}: {k}")))
             })
         }
-        _ => walk(v, k),
+        _ => walk(v, key),
     })
 }
 
@@ -817,15 +819,17 @@ impl SceneDesc {
     /// assert!(!e.contains("Desc"), "{e}");
     /// ```
     pub fn parse(text: &str, file: &str) -> Result<Self, SceneError> {
-        if let Some(msg) = f32_range_error(text) {
-            return Err(invalid(file, msg));
-        }
-        toml::from_str(text).map_err(|e| {
+        let desc: Self = toml::from_str(text).map_err(|e| {
             invalid(
                 file,
                 shape_error(text).unwrap_or_else(|| plain(&e.to_string())),
             )
-        })
+        })?;
+        // Only what parsed: a float given for an integer key is the parser's type error.
+        match f32_range_error(text) {
+            Some(msg) => Err(invalid(file, msg)),
+            None => Ok(desc),
+        }
     }
 
     /// Where a path in this file points: `$GONIO_SHARED_DATA/rest` under that environment

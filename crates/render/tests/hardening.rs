@@ -300,19 +300,34 @@ fn invalid_values_are_errors_naming_the_key() {
     // 1e-300 was reported as a radius of 0), with their place in the file.
     bad(
         &material("tint = [1.0, 1e39, 1.0]"),
-        &["material 1: tint[1] = 1e39", "32-bit float"],
+        &["material 'm': tint[1] = 1e39", "32-bit float"],
     );
     bad(
         &with(
             brdf,
             r#"brdf = { type = "lambert", albedo = [0.5, 1e-300, 0.5] }"#,
         ),
-        &["material 1: brdf.albedo[1] = 1e-300", "32-bit float"],
+        &["material 'm': brdf.albedo[1] = 1e-300", "32-bit float"],
     );
     bad(
         &with("[render]", "[render]\nexposure = -1e40"),
         &["render.exposure = -1e40", "32-bit float"],
     );
+    bad(
+        &with("corner = [-2.0, -2.0, 0.0]", "corner = [1e-50, -2.0, 0.0]"),
+        &["object 1 (quad): corner[0] = 1e-50", "32-bit float"],
+    );
+    // A float for an integer key stays the parser's type error; f64 parameters of a
+    // generated BRDF take what f64 holds; representable subnormals pass this check.
+    bad(
+        &with("spp = 1\n", "spp = 1e39\n"),
+        &["line 5", "spp = 1e39", "expected u32"],
+    );
+    load(&with(
+        brdf,
+        r#"brdf = { type = "generated", model = "phong", kd = [0.5], ks = [0.3], n = 1e-50 }"#,
+    ))
+    .expect("a generated BRDF's exponent is an f64");
     bad(&material("ior = nan"), &["ior"]);
     bad(
         &with(
