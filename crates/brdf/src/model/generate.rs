@@ -5,6 +5,7 @@ use super::axis::{Axis, AxisKind};
 use super::table::{Channels, Table};
 use crate::coords::{from_specular, SpecularAngles};
 use crate::error::{BrdfError, Result};
+use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
 
 /// Knot counts and shapes for generated tables.
@@ -198,32 +199,38 @@ pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
             nodes.iter().map(|&(t, w)| (t, w / total)).collect()
         })
         .collect();
-    let mut samples = Vec::new();
-    let mut v = vec![0.0; c];
-    let mut acc = vec![0.0; c];
-    for &p in psi.knots() {
-        for &s in sigma.knots() {
-            for &f in phi.knots() {
-                for hat in &hats {
-                    acc.fill(0.0);
-                    for &(t, w) in hat {
-                        let a = SpecularAngles {
-                            sigma: s as f64,
-                            psi: p as f64,
-                            theta: t,
-                            phi: f as f64,
-                        };
-                        let (wi, wo) = from_specular(a);
-                        model.eval_for_table(wi, wo, &mut v);
-                        for (a, x) in acc.iter_mut().zip(&v) {
-                            *a += w * x;
-                        }
+    // Each (ψ, σ) row of cells on its own thread, concatenated in order: the same samples
+    // whatever the thread count.
+    let rows: Vec<(f32, f32)> = psi
+        .knots()
+        .iter()
+        .flat_map(|&p| sigma.knots().iter().map(move |&s| (p, s)))
+        .collect();
+    let row = |&(p, s): &(f32, f32)| {
+        let mut out = Vec::with_capacity(phi.knots().len() * hats.len() * c);
+        let (mut v, mut acc) = (vec![0.0; c], vec![0.0; c]);
+        for &f in phi.knots() {
+            for hat in &hats {
+                acc.fill(0.0);
+                for &(t, w) in hat {
+                    let a = SpecularAngles {
+                        sigma: s as f64,
+                        psi: p as f64,
+                        theta: t,
+                        phi: f as f64,
+                    };
+                    let (wi, wo) = from_specular(a);
+                    model.eval_for_table(wi, wo, &mut v);
+                    for (a, x) in acc.iter_mut().zip(&v) {
+                        *a += w * x;
                     }
-                    samples.extend(acc.iter().map(|&x| x as f32));
                 }
+                out.extend(acc.iter().map(|&x| x as f32));
             }
         }
-    }
+        out
+    };
+    let samples: Vec<f32> = rows.par_iter().map(row).collect::<Vec<_>>().concat();
     let channels = if c == 3 {
         Channels::Rgb
     } else {
@@ -260,6 +267,29 @@ const GL8_W: [f64; 8] = [
 mod tests {
     use super::*;
     use crate::model::table::{PSI, SIGMA};
+
+    #[test]
+    fn tables_do_not_depend_on_the_thread_count() {
+        let m = Model::AnisoGgx {
+            kd: vec![0.05, 0.2, 0.3],
+            f0: vec![0.9, 0.6, 0.4],
+            alpha_x: 0.1,
+            alpha_y: 0.3,
+        };
+        let grid = GridSpec::paper_4d();
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let serial = one.install(|| generate(&m, &grid)).unwrap();
+        let four = rayon::ThreadPoolBuilder::new()
+            .num_threads(4)
+            .build()
+            .unwrap();
+        let parallel = four.install(|| generate(&m, &grid)).unwrap();
+        let bits = |t: &Table| t.samples().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&serial), bits(&parallel));
+    }
 
     #[test]
     fn lambert_table_albedo_is_rho() {
