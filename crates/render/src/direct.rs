@@ -1,10 +1,10 @@
 //! Light samples at shading vertices and the shadow rays that test them: one at a time for
-//! every kind of light (the reference), and on SIMD lanes for point lights, with the
-//! reference's bits on every backend (`crate::v3`).
+//! every kind of light (the reference), and on SIMD lanes for point lights and the strata of
+//! rect lights, with the reference's bits on every backend (`crate::v3`).
 
 use crate::geometry::Ray;
-use crate::lights::{Light, LightSample};
-use crate::v3::{add3, dot3, scale3, splat3, sub3, Rows, MAX_LANES, V3};
+use crate::lights::{Light, LightSample, RectStratum};
+use crate::v3::{add3, dot3, neg3, scale3, splat3, sub3, Rows, MAX_LANES, V3};
 use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_simd::{Isa, Kernel, Simd};
@@ -57,49 +57,73 @@ pub(crate) fn shadow_ray(v: &Vertex, ls: &LightSample, eps: f32) -> Option<(Ray,
     Some((v.spawn(ls.wi, eps, t_max), cos))
 }
 
-/// [`light_sample`] of the point light at `p` of `intensity` at the vertices `verts[vi]` for
-/// `vi` in `which`, on `isa`'s lanes: the samples that pass are appended to `rays` and
-/// `shadows`, in `which`'s order.
-pub(crate) fn point_samples(
+/// A light whose samples go on lanes: a point light, or one stratum of a rect light's
+/// samples (the point then moves with each vertex's jitter).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Lamp {
+    Point { p: Vec3, intensity: Vec3 },
+    Rect(RectStratum),
+}
+
+impl Lamp {
+    /// Light sample `k` of `light` on lanes, if its kind has them.
+    pub(crate) fn of(light: &Light, k: u32) -> Option<Lamp> {
+        match *light {
+            Light::Point { p, intensity } => Some(Lamp::Point { p, intensity }),
+            _ => light.rect_stratum(k).map(Lamp::Rect),
+        }
+    }
+}
+
+/// [`light_sample`] of `lamp` at the vertices `verts[vi]` for `vi` in `which` (with
+/// `jitter[m]` for `which[m]`, read only by rect lights), on `isa`'s lanes: the samples that
+/// pass are appended to `rays` and `shadows`, in `which`'s order.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn lamp_samples(
     isa: Isa,
-    (p, intensity): (Vec3, Vec3),
+    lamp: Lamp,
     eps: f32,
     verts: &[Vertex],
     which: &[u32],
+    jitter: &[(f32, f32)],
     rays: &mut Vec<Ray>,
     shadows: &mut Vec<Shadow>,
 ) {
+    if matches!(lamp, Lamp::Rect { .. }) {
+        assert_eq!(jitter.len(), which.len(), "a jitter per vertex");
+    }
     gonio_simd::dispatch(
         isa,
-        PointSamples {
-            p,
-            intensity,
+        LampSamples {
+            lamp,
             eps,
             verts,
             which,
+            jitter,
             rays,
             shadows,
         },
     );
 }
 
-struct PointSamples<'a> {
-    p: Vec3,
-    intensity: Vec3,
+struct LampSamples<'a> {
+    lamp: Lamp,
     eps: f32,
     verts: &'a [Vertex],
     which: &'a [u32],
+    jitter: &'a [(f32, f32)],
     rays: &'a mut Vec<Ray>,
     shadows: &'a mut Vec<Shadow>,
 }
 
-// Input rows: the vertex's position, normals and frame.
+// Input rows: the vertex's position, normals and frame, and its jitter.
 const I_X: usize = 0;
 const I_NG: usize = 3;
 const I_NS: usize = 6;
 const I_T: usize = 9;
 const I_B: usize = 12;
-const INPUTS: usize = 15;
+const I_JITTER: usize = 15;
+const INPUTS: usize = 17;
 // Output rows.
 const O_ORIGIN: usize = 0;
 const O_WI: usize = 3;
@@ -108,13 +132,14 @@ const O_E: usize = 7;
 const O_LOCAL: usize = 10;
 const OUTPUTS: usize = 13;
 
-impl Kernel for PointSamples<'_> {
+impl Kernel for LampSamples<'_> {
     type Output = ();
     #[inline(always)]
     fn run<S: Simd>(self, s: S) {
         let mut inp = Rows::<INPUTS>::new();
         let mut res = Rows::<OUTPUTS>::new();
-        for chunk in self.which.chunks(S::LANES) {
+        let rect = matches!(self.lamp, Lamp::Rect { .. });
+        for (c, chunk) in self.which.chunks(S::LANES).enumerate() {
             // Lanes past the chunk keep earlier (or zero) inputs; their results are not read.
             for (k, &vi) in chunk.iter().enumerate() {
                 let v = &self.verts[vi as usize];
@@ -127,8 +152,12 @@ impl Kernel for PointSamples<'_> {
                 ] {
                     inp.put3(r, k, x);
                 }
+                if rect {
+                    let j = self.jitter[c * S::LANES + k];
+                    (inp.0[I_JITTER][k], inp.0[I_JITTER + 1][k]) = j;
+                }
             }
-            let ok = point_lanes(s, &self, &inp, &mut res);
+            let ok = lamp_lanes(s, &self, &inp, &mut res);
             let mut bits = s.bits(ok) & ((1u32 << chunk.len()) - 1);
             while bits != 0 {
                 let k = bits.trailing_zeros() as usize;
@@ -149,30 +178,49 @@ impl Kernel for PointSamples<'_> {
     }
 }
 
-/// [`light_sample`] of a point light on lanes: the input rows to the output rows; returns
+/// [`light_sample`] of the kernel's lamp on lanes: the input rows to the output rows; returns
 /// the lanes whose sample passes.
 #[inline(always)]
-fn point_lanes<S: Simd>(
-    s: S,
-    k: &PointSamples,
-    inp: &Rows<INPUTS>,
-    res: &mut Rows<OUTPUTS>,
-) -> S::M {
+fn lamp_lanes<S: Simd>(s: S, k: &LampSamples, inp: &Rows<INPUTS>, res: &mut Rows<OUTPUTS>) -> S::M {
     let zero = s.splat(0.0);
     let x = inp.load3(s, I_X);
     let ng = inp.load3(s, I_NG);
     let ns = inp.load3(s, I_NS);
-    // Light::sample of a point light.
-    let d = sub3(s, splat3(s, k.p), x);
+    // Light::sample: the light's point (a rect's moves with the jitter), then what it sends.
+    let p = match k.lamp {
+        Lamp::Point { p, .. } => splat3(s, p),
+        // RectStratum::point's operations.
+        Lamp::Rect(r) => {
+            let c = s.splat(r.count);
+            let a = s.div(s.add(s.splat(r.ij.0), s.load(&inp.0[I_JITTER])), c);
+            let b = s.div(s.add(s.splat(r.ij.1), s.load(&inp.0[I_JITTER + 1])), c);
+            let along = add3(s, splat3(s, r.corner), scale3(s, splat3(s, r.u), a));
+            add3(s, along, scale3(s, splat3(s, r.v), b))
+        }
+    };
+    let d = sub3(s, p, x);
     let dist = s.sqrt(dot3(s, d, d));
     let wi: V3<S> = [s.div(d[0], dist), s.div(d[1], dist), s.div(d[2], dist)];
     let dist2 = s.mul(dist, dist);
-    let i = splat3(s, k.intensity);
-    let e = [s.div(i[0], dist2), s.div(i[1], dist2), s.div(i[2], dist2)];
+    let (e, lit) = match k.lamp {
+        Lamp::Point { intensity, .. } => {
+            let i = splat3(s, intensity);
+            let e = [s.div(i[0], dist2), s.div(i[1], dist2), s.div(i[2], dist2)];
+            (e, s.gt(dist, zero))
+        }
+        Lamp::Rect(r) => {
+            // rect_point: refused at distance 0 (dist is ≥ 0 or NaN) or from behind.
+            let cos_l = dot3(s, neg3(s, wi), splat3(s, r.n));
+            let w = scale3(s, splat3(s, r.weighted), cos_l);
+            let e = [s.div(w[0], dist2), s.div(w[1], dist2), s.div(w[2], dist2)];
+            let unlit = s.m_or(s.le(dist, zero), s.le(cos_l, zero));
+            (e, s.m_andnot(s.m_all(), unlit))
+        }
+    };
     // The reference's tests, NaN included: a sample is refused where cos ≤ 0 or wi·ng ≤ 0.
     let cos = dot3(s, wi, ns);
     let refused = s.m_or(s.le(cos, zero), s.le(dot3(s, wi, ng), zero));
-    let ok = s.m_andnot(s.gt(dist, zero), refused);
+    let ok = s.m_andnot(lit, refused);
     let t_max = s.select(
         s.lt(dist, s.splat(f32::INFINITY)),
         s.sub(dist, s.splat(2.0 * k.eps)),
@@ -201,8 +249,8 @@ mod tests {
     use crate::scene::Scene;
     use crate::stages::Vertices;
 
-    /// The point-light samples of a scene's camera hits on `isa`'s lanes are the reference's,
-    /// bit for bit: the same samples pass, with the same rays and values.
+    /// The point-light and rect-light samples of a scene's camera hits on `isa`'s lanes are
+    /// the reference's, bit for bit: the same samples pass, with the same rays and values.
     fn lanes_give_the_reference_bits(isa: Isa) {
         let scene = Scene::default_scene_with(|s| (s.width, s.height) = (160, 128)).unwrap();
         let w = World::new(&scene).unwrap();
@@ -223,54 +271,98 @@ mod tests {
         verts.build(&w, isa, &rays, &hits);
         let which: Vec<u32> = (0..verts.verts.len() as u32).collect();
         // Lights on both sides of the floor, one at a vertex: refused samples in every chunk.
-        let mut lights = vec![(Vec3::new(-3.0, -4.0, 5.0), Vec3::new(60.0, 54.0, 46.0))];
-        lights.push((Vec3::new(0.5, 0.2, -2.0), Vec3::splat(7.0)));
-        lights.push((verts.verts[which.len() / 2].x, Vec3::ONE));
-        let mut refused = 0;
-        for (p, intensity) in lights {
-            let (mut got_rays, mut got) = (Vec::new(), Vec::new());
-            point_samples(
-                isa,
-                (p, intensity),
-                w.eps,
-                &verts.verts,
-                &which,
-                &mut got_rays,
-                &mut got,
-            );
-            let light = Light::Point { p, intensity };
-            let want: Vec<(Ray, Shadow)> = which
-                .iter()
-                .filter_map(|&vi| {
-                    let v = &verts.verts[vi as usize];
-                    light_sample(v, vi, &light, 0, (0.5, 0.5), w.eps)
-                })
-                .collect();
-            assert_eq!(got.len(), want.len(), "{isa}");
-            refused += which.len() - want.len();
-            let bits3 = |v: Vec3| v.to_array().map(f32::to_bits);
-            for ((r, sh), (wr, wsh)) in got_rays.iter().zip(&got).zip(&want) {
-                assert_eq!(sh.vertex, wsh.vertex, "{isa}");
-                assert_eq!(
-                    (bits3(r.o), bits3(r.d), r.t_min.to_bits(), r.t_max.to_bits()),
-                    (
-                        bits3(wr.o),
-                        bits3(wr.d),
-                        wr.t_min.to_bits(),
-                        wr.t_max.to_bits()
-                    ),
-                    "{isa}: vertex {}",
-                    sh.vertex
+        let point = |p: Vec3, intensity: Vec3| Light::Point { p, intensity };
+        let mut lights = vec![
+            point(Vec3::new(-3.0, -4.0, 5.0), Vec3::new(60.0, 54.0, 46.0)),
+            point(Vec3::new(0.5, 0.2, -2.0), Vec3::splat(7.0)),
+            point(verts.verts[which.len() / 2].x, Vec3::ONE),
+        ];
+        // Rect lights: one facing down over the scene, one facing up (lit only from below),
+        // one upright through the objects (each side lights some vertices), 3 × 3 strata.
+        let rect = |corner: Vec3, u: Vec3, v: Vec3| {
+            let n = u.cross(v);
+            Light::Rect {
+                corner,
+                u,
+                v,
+                n: n.normalize(),
+                radiance: Vec3::new(3.0, 2.5, 2.0),
+                samples: 3,
+                area: n.length(),
+            }
+        };
+        lights.push(rect(
+            Vec3::new(-1.0, -1.0, 4.0),
+            Vec3::Y * 2.0,
+            Vec3::X * 2.0,
+        ));
+        lights.push(rect(
+            Vec3::new(-1.0, -1.0, 3.0),
+            Vec3::X * 2.0,
+            Vec3::Y * 2.0,
+        ));
+        lights.push(rect(
+            Vec3::new(-2.0, 0.3, 0.0),
+            Vec3::X * 4.0,
+            Vec3::Z * 2.0,
+        ));
+        let mut refused = [0; 2];
+        for light in &lights {
+            let rect = matches!(light, Light::Rect { .. });
+            for k in 0..light.sample_count() {
+                let jitter: Vec<(f32, f32)> = which
+                    .iter()
+                    .map(|&vi| {
+                        let key = crate::rng::sample_key(3, vi, k);
+                        (crate::rng::uniform(key, 0), crate::rng::uniform(key, 1))
+                    })
+                    .collect();
+                let (mut got_rays, mut got) = (Vec::new(), Vec::new());
+                let lamp = Lamp::of(light, k).expect("points and rects go on lanes");
+                let verts = &verts.verts;
+                lamp_samples(
+                    isa,
+                    lamp,
+                    w.eps,
+                    verts,
+                    &which,
+                    &jitter,
+                    &mut got_rays,
+                    &mut got,
                 );
-                assert_eq!(
-                    (sh.wi_local.map(f32::to_bits), bits3(sh.e)),
-                    (wsh.wi_local.map(f32::to_bits), bits3(wsh.e)),
-                    "{isa}: vertex {}",
-                    sh.vertex
-                );
+                let want: Vec<(Ray, Shadow)> = which
+                    .iter()
+                    .zip(&jitter)
+                    .filter_map(|(&vi, &j)| {
+                        light_sample(&verts[vi as usize], vi, light, k, j, w.eps)
+                    })
+                    .collect();
+                assert_eq!(got.len(), want.len(), "{isa}: {light:?} sample {k}");
+                refused[usize::from(rect)] += which.len() - want.len();
+                let bits3 = |v: Vec3| v.to_array().map(f32::to_bits);
+                for ((r, sh), (wr, wsh)) in got_rays.iter().zip(&got).zip(&want) {
+                    assert_eq!(sh.vertex, wsh.vertex, "{isa}");
+                    assert_eq!(
+                        (bits3(r.o), bits3(r.d), r.t_min.to_bits(), r.t_max.to_bits()),
+                        (
+                            bits3(wr.o),
+                            bits3(wr.d),
+                            wr.t_min.to_bits(),
+                            wr.t_max.to_bits()
+                        ),
+                        "{isa}: vertex {} of {light:?} sample {k}",
+                        sh.vertex
+                    );
+                    assert_eq!(
+                        (sh.wi_local.map(f32::to_bits), bits3(sh.e)),
+                        (wsh.wi_local.map(f32::to_bits), bits3(wsh.e)),
+                        "{isa}: vertex {} of {light:?} sample {k}",
+                        sh.vertex
+                    );
+                }
             }
         }
-        assert!(refused > 100, "{refused}");
+        assert!(refused[0] > 100 && refused[1] > 100, "{refused:?}");
     }
     gonio_simd::level_tests!(lanes_give_the_reference_bits);
 }

@@ -245,22 +245,9 @@ impl Light {
                 dist: f32::INFINITY,
                 e: irradiance,
             }),
-            Light::Rect {
-                corner,
-                u,
-                v,
-                n,
-                radiance,
-                samples,
-                area,
-            } => {
-                // The fields are public: never divide by a zero count.
-                let samples = samples.max(1);
-                let (i, j) = (k % samples, k / samples);
-                let s = (i as f32 + jitter.0) / samples as f32;
-                let t = (j as f32 + jitter.1) / samples as f32;
-                let share = area / (samples as f32 * samples as f32);
-                rect_point(corner + u * s + v * t, n, radiance * share, x)
+            Light::Rect { .. } => {
+                let r = self.rect_stratum(k)?;
+                rect_point(r.point(jitter), r.n, r.weighted, x)
             }
             Light::Envmap { ref map, samples } => {
                 // Stratified in the first dimension, the map's rows; `x` does not matter.
@@ -285,6 +272,60 @@ pub(crate) fn check_envmap_samples(samples: u32) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+/// Stratum `(i, j)` of a rect light's `count` × `count` samples ([`Light::rect_stratum`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RectStratum {
+    pub corner: Vec3,
+    pub u: Vec3,
+    pub v: Vec3,
+    pub n: Vec3,
+    /// The radiance times the stratum's area.
+    pub weighted: Vec3,
+    pub ij: (f32, f32),
+    pub count: f32,
+}
+
+impl RectStratum {
+    /// The stratum's point at `jitter` ∈ [0, 1)².
+    #[inline(always)]
+    pub fn point(&self, jitter: (f32, f32)) -> Vec3 {
+        let s = (self.ij.0 + jitter.0) / self.count;
+        let t = (self.ij.1 + jitter.1) / self.count;
+        self.corner + self.u * s + self.v * t
+    }
+}
+
+impl Light {
+    /// Stratum `k` of a rect light's samples; `None` for other lights.
+    #[inline(always)]
+    pub(crate) fn rect_stratum(&self, k: u32) -> Option<RectStratum> {
+        let Light::Rect {
+            corner,
+            u,
+            v,
+            n,
+            radiance,
+            samples,
+            area,
+        } = *self
+        else {
+            return None;
+        };
+        // The fields are public: never divide by a zero count.
+        let samples = samples.max(1);
+        let c = samples as f32;
+        Some(RectStratum {
+            corner,
+            u,
+            v,
+            n,
+            weighted: radiance * (area / (c * c)),
+            ij: ((k % samples) as f32, (k / samples) as f32),
+            count: c,
+        })
+    }
 }
 
 /// A rect light's point `p` (normal `n`) seen from `x`: `weighted` is its radiance times the

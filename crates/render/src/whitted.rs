@@ -11,9 +11,8 @@
 //! throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
 //! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth.
 
-use crate::direct::{light_sample, point_samples, Shadow};
+use crate::direct::{lamp_samples, light_sample, Lamp, Shadow};
 use crate::geometry::Ray;
-use crate::lights::Light;
 use crate::render::{
     background, dielectric, RenderOptions, Stage, Stats, World, MAX_SECONDARY_RAYS_PER_SAMPLE,
     MIN_THROUGHPUT,
@@ -56,6 +55,8 @@ struct Arena {
     /// Where each material's shadows start in `shadows`: (material, first index).
     shadow_runs: Vec<(u32, u32)>,
     shadow_rays: Vec<Ray>,
+    /// An area light's jitter at each vertex of a material (for one light sample).
+    jitter: Vec<(f32, f32)>,
     blocked: Vec<bool>,
     batch: EvalBatch,
     owners: Vec<u32>,
@@ -189,17 +190,24 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
         for (li, light) in w.scene.lights.iter().enumerate() {
             let area = light.is_area();
             for k in 0..light.sample_count() {
-                if let Light::Point { p, intensity } = *light {
-                    let which = a.verts.of_material(m);
-                    let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
-                    let verts = &a.verts.verts;
-                    point_samples(level, (p, intensity), w.eps, verts, which, rays, shadows);
-                    continue;
-                }
                 // Uses 2.. of the sample's numbers: two per (depth, light, light sample).
                 let dim = 2 + 2
                     * ((depth as u64 * MAX_LIGHTS as u64 + li as u64) * MAX_LIGHT_SAMPLES as u64
                         + k as u64);
+                if let Some(lamp) = Lamp::of(light, k) {
+                    let which = a.verts.of_material(m);
+                    let verts = &a.verts.verts;
+                    a.jitter.clear();
+                    if area {
+                        a.jitter.extend(which.iter().map(|&vi| {
+                            let key = a.paths[verts[vi as usize].path as usize].key;
+                            (uniform(key, dim), uniform(key, dim + 1))
+                        }));
+                    }
+                    let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
+                    lamp_samples(level, lamp, w.eps, verts, which, &a.jitter, rays, shadows);
+                    continue;
+                }
                 for &vi in a.verts.of_material(m) {
                     let v = &a.verts.verts[vi as usize];
                     // A point-like light ignores its jitter: skip the hashing.
