@@ -219,14 +219,17 @@ fn lamp_lanes<S: Simd>(s: S, k: &LampSamples, inp: &Rows<INPUTS>, res: &mut Rows
     };
     // The reference's tests, NaN included: a sample is refused where cos ≤ 0 or wi·ng ≤ 0.
     let cos = dot3(s, wi, ns);
-    let refused = s.m_or(s.le(cos, zero), s.le(dot3(s, wi, ng), zero));
+    let wi_ng = dot3(s, wi, ng);
+    let refused = s.m_or(s.le(cos, zero), s.le(wi_ng, zero));
     let ok = s.m_andnot(lit, refused);
     let t_max = s.select(
         s.lt(dist, s.splat(f32::INFINITY)),
         s.sub(dist, s.splat(2.0 * k.eps)),
         s.splat(f32::INFINITY),
     );
-    res.store3(s, O_ORIGIN, add3(s, x, scale3(s, ng, s.splat(k.eps))));
+    // Vertex::spawn's side: the front wherever a sample passes, the back only for a NaN wi.
+    let off = s.select(s.ge(wi_ng, zero), s.splat(k.eps), s.splat(-k.eps));
+    res.store3(s, O_ORIGIN, add3(s, x, scale3(s, ng, off)));
     res.store3(s, O_WI, wi);
     s.store(t_max, &mut res.0[O_TMAX]);
     res.store3(s, O_E, scale3(s, e, cos));
@@ -269,13 +272,15 @@ mod tests {
         crate::traverse::intersect(&w.bvh, Isa::scalar(), &rays, &mut hits);
         let mut verts = Vertices::default();
         verts.build(&w, isa, &rays, &hits);
-        let which: Vec<u32> = (0..verts.verts.len() as u32).collect();
+        // A subset in another order, as a material's vertices are, ending in a partial chunk.
+        let mut which: Vec<u32> = (0..verts.verts.len() as u32).rev().step_by(3).collect();
+        which.truncate(which.len() / 16 * 16 - 15);
         // Lights on both sides of the floor, one at a vertex: refused samples in every chunk.
         let point = |p: Vec3, intensity: Vec3| Light::Point { p, intensity };
         let mut lights = vec![
             point(Vec3::new(-3.0, -4.0, 5.0), Vec3::new(60.0, 54.0, 46.0)),
             point(Vec3::new(0.5, 0.2, -2.0), Vec3::splat(7.0)),
-            point(verts.verts[which.len() / 2].x, Vec3::ONE),
+            point(verts.verts[which[which.len() / 2] as usize].x, Vec3::ONE),
         ];
         // Rect lights: one facing down over the scene, one facing up (lit only from below),
         // one upright through the objects (each side lights some vertices), 3 × 3 strata.
@@ -306,6 +311,9 @@ mod tests {
             Vec3::X * 4.0,
             Vec3::Z * 2.0,
         ));
+        // Out of the scene loader's reach (its fields are public): a corner at infinity, whose
+        // directions are NaN and pass every test, as in the reference.
+        lights.push(rect(Vec3::splat(f32::INFINITY), Vec3::X, Vec3::Y));
         let mut refused = [0; 2];
         for light in &lights {
             let rect = matches!(light, Light::Rect { .. });
@@ -339,23 +347,20 @@ mod tests {
                     .collect();
                 assert_eq!(got.len(), want.len(), "{isa}: {light:?} sample {k}");
                 refused[usize::from(rect)] += which.len() - want.len();
-                let bits3 = |v: Vec3| v.to_array().map(f32::to_bits);
+                // Bits, but any NaN as one (its sign and payload follow operand order).
+                let bits = |x: f32| if x.is_nan() { u32::MAX } else { x.to_bits() };
+                let bits3 = |v: Vec3| v.to_array().map(bits);
                 for ((r, sh), (wr, wsh)) in got_rays.iter().zip(&got).zip(&want) {
                     assert_eq!(sh.vertex, wsh.vertex, "{isa}");
                     assert_eq!(
-                        (bits3(r.o), bits3(r.d), r.t_min.to_bits(), r.t_max.to_bits()),
-                        (
-                            bits3(wr.o),
-                            bits3(wr.d),
-                            wr.t_min.to_bits(),
-                            wr.t_max.to_bits()
-                        ),
+                        (bits3(r.o), bits3(r.d), bits(r.t_min), bits(r.t_max)),
+                        (bits3(wr.o), bits3(wr.d), bits(wr.t_min), bits(wr.t_max)),
                         "{isa}: vertex {} of {light:?} sample {k}",
                         sh.vertex
                     );
                     assert_eq!(
-                        (sh.wi_local.map(f32::to_bits), bits3(sh.e)),
-                        (wsh.wi_local.map(f32::to_bits), bits3(wsh.e)),
+                        (sh.wi_local.map(bits), bits3(sh.e)),
+                        (wsh.wi_local.map(bits), bits3(wsh.e)),
                         "{isa}: vertex {} of {light:?} sample {k}",
                         sh.vertex
                     );
