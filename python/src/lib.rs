@@ -11,7 +11,7 @@ use gonio_brdf::{PreparedBrdf, Source};
 use gonio_render::exrio::{
     decode_exr, exr_bytes, fingerprint, merge, read_exr as read_exr_file, ShardInfo,
 };
-use gonio_render::render::{render as render_world, RenderOptions, Shard, World};
+use gonio_render::render::{on_threads, render as render_world, RenderOptions, Shard, World};
 use gonio_render::scene::{Integrator, Overrides, Scene};
 use gonio_simd::Isa;
 use numpy::{
@@ -539,7 +539,7 @@ fn render<'py>(
         max_depth,
         seed,
     };
-    let (text, scene) = load_scene(py, path, json, &overrides)?;
+    let (text, scene) = load_scene(py, path, json, &overrides, threads)?;
     let set = &scene.settings;
     let shard = Shard::new(set, tile, crop, spp_range).map_err(err)?;
     if mode == "info" {
@@ -553,8 +553,9 @@ fn render<'py>(
     if mode != "image" && mode != "exr" {
         return Err(err(format!("render: mode {mode:?} (image, exr or info)")));
     }
+    // `threads` holds for the BVH build too.
     let img = py.detach(|| -> PyResult<_> {
-        let world = World::new(&scene).map_err(err)?;
+        let world = on_threads(threads, || World::new(&scene)).map_err(err)?;
         let opts = RenderOptions {
             level,
             packet: level,
@@ -573,12 +574,13 @@ fn render<'py>(
 }
 
 /// The scene's text (for its fingerprint) and the scene, from a file or a JSON dict, with the
-/// overrides applied before the settings are checked.
+/// overrides applied before the settings are checked, loaded on `threads` threads (0: all).
 fn load_scene(
     py: Python<'_>,
     path: Option<PathBuf>,
     json: Option<&str>,
     overrides: &Overrides,
+    threads: usize,
 ) -> PyResult<(String, Scene)> {
     let (text, path) = match (path, json) {
         (Some(p), None) => (py.detach(|| Scene::read_text(&p)).map_err(err)?, p),
@@ -589,7 +591,11 @@ fn load_scene(
         _ => return Err(err("render: give a scene path or a scene dict")),
     };
     let scene = py
-        .detach(|| Scene::from_text_with(&text, &path, |s| overrides.apply(s)))
+        .detach(|| {
+            on_threads(threads, || {
+                Scene::from_text_with(&text, &path, |s| overrides.apply(s))
+            })
+        })
         .map_err(err)?;
     Ok((text, scene))
 }

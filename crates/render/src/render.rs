@@ -553,19 +553,30 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
             stats.add(&st);
         })
     };
-    if opts.threads > 0 {
-        match rayon::ThreadPoolBuilder::new()
-            .num_threads(opts.threads.min(MAX_THREADS))
-            .build()
-        {
-            Ok(pool) => pool.install(run),
-            Err(_) => run(),
-        }
-    } else {
-        run()
-    };
+    on_threads(opts.threads, run);
     let (img, stats) = out.into_inner().unwrap_or_else(PoisonError::into_inner);
     (img, stats)
+}
+
+/// Run `f` on a pool of `threads` worker threads (at most [`MAX_THREADS`]; 0: rayon's global
+/// pool, all cores), so that everything it runs in parallel (a scene's load, the BVH build,
+/// the render) keeps to that count. Where a pool cannot be made, `f` runs on the current one.
+///
+/// ```
+/// let n = gonio_render::render::on_threads(1, rayon::current_num_threads);
+/// assert_eq!(n, 1);
+/// ```
+pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    if threads == 0 {
+        return f();
+    }
+    match rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.min(MAX_THREADS))
+        .build()
+    {
+        Ok(pool) => pool.install(f),
+        Err(_) => f(),
+    }
 }
 
 /// How much work `render` reports through `progress`: tiles for the Whitted integrator,
