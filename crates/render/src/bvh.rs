@@ -172,13 +172,13 @@ pub struct Bvh {
     depth: usize,
 }
 
+/// The surface area of a box (0 for an empty one).
 fn area(lo: Vec3, hi: Vec3) -> f32 {
-    let d = (hi - lo).max(Vec3::ZERO);
-    2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+    area_a(lo.into(), hi.into())
 }
 
-/// [`area`] of a box held in SIMD vectors: the same products and sums in the same order, so
-/// the same bits.
+/// [`area`] of a box held in SIMD vectors: `2·(dx·dy + dy·dz + dz·dx)`, the products and sums
+/// in that order.
 fn area_a(lo: Vec3A, hi: Vec3A) -> f32 {
     let d = (hi - lo).max(Vec3A::ZERO);
     let p = d * Vec3A::new(d.y, d.z, d.x);
@@ -228,10 +228,24 @@ fn greatest(x: Vec3A, acc: Vec3A) -> Vec3A {
     x.max(acc)
 }
 
+/// Per axis, BINS / the centroids' extent `ext`, or 0 where they coincide (every item then
+/// falls into bin 0, and the axis offers no split).
+fn bin_scale(ext: Vec3A) -> Vec3A {
+    Vec3A::from_array(
+        ext.to_array()
+            .map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }),
+    )
+}
+
+/// The bin of a scaled centroid offset `x` = (c − first centroid) · scale.
+fn bin_at(x: f32) -> usize {
+    (x as usize).min(BINS - 1)
+}
+
 /// The bin of a centroid coordinate `c` on an axis whose centroids start at `a`, with
-/// `scale` = BINS / the centroids' extent.
+/// `scale` from [`bin_scale`].
 fn bin_of(c: f32, a: f32, scale: f32) -> usize {
-    (((c - a) * scale) as usize).min(BINS - 1)
+    bin_at((c - a) * scale)
 }
 
 /// The items binned along all three axes in one pass (an axis of `scale` 0 puts every item
@@ -242,7 +256,7 @@ fn bin3(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
         // Lane by lane the operations of `bin_of`, so the same bins.
         let k = ((it.c - clo) * scale).to_array();
         for (axis, b) in bins.iter_mut().enumerate() {
-            b[(k[axis] as usize).min(BINS - 1)].add(it.lo, it.hi, 1);
+            b[bin_at(k[axis])].add(it.lo, it.hi, 1);
         }
     }
     bins
@@ -322,10 +336,7 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) 
     }
     // Best binned SAH split over the three axes (an axis whose centroids coincide has none).
     let ext = chi - clo;
-    let scale = Vec3A::from_array(
-        ext.to_array()
-            .map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }),
-    );
+    let scale = bin_scale(ext);
     let bins = bin3(items, clo, scale);
     let mut best = (f32::INFINITY, 0usize, 0usize);
     for axis in (0..3).filter(|&a| ext[a] > 0.0) {
@@ -636,7 +647,7 @@ mod tests {
             let clo = items.iter().fold(Vec3A::INFINITY, |m, it| m.min(it.c));
             let chi = items.iter().fold(Vec3A::NEG_INFINITY, |m, it| m.max(it.c));
             let ext = (chi - clo).to_array();
-            let scale = Vec3A::from_array(ext.map(|e| if e > 0.0 { BINS as f32 / e } else { 0.0 }));
+            let scale = bin_scale(chi - clo);
             let (fast, slow) = (bin3(&items, clo, scale), bins_reference(&items, clo, scale));
             assert_eq!(fast, slow, "case {case}");
             // Every item lands in a bin, and the top bin holds the greatest centroid.
@@ -680,14 +691,19 @@ mod tests {
         for _ in 0..10_000 {
             let (a, b) = (g.v() * 100.0, g.v() * 1e-3);
             let (lo, hi) = (a.min(a + b), a.max(a + b) + g.v().abs());
+            // The scalar formula the build used before its bounds were SIMD vectors.
+            let scalar = |lo: Vec3, hi: Vec3| {
+                let d = (hi - lo).max(Vec3::ZERO);
+                2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+            };
             assert_eq!(
                 area_a(lo.into(), hi.into()).to_bits(),
-                area(lo, hi).to_bits()
+                scalar(lo, hi).to_bits()
             );
             // Empty boxes (lo above hi) have area 0 in both.
             assert_eq!(
                 area_a(hi.into(), lo.into()).to_bits(),
-                area(hi, lo).to_bits()
+                scalar(hi, lo).to_bits()
             );
         }
     }

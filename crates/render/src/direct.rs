@@ -89,7 +89,7 @@ pub(crate) fn lamp_samples(
     rays: &mut Vec<Ray>,
     shadows: &mut Vec<Shadow>,
 ) {
-    if matches!(lamp, Lamp::Rect { .. }) {
+    if matches!(lamp, Lamp::Rect(_)) {
         assert_eq!(jitter.len(), which.len(), "a jitter per vertex");
     }
     gonio_simd::dispatch(
@@ -138,7 +138,7 @@ impl Kernel for LampSamples<'_> {
     fn run<S: Simd>(self, s: S) {
         let mut inp = Rows::<INPUTS>::new();
         let mut res = Rows::<OUTPUTS>::new();
-        let rect = matches!(self.lamp, Lamp::Rect { .. });
+        let rect = matches!(self.lamp, Lamp::Rect(_));
         for (c, chunk) in self.which.chunks(S::LANES).enumerate() {
             // Lanes past the chunk keep earlier (or zero) inputs; their results are not read.
             for (k, &vi) in chunk.iter().enumerate() {

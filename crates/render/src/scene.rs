@@ -726,11 +726,11 @@ fn shape_error(text: &str) -> Option<String> {
     None
 }
 
-/// A number of the file that a 32-bit float cannot hold (non-zero but rounding to 0, or finite
-/// but beyond `f32::MAX`), named as the scene's other messages name its place: the scene's
-/// checks see it only as rounded (`radius = 1e-300` would be reported as a radius of 0).
-/// Generated BRDFs' parameters are f64 and are not looked at.
-fn f32_range_error(text: &str) -> Option<String> {
+/// A number of the file `text` (parsed as `desc`) that a 32-bit float cannot hold (non-zero
+/// but rounding to 0, or finite but beyond `f32::MAX`), its place named as the scene's other
+/// messages name it: the scene's checks see it only as rounded (`radius = 1e-300` would be
+/// reported as a radius of 0). Generated BRDFs' parameters are f64 and are not looked at.
+fn f32_range_error(text: &str, desc: &SceneDesc) -> Option<String> {
     fn walk(v: &toml::Value, at: &str) -> Option<String> {
         match v {
             toml::Value::Float(x) => {
@@ -761,13 +761,12 @@ fn f32_range_error(text: &str) -> Option<String> {
         // Entries of [[material]], [[object]], [[light]] as the scene's checks name them.
         (what @ ("material" | "object" | "light"), toml::Value::Array(a)) => {
             a.iter().enumerate().find_map(|(i, e)| {
-                let t = e.as_table()?;
-                let name = |k: &str| t.get(k).and_then(|v| v.as_str());
-                let at = match (what, name("name"), name("type")) {
-                    ("material", Some(n), _) => format!("material '{n}'"),
-                    (_, _, Some(ty)) if what != "material" => format!("{what} {} ({ty})", i + 1),
-                    _ => format!("{what} {}", i + 1),
+                let at = match what {
+                    "material" => format!("material '{}'", desc.materials.get(i)?.name),
+                    "object" => desc.objects.get(i)?.label(i),
+                    _ => format!("light {}", i + 1),
                 };
+                let t = e.as_table()?;
                 t.iter().find_map(|(k, v)| walk(v, &format!("{at}: {k}")))
             })
         }
@@ -826,7 +825,7 @@ impl SceneDesc {
             )
         })?;
         // Only what parsed: a float given for an integer key is the parser's type error.
-        match f32_range_error(text) {
+        match f32_range_error(text, &desc) {
             Some(msg) => Err(invalid(file, msg)),
             None => Ok(desc),
         }

@@ -199,10 +199,9 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
                     let verts = &a.verts.verts;
                     a.jitter.clear();
                     if area {
-                        a.jitter.extend(which.iter().map(|&vi| {
-                            let key = a.paths[verts[vi as usize].path as usize].key;
-                            (uniform(key, dim), uniform(key, dim + 1))
-                        }));
+                        let paths = &a.paths;
+                        let at = |&vi: &u32| jitter(paths, &verts[vi as usize], dim);
+                        a.jitter.extend(which.iter().map(at));
                     }
                     let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
                     lamp_samples(level, lamp, w.eps, verts, which, &a.jitter, rays, shadows);
@@ -212,8 +211,7 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
                     let v = &a.verts.verts[vi as usize];
                     // A point-like light ignores its jitter: skip the hashing.
                     let jit = if area {
-                        let key = a.paths[v.path as usize].key;
-                        (uniform(key, dim), uniform(key, dim + 1))
+                        jitter(&a.paths, v, dim)
                     } else {
                         (0.5, 0.5)
                     };
@@ -225,6 +223,12 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
             }
         }
     }
+}
+
+/// An area light's jitter at vertex `v`: numbers `dim` and `dim + 1` of its camera sample.
+fn jitter(paths: &[Path], v: &Vertex, dim: u64) -> (f32, f32) {
+    let key = paths[v.path as usize].key;
+    (uniform(key, dim), uniform(key, dim + 1))
 }
 
 /// The unblocked light samples, one BRDF batch per material, added to the pixels.

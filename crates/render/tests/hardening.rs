@@ -328,6 +328,11 @@ fn invalid_values_are_errors_naming_the_key() {
         r#"brdf = { type = "generated", model = "phong", kd = [0.5], ks = [0.3], n = 1e-50 }"#,
     ))
     .expect("a generated BRDF's exponent is an f64");
+    load(&with(
+        brdf,
+        r#"brdf = { type = "lambert", albedo = [0.5, 1e-40, 0.5] }"#,
+    ))
+    .expect("1e-40 is a (subnormal) 32-bit float");
     bad(&material("ior = nan"), &["ior"]);
     bad(
         &with(

@@ -277,18 +277,16 @@ mod tests {
             alpha_y: 0.3,
         };
         let grid = GridSpec::paper_4d();
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap();
-        let serial = one.install(|| generate(&m, &grid)).unwrap();
-        let four = rayon::ThreadPoolBuilder::new()
-            .num_threads(4)
-            .build()
-            .unwrap();
-        let parallel = four.install(|| generate(&m, &grid)).unwrap();
-        let bits = |t: &Table| t.samples().iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&serial), bits(&parallel));
+        // The table's bits, generated on `n` threads.
+        let on = |n: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap();
+            let t = pool.install(|| generate(&m, &grid)).unwrap();
+            t.samples().iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        };
+        assert_eq!(on(1), on(4));
     }
 
     #[test]
