@@ -145,6 +145,71 @@ fn d3(v: [f32; 3]) -> DVec3 {
     DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64)
 }
 
+/// Which sampler of the prepared API: `wo` given `wi` (`sample`, `pdf`), or the light side
+/// given the viewer's (`sample_wi`, `pdf_wi`). Either way "given" is the direction the caller
+/// holds and "drawn" the one the sampler returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Way {
+    Forward,
+    FromViewer,
+}
+
+impl Way {
+    /// The (wi, wo) pair of a given and a drawn direction.
+    fn pair(self, given: DVec3, drawn: DVec3) -> (DVec3, DVec3) {
+        match self {
+            Way::Forward => (given, drawn),
+            Way::FromViewer => (drawn, given),
+        }
+    }
+    fn pdf(self, b: &PreparedBrdf, given: DVec3, drawn: DVec3) -> f64 {
+        match self {
+            Way::Forward => b.pdf_reference(given, drawn),
+            Way::FromViewer => b.pdf_wi_reference(drawn, given),
+        }
+    }
+    /// The reference sample: drawn direction, pdf, weights.
+    fn sample(self, b: &PreparedBrdf, given: DVec3, u: [f64; 2]) -> Option<(DVec3, f64, Vec<f64>)> {
+        match self {
+            Way::Forward => b
+                .sample_reference(given, u)
+                .map(|s| (s.wo, s.pdf, s.weight)),
+            Way::FromViewer => b
+                .sample_wi_reference(given, u)
+                .map(|s| (s.wi, s.pdf, s.weight)),
+        }
+    }
+    /// The pdf batch over pairs given → drawn in the pairs' (wi, wo) order.
+    fn pdf_batch(
+        self,
+        b: &PreparedBrdf,
+        isa: Isa,
+        dirs: gonio_brdf::Dirs,
+        active: Option<&[bool]>,
+        out: &mut [f32],
+    ) {
+        match self {
+            Way::Forward => b.pdf_batch(isa, dirs, active, out),
+            Way::FromViewer => b.pdf_wi_batch(isa, dirs, active, out),
+        }
+        .unwrap()
+    }
+    fn sample_batch(
+        self,
+        b: &PreparedBrdf,
+        isa: Isa,
+        input: gonio_brdf::eval::SampleIn,
+        active: Option<&[bool]>,
+        out: gonio_brdf::eval::SampleOut,
+    ) {
+        match self {
+            Way::Forward => b.sample_batch(isa, input, active, out),
+            Way::FromViewer => b.sample_wi_batch(isa, input, active, out),
+        }
+        .unwrap()
+    }
+}
+
 fn pdf_and_sample_batches_match_the_reference(isa: Isa) {
     static SOURCES: OnceLock<Vec<(&str, PreparedBrdf)>> = OnceLock::new();
     let sources = SOURCES.get_or_init(|| {
@@ -165,8 +230,14 @@ level_tests!(
     needs(gonio_shared_data, "needs ../shared/data")
 );
 
-/// pdf and sample batches at one width against the scalar reference.
+/// pdf and sample batches of both ways at one width against the scalar reference.
 fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
+    for way in [Way::Forward, Way::FromViewer] {
+        check_batches_of(sources, isa, way);
+    }
+}
+
+fn check_batches_of(sources: &[(&str, PreparedBrdf)], isa: Isa, way: Way) {
     use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
     let n = 4099;
     let (wi, wo, u) = inputs(n, 21);
@@ -179,15 +250,15 @@ fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
         let c = b.channel_count();
         // pdf
         let mut pdf = vec![-7f32; n];
-        b.pdf_batch(isa, pairs.dirs(), Some(&active), &mut pdf)
-            .unwrap();
+        way.pdf_batch(b, isa, pairs.dirs(), Some(&active), &mut pdf);
         let mut worst = 0f64;
         for i in 0..n {
             if !active[i] {
                 assert_eq!(pdf[i], -7.0, "{name} {isa}: inactive entry written");
                 continue;
             }
-            let want = b.pdf_reference(d3(wi[i]), d3(wo[i]));
+            let (given, drawn) = way.pair(d3(wi[i]), d3(wo[i]));
+            let want = way.pdf(b, given, drawn);
             worst = worst.max((pdf[i] as f64 - want).abs() / want.max(1e-3));
         }
         // sample
@@ -200,24 +271,24 @@ fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
             weight: &mut ow,
         };
         let input = SampleIn::new([&wx, &wy, &wz], [&u0, &u1]).unwrap();
-        b.sample_batch(isa, input, Some(&active), out).unwrap();
+        way.sample_batch(b, isa, input, Some(&active), out);
         let (mut bad, mut worst_s) = (0, 0f64);
         for i in 0..n {
             if !active[i] {
                 assert_eq!(ox[i], -7.0, "{name} {isa}: inactive sample written");
                 continue;
             }
-            let want = b.sample_reference(d3(wi[i]), [u[i][0] as f64, u[i][1] as f64]);
+            let want = way.sample(b, d3(wi[i]), [u[i][0] as f64, u[i][1] as f64]);
             let got_wo = DVec3::new(ox[i] as f64, oy[i] as f64, oz[i] as f64);
             match want {
                 None => bad += (op[i] != 0.0) as usize,
-                Some(w) => {
-                    let e = (got_wo - w.wo).length()
-                        + (op[i] as f64 - w.pdf).abs() / w.pdf
+                Some((w_dir, w_pdf, w_weight)) => {
+                    let e = (got_wo - w_dir).length()
+                        + (op[i] as f64 - w_pdf).abs() / w_pdf
                         + (0..c)
                             .map(|ch| {
-                                (ow[ch * n + i] as f64 - w.weight[ch]).abs()
-                                    / w.weight[ch].abs().max(1e-2)
+                                (ow[ch * n + i] as f64 - w_weight[ch]).abs()
+                                    / w_weight[ch].abs().max(1e-2)
                             })
                             .fold(0.0, f64::max);
                     if e > 2e-3 {
@@ -228,7 +299,7 @@ fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
                 }
             }
         }
-        eprintln!("{name} {isa}: pdf rel ≤ {worst:.1e}; samples: {bad} of {n} differ, the rest within {worst_s:.1e}");
+        eprintln!("{name} {isa} {way:?}: pdf rel ≤ {worst:.1e}; samples: {bad} of {n} differ, the rest within {worst_s:.1e}");
         // f32 near the mirror direction (θ < 1°): cos θ moves a table's bilinear weight by
         // up to a few 1e-4 in the thin lattice cells there, and an RGL pdf, a ratio of two
         // quantities that vanish at the pole of the half vector, by up to 1e-3.
@@ -243,7 +314,7 @@ fn check_batches(sources: &[(&str, PreparedBrdf)], isa: Isa) {
 use gonio_brdf::chisq::{ChiSquare, ChiSquareReport};
 
 /// The chi-square tests of this file, for the Šidák correction.
-const CHI2_TESTS: usize = 51;
+const CHI2_TESTS: usize = 69;
 
 /// A Lambert table and a cosine-weighted table, beside `tables()`.
 fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
@@ -292,6 +363,7 @@ fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
 fn chi_square(
     name: &str,
     b: &PreparedBrdf,
+    way: Way,
     wi: DVec3,
     pdf: impl Fn(DVec3) -> f64 + Sync,
     seed: u64,
@@ -300,6 +372,9 @@ fn chi_square(
     let cfg = ChiSquare {
         tests: CHI2_TESTS,
         samples: 500_000,
+        // The VNDF warp's density spikes at the mirror direction next to the φm seam (u⁻³ near
+        // the pole, as in Mitsuba): settling the bins around it takes up to 16 levels.
+        max_depth: 16,
         ..ChiSquare::default()
     };
     let n = cfg.samples;
@@ -319,13 +394,13 @@ fn chi_square(
         pdf: &mut op,
         weight: &mut ow,
     };
-    b.sample_batch(
+    way.sample_batch(
+        b,
         Isa::best(),
         SampleIn::new([&w[0], &w[1], &w[2]], [&u0, &u1]).unwrap(),
         None,
         out,
-    )
-    .unwrap();
+    );
     let mut f = vec![0f32; c];
     let (mut worst_pdf, mut worst_w) = (0f64, 0f64);
     let report = cfg.run(
@@ -334,9 +409,10 @@ fn chi_square(
                 return None;
             }
             let wo = DVec3::new(ox[i] as f64, oy[i] as f64, oz[i] as f64);
-            let p = b.pdf_reference(wi, wo);
+            let p = way.pdf(b, wi, wo);
             worst_pdf = worst_pdf.max((op[i] as f64 - p).abs() / p.max(1e-2));
-            b.eval_reference(wi, wo, &mut f);
+            let (pi, po) = way.pair(wi, wo);
+            b.eval_reference(pi, po, &mut f);
             // At the mirror direction itself (θ = 0) φ is undefined, and a table whose θ = 0
             // samples differ between φ knots (a generated one averages each knot's neighbourhood)
             // has no single value there: the kernel's and the reference's φ round differently.
@@ -365,10 +441,10 @@ fn chi_square(
 
 /// The chi-square test and the integral of the pdf at one incidence, and pdf > 0 wherever
 /// f > 0 on random directions.
-fn check(name: &str, b: &PreparedBrdf, sigma: f64, psi: f64, seed: u64) -> String {
+fn check(name: &str, b: &PreparedBrdf, way: Way, sigma: f64, psi: f64, seed: u64) -> String {
     let wi = wi_at(sigma, psi);
-    let r = chi_square(name, b, wi, |wo| b.pdf_reference(wi, wo), seed);
-    let what = format!("{name} at σ {sigma}°, ψ {psi}°");
+    let r = chi_square(name, b, way, wi, |wo| way.pdf(b, wi, wo), seed);
+    let what = format!("{name} {way:?} at σ {sigma}°, ψ {psi}°");
     assert!(r.passed, "{what}: {r}");
     assert_eq!(
         r.unsettled_bins + r.below_horizon + r.non_finite,
@@ -389,8 +465,9 @@ fn check(name: &str, b: &PreparedBrdf, sigma: f64, psi: f64, seed: u64) -> Strin
         let p = std::f64::consts::TAU * rng.f();
         let q = (1.0 - z * z).sqrt();
         let wo = DVec3::new(q * p.cos(), q * p.sin(), z);
-        b.eval_reference(wi, wo, &mut f);
-        let pdf = b.pdf_reference(wi, wo);
+        let (pi, po) = way.pair(wi, wo);
+        b.eval_reference(pi, po, &mut f);
+        let pdf = way.pdf(b, wi, wo);
         if wo.z <= 0.0 {
             assert_eq!(pdf, 0.0, "{what}: pdf {pdf} below the horizon at {wo}");
         } else if f.iter().any(|&v| v > 0.0) && pdf <= 0.0 {
@@ -408,11 +485,15 @@ fn check(name: &str, b: &PreparedBrdf, sigma: f64, psi: f64, seed: u64) -> Strin
 }
 
 fn check_all(name: &str, b: &PreparedBrdf, incidences: &[(f64, f64)], seed: u64) {
+    check_all_of(name, b, Way::Forward, incidences, seed)
+}
+
+fn check_all_of(name: &str, b: &PreparedBrdf, way: Way, incidences: &[(f64, f64)], seed: u64) {
     let mut log = String::new();
     for (k, (s, p)) in incidences.iter().enumerate() {
-        log += &check(name, b, *s, *p, seed + k as u64);
+        log += &check(name, b, way, *s, *p, seed + k as u64);
     }
-    eprintln!("{name}:{log}");
+    eprintln!("{name} {way:?}:{log}");
 }
 
 #[test]
@@ -439,24 +520,28 @@ fn merl_sampler_fits_its_pdf() {
     );
 }
 
+/// The incidences (σ, ψ in degrees) at which a measured file's samplers are tested: for RGL,
+/// Mitsuba's own of the issue (20°, 55°, 80°), a measured θi (39.9°), 85°; for the Zemax (3D)
+/// table normal incidence, between knots, grazing.
+fn measured_incidences(name: &str) -> &'static [(f64, f64)] {
+    if name.starts_with("zemax") {
+        &[(0.0, 0.0), (37.0, 0.0), (85.0, 0.0)]
+    } else {
+        &[
+            (20.0, 0.0),
+            (39.9, 0.0),
+            (55.0, 130.0),
+            (80.0, 0.0),
+            (85.0, 0.0),
+        ]
+    }
+}
+
 #[test]
 #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn measured_samplers_fit_their_pdf() {
     for (k, (name, b)) in measured_once().iter().enumerate() {
-        // RGL: Mitsuba's own incidences of the issue (20°, 55°, 80°), a measured θi (39.9°),
-        // 85°. Zemax (3D): normal incidence, between knots, grazing.
-        let inc: &[(f64, f64)] = if name.starts_with("zemax") {
-            &[(0.0, 0.0), (37.0, 0.0), (85.0, 0.0)]
-        } else {
-            &[
-                (20.0, 0.0),
-                (39.9, 0.0),
-                (55.0, 130.0),
-                (80.0, 0.0),
-                (85.0, 0.0),
-            ]
-        };
-        check_all(name, b, inc, 100 + 10 * k as u64);
+        check_all(name, b, measured_incidences(name), 100 + 10 * k as u64);
     }
 }
 
@@ -465,7 +550,7 @@ fn a_pdf_with_wi_and_wo_swapped_fails_the_test() {
     // pbrt-v4 issue 207: the same mistake in a renderer passes a test that only checks ∫pdf.
     let (name, b) = tables().into_iter().nth(1).unwrap();
     let wi = wi_at(60.0, 30.0);
-    let r = chi_square(name, &b, wi, |wo| b.pdf_reference(wo, wi), 5);
+    let r = chi_square(name, &b, Way::Forward, wi, |wo| b.pdf_reference(wo, wi), 5);
     assert!(!r.passed, "{name}: the swapped pdf passed: {r}");
 }
 
@@ -498,5 +583,75 @@ fn a_lambert_table_weighs_samples_alike_and_never_spikes() {
             assert!(hi <= 1.2 * 0.7, "σ {s}°: weights up to {hi}");
         }
         assert!((mean - 0.7).abs() < 0.01, "σ {s}°: mean weight {mean}");
+    }
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn measured_samplers_from_the_viewer_fit_their_pdf() {
+    // The viewer at the same incidences: RGL files draw the light side by their adjoint warp,
+    // the Zemax table by reciprocity.
+    for (k, (name, b)) in measured_once().iter().enumerate() {
+        let inc = measured_incidences(name);
+        check_all_of(name, b, Way::FromViewer, inc, 500 + 10 * k as u64);
+    }
+}
+
+/// The mean and the relative variance (variance over the squared mean) of the luminance of
+/// estimator weights drawn from the viewer at `wo` by way of `draw` (drawn direction, pdf).
+fn albedo_estimate(
+    b: &PreparedBrdf,
+    wo: DVec3,
+    n: usize,
+    draw: impl Fn([f64; 2]) -> Option<(DVec3, f64)>,
+) -> (f64, f64) {
+    let mut rng = Rng(99);
+    let mut f = vec![0f32; b.channel_count()];
+    let (mut s1, mut s2) = (0.0, 0.0);
+    for _ in 0..n {
+        let Some((wi, pdf)) = draw([rng.f(), rng.f()]) else {
+            continue;
+        };
+        b.eval_reference(wi, wo, &mut f);
+        let y = gonio_brdf::color::luminance([f[0], f[1], f[2]]) as f64 * wi.z / pdf;
+        s1 += y;
+        s2 += y * y;
+    }
+    let mean = s1 / n as f64;
+    (mean, (s2 / n as f64 - mean * mean) / (mean * mean))
+}
+
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn the_adjoint_warp_steadies_a_non_reciprocal_films_weights() {
+    // The Ibiza Sunset film is far from reciprocal: drawing the light side by reciprocity (the
+    // forward warp run from the viewer) weighs its samples unevenly; the adjoint warp follows
+    // the measurement as measured. Both estimate the same albedo.
+    let b = &measured_once()
+        .iter()
+        .find(|(n, _)| *n == "cc_ibiza_sunset_rgb")
+        .unwrap()
+        .1;
+    let n = 200_000;
+    for deg in [20.0, 55.0, 80.0] {
+        let wo = wi_at(deg, 0.0);
+        let adjoint = albedo_estimate(b, wo, n, |u| {
+            b.sample_wi_reference(wo, u).map(|s| (s.wi, s.pdf))
+        });
+        let reciprocal = albedo_estimate(b, wo, n, |u| {
+            b.sample_reference(wo, u).map(|s| (s.wo, s.pdf))
+        });
+        eprintln!("viewer at {deg}°: adjoint mean {:.4} rel. var {:.3}; by reciprocity mean {:.4} rel. var {:.3}", adjoint.0, adjoint.1, reciprocal.0, reciprocal.1);
+        let se = ((adjoint.1 * adjoint.0.powi(2) + reciprocal.1 * reciprocal.0.powi(2)) / n as f64)
+            .sqrt();
+        assert!(
+            (adjoint.0 - reciprocal.0).abs() < 5.0 * se,
+            "{deg}°: means {adjoint:?} vs {reciprocal:?}"
+        );
+        // Measured: 4× to 20× lower.
+        assert!(
+            adjoint.1 < 0.5 * reciprocal.1,
+            "{deg}°: {adjoint:?} vs {reciprocal:?}"
+        );
     }
 }

@@ -737,6 +737,64 @@ fn sample_draws_deterministic_rows_whose_pdf_eval_agrees() {
     }
 }
 
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn sample_from_the_viewer_draws_the_light_side_weighted_as_measured() {
+    let path = shared_path("rgl/cc_ibiza_sunset_rgb.bsdf");
+    let args = ["sample", s(&path), "--wo", "0.5,0,0.8", "-n", "200"];
+    let a = gonio(&args, None);
+    assert!(a.status.success(), "{}", stderr(&a));
+    let (header, rows) = csv_rows(&a.stdout);
+    assert_eq!(header, "wi_x,wi_y,wi_z,pdf,w_r,w_g,w_b");
+    let kept: Vec<&Vec<f64>> = rows.iter().filter(|r| r[3] > 0.0).collect();
+    assert!(kept.len() > 180, "{} of 200 kept", kept.len());
+    // The SIMD sampler draws the same; w·pdf is f(wi = drawn, wo = given)·cos θi.
+    let mut simd = args.to_vec();
+    simd.extend(["--simd", "auto"]);
+    let (_, rows_simd) = csv_rows(&gonio(&simd, None).stdout);
+    let agree = rows
+        .iter()
+        .zip(&rows_simd)
+        .filter(|(r, q)| {
+            r.iter()
+                .zip(*q)
+                .all(|(x, y)| (x - y).abs() <= 2e-3 * x.abs().max(1.0))
+        })
+        .count();
+    assert!(agree >= 198, "{agree} of 200 SIMD samples agree");
+    let wo = glam::DVec3::new(0.5, 0.0, 0.8).normalize();
+    let pairs: String = kept
+        .iter()
+        .map(|r| format!("{},{},{},{},{},{}\n", r[0], r[1], r[2], wo.x, wo.y, wo.z))
+        .collect();
+    let e = gonio(&["eval", s(&path)], Some(&pairs));
+    assert!(e.status.success(), "{}", stderr(&e));
+    let (_, evals) = csv_rows(&e.stdout);
+    for (r, v) in kept.iter().zip(&evals) {
+        for c in 0..3 {
+            let f_cos = v[c] * r[2];
+            assert!(
+                (f_cos - r[4 + c] * r[3]).abs() <= 2e-3 * f_cos.max(1e-3),
+                "{v:?} {r:?}"
+            );
+        }
+    }
+    // One of --wi and --wo, not both, not neither.
+    for extra in [vec!["--wi", "0,0,1"], vec![]] {
+        let mut bad = vec!["sample", s(&path)];
+        if !extra.is_empty() {
+            bad.extend(["--wo", "0,0,1"]);
+        }
+        bad.extend(extra);
+        let o = gonio(&bad, None);
+        assert!(
+            !o.status.success() && stderr(&o).contains("--w"),
+            "{bad:?}: {}",
+            stderr(&o)
+        );
+    }
+}
+
 /// `sample` draws unit directions above the surface (or a row of zeros for a failed sample),
 /// and `eval --pdf` adds a positive pdf column, by the reference and the SIMD path, on `f`.
 fn check_sample_and_eval_pdf(f: &Path) {

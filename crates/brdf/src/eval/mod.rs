@@ -71,6 +71,19 @@ impl<'a> Dirs<'a> {
     pub fn wo(&self) -> [&'a [f32]; 3] {
         self.wo
     }
+    /// The same pairs with `wi` and `wo` exchanged.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::DirBuf;
+    /// let buf = DirBuf::from_pairs([([0.0, 0.0, 1.0], [0.6, 0.0, 0.8])]);
+    /// assert_eq!(buf.dirs().swapped().wi()[0], &[0.6]);
+    /// ```
+    pub fn swapped(&self) -> Dirs<'a> {
+        Dirs {
+            wi: self.wo,
+            wo: self.wi,
+        }
+    }
 }
 
 /// Owned structure-of-arrays directions, for callers that hold `[f32; 3]` pairs.
@@ -139,6 +152,17 @@ enum Inner {
     /// A tilted table (`Table::tilt`): the reference per lane, the table's sampler.
     Tilted(Table, SpecularSampler),
     Model(Model),
+}
+
+/// A light-side direction drawn by [`PreparedBrdf::sample_wi_reference`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct IncidentSample {
+    /// The incident direction, towards the light (unit).
+    pub wi: DVec3,
+    /// Its density per unit solid angle, as [`PreparedBrdf::pdf_wi_reference`] gives it.
+    pub pdf: f64,
+    /// The estimator weight per channel, f(wi, wo)·cos θi / pdf.
+    pub weight: Vec<f64>,
 }
 
 /// A direction drawn by [`PreparedBrdf::sample_reference`].
@@ -373,19 +397,146 @@ impl PreparedBrdf {
             }
             Inner::Model(m) => m.sample(wi, u)?,
         };
+        let weight = self.weight_reference(wi, wo, wo.z, pdf);
+        Some(Sample { wo, pdf, weight })
+    }
+
+    /// The estimator weight f(wi, wo)·cos θ / pdf per channel, `cos` that of the drawn side.
+    fn weight_reference(&self, wi: DVec3, wo: DVec3, cos: f64, pdf: f64) -> Vec<f64> {
         let mut f = vec![0f32; self.channel_count()];
         self.eval_reference(wi, wo, &mut f);
-        let weight = f
-            .iter()
-            .map(|&v| {
-                if pdf > 0.0 {
-                    v as f64 * wo.z / pdf
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        Some(Sample { wo, pdf, weight })
+        let w = |v: f32| if pdf > 0.0 { v as f64 * cos / pdf } else { 0.0 };
+        f.into_iter().map(w).collect()
+    }
+
+    /// The density per unit solid angle with which [`sample_wi_reference`] (and
+    /// `sample_wi_batch`) draws `wi`, the light side, given `wo`, the viewer's; 0 when either
+    /// is at or below the horizon. Directions are normalised. For an RGL measurement this is
+    /// the adjoint warp's ([`RglBrdf::pdf_adjoint_reference`]); every other source proposes
+    /// by reciprocity, the forward density with the directions exchanged.
+    ///
+    /// [`sample_wi_reference`]: Self::sample_wi_reference
+    ///
+    /// ```
+    /// use glam::DVec3;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let p = b.pdf_wi_reference(DVec3::new(0.6, 0.0, 0.8), DVec3::Z);
+    /// assert!((p - 0.8 / std::f64::consts::PI).abs() < 1e-12);
+    /// ```
+    pub fn pdf_wi_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
+        match &*self.inner {
+            Inner::Rgl(r) => {
+                let (wi, wo) = (wi.normalize_or_zero(), wo.normalize_or_zero());
+                r.brdf().pdf_adjoint_reference(wi, wo)
+            }
+            _ => self.pdf_reference(wo, wi),
+        }
+    }
+
+    /// The reference sampler from the viewer's side: `wi` (towards the light) given `wo`
+    /// (towards the viewer, normalised here) and uniform numbers `u`, with its density and the
+    /// weight f(wi, wo)·cos θi / pdf of the measurement as measured (DESIGN.md 1): what a
+    /// renderer tracing from the camera draws. `None` for a failed sample.
+    ///
+    /// ```
+    /// use glam::DVec3;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.8] })).unwrap();
+    /// let s = b.sample_wi_reference(DVec3::Z, [0.3, 0.7]).unwrap();
+    /// assert!((s.pdf - b.pdf_wi_reference(s.wi, DVec3::Z)).abs() < 1e-12);
+    /// assert!((s.weight[0] - 0.8).abs() < 1e-6);
+    /// ```
+    pub fn sample_wi_reference(&self, wo: DVec3, u: [f64; 2]) -> Option<IncidentSample> {
+        let wo = wo.normalize_or_zero();
+        let (wi, pdf) = match &*self.inner {
+            Inner::Rgl(r) => r.brdf().sample_adjoint_reference(wo, u)?,
+            _ => {
+                let d = self.sample_reference(wo, u)?;
+                (d.wo, d.pdf)
+            }
+        };
+        let weight = self.weight_reference(wi, wo, wi.z, pdf);
+        Some(IncidentSample { wi, pdf, weight })
+    }
+
+    /// The density with which [`sample_wi_batch`](Self::sample_wi_batch) draws each `wi` of
+    /// `dirs` given its `wo`, on `isa`'s backend, into `out` (at least n values); as
+    /// [`pdf_wi_reference`](Self::pdf_wi_reference). Entries whose `active` flag is clear are
+    /// left untouched.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::DirBuf;
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// use gonio_simd::Isa;
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let pairs = DirBuf::from_pairs([([0.6, 0.0, 0.8], [0.0, 0.0, 1.0])]);
+    /// let mut p = [0f32];
+    /// b.pdf_wi_batch(Isa::best(), pairs.dirs(), None, &mut p).unwrap();
+    /// assert!((p[0] - 0.8 / std::f32::consts::PI).abs() < 1e-6);
+    /// ```
+    pub fn pdf_wi_batch(
+        &self,
+        isa: Isa,
+        dirs: Dirs,
+        active: Option<&[bool]>,
+        out: &mut [f32],
+    ) -> Result<()> {
+        match &*self.inner {
+            Inner::Rgl(r) => {
+                self.check(dirs.len(), active, out.len(), 1)?;
+                rgl::pdf_batch(r, rgl::Side::Adjoint, isa, dirs.swapped(), active, out);
+                Ok(())
+            }
+            _ => self.pdf_batch(isa, dirs.swapped(), active, out),
+        }
+    }
+
+    /// Draw one `wi` (the light side) per viewer direction of `input` (its directions are the
+    /// given `wo`), on `isa`'s backend: the drawn `wi` into `out.wo`, its density, and the
+    /// weight f(wi, wo)·cos θi / pdf of the measurement as measured; as
+    /// [`sample_wi_reference`](Self::sample_wi_reference). Entries whose `active` flag is clear
+    /// are left untouched; a failed sample writes zeros.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::{SampleIn, SampleOut};
+    /// use gonio_brdf::{model::Model, PreparedBrdf, Source};
+    /// use gonio_simd::Isa;
+    /// let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: vec![0.5] })).unwrap();
+    /// let (x, z, u0, u1) = ([0.0f32; 2], [1.0f32; 2], [0.1f32, 0.9], [0.3f32; 2]);
+    /// let (mut wx, mut wy, mut wz, mut pdf, mut w) = ([0f32; 2], [0f32; 2], [0f32; 2], [0f32; 2], [0f32; 2]);
+    /// let out = SampleOut { wo: [&mut wx, &mut wy, &mut wz], pdf: &mut pdf, weight: &mut w };
+    /// b.sample_wi_batch(Isa::best(), SampleIn::new([&x, &x, &z], [&u0, &u1]).unwrap(), None, out).unwrap();
+    /// assert!(w.iter().all(|v| (v - 0.5).abs() < 1e-5));
+    /// ```
+    pub fn sample_wi_batch(
+        &self,
+        isa: Isa,
+        input: SampleIn,
+        active: Option<&[bool]>,
+        mut out: SampleOut,
+    ) -> Result<()> {
+        let n = input.len();
+        match &*self.inner {
+            Inner::Rgl(r) => {
+                self.check(n, active, n, 1)?;
+                out.check(n, self.channel_count())?;
+                rgl::sample_batch(r, rgl::Side::Adjoint, isa, input, active, out.reborrow());
+            }
+            _ => self.sample_batch(isa, input, active, out.reborrow())?,
+        }
+        // The weight of the measurement as measured, at (drawn, given).
+        let [x, y, z] = &out.wo;
+        let drawn = Dirs::new([&x[..n], &y[..n], &z[..n]], input.wi())?;
+        self.eval_batch(isa, drawn, active, out.weight)?;
+        for i in (0..n).filter(|&i| active.is_none_or(|a| a[i])) {
+            let p = out.pdf[i];
+            let k = if p > 0.0 { out.wo[2][i] / p } else { 0.0 };
+            for ch in 0..self.channel_count() {
+                out.weight[ch * n + i] *= k;
+            }
+        }
+        Ok(())
     }
 
     /// Check a batch's mask and output lengths.
@@ -479,7 +630,7 @@ impl PreparedBrdf {
             Inner::Table(_, sp) | Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
                 sample::pdf_specular(isa, sp, !self.is_isotropic(), dirs, active, out)
             }
-            Inner::Rgl(r) => rgl::pdf_batch(r, isa, dirs, active, out),
+            Inner::Rgl(r) => rgl::pdf_batch(r, rgl::Side::Forward, isa, dirs, active, out),
             Inner::Model(Model::Lambert { .. }) => lambert::pdf(dirs, active, out),
             Inner::Model(_) => {
                 let (wi, wo) = (dirs.wi(), dirs.wo());
@@ -550,7 +701,7 @@ impl PreparedBrdf {
                 let at = sample::AtSample::Lanes(self.brdf());
                 run(sp, !self.is_isotropic(), at, out)
             }
-            Inner::Rgl(r) => rgl::sample_batch(r, isa, input, active, out),
+            Inner::Rgl(r) => rgl::sample_batch(r, rgl::Side::Forward, isa, input, active, out),
             Inner::Model(Model::Lambert { rho }) => lambert::sample(rho, input, active, out),
             Inner::Model(_) => self.sample_scalar(input, active, out),
         }
@@ -598,7 +749,7 @@ impl PreparedBrdf {
                     None => s.splat(0.0),
                 }
             }
-            Inner::Rgl(r) => rgl::pdf_packet(s, r, wi, wo, active),
+            Inner::Rgl(r) => rgl::pdf_packet(s, r, rgl::Side::Forward, wi, wo, active),
             Inner::Model(_) => lanes::from_lanes(s, s.bits(active), |k| {
                 self.pdf_reference(lane3(s, wi, k), lane3(s, wo, k)) as f32
             }),

@@ -100,6 +100,16 @@ pub(crate) struct RglKernel {
     brdf: RglBrdf,
     /// NDF, σ, VNDF, luminance, reflectance.
     grids: [GridV; 5],
+    /// The adjoint luminance (`RglBrdf::adjoint_grid`).
+    adjoint: GridV,
+}
+
+/// Which way a sampler runs: Mitsuba's (`wo` given `wi`, the file's luminance warp) or the
+/// adjoint (`wi` given `wo`, the adjoint luminance warp over `wo`'s VNDF).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Side {
+    Forward,
+    Adjoint,
 }
 
 impl RglKernel {
@@ -113,7 +123,20 @@ impl RglKernel {
             GridV::new(g[3], 1),
             GridV::new(g[4], nc),
         ];
-        RglKernel { brdf, grids }
+        let adjoint = GridV::new(brdf.adjoint_grid(), 1);
+        RglKernel {
+            brdf,
+            grids,
+            adjoint,
+        }
+    }
+
+    /// The luminance warp of `side`.
+    fn lum(&self, side: Side) -> &GridV {
+        match side {
+            Side::Forward => &self.grids[3],
+            Side::Adjoint => &self.adjoint,
+        }
     }
 
     pub(crate) fn brdf(&self) -> &RglBrdf {
@@ -820,12 +843,13 @@ fn dot<S: Simd>(s: S, a: [S::F; 3], b: [S::F; 3]) -> S::F {
     s.mul_add(a[0], b[0], s.mul_add(a[1], b[1], s.mul(a[2], b[2])))
 }
 
-/// The pdf of a packet of pairs (Mitsuba 3's `measured` pdf; 0 outside `active` or below a
-/// horizon).
+/// The pdf of a packet of pairs: of drawing `wo` given `wi` with `side`'s luminance warp over
+/// `wi`'s VNDF (Mitsuba 3's `measured` pdf when forward; 0 outside `active` or below a horizon).
 #[inline(always)]
 pub(crate) fn pdf_packet<S: Simd>(
     s: S,
     k: &RglKernel,
+    side: Side,
     wi: [S::F; 3],
     wo: [S::F; 3],
     active: S::M,
@@ -845,7 +869,7 @@ pub(crate) fn pdf_packet<S: Simd>(
     };
     let h = half(s, inc.wi, wo);
     let u_m = half_coords(s, r, h, inc.phi_i);
-    let [_, _, vndf, luminance, _] = &k.grids;
+    let (vndf, luminance) = (&k.grids[2], k.lum(side));
     // SAFETY: as in `packet`.
     let (pos, vndf_pdf) = unsafe { grid_invert::<S>(s, vndf, &inc.sl, u_m, m) };
     let lum = unsafe { grid_eval1::<S>(s, luminance, &inc.sl, pos, m) };
@@ -867,13 +891,14 @@ pub(crate) struct RglSampled<S: Simd> {
     pub valid: S::M,
 }
 
-/// Sample `N` packets at once (Mitsuba 3's `measured` sampler: the luminance warp of
+/// Sample `N` packets at once (Mitsuba 3's `measured` sampler: `side`'s luminance warp of
 /// (u₁, u₀), then the VNDF warp to the half vector; their searches interleaved across packets);
-/// the reflectance at each sample point goes to `value[p]`.
+/// forward, the reflectance at each sample point goes to `value[p]` (adjoint: left alone).
 #[inline(always)]
 pub(crate) fn sample_packets<S: Simd, const N: usize>(
     s: S,
     k: &RglKernel,
+    side: Side,
     wi: [[S::F; 3]; N],
     u: [[S::F; 2]; N],
     active: [S::M; N],
@@ -896,7 +921,7 @@ pub(crate) fn sample_packets<S: Simd, const N: usize>(
         sl[p] = inc[p].sl;
         uu[p] = [u[p][1], u[p][0]];
     }
-    let [_, _, vndf, luminance, _] = &k.grids;
+    let (vndf, luminance) = (&k.grids[2], k.lum(side));
     // SAFETY: as in `packet`; the warps clamp their variates and search within the grids.
     let lum = unsafe { grid_sample_n(s, luminance, &sl, uu, m) };
     let mut pos = [lum[0].0; N];
@@ -910,6 +935,7 @@ pub(crate) fn sample_packets<S: Simd, const N: usize>(
         valid: m[0],
     }; N];
     for (p, v) in value.into_iter().enumerate() {
+        let v = (side == Side::Forward).then_some(v);
         out[p] = finish_sample(s, k, &inc[p], lum[p], half[p], m[p], v);
     }
     out
@@ -925,7 +951,7 @@ fn finish_sample<S: Simd>(
     (pos, lum_pdf): ([S::F; 2], S::F),
     (u_m, ndf_pdf): ([S::F; 2], S::F),
     m: S::M,
-    value: &mut [S::F],
+    value: Option<&mut [S::F]>,
 ) -> RglSampled<S> {
     let (zero, r, pi) = (s.splat(0.0), &k.brdf, std::f32::consts::PI);
     let mut phi_m = s.mul(
@@ -947,15 +973,17 @@ fn finish_sample<S: Simd>(
         s.mul_add(h[2], two, s.sub(zero, inc.wi[2])),
     ];
     let pdf = s.div(s.mul(ndf_pdf, lum_pdf), jacobian(s, u_m[0], st, wi_h));
-    // SAFETY: as in `packet`.
-    unsafe {
-        let scale = jacobian_scale(s, k, u_m, inc.u_wi, m);
-        reflectance(s, k, &inc.sl, pos, scale, m, value);
-    }
     let wo = mirror(s, wo, inc.signs);
     let valid = s.m_and(m, s.gt(wo[2], zero));
-    for o in value.iter_mut().take(r.channel_count()) {
-        *o = s.select(valid, s.max(*o, zero), zero);
+    if let Some(value) = value {
+        // SAFETY: as in `packet`.
+        unsafe {
+            let scale = jacobian_scale(s, k, u_m, inc.u_wi, m);
+            reflectance(s, k, &inc.sl, pos, scale, m, value);
+        }
+        for o in value.iter_mut().take(r.channel_count()) {
+            *o = s.select(valid, s.max(*o, zero), zero);
+        }
     }
     RglSampled {
         wo: [
@@ -978,7 +1006,7 @@ pub(crate) fn sample_packet<S: Simd>(
     active: S::M,
     value: &mut [S::F],
 ) -> RglSampled<S> {
-    let [smp] = sample_packets::<S, 1>(s, k, [wi], [u], [active], [value]);
+    let [smp] = sample_packets::<S, 1>(s, k, Side::Forward, [wi], [u], [active], [value]);
     smp
 }
 
@@ -1005,6 +1033,7 @@ pub(crate) fn eval_batch(
 /// `pdf_batch` of an RGL material.
 struct PdfBatch<'a> {
     r: &'a RglKernel,
+    side: Side,
     dirs: Dirs<'a>,
     active: Option<&'a [bool]>,
     out: &'a mut [f32],
@@ -1020,16 +1049,18 @@ impl Kernel for PdfBatch<'_> {
             let span = Span::new(n, i, S::LANES, self.active, None);
             let wi = load3(s, self.dirs.wi(), &span);
             let wo = load3(s, self.dirs.wo(), &span);
-            let p = pdf_packet(s, self.r, wi, wo, s.mask_from_bits(span.bits));
+            let p = pdf_packet(s, self.r, self.side, wi, wo, s.mask_from_bits(span.bits));
             scatter(s, p, self.out, &span);
             i += span.m;
         }
     }
 }
 
-/// The pdf of every pair of `dirs` into `out` (lengths checked by the caller).
+/// The pdf of drawing every `wo` of `dirs` given its `wi` with `side`'s warp into `out`
+/// (lengths checked by the caller).
 pub(crate) fn pdf_batch(
     r: &RglKernel,
+    side: Side,
     isa: Isa,
     dirs: Dirs,
     active: Option<&[bool]>,
@@ -1039,6 +1070,7 @@ pub(crate) fn pdf_batch(
         isa,
         PdfBatch {
             r,
+            side,
             dirs,
             active,
             out,
@@ -1049,6 +1081,7 @@ pub(crate) fn pdf_batch(
 /// `sample_batch` of an RGL material.
 struct SampleBatch<'a, 'o> {
     r: &'a RglKernel,
+    side: Side,
     input: super::SampleIn<'a>,
     active: Option<&'a [bool]>,
     out: super::SampleOut<'o>,
@@ -1090,9 +1123,9 @@ impl Kernel for SampleBatch<'_, '_> {
             }
             let [v0, v1, v2, v3] = &mut values;
             let smp = if full {
-                sample_packets::<S, PACKETS>(s, r, wi, u, m, [v0, v1, v2, v3])
+                sample_packets::<S, PACKETS>(s, r, self.side, wi, u, m, [v0, v1, v2, v3])
             } else {
-                let [x] = sample_packets::<S, 1>(s, r, [wi[0]], [u[0]], [m[0]], [v0]);
+                let [x] = sample_packets::<S, 1>(s, r, self.side, [wi[0]], [u[0]], [m[0]], [v0]);
                 [x; PACKETS]
             };
             for p in 0..used {
@@ -1116,9 +1149,11 @@ impl Kernel for SampleBatch<'_, '_> {
 /// Packets the sample batch runs through the warps together.
 const PACKETS: usize = 4;
 
-/// Sample every incidence of `input` into `out` (lengths checked by the caller).
+/// Sample every direction of `input` into `out` with `side`'s warp (lengths checked by the
+/// caller). Adjoint, the weights are left for the caller to evaluate.
 pub(crate) fn sample_batch(
     r: &RglKernel,
+    side: Side,
     isa: Isa,
     input: super::SampleIn,
     active: Option<&[bool]>,
@@ -1128,6 +1163,7 @@ pub(crate) fn sample_batch(
         isa,
         SampleBatch {
             r,
+            side,
             input,
             active,
             out,

@@ -90,6 +90,16 @@ impl SampleOut<'_> {
         Ok(())
     }
 
+    /// The same outputs, borrowed again (to hand to a driver and use afterwards).
+    pub(crate) fn reborrow(&mut self) -> SampleOut<'_> {
+        let [x, y, z] = &mut self.wo;
+        SampleOut {
+            wo: [x, y, z],
+            pdf: self.pdf,
+            weight: self.weight,
+        }
+    }
+
     /// Write one sample (or zeros for `None`).
     pub(crate) fn put(&mut self, i: usize, n: usize, s: Option<(DVec3, f64, &[f64])>) {
         match s {

@@ -18,6 +18,15 @@ use std::f64::consts::{PI, TAU};
 /// NDF / (4σ), and a microfacet surface's projected area is of order 1.
 pub const MIN_SIGMA: f32 = 1e-6;
 
+/// Samples per side of the adjoint luminance grid ([`RglBrdf::adjoint_grid`]): finer than a
+/// file's 32² reflectance grid, because the measurement read the other way round does not
+/// follow the cells of the viewer's VNDF warp.
+pub const ADJOINT_GRID: usize = 32;
+
+/// Share of each adjoint slice's mean spread evenly over it, so that the adjoint density is
+/// positive wherever the interpolated measurement is, between the grid's nodes too.
+pub const ADJOINT_FLOOR: f64 = 0.01;
+
 fn invalid(msg: String) -> BrdfError {
     BrdfError::Parse {
         at: Default::default(),
@@ -440,6 +449,9 @@ pub struct RglBrdf {
     sigma: Grid2,
     vndf: Grid2,
     luminance: Grid2,
+    /// The luminance of the measurement read the other way round, over each incidence's VNDF
+    /// sample space taken as the viewer's: the light side's density given the viewer's.
+    adjoint: Grid2,
     /// Reflectance, slices ordered (φi, θi, channel).
     values: Grid2,
     isotropic: bool,
@@ -549,7 +561,7 @@ impl RglBrdf {
             r as u32
         };
         let negative = p.values.0.iter().filter(|&&v| v < 0.0).count();
-        Ok(RglBrdf {
+        let mut brdf = RglBrdf {
             description: p.description,
             channels,
             // Slices are ordered φi-major: the θi stride is 1, the φi stride is nθ.
@@ -565,13 +577,91 @@ impl RglBrdf {
             ndf,
             sigma,
             vndf,
+            adjoint: luminance.clone(),
             luminance,
             values,
             isotropic,
             jacobian: p.jacobian,
             reduction,
             negative,
-        })
+        };
+        brdf.adjoint = brdf.adjoint_luminance()?;
+        Ok(brdf)
+    }
+
+    /// The adjoint luminance: per measured incidence, taken as the viewer's direction v, the
+    /// density over v's VNDF sample space in proportion to which the light side l is drawn,
+    /// the luminance of f(l, v)·cos θl times the solid angle of l per unit of that space.
+    fn adjoint_luminance(&self) -> Result<Grid2> {
+        use rayon::prelude::*;
+        let slices = self.phi.values.len() * self.theta.values.len();
+        let data: Vec<f32> = (0..slices)
+            .into_par_iter()
+            .flat_map_iter(|k| self.adjoint_slice(k))
+            .collect();
+        Grid2::new(&data, ADJOINT_GRID, ADJOINT_GRID, true, "adjoint luminance")
+    }
+
+    /// One slice of [`Self::adjoint_luminance`], `ADJOINT_GRID²` values.
+    fn adjoint_slice(&self, k: usize) -> Vec<f32> {
+        let n = ADJOINT_GRID;
+        let nt = self.theta.values.len();
+        let phi_v = self.phi.values[k / nt] as f64;
+        // A viewer at the horizon sees nothing (f = 0 there); just above it, the slice's shape
+        // is the same up to a constant factor, which the normalisation removes.
+        let theta_v = (self.theta.values[k % nt] as f64).min(PI / 2.0 - 1e-3);
+        let v = DVec3::new(
+            theta_v.sin() * phi_v.cos(),
+            theta_v.sin() * phi_v.sin(),
+            theta_v.cos(),
+        );
+        let sl = Slices::single(k);
+        let mut f = vec![0f32; self.nc];
+        let mut value = |s: [f64; 2]| -> f32 {
+            let (u_m, vndf_pdf) = self.vndf.sample(s, &sl);
+            let (m, sin_m) = self.half_vector(u_m, phi_v);
+            let l = 2.0 * m.dot(v) * m - v;
+            if !(l.z > 0.0 && vndf_pdf > 0.0) {
+                return 0.0;
+            }
+            self.eval_reference(l, v, &mut f);
+            let y = match self.channels {
+                Channels::Rgb => crate::color::luminance([f[0], f[1], f[2]]) as f64,
+                _ => f.iter().map(|&x| x as f64).sum::<f64>() / self.nc as f64,
+            };
+            let val = y * l.z * half_jacobian(u_m[0], sin_m, v.dot(m)) / vndf_pdf;
+            if val.is_finite() && val > 0.0 {
+                val.min(MAX_VALUE as f64) as f32
+            } else {
+                0.0
+            }
+        };
+        let at = |i: usize| i as f64 / (n - 1) as f64;
+        let mut out = vec![0f32; n * n];
+        for (i, o) in out.iter_mut().enumerate().filter(|(i, _)| i % n != 0) {
+            *o = value([at(i % n), at(i / n)]);
+        }
+        // Column 0 is the half vector's pole (θm = 0), one direction whatever φm, where the
+        // warp's Jacobian vanishes: its value is the mean of the ring a quarter cell away, the
+        // same in every row, so the density is continuous across the mirror direction.
+        let inset = 0.25 / (n - 1) as f64;
+        let pole = (0..n - 1)
+            .map(|y| value([inset, at(y)]) as f64)
+            .sum::<f64>()
+            / (n - 1) as f64;
+        for y in 0..n {
+            out[y * n] = pole as f32;
+        }
+        let mean = out.iter().map(|&x| x as f64).sum::<f64>() / out.len() as f64;
+        // A slice with nothing to draw (f = 0 everywhere) is drawn by the VNDF alone.
+        let floor = if mean > 0.0 {
+            ADJOINT_FLOOR * mean
+        } else {
+            1.0
+        };
+        out.iter_mut()
+            .for_each(|o| *o = (*o as f64 + floor).min(MAX_VALUE as f64) as f32);
+        out
     }
 
     /// The file's description.
@@ -722,18 +812,29 @@ impl RglBrdf {
     /// warp's, over the Jacobian from the warped domain to solid angle,
     /// `max(2π² u_m.x sin θm, 10⁻⁶) · 4 (wi·m)`. Zero below either horizon.
     pub fn pdf_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
-        if !(wi.z > 0.0 && wo.z > 0.0) {
+        self.pdf_in(&self.luminance, wi, wo)
+    }
+
+    /// The density per unit solid angle with which [`RglBrdf::sample_adjoint_reference`]
+    /// draws `wi` (the light side) given `wo` (the viewer's). Zero below either horizon.
+    pub fn pdf_adjoint_reference(&self, wi: DVec3, wo: DVec3) -> f64 {
+        self.pdf_in(&self.adjoint, wo, wi)
+    }
+
+    /// The density of drawing `b` given `a` with luminance grid `lum` over `a`'s VNDF warp.
+    fn pdf_in(&self, lum: &Grid2, a: DVec3, b: DVec3) -> f64 {
+        if !(a.z > 0.0 && b.z > 0.0) {
             return 0.0;
         }
-        let (mut wi, mut wo) = (wi, wo);
-        self.reduce(&mut wi, Some(&mut wo));
-        let m = (wi + wo).normalize();
-        let (phi_i, sl, _) = self.incidence(wi);
-        let u_m = self.half_coords(m, phi_i);
+        let (mut a, mut b) = (a, b);
+        self.reduce(&mut a, Some(&mut b));
+        let m = (a + b).normalize();
+        let (phi_a, sl, _) = self.incidence(a);
+        let u_m = self.half_coords(m, phi_a);
         let (s, vndf_pdf) = self.vndf.invert(u_m, &sl);
-        let lum = self.luminance.density(s, &sl);
+        let lum = lum.density(s, &sl);
         let sin_m = (1.0 - m.z * m.z).max(0.0).sqrt();
-        vndf_pdf * lum / half_jacobian(u_m[0], sin_m, wi.dot(m))
+        vndf_pdf * lum / half_jacobian(u_m[0], sin_m, a.dot(m))
     }
 
     /// Mitsuba 3's `measured` sampler, in f64: the luminance warp of `(u[1], u[0])` (Mitsuba
@@ -741,15 +842,70 @@ impl RglBrdf {
     /// normal, and `wo` its mirror of `wi`. `None` when `wi` or the drawn `wo` lies below the
     /// horizon.
     pub fn sample_reference(&self, wi: DVec3, u: [f64; 2]) -> Option<RglSample> {
-        if wi.z <= 0.0 {
+        let mut value = vec![0.0; self.nc];
+        let (wo, pdf) = self.draw(&self.luminance, wi, u, Some(&mut value))?;
+        Some(RglSample { wo, pdf, value })
+    }
+
+    /// The adjoint sampler: `wi` (the light side) given `wo` (the viewer's), with its density,
+    /// in proportion to the measurement as measured, f(wi, wo)·cos θi, as far as the adjoint
+    /// grid resolves it. It is Mitsuba's warp run from the viewer's side with the adjoint
+    /// luminance ([`RglBrdf::adjoint_grid`]) in place of the file's: a renderer tracing from the
+    /// camera draws the light side of a measurement that is not reciprocal in its own
+    /// orientation. `None` when `wo` or the drawn `wi` lies below the horizon.
+    ///
+    /// ```no_run
+    /// # let path = std::path::Path::new("cc_ibiza_sunset_rgb.bsdf");
+    /// let b = gonio_brdf::load(path).unwrap();
+    /// let gonio_brdf::eval::SourceRef::Rgl(r) = b.source() else { unreachable!() };
+    /// let wo = glam::DVec3::new(0.5, 0.0, 0.866);
+    /// let (wi, pdf) = r.sample_adjoint_reference(wo, [0.3, 0.6]).unwrap();
+    /// assert!((pdf - r.pdf_adjoint_reference(wi, wo)).abs() < 1e-6 * pdf);
+    /// ```
+    pub fn sample_adjoint_reference(&self, wo: DVec3, u: [f64; 2]) -> Option<(DVec3, f64)> {
+        self.draw(&self.adjoint, wo, u, None)
+    }
+
+    /// The adjoint luminance grid: per measured incidence (as the viewer's direction), a
+    /// density over its VNDF sample space, [`ADJOINT_GRID`]² samples.
+    pub fn adjoint_grid(&self) -> &Grid2 {
+        &self.adjoint
+    }
+
+    /// Draw `b` given `a`: the warp of `lum`, then `a`'s VNDF warp to the half vector, and `b`
+    /// the mirror of `a` about it, with its density; with `value`, also the file's reflectance
+    /// f·cos θ at the warped point (the forward sampler's value, clamped to ≥ 0).
+    fn draw(
+        &self,
+        lum: &Grid2,
+        a: DVec3,
+        u: [f64; 2],
+        value: Option<&mut [f64]>,
+    ) -> Option<(DVec3, f64)> {
+        if a.z <= 0.0 {
             return None;
         }
-        let mut wi = wi;
-        let (sx, sy) = self.reduce(&mut wi, None);
-        let (phi_i, sl, u_wi) = self.incidence(wi);
+        let mut a = a;
+        let (sx, sy) = self.reduce(&mut a, None);
+        let (phi_a, sl, u_a) = self.incidence(a);
         // Luminance first (where the reflectance is), then the VNDF warp to the half vector.
-        let (s, lum_pdf) = self.luminance.sample([u[1], u[0]], &sl);
+        let (s, lum_pdf) = lum.sample([u[1], u[0]], &sl);
         let (u_m, ndf_pdf) = self.vndf.sample(s, &sl);
+        let (m, sin_m) = self.half_vector(u_m, phi_a);
+        let mut b = 2.0 * m.dot(a) * m - a;
+        let pdf = ndf_pdf * lum_pdf / half_jacobian(u_m[0], sin_m, a.dot(m));
+        if let Some(value) = value {
+            self.reflectance(s, &sl, self.jacobian_scale(u_m, u_a), value);
+            value.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+        b.x = mulsign_neg(b.x, sx);
+        b.y = mulsign_neg(b.y, sy);
+        (b.z > 0.0).then_some((b, pdf))
+    }
+
+    /// The half vector at warped coordinates `u_m` (isotropic files measure φm from the
+    /// incidence azimuth `phi_i`), and sin θm.
+    fn half_vector(&self, u_m: [f64; 2], phi_i: f64) -> (DVec3, f64) {
         let mut phi_m = (2.0 * u_m[1] - 1.0) * PI;
         let theta_m = u_m[0] * u_m[0] * (PI / 2.0);
         if self.isotropic {
@@ -757,15 +913,7 @@ impl RglBrdf {
         }
         let (sp, cp) = phi_m.sin_cos();
         let (st, ct) = theta_m.sin_cos();
-        let m = DVec3::new(cp * st, sp * st, ct);
-        let mut wo = 2.0 * m.dot(wi) * m - wi;
-        let pdf = ndf_pdf * lum_pdf / half_jacobian(u_m[0], st, wi.dot(m));
-        let mut value = vec![0.0; self.nc];
-        self.reflectance(s, &sl, self.jacobian_scale(u_m, u_wi), &mut value);
-        value.iter_mut().for_each(|v| *v = v.max(0.0));
-        wo.x = mulsign_neg(wo.x, sx);
-        wo.y = mulsign_neg(wo.y, sy);
-        (wo.z > 0.0).then_some(RglSample { wo, pdf, value })
+        (DVec3::new(cp * st, sp * st, ct), st)
     }
 }
 

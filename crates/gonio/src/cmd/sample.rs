@@ -1,4 +1,5 @@
-//! `gonio sample`: draw outgoing directions from a BRDF file's sampler, given an incidence.
+//! `gonio sample`: draw outgoing directions from a BRDF file's sampler, given an incidence (or
+//! incident directions given the viewer's, as a renderer tracing from the camera does).
 
 use super::excerpt;
 use anyhow::{bail, Result};
@@ -15,9 +16,20 @@ pub struct Args {
     /// MERL .binary).
     pub file: PathBuf,
     /// The incident direction `X,Y,Z` in the local frame (+z the normal; towards the light, as
-    /// `wi` of `gonio eval`); normalised.
+    /// `wi` of `gonio eval`); normalised. The sampler draws `wo`.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        required_unless_present = "wo",
+        conflicts_with = "wo"
+    )]
+    pub wi: Option<String>,
+    /// Instead of `--wi`: the viewer's direction `X,Y,Z` (towards the camera, as `wo` of
+    /// `gonio eval`); the sampler draws `wi`, the light side, in proportion to the measurement
+    /// as measured (an RGL file by its adjoint warp, other sources by reciprocity).
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    pub wi: String,
+    pub wo: Option<String>,
     /// Number of samples.
     #[arg(long, short, default_value_t = 1000, allow_negative_numbers = true)]
     pub n: usize,
@@ -32,8 +44,9 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "nearest")]
     pub merl_lookup: super::eval::MerlLookupArg,
     /// Output CSV, `-` for stdout: `wo_x,wo_y,wo_z,pdf,w` (one channel) or
-    /// `…,pdf,w_r,w_g,w_b` (RGB), with w = f·cos θo / pdf; a failed sample (the drawn
-    /// direction below the horizon) is a row of zeros.
+    /// `…,pdf,w_r,w_g,w_b` (RGB), with w = f·cos θo / pdf (with `--wo`: `wi_x,wi_y,wi_z,…`
+    /// and w = f·cos θi / pdf); a failed sample (the drawn direction below the horizon) is a
+    /// row of zeros.
     #[arg(long, short, default_value = "-")]
     pub output: PathBuf,
 }
@@ -91,7 +104,12 @@ pub fn run(a: Args) -> Result<()> {
     if a.n == 0 || a.n > MAX_SAMPLES {
         bail!("--n {}: give 1 to {MAX_SAMPLES} samples", a.n);
     }
-    let wi = parse_dir(&a.wi, "--wi")?;
+    // Given the viewer's direction, the sampler draws the light side.
+    let (given, from_viewer) = match (&a.wi, &a.wo) {
+        (Some(wi), _) => (parse_dir(wi, "--wi")?, false),
+        (None, Some(wo)) => (parse_dir(wo, "--wo")?, true),
+        (None, None) => bail!("give --wi (to draw wo) or --wo (to draw wi)"),
+    };
     super::check_output(&a.output, Some("--output"))?;
     let level = super::eval::level_arg(a.simd.as_deref())?;
     let (_, brdf) = super::eval::load_prepared(&a.file, a.merl_lookup)?;
@@ -103,12 +121,20 @@ pub fn run(a: Args) -> Result<()> {
     match level {
         None => {
             for (i, ui) in u.iter().enumerate() {
-                if let Some(s) = brdf.sample_reference(wi, [ui[0] as f64, ui[1] as f64]) {
-                    for (dst, v) in wo.iter_mut().zip(s.wo.to_array()) {
+                let u = [ui[0] as f64, ui[1] as f64];
+                let drawn = if from_viewer {
+                    brdf.sample_wi_reference(given, u)
+                        .map(|s| (s.wi, s.pdf, s.weight))
+                } else {
+                    brdf.sample_reference(given, u)
+                        .map(|s| (s.wo, s.pdf, s.weight))
+                };
+                if let Some((d, p, weight)) = drawn {
+                    for (dst, v) in wo.iter_mut().zip(d.to_array()) {
                         dst[i] = v as f32;
                     }
-                    pdf[i] = s.pdf as f32;
-                    for (ch, x) in s.weight.iter().enumerate() {
+                    pdf[i] = p as f32;
+                    for (ch, x) in weight.iter().enumerate() {
                         w[ch * n + i] = *x as f32;
                     }
                 }
@@ -116,9 +142,9 @@ pub fn run(a: Args) -> Result<()> {
         }
         Some(isa) => {
             let wis = [
-                vec![wi.x as f32; n],
-                vec![wi.y as f32; n],
-                vec![wi.z as f32; n],
+                vec![given.x as f32; n],
+                vec![given.y as f32; n],
+                vec![given.z as f32; n],
             ];
             let (u0, u1): (Vec<f32>, Vec<f32>) = u.iter().map(|x| (x[0], x[1])).unzip();
             let input = gonio_brdf::eval::SampleIn::new([&wis[0], &wis[1], &wis[2]], [&u0, &u1])?;
@@ -128,7 +154,11 @@ pub fn run(a: Args) -> Result<()> {
                 pdf: &mut pdf,
                 weight: &mut w,
             };
-            brdf.sample_batch(isa, input, None, out)?;
+            if from_viewer {
+                brdf.sample_wi_batch(isa, input, None, out)?;
+            } else {
+                brdf.sample_batch(isa, input, None, out)?;
+            }
         }
     }
     let names: Vec<String> = match c {
@@ -141,7 +171,11 @@ pub fn run(a: Args) -> Result<()> {
             .collect(),
     };
     let mut text = String::with_capacity(n * 64);
-    text.push_str("wo_x,wo_y,wo_z,pdf,");
+    text.push_str(if from_viewer {
+        "wi_x,wi_y,wi_z,pdf,"
+    } else {
+        "wo_x,wo_y,wo_z,pdf,"
+    });
     text.push_str(&names.join(","));
     text.push('\n');
     for i in 0..n {
