@@ -17,9 +17,9 @@
 //! 6. **Russian roulette** from `rr_depth`, then the survivors form the next wave.
 //!
 //! Conventions: the BRDF is the measurement as measured (DESIGN.md 1), f(wi = towards the
-//! light, wo = towards the viewer), in both strategies. BRDF sampling proposes the light side
-//! given the viewer's by running the sampler with its `wi` := the viewer's direction (its pdf
-//! is that density, in MIS too), and weights the drawn direction by an evaluation of the
+//! light, wo = towards the viewer), in both strategies. BRDF sampling draws the light side
+//! given the viewer's (`sample_wi_batch`: an RGL file by its adjoint warp, other sources by
+//! reciprocity; its pdf is that density, in MIS too) and weights the drawn direction by the
 //! measurement in its own orientation, so a non-reciprocal measurement renders as measured
 //! (Mitsuba 3 queries it the other way round, relying on reciprocity). `max_depth` counts
 //! path vertices: 1 = emitters seen directly, 2 = direct light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
@@ -37,7 +37,7 @@ use crate::render::{
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertices};
+use crate::stages::{intersect, occluded, rgb, run_tile, EvalBatch, Vertices};
 use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
@@ -590,22 +590,15 @@ fn sample_brdf(
         pdf: &mut a.spdf,
         weight: &mut a.sweight,
     };
-    // Lengths fit by construction; an error leaves zero weights (the paths end).
+    // Lengths fit by construction; an error leaves zero weights (the paths end). The light
+    // side is drawn given the viewer's, weighted by the measurement as measured,
+    // f(wi = light side, wo = viewer)·cos θi / pdf.
     if let Ok(input) = input {
-        let _ = brdf.sample_batch(opts.level, input, None, out);
+        let _ = brdf.sample_wi_batch(opts.level, input, None, out);
     }
-    // The sampler proposes the light side given the viewer's (its wi := the viewer); the
-    // path's weight is the measurement as measured, f(wi = light side, wo = viewer)·cos / pdf.
-    a.batch.clear();
-    for i in 0..n {
-        let v = &a.verts.verts[a.owners[i] as usize];
-        a.batch
-            .dirs
-            .push([a.swo[0][i], a.swo[1][i], a.swo[2][i]], v.wo_local);
-    }
-    st.brdf_evals += n as u64;
+    // A draw and an evaluation per sample.
+    st.brdf_evals += 2 * n as u64;
     st.brdf_seconds += t0.elapsed().as_secs_f64();
-    a.batch.run(w, opts, m, false, st);
     let p_b = lobes(mat)[BRDF as usize];
     let rr = depth + 1 >= w.scene.settings.rr_depth;
     for i in 0..n {
@@ -622,7 +615,7 @@ fn sample_brdf(
             continue;
         }
         // The drawn direction is unit: its z is cos θ.
-        let weight = a.batch.rgb(i) * (a.swo[2][i] / pdf) * mat.tint / p_b;
+        let weight = rgb(&a.sweight, n, i, c) * mat.tint / p_b;
         push_next(w, a, &v, path, dir, weight, Some(p_b * pdf), rr, depth, st);
     }
 }

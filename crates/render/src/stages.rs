@@ -114,8 +114,8 @@ pub(crate) struct EvalBatch {
     pub dirs: DirBuf,
     /// Channel-major values, `channels` per pair.
     pub f: Vec<f32>,
-    /// Densities with which BRDF sampling from the viewer's side (the sampler run with
-    /// `wi` := the pair's `wo`) draws each pair's `wi` (when asked for).
+    /// Densities with which BRDF sampling from the viewer's side (`sample_wi_batch` given the
+    /// pair's `wo`) draws each pair's `wi` (when asked for).
     pub pdf: Vec<f32>,
     pub channels: usize,
 }
@@ -147,11 +147,8 @@ impl EvalBatch {
         if pdf {
             self.pdf.clear();
             self.pdf.resize(n, 0.0);
-            let d = self.dirs.dirs();
-            // The path tracer samples the light side given the viewer's: the swapped pairs.
-            if let Ok(swapped) = gonio_brdf::eval::Dirs::new(d.wo(), d.wi()) {
-                let _ = brdf.pdf_batch(opts.level, swapped, None, &mut self.pdf);
-            }
+            // The path tracer samples the light side given the viewer's.
+            let _ = brdf.pdf_wi_batch(opts.level, self.dirs.dirs(), None, &mut self.pdf);
         }
         st.brdf_evals += n as u64;
         st.brdf_seconds += t0.elapsed().as_secs_f64();
@@ -164,7 +161,7 @@ impl EvalBatch {
 }
 
 /// Value `i` of `n` in a channel-major buffer of `channels` channels, as RGB.
-fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
+pub(crate) fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
     if channels == 1 {
         Vec3::splat(f[i])
     } else {
