@@ -241,30 +241,41 @@ impl Brdf {
     }
 
     /// Density per unit solid angle with which `sample` draws each wo given its wi; (n,).
+    /// With `from_viewer`, the density with which it draws each wi given its wo.
+    #[pyo3(signature = (wi, wo, from_viewer = false))]
     fn pdf<'py>(
         &self,
         py: Python<'py>,
         wi: PyReadonlyArray2<'py, f32>,
         wo: PyReadonlyArray2<'py, f32>,
+        from_viewer: bool,
     ) -> PyResult<Bound<'py, PyArray1<f32>>> {
         let (wi, wo, n) = pair_columns(&wi, &wo)?;
         let p = py.detach(|| -> PyResult<Vec<f32>> {
             let mut p = vec![0f32; n];
-            self.prepared
-                .pdf_batch(self.eval.isa(), dirs(&wi, &wo)?, None, &mut p)
-                .map_err(err)?;
+            let (isa, d) = (self.eval.isa(), dirs(&wi, &wo)?);
+            if from_viewer {
+                self.prepared.pdf_wi_batch(isa, d, None, &mut p)
+            } else {
+                self.prepared.pdf_batch(isa, d, None, &mut p)
+            }
+            .map_err(err)?;
             Ok(p)
         })?;
         Ok(p.into_pyarray(py))
     }
 
     /// One wo per wi with the uniform numbers u (n, 2): (wo (n, 3), weight (n, C), pdf (n,)).
+    /// With `from_viewer`, the given directions are wo and the drawn ones wi (the light side,
+    /// in the measurement's own orientation).
     #[allow(clippy::type_complexity)]
+    #[pyo3(signature = (wi, u, from_viewer = false))]
     fn sample<'py>(
         &self,
         py: Python<'py>,
         wi: PyReadonlyArray2<'py, f32>,
         u: PyReadonlyArray2<'py, f32>,
+        from_viewer: bool,
     ) -> PyResult<(
         Bound<'py, PyArray2<f32>>,
         Bound<'py, PyArray2<f32>>,
@@ -298,9 +309,14 @@ impl Brdf {
                 pdf: &mut pdf,
                 weight: &mut weight,
             };
-            self.prepared
-                .sample_batch(self.eval.isa(), input, None, out)
-                .map_err(err)?;
+            if from_viewer {
+                self.prepared
+                    .sample_wi_batch(self.eval.isa(), input, None, out)
+            } else {
+                self.prepared
+                    .sample_batch(self.eval.isa(), input, None, out)
+            }
+            .map_err(err)?;
             x.extend_from_slice(&y);
             x.extend_from_slice(&z);
             Ok((x, weight, pdf))

@@ -81,6 +81,25 @@ def test_sample_matches_pdf_and_eval(rgl):
     np.testing.assert_allclose(w1.mean(axis=0), a, rtol=0.03)
 
 
+def test_sample_wi_draws_the_light_side_as_measured(rgl):
+    b = gonio.load(rgl)
+    rng = np.random.default_rng(5)
+    wo = random_dirs(rng, 500)
+    wi, weight, pdf = b.sample_wi(wo, rng.random((500, 2)))
+    ok = pdf > 0
+    assert ok.mean() > 0.9
+    np.testing.assert_allclose(b.pdf_wi(wi[ok], wo[ok]), pdf[ok], rtol=2e-3)
+    want = b.eval(wi[ok], wo[ok]) * (wi[ok, 2] / pdf[ok])[:, None]
+    np.testing.assert_allclose(weight[ok], want, rtol=5e-3, atol=1e-6)
+    # Both ways estimate the same ∫ f(wi, wo) cos θi dωi for a fixed viewer.
+    v = np.broadcast_to([0.5, 0.0, 0.8], (40000, 3))
+    fwd_wo, _, fwd_pdf = b.sample(v, rng.random((40000, 2)))
+    keep = fwd_pdf > 0
+    recip = b.eval(fwd_wo[keep], v[keep]) * (fwd_wo[keep, 2] / fwd_pdf[keep])[:, None]
+    adj = b.sample_wi(v, rng.random((40000, 2)))[1]
+    np.testing.assert_allclose(adj.mean(axis=0), recip.sum(axis=0) / 40000, rtol=0.05)
+
+
 def test_every_format_loads(rgl, zemax, cli, tmp_path):
     native, merl = tmp_path / "vinyl.gonio", tmp_path / "vinyl.binary"
     cli("convert", zemax, native)

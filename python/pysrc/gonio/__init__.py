@@ -83,25 +83,44 @@ class Brdf:
         lead, a, b = self._pair(wi, wo)
         return self._b.pdf(a, b).reshape(lead).astype(dtype, copy=False)
 
+    def pdf_wi(self, wi, wo):
+        """Density per unit solid angle with which :meth:`sample_wi` draws wi given wo: (...)."""
+        dtype = _out_dtype(wi, wo)
+        lead, a, b = self._pair(wi, wo)
+        return self._b.pdf(a, b, True).reshape(lead).astype(dtype, copy=False)
+
     def sample(self, wi, u):
         """Draw one wo per wi with the uniform numbers ``u`` (shape (..., 2)).
 
         Returns ``(wo, weight, pdf)``: wo of shape (..., 3) (unit), the estimator weight
         f·cos θo / pdf of shape (..., C), and the density (...). A failed sample has weight 0.
         """
-        dtype = _out_dtype(wi, u)
-        wi = _vectors(wi, "wi")
+        return self._draw(wi, u, "wi", False)
+
+    def sample_wi(self, wo, u):
+        """Draw one wi (towards the light) per viewer direction wo, as a renderer tracing from
+        the camera does: in proportion to the measurement as measured, f(wi, wo)·cos θi (an
+        RGL file by its adjoint warp, other sources by reciprocity).
+
+        Returns ``(wi, weight, pdf)``: wi of shape (..., 3), the weight f·cos θi / pdf of
+        shape (..., C), and the density (...), as :meth:`pdf_wi` gives it.
+        """
+        return self._draw(wo, u, "wo", True)
+
+    def _draw(self, given, u, name, from_viewer):
+        dtype = _out_dtype(given, u)
+        given = _vectors(given, name)
         u = np.asarray(u)
         if u.ndim == 0 or u.shape[-1] != 2:
             raise GonioError(f"u: shape {u.shape}, expected (..., 2)")
         try:
-            lead = np.broadcast_shapes(wi.shape[:-1], u.shape[:-1])
+            lead = np.broadcast_shapes(given.shape[:-1], u.shape[:-1])
         except ValueError:
-            raise GonioError(f"wi {wi.shape} and u {u.shape} do not broadcast") from None
-        wo, w, p = self._b.sample(_flat(wi, lead), _flat(u, lead))
+            raise GonioError(f"{name} {given.shape} and u {u.shape} do not broadcast") from None
+        d, w, p = self._b.sample(_flat(given, lead), _flat(u, lead), from_viewer)
         c = w.shape[-1]
         return (
-            wo.reshape(lead + (3,)).astype(dtype, copy=False),
+            d.reshape(lead + (3,)).astype(dtype, copy=False),
             w.reshape(lead + (c,)).astype(dtype, copy=False),
             p.reshape(lead).astype(dtype, copy=False),
         )
