@@ -631,6 +631,17 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
             .to_string();
         assert!(e.contains(field), "{field}: {e}");
     }
+    // More incidences than MAX_INCIDENCES (each costs a slice of the adjoint table at load).
+    let n = gonio_brdf::model::rgl::MAX_INCIDENCES / 8 + 1;
+    let phi: Vec<f32> = (0..n)
+        .map(|k| -std::f32::consts::PI * (1.0 - k as f32 / (n - 1) as f32))
+        .collect();
+    let e = gonio_brdf::io::tensor::RglMaterial::from_tensors(replicate_phi(&t, &phi))
+        .and_then(|m| m.parts())
+        .and_then(RglBrdf::new)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("incidences") && e.contains("phi_i"), "{e}");
 }
 
 /// Repeat every φi-dependent field of an isotropic file `n` times along φi.

@@ -216,6 +216,7 @@ fn pdf_and_sample_batches_match_the_reference(isa: Isa) {
         let mut sources = tables();
         sources.push(("merl", merl()));
         sources.extend(more_tables());
+        sources.extend(aniso_rgl().iter().cloned());
         sources
     });
     check_batches(sources, isa);
@@ -263,8 +264,8 @@ fn check_batches_of(sources: &[(&str, PreparedBrdf)], isa: Isa, way: Way) {
         }
         // sample
         let (mut ox, mut oy, mut oz, mut op) =
-            (vec![-7f32; n], vec![0f32; n], vec![0f32; n], vec![0f32; n]);
-        let mut ow = vec![0f32; n * c];
+            (vec![-7f32; n], vec![0f32; n], vec![0f32; n], vec![-7f32; n]);
+        let mut ow = vec![-7f32; n * c];
         let out = SampleOut {
             wo: [&mut ox, &mut oy, &mut oz],
             pdf: &mut op,
@@ -275,7 +276,9 @@ fn check_batches_of(sources: &[(&str, PreparedBrdf)], isa: Isa, way: Way) {
         let (mut bad, mut worst_s) = (0, 0f64);
         for i in 0..n {
             if !active[i] {
-                assert_eq!(ox[i], -7.0, "{name} {isa}: inactive sample written");
+                let untouched = ox[i] == -7.0 && op[i] == -7.0;
+                let untouched = untouched && (0..c).all(|ch| ow[ch * n + i] == -7.0);
+                assert!(untouched, "{name} {isa} {way:?}: inactive sample written");
                 continue;
             }
             let want = way.sample(b, d3(wi[i]), [u[i][0] as f64, u[i][1] as f64]);
@@ -314,7 +317,7 @@ fn check_batches_of(sources: &[(&str, PreparedBrdf)], isa: Isa, way: Way) {
 use gonio_brdf::chisq::{ChiSquare, ChiSquareReport};
 
 /// The chi-square tests of this file, for the Šidák correction.
-const CHI2_TESTS: usize = 69;
+const CHI2_TESTS: usize = 77;
 
 /// A Lambert table and a cosine-weighted table, beside `tables()`.
 fn more_tables() -> Vec<(&'static str, PreparedBrdf)> {
@@ -653,5 +656,133 @@ fn the_adjoint_warp_steadies_a_non_reciprocal_films_weights() {
             adjoint.1 < 0.5 * reciprocal.1,
             "{deg}°: {adjoint:?} vs {reciprocal:?}"
         );
+    }
+}
+
+/// Anisotropic RGL files made by the writer from an anisotropic GGX table: over a full turn
+/// (17 φi × 16 θi), and the half turn of it (φi in [−π, 0]) that a file with `reduction` 2
+/// stores, the other half mirrored (the source is symmetric about the x axis).
+fn aniso_rgl() -> &'static [(&'static str, PreparedBrdf)] {
+    static SOURCES: OnceLock<Vec<(&str, PreparedBrdf)>> = OnceLock::new();
+    SOURCES.get_or_init(|| {
+        use gonio_brdf::model::RglBrdf;
+        let ggx = Model::AnisoGgx {
+            kd: vec![0.1, 0.2, 0.3],
+            f0: vec![0.6; 3],
+            alpha_x: 0.2,
+            alpha_y: 0.4,
+        };
+        let t = generate(&ggx, &GridSpec::default_for(true)).unwrap();
+        let full = gonio_brdf::quadrature::rgl_fit::fit(&t, "ggx")
+            .unwrap()
+            .parts;
+        let half = half_turn(&full);
+        let prep = |p| PreparedBrdf::new(Source::Rgl(RglBrdf::new(p).unwrap())).unwrap();
+        let half = prep(half);
+        let SourceRef::Rgl(r) = half.source() else {
+            unreachable!()
+        };
+        assert_eq!(r.reduction(), 2);
+        vec![("rgl-aniso-full", prep(full)), ("rgl-aniso-half", half)]
+    })
+}
+
+use gonio_brdf::eval::SourceRef;
+
+/// The incidences φi ∈ [−π, 0] of a full-turn file and their slices.
+fn half_turn(p: &gonio_brdf::model::rgl::RglParts) -> gonio_brdf::model::rgl::RglParts {
+    let (np, nt) = (p.phi_i.len(), p.theta_i.len());
+    let keep = np / 2 + 1;
+    assert!(
+        (p.phi_i[0] + std::f32::consts::PI).abs() < 1e-5 && p.phi_i[keep - 1].abs() < 1e-5,
+        "{:?}",
+        p.phi_i
+    );
+    let mut h = p.clone();
+    h.phi_i.truncate(keep);
+    let cut = |(v, shape): &(Vec<f32>, [usize; 4])| {
+        let per = v.len() / np;
+        (v[..keep * per].to_vec(), [keep, nt, shape[2], shape[3]])
+    };
+    h.vndf = cut(&p.vndf);
+    h.luminance = cut(&p.luminance);
+    let [_, _, c, hh, w] = p.values.1;
+    h.values = (
+        p.values.0[..keep * nt * c * hh * w].to_vec(),
+        [keep, nt, c, hh, w],
+    );
+    h
+}
+
+#[test]
+fn anisotropic_rgl_samplers_fit_their_pdf_both_ways() {
+    for (k, (name, b)) in aniso_rgl().iter().enumerate() {
+        // Between φi knots and on both sides of the reduced half turn.
+        let inc = [(50.0, 30.0), (70.0, 200.0)];
+        for way in [Way::Forward, Way::FromViewer] {
+            check_all_of(name, b, way, &inc, 900 + 10 * k as u64);
+        }
+    }
+}
+
+#[test]
+fn anisotropic_rgl_adjoint_weights_follow_the_measurement() {
+    // The adjoint table follows the measurement at each viewer incidence; slices taken from
+    // the wrong incidences (φ and θ exchanged, a wrong mirror) would not.
+    for (name, b) in aniso_rgl() {
+        for (deg, psi) in [(50.0, 30.0), (70.0, 200.0)] {
+            let wo = wi_at(deg, psi);
+            let n = 100_000;
+            let adjoint = albedo_estimate(b, wo, n, |u| {
+                b.sample_wi_reference(wo, u).map(|s| (s.wi, s.pdf))
+            });
+            let reciprocal = albedo_estimate(b, wo, n, |u| {
+                b.sample_reference(wo, u).map(|s| (s.wo, s.pdf))
+            });
+            eprintln!("{name} viewer at {deg}°, {psi}°: adjoint {adjoint:?}, by reciprocity {reciprocal:?}");
+            // Measured: 0.006-0.016 against 0.10-0.12 by reciprocity (the writer's warp is fitted,
+            // the adjoint table made from the measurement's own values).
+            assert!(
+                adjoint.1 < 0.04 && adjoint.1 < 0.5 * reciprocal.1,
+                "{name} {deg}° {psi}°: {adjoint:?} vs {reciprocal:?}"
+            );
+            assert!((adjoint.0 - reciprocal.0).abs() < 0.02 * reciprocal.0);
+        }
+    }
+}
+
+#[test]
+fn viewer_side_batches_refuse_wrong_lengths() {
+    use gonio_brdf::eval::{DirBuf, SampleIn, SampleOut};
+    let sources = tables().into_iter().chain(aniso_rgl().iter().cloned());
+    for (name, b) in sources {
+        let c = b.channel_count();
+        let pairs = DirBuf::from_pairs([([0.0, 0.0, 1.0], [0.3, 0.0, 0.95]); 4]);
+        let mut p = [0f32; 3];
+        assert!(
+            b.pdf_wi_batch(Isa::best(), pairs.dirs(), None, &mut p)
+                .is_err(),
+            "{name}"
+        );
+        let mut p4 = [0f32; 4];
+        let mask = [true; 3];
+        assert!(b
+            .pdf_wi_batch(Isa::best(), pairs.dirs(), Some(&mask), &mut p4)
+            .is_err());
+        let (z, u) = ([1f32; 4], [0.5f32; 4]);
+        let zero = [0f32; 4];
+        let input = SampleIn::new([&zero, &zero, &z], [&u, &u]).unwrap();
+        // A short direction output, then (with it mended) short weights.
+        for zn in [3, 4] {
+            let (mut x, mut y, mut z, mut pdf) = ([0f32; 4], [0f32; 4], vec![0f32; zn], [0f32; 4]);
+            let mut w = vec![0f32; 4 * c - 1];
+            let out = SampleOut {
+                wo: [&mut x, &mut y, &mut z],
+                pdf: &mut pdf,
+                weight: &mut w,
+            };
+            let r = b.sample_wi_batch(Isa::best(), input, None, out);
+            assert!(r.is_err(), "{name}: {zn} directions");
+        }
     }
 }

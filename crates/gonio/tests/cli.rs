@@ -748,6 +748,19 @@ fn sample_from_the_viewer_draws_the_light_side_weighted_as_measured() {
     assert_eq!(header, "wi_x,wi_y,wi_z,pdf,w_r,w_g,w_b");
     let kept: Vec<&Vec<f64>> = rows.iter().filter(|r| r[3] > 0.0).collect();
     assert!(kept.len() > 180, "{} of 200 kept", kept.len());
+    // Not the forward sampler from the same direction (drawing by reciprocity would be): the
+    // adjoint warp of this non-reciprocal film puts the same numbers elsewhere.
+    let fwd = gonio(
+        &["sample", s(&path), "--wi", "0.5,0,0.8", "-n", "200"],
+        None,
+    );
+    let (_, fwd_rows) = csv_rows(&fwd.stdout);
+    let same = rows
+        .iter()
+        .zip(&fwd_rows)
+        .filter(|(a, b)| (a[0] - b[0]).abs() < 1e-6)
+        .count();
+    assert!(same < 20, "{same} of 200 draws equal the forward sampler's");
     // The SIMD sampler draws the same; w·pdf is f(wi = drawn, wo = given)·cos θi.
     let mut simd = args.to_vec();
     simd.extend(["--simd", "auto"]);

@@ -12,8 +12,8 @@
 //!    keeps pixel order and the BRDF kernels see coherent packets); each hit picks a lobe
 //!    (the BRDF, or the delta mirror or glass lobes) and one light;
 //! 4. **light sampling**: shadow rays of every hit in one batch of packets, then per material
-//!    one `eval_batch` and one `pdf_batch` (power heuristic);
-//! 5. **BRDF sampling**: per material one `sample_batch`; delta lobes exactly;
+//!    one `eval_batch` and one `pdf_wi_batch` (power heuristic);
+//! 5. **BRDF sampling**: per material one `sample_wi_batch`; delta lobes exactly;
 //! 6. **Russian roulette** from `rr_depth`, then the survivors form the next wave.
 //!
 //! Conventions: the BRDF is the measurement as measured (DESIGN.md 1), f(wi = towards the
@@ -181,7 +181,7 @@ struct Arena {
     shadows: Vec<Shadow>,
     shadow_rays: Vec<Ray>,
     blocked: Vec<bool>,
-    /// A material's batch: light samples to evaluate, or BRDF samples to draw.
+    /// A material's batch of light samples to evaluate.
     batch: EvalBatch,
     owners: Vec<u32>,
     /// Light sampling: each vertex's (vertex, light, numbers); the environment's share.
@@ -535,7 +535,7 @@ fn continue_paths(
     *t = st.stage(Stage::Spawn, *t);
 }
 
-/// Stage 5 for material `m`'s BRDF-lobe vertices: one `sample_batch`.
+/// Stage 5 for material `m`'s BRDF-lobe vertices: one `sample_wi_batch`.
 fn sample_brdf(
     w: &World,
     opts: &RenderOptions,
@@ -614,7 +614,6 @@ fn sample_brdf(
             // Below the geometric surface though above the shading one: it would leak.
             continue;
         }
-        // The drawn direction is unit: its z is cos θ.
         let weight = rgb(&a.sweight, n, i, c) * mat.tint / p_b;
         push_next(w, a, &v, path, dir, weight, Some(p_b * pdf), rr, depth, st);
     }

@@ -941,8 +941,8 @@ pub(crate) fn sample_packets<S: Simd, const N: usize>(
     out
 }
 
-/// The rest of one packet's sample after its warps: the half vector, wo, the pdf, the
-/// reflectance at the warped point.
+/// The rest of one packet's sample after its warps: the half vector, wo, the pdf, and with
+/// `value` (the forward side) the reflectance at the warped point.
 #[inline(always)]
 fn finish_sample<S: Simd>(
     s: S,
@@ -1150,7 +1150,7 @@ impl Kernel for SampleBatch<'_, '_> {
 const PACKETS: usize = 4;
 
 /// Sample every direction of `input` into `out` with `side`'s warp (lengths checked by the
-/// caller). Adjoint, the weights are left for the caller to evaluate.
+/// caller). Adjoint, the weights are written as zeros, for the caller to evaluate.
 pub(crate) fn sample_batch(
     r: &RglKernel,
     side: Side,

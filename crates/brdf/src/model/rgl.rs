@@ -18,10 +18,22 @@ use std::f64::consts::{PI, TAU};
 /// NDF / (4σ), and a microfacet surface's projected area is of order 1.
 pub const MIN_SIGMA: f32 = 1e-6;
 
-/// Samples per side of the adjoint luminance grid ([`RglBrdf::adjoint_grid`]): finer than a
-/// file's 32² reflectance grid, because the measurement read the other way round does not
-/// follow the cells of the viewer's VNDF warp.
+/// Samples per side of the adjoint luminance grid ([`RglBrdf::adjoint_grid`]), as many as the
+/// RGL database's reflectance grids have.
 pub const ADJOINT_GRID: usize = 32;
+
+/// Most measured incidences (φi × θi) of an RGL file: each costs [`ADJOINT_GRID`]² evaluations
+/// when the file loads (the database's files have 8 to a few hundred).
+pub const MAX_INCIDENCES: usize = 1024;
+
+/// A viewer at a 90° incidence sees nothing (f = 0 at the horizon): the adjoint slice takes it
+/// this much above the horizon (radians), where the slice's shape is the same up to a constant
+/// factor, which the normalisation removes.
+const GRAZING_VIEWER: f64 = 1e-3;
+
+/// Where the adjoint table's pole column is evaluated: this fraction of a cell away from the
+/// pole (θm = 0), where the warp's Jacobian vanishes.
+const POLE_INSET: f64 = 0.25;
 
 /// Share of each adjoint slice's mean spread evenly over it, so that the adjoint density is
 /// positive wherever the interpolated measurement is, between the grid's nodes too.
@@ -60,11 +72,10 @@ impl ParamAxis {
         if v.len() == 1 {
             return (0, 0.0);
         }
-        // Largest i ≤ n − 2 with v[i] < p (v[0] when none is).
+        // Largest i ≤ n − 2 with v[i] < p (v[0] when none is); v increases strictly.
         let i = v[..v.len() - 1]
-            .iter()
-            .rposition(|&x| (x as f64) < p)
-            .unwrap_or(0);
+            .partition_point(|&x| (x as f64) < p)
+            .saturating_sub(1);
         let (p0, p1) = (v[i] as f64, v[i + 1] as f64);
         (i, ((p - p0) / (p1 - p0)).clamp(0.0, 1.0))
     }
@@ -481,6 +492,11 @@ impl RglBrdf {
         if np == 0 || nt == 0 {
             return Err(invalid("phi_i and theta_i must not be empty".into()));
         }
+        if np * nt > MAX_INCIDENCES {
+            return Err(invalid(format!(
+                "phi_i × theta_i = {np} × {nt} incidences: at most {MAX_INCIDENCES} are accepted"
+            )));
+        }
         for (name, v) in [("phi_i", &p.phi_i), ("theta_i", &p.theta_i)] {
             if v.iter().any(|x| !x.is_finite()) || v.windows(2).any(|w| w[1] <= w[0]) {
                 return Err(invalid(format!(
@@ -607,9 +623,7 @@ impl RglBrdf {
         let n = ADJOINT_GRID;
         let nt = self.theta.values.len();
         let phi_v = self.phi.values[k / nt] as f64;
-        // A viewer at the horizon sees nothing (f = 0 there); just above it, the slice's shape
-        // is the same up to a constant factor, which the normalisation removes.
-        let theta_v = (self.theta.values[k % nt] as f64).min(PI / 2.0 - 1e-3);
+        let theta_v = (self.theta.values[k % nt] as f64).min(PI / 2.0 - GRAZING_VIEWER);
         let v = DVec3::new(
             theta_v.sin() * phi_v.cos(),
             theta_v.sin() * phi_v.sin(),
@@ -642,9 +656,10 @@ impl RglBrdf {
             *o = value([at(i % n), at(i / n)]);
         }
         // Column 0 is the half vector's pole (θm = 0), one direction whatever φm, where the
-        // warp's Jacobian vanishes: its value is the mean of the ring a quarter cell away, the
-        // same in every row, so the density is continuous across the mirror direction.
-        let inset = 0.25 / (n - 1) as f64;
+        // warp's Jacobian vanishes: its value is the mean of the ring a little away, the same in
+        // every row, so the table is continuous across the mirror direction (over the VNDF's
+        // sample space; per solid angle the density keeps the warp's own spike at the pole).
+        let inset = POLE_INSET / (n - 1) as f64;
         let pole = (0..n - 1)
             .map(|y| value([inset, at(y)]) as f64)
             .sum::<f64>()
@@ -652,15 +667,14 @@ impl RglBrdf {
         for y in 0..n {
             out[y * n] = pole as f32;
         }
-        let mean = out.iter().map(|&x| x as f64).sum::<f64>() / out.len() as f64;
-        // A slice with nothing to draw (f = 0 everywhere) is drawn by the VNDF alone.
-        let floor = if mean > 0.0 {
-            ADJOINT_FLOOR * mean
-        } else {
-            1.0
-        };
+        // Scaled to a maximum of 1 first, so that a slice of tiny values still integrates to a
+        // normal f32; a slice with nothing to draw (f = 0 everywhere) is drawn by the VNDF alone.
+        let max = out.iter().fold(0f32, |a, &b| a.max(b)) as f64;
+        let scale = if max > 0.0 { 1.0 / max } else { 0.0 };
+        let mean = out.iter().map(|&x| x as f64 * scale).sum::<f64>() / out.len() as f64;
+        let floor = if max > 0.0 { ADJOINT_FLOOR * mean } else { 1.0 };
         out.iter_mut()
-            .for_each(|o| *o = (*o as f64 + floor).min(MAX_VALUE as f64) as f32);
+            .for_each(|o| *o = (*o as f64 * scale + floor) as f32);
         out
     }
 
