@@ -1,5 +1,5 @@
-//! `gonio bench sampling`: eval, pdf and sample per call through the prepared API, single
-//! thread, on the same random incidences: the paper's 3D and 4D tables, and a measurement
+//! `gonio bench sampling`: eval, pdf, sample and sample_wi (the light side given the viewer's)
+//! per call through the prepared API, single thread, on the same random incidences: the paper's 3D and 4D tables, and a measurement
 //! (`--file`, RGL or MERL) with the table resampled from it (`--table`, or made here).
 
 use super::{machine, Args, Bench};
@@ -35,8 +35,8 @@ fn inputs(n: usize, seed: u64) -> Inputs {
     Inputs { pairs: buf, wi, u }
 }
 
-/// The three calls on `isa`, ns per call: (eval, pdf, sample).
-fn time_calls(b: &Bench, brdf: &PreparedBrdf, isa: Isa, x: &Inputs) -> Result<[f64; 3]> {
+/// The four calls on `isa`, ns per call: (eval, pdf, sample, sample_wi).
+fn time_calls(b: &Bench, brdf: &PreparedBrdf, isa: Isa, x: &Inputs) -> Result<[f64; 4]> {
     let n = x.u[0].len();
     let c = brdf.channel_count();
     let mut f = vec![0f32; n * c];
@@ -55,21 +55,28 @@ fn time_calls(b: &Bench, brdf: &PreparedBrdf, isa: Isa, x: &Inputs) -> Result<[f
             .expect("lengths fit");
         black_box(&pdf);
     });
-    let s = b.time(|| {
-        let out = SampleOut {
-            wo: [&mut ox, &mut oy, &mut oz],
-            pdf: &mut op,
-            weight: &mut w,
-        };
-        brdf.sample_batch(isa, input, None, out)
+    let mut draw = |from_viewer: bool| {
+        b.time(|| {
+            let out = SampleOut {
+                wo: [&mut ox, &mut oy, &mut oz],
+                pdf: &mut op,
+                weight: &mut w,
+            };
+            if from_viewer {
+                brdf.sample_wi_batch(isa, input, None, out)
+            } else {
+                brdf.sample_batch(isa, input, None, out)
+            }
             .expect("lengths fit");
-        black_box(&op);
-    });
-    Ok([e, p, s].map(|t| t * 1e9 / n as f64))
+            black_box(&op);
+        })
+    };
+    let (s, v) = (draw(false), draw(true));
+    Ok([e, p, s, v].map(|t| t * 1e9 / n as f64))
 }
 
 /// The same with the f64 references, per call.
-fn time_reference(b: &Bench, brdf: &PreparedBrdf, x: &Inputs, n: usize) -> [f64; 3] {
+fn time_reference(b: &Bench, brdf: &PreparedBrdf, x: &Inputs, n: usize) -> [f64; 4] {
     let mut f = vec![0f32; brdf.channel_count()];
     let d = x.pairs.dirs();
     let at =
@@ -91,7 +98,13 @@ fn time_reference(b: &Bench, brdf: &PreparedBrdf, x: &Inputs, n: usize) -> [f64;
             black_box(brdf.sample_reference(at(d.wi(), i), u));
         }
     });
-    [e, p, s].map(|t| t * 1e9 / n as f64)
+    let v = b.time(|| {
+        for i in 0..n {
+            let u = [x.u[0][i] as f64, x.u[1][i] as f64];
+            black_box(brdf.sample_wi_reference(at(d.wi(), i), u));
+        }
+    });
+    [e, p, s, v].map(|t| t * 1e9 / n as f64)
 }
 
 pub fn run(a: &Args) -> Result<()> {
@@ -134,7 +147,7 @@ pub fn run(a: &Args) -> Result<()> {
         records: Vec::new(),
     };
     outln!(
-        "eval, pdf and sample per call: {n} random incidences (and outgoing directions, uniform numbers), single thread, median of {} runs",
+        "eval, pdf, sample and sample_wi per call: {n} random incidences (and outgoing directions, uniform numbers), single thread, median of {} runs",
         b.reps
     );
     for (name, brdf) in &sources {
@@ -151,12 +164,12 @@ pub fn run(a: &Args) -> Result<()> {
                 time_calls(&b, brdf, l, &x)?,
             ));
         }
-        for (label, lanes, [e, p, s]) in rows {
-            for (call, ns) in [("eval", e), ("pdf", p), ("sample", s)] {
+        for (label, lanes, [e, p, s, v]) in rows {
+            for (call, ns) in [("eval", e), ("pdf", p), ("sample", s), ("sample_wi", v)] {
                 b.records.push(json!({"kernel": "sampling", "source": name, "impl": label, "lanes": lanes, "call": call, "ns_per_call": ns, "calls": n}));
             }
             outln!(
-                "  {label:<16} {lanes:>2} lanes   eval {e:>7.1} ns   pdf {p:>7.1} ns   sample {s:>7.1} ns   sample/eval {:.2}",
+                "  {label:<16} {lanes:>2} lanes   eval {e:>7.1} ns   pdf {p:>7.1} ns   sample {s:>7.1} ns   sample_wi {v:>7.1} ns   sample/eval {:.2}",
                 s / e
             );
         }
