@@ -780,10 +780,17 @@ fn sample_from_the_viewer_draws_the_light_side_weighted_as_measured() {
         .iter()
         .map(|r| format!("{},{},{},{},{},{}\n", r[0], r[1], r[2], wo.x, wo.y, wo.z))
         .collect();
-    let e = gonio(&["eval", s(&path)], Some(&pairs));
+    let e = gonio(&["eval", s(&path), "--pdf-wi"], Some(&pairs));
     assert!(e.status.success(), "{}", stderr(&e));
-    let (_, evals) = csv_rows(&e.stdout);
+    let (header, evals) = csv_rows(&e.stdout);
+    assert_eq!(header, "r,g,b,pdf_wi");
     for (r, v) in kept.iter().zip(&evals) {
+        assert!(
+            (v[3] - r[3]).abs() <= 1e-3 * r[3],
+            "pdf_wi {} vs {}",
+            v[3],
+            r[3]
+        );
         for c in 0..3 {
             let f_cos = v[c] * r[2];
             assert!(

@@ -39,6 +39,9 @@ pub struct Args {
     /// draws wo given wi.
     #[arg(long)]
     pub pdf: bool,
+    /// Append a column `pdf_wi`: the density with which `gonio sample --wo` draws wi given wo.
+    #[arg(long)]
+    pub pdf_wi: bool,
     /// Append the table's specular (delta) part at wi's incidence angle: columns `R_<channel>`
     /// (mirror reflectance) then `T_<channel>` (transmittance), fractions; 0 without one
     /// (an Integra .sdr/.sdt file holds only this part). Tables only.
@@ -181,8 +184,9 @@ impl Evaluator {
         if level.is_some() {
             bail!("{file} is a transmission table (BTDF): only the f64 reference evaluates it so far; drop --simd (and $GONIO_SIMD) or pass --simd reference");
         }
-        if a.pdf {
-            bail!("--pdf: {file} is a transmission table (BTDF), which gonio cannot sample yet");
+        if a.pdf || a.pdf_wi {
+            let flag = if a.pdf { "--pdf" } else { "--pdf-wi" };
+            bail!("{flag}: {file} is a transmission table (BTDF), which gonio cannot sample yet");
         }
         Ok((format, Evaluator::Transmission(Box::new(t))))
     }
@@ -247,6 +251,9 @@ pub fn run(a: Args) -> Result<()> {
     if a.pdf {
         out.push_str(",pdf");
     }
+    if a.pdf_wi {
+        out.push_str(",pdf_wi");
+    }
     let specular = match (a.specular, ev.table()) {
         (false, _) => None,
         (true, Some(t)) => Some(t.specular()),
@@ -268,6 +275,7 @@ pub fn run(a: Args) -> Result<()> {
     // Channel-major like the kernels.
     let mut values = vec![0f32; n * c];
     let mut pdf = vec![0f32; if a.pdf { n } else { 0 }];
+    let mut pdf_wi = vec![0f32; if a.pdf_wi { n } else { 0 }];
     match (level, &ev) {
         (None, _) | (_, Evaluator::Transmission(_)) => {
             let mut v = vec![0.0f32; c];
@@ -276,8 +284,13 @@ pub fn run(a: Args) -> Result<()> {
                 for ch in 0..c {
                     values[ch * n + i] = v[ch];
                 }
-                if let (true, Evaluator::Prepared(b)) = (a.pdf, &ev) {
-                    pdf[i] = b.pdf_reference(*wi, *wo) as f32;
+                if let Evaluator::Prepared(b) = &ev {
+                    if a.pdf {
+                        pdf[i] = b.pdf_reference(*wi, *wo) as f32;
+                    }
+                    if a.pdf_wi {
+                        pdf_wi[i] = b.pdf_wi_reference(*wi, *wo) as f32;
+                    }
                 }
             }
         }
@@ -294,6 +307,9 @@ pub fn run(a: Args) -> Result<()> {
             if a.pdf {
                 brdf.pdf_batch(isa, dirs.dirs(), None, &mut pdf)?;
             }
+            if a.pdf_wi {
+                brdf.pdf_wi_batch(isa, dirs.dirs(), None, &mut pdf_wi)?;
+            }
         }
     }
     for i in 0..n {
@@ -303,9 +319,11 @@ pub fn run(a: Args) -> Result<()> {
             }
             out.push_str(&values[ch * n + i].to_string());
         }
-        if a.pdf {
-            out.push(',');
-            out.push_str(&pdf[i].to_string());
+        for (on, col) in [(a.pdf, &pdf), (a.pdf_wi, &pdf_wi)] {
+            if on {
+                out.push(',');
+                out.push_str(&col[i].to_string());
+            }
         }
         if let Some(part) = specular {
             push_specular(&mut out, part, pairs[i].0, c);
