@@ -281,7 +281,7 @@ impl Brdf {
         Bound<'py, PyArray2<f32>>,
         Bound<'py, PyArray1<f32>>,
     )> {
-        let wi = columns(&wi, "wi")?;
+        let wi = columns(&wi, if from_viewer { "wo" } else { "wi" })?;
         let uv = u.as_array();
         let n = wi[0].len();
         if uv.ncols() != 2 || uv.nrows() != n {

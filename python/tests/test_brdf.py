@@ -97,7 +97,8 @@ def test_sample_wi_draws_the_light_side_as_measured(rgl):
     keep = fwd_pdf > 0
     recip = b.eval(fwd_wo[keep], v[keep]) * (fwd_wo[keep, 2] / fwd_pdf[keep])[:, None]
     adj = b.sample_wi(v, rng.random((40000, 2)))[1]
-    np.testing.assert_allclose(adj.mean(axis=0), recip.sum(axis=0) / 40000, rtol=0.05)
+    # About 0.5 % standard error each.
+    np.testing.assert_allclose(adj.mean(axis=0), recip.sum(axis=0) / 40000, rtol=0.02)
 
 
 def test_every_format_loads(rgl, zemax, cli, tmp_path):

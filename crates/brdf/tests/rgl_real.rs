@@ -642,6 +642,23 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("incidences") && e.contains("phi_i"), "{e}");
+    // Reflectance values far below f32's normal range still load: the adjoint table is scaled
+    // before its floor (its slices would otherwise integrate to less than f32::MIN_POSITIVE).
+    let mut tiny = t.clone();
+    let f = tiny.fields.iter_mut().find(|f| f.name == "rgb").unwrap();
+    for c in f.data.chunks_exact_mut(4) {
+        let v = f32::from_le_bytes(c.try_into().unwrap());
+        c.copy_from_slice(&(v * 1e-40).to_le_bytes());
+    }
+    let r = gonio_brdf::io::tensor::RglMaterial::from_tensors(tiny)
+        .and_then(|m| m.parts())
+        .and_then(RglBrdf::new)
+        .unwrap();
+    let wo = glam::DVec3::new(0.3, 0.0, 0.954);
+    let (wi, pdf) = r.sample_adjoint_reference(wo, [0.4, 0.6]).unwrap();
+    assert!(
+        pdf.is_finite() && pdf > 0.0 && (r.pdf_adjoint_reference(wi, wo) - pdf).abs() < 1e-6 * pdf
+    );
 }
 
 /// Repeat every φi-dependent field of an isotropic file `n` times along φi.

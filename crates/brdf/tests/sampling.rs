@@ -786,3 +786,51 @@ fn viewer_side_batches_refuse_wrong_lengths() {
         }
     }
 }
+
+#[test]
+fn a_half_turn_rgl_file_reads_as_its_full_turn() {
+    // The half file stores φi ∈ [−π, 0] (y ≤ 0) and reads the other half by Mitsuba's mirror, a
+    // rotation by π about the normal. At incidences in the stored half it evaluates as the
+    // full file, bit for bit (the slices were cut right). A viewer in the other half draws the
+    // rotated light side of the rotated viewer's draw, with the same density. (The full file's
+    // own incidences there were fitted separately and differ from the mirror by the fit's
+    // error, and its adjoint table reads them, so it is no exact reference for the draws.) The
+    // source is symmetric under that mirror and under a y-only one alike: this checks that the
+    // viewer is mirrored and the drawn direction mirrored back, not which mirror is used.
+    let [(_, full), (_, half)] = aniso_rgl() else {
+        unreachable!()
+    };
+    let rot = |v: DVec3| DVec3::new(-v.x, -v.y, v.z);
+    let mut rng = Rng(41);
+    let mut dir = |y_sign: f64| {
+        let z = rng.f().max(0.05);
+        let p = std::f64::consts::PI * rng.f();
+        let r = (1.0 - z * z).sqrt();
+        (
+            DVec3::new(r * p.cos(), y_sign * r * p.sin(), z),
+            [rng.f(), rng.f()],
+        )
+    };
+    let (mut fa, mut fb) = ([0f32; 3], [0f32; 3]);
+    for _ in 0..1000 {
+        // eval mirrors by its incidence wi, sample_wi and pdf_wi by the given viewer wo.
+        let (wo, u) = dir(-1.0);
+        let (wi, _) = dir(-1.0);
+        full.eval_reference(wi, wo, &mut fa);
+        half.eval_reference(wi, wo, &mut fb);
+        assert_eq!(fa, fb, "{wi} {wo}");
+        let draw = |b: &PreparedBrdf, wo| b.sample_wi_reference(wo, u).map(|s| (s.wi, s.pdf));
+        // The rotated viewer, in the mirrored half.
+        match (draw(half, rot(wo)), draw(half, wo)) {
+            (Some((a, pa)), Some((b, pb))) => {
+                assert!(
+                    (a - rot(b)).length() < 1e-9 && (pa - pb).abs() <= 1e-9 * pb,
+                    "{wo}"
+                );
+                let p = half.pdf_wi_reference(a, rot(wo));
+                assert!((p - pb).abs() <= 1e-5 * pb, "{p} {pb}");
+            }
+            (a, b) => assert!(a.is_none() && b.is_none(), "{wo}"),
+        }
+    }
+}

@@ -754,11 +754,13 @@ fn sample_from_the_viewer_draws_the_light_side_weighted_as_measured() {
         &["sample", s(&path), "--wi", "0.5,0,0.8", "-n", "200"],
         None,
     );
+    assert!(fwd.status.success(), "{}", stderr(&fwd));
     let (_, fwd_rows) = csv_rows(&fwd.stdout);
+    assert_eq!(fwd_rows.len(), 200);
     let same = rows
         .iter()
         .zip(&fwd_rows)
-        .filter(|(a, b)| (a[0] - b[0]).abs() < 1e-6)
+        .filter(|(a, b)| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6))
         .count();
     assert!(same < 20, "{same} of 200 draws equal the forward sampler's");
     // The SIMD sampler draws the same; w·pdf is f(wi = drawn, wo = given)·cos θi.
@@ -784,6 +786,21 @@ fn sample_from_the_viewer_draws_the_light_side_weighted_as_measured() {
     assert!(e.status.success(), "{}", stderr(&e));
     let (header, evals) = csv_rows(&e.stdout);
     assert_eq!(header, "r,g,b,pdf_wi");
+    // The SIMD path gives the same column.
+    let e2 = gonio(
+        &["eval", s(&path), "--pdf-wi", "--simd", "auto"],
+        Some(&pairs),
+    );
+    assert!(e2.status.success(), "{}", stderr(&e2));
+    let (_, evals2) = csv_rows(&e2.stdout);
+    for (a, b) in evals.iter().zip(&evals2) {
+        assert!(
+            (a[3] - b[3]).abs() <= 2e-3 * a[3],
+            "pdf_wi {} vs SIMD {}",
+            a[3],
+            b[3]
+        );
+    }
     for (r, v) in kept.iter().zip(&evals) {
         assert!(
             (v[3] - r[3]).abs() <= 1e-3 * r[3],

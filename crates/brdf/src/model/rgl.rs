@@ -492,7 +492,7 @@ impl RglBrdf {
         if np == 0 || nt == 0 {
             return Err(invalid("phi_i and theta_i must not be empty".into()));
         }
-        if np * nt > MAX_INCIDENCES {
+        if np.checked_mul(nt).is_none_or(|k| k > MAX_INCIDENCES) {
             return Err(invalid(format!(
                 "phi_i × theta_i = {np} × {nt} incidences: at most {MAX_INCIDENCES} are accepted"
             )));
