@@ -601,18 +601,18 @@ fn measured_samplers_from_the_viewer_fit_their_pdf() {
 }
 
 /// The mean and the relative variance (variance over the squared mean) of the luminance of
-/// estimator weights drawn from the viewer at `wo` by way of `draw` (drawn direction, pdf).
-fn albedo_estimate(
-    b: &PreparedBrdf,
-    wo: DVec3,
-    n: usize,
-    draw: impl Fn([f64; 2]) -> Option<(DVec3, f64)>,
-) -> (f64, f64) {
+/// the weights f(wi, wo)·cos θi / pdf of `n` light sides drawn from the viewer at `wo`, by
+/// the adjoint way (`sample_wi`) and by reciprocity (`sample` given `wo`), in that order.
+fn albedo_estimates(b: &PreparedBrdf, wo: DVec3, n: usize) -> [(f64, f64); 2] {
+    [Way::FromViewer, Way::Forward].map(|way| albedo_estimate(b, way, wo, n))
+}
+
+fn albedo_estimate(b: &PreparedBrdf, way: Way, wo: DVec3, n: usize) -> (f64, f64) {
     let mut rng = Rng(99);
     let mut f = vec![0f32; b.channel_count()];
     let (mut s1, mut s2) = (0.0, 0.0);
     for _ in 0..n {
-        let Some((wi, pdf)) = draw([rng.f(), rng.f()]) else {
+        let Some((wi, pdf, _)) = way.sample(b, wo, [rng.f(), rng.f()]) else {
             continue;
         };
         b.eval_reference(wi, wo, &mut f);
@@ -638,12 +638,7 @@ fn the_adjoint_warp_steadies_a_non_reciprocal_films_weights() {
     let n = 200_000;
     for deg in [20.0, 55.0, 80.0] {
         let wo = wi_at(deg, 0.0);
-        let adjoint = albedo_estimate(b, wo, n, |u| {
-            b.sample_wi_reference(wo, u).map(|s| (s.wi, s.pdf))
-        });
-        let reciprocal = albedo_estimate(b, wo, n, |u| {
-            b.sample_reference(wo, u).map(|s| (s.wo, s.pdf))
-        });
+        let [adjoint, reciprocal] = albedo_estimates(b, wo, n);
         eprintln!("viewer at {deg}°: adjoint mean {:.4} rel. var {:.3}; by reciprocity mean {:.4} rel. var {:.3}", adjoint.0, adjoint.1, reciprocal.0, reciprocal.1);
         let se = ((adjoint.1 * adjoint.0.powi(2) + reciprocal.1 * reciprocal.0.powi(2)) / n as f64)
             .sqrt();
@@ -733,12 +728,7 @@ fn anisotropic_rgl_adjoint_weights_follow_the_measurement() {
         for (deg, psi) in [(50.0, 30.0), (70.0, 200.0)] {
             let wo = wi_at(deg, psi);
             let n = 100_000;
-            let adjoint = albedo_estimate(b, wo, n, |u| {
-                b.sample_wi_reference(wo, u).map(|s| (s.wi, s.pdf))
-            });
-            let reciprocal = albedo_estimate(b, wo, n, |u| {
-                b.sample_reference(wo, u).map(|s| (s.wo, s.pdf))
-            });
+            let [adjoint, reciprocal] = albedo_estimates(b, wo, n);
             eprintln!("{name} viewer at {deg}°, {psi}°: adjoint {adjoint:?}, by reciprocity {reciprocal:?}");
             // Measured: 0.006-0.016 against 0.10-0.12 by reciprocity (the writer's warp is fitted,
             // the adjoint table made from the measurement's own values).

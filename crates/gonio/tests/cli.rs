@@ -720,7 +720,14 @@ fn sample_draws_deterministic_rows_whose_pdf_eval_agrees() {
     assert!(e.status.success(), "{}", stderr(&e));
     let (header, evals) = csv_rows(&e.stdout);
     assert_eq!(header, "r,g,b,pdf");
-    for (r, v) in kept.iter().zip(&evals) {
+    eval_gives_back(&kept, &evals);
+}
+
+/// `gonio eval --pdf` (or `--pdf-wi`) rows `r,g,b,pdf` at the drawn directions give back each
+/// `gonio sample` row's pdf, and f·cos θ of the drawn side = w·pdf.
+fn eval_gives_back(samples: &[&Vec<f64>], evals: &[Vec<f64>]) {
+    assert_eq!(samples.len(), evals.len());
+    for (r, v) in samples.iter().zip(evals) {
         assert!(
             (v[3] - r[3]).abs() <= 1e-3 * r[3],
             "pdf {} vs {}",
@@ -801,21 +808,7 @@ fn sample_from_the_viewer_draws_the_light_side_weighted_as_measured() {
             b[3]
         );
     }
-    for (r, v) in kept.iter().zip(&evals) {
-        assert!(
-            (v[3] - r[3]).abs() <= 1e-3 * r[3],
-            "pdf_wi {} vs {}",
-            v[3],
-            r[3]
-        );
-        for c in 0..3 {
-            let f_cos = v[c] * r[2];
-            assert!(
-                (f_cos - r[4 + c] * r[3]).abs() <= 2e-3 * f_cos.max(1e-3),
-                "{v:?} {r:?}"
-            );
-        }
-    }
+    eval_gives_back(&kept, &evals);
     // One of --wi and --wo, not both, not neither.
     for extra in [vec!["--wi", "0,0,1"], vec![]] {
         let mut bad = vec!["sample", s(&path)];
