@@ -15,13 +15,16 @@ image:
 References: Mitsuba's 4096-spp image cached by path-vs-mitsuba.py, and gonio's own converged
 image (`--gonio-ref`, rendered at `--gonio-ref-spp` with the first binary when missing); gonio
 evaluates the measurements in their own orientation, so it converges to its own image
-(DESIGN.md 1), and each renderer is compared with its own.
+(DESIGN.md 1), and each renderer is compared with its own. With `--incidence viewer` gonio
+renders a copy of the scene whose materials read their files as Mitsuba does (the material
+key `incidence = "viewer"`), so both renderers converge to the same image and gonio's
+`vs_mitsuba_ref` figures compare like with like.
 
 Not part of the product: needs mitsuba==3.9.1, drjit==1.5.0, numpy (see path-vs-mitsuba.py).
 
 Usage:
   bench/path-noise.py --gonio target/release/gonio [--gonio /tmp/other] [--seeds 8]
-      [--threads 2] [--json bench/results/path-noise.json]
+      [--threads 2] [--incidence light|viewer] [--json bench/results/path-noise.json]
 """
 
 import argparse
@@ -62,22 +65,50 @@ def gonio_image(mi, binary, cfg, spp, seed, threads, out):
     return pvm.read_exr(mi, out)
 
 
+def scene_reading(scene, incidence):
+    """The scene file gonio renders: `scene` itself, or for `viewer` a copy beside it (so its
+    relative paths hold) whose every material has `incidence = "viewer"`; removed by the
+    caller."""
+    if incidence == "light":
+        return scene, None
+    with open(scene) as fh:
+        text = fh.read()
+    copy = os.path.join(os.path.dirname(scene), f".{os.path.basename(scene)}.viewer.toml")
+    with open(copy, "w") as fh:
+        fh.write(text.replace("[[material]]\n", "[[material]]\nincidence = \"viewer\"\n"))
+    return copy, copy
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--gonio", action="append", required=True, help="a gonio binary (repeatable)")
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--gonio-ref", default="/tmp/gonio-path-noise-ref.exr")
+    ap.add_argument("--incidence", choices=["light", "viewer"], default="light",
+                    help="how gonio's materials read their files (the scene key)")
+    ap.add_argument("--gonio-ref", help="gonio's converged image (default: one per reading in /tmp)")
     ap.add_argument("--gonio-ref-spp", type=int, default=2048)
     ap.add_argument("--json")
     a = ap.parse_args()
+    if a.gonio_ref is None:
+        a.gonio_ref = "/tmp/gonio-path-noise-ref" + ("" if a.incidence == "light" else "-viewer") + ".exr"
     pvm.find_llvm()
     import drjit as dr
     import mitsuba as mi
     mi.set_variant("llvm_ad_rgb")
     cfg = dict(pvm.MODES["path"])
+    mitsuba_scene = cfg["scene"]
+    cfg["scene"], made = scene_reading(mitsuba_scene, a.incidence)
+    try:
+        run(a, cfg, mitsuba_scene, dr, mi)
+    finally:
+        if made:
+            os.remove(made)
+
+
+def run(a, cfg, mitsuba_scene, dr, mi):
     w, h = cfg["width"], cfg["height"]
-    with open(cfg["scene"], "rb") as fh:
+    with open(mitsuba_scene, "rb") as fh:
         doc = tomllib.load(fh)
     tag = f"path-{w}x{h}-{cfg['ref_spp']}spp-d{cfg['max_depth']}"
     mref = pvm.read_exr(mi, os.path.join(pvm.RESULTS, f"path-vs-mitsuba-ref-{tag}.exr"))
@@ -87,10 +118,11 @@ def main():
         gonio_image(mi, a.gonio[0], cfg, a.gonio_ref_spp, 123457, a.threads, a.gonio_ref)
     gref = pvm.read_exr(mi, a.gonio_ref)
     integ = {"type": "path", "max_depth": cfg["max_depth"], "rr_depth": cfg["rr_depth"]}
-    d, _, _ = pvm.mitsuba_scene_dict(mi, cfg["scene"], doc, w, h, integ, tmp)
+    d, _, _ = pvm.mitsuba_scene_dict(mi, mitsuba_scene, doc, w, h, integ, tmp)
     scene = mi.load_dict(d)
     dr.set_thread_count(a.threads)
-    report = {"scene": os.path.relpath(cfg["scene"], pvm.ROOT), "width": w, "height": h,
+    report = {"scene": os.path.relpath(mitsuba_scene, pvm.ROOT), "incidence": a.incidence,
+              "width": w, "height": h,
               "spp": cfg["spp"], "seeds": a.seeds, "machine": pvm.machine(), "renderers": {}}
     mimgs = [np.array(pvm.mitsuba_render(mi, dr, scene, cfg["spp"], 1 + s), dtype=np.float64)[..., :3]
              for s in range(a.seeds)]

@@ -32,12 +32,10 @@
 use crate::direct::shadow_ray;
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample};
-use crate::render::{
-    dielectric, with_render_options, RenderOptions, Stage, Stats, Strategy, World,
-};
+use crate::render::{dielectric, RenderOptions, Stage, Stats, Strategy, World};
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, rgb, run_tile, EvalBatch, Vertices};
+use crate::stages::{intersect, occluded, rgb, run_tile, EvalBatch, Oriented, Vertices};
 use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
@@ -437,11 +435,6 @@ fn light_samples(w: &World, opts: &RenderOptions, a: &mut Arena, depth: u32) {
     }
 }
 
-/// The material's BRDF with the render's kernel options.
-fn kernel(m: &Material, opts: &RenderOptions) -> Option<gonio_brdf::PreparedBrdf> {
-    m.brdf.as_ref().map(|b| with_render_options(b, opts))
-}
-
 /// Stage 4b: the unblocked light samples, evaluated per material in one batch each.
 fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, st: &mut Stats) {
     // Shadows are in material order already (they were made walking the material groups).
@@ -545,7 +538,7 @@ fn sample_brdf(
     st: &mut Stats,
 ) {
     let mat = &w.scene.materials[m];
-    let Some(brdf) = kernel(mat, opts) else {
+    let Some(brdf) = Oriented::of(mat, opts) else {
         return;
     };
     a.owners.clear();
@@ -591,10 +584,10 @@ fn sample_brdf(
         weight: &mut a.sweight,
     };
     // Lengths fit by construction; an error leaves zero weights (the paths end). The light
-    // side is drawn given the viewer's, weighted by the measurement as measured,
-    // f(wi = light side, wo = viewer)·cos θi / pdf.
+    // side is drawn given the viewer's, weighted by the material's value at (light side,
+    // viewer)·cos θi / pdf.
     if let Ok(input) = input {
-        let _ = brdf.sample_wi_batch(opts.level, input, None, out);
+        let _ = brdf.sample_light_side(opts.level, input, out);
     }
     // A draw and an evaluation per sample.
     st.brdf_evals += 2 * n as u64;

@@ -479,6 +479,24 @@ pub struct MaterialDesc {
     /// World direction that the table's tangent (ψ = 0) follows, projected onto the surface.
     #[serde(default = "default_tangent", deserialize_with = "v_tangent")]
     pub tangent: [f32; 3],
+    /// Which side of a shading point plays the measurement's incidence.
+    #[serde(default)]
+    pub incidence: Incidence,
+}
+
+/// Which side of a shading point plays the incidence of the BRDF (its `wi`, the
+/// gonioreflectometer's light): the two ways to read a measurement that is not reciprocal.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Incidence {
+    /// The measurement as measured (DESIGN.md 1): the BRDF's `wi` is the direction towards
+    /// the light, `wo` the one towards the viewer.
+    #[default]
+    Light,
+    /// The measurement read the other way round, as Mitsuba 3's `measured` and pbrt-v4's
+    /// `MeasuredBxDF` read RGL files: the BRDF's `wi` is the viewer's side, so the material
+    /// reflects f(wo, wi). The same image as `light` for a reciprocal BRDF.
+    Viewer,
 }
 
 fn ones() -> [f32; 3] {
@@ -888,6 +906,8 @@ pub struct Material {
     pub table_specular: Option<SpecularPart>,
     /// Unit length.
     pub tangent: Vec3,
+    /// Which side plays the BRDF's incidence (`brdf` is evaluated as f(wi, wo) or f(wo, wi)).
+    pub incidence: Incidence,
 }
 
 pub use crate::lights::Light;
@@ -1383,6 +1403,7 @@ impl Scene {
                 refraction_ior,
                 table_specular,
                 tangent: v3(m.tangent).normalize(),
+                incidence: m.incidence,
             });
         }
         let scene = Scene {

@@ -8,9 +8,11 @@ use crate::geometry::Ray;
 use crate::render::{
     pixel_order, with_render_options, RenderOptions, Stats, World, MAX_WAVE_CAMERA_RAYS,
 };
+use crate::scene::{Incidence, Material};
 use crate::vertex::Vertex;
 use glam::Vec3;
-use gonio_brdf::eval::DirBuf;
+use gonio_brdf::eval::{DirBuf, Dirs, SampleIn, SampleOut};
+use gonio_brdf::PreparedBrdf;
 use gonio_simd::Isa;
 use std::time::Instant;
 
@@ -131,24 +133,22 @@ impl EvalBatch {
     /// counting the time and evaluations in `st`. A material without a BRDF gives zeros.
     pub fn run(&mut self, w: &World, opts: &RenderOptions, m: usize, pdf: bool, st: &mut Stats) {
         let n = self.dirs.dirs().len();
-        let Some(brdf) = &w.scene.materials[m].brdf else {
+        let Some(brdf) = Oriented::of(&w.scene.materials[m], opts) else {
             self.channels = 1;
             self.f.clear();
             self.f.resize(n, 0.0);
             return;
         };
         let t0 = Instant::now();
-        let brdf = with_render_options(brdf, opts);
         self.channels = brdf.channel_count();
         self.f.clear();
         self.f.resize(n * self.channels, 0.0);
         // Lengths fit by construction: nothing else fails (an error would leave zeros).
-        let _ = brdf.eval_batch(opts.level, self.dirs.dirs(), None, &mut self.f);
+        let _ = brdf.eval(opts.level, self.dirs.dirs(), &mut self.f);
         if pdf {
             self.pdf.clear();
             self.pdf.resize(n, 0.0);
-            // The path tracer samples the light side given the viewer's.
-            let _ = brdf.pdf_wi_batch(opts.level, self.dirs.dirs(), None, &mut self.pdf);
+            let _ = brdf.pdf_light_side(opts.level, self.dirs.dirs(), &mut self.pdf);
         }
         st.brdf_evals += n as u64;
         st.brdf_seconds += t0.elapsed().as_secs_f64();
@@ -157,6 +157,62 @@ impl EvalBatch {
     /// The value of pair `i` as RGB (one channel is grey; more than three use the first).
     pub fn rgb(&self, i: usize) -> Vec3 {
         rgb(&self.f, self.dirs.dirs().len(), i, self.channels)
+    }
+}
+
+/// A material's BRDF with the render's kernel options, read with its incidence on the side
+/// the scene names ([`Incidence`]): the three batch calls the integrators make, with pairs
+/// and draws always given as (wi = the light's side, wo = the viewer's).
+pub(crate) struct Oriented {
+    brdf: PreparedBrdf,
+    incidence: Incidence,
+}
+
+impl Oriented {
+    /// Material `m`'s BRDF, if it has one.
+    pub fn of(m: &Material, opts: &RenderOptions) -> Option<Oriented> {
+        let brdf = with_render_options(m.brdf.as_ref()?, opts);
+        Some(Oriented {
+            brdf,
+            incidence: m.incidence,
+        })
+    }
+
+    pub fn channel_count(&self) -> usize {
+        self.brdf.channel_count()
+    }
+
+    /// The material's reflectance at every pair of `dirs` into channel-major `out`.
+    pub fn eval(&self, isa: Isa, dirs: Dirs, out: &mut [f32]) -> gonio_brdf::Result<()> {
+        match self.incidence {
+            Incidence::Light => self.brdf.eval_batch(isa, dirs, None, out),
+            Incidence::Viewer => self.brdf.eval_batch(isa, dirs.swapped(), None, out),
+        }
+    }
+
+    /// The density with which [`sample_light_side`](Self::sample_light_side) draws each
+    /// pair's `wi` given its `wo`.
+    pub fn pdf_light_side(&self, isa: Isa, dirs: Dirs, out: &mut [f32]) -> gonio_brdf::Result<()> {
+        match self.incidence {
+            Incidence::Light => self.brdf.pdf_wi_batch(isa, dirs, None, out),
+            // The BRDF's own sampler, run from its incidence: the viewer.
+            Incidence::Viewer => self.brdf.pdf_batch(isa, dirs.swapped(), None, out),
+        }
+    }
+
+    /// Draw the light's side given the viewer's directions of `input`, weighted by the
+    /// material's reflectance at (drawn, given) · cos θ(drawn) / pdf.
+    pub fn sample_light_side(
+        &self,
+        isa: Isa,
+        input: SampleIn,
+        out: SampleOut,
+    ) -> gonio_brdf::Result<()> {
+        match self.incidence {
+            Incidence::Light => self.brdf.sample_wi_batch(isa, input, None, out),
+            // f(wi = viewer, wo = drawn) is the material's value at (drawn, viewer).
+            Incidence::Viewer => self.brdf.sample_batch(isa, input, None, out),
+        }
     }
 }
 
@@ -193,4 +249,88 @@ pub(crate) fn occluded(
     blocked.resize(rays.len(), false);
     crate::traverse::occluded(&w.bvh, opts.packet, rays, blocked);
     st.shadow_rays += rays.len() as u64;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gonio_brdf::testdata::shared_path;
+
+    /// Read either way, the three calls hold together on a film that is not reciprocal:
+    /// `pdf_light_side` at a draw of `sample_light_side` is the density the draw reports, and
+    /// the draw's weight is `eval` at (drawn, given)·cos θ(drawn) / pdf; the two readings
+    /// draw differently (a reading that drew with the other's sampler would fail the first).
+    #[test]
+    #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+    fn the_light_side_calls_agree_in_either_reading() {
+        let path = shared_path("rgl/cc_ibiza_sunset_rgb.bsdf");
+        let (_, source) = gonio_brdf::io::load(&path).unwrap();
+        let brdf = PreparedBrdf::new(source).unwrap();
+        let n = 512;
+        let given: Vec<[f32; 3]> = (0..n)
+            .map(|i| {
+                let (t, p) = (1.4 * (i as f32 + 0.5) / n as f32, 2.399 * i as f32);
+                [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()]
+            })
+            .collect();
+        let col = |k: usize| given.iter().map(|v| v[k]).collect::<Vec<_>>();
+        let (gx, gy, gz) = (col(0), col(1), col(2));
+        let u0: Vec<f32> = (0..n)
+            .map(|i| ((i * 37 % n) as f32 + 0.3) / n as f32)
+            .collect();
+        let u1: Vec<f32> = (0..n)
+            .map(|i| ((i * 101 % n) as f32 + 0.6) / n as f32)
+            .collect();
+        let mut drawn_pdfs = Vec::new();
+        for incidence in [Incidence::Light, Incidence::Viewer] {
+            let o = Oriented {
+                brdf: brdf.clone(),
+                incidence,
+            };
+            let c = o.channel_count();
+            let (mut x, mut y, mut z, mut pdf) =
+                (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let mut weight = vec![0.0; n * c];
+            let input = SampleIn::new([&gx, &gy, &gz], [&u0, &u1]).unwrap();
+            let out = SampleOut {
+                wo: [&mut x, &mut y, &mut z],
+                pdf: &mut pdf,
+                weight: &mut weight,
+            };
+            o.sample_light_side(Isa::best(), input, out).unwrap();
+            let dirs = Dirs::new([&x, &y, &z], [&gx, &gy, &gz]).unwrap();
+            let (mut p, mut f) = (vec![0.0; n], vec![0.0; n * c]);
+            o.pdf_light_side(Isa::best(), dirs, &mut p).unwrap();
+            o.eval(Isa::best(), dirs, &mut f).unwrap();
+            let mut drawn = 0;
+            for i in (0..n).filter(|&i| pdf[i] > 0.0) {
+                drawn += 1;
+                // As the library's sampling tests: the f32 draw is inverted again.
+                let rel = (p[i] - pdf[i]).abs() / pdf[i].max(1e-2);
+                assert!(
+                    rel < 5e-3,
+                    "{incidence:?} {i}: pdf {} vs the draw's {}",
+                    p[i],
+                    pdf[i]
+                );
+                for ch in 0..c {
+                    let w = f[ch * n + i] * z[i] / pdf[i];
+                    let got = weight[ch * n + i];
+                    assert!(
+                        (w - got).abs() <= 5e-3 * w.abs().max(1e-2),
+                        "{incidence:?} {i} channel {ch}: weight {got} vs {w}"
+                    );
+                }
+            }
+            assert!(drawn > n * 9 / 10, "{incidence:?}: {drawn} of {n} drawn");
+            drawn_pdfs.push(pdf);
+        }
+        let differ = (0..n)
+            .filter(|&i| (drawn_pdfs[0][i] - drawn_pdfs[1][i]).abs() > 0.1 * drawn_pdfs[0][i])
+            .count();
+        assert!(
+            differ > n / 4,
+            "the readings draw alike ({differ} of {n} differ)"
+        );
+    }
 }

@@ -235,6 +235,7 @@ fn render_mesh(m: &Mesh) {
             refraction_ior: 1.0,
             table_specular: None,
             tangent: Vec3::X,
+            incidence: Default::default(),
         }],
         objects: vec![(m.clone(), 0)],
         tangents: vec![None],

@@ -293,6 +293,11 @@ fn invalid_values_are_errors_naming_the_key() {
     );
     bad(&material("tint = [-1.0, 1.0, 1.0]"), &["tint"]);
     bad(
+        &material("incidence = \"camera\""),
+        &["line", "camera", "`light` or `viewer`"],
+    );
+    assert!(load(&material("incidence = \"viewer\"")).is_ok());
+    bad(
         &material("tint = [1.0, 1e30, 1.0]"),
         &["material 'm'", "tint", "at most 1e3 (MAX_TINT)"],
     );

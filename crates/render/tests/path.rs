@@ -222,22 +222,18 @@ intensity = [2.0, 2.0, 3.0]
     }
 }
 
-/// The same with a measurement that is not reciprocal (the Ibiza Sunset film): both
-/// integrators evaluate it as measured (DESIGN.md 1: wi towards the light), so the path
-/// tracer's direct light still equals the Whitted image block by block, highlights included;
-/// querying it the other way round (as Mitsuba does) moves its highlights.
-#[test]
-#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
-fn direct_light_equals_whitted_for_a_non_reciprocal_measurement() {
+/// A 40 × 40 frame of the Ibiza Sunset film (a measurement that is not reciprocal) on a
+/// sphere, read with `incidence`, with `render` keys, under the light `light` (TOML), on a
+/// black background.
+fn ibiza_scene(incidence: &str, render: &str, light: &str) -> String {
     let file = gonio_brdf::testdata::shared_path("rgl/cc_ibiza_sunset_rgb.bsdf");
-    let text = format!(
+    format!(
         r#"
 [render]
 width = 40
 height = 40
-spp = 1
-max_depth = 0
 background = [0.0, 0.0, 0.0]
+{render}
 
 [camera]
 position = [0.0, -3.0, 0.6]
@@ -248,6 +244,7 @@ fov = 30
 [[material]]
 name = "film"
 brdf = {{ type = "table", file = "{}" }}
+incidence = "{incidence}"
 
 [[object]]
 type = "sphere"
@@ -256,35 +253,119 @@ center = [0.0, 0.0, 0.6]
 radius = 0.6
 
 [[light]]
-type = "point"
-position = [2.0, -3.0, 2.5]
-intensity = [6.0, 6.0, 6.0]
+{light}
 "#,
         file.display()
+    )
+}
+
+/// The same with a measurement that is not reciprocal (the Ibiza Sunset film), read either
+/// way (`incidence`): both integrators evaluate it alike, so the path tracer's direct light
+/// still equals the Whitted image block by block, highlights included. Returns the Whitted
+/// image.
+fn direct_light_equals_whitted_on_the_ibiza_film(incidence: &str) -> Image {
+    let text = ibiza_scene(
+        incidence,
+        "spp = 1\nmax_depth = 0",
+        "type = \"point\"\nposition = [2.0, -3.0, 2.5]\nintensity = [6.0, 6.0, 6.0]",
     );
-    let whitted = draw(&scene_at(&text, "ibiza-w.toml"), RenderOptions::default());
-    let mut s = scene_at(&text, "ibiza-p.toml");
+    let whitted = draw(
+        &scene_at(&text, &format!("ibiza-{incidence}-w.toml")),
+        RenderOptions::default(),
+    );
+    let mut s = scene_at(&text, &format!("ibiza-{incidence}-p.toml"));
     s.settings.integrator = gonio_render::scene::Integrator::Path;
     s.settings.max_depth = Some(2);
     s.settings.spp = 64;
     let path = draw(&s, RenderOptions::default());
-    let block = |img: &Image, bx: u32, by: u32| {
-        let mut s = Vec3::ZERO;
-        for y in by * 8..by * 8 + 8 {
-            for x in bx * 8..bx * 8 + 8 {
-                s += img.rgb[(y * 40 + x) as usize];
-            }
-        }
-        s / 64.0
-    };
     let peak = mean(&whitted).max_element();
     for by in 0..5 {
         for bx in 0..5 {
-            let (p, q) = (block(&whitted, bx, by), block(&path, bx, by));
+            let (p, q) = (block8(&whitted, bx, by), block8(&path, bx, by));
             assert!(
                 (p - q).abs().max_element() < 0.04 * p.max_element() + 0.02 * peak,
-                "block {bx},{by}: {p} vs {q}"
+                "incidence {incidence}, block {bx},{by}: {p} vs {q}"
             );
+        }
+    }
+    whitted
+}
+
+/// The mean of 8 × 8 block (bx, by) of a 40-pixel-wide image.
+fn block8(img: &Image, bx: u32, by: u32) -> Vec3 {
+    let mut s = Vec3::ZERO;
+    for y in by * 8..by * 8 + 8 {
+        for x in bx * 8..bx * 8 + 8 {
+            s += img.rgb[(y * 40 + x) as usize];
+        }
+    }
+    s / 64.0
+}
+
+/// The film as measured (DESIGN.md 1: wi towards the light) and read the other way round
+/// (`incidence = "viewer"`, as Mitsuba 3 reads it): each reading's path tracer agrees with
+/// its own Whitted image, and the two readings differ well beyond that tolerance (the
+/// highlights move), so the key takes effect in both integrators.
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn direct_light_equals_whitted_for_a_non_reciprocal_measurement_either_way() {
+    let light = direct_light_equals_whitted_on_the_ibiza_film("light");
+    let viewer = direct_light_equals_whitted_on_the_ibiza_film("viewer");
+    let peak = mean(&light).max_element();
+    let moved = (0..5)
+        .flat_map(|by| (0..5).map(move |bx| (bx, by)))
+        .map(|(bx, by)| {
+            (block8(&light, bx, by) - block8(&viewer, bx, by))
+                .abs()
+                .max_element()
+        })
+        .fold(0.0f32, f32::max);
+    assert!(
+        moved > 0.2 * peak,
+        "the readings differ by at most {moved} (peak {peak})"
+    );
+}
+
+/// The film under a large rect light, direct light only, drawn by light sampling alone, BRDF
+/// sampling alone and both with MIS, read either way: the sampler's weights and densities
+/// and the evaluation agree block by block, where the reading's highlights are. (Drawing
+/// with one reading and weighing with the other fails it.)
+#[test]
+#[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
+fn each_strategy_alone_agrees_on_a_non_reciprocal_measurement_either_way() {
+    for incidence in ["light", "viewer"] {
+        let text = ibiza_scene(
+            incidence,
+            "integrator = \"path\"\nspp = 256\nmax_depth = 2",
+            "type = \"rect\"\ncorner = [-2.0, -1.0, 3.0]\nu = [4.0, 0.0, 0.0]\n\
+             v = [0.0, -2.0, 0.0]\nradiance = [3.0, 3.0, 3.0]",
+        );
+        let s = scene_at(&text, &format!("ibiza-{incidence}-strategies.toml"));
+        let [mis, brdf, light] = [Strategy::Mis, Strategy::Brdf, Strategy::Light].map(|strategy| {
+            draw(
+                &s,
+                RenderOptions {
+                    strategy,
+                    ..Default::default()
+                },
+            )
+        });
+        let peak = mean(&light).max_element();
+        assert!(
+            peak > 0.01,
+            "incidence {incidence}: the light does not reach the film"
+        );
+        for by in 0..5 {
+            for bx in 0..5 {
+                let p = block8(&light, bx, by);
+                for (name, img) in [("BRDF", &brdf), ("MIS", &mis)] {
+                    let q = block8(img, bx, by);
+                    assert!(
+                        (p - q).abs().max_element() < 0.05 * p.max_element() + 0.03 * peak,
+                        "incidence {incidence}, block {bx},{by}: light {p} vs {name} {q}"
+                    );
+                }
+            }
         }
     }
 }
