@@ -65,20 +65,6 @@ def gonio_image(mi, binary, cfg, spp, seed, threads, out):
     return pvm.read_exr(mi, out)
 
 
-def scene_reading(scene, incidence):
-    """The scene file gonio renders: `scene` itself, or for `viewer` a copy beside it (so its
-    relative paths hold) whose every material has `incidence = "viewer"`; removed by the
-    caller."""
-    if incidence == "light":
-        return scene, None
-    with open(scene) as fh:
-        text = fh.read()
-    copy = os.path.join(os.path.dirname(scene), f".{os.path.basename(scene)}.viewer.toml")
-    with open(copy, "w") as fh:
-        fh.write(text.replace("[[material]]\n", "[[material]]\nincidence = \"viewer\"\n"))
-    return copy, copy
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--gonio", action="append", required=True, help="a gonio binary (repeatable)")
@@ -98,7 +84,7 @@ def main():
     mi.set_variant("llvm_ad_rgb")
     cfg = dict(pvm.MODES["path"])
     mitsuba_scene = cfg["scene"]
-    cfg["scene"], made = scene_reading(mitsuba_scene, a.incidence)
+    cfg["scene"], made = pvm.scene_reading(mitsuba_scene, a.incidence)
     try:
         run(a, cfg, mitsuba_scene, dr, mi)
     finally:

@@ -61,6 +61,11 @@ Usage:
   bench/path-vs-mitsuba.py [--mode whitted|path|both] [--gonio target/release/gonio]
       [--mitsuba-only] [--runs 5] [--threads 1,2] [--json bench/results/path-vs-mitsuba.json]
       [--png-dir /tmp/pvm] [--ref-spp N] [--refresh-ref] [--analytic-spheres]
+      [--incidence light|viewer]
+
+`--incidence viewer` renders gonio's side from a copy of the scene whose materials carry
+`incidence = "viewer"`: the measured files read as Mitsuba reads them (wi := the camera's
+side), so both renderers converge to the same image.
 """
 
 import argparse
@@ -603,6 +608,20 @@ def summarize(rounds, threads):
     return out
 
 
+def scene_reading(scene, incidence):
+    """The scene file gonio renders: `scene` itself, or for `viewer` a copy beside it (so its
+    relative paths hold) whose every material has `incidence = "viewer"` (its measured files
+    read as Mitsuba reads them); the caller removes the copy (the second value)."""
+    if incidence == "light":
+        return scene, None
+    with open(scene) as fh:
+        text = fh.read()
+    copy = os.path.join(os.path.dirname(scene), f".{os.path.basename(scene)}.viewer.toml")
+    with open(copy, "w") as fh:
+        fh.write(text.replace("[[material]]\n", "[[material]]\nincidence = \"viewer\"\n"))
+    return copy, copy
+
+
 def run_mode(name, a, mi, dr, report):
     cfg = dict(MODES[name])
     scene_path = a.whitted_scene if name == "whitted" else a.path_scene
@@ -612,12 +631,22 @@ def run_mode(name, a, mi, dr, report):
             cfg[k] = getattr(a, k)
     with open(scene_path, "rb") as fh:
         doc = tomllib.load(fh)
+    gonio_scene, made = scene_reading(scene_path, a.incidence)
+    try:
+        run_mode_on(name, a, mi, dr, report, cfg, scene_path, doc, gonio_scene)
+    finally:
+        if made:
+            os.remove(made)
+
+
+def run_mode_on(name, a, mi, dr, report, cfg, scene_path, doc, gonio_scene):
     r = doc.get("render", {})
     w = a.width or cfg["width"] or r.get("width", 640)
     h = a.height or cfg["height"] or r.get("height", 480)
     spp = cfg["spp"]
     threads = [int(t) for t in a.threads.split(",")]
     res = {"scene": os.path.relpath(scene_path, ROOT), "scene_sha256": sha256(scene_path),
+           "gonio_incidence": a.incidence,
            "scene_key": scene_key(scene_path, doc),
            "width": w, "height": h, "spp": spp, "gonio_integrator": cfg["integrator"],
            "max_depth": cfg["max_depth"], "mitsuba": {}, "gonio": {}, "agreement": {}}
@@ -694,7 +723,7 @@ def run_mode(name, a, mi, dr, report):
             per_t = []
             for t in threads:
                 busy = wait_idle(a)
-                out, tr = time_gonio(a, scene_path, a.width or cfg["width"], a.height or cfg["height"],
+                out, tr = time_gonio(a, gonio_scene, a.width or cfg["width"], a.height or cfg["height"],
                                      spp, cfg["integrator"], cfg["max_depth"], t, tmp)
                 tr["cpu_busy_before"] = busy
                 tr["loadavg_after"] = os.getloadavg()
@@ -786,6 +815,9 @@ def main():
     ap.add_argument("--max-others", type=float, default=0.15,
                     help="redo a timed run if other processes used more CPU than this (cores)")
     ap.add_argument("--max-retries", type=int, default=30, help="most runs redone per timing")
+    ap.add_argument("--incidence", choices=["light", "viewer"], default="light",
+                    help="how gonio's materials read their files (the material key; `viewer` "
+                         "is Mitsuba's reading, so both converge to the same image)")
     ap.add_argument("--png-dir", help="write sRGB PNG previews of every image here")
     ap.add_argument("--json", help="write the report (e.g. bench/results/path-vs-mitsuba.json)")
     a = ap.parse_args()
