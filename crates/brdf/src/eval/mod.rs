@@ -517,11 +517,22 @@ impl PreparedBrdf {
         mut out: SampleOut,
     ) -> Result<()> {
         let n = input.len();
+        self.check(n, active, n, 1)?;
+        out.check(n, self.channel_count())?;
         match &*self.inner {
             Inner::Rgl(r) => {
-                self.check(n, active, n, 1)?;
-                out.check(n, self.channel_count())?;
                 rgl::sample_batch(r, rgl::Side::Adjoint, isa, input, active, out.reborrow());
+            }
+            // By reciprocity, with the weight at the exchanged pair inside the kernel.
+            Inner::Table(k, sp) => {
+                let at = sample::AtSample::TableExchanged(k, self.opts.kernel);
+                self.sample_grid(isa, sp, at, input, active, out);
+                return Ok(());
+            }
+            Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
+                let at = sample::AtSample::Lanes(self.brdf(), true);
+                self.sample_grid(isa, sp, at, input, active, out);
+                return Ok(());
             }
             _ => self.sample_batch(isa, input, active, out.reborrow())?,
         }
@@ -676,36 +687,45 @@ impl PreparedBrdf {
         let c = self.channel_count();
         self.check(n, active, n, 1)?;
         out.check(n, c)?;
-        let run = |sp, aniso, at, out| {
-            gonio_simd::dispatch(
-                isa,
-                sample::SampleBatch {
-                    sp,
-                    aniso,
-                    at,
-                    channels: c,
-                    input,
-                    active,
-                    out,
-                },
-            )
-        };
         match &*self.inner {
-            Inner::Table(k, sp) => run(
-                sp,
-                !k.is_isotropic(),
-                sample::AtSample::Table(k, self.opts.kernel),
-                out,
-            ),
+            Inner::Table(k, sp) => {
+                let at = sample::AtSample::Table(k, self.opts.kernel);
+                self.sample_grid(isa, sp, at, input, active, out)
+            }
             Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
-                let at = sample::AtSample::Lanes(self.brdf());
-                run(sp, !self.is_isotropic(), at, out)
+                let at = sample::AtSample::Lanes(self.brdf(), false);
+                self.sample_grid(isa, sp, at, input, active, out)
             }
             Inner::Rgl(r) => rgl::sample_batch(r, rgl::Side::Forward, isa, input, active, out),
             Inner::Model(Model::Lambert { rho }) => lambert::sample(rho, input, active, out),
             Inner::Model(_) => self.sample_scalar(input, active, out),
         }
         Ok(())
+    }
+
+    /// The sampler kernel of a specular-grid source (tables, MERL files, tilted tables), with
+    /// f at the drawn directions as `at` says. The caller has checked the lengths.
+    fn sample_grid(
+        &self,
+        isa: Isa,
+        sp: &specular::SpecularSampler,
+        at: sample::AtSample,
+        input: SampleIn,
+        active: Option<&[bool]>,
+        out: SampleOut,
+    ) {
+        gonio_simd::dispatch(
+            isa,
+            sample::SampleBatch {
+                sp,
+                aniso: !self.is_isotropic(),
+                at,
+                channels: self.channel_count(),
+                input,
+                active,
+                out,
+            },
+        )
     }
 
     /// Sources without a SIMD sampler: the reference per lane.
@@ -806,7 +826,7 @@ impl PreparedBrdf {
             }
             Inner::Merl(_, sp) | Inner::Tilted(_, sp) => {
                 let p = specular::SamplerPacket::new(s, sp);
-                let at = sample::AtSample::Lanes(self.brdf());
+                let at = sample::AtSample::Lanes(self.brdf(), false);
                 if self.is_isotropic() {
                     sample::sample_packet::<S, false>(s, &p, at, wi, u, active, weight)
                 } else {

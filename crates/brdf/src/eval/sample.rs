@@ -1,7 +1,7 @@
 //! Batch drivers of `pdf` and `sample`: the inputs and outputs of the prepared API, the loops
-//! over packets for specular-grid sources (the sampler kernel, then f at the drawn direction:
-//! the table kernel, or a MERL source's lookup per lane), and the per-lane loop over the
-//! reference for sources without a SIMD sampler.
+//! over packets for specular-grid sources (the sampler kernel, then f at the drawn direction,
+//! or at the exchanged pair for `sample_wi`: the table kernel, or a MERL source's lookup per
+//! lane), and the per-lane loop over the reference for sources without a SIMD sampler.
 
 use super::lanes::{from_lanes, load2, load3, scatter, scatter_channels, Span};
 use super::specular::{SamplerPacket, SpecularSampler};
@@ -131,8 +131,12 @@ impl SampleOut<'_> {
 pub(crate) enum AtSample<'a> {
     /// The table kernel at the drawn specular angles.
     Table(&'a TableKernel, EvalOptions),
-    /// The source's reference per lane (MERL lookups).
-    Lanes(&'a dyn Brdf),
+    /// The table kernel at the exchanged pair (wi := drawn, wo := given): the weight of a
+    /// light side drawn by reciprocity from the viewer's direction (`sample_wi_batch`).
+    TableExchanged(&'a TableKernel, EvalOptions),
+    /// The source's reference per lane (MERL lookups), at (given, drawn) or, `true`, at the
+    /// exchanged pair.
+    Lanes(&'a dyn Brdf, bool),
 }
 
 /// `pdf_batch` of a specular-grid source.
@@ -212,12 +216,22 @@ fn f_at<S: Simd, const ANISO: bool>(
             tp.interpolate::<ANISO>(base, &w, smp.valid, out);
             tp.finish(smp.frame.wo[2], smp.valid, out);
         }
-        AtSample::Lanes(brdf) => {
+        AtSample::TableExchanged(k, opts) => {
+            let tp = TablePacket::new(s, k, opts);
+            tp.eval::<ANISO>(smp.frame.wo, smp.frame.wi, smp.valid, out);
+            for o in out.iter_mut() {
+                *o = s.select(smp.valid, *o, s.splat(0.0));
+            }
+        }
+        AtSample::Lanes(brdf, exchanged) => {
             let mut per_lane = vec![[0f32; 16]; out.len()];
             let mut v = vec![0f32; out.len()];
             let bits = s.bits(smp.valid);
             for k in (0..S::LANES).filter(|k| bits >> k & 1 != 0) {
-                let (wi, wo) = (lane3(s, smp.frame.wi, k), lane3(s, smp.frame.wo, k));
+                let (mut wi, mut wo) = (lane3(s, smp.frame.wi, k), lane3(s, smp.frame.wo, k));
+                if exchanged {
+                    std::mem::swap(&mut wi, &mut wo);
+                }
                 brdf.eval(wi.normalize_or_zero(), wo.normalize_or_zero(), &mut v);
                 for (row, x) in per_lane.iter_mut().zip(&v) {
                     row[k] = *x;
