@@ -13,7 +13,8 @@ image:
 - `median_abs`: the mean over the seeds of the median |img − ref|, over mean(ref).
 
 References: Mitsuba's 4096-spp image cached by path-vs-mitsuba.py, and gonio's own converged
-image (`--gonio-ref`, rendered at `--gonio-ref-spp` with the first binary when missing); gonio
+image (`--gonio-ref`, rendered at `--gonio-ref-spp` with the first binary when missing, and
+reused while the file exists: delete it when the renderer's image changes); gonio
 evaluates the measurements in their own orientation, so it converges to its own image
 (DESIGN.md 1), and each renderer is compared with its own. With `--incidence viewer` gonio
 renders a copy of the scene whose materials read their files as Mitsuba does (the material

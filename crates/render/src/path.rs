@@ -12,16 +12,18 @@
 //!    keeps pixel order and the BRDF kernels see coherent packets); each hit picks a lobe
 //!    (the BRDF, or the delta mirror or glass lobes) and one light;
 //! 4. **light sampling**: shadow rays of every hit in one batch of packets, then per material
-//!    one `eval_batch` and one `pdf_wi_batch` (power heuristic);
-//! 5. **BRDF sampling**: per material one `sample_wi_batch`; delta lobes exactly;
+//!    one evaluation batch and one batch of light-side densities (power heuristic);
+//! 5. **BRDF sampling**: per material one batch of light-side draws; delta lobes exactly;
 //! 6. **Russian roulette** from `rr_depth`, then the survivors form the next wave.
 //!
-//! Conventions: the BRDF is the measurement as measured (DESIGN.md 1), f(wi = towards the
-//! light, wo = towards the viewer), in both strategies. BRDF sampling draws the light side
-//! given the viewer's (`sample_wi_batch`: an RGL file by its adjoint warp, other sources by
-//! reciprocity; its pdf is that density, in MIS too) and weights the drawn direction by the
-//! measurement in its own orientation, so a non-reciprocal measurement renders as measured
-//! (Mitsuba 3 queries it the other way round, relying on reciprocity). `max_depth` counts
+//! Conventions: by default the BRDF is the measurement as measured (DESIGN.md 1), f(wi =
+//! towards the light, wo = towards the viewer), in both strategies; a material with
+//! `incidence = "viewer"` reads it the other way round, as Mitsuba 3 does
+//! ([`crate::stages::Oriented`] makes the three calls either way). BRDF sampling draws the
+//! light side given the viewer's (as measured: `sample_wi_batch`, an RGL file by its adjoint
+//! warp, other sources by reciprocity; read the other way: `sample_batch` from the viewer;
+//! its pdf is that density, in MIS too) and weights the drawn direction by the material's
+//! value, so a non-reciprocal measurement renders the same in both integrators. `max_depth` counts
 //! path vertices: 1 = emitters seen directly, 2 = direct light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
 //! sample index, use) ([`crate::rng`]), so any split of the work gives the same image.
 //!
@@ -528,7 +530,7 @@ fn continue_paths(
     *t = st.stage(Stage::Spawn, *t);
 }
 
-/// Stage 5 for material `m`'s BRDF-lobe vertices: one `sample_wi_batch`.
+/// Stage 5 for material `m`'s BRDF-lobe vertices: one batch of light-side draws.
 fn sample_brdf(
     w: &World,
     opts: &RenderOptions,

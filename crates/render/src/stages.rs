@@ -1,7 +1,7 @@
 //! The stages both integrators run over a wave of rays, on buffers they reuse: hits turned
 //! into shading vertices and grouped by material (so that each material's BRDF kernel gets one
-//! batch, in pixel order: coherent packets), and a material's light samples evaluated in one
-//! batch.
+//! batch, in pixel order: coherent packets), a material's light samples evaluated in one
+//! batch, and the BRDF read with the material's `incidence` (`Oriented`).
 
 use crate::bvh::Hit;
 use crate::geometry::Ray;
@@ -116,8 +116,9 @@ pub(crate) struct EvalBatch {
     pub dirs: DirBuf,
     /// Channel-major values, `channels` per pair.
     pub f: Vec<f32>,
-    /// Densities with which BRDF sampling from the viewer's side (`sample_wi_batch` given the
-    /// pair's `wo`) draws each pair's `wi` (when asked for).
+    /// Densities with which BRDF sampling from the viewer's side
+    /// ([`Oriented::sample_light_side`] given the pair's `wo`) draws each pair's `wi` (when
+    /// asked for).
     pub pdf: Vec<f32>,
     pub channels: usize,
 }
@@ -178,11 +179,12 @@ impl Oriented {
         })
     }
 
+    /// Values per pair (the source's channels).
     pub fn channel_count(&self) -> usize {
         self.brdf.channel_count()
     }
 
-    /// The material's reflectance at every pair of `dirs` into channel-major `out`.
+    /// The material's BRDF value (1/sr) at every pair of `dirs`, into channel-major `out`.
     pub fn eval(&self, isa: Isa, dirs: Dirs, out: &mut [f32]) -> gonio_brdf::Result<()> {
         match self.incidence {
             Incidence::Light => self.brdf.eval_batch(isa, dirs, None, out),
@@ -201,7 +203,7 @@ impl Oriented {
     }
 
     /// Draw the light's side given the viewer's directions of `input`, weighted by the
-    /// material's reflectance at (drawn, given) · cos θ(drawn) / pdf.
+    /// material's BRDF value at (drawn, given) · cos θ(drawn) / pdf.
     pub fn sample_light_side(
         &self,
         isa: Isa,
@@ -257,9 +259,11 @@ mod tests {
     use gonio_brdf::testdata::shared_path;
 
     /// Read either way, the three calls hold together on a film that is not reciprocal:
-    /// `pdf_light_side` at a draw of `sample_light_side` is the density the draw reports, and
-    /// the draw's weight is `eval` at (drawn, given)·cos θ(drawn) / pdf; the two readings
-    /// draw differently (a reading that drew with the other's sampler would fail the first).
+    /// `eval` is the source's value at (light side, viewer) as measured and at the exchanged
+    /// pair read the other way; `pdf_light_side` at a draw of `sample_light_side` is the
+    /// density the draw reports, and the draw's weight is `eval` at (drawn, given)·cos
+    /// θ(drawn) / pdf; the two readings draw differently (a reading that drew with the
+    /// other's sampler would fail the second).
     #[test]
     #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
     fn the_light_side_calls_agree_in_either_reading() {
@@ -302,6 +306,20 @@ mod tests {
             let (mut p, mut f) = (vec![0.0; n], vec![0.0; n * c]);
             o.pdf_light_side(Isa::best(), dirs, &mut p).unwrap();
             o.eval(Isa::best(), dirs, &mut f).unwrap();
+            // Which reading is which: as measured, f(wi = light side, wo = viewer).
+            let mut direct = vec![0.0; n * c];
+            let pairs = match incidence {
+                Incidence::Light => dirs,
+                Incidence::Viewer => dirs.swapped(),
+            };
+            brdf.eval_batch(Isa::best(), pairs, None, &mut direct)
+                .unwrap();
+            assert!(
+                f.iter()
+                    .zip(&direct)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{incidence:?}: eval is not the source's at the reading's pair"
+            );
             let mut drawn = 0;
             for i in (0..n).filter(|&i| pdf[i] > 0.0) {
                 drawn += 1;

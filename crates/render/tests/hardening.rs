@@ -296,7 +296,16 @@ fn invalid_values_are_errors_naming_the_key() {
         &material("incidence = \"camera\""),
         &["line", "camera", "`light` or `viewer`"],
     );
-    assert!(load(&material("incidence = \"viewer\"")).is_ok());
+    let viewer = load(&material("incidence = \"viewer\"")).unwrap();
+    assert_eq!(
+        viewer.materials[0].incidence,
+        gonio_render::scene::Incidence::Viewer
+    );
+    let default = load(&ok).unwrap();
+    assert_eq!(
+        default.materials[0].incidence,
+        gonio_render::scene::Incidence::Light
+    );
     bad(
         &material("tint = [1.0, 1e30, 1.0]"),
         &["material 'm'", "tint", "at most 1e3 (MAX_TINT)"],

@@ -333,6 +333,7 @@ fn direct_light_equals_whitted_for_a_non_reciprocal_measurement_either_way() {
 #[test]
 #[cfg_attr(not(gonio_shared_data), ignore = "needs ../shared/data")]
 fn each_strategy_alone_agrees_on_a_non_reciprocal_measurement_either_way() {
+    let mut readings = Vec::new();
     for incidence in ["light", "viewer"] {
         let text = ibiza_scene(
             incidence,
@@ -367,7 +368,24 @@ fn each_strategy_alone_agrees_on_a_non_reciprocal_measurement_either_way() {
                 }
             }
         }
+        readings.push(light);
     }
+    // The readings differ by twice the agreement's tolerance somewhere: a strategy drawing
+    // or weighing with the other reading would show.
+    let peak = mean(&readings[0]).max_element();
+    let apart = (0..25)
+        .filter(|b| {
+            let (p, q) = (
+                block8(&readings[0], b % 5, b / 5),
+                block8(&readings[1], b % 5, b / 5),
+            );
+            (p - q).abs().max_element() > 2.0 * (0.05 * p.max_element() + 0.03 * peak)
+        })
+        .count();
+    assert!(
+        apart > 0,
+        "the readings agree within twice the tolerance everywhere"
+    );
 }
 
 /// A glossy table sphere on a Lambert floor under a rect light and an environment map: MIS,
