@@ -23,9 +23,10 @@
 //! light side given the viewer's (as measured: `sample_wi_batch`, an RGL file by its adjoint
 //! warp, other sources by reciprocity; read the other way: `sample_batch` from the viewer;
 //! its pdf is that density, in MIS too) and weights the drawn direction by the material's
-//! value, so a non-reciprocal measurement renders the same in both integrators. `max_depth` counts
-//! path vertices: 1 = emitters seen directly, 2 = direct light, and so on. Each sample's random numbers are a pure function of (seed, pixel,
-//! sample index, use) ([`crate::rng`]), so any split of the work gives the same image.
+//! value, so a non-reciprocal measurement renders the same in both integrators.
+//! `max_depth` counts path vertices: 1 = emitters seen directly, 2 = direct light, and so
+//! on. Each sample's random numbers are a pure function of (seed, pixel, sample index, use)
+//! ([`crate::rng`]), so any split of the work gives the same image.
 //!
 //! Rect lights are one-sided emitting sheets that do not occlude (as in the Whitted
 //! integrator, whose shadow rays pass through them): a path collects their emission when it

@@ -219,6 +219,7 @@ fn f_at<S: Simd, const ANISO: bool>(
         AtSample::TableExchanged(k, opts) => {
             let tp = TablePacket::new(s, k, opts);
             tp.eval::<ANISO>(smp.frame.wo, smp.frame.wi, smp.valid, out);
+            // `eval` leaves lanes outside its mask unspecified; failed draws weigh 0.
             for o in out.iter_mut() {
                 *o = s.select(smp.valid, *o, s.splat(0.0));
             }

@@ -1,6 +1,7 @@
 //! `gonio bench sampling`: eval, pdf, sample and sample_wi (the light side given the viewer's)
-//! per call through the prepared API, single thread, on the same random incidences: the paper's 3D and 4D tables, and a measurement
-//! (`--file`, RGL or MERL) with the table resampled from it (`--table`, or made here).
+//! per call through the prepared API, single thread, on the same random incidences: the
+//! paper's 3D and 4D tables, and a measurement (`--file`, RGL or MERL) with the table
+//! resampled from it (`--table`, or made here).
 
 use super::{machine, Args, Bench};
 use anyhow::Result;
