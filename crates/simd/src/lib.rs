@@ -55,6 +55,29 @@ pub use scalar::Scalar;
 #[cfg(target_arch = "x86_64")]
 pub use x86::{Avx2, Avx512, Sse4};
 
+/// Ask the CPU to bring the cache line holding `r` into the cache, without waiting for it: a
+/// loop over independent lookups can issue the loads of a whole batch first and then find them
+/// in the cache, so their latencies overlap. A hint only (no fault, no effect on values); a
+/// no-op on targets without one.
+///
+/// ```
+/// let table = vec![1.0f32; 1 << 16];
+/// gonio_simd::prefetch(&table[40_000]);
+/// assert_eq!(table[40_000], 1.0);
+/// ```
+#[inline(always)]
+pub fn prefetch<T>(r: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: SSE is part of x86-64's baseline, and a prefetch never faults or writes; `r` is
+    // a valid reference anyway.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>((r as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = r;
+}
+
 /// A SIMD backend: `LANES` lanes of f32 ([`Simd::F`]), of i32 ([`Simd::I`]) and a lane mask
 /// ([`Simd::M`]). Every method is `#[inline(always)]` in the backends so that it compiles into
 /// the `#[target_feature]` context of [`dispatch`].

@@ -580,16 +580,33 @@ impl EnvMap {
             return;
         }
         out.reserve(u.len());
+        // The column searches and the corner texels are loads from tables too large for the
+        // cache, each depending on the last: each pass over a chunk issues the next loads of
+        // all its samples (prefetches) before the pass that uses them, so that their
+        // latencies overlap instead of adding up. The answers are those of `column`.
         const CHUNK: usize = 64;
         let mut cells = [simd::Cell::default(); CHUNK];
+        let mut spans = [(0u32, 0u32); CHUNK];
+        let w = self.width;
         for us in u.chunks(CHUNK) {
             for (c, u) in cells.iter_mut().zip(us) {
                 let (j, ty) = self.row(u[0]);
                 (c.j, c.ty) = (j as u32, ty as f32);
+                self.conditional_guide[j].prefetch(unit(u[1]) as f64);
             }
-            for (c, u) in cells.iter_mut().zip(us) {
-                let (i, tx) = self.column(c.j as usize, u[1]);
+            for ((c, u), sp) in cells.iter_mut().zip(us).zip(spans.iter_mut()) {
+                let j = c.j as usize;
+                let (lo, hi) = self.conditional_guide[j].span(unit(u[1]) as f64, w + 1);
+                gonio_simd::prefetch(&self.row_cdf(j)[lo.min(w)]);
+                *sp = (lo as u32, hi as u32);
+            }
+            for ((c, u), sp) in cells.iter_mut().zip(us).zip(&spans) {
+                let j = c.j as usize;
+                let (lo, hi) = (sp.0 as usize, sp.1 as usize);
+                let (i, tx) = search_span(self.row_cdf(j), unit(u[1]), lo, hi);
                 (c.i, c.tx) = (i as u32, tx);
+                gonio_simd::prefetch(&self.texels[j * w + i]);
+                gonio_simd::prefetch(&self.texels[(j + 1) * w + i]);
             }
             let cells = &cells[..us.len()];
             gonio_simd::dispatch(
@@ -710,17 +727,41 @@ impl Guide {
     where
         T: Copy + PartialOrd + Into<f64> + std::ops::Sub<Output = T> + std::ops::Div<Output = T>,
     {
-        // The first index with cdf > x lies between the cut points of the slots below and
-        // above x's; one slot of margin each way absorbs the rounding of x·GUIDE_SLOTS.
-        let g = ((x.into() * GUIDE_SLOTS as f64) as usize).min(GUIDE_SLOTS);
-        let lo = self.first[g.saturating_sub(1)] as usize;
-        let hi = (self.first[(g + 2).min(GUIDE_SLOTS)] as usize).min(cdf.len());
-        let p = lo + cdf[lo..hi].partition_point(|&c| c <= x);
-        // cdf[0] = 0 ≤ x, and x < 1 = cdf[last]: k lies in 0..last.
-        let k = p.saturating_sub(1).min(cdf.len() - 2);
-        let t = (x - cdf[k]) / (cdf[k + 1] - cdf[k]);
-        (k, t)
+        let (lo, hi) = self.span(x.into(), cdf.len());
+        search_span(cdf, x, lo, hi)
     }
+
+    /// The slot whose cut points bound the search for `x`: the first index with cdf > x lies
+    /// between the cut points of the slots below and above x's; one slot of margin each way
+    /// absorbs the rounding of x·GUIDE_SLOTS.
+    fn slot(x: f64) -> usize {
+        ((x * GUIDE_SLOTS as f64) as usize).min(GUIDE_SLOTS)
+    }
+
+    /// The span `lo..hi` of a CDF of `len` entries where [`Guide::search`] looks for `x`.
+    fn span(&self, x: f64, len: usize) -> (usize, usize) {
+        let g = Guide::slot(x);
+        let lo = self.first[g.saturating_sub(1)] as usize;
+        let hi = (self.first[(g + 2).min(GUIDE_SLOTS)] as usize).min(len);
+        (lo, hi)
+    }
+
+    /// Start bringing the cut points [`Guide::span`] reads for `x` into the cache.
+    fn prefetch(&self, x: f64) {
+        gonio_simd::prefetch(&self.first[Guide::slot(x).saturating_sub(1)]);
+    }
+}
+
+/// [`Guide::search`] within the span `lo..hi` of `cdf` that its guide gave for `x`.
+fn search_span<T>(cdf: &[T], x: T, lo: usize, hi: usize) -> (usize, T)
+where
+    T: Copy + PartialOrd + std::ops::Sub<Output = T> + std::ops::Div<Output = T>,
+{
+    let p = lo + cdf[lo..hi].partition_point(|&c| c <= x);
+    // cdf[0] = 0 ≤ x, and x < 1 = cdf[last]: k lies in 0..last.
+    let k = p.saturating_sub(1).min(cdf.len() - 2);
+    let t = (x - cdf[k]) / (cdf[k + 1] - cdf[k]);
+    (k, t)
 }
 
 /// The search of a whole CDF that [`Guide::search`] must equal (tests).
