@@ -592,8 +592,8 @@ fn sample_brdf(
     if let Ok(input) = input {
         let _ = brdf.sample_light_side(opts.level, input, out);
     }
-    // A draw and an evaluation per sample.
-    st.brdf_evals += 2 * n as u64;
+    // One kernel call per sample (the draw weighs itself: see `Stats::brdf_evals`).
+    st.brdf_evals += n as u64;
     st.brdf_seconds += t0.elapsed().as_secs_f64();
     let p_b = lobes(mat)[BRDF as usize];
     let rr = depth + 1 >= w.scene.settings.rr_depth;

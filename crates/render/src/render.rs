@@ -343,6 +343,8 @@ pub struct Stats {
     pub primary_rays: u64,
     pub shadow_rays: u64,
     pub secondary_rays: u64,
+    /// BRDF kernel calls, per shading point: evaluations, and draws of a sample (each
+    /// computing its own weight, so counted once).
     pub brdf_evals: u64,
     /// Secondary rays not traced: throughput below [`MIN_THROUGHPUT`].
     pub negligible_rays: u64,
