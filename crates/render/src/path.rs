@@ -592,7 +592,7 @@ fn sample_brdf(
     if let Ok(input) = input {
         let _ = brdf.sample_light_side(opts.level, input, out);
     }
-    // One kernel call per sample (the draw weighs itself: see `Stats::brdf_evals`).
+    // One value per sample: its weight (`Stats::brdf_evals`).
     st.brdf_evals += n as u64;
     st.brdf_seconds += t0.elapsed().as_secs_f64();
     let p_b = lobes(mat)[BRDF as usize];

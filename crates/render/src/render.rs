@@ -343,8 +343,8 @@ pub struct Stats {
     pub primary_rays: u64,
     pub shadow_rays: u64,
     pub secondary_rays: u64,
-    /// BRDF kernel calls, per shading point: evaluations, and draws of a sample (each
-    /// computing its own weight, so counted once).
+    /// BRDF values computed: one per evaluated direction pair, one per drawn sample's weight
+    /// (however many kernel calls the source takes for it).
     pub brdf_evals: u64,
     /// Secondary rays not traced: throughput below [`MIN_THROUGHPUT`].
     pub negligible_rays: u64,

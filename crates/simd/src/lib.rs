@@ -58,7 +58,7 @@ pub use x86::{Avx2, Avx512, Sse4};
 /// Ask the CPU to bring the cache line holding `r` into the cache, without waiting for it: a
 /// loop over independent lookups can issue the loads of a whole batch first and then find them
 /// in the cache, so their latencies overlap. A hint only (no fault, no effect on values); a
-/// no-op on targets without one.
+/// no-op on targets other than x86-64 (stable Rust has no prefetch intrinsic for aarch64).
 ///
 /// ```
 /// let table = vec![1.0f32; 1 << 16];
