@@ -611,24 +611,21 @@ def summarize(rounds, threads):
 def scene_reading(scene, incidence):
     """The scene file gonio renders: `scene` itself, or for `viewer` a copy beside it (so its
     relative paths hold) whose every material has `incidence = "viewer"` (its measured files
-    read as Mitsuba reads them); the caller removes the copy (the second value). The copy is
-    read back and refused unless every material got the key."""
+    read as Mitsuba reads them); the caller removes the copy (the second value). The keyed
+    text is parsed and refused unless every material got the key."""
     if incidence == "light":
         return scene, None
     with open(scene) as fh:
         text = fh.read()
-    with open(scene, "rb") as fh:
-        if any("incidence" in m for m in tomllib.load(fh).get("material", [])):
-            raise SystemExit(f"{scene}: a material sets incidence already")
+    if any("incidence" in m for m in tomllib.loads(text).get("material", [])):
+        raise SystemExit(f"{scene}: a material sets incidence already")
+    keyed = text.replace("[[material]]\n", "[[material]]\nincidence = \"viewer\"\n")
+    if not all(m.get("incidence") == "viewer" for m in tomllib.loads(keyed).get("material", [])):
+        raise SystemExit(f"{scene}: could not add incidence = \"viewer\" to every material")
     stem = os.path.splitext(os.path.basename(scene))[0]
     copy = os.path.join(os.path.dirname(scene), f".{stem}.viewer.toml")
     with open(copy, "w") as fh:
-        fh.write(text.replace("[[material]]\n", "[[material]]\nincidence = \"viewer\"\n"))
-    with open(copy, "rb") as fh:
-        mats = tomllib.load(fh).get("material", [])
-    if not all(m.get("incidence") == "viewer" for m in mats):
-        os.remove(copy)
-        raise SystemExit(f"{scene}: could not add incidence = \"viewer\" to every material")
+        fh.write(keyed)
     return copy, copy
 
 
