@@ -1,8 +1,9 @@
 //! Profiling driver for one traversal width: `bench trace`'s icosphere, camera and rays
 //! (`gonio_render::benchdata`), traced on one thread in REPS one-second loops of thread CPU
 //! time, for `perf record` and `callgrind`.
-//! Usage: `cargo run --release -p gonio-render --example trace -- LANES RES REPS [any]`
-//! (REPS 0: one untimed pass).
+//! Usage: `cargo run --release -p gonio-render --example trace -- LANES RES REPS [any]
+//! [bounce]` (REPS 0: one untimed pass; `bounce`: instead, the incoherent second-segment rays
+//! of the path-traced example frame at RES × RES·4/5, 4 per pixel, `benchdata::bounce_rays`).
 
 use gonio_brdf::testdata::thread_cpu_seconds;
 use gonio_render::benchdata;
@@ -14,8 +15,14 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let arg = |i: usize, d: u32| args.get(i).and_then(|a| a.parse().ok()).unwrap_or(d);
     let (lanes, res, reps) = (arg(1, 1), arg(2, 1024), arg(3, 3));
-    let any = args.get(4).is_some_and(|a| a == "any");
-    let tris: Vec<Tri> = benchdata::trace_mesh().tris();
+    let any = args.iter().skip(4).any(|a| a == "any");
+    let bounce = args.iter().skip(4).any(|a| a == "bounce");
+    let mesh = if bounce {
+        benchdata::bounce_mesh()
+    } else {
+        benchdata::trace_mesh()
+    };
+    let tris: Vec<Tri> = mesh.tris();
     let bvh = Bvh::build(&tris);
     let level = match lanes {
         16 => Level::Avx512,
@@ -24,7 +31,11 @@ fn main() {
         _ => Level::Scalar,
     };
     let isa = Isa::new(level).expect("this CPU lacks the level");
-    let rays = benchdata::trace_rays(&benchdata::trace_camera(res), res, lanes);
+    let rays = if bounce {
+        benchdata::bounce_rays(&bvh, res, res * 4 / 5, 4)
+    } else {
+        benchdata::trace_rays(&benchdata::trace_camera(res), res, lanes)
+    };
     let (mut hits, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
     // One pass; the rays hit.
     let mut pass = || {

@@ -44,3 +44,67 @@ pub fn trace_rays(cam: &Camera, res: u32, lanes: u32) -> Vec<Ray> {
     }
     rays
 }
+
+/// The geometry of the path-traced example frame (`examples/rgl-envmap.toml`): three level-5
+/// icospheres of radius 0.6 in a row on a 16 × 16 floor (61,442 triangles).
+pub fn bounce_mesh() -> Mesh {
+    let mut m = Mesh::quad(
+        glam::Vec3::new(-8.0, -8.0, 0.0),
+        glam::Vec3::new(16.0, 0.0, 0.0),
+        glam::Vec3::new(0.0, 16.0, 0.0),
+    );
+    for x in [-1.55, 0.0, 1.55] {
+        m.append(&Mesh::icosphere(5, glam::Vec3::new(x, 0.0, 0.6), 0.6));
+    }
+    m
+}
+
+/// Second-segment rays of a path tracer on that frame at `w` × `h` pixels (its camera):
+/// `spp` jittered camera rays per pixel, a pixel's together as the renderer's wave orders
+/// them, and from each camera ray's hit one cosine-distributed direction about the surface
+/// normal on the camera's side, started off the surface. Incoherent: a packet's lanes share
+/// an origin's neighbourhood and little else.
+pub fn bounce_rays(bvh: &crate::bvh::Bvh, w: u32, h: u32, spp: u32) -> Vec<Ray> {
+    use crate::rng::{sample_key, uniform};
+    let desc = CameraDesc {
+        position: [0.0, -6.0, 1.9],
+        look_at: [0.0, 0.0, 0.6],
+        up: [0.0, 0.0, 1.0],
+        fov: 32.0,
+    };
+    let cam = Camera::new(&desc, w, h);
+    let mut out = Vec::with_capacity((w * h * spp) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            for k in 0..spp {
+                let key = sample_key(1, y * w + x, k);
+                let r = cam.ray(x as f32 + uniform(key, 0), y as f32 + uniform(key, 1));
+                let Some(hit) = bvh.intersect(&r) else {
+                    continue;
+                };
+                let t = &bvh.tris[hit.prim as usize];
+                let mut n = t.e1.cross(t.e2).normalize();
+                if n.dot(r.d) > 0.0 {
+                    n = -n;
+                }
+                // Cosine-weighted about n (Malley: a disc point lifted to the hemisphere).
+                let (u1, u2) = (uniform(key, 2), uniform(key, 3));
+                let (rad, phi) = (u1.sqrt(), std::f32::consts::TAU * u2);
+                let a = if n.x.abs() > 0.9 {
+                    glam::Vec3::Y
+                } else {
+                    glam::Vec3::X
+                };
+                let (b1, b2) = (n.cross(a).normalize(), n.cross(n.cross(a).normalize()));
+                let d = b1 * rad * phi.cos() + b2 * rad * phi.sin() + n * (1.0 - u1).sqrt();
+                out.push(Ray {
+                    o: r.o + r.d * hit.t + n * 1e-4,
+                    d: d.normalize(),
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                });
+            }
+        }
+    }
+    out
+}

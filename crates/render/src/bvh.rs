@@ -1,5 +1,7 @@
 //! Bounding volume hierarchy over triangles: binned SAH build (parallel at the top levels),
-//! flat depth-first node array. Traversal (single rays and packets) is in `traverse.rs`.
+//! flat depth-first node array, collapsed to 4-wide nodes (what packets walk) and to 8-wide
+//! nodes (what single rays walk with 8-lane box tests), both over the binary tree's leaves.
+//! Traversal (single rays and packets) is in `traverse.rs`.
 //!
 //! Build: at each node, triangle centroids are binned into 16 bins along each axis; the split
 //! minimising the surface area heuristic (traversal cost 1, intersection cost 1 per triangle)
@@ -53,20 +55,29 @@ pub struct Hit {
     pub v: f32,
 }
 
-/// A 4-wide node (the layout traversal uses): the boxes of up to four children in
-/// structure-of-arrays form, so one SIMD operation tests all four against a ray.
+/// A `W`-wide node: the boxes of up to `W` children in structure-of-arrays form, so one SIMD
+/// operation tests them all against a ray.
 #[derive(Debug, Clone, Copy)]
-pub struct Node4 {
+pub struct Wide<const W: usize> {
     /// Per axis, per child.
-    pub lo: [[f32; 4]; 3],
-    pub hi: [[f32; 4]; 3],
-    /// Inner child: its index in `wide`; leaf child: its first triangle.
-    pub child: [u32; 4],
+    pub lo: [[f32; W]; 3],
+    pub hi: [[f32; W]; 3],
+    /// Inner child: its index in its tree's node array; leaf child: its first triangle.
+    pub child: [u32; W],
     /// 0: inner child; [`EMPTY`]: no child; else a leaf: its triangle count in the low
     /// [`LEAF_BITS`] bits and the index of its first [`Tri4`] (in the tree's quads) above
     /// them ([`leaf_count`], [`leaf_quad`]).
-    pub count: [u32; 4],
+    pub count: [u32; W],
+    /// Bit `c` set where slot `c` holds a child (`count[c]` ≠ [`EMPTY`]).
+    pub used: u32,
 }
+
+/// The 4-wide node packets walk (and single rays where no 8-wide test runs).
+pub type Node4 = Wide<4>;
+
+/// The 8-wide node single rays walk with 8-lane box tests (the same leaves as the 4-wide
+/// tree: the same boxes and quads).
+pub type Node8 = Wide<8>;
 
 /// Up to four triangles of one leaf in structure-of-arrays form (`[axis][lane]`), so that a
 /// single ray tests them in one 4-wide operation. A leaf of n triangles has ⌈n / 4⌉ of them,
@@ -137,6 +148,26 @@ fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
     quads
 }
 
+/// Give the 8-wide tree's leaves the quads [`pack_leaves`] made for the 4-wide tree's: both
+/// trees have the binary tree's leaves, each known by its first triangle.
+fn share_leaves(wide: &[Node4], wide8: &mut [Node8]) {
+    let mut count_at = std::collections::HashMap::new();
+    for node in wide {
+        for c in 0..4 {
+            if node.count[c] != 0 && node.count[c] != EMPTY {
+                count_at.insert(node.child[c], node.count[c]);
+            }
+        }
+    }
+    for node in wide8 {
+        for c in 0..8 {
+            if node.count[c] != 0 && node.count[c] != EMPTY {
+                node.count[c] = count_at[&node.child[c]];
+            }
+        }
+    }
+}
+
 /// Bits of a leaf's [`Node4::count`] that hold its triangle count (at most 16).
 pub const LEAF_BITS: u32 = 5;
 
@@ -161,8 +192,11 @@ pub const EMPTY: u32 = u32::MAX;
 pub struct Bvh {
     /// The binary tree the SAH build makes.
     pub(crate) nodes: Vec<Node>,
-    /// The same tree collapsed to 4-wide nodes (root first): what traversal walks.
+    /// The same tree collapsed to 4-wide nodes (root first): what packets walk.
     pub(crate) wide: Vec<Node4>,
+    /// The same tree collapsed to 8-wide nodes (root first), with the same leaves: what single
+    /// rays walk where 8-lane box tests run.
+    pub(crate) wide8: Vec<Node8>,
     /// The leaves' triangles, four to a [`Tri4`]: what single rays test (packets test `tris`).
     pub(crate) quads: Vec<Tri4>,
     pub(crate) tris: Vec<Tri>,
@@ -433,6 +467,7 @@ impl Bvh {
             return Bvh {
                 nodes: Vec::new(),
                 wide: Vec::new(),
+                wide8: Vec::new(),
                 quads: Vec::new(),
                 tris: Vec::new(),
                 original: Vec::new(),
@@ -450,9 +485,13 @@ impl Bvh {
         let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
         collapse(&nodes, &[0], &mut wide);
         let quads = pack_leaves(&mut wide, &tris);
+        let mut wide8 = Vec::with_capacity(nodes.len() / 4 + 1);
+        collapse(&nodes, &[0], &mut wide8);
+        share_leaves(&wide, &mut wide8);
         Bvh {
             nodes,
             wide,
+            wide8,
             quads,
             tris,
             original,
@@ -517,15 +556,16 @@ fn children(nodes: &[Node], i: usize) -> [usize; 2] {
     [i + 1, nodes[i].index as usize]
 }
 
-/// Write a 4-wide node for the binary nodes `group` (up to 4 of them): grow the group by opening
-/// its largest inner node while it has room, then recurse into the inner ones. Returns its index.
-fn collapse(nodes: &[Node], group: &[usize], wide: &mut Vec<Node4>) -> u32 {
+/// Write a `W`-wide node for the binary nodes `group` (up to `W` of them): grow the group by
+/// opening its largest inner node while it has room, then recurse into the inner ones. Returns
+/// its index.
+fn collapse<const W: usize>(nodes: &[Node], group: &[usize], wide: &mut Vec<Wide<W>>) -> u32 {
     let mut kids: Vec<usize> = group.to_vec();
     // A lone root: open it if it is an inner node.
     if kids.len() == 1 && nodes[kids[0]].count == 0 {
         kids = children(nodes, kids[0]).to_vec();
     }
-    while kids.len() < 4 {
+    while kids.len() < W {
         let open = kids
             .iter()
             .enumerate()
@@ -542,11 +582,12 @@ fn collapse(nodes: &[Node], group: &[usize], wide: &mut Vec<Node4>) -> u32 {
         kids.insert(i, l);
     }
     let at = wide.len();
-    wide.push(Node4 {
-        lo: [[f32::INFINITY; 4]; 3],
-        hi: [[f32::NEG_INFINITY; 4]; 3],
-        child: [0; 4],
-        count: [EMPTY; 4],
+    wide.push(Wide {
+        lo: [[f32::INFINITY; W]; 3],
+        hi: [[f32::NEG_INFINITY; W]; 3],
+        child: [0; W],
+        count: [EMPTY; W],
+        used: (1 << kids.len()) - 1,
     });
     for (c, &k) in kids.iter().enumerate() {
         let n = &nodes[k];
@@ -832,5 +873,98 @@ mod tests {
                 assert_eq!(got, want);
             }
         }
+    }
+
+    /// The leaves of a `W`-wide tree from node `at` (first triangle, count and box bits, each
+    /// with its wide depth), checking that every inner box holds its children's boxes.
+    fn wide_leaves<const W: usize>(
+        wide: &[Wide<W>],
+        at: u32,
+        depth: usize,
+        out: &mut Vec<(u32, u32, [u32; 6], usize)>,
+    ) {
+        let n = &wide[at as usize];
+        for c in 0..W {
+            assert_eq!(
+                n.used >> c & 1 == 1,
+                n.count[c] != EMPTY,
+                "slot {c}'s used bit"
+            );
+            if n.count[c] == EMPTY {
+                continue;
+            }
+            let bits = [0, 1, 2].map(|a| n.lo[a][c].to_bits());
+            let hi = [0, 1, 2].map(|a| n.hi[a][c].to_bits());
+            let b = [bits[0], bits[1], bits[2], hi[0], hi[1], hi[2]];
+            if n.count[c] != 0 {
+                out.push((n.child[c], leaf_count(n.count[c]), b, depth));
+                continue;
+            }
+            let k = &wide[n.child[c] as usize];
+            for g in 0..W {
+                for a in 0..3 {
+                    let inside = k.count[g] == EMPTY
+                        || !(k.lo[a][g] < n.lo[a][c] || k.hi[a][g] > n.hi[a][c]);
+                    assert!(inside, "child box outside its parent's");
+                }
+            }
+            wide_leaves(wide, n.child[c], depth + 1, out);
+        }
+    }
+
+    /// The 4-wide and 8-wide trees hold the binary tree's leaves once each, with the same
+    /// boxes, counts and quads (so single rays give the same answers in either), no deeper
+    /// than the binary tree (the stacks are sized from its cap).
+    #[test]
+    fn wide_trees_hold_the_binary_leaves() {
+        let mut rng = Rng(3);
+        let mut m = crate::geometry::Mesh::icosphere(3, Vec3::ZERO, 1.0);
+        m.append(&crate::geometry::Mesh::quad(
+            Vec3::new(-4.0, -4.0, -1.0),
+            Vec3::new(8.0, 0.0, 0.0),
+            Vec3::new(0.0, 8.0, 0.0),
+        ));
+        let mut tris = m.tris();
+        tris.extend((0..700).map(|_| {
+            let c = rng.v().powf(5.0) * 3.0;
+            Tri::new(c + rng.v() * 0.01, c + rng.v() * 0.02, c + rng.v() * 0.01)
+        }));
+        let bvh = Bvh::build(&tris);
+        let mut binary: Vec<_> = bvh
+            .nodes
+            .iter()
+            .filter(|n| n.count > 0)
+            .map(|n| (n.index, n.count as u32))
+            .collect();
+        binary.sort();
+        let (mut l4, mut l8) = (Vec::new(), Vec::new());
+        wide_leaves(&bvh.wide, 0, 1, &mut l4);
+        wide_leaves(&bvh.wide8, 0, 1, &mut l8);
+        assert!(l8.iter().map(|l| l.3).max() <= Some(bvh.depth()));
+        assert!(
+            bvh.wide8.len() < bvh.wide.len(),
+            "{} {}",
+            bvh.wide8.len(),
+            bvh.wide.len()
+        );
+        let strip = |v: &[(u32, u32, [u32; 6], usize)]| {
+            let mut s: Vec<_> = v.iter().map(|l| (l.0, l.1, l.2)).collect();
+            s.sort();
+            s
+        };
+        let (s4, s8) = (strip(&l4), strip(&l8));
+        assert_eq!(s4, s8);
+        assert_eq!(s4.iter().map(|l| (l.0, l.1)).collect::<Vec<_>>(), binary);
+        // The same quads: each leaf's count word (count and first quad) is the same in both.
+        fn words<const W: usize>(wide: &[Wide<W>]) -> Vec<(u32, u32)> {
+            let mut v: Vec<_> = wide
+                .iter()
+                .flat_map(|n| (0..W).map(move |c| (n.child[c], n.count[c])))
+                .filter(|&(_, k)| k != 0 && k != EMPTY)
+                .collect();
+            v.sort();
+            v
+        }
+        assert_eq!(words(&bvh.wide), words(&bvh.wide8));
     }
 }

@@ -1,9 +1,12 @@
-//! BVH traversal over the 4-wide nodes, closest-hit and any-hit. Packets of `LANES` rays
-//! (SoA, an active mask) are written once over the SIMD lane types and test each child box
-//! and each triangle against all their lanes. Single rays have their own loop (descending
-//! straight into the nearest child) and test a node's four child boxes, and a leaf's
-//! triangles, four at a time (SSE2 on x86-64). Both compute every box and triangle test with
-//! the same operations (no fused multiply-add, so every backend rounds alike).
+//! BVH traversal, closest-hit and any-hit. Packets of `LANES` rays (SoA, an active mask) walk
+//! the 4-wide nodes, written once over the SIMD lane types, and test each child box and each
+//! triangle against all their lanes. Single rays have their own loop (descending straight
+//! into the nearest child): where the CPU has AVX2 they walk the 8-wide nodes and test a
+//! node's eight child boxes on its 8 lanes, else the 4-wide nodes four boxes at a time (SSE2
+//! on x86-64); either way a leaf's triangles four at a time. Single rays are for incoherent
+//! rays, whose packets' lanes part at once: the 8-wide tree has fewer levels, so a ray tests
+//! fewer nodes. Every box and triangle test uses the same operations (no fused multiply-add,
+//! so every backend rounds alike), and both trees hold the binary tree's leaves.
 //!
 //! Packets give the single rays' answers bit for bit, whatever order either visits the
 //! boxes in, by two rules. Ties at equal t go to the lowest triangle index. And a hit's t is
@@ -23,7 +26,7 @@
 
 mod frustum;
 
-use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Tri4, EMPTY};
+use crate::bvh::{leaf_count, leaf_quad, Bvh, Hit, Node4, Node8, Tri4, Wide, EMPTY};
 use crate::geometry::{Ray, Tri};
 use crate::v3::{cross3, dot3, splat3};
 use frustum::{frustum4, Frusta, Frustum};
@@ -289,7 +292,7 @@ struct Entry {
     tn: f32,
 }
 
-impl Node4 {
+impl<const W: usize> Wide<W> {
     /// The stack entry of child `c` for `lanes` entering its box at `tn`.
     #[inline(always)]
     fn entry(&self, c: usize, lanes: u32, tn: f32) -> Entry {
@@ -455,6 +458,50 @@ fn traverse_single<const ANY: bool>(
     stats: &mut u64,
     stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
 ) {
+    walk::<4, ANY>(bvh, &bvh.wide, Boxes4, r, best, root, stats, stack);
+}
+
+/// A single ray's slab test of a `W`-wide node's children: the children hit (bit `c` for
+/// child `c`) and each child's entry distance.
+trait BoxTest<const W: usize>: Copy {
+    fn hits(self, node: &Wide<W>, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; W]);
+}
+
+/// [`slab4`]: four boxes at a time (SSE2 on x86-64).
+#[derive(Clone, Copy)]
+struct Boxes4;
+
+impl BoxTest<4> for Boxes4 {
+    #[inline(always)]
+    fn hits(self, node: &Node4, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 4]) {
+        slab4(node, r.o, r.inv, r.t_min, t_max)
+    }
+}
+
+/// [`slab8`] on the 8 lanes of `S`.
+#[derive(Clone, Copy)]
+struct Boxes8<S: Simd>(S);
+
+impl<S: Simd> BoxTest<8> for Boxes8<S> {
+    #[inline(always)]
+    fn hits(self, node: &Node8, r: &Rays<Scalar>, t_max: f32) -> (u32, [f32; 8]) {
+        slab8(self.0, node, r.o, r.inv, r.t_min, t_max)
+    }
+}
+
+/// [`traverse_single`] over the `W`-wide `nodes` (of `bvh`'s trees) with the box test `boxes`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn walk<const W: usize, const ANY: bool>(
+    bvh: &Bvh,
+    nodes: &[Wide<W>],
+    boxes: impl BoxTest<W>,
+    r: &Rays<Scalar>,
+    best: &mut Best<Scalar>,
+    root: u32,
+    stats: &mut u64,
+    stack: &mut [Entry],
+) {
     let mut sp = 0;
     let mut cur = Entry {
         index: root,
@@ -468,10 +515,10 @@ fn traverse_single<const ANY: bool>(
                 return;
             }
         } else {
-            let node = &bvh.wide[cur.index as usize];
-            let (hit, tn) = slab4(node, r.o, r.inv, r.t_min, best.t);
+            let node = &nodes[cur.index as usize];
+            let (hit, tn) = boxes.hits(node, r, best.t);
             if hit != 0 {
-                let mut kids = [Entry::default(); 4];
+                let mut kids = [Entry::default(); W];
                 let mut nk = 0;
                 let mut b = hit;
                 while b != 0 {
@@ -503,7 +550,42 @@ fn traverse_single<const ANY: bool>(
     }
 }
 
-/// Children ordered by decreasing entry distance `tn` (insertion sort: ≤ 4 items).
+/// Slab tests of an 8-wide node's children for one ray on the 8 lanes of `s` (the operations
+/// of [`slab`] per child, so the bits of [`slab4`]): the children hit and their entries.
+#[inline(always)]
+fn slab8<S: Simd>(
+    s: S,
+    node: &Node8,
+    o: [f32; 3],
+    inv: [f32; 3],
+    t_min: f32,
+    t_max: f32,
+) -> (u32, [f32; 8]) {
+    debug_assert_eq!(S::LANES, 8);
+    let mut tn = s.splat(t_min);
+    let mut tf = s.splat(t_max);
+    for a in 0..3 {
+        let (near, far) = if inv[a] < 0.0 {
+            (&node.hi[a], &node.lo[a])
+        } else {
+            (&node.lo[a], &node.hi[a])
+        };
+        let (oa, ia) = (s.splat(o[a]), s.splat(inv[a]));
+        let x = s.mul(s.sub(s.load(near), oa), ia);
+        let y = s.mul(s.sub(s.load(far), oa), ia);
+        tn = s.max(x, tn);
+        tf = s.min(y, tf);
+    }
+    let mut out = [0f32; 8];
+    s.store(tn, &mut out);
+    (s.bits(s.le(tn, tf)) & node.used, out)
+}
+
+/// Entries an 8-wide single-ray stack needs: at most seven siblings wait per level of the
+/// 8-wide tree (no deeper than the binary tree), plus the eight children of the deepest node.
+const STACK8: usize = 7 * crate::bvh::MAX_BVH_DEPTH + 8;
+
+/// Children ordered by decreasing entry distance `tn` (insertion sort: ≤ 8 items).
 #[inline(always)]
 fn far_to_near<T: Copy>(kids: &mut [T], tn: impl Fn(&T) -> f32) {
     for i in 1..kids.len() {
@@ -754,16 +836,40 @@ struct Trace<'a> {
     out: &'a mut [Option<Hit>],
     occluded: &'a mut [bool],
     tests: u64,
+    /// Trace every ray on its own through the 8-wide tree (8-lane backends only).
+    single8: bool,
+}
+
+impl Trace<'_> {
+    /// Write ray `i`'s answer: with ANY whether it is blocked, else its closest hit, from its
+    /// `best` (no hit where `live` is false: its interval is empty).
+    #[inline(always)]
+    fn answer<const ANY: bool>(&mut self, i: usize, live: bool, best: &Best<Scalar>) {
+        if ANY {
+            self.occluded[i] = live && best.t == f32::NEG_INFINITY;
+        } else if best.prim != i32::MAX {
+            self.out[i] = Some(Hit {
+                t: best.t,
+                prim: best.prim as u32,
+                u: best.u,
+                v: best.v,
+            });
+        } else {
+            self.out[i] = None;
+        }
+    }
 }
 
 impl Kernel for Trace<'_> {
     type Output = u64;
     #[inline(always)]
     fn run<S: Simd>(mut self, s: S) -> u64 {
-        if self.any {
-            trace_all::<S, true>(s, &mut self);
-        } else {
-            trace_all::<S, false>(s, &mut self);
+        debug_assert!(!self.single8 || S::LANES == 8);
+        match (self.any, self.single8 && S::LANES == 8) {
+            (true, true) => trace_single8_all::<S, true>(s, &mut self),
+            (false, true) => trace_single8_all::<S, false>(s, &mut self),
+            (true, false) => trace_all::<S, true>(s, &mut self),
+            (false, false) => trace_all::<S, false>(s, &mut self),
         }
         self.tests
     }
@@ -850,43 +956,85 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
         s.store(best.u, &mut u);
         s.store(best.v, &mut v);
         for k in 0..m {
-            if ANY {
-                tr.occluded[i + k] = live & (1 << k) != 0 && t[k] == f32::NEG_INFINITY;
-            } else if prim[k] != i32::MAX {
-                tr.out[i + k] = Some(Hit {
-                    t: t[k],
-                    prim: prim[k] as u32,
-                    u: u[k],
-                    v: v[k],
-                });
-            } else {
-                tr.out[i + k] = None;
-            }
+            let b = Best::<Scalar> {
+                t: t[k],
+                prim: prim[k],
+                u: u[k],
+                v: v[k],
+            };
+            tr.answer::<ANY>(i + k, live & (1 << k) != 0, &b);
         }
         i += m;
+    }
+}
+
+/// Every ray of `tr` on its own through the 8-wide tree, its box tests on the 8 lanes of `s`
+/// ([`traverse_single8`]), with [`trace_all`]'s interval rules: its answers.
+#[inline(always)]
+fn trace_single8_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
+    if tr.bvh.wide8.is_empty() {
+        return;
+    }
+    let mut stack = [Entry::default(); STACK8];
+    for (i, ray) in tr.rays.iter().enumerate() {
+        let mut best = Best::<Scalar> {
+            t: ray.t_max.next_down(),
+            prim: i32::MAX,
+            u: 0.0,
+            v: 0.0,
+        };
+        let live = best.t > ray.t_min;
+        if live {
+            let d = ray.d.to_array();
+            let r = Rays::<Scalar>::new(
+                Scalar,
+                ray.o.to_array(),
+                d,
+                d.map(|x| 1.0 / x),
+                ray.t_min,
+                true,
+            );
+            // The same answers as the 4-wide tree's (the same leaves, boxes and triangle
+            // tests; the order does not matter).
+            let (bvh, tests) = (tr.bvh, &mut tr.tests);
+            walk::<8, ANY>(
+                bvh,
+                &bvh.wide8,
+                Boxes8(s),
+                &r,
+                &mut best,
+                0,
+                tests,
+                &mut stack,
+            );
+        }
+        tr.answer::<ANY>(i, live, &best);
     }
 }
 
 /// Closest hits of `rays` in packets of `level.lanes()` (level `Scalar`: single rays).
 /// Returns the number of ray-triangle packet tests.
 pub fn intersect(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [Option<Hit>]) -> u64 {
-    intersect_with(bvh, isa, rays, out, Frusta::Auto)
+    intersect_with(bvh, isa, rays, out, Frusta::Auto, Width::Best)
 }
 
 /// Any-hit (shadow) queries in packets.
 pub fn occluded(bvh: &Bvh, isa: Isa, rays: &[Ray], out: &mut [bool]) -> u64 {
-    occluded_with(bvh, isa, rays, out, Frusta::Auto)
+    occluded_with(bvh, isa, rays, out, Frusta::Auto, Width::Best)
 }
 
-/// [`intersect`] with packets traversing as frusta where `frusta` says.
+/// [`intersect`] with packets traversing as frusta where `frusta` says, and single rays
+/// through the tree `width` says.
 pub(crate) fn intersect_with(
     bvh: &Bvh,
     isa: Isa,
     rays: &[Ray],
     out: &mut [Option<Hit>],
     frusta: Frusta,
+    width: Width,
 ) -> u64 {
     assert!(out.len() >= rays.len());
+    let (isa, single8) = single_ray_backend(isa, width);
     gonio_simd::dispatch(
         isa,
         Trace {
@@ -897,19 +1045,23 @@ pub(crate) fn intersect_with(
             out,
             occluded: &mut [],
             tests: 0,
+            single8,
         },
     )
 }
 
-/// [`occluded`] with packets traversing as frusta where `frusta` says.
+/// [`occluded`] with packets traversing as frusta where `frusta` says, and single rays
+/// through the tree `width` says.
 pub(crate) fn occluded_with(
     bvh: &Bvh,
     isa: Isa,
     rays: &[Ray],
     out: &mut [bool],
     frusta: Frusta,
+    width: Width,
 ) -> u64 {
     assert!(out.len() >= rays.len());
+    let (isa, single8) = single_ray_backend(isa, width);
     gonio_simd::dispatch(
         isa,
         Trace {
@@ -920,8 +1072,32 @@ pub(crate) fn occluded_with(
             out: &mut [],
             occluded: out,
             tests: 0,
+            single8,
         },
     )
+}
+
+/// Which tree single rays walk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Width {
+    /// The 8-wide tree where the CPU has AVX2, else the 4-wide one.
+    Best,
+    /// The 4-wide tree (with SSE2 box tests on x86-64).
+    #[cfg_attr(not(test), allow(dead_code))]
+    Four,
+}
+
+/// The backend a trace at `isa` runs on, and whether its rays go one by one through the
+/// 8-wide tree: single rays (`isa` scalar) take AVX2's 8 lanes for the box tests where the CPU
+/// has them and `width` allows; packets keep their level.
+fn single_ray_backend(isa: Isa, width: Width) -> (Isa, bool) {
+    if isa.lanes() != 1 || width == Width::Four {
+        return (isa, false);
+    }
+    match Isa::new(gonio_simd::Level::Avx2) {
+        Ok(avx2) => (avx2, true),
+        Err(_) => (isa, false),
+    }
 }
 
 #[cfg(test)]
@@ -1026,13 +1202,30 @@ mod tests {
         v
     }
 
-    /// The single-ray (scalar) answers: the ones each packet width must reproduce.
+    /// The single-ray (scalar) answers: the ones each packet width must reproduce. Single
+    /// rays through the 8-wide tree (where the CPU has AVX2) give the 4-wide tree's, bit for
+    /// bit.
     fn single_ray_answers(bvh: &Bvh, rays: &[Ray]) -> (Vec<Option<Hit>>, Vec<bool>) {
-        let mut hits = vec![None; rays.len()];
-        intersect(bvh, Isa::scalar(), rays, &mut hits);
-        let mut occ = vec![false; rays.len()];
-        occluded(bvh, Isa::scalar(), rays, &mut occ);
-        (hits, occ)
+        let key =
+            |h: &Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.u.to_bits(), h.v.to_bits()));
+        let answers = [Width::Four, Width::Best].map(|width| {
+            let mut hits = vec![None; rays.len()];
+            intersect_with(bvh, Isa::scalar(), rays, &mut hits, Frusta::Auto, width);
+            let mut occ = vec![false; rays.len()];
+            occluded_with(bvh, Isa::scalar(), rays, &mut occ, Frusta::Auto, width);
+            (hits, occ)
+        });
+        let [(h4, o4), (h8, o8)] = &answers;
+        let diff = (0..rays.len()).find(|&i| key(&h4[i]) != key(&h8[i]) || o4[i] != o8[i]);
+        assert!(
+            diff.is_none(),
+            "the 8-wide tree's single rays differ from the 4-wide tree's: {:?}: {:?} vs {:?}",
+            diff.map(|i| rays[i]),
+            diff.map(|i| (h8[i], o8[i])),
+            diff.map(|i| (h4[i], o4[i])),
+        );
+        let [_, best] = answers;
+        best
     }
 
     /// Packets of `level`'s width give `rays` the single-ray hits (t, u, v compared as bits)
@@ -1044,7 +1237,7 @@ mod tests {
         let (single, occ1) = single_ray_answers(bvh, rays);
         for frusta in [Frusta::Auto, Frusta::Always, Frusta::Never] {
             let mut got = vec![None; rays.len()];
-            intersect_with(bvh, level, rays, &mut got, frusta);
+            intersect_with(bvh, level, rays, &mut got, frusta, Width::Best);
             let diff: Vec<_> = (0..rays.len())
                 .filter(|&i| key(&got[i]) != key(&single[i]))
                 .collect();
@@ -1058,7 +1251,7 @@ mod tests {
                 diff.first().map(|&i| single[i]),
             );
             let mut occ = vec![false; rays.len()];
-            occluded_with(bvh, level, rays, &mut occ, frusta);
+            occluded_with(bvh, level, rays, &mut occ, frusta, Width::Best);
             assert_eq!(occ, occ1, "{level} {frusta:?}");
             let odd = (0..rays.len()).find(|&i| got[i].is_some() != occ[i]);
             assert!(
@@ -1542,6 +1735,7 @@ mod tests {
             hi: [[0.0; 4]; 3],
             child: [0; 4],
             count: [0, 3, EMPTY, 1],
+            used: 0b1011,
         };
         for a in 0..3 {
             for c in 0..4 {
@@ -1554,6 +1748,74 @@ mod tests {
             }
         }
         node
+    }
+
+    /// [`slab8`] on 8 lanes against the one-at-a-time reference ([`slab4_scalar`] on each
+    /// half of the node), over the cases of `slab4_matches_its_reference`; the hits it counts.
+    struct Slab8Check;
+    impl Kernel for Slab8Check {
+        type Output = u32;
+        #[inline(always)]
+        fn run<S: Simd>(self, s: S) -> u32 {
+            assert_eq!(S::LANES, 8);
+            let mut seed = 12u64;
+            let mut r = || bench_lcg(&mut seed) * 4.0 - 2.0;
+            let specials = [0.0, -0.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN, 1.0];
+            let mut hits = 0;
+            for i in 0..20_000 {
+                let halves = [random_node(i, &mut r), random_node(i + 3, &mut r)];
+                let mut node = Node8 {
+                    lo: [[0.0; 8]; 3],
+                    hi: [[0.0; 8]; 3],
+                    child: [0; 8],
+                    count: [0; 8],
+                    used: 0,
+                };
+                for (h, half) in halves.iter().enumerate() {
+                    for c in 0..4 {
+                        for a in 0..3 {
+                            node.lo[a][4 * h + c] = half.lo[a][c];
+                            node.hi[a][4 * h + c] = half.hi[a][c];
+                        }
+                        node.count[4 * h + c] = half.count[c];
+                        node.used |= u32::from(half.count[c] != EMPTY) << (4 * h + c);
+                    }
+                }
+                let o = [r(), r(), r()];
+                let mut inv = [1.0 / r(), 1.0 / r(), 1.0 / r()];
+                if i % 5 == 0 {
+                    inv[i % 3] = specials[i / 5 % specials.len()];
+                }
+                let t_max = if i % 3 == 0 {
+                    f32::INFINITY
+                } else {
+                    r().abs() * 3.0
+                };
+                let (h, tn) = slab8(s, &node, o, inv, 0.0, t_max);
+                for (k, half) in halves.iter().enumerate() {
+                    let (h0, tn0) = slab4_scalar(half, o, inv, 0.0, t_max);
+                    let got = ((h >> (4 * k)) & 0xf, &tn[4 * k..4 * k + 4]);
+                    let bits = |t: &[f32]| t.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(
+                        (got.0, bits(got.1)),
+                        (h0, bits(&tn0)),
+                        "{node:?} {o:?} {inv:?}"
+                    );
+                }
+                hits += h.count_ones();
+            }
+            hits
+        }
+    }
+
+    /// The 8-wide slab test gives the one-at-a-time answers bit for bit (AVX2's 8 lanes: the
+    /// only backend single rays run it on).
+    #[test]
+    #[cfg_attr(not(gonio_cpu_avx2), ignore = "this CPU lacks avx2")]
+    fn slab8_matches_its_reference() {
+        let isa = gonio_simd::__level_under_test(gonio_simd::Level::Avx2);
+        let hits = gonio_simd::dispatch(isa, Slab8Check);
+        assert!(hits > 4000, "{hits}");
     }
 
     /// The four-at-once slab test gives the one-at-a-time answers bit for bit, on nodes of
