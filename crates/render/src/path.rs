@@ -5,13 +5,14 @@
 //! all live paths at once, in structure-of-arrays buffers of a per-thread arena that is reused
 //! across passes and tiles (no allocation per batch once it has grown):
 //!
-//! 1. **intersect** every path's ray (packets of coherent rays);
+//! 1. **intersect** every path's ray: camera rays in packets, later segments (incoherent) one
+//!    by one;
 //! 2. **emission** found by the ray: rect lights it crosses from the front and, on a miss, the
 //!    environment (or the background colour), weighted by MIS against light sampling;
 //! 3. **shade**: hits are sorted by material (a stable counting sort, so each material's batch
 //!    keeps pixel order and the BRDF kernels see coherent packets); each hit picks a lobe
 //!    (the BRDF, or the delta mirror or glass lobes) and one light;
-//! 4. **light sampling**: shadow rays of every hit in one batch of packets, then per material
+//! 4. **light sampling**: shadow rays of every hit in one batch (one by one), then per material
 //!    one evaluation batch and one batch of light-side densities (power heuristic);
 //! 5. **BRDF sampling**: per material one batch of light-side draws; delta lobes exactly;
 //! 6. **Russian roulette** from `rr_depth`, then the survivors form the next wave.
@@ -38,7 +39,7 @@ use crate::lights::{Light, LightSample};
 use crate::render::{dielectric, RenderOptions, Stage, Stats, Strategy, World};
 use crate::rng::{sample_key, uniform};
 use crate::scene::Material;
-use crate::stages::{intersect, occluded, rgb, run_tile, EvalBatch, Oriented, Vertices};
+use crate::stages::{intersect, occluded, rgb, run_tile, EvalBatch, Oriented, Vertices, Wave};
 use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_brdf::eval::{SampleIn, SampleOut};
@@ -282,7 +283,7 @@ fn trace_pass(
         if a.paths.is_empty() {
             break;
         }
-        intersect(w, opts, &a.rays, &mut a.hits);
+        intersect(w, opts, wave_at(depth), &a.rays, &mut a.hits);
         st.segments += a.paths.len() as u64;
         t = st.stage(Stage::Intersect, t);
         emission(w, opts, a);
@@ -296,7 +297,7 @@ fn trace_pass(
         t = st.stage(Stage::Lobes, t);
         light_samples(w, opts, a, depth);
         t = st.stage(Stage::LightSampling, t);
-        occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        occluded(w, opts, SHADOW_WAVE, &a.shadow_rays, &mut a.blocked, st);
         t = st.stage(Stage::Shadow, t);
         direct_light(w, opts, a, st);
         t = st.stage(Stage::Direct, t);
@@ -306,6 +307,21 @@ fn trace_pass(
         st.secondary_rays += a.paths.len() as u64;
     }
 }
+
+/// How the segments of `depth` are traced: camera rays in packets; later segments, drawn
+/// from the BRDFs, one by one (their lanes would part at once).
+fn wave_at(depth: u32) -> Wave {
+    if depth == 0 {
+        Wave::Coherent
+    } else {
+        Wave::Incoherent
+    }
+}
+
+/// How shadow rays are traced: one by one. Neighbouring vertices' light samples are drawn
+/// independently (and at depth > 0 the vertices lie apart), and sharing the single rays' tree
+/// with the later segments keeps one tree in cache.
+const SHADOW_WAVE: Wave = Wave::Incoherent;
 
 /// Stage 2: emitters the rays found. Paths that left the scene are marked by a `None` hit and
 /// dropped in [`vertices`].

@@ -227,29 +227,52 @@ pub(crate) fn rgb(f: &[f32], n: usize, i: usize, channels: usize) -> Vec3 {
     }
 }
 
+/// How a wave's rays lie, which decides how they are traced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Wave {
+    /// Neighbouring rays run nearly parallel (camera rays, point-light shadows, mirror
+    /// reflections): in packets of the render's width.
+    Coherent,
+    /// Neighbouring rays part at once (a path's later segments): one by one, which traverses
+    /// fewer nodes per ray (through the 8-wide tree where the CPU has AVX2).
+    Incoherent,
+}
+
+impl Wave {
+    /// The traversal level of the wave's rays: the render's packets, or single rays.
+    fn packet(self, opts: &RenderOptions) -> gonio_simd::Isa {
+        match self {
+            Wave::Coherent => opts.packet,
+            Wave::Incoherent => gonio_simd::Isa::scalar(),
+        }
+    }
+}
+
 /// Trace `rays` for their closest hits into `hits` (resized).
 pub(crate) fn intersect(
     w: &World,
     opts: &RenderOptions,
+    wave: Wave,
     rays: &[Ray],
     hits: &mut Vec<Option<Hit>>,
 ) {
     hits.clear();
     hits.resize(rays.len(), None);
-    crate::traverse::intersect(&w.bvh, opts.packet, rays, hits);
+    crate::traverse::intersect(&w.bvh, wave.packet(opts), rays, hits);
 }
 
 /// Trace shadow rays into `blocked` (resized), counting them.
 pub(crate) fn occluded(
     w: &World,
     opts: &RenderOptions,
+    wave: Wave,
     rays: &[Ray],
     blocked: &mut Vec<bool>,
     st: &mut Stats,
 ) {
     blocked.clear();
     blocked.resize(rays.len(), false);
-    crate::traverse::occluded(&w.bvh, opts.packet, rays, blocked);
+    crate::traverse::occluded(&w.bvh, wave.packet(opts), rays, blocked);
     st.shadow_rays += rays.len() as u64;
 }
 

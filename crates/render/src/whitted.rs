@@ -19,7 +19,7 @@ use crate::render::{
 };
 use crate::rng::{sample_key, uniform};
 use crate::scene::{MAX_LIGHTS, MAX_LIGHT_SAMPLES};
-use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertices};
+use crate::stages::{intersect, occluded, run_tile, EvalBatch, Vertices, Wave};
 use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_simd::Isa;
@@ -146,7 +146,7 @@ fn trace_pass(
         if a.paths.is_empty() {
             break;
         }
-        intersect(w, opts, &a.rays, &mut a.hits);
+        intersect(w, opts, Wave::Coherent, &a.rays, &mut a.hits);
         t = st.stage(Stage::Intersect, t);
         for ((p, r), h) in a.paths.iter().zip(&a.rays).zip(&a.hits) {
             if h.is_none() {
@@ -158,7 +158,7 @@ fn trace_pass(
         t = st.stage(Stage::Vertices, t);
         light_samples(w, opts.level, a, depth);
         t = st.stage(Stage::LightSampling, t);
-        occluded(w, opts, &a.shadow_rays, &mut a.blocked, st);
+        occluded(w, opts, Wave::Coherent, &a.shadow_rays, &mut a.blocked, st);
         t = st.stage(Stage::Shadow, t);
         direct_light(w, opts, a, acc, st);
         t = st.stage(Stage::Direct, t);

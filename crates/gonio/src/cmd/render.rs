@@ -58,8 +58,10 @@ pub struct Args {
     /// SIMD level of the BRDF kernel and the shading stages: scalar, sse4, avx2, avx512, neon, auto (or $GONIO_SIMD). The stages give the same bits at every level.
     #[arg(long, value_name = "LEVEL")]
     pub simd: Option<String>,
-    /// Rays per traversal packet: 1 (single rays), 4, 8 or 16 (needs SSE4.1/NEON, AVX2,
-    /// AVX-512). Default: the widest the CPU has. The image does not depend on it.
+    /// Rays per traversal packet of coherent rays (camera rays; Whitted's shadow and mirror
+    /// rays): 1 (single rays), 4, 8 or 16 (needs SSE4.1/NEON, AVX2, AVX-512). Default: the
+    /// widest the CPU has. The path tracer's later segments and shadow rays go one by one
+    /// (incoherent: faster so). The image does not depend on it.
     #[arg(long)]
     pub packet: Option<u32>,
     /// Trigonometry of the BRDF kernel.
