@@ -20,7 +20,7 @@ const BINS: usize = 16;
 const LEAF_MAX: usize = 4;
 const PARALLEL_MIN: usize = 4096;
 
-/// Most levels below the root of the binary tree (the 4-wide tree is no deeper). Median splits
+/// Most levels below the root of the binary tree (the 4-wide and 8-wide trees are no deeper). Median splits
 /// from `MAX_BVH_DEPTH − log2(n / 4)` on guarantee it for any input (the scene limit is
 /// 2^24 triangles, which balanced splits hold in 22 levels).
 pub const MAX_BVH_DEPTH: usize = 64;
@@ -150,19 +150,20 @@ fn pack_leaves(wide: &mut [Node4], tris: &[Tri]) -> Vec<Tri4> {
 
 /// Give the 8-wide tree's leaves the quads [`pack_leaves`] made for the 4-wide tree's: both
 /// trees have the binary tree's leaves, each known by its first triangle.
-fn share_leaves(wide: &[Node4], wide8: &mut [Node8]) {
-    let mut count_at = std::collections::HashMap::new();
+fn share_leaves(wide: &[Node4], wide8: &mut [Node8], triangles: usize) {
+    // Leaves hold disjoint, non-empty triangle ranges: first triangles are unique.
+    let mut count_at = vec![0; triangles];
     for node in wide {
         for c in 0..4 {
             if node.count[c] != 0 && node.count[c] != EMPTY {
-                count_at.insert(node.child[c], node.count[c]);
+                count_at[node.child[c] as usize] = node.count[c];
             }
         }
     }
     for node in wide8 {
         for c in 0..8 {
             if node.count[c] != 0 && node.count[c] != EMPTY {
-                node.count[c] = count_at[&node.child[c]];
+                node.count[c] = count_at[node.child[c] as usize];
             }
         }
     }
@@ -487,7 +488,7 @@ impl Bvh {
         let quads = pack_leaves(&mut wide, &tris);
         let mut wide8 = Vec::with_capacity(nodes.len() / 4 + 1);
         collapse(&nodes, &[0], &mut wide8);
-        share_leaves(&wide, &mut wide8);
+        share_leaves(&wide, &mut wide8, tris.len());
         Bvh {
             nodes,
             wide,

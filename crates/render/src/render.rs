@@ -135,7 +135,9 @@ pub struct RenderOptions {
     /// SIMD level of the BRDF kernel and of the shading stages' lanes (camera rays, shading
     /// vertices, point-light samples: the same bits at every level).
     pub level: Isa,
-    /// SIMD level of ray traversal: its lane count is the packet size (scalar: single rays).
+    /// SIMD level of ray traversal of coherent waves: its lane count is the packet size
+    /// (scalar: single rays). The path tracer's later segments and shadow rays go one by one
+    /// where single rays walk the 8-wide tree ([`crate::traverse::single_rays_are_wide`]).
     pub packet: Isa,
     pub trig: Trig,
     /// Worker threads; 0 means all cores (at most [`MAX_THREADS`]).

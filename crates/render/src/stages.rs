@@ -233,8 +233,9 @@ pub(crate) enum Wave {
     /// Neighbouring rays run nearly parallel (camera rays, point-light shadows, mirror
     /// reflections): in packets of the render's width.
     Coherent,
-    /// Neighbouring rays part at once (a path's later segments): one by one, which traverses
-    /// fewer nodes per ray (through the 8-wide tree where the CPU has AVX2).
+    /// Neighbouring rays part at once (a path's later segments): one by one where single rays
+    /// walk the 8-wide tree with AVX2 box tests (they then test fewer nodes per ray than
+    /// packets), else in packets as well.
     Incoherent,
 }
 
@@ -242,8 +243,10 @@ impl Wave {
     /// The traversal level of the wave's rays: the render's packets, or single rays.
     fn packet(self, opts: &RenderOptions) -> gonio_simd::Isa {
         match self {
-            Wave::Coherent => opts.packet,
-            Wave::Incoherent => gonio_simd::Isa::scalar(),
+            Wave::Incoherent if crate::traverse::single_rays_are_wide() => {
+                gonio_simd::Isa::scalar()
+            }
+            _ => opts.packet,
         }
     }
 }

@@ -20,7 +20,7 @@
 //! scenes, with and without frusta.
 //!
 //! Packet traversal falls back to single rays for a subtree when at most `FALLBACK` lanes
-//! still want it. A coherent packet tests inner nodes as a frustum (`frustum.rs`): one test
+//! still want it (they go on in the 4-wide tree, from that subtree). A coherent packet tests inner nodes as a frustum (`frustum.rs`): one test
 //! bounds all its lanes' for a node's four children (its inner children then carry all the
 //! lanes, so such a packet never falls back); leaves still get each lane's test.
 
@@ -234,23 +234,6 @@ fn near_far(node: &Node4, inv: [f32; 3], a: usize) -> (&[f32; 4], &[f32; 4]) {
     }
 }
 
-/// The used child slots of `node` (bit `c`: `count[c]` ≠ [`EMPTY`]), one SSE2 compare for
-/// the four.
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-#[inline(always)]
-fn used_slots_sse2(node: &Node4) -> u32 {
-    use std::arch::x86_64::*;
-    // SAFETY: SSE2 is enabled at compile time (every x86-64 CPU has it); the load is of the
-    // whole [u32; 4] array, unaligned.
-    unsafe {
-        let empty = _mm_cmpeq_epi32(
-            _mm_loadu_si128(node.count.as_ptr().cast()),
-            _mm_set1_epi32(EMPTY as i32),
-        );
-        !_mm_movemask_ps(_mm_castsi128_ps(empty)) as u32 & 0xf
-    }
-}
-
 /// [`slab4`] on SSE2: `maxps`/`minps` are the scalar `if x > t { x } else { t }` and
 /// `if y < t { y } else { t }`, NaN and signed zeros included.
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
@@ -262,7 +245,7 @@ fn slab4_sse2(node: &Node4, o: [f32; 3], inv: [f32; 3], t_min: f32, t_max: f32) 
     // loads and the store are of whole [f32; 4] / [u32; 4] arrays, 16 bytes, in their
     // unaligned forms.
     let hit = unsafe {
-        let used = used_slots_sse2(node);
+        let used = node.used;
         let mut tn = _mm_set1_ps(t_min);
         let mut tf = _mm_set1_ps(t_max);
         for a in 0..3 {
@@ -561,7 +544,8 @@ fn slab8<S: Simd>(
     t_min: f32,
     t_max: f32,
 ) -> (u32, [f32; 8]) {
-    debug_assert_eq!(S::LANES, 8);
+    // A constant per backend: folded away at 8 lanes.
+    assert_eq!(S::LANES, 8, "slab8 runs on 8 lanes");
     let mut tn = s.splat(t_min);
     let mut tf = s.splat(t_max);
     for a in 0..3 {
@@ -969,7 +953,7 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
 }
 
 /// Every ray of `tr` on its own through the 8-wide tree, its box tests on the 8 lanes of `s`
-/// ([`traverse_single8`]), with [`trace_all`]'s interval rules: its answers.
+/// ([`walk`] with [`Boxes8`]), with [`trace_all`]'s interval rules: its answers.
 #[inline(always)]
 fn trace_single8_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     if tr.bvh.wide8.is_empty() {
@@ -1085,6 +1069,17 @@ pub(crate) enum Width {
     /// The 4-wide tree (with SSE2 box tests on x86-64).
     #[cfg_attr(not(test), allow(dead_code))]
     Four,
+}
+
+/// Whether single rays walk the 8-wide tree with AVX2 box tests here (else the 4-wide one):
+/// what makes tracing incoherent rays one by one pay.
+///
+/// ```
+/// let wide = gonio_render::traverse::single_rays_are_wide();
+/// assert_eq!(wide, gonio_simd::Isa::new(gonio_simd::Level::Avx2).is_ok());
+/// ```
+pub fn single_rays_are_wide() -> bool {
+    single_ray_backend(Isa::scalar(), Width::Best).1
 }
 
 /// The backend a trace at `isa` runs on, and whether its rays go one by one through the
@@ -1806,6 +1801,43 @@ mod tests {
             }
             hits
         }
+    }
+
+    /// Where the CPU has AVX2, single rays do walk the 8-wide tree (so the 4-wide and 8-wide
+    /// comparisons of `single_ray_answers` compare two walks), also in a one-triangle scene
+    /// whose root is a leaf; an empty scene hits nothing.
+    #[test]
+    #[cfg_attr(not(gonio_cpu_avx2), ignore = "this CPU lacks avx2")]
+    fn single_rays_walk_the_8_wide_tree() {
+        gonio_simd::__level_under_test(gonio_simd::Level::Avx2);
+        assert!(single_rays_are_wide());
+        assert_eq!(
+            single_ray_backend(Isa::scalar(), Width::Best).0.level(),
+            gonio_simd::Level::Avx2
+        );
+        assert!(!single_ray_backend(Isa::scalar(), Width::Four).1);
+        let tri = Tri::new(
+            Vec3::new(-1.0, -1.0, 2.0),
+            Vec3::new(1.0, -1.0, 2.0),
+            Vec3::new(0.0, 1.0, 2.0),
+        );
+        let bvh = Bvh::build(&[tri]);
+        assert_eq!(bvh.wide8.len(), 1);
+        let ray = |x: f32| Ray {
+            o: Vec3::new(x, 0.0, 0.0),
+            d: Vec3::Z,
+            t_min: 0.0,
+            t_max: f32::INFINITY,
+        };
+        let rays = [ray(0.0), ray(3.0)];
+        let (hits, occ) = single_ray_answers(&bvh, &rays);
+        assert_eq!(hits[0].map(|h| (h.t, h.prim)), Some((2.0, 0)));
+        assert_eq!((hits[1], occ), (None, vec![true, false]));
+        let empty = Bvh::build(&[]);
+        assert_eq!(
+            single_ray_answers(&empty, &rays),
+            (vec![None, None], vec![false, false])
+        );
     }
 
     /// The 8-wide slab test gives the one-at-a-time answers bit for bit (AVX2's 8 lanes: the

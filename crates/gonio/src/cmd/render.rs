@@ -250,8 +250,15 @@ fn run_on_pool(a: Args) -> Result<()> {
     } else {
         a.threads
     };
+    let path_singles =
+        set.integrator == Integrator::Path && gonio_render::traverse::single_rays_are_wide();
     let packet_text = if packet.lanes() == 1 {
         "single rays".to_string()
+    } else if path_singles {
+        format!(
+            "camera rays in packets of {}, later rays one by one",
+            packet.lanes()
+        )
     } else {
         format!("packets of {} rays", packet.lanes())
     };

@@ -187,7 +187,7 @@ fn frustum4_sse2(node: &Node4, f: &Frustum) -> (u32, [f32; 4]) {
     // SAFETY: SSE2 is enabled at compile time (every x86-64 CPU has it); the loads and the
     // store are of whole [f32; 4] arrays in their unaligned forms.
     let hit = unsafe {
-        let used = super::used_slots_sse2(node);
+        let used = node.used;
         let mut tn = _mm_set1_ps(f.t_lo);
         let mut tf = _mm_set1_ps(f.t_hi);
         for a in 0..3 {

@@ -375,6 +375,12 @@ fn trace(a: &Args) -> Result<()> {
         "{res}² primary rays, pinhole, camera at distance 3, 60° field of view; median of {} runs",
         b.reps
     );
+    let wide = gonio_render::traverse::single_rays_are_wide();
+    outln!(
+        "single rays walk the {}-wide tree ({} box tests)",
+        if wide { 8 } else { 4 },
+        if wide { "8-lane AVX2" } else { "4-lane" }
+    );
     for (lanes, name, level) in rows {
         let Ok(level) = Isa::new(level) else {
             eprintln!("skipped {name}: this CPU lacks {level}");
@@ -405,7 +411,7 @@ fn trace(a: &Args) -> Result<()> {
             hit_fraction = hits as f64 / rays.len() as f64;
             let n = pool.current_num_threads();
             let mrays = rays.len() as f64 / secs / 1e6;
-            b.records.push(json!({"kernel": "trace", "impl": name, "lanes": lanes, "threads": n, "mrays_per_s": mrays, "triangles": tris.len(), "hit_fraction": hit_fraction, "rays": rays.len(), "seconds": secs, "level": level.name()}));
+            b.records.push(json!({"kernel": "trace", "impl": name, "lanes": lanes, "threads": n, "mrays_per_s": mrays, "triangles": tris.len(), "hit_fraction": hit_fraction, "rays": rays.len(), "seconds": secs, "level": level.name(), "tree_width": if lanes == 1 && wide { 8 } else { 4 }}));
             outln!("  {name:<9} {n} thread(s): {mrays:>7.2} Mrays/s ({:.3} s, hit fraction {hit_fraction:.3})", secs);
         }
     }
