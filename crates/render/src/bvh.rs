@@ -20,9 +20,9 @@ const BINS: usize = 16;
 const LEAF_MAX: usize = 4;
 const PARALLEL_MIN: usize = 4096;
 
-/// Most levels below the root of the binary tree (the 4-wide and 8-wide trees are no deeper). Median splits
-/// from `MAX_BVH_DEPTH − log2(n / 4)` on guarantee it for any input (the scene limit is
-/// 2^24 triangles, which balanced splits hold in 22 levels).
+/// Most levels below the root of the binary tree (the 4-wide and 8-wide trees are no
+/// deeper). Median splits from `MAX_BVH_DEPTH − log2(n / 4)` on guarantee it for any input
+/// (the scene limit is 2^24 triangles, which balanced splits hold in 22 levels).
 pub const MAX_BVH_DEPTH: usize = 64;
 
 /// Entries a traversal stack needs: at most three siblings wait per level of the 4-wide tree,

@@ -20,9 +20,10 @@
 //! scenes, with and without frusta.
 //!
 //! Packet traversal falls back to single rays for a subtree when at most `FALLBACK` lanes
-//! still want it (they go on in the 4-wide tree, from that subtree). A coherent packet tests inner nodes as a frustum (`frustum.rs`): one test
-//! bounds all its lanes' for a node's four children (its inner children then carry all the
-//! lanes, so such a packet never falls back); leaves still get each lane's test.
+//! still want it (they go on in the 4-wide tree, from that subtree). A coherent packet tests
+//! inner nodes as a frustum (`frustum.rs`): one test bounds all its lanes' for a node's four
+//! children (its inner children then carry all the lanes, so such a packet never falls
+//! back); leaves still get each lane's test.
 
 mod frustum;
 
