@@ -70,7 +70,7 @@ pub enum What {
     Paper,
     /// The paper's figure 2: the acos approximation error over [−1, 1] (fast and accurate), PNG.
     Figure2,
-    /// Primary-ray throughput on a 327,680-triangle icosphere at 2048², single rays and packets.
+    /// Primary-ray throughput on a 327,680-triangle icosphere at 2048², single rays and packets; then the incoherent second segments of the path-traced example frame.
     Trace,
     /// Evaluation speed of a measurement (--file): direct (reference, SIMD) and resampled.
     Measured,
@@ -332,7 +332,8 @@ fn figure2(path: &std::path::Path) -> Result<()> {
 
 /// `gonio bench trace`: level-7 icosphere (unit radius), camera at distance 3, 60° field of
 /// view, 2048² pixel-centre rays in 4×4 / 4×2 / 2×2 pixel blocks; Mrays/s single thread and on
-/// all threads, for single rays and packets of 4, 8, 16.
+/// all threads, for single rays and packets of 4, 8, 16; then incoherent rays
+/// ([`trace_incoherent`]).
 fn trace(a: &Args) -> Result<()> {
     use gonio_render::bvh::Bvh;
     use gonio_render::geometry::{Ray, Tri};
@@ -381,7 +382,7 @@ fn trace(a: &Args) -> Result<()> {
         if wide { 8 } else { 4 },
         if wide { "8-lane AVX2" } else { "4-lane" }
     );
-    for (lanes, name, level) in rows {
+    for &(lanes, name, level) in &rows {
         let Ok(level) = Isa::new(level) else {
             eprintln!("skipped {name}: this CPU lacks {level}");
             continue;
@@ -415,12 +416,55 @@ fn trace(a: &Args) -> Result<()> {
             outln!("  {name:<9} {n} thread(s): {mrays:>7.2} Mrays/s ({:.3} s, hit fraction {hit_fraction:.3})", secs);
         }
     }
+    trace_incoherent(a, &mut b, &rows, wide)?;
     if let Some(path) = &a.json {
         let doc = json!({"machine": machine(), "quick": a.quick, "results": b.records, "resolution": res});
         super::write_output(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
         eprintln!("wrote {}", path.display());
     }
     let _ = hit_fraction;
+    Ok(())
+}
+
+/// `gonio bench trace`'s incoherent rays: the path-traced example frame's second segments
+/// (`benchdata::bounce_rays`: 4 per pixel at 320 × 256, `--quick` 160 × 128), closest and any
+/// hit, one thread, for single rays and each packet width this CPU has.
+fn trace_incoherent(
+    a: &Args,
+    b: &mut Bench,
+    rows: &[(u32, &str, Level)],
+    wide: bool,
+) -> Result<()> {
+    use gonio_render::bvh::Bvh;
+    let (w, h) = if a.quick { (160, 128) } else { (320, 256) };
+    let mesh = gonio_render::benchdata::bounce_mesh();
+    let bvh = Bvh::build(&mesh.tris());
+    let rays = gonio_render::benchdata::bounce_rays(&bvh, w, h, 4);
+    outln!(
+        "{} second-segment rays of the path-traced example frame ({w}×{h}, 4 per pixel, one \
+         cosine-distributed bounce each: incoherent), {} triangles, one thread",
+        rays.len(),
+        mesh.triangles.len()
+    );
+    let (mut hits, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
+    for &(lanes, name, level) in rows {
+        let Ok(level) = Isa::new(level) else {
+            continue;
+        };
+        for any in [false, true] {
+            let secs = b.time(|| {
+                if any {
+                    gonio_render::traverse::occluded(&bvh, level, &rays, &mut occ);
+                } else {
+                    gonio_render::traverse::intersect(&bvh, level, &rays, &mut hits);
+                }
+            });
+            let mrays = rays.len() as f64 / secs / 1e6;
+            let query = if any { "any hit" } else { "closest hit" };
+            b.records.push(json!({"kernel": "trace-incoherent", "impl": name, "lanes": lanes, "threads": 1, "query": query, "mrays_per_s": mrays, "triangles": mesh.triangles.len(), "rays": rays.len(), "seconds": secs, "level": level.name(), "tree_width": if lanes == 1 && wide { 8 } else { 4 }}));
+            outln!("  {name:<9} {query:<11} {mrays:>7.2} Mrays/s ({secs:.3} s)");
+        }
+    }
     Ok(())
 }
 
