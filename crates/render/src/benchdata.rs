@@ -90,12 +90,7 @@ pub fn bounce_rays(bvh: &crate::bvh::Bvh, w: u32, h: u32, spp: u32) -> Vec<Ray> 
                 // Cosine-weighted about n (Malley: a disc point lifted to the hemisphere).
                 let (u1, u2) = (uniform(key, 2), uniform(key, 3));
                 let (rad, phi) = (u1.sqrt(), std::f32::consts::TAU * u2);
-                let a = if n.x.abs() > 0.9 {
-                    glam::Vec3::Y
-                } else {
-                    glam::Vec3::X
-                };
-                let (b1, b2) = (n.cross(a).normalize(), n.cross(n.cross(a).normalize()));
+                let (b1, b2) = n.any_orthonormal_pair();
                 let d = b1 * rad * phi.cos() + b2 * rad * phi.sin() + n * (1.0 - u1).sqrt();
                 out.push(Ray {
                     o: r.o + r.d * hit.t + n * 1e-4,
