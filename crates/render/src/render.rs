@@ -119,6 +119,12 @@ pub const MIN_THROUGHPUT: f32 = 1e-3;
 /// bounds a tile's rays, so memory and time do not grow with `max_depth`.
 pub const MAX_SECONDARY_RAYS_PER_SAMPLE: u32 = 64;
 
+/// Default tile edge in pixels. A Whitted pass at 1 spp is a whole tile, so 32 × 32 (1024
+/// camera rays) spreads the per-pass costs (each stage's setup, one BRDF batch per material)
+/// over four times the rays of 16 × 16 (BENCHMARKS.md, the Whitted frame: 0.92× the time and
+/// 0.95× the instructions); 64 × 64 saved few more instructions.
+pub const DEFAULT_TILE: u32 = 32;
+
 /// Most camera rays traced together (one wavefront) in a tile: a tile with more (many samples
 /// per pixel) runs in passes of whole pixels, which leaves each pixel's sum unchanged.
 pub const MAX_WAVE_CAMERA_RAYS: usize = 4096;
@@ -142,7 +148,8 @@ pub struct RenderOptions {
     pub trig: Trig,
     /// Worker threads; 0 means all cores (at most [`MAX_THREADS`]).
     pub threads: usize,
-    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`]); the image does not depend on it.
+    /// Tile edge in pixels (1..=[`MAX_IMAGE_SIDE`], default [`DEFAULT_TILE`]); the image does
+    /// not depend on it.
     pub tile: u32,
     /// The part to render; `None`: the whole image and every sample.
     pub shard: Option<Shard>,
@@ -266,7 +273,7 @@ impl Default for RenderOptions {
             packet: Isa::best(),
             trig: Trig::Accurate,
             threads: 0,
-            tile: 16,
+            tile: DEFAULT_TILE,
             shard: None,
             strategy: Strategy::Mis,
         }
