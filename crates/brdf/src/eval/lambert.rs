@@ -14,20 +14,40 @@ fn cos_above(v: [&[f32]; 3], i: usize) -> Option<f32> {
     (z > 0.0 && len.is_finite()).then(|| z / len)
 }
 
+/// Whether pair `i` of `v` is finite and above the horizon: [`cos_above`]'s test without
+/// its division (`|v|` is finite exactly when its square is), and without branches.
+#[inline(always)]
+fn above(v: [&[f32]; 3], i: usize) -> bool {
+    let (x, y, z) = (v[0][i], v[1][i], v[2][i]);
+    (z > 0.0) & (x * x + y * y + z * z).is_finite()
+}
+
 /// ρ/π per channel where both directions are above the horizon, else 0 (channel-major).
+/// Where every pair is active, without branches (diffuse floors take half a frame's shading
+/// points): the first channel's row takes 1 or 0 per pair, then each row is ρ/π times it.
 pub(super) fn eval(rho: &[f64], dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
     let n = dirs.len();
-    for i in 0..n {
-        if active.is_some_and(|a| !a[i]) {
-            continue;
+    // Cut to n, so that the loops need no bounds checks.
+    let (wi, wo) = (dirs.wi().map(|v| &v[..n]), dirs.wo().map(|v| &v[..n]));
+    let k = |r: &f64| (r / std::f64::consts::PI) as f32;
+    let Some(a) = active else {
+        let (first, rest) = out[..rho.len() * n].split_at_mut(n);
+        for (i, o) in first.iter_mut().enumerate() {
+            *o = f32::from(u8::from(above(wi, i) & above(wo, i)));
         }
-        let up = cos_above(dirs.wi(), i).is_some() && cos_above(dirs.wo(), i).is_some();
+        for (row, r) in rest.chunks_exact_mut(n).zip(&rho[1..]) {
+            for (o, &up) in row.iter_mut().zip(first.iter()) {
+                *o = up * k(r);
+            }
+        }
+        let k0 = k(&rho[0]);
+        first.iter_mut().for_each(|o| *o *= k0);
+        return;
+    };
+    for i in (0..n).filter(|&i| a[i]) {
+        let up = above(wi, i) & above(wo, i);
         for (c, r) in rho.iter().enumerate() {
-            out[c * n + i] = if up {
-                (r / std::f64::consts::PI) as f32
-            } else {
-                0.0
-            };
+            out[c * n + i] = if up { k(r) } else { 0.0 };
         }
     }
 }
@@ -121,6 +141,15 @@ mod tests {
             }
             let rp = b.pdf_reference(d(*wi), d(*wo)) as f32;
             assert!((p[i] - rp).abs() <= 1e-6, "pair {i}: pdf {} vs {rp}", p[i]);
+        }
+        // With a mask: the active pairs' values, the others left as they were.
+        let active: Vec<bool> = (0..n).map(|i| i % 3 != 1).collect();
+        let mut fm = vec![-1f32; 3 * n];
+        b.eval_batch(Isa::best(), dirs.dirs(), Some(&active), &mut fm)
+            .unwrap();
+        for (j, (&got, &all)) in fm.iter().zip(&f).enumerate() {
+            let want = if active[j % n] { all } else { -1.0 };
+            assert_eq!(got.to_bits(), want.to_bits(), "value {j} with a mask");
         }
         // Sampling: the same directions, densities and weights as the reference.
         let wi: [Vec<f32>; 3] = [0, 1, 2].map(|k| pairs.iter().map(|p| p.0[k]).collect());
