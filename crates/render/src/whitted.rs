@@ -240,18 +240,17 @@ fn direct_light(w: &World, opts: &RenderOptions, a: &mut Arena, acc: &mut [Vec3]
             .map_or(a.shadows.len(), |n| n.1 as usize);
         a.batch.clear();
         a.owners.clear();
-        for j in start as usize..end {
-            if !a.blocked[j] {
-                let sh = &a.shadows[j];
-                a.batch
-                    .dirs
-                    .push(sh.wi_local, a.verts.verts[sh.vertex as usize].wo_local);
-                a.owners.push(j as u32);
-            }
-        }
+        let open = (start..end as u32).filter(|&j| !a.blocked[j as usize]);
+        a.owners.extend(open);
         if a.owners.is_empty() {
             continue;
         }
+        let (shadows, verts) = (&a.shadows, &a.verts.verts);
+        let pair = |&j: &u32| {
+            let sh = &shadows[j as usize];
+            (sh.wi_local, verts[sh.vertex as usize].wo_local)
+        };
+        a.batch.dirs.extend_exact(a.owners.iter().map(pair));
         a.batch.run(w, opts, m as usize, false, st);
         let tint = w.scene.materials[m as usize].tint;
         for (bi, &k) in a.owners.iter().enumerate() {

@@ -116,6 +116,41 @@ impl DirBuf {
             self.wo[k].push(wo[k]);
         }
     }
+    /// Append pairs whose count is known: one length change per array instead of a capacity
+    /// check per value, which a renderer's per-pass batches of thousands of pairs feel.
+    ///
+    /// ```
+    /// use gonio_brdf::eval::DirBuf;
+    /// let mut buf = DirBuf::from_pairs([([0.0, 0.0, 1.0], [0.5, 0.0, 0.8])]);
+    /// buf.extend_exact([([0.6, 0.0, 0.8], [0.0, 0.0, 1.0])].into_iter());
+    /// assert_eq!(buf.dirs().wi()[0], &[0.0, 0.6]);
+    /// assert_eq!(buf.dirs().wo()[2], &[0.8, 1.0]);
+    /// ```
+    pub fn extend_exact(&mut self, pairs: impl ExactSizeIterator<Item = ([f32; 3], [f32; 3])>) {
+        let start = self.wi[0].len();
+        let end = start + pairs.len();
+        self.wi
+            .iter_mut()
+            .chain(&mut self.wo)
+            .for_each(|v| v.resize(end, 0.0));
+        let [a, b, c] = &mut self.wi;
+        let [d, e, f] = &mut self.wo;
+        let rows = a[start..]
+            .iter_mut()
+            .zip(&mut b[start..])
+            .zip(&mut c[start..])
+            .zip(
+                d[start..]
+                    .iter_mut()
+                    .zip(&mut e[start..])
+                    .zip(&mut f[start..]),
+            );
+        // An iterator that yields fewer pairs than it said leaves zeros; more are dropped.
+        for ((((x, y), z), ((u, v), w)), (i, o)) in rows.zip(pairs) {
+            (*x, *y, *z) = (i[0], i[1], i[2]);
+            (*u, *v, *w) = (o[0], o[1], o[2]);
+        }
+    }
     /// Remove every pair (keeping the allocations).
     pub fn clear(&mut self) {
         self.wi.iter_mut().chain(&mut self.wo).for_each(Vec::clear);
