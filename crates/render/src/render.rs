@@ -541,7 +541,7 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
         Image {
             width: iw,
             height: ih,
-            rgb: vec![Vec3::ZERO; (iw * ih) as usize],
+            rgb: black_pixels((iw * ih) as usize),
         },
         Stats::default(),
     ));
@@ -568,6 +568,36 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
     let (img, stats) = out.into_inner().unwrap_or_else(PoisonError::into_inner);
     (img, stats)
 }
+
+/// `n` black pixels, on huge pages where Linux gives them: a 1280 × 1024 image's 15.7 MB
+/// first touched in 4 KB pages takes 3,840 page faults, about 15 ms on the benchmark VM
+/// (against 2 ms in 2 MB pages), and tiles take them holding the image's lock.
+fn black_pixels(n: usize) -> Vec<Vec3> {
+    // Advised before the zeros are written: `vec!` would touch every page first.
+    let mut v = Vec::with_capacity(n);
+    advise_huge_pages(v.spare_capacity_mut());
+    v.resize(n, Vec3::ZERO);
+    v
+}
+
+/// Ask the kernel to back the whole pages of `v` with transparent huge pages.
+#[cfg(target_os = "linux")]
+fn advise_huge_pages<T>(v: &[T]) {
+    const PAGE: usize = 4096;
+    let start = (v.as_ptr() as usize).next_multiple_of(PAGE);
+    let end = (v.as_ptr() as usize + std::mem::size_of_val(v)) / PAGE * PAGE;
+    if end > start {
+        // SAFETY: MADV_HUGEPAGE only says how to back these pages of `v`'s own allocation:
+        // it changes neither their contents nor their protection, and where the kernel
+        // refuses (huge pages off) nothing changes, so its result is not needed.
+        unsafe {
+            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn advise_huge_pages<T>(_: &[T]) {}
 
 /// Run `f` on a pool of `threads` worker threads (at most [`MAX_THREADS`]; 0: rayon's global
 /// pool, all cores), so that everything it runs in parallel (a scene's load, the BVH build,
@@ -598,6 +628,22 @@ pub fn work_units(scene: &Scene, opts: &RenderOptions) -> u64 {
         Integrator::Whitted => tiles(&shard, opts).len() as u64,
         Integrator::Path => {
             shard.width() as u64 * shard.height() as u64 * shard.sample_count() as u64
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The image buffer is `n` black pixels whatever its size: empty, one pixel, and one
+    /// that spans several huge pages with a ragged end.
+    #[test]
+    fn black_pixels_are_black() {
+        for n in [0, 1, 3 << 19 | 5] {
+            let v = black_pixels(n);
+            assert_eq!(v.len(), n);
+            assert!(v.iter().all(|p| *p == Vec3::ZERO), "{n} pixels");
         }
     }
 }
