@@ -445,6 +445,18 @@ fn render_writes_png_and_exr_and_refuses_bad_input() {
     assert!(!o.status.success() && stderr(&o).contains(".png or .exr"));
     let o = gonio(&["render", "/no/scene.toml"], None);
     assert!(!o.status.success() && stderr(&o).contains("/no/scene.toml"));
+    // The statistics may not overwrite the image, under any spelling of its path.
+    let same = tmp("same.png");
+    let dotted = same.parent().unwrap().join(".").join("same.png");
+    let o = gonio(
+        &["render", "-o", s(&same), "--stats-json", s(&dotted)],
+        None,
+    );
+    assert!(
+        !o.status.success() && stderr(&o).contains("also the --output image") && !same.exists(),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! it (the renderer multiplies by cos θ at the surface).
 
 use crate::envmap::EnvMap;
-use crate::scene::{LightDesc, MAX_COORDINATE, MAX_LIGHT_SAMPLES};
+use crate::scene::{unit_direction, LightDesc, MAX_COORDINATE, MAX_LIGHT_SAMPLES};
 use glam::Vec3;
 use std::sync::Arc;
 
@@ -70,13 +70,6 @@ fn point(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
     ))
 }
 
-/// A direction, normalised: finite and not zero.
-fn direction(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
-    v3(v)
-        .try_normalize()
-        .ok_or_else(|| format!("{key} {v:?}: must be finite and not zero"))
-}
-
 /// Most of any emitted quantity per channel (a light's intensity, irradiance or radiance, the
 /// background): far below f32's overflow, so that sums of samples stay finite (a background
 /// of 1e38 gave infinite pixels). Environment maps have [`crate::envmap::MAX_ENVMAP_RADIANCE`].
@@ -126,7 +119,7 @@ impl Light {
                 }
                 Light::Spot {
                     p: point("position", position)?,
-                    dir: direction("direction", dir)?,
+                    dir: unit_direction("direction", dir)?,
                     intensity: emission("intensity", intensity)?,
                     cos_outer: (angle / 2.0).to_radians().cos(),
                     // A falloff wider than the half-angle softens the whole cone.
@@ -137,7 +130,7 @@ impl Light {
                 direction: dir,
                 irradiance,
             } => Light::Directional {
-                to_light: -direction("direction", dir)?,
+                to_light: -unit_direction("direction", dir)?,
                 irradiance: emission("irradiance", irradiance)?,
             },
             LightDesc::Rect {

@@ -456,8 +456,9 @@ pub enum BrdfDesc {
         ks: [f32; 3],
         n: f32,
     },
-    /// No diffuse/glossy part (a pure mirror or glass).
-    None,
+    /// No diffuse/glossy part (a pure mirror or glass). A struct variant without fields, so
+    /// that serde refuses unknown keys beside its type as it does for the others.
+    None {},
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -940,15 +941,29 @@ fn point(file: &str, what: &str, key: &str, v: [f32; 3]) -> Result<(), SceneErro
     ))
 }
 
-/// A direction: finite and long enough to normalise.
-fn direction(file: &str, what: &str, key: &str, v: [f32; 3]) -> Result<(), SceneError> {
-    if v3(v).is_finite() && v3(v).try_normalize().is_some() {
-        return Ok(());
+/// Shortest and longest direction vectors a scene may give (`up`, `tangent`, a light's
+/// `direction`): within them a squared length is a finite normal f32, so normalising is exact
+/// to rounding, where a longer or shorter one would overflow to ∞ or fall to 0.
+pub const DIRECTION_LENGTH: [f32; 2] = [1e-18, 1e18];
+
+/// `v` normalised, if it is a direction the scene takes ([`DIRECTION_LENGTH`]); the error
+/// names `key` and says why.
+pub(crate) fn unit_direction(key: &str, v: [f32; 3]) -> Result<Vec3, String> {
+    let len = v3(v).as_dvec3().length();
+    let [lo, hi] = DIRECTION_LENGTH;
+    if v3(v).is_finite() && len >= lo as f64 && len <= hi as f64 {
+        return Ok(v3(v).normalize());
     }
-    Err(invalid(
-        file,
-        format!("{what}: {key} {v:?}: must be finite and not zero"),
+    Err(format!(
+        "{key} {v:?}: a direction must be finite, with a length in [{lo:e}, {hi:e}] (DIRECTION_LENGTH)"
     ))
+}
+
+/// A direction the scene takes ([`unit_direction`]).
+fn direction(file: &str, what: &str, key: &str, v: [f32; 3]) -> Result<(), SceneError> {
+    unit_direction(key, v)
+        .map(|_| ())
+        .map_err(|e| invalid(file, format!("{what}: {e}")))
 }
 
 fn refl(v: Option<&Vec<f64>>, default: f64) -> Vec<f64> {
@@ -1662,9 +1677,18 @@ fn material_source(
             let t = generate(&model, &g).map_err(|e| invalid(file, format!("{what}: {e}")))?;
             Source::Table(t)
         }
-        BrdfDesc::Lambert { albedo } => Source::Model(Model::Lambert {
-            rho: albedo.iter().map(|&x| x as f64).collect(),
-        }),
+        BrdfDesc::Lambert { albedo } => {
+            // Checked here, so that the error names the scene's key and value, not the model's.
+            if let Some(x) = albedo.iter().find(|x| !(0.0..=1.0).contains(*x)) {
+                return Err(invalid(
+                    file,
+                    format!("{what}: albedo = {x}: must lie in [0, 1]"),
+                ));
+            }
+            Source::Model(Model::Lambert {
+                rho: albedo.iter().map(|&x| x as f64).collect(),
+            })
+        }
         BrdfDesc::Phong { kd, ks, n } => Source::Model(Model::Phong {
             kd: kd.iter().map(|&x| x as f64).collect(),
             ks: ks.iter().map(|&x| x as f64).collect(),
@@ -1675,7 +1699,7 @@ fn material_source(
             ks: ks.iter().map(|&x| x as f64).collect(),
             n: *n as f64,
         }),
-        BrdfDesc::None => return Ok(None),
+        BrdfDesc::None {} => return Ok(None),
     };
 
     Ok(Some(src))

@@ -272,8 +272,30 @@ fn invalid_values_are_errors_naming_the_key() {
     let material = |extra: &str| with(brdf, &format!("{brdf}\n{extra}"));
     bad(
         &material("tangent = [0.0, 0.0, 0.0]"),
-        &["material 'm'", "tangent", "not zero"],
+        &["material 'm'", "tangent", "a length in [1e-18, 1e18]"],
     );
+    // Directions: refused with the reason where their squared length would overflow or
+    // vanish, taken (normalised) anywhere inside that range however long or short.
+    let camera = "look_at = [0.0, 0.0, 0.5]";
+    bad(
+        &with(camera, &format!("{camera}\nup = [0.0, 0.0, 3e38]")),
+        &["camera", "up", "a length in [1e-18, 1e18]"],
+    );
+    bad(
+        &with(camera, &format!("{camera}\nup = [0.0, 0.0, 1e-30]")),
+        &["camera", "up", "a length in"],
+    );
+    let sun = |d: &str| {
+        format!("{ok}\n[[light]]\ntype = \"directional\"\ndirection = {d}\nirradiance = [1.0, 1.0, 1.0]\n")
+    };
+    bad(&sun("[0.0, 0.0, -1e38]"), &["direction", "a length in"]);
+    let far = load(&sun("[0.0, 0.0, -1e18]")).expect("a long direction");
+    let near = load(&sun("[0.0, 0.0, -1e-18]")).expect("a short direction");
+    assert_eq!(
+        format!("{:?}", far.lights[1]),
+        format!("{:?}", near.lights[1])
+    );
+    load(&with(camera, &format!("{camera}\nup = [0.0, 0.0, 1e18]"))).expect("a long up");
     bad(
         &material("tangent = [nan, 0.0, 0.0]"),
         &["material 'm'", "tangent"],
@@ -292,6 +314,17 @@ fn invalid_values_are_errors_naming_the_key() {
         &["create energy"],
     );
     bad(&material("tint = [-1.0, 1.0, 1.0]"), &["tint"]);
+    bad(
+        &with("albedo = [0.5, 0.5, 0.5]", "albedo = [-0.1, 0.5, 0.5]"),
+        &["material 'm'", "albedo = -0.1:", "[0, 1]"],
+    );
+    // A material without a BRDF refuses keys beside its type, as the other types do.
+    bad(
+        &with(brdf, r#"brdf = { type = "none", wibble = 1 }"#),
+        &["wibble"],
+    );
+    let none = with(brdf, "brdf = { type = \"none\" }\nmirror = [0.9, 0.9, 0.9]");
+    assert!(load(&none).is_ok());
     bad(
         &material("incidence = \"camera\""),
         &["line", "camera", "`light` or `viewer`"],
@@ -353,7 +386,7 @@ fn invalid_values_are_errors_naming_the_key() {
             brdf,
             r#"brdf = { type = "lambert", albedo = [nan, 0.5, 0.5] }"#,
         ),
-        &["material 'm'", "rho"],
+        &["material 'm'", "albedo = NaN"],
     );
     bad(
         &with(

@@ -43,6 +43,19 @@ pub fn check_output(path: &Path, flag: Option<&str>) -> Result<()> {
     })
 }
 
+/// Whether two output paths name the same file: equal, or equal once their directories are
+/// resolved (`o.png` and `./o.png`). Files that do not exist yet compare by directory and name.
+pub fn same_output(a: &Path, b: &Path) -> bool {
+    let resolved = |p: &Path| {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        Some(dir.canonicalize().ok()?.join(p.file_name()?))
+    };
+    a == b || resolved(a).is_some_and(|x| Some(x) == resolved(b))
+}
+
 /// A progress bar on stderr for `len` steps of `label` (hidden when `show` is false; indicatif
 /// also hides it when stderr is not a terminal).
 pub fn progress(len: u64, label: &str, show: bool) -> indicatif::ProgressBar {

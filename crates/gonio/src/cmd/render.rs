@@ -164,6 +164,12 @@ fn run_on_pool(a: Args) -> Result<()> {
     super::check_output(&a.output, Some("--output"))?;
     if let Some(p) = a.stats_json.as_deref().filter(|p| *p != Path::new("-")) {
         super::check_output(p, Some("--stats-json"))?;
+        if super::same_output(p, &a.output) {
+            bail!(
+                "--stats-json {} is also the --output image: give the statistics another file",
+                p.display()
+            );
+        }
     }
     let t_start = Instant::now();
     let overrides = Overrides {
