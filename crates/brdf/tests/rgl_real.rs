@@ -611,6 +611,23 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
             }),
         ),
         (
+            // A sweep: zeros everywhere were read as a black material.
+            "ndf",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "ndf").unwrap();
+                f.data.iter_mut().for_each(|b| *b = 0);
+            }),
+        ),
+        (
+            // A sweep: an incidence below the horizon (3 rad) was taken.
+            "theta_i",
+            Box::new(|t| {
+                let f = t.fields.iter_mut().find(|f| f.name == "theta_i").unwrap();
+                let n = f.data.len();
+                f.data[n - 4..].copy_from_slice(&3f32.to_le_bytes());
+            }),
+        ),
+        (
             // Finite values whose sum overflows f32: the normalised CDF would be NaN.
             "vndf",
             Box::new(|t| {

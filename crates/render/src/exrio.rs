@@ -2,7 +2,7 @@
 //! atomically, read back with their metadata, and shards merged into the whole render.
 
 use crate::render::{Image, Shard};
-use crate::scene::{Settings, MAX_IMAGE_PIXELS};
+use crate::scene::{Settings, MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE, MAX_SPP};
 use exr::prelude::{
     AttributeValue, Encoding, Image as ExrImage, Layer, LayerAttributes, ReadChannels, ReadLayers,
     SpecificChannels, Text, Vec2, WritableImage,
@@ -400,6 +400,13 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
             info.crop, info.size
         ));
     }
+    // No render makes a larger image or takes more samples (a sweep found such parts merged).
+    if info.size.iter().any(|&n| n > MAX_IMAGE_SIDE) || b > MAX_SPP {
+        return Err(format!(
+            "{name}: metadata beyond any render: an image {:?} (at most {MAX_IMAGE_SIDE} a side), samples {a}..{b} (at most {MAX_SPP})",
+            info.size
+        ));
+    }
     if (part.width, part.height) != (x1 - x0, y1 - y0) {
         return Err(format!(
             "{name}: the image is {}×{} but its crop {:?} is {}×{}",
@@ -632,6 +639,35 @@ mod tests {
         let err =
             merge(&[("a", part([0, 1], 1.0, 0.5)), ("b", part([1, 2], 2.0, 0.5))]).unwrap_err();
         assert!(err.contains("exposures"), "{err}");
+        // Sizes and sample counts beyond any render's (a sweep merged a 2³² − 1 square).
+        let beyond = |size: [u32; 2], crop: [u32; 4], samples: [u32; 2]| {
+            let info = ShardInfo {
+                size,
+                crop,
+                samples,
+                seed: 0,
+                scene: "s".into(),
+                exposure: 1.0,
+            };
+            let img = Image {
+                width: 2,
+                height: 1,
+                rgb: vec![Vec3::splat(0.5); 2],
+            };
+            let p = decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap();
+            merge(&[("big.exr", p)]).unwrap_err()
+        };
+        let m = u32::MAX;
+        for err in [
+            beyond([m, m], [m - 2, m - 1, m, m], [0, 1]),
+            beyond([MAX_IMAGE_SIDE + 1, 1], [0, 0, 2, 1], [0, 1]),
+            beyond([2, 1], [0, 0, 2, 1], [0, MAX_SPP + 1]),
+        ] {
+            assert!(
+                err.contains("big.exr") && err.contains("beyond any render"),
+                "{err}"
+            );
+        }
     }
 
     /// A chunk whose coordinates were changed (so one place is decoded twice, another never)

@@ -113,7 +113,13 @@ fn read_block(
             let has_tis = is(t.peek(), "tis");
             if has_tis {
                 t.bump();
-                let (v, _) = t.number("the TIS value")?;
+                let (v, l) = t.number("the TIS value")?;
+                if v < 0.0 {
+                    return Err(err(
+                        l,
+                        format!("TIS {v} of rotation {rot}°, incidence {aoi}° is negative: the total integrated scatter is a fraction of the incident power"),
+                    ));
+                }
                 tis[r * c.aoi.len() + a] = Some(v as f32);
             }
             let what = format!("the data of rotation {rot}°, incidence {aoi}°");
@@ -609,6 +615,12 @@ mod tests {
             &SMALL.replace("5 6\n", "5 6 6.5\n"),
             20,
             "too many values in the data of rotation 0°, incidence 10°",
+        );
+        // A sweep: a negative TIS was taken.
+        fails(
+            &SMALL.replace("TIS 0.25", "TIS -5"),
+            21,
+            "TIS -5 of rotation 0°, incidence 40° is negative",
         );
         let no_tis = SMALL.replace("TIS 0.5\n", "").replace("TIS 0.25\n", "");
         fails(&no_tis.replace("11 12\n", "11 12 13\n"), 22, "DataEnd");

@@ -18,6 +18,10 @@ use std::f64::consts::{PI, TAU};
 /// NDF / (4σ), and a microfacet surface's projected area is of order 1.
 pub const MIN_SIGMA: f32 = 1e-6;
 
+/// Largest elevation of incidence a measurement may list: π/2 rounded up to f32, as files
+/// that measure up to the horizon store it.
+pub const MAX_THETA_I: f32 = std::f32::consts::FRAC_PI_2;
+
 /// Samples per side of the adjoint luminance grid ([`RglBrdf::adjoint_grid`]), as many as the
 /// RGL database's reflectance grids have.
 pub const ADJOINT_GRID: usize = 32;
@@ -504,6 +508,16 @@ impl RglBrdf {
                 )));
             }
         }
+        // Elevations of incidence lie on the upper hemisphere (to f32 rounding of π/2).
+        if let Some(x) = p
+            .theta_i
+            .iter()
+            .find(|&&x| !(0.0..=MAX_THETA_I).contains(&x))
+        {
+            return Err(invalid(format!(
+                "theta_i value {x} rad lies outside [0, π/2]: incidence comes from above"
+            )));
+        }
         let ndf = Grid2::new(&p.ndf.0, p.ndf.1[1], p.ndf.1[0], false, "ndf")?;
         let sigma = Grid2::new(&p.sigma.0, p.sigma.1[1], p.sigma.1[0], false, "sigma")?;
         if p.jacobian {
@@ -516,6 +530,13 @@ impl RglBrdf {
             }
             if let Some(i) = p.ndf.0.iter().position(|&v| v < 0.0) {
                 return Err(invalid(format!("'ndf' value {i} is {} < 0", p.ndf.0[i])));
+            }
+            // A distribution of normals integrates to one: all zeros would be a black
+            // material no measurement gives.
+            if p.ndf.0.iter().all(|&v| v == 0.0) {
+                return Err(invalid(
+                    "'ndf' is zero everywhere: no distribution of normals".into(),
+                ));
             }
         }
         let per_incidence = |what: &str, shape: [usize; 4], data: &[f32]| -> Result<Grid2> {
