@@ -1386,14 +1386,26 @@ impl Scene {
             .collect();
         let objects = meshes.into_iter().zip(object_material).collect();
         let mut materials = Vec::with_capacity(d.materials.len());
+        // Materials with the same BRDF description (a file under several tints or readings)
+        // share one loaded, prepared BRDF: loading an RGL file takes tens of ms, resampling
+        // one seconds.
+        let mut loaded: std::collections::HashMap<String, Option<PreparedBrdf>> =
+            std::collections::HashMap::new();
         for m in &d.materials {
             let what = format!("material '{}'", m.name);
-            let brdf = material_source(&d, &m.brdf, &what, file, base)?;
-            // Preparing validates a model's parameters and builds a table's kernel axes.
-            let brdf = brdf
-                .map(PreparedBrdf::new)
-                .transpose()
-                .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+            let key = format!("{:?}", m.brdf);
+            let brdf = match loaded.get(&key) {
+                Some(b) => b.clone(),
+                None => {
+                    let brdf = material_source(&d, &m.brdf, &what, file, base)?;
+                    // Preparing validates a model's parameters and builds a table's axes.
+                    let brdf = brdf
+                        .map(PreparedBrdf::new)
+                        .transpose()
+                        .map_err(|e| invalid(file, format!("{what}: {e}")))?;
+                    loaded.entry(key).or_insert(brdf).clone()
+                }
+            };
             let table_specular = specular_rgb(brdf.as_ref());
             let own_mirror = v3(m.mirror);
             let transmission = v3(m.transmission);

@@ -518,6 +518,26 @@ fn invalid_values_are_errors_naming_the_key() {
 }
 
 /// Issue 10.7: command-line overrides go in before the settings are checked.
+/// Materials that describe the same BRDF share one loaded copy; others do not.
+#[test]
+fn materials_with_one_brdf_share_it() {
+    let lambert = |name: &str, a: f32| {
+        format!("[[material]]\nname = \"{name}\"\nbrdf = {{ type = \"lambert\", albedo = [{a}, {a}, {a}] }}\ntint = [1.0, 0.5, 0.5]\n")
+    };
+    let text = format!(
+        "{HEAD}{QUAD}{}{}{}",
+        lambert("m2", 0.5),
+        lambert("m3", 0.25),
+        "[[material]]\nname = \"m4\"\nbrdf = { type = \"none\" }\nmirror = [0.9, 0.9, 0.9]\n"
+    );
+    let s = load(&text).unwrap();
+    let b = |i: usize| s.materials[i].brdf.as_ref().unwrap();
+    assert!(b(0).shares_source_with(b(1)), "m and m2 have one BRDF");
+    assert!(!b(0).shares_source_with(b(2)), "m3's albedo differs");
+    assert_eq!(s.materials[1].tint, glam::Vec3::new(1.0, 0.5, 0.5));
+    assert!(s.materials[3].brdf.is_none());
+}
+
 #[test]
 fn overrides_apply_before_checks() {
     let text = format!("{HEAD}{QUAD}").replace("width = 32", "width = 0");

@@ -348,6 +348,21 @@ impl PreparedBrdf {
         &self.channels
     }
 
+    /// Whether `self` and `other` are one prepared source (clones of one another, whatever
+    /// their batch options), not merely equal ones.
+    ///
+    /// ```
+    /// use gonio_brdf::model::{Model, Source};
+    /// use gonio_brdf::PreparedBrdf;
+    /// let grey = || Source::Model(Model::Lambert { rho: vec![0.5] });
+    /// let a = PreparedBrdf::new(grey()).unwrap();
+    /// assert!(a.shares_source_with(&a.clone()));
+    /// assert!(!a.shares_source_with(&PreparedBrdf::new(grey()).unwrap()));
+    /// ```
+    pub fn shares_source_with(&self, other: &PreparedBrdf) -> bool {
+        Arc::ptr_eq(&self.inner, &other.inner)
+    }
+
     /// Number of channels: `eval` writes this many values per direction pair.
     pub fn channel_count(&self) -> usize {
         self.channels.count()
