@@ -401,9 +401,10 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
         ));
     }
     // No render makes a larger image or takes more samples (a sweep found such parts merged).
-    if info.size.iter().any(|&n| n > MAX_IMAGE_SIDE) || b > MAX_SPP {
+    let pixels = info.size[0] as u64 * info.size[1] as u64;
+    if info.size.iter().any(|&n| n > MAX_IMAGE_SIDE) || pixels > MAX_IMAGE_PIXELS || b > MAX_SPP {
         return Err(format!(
-            "{name}: metadata beyond any render: an image {:?} (at most {MAX_IMAGE_SIDE} a side), samples {a}..{b} (at most {MAX_SPP})",
+            "{name}: metadata beyond any render: an image {:?} (at most {MAX_IMAGE_SIDE} a side, {MAX_IMAGE_PIXELS} pixels), samples {a}..{b} (at most {MAX_SPP})",
             info.size
         ));
     }
@@ -662,6 +663,7 @@ mod tests {
             beyond([m, m], [m - 2, m - 1, m, m], [0, 1]),
             beyond([MAX_IMAGE_SIDE + 1, 1], [0, 0, 2, 1], [0, 1]),
             beyond([2, 1], [0, 0, 2, 1], [0, MAX_SPP + 1]),
+            beyond([MAX_IMAGE_SIDE, MAX_IMAGE_SIDE], [0, 0, 2, 1], [0, 1]),
         ] {
             assert!(
                 err.contains("big.exr") && err.contains("beyond any render"),

@@ -122,7 +122,7 @@ pub const MAX_SECONDARY_RAYS_PER_SAMPLE: u32 = 64;
 /// Default tile edge in pixels. A Whitted pass at 1 spp is a whole tile, so 32 × 32 (1024
 /// camera rays) spreads the per-pass costs (each stage's setup, one BRDF batch per material)
 /// over four times the rays of 16 × 16 (BENCHMARKS.md, the Whitted frame: 0.92× the time and
-/// 0.95× the instructions); 64 × 64 saved few more instructions.
+/// 0.95× the render's instructions); 64 × 64 saved few more instructions.
 pub const DEFAULT_TILE: u32 = 32;
 
 /// Most camera rays traced together (one wavefront) in a tile: a tile with more (many samples
@@ -569,9 +569,9 @@ pub fn render(w: &World, opts: &RenderOptions, progress: &(dyn Fn(u64) + Sync)) 
     (img, stats)
 }
 
-/// `n` black pixels, on huge pages where Linux gives them: a 1280 × 1024 image's 15.7 MB
-/// first touched in 4 KB pages takes 3,840 page faults, about 15 ms on the benchmark VM
-/// (against 2 ms in 2 MB pages), and tiles take them holding the image's lock.
+/// `n` black pixels, on huge pages where Linux gives them: writing the zeros of a
+/// 1280 × 1024 image's 15.7 MB in 4 KB pages takes 3,840 page faults, about 15 ms on the
+/// benchmark VM (against 2 ms in 2 MB pages), on one thread before any tile runs.
 fn black_pixels(n: usize) -> Vec<Vec3> {
     // Advised before the zeros are written: `vec!` would touch every page first.
     let mut v = Vec::with_capacity(n);
@@ -583,9 +583,14 @@ fn black_pixels(n: usize) -> Vec<Vec3> {
 /// Ask the kernel to back the whole pages of `v` with transparent huge pages.
 #[cfg(target_os = "linux")]
 fn advise_huge_pages<T>(v: &[T]) {
-    const PAGE: usize = 4096;
-    let start = (v.as_ptr() as usize).next_multiple_of(PAGE);
-    let end = (v.as_ptr() as usize + std::mem::size_of_val(v)) / PAGE * PAGE;
+    // SAFETY: sysconf only reads a system constant.
+    let page = match unsafe { libc::sysconf(libc::_SC_PAGESIZE) } {
+        p if p > 0 => p as usize,
+        _ => return,
+    };
+    // Whole pages inside `v` only (the kernel would round a ragged end outwards).
+    let start = (v.as_ptr() as usize).next_multiple_of(page);
+    let end = (v.as_ptr() as usize + std::mem::size_of_val(v)) / page * page;
     if end > start {
         // SAFETY: MADV_HUGEPAGE only says how to back these pages of `v`'s own allocation:
         // it changes neither their contents nor their protection, and where the kernel

@@ -517,7 +517,6 @@ fn invalid_values_are_errors_naming_the_key() {
     bad(&many, &["8193 samples", "MAX_LIGHT_SAMPLES"]);
 }
 
-/// Issue 10.7: command-line overrides go in before the settings are checked.
 /// Materials that describe the same BRDF share one loaded copy; others do not.
 #[test]
 fn materials_with_one_brdf_share_it() {
@@ -538,6 +537,7 @@ fn materials_with_one_brdf_share_it() {
     assert!(s.materials[3].brdf.is_none());
 }
 
+/// Issue 10.7: command-line overrides go in before the settings are checked.
 #[test]
 fn overrides_apply_before_checks() {
     let text = format!("{HEAD}{QUAD}").replace("width = 32", "width = 0");

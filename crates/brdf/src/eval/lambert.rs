@@ -24,24 +24,32 @@ fn above(v: [&[f32]; 3], i: usize) -> bool {
 
 /// ρ/π per channel where both directions are above the horizon, else 0 (channel-major).
 /// Where every pair is active, without branches (diffuse floors take half a frame's shading
-/// points): the first channel's row takes 1 or 0 per pair, then each row is ρ/π times it.
+/// points): the first channel's row takes 1 or 0 per pair, then each row ρ/π where it is 1.
 pub(super) fn eval(rho: &[f64], dirs: Dirs, active: Option<&[bool]>, out: &mut [f32]) {
     let n = dirs.len();
     // Cut to n, so that the loops need no bounds checks.
     let (wi, wo) = (dirs.wi().map(|v| &v[..n]), dirs.wo().map(|v| &v[..n]));
     let k = |r: &f64| (r / std::f64::consts::PI) as f32;
     let Some(a) = active else {
+        if n == 0 {
+            // (chunks of zero pairs are not a thing)
+            return;
+        }
         let (first, rest) = out[..rho.len() * n].split_at_mut(n);
         for (i, o) in first.iter_mut().enumerate() {
             *o = f32::from(u8::from(above(wi, i) & above(wo, i)));
         }
+        // Selects, not products: 0 · (−0.0) would be −0.0 where the masked path writes +0.
         for (row, r) in rest.chunks_exact_mut(n).zip(&rho[1..]) {
+            let kr = k(r);
             for (o, &up) in row.iter_mut().zip(first.iter()) {
-                *o = up * k(r);
+                *o = if up != 0.0 { kr } else { 0.0 };
             }
         }
         let k0 = k(&rho[0]);
-        first.iter_mut().for_each(|o| *o *= k0);
+        first
+            .iter_mut()
+            .for_each(|o| *o = if *o != 0.0 { k0 } else { 0.0 });
         return;
     };
     for i in (0..n).filter(|&i| a[i]) {
@@ -142,6 +150,47 @@ mod tests {
             let rp = b.pdf_reference(d(*wi), d(*wo)) as f32;
             assert!((p[i] - rp).abs() <= 1e-6, "pair {i}: pdf {} vs {rp}", p[i]);
         }
+        // Exactly ρ/π or +0 per channel, one channel or three, −0.0 included (it validates),
+        // with and without a mask.
+        for rho in [vec![0.0, -0.0, 1.0], vec![0.3]] {
+            let b = PreparedBrdf::new(Source::Model(Model::Lambert { rho: rho.clone() })).unwrap();
+            let c = rho.len();
+            let (mut f, mut g) = (vec![7f32; c * n], vec![7f32; c * n]);
+            b.eval_batch(Isa::best(), dirs.dirs(), None, &mut f)
+                .unwrap();
+            let all = vec![true; n];
+            b.eval_batch(Isa::best(), dirs.dirs(), Some(&all), &mut g)
+                .unwrap();
+            for (i, (wi, wo)) in pairs.iter().enumerate() {
+                let mut r = vec![0f32; c];
+                b.eval_reference(d(*wi), d(*wo), &mut r);
+                // Each ρ has a channel above 0, whose reference value says where both are up.
+                let up = r.iter().any(|&v| v != 0.0);
+                for (ch, x) in rho.iter().enumerate() {
+                    let want = if up {
+                        (x / std::f64::consts::PI) as f32
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(
+                        f[ch * n + i].to_bits(),
+                        want.to_bits(),
+                        "pair {i} channel {ch}"
+                    );
+                    assert_eq!(
+                        g[ch * n + i].to_bits(),
+                        want.to_bits(),
+                        "pair {i} channel {ch}"
+                    );
+                }
+            }
+        }
+        // An empty batch, with and without a mask.
+        let none = DirBuf::default();
+        b.eval_batch(Isa::best(), none.dirs(), None, &mut [])
+            .unwrap();
+        b.eval_batch(Isa::best(), none.dirs(), Some(&[]), &mut [])
+            .unwrap();
         // With a mask: the active pairs' values, the others left as they were.
         let active: Vec<bool> = (0..n).map(|i| i % 3 != 1).collect();
         let mut fm = vec![-1f32; 3 * n];

@@ -208,6 +208,10 @@ pub fn parse(bytes: &[u8]) -> Result<Table> {
     };
     let tis = if flags & FLAG_TIS != 0 {
         let v = c.f32s(lens[0] * lens[1] * nch, "the TIS values")?;
+        // As the Zemax reader: the total integrated scatter is a fraction, never negative.
+        if let Some((i, x)) = v.iter().enumerate().find(|(_, &x)| x < 0.0) {
+            return Err(perr(format!("TIS value {i} is {x}: it cannot be negative")));
+        }
         Some(v.into_iter().map(|x| x.is_finite().then_some(x)).collect())
     } else {
         None
@@ -305,6 +309,11 @@ mod tests {
         assert_eq!(b.len() % 4, 0);
         let back = parse(&b).unwrap();
         assert_eq!(back, t);
+        // A negative TIS is refused, as the Zemax reader refuses it.
+        let mut neg = t.clone();
+        neg.tis.as_mut().unwrap()[3] = Some(-0.5);
+        let e = parse(&write(&neg)).unwrap_err().to_string();
+        assert!(e.contains("TIS value 3 is -0.5"), "{e}");
         // A spectral 3D table too.
         let axes = t.axes().clone();
         let mut axes3 = axes.clone();

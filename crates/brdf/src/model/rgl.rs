@@ -18,9 +18,9 @@ use std::f64::consts::{PI, TAU};
 /// NDF / (4σ), and a microfacet surface's projected area is of order 1.
 pub const MIN_SIGMA: f32 = 1e-6;
 
-/// Largest elevation of incidence a measurement may list: π/2 rounded up to f32, as files
-/// that measure up to the horizon store it.
-pub const MAX_THETA_I: f32 = std::f32::consts::FRAC_PI_2;
+/// Largest elevation of incidence a measurement may list: π/2 and a few f32 ulps (the RGL
+/// files store their last one an ulp below π/2; a value computed in f32 may land just above).
+pub const MAX_THETA_I: f32 = std::f32::consts::FRAC_PI_2 + 1e-6;
 
 /// Samples per side of the adjoint luminance grid ([`RglBrdf::adjoint_grid`]), as many as the
 /// RGL database's reflectance grids have.
