@@ -2,7 +2,7 @@
 //! atomically, read back with their metadata, and shards merged into the whole render.
 
 use crate::render::{Image, Shard};
-use crate::scene::{Settings, MAX_IMAGE_PIXELS, MAX_IMAGE_SIDE, MAX_SPP};
+use crate::scene::{Settings, MAX_IMAGE_PIXELS, MAX_SPP};
 use exr::prelude::{
     AttributeValue, Encoding, Image as ExrImage, Layer, LayerAttributes, ReadChannels, ReadLayers,
     SpecificChannels, Text, Vec2, WritableImage,
@@ -401,11 +401,12 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
         ));
     }
     // No render makes a larger image or takes more samples (a sweep found such parts merged).
-    let pixels = info.size[0] as u64 * info.size[1] as u64;
-    if info.size.iter().any(|&n| n > MAX_IMAGE_SIDE) || pixels > MAX_IMAGE_PIXELS || b > MAX_SPP {
+    let [w, h] = info.size;
+    crate::scene::image_size(["gonio:size width", "height"], w, h)
+        .map_err(|e| format!("{name}: metadata beyond any render: {e}"))?;
+    if b > MAX_SPP {
         return Err(format!(
-            "{name}: metadata beyond any render: an image {:?} (at most {MAX_IMAGE_SIDE} a side, {MAX_IMAGE_PIXELS} pixels), samples {a}..{b} (at most {MAX_SPP})",
-            info.size
+            "{name}: metadata beyond any render: samples {a}..{b}, at most {MAX_SPP} (MAX_SPP)"
         ));
     }
     if (part.width, part.height) != (x1 - x0, y1 - y0) {
@@ -661,9 +662,13 @@ mod tests {
         let m = u32::MAX;
         for err in [
             beyond([m, m], [m - 2, m - 1, m, m], [0, 1]),
-            beyond([MAX_IMAGE_SIDE + 1, 1], [0, 0, 2, 1], [0, 1]),
+            beyond([crate::scene::MAX_IMAGE_SIDE + 1, 1], [0, 0, 2, 1], [0, 1]),
             beyond([2, 1], [0, 0, 2, 1], [0, MAX_SPP + 1]),
-            beyond([MAX_IMAGE_SIDE, MAX_IMAGE_SIDE], [0, 0, 2, 1], [0, 1]),
+            beyond(
+                [crate::scene::MAX_IMAGE_SIDE, crate::scene::MAX_IMAGE_SIDE],
+                [0, 0, 2, 1],
+                [0, 1],
+            ),
         ] {
             assert!(
                 err.contains("big.exr") && err.contains("beyond any render"),

@@ -296,24 +296,8 @@ impl Settings {
     /// Check the ranges (every key named).
     pub fn check(&self, file: &str) -> Result<(), SceneError> {
         let s = self;
-        for (key, v) in [("width", s.width), ("height", s.height)] {
-            if v == 0 || v > MAX_IMAGE_SIDE {
-                return Err(invalid(
-                    file,
-                    format!("render.{key} {v}: must lie in 1..={MAX_IMAGE_SIDE} (MAX_IMAGE_SIDE)"),
-                ));
-            }
-        }
-        let pixels = s.width as u64 * s.height as u64;
-        if pixels > MAX_IMAGE_PIXELS {
-            return Err(invalid(
-                file,
-                format!(
-                    "render.width × render.height = {}×{} = {pixels} pixels, more than {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)",
-                    s.width, s.height
-                ),
-            ));
-        }
+        image_size(["render.width", "render.height"], s.width, s.height)
+            .map_err(|e| invalid(file, e))?;
         if s.spp == 0 || s.spp > MAX_SPP {
             return Err(invalid(
                 file,
@@ -939,6 +923,26 @@ fn point(file: &str, what: &str, key: &str, v: [f32; 3]) -> Result<(), SceneErro
         file,
         format!("{what}: {key} {v:?}: each coordinate must be finite and within ±{MAX_COORDINATE:e} (MAX_COORDINATE)"),
     ))
+}
+
+/// The size rule of every image a render makes: each side in 1..=[`MAX_IMAGE_SIDE`], at most
+/// [`MAX_IMAGE_PIXELS`] in all; the error names the sides as `names`.
+pub(crate) fn image_size(names: [&str; 2], w: u32, h: u32) -> Result<(), String> {
+    for (key, v) in names.into_iter().zip([w, h]) {
+        if v == 0 || v > MAX_IMAGE_SIDE {
+            return Err(format!(
+                "{key} {v}: must lie in 1..={MAX_IMAGE_SIDE} (MAX_IMAGE_SIDE)"
+            ));
+        }
+    }
+    let pixels = w as u64 * h as u64;
+    if pixels > MAX_IMAGE_PIXELS {
+        let [a, b] = names;
+        return Err(format!(
+            "{a} × {b} = {w}×{h} = {pixels} pixels, more than {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)"
+        ));
+    }
+    Ok(())
 }
 
 /// Shortest and longest direction vectors a scene may give (`up`, `tangent`, a light's

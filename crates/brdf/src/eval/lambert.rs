@@ -10,12 +10,11 @@ use std::f32::consts::{FRAC_1_PI, TAU};
 /// `z / |v|` of pair `i` of `v` when `v` is finite and above the horizon, else `None`.
 fn cos_above(v: [&[f32]; 3], i: usize) -> Option<f32> {
     let (x, y, z) = (v[0][i], v[1][i], v[2][i]);
-    let len = (x * x + y * y + z * z).sqrt();
-    (z > 0.0 && len.is_finite()).then(|| z / len)
+    above(v, i).then(|| z / (x * x + y * y + z * z).sqrt())
 }
 
-/// Whether pair `i` of `v` is finite and above the horizon: [`cos_above`]'s test without
-/// its division (`|v|` is finite exactly when its square is), and without branches.
+/// Whether pair `i` of `v` is finite and above the horizon (`|v|` is finite exactly when its
+/// square is), without branches: [`cos_above`]'s test, and `eval`'s.
 #[inline(always)]
 fn above(v: [&[f32]; 3], i: usize) -> bool {
     let (x, y, z) = (v[0][i], v[1][i], v[2][i]);

@@ -412,7 +412,7 @@ fn trace(a: &Args) -> Result<()> {
             hit_fraction = hits as f64 / rays.len() as f64;
             let n = pool.current_num_threads();
             let mrays = rays.len() as f64 / secs / 1e6;
-            b.records.push(json!({"kernel": "trace", "impl": name, "lanes": lanes, "threads": n, "mrays_per_s": mrays, "triangles": tris.len(), "hit_fraction": hit_fraction, "rays": rays.len(), "seconds": secs, "level": level.name(), "tree_width": if lanes == 1 && wide { 8 } else { 4 }}));
+            b.records.push(json!({"kernel": "trace", "impl": name, "lanes": lanes, "threads": n, "mrays_per_s": mrays, "triangles": tris.len(), "hit_fraction": hit_fraction, "rays": rays.len(), "seconds": secs, "level": level.name(), "tree_width": tree_width(lanes, wide)}));
             outln!("  {name:<9} {n} thread(s): {mrays:>7.2} Mrays/s ({:.3} s, hit fraction {hit_fraction:.3})", secs);
         }
     }
@@ -424,6 +424,16 @@ fn trace(a: &Args) -> Result<()> {
     }
     let _ = hit_fraction;
     Ok(())
+}
+
+/// The width of the tree rays of `lanes` walk: single rays the 8-wide one where `wide`
+/// ([`gonio_render::traverse::single_rays_are_wide`]), packets the 4-wide one.
+fn tree_width(lanes: u32, wide: bool) -> u32 {
+    if lanes == 1 && wide {
+        8
+    } else {
+        4
+    }
 }
 
 /// `gonio bench trace`'s incoherent rays: the path-traced example frame's second segments
@@ -461,7 +471,7 @@ fn trace_incoherent(
             });
             let mrays = rays.len() as f64 / secs / 1e6;
             let query = if any { "any hit" } else { "closest hit" };
-            b.records.push(json!({"kernel": "trace-incoherent", "impl": name, "lanes": lanes, "threads": 1, "query": query, "mrays_per_s": mrays, "triangles": mesh.triangles.len(), "rays": rays.len(), "seconds": secs, "level": level.name(), "tree_width": if lanes == 1 && wide { 8 } else { 4 }}));
+            b.records.push(json!({"kernel": "trace-incoherent", "impl": name, "lanes": lanes, "threads": 1, "query": query, "mrays_per_s": mrays, "triangles": mesh.triangles.len(), "rays": rays.len(), "seconds": secs, "level": level.name(), "tree_width": tree_width(lanes, wide)}));
             outln!("  {name:<9} {query:<11} {mrays:>7.2} Mrays/s ({secs:.3} s)");
         }
     }
