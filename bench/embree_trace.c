@@ -1,10 +1,39 @@
-/* Embree 3 primary-ray throughput on the mesh `gonio bench trace --dump-mesh` writes, with the
- * same camera and rays as `gonio bench trace` (camera at (0,−3,0) looking at the origin, z up,
+/* Embree 3 or 4 primary-ray throughput on the mesh `gonio bench trace --dump-mesh` writes, with
+ * the same camera and rays as `gonio bench trace` (camera at (0,−3,0) looking at the origin, z up,
  * 60° vertical field of view, pixel centres; packets of 16 / 8 from 4×4 / 4×2 pixel blocks).
- * Single thread. Build: gcc -O2 -o embree_trace embree_trace.c -lembree3 -lm
+ * Single thread. Build for Embree 3: gcc -O2 -o embree_trace embree_trace.c -lembree3 -lm
+ * For Embree 4 (the `embreex` wheel's libembree4, which ships without headers):
+ * gcc -O2 -DEMBREE4 -o embree4_trace embree_trace.c PATH/libembree4-*.so.4 -Wl,-rpath,DIR -lm
  * Usage: embree_trace MESH.bin RESOLUTION REPS  → prints JSON lines. For comparison only: not
  * part of gonio. */
+#ifdef EMBREE4
+#include "embree4_api.h"
+#define EMBREE "embree4"
+/* Embree 4 takes the coherence hint in its per-call arguments (no context). */
+#define INTERSECT1(scene, rh) rtcIntersect1(scene, rh, NULL)
+#define INTERSECTN(FN, valid, scene, rh)                                                         \
+    do {                                                                                         \
+        struct RTCIntersectArguments args = {RTC_RAY_QUERY_FLAG_COHERENT, RTC_FEATURE_FLAG_ALL,  \
+                                             NULL, NULL, NULL, 0.0f};                            \
+        FN(valid, scene, rh, &args);                                                             \
+    } while (0)
+#else
 #include <embree3/rtcore.h>
+#define EMBREE "embree3"
+#define INTERSECT1(scene, rh)                                                                    \
+    do {                                                                                         \
+        struct RTCIntersectContext ctx;                                                          \
+        rtcInitIntersectContext(&ctx);                                                           \
+        rtcIntersect1(scene, &ctx, rh);                                                          \
+    } while (0)
+#define INTERSECTN(FN, valid, scene, rh)                                                         \
+    do {                                                                                         \
+        struct RTCIntersectContext ctx;                                                          \
+        rtcInitIntersectContext(&ctx);                                                           \
+        ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;                                         \
+        FN(valid, scene, &ctx, rh);                                                              \
+    } while (0)
+#endif
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -48,9 +77,7 @@ static void ray(int res, float x, float y, float *d) {
                     rh.ray.flags[k] = 0; rh.ray.time[k] = 0;                                     \
                     rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;                                  \
                 }                                                                                \
-                rtcInitIntersectContext(&ctx);                                                   \
-                ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;                                 \
-                FN(valid, scene, &ctx, &rh);                                                     \
+                INTERSECTN(FN, valid, scene, &rh);                                               \
                 for (int k = 0; k < W; k++) hits += rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID; \
             }                                                                                    \
     } while (0)
@@ -79,8 +106,7 @@ int main(int argc, char **argv) {
     rtcAttachGeometry(scene, g);
     rtcReleaseGeometry(g);
     rtcCommitScene(scene);
-    struct RTCIntersectContext ctx;
-    const char *names[3] = {"embree3-rtcIntersect1", "embree3-rtcIntersect8", "embree3-rtcIntersect16"};
+    const char *names[3] = {EMBREE "-rtcIntersect1", EMBREE "-rtcIntersect8", EMBREE "-rtcIntersect16"};
     for (int mode = 0; mode < 3; mode++) {
         double *t = malloc(sizeof(double) * reps);
         long hits = 0;
@@ -97,8 +123,7 @@ int main(int argc, char **argv) {
                         rh.ray.dir_x = d[0]; rh.ray.dir_y = d[1]; rh.ray.dir_z = d[2];
                         rh.ray.tnear = 0; rh.ray.tfar = INFINITY; rh.ray.mask = -1; rh.ray.flags = 0; rh.ray.time = 0;
                         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                        rtcInitIntersectContext(&ctx);
-                        rtcIntersect1(scene, &ctx, &rh);
+                        INTERSECT1(scene, &rh);
                         hits += rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
                     }
             } else if (mode == 1) {
