@@ -533,110 +533,72 @@ fn malformed_rgl_fields_are_refused_by_the_evaluator() {
     let path = shared_path(FILES[0]);
     let t = parse(&std::fs::read(path).unwrap()).unwrap();
     type Edit = Box<dyn Fn(&mut gonio_brdf::io::tensor::TensorFile)>;
+    // A case that edits the field it names.
+    fn on_field(
+        name: &'static str,
+        edit: impl Fn(&mut gonio_brdf::io::tensor::Field) + 'static,
+    ) -> (&'static str, Edit) {
+        let find = move |t: &mut gonio_brdf::io::tensor::TensorFile| {
+            edit(t.fields.iter_mut().find(|f| f.name == name).unwrap())
+        };
+        (name, Box::new(find))
+    }
     let cases: Vec<(&str, Edit)> = vec![
         (
             "jacobian",
             Box::new(|t| t.fields.retain(|f| f.name != "jacobian")),
         ),
-        (
-            "vndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
-                f.shape = vec![1, 4, 2 * f.shape[2], f.shape[3]];
-            }),
-        ),
-        (
-            "ndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "ndf").unwrap();
-                f.dtype = Dtype::U8;
-            }),
-        ),
-        (
-            "vndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
-                f.data.iter_mut().for_each(|b| *b = 0);
-            }),
-        ),
-        (
-            "sigma",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "sigma").unwrap();
-                f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
-            }),
-        ),
-        (
-            // Fuzzing: a negative density made a negative pdf.
-            "vndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
-                f.data[400..404].copy_from_slice(&(-1e-3f32).to_le_bytes());
-            }),
-        ),
-        (
-            // Fuzzing: a slice whose total is below f32's normal range normalised to ∞ and
-            // 0·∞ = NaN pdfs.
-            "luminance",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "luminance").unwrap();
-                let n = f.shape[2] * f.shape[3] * 4;
-                for c in f.data[..n].chunks_exact_mut(4) {
-                    let v = f32::from_le_bytes(c.try_into().unwrap());
-                    c.copy_from_slice(&(v * 1e-44).to_le_bytes());
-                }
-            }),
-        ),
-        (
-            // Was reported as "theta_i must hold…".
-            "phi_i",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "phi_i").unwrap();
-                f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
-            }),
-        ),
-        (
-            // f carries NDF / (4 σ): a zero projected area would divide by zero.
-            "sigma",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "sigma").unwrap();
-                f.data[8..12].copy_from_slice(&0f32.to_le_bytes());
-            }),
-        ),
-        (
-            "ndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "ndf").unwrap();
-                f.data[4..8].copy_from_slice(&(-1f32).to_le_bytes());
-            }),
-        ),
-        (
-            // A sweep: zeros everywhere were read as a black material.
-            "ndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "ndf").unwrap();
-                f.data.iter_mut().for_each(|b| *b = 0);
-            }),
-        ),
-        (
-            // A sweep: an incidence below the horizon (3 rad) was taken.
-            "theta_i",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "theta_i").unwrap();
-                let n = f.data.len();
-                f.data[n - 4..].copy_from_slice(&3f32.to_le_bytes());
-            }),
-        ),
-        (
-            // Finite values whose sum overflows f32: the normalised CDF would be NaN.
-            "vndf",
-            Box::new(|t| {
-                let f = t.fields.iter_mut().find(|f| f.name == "vndf").unwrap();
-                for c in f.data.chunks_exact_mut(4) {
-                    c.copy_from_slice(&3e38f32.to_le_bytes());
-                }
-            }),
-        ),
+        on_field("vndf", |f| {
+            f.shape = vec![1, 4, 2 * f.shape[2], f.shape[3]];
+        }),
+        on_field("ndf", |f| {
+            f.dtype = Dtype::U8;
+        }),
+        on_field("vndf", |f| {
+            f.data.iter_mut().for_each(|b| *b = 0);
+        }),
+        on_field("sigma", |f| {
+            f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
+        }),
+        // Fuzzing: a negative density made a negative pdf.
+        on_field("vndf", |f| {
+            f.data[400..404].copy_from_slice(&(-1e-3f32).to_le_bytes());
+        }),
+        // Fuzzing: a slice whose total is below f32's normal range normalised to ∞ and
+        // 0·∞ = NaN pdfs.
+        on_field("luminance", |f| {
+            let n = f.shape[2] * f.shape[3] * 4;
+            for c in f.data[..n].chunks_exact_mut(4) {
+                let v = f32::from_le_bytes(c.try_into().unwrap());
+                c.copy_from_slice(&(v * 1e-44).to_le_bytes());
+            }
+        }),
+        // Was reported as "theta_i must hold…".
+        on_field("phi_i", |f| {
+            f.data[0..4].copy_from_slice(&f32::NAN.to_le_bytes());
+        }),
+        // f carries NDF / (4 σ): a zero projected area would divide by zero.
+        on_field("sigma", |f| {
+            f.data[8..12].copy_from_slice(&0f32.to_le_bytes());
+        }),
+        on_field("ndf", |f| {
+            f.data[4..8].copy_from_slice(&(-1f32).to_le_bytes());
+        }),
+        // A sweep: zeros everywhere were read as a black material.
+        on_field("ndf", |f| {
+            f.data.iter_mut().for_each(|b| *b = 0);
+        }),
+        // A sweep: an incidence below the horizon (3 rad) was taken.
+        on_field("theta_i", |f| {
+            let n = f.data.len();
+            f.data[n - 4..].copy_from_slice(&3f32.to_le_bytes());
+        }),
+        // Finite values whose sum overflows f32: the normalised CDF would be NaN.
+        on_field("vndf", |f| {
+            for c in f.data.chunks_exact_mut(4) {
+                c.copy_from_slice(&3e38f32.to_le_bytes());
+            }
+        }),
     ];
     for (field, edit) in cases {
         let mut b = t.clone();
