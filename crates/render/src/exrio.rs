@@ -3,11 +3,14 @@
 
 use crate::render::{Image, Shard};
 use crate::scene::{Settings, MAX_IMAGE_PIXELS, MAX_SPP};
+use exr::block::writer::ChunksWriter;
+use exr::block::{BlockIndex, UncompressedBlock};
 use exr::prelude::{
     AttributeValue, Encoding, Image as ExrImage, Layer, LayerAttributes, ReadChannels, ReadLayers,
     SpecificChannels, Text, Vec2, WritableImage,
 };
 use glam::Vec3;
+use rayon::prelude::*;
 use std::path::Path;
 
 /// Largest EXR file read (bytes): a whole image at the pixel limit, uncompressed, with room
@@ -81,13 +84,45 @@ fn join<T: ToString>(v: &[T]) -> String {
     v.iter().map(T::to_string).collect::<Vec<_>>().join(" ")
 }
 
-/// Encode `img` (with `info`, when it is a render) as OpenEXR bytes.
+/// Encode `img` (with `info`, when it is a render) as OpenEXR bytes: RLE in 64 × 64 tiles,
+/// compressed in parallel on the current rayon pool (so `--threads` holds), the same bytes
+/// as the crate's own sequential writer.
 pub fn exr_bytes(img: &Image, info: Option<&ShardInfo>) -> Result<Vec<u8>, String> {
-    let w = img.width as usize;
-    let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
-        let v = img.rgb[p.y() * w + p.x()];
-        (v.x, v.y, v.z)
-    });
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    exr::block::write(&mut bytes, exr_headers(img, info), true, |meta, chunks| {
+        let blocks: Vec<(usize, BlockIndex)> =
+            exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
+        let compressed: Vec<_> = blocks
+            .into_par_iter()
+            .map(|(i, index)| {
+                let data = block_samples(img, &meta.headers[index.layer], index)?;
+                let block = UncompressedBlock { index, data };
+                Ok((i, block.compress_to_chunk(&meta.headers)?))
+            })
+            .collect::<exr::error::Result<_>>()?;
+        for (i, chunk) in compressed {
+            chunks.write_chunk(i, chunk)?;
+        }
+        Ok(())
+    })
+    .map_err(|e| format!("encoding OpenEXR: {e}"))?;
+    let mut bytes = bytes.into_inner();
+    sort_header_attributes(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// The headers the crate's writer gives `img` as one RGB layer of f32 samples in
+/// [`Encoding::FAST_LOSSLESS`], with `info` as text attributes (its per-pixel closure is
+/// never called: [`block_samples`] reads the pixels).
+fn exr_headers(img: &Image, info: Option<&ShardInfo>) -> exr::meta::Headers {
+    let rgb = SpecificChannels::rgb(|_: Vec2<usize>| (0f32, 0f32, 0f32));
+    let size = (img.width as usize, img.height as usize);
+    let layer = Layer::new(size, exr_attributes(info), Encoding::FAST_LOSSLESS, rgb);
+    ExrImage::from_layer(layer).write().infer_meta_data()
+}
+
+/// A render's `info` as the layer's text attributes.
+fn exr_attributes(info: Option<&ShardInfo>) -> LayerAttributes {
     let mut attrs = LayerAttributes::default();
     if let Some(i) = info {
         let values = [
@@ -105,20 +140,40 @@ pub fn exr_bytes(img: &Image, info: Option<&ShardInfo>) -> Result<Vec<u8>, Strin
             );
         }
     }
-    let layer = Layer::new(
-        (w, img.height as usize),
-        attrs,
-        Encoding::FAST_LOSSLESS,
-        channels,
-    );
-    let mut bytes = std::io::Cursor::new(Vec::new());
-    ExrImage::from_layer(layer)
-        .write()
-        .to_buffered(&mut bytes)
-        .map_err(|e| format!("encoding OpenEXR: {e}"))?;
-    let mut bytes = bytes.into_inner();
-    sort_header_attributes(&mut bytes)?;
-    Ok(bytes)
+    attrs
+}
+
+/// The uncompressed samples of block `index` of `img`: line by line, within a line each
+/// channel of `header` in its order (R, G or B of the pixels), native-endian f32.
+fn block_samples(
+    img: &Image,
+    header: &exr::meta::header::Header,
+    index: BlockIndex,
+) -> exr::error::Result<Vec<u8>> {
+    let (x0, y0) = (index.pixel_position.x(), index.pixel_position.y());
+    let (bw, bh) = (index.pixel_size.x(), index.pixel_size.y());
+    let rgb = header
+        .channels
+        .list
+        .iter()
+        .map(|c| match c.name.to_string().as_str() {
+            "R" => Ok(0),
+            "G" => Ok(1),
+            "B" => Ok(2),
+            other => Err(exr::error::Error::Invalid(
+                format!("channel {other}").into(),
+            )),
+        })
+        .collect::<exr::error::Result<Vec<usize>>>()?;
+    let w = img.width as usize;
+    let mut data = Vec::with_capacity(bw * bh * rgb.len() * 4);
+    for y in y0..y0 + bh {
+        let row = &img.rgb[y * w + x0..y * w + x0 + bw];
+        for &k in &rgb {
+            data.extend(row.iter().flat_map(|v| v[k].to_ne_bytes()));
+        }
+    }
+    Ok(data)
 }
 
 /// Put the attributes of a single-part EXR header in name order, in place. The encoder
@@ -721,6 +776,18 @@ mod tests {
     /// The same image and metadata give the same bytes every time (the encoder's custom
     /// attributes come in a hash map, whose order changes with each map), and the sorted
     /// header still reads back.
+    /// The metadata of a whole 2 × 2 render of samples 0..4.
+    fn whole_2x2() -> ShardInfo {
+        ShardInfo {
+            size: [2, 2],
+            crop: [0, 0, 2, 2],
+            samples: [0, 4],
+            seed: 7,
+            scene: "0123456789abcdef".into(),
+            exposure: 1.0,
+        }
+    }
+
     #[test]
     fn exr_bytes_do_not_depend_on_the_attribute_map_order() {
         let img = Image {
@@ -728,19 +795,49 @@ mod tests {
             height: 2,
             rgb: vec![Vec3::ONE; 4],
         };
-        let info = ShardInfo {
-            size: [2, 2],
-            crop: [0, 0, 2, 2],
-            samples: [0, 4],
-            seed: 7,
-            scene: "0123456789abcdef".into(),
-            exposure: 1.0,
-        };
+        let info = whole_2x2();
         let first = exr_bytes(&img, Some(&info)).unwrap();
         for _ in 0..8 {
             assert_eq!(exr_bytes(&img, Some(&info)).unwrap(), first);
         }
         assert_eq!(shard_info("x", &decode_exr(&first).unwrap()).unwrap(), info);
+    }
+
+    /// The parallel block writer gives the bytes of the crate's own sequential writer of the
+    /// same layer, on an image whose edges cut its tiles, with special values and metadata,
+    /// at one thread and at three.
+    #[test]
+    fn exr_bytes_are_the_crates_own_writers_bytes() {
+        let (width, height) = (130u32, 70u32);
+        let special = [f32::NAN, f32::INFINITY, -0.0, -1.5, f32::MIN_POSITIVE, 1e30];
+        let rgb: Vec<Vec3> = (0..width * height)
+            .map(|i| {
+                let f = |k: u32| special.get(((i + k) % 97) as usize).copied();
+                let x = (i as f32 * 0.37).sin();
+                Vec3::new(f(0).unwrap_or(x), f(40).unwrap_or(x * x), i as f32)
+            })
+            .collect();
+        let img = Image { width, height, rgb };
+        let info = whole_2x2();
+        let w = width as usize;
+        let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+            let v = img.rgb[p.y() * w + p.x()];
+            (v.x, v.y, v.z)
+        });
+        let size = (w, height as usize);
+        let attrs = exr_attributes(Some(&info));
+        let layer = Layer::new(size, attrs, Encoding::FAST_LOSSLESS, channels);
+        let mut reference = std::io::Cursor::new(Vec::new());
+        ExrImage::from_layer(layer)
+            .write()
+            .to_buffered(&mut reference)
+            .unwrap();
+        let mut reference = reference.into_inner();
+        sort_header_attributes(&mut reference).unwrap();
+        for threads in [1, 3] {
+            let ours = crate::render::on_threads(threads, || exr_bytes(&img, Some(&info)));
+            assert!(ours.as_ref().unwrap() == &reference, "{threads} threads");
+        }
     }
 
     #[test]
