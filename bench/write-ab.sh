@@ -2,7 +2,8 @@
 # The output stage of `gonio render` (`write_seconds` of --stats-json: encoding and the atomic
 # write with its fsync) of two binaries, alternated: the Whitted frame (1280 × 1024) as EXR and
 # as PNG at 1 and 2 threads, ROUNDS rounds (default 6). Prints one line per run, then per case
-# the medians and the median of the per-round ratios new/old, and whether the files agree.
+# the medians and the median of the per-round ratios new/old, and whether the files agreed in
+# every run.
 # Usage: bench/write-ab.sh OLD_GONIO NEW_GONIO [ROUNDS]
 set -euo pipefail
 old=$1 new=$2 rounds=${3:-6}
@@ -12,12 +13,16 @@ trap 'rm -rf "$out"' EXIT
 for r in $(seq 1 "$rounds"); do
     for f in exr png; do
         for t in 1 2; do
-            for b in old new; do
+            # The order alternates too (old first in odd rounds), so neither binary always
+            # runs right after the other's write-back.
+            order="old new"; [ $((r % 2)) = 0 ] && order="new old"
+            for b in $order; do
                 bin=$old; [ $b = new ] && bin=$new
                 "$bin" render bench/scenes/rgl-whitted.toml --threads $t -o "$out/$b.$f" \
                     --stats-json "$out/s.json" >/dev/null 2>&1
                 python3 -c "import json,sys; print('$r $f $t $b', json.load(open(sys.argv[1]))['write_seconds'])" "$out/s.json"
             done
+            cmp -s "$out/old.$f" "$out/new.$f" || echo "$r $f $t files differ" >> "$out/differ.txt"
         done
     done
 done | tee "$out/runs.txt"
@@ -35,6 +40,4 @@ for f in ("exr", "png"):
               f"{1e3 * statistics.median(n):.1f} ms, ratio {statistics.median(q):.2f} "
               f"({min(q):.2f}-{max(q):.2f})")
 PY
-for f in exr png; do
-    cmp -s "$out/old.$f" "$out/new.$f" && echo "$f files identical" || echo "$f files differ"
-done
+if [ -s "$out/differ.txt" ]; then cat "$out/differ.txt"; else echo "the two binaries' files are identical in every run"; fi

@@ -84,6 +84,10 @@ fn join<T: ToString>(v: &[T]) -> String {
     v.iter().map(T::to_string).collect::<Vec<_>>().join(" ")
 }
 
+/// Tiles of an EXR compressed together (each 64 × 64 pixels, 48 KB uncompressed): enough to
+/// keep the threads busy, few enough that their compressed bytes are a small part of the file.
+const EXR_BATCH_TILES: usize = 256;
+
 /// Encode `img` (with `info`, when it is a render) as OpenEXR bytes: RLE in 64 × 64 tiles,
 /// compressed in parallel on the current rayon pool (so `--threads` holds), the same bytes
 /// as the crate's own sequential writer.
@@ -92,16 +96,19 @@ pub fn exr_bytes(img: &Image, info: Option<&ShardInfo>) -> Result<Vec<u8>, Strin
     exr::block::write(&mut bytes, exr_headers(img, info), true, |meta, chunks| {
         let blocks: Vec<(usize, BlockIndex)> =
             exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
-        let compressed: Vec<_> = blocks
-            .into_par_iter()
-            .map(|(i, index)| {
-                let data = block_samples(img, &meta.headers[index.layer], index)?;
-                let block = UncompressedBlock { index, data };
-                Ok((i, block.compress_to_chunk(&meta.headers)?))
-            })
-            .collect::<exr::error::Result<_>>()?;
-        for (i, chunk) in compressed {
-            chunks.write_chunk(i, chunk)?;
+        // A batch at a time, so that only one batch's compressed tiles wait beside the file.
+        for batch in blocks.chunks(EXR_BATCH_TILES) {
+            let compressed: Vec<_> = batch
+                .par_iter()
+                .map(|&(i, index)| {
+                    let data = block_samples(img, &meta.headers[index.layer], index)?;
+                    let block = UncompressedBlock { index, data };
+                    Ok((i, block.compress_to_chunk(&meta.headers)?))
+                })
+                .collect::<exr::error::Result<_>>()?;
+            for (i, chunk) in compressed {
+                chunks.write_chunk(i, chunk)?;
+            }
         }
         Ok(())
     })
@@ -773,9 +780,6 @@ mod tests {
         );
     }
 
-    /// The same image and metadata give the same bytes every time (the encoder's custom
-    /// attributes come in a hash map, whose order changes with each map), and the sorted
-    /// header still reads back.
     /// The metadata of a whole 2 × 2 render of samples 0..4.
     fn whole_2x2() -> ShardInfo {
         ShardInfo {
@@ -788,6 +792,9 @@ mod tests {
         }
     }
 
+    /// The same image and metadata give the same bytes every time (the encoder's custom
+    /// attributes come in a hash map, whose order changes with each map), and the sorted
+    /// header still reads back.
     #[test]
     fn exr_bytes_do_not_depend_on_the_attribute_map_order() {
         let img = Image {
@@ -818,6 +825,7 @@ mod tests {
             })
             .collect();
         let img = Image { width, height, rgb };
+        // Metadata that does not fit the image: only the bytes are compared here.
         let info = whole_2x2();
         let w = width as usize;
         let channels = SpecificChannels::rgb(|p: Vec2<usize>| {

@@ -133,8 +133,10 @@ mod tests {
 
     /// The table gives the formula's code bit for bit: on every f32 within 4096 ulps of each
     /// code change (where the rounding turns), on every 256th f32 of [0, 1], and on values
-    /// the roll-off can give outside it (0, −0, +∞, NaN, above 1); no bucket holds two
-    /// changes, so every code is reached.
+    /// outside (0, 1): 0, −0, NaN (the roll-off of +∞), values above 1 and +∞ (overflow),
+    /// and a negative one for good measure; no bucket holds two changes, so every code is
+    /// reached. It holds for the `powf` of the platform the test runs on: the bisection
+    /// assumes the formula rises with y there.
     #[test]
     fn the_table_is_the_formula() {
         let c = codes();

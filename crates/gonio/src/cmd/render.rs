@@ -51,8 +51,8 @@ pub struct Args {
     /// average weighted by sample count.
     #[arg(long, value_name = "A..B", value_parser = range_arg)]
     pub spp_range: Option<[u32; 2]>,
-    /// Worker threads of the load, the BVH build and the render, at most 1024 (default 0: all
-    /// cores). The image does not depend on it.
+    /// Worker threads of the load, the BVH build, the render and the output's encoding, at
+    /// most 1024 (default 0: all cores). The image does not depend on it.
     #[arg(long, default_value_t = 0, value_parser = threads_arg)]
     pub threads: usize,
     /// SIMD level of the BRDF kernel and the shading stages: scalar, sse4, avx2, avx512, neon, auto (or $GONIO_SIMD). The stages give the same bits at every level.
@@ -130,8 +130,8 @@ fn plural(n: usize, one: &str, many: &str) -> String {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    // `--threads` holds for the scene's load (tables generated, files parsed) and the BVH
-    // build as well as for the render.
+    // `--threads` holds for the scene's load (tables generated, files parsed), the BVH build
+    // and the output's encoding as well as for the render.
     gonio_render::render::on_threads(a.threads, || run_on_pool(a))
 }
 
