@@ -124,15 +124,40 @@ pub fn angles_in_frame(frame: (DVec3, DVec3, DVec3), wo: DVec3) -> (f64, f64) {
 /// Directions of given specular angles: `wi` from (σ, ψ), then
 /// `wo = cos θ·r + sin θ·(cos φ·e1 + sin φ·e2)`.
 pub fn from_specular(a: SpecularAngles) -> (DVec3, DVec3) {
-    let (ss, cs) = a.sigma.sin_cos();
-    let (sp, cp) = a.psi.sin_cos();
+    let (wi, frame) = specular_incidence(a.sigma, a.psi);
+    (
+        wi,
+        outgoing_in_frame(frame, a.theta.sin_cos(), a.phi.sin_cos()),
+    )
+}
+
+/// The half of [`from_specular`] that (θ, φ) leave alone: `wi` of (σ, ψ) and its specular
+/// frame, which a table row's cells share.
+///
+/// ```
+/// use gonio_brdf::coords::{from_specular, outgoing_in_frame, specular_incidence, SpecularAngles};
+/// let a = SpecularAngles { sigma: 0.7, psi: 2.0, theta: 0.3, phi: 5.0 };
+/// let (wi, frame) = specular_incidence(a.sigma, a.psi);
+/// let wo = outgoing_in_frame(frame, a.theta.sin_cos(), a.phi.sin_cos());
+/// assert_eq!(from_specular(a), (wi, wo)); // the same bits
+/// ```
+pub fn specular_incidence(sigma: f64, psi: f64) -> (DVec3, (DVec3, DVec3, DVec3)) {
+    let (ss, cs) = sigma.sin_cos();
+    let (sp, cp) = psi.sin_cos();
     let wi = DVec3::new(ss * cp, ss * sp, cs);
     // The frame comes from wi, as at evaluation; at σ = 0 that is the ψ = 0 frame (the convention).
-    let (r, e1, e2) = specular_frame(wi);
-    let (st, ct) = a.theta.sin_cos();
-    let (sf, cf) = a.phi.sin_cos();
-    let wo = ct * r + st * (cf * e1 + sf * e2);
-    (wi, wo)
+    (wi, specular_frame(wi))
+}
+
+/// The other half of [`from_specular`]: `wo` at θ and φ, each given as (sin, cos), in
+/// `frame` = (r, e1, e2).
+pub fn outgoing_in_frame(
+    frame: (DVec3, DVec3, DVec3),
+    (st, ct): (f64, f64),
+    (sf, cf): (f64, f64),
+) -> DVec3 {
+    let (r, e1, e2) = frame;
+    ct * r + st * (cf * e1 + sf * e2)
 }
 
 /// Normalise a direction; `None` for zero-length or non-finite input.

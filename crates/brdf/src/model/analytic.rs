@@ -445,12 +445,18 @@ impl Model {
         (pdf > 0.0).then_some((wo, pdf))
     }
 
-    /// The model evaluated for filling a table: below the horizon (where a table cell that
-    /// straddles it still interpolates towards these samples) the outgoing direction is mirrored
-    /// into the upper hemisphere, which keeps the samples continuous across the horizon.
+    /// The model evaluated for filling a table, at `wi` prepared by [`Model::table_wi`]: below
+    /// the horizon (where a table cell that straddles it still interpolates towards these
+    /// samples) the outgoing direction is mirrored into the upper hemisphere, which keeps the
+    /// samples continuous across the horizon.
     pub(crate) fn eval_for_table(&self, wi: DVec3, wo: DVec3, out: &mut [f64]) {
-        let wi = DVec3::new(wi.x, wi.y, wi.z.max(1e-4)).normalize();
         let wo = DVec3::new(wo.x, wo.y, wo.z.abs().max(1e-4)).normalize();
         self.eval(wi, wo, out)
+    }
+
+    /// `wi` as [`Model::eval_for_table`] takes it: lifted to at least 1e-4 above the horizon,
+    /// unit length (once per table row, whose cells share it).
+    pub(crate) fn table_wi(wi: DVec3) -> DVec3 {
+        DVec3::new(wi.x, wi.y, wi.z.max(1e-4)).normalize()
     }
 }

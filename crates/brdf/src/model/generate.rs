@@ -3,7 +3,7 @@
 use super::analytic::Model;
 use super::axis::{Axis, AxisKind};
 use super::table::{Channels, Table};
-use crate::coords::{from_specular, SpecularAngles};
+use crate::coords::{outgoing_in_frame, specular_incidence};
 use crate::error::{BrdfError, Result};
 use rayon::prelude::*;
 use std::f64::consts::{PI, TAU};
@@ -172,9 +172,9 @@ pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
         .collect();
     let theta = Axis::new(AxisKind::Clamped, theta_knots)?;
     let c = model.channels();
-    // Gauss nodes (θ, weight) of each knot's hat, shared by every (ψ, σ, φ).
+    // Gauss nodes ((sin θ, cos θ), weight) of each knot's hat, shared by every (ψ, σ, φ).
     let tk: Vec<f64> = theta.knots().iter().map(|&t| t as f64).collect();
-    let hats: Vec<Vec<(f64, f64)>> = (0..tk.len())
+    let hats: Vec<Vec<((f64, f64), f64)>> = (0..tk.len())
         .map(|k| {
             let mut nodes = Vec::new();
             let mut add = |a: f64, b: f64, up: bool| {
@@ -196,7 +196,10 @@ pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
                 add(tk[k], tk[k + 1], false);
             }
             let total: f64 = nodes.iter().map(|n| n.1).sum();
-            nodes.iter().map(|&(t, w)| (t, w / total)).collect()
+            nodes
+                .iter()
+                .map(|&(t, w)| (t.sin_cos(), w / total))
+                .collect()
         })
         .collect();
     // Each (ψ, σ) row of cells on its own thread, concatenated in order: the same samples
@@ -206,20 +209,19 @@ pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
         .iter()
         .flat_map(|&p| sigma.knots().iter().map(move |&s| (p, s)))
         .collect();
+    // Per row, wi and its frame once; per column, φ's sine and cosine once: the same
+    // directions, bit for bit, as `from_specular` of each cell's angles.
     let row = |&(p, s): &(f32, f32)| {
         let mut out = Vec::with_capacity(phi.knots().len() * hats.len() * c);
         let (mut v, mut acc) = (vec![0.0; c], vec![0.0; c]);
+        let (wi, frame) = specular_incidence(s as f64, p as f64);
+        let wi = Model::table_wi(wi);
         for &f in phi.knots() {
+            let phi_sc = (f as f64).sin_cos();
             for hat in &hats {
                 acc.fill(0.0);
-                for &(t, w) in hat {
-                    let a = SpecularAngles {
-                        sigma: s as f64,
-                        psi: p as f64,
-                        theta: t,
-                        phi: f as f64,
-                    };
-                    let (wi, wo) = from_specular(a);
+                for &(theta_sc, w) in hat {
+                    let wo = outgoing_in_frame(frame, theta_sc, phi_sc);
                     model.eval_for_table(wi, wo, &mut v);
                     for (a, x) in acc.iter_mut().zip(&v) {
                         *a += w * x;
