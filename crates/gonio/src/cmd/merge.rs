@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use gonio_render::exrio::{merge, read_exr, save_exr};
+use rayon::prelude::*;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -20,9 +21,12 @@ pub fn run(a: Args) -> Result<()> {
     let format = super::image_format(&a.output)?;
     super::check_output(&a.output, Some("--output"))?;
     let names: Vec<String> = a.parts.iter().map(|p| p.display().to_string()).collect();
-    let mut parts = Vec::with_capacity(a.parts.len());
-    for (p, n) in a.parts.iter().zip(&names) {
-        parts.push((n.as_str(), read_exr(p).map_err(anyhow::Error::msg)?));
+    // The parts decode on all threads; the first failure in the command line's order is
+    // the one reported, whichever thread met it first.
+    let read: Vec<_> = a.parts.par_iter().map(|p| read_exr(p)).collect();
+    let mut parts = Vec::with_capacity(read.len());
+    for (part, n) in read.into_iter().zip(&names) {
+        parts.push((n.as_str(), part.map_err(anyhow::Error::msg)?));
     }
     let (img, info) = merge(&parts).map_err(anyhow::Error::msg)?;
     match format {
