@@ -453,6 +453,17 @@ fn shards_merge_into_the_whole_render_from_the_shell() {
         "{}",
         stderr(&o)
     );
+    // Parts decode in parallel, but of two bad parts the first given is the one named.
+    let garbage = tmp("garbage.exr");
+    std::fs::write(&garbage, b"not an EXR").unwrap();
+    let missing = tmp("missing-part.exr");
+    let _ = std::fs::remove_file(&missing);
+    for (first, second) in [(&garbage, &missing), (&missing, &garbage)] {
+        let o = gonio(&["merge", names[0], s(first), s(second), "-o", s(&merged)]);
+        let e = stderr(&o);
+        assert!(!o.status.success() && e.contains(s(first)), "{e}");
+        assert!(!e.contains(s(second)), "{e}");
+    }
 }
 
 #[test]
