@@ -449,14 +449,19 @@ impl Model {
     /// the horizon (where a table cell that straddles it still interpolates towards these
     /// samples) the outgoing direction is mirrored into the upper hemisphere, which keeps the
     /// samples continuous across the horizon.
-    pub(crate) fn eval_for_table(&self, wi: DVec3, wo: DVec3, out: &mut [f64]) {
+    pub(crate) fn eval_for_table(&self, wi: TableWi, wo: DVec3, out: &mut [f64]) {
         let wo = DVec3::new(wo.x, wo.y, wo.z.abs().max(1e-4)).normalize();
-        self.eval(wi, wo, out)
+        self.eval(wi.0, wo, out)
     }
 
     /// `wi` as [`Model::eval_for_table`] takes it: lifted to at least 1e-4 above the horizon,
     /// unit length (once per table row, whose cells share it).
-    pub(crate) fn table_wi(wi: DVec3) -> DVec3 {
-        DVec3::new(wi.x, wi.y, wi.z.max(1e-4)).normalize()
+    pub(crate) fn table_wi(wi: DVec3) -> TableWi {
+        TableWi(DVec3::new(wi.x, wi.y, wi.z.max(1e-4)).normalize())
     }
 }
+
+/// An incident direction made ready for [`Model::eval_for_table`] by [`Model::table_wi`]
+/// (the only way to make one), so no caller can pass it a raw `wi`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct TableWi(DVec3);

@@ -174,33 +174,9 @@ pub fn generate(model: &Model, grid: &GridSpec) -> Result<Table> {
     let c = model.channels();
     // Gauss nodes ((sin θ, cos θ), weight) of each knot's hat, shared by every (ψ, σ, φ).
     let tk: Vec<f64> = theta.knots().iter().map(|&t| t as f64).collect();
-    let hats: Vec<Vec<((f64, f64), f64)>> = (0..tk.len())
-        .map(|k| {
-            let mut nodes = Vec::new();
-            let mut add = |a: f64, b: f64, up: bool| {
-                let (m, r) = (0.5 * (a + b), 0.5 * (b - a));
-                for (x, w) in GL8_X.iter().zip(GL8_W) {
-                    let th = m + r * x;
-                    let hat = if up {
-                        (th - a) / (b - a)
-                    } else {
-                        (b - th) / (b - a)
-                    };
-                    nodes.push((th, r * w * hat * th.sin()));
-                }
-            };
-            if k > 0 {
-                add(tk[k - 1], tk[k], true);
-            }
-            if k + 1 < tk.len() {
-                add(tk[k], tk[k + 1], false);
-            }
-            let total: f64 = nodes.iter().map(|n| n.1).sum();
-            nodes
-                .iter()
-                .map(|&(t, w)| (t.sin_cos(), w / total))
-                .collect()
-        })
+    let hats: Vec<Vec<((f64, f64), f64)>> = theta_hats(&tk)
+        .into_iter()
+        .map(|nodes| nodes.into_iter().map(|(t, w)| (t.sin_cos(), w)).collect())
         .collect();
     // Each (ψ, σ) row of cells on its own thread, concatenated in order: the same samples
     // whatever the thread count.
@@ -265,19 +241,55 @@ const GL8_W: [f64; 8] = [
     0.101_228_536_290_376_3,
 ];
 
+/// The quadrature of each θ knot's hat function (the knot's interpolation weight over its two
+/// neighbouring intervals): 8 Gauss-Legendre nodes per interval, as (θ, weight) with the
+/// weights (hat × sin θ) normalised to sum to 1.
+fn theta_hats(tk: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    (0..tk.len())
+        .map(|k| {
+            let mut nodes = Vec::new();
+            let mut add = |a: f64, b: f64, up: bool| {
+                let (m, r) = (0.5 * (a + b), 0.5 * (b - a));
+                for (x, w) in GL8_X.iter().zip(GL8_W) {
+                    let th = m + r * x;
+                    let hat = if up {
+                        (th - a) / (b - a)
+                    } else {
+                        (b - th) / (b - a)
+                    };
+                    nodes.push((th, r * w * hat * th.sin()));
+                }
+            };
+            if k > 0 {
+                add(tk[k - 1], tk[k], true);
+            }
+            if k + 1 < tk.len() {
+                add(tk[k], tk[k + 1], false);
+            }
+            let total: f64 = nodes.iter().map(|n| n.1).sum();
+            nodes.iter().map(|&(t, w)| (t, w / total)).collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::table::{PSI, SIGMA};
 
-    #[test]
-    fn tables_do_not_depend_on_the_thread_count() {
-        let m = Model::AnisoGgx {
+    /// An anisotropic GGX with a different colour per channel.
+    fn coloured_ggx() -> Model {
+        Model::AnisoGgx {
             kd: vec![0.05, 0.2, 0.3],
             f0: vec![0.9, 0.6, 0.4],
             alpha_x: 0.1,
             alpha_y: 0.3,
-        };
+        }
+    }
+
+    #[test]
+    fn tables_do_not_depend_on_the_thread_count() {
+        let m = coloured_ggx();
         let grid = GridSpec::paper_4d();
         // The table's bits, generated on `n` threads.
         let on = |n: usize| {
@@ -289,6 +301,48 @@ mod tests {
             t.samples().iter().map(|x| x.to_bits()).collect::<Vec<_>>()
         };
         assert_eq!(on(1), on(4));
+    }
+
+    /// The generator's directions, made once per row, column and quadrature node, are
+    /// `from_specular`'s of each cell's own angles: a cell-by-cell reference over the same
+    /// quadrature gives every sample's bits (an anisotropic model, so ψ and φ both matter).
+    #[test]
+    fn hoisted_directions_give_the_per_cell_samples() {
+        use crate::coords::{from_specular, SpecularAngles};
+        use crate::model::table::{PHI, THETA};
+        let m = coloured_ggx();
+        let t = generate(&m, &GridSpec::paper_4d()).unwrap();
+        let knots = |a: usize| t.axis(a).knots().to_vec();
+        let tk: Vec<f64> = knots(THETA).iter().map(|&x| x as f64).collect();
+        let hats = theta_hats(&tk);
+        let mut want = Vec::new();
+        let mut v = vec![0.0; 3];
+        for &psi in &knots(PSI) {
+            for &sigma in &knots(SIGMA) {
+                for &phi in &knots(PHI) {
+                    for hat in &hats {
+                        let mut acc = [0.0; 3];
+                        for &(theta, w) in hat {
+                            let (wi, wo) = from_specular(SpecularAngles {
+                                sigma: sigma as f64,
+                                psi: psi as f64,
+                                theta,
+                                phi: phi as f64,
+                            });
+                            m.eval_for_table(Model::table_wi(wi), wo, &mut v);
+                            for (a, x) in acc.iter_mut().zip(&v) {
+                                *a += w * x;
+                            }
+                        }
+                        want.extend(acc.map(|x| (x as f32).to_bits()));
+                    }
+                }
+            }
+        }
+        let got: Vec<u32> = t.samples().iter().map(|x| x.to_bits()).collect();
+        assert_eq!(got.len(), want.len());
+        let differ = got.iter().zip(&want).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{differ} of {} samples differ", got.len());
     }
 
     #[test]
