@@ -96,12 +96,13 @@ pub fn exr_bytes(img: &Image, info: Option<&ShardInfo>) -> Result<Vec<u8>, Strin
     exr::block::write(&mut bytes, exr_headers(img, info), true, |meta, chunks| {
         let blocks: Vec<(usize, BlockIndex)> =
             exr::block::enumerate_ordered_header_block_indices(&meta.headers).collect();
+        let rgb = channel_components(&meta.headers[0])?;
         // A batch at a time, so that only one batch's compressed tiles wait beside the file.
         for batch in blocks.chunks(EXR_BATCH_TILES) {
             let compressed: Vec<_> = batch
                 .par_iter()
                 .map(|&(i, index)| {
-                    let data = block_samples(img, &meta.headers[index.layer], index)?;
+                    let data = block_samples(img, &rgb, index);
                     let block = UncompressedBlock { index, data };
                     Ok((i, block.compress_to_chunk(&meta.headers)?))
                 })
@@ -150,16 +151,10 @@ fn exr_attributes(info: Option<&ShardInfo>) -> LayerAttributes {
     attrs
 }
 
-/// The uncompressed samples of block `index` of `img`: line by line, within a line each
-/// channel of `header` in its order (R, G or B of the pixels), native-endian f32.
-fn block_samples(
-    img: &Image,
-    header: &exr::meta::header::Header,
-    index: BlockIndex,
-) -> exr::error::Result<Vec<u8>> {
-    let (x0, y0) = (index.pixel_position.x(), index.pixel_position.y());
-    let (bw, bh) = (index.pixel_size.x(), index.pixel_size.y());
-    let rgb = header
+/// Which pixel component (0, 1, 2 for R, G, B) each channel of `header` holds, in the
+/// header's order.
+fn channel_components(header: &exr::meta::header::Header) -> exr::error::Result<Vec<usize>> {
+    header
         .channels
         .list
         .iter()
@@ -171,16 +166,23 @@ fn block_samples(
                 format!("channel {other}").into(),
             )),
         })
-        .collect::<exr::error::Result<Vec<usize>>>()?;
+        .collect()
+}
+
+/// The uncompressed samples of block `index` of `img`: line by line, within a line the pixel
+/// components `rgb` in the header's channel order ([`channel_components`]), native-endian f32.
+fn block_samples(img: &Image, rgb: &[usize], index: BlockIndex) -> Vec<u8> {
+    let (x0, y0) = (index.pixel_position.x(), index.pixel_position.y());
+    let (bw, bh) = (index.pixel_size.x(), index.pixel_size.y());
     let w = img.width as usize;
     let mut data = Vec::with_capacity(bw * bh * rgb.len() * 4);
     for y in y0..y0 + bh {
         let row = &img.rgb[y * w + x0..y * w + x0 + bw];
-        for &k in &rgb {
+        for &k in rgb {
             data.extend(row.iter().flat_map(|v| v[k].to_ne_bytes()));
         }
     }
-    Ok(data)
+    data
 }
 
 /// Put the attributes of a single-part EXR header in name order, in place. The encoder
