@@ -57,14 +57,17 @@ struct Codes {
 fn codes() -> &'static Codes {
     static T: std::sync::OnceLock<Codes> = std::sync::OnceLock::new();
     T.get_or_init(|| {
-        let buckets = (1f32.to_bits() >> BUCKET_SHIFT) as usize;
+        // Up to the bucket that starts at 1, so that every change, even one at 1, has one.
+        let buckets = (1f32.to_bits() >> BUCKET_SHIFT) as usize + 1;
         let mut c = Codes {
             base: vec![0; buckets],
             next: vec![f32::INFINITY; buckets],
         };
-        let mut from = 0;
+        let (mut from, mut last) = (0, 0u32);
         for k in 1..=255u8 {
-            let (mut lo, mut hi) = (0u32, 1f32.to_bits());
+            // Code k starts no lower than code k − 1: search above it, so the changes (and the
+            // buckets they fall in) rise whatever the formula's rounding does.
+            let (mut lo, mut hi) = (last, 1f32.to_bits());
             while lo < hi {
                 let mid = lo + (hi - lo) / 2;
                 if encode_formula(f32::from_bits(mid)) >= k {
@@ -74,16 +77,11 @@ fn codes() -> &'static Codes {
                 }
             }
             let at = (lo >> BUCKET_SHIFT) as usize;
-            c.base[from..=at.min(buckets - 1)].fill(k - 1);
-            if at < buckets {
-                c.next[at] = f32::from_bits(lo);
-            }
-            from = at + 1;
-            if from >= buckets {
-                break;
-            }
+            c.base[from..=at].fill(k - 1);
+            c.next[at] = f32::from_bits(lo);
+            (from, last) = (at + 1, lo);
         }
-        c.base[from.min(buckets)..].fill(255);
+        c.base[from..].fill(255);
         c
     })
 }
