@@ -4,7 +4,7 @@
 
 use crate::geometry::Ray;
 use crate::lights::{Light, LightSample, RectStratum};
-use crate::v3::{add3, dot3, neg3, scale3, splat3, sub3, Rows, MAX_LANES, V3};
+use crate::v3::{add3, dot3, neg3, scale3, splat3, sub3, Columns, Rows, MAX_LANES, V3};
 use crate::vertex::Vertex;
 use glam::Vec3;
 use gonio_simd::{Isa, Kernel, Simd};
@@ -75,31 +75,76 @@ impl Lamp {
     }
 }
 
-/// [`light_sample`] of `lamp` at the vertices `verts[vi]` for `vi` in `which` (with
-/// `jitter[m]` for `which[m]`, read only by rect lights), on `isa`'s lanes: the samples that
-/// pass are appended to `rays` and `shadows`, in `which`'s order.
+/// A material's vertices laid out as lanes for [`lamp_samples`], once for all its lights and
+/// their samples: each vertex's position, normals and frame, and the jitter of the light
+/// sample at hand (read only by rect lights).
+#[derive(Default)]
+pub(crate) struct LampVertices {
+    rows: Columns<INPUTS>,
+    /// How many jitters [`LampVertices::set_jitter`] gave for the light sample at hand.
+    jitters: usize,
+}
+
+impl LampVertices {
+    /// The vertices `verts[vi]` for `vi` in `which`, in that order (their jitters unset).
+    pub(crate) fn set_vertices(&mut self, verts: &[Vertex], which: &[u32]) {
+        self.rows.reset(which.len());
+        self.jitters = 0;
+        for (i, &vi) in which.iter().enumerate() {
+            let v = &verts[vi as usize];
+            for (r, x) in [
+                (I_X, v.x),
+                (I_NG, v.ng),
+                (I_NS, v.ns),
+                (I_T, v.t),
+                (I_B, v.b),
+            ] {
+                self.rows.put3(r, i, x);
+            }
+        }
+    }
+
+    /// The jitter of each vertex, in order, for the next light sample.
+    pub(crate) fn set_jitter(&mut self, jitter: impl Iterator<Item = (f32, f32)>) {
+        let mut n = 0;
+        for (i, (u, v)) in jitter.take(self.rows.len()).enumerate() {
+            self.rows.put(I_JITTER, i, u);
+            self.rows.put(I_JITTER + 1, i, v);
+            n += 1;
+        }
+        self.jitters = n;
+    }
+}
+
+/// [`light_sample`] of `lamp` at the vertices `verts[vi]` for `vi` in `which`, laid out in
+/// `lv` (with the jitters [`LampVertices::set_jitter`] gave, read only by rect lights), on
+/// `isa`'s lanes: the samples that pass are appended to `rays` and `shadows`, in `which`'s
+/// order.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn lamp_samples(
     isa: Isa,
     lamp: Lamp,
     eps: f32,
-    verts: &[Vertex],
+    lv: &LampVertices,
     which: &[u32],
-    jitter: &[(f32, f32)],
     rays: &mut Vec<Ray>,
     shadows: &mut Vec<Shadow>,
 ) {
+    assert_eq!(
+        lv.rows.len(),
+        which.len(),
+        "the vertices laid out are which's"
+    );
     if matches!(lamp, Lamp::Rect(_)) {
-        assert_eq!(jitter.len(), which.len(), "a jitter per vertex");
+        assert_eq!(lv.jitters, which.len(), "a jitter per vertex");
     }
     gonio_simd::dispatch(
         isa,
         LampSamples {
             lamp,
             eps,
-            verts,
+            lv,
             which,
-            jitter,
             rays,
             shadows,
         },
@@ -109,14 +154,13 @@ pub(crate) fn lamp_samples(
 struct LampSamples<'a> {
     lamp: Lamp,
     eps: f32,
-    verts: &'a [Vertex],
+    lv: &'a LampVertices,
     which: &'a [u32],
-    jitter: &'a [(f32, f32)],
     rays: &'a mut Vec<Ray>,
     shadows: &'a mut Vec<Shadow>,
 }
 
-// Input rows: the vertex's position, normals and frame, and its jitter.
+// Input columns: the vertex's position, normals and frame, and its jitter.
 const I_X: usize = 0;
 const I_NG: usize = 3;
 const I_NS: usize = 6;
@@ -136,28 +180,10 @@ impl Kernel for LampSamples<'_> {
     type Output = ();
     #[inline(always)]
     fn run<S: Simd>(self, s: S) {
-        let mut inp = Rows::<INPUTS>::new();
         let mut res = Rows::<OUTPUTS>::new();
-        let rect = matches!(self.lamp, Lamp::Rect(_));
         for (c, chunk) in self.which.chunks(S::LANES).enumerate() {
-            // Lanes past the chunk keep earlier (or zero) inputs; their results are not read.
-            for (k, &vi) in chunk.iter().enumerate() {
-                let v = &self.verts[vi as usize];
-                for (r, x) in [
-                    (I_X, v.x),
-                    (I_NG, v.ng),
-                    (I_NS, v.ns),
-                    (I_T, v.t),
-                    (I_B, v.b),
-                ] {
-                    inp.put3(r, k, x);
-                }
-                if rect {
-                    let j = self.jitter[c * S::LANES + k];
-                    (inp.0[I_JITTER][k], inp.0[I_JITTER + 1][k]) = j;
-                }
-            }
-            let ok = lamp_lanes(s, &self, &inp, &mut res);
+            // Lanes past the chunk hold the columns' zero padding; their results are not read.
+            let ok = lamp_lanes(s, &self, c, &mut res);
             let mut bits = s.bits(ok) & ((1u32 << chunk.len()) - 1);
             while bits != 0 {
                 let k = bits.trailing_zeros() as usize;
@@ -178,22 +204,23 @@ impl Kernel for LampSamples<'_> {
     }
 }
 
-/// [`light_sample`] of the kernel's lamp on lanes: the input rows to the output rows; returns
-/// the lanes whose sample passes.
+/// [`light_sample`] of the kernel's lamp on lanes: chunk `c` of the input columns to the
+/// output rows; returns the lanes whose sample passes.
 #[inline(always)]
-fn lamp_lanes<S: Simd>(s: S, k: &LampSamples, inp: &Rows<INPUTS>, res: &mut Rows<OUTPUTS>) -> S::M {
+fn lamp_lanes<S: Simd>(s: S, k: &LampSamples, c: usize, res: &mut Rows<OUTPUTS>) -> S::M {
+    let inp = &k.lv.rows;
     let zero = s.splat(0.0);
-    let x = inp.load3(s, I_X);
-    let ng = inp.load3(s, I_NG);
-    let ns = inp.load3(s, I_NS);
+    let x = inp.load3(s, I_X, c);
+    let ng = inp.load3(s, I_NG, c);
+    let ns = inp.load3(s, I_NS, c);
     // Light::sample: the light's point (a rect's moves with the jitter), then what it sends.
     let p = match k.lamp {
         Lamp::Point { p, .. } => splat3(s, p),
         // RectStratum::point's operations.
         Lamp::Rect(r) => {
-            let c = s.splat(r.count);
-            let a = s.div(s.add(s.splat(r.ij.0), s.load(&inp.0[I_JITTER])), c);
-            let b = s.div(s.add(s.splat(r.ij.1), s.load(&inp.0[I_JITTER + 1])), c);
+            let n = s.splat(r.count);
+            let a = s.div(s.add(s.splat(r.ij.0), inp.load(s, I_JITTER, c)), n);
+            let b = s.div(s.add(s.splat(r.ij.1), inp.load(s, I_JITTER + 1, c)), n);
             let along = add3(s, splat3(s, r.corner), scale3(s, splat3(s, r.u), a));
             add3(s, along, scale3(s, splat3(s, r.v), b))
         }
@@ -233,7 +260,7 @@ fn lamp_lanes<S: Simd>(s: S, k: &LampSamples, inp: &Rows<INPUTS>, res: &mut Rows
     res.store3(s, O_WI, wi);
     s.store(t_max, &mut res.0[O_TMAX]);
     res.store3(s, O_E, scale3(s, e, cos));
-    let (t, b) = (inp.load3(s, I_T), inp.load3(s, I_B));
+    let (t, b) = (inp.load3(s, I_T, c), inp.load3(s, I_B, c));
     res.store3(
         s,
         O_LOCAL,
@@ -315,6 +342,9 @@ mod tests {
         // directions are NaN and pass every test, as in the reference.
         lights.push(rect(Vec3::splat(f32::INFINITY), Vec3::X, Vec3::Y));
         let mut refused = [0; 2];
+        // Laid out once for every light and sample, as the integrator does.
+        let mut lv = LampVertices::default();
+        lv.set_vertices(&verts.verts, &which);
         for light in &lights {
             let rect = matches!(light, Light::Rect { .. });
             for k in 0..light.sample_count() {
@@ -328,16 +358,11 @@ mod tests {
                 let (mut got_rays, mut got) = (Vec::new(), Vec::new());
                 let lamp = Lamp::of(light, k).expect("points and rects go on lanes");
                 let verts = &verts.verts;
-                lamp_samples(
-                    isa,
-                    lamp,
-                    w.eps,
-                    verts,
-                    &which,
-                    &jitter,
-                    &mut got_rays,
-                    &mut got,
-                );
+                if rect {
+                    lv.set_jitter(jitter.iter().copied());
+                }
+                let (rays, shadows) = (&mut got_rays, &mut got);
+                lamp_samples(isa, lamp, w.eps, &lv, &which, rays, shadows);
                 let want: Vec<(Ray, Shadow)> = which
                     .iter()
                     .zip(&jitter)

@@ -2,7 +2,7 @@
 //! `Vec3` operations in glam's order of operations (separate multiplies and adds, true square
 //! roots and quotients, never a fused multiply-add): lanes computed with these give the bits
 //! the scalar glam code gives, on every backend. And [`Rows`], the staging between records
-//! and lanes.
+//! and lanes, and [`Columns`], records laid out once as lanes for many passes.
 
 use glam::Vec3;
 use gonio_simd::Simd;
@@ -110,5 +110,67 @@ impl<const N: usize> Rows<N> {
         for (row, x) in self.0[r..r + 3].iter_mut().zip(v) {
             s.store(x, row);
         }
+    }
+}
+
+/// `N` columns of f32, one value per record in each, zero-padded to a multiple of
+/// [`MAX_LANES`]: records laid out once, then loaded as vectors chunk by chunk (any
+/// backend's width divides `MAX_LANES`) by as many passes as read them.
+pub(crate) struct Columns<const N: usize> {
+    cols: [Vec<f32>; N],
+    len: usize,
+}
+
+impl<const N: usize> Default for Columns<N> {
+    fn default() -> Self {
+        Columns {
+            cols: std::array::from_fn(|_| Vec::new()),
+            len: 0,
+        }
+    }
+}
+
+impl<const N: usize> Columns<N> {
+    /// Room for `len` records, all zero.
+    pub(crate) fn reset(&mut self, len: usize) {
+        let padded = len.div_ceil(MAX_LANES) * MAX_LANES;
+        for c in &mut self.cols {
+            c.clear();
+            c.resize(padded, 0.0);
+        }
+        self.len = len;
+    }
+
+    /// How many records there are.
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Record `i`'s value in column `r`.
+    pub(crate) fn put(&mut self, r: usize, i: usize, x: f32) {
+        self.cols[r][i] = x;
+    }
+
+    /// Record `i`'s values in columns `r..r + 3`.
+    pub(crate) fn put3(&mut self, r: usize, i: usize, v: Vec3) {
+        self.put(r, i, v.x);
+        self.put(r + 1, i, v.y);
+        self.put(r + 2, i, v.z);
+    }
+
+    /// Chunk `c` (records `c·LANES..`) of column `r` on `s`'s lanes.
+    #[inline(always)]
+    pub(crate) fn load<S: Simd>(&self, s: S, r: usize, c: usize) -> S::F {
+        s.load(&self.cols[r][c * S::LANES..])
+    }
+
+    /// Chunk `c` of columns `r..r + 3`.
+    #[inline(always)]
+    pub(crate) fn load3<S: Simd>(&self, s: S, r: usize, c: usize) -> V3<S> {
+        [
+            self.load(s, r, c),
+            self.load(s, r + 1, c),
+            self.load(s, r + 2, c),
+        ]
     }
 }

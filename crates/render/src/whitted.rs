@@ -11,7 +11,7 @@
 //! throughput ([`MIN_THROUGHPUT`]) or beyond their camera ray's budget
 //! ([`MAX_SECONDARY_RAYS_PER_SAMPLE`]), so a tile's memory is bounded whatever the depth.
 
-use crate::direct::{lamp_samples, light_sample, Lamp, Shadow};
+use crate::direct::{lamp_samples, light_sample, Lamp, LampVertices, Shadow};
 use crate::geometry::Ray;
 use crate::render::{
     background, dielectric, RenderOptions, Stage, Stats, World, MAX_SECONDARY_RAYS_PER_SAMPLE,
@@ -55,8 +55,8 @@ struct Arena {
     /// Where each material's shadows start in `shadows`: (material, first index).
     shadow_runs: Vec<(u32, u32)>,
     shadow_rays: Vec<Ray>,
-    /// An area light's jitter at each vertex of a material (for one light sample).
-    jitter: Vec<(f32, f32)>,
+    /// A material's vertices laid out for its lights' samples on lanes.
+    lamp_verts: LampVertices,
     blocked: Vec<bool>,
     batch: EvalBatch,
     owners: Vec<u32>,
@@ -187,6 +187,7 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
             continue;
         }
         a.shadow_runs.push((m as u32, a.shadows.len() as u32));
+        let mut laid_out = false;
         for (li, light) in w.scene.lights.iter().enumerate() {
             let area = light.is_area();
             for k in 0..light.sample_count() {
@@ -197,14 +198,17 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
                 if let Some(lamp) = Lamp::of(light, k) {
                     let which = a.verts.of_material(m);
                     let verts = &a.verts.verts;
-                    a.jitter.clear();
+                    if !laid_out {
+                        a.lamp_verts.set_vertices(verts, which);
+                        laid_out = true;
+                    }
                     if area {
                         let paths = &a.paths;
                         let at = |&vi: &u32| jitter(paths, &verts[vi as usize], dim);
-                        a.jitter.extend(which.iter().map(at));
+                        a.lamp_verts.set_jitter(which.iter().map(at));
                     }
                     let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
-                    lamp_samples(level, lamp, w.eps, verts, which, &a.jitter, rays, shadows);
+                    lamp_samples(level, lamp, w.eps, &a.lamp_verts, which, rays, shadows);
                     continue;
                 }
                 for &vi in a.verts.of_material(m) {
