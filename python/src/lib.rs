@@ -9,7 +9,8 @@ use gonio_brdf::io::Format;
 use gonio_brdf::quadrature::resample::{resample, ResampleOptions};
 use gonio_brdf::{PreparedBrdf, Source};
 use gonio_render::exrio::{
-    decode_exr, exr_bytes, fingerprint, merge, read_exr as read_exr_file, ShardInfo,
+    decode_exr, exr_bytes, exr_header, fingerprint, merge_parts, read_exr as read_exr_file,
+    ShardInfo,
 };
 use gonio_render::render::{on_threads, render as render_world, RenderOptions, Shard, World};
 use gonio_render::scene::{Integrator, Overrides, Scene};
@@ -625,15 +626,14 @@ fn merge_exr<'py>(
 ) -> PyResult<(Bound<'py, PyArray3<f32>>, Bound<'py, PyDict>)> {
     let (img, info) = py
         .detach(|| -> Result<_, String> {
-            let decoded = parts
+            // The headers first, then each part's pixels as the merge takes them.
+            let names: Vec<&str> = parts.iter().map(|(n, _)| n.as_str()).collect();
+            let headers = parts
                 .iter()
-                .map(|(n, b)| {
-                    decode_exr(b)
-                        .map(|e| (n.as_str(), e))
-                        .map_err(|e| format!("{n}: {e}"))
-                })
+                .map(|(n, b)| exr_header(b).map_err(|e| format!("{n}: {e}")))
                 .collect::<Result<Vec<_>, _>>()?;
-            merge(&decoded)
+            let pixels = |k: usize| decode_exr(&parts[k].1).map_err(|e| format!("{}: {e}", names[k]));
+            merge_parts(&names, &headers, pixels)
         })
         .map_err(err)?;
     let d = PyDict::new(py);

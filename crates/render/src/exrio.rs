@@ -11,6 +11,7 @@ use exr::prelude::{
 };
 use glam::Vec3;
 use rayon::prelude::*;
+use std::borrow::Borrow;
 use std::path::Path;
 
 /// Largest EXR file read (bytes): a whole image at the pixel limit, uncompressed, with room
@@ -245,6 +246,20 @@ impl ExrRgb {
         &self.attrs
     }
 
+    /// Whether its layer has the size and attributes of `h`.
+    fn has_header(&self, h: &ExrHeader) -> bool {
+        (self.width, self.height) == (h.width, h.height) && self.attrs == h.attrs
+    }
+
+    /// Its layer's size and attributes: what [`exr_header`] reads of the same bytes.
+    pub fn header(&self) -> ExrHeader {
+        ExrHeader {
+            width: self.width,
+            height: self.height,
+            attrs: self.attrs.clone(),
+        }
+    }
+
     /// A text attribute of the layer.
     pub fn attr(&self, key: &str) -> Option<&str> {
         self.attrs
@@ -252,6 +267,68 @@ impl ExrRgb {
             .find(|(k, _)| k == key)
             .map(|(_, v)| v.as_str())
     }
+}
+
+/// The header of an EXR image's first RGB(A) layer, without its pixels: its size and text
+/// attributes (what a merge plans from before it decodes any pixels).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExrHeader {
+    pub width: u32,
+    pub height: u32,
+    attrs: Vec<(String, String)>,
+}
+
+impl ExrHeader {
+    /// A text attribute of the layer.
+    pub fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+/// The header of EXR bytes, checked as [`decode_exr`] checks it, without decoding pixels.
+pub fn exr_header(bytes: &[u8]) -> Result<ExrHeader, String> {
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(|e| format!("not a readable OpenEXR file ({e})"))?;
+    rgb_header(&meta, bytes.len() as u64)
+}
+
+/// Where a part's pixels are when its turn comes to be merged: in its file (read again then)
+/// or, for a pipe or device, which cannot be read twice, in the bytes read already.
+#[derive(Debug)]
+pub enum PartSource {
+    File(std::path::PathBuf),
+    Bytes(Vec<u8>),
+}
+
+impl PartSource {
+    /// The part's pixels; errors name it as `name`.
+    pub fn decode(&self, name: &str) -> Result<ExrRgb, String> {
+        match self {
+            PartSource::File(p) => read_exr(p),
+            PartSource::Bytes(b) => decode_exr(b).map_err(|e| format!("{name}: {e}")),
+        }
+    }
+}
+
+/// A render part's header, read from its file without its pixels (at most
+/// [`MAX_EXR_BYTES`]), and where to find its pixels later. Errors name the file.
+pub fn open_part(path: &Path) -> Result<(ExrHeader, PartSource), String> {
+    let name = path.display();
+    let (file, len) =
+        gonio_brdf::io::open_within(path, MAX_EXR_BYTES).map_err(|e| e.to_string())?;
+    let Some(len) = len else {
+        let bytes =
+            gonio_brdf::io::read_bytes_within(path, MAX_EXR_BYTES).map_err(|e| e.to_string())?;
+        let header = exr_header(&bytes).map_err(|e| format!("{name}: {e}"))?;
+        return Ok((header, PartSource::Bytes(bytes)));
+    };
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
+        .map_err(|e| format!("{name}: not a readable OpenEXR file ({e})"))?;
+    let header = rgb_header(&meta, len).map_err(|e| format!("{name}: {e}"))?;
+    Ok((header, PartSource::File(path.to_path_buf())))
 }
 
 /// Read an EXR file (at most [`MAX_EXR_BYTES`], an image of at most [`MAX_IMAGE_PIXELS`]).
@@ -306,6 +383,49 @@ fn check_packing(h: &exr::meta::header::Header, file_len: u64) -> Result<(), Str
     Ok(())
 }
 
+/// The header of the first layer with R, G and B channels, once every layer's size is within
+/// [`MAX_IMAGE_PIXELS`] and fits the file's `file_len` bytes ([`check_packing`]).
+fn rgb_header(meta: &exr::meta::MetaData, file_len: u64) -> Result<ExrHeader, String> {
+    for (k, h) in meta.headers.iter().enumerate() {
+        let (w, hh) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
+        if w == 0 || hh == 0 || w * hh > MAX_IMAGE_PIXELS {
+            return Err(format!(
+                "OpenEXR layer {}: {w}×{hh} pixels; need 1 to {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)",
+                k + 1
+            ));
+        }
+    }
+    for (k, h) in meta.headers.iter().enumerate() {
+        check_packing(h, file_len).map_err(|e| format!("OpenEXR layer {}: {e}", k + 1))?;
+    }
+    let has = |h: &exr::meta::header::Header, n: &str| h.channels.list.iter().any(|c| c.name == *n);
+    let h = meta
+        .headers
+        .iter()
+        .find(|h| has(h, "R") && has(h, "G") && has(h, "B"))
+        .ok_or("OpenEXR: no layer has R, G and B channels")?;
+    Ok(ExrHeader {
+        width: h.layer_size.width() as u32,
+        height: h.layer_size.height() as u32,
+        attrs: text_attrs(&h.own_attributes),
+    })
+}
+
+/// A layer's text attributes, as (name, value), by name (the crate keeps them in a hash
+/// map, whose order differs between two reads of the same file).
+fn text_attrs(a: &LayerAttributes) -> Vec<(String, String)> {
+    let mut attrs: Vec<(String, String)> = a
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .collect();
+    attrs.sort();
+    attrs
+}
+
 /// The decoder's pixel storage: the image row-major, and a bit per pixel set once decoded.
 struct Pixels {
     width: usize,
@@ -318,29 +438,7 @@ struct Pixels {
 /// decoded, and a panic of the decoder on malformed data becomes an error.
 pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
     use std::io::Cursor;
-    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
-        .map_err(|e| format!("not a readable OpenEXR file ({e})"))?;
-    for (k, h) in meta.headers.iter().enumerate() {
-        let (w, hh) = (h.layer_size.width() as u64, h.layer_size.height() as u64);
-        if w == 0 || hh == 0 || w * hh > MAX_IMAGE_PIXELS {
-            return Err(format!(
-                "OpenEXR layer {}: {w}×{hh} pixels; need 1 to {MAX_IMAGE_PIXELS} (MAX_IMAGE_PIXELS)",
-                k + 1
-            ));
-        }
-    }
-    for (k, h) in meta.headers.iter().enumerate() {
-        check_packing(h, bytes.len() as u64)
-            .map_err(|e| format!("OpenEXR layer {}: {e}", k + 1))?;
-    }
-    let has = |h: &exr::meta::header::Header, n: &str| h.channels.list.iter().any(|c| c.name == *n);
-    if !meta
-        .headers
-        .iter()
-        .any(|h| has(h, "R") && has(h, "G") && has(h, "B"))
-    {
-        return Err("OpenEXR: no layer has R, G and B channels".into());
-    }
+    exr_header(bytes)?;
     let result = std::panic::catch_unwind(|| {
         exr::prelude::read()
             .no_deep_data()
@@ -383,15 +481,7 @@ pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
             i / px.width.max(1)
         ));
     }
-    let attrs = layer
-        .attributes
-        .other
-        .iter()
-        .filter_map(|(k, v)| match v {
-            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
-            _ => None,
-        })
-        .collect();
+    let attrs = text_attrs(&layer.attributes);
     let size = layer.size;
     Ok(ExrRgb {
         width: size.width() as u32,
@@ -402,7 +492,7 @@ pub fn decode_exr(bytes: &[u8]) -> Result<ExrRgb, String> {
 }
 
 /// The shard metadata of a part read from `name`, or an error saying what is missing.
-pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
+pub fn shard_info(name: &str, part: &ExrHeader) -> Result<ShardInfo, String> {
     let get = |k: &str| {
         part.attr(k).ok_or_else(|| {
             format!("{name}: not a gonio render part (no {k} attribute; render with -o part.exr)")
@@ -442,20 +532,6 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
             KEYS[5], info.exposure
         ));
     }
-    // A render writes finite values ≥ 0; anything else is not one of its parts.
-    if let Some(k) = part
-        .rgb
-        .iter()
-        .position(|p| !(p.is_finite() && p.min_element() >= 0.0))
-    {
-        let w = part.width.max(1) as usize;
-        return Err(format!(
-            "{name}: pixel (x {}, y {}) = {:?}: a render part holds finite values ≥ 0",
-            k % w,
-            k / w,
-            part.rgb[k]
-        ));
-    }
     let [x0, y0, x1, y1] = info.crop;
     let [a, b] = info.samples;
     if !(x0 < x1 && y0 < y1 && x1 <= info.size[0] && y1 <= info.size[1] && a < b) {
@@ -486,6 +562,26 @@ pub fn shard_info(name: &str, part: &ExrRgb) -> Result<ShardInfo, String> {
     Ok(info)
 }
 
+/// A render writes finite values ≥ 0; a part holding anything else is not one of its parts.
+fn check_pixels(name: &str, part: &ExrRgb) -> Result<(), String> {
+    match part
+        .rgb
+        .iter()
+        .position(|p| !(p.is_finite() && p.min_element() >= 0.0))
+    {
+        Some(k) => {
+            let w = part.width.max(1) as usize;
+            Err(format!(
+                "{name}: pixel (x {}, y {}) = {:?}: a render part holds finite values ≥ 0",
+                k % w,
+                k / w,
+                part.rgb[k]
+            ))
+        }
+        None => Ok(()),
+    }
+}
+
 fn overlap(a: [u32; 4], b: [u32; 4]) -> bool {
     a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3]
 }
@@ -511,15 +607,102 @@ fn overlap(a: [u32; 4], b: [u32; 4]) -> bool {
 /// assert!(merge(&[("a", part([0, 2], 1.0)), ("b", part([1, 4], 3.0))]).is_err());
 /// ```
 pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
-    let Some((first_name, _)) = parts.first() else {
+    let names: Vec<&str> = parts.iter().map(|p| p.0).collect();
+    let headers: Vec<ExrHeader> = parts.iter().map(|p| p.1.header()).collect();
+    merge_parts(&names, &headers, |k| Ok(&parts[k].1))
+}
+
+/// [`merge`] planned from the parts' headers (`headers[k]` of the part named `names[k]`),
+/// each part's pixels got from `pixels(k)` only when its turn comes, as many at a time as the
+/// thread pool has threads: memory holds the merged image and that many parts, however many
+/// parts there are. The sums are [`merge`]'s, in its order, so the image is the same bits. A
+/// part whose pixels come with another header than `headers[k]` (its file changed meanwhile)
+/// is refused.
+pub fn merge_parts<P: Borrow<ExrRgb> + Send>(
+    names: &[&str],
+    headers: &[ExrHeader],
+    pixels: impl Fn(usize) -> Result<P, String> + Sync,
+) -> Result<(Image, ShardInfo), String> {
+    assert_eq!(names.len(), headers.len(), "a name per header");
+    let infos: Vec<ShardInfo> = names
+        .iter()
+        .zip(headers)
+        .map(|(n, h)| shard_info(n, h))
+        .collect::<Result<_, _>>()?;
+    let plan = plan_merge(names, &infos)?;
+    let bbox = plan.bbox;
+    let (w, h) = (bbox[2] - bbox[0], bbox[3] - bbox[1]);
+    let mut sum = vec![Vec3::ZERO; (w * h) as usize];
+    // Each crop's parts in sample order: per pixel, the order of the sum.
+    let order: Vec<(usize, [u32; 4])> = plan
+        .groups
+        .iter()
+        .flat_map(|(crop, g)| g.iter().map(|&k| (k, *crop)))
+        .collect();
+    for batch in order.chunks(rayon::current_num_threads().max(1)) {
+        let read: Vec<Result<P, String>> = batch.par_iter().map(|&(k, _)| pixels(k)).collect();
+        for (&(k, crop), part) in batch.iter().zip(read) {
+            let part = part?;
+            let part = part.borrow();
+            if !part.has_header(&headers[k]) {
+                return Err(format!(
+                    "{}: the part changed while the parts were merged (its header is not the one read first)",
+                    names[k]
+                ));
+            }
+            check_pixels(names[k], part)?;
+            let n = (infos[k].samples[1] - infos[k].samples[0]) as f32;
+            for_crop(crop, bbox, |i, at| sum[at] += part.rgb[i] * n);
+        }
+    }
+    for (crop, g) in &plan.groups {
+        let total: u32 = g
+            .iter()
+            .map(|&k| infos[k].samples[1] - infos[k].samples[0])
+            .sum();
+        for_crop(*crop, bbox, |_, at| sum[at] /= total as f32);
+    }
+    let info = ShardInfo {
+        crop: bbox,
+        samples: plan.samples,
+        ..infos[0].clone()
+    };
+    let img = Image {
+        width: w,
+        height: h,
+        rgb: sum,
+    };
+    Ok((img, info))
+}
+
+/// `f(i, at)` for each pixel of `crop`: `i` its index in the crop, `at` in the image of `bbox`.
+fn for_crop(crop: [u32; 4], bbox: [u32; 4], mut f: impl FnMut(usize, usize)) {
+    let (cw, w) = (crop[2] - crop[0], bbox[2] - bbox[0]);
+    for i in 0..(cw * (crop[3] - crop[1])) as usize {
+        let (x, y) = (
+            crop[0] + i as u32 % cw - bbox[0],
+            crop[1] + i as u32 / cw - bbox[1],
+        );
+        f(i, (y * w + x) as usize);
+    }
+}
+
+/// How parts fit together: their crops (each with its parts in sample order), the bounding
+/// box they fill and the sample range every pixel holds.
+struct MergePlan {
+    groups: Vec<([u32; 4], Vec<usize>)>,
+    bbox: [u32; 4],
+    samples: [u32; 2],
+}
+
+/// The plan of a merge of the parts named `names` with the metadata `infos`, or why they do
+/// not fit together.
+fn plan_merge(names: &[&str], infos: &[ShardInfo]) -> Result<MergePlan, String> {
+    let Some(first_name) = names.first() else {
         return Err("no parts to merge".into());
     };
-    let infos: Vec<ShardInfo> = parts
-        .iter()
-        .map(|(n, p)| shard_info(n, p))
-        .collect::<Result<_, _>>()?;
     let base = &infos[0];
-    for ((name, _), i) in parts.iter().zip(&infos).skip(1) {
+    for (name, i) in names.iter().zip(infos).skip(1) {
         let differs = if i.scene != base.scene {
             Some("scenes (or settings)")
         } else if i.seed != base.seed {
@@ -551,10 +734,10 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
     for (k, i) in infos.iter().enumerate() {
         if let Some((c, g)) = groups.iter_mut().find(|(c, _)| overlap(*c, i.crop)) {
             if *c != i.crop {
-                let other = parts[g[0]].0;
+                let other = names[g[0]];
                 return Err(format!(
                     "{} (crop {:?}) and {other} (crop {c:?}) overlap without holding the same pixels",
-                    parts[k].0, i.crop
+                    names[k], i.crop
                 ));
             }
             g.push(k);
@@ -570,8 +753,8 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
             if b.samples[0] < a.samples[1] {
                 return Err(format!(
                     "{} and {} hold overlapping samples ({}..{} and {}..{}) of the same pixels",
-                    parts[w[0]].0,
-                    parts[w[1]].0,
+                    names[w[0]],
+                    names[w[1]],
                     a.samples[0],
                     a.samples[1],
                     b.samples[0],
@@ -621,37 +804,11 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
             area(bbox)
         ));
     }
-    let (w, h) = (bbox[2] - bbox[0], bbox[3] - bbox[1]);
-    let mut img = Image {
-        width: w,
-        height: h,
-        rgb: vec![Vec3::ZERO; (w * h) as usize],
-    };
-    for (crop, g) in &groups {
-        let total: u32 = g
-            .iter()
-            .map(|&k| infos[k].samples[1] - infos[k].samples[0])
-            .sum();
-        let cw = crop[2] - crop[0];
-        for i in 0..(cw * (crop[3] - crop[1])) as usize {
-            let mut sum = Vec3::ZERO;
-            for &k in g {
-                let n = (infos[k].samples[1] - infos[k].samples[0]) as f32;
-                sum += parts[k].1.rgb[i] * n;
-            }
-            let (x, y) = (
-                crop[0] + i as u32 % cw - bbox[0],
-                crop[1] + i as u32 / cw - bbox[1],
-            );
-            img.rgb[(y * w + x) as usize] = sum / total as f32;
-        }
-    }
-    let info = ShardInfo {
-        crop: bbox,
+    Ok(MergePlan {
+        groups,
+        bbox,
         samples: samples.map_or([0, 1], |s| s.0),
-        ..base.clone()
-    };
-    Ok((img, info))
+    })
 }
 
 #[cfg(test)]
@@ -783,6 +940,101 @@ mod tests {
     }
 
     /// The metadata of a whole 2 × 2 render of samples 0..4.
+    /// A merge from headers decodes at most a part per thread of the pool at once, whatever
+    /// the number of parts, and gives [`merge`]'s image bit for bit; a part whose pixels come
+    /// with another header than the one planned from is refused, named.
+    #[test]
+    fn merge_holds_a_part_per_thread_and_notices_a_changed_part() {
+        use std::sync::atomic::{AtomicUsize, Ordering::SeqCst};
+        // Two crops (the rows) of a 3 × 2 image, each in 6 sample ranges of 1 to 6 samples.
+        let mut parts = Vec::new();
+        for (row, k) in (0..2u32).flat_map(|r| (0..6u32).map(move |k| (r, k))) {
+            let a = k * (k + 1) / 2;
+            let info = ShardInfo {
+                size: [3, 2],
+                crop: [0, row, 3, row + 1],
+                samples: [a, a + k + 1],
+                seed: 1,
+                scene: "s".into(),
+                exposure: 1.0,
+            };
+            let v = |x: u32| 0.1 + 0.37 * (x + 3 * row + 7 * k) as f32;
+            let img = Image {
+                width: 3,
+                height: 1,
+                rgb: (0..3)
+                    .map(|x| Vec3::new(v(x), v(x) * 0.5, 1.0 / v(x)))
+                    .collect(),
+            };
+            let name = format!("r{row}k{k}.exr");
+            parts.push((
+                name,
+                decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap(),
+            ));
+        }
+        let named: Vec<(&str, ExrRgb)> =
+            parts.iter().map(|(n, p)| (n.as_str(), p.clone())).collect();
+        let names: Vec<&str> = named.iter().map(|p| p.0).collect();
+        let headers: Vec<ExrHeader> = named.iter().map(|p| p.1.header()).collect();
+        let (want, want_info) = merge(&named).unwrap();
+        // A part that counts how many are decoded at once.
+        struct Held<'a>(ExrRgb, &'a AtomicUsize);
+        impl Borrow<ExrRgb> for Held<'_> {
+            fn borrow(&self) -> &ExrRgb {
+                &self.0
+            }
+        }
+        impl Drop for Held<'_> {
+            fn drop(&mut self) {
+                self.1.fetch_sub(1, SeqCst);
+            }
+        }
+        let (live, most) = (AtomicUsize::new(0), AtomicUsize::new(0));
+        let pixels = |k: usize| {
+            most.fetch_max(live.fetch_add(1, SeqCst) + 1, SeqCst);
+            Ok(Held(named[k].1.clone(), &live))
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
+        let (got, info) = pool
+            .install(|| merge_parts(&names, &headers, pixels))
+            .unwrap();
+        assert!(
+            most.load(SeqCst) <= 3,
+            "{} parts held at once",
+            most.load(SeqCst)
+        );
+        assert_eq!(live.load(SeqCst), 0);
+        assert_eq!(info, want_info);
+        assert_eq!(info.samples, [0, 21]);
+        let bits = |i: &Image| {
+            i.rgb
+                .iter()
+                .flat_map(|v| v.to_array())
+                .map(f32::to_bits)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&got), bits(&want));
+        // The average of each pixel's ranges, weighted by their sample counts.
+        let v0: f32 = (0..6u32)
+            .map(|k| (k + 1) as f32 * (0.1 + 0.37 * (7 * k) as f32))
+            .sum();
+        assert!((got.rgb[0].x - v0 / 21.0).abs() < 1e-5, "{:?}", got.rgb[0]);
+        // Part 8 rewritten (another crop) between its header and its pixels.
+        let changed = |k: usize| {
+            let mut p = named[k].1.clone();
+            if k == 8 {
+                p.attrs.retain(|(n, _)| n != "gonio:crop");
+                p.attrs.push(("gonio:crop".into(), "0 0 3 1".into()));
+            }
+            Ok(p)
+        };
+        let err = merge_parts(&names, &headers, changed).unwrap_err();
+        assert!(err.contains("r1k2.exr") && err.contains("changed"), "{err}");
+    }
+
     fn whole_2x2() -> ShardInfo {
         ShardInfo {
             size: [2, 2],
@@ -809,7 +1061,7 @@ mod tests {
         for _ in 0..8 {
             assert_eq!(exr_bytes(&img, Some(&info)).unwrap(), first);
         }
-        assert_eq!(shard_info("x", &decode_exr(&first).unwrap()).unwrap(), info);
+        assert_eq!(shard_info("x", &exr_header(&first).unwrap()).unwrap(), info);
     }
 
     /// The parallel block writer gives the bytes of the crate's own sequential writer of the
@@ -867,16 +1119,19 @@ mod tests {
             scene: "0123456789abcdef".into(),
             exposure: 0.7,
         };
-        let read = decode_exr(&exr_bytes(&img, Some(&info)).unwrap()).unwrap();
+        let bytes = exr_bytes(&img, Some(&info)).unwrap();
+        let read = decode_exr(&bytes).unwrap();
         assert_eq!((read.width, read.height), (3, 2));
         assert_eq!(read.rgb, img.rgb, "pixels in row-major order, bit for bit");
-        assert_eq!(shard_info("x", &read).unwrap(), info);
+        // The header alone says what the decoded layer says.
+        assert_eq!(exr_header(&bytes).unwrap(), read.header());
+        assert_eq!(shard_info("x", &read.header()).unwrap(), info);
         // The metadata must agree with the image.
         let wrong = ShardInfo {
             crop: [4, 5, 8, 7],
             ..info
         };
-        let read = decode_exr(&exr_bytes(&img, Some(&wrong)).unwrap()).unwrap();
+        let read = exr_header(&exr_bytes(&img, Some(&wrong)).unwrap()).unwrap();
         assert!(shard_info("x", &read).unwrap_err().contains("its crop"));
     }
 

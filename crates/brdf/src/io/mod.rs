@@ -247,6 +247,20 @@ pub fn read_bytes_within(path: &Path, limit: u64) -> Result<Vec<u8>> {
     Ok(bytes)
 }
 
+/// Open `path` to read: the file and, when it is a regular file, its length, refused (naming
+/// the file) when that is over `limit` or when `path` is a directory. A pipe or device has no
+/// length: read it through [`read_bytes_within`], which caps it.
+///
+/// ```
+/// let (_, len) = gonio_brdf::io::open_within("Cargo.toml".as_ref(), 1 << 20).unwrap();
+/// assert!(len.is_some_and(|n| n > 0));
+/// assert!(gonio_brdf::io::open_within("Cargo.toml".as_ref(), 10).is_err());
+/// assert_eq!(gonio_brdf::io::open_within("/dev/zero".as_ref(), 10).unwrap().1, None);
+/// ```
+pub fn open_within(path: &Path, limit: u64) -> Result<(std::fs::File, Option<u64>)> {
+    open_input(path, limit)
+}
+
 /// Read a BRDF file for [`load`]: like [`read_bytes`], but a file or stream is read only as
 /// far as its first bytes say it can go: not past [`SNIFF_BYTES`] when they match no format
 /// (a 4 GB file of junk was read whole, to be refused), not past the size a MERL header gives.

@@ -2,7 +2,7 @@
 //! whole image.
 
 use anyhow::Result;
-use gonio_render::exrio::{merge, read_exr, save_exr};
+use gonio_render::exrio::{merge_parts, open_part, save_exr};
 use rayon::prelude::*;
 use std::path::PathBuf;
 
@@ -21,14 +21,19 @@ pub fn run(a: Args) -> Result<()> {
     let format = super::image_format(&a.output)?;
     super::check_output(&a.output, Some("--output"))?;
     let names: Vec<String> = a.parts.iter().map(|p| p.display().to_string()).collect();
-    // The parts decode on all threads; the first failure in the command line's order is
-    // the one reported, whichever thread met it first.
-    let read: Vec<_> = a.parts.par_iter().map(|p| read_exr(p)).collect();
-    let mut parts = Vec::with_capacity(read.len());
-    for (part, n) in read.into_iter().zip(&names) {
-        parts.push((n.as_str(), part.map_err(anyhow::Error::msg)?));
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    // Only the headers first (on all threads; of two bad parts, the first given is named),
+    // then the pixels part by part as the merge takes them: memory holds the image and a
+    // part per thread, not every part.
+    let opened: Vec<_> = a.parts.par_iter().map(|p| open_part(p)).collect();
+    let (mut headers, mut sources) = (Vec::new(), Vec::new());
+    for part in opened {
+        let (h, s) = part.map_err(anyhow::Error::msg)?;
+        headers.push(h);
+        sources.push(s);
     }
-    let (img, info) = merge(&parts).map_err(anyhow::Error::msg)?;
+    let pixels = |k: usize| sources[k].decode(names[k]);
+    let (img, info) = merge_parts(&names, &headers, pixels).map_err(anyhow::Error::msg)?;
     match format {
         "exr" => save_exr(&img, Some(&info), &a.output),
         _ => gonio_render::image::save_png(&img, info.exposure, &a.output),
@@ -38,7 +43,7 @@ pub fn run(a: Args) -> Result<()> {
     eprintln!(
         "{}: {} parts merged: pixels {x0}..{x1} × {y0}..{y1} of {}×{}, samples {}..{}",
         a.output.display(),
-        parts.len(),
+        names.len(),
         info.size[0],
         info.size[1],
         info.samples[0],
