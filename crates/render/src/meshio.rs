@@ -13,6 +13,7 @@
 
 use crate::geometry::Mesh;
 use glam::Vec3;
+use gonio_brdf::io::{excerpt, looks_like_text, SNIFF_BYTES};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -75,10 +76,23 @@ pub fn load(path: &Path, limits: MeshLimits) -> Result<Mesh, String> {
             "{name}: unknown mesh format (expected .obj or .ply)"
         ));
     }
-    // Capped while reading: a FIFO or device reports no length beforehand.
-    let bytes =
-        gonio_brdf::io::read_bytes_within(path, MAX_MESH_FILE_BYTES).map_err(|e| e.to_string())?;
-    let mesh = if ext.as_deref() == Some("obj") {
+    // Capped while reading (a FIFO or device reports no length beforehand), and read past
+    // its start only when that is PLY's magic or, for OBJ, text.
+    let obj = ext.as_deref() == Some("obj");
+    let head = if obj { SNIFF_BYTES } else { 3 };
+    let check = |h: &[u8]| match (obj, h) {
+        (true, h) if !h.is_empty() && !looks_like_text(h) => Err(format!(
+            "not an OBJ file: binary data in its first {SNIFF_BYTES} bytes"
+        )),
+        (false, h) if h != b"ply" => Err(format!(
+            "not a PLY file: it starts with {}, not 'ply'",
+            excerpt(&String::from_utf8_lossy(h))
+        )),
+        _ => Ok(()),
+    };
+    let bytes = gonio_brdf::io::read_bytes_within_if(path, MAX_MESH_FILE_BYTES, head, check)
+        .map_err(|e| e.to_string())?;
+    let mesh = if obj {
         let text =
             std::str::from_utf8(&bytes).map_err(|e| format!("{name}: not UTF-8 text ({e})"))?;
         parse_obj(text, limits)
@@ -808,6 +822,24 @@ mod tests {
         .unwrap();
         assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
         assert_eq!(m.normals, vec![Vec3::Z; 4]);
+    }
+
+    /// A device of zeros named as a mesh is refused after its first bytes, by what they are
+    /// (a sweep saw it read to the 1 GiB limit first), and an empty OBJ by the parser.
+    #[cfg(unix)]
+    #[test]
+    fn meshes_of_zeros_are_refused_by_their_first_bytes() {
+        let dir = tmp_dir();
+        for (name, want) in [("z.ply", "not a PLY file"), ("z.obj", "not an OBJ file")] {
+            let p = dir.join(name);
+            let _ = std::fs::remove_file(&p);
+            std::os::unix::fs::symlink("/dev/zero", &p).unwrap();
+            let e = load(&p, MeshLimits::FILE).unwrap_err();
+            assert!(e.contains(name) && e.contains(want), "{e}");
+        }
+        std::fs::write(dir.join("empty.obj"), "").unwrap();
+        let e = load(&dir.join("empty.obj"), MeshLimits::FILE).unwrap_err();
+        assert!(!e.contains("not an OBJ file"), "{e}");
     }
 
     /// Issue 10.3: faces of 1-2 vertices and NaN normals were accepted; tobj's errors named

@@ -261,6 +261,51 @@ pub fn open_within(path: &Path, limit: u64) -> Result<(std::fs::File, Option<u64
     open_input(path, limit)
 }
 
+/// [`read_bytes_within`], which first reads `head` bytes and reads on only when `check`
+/// takes them (all there is, if the input is shorter). Otherwise the error is `check`'s
+/// message, naming the file: a device or a file of another kind is not read on to the limit
+/// (an environment map given as `/dev/zero` read 2 GB before it was refused).
+///
+/// ```
+/// use gonio_brdf::io::read_bytes_within_if;
+/// let magic = |h: &[u8]| if h == b"#?RA" { Ok(()) } else { Err(format!("starts {h:?}")) };
+/// let err = read_bytes_within_if("/dev/zero".as_ref(), 1 << 30, 4, magic).unwrap_err();
+/// assert_eq!(err.to_string(), "/dev/zero: starts [0, 0, 0, 0]");
+/// let ascii = |h: &[u8]| if h.is_ascii() { Ok(()) } else { Err("not ASCII".into()) };
+/// let toml = read_bytes_within_if("Cargo.toml".as_ref(), 1 << 20, 4, ascii).unwrap();
+/// assert_eq!(toml, std::fs::read("Cargo.toml").unwrap());
+/// ```
+pub fn read_bytes_within_if(
+    path: &Path,
+    limit: u64,
+    head: usize,
+    check: impl FnOnce(&[u8]) -> std::result::Result<(), String>,
+) -> Result<Vec<u8>> {
+    let (mut file, len) = open_input(path, limit)?;
+    let io = |err| BrdfError::Io {
+        path: path.to_path_buf(),
+        err,
+    };
+    let head = (head as u64).min(limit);
+    let mut bytes = Vec::new();
+    let more = read_up_to(&mut file, head, &mut bytes).map_err(io)?;
+    check(&bytes[..bytes.len().min(head as usize)]).map_err(|msg| BrdfError::Parse {
+        at: Location {
+            file: Some(path.to_path_buf()),
+            line: None,
+        },
+        msg,
+    })?;
+    if !more {
+        return Ok(bytes);
+    }
+    reserve(path, &mut bytes, len.unwrap_or(0).saturating_sub(head + 1))?;
+    if read_up_to(&mut file, limit - bytes.len() as u64, &mut bytes).map_err(io)? {
+        return Err(too_large(path, "the input".into(), limit));
+    }
+    Ok(bytes)
+}
+
 /// Read a BRDF file for [`load`]: like [`read_bytes`], but a file or stream is read only as
 /// far as its first bytes say it can go: not past [`SNIFF_BYTES`] when they match no format
 /// (a 4 GB file of junk was read whole, to be refused), not past the size a MERL header gives.

@@ -291,7 +291,8 @@ impl EnvMap {
     /// Every error names the file.
     pub fn load(path: &Path, scale: f32, up: Vec3, center: Vec3) -> Result<EnvMap, String> {
         let name = path.display();
-        let bytes = gonio_brdf::io::read_bytes_within(path, MAX_ENVMAP_FILE_BYTES)
+        // Read past its first bytes only when they are one of the two magics.
+        let bytes = gonio_brdf::io::read_bytes_within_if(path, MAX_ENVMAP_FILE_BYTES, 4, magic)
             .map_err(|e| e.to_string())?;
         let (w, h, rgb) = decode(&bytes).map_err(|e| format!("{name}: {e}"))?;
         EnvMap::new(w, h, rgb, scale, up, center).map_err(|e| format!("{name}: {e}"))
@@ -786,17 +787,24 @@ const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 
 /// Decode an OpenEXR or Radiance file's bytes, by their magic.
 fn decode(bytes: &[u8]) -> Result<Image, String> {
+    magic(bytes)?;
     if bytes.starts_with(&EXR_MAGIC) {
         decode_exr(bytes)
-    } else if bytes.starts_with(b"#?") {
-        decode_hdr(bytes)
     } else {
-        let head: Vec<String> = bytes.iter().take(4).map(|b| format!("{b:02x}")).collect();
-        Err(format!(
-            "neither OpenEXR (magic 76 2f 31 01) nor Radiance RGBE (#?): the file starts with [{}]",
-            head.join(" ")
-        ))
+        decode_hdr(bytes)
     }
+}
+
+/// Whether `bytes` start as an OpenEXR or a Radiance file, or the error that says they do not.
+fn magic(bytes: &[u8]) -> Result<(), String> {
+    if bytes.starts_with(&EXR_MAGIC) || bytes.starts_with(b"#?") {
+        return Ok(());
+    }
+    let head: Vec<String> = bytes.iter().take(4).map(|b| format!("{b:02x}")).collect();
+    Err(format!(
+        "neither OpenEXR (magic 76 2f 31 01) nor Radiance RGBE (#?): the file starts with [{}]",
+        head.join(" ")
+    ))
 }
 
 /// The first RGB layer of an OpenEXR file ([`crate::exrio::decode_exr`]), within the map's
@@ -1676,6 +1684,22 @@ mod tests {
         let i = sphere_integral(&tiny, 200);
         assert!((i - 1.0).abs() < 1e-3, "{i}");
         assert!(tiny.sample([0.99, 0.5]).is_some());
+    }
+
+    /// A device of zeros named as a map is refused after its first bytes (a sweep saw it read
+    /// 2 GB, to the limit, first).
+    #[cfg(unix)]
+    #[test]
+    fn a_map_of_zeros_is_refused_by_its_first_bytes() {
+        let p = std::env::temp_dir().join(format!("gonio-envmap-zero-{}.hdr", std::process::id()));
+        let _ = std::fs::remove_file(&p);
+        std::os::unix::fs::symlink("/dev/zero", &p).unwrap();
+        let e = EnvMap::load(&p, 1.0, Vec3::Z, Vec3::Y).unwrap_err();
+        std::fs::remove_file(&p).unwrap();
+        assert!(
+            e.contains("neither OpenEXR") && e.contains("[00 00 00 00]"),
+            "{e}"
+        );
     }
 
     #[test]
