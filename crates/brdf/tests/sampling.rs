@@ -136,7 +136,22 @@ fn inputs(n: usize, seed: u64) -> Inputs {
         [(r * p.cos()) as f32, (r * p.sin()) as f32, z as f32]
     };
     let wi: Vec<_> = (0..n).map(|_| hemi(&mut rng)).collect();
-    let wo: Vec<_> = (0..n).map(|_| hemi(&mut rng)).collect();
+    let mut wo: Vec<_> = (0..n).map(|_| hemi(&mut rng)).collect();
+    // Every 7th wo within 1e-4 to 1e-3 rad of the mirror direction of a wi at least 0.3 above
+    // the horizon (its half vector that close to the normal), where sin θm from √(1 − z²) lost
+    // the kernel's pdf to cancellation. (Closer, or from grazing wi, the pdf's own steepness
+    // there turns f32's rounding of the directions into errors of 1 %.)
+    let near = |i: usize| i % 7 == 3 && wi[i][2] >= 0.3;
+    for (i, o) in wo.iter_mut().enumerate().filter(|(i, _)| near(*i)) {
+        let (e, p) = (
+            [1e-4, 3e-4, 1e-3][i / 7 % 3],
+            std::f64::consts::TAU * rng.f(),
+        );
+        let m = DVec3::new(e * p.cos(), e * p.sin(), 1.0).normalize();
+        let w = d3(wi[i]);
+        let r = 2.0 * w.dot(m) * m - w;
+        *o = [r.x as f32, r.y as f32, r.z as f32];
+    }
     let u: Vec<_> = (0..n).map(|_| [rng.f() as f32, rng.f() as f32]).collect();
     (wi, wo, u)
 }

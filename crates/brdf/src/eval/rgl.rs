@@ -874,7 +874,9 @@ pub(crate) fn pdf_packet<S: Simd>(
     let (pos, vndf_pdf) = unsafe { grid_invert::<S>(s, vndf, &inc.sl, u_m, m) };
     let lum = unsafe { grid_eval1::<S>(s, luminance, &inc.sl, pos, m) };
     let lum = s.mul(lum, s.splat(patches(luminance)));
-    let sin_m = s.sqrt(s.max(zero, s.sub(s.splat(1.0), s.mul(h[2], h[2]))));
+    // sin θm from x and y: √(1 − z²) loses it to cancellation near the pole in f32 (the pdf
+    // came out 5-30× the reference's 1e-4 rad from the mirror direction).
+    let sin_m = s.sqrt(s.mul_add(h[0], h[0], s.mul(h[1], h[1])));
     let p = s.div(
         s.mul(vndf_pdf, lum),
         jacobian(s, u_m[0], sin_m, dot(s, inc.wi, h)),

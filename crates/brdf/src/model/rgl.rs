@@ -868,7 +868,8 @@ impl RglBrdf {
         let u_m = self.half_coords(m, phi_a);
         let (s, vndf_pdf) = self.vndf.invert(u_m, &sl);
         let lum = lum.density(s, &sl);
-        let sin_m = (1.0 - m.z * m.z).max(0.0).sqrt();
+        // From x and y, as the kernel takes it (accurate near the pole).
+        let sin_m = (m.x * m.x + m.y * m.y).sqrt();
         vndf_pdf * lum / half_jacobian(u_m[0], sin_m, a.dot(m))
     }
 
