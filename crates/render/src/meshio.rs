@@ -171,7 +171,7 @@ fn finish(mut mesh: Mesh) -> Result<Mesh, String> {
 /// be replaced in [`finish`].
 fn file_normal(v: Vec3) -> Result<Vec3, &'static str> {
     if !v.is_finite() {
-        return Err("normal is not finite");
+        return Err("normal is not finite in f32 (NaN, infinite, or beyond ±3.4e38)");
     }
     Ok(unit(v).unwrap_or(Vec3::ZERO))
 }
@@ -193,11 +193,14 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
             let mut v = [0f32; 3];
             for (k, x) in v.iter_mut().enumerate() {
                 let t = w.next().ok_or_else(|| {
-                    err(format!("'{key}' needs {need} numbers, found {k} ({what})"))
+                    err(format!(
+                        "{} needs {need} numbers, found {k} ({what})",
+                        excerpt(key)
+                    ))
                 })?;
                 *x = t
                     .parse()
-                    .map_err(|_| err(format!("'{t}' is not a number ({what})")))?;
+                    .map_err(|_| err(format!("{} is not a number ({what})", excerpt(t))))?;
             }
             Ok(Vec3::from_array(v))
         };
@@ -205,7 +208,10 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
             "v" => {
                 let p = numbers("vertex position x y z", 3)?;
                 if !p.is_finite() {
-                    return Err(err("vertex position is not finite".into()));
+                    return Err(err(
+                        "vertex position is not finite in f32 (NaN, infinite, or beyond ±3.4e38)"
+                            .into(),
+                    ));
                 }
                 if positions.len() >= MAX_ELEMENTS {
                     return Err(err(format!(
@@ -237,7 +243,8 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
                     let vn = parts.next().filter(|s| !s.is_empty());
                     if parts.next().is_some() {
                         return Err(err(format!(
-                            "face corner '{c}' is not v, v/vt, v//vn or v/vt/vn"
+                            "face corner {} is not v, v/vt, v//vn or v/vt/vn",
+                            excerpt(c)
                         )));
                     }
                     let p = obj_index(v, positions.len(), "vertex").map_err(err)?;
@@ -284,7 +291,7 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
 fn obj_index(s: &str, count: usize, what: &str) -> Result<u32, String> {
     let i: i64 = s
         .parse()
-        .map_err(|_| format!("'{s}' is not a {what} index"))?;
+        .map_err(|_| format!("{} is not a {what} index", excerpt(s)))?;
     let k = if i > 0 { i - 1 } else { count as i64 + i };
     if i == 0 || k < 0 || k >= count as i64 {
         return Err(format!(
@@ -381,7 +388,7 @@ impl Reader<'_> {
             self.tokens_left -= 1;
             return t
                 .parse::<f64>()
-                .map_err(|_| format!("'{t}' is not a number"));
+                .map_err(|_| format!("{} is not a number", excerpt(t)));
         }
         let n = ty.size();
         let b = self
@@ -453,20 +460,24 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
             ["format", "binary_little_endian", _] => ascii = Some(false),
             ["format", f, _] => {
                 return Err(format!(
-                    "header line {at}: format '{f}' is not supported (ascii, binary_little_endian)"
+                    "header line {at}: format {} is not supported (ascii, binary_little_endian)",
+                    excerpt(f)
                 ))
             }
             ["element", name, count] => {
                 let count: usize = count
                     .parse()
-                    .map_err(|_| format!("header line {at}: bad count '{count}'"))?;
+                    .map_err(|_| format!("header line {at}: bad count {}", excerpt(count)))?;
                 if count > MAX_ELEMENTS {
                     return Err(format!("header line {at}: {count} {name} elements exceed the limit of {MAX_ELEMENTS} (MAX_ELEMENTS)"));
                 }
                 if (*name == "vertex" || *name == "face")
                     && elements.iter().any(|e| e.name == *name)
                 {
-                    return Err(format!("header line {at}: a second '{name}' element"));
+                    return Err(format!(
+                        "header line {at}: a second {} element",
+                        excerpt(name)
+                    ));
                 }
                 elements.push(Element {
                     name: name.to_string(),
@@ -481,18 +492,24 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
                     .ok_or(format!("header line {at}: property before any element"))?;
                 match (c, t) {
                     (Some(c), Some(t)) => e.props.push(Prop::List(name.to_string(), c, t)),
-                    _ => return Err(format!("header line {at}: unknown type in '{line}'")),
+                    _ => {
+                        return Err(format!(
+                            "header line {at}: unknown type in {}",
+                            excerpt(line)
+                        ))
+                    }
                 }
             }
             ["property", ty, name] => {
-                let t = Ty::parse(ty).ok_or(format!("header line {at}: unknown type '{ty}'"))?;
+                let t = Ty::parse(ty)
+                    .ok_or_else(|| format!("header line {at}: unknown type {}", excerpt(ty)))?;
                 elements
                     .last_mut()
                     .ok_or(format!("header line {at}: property before any element"))?
                     .props
                     .push(Prop::Scalar(name.to_string(), t));
             }
-            _ => return Err(format!("header line {at}: cannot read '{line}'")),
+            _ => return Err(format!("header line {at}: cannot read {}", excerpt(line))),
         }
     }
     let ascii = ascii.ok_or("no format line")?;
@@ -867,7 +884,14 @@ mod tests {
         bad("vn 0 0 inf\n", "line 5: normal is not finite");
         bad("vn 0 0\n", "line 5: 'vn' needs 3 numbers, found 2");
         bad("v 0 x 0\n", "line 5: 'x' is not a number");
-        bad("v 0 0 1e39\n", "line 5: vertex position is not finite");
+        bad(
+            "v 0 0 1e39\n",
+            "line 5: vertex position is not finite in f32",
+        );
+        // A long token is quoted in short (a sweep's 5000-character token filled stderr).
+        let long = format!("f 1 2 3 {}\n", "x".repeat(5000));
+        let e = parse_obj(&format!("{quad}{long}"), MeshLimits::FILE).unwrap_err();
+        assert!(e.len() < 200 && e.contains("(5000 bytes)"), "{e}");
         bad(
             "f 1 2 5\n",
             "line 5: vertex index 5 does not refer to one of the 4",

@@ -458,6 +458,10 @@ fn scene_errors_name_the_key() {
         &ok.replace("u = [8.0, 0.0, 0.0]", "u = [0.0, 8.0, 0.0]"),
         "parallel",
     );
+    // A box too thin for its faces' normals is named as such, not as "not finite".
+    let thin = "[[object]]\ntype = \"box\"\nmaterial = \"m\"\nlo = [0.0, 0.0, 0.0]\nhi = [1e-30, 1e-30, 1e-30]\n";
+    bad(&format!("{ok}{thin}"), "object 2 (box): box hi");
+    bad(&format!("{ok}{thin}"), "too thin");
 }
 
 /// An RGL material on the plane, evaluated directly (SIMD RGL kernel, and its scalar level)

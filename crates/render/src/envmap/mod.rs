@@ -191,14 +191,10 @@ fn check_size(width: u64, height: u64) -> Result<(), String> {
 
 /// The local frame [x', y', z'] from `up` and `center`.
 fn frame(up: Vec3, center: Vec3) -> Result<[Vec3; 3], String> {
-    let (Some(y), Some(c)) = (
-        up.is_finite().then(|| up.try_normalize()).flatten(),
-        center.is_finite().then(|| center.try_normalize()).flatten(),
-    ) else {
-        return Err(format!(
-            "up {up} and center {center}: each must be finite and not zero"
-        ));
-    };
+    // As every direction of a scene: its squared length a normal f32 (a sweep's 3e38 and
+    // 1e-40, finite and not zero, were refused as if they were neither).
+    let y = crate::scene::unit_direction("up", up.to_array())?;
+    let c = crate::scene::unit_direction("center", center.to_array())?;
     let z = c - c.dot(y) * y;
     if z.length() < MIN_FRAME_SINE {
         return Err(format!(
@@ -1726,9 +1722,20 @@ mod tests {
             ),
             (EnvMap::new(3, 2, ok(), -1.0, up, c), "scale -1"),
             (EnvMap::new(3, 2, ok(), f32::NAN, up, c), "scale NaN"),
-            (EnvMap::new(3, 2, ok(), 1.0, Vec3::ZERO, c), "not zero"),
+            (
+                EnvMap::new(3, 2, ok(), 1.0, Vec3::ZERO, c),
+                "DIRECTION_LENGTH",
+            ),
             (EnvMap::new(3, 2, ok(), 1.0, up, Vec3::NAN), "finite"),
             (EnvMap::new(3, 2, ok(), 1.0, up, -2.0 * up), "parallel"),
+            (
+                EnvMap::new(3, 2, ok(), 1.0, up * 3e38, c),
+                "up [0.0, 0.0, 3e38]: a direction must be finite, with a length in",
+            ),
+            (
+                EnvMap::new(3, 2, ok(), 1.0, up * 1e-40, c),
+                "DIRECTION_LENGTH",
+            ),
             (EnvMap::new(3, 2, ok(), 2e20, up, c), "MAX_ENVMAP_RADIANCE"),
         ];
         for (r, want) in cases {
@@ -2145,7 +2152,7 @@ mod tests {
             ("samples = 5000", "MAX_LIGHT_SAMPLES"),
             ("scale = -1.0", "scale -1"),
             ("scale = nan", "scale NaN"),
-            ("up = [0.0, 0.0, 0.0]", "not zero"),
+            ("up = [0.0, 0.0, 0.0]", "DIRECTION_LENGTH"),
             ("center = [0.0, 0.0, 2.0]", "parallel"),
             ("up = [0.0, 1.0]", "up"),
             ("colour = 1", "unknown field"),
