@@ -7,7 +7,9 @@
 # per-round ratios new/old, and whether the two binaries' files agreed in every run.
 # Usage: bench/ab.sh OLD_GONIO NEW_GONIO STAT ROUNDS CASE...
 set -euo pipefail
-old=$1 new=$2 stat=$3 rounds=$4
+# The binaries' paths are taken before the script moves to the checkout, whose root the
+# scenes' paths are relative to.
+old=$(realpath "$1") new=$(realpath "$2") stat=$3 rounds=$4
 shift 4
 cd "$(dirname "$0")/.."
 out=$(mktemp -d)
@@ -19,7 +21,7 @@ for r in $(seq 1 "$rounds"); do
         order="old new"; [ $((r % 2)) = 0 ] && order="new old"
         for b in $order; do
             bin=$old; [ $b = new ] && bin=$new
-            "$bin" render "${args[@]}" --threads "$t" -o "$out/$b.$ext" \
+            "$bin" render ${args[@]+"${args[@]}"} --threads "$t" -o "$out/$b.$ext" \
                 --stats-json "$out/s.json" >/dev/null 2>&1
             python3 -c "import json,sys; print('$r $case $b', json.load(open(sys.argv[1]))['$stat'])" "$out/s.json"
         done

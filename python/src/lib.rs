@@ -632,7 +632,8 @@ fn merge_exr<'py>(
                 .iter()
                 .map(|(n, b)| exr_header(b).map_err(|e| format!("{n}: {e}")))
                 .collect::<Result<Vec<_>, _>>()?;
-            let pixels = |k: usize| decode_exr(&parts[k].1).map_err(|e| format!("{}: {e}", names[k]));
+            let pixels =
+                |k: usize| decode_exr(&parts[k].1).map_err(|e| format!("{}: {e}", names[k]));
             merge_parts(&names, &headers, pixels)
         })
         .map_err(err)?;

@@ -117,15 +117,15 @@ impl LampVertices {
 }
 
 /// [`light_sample`] of `lamp` at the vertices `verts[vi]` for `vi` in `which`, laid out in
-/// `lv` (with the jitters [`LampVertices::set_jitter`] gave, read only by rect lights), on
-/// `isa`'s lanes: the samples that pass are appended to `rays` and `shadows`, in `which`'s
-/// order.
+/// `lv` (with the jitters [`LampVertices::set_jitter`] gave, read only by rect lights, and
+/// used up here: each rect light sample needs its own), on `isa`'s lanes: the samples that
+/// pass are appended to `rays` and `shadows`, in `which`'s order.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn lamp_samples(
     isa: Isa,
     lamp: Lamp,
     eps: f32,
-    lv: &LampVertices,
+    lv: &mut LampVertices,
     which: &[u32],
     rays: &mut Vec<Ray>,
     shadows: &mut Vec<Shadow>,
@@ -136,7 +136,11 @@ pub(crate) fn lamp_samples(
         "the vertices laid out are which's"
     );
     if matches!(lamp, Lamp::Rect(_)) {
-        assert_eq!(lv.jitters, which.len(), "a jitter per vertex");
+        assert_eq!(
+            lv.jitters,
+            which.len(),
+            "a jitter per vertex, set for this sample"
+        );
     }
     gonio_simd::dispatch(
         isa,
@@ -149,6 +153,7 @@ pub(crate) fn lamp_samples(
             shadows,
         },
     );
+    lv.jitters = 0;
 }
 
 struct LampSamples<'a> {
@@ -362,7 +367,7 @@ mod tests {
                     lv.set_jitter(jitter.iter().copied());
                 }
                 let (rays, shadows) = (&mut got_rays, &mut got);
-                lamp_samples(isa, lamp, w.eps, &lv, &which, rays, shadows);
+                lamp_samples(isa, lamp, w.eps, &mut lv, &which, rays, shadows);
                 let want: Vec<(Ray, Shadow)> = which
                     .iter()
                     .zip(&jitter)

@@ -271,9 +271,21 @@ impl ExrRgb {
 
 /// The header of an EXR image's first RGB(A) layer, without its pixels: its size and text
 /// attributes (what a merge plans from before it decodes any pixels).
+///
+/// ```
+/// use gonio_render::exrio::{decode_exr, exr_bytes, exr_header};
+/// use gonio_render::render::Image;
+/// let img = Image { width: 3, height: 2, rgb: vec![glam::Vec3::ONE; 6] };
+/// let bytes = exr_bytes(&img, None).unwrap();
+/// let h = exr_header(&bytes).unwrap();
+/// assert_eq!((h.width, h.height), (3, 2));
+/// assert_eq!(h, decode_exr(&bytes).unwrap().header());
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExrHeader {
+    /// The layer's width in pixels.
     pub width: u32,
+    /// The layer's height in pixels.
     pub height: u32,
     attrs: Vec<(String, String)>,
 }
@@ -299,19 +311,31 @@ pub fn exr_header(bytes: &[u8]) -> Result<ExrHeader, String> {
 /// or, for a pipe or device, which cannot be read twice, in the bytes read already.
 #[derive(Debug)]
 pub enum PartSource {
-    File(std::path::PathBuf),
+    /// A regular file, with its length and modification time when its header was read.
+    File(std::path::PathBuf, Option<(u64, std::time::SystemTime)>),
     Bytes(Vec<u8>),
 }
 
 impl PartSource {
-    /// The part's pixels; errors name it as `name`.
+    /// The part's pixels; errors name it as `name`, and a file whose length or modification
+    /// time is no longer what they were when its header was read is refused.
     pub fn decode(&self, name: &str) -> Result<ExrRgb, String> {
         match self {
-            PartSource::File(p) => read_exr(p),
+            PartSource::File(p, stamp) => {
+                let now = std::fs::File::open(p).ok().and_then(|f| file_stamp(&f));
+                if now != *stamp {
+                    return Err(format!("{name}: {CHANGED}"));
+                }
+                read_exr(p)
+            }
             PartSource::Bytes(b) => decode_exr(b).map_err(|e| format!("{name}: {e}")),
         }
     }
 }
+
+/// What a part that is not what it was when the merge planned from it is told.
+const CHANGED: &str =
+    "the part is not the one whose header was read (it changed while the parts were merged)";
 
 /// A render part's header, read from its file without its pixels (at most
 /// [`MAX_EXR_BYTES`]), and where to find its pixels later. Errors name the file.
@@ -320,15 +344,39 @@ pub fn open_part(path: &Path) -> Result<(ExrHeader, PartSource), String> {
     let (file, len) =
         gonio_brdf::io::open_within(path, MAX_EXR_BYTES).map_err(|e| e.to_string())?;
     let Some(len) = len else {
-        let bytes =
-            gonio_brdf::io::read_bytes_within(path, MAX_EXR_BYTES).map_err(|e| e.to_string())?;
+        // A pipe or device, held open (`file`) while it is read: past its first bytes only
+        // when they are EXR's magic.
+        let bytes = gonio_brdf::io::read_bytes_within_if(path, MAX_EXR_BYTES, 4, exr_magic)
+            .map_err(|e| e.to_string())?;
+        drop(file);
         let header = exr_header(&bytes).map_err(|e| format!("{name}: {e}"))?;
         return Ok((header, PartSource::Bytes(bytes)));
     };
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::BufReader::new(file), false)
+    let stamp = file_stamp(&file);
+    let reader = std::io::BufReader::new(std::io::Read::take(file, MAX_EXR_BYTES));
+    let meta = exr::meta::MetaData::read_from_buffered(reader, false)
         .map_err(|e| format!("{name}: not a readable OpenEXR file ({e})"))?;
     let header = rgb_header(&meta, len).map_err(|e| format!("{name}: {e}"))?;
-    Ok((header, PartSource::File(path.to_path_buf())))
+    Ok((header, PartSource::File(path.to_path_buf(), stamp)))
+}
+
+/// What tells a file rewritten between two reads: its length and modification time.
+fn file_stamp(f: &std::fs::File) -> Option<(u64, std::time::SystemTime)> {
+    let m = f.metadata().ok()?;
+    Some((m.len(), m.modified().ok()?))
+}
+
+/// Whether `head` starts as an OpenEXR file, or the error that says it does not.
+fn exr_magic(head: &[u8]) -> Result<(), String> {
+    const MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+    if head.starts_with(&MAGIC) {
+        Ok(())
+    } else {
+        Err(format!(
+            "not an OpenEXR file: it starts with {:02x?}, not the magic {MAGIC:02x?}",
+            &head[..head.len().min(4)]
+        ))
+    }
 }
 
 /// Read an EXR file (at most [`MAX_EXR_BYTES`], an image of at most [`MAX_IMAGE_PIXELS`]).
@@ -398,12 +446,18 @@ fn rgb_header(meta: &exr::meta::MetaData, file_len: u64) -> Result<ExrHeader, St
     for (k, h) in meta.headers.iter().enumerate() {
         check_packing(h, file_len).map_err(|e| format!("OpenEXR layer {}: {e}", k + 1))?;
     }
-    let has = |h: &exr::meta::header::Header, n: &str| h.channels.list.iter().any(|c| c.name == *n);
+    // The layer the decoder takes: flat, with R, G and B at full resolution.
+    let full = |h: &exr::meta::header::Header, n: &str| {
+        h.channels
+            .list
+            .iter()
+            .any(|c| c.name == *n && c.sampling == Vec2(1, 1))
+    };
     let h = meta
         .headers
         .iter()
-        .find(|h| has(h, "R") && has(h, "G") && has(h, "B"))
-        .ok_or("OpenEXR: no layer has R, G and B channels")?;
+        .find(|h| !h.deep && full(h, "R") && full(h, "G") && full(h, "B"))
+        .ok_or("OpenEXR: no layer has R, G and B channels (flat, not subsampled)")?;
     Ok(ExrHeader {
         width: h.layer_size.width() as u32,
         height: h.layer_size.height() as u32,
@@ -617,7 +671,26 @@ pub fn merge(parts: &[(&str, ExrRgb)]) -> Result<(Image, ShardInfo), String> {
 /// thread pool has threads: memory holds the merged image and that many parts, however many
 /// parts there are. The sums are [`merge`]'s, in its order, so the image is the same bits. A
 /// part whose pixels come with another header than `headers[k]` (its file changed meanwhile)
-/// is refused.
+/// is refused. Errors of the headers come first, of the first bad part in `names`' order;
+/// then the plan's; then those of the pixels, in the order the merge adds the parts (crop by
+/// crop, each in sample order).
+///
+/// ```
+/// use gonio_render::exrio::{decode_exr, exr_bytes, exr_header, merge_parts, ShardInfo};
+/// use gonio_render::render::Image;
+/// use glam::Vec3;
+/// let part = |samples: [u32; 2], v: f32| {
+///     let info = ShardInfo { size: [1, 1], crop: [0, 0, 1, 1], samples, seed: 0,
+///                            scene: "s".into(), exposure: 1.0 };
+///     let img = Image { width: 1, height: 1, rgb: vec![Vec3::splat(v)] };
+///     exr_bytes(&img, Some(&info)).unwrap()
+/// };
+/// let files = [part([0, 1], 1.0), part([1, 4], 3.0)];
+/// let headers: Vec<_> = files.iter().map(|b| exr_header(b).unwrap()).collect();
+/// // Each part's pixels decoded only when the merge takes it.
+/// let (img, _) = merge_parts(&["a", "b"], &headers, |k| decode_exr(&files[k])).unwrap();
+/// assert!((img.rgb[0].x - 2.5).abs() < 1e-6);
+/// ```
 pub fn merge_parts<P: Borrow<ExrRgb> + Send>(
     names: &[&str],
     headers: &[ExrHeader],
@@ -645,10 +718,7 @@ pub fn merge_parts<P: Borrow<ExrRgb> + Send>(
             let part = part?;
             let part = part.borrow();
             if !part.has_header(&headers[k]) {
-                return Err(format!(
-                    "{}: the part changed while the parts were merged (its header is not the one read first)",
-                    names[k]
-                ));
+                return Err(format!("{}: {CHANGED}", names[k]));
             }
             check_pixels(names[k], part)?;
             let n = (infos[k].samples[1] - infos[k].samples[0]) as f32;
@@ -939,7 +1009,6 @@ mod tests {
         );
     }
 
-    /// The metadata of a whole 2 × 2 render of samples 0..4.
     /// A merge from headers decodes at most a part per thread of the pool at once, whatever
     /// the number of parts, and gives [`merge`]'s image bit for bit; a part whose pixels come
     /// with another header than the one planned from is refused, named.
@@ -1017,11 +1086,17 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         assert_eq!(bits(&got), bits(&want));
-        // The average of each pixel's ranges, weighted by their sample counts.
-        let v0: f32 = (0..6u32)
-            .map(|k| (k + 1) as f32 * (0.1 + 0.37 * (7 * k) as f32))
-            .sum();
-        assert!((got.rgb[0].x - v0 / 21.0).abs() < 1e-5, "{:?}", got.rgb[0]);
+        // Each pixel the average of its ranges weighted by their sample counts, summed from 0
+        // in sample order, then divided (the merge before it streamed), bit for bit.
+        for (at, v) in got.rgb.iter().enumerate() {
+            let row = at / 3;
+            let mut sum = Vec3::ZERO;
+            for k in 0..6 {
+                sum += parts[row * 6 + k].1.rgb[at % 3] * (k + 1) as f32;
+            }
+            let want = (sum / 21.0).to_array().map(f32::to_bits);
+            assert_eq!(want, v.to_array().map(f32::to_bits), "pixel {at}");
+        }
         // Part 8 rewritten (another crop) between its header and its pixels.
         let changed = |k: usize| {
             let mut p = named[k].1.clone();
@@ -1035,6 +1110,45 @@ mod tests {
         assert!(err.contains("r1k2.exr") && err.contains("changed"), "{err}");
     }
 
+    /// A part rewritten between its header's read and its pixels' is refused, and a device
+    /// given as a part is refused by its first bytes, not read to the limit.
+    #[test]
+    fn open_parts_notice_a_rewrite_and_refuse_devices_at_once() {
+        let p = std::env::temp_dir().join(format!("gonio-open-part-{}.exr", std::process::id()));
+        let img = |v: f32| Image {
+            width: 2,
+            height: 2,
+            rgb: vec![Vec3::splat(v); 4],
+        };
+        save_exr(&img(0.5), Some(&whole_2x2()), &p).unwrap();
+        let (h, src) = open_part(&p).unwrap();
+        assert_eq!(shard_info("p", &h).unwrap(), whole_2x2());
+        assert_eq!(src.decode("p").unwrap().rgb, img(0.5).rgb);
+        // The same header, other pixels (and another length: RLE packs 0.25 otherwise).
+        let other = Image {
+            rgb: vec![
+                Vec3::new(0.1, 0.7, 0.3),
+                Vec3::ONE,
+                Vec3::ZERO,
+                Vec3::splat(2.0),
+            ],
+            ..img(0.0)
+        };
+        save_exr(&other, Some(&whole_2x2()), &p).unwrap();
+        let e = src.decode("p").unwrap_err();
+        assert!(e.contains("changed while the parts were merged"), "{e}");
+        std::fs::remove_file(&p).unwrap();
+        #[cfg(unix)]
+        {
+            let e = open_part(Path::new("/dev/zero")).unwrap_err();
+            assert!(
+                e.contains("/dev/zero") && e.contains("not an OpenEXR file"),
+                "{e}"
+            );
+        }
+    }
+
+    /// The metadata of a whole 2 × 2 render of samples 0..4.
     fn whole_2x2() -> ShardInfo {
         ShardInfo {
             size: [2, 2],

@@ -79,18 +79,19 @@ pub fn load(path: &Path, limits: MeshLimits) -> Result<Mesh, String> {
     // Capped while reading (a FIFO or device reports no length beforehand), and read past
     // its start only when that is PLY's magic or, for OBJ, text.
     let obj = ext.as_deref() == Some("obj");
-    let head = if obj { SNIFF_BYTES } else { 3 };
+    // (Looser than the parsers, which decide: PLY's first line may have blanks around it.)
     let check = |h: &[u8]| match (obj, h) {
         (true, h) if !h.is_empty() && !looks_like_text(h) => Err(format!(
-            "not an OBJ file: binary data in its first {SNIFF_BYTES} bytes"
+            "not an OBJ file: binary data (a NUL or other control byte) in its first {} bytes",
+            h.len()
         )),
-        (false, h) if h != b"ply" => Err(format!(
+        (false, h) if !String::from_utf8_lossy(h).trim_start().starts_with("ply") => Err(format!(
             "not a PLY file: it starts with {}, not 'ply'",
-            excerpt(&String::from_utf8_lossy(h))
+            excerpt(&String::from_utf8_lossy(&h[..h.len().min(16)]))
         )),
         _ => Ok(()),
     };
-    let bytes = gonio_brdf::io::read_bytes_within_if(path, MAX_MESH_FILE_BYTES, head, check)
+    let bytes = gonio_brdf::io::read_bytes_within_if(path, MAX_MESH_FILE_BYTES, SNIFF_BYTES, check)
         .map_err(|e| e.to_string())?;
     let mesh = if obj {
         let text =
@@ -857,6 +858,16 @@ mod tests {
         std::fs::write(dir.join("empty.obj"), "").unwrap();
         let e = load(&dir.join("empty.obj"), MeshLimits::FILE).unwrap_err();
         assert!(!e.contains("not an OBJ file"), "{e}");
+        // A blank before the magic is the parser's to judge, as before.
+        let tri = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        std::fs::write(dir.join("blank.ply"), format!(" {tri}")).unwrap();
+        assert_eq!(
+            load(&dir.join("blank.ply"), MeshLimits::FILE)
+                .unwrap()
+                .triangles
+                .len(),
+            1
+        );
     }
 
     /// Issue 10.3: faces of 1-2 vertices and NaN normals were accepted; tobj's errors named

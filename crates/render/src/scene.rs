@@ -1025,17 +1025,18 @@ fn check_object(o: &ObjectDesc, what: &str, file: &str) -> Result<(), SceneError
                     "box hi {hi:?} must exceed lo {lo:?} on every axis"
                 )));
             }
-            // Each face's normal, as a quad's: sides whose products underflow have none (a
-            // sweep's box of side 1e-30 was refused as "not finite").
+            // Each face's normal is the cross product of two sides, normalised: as a direction
+            // of the scene it needs a length within DIRECTION_LENGTH (a sweep's box of side
+            // 1e-30 was refused as "not finite").
             let d = v3(*hi) - v3(*lo);
+            let lo_len = DIRECTION_LENGTH[0];
             if [d.x * d.y, d.y * d.z, d.z * d.x]
                 .iter()
-                .any(|&a| a < f32::MIN_POSITIVE)
+                .any(|&a| a < lo_len)
             {
                 return Err(bad(format!(
-                    "box hi {hi:?} - lo {lo:?} = {:?}: too thin for its faces to have normals (each product of two sides must be at least {:e})",
+                    "box hi {hi:?} - lo {lo:?} = {:?}: too thin for its faces to have normals (each product of two sides must be at least {lo_len:e}, DIRECTION_LENGTH)",
                     d.to_array(),
-                    f32::MIN_POSITIVE
                 )));
             }
         }

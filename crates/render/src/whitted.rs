@@ -208,7 +208,7 @@ fn light_samples(w: &World, level: Isa, a: &mut Arena, depth: u32) {
                         a.lamp_verts.set_jitter(which.iter().map(at));
                     }
                     let (rays, shadows) = (&mut a.shadow_rays, &mut a.shadows);
-                    lamp_samples(level, lamp, w.eps, &a.lamp_verts, which, rays, shadows);
+                    lamp_samples(level, lamp, w.eps, &mut a.lamp_verts, which, rays, shadows);
                     continue;
                 }
                 for &vi in a.verts.of_material(m) {

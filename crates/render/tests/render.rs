@@ -459,9 +459,11 @@ fn scene_errors_name_the_key() {
         "parallel",
     );
     // A box too thin for its faces' normals is named as such, not as "not finite".
-    let thin = "[[object]]\ntype = \"box\"\nmaterial = \"m\"\nlo = [0.0, 0.0, 0.0]\nhi = [1e-30, 1e-30, 1e-30]\n";
-    bad(&format!("{ok}{thin}"), "object 2 (box): box hi");
-    bad(&format!("{ok}{thin}"), "too thin");
+    for side in ["1e-30", "1e-12"] {
+        let thin = format!("[[object]]\ntype = \"box\"\nmaterial = \"m\"\nlo = [0.0, 0.0, 0.0]\nhi = [{side}, 1.0, {side}]\n");
+        bad(&format!("{ok}{thin}"), "object 2 (box): box hi");
+        bad(&format!("{ok}{thin}"), "too thin");
+    }
 }
 
 /// An RGL material on the plane, evaluated directly (SIMD RGL kernel, and its scalar level)

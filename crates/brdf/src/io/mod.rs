@@ -274,6 +274,9 @@ pub fn open_within(path: &Path, limit: u64) -> Result<(std::fs::File, Option<u64
 /// let ascii = |h: &[u8]| if h.is_ascii() { Ok(()) } else { Err("not ASCII".into()) };
 /// let toml = read_bytes_within_if("Cargo.toml".as_ref(), 1 << 20, 4, ascii).unwrap();
 /// assert_eq!(toml, std::fs::read("Cargo.toml").unwrap());
+/// // A limit within the head still holds.
+/// let any = |_: &[u8]| Ok(());
+/// assert!(read_bytes_within_if("/dev/zero".as_ref(), 2, 4, any).is_err());
 /// ```
 pub fn read_bytes_within_if(
     path: &Path,
@@ -298,6 +301,10 @@ pub fn read_bytes_within_if(
     })?;
     if !more {
         return Ok(bytes);
+    }
+    // The byte past the head is already past a limit no larger than the head.
+    if bytes.len() as u64 > limit {
+        return Err(too_large(path, "the input".into(), limit));
     }
     reserve(path, &mut bytes, len.unwrap_or(0).saturating_sub(head + 1))?;
     if read_up_to(&mut file, limit - bytes.len() as u64, &mut bytes).map_err(io)? {

@@ -22,9 +22,9 @@ pub fn run(a: Args) -> Result<()> {
     super::check_output(&a.output, Some("--output"))?;
     let names: Vec<String> = a.parts.iter().map(|p| p.display().to_string()).collect();
     let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    // Only the headers first (on all threads; of two bad parts, the first given is named),
-    // then the pixels part by part as the merge takes them: memory holds the image and a
-    // part per thread, not every part.
+    // Only the headers first (on all threads; of two bad headers, the first given is named),
+    // then the pixels part by part as the merge takes them (a bad one is named in that
+    // order): memory holds the image and a part per thread, not every part.
     let opened: Vec<_> = a.parts.par_iter().map(|p| open_part(p)).collect();
     let (mut headers, mut sources) = (Vec::new(), Vec::new());
     for part in opened {

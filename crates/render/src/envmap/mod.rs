@@ -207,7 +207,7 @@ fn frame(up: Vec3, center: Vec3) -> Result<[Vec3; 3], String> {
 
 impl EnvMap {
     /// Check the values a map is made from, apart from its pixels: `scale` finite and ≥ 0,
-    /// `up` and `center` finite, not zero and not parallel. (A scene checks these before it
+    /// `up` and `center` directions within `DIRECTION_LENGTH`, not parallel. (A scene checks these before it
     /// reads the file.)
     pub fn check_params(scale: f32, up: Vec3, center: Vec3) -> Result<(), String> {
         if !(scale.is_finite() && scale >= 0.0) {
