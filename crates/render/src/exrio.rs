@@ -262,10 +262,7 @@ impl ExrRgb {
 
     /// A text attribute of the layer.
     pub fn attr(&self, key: &str) -> Option<&str> {
-        self.attrs
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
+        attr_in(&self.attrs, key)
     }
 }
 
@@ -293,10 +290,7 @@ pub struct ExrHeader {
 impl ExrHeader {
     /// A text attribute of the layer.
     pub fn attr(&self, key: &str) -> Option<&str> {
-        self.attrs
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
+        attr_in(&self.attrs, key)
     }
 }
 
@@ -366,14 +360,16 @@ fn file_stamp(f: &std::fs::File) -> Option<(u64, std::time::SystemTime)> {
     Some((m.len(), m.modified().ok()?))
 }
 
+/// The first four bytes of every OpenEXR file.
+pub(crate) const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+
 /// Whether `head` starts as an OpenEXR file, or the error that says it does not.
 fn exr_magic(head: &[u8]) -> Result<(), String> {
-    const MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
-    if head.starts_with(&MAGIC) {
+    if head.starts_with(&EXR_MAGIC) {
         Ok(())
     } else {
         Err(format!(
-            "not an OpenEXR file: it starts with {:02x?}, not the magic {MAGIC:02x?}",
+            "not an OpenEXR file: it starts with {:02x?}, not the magic {EXR_MAGIC:02x?}",
             &head[..head.len().min(4)]
         ))
     }
@@ -463,6 +459,14 @@ fn rgb_header(meta: &exr::meta::MetaData, file_len: u64) -> Result<ExrHeader, St
         height: h.layer_size.height() as u32,
         attrs: text_attrs(&h.own_attributes),
     })
+}
+
+/// The value of the attribute `key` among `attrs`.
+fn attr_in<'a>(attrs: &'a [(String, String)], key: &str) -> Option<&'a str> {
+    attrs
+        .iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
 }
 
 /// A layer's text attributes, as (name, value), by name (the crate keeps them in a hash

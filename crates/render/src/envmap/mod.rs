@@ -778,8 +778,7 @@ where
 // ---------------------------------------------------------------------------------------
 // Files.
 
-/// OpenEXR's magic number.
-const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+use crate::exrio::EXR_MAGIC;
 
 /// Decode an OpenEXR or Radiance file's bytes, by their magic.
 fn decode(bytes: &[u8]) -> Result<Image, String> {
