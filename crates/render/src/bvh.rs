@@ -191,8 +191,6 @@ pub const EMPTY: u32 = u32::MAX;
 /// [`Bvh::build`] guarantees.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// The binary tree the SAH build makes.
-    pub(crate) nodes: Vec<Node>,
     /// The same tree collapsed to 4-wide nodes (root first): what packets walk.
     pub(crate) wide: Vec<Node4>,
     /// The same tree collapsed to 8-wide nodes (root first), with the same leaves: what single
@@ -205,6 +203,10 @@ pub struct Bvh {
     pub(crate) original: Vec<u32>,
     /// Levels below the root of the binary tree (≤ [`MAX_BVH_DEPTH`]).
     depth: usize,
+    /// The largest side of the root's box.
+    extent: f32,
+    /// Nodes of the binary tree (which is not kept).
+    node_count: usize,
 }
 
 /// The surface area of a box (0 for an empty one).
@@ -446,65 +448,74 @@ fn join(
 impl Bvh {
     /// Build over triangles (any order; at most 2^27, far above a scene's limit of 2^24).
     pub fn build(tris: &[Tri]) -> Bvh {
-        Self::build_capped(tris, MAX_BVH_DEPTH)
+        Self::build_with(tris.len(), |i| tris[i])
+    }
+
+    /// [`Bvh::build`] over the triangles `tri(0..count)`, asked for by index: each is read
+    /// once for the build and once into the tree's order ([`Bvh::tris`]), so the caller
+    /// need not hold them in a list of its own. `tri` must give the same triangle for an
+    /// index each time.
+    ///
+    /// ```
+    /// use glam::Vec3;
+    /// use gonio_render::bvh::Bvh;
+    /// use gonio_render::geometry::Tri;
+    /// // A strip of unit triangles along x, made as the build asks for them.
+    /// let tri = |i: usize| {
+    ///     let x = i as f32;
+    ///     Tri::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x, 1.0, 0.0))
+    /// };
+    /// let bvh = Bvh::build_with(100, tri);
+    /// assert_eq!(bvh.tris().len(), 100);
+    /// // The tree's triangle k is the input's triangle original()[k].
+    /// for (k, &i) in bvh.original().iter().enumerate() {
+    ///     assert_eq!(bvh.tris()[k].v0, tri(i as usize).v0);
+    /// }
+    /// ```
+    pub fn build_with(count: usize, tri: impl Fn(usize) -> Tri) -> Bvh {
+        Self::build_capped(count, tri, MAX_BVH_DEPTH)
     }
 
     /// Build with at most `cap` levels (tests use a small cap to exercise the median splits).
-    fn build_capped(tris: &[Tri], cap: usize) -> Bvh {
-        let mut items: Vec<Item> = tris
-            .iter()
-            .enumerate()
-            .map(|(i, t)| {
-                let (lo, hi) = t.bounds();
-                Item {
-                    lo: lo.into(),
-                    hi: hi.into(),
-                    c: t.centroid().into(),
-                    idx: i as u32,
-                }
-            })
-            .collect();
-        if items.is_empty() {
+    fn build_capped(count: usize, tri: impl Fn(usize) -> Tri, cap: usize) -> Bvh {
+        if count == 0 {
             return Bvh {
-                nodes: Vec::new(),
                 wide: Vec::new(),
                 wide8: Vec::new(),
                 quads: Vec::new(),
                 tris: Vec::new(),
                 original: Vec::new(),
                 depth: 0,
+                extent: 0.0,
+                node_count: 0,
             };
         }
-        let mut nodes = Vec::with_capacity(2 * tris.len().div_ceil(LEAF_MAX));
-        let depth = build_rec(&mut items, 0, cap.max(1), &mut nodes);
-        debug_assert!(depth <= cap.max(balanced_levels(tris.len())));
-        // Nodes were built with relative child indices per subtree; fix them up in one pass,
-        // and assign leaf triangle ranges in depth-first order (the order of `items`).
-        fix(&mut nodes, 0, &mut 0);
-        let original: Vec<u32> = items.iter().map(|it| it.idx).collect();
-        let tris: Vec<Tri> = original.iter().map(|&i| tris[i as usize]).collect();
+        let (nodes, original, depth) = binary_tree(count, &tri, cap);
+        let tris: Vec<Tri> = original.iter().map(|&i| tri(i as usize)).collect();
         let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
         collapse(&nodes, &[0], &mut wide);
-        let quads = pack_leaves(&mut wide, &tris);
         let mut wide8 = Vec::with_capacity(nodes.len() / 4 + 1);
         collapse(&nodes, &[0], &mut wide8);
+        let (extent, node_count) = ((nodes[0].hi - nodes[0].lo).max_element(), nodes.len());
+        // The binary tree is not walked: gone before the quads, the build's largest part.
+        drop(nodes);
+        let quads = pack_leaves(&mut wide, &tris);
         share_leaves(&wide, &mut wide8, tris.len());
         Bvh {
-            nodes,
             wide,
             wide8,
             quads,
             tris,
             original,
             depth,
+            extent,
+            node_count,
         }
     }
 
     /// The largest side of the scene's box (0 for an empty tree).
     pub fn extent(&self) -> f32 {
-        self.nodes
-            .first()
-            .map_or(0.0, |n| (n.hi - n.lo).max_element())
+        self.extent
     }
 
     /// Levels below the root of the binary tree (at most [`MAX_BVH_DEPTH`]).
@@ -514,7 +525,7 @@ impl Bvh {
 
     /// Nodes of the binary tree.
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        self.node_count
     }
 
     /// The triangles, in the tree's order.
@@ -550,6 +561,35 @@ impl Bvh {
         );
         out[0]
     }
+}
+
+/// The binary SAH tree over `tri(0..count)` (at least one) with at most `cap` levels: its nodes
+/// depth first (child indices and leaf ranges fixed up), the input index of each triangle in
+/// the tree's order, and its depth. The build's items are freed on return.
+fn binary_tree(
+    count: usize,
+    tri: impl Fn(usize) -> Tri,
+    cap: usize,
+) -> (Vec<Node>, Vec<u32>, usize) {
+    let mut items: Vec<Item> = (0..count)
+        .map(|i| {
+            let t = tri(i);
+            let (lo, hi) = t.bounds();
+            Item {
+                lo: lo.into(),
+                hi: hi.into(),
+                c: t.centroid().into(),
+                idx: i as u32,
+            }
+        })
+        .collect();
+    let mut nodes = Vec::with_capacity(2 * count.div_ceil(LEAF_MAX));
+    let depth = build_rec(&mut items, 0, cap.max(1), &mut nodes);
+    debug_assert!(depth <= cap.max(balanced_levels(count)));
+    // Nodes were built with relative child indices per subtree; fix them up in one pass,
+    // and assign leaf triangle ranges in depth-first order (the order of `items`).
+    fix(&mut nodes, 0, &mut 0);
+    (nodes, items.iter().map(|it| it.idx).collect(), depth)
 }
 
 /// The binary children of node `i`.
@@ -857,7 +897,7 @@ mod tests {
         let free = Bvh::build(&tris);
         assert!(free.depth() > 11, "uncapped depth {}", free.depth());
         assert!(free.depth() <= MAX_BVH_DEPTH);
-        let capped = Bvh::build_capped(&tris, 11);
+        let capped = Bvh::build_capped(tris.len(), |i| tris[i], 11);
         assert!(capped.depth() <= 11, "capped depth {}", capped.depth());
         for _ in 0..500 {
             let r = Ray {
@@ -931,8 +971,9 @@ mod tests {
             Tri::new(c + rng.v() * 0.01, c + rng.v() * 0.02, c + rng.v() * 0.01)
         }));
         let bvh = Bvh::build(&tris);
-        let mut binary: Vec<_> = bvh
-            .nodes
+        // The build is deterministic: the same binary tree again.
+        let mut binary: Vec<_> = binary_tree(tris.len(), |i| tris[i], MAX_BVH_DEPTH)
+            .0
             .iter()
             .filter(|n| n.count > 0)
             .map(|n| (n.index, n.count as u32))

@@ -50,39 +50,54 @@ impl<'s> World<'s> {
     /// ([`Scene::check`]: its fields are public and may have changed since loading).
     pub fn new(scene: &'s Scene) -> Result<World<'s>, SceneError> {
         scene.check("scene")?;
-        let mut tris = Vec::new();
-        let mut mats = Vec::new();
-        let mut normals = Vec::new();
-        let mut tangents = Vec::new();
+        // The triangles are read from the meshes by index, by the build and then in the
+        // tree's order: no list of them in the input's order is made, which was the peak of
+        // loading (with growth by doubling, up to 2 × 100 bytes a triangle).
+        let mut starts = Vec::with_capacity(scene.objects.len() + 1);
+        starts.push(0usize);
         // No floor under it: a fixed one (it was 1) made the offset larger than the scene
         // itself for scenes drawn small, and their shadows vanished.
         let mut extent = 0f32;
-        for (oi, (mesh, m)) in scene.objects.iter().enumerate() {
-            let tangent = scene
-                .tangents
-                .get(oi)
-                .copied()
-                .flatten()
-                .unwrap_or(scene.materials[*m].tangent);
+        for (mesh, _) in &scene.objects {
+            starts.push(starts[starts.len() - 1] + mesh.triangles.len());
             for t in &mesh.triangles {
-                tangents.push(tangent);
                 let p = t.map(|i| mesh.positions[i as usize]);
-                tris.push(mesh.tri(*t));
-                mats.push(*m as u32);
-                normals.push(t.map(|i| mesh.normals[i as usize]));
                 extent = extent.max(p.iter().map(|v| v.abs().max_element()).fold(0.0, f32::max));
             }
         }
-        let bvh = Bvh::build(&tris);
+        // Triangle `i` of the scene: (object, its triangle's vertex indices).
+        let locate = |i: usize| {
+            let o = starts.partition_point(|&s| s <= i) - 1;
+            (o, scene.objects[o].0.triangles[i - starts[o]])
+        };
+        let bvh = Bvh::build_with(starts[starts.len() - 1], |i| {
+            let (o, t) = locate(i);
+            scene.objects[o].0.tri(t)
+        });
+        let tangents: Vec<Vec3> = (0..scene.objects.len())
+            .map(|o| {
+                let m = scene.objects[o].1;
+                scene
+                    .tangents
+                    .get(o)
+                    .copied()
+                    .flatten()
+                    .unwrap_or(scene.materials[m].tangent)
+            })
+            .collect();
         let shading = bvh
             .original()
             .iter()
             .zip(bvh.tris())
-            .map(|(&i, tri)| TriShading {
-                ng: tri.e1.cross(tri.e2).normalize(),
-                normals: normals[i as usize],
-                tangent: tangents[i as usize],
-                material: mats[i as usize],
+            .map(|(&i, tri)| {
+                let (o, t) = locate(i as usize);
+                let (mesh, m) = &scene.objects[o];
+                TriShading {
+                    ng: tri.e1.cross(tri.e2).normalize(),
+                    normals: t.map(|i| mesh.normals[i as usize]),
+                    tangent: tangents[o],
+                    material: *m as u32,
+                }
             })
             .collect();
         let s = &scene.settings;

@@ -37,12 +37,12 @@ pub const MAX_SPHERE_SUBDIVISIONS: u32 = 8;
 /// Most triangles in a scene. Traversal breaks ties between triangles by comparing their
 /// indices as f32, which is exact below 2^24.
 pub const MAX_SCENE_TRIANGLES: u64 = 1 << 24;
-/// Memory one triangle costs at the peak of loading, estimated: its mesh, the intersection
-/// and shading copies and the BVH build (with its 4- and 8-wide trees). Measured by peak RSS
-/// against the triangle count: 327 bytes on level-8 spheres, 354 on a binary PLY grid (each
-/// with its vertices); 256, measured before the 8-wide tree, let a scene within the budget
-/// need 5.8 GB.
-pub const BYTES_PER_TRIANGLE: u64 = 384;
+/// Memory one triangle costs at the peak of loading, estimated: its mesh, its shading data
+/// and the BVH (its build, and its 4- and 8-wide trees with their triangles). Measured by
+/// peak RSS against the triangle count, less 24 bytes per vertex: 226 bytes on 8 level-8
+/// spheres, 224 on a binary PLY grid. (384 until the build stopped holding the triangles in
+/// the input's order too: 327-354 then.)
+pub const BYTES_PER_TRIANGLE: u64 = 256;
 /// Memory one mesh vertex costs (position and normal).
 pub const BYTES_PER_VERTEX: u64 = 24;
 /// Most memory a scene's geometry may take, estimated by [`BYTES_PER_TRIANGLE`] and
