@@ -330,10 +330,30 @@ fn balanced_levels(n: usize) -> usize {
     leaves.next_power_of_two().trailing_zeros() as usize
 }
 
+/// What every node of one build shares: the depth cap and where progress goes.
+struct Build<'a> {
+    cap: usize,
+    progress: &'a (dyn Fn(u64) + Sync),
+}
+
+impl Build<'_> {
+    /// Run `f`, the build of a subtree of `n` triangles, reporting them when the subtree is
+    /// built in one piece (at most [`PARALLEL_MIN`]): each triangle is reported once, in
+    /// few calls.
+    fn reported<T>(&self, n: usize, f: impl FnOnce() -> T) -> T {
+        let r = f();
+        if n <= PARALLEL_MIN {
+            (self.progress)(n as u64);
+        }
+        r
+    }
+}
+
 /// Build the subtree of `items` whose root is `depth` levels below the tree's root, appending
 /// its nodes to `out` depth first (a right child's index relative to its parent); returns its
 /// depth.
-fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) -> usize {
+fn build_rec(items: &mut [Item], depth: usize, b: &Build, out: &mut Vec<Node>) -> usize {
+    let cap = b.cap;
     let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
     let (mut clo, mut chi) = (lo, hi);
     for it in items.iter() {
@@ -369,7 +389,7 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) 
         };
         let mid = n / 2;
         items.select_nth_unstable_by(mid, |a, b| a.c[axis].total_cmp(&b.c[axis]));
-        return join(items, mid, (depth, cap), (lo, hi, axis), out);
+        return join(items, mid, (depth, b), (lo, hi, axis), out);
     }
     // Best binned SAH split over the three axes (an axis whose centroids coincide has none).
     let ext = chi - clo;
@@ -402,7 +422,7 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) 
         // All centroids coincide: split in the middle by index (rare; keeps leaves small).
         (0, n / 2)
     };
-    join(items, mid, (depth, cap), (lo, hi, axis), out)
+    join(items, mid, (depth, b), (lo, hi, axis), out)
 }
 
 /// An inner node over `items[..mid]` and `items[mid..]` (built in parallel when large),
@@ -410,7 +430,7 @@ fn build_rec(items: &mut [Item], depth: usize, cap: usize, out: &mut Vec<Node>) 
 fn join(
     items: &mut [Item],
     mid: usize,
-    (depth, cap): (usize, usize),
+    (depth, b): (usize, &Build),
     (lo, hi, axis): (Vec3, Vec3, usize),
     out: &mut Vec<Node>,
 ) -> usize {
@@ -427,10 +447,10 @@ fn join(
     let (dl, dr) = if n > PARALLEL_MIN {
         // The right subtree in a buffer of its own, appended after the left one.
         let (dl, (right, dr)) = rayon::join(
-            || build_rec(l, depth + 1, cap, out),
+            || b.reported(l.len(), || build_rec(l, depth + 1, b, out)),
             || {
                 let mut right = Vec::with_capacity(2 * r.len().div_ceil(LEAF_MAX));
-                let dr = build_rec(r, depth + 1, cap, &mut right);
+                let dr = b.reported(r.len(), || build_rec(r, depth + 1, b, &mut right));
                 (right, dr)
             },
         );
@@ -438,9 +458,9 @@ fn join(
         out.extend(right);
         (dl, dr)
     } else {
-        let dl = build_rec(l, depth + 1, cap, out);
+        let dl = build_rec(l, depth + 1, b, out);
         out[at].index = (out.len() - at) as u32;
-        (dl, build_rec(r, depth + 1, cap, out))
+        (dl, build_rec(r, depth + 1, b, out))
     };
     1 + dl.max(dr)
 }
@@ -448,13 +468,15 @@ fn join(
 impl Bvh {
     /// Build over triangles (any order; at most 2^27, far above a scene's limit of 2^24).
     pub fn build(tris: &[Tri]) -> Bvh {
-        Self::build_with(tris.len(), |i| tris[i])
+        Self::build_with(tris.len(), |i| tris[i], &|_| {})
     }
 
     /// [`Bvh::build`] over the triangles `tri(0..count)`, asked for by index: each is read
     /// once for the build and once into the tree's order ([`Bvh::tris`]), so the caller
     /// need not hold them in a list of its own. `tri` must give the same triangle for an
-    /// index each time.
+    /// index each time. `progress(n)` says that `n` more triangles have their place in the
+    /// tree (from any of the build's threads, `count` in all, in a few calls per 4096; the
+    /// wide trees are made after the last).
     ///
     /// ```
     /// use glam::Vec3;
@@ -465,19 +487,32 @@ impl Bvh {
     ///     let x = i as f32;
     ///     Tri::new(Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x, 1.0, 0.0))
     /// };
-    /// let bvh = Bvh::build_with(100, tri);
+    /// let placed = std::sync::atomic::AtomicU64::new(0);
+    /// let bvh = Bvh::build_with(100, tri, &|n| {
+    ///     placed.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    /// });
     /// assert_eq!(bvh.tris().len(), 100);
+    /// assert_eq!(placed.into_inner(), 100);
     /// // The tree's triangle k is the input's triangle original()[k].
     /// for (k, &i) in bvh.original().iter().enumerate() {
     ///     assert_eq!(bvh.tris()[k].v0, tri(i as usize).v0);
     /// }
     /// ```
-    pub fn build_with(count: usize, tri: impl Fn(usize) -> Tri) -> Bvh {
-        Self::build_capped(count, tri, MAX_BVH_DEPTH)
+    pub fn build_with(
+        count: usize,
+        tri: impl Fn(usize) -> Tri,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Bvh {
+        Self::build_capped(count, tri, MAX_BVH_DEPTH, progress)
     }
 
     /// Build with at most `cap` levels (tests use a small cap to exercise the median splits).
-    fn build_capped(count: usize, tri: impl Fn(usize) -> Tri, cap: usize) -> Bvh {
+    fn build_capped(
+        count: usize,
+        tri: impl Fn(usize) -> Tri,
+        cap: usize,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Bvh {
         if count == 0 {
             return Bvh {
                 wide: Vec::new(),
@@ -490,7 +525,7 @@ impl Bvh {
                 node_count: 0,
             };
         }
-        let (nodes, original, depth) = binary_tree(count, &tri, cap);
+        let (nodes, original, depth) = binary_tree(count, &tri, cap, progress);
         let tris: Vec<Tri> = original.iter().map(|&i| tri(i as usize)).collect();
         let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
         collapse(&nodes, &[0], &mut wide);
@@ -570,6 +605,7 @@ fn binary_tree(
     count: usize,
     tri: impl Fn(usize) -> Tri,
     cap: usize,
+    progress: &(dyn Fn(u64) + Sync),
 ) -> (Vec<Node>, Vec<u32>, usize) {
     let mut items: Vec<Item> = (0..count)
         .map(|i| {
@@ -584,7 +620,11 @@ fn binary_tree(
         })
         .collect();
     let mut nodes = Vec::with_capacity(2 * count.div_ceil(LEAF_MAX));
-    let depth = build_rec(&mut items, 0, cap.max(1), &mut nodes);
+    let b = Build {
+        cap: cap.max(1),
+        progress,
+    };
+    let depth = b.reported(count, || build_rec(&mut items, 0, &b, &mut nodes));
     debug_assert!(depth <= cap.max(balanced_levels(count)));
     // Nodes were built with relative child indices per subtree; fix them up in one pass,
     // and assign leaf triangle ranges in depth-first order (the order of `items`).
@@ -668,6 +708,7 @@ fn fix(nodes: &mut [Node], at: usize, next_tri: &mut u32) -> usize {
 mod tests {
     use super::*;
     use crate::geometry::Mesh;
+    use std::sync::atomic::{AtomicU64, Ordering};
 
     struct Rng(u64);
     impl Rng {
@@ -897,7 +938,7 @@ mod tests {
         let free = Bvh::build(&tris);
         assert!(free.depth() > 11, "uncapped depth {}", free.depth());
         assert!(free.depth() <= MAX_BVH_DEPTH);
-        let capped = Bvh::build_capped(tris.len(), |i| tris[i], 11);
+        let capped = Bvh::build_capped(tris.len(), |i| tris[i], 11, &|_| {});
         assert!(capped.depth() <= 11, "capped depth {}", capped.depth());
         for _ in 0..500 {
             let r = Ray {
@@ -972,7 +1013,7 @@ mod tests {
         }));
         let bvh = Bvh::build(&tris);
         // The build is deterministic: the same binary tree again.
-        let mut binary: Vec<_> = binary_tree(tris.len(), |i| tris[i], MAX_BVH_DEPTH)
+        let mut binary: Vec<_> = binary_tree(tris.len(), |i| tris[i], MAX_BVH_DEPTH, &|_| {})
             .0
             .iter()
             .filter(|n| n.count > 0)
@@ -1008,5 +1049,21 @@ mod tests {
             v
         }
         assert_eq!(words(&bvh.wide), words(&bvh.wide8));
+    }
+
+    /// The build reports every triangle once, in few calls (whole subtrees), and the tree
+    /// does not depend on being watched.
+    #[test]
+    fn build_reports_each_triangle_once() {
+        let tris = crate::geometry::Mesh::icosphere(5, Vec3::ZERO, 1.0).tris();
+        let (sum, calls) = (AtomicU64::new(0), AtomicU64::new(0));
+        let bvh = Bvh::build_with(tris.len(), |i| tris[i], &|n| {
+            sum.fetch_add(n, Ordering::Relaxed);
+            calls.fetch_add(1, Ordering::Relaxed);
+        });
+        assert_eq!(sum.into_inner(), tris.len() as u64);
+        let calls = calls.into_inner();
+        assert!(calls > 1 && calls * 64 < tris.len() as u64, "{calls} calls");
+        assert_eq!(bvh.original(), Bvh::build(&tris).original());
     }
 }

@@ -49,6 +49,16 @@ impl<'s> World<'s> {
     /// Build the BVH and per-triangle data. Checks the scene's invariants first
     /// ([`Scene::check`]: its fields are public and may have changed since loading).
     pub fn new(scene: &'s Scene) -> Result<World<'s>, SceneError> {
+        World::with_progress(scene, &|_| {})
+    }
+
+    /// [`World::new`], telling `progress(n)` as each `n` more of the scene's triangles have
+    /// their place in the BVH (the build's progress, from any of its threads:
+    /// [`Bvh::build_with`]).
+    pub fn with_progress(
+        scene: &'s Scene,
+        progress: &(dyn Fn(u64) + Sync),
+    ) -> Result<World<'s>, SceneError> {
         scene.check("scene")?;
         // The triangles are read from the meshes by index, by the build and then in the
         // tree's order: no list of them in the input's order is made, which was the peak of
@@ -70,10 +80,11 @@ impl<'s> World<'s> {
             let o = starts.partition_point(|&s| s <= i) - 1;
             (o, scene.objects[o].0.triangles[i - starts[o]])
         };
-        let bvh = Bvh::build_with(starts[starts.len() - 1], |i| {
+        let tri = |i| {
             let (o, t) = locate(i);
             scene.objects[o].0.tri(t)
-        });
+        };
+        let bvh = Bvh::build_with(starts[starts.len() - 1], tri, progress);
         let tangents: Vec<Vec3> = (0..scene.objects.len())
             .map(|o| {
                 let m = scene.objects[o].1;

@@ -59,16 +59,47 @@ pub fn same_output(a: &Path, b: &Path) -> bool {
 /// A progress bar on stderr for `len` steps of `label` (hidden when `show` is false; indicatif
 /// also hides it when stderr is not a terminal).
 pub fn progress(len: u64, label: &str, show: bool) -> indicatif::ProgressBar {
+    bar(len, label, "{pos}/{len}, {elapsed} (eta {eta})", show)
+}
+
+/// [`progress`] for work whose steps do not come at an even pace (so no estimate of the time
+/// left), its spinner turning while none comes.
+pub fn progress_uneven(len: u64, label: &str, show: bool) -> indicatif::ProgressBar {
+    let bar = bar(len, label, "{percent}%, {elapsed}", show);
+    bar.enable_steady_tick(std::time::Duration::from_millis(100));
+    bar
+}
+
+fn bar(len: u64, label: &str, counts: &str, show: bool) -> indicatif::ProgressBar {
     if !show {
         return indicatif::ProgressBar::hidden();
     }
-    let template =
-        format!("{{spinner}} {label} [{{bar:40}}] {{pos}}/{{len}}, {{elapsed}} (eta {{eta}})");
-    indicatif::ProgressBar::new(len).with_style(
-        indicatif::ProgressStyle::with_template(&template)
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    )
+    let template = format!("{{spinner}} {label} [{{bar:40}}] {counts}");
+    indicatif::ProgressBar::new(len)
+        .with_style(
+            indicatif::ProgressStyle::with_template(&template)
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        )
+        // Gone from the terminal however the work ends (an error's message then stands alone).
+        .with_finish(indicatif::ProgressFinish::AndClear)
+}
+
+/// A spinner with `label` and the time so far, turning on its own (for work of unknown
+/// length); hidden unless `show`, cleared when dropped.
+pub fn spinner(label: &str, show: bool) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let template = format!("{{spinner}} {label}, {{elapsed}}");
+    let bar = indicatif::ProgressBar::new_spinner()
+        .with_style(
+            indicatif::ProgressStyle::with_template(&template)
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+        )
+        .with_finish(indicatif::ProgressFinish::AndClear);
+    bar.enable_steady_tick(std::time::Duration::from_millis(100));
+    bar
 }
 
 /// A number flag within `[lo, hi]`; the error names the flag.

@@ -71,7 +71,9 @@ pub struct Args {
     /// standard output).
     #[arg(long)]
     pub stats_json: Option<PathBuf>,
-    /// No progress bar.
+    /// No progress display. Otherwise, on a terminal: a spinner while the scene loads
+    /// (tables generated, files read), a bar for the BVH build (triangles placed in the
+    /// tree) and one for the render (tiles, or samples when path tracing).
     #[arg(long, short)]
     pub quiet: bool,
 }
@@ -187,7 +189,9 @@ fn run_on_pool(a: Args) -> Result<()> {
             PathBuf::from("<built-in scene>"),
         ),
     };
+    let loading = super::spinner(&format!("loading {}", path.display()), !a.quiet);
     let scene = Scene::from_text_with(&text, &path, |s| overrides.apply(s))?;
+    drop(loading);
     let scene_s = t_start.elapsed().as_secs_f64();
     let set = &scene.settings;
     let shard = Shard::new(set, a.tile, a.crop, a.spp_range).map_err(anyhow::Error::msg)?;
@@ -200,7 +204,15 @@ fn run_on_pool(a: Args) -> Result<()> {
         ..Default::default()
     };
     let t_bvh = Instant::now();
-    let world = World::new(&scene)?;
+    let tri: usize = scene.objects.iter().map(|(m, _)| m.triangles.len()).sum();
+    // Triangles are counted as their subtrees are done: none during the first levels' splits.
+    let label = format!(
+        "building the BVH of {}",
+        plural(tri, "triangle", "triangles")
+    );
+    let building = super::progress_uneven(tri as u64, &label, !a.quiet);
+    let world = World::with_progress(&scene, &|n| building.inc(n))?;
+    drop(building);
     let bvh_s = t_bvh.elapsed().as_secs_f64();
     let what = match set.integrator {
         Integrator::Whitted => "rendering tiles",
@@ -224,7 +236,6 @@ fn run_on_pool(a: Args) -> Result<()> {
     let total_s = t_start.elapsed().as_secs_f64();
     let cpu = st.trace_seconds() + st.shade_seconds();
     let rate = |n: u64| n as f64 / render_s / 1e6;
-    let tri: usize = scene.objects.iter().map(|(m, _)| m.triangles.len()).sum();
     let taken = shard.sample_count();
     let all = set.samples_per_pixel();
     let mut spp_text = if all == set.spp {
