@@ -274,26 +274,62 @@ fn bin_scale(ext: Vec3A) -> Vec3A {
     )
 }
 
-/// The bin of a scaled centroid offset `x` = (c − first centroid) · scale.
+/// The bin of a scaled centroid offset `x` = (c − first centroid) · scale: the reference of
+/// [`bins_at`] (its body where SSE2 is missing).
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
 fn bin_at(x: f32) -> usize {
     (x as usize).min(BINS - 1)
 }
 
 /// The bin of a centroid coordinate `c` on an axis whose centroids start at `a`, with
-/// `scale` from [`bin_scale`].
+/// `scale` from [`bin_scale`] (the tests' per-axis reference of [`bin3`]).
+#[cfg(test)]
 fn bin_of(c: f32, a: f32, scale: f32) -> usize {
     bin_at((c - a) * scale)
 }
 
+/// [`bin_at`] of each lane of `x` (the w lane is not read), in SSE2 registers: Rust's
+/// saturating f32 → usize conversion, which `bin_at` pays per lane, is about ten
+/// instructions, and this was the build's largest line.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn bins_at(x: Vec3A) -> [usize; 3] {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE2 is enabled at compile time (the cfg above; every x86-64 CPU has it), and
+    // these are register operations only.
+    let lanes = unsafe {
+        let top = _mm_set1_ps((BINS - 1) as f32);
+        // minps gives its second operand when either is NaN: NaN stays NaN, +∞ becomes the
+        // top.
+        let k = _mm_cvttps_epi32(_mm_min_ps(top, x.into()));
+        // NaN, −∞ and values below −2^31 convert to i32::MIN, others below 1 to 0 or less:
+        // all to 0, as `as usize` takes them.
+        let k = _mm_andnot_si128(_mm_srai_epi32::<31>(k), k);
+        [
+            _mm_cvtsi128_si32(k),
+            _mm_cvtsi128_si32(_mm_srli_si128::<4>(k)),
+            _mm_cvtsi128_si32(_mm_srli_si128::<8>(k)),
+        ]
+    };
+    lanes.map(|b| b as usize)
+}
+
+/// [`bin_at`] of each lane of `x` (the w lane is not read).
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+fn bins_at(x: Vec3A) -> [usize; 3] {
+    x.to_array().map(bin_at)
+}
+
 /// The items binned along all three axes in one pass (an axis of `scale` 0 puts every item
-/// into its bin 0): per axis, bin `k` holds the items whose [`bin_of`] is `k`.
+/// into its bin 0): per axis, bin `k` holds the items whose [`bin_at`] of
+/// (c − `clo`)·`scale` is `k`.
 fn bin3(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
     let mut bins = [[EMPTY_BIN; BINS]; 3];
     for it in items {
         // Lane by lane the operations of `bin_of`, so the same bins.
-        let k = ((it.c - clo) * scale).to_array();
+        let k = bins_at((it.c - clo) * scale);
         for (axis, b) in bins.iter_mut().enumerate() {
-            b[bin_at(k[axis])].add(it.lo, it.hi, 1);
+            b[k[axis]].add(it.lo, it.hi, 1);
         }
     }
     bins
@@ -302,18 +338,28 @@ fn bin3(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
 /// The cheapest SAH split of one axis's bins: (cost, first bin of the right side), or an
 /// infinite cost when no split has triangles on both sides.
 fn best_split(bins: &[Bin; BINS]) -> (f32, usize) {
-    let mut right = [(0f32, 0u32); BINS];
+    // An empty bin changes neither side: the split after it costs what the split before it
+    // did, bit for bit, and the strict `<` below never takes it. So empty bins are skipped
+    // (most of a small node's are), with the same answer.
+    let mut right = [(0f32, 0u32); BINS + 1];
     let mut r = EMPTY_BIN;
     for k in (1..BINS).rev() {
-        r.add(bins[k].lo, bins[k].hi, bins[k].n);
-        right[k] = (area_a(r.lo, r.hi), r.n);
+        right[k] = if bins[k].n == 0 {
+            right[k + 1]
+        } else {
+            r.add(bins[k].lo, bins[k].hi, bins[k].n);
+            (area_a(r.lo, r.hi), r.n)
+        };
     }
     let mut l = EMPTY_BIN;
     let mut best = (f32::INFINITY, 0);
     for k in 0..BINS - 1 {
+        if bins[k].n == 0 {
+            continue;
+        }
         l.add(bins[k].lo, bins[k].hi, bins[k].n);
         let (ra, rn) = right[k + 1];
-        if l.n == 0 || rn == 0 {
+        if rn == 0 {
             continue;
         }
         let cost = area_a(l.lo, l.hi) * l.n as f32 + ra * rn as f32;
@@ -412,7 +458,8 @@ fn build_rec(items: &mut [Item], depth: usize, b: &Build, out: &mut Vec<Node>) -
         let (axis, split) = (best.1, best.2);
         let mut i = 0;
         for j in 0..n {
-            if bin_of(items[j].c[axis], clo[axis], scale[axis]) < split {
+            // The lane of the same vector operations as `bin3`'s: the same bins.
+            if bins_at((items[j].c - clo) * scale)[axis] < split {
                 items.swap(i, j);
                 i += 1;
             }
@@ -1065,5 +1112,101 @@ mod tests {
         let calls = calls.into_inner();
         assert!(calls > 1 && calls * 64 < tris.len() as u64, "{calls} calls");
         assert_eq!(bvh.original(), Bvh::build(&tris).original());
+    }
+
+    /// `bins_at` takes every value, ordinary or not, to the bin `bin_at` gives it.
+    #[test]
+    fn bins_at_matches_bin_at() {
+        let mut xs = vec![
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.0,
+            -0.0,
+            f32::MIN_POSITIVE,
+            -f32::MIN_POSITIVE,
+            1e-45,
+            0.999_999_94,
+            1.0,
+            14.999_999,
+            15.0,
+            15.5,
+            16.0,
+            16.000_002,
+            2147483520.0,
+            2147483648.0,
+            -2147483648.0,
+            -2147483904.0,
+            f32::MAX,
+            f32::MIN,
+            -0.5,
+            -1.0,
+            -1.5,
+            -15.0,
+        ];
+        let mut rng = Rng(11);
+        xs.extend((0..3000).map(|_| (rng.f() - 0.1) * 18.0));
+        for w in xs.windows(3) {
+            let x = Vec3A::new(w[0], w[1], w[2]);
+            assert_eq!(
+                bins_at(x),
+                [bin_at(w[0]), bin_at(w[1]), bin_at(w[2])],
+                "{w:?}"
+            );
+        }
+    }
+
+    /// Every split evaluated, empty bins and all: the reference of `best_split`.
+    fn best_split_reference(bins: &[Bin; BINS]) -> (f32, usize) {
+        let mut right = [(0f32, 0u32); BINS];
+        let mut r = EMPTY_BIN;
+        for k in (1..BINS).rev() {
+            r.add(bins[k].lo, bins[k].hi, bins[k].n);
+            right[k] = (area_a(r.lo, r.hi), r.n);
+        }
+        let mut l = EMPTY_BIN;
+        let mut best = (f32::INFINITY, 0);
+        for k in 0..BINS - 1 {
+            l.add(bins[k].lo, bins[k].hi, bins[k].n);
+            let (ra, rn) = right[k + 1];
+            if l.n == 0 || rn == 0 {
+                continue;
+            }
+            let cost = area_a(l.lo, l.hi) * l.n as f32 + ra * rn as f32;
+            if cost < best.0 {
+                best = (cost, k + 1);
+            }
+        }
+        best
+    }
+
+    /// Skipping empty bins gives the reference's split and cost bit for bit, with bins
+    /// mostly empty, mostly full, and in ties (equal boxes).
+    #[test]
+    fn best_split_skips_empty_bins_exactly() {
+        let mut rng = Rng(5);
+        for case in 0..4000 {
+            let full = [0.1, 0.5, 0.9][case % 3];
+            let mut bins = [EMPTY_BIN; BINS];
+            let same = case % 7 == 0;
+            for b in bins.iter_mut() {
+                if rng.f() < full {
+                    let (lo, hi) = if same {
+                        (Vec3::ZERO, Vec3::ONE)
+                    } else {
+                        let c = rng.v();
+                        (c, c + Vec3::new(rng.f(), rng.f(), rng.f()))
+                    };
+                    b.add(lo.into(), hi.into(), 1 + (rng.f() * 5.0) as u32);
+                }
+            }
+            let (want, got) = (best_split_reference(&bins), best_split(&bins));
+            assert_eq!(
+                (got.0.to_bits(), got.1),
+                (want.0.to_bits(), want.1),
+                "{bins:?}"
+            );
+        }
     }
 }
