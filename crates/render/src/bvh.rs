@@ -6,13 +6,15 @@
 //! Build: at each node, triangle centroids are binned into 16 bins along each axis; the split
 //! minimising the surface area heuristic (traversal cost 1, intersection cost 1 per triangle)
 //! wins, or the node becomes a leaf (≤ 4 triangles, or no split is cheaper). Subtrees with more
-//! than 4096 triangles are built in parallel with `rayon::join`; the result does not depend on
-//! the thread count (the same splits are chosen, then concatenated in a fixed order).
+//! than 4096 triangles are built in parallel with `rayon::join`, and nodes of more than
+//! [`PARALLEL_BIN`] bin in parallel chunks; the result does not depend on the thread count
+//! (the same bins and splits, the subtrees concatenated in a fixed order).
 //! The tree is at most [`MAX_BVH_DEPTH`] levels deep: where the SAH splits would not leave
 //! room for the triangles below a node, it splits at the object median instead, so traversal
 //! can size its stack from the cap ([`TRAVERSAL_STACK`]) and never drop a child.
 
 use crate::geometry::{Ray, Tri};
+use rayon::prelude::*;
 
 use glam::{Vec3, Vec3A};
 
@@ -320,6 +322,49 @@ fn bins_at(x: Vec3A) -> [usize; 3] {
     x.to_array().map(bin_at)
 }
 
+/// Nodes above this many items find their bounds and bins in parallel, in chunks of a quarter
+/// of it. Minima, maxima and counts do not depend on the order they are taken in (a NaN is
+/// skipped either way), so the bins and the tree are the same.
+const PARALLEL_BIN: usize = 1 << 16;
+
+/// Bounds of nothing: (lo, hi) of the boxes, then of the centroids.
+const EMPTY_BOUNDS: [Vec3A; 4] = [
+    Vec3A::INFINITY,
+    Vec3A::NEG_INFINITY,
+    Vec3A::INFINITY,
+    Vec3A::NEG_INFINITY,
+];
+
+/// The items' bounds: (lo, hi) of their boxes, then of their centroids.
+fn bounds(items: &[Item]) -> [Vec3A; 4] {
+    let [mut lo, mut hi, mut clo, mut chi] = EMPTY_BOUNDS;
+    for it in items {
+        lo = least(it.lo, lo);
+        hi = greatest(it.hi, hi);
+        clo = least(it.c, clo);
+        chi = greatest(it.c, chi);
+    }
+    [lo, hi, clo, chi]
+}
+
+/// The bounds of two sets of items from theirs.
+fn merge_bounds(a: [Vec3A; 4], b: [Vec3A; 4]) -> [Vec3A; 4] {
+    [
+        least(a[0], b[0]),
+        greatest(a[1], b[1]),
+        least(a[2], b[2]),
+        greatest(a[3], b[3]),
+    ]
+}
+
+/// The bins of two sets of items from theirs.
+fn merge_bins(mut a: [[Bin; BINS]; 3], b: [[Bin; BINS]; 3]) -> [[Bin; BINS]; 3] {
+    for (x, y) in a.iter_mut().flatten().zip(b.iter().flatten()) {
+        x.add(y.lo, y.hi, y.n);
+    }
+    a
+}
+
 /// The items binned along all three axes in one pass (an axis of `scale` 0 puts every item
 /// into its bin 0): per axis, bin `k` holds the items whose [`bin_at`] of
 /// (c − `clo`)·`scale` is `k`.
@@ -400,14 +445,14 @@ impl Build<'_> {
 /// depth.
 fn build_rec(items: &mut [Item], depth: usize, b: &Build, out: &mut Vec<Node>) -> usize {
     let cap = b.cap;
-    let (mut lo, mut hi) = (Vec3A::INFINITY, Vec3A::NEG_INFINITY);
-    let (mut clo, mut chi) = (lo, hi);
-    for it in items.iter() {
-        lo = least(it.lo, lo);
-        hi = greatest(it.hi, hi);
-        clo = least(it.c, clo);
-        chi = greatest(it.c, chi);
-    }
+    let [lo, hi, clo, chi] = if items.len() > PARALLEL_BIN {
+        items
+            .par_chunks(PARALLEL_BIN / 4)
+            .map(bounds)
+            .reduce(|| EMPTY_BOUNDS, merge_bounds)
+    } else {
+        bounds(items)
+    };
     let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
     let n = items.len();
     let leaf = |out: &mut Vec<Node>| {
@@ -440,7 +485,14 @@ fn build_rec(items: &mut [Item], depth: usize, b: &Build, out: &mut Vec<Node>) -
     // Best binned SAH split over the three axes (an axis whose centroids coincide has none).
     let ext = chi - clo;
     let scale = bin_scale(ext);
-    let bins = bin3(items, clo, scale);
+    let bins = if n > PARALLEL_BIN {
+        items
+            .par_chunks(PARALLEL_BIN / 4)
+            .map(|c| bin3(c, clo, scale))
+            .reduce(|| [[EMPTY_BIN; BINS]; 3], merge_bins)
+    } else {
+        bin3(items, clo, scale)
+    };
     let mut best = (f32::INFINITY, 0usize, 0usize);
     for axis in (0..3).filter(|&a| ext[a] > 0.0) {
         let (cost, split) = best_split(&bins[axis]);
@@ -547,7 +599,7 @@ impl Bvh {
     /// ```
     pub fn build_with(
         count: usize,
-        tri: impl Fn(usize) -> Tri,
+        tri: impl Fn(usize) -> Tri + Sync,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Bvh {
         Self::build_capped(count, tri, MAX_BVH_DEPTH, progress)
@@ -556,7 +608,7 @@ impl Bvh {
     /// Build with at most `cap` levels (tests use a small cap to exercise the median splits).
     fn build_capped(
         count: usize,
-        tri: impl Fn(usize) -> Tri,
+        tri: impl Fn(usize) -> Tri + Sync,
         cap: usize,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Bvh {
@@ -573,7 +625,7 @@ impl Bvh {
             };
         }
         let (nodes, original, depth) = binary_tree(count, &tri, cap, progress);
-        let tris: Vec<Tri> = original.iter().map(|&i| tri(i as usize)).collect();
+        let tris: Vec<Tri> = original.par_iter().map(|&i| tri(i as usize)).collect();
         let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
         collapse(&nodes, &[0], &mut wide);
         let mut wide8 = Vec::with_capacity(nodes.len() / 4 + 1);
@@ -650,11 +702,12 @@ impl Bvh {
 /// the tree's order, and its depth. The build's items are freed on return.
 fn binary_tree(
     count: usize,
-    tri: impl Fn(usize) -> Tri,
+    tri: impl Fn(usize) -> Tri + Sync,
     cap: usize,
     progress: &(dyn Fn(u64) + Sync),
 ) -> (Vec<Node>, Vec<u32>, usize) {
     let mut items: Vec<Item> = (0..count)
+        .into_par_iter()
         .map(|i| {
             let t = tri(i);
             let (lo, hi) = t.bounds();
@@ -676,7 +729,7 @@ fn binary_tree(
     // Nodes were built with relative child indices per subtree; fix them up in one pass,
     // and assign leaf triangle ranges in depth-first order (the order of `items`).
     fix(&mut nodes, 0, &mut 0);
-    (nodes, items.iter().map(|it| it.idx).collect(), depth)
+    (nodes, items.par_iter().map(|it| it.idx).collect(), depth)
 }
 
 /// The binary children of node `i`.

@@ -70,10 +70,17 @@ impl<'s> World<'s> {
         let mut extent = 0f32;
         for (mesh, _) in &scene.objects {
             starts.push(starts[starts.len() - 1] + mesh.triangles.len());
-            for t in &mesh.triangles {
+            // The vertices are finite (checked): their maximum is the same in any order.
+            let reach = |t: &[u32; 3]| {
                 let p = t.map(|i| mesh.positions[i as usize]);
-                extent = extent.max(p.iter().map(|v| v.abs().max_element()).fold(0.0, f32::max));
-            }
+                p.iter().map(|v| v.abs().max_element()).fold(0.0, f32::max)
+            };
+            extent = extent.max(
+                mesh.triangles
+                    .par_iter()
+                    .map(reach)
+                    .reduce(|| 0.0, f32::max),
+            );
         }
         // Triangle `i` of the scene: (object, its triangle's vertex indices).
         let locate = |i: usize| {
@@ -98,7 +105,7 @@ impl<'s> World<'s> {
             .collect();
         let shading = bvh
             .original()
-            .iter()
+            .par_iter()
             .zip(bvh.tris())
             .map(|(&i, tri)| {
                 let (o, t) = locate(i as usize);
