@@ -7,7 +7,7 @@
 //! minimising the surface area heuristic (traversal cost 1, intersection cost 1 per triangle)
 //! wins, or the node becomes a leaf (≤ 4 triangles, or no split is cheaper). Subtrees with more
 //! than 4096 triangles are built in parallel with `rayon::join`, and nodes of more than
-//! [`PARALLEL_BIN`] bin in parallel chunks; the result does not depend on the thread count
+//! 65,536 (`PARALLEL_BIN`) bin in parallel chunks; the result does not depend on the thread count
 //! (the same bins and splits, the subtrees concatenated in a fixed order).
 //! The tree is at most [`MAX_BVH_DEPTH`] levels deep: where the SAH splits would not leave
 //! room for the triangles below a node, it splits at the object median instead, so traversal
