@@ -21,6 +21,69 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// The midpoint vertex of each edge made so far during one level of [`Mesh::icosphere`],
+/// found by the edge's lower vertex: each vertex of a subdivided icosahedron has 5 or 6
+/// neighbours, so a few slots per vertex hold its edges to higher ones (a map takes any
+/// overflow). Hashing the pair was most of a sphere's making.
+struct Midpoints {
+    /// Per vertex, `SLOTS` (higher vertex, midpoint) pairs; `used[a]` of them are taken.
+    slots: Vec<[(u32, u32); Midpoints::SLOTS]>,
+    used: Vec<u8>,
+    overflow: std::collections::HashMap<(u32, u32), u32>,
+}
+
+/// Where one level of subdivision keeps the midpoint vertex of each edge it has split.
+trait EdgeMidpoints {
+    /// The midpoint of edge `lo`–`hi` (`lo < hi`), made by `make` the first time.
+    fn get_or_insert(&mut self, lo: u32, hi: u32, make: impl FnOnce() -> u32) -> u32;
+}
+
+/// One level of subdivision of the unit-sphere mesh `v`, `f`: each triangle into four, each
+/// edge's midpoint pushed onto the sphere once (found again in `mid`), in face order.
+fn subdivide(v: &mut Vec<Vec3>, f: Vec<[u32; 3]>, mid: &mut impl EdgeMidpoints) -> Vec<[u32; 3]> {
+    let mut m = |a: u32, b: u32, v: &mut Vec<Vec3>| -> u32 {
+        mid.get_or_insert(a.min(b), a.max(b), || {
+            v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
+            (v.len() - 1) as u32
+        })
+    };
+    let mut nf = Vec::with_capacity(f.len() * 4);
+    for [a, b, c] in f {
+        let (ab, bc, ca) = (m(a, b, v), m(b, c, v), m(c, a, v));
+        nf.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+    }
+    nf
+}
+
+impl Midpoints {
+    const SLOTS: usize = 6;
+
+    /// For edges between vertices below `vertices`.
+    fn new(vertices: usize) -> Midpoints {
+        Midpoints {
+            slots: vec![[(0, 0); Midpoints::SLOTS]; vertices],
+            used: vec![0; vertices],
+            overflow: std::collections::HashMap::new(),
+        }
+    }
+}
+
+impl EdgeMidpoints for Midpoints {
+    fn get_or_insert(&mut self, lo: u32, hi: u32, make: impl FnOnce() -> u32) -> u32 {
+        let (slots, used) = (&mut self.slots[lo as usize], &mut self.used[lo as usize]);
+        if let Some(&(_, m)) = slots[..*used as usize].iter().find(|s| s.0 == hi) {
+            return m;
+        }
+        if (*used as usize) < Midpoints::SLOTS {
+            let m = make();
+            slots[*used as usize] = (hi, m);
+            *used += 1;
+            return m;
+        }
+        *self.overflow.entry((lo, hi)).or_insert_with(make)
+    }
+}
+
 impl Mesh {
     /// Subdivided icosahedron on a sphere: level 0 has 20 triangles, each level ×4
     /// (level 7: 327,680). Vertex normals are exact sphere normals.
@@ -66,19 +129,8 @@ impl Mesh {
             [9, 8, 1],
         ];
         for _ in 0..level {
-            let mut mid = std::collections::HashMap::new();
-            let mut m = |a: u32, b: u32, v: &mut Vec<Vec3>| -> u32 {
-                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
-                    (v.len() - 1) as u32
-                })
-            };
-            let mut nf = Vec::with_capacity(f.len() * 4);
-            for [a, b, c] in f {
-                let (ab, bc, ca) = (m(a, b, &mut v), m(b, c, &mut v), m(c, a, &mut v));
-                nf.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
-            }
-            f = nf;
+            let mut mid = Midpoints::new(v.len());
+            f = subdivide(&mut v, f, &mut mid);
         }
         Mesh {
             positions: v.iter().map(|p| center + *p * radius).collect(),
@@ -205,5 +257,69 @@ impl Tri {
 
     pub fn centroid(&self) -> Vec3 {
         self.v0 + (self.e1 + self.e2) / 3.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The edges in a hash map, as spheres were made before `Midpoints`: the reference.
+    impl EdgeMidpoints for std::collections::HashMap<(u32, u32), u32> {
+        fn get_or_insert(&mut self, lo: u32, hi: u32, make: impl FnOnce() -> u32) -> u32 {
+            *self.entry((lo, hi)).or_insert_with(make)
+        }
+    }
+
+    /// The icosphere with a hash map of edges, from `icosphere`'s level-0 mesh.
+    fn icosphere_reference(level: u32, center: Vec3, radius: f32) -> Mesh {
+        let base = Mesh::icosphere(0, Vec3::ZERO, 1.0);
+        let (mut v, mut f) = (base.normals, base.triangles);
+        for _ in 0..level {
+            f = subdivide(&mut v, f, &mut std::collections::HashMap::new());
+        }
+        Mesh {
+            positions: v.iter().map(|p| center + *p * radius).collect(),
+            normals: v,
+            triangles: f,
+        }
+    }
+
+    /// The same vertices in the same order, the same triangles, bit for bit.
+    #[test]
+    fn icosphere_matches_its_reference() {
+        let (c, r) = (Vec3::new(0.3, -1.0, 2.5), 0.7);
+        for level in 0..=5 {
+            let (got, want) = (
+                Mesh::icosphere(level, c, r),
+                icosphere_reference(level, c, r),
+            );
+            assert_eq!(got.triangles, want.triangles, "level {level}");
+            let bits = |v: &[Vec3]| {
+                v.iter()
+                    .map(|p| p.to_array().map(f32::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&got.positions), bits(&want.positions), "level {level}");
+            assert_eq!(bits(&got.normals), bits(&want.normals), "level {level}");
+        }
+    }
+
+    /// A vertex with more higher neighbours than it has slots keeps every edge's midpoint,
+    /// made once each.
+    #[test]
+    fn midpoints_take_any_number_of_neighbours() {
+        let mut mid = Midpoints::new(1);
+        let mut made = 0;
+        for round in 0..2 {
+            for hi in 1..=20u32 {
+                let m = mid.get_or_insert(0, hi, || {
+                    made += 1;
+                    100 + hi
+                });
+                assert_eq!(m, 100 + hi, "round {round}");
+            }
+        }
+        assert_eq!(made, 20);
     }
 }
