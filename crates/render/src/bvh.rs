@@ -1,6 +1,7 @@
-//! Bounding volume hierarchy over triangles: binned SAH build (parallel at the top levels),
-//! flat depth-first node array, collapsed to 4-wide nodes (what packets walk) and to 8-wide
-//! nodes (what single rays walk with 8-lane box tests), both over the binary tree's leaves.
+//! Bounding volume hierarchy over triangles: binned SAH build (parallel at the top levels)
+//! of a binary tree in a flat depth-first node array, collapsed to 4-wide nodes (what packets
+//! walk) and to 8-wide nodes (what single rays walk with 8-lane box tests), both over the
+//! binary tree's leaves; the binary tree itself is not kept.
 //! Traversal (single rays and packets) is in `traverse.rs`.
 //!
 //! Build: at each node, triangle centroids are binned into 16 bins along each axis; the split
@@ -190,12 +191,12 @@ pub fn leaf_quad(count: u32) -> u32 {
 pub const EMPTY: u32 = u32::MAX;
 
 /// A built tree. Its fields are private: traversal relies on the depth cap, which only
-/// [`Bvh::build`] guarantees.
+/// [`Bvh::build`] and [`Bvh::build_with`] guarantee.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// The same tree collapsed to 4-wide nodes (root first): what packets walk.
+    /// The binary tree (not kept) collapsed to 4-wide nodes (root first): what packets walk.
     pub(crate) wide: Vec<Node4>,
-    /// The same tree collapsed to 8-wide nodes (root first), with the same leaves: what single
+    /// The binary tree collapsed to 8-wide nodes (root first), with the same leaves: what single
     /// rays walk where 8-lane box tests run.
     pub(crate) wide8: Vec<Node8>,
     /// The leaves' triangles, four to a [`Tri4`]: what single rays test (packets test `tris`).
@@ -323,8 +324,8 @@ fn bins_at(x: Vec3A) -> [usize; 3] {
 }
 
 /// Nodes above this many items find their bounds and bins in parallel, in chunks of a quarter
-/// of it. Minima, maxima and counts do not depend on the order they are taken in (a NaN is
-/// skipped either way), so the bins and the tree are the same.
+/// of it, merged in order: the same minima, maxima (even of ±0, the earlier kept on a tie)
+/// and counts as one pass (a NaN is skipped either way), so the same bins and tree.
 const PARALLEL_BIN: usize = 1 << 16;
 
 /// Bounds of nothing: (lo, hi) of the boxes, then of the centroids.
@@ -347,22 +348,46 @@ fn bounds(items: &[Item]) -> [Vec3A; 4] {
     [lo, hi, clo, chi]
 }
 
-/// The bounds of two sets of items from theirs.
+/// The bounds of two sets of items from theirs, `a` the earlier: on a tie (±0) the earlier
+/// value stays, as in [`bounds`]' fold, so the bounds are that fold's bit for bit.
 fn merge_bounds(a: [Vec3A; 4], b: [Vec3A; 4]) -> [Vec3A; 4] {
     [
-        least(a[0], b[0]),
-        greatest(a[1], b[1]),
-        least(a[2], b[2]),
-        greatest(a[3], b[3]),
+        least(b[0], a[0]),
+        greatest(b[1], a[1]),
+        least(b[2], a[2]),
+        greatest(b[3], a[3]),
     ]
 }
 
-/// The bins of two sets of items from theirs.
+/// The bins of two sets of items from theirs, `a` the earlier (the earlier value stays on a
+/// tie, as in [`bin3`]).
 fn merge_bins(mut a: [[Bin; BINS]; 3], b: [[Bin; BINS]; 3]) -> [[Bin; BINS]; 3] {
     for (x, y) in a.iter_mut().flatten().zip(b.iter().flatten()) {
         x.add(y.lo, y.hi, y.n);
     }
     a
+}
+
+/// [`bounds`] of a node's items, in parallel chunks above [`PARALLEL_BIN`].
+fn node_bounds(items: &[Item]) -> [Vec3A; 4] {
+    if items.len() <= PARALLEL_BIN {
+        return bounds(items);
+    }
+    items
+        .par_chunks(PARALLEL_BIN / 4)
+        .map(bounds)
+        .reduce(|| EMPTY_BOUNDS, merge_bounds)
+}
+
+/// [`bin3`] of a node's items, in parallel chunks above [`PARALLEL_BIN`].
+fn node_bins(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
+    if items.len() <= PARALLEL_BIN {
+        return bin3(items, clo, scale);
+    }
+    items
+        .par_chunks(PARALLEL_BIN / 4)
+        .map(|c| bin3(c, clo, scale))
+        .reduce(|| [[EMPTY_BIN; BINS]; 3], merge_bins)
 }
 
 /// The items binned along all three axes in one pass (an axis of `scale` 0 puts every item
@@ -371,7 +396,7 @@ fn merge_bins(mut a: [[Bin; BINS]; 3], b: [[Bin; BINS]; 3]) -> [[Bin; BINS]; 3] 
 fn bin3(items: &[Item], clo: Vec3A, scale: Vec3A) -> [[Bin; BINS]; 3] {
     let mut bins = [[EMPTY_BIN; BINS]; 3];
     for it in items {
-        // Lane by lane the operations of `bin_of`, so the same bins.
+        // Lane by lane the operations of the scalar `bin_at((c - clo) * scale)`: the same bins.
         let k = bins_at((it.c - clo) * scale);
         for (axis, b) in bins.iter_mut().enumerate() {
             b[k[axis]].add(it.lo, it.hi, 1);
@@ -445,14 +470,7 @@ impl Build<'_> {
 /// depth.
 fn build_rec(items: &mut [Item], depth: usize, b: &Build, out: &mut Vec<Node>) -> usize {
     let cap = b.cap;
-    let [lo, hi, clo, chi] = if items.len() > PARALLEL_BIN {
-        items
-            .par_chunks(PARALLEL_BIN / 4)
-            .map(bounds)
-            .reduce(|| EMPTY_BOUNDS, merge_bounds)
-    } else {
-        bounds(items)
-    };
+    let [lo, hi, clo, chi] = node_bounds(items);
     let (lo, hi) = (Vec3::from(lo), Vec3::from(hi));
     let n = items.len();
     let leaf = |out: &mut Vec<Node>| {
@@ -485,14 +503,7 @@ fn build_rec(items: &mut [Item], depth: usize, b: &Build, out: &mut Vec<Node>) -
     // Best binned SAH split over the three axes (an axis whose centroids coincide has none).
     let ext = chi - clo;
     let scale = bin_scale(ext);
-    let bins = if n > PARALLEL_BIN {
-        items
-            .par_chunks(PARALLEL_BIN / 4)
-            .map(|c| bin3(c, clo, scale))
-            .reduce(|| [[EMPTY_BIN; BINS]; 3], merge_bins)
-    } else {
-        bin3(items, clo, scale)
-    };
+    let bins = node_bins(items, clo, scale);
     let mut best = (f32::INFINITY, 0usize, 0usize);
     for axis in (0..3).filter(|&a| ext[a] > 0.0) {
         let (cost, split) = best_split(&bins[axis]);
@@ -577,6 +588,10 @@ impl Bvh {
     /// tree (from any of the build's threads, `count` in all, in a few calls per 4096; the
     /// wide trees are made after the last).
     ///
+    /// # Panics
+    ///
+    /// If `count` is above 2^27 (a scene holds at most 2^24).
+    ///
     /// ```
     /// use glam::Vec3;
     /// use gonio_render::bvh::Bvh;
@@ -602,6 +617,7 @@ impl Bvh {
         tri: impl Fn(usize) -> Tri + Sync,
         progress: &(dyn Fn(u64) + Sync),
     ) -> Bvh {
+        assert!(count <= 1 << 27, "a BVH holds at most 2^27 triangles");
         Self::build_capped(count, tri, MAX_BVH_DEPTH, progress)
     }
 
@@ -1260,6 +1276,45 @@ mod tests {
                 (want.0.to_bits(), want.1),
                 "{bins:?}"
             );
+        }
+    }
+
+    /// Above `PARALLEL_BIN` items, the bounds and bins found in chunks are one pass's bit for
+    /// bit, with ±0 ties (the earlier value kept) and NaN coordinates (skipped) about.
+    #[test]
+    fn parallel_bounds_and_bins_are_one_pass() {
+        let mut rng = Rng(17);
+        let n = PARALLEL_BIN * 2 + 123;
+        let mut coord = || match (rng.f() * 8.0) as u32 {
+            0 => 0.0,
+            1 => -0.0,
+            2 if rng.f() < 0.01 => f32::NAN,
+            // Zeros are every extreme: lo and c at their minimum, hi = −c at its maximum.
+            _ => rng.f() + 0.01,
+        };
+        let items: Vec<Item> = (0..n)
+            .map(|i| {
+                let c = Vec3A::new(coord(), coord(), coord());
+                Item {
+                    lo: c,
+                    hi: -c,
+                    c,
+                    idx: i as u32,
+                }
+            })
+            .collect();
+        let bits = |v: &[Vec3A]| -> Vec<[u32; 3]> {
+            v.iter().map(|x| x.to_array().map(f32::to_bits)).collect()
+        };
+        let (got, want) = (node_bounds(&items), bounds(&items));
+        assert_eq!(bits(&got), bits(&want));
+        let scale = bin_scale(want[3] - want[2]);
+        let (got, want) = (
+            node_bins(&items, want[2], scale),
+            bin3(&items, want[2], scale),
+        );
+        for (g, w) in got.iter().flatten().zip(want.iter().flatten()) {
+            assert_eq!((bits(&[g.lo, g.hi]), g.n), (bits(&[w.lo, w.hi]), w.n));
         }
     }
 }

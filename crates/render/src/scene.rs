@@ -1228,7 +1228,19 @@ fn bytes(vertices: u64, triangles: u64) -> u64 {
 impl Scene {
     /// Resolve a description: check every value, budget the geometry, then load meshes and
     /// tables and build the shapes. `base` is the folder relative paths are resolved against.
+    /// Notices of long work (a measurement resampled into a table) go to stderr.
     pub fn from_desc(d: SceneDesc, file: &str, base: &Path) -> Result<Scene, SceneError> {
+        Scene::from_desc_with_notices(d, file, base, &|m| eprintln!("{m}"))
+    }
+
+    /// [`Scene::from_desc`], giving its notices of long work to `notice` (a progress display
+    /// prints them above itself).
+    pub fn from_desc_with_notices(
+        d: SceneDesc,
+        file: &str,
+        base: &Path,
+        notice: &(dyn Fn(&str) + Sync),
+    ) -> Result<Scene, SceneError> {
         d.render.check(file)?;
         d.camera.check(file)?;
         for (what, n, max, name) in [
@@ -1418,7 +1430,7 @@ impl Scene {
             let brdf = match loaded.get(&key) {
                 Some(b) => b.clone(),
                 None => {
-                    let brdf = material_source(&d, &m.brdf, &what, file, base)?;
+                    let brdf = material_source(&d, &m.brdf, &what, (file, base), notice)?;
                     // Preparing validates a model's parameters and builds a table's axes.
                     let brdf = brdf
                         .map(PreparedBrdf::new)
@@ -1550,11 +1562,22 @@ impl Scene {
         path: &Path,
         edit: impl FnOnce(&mut Settings),
     ) -> Result<Scene, SceneError> {
+        Scene::from_text_with_notices(text, path, edit, &|m| eprintln!("{m}"))
+    }
+
+    /// [`Scene::from_text_with`], giving its notices of long work to `notice`
+    /// ([`Scene::from_desc_with_notices`]).
+    pub fn from_text_with_notices(
+        text: &str,
+        path: &Path,
+        edit: impl FnOnce(&mut Settings),
+        notice: &(dyn Fn(&str) + Sync),
+    ) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
         let base = path.parent().unwrap_or(Path::new("."));
         let mut d = SceneDesc::parse(text, &file)?;
         edit(&mut d.render);
-        Scene::from_desc(d, &file, base)
+        Scene::from_desc_with_notices(d, &file, base, notice)
     }
 
     /// The built-in scene.
@@ -1626,8 +1649,8 @@ fn material_source(
     d: &SceneDesc,
     desc: &BrdfDesc,
     what: &str,
-    file: &str,
-    base: &Path,
+    (file, base): (&str, &Path),
+    notice: &(dyn Fn(&str) + Sync),
 ) -> Result<Option<Source>, SceneError> {
     let src = match desc {
         BrdfDesc::Table { file: f, resample } => {
@@ -1647,9 +1670,8 @@ fn material_source(
                 }
                 (Source::Table(t), false) => Source::Table(t),
                 (src, true) => {
-                    // Seconds of work at load: say so (the renderer's own progress bar
-                    // starts only after loading).
-                    eprintln!("{what}: resampling {} into a table ...", p.display());
+                    // Seconds of work at load: say so.
+                    notice(&format!("{what}: resampling {} into a table ...", p.display()));
                     let opts = gonio_brdf::quadrature::ResampleOptions::default();
                     let (t, _) = gonio_brdf::quadrature::resample(src.brdf(), &opts, &mut |_| {})
                         .map_err(bad)?;

@@ -190,7 +190,12 @@ fn run_on_pool(a: Args) -> Result<()> {
         ),
     };
     let loading = super::spinner(&format!("loading {}", path.display()), !a.quiet);
-    let scene = Scene::from_text_with(&text, &path, |s| overrides.apply(s))?;
+    // Notices go above the spinner (a hidden one prints nothing: then to stderr).
+    let notice = |m: &str| match loading.is_hidden() {
+        true => eprintln!("{m}"),
+        false => loading.println(m),
+    };
+    let scene = Scene::from_text_with_notices(&text, &path, |s| overrides.apply(s), &notice)?;
     drop(loading);
     let scene_s = t_start.elapsed().as_secs_f64();
     let set = &scene.settings;
