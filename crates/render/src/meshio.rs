@@ -168,13 +168,21 @@ fn finish(mut mesh: Mesh) -> Result<Mesh, String> {
     Ok(mesh)
 }
 
+/// `v` read as f32, or the error that names it as `what` when a component is not finite
+/// (both parsers' check of positions and normals).
+fn finite(v: Vec3, what: &str) -> Result<Vec3, String> {
+    if !v.is_finite() {
+        return Err(format!(
+            "{what} is not finite in f32 (NaN, infinite, or beyond ±3.4e38)"
+        ));
+    }
+    Ok(v)
+}
+
 /// A file normal: non-finite is an error, zero (or too short to normalise) becomes `ZERO`, to
 /// be replaced in [`finish`].
-fn file_normal(v: Vec3) -> Result<Vec3, &'static str> {
-    if !v.is_finite() {
-        return Err("normal is not finite in f32 (NaN, infinite, or beyond ±3.4e38)");
-    }
-    Ok(unit(v).unwrap_or(Vec3::ZERO))
+fn file_normal(v: Vec3) -> Result<Vec3, String> {
+    Ok(unit(finite(v, "normal")?).unwrap_or(Vec3::ZERO))
 }
 
 /// Parse OBJ text (see the module notes for what is read).
@@ -207,13 +215,8 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
         };
         match key {
             "v" => {
-                let p = numbers("vertex position x y z", 3)?;
-                if !p.is_finite() {
-                    return Err(err(
-                        "vertex position is not finite in f32 (NaN, infinite, or beyond ±3.4e38)"
-                            .into(),
-                    ));
-                }
+                let p =
+                    finite(numbers("vertex position x y z", 3)?, "vertex position").map_err(err)?;
                 if positions.len() >= MAX_ELEMENTS {
                     return Err(err(format!(
                         "more than {MAX_ELEMENTS} vertex positions (MAX_ELEMENTS)"
@@ -228,7 +231,7 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
                         "more than {MAX_ELEMENTS} normals (MAX_ELEMENTS)"
                     )));
                 }
-                file_normals.push(file_normal(n).map_err(|m| err(m.into()))?);
+                file_normals.push(file_normal(n).map_err(err)?);
             }
             "f" => {
                 corners.clear();
@@ -621,9 +624,7 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
                         return Err("the vertex element needs x, y and z properties".into());
                     };
                     let p = Vec3::new(vals[x] as f32, vals[y] as f32, vals[z] as f32);
-                    if !p.is_finite() {
-                        return Err(format!("vertex {k}: not a finite position"));
-                    }
+                    let p = finite(p, "position").map_err(|m| format!("vertex {k}: {m}"))?;
                     mesh.positions.push(p);
                     if let (Some(a), Some(b), Some(c)) = normal_props {
                         let n = Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32);
@@ -784,6 +785,9 @@ mod tests {
         assert_eq!(m.normals, vec![Vec3::Z; 3]);
         let e = ply(with_n.replace('N', "nan 0 1").as_bytes()).unwrap_err();
         assert!(e.contains("vertex 1") && e.contains("not finite"), "{e}");
+        // A position beyond f32 is told as OBJ's is.
+        let e = ply(with_n.replace("1 0 0 N", "1e39 0 0 0 0 1").as_bytes()).unwrap_err();
+        assert!(e.contains("vertex 1: position is not finite in f32"), "{e}");
         let e = ply(PLY.replace("4 0 1 2 3", "2 0 1").as_bytes()).unwrap_err();
         assert!(e.contains("face 0") && e.contains("at least 3"), "{e}");
         let small = MeshLimits {
