@@ -62,8 +62,9 @@ fn basis(nm: f64) -> [f64; 3] {
 }
 
 /// Linear sRGB of a spectrum given at [`UPSAMPLED_NM`] (linear between the samples, constant
-/// past the ends, as pbrt-v4 interpolates a tabulated spectrum) under [`illuminant`], white
-/// balanced so that a flat spectrum of 1 gives (1, 1, 1). The model [`rgb_to_spectrum`] inverts.
+/// past the ends, as pbrt-v4 interpolates a tabulated spectrum) under a 6504 K black body
+/// (`illuminant`), white balanced so that a flat spectrum of 1 gives (1, 1, 1). The model
+/// [`rgb_to_spectrum`] inverts.
 pub fn spectrum_to_rgb(s: &[f32; 21]) -> [f32; 3] {
     balanced_rgb(s).map(|v| v as f32)
 }

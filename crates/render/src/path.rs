@@ -20,7 +20,7 @@
 //! Conventions: by default the BRDF is the measurement as measured (DESIGN.md 1), f(wi =
 //! towards the light, wo = towards the viewer), in both strategies; a material with
 //! `incidence = "viewer"` reads it the other way round, as Mitsuba 3 does
-//! ([`crate::stages::Oriented`] makes the three calls either way). BRDF sampling draws the
+//! (`stages::Oriented` makes the three calls either way). BRDF sampling draws the
 //! light side given the viewer's (as measured: `sample_wi_batch`, an RGL file by its adjoint
 //! warp, other sources by reciprocity; read the other way: `sample_batch` from the viewer;
 //! its pdf is that density, in MIS too) and weights the drawn direction by the material's

@@ -12,7 +12,7 @@
 //! boxes in, by two rules. Ties at equal t go to the lowest triangle index. And a hit's t is
 //! never taken before the ray's entry into the triangle's leaf box: where Möller-Trumbore's
 //! rounded t falls short of it (a few ulps at a vertex, far more for a ray grazing a sliver),
-//! the hit counts at the entry ([`clamp_to_entry`]). So every box on the way to the winning
+//! the hit counts at the entry (`clamp_to_entry`). So every box on the way to the winning
 //! triangle is entered no later than its t, passes against any closest hit found so far, and
 //! the answer is the least (t, index) over the triangles a ray can reach, not the first one it
 //! happened to meet. The `packets_give_the_single_ray_answers` and `packets_agree_*` tests

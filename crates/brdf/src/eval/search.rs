@@ -28,7 +28,7 @@ use gonio_simd::{KnotRegs, Simd};
 /// Longest grid searched by counting under [`Search::Best`]; beyond, bisection.
 pub const COUNT_MAX: usize = 48;
 
-/// Longest non-uniform axis (cells) whose padded cell starts [`bisect`] searches in registers.
+/// Longest non-uniform axis (cells) whose padded cell starts `bisect` searches in registers.
 pub const STARTS_MAX: usize = 32;
 
 /// Largest bin table of [`Search::Indexed`] (entries, i32).

@@ -3,7 +3,7 @@
 //!
 //! Layout, as libbsdf reads and writes it (described in our own words in docs/formats.md):
 //! header keywords in any order (case-insensitive) — `Source` word, `TypeSym`
-//! (`PlaneSymmetrical`, the default; `ASymmetrical` [`4D`]; `AxiSymmetrical` and
+//! (`PlaneSymmetrical`, the default; `ASymmetrical` \[4D\]; `AxiSymmetrical` and
 //! `DirSymmetrical` read as `ASymmetrical`), `TypeColorModel` (`RGB`, the default; `BW`;
 //! `spectral N`), `TypeData` (`Luminance Absolute`, the default: values are π·f; `Intensity
 //! Absolute`: values are f·cos θo), `psi`, `sigma`, `phi`, `theta` (a count, then that many
@@ -395,7 +395,7 @@ pub(super) fn list_line(s: &mut String, name: &str, v: &[f64]) {
 }
 
 /// Write a table as DDR text (Luminance Absolute, π·f; Intensity Absolute for a table that
-/// holds f·cos θo), readable by libbsdf: knots as [`super::closed_knots`] gives them, values
+/// holds f·cos θo), readable by libbsdf: knots as `closed_knots` gives them, values
 /// with the shortest decimals that read back to the same f32 (×π in f64). Lost: a specular
 /// part and TIS values (DDR has neither).
 pub fn write(table: &Table) -> Result<String> {

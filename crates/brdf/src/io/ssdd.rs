@@ -557,7 +557,7 @@ fn table_of(b: Block, comments: &[String], skipped: &[String]) -> Result<Table> 
 /// with the shortest decimals that read back to the same f32) or binary (little-endian f32).
 /// A binary payload whose first byte (after whitespace) would be `#` is written as ASCII
 /// instead: libbsdf's reader would take it for a comment. Tables holding f·cos θo are
-/// refused (SSDD values are f), as are axes the format cannot say ([`super::closed_knots`]).
+/// refused (SSDD values are f), as are axes the format cannot say (`closed_knots`).
 /// A specular part follows as `specular_reflectance` / `specular_transmittance` blocks (text).
 /// Lost: the specular part's index of refraction and TIS values.
 ///

@@ -19,7 +19,7 @@ pub struct Args {
     /// incidence), `albedo` (against incidence, beside the file's TIS) or `lobe` (3D).
     #[arg(long, value_enum, default_value = "polar")]
     pub kind: KindArg,
-    /// Incidence θ[,φ] in degrees (φ defaults to 0); repeat for several polar curves.
+    /// Incidence θ or θ,φ in degrees (φ defaults to 0); repeat for several polar curves.
     /// Default: 0, 30 and 60 for `polar`, 30 for `heatmap` and `lobe` (`albedo` takes φ only).
     #[arg(long, value_name = "θ[,φ]", allow_hyphen_values = true)]
     pub wi_deg: Vec<String>,
