@@ -2,9 +2,11 @@
 //! parsers so that every error names the file and the line (OBJ) or element (PLY) and says what
 //! is wrong, and every size is checked against [`MeshLimits`] before it is allocated.
 //!
-//! OBJ: `v x y z` (extra w or colour values ignored), `vn x y z`, `f` with `v`, `v/vt`, `v//vn`
-//! or `v/vt/vn` corners (negative indices count back from the last vertex read), polygons
-//! triangulated as fans; texture coordinates, groups, smoothing and materials are ignored. PLY:
+//! OBJ (the text layer of the BRDF readers: UTF-8 or Latin-1, a BOM dropped, lines ended by
+//! LF, CRLF or a lone CR): `v x y z` (extra w or colour values, numbers, ignored), `vn x y z`,
+//! `f` with `v`, `v/vt`, `v//vn` or `v/vt/vn` corners (negative indices count back from the
+//! last vertex read; texture indices are checked and not used), polygons triangulated as fans;
+//! texture coordinates, groups, smoothing and materials are ignored. PLY:
 //! `vertex` with x, y, z and optional nx, ny, nz; `face` with a `vertex_indices` list, fans
 //! triangulated; other elements are skipped by their declared size.
 //!
@@ -94,9 +96,7 @@ pub fn load(path: &Path, limits: MeshLimits) -> Result<Mesh, String> {
     let bytes = gonio_brdf::io::read_bytes_within_if(path, MAX_MESH_FILE_BYTES, SNIFF_BYTES, check)
         .map_err(|e| e.to_string())?;
     let mesh = if obj {
-        let text =
-            std::str::from_utf8(&bytes).map_err(|e| format!("{name}: not UTF-8 text ({e})"))?;
-        parse_obj(text, limits)
+        parse_obj(&gonio_brdf::io::decode_text(&bytes), limits)
     } else {
         parse_ply(&bytes, limits)
     };
@@ -128,7 +128,7 @@ pub fn vertex_normals(m: &Mesh) -> Vec<Vec3> {
 /// first: a squared length that is subnormal (components below about 1e-19) normalises to a
 /// wrong length ((1e-22, 0, 0) came out 1.0097 long), one that overflows (above about 1e19)
 /// to none.
-fn unit(v: Vec3) -> Option<Vec3> {
+pub(crate) fn unit(v: Vec3) -> Option<Vec3> {
     let m = v.abs().max_element();
     if !(m > 0.0 && m.is_finite()) {
         return None;
@@ -151,6 +151,17 @@ fn finish(mut mesh: Mesh) -> Result<Mesh, String> {
     {
         // The parsers check every index as they read it; this keeps `finish` safe on its own.
         return Err(format!("triangle {k} {t:?} indexes past the {n} vertices"));
+    }
+    // A mesh of only degenerate triangles would render as nothing, silently.
+    let area = |t: &[u32; 3]| {
+        let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+        (b - a).cross(c - a) != Vec3::ZERO
+    };
+    if !mesh.triangles.iter().any(area) {
+        return Err(format!(
+            "no triangle has positive area (all {} have repeated or collinear vertices)",
+            mesh.triangles.len()
+        ));
     }
     if mesh.normals.len() != n || mesh.normals.contains(&Vec3::ZERO) {
         let computed = vertex_normals(&mesh);
@@ -185,15 +196,18 @@ fn file_normal(v: Vec3) -> Result<Vec3, String> {
     Ok(unit(finite(v, "normal")?).unwrap_or(Vec3::ZERO))
 }
 
-/// Parse OBJ text (see the module notes for what is read).
+/// Parse OBJ text (see the module notes for what is read; a BOM is dropped here too).
 pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut positions: Vec<Vec3> = Vec::new();
     let mut file_normals: Vec<Vec3> = Vec::new();
+    // Texture coordinates are only counted, to check the faces' indices into them.
+    let mut texcoords = 0usize;
     let mut mesh = Mesh::default();
     // Mesh vertex of each (position, normal) pair used by a face; u32::MAX: no normal.
     let mut vertex_of: HashMap<(u32, u32), u32> = HashMap::new();
     let mut corners: Vec<u32> = Vec::new();
-    for (i, line) in text.lines().enumerate() {
+    for (i, line) in gonio_brdf::io::text_lines(text).enumerate() {
         let at = i + 1;
         let err = |m: String| format!("line {at}: {m}");
         let mut w = line.split_ascii_whitespace();
@@ -217,6 +231,13 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
             "v" => {
                 let p =
                     finite(numbers("vertex position x y z", 3)?, "vertex position").map_err(err)?;
+                // w or a colour may follow; anything else is a damaged line, not to be skipped.
+                if let Some(t) = w.find(|t| t.parse::<f32>().is_err()) {
+                    return Err(err(format!(
+                        "{} after the vertex position is not a number",
+                        excerpt(t)
+                    )));
+                }
                 if positions.len() >= MAX_ELEMENTS {
                     return Err(err(format!(
                         "more than {MAX_ELEMENTS} vertex positions (MAX_ELEMENTS)"
@@ -233,6 +254,7 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
                 }
                 file_normals.push(file_normal(n).map_err(err)?);
             }
+            "vt" => texcoords += 1,
             "f" => {
                 corners.clear();
                 for c in w {
@@ -243,13 +265,16 @@ pub fn parse_obj(text: &str, limits: MeshLimits) -> Result<Mesh, String> {
                     }
                     let mut parts = c.split('/');
                     let v = parts.next().unwrap_or("");
-                    let _texcoord = parts.next();
+                    let vt = parts.next().filter(|s| !s.is_empty());
                     let vn = parts.next().filter(|s| !s.is_empty());
                     if parts.next().is_some() {
                         return Err(err(format!(
                             "face corner {} is not v, v/vt, v//vn or v/vt/vn",
                             excerpt(c)
                         )));
+                    }
+                    if let Some(vt) = vt {
+                        obj_index(vt, texcoords, "texture coordinate").map_err(err)?;
                     }
                     let p = obj_index(v, positions.len(), "vertex").map_err(err)?;
                     let n = match vn {
@@ -300,10 +325,10 @@ fn obj_index(s: &str, count: usize, what: &str) -> Result<u32, String> {
     if i == 0 || k < 0 || k >= count as i64 {
         return Err(format!(
             "{what} index {i} does not refer to one of the {count} {} read so far",
-            if what == "vertex" {
-                "vertices"
-            } else {
-                "normals"
+            match what {
+                "vertex" => "vertices",
+                "normal" => "normals",
+                _ => "texture coordinates",
             }
         ));
     }
@@ -437,19 +462,10 @@ impl Reader<'_> {
 
 /// Parse PLY bytes within `limits`.
 pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
-    let end = bytes
-        .windows(11)
-        .position(|w| w == b"end_header\n" || w == b"end_header\r")
-        .ok_or("no end_header line (not a PLY file, or truncated)")?;
+    let (end, body) =
+        header_end(bytes).ok_or("no end_header line (not a PLY file, or truncated)")?;
     let header = std::str::from_utf8(&bytes[..end]).map_err(|_| "the header is not text")?;
-    let mut body = end + 10;
-    while body < bytes.len() && (bytes[body] == b'\r' || bytes[body] == b'\n') {
-        body += 1;
-        if bytes[body - 1] == b'\n' {
-            break;
-        }
-    }
-    let mut lines = header.lines();
+    let mut lines = gonio_brdf::io::text_lines(header);
     if lines.next().map(str::trim) != Some("ply") {
         return Err("the first line is not 'ply'".into());
     }
@@ -650,7 +666,38 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
             }
         }
     }
+    // Data past the declared elements means a count in the header is too small: faces or
+    // vertices would be dropped. (Blanks after binary data are let pass.)
+    let rest = &r.bytes[r.pos..];
+    if r.left() > 0 && (ascii || !rest.iter().all(u8::is_ascii_whitespace)) {
+        let what = if ascii { "values" } else { "bytes" };
+        return Err(format!(
+            "{} {what} after the last element the header declares (is a count in the header too small?)",
+            r.left()
+        ));
+    }
     finish(mesh)
+}
+
+/// Where a PLY header ends and its data begins: at the first line that reads `end_header`
+/// (blanks around it allowed; lines ended by LF, CRLF or CR), not at those letters elsewhere,
+/// as in a comment. `None` without such a line.
+fn header_end(bytes: &[u8]) -> Option<(usize, usize)> {
+    let mut start = 0;
+    while start < bytes.len() {
+        let len = bytes[start..]
+            .iter()
+            .position(|&b| b == b'\n' || b == b'\r')?;
+        let mut next = start + len + 1;
+        if bytes[start + len] == b'\r' && bytes.get(next) == Some(&b'\n') {
+            next += 1;
+        }
+        if bytes[start..start + len].trim_ascii() == b"end_header" {
+            return Some((start, next));
+        }
+        start = next;
+    }
+    None
 }
 
 #[cfg(test)]
@@ -804,11 +851,12 @@ mod tests {
         assert!(parse_ply(PLY.as_bytes(), small)
             .unwrap_err()
             .contains("more than 3 vertices"));
-        assert!(
-            ply(PLY.replace("element face 1", "element face 0").as_bytes())
-                .unwrap_err()
-                .contains("no triangles")
-        );
+        assert!(ply(PLY
+            .replace("element face 1", "element face 0")
+            .replace("4 0 1 2 3\n", "")
+            .as_bytes())
+        .unwrap_err()
+        .contains("no triangles"));
         assert!(ply(PLY.replace("vertex_indices", "corners").as_bytes())
             .unwrap_err()
             .contains("no vertex_indices"));
@@ -941,5 +989,60 @@ mod tests {
         assert!(parse_obj(&long, MeshLimits::FILE)
             .unwrap_err()
             .contains("MAX_FACE_VERTICES"));
+        // Damage that used to pass silently (a sweep's findings).
+        bad("v 0 0 0 abc\n", "line 5: 'abc' after the vertex position");
+        bad(
+            "vt 0 0\nf 1/2 2/1 3/1\n",
+            "line 6: texture coordinate index 2",
+        );
+        bad(
+            "f 1/x 2 3\n",
+            "line 5: 'x' is not a texture coordinate index",
+        );
+        bad("f 1 1 2\nf 1 2 2\n", "no triangle has positive area (all 2");
+        bad("v 2 0 0\nf 1 2 5\n", "no triangle has positive area");
+    }
+
+    /// A BOM, lone CRs (old Mac files) and Latin-1 text read as the BRDF readers read them:
+    /// before, a BOM hid the first `v` line (shifting every index by one) and a lone CR
+    /// joined two `v` lines into one.
+    #[test]
+    fn obj_text_is_read_as_the_brdf_readers_read_text() {
+        let text = "v 0 0 5\nv -1 0 0\nv 1 0 0\nv 0 0 1\nf 1 2 3\n";
+        let plain = parse_obj(text, MeshLimits::FILE).unwrap();
+        assert_eq!(plain.positions[0], Vec3::new(0.0, 0.0, 5.0));
+        let bom = parse_obj(&format!("\u{feff}{text}"), MeshLimits::FILE).unwrap();
+        assert_eq!(bom.positions, plain.positions);
+        let mac = parse_obj(&text.replace('\n', "\r"), MeshLimits::FILE).unwrap();
+        assert_eq!(mac.positions, plain.positions);
+        let dir = tmp_dir();
+        let p = dir.join("latin1.obj");
+        let mut b = b"\xef\xbb\xbf# caf\xe9\r".to_vec();
+        b.extend_from_slice(text.as_bytes());
+        std::fs::write(&p, &b).unwrap();
+        let m = load(&p, MeshLimits::FILE).unwrap();
+        assert_eq!(m.positions, plain.positions);
+        assert_eq!(m.triangles, plain.triangles);
+    }
+
+    /// The header ends at a line that reads `end_header` (blanks allowed), not at those letters
+    /// in a comment; data past the declared elements is an error, not dropped faces.
+    #[test]
+    fn ply_header_end_and_leftover_data() {
+        let good = ply(PLY.as_bytes()).unwrap();
+        let comment = PLY.replace("comment a square", "comment see end_header");
+        assert_eq!(ply(comment.as_bytes()).unwrap().triangles, good.triangles);
+        let spaced = PLY.replace("end_header\n", "  end_header \r\n");
+        assert_eq!(ply(spaced.as_bytes()).unwrap().triangles, good.triangles);
+        let more = format!("{PLY}3 0 1 2\n");
+        let e = ply(more.as_bytes()).unwrap_err();
+        assert!(e.contains("4 values after the last element"), "{e}");
+        let mut b = binary_triangle(2);
+        assert!(ply(&b).is_ok());
+        b.extend_from_slice(b"\n");
+        assert!(ply(&b).is_ok(), "blanks after binary data pass");
+        b.extend_from_slice(&[3, 0, 0, 0, 0]);
+        let e = ply(&b).unwrap_err();
+        assert!(e.contains("6 bytes after the last element"), "{e}");
     }
 }

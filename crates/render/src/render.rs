@@ -111,7 +111,7 @@ impl<'s> World<'s> {
                 let (o, t) = locate(i as usize);
                 let (mesh, m) = &scene.objects[o];
                 TriShading {
-                    ng: tri.e1.cross(tri.e2).normalize(),
+                    ng: face_normal(tri.e1.cross(tri.e2)),
                     normals: t.map(|i| mesh.normals[i as usize]),
                     tangent: tangents[o],
                     material: *m as u32,
@@ -670,8 +670,36 @@ pub fn work_units(scene: &Scene, opts: &RenderOptions) -> u64 {
     }
 }
 
+/// A triangle's unit normal from its edges' cross product `c`: glam's `normalize` where the
+/// squared length is a normal float (the bits every image was made with), else `c` scaled
+/// first (a triangle with edges below about 1e-10 has a subnormal squared length, whose
+/// normalisation gave NaN: a black object). Z for a degenerate triangle, which is never hit.
+fn face_normal(c: Vec3) -> Vec3 {
+    let l2 = c.length_squared();
+    if l2 >= f32::MIN_POSITIVE && l2.is_finite() {
+        c.normalize()
+    } else {
+        crate::meshio::unit(c).unwrap_or(Vec3::Z)
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    /// A tiny triangle's normal is a unit vector (it was NaN: the object rendered black);
+    /// normal-sized ones keep glam's bits.
+    #[test]
+    fn face_normals_of_tiny_triangles_are_unit() {
+        use glam::Vec3;
+        for c in [Vec3::new(1e-24, 0.0, 2e-24), Vec3::new(0.0, -3e-40, 0.0)] {
+            let n = super::face_normal(c);
+            assert!((n.length() - 1.0).abs() < 1e-6, "{c:?}: {n:?}");
+            assert!(n.dot(c) > 0.0);
+        }
+        let c = Vec3::new(0.3, -0.2, 0.9);
+        assert_eq!(super::face_normal(c), c.normalize());
+        assert_eq!(super::face_normal(Vec3::ZERO), Vec3::Z);
+    }
+
     use super::*;
 
     /// The image buffer is `n` black pixels whatever its size: empty, one pixel, and one

@@ -804,10 +804,22 @@ fn plain(msg: &str) -> String {
         ),
         ("struct Overrides", "settings"),
     ];
-    TERMS
+    let msg = TERMS
         .iter()
-        .fold(msg.to_string(), |m, (from, to)| m.replace(from, to))
+        .fold(msg.to_string(), |m, (from, to)| m.replace(from, to));
+    // The parser quotes the offending line whole: a scene of one 15 MB line gave 15 MB of
+    // message. Its position (line, column) heads the message.
+    msg.lines()
+        .map(|l| match l.char_indices().nth(MAX_MESSAGE_LINE) {
+            Some((cut, _)) => format!("{} … ({} bytes in all)", &l[..cut], l.len()),
+            None => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }
+
+/// Longest line (characters) of the TOML parser's message kept in a scene error.
+const MAX_MESSAGE_LINE: usize = 160;
 
 /// The built-in scene (`gonio render` with no file): in the spirit of the paper's figures 3-4.
 pub const DEFAULT_SCENE: &str = include_str!("default_scene.toml");

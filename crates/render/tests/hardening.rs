@@ -217,6 +217,21 @@ fn vectors_need_exactly_three_numbers() {
     }
 }
 
+/// A scene error quotes a long line in short.
+#[test]
+fn a_long_bad_line_is_quoted_in_short() {
+    // The parser quoted the whole line: a 15 MB scene of one line gave 15 MB of message.
+    let junk = format!("junk = [{}[]] oops\n", "[],".repeat(200_000));
+    let e = load(&format!("{junk}{HEAD}{QUAD}")).unwrap_err();
+    let head: String = e.chars().take(300).collect();
+    assert!(
+        e.len() < 2000 && e.contains("line 1"),
+        "{} bytes: {head}",
+        e.len()
+    );
+    assert!(e.contains("bytes in all"), "{e}");
+}
+
 /// A table written as an array of tables or the other way round, or a value where a table
 /// belongs, is said in the file's terms (the parser's own words named Rust types and field
 /// types: '[[render]]' gave 'invalid type: map, expected u32').

@@ -21,6 +21,8 @@ pub mod tensor;
 mod text;
 pub mod zemax;
 
+pub use text::{decode as decode_text, lines as text_lines, Lines};
+
 use crate::error::{BrdfError, Location, Result};
 use crate::model::{MerlBrdf, Source, Table};
 use std::io::{Read, Write};

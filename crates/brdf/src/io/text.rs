@@ -9,8 +9,15 @@ use crate::model::table::MAX_VALUE;
 use std::borrow::Cow;
 
 /// The text of a file's bytes: a UTF-8 BOM and trailing DOS end-of-file marks (0x1A) dropped;
-/// bytes that are not UTF-8 read as Latin-1.
-pub(crate) fn decode(bytes: &[u8]) -> Cow<'_, str> {
+/// bytes that are not UTF-8 read as Latin-1. (Also the mesh readers' text layer, as
+/// `gonio_brdf::io::decode_text`.)
+///
+/// ```
+/// use gonio_brdf::io::decode_text;
+/// assert_eq!(decode_text(b"\xef\xbb\xbfv 1 2 3\n\x1a"), "v 1 2 3\n");
+/// assert_eq!(decode_text(b"caf\xe9"), "café"); // Latin-1
+/// ```
+pub fn decode(bytes: &[u8]) -> Cow<'_, str> {
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
     // DOS editors end a text with 0x1A; anywhere else it is a (bad) token.
     let end = bytes.len() - bytes.iter().rev().take_while(|&&b| b == 0x1a).count();
@@ -48,8 +55,9 @@ pub(crate) struct Tok<'a> {
     pub line: usize,
 }
 
-/// The lines of a text, ended by LF, CRLF or a lone CR (old Mac files).
-pub(crate) struct Lines<'a>(Option<&'a str>);
+/// The lines of a text, ended by LF, CRLF or a lone CR (old Mac files): [`lines`].
+#[derive(Debug, Clone)]
+pub struct Lines<'a>(Option<&'a str>);
 
 impl<'a> Iterator for Lines<'a> {
     type Item = &'a str;
@@ -69,7 +77,15 @@ impl<'a> Iterator for Lines<'a> {
     }
 }
 
-pub(crate) fn lines(text: &str) -> Lines<'_> {
+/// The lines of `text`, each ended by LF, CRLF or a lone CR (old Mac files), as every text
+/// reader splits them (`gonio_brdf::io::text_lines`).
+///
+/// ```
+/// use gonio_brdf::io::text_lines;
+/// let l: Vec<&str> = text_lines("a\r\nb\rc\n\nd").collect();
+/// assert_eq!(l, ["a", "b", "c", "", "d"]);
+/// ```
+pub fn lines(text: &str) -> Lines<'_> {
     Lines(Some(text).filter(|t| !t.is_empty()))
 }
 
