@@ -74,5 +74,7 @@ void rtcCommitGeometry(RTCGeometry geometry);
 unsigned rtcAttachGeometry(RTCScene scene, RTCGeometry geometry);
 void rtcReleaseGeometry(RTCGeometry geometry);
 void rtcIntersect1(RTCScene scene, struct RTCRayHit *rayhit, struct RTCIntersectArguments *args);
+/* NULL arguments: the default (incoherent) query. A ray found occluded gets tfar = -inf. */
+void rtcOccluded1(RTCScene scene, struct RTCRay *ray, void *args);
 
 #endif

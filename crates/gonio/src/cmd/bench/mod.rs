@@ -47,6 +47,11 @@ pub struct Args {
     /// for a peer renderer to trace the same mesh (bench/trace-vs-embree.sh).
     #[arg(long)]
     pub dump_mesh: Option<PathBuf>,
+    /// `trace`: also write the incoherent rays' scene and rays here, for a peer to trace the
+    /// same work (bench/trace-vs-embree.sh): little-endian u32 triangle and ray counts, then
+    /// 9 f32 per triangle, then 8 f32 per ray (origin, direction, t_min, t_max).
+    #[arg(long, value_name = "FILE")]
+    pub dump_incoherent: Option<PathBuf>,
     /// `measured`, `sampling`: the RGL or MERL file to evaluate.
     #[arg(long, value_name = "FILE")]
     pub file: Option<PathBuf>,
@@ -343,15 +348,7 @@ fn trace(a: &Args) -> Result<()> {
     let mesh = gonio_render::benchdata::trace_mesh();
     let tris: Vec<Tri> = mesh.tris();
     if let Some(p) = &a.dump_mesh {
-        let mut bytes = Vec::with_capacity(tris.len() * 36);
-        for t in &mesh.triangles {
-            for &i in t {
-                for c in mesh.positions[i as usize].to_array() {
-                    bytes.extend_from_slice(&c.to_le_bytes());
-                }
-            }
-        }
-        gonio_brdf::io::write_atomic(p, &bytes)?;
+        gonio_brdf::io::write_atomic(p, &triangle_bytes(&mesh))?;
     }
     let bvh = Bvh::build(&tris);
     outln!(
@@ -450,6 +447,20 @@ fn trace_incoherent(
     let mesh = gonio_render::benchdata::bounce_mesh();
     let bvh = Bvh::build(&mesh.tris());
     let rays = gonio_render::benchdata::bounce_rays(&bvh, w, h, 4);
+    if let Some(p) = &a.dump_incoherent {
+        let mut bytes = Vec::new();
+        for n in [mesh.triangles.len(), rays.len()] {
+            bytes.extend_from_slice(&u32::try_from(n)?.to_le_bytes());
+        }
+        bytes.extend(triangle_bytes(&mesh));
+        for r in &rays {
+            let span = [r.t_min, r.t_max];
+            for c in r.o.to_array().into_iter().chain(r.d.to_array()).chain(span) {
+                bytes.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        gonio_brdf::io::write_atomic(p, &bytes)?;
+    }
     outln!(
         "{} second-segment rays of the path-traced example frame ({w}×{h}, 4 per pixel, one \
          cosine-distributed bounce each: incoherent), {} triangles, one thread",
@@ -476,6 +487,19 @@ fn trace_incoherent(
         }
     }
     Ok(())
+}
+
+/// A mesh's triangles for a peer renderer: 9 little-endian f32 each, vertex after vertex.
+fn triangle_bytes(mesh: &gonio_render::geometry::Mesh) -> Vec<u8> {
+    let mut bytes = Vec::with_capacity(mesh.triangles.len() * 36);
+    for t in &mesh.triangles {
+        for &i in t {
+            for c in mesh.positions[i as usize].to_array() {
+                bytes.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+    }
+    bytes
 }
 
 /// The table timed beside a measurement: `--table` when that file exists (refused when it does
@@ -559,6 +583,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(p) = &a.dump_mesh {
         super::check_output(p, Some("--dump-mesh"))?;
+    }
+    if let Some(p) = &a.dump_incoherent {
+        super::check_output(p, Some("--dump-incoherent"))?;
     }
     if a.table.is_some() && a.file.is_none() {
         anyhow::bail!("--table needs --file (the measurement it was resampled from)");
