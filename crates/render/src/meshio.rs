@@ -449,6 +449,17 @@ impl Reader<'_> {
         }
     }
 
+    /// [`Reader::left`], but 0 where all that is left of binary data is blanks (a line end
+    /// after the last element).
+    fn unread(&self) -> usize {
+        let blank = !self.ascii && self.bytes[self.pos..].iter().all(u8::is_ascii_whitespace);
+        if blank {
+            0
+        } else {
+            self.left()
+        }
+    }
+
     /// Skip `count` elements of a binary scalar-only element by their size, without reading.
     fn skip_bytes(&mut self, count: usize, record: usize) -> Result<(), String> {
         let n = count
@@ -667,9 +678,8 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
         }
     }
     // Data past the declared elements means a count in the header is too small: faces or
-    // vertices would be dropped. (Blanks after binary data are let pass.)
-    let rest = &r.bytes[r.pos..];
-    if r.left() > 0 && (ascii || !rest.iter().all(u8::is_ascii_whitespace)) {
+    // vertices would be dropped.
+    if r.unread() > 0 {
         let what = if ascii { "values" } else { "bytes" };
         return Err(format!(
             "{} {what} after the last element the header declares (is a count in the header too small?)",

@@ -685,22 +685,21 @@ fn face_normal(c: Vec3) -> Vec3 {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     /// A tiny triangle's normal is a unit vector (it was NaN: the object rendered black);
     /// normal-sized ones keep glam's bits.
     #[test]
     fn face_normals_of_tiny_triangles_are_unit() {
-        use glam::Vec3;
         for c in [Vec3::new(1e-24, 0.0, 2e-24), Vec3::new(0.0, -3e-40, 0.0)] {
-            let n = super::face_normal(c);
+            let n = face_normal(c);
             assert!((n.length() - 1.0).abs() < 1e-6, "{c:?}: {n:?}");
             assert!(n.dot(c) > 0.0);
         }
         let c = Vec3::new(0.3, -0.2, 0.9);
-        assert_eq!(super::face_normal(c), c.normalize());
-        assert_eq!(super::face_normal(Vec3::ZERO), Vec3::Z);
+        assert_eq!(face_normal(c), c.normalize());
+        assert_eq!(face_normal(Vec3::ZERO), Vec3::Z);
     }
-
-    use super::*;
 
     /// The image buffer is `n` black pixels whatever its size: empty, one pixel, and one
     /// that spans several huge pages with a ragged end.
