@@ -2,8 +2,11 @@
 //! (`gonio_render::benchdata`), traced on one thread in REPS one-second loops of thread CPU
 //! time, for `perf record` and `callgrind`.
 //! Usage: `cargo run --release -p gonio-render --example trace -- LANES RES REPS [any]
-//! [bounce]` (REPS 0: one untimed pass; `bounce`: instead, the incoherent second-segment rays
-//! of the path-traced example frame at RES × RES·4/5, 4 per pixel, `benchdata::bounce_rays`).
+//! [bounce] [one] [setup]` (REPS 0: one untimed pass; `bounce`: instead, the incoherent
+//! second-segment rays of the path-traced example frame at RES × RES·4/5, 4 per pixel,
+//! `benchdata::bounce_rays`; `one`: each ray by the one-ray API, `Bvh::intersect` or
+//! `Bvh::occluded`; `setup`: stop before tracing, so that a pass's own counts are the
+//! difference of two runs).
 
 use gonio_brdf::testdata::thread_cpu_seconds;
 use gonio_render::benchdata;
@@ -17,6 +20,8 @@ fn main() {
     let (lanes, res, reps) = (arg(1, 1), arg(2, 1024), arg(3, 3));
     let any = args.iter().skip(4).any(|a| a == "any");
     let bounce = args.iter().skip(4).any(|a| a == "bounce");
+    let setup = args.iter().skip(4).any(|a| a == "setup");
+    let one = args.iter().skip(4).any(|a| a == "one");
     let mesh = if bounce {
         benchdata::bounce_mesh()
     } else {
@@ -37,9 +42,16 @@ fn main() {
         benchdata::trace_rays(&benchdata::trace_camera(res), res, lanes)
     };
     let (mut hits, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
+    if setup {
+        return;
+    }
     // One pass; the rays hit.
     let mut pass = || {
-        if any {
+        if one && any {
+            rays.iter().filter(|r| bvh.occluded(r)).count()
+        } else if one {
+            rays.iter().filter(|r| bvh.intersect(r).is_some()).count()
+        } else if any {
             gonio_render::traverse::occluded(&bvh, isa, &rays, &mut occ);
             occ.iter().filter(|&&o| o).count()
         } else {

@@ -289,18 +289,47 @@ impl<const W: usize> Wide<W> {
     }
 }
 
-/// The stacks of one batch of rays: one for packets (with, beside each closest-hit leaf entry,
-/// its lanes' own entry distances; other slots are not read), one for the lanes a packet
-/// finishes one by one ([`single_from`], which runs while the packet's stack is in use). Made
-/// once per batch, not per packet: each is [`crate::bvh::TRAVERSAL_STACK`] entries.
+/// The packet stack of one batch of rays, with, beside each closest-hit leaf entry, its
+/// lanes' own entry distances (other slots are not read). Made once per batch, not per packet:
+/// [`crate::bvh::TRAVERSAL_STACK`] entries. The lanes a packet finishes one by one
+/// ([`single_from`], while this stack is in use) go on the thread's single-ray stack.
 struct Stacks<S: Simd> {
     packet: [Entry; crate::bvh::TRAVERSAL_STACK],
     tn: [S::F; crate::bvh::TRAVERSAL_STACK],
-    single: [Entry; crate::bvh::TRAVERSAL_STACK],
+}
+
+/// Entries a single ray's stack needs on either tree.
+const SINGLE_STACK: usize = if STACK8 > crate::bvh::TRAVERSAL_STACK {
+    STACK8
+} else {
+    crate::bvh::TRAVERSAL_STACK
+};
+
+type SingleStack = Box<[Entry; SINGLE_STACK]>;
+
+thread_local! {
+    /// Each thread's single-ray stack, made at its first trace and lent to each trace after.
+    /// A fresh one per call (7 KB zeroed) was most of the cost of a one-ray query
+    /// ([`Bvh::intersect`]).
+    static SINGLE: std::cell::Cell<Option<SingleStack>> = const { std::cell::Cell::new(None) };
+}
+
+/// This thread's single-ray stack, until [`give_back`]. (A guard with a closure would not do:
+/// a closure does not inherit the SIMD backend's target features, so its intrinsics would not
+/// inline.)
+fn lend_single_stack() -> SingleStack {
+    SINGLE
+        .take()
+        .unwrap_or_else(|| Box::new([Entry::default(); SINGLE_STACK]))
+}
+
+/// Return a stack [`lend_single_stack`] lent.
+fn give_back(stack: SingleStack) {
+    SINGLE.set(Some(stack));
 }
 
 /// Closest-hit (or, with ANY, any-hit) traversal of a packet's lanes `active` from wide node
-/// `root`, on `stack`, continuing lanes one by one on `single` when at most [`FALLBACK`] are
+/// `root`, on `stacks`, continuing lanes one by one on `single` when at most [`FALLBACK`] are
 /// left in a subtree.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -313,12 +342,12 @@ fn traverse<S: Simd, const ANY: bool>(
     root: u32,
     stats: &mut u64,
     stacks: &mut Stacks<S>,
+    single: &mut [Entry],
     frustum: Option<Frustum>,
 ) {
     let Stacks {
         packet: stack,
         tn: lane_tn,
-        single,
     } = stacks;
     let mut fr = frustum;
     stack[0] = Entry {
@@ -440,7 +469,7 @@ fn traverse_single<const ANY: bool>(
     best: &mut Best<Scalar>,
     root: u32,
     stats: &mut u64,
-    stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
+    stack: &mut [Entry],
 ) {
     walk::<4, ANY>(bvh, &bvh.wide, Boxes4, r, best, root, stats, stack);
 }
@@ -775,7 +804,7 @@ fn single_from<S: Simd, const ANY: bool>(
     bits: u32,
     root: u32,
     stats: &mut u64,
-    stack: &mut [Entry; crate::bvh::TRAVERSAL_STACK],
+    stack: &mut [Entry],
 ) {
     let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
     s.store(best.t, &mut t);
@@ -860,21 +889,40 @@ impl Kernel for Trace<'_> {
     }
 }
 
+/// Every ray of `tr` in packets of `S::LANES` through the 4-wide tree (one by one on the
+/// scalar backend): its answers.
 #[inline(always)]
 fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
-    let l = S::LANES;
-    let n = tr.rays.len();
     if tr.bvh.wide.is_empty() {
         return;
     }
+    let mut single = lend_single_stack();
+    if S::LANES == 1 {
+        trace_batches::<S, ANY>(s, tr, None, &mut single[..]);
+    } else {
+        let mut stacks = Stacks::<S> {
+            packet: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
+            tn: [s.splat(0.0); crate::bvh::TRAVERSAL_STACK],
+        };
+        trace_batches::<S, ANY>(s, tr, Some(&mut stacks), &mut single[..]);
+    }
+    give_back(single);
+}
+
+/// [`trace_all`] on `stacks` (packets) or, without, one ray at a time, with `single` for the
+/// rays traced on their own.
+#[inline(always)]
+fn trace_batches<S: Simd, const ANY: bool>(
+    s: S,
+    tr: &mut Trace,
+    mut stacks: Option<&mut Stacks<S>>,
+    single: &mut [Entry],
+) {
+    let l = S::LANES;
+    let n = tr.rays.len();
     let extent = tr.bvh.extent();
     let mut i = 0;
     let mut buf = [[0f32; 16]; 8];
-    let mut stacks = Stacks::<S> {
-        packet: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
-        tn: [s.splat(0.0); crate::bvh::TRAVERSAL_STACK],
-        single: [Entry::default(); crate::bvh::TRAVERSAL_STACK],
-    };
     while i < n {
         let m = (n - i).min(l);
         for (k, ray) in tr.rays[i..i + m].iter().enumerate() {
@@ -917,11 +965,7 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
         };
         if live == 0 {
             // Nothing to trace.
-        } else if l == 1 {
-            // Single rays on their own (the scalar backend).
-            let stack = &mut stacks.single;
-            single_from::<S, ANY>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, stack);
-        } else {
+        } else if let Some(stacks) = stacks.as_deref_mut() {
             let f = Frustum::of(s, &rays, best.t, active, tr.frusta, extent);
             traverse::<S, ANY>(
                 s,
@@ -931,9 +975,13 @@ fn trace_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
                 active,
                 0,
                 &mut tr.tests,
-                &mut stacks,
+                stacks,
+                single,
                 f,
             );
+        } else {
+            // Single rays on their own (the scalar backend).
+            single_from::<S, ANY>(s, tr.bvh, &rays, &mut best, 1, 0, &mut tr.tests, single);
         }
         let (mut t, mut prim, mut u, mut v) = ([0f32; 16], [0i32; 16], [0f32; 16], [0f32; 16]);
         s.store(best.t, &mut t);
@@ -960,7 +1008,14 @@ fn trace_single8_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
     if tr.bvh.wide8.is_empty() {
         return;
     }
-    let mut stack = [Entry::default(); STACK8];
+    let mut stack = lend_single_stack();
+    trace_each8::<S, ANY>(s, tr, &mut stack[..]);
+    give_back(stack);
+}
+
+/// [`trace_single8_all`] on `stack`.
+#[inline(always)]
+fn trace_each8<S: Simd, const ANY: bool>(s: S, tr: &mut Trace, stack: &mut [Entry]) {
     for (i, ray) in tr.rays.iter().enumerate() {
         let mut best = Best::<Scalar> {
             t: ray.t_max.next_down(),
@@ -982,16 +1037,7 @@ fn trace_single8_all<S: Simd, const ANY: bool>(s: S, tr: &mut Trace) {
             // The same answers as the 4-wide tree's (the same leaves, boxes and triangle
             // tests; the order does not matter).
             let (bvh, tests) = (tr.bvh, &mut tr.tests);
-            walk::<8, ANY>(
-                bvh,
-                &bvh.wide8,
-                Boxes8(s),
-                &r,
-                &mut best,
-                0,
-                tests,
-                &mut stack,
-            );
+            walk::<8, ANY>(bvh, &bvh.wide8, Boxes8(s), &r, &mut best, 0, tests, stack);
         }
         tr.answer::<ANY>(i, live, &best);
     }
@@ -1341,6 +1387,58 @@ mod tests {
         assert_eq!(hits[0].map(|h| h.t), Some(10.0), "{level}");
     }
     gonio_simd::level_tests!(no_hit_at_infinity);
+
+    /// Rays of NaN or infinite origin or direction components are answered without a panic,
+    /// and a NaN anywhere is no hit (a ray of infinite direction passes every box test: its
+    /// slabs are NaN; the nodes' unused slots must still be skipped).
+    fn non_finite_rays_are_answered(level: Isa) {
+        // One triangle: a root of one child and seven unused slots.
+        let one = Bvh::build(&[Tri::new(Vec3::ZERO, Vec3::X, Vec3::Y)]);
+        for bvh in [scene().0, one] {
+            non_finite_rays_in(&bvh, level);
+        }
+    }
+
+    fn non_finite_rays_in(bvh: &Bvh, level: Isa) {
+        let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY];
+        let mut rays = Vec::new();
+        // One component, or all three, of the origin or the direction (an infinite
+        // direction makes every slab NaN, which the box tests let through).
+        for (k, &x) in specials.iter().enumerate() {
+            for a in 0..8 {
+                let mut ray = Ray {
+                    o: Vec3::new(0.3, -4.0, 0.8),
+                    d: Vec3::new(0.1, 1.0, -0.2),
+                    t_min: 0.0,
+                    t_max: f32::INFINITY,
+                };
+                match a {
+                    0..3 => ray.o[a] = x,
+                    3..6 => ray.d[a - 3] = x,
+                    6 => ray.o = Vec3::splat(x),
+                    _ => ray.d = Vec3::splat(x),
+                }
+                rays.push((ray, k == 0));
+            }
+        }
+        let only: Vec<Ray> = rays.iter().map(|r| r.0).collect();
+        for width in [Width::Best, Width::Four] {
+            let mut hits = vec![None; only.len()];
+            let mut occ = vec![false; only.len()];
+            intersect_with(bvh, level, &only, &mut hits, Frusta::Auto, width);
+            occluded_with(bvh, level, &only, &mut occ, Frusta::Auto, width);
+            for (i, &(ray, nan)) in rays.iter().enumerate() {
+                if nan {
+                    assert_eq!(
+                        (hits[i], occ[i]),
+                        (None, false),
+                        "{level} {width:?} {ray:?}"
+                    );
+                }
+            }
+        }
+    }
+    gonio_simd::level_tests!(non_finite_rays_are_answered);
 
     /// Traversal does not depend on the scene's scale: the scene and the rays' origins and
     /// intervals scaled by a power of two (exact in floating point, far from underflow and
