@@ -8,7 +8,9 @@
 //! last vertex read; texture indices are checked and not used), polygons triangulated as fans;
 //! texture coordinates, groups, smoothing and materials are ignored. PLY:
 //! `vertex` with x, y, z and optional nx, ny, nz; `face` with a `vertex_indices` list, fans
-//! triangulated; other elements are skipped by their declared size.
+//! triangulated; other elements are skipped by their declared size. ASCII data is one element
+//! per line (blank lines skipped), so an error names the line, and a line with fewer or more
+//! values than the header declares is refused rather than read into the next element.
 //!
 //! Normals: a non-finite normal in the file is an error; a missing or zero one is replaced by
 //! the area-weighted normal of the faces around its vertex.
@@ -383,14 +385,17 @@ struct Element {
 }
 
 impl Element {
-    /// Bytes (binary) or tokens (ASCII) one element takes at least.
+    /// Bytes (binary) or lines (ASCII: one, if the element has properties) one element
+    /// takes at least.
     fn min_record(&self, ascii: bool) -> usize {
+        if ascii {
+            return usize::from(!self.props.is_empty());
+        }
         self.props
             .iter()
-            .map(|p| match (p, ascii) {
-                (_, true) => 1,
-                (Prop::Scalar(_, t), false) => t.size(),
-                (Prop::List(_, c, _), false) => c.size(),
+            .map(|p| match p {
+                Prop::Scalar(_, t) => t.size(),
+                Prop::List(_, c, _) => c.size(),
             })
             .sum()
     }
@@ -400,21 +405,79 @@ impl Element {
     }
 }
 
-/// Values of one element, read from ASCII tokens or little-endian bytes.
+/// Values of one element, read from an ASCII line or little-endian bytes.
 struct Reader<'a> {
     ascii: bool,
+    /// ASCII: the data's lines, the number in the file of the last one taken, how many
+    /// non-blank ones are left, and the values of the element being read.
+    lines: gonio_brdf::io::Lines<'a>,
+    line: usize,
+    lines_left: usize,
     tokens: std::str::SplitAsciiWhitespace<'a>,
-    /// ASCII: tokens not yet read.
-    tokens_left: usize,
     bytes: &'a [u8],
     pos: usize,
 }
 
-impl Reader<'_> {
+impl<'a> Reader<'a> {
+    /// A reader of the data `bytes` (ASCII: `text`, whose first line is line `first_line` of
+    /// the file).
+    fn new(ascii: bool, text: &'a str, first_line: usize, bytes: &'a [u8]) -> Self {
+        let blank = |l: &str| l.trim_ascii().is_empty();
+        Reader {
+            ascii,
+            lines: gonio_brdf::io::text_lines(text),
+            line: first_line - 1,
+            lines_left: gonio_brdf::io::text_lines(text)
+                .filter(|l| !blank(l))
+                .count(),
+            tokens: "".split_ascii_whitespace(),
+            bytes,
+            pos: 0,
+        }
+    }
+
+    /// Start an element: ASCII, take the next non-blank line.
+    fn begin(&mut self) -> Result<(), String> {
+        if !self.ascii {
+            return Ok(());
+        }
+        for l in self.lines.by_ref() {
+            self.line += 1;
+            if !l.trim_ascii().is_empty() {
+                self.lines_left -= 1;
+                self.tokens = l.split_ascii_whitespace();
+                return Ok(());
+            }
+        }
+        Err("the data ends early".into())
+    }
+
+    /// End an element: ASCII, nothing may be left on its line.
+    fn end(&mut self) -> Result<(), String> {
+        match self.tokens.next() {
+            Some(t) if self.ascii => Err(format!(
+                "more values on the line than the header declares ({} ...)",
+                excerpt(t)
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Where an error in the element being read is: ASCII, its line.
+    fn place(&self) -> String {
+        if self.ascii {
+            format!("line {}, ", self.line)
+        } else {
+            String::new()
+        }
+    }
+
     fn value(&mut self, ty: Ty) -> Result<f64, String> {
         if self.ascii {
-            let t = self.tokens.next().ok_or("the data ends early")?;
-            self.tokens_left -= 1;
+            let t = self
+                .tokens
+                .next()
+                .ok_or("fewer values on the line than the header declares")?;
             return t
                 .parse::<f64>()
                 .map_err(|_| format!("{} is not a number", excerpt(t)));
@@ -440,10 +503,10 @@ impl Reader<'_> {
         })
     }
 
-    /// What is left: bytes (binary) or tokens (ASCII).
+    /// What is left: bytes (binary) or non-blank lines (ASCII).
     fn left(&self) -> usize {
         if self.ascii {
-            self.tokens_left
+            self.lines_left
         } else {
             self.bytes.len() - self.pos
         }
@@ -549,8 +612,6 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
             .iter()
             .position(|p| matches!(p, Prop::Scalar(x, _) if x == n))
     };
-    let is_index_list =
-        |p: &Prop| matches!(p, Prop::List(n, ..) if n == "vertex_indices" || n == "vertex_index");
     let vertex_count = match elements.iter().find(|e| e.name == "vertex") {
         Some(e) => {
             if [scalar(e, "x"), scalar(e, "y"), scalar(e, "z")].contains(&None) {
@@ -573,16 +634,11 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
     } else {
         ""
     };
-    let mut r = Reader {
-        ascii,
-        tokens: text.split_ascii_whitespace(),
-        tokens_left: text.split_ascii_whitespace().count(),
-        bytes: &bytes[body..],
-        pos: 0,
-    };
+    // The header's lines, then end_header's, then the data's first.
+    let first_line = gonio_brdf::io::text_lines(header).count() + 2;
+    let mut r = Reader::new(ascii, text, first_line, &bytes[body..]);
     let mut mesh = Mesh::default();
-    let mut vals: Vec<f64> = Vec::new();
-    let mut list: Vec<u32> = Vec::new();
+    let mut scratch = (Vec::new(), Vec::new());
     for e in &elements {
         let record = e.min_record(ascii);
         if e.name != "vertex" && e.name != "face" {
@@ -597,7 +653,7 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
                 continue;
             }
         }
-        // Each element consumes at least `record` bytes or tokens: a count the data cannot
+        // Each element consumes at least `record` bytes or lines: a count the data cannot
         // hold fails here, before anything is allocated for it.
         if record > 0 && e.count > r.left() / record {
             return Err(format!(
@@ -605,88 +661,125 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
                 e.count, e.name
             ));
         }
-        let (xi, yi, zi) = (scalar(e, "x"), scalar(e, "y"), scalar(e, "z"));
-        let normal_props = (scalar(e, "nx"), scalar(e, "ny"), scalar(e, "nz"));
+        let layout = Layout {
+            xyz: [scalar(e, "x"), scalar(e, "y"), scalar(e, "z")],
+            normal: [scalar(e, "nx"), scalar(e, "ny"), scalar(e, "nz")],
+            vertex_count,
+            limits,
+        };
         if e.name == "vertex" {
             mesh.positions.reserve(e.count);
-            if let (Some(_), Some(_), Some(_)) = normal_props {
+            if !layout.normal.contains(&None) {
                 mesh.normals.reserve(e.count);
             }
         }
         for k in 0..e.count {
-            vals.clear();
-            vals.resize(e.props.len(), 0.0);
-            list.clear();
-            for (pi, p) in e.props.iter().enumerate() {
-                match p {
-                    Prop::Scalar(_, t) => {
-                        vals[pi] = r.value(*t).map_err(|m| format!("{} {k}: {m}", e.name))?
-                    }
-                    Prop::List(_, ct, it) => {
-                        let n = r.value(*ct).map_err(|m| format!("{} {k}: {m}", e.name))?;
-                        if !(0.0..=MAX_FACE_VERTICES as f64).contains(&n) || n.fract() != 0.0 {
-                            return Err(format!(
-                                "{} {k}: list length {n} outside 0..={MAX_FACE_VERTICES} (MAX_FACE_VERTICES)",
-                                e.name
-                            ));
-                        }
-                        let keep = e.name == "face" && is_index_list(p);
-                        for _ in 0..n as usize {
-                            let v = r.value(*it).map_err(|m| format!("{} {k}: {m}", e.name))?;
-                            if keep {
-                                if !(v >= 0.0 && v.fract() == 0.0 && v < vertex_count as f64) {
-                                    return Err(format!(
-                                        "face {k}: vertex index {v} is not one of the {vertex_count} vertices"
-                                    ));
-                                }
-                                list.push(v as u32);
-                            }
-                        }
-                    }
-                }
-            }
-            match e.name.as_str() {
-                "vertex" => {
-                    let (Some(x), Some(y), Some(z)) = (xi, yi, zi) else {
-                        return Err("the vertex element needs x, y and z properties".into());
-                    };
-                    let p = Vec3::new(vals[x] as f32, vals[y] as f32, vals[z] as f32);
-                    let p = finite(p, "position").map_err(|m| format!("vertex {k}: {m}"))?;
-                    mesh.positions.push(p);
-                    if let (Some(a), Some(b), Some(c)) = normal_props {
-                        let n = Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32);
-                        mesh.normals
-                            .push(file_normal(n).map_err(|m| format!("vertex {k}: {m}"))?);
-                    }
-                }
-                "face" => {
-                    if list.len() < 3 {
-                        return Err(format!(
-                            "face {k}: a face needs at least 3 vertices, this one has {}",
-                            list.len()
-                        ));
-                    }
-                    limits
-                        .triangles(mesh.triangles.len() + list.len() - 2)
-                        .map_err(|m| format!("face {k}: {m}"))?;
-                    for j in 1..list.len() - 1 {
-                        mesh.triangles.push([list[0], list[j], list[j + 1]]);
-                    }
-                }
-                _ => {}
-            }
+            read_element(&mut r, e, &layout, &mut mesh, &mut scratch)
+                .map_err(|m| format!("{}{} {k}: {m}", r.place(), e.name))?;
         }
     }
     // Data past the declared elements means a count in the header is too small: faces or
     // vertices would be dropped.
     if r.unread() > 0 {
-        let what = if ascii { "values" } else { "bytes" };
+        let n = r.left();
+        let what = match (ascii, n) {
+            (true, 1) => "line",
+            (true, _) => "lines",
+            (false, 1) => "byte",
+            (false, _) => "bytes",
+        };
         return Err(format!(
-            "{} {what} after the last element the header declares (is a count in the header too small?)",
-            r.left()
+            "{n} {what} after the last element the header declares (is a count in the header too small?)"
         ));
     }
     finish(mesh)
+}
+
+/// Whether `p` is a face's list of vertex indices.
+fn is_index_list(p: &Prop) -> bool {
+    matches!(p, Prop::List(n, ..) if n == "vertex_indices" || n == "vertex_index")
+}
+
+/// Where an element's properties are, and the bounds its values must keep.
+struct Layout {
+    /// Property indices of x, y, z and of nx, ny, nz.
+    xyz: [Option<usize>; 3],
+    normal: [Option<usize>; 3],
+    vertex_count: usize,
+    limits: MeshLimits,
+}
+
+/// One element `e` from `r`: a vertex or face into `mesh`, other elements' values read and
+/// dropped; `scratch` holds its values and a face's index list.
+fn read_element(
+    r: &mut Reader,
+    e: &Element,
+    layout: &Layout,
+    mesh: &mut Mesh,
+    (vals, list): &mut (Vec<f64>, Vec<u32>),
+) -> Result<(), String> {
+    r.begin()?;
+    vals.clear();
+    vals.resize(e.props.len(), 0.0);
+    list.clear();
+    for (pi, p) in e.props.iter().enumerate() {
+        match p {
+            Prop::Scalar(_, t) => vals[pi] = r.value(*t)?,
+            Prop::List(_, ct, it) => {
+                let n = r.value(*ct)?;
+                if !(0.0..=MAX_FACE_VERTICES as f64).contains(&n) || n.fract() != 0.0 {
+                    return Err(format!(
+                        "list length {n} outside 0..={MAX_FACE_VERTICES} (MAX_FACE_VERTICES)"
+                    ));
+                }
+                let keep = e.name == "face" && is_index_list(p);
+                for _ in 0..n as usize {
+                    let v = r.value(*it)?;
+                    if keep {
+                        let count = layout.vertex_count;
+                        if !(v >= 0.0 && v.fract() == 0.0 && v < count as f64) {
+                            return Err(format!(
+                                "vertex index {v} is not one of the {count} vertices"
+                            ));
+                        }
+                        list.push(v as u32);
+                    }
+                }
+            }
+        }
+    }
+    r.end()?;
+    let at = |i: [Option<usize>; 3]| match i {
+        [Some(a), Some(b), Some(c)] => {
+            Some(Vec3::new(vals[a] as f32, vals[b] as f32, vals[c] as f32))
+        }
+        _ => None,
+    };
+    match e.name.as_str() {
+        "vertex" => {
+            let p = at(layout.xyz).ok_or("the vertex element needs x, y and z properties")?;
+            mesh.positions.push(finite(p, "position")?);
+            if let Some(n) = at(layout.normal) {
+                mesh.normals.push(file_normal(n)?);
+            }
+        }
+        "face" => {
+            if list.len() < 3 {
+                return Err(format!(
+                    "a face needs at least 3 vertices, this one has {}",
+                    list.len()
+                ));
+            }
+            layout
+                .limits
+                .triangles(mesh.triangles.len() + list.len() - 2)?;
+            for j in 1..list.len() - 1 {
+                mesh.triangles.push([list[0], list[j], list[j + 1]]);
+            }
+        }
+        _ => {}
+    }
+    Ok(())
 }
 
 /// Where a PLY header ends and its data begins: at the first line that reads `end_header`
@@ -1038,6 +1131,40 @@ mod tests {
     /// The header ends at a line that reads `end_header` (blanks allowed), not at those letters
     /// in a comment; data past the declared elements is an error, not dropped faces.
     #[test]
+    fn ascii_ply_errors_name_the_line() {
+        // The data's lines are 11 (vertex 0) to 15 (the face).
+        let err = |from: &str, to: &str| ply(PLY.replacen(from, to, 1).as_bytes()).unwrap_err();
+        let e = err("1 0 0\n", "1 0\n");
+        assert!(
+            e.contains("line 12, vertex 1: fewer values on the line"),
+            "{e}"
+        );
+        let e = err("1 0 0\n", "1 0 0 5\n");
+        assert!(
+            e.contains("line 12, vertex 1: more values on the line"),
+            "{e}"
+        );
+        assert!(e.contains("('5' ...)"), "{e}");
+        let e = err("0 1 0\n", "0 y 0\n");
+        assert!(e.contains("line 14, vertex 3: 'y' is not a number"), "{e}");
+        let e = err("4 0 1 2 3", "4 0 1 2 9");
+        assert!(e.contains("line 15, face 0: vertex index 9"), "{e}");
+        // Blank lines count in the numbers and are skipped; any line ending will do.
+        let spaced = PLY
+            .replacen("1 1 0\n", "\n \r\n1 1 0\r\n", 1)
+            .replace("4 0 1 2 3", "4 0 1 2 3 ");
+        assert_eq!(
+            ply(spaced.as_bytes()).unwrap().triangles,
+            ply(PLY.as_bytes()).unwrap().triangles
+        );
+        let e = ply(spaced.replace("4 0 1 2 3", "4 0 1 2 7").as_bytes()).unwrap_err();
+        assert!(e.contains("line 17, face 0: vertex index 7"), "{e}");
+        // A vertex's values on two lines were read as one stream: now the first line is short.
+        let e = err("1 1 0\n", "1 1\n0\n");
+        assert!(e.contains("line 13, vertex 2: fewer values"), "{e}");
+    }
+
+    #[test]
     fn ply_header_end_and_leftover_data() {
         let good = ply(PLY.as_bytes()).unwrap();
         let comment = PLY.replace("comment a square", "comment see end_header");
@@ -1046,7 +1173,7 @@ mod tests {
         assert_eq!(ply(spaced.as_bytes()).unwrap().triangles, good.triangles);
         let more = format!("{PLY}3 0 1 2\n");
         let e = ply(more.as_bytes()).unwrap_err();
-        assert!(e.contains("4 values after the last element"), "{e}");
+        assert!(e.contains("1 line after the last element"), "{e}");
         let mut b = binary_triangle(2);
         assert!(ply(&b).is_ok());
         b.extend_from_slice(b"\n");
