@@ -21,8 +21,10 @@ pub struct Camera {
 impl Camera {
     pub fn new(d: &CameraDesc, width: u32, height: u32) -> Camera {
         let pos = Vec3::from_array(d.position);
-        let fwd = (Vec3::from_array(d.look_at) - pos).normalize();
-        let right = fwd.cross(Vec3::from_array(d.up)).normalize();
+        // (`normalized`: a target less than about 1e-19 away still gives a direction.)
+        let unit = |v| crate::geometry::normalized(v).unwrap_or(Vec3::NAN);
+        let fwd = unit(Vec3::from_array(d.look_at) - pos);
+        let right = unit(fwd.cross(Vec3::from_array(d.up)));
         let up = right.cross(fwd);
         Camera {
             pos,

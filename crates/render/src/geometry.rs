@@ -141,7 +141,7 @@ impl Mesh {
 
     /// A parallelogram `corner + s·u + t·v`, s, t ∈ [0, 1], facing `u × v`.
     pub fn quad(corner: Vec3, u: Vec3, v: Vec3) -> Mesh {
-        let n = u.cross(v).normalize();
+        let n = normalized(u.cross(v)).unwrap_or(Vec3::NAN);
         Mesh {
             positions: vec![corner, corner + u, corner + u + v, corner + v],
             normals: vec![n; 4],
@@ -257,6 +257,29 @@ impl Tri {
 
     pub fn centroid(&self) -> Vec3 {
         self.v0 + (self.e1 + self.e2) / 3.0
+    }
+}
+
+/// `v` as a unit vector; `None` when it is zero or not finite. Scaled by its largest component
+/// first: a squared length that is subnormal (components below about 1e-19) normalises to a
+/// wrong length ((1e-22, 0, 0) came out 1.0097 long), one that overflows (above about 1e19)
+/// to none.
+pub(crate) fn unit(v: Vec3) -> Option<Vec3> {
+    let m = v.abs().max_element();
+    if !(m > 0.0 && m.is_finite()) {
+        return None;
+    }
+    (v / m).try_normalize()
+}
+
+/// [`unit`], but glam's `normalize` where the squared length is a normal float: ordinary
+/// vectors keep glam's bits (and the images theirs), tiny and huge ones still normalise.
+pub(crate) fn normalized(v: Vec3) -> Option<Vec3> {
+    let l2 = v.length_squared();
+    if l2 >= f32::MIN_POSITIVE && l2.is_finite() {
+        Some(v.normalize())
+    } else {
+        unit(v)
     }
 }
 

@@ -144,7 +144,7 @@ impl Light {
                 let (u, v) = (point("u", u)?, point("v", v)?);
                 point("corner + u + v", (corner + u + v).to_array())?;
                 let n = u.cross(v);
-                let Some(unit) = n.try_normalize() else {
+                let Some(unit) = crate::geometry::normalized(n) else {
                     return Err(format!(
                         "u {u} and v {v} are parallel (or zero): the light has no area"
                     ));

@@ -15,7 +15,7 @@
 //! Normals: a non-finite normal in the file is an error; a missing or zero one is replaced by
 //! the area-weighted normal of the faces around its vertex.
 
-use crate::geometry::Mesh;
+use crate::geometry::{unit, Mesh};
 use glam::Vec3;
 use gonio_brdf::io::{excerpt, looks_like_text, SNIFF_BYTES};
 use std::collections::HashMap;
@@ -124,18 +124,6 @@ pub fn vertex_normals(m: &Mesh) -> Vec<Vec3> {
         }
     }
     n.into_iter().map(|v| unit(v).unwrap_or(Vec3::Z)).collect()
-}
-
-/// `v` as a unit vector; `None` when it is zero or not finite. Scaled by its largest component
-/// first: a squared length that is subnormal (components below about 1e-19) normalises to a
-/// wrong length ((1e-22, 0, 0) came out 1.0097 long), one that overflows (above about 1e19)
-/// to none.
-pub(crate) fn unit(v: Vec3) -> Option<Vec3> {
-    let m = v.abs().max_element();
-    if !(m > 0.0 && m.is_finite()) {
-        return None;
-    }
-    (v / m).try_normalize()
 }
 
 /// Finish a parsed mesh: at least one triangle, indices checked, normals missing from the file

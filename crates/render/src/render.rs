@@ -675,12 +675,7 @@ pub fn work_units(scene: &Scene, opts: &RenderOptions) -> u64 {
 /// first (a triangle with edges below about 1e-10 has a subnormal squared length, whose
 /// normalisation gave NaN: a black object). Z for a degenerate triangle, which is never hit.
 fn face_normal(c: Vec3) -> Vec3 {
-    let l2 = c.length_squared();
-    if l2 >= f32::MIN_POSITIVE && l2.is_finite() {
-        c.normalize()
-    } else {
-        crate::meshio::unit(c).unwrap_or(Vec3::Z)
-    }
+    crate::geometry::normalized(c).unwrap_or(Vec3::Z)
 }
 
 #[cfg(test)]

@@ -379,13 +379,11 @@ impl CameraDesc {
                 format!("camera.fov {}: must lie in (0, 179) degrees", c.fov),
             ));
         }
-        let view = v3(c.look_at) - v3(c.position);
-        if view.try_normalize().is_none()
-            || view
-                .normalize()
-                .cross(v3(c.up).normalize())
-                .try_normalize()
-                .is_none()
+        let normalized = crate::geometry::normalized;
+        let view = normalized(v3(c.look_at) - v3(c.position));
+        if view
+            .and_then(|f| normalized(f.cross(v3(c.up).normalize())))
+            .is_none()
         {
             return Err(invalid(
                 file,
@@ -1023,9 +1021,14 @@ fn check_object(o: &ObjectDesc, what: &str, file: &str) -> Result<(), SceneError
                 "corner + u + v",
                 (v3(*corner) + v3(*u) + v3(*v)).to_array(),
             )?;
-            if v3(*u).cross(v3(*v)).try_normalize().is_none() {
+            // The edges as the vertices hold them (an edge too small to move the corner's
+            // coordinates is none). Their cross product may have a subnormal squared length
+            // (edges of 1e-12): that is still an area.
+            let c = v3(*corner);
+            let (eu, ev) = ((c + v3(*u)) - c, (c + v3(*v)) - c);
+            if crate::geometry::unit(eu.cross(ev)).is_none() {
                 return Err(bad(
-                    "quad edges u and v are parallel (or zero): the quad has no area".into(),
+                    "quad edges u and v are parallel, zero, or too short to move the corner's coordinates: the quad has no area".into(),
                 ));
             }
         }
@@ -1037,17 +1040,13 @@ fn check_object(o: &ObjectDesc, what: &str, file: &str) -> Result<(), SceneError
                     "box hi {hi:?} must exceed lo {lo:?} on every axis"
                 )));
             }
-            // Each face's normal is the cross product of two sides, normalised: as a direction
-            // of the scene it needs a length within DIRECTION_LENGTH (a sweep's box of side
-            // 1e-30 was refused as "not finite").
+            // Each face's normal is the cross product of two sides, normalised
+            // (`geometry::normalized`, which takes subnormal lengths): that product must not
+            // fall to 0 (a sweep's box of side 1e-30 was refused as "not finite").
             let d = v3(*hi) - v3(*lo);
-            let lo_len = DIRECTION_LENGTH[0];
-            if [d.x * d.y, d.y * d.z, d.z * d.x]
-                .iter()
-                .any(|&a| a < lo_len)
-            {
+            if [d.x * d.y, d.y * d.z, d.z * d.x].contains(&0.0) {
                 return Err(bad(format!(
-                    "box hi {hi:?} - lo {lo:?} = {:?}: too thin for its faces to have normals (each product of two sides must be at least {lo_len:e}, DIRECTION_LENGTH)",
+                    "box hi {hi:?} - lo {lo:?} = {:?}: too thin for its faces to have normals (a product of two sides is 0 in f32)",
                     d.to_array(),
                 )));
             }

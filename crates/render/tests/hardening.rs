@@ -504,7 +504,7 @@ fn invalid_values_are_errors_naming_the_key() {
     );
     bad(
         &with("u = [4.0, 0.0, 0.0]", "u = [1e-30, 0.0, 0.0]"),
-        &["object 1 (quad)", "parallel"],
+        &["object 1 (quad)", "too short to move the corner"],
     );
     bad(
         &(ok.clone()

@@ -338,6 +338,35 @@ fn images_do_not_depend_on_the_scene_scale() {
     }
 }
 
+/// The plane scene written 2^-44 (its quad 4.5e-13 across) times as large in its TOML file loads and gives
+/// the same pixels: the quad's edges have a cross product of subnormal squared length, which
+/// the scene check refused as "parallel (or zero)", as it refused the camera's view and boxes
+/// at that scale.
+#[test]
+fn a_scene_file_at_tiny_scale_renders_as_at_scale_1() {
+    let f = 2f32.powi(-44);
+    let v = |a: [f32; 3]| format!("[{:e}, {:e}, {:e}]", a[0] * f, a[1] * f, a[2] * f);
+    let ok = PLANE.replace("BRDF", r#"{ type = "lambert", albedo = [0.5, 0.5, 0.5] }"#);
+    let small = ok
+        .replace("[0.3, -3.0, 2.5]", &v([0.3, -3.0, 2.5]))
+        .replace("[-4.0, -4.0, 0.0]", &v([-4.0, -4.0, 0.0]))
+        .replace("[8.0, 0.0, 0.0]", &v([8.0, 0.0, 0.0]))
+        .replace("[0.0, 8.0, 0.0]", &v([0.0, 8.0, 0.0]))
+        .replace("[0.5, 0.2, 1.5]", &v([0.5, 0.2, 1.5]))
+        .replace(
+            "[2.0, 1.0, 0.5]",
+            &format!("[{:e}, {:e}, {:e}]", 2.0 * f * f, f * f, 0.5 * f * f),
+        );
+    assert_ne!(small, ok);
+    let (a, b) = (
+        draw(&scene(&ok), RenderOptions::default()),
+        draw(&scene(&small), RenderOptions::default()),
+    );
+    assert!(a.rgb.iter().any(|p| p.max_element() > 0.0));
+    let differ = a.rgb.iter().zip(&b.rgb).filter(|(p, q)| p != q).count();
+    assert_eq!(differ, 0, "{differ} pixels differ");
+}
+
 #[test]
 fn mesh_objects_load_from_ply() {
     let dir = std::env::temp_dir().join(format!("gonio-scene-{}", std::process::id()));
@@ -459,11 +488,26 @@ fn scene_errors_name_the_key() {
         "parallel",
     );
     // A box too thin for its faces' normals is named as such, not as "not finite".
-    for side in ["1e-30", "1e-12"] {
-        let thin = format!("[[object]]\ntype = \"box\"\nmaterial = \"m\"\nlo = [0.0, 0.0, 0.0]\nhi = [{side}, 1.0, {side}]\n");
-        bad(&format!("{ok}{thin}"), "object 2 (box): box hi");
-        bad(&format!("{ok}{thin}"), "too thin");
+    let boxed = |side: &str| {
+        format!("{ok}[[object]]\ntype = \"box\"\nmaterial = \"m\"\nlo = [0.0, 0.0, 0.0]\nhi = [{side}, 1.0, {side}]\n")
+    };
+    for side in ["1e-30", "1e-23"] {
+        bad(&boxed(side), "object 2 (box): box hi");
+        bad(&boxed(side), "too thin");
     }
+    // Tiny but not that thin: a box of sides 1e-12 and a camera 1e-25 from its target load
+    // (a cross product and a view whose squared lengths vanish in f32: they were refused).
+    let tiny = |text: &str| {
+        let d = SceneDesc::parse(text, "s.toml").unwrap();
+        Scene::from_desc(d, "s.toml", Path::new(".")).map(|_| ())
+    };
+    tiny(&boxed("1e-12")).unwrap();
+    let near = "position = [1e-25, 0.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]";
+    tiny(&ok.replace(
+        "position = [0.3, -3.0, 2.5]\nlook_at = [0.0, 0.0, 0.0]",
+        near,
+    ))
+    .unwrap();
 }
 
 /// An RGL material on the plane, evaluated directly (SIMD RGL kernel, and its scalar level)
