@@ -117,10 +117,15 @@ static void *slurp(const char *path, long *bytes) {
     return p;
 }
 
+#ifndef BUILD_QUALITY
+#define BUILD_QUALITY RTC_BUILD_QUALITY_HIGH
+#endif
+
 /* A scene of the `ntri` triangles at `tri` (9 floats each), built as Embree builds for quality. */
 static RTCScene build(RTCDevice dev, const float *tri, long ntri) {
     RTCScene scene = rtcNewScene(dev);
-    rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_HIGH);
+    /* BUILD_QUALITY: Embree's build quality (HIGH, its best, unless -DBUILD_QUALITY=...). */
+    rtcSetSceneBuildQuality(scene, BUILD_QUALITY);
     RTCGeometry g = rtcNewGeometry(dev, RTC_GEOMETRY_TYPE_TRIANGLE);
     float *vb = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), ntri * 3);
     unsigned *ib = rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), ntri);

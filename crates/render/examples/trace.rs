@@ -5,14 +5,20 @@
 //! [bounce] [one] [setup]` (REPS 0: one untimed pass; `bounce`: instead, the incoherent
 //! second-segment rays of the path-traced example frame at RES × RES·4/5, 4 per pixel,
 //! `benchdata::bounce_rays`; `one`: each ray by the one-ray API, `Bvh::intersect` or
-//! `Bvh::occluded`; `setup`: stop before tracing, so that a pass's own counts are the
-//! difference of two runs).
+//! `Bvh::occluded`; `setup`: print the number of rays and stop before tracing). With REPS 0,
+//! `valgrind --tool=callgrind --toggle-collect='*counted_pass*'` counts the pass alone.
 
 use gonio_brdf::testdata::thread_cpu_seconds;
 use gonio_render::benchdata;
 use gonio_render::bvh::Bvh;
 use gonio_render::geometry::Tri;
 use gonio_simd::{Isa, Level};
+
+/// `pass`, in a function of its own: callgrind's `--toggle-collect` finds it by name.
+#[inline(never)]
+fn counted_pass(pass: &mut dyn FnMut() -> usize) -> usize {
+    pass()
+}
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -43,6 +49,7 @@ fn main() {
     };
     let (mut hits, mut occ) = (vec![None; rays.len()], vec![false; rays.len()]);
     if setup {
+        println!("{} rays", rays.len());
         return;
     }
     // One pass; the rays hit.
@@ -61,7 +68,7 @@ fn main() {
     };
     // REPS 0: one pass, untimed (instruction counts under callgrind).
     if reps == 0 {
-        pass();
+        counted_pass(&mut pass);
         return;
     }
     // Thread CPU time (this VM's steal time makes wall time vary 20-40 %): one-second loops,
