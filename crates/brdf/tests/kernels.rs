@@ -523,3 +523,49 @@ fn unit_lanes_do_not_depend_on_their_packet_mates(level: Isa) {
     }
 }
 level_tests!(unit_lanes_do_not_depend_on_their_packet_mates);
+
+/// A cosine-weighted table (samples taken as f·cos θo) at outgoing directions on the horizon's
+/// edge: f is finite in the kernel and the reference alike (f·cos θo over a cos θo of 1e-44
+/// was ∞), and they agree.
+fn cosine_weighted_tables_are_finite_at_grazing_angles(level: Isa) {
+    let (_, t) = tables().pop().unwrap();
+    assert!(t.cosine_weighted);
+    let cos = [1e-44f32, 1e-38, 1e-30, 1e-21, 1e-19, 1e-10];
+    let wi = DVec3::new(0.3, 0.1, 0.9).normalize();
+    let mut s = vec![Vec::new(); 6];
+    for &z in &cos {
+        for (k, x) in [wi.x as f32, wi.y as f32, wi.z as f32, 0.6, -0.8, z]
+            .into_iter()
+            .enumerate()
+        {
+            s[k].push(x);
+        }
+    }
+    let (n, c) = (cos.len(), t.channel_count());
+    let mut out = vec![0f32; n * c];
+    PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
+        .unwrap()
+        .eval_batch(
+            level,
+            Dirs::new([&s[0], &s[1], &s[2]], [&s[3], &s[4], &s[5]]).unwrap(),
+            None,
+            &mut out,
+        )
+        .unwrap();
+    let mut want = vec![0f32; c];
+    for (i, &z) in cos.iter().enumerate() {
+        t.eval_reference(wi, DVec3::new(0.6, -0.8, z as f64), &mut want);
+        for ch in 0..c {
+            let (g, w) = (out[ch * n + i], want[ch]);
+            assert!(
+                g.is_finite() && w.is_finite(),
+                "{level} cos θo {z:e}: {g} {w}"
+            );
+            assert!(
+                (g - w).abs() <= 1e-3 * w.abs().max(1e-3),
+                "{level} cos θo {z:e}: {g} vs {w}"
+            );
+        }
+    }
+}
+level_tests!(cosine_weighted_tables_are_finite_at_grazing_angles);

@@ -998,3 +998,50 @@ fn packet_mates_do_not_matter(r: &RglBrdf, name: &str) {
         }
     }
 }
+
+/// Outgoing directions at the horizon's edge (cos θo from 1e-44, subnormal, to 1e-10) give a
+/// finite f, in the reference and the kernel alike, whose f·cos θo (what a renderer integrates)
+/// is at most the file's value there: the files hold f·cos θo, and f, that over cos θo,
+/// overflowed f32 (∞, an infinite pixel once multiplied back by cos θo).
+fn rgl_eval_at_grazing_outgoing_angles_is_finite(l: Isa) {
+    let r = load_rgl(FILES[0]);
+    let cos = [1e-44f32, 1e-38, 1e-30, 1e-21, 1e-19, 1e-10];
+    let wi = glam::DVec3::new(0.3, 0.1, 0.9).normalize();
+    let mut soa = vec![Vec::new(); 6];
+    for &z in &cos {
+        let wo = [0.6f32, -0.8, z];
+        for k in 0..3 {
+            soa[k].push(wi[k] as f32);
+            soa[k + 3].push(wo[k]);
+        }
+    }
+    let n = cos.len();
+    let mut got = vec![0f32; 3 * n];
+    rgl_batch(&r, l, &soa, &mut got);
+    // The file's f·cos θo at the horizon: the last pair's.
+    let edge: Vec<f32> = (0..3).map(|c| got[c * n + n - 1] * cos[n - 1]).collect();
+    assert!(edge.iter().all(|&x| x > 0.0), "{l}: {edge:?}");
+    let mut v = [0f32; 3];
+    for (i, &z) in cos.iter().enumerate() {
+        let wo = glam::DVec3::new(0.6, -0.8, z as f64);
+        r.eval(wi, wo, &mut v);
+        for c in 0..3 {
+            let g = got[c * n + i];
+            assert!(g.is_finite(), "{l} cos θo {z:e}: {g}");
+            assert!(
+                (g - v[c]).abs() <= 1e-3 * v[c],
+                "{l} cos θo {z:e}: {g} vs {}",
+                v[c]
+            );
+            assert!(
+                g * z <= 1.001 * edge[c],
+                "{l} cos θo {z:e}: f·cos θo = {}",
+                g * z
+            );
+        }
+    }
+}
+gonio_simd::level_tests!(
+    rgl_eval_at_grazing_outgoing_angles_is_finite,
+    needs(gonio_shared_data, "needs ../shared/data")
+);

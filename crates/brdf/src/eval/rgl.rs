@@ -8,6 +8,7 @@ use super::lanes::{load2, load3, scatter, scatter_channels, Span};
 use super::table::unit;
 use super::Dirs;
 use crate::model::rgl::{Grid2, ParamAxis, RglBrdf};
+use crate::model::table::MIN_COS_THETA_O;
 use gonio_simd::math::{atan2, sincos, Trig};
 use gonio_simd::{dispatch, Isa, Kernel, Simd};
 
@@ -819,7 +820,8 @@ pub(crate) fn packet<S: Simd>(
     // to each grid, so every gathered index of an active lane is in bounds.
     unsafe {
         let (pos, _) = grid_invert::<S>(s, &k.grids[2], &inc.sl, u_m, m);
-        let scale = s.div(jacobian_scale(s, k, u_m, inc.u_wi, m), wo[2]);
+        let cos_o = s.max(wo[2], s.splat(MIN_COS_THETA_O));
+        let scale = s.div(jacobian_scale(s, k, u_m, inc.u_wi, m), cos_o);
         reflectance(s, k, &inc.sl, pos, scale, m, out);
     }
     for o in out.iter_mut().take(r.channel_count()) {

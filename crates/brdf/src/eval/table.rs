@@ -18,7 +18,7 @@ use super::lanes::{load3, scatter_channels, Span};
 use super::search::{locate, AxisRegs, Search, SimdAxis};
 use super::Dirs;
 use crate::model::axis::{AxisKind, TWO_PI_F32};
-use crate::model::table::{Table, PHI, PSI, SIGMA, THETA};
+use crate::model::table::{Table, MIN_COS_THETA_O, PHI, PSI, SIGMA, THETA};
 use gonio_simd::math::{acos, atan2, Trig};
 use gonio_simd::{Isa, Kernel, Simd};
 use std::sync::Arc;
@@ -562,7 +562,7 @@ impl<'a, S: Simd> TablePacket<'a, S> {
         let s = self.s;
         let c = self.t.channels;
         if self.t.cosine_weighted {
-            let inv = s.div(s.splat(1.0), cos_o);
+            let inv = s.div(s.splat(1.0), s.max(cos_o, s.splat(MIN_COS_THETA_O)));
             for o in out.iter_mut().take(c) {
                 *o = s.mul(*o, inv);
             }
@@ -591,7 +591,7 @@ impl<'a, S: Simd> TablePacket<'a, S> {
         self.interpolate::<ANISO>(base, &w, f.valid, out);
         // 7. Cosine-weighted tables hold f·cos θo; cos θo is the unit wo's z.
         if self.t.cosine_weighted {
-            let inv = s.div(s.splat(1.0), f.wo[2]);
+            let inv = s.div(s.splat(1.0), s.max(f.wo[2], s.splat(MIN_COS_THETA_O)));
             for o in out.iter_mut().take(self.t.channels) {
                 *o = s.mul(*o, inv);
             }

@@ -9,7 +9,7 @@
 //! linearly between the neighbouring incidences. The scalar reference here is written in f64
 //! with a comment per step; `kernel.rs` holds the SIMD path.
 
-use super::table::{Channels, MAX_VALUE};
+use super::table::{Channels, MAX_VALUE, MIN_COS_THETA_O};
 use crate::error::{BrdfError, Result};
 use glam::DVec3;
 use std::f64::consts::{PI, TAU};
@@ -837,8 +837,9 @@ impl RglBrdf {
         // incidences; the files store f·cos θo, gonio reports f.
         let mut v = vec![0.0; self.nc];
         self.reflectance(s, &sl, self.jacobian_scale(u_m, u_wi), &mut v);
+        let cos_o = wo.z.max(MIN_COS_THETA_O as f64);
         for (o, x) in out.iter_mut().zip(&v) {
-            *o = (x / wo.z).max(0.0) as f32;
+            *o = (x / cos_o).max(0.0) as f32;
         }
     }
 

@@ -25,6 +25,13 @@ pub const MAX_SAMPLES: usize = 1 << 28;
 /// sample weight (f·cos θo / pdf) finite in f32; files beyond it are refused.
 pub const MAX_VALUE: f32 = 1e10;
 
+/// The least cos θo that a BRDF stored as f·cos θo (RGL files, cosine-weighted tables) is
+/// divided by to give f. Nearer the horizon f overflowed f32 (f·cos θo over a cos θo of 1e-44
+/// is ∞, and a renderer multiplying it back by cos θo drew an infinite pixel); with the floor,
+/// f stays below about 1e30 for values within [`MAX_VALUE`], and f·cos θo, what a renderer
+/// integrates, falls to 0 at the horizon as the stored values do not.
+pub const MIN_COS_THETA_O: f32 = 1e-20;
+
 /// Largest channel count accepted.
 pub const MAX_CHANNELS: usize = 1024;
 
@@ -728,7 +735,8 @@ impl Table {
         self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
         // 3. Cosine-weighted tables hold f·cos θo.
         if self.cosine_weighted {
-            out.iter_mut().for_each(|v| *v = (*v as f64 / wo.z) as f32);
+            let cos_o = wo.z.max(MIN_COS_THETA_O as f64);
+            out.iter_mut().for_each(|v| *v = (*v as f64 / cos_o) as f32);
         }
     }
 

@@ -193,7 +193,9 @@ impl Table {
             |a, _, wo, out| {
                 self.eval_angles_reference(psi, sigma, a.phi, a.theta, out);
                 if self.cosine_weighted {
-                    out.iter_mut().for_each(|v| *v = (*v as f64 / wo.z) as f32);
+                    // As `Table::eval_reference` divides.
+                    let cos_o = wo.z.max(crate::model::table::MIN_COS_THETA_O as f64);
+                    out.iter_mut().for_each(|v| *v = (*v as f64 / cos_o) as f32);
                 }
             },
         )
