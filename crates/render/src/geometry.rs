@@ -272,6 +272,18 @@ pub(crate) fn unit(v: Vec3) -> Option<Vec3> {
     (v / m).try_normalize()
 }
 
+/// `v`'s length: glam's where the squared length is a normal float, else scaled by the
+/// largest component first, so that a vector of subnormal squared length (u × v of edges of
+/// 1e-12) is not 0 long.
+pub(crate) fn length(v: Vec3) -> f32 {
+    let l2 = v.length_squared();
+    let m = v.abs().max_element();
+    if (l2 >= f32::MIN_POSITIVE && l2.is_finite()) || !(m > 0.0 && m.is_finite()) {
+        return v.length();
+    }
+    m * (v / m).length()
+}
+
 /// [`unit`], but glam's `normalize` where the squared length is a normal float: ordinary
 /// vectors keep glam's bits (and the images theirs), tiny and huge ones still normalise.
 pub(crate) fn normalized(v: Vec3) -> Option<Vec3> {

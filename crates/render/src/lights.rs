@@ -149,6 +149,15 @@ impl Light {
                         "u {u} and v {v} are parallel (or zero): the light has no area"
                     ));
                 };
+                // Its densities are distances² over the area: one below f32's normal range
+                // would make them infinite (the light drew nothing).
+                let area = crate::geometry::length(n);
+                if area < f32::MIN_POSITIVE {
+                    return Err(format!(
+                        "u {u} and v {v} span an area of {area:e}, below f32's normal range ({:e}): too small to sample",
+                        f32::MIN_POSITIVE
+                    ));
+                }
                 if samples == 0 || samples > MAX_RECT_SAMPLES {
                     return Err(format!(
                         "samples {samples}: must lie in 1..={MAX_RECT_SAMPLES} (MAX_RECT_SAMPLES; samples² points)"
@@ -161,7 +170,7 @@ impl Light {
                     n: unit,
                     radiance: emission("radiance", radiance)?,
                     samples,
-                    area: n.length(),
+                    area,
                 }
             }
         })
@@ -417,5 +426,40 @@ impl Light {
         }
         let pdf = t * t / (cos_l * area);
         pdf.is_finite().then_some((radiance, pdf))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(side: f32) -> Result<Light, String> {
+        Light::from_desc(&LightDesc::Rect {
+            corner: [0.0; 3],
+            u: [side, 0.0, 0.0],
+            v: [0.0, side, 0.0],
+            radiance: [1.0; 3],
+            samples: 1,
+        })
+    }
+
+    /// A rect light of edges 1e-12 has its area, 1e-24 (u × v's squared length vanishes in
+    /// f32: its area came out 0, and the light drew nothing); one whose area is below f32's
+    /// normal range is refused, saying so.
+    #[test]
+    fn tiny_rect_lights_have_their_area() {
+        for side in [1.0f32, 1e-12, 2e-19] {
+            let Ok(Light::Rect { area, n, .. }) = rect(side) else {
+                panic!("side {side:e} refused");
+            };
+            let want = side as f64 * side as f64;
+            assert!(
+                (area as f64 - want).abs() <= 1e-6 * want,
+                "side {side:e}: {area:e}"
+            );
+            assert_eq!(n, Vec3::Z);
+        }
+        let e = rect(1e-20).expect_err("an area of 1e-40 is refused");
+        assert!(e.contains("below f32's normal range"), "{e}");
     }
 }

@@ -1116,8 +1116,8 @@ mod tests {
         assert_eq!(m.triangles, plain.triangles);
     }
 
-    /// The header ends at a line that reads `end_header` (blanks allowed), not at those letters
-    /// in a comment; data past the declared elements is an error, not dropped faces.
+    /// ASCII data is one element per line: a line short of a value or with one too many is
+    /// an error naming it (it was read into the next element), as is every other ASCII error.
     #[test]
     fn ascii_ply_errors_name_the_line() {
         // The data's lines are 11 (vertex 0) to 15 (the face).
@@ -1152,6 +1152,8 @@ mod tests {
         assert!(e.contains("line 13, vertex 2: fewer values"), "{e}");
     }
 
+    /// The header ends at a line that reads `end_header` (blanks allowed), not at those letters
+    /// in a comment; data past the declared elements is an error, not dropped faces.
     #[test]
     fn ply_header_end_and_leftover_data() {
         let good = ply(PLY.as_bytes()).unwrap();

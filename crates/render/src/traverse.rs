@@ -1389,8 +1389,9 @@ mod tests {
     gonio_simd::level_tests!(no_hit_at_infinity);
 
     /// Rays of NaN or infinite origin or direction components are answered without a panic,
-    /// and a NaN anywhere is no hit (a ray of infinite direction passes every box test: its
-    /// slabs are NaN; the nodes' unused slots must still be skipped).
+    /// and a NaN anywhere is no hit. (A direction infinite in all three components has
+    /// reciprocals 0: every real box's slabs are 0 and an unused slot's, of infinite bounds,
+    /// NaN, so every box test passes, and the nodes' unused slots must still be skipped.)
     fn non_finite_rays_are_answered(level: Isa) {
         // One triangle: a root of one child and seven unused slots.
         let one = Bvh::build(&[Tri::new(Vec3::ZERO, Vec3::X, Vec3::Y)]);

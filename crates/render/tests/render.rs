@@ -338,8 +338,8 @@ fn images_do_not_depend_on_the_scene_scale() {
     }
 }
 
-/// The plane scene written 2^-44 (its quad 4.5e-13 across) times as large in its TOML file loads and gives
-/// the same pixels: the quad's edges have a cross product of subnormal squared length, which
+/// The plane scene written 2^-44 times as large in its TOML file (its quad 4.5e-13 across)
+/// loads and gives the same pixels: the quad's edges have a cross product of subnormal squared length, which
 /// the scene check refused as "parallel (or zero)", as it refused the camera's view and boxes
 /// at that scale.
 #[test]

@@ -556,7 +556,8 @@ impl<'a, S: Simd> TablePacket<'a, S> {
     }
 
     /// The BRDF from interpolated samples: a cosine-weighted table's f·cos θo divided by
-    /// `cos_o` (valid lanes have `cos_o > 0`), others as they are; 0 outside `valid`.
+    /// `cos_o`, at least [`MIN_COS_THETA_O`] (valid lanes have `cos_o > 0`), others as they
+    /// are; 0 outside `valid`.
     #[inline(always)]
     pub(crate) fn finish(&self, cos_o: S::F, valid: S::M, out: &mut [S::F]) {
         let s = self.s;
