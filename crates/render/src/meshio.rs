@@ -351,6 +351,35 @@ impl Ty {
             _ => return None,
         })
     }
+    /// The type's name in a header.
+    fn name(self) -> &'static str {
+        match self {
+            Ty::I8 => "char",
+            Ty::U8 => "uchar",
+            Ty::I16 => "short",
+            Ty::U16 => "ushort",
+            Ty::I32 => "int",
+            Ty::U32 => "uint",
+            Ty::F32 => "float",
+            Ty::F64 => "double",
+        }
+    }
+
+    /// Whether a value read from ASCII is one of this type's: an integer type's must be whole
+    /// and in its range (a binary value is by its size).
+    fn holds(self, v: f64) -> bool {
+        let (lo, hi) = match self {
+            Ty::I8 => (i8::MIN as f64, i8::MAX as f64),
+            Ty::U8 => (0.0, u8::MAX as f64),
+            Ty::I16 => (i16::MIN as f64, i16::MAX as f64),
+            Ty::U16 => (0.0, u16::MAX as f64),
+            Ty::I32 => (i32::MIN as f64, i32::MAX as f64),
+            Ty::U32 => (0.0, u32::MAX as f64),
+            Ty::F32 | Ty::F64 => return true,
+        };
+        v.fract() == 0.0 && (lo..=hi).contains(&v)
+    }
+
     fn size(self) -> usize {
         match self {
             Ty::I8 | Ty::U8 => 1,
@@ -364,6 +393,28 @@ impl Ty {
 enum Prop {
     Scalar(String, Ty),
     List(String, Ty, Ty),
+}
+
+impl Prop {
+    fn name(&self) -> &str {
+        match self {
+            Prop::Scalar(n, _) | Prop::List(n, ..) => n,
+        }
+    }
+}
+
+/// Add property `p` to element `e` (header line `at`): a second one of the same name is an
+/// error (which of the two would x be?).
+fn add_prop(e: &mut Element, p: Prop, at: usize) -> Result<(), String> {
+    if e.props.iter().any(|q| q.name() == p.name()) {
+        return Err(format!(
+            "header line {at}: a second property {} in element {}",
+            excerpt(p.name()),
+            excerpt(&e.name)
+        ));
+    }
+    e.props.push(p);
+    Ok(())
 }
 
 struct Element {
@@ -466,9 +517,17 @@ impl<'a> Reader<'a> {
                 .tokens
                 .next()
                 .ok_or("fewer values on the line than the header declares")?;
-            return t
+            let v = t
                 .parse::<f64>()
-                .map_err(|_| format!("{} is not a number", excerpt(t)));
+                .map_err(|_| format!("{} is not a number", excerpt(t)))?;
+            if !ty.holds(v) {
+                return Err(format!(
+                    "{} does not fit the declared type {}",
+                    excerpt(t),
+                    ty.name()
+                ));
+            }
+            return Ok(v);
         }
         let n = ty.size();
         let b = self
@@ -538,13 +597,20 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
         let at = i + 2;
         match w.as_slice() {
             [] | ["comment", ..] | ["obj_info", ..] => {}
-            ["format", "ascii", _] => ascii = Some(true),
-            ["format", "binary_little_endian", _] => ascii = Some(false),
             ["format", f, _] => {
-                return Err(format!(
-                    "header line {at}: format {} is not supported (ascii, binary_little_endian)",
-                    excerpt(f)
-                ))
+                let this = match *f {
+                    "ascii" => true,
+                    "binary_little_endian" => false,
+                    _ => {
+                        return Err(format!(
+                            "header line {at}: format {} is not supported (ascii, binary_little_endian)",
+                            excerpt(f)
+                        ))
+                    }
+                };
+                if ascii.replace(this).is_some() {
+                    return Err(format!("header line {at}: a second format line"));
+                }
             }
             ["element", name, count] => {
                 let count: usize = count
@@ -573,7 +639,7 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
                     .last_mut()
                     .ok_or(format!("header line {at}: property before any element"))?;
                 match (c, t) {
-                    (Some(c), Some(t)) => e.props.push(Prop::List(name.to_string(), c, t)),
+                    (Some(c), Some(t)) => add_prop(e, Prop::List(name.to_string(), c, t), at)?,
                     _ => {
                         return Err(format!(
                             "header line {at}: unknown type in {}",
@@ -585,11 +651,10 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
             ["property", ty, name] => {
                 let t = Ty::parse(ty)
                     .ok_or_else(|| format!("header line {at}: unknown type {}", excerpt(ty)))?;
-                elements
+                let e = elements
                     .last_mut()
-                    .ok_or(format!("header line {at}: property before any element"))?
-                    .props
-                    .push(Prop::Scalar(name.to_string(), t));
+                    .ok_or(format!("header line {at}: property before any element"))?;
+                add_prop(e, Prop::Scalar(name.to_string(), t), at)?;
             }
             _ => return Err(format!("header line {at}: cannot read {}", excerpt(line))),
         }
@@ -1150,6 +1215,34 @@ mod tests {
         // A vertex's values on two lines were read as one stream: now the first line is short.
         let e = err("1 1 0\n", "1 1\n0\n");
         assert!(e.contains("line 13, vertex 2: fewer values"), "{e}");
+        // Values keep their declared types: a uchar count of 300 and an int index of 1.5.
+        let e = err("4 0 1 2 3", "300 0 1 2 3");
+        assert!(
+            e.contains("line 15, face 0: '300' does not fit the declared type uchar"),
+            "{e}"
+        );
+        let e = err("4 0 1 2 3", "4 0 1.5 2 3");
+        assert!(
+            e.contains("line 15, face 0: '1.5' does not fit the declared type int"),
+            "{e}"
+        );
+    }
+
+    /// A header says each thing once: a second format line or a second property of one
+    /// name in an element is an error naming its line (the second was taken, or ignored).
+    #[test]
+    fn ply_headers_declare_each_thing_once() {
+        let e = ply(PLY
+            .replace("comment a square", "format binary_little_endian 1.0")
+            .as_bytes())
+        .unwrap_err();
+        assert!(e.contains("header line 3: a second format line"), "{e}");
+        let dup = PLY.replace("property float z\n", "property float z\nproperty float x\n");
+        let e = ply(dup.as_bytes()).unwrap_err();
+        assert!(
+            e.contains("header line 8: a second property 'x' in element 'vertex'"),
+            "{e}"
+        );
     }
 
     /// The header ends at a line that reads `end_header` (blanks allowed), not at those letters
