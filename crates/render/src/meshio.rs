@@ -404,9 +404,9 @@ impl Prop {
 }
 
 /// Add property `p` to element `e` (header line `at`): a second one of the same name is an
-/// error (which of the two would x be?).
+/// error (which of the two would x be?). A set of names keeps a long header linear.
 fn add_prop(e: &mut Element, p: Prop, at: usize) -> Result<(), String> {
-    if e.props.iter().any(|q| q.name() == p.name()) {
+    if !e.names.insert(p.name().to_string()) {
         return Err(format!(
             "header line {at}: a second property {} in element {}",
             excerpt(p.name()),
@@ -419,6 +419,8 @@ fn add_prop(e: &mut Element, p: Prop, at: usize) -> Result<(), String> {
 
 struct Element {
     name: String,
+    /// The names of `props`.
+    names: std::collections::HashSet<String>,
     count: usize,
     props: Vec<Prop>,
 }
@@ -630,6 +632,7 @@ pub fn parse_ply(bytes: &[u8], limits: MeshLimits) -> Result<Mesh, String> {
                 elements.push(Element {
                     name: name.to_string(),
                     count,
+                    names: Default::default(),
                     props: Vec::new(),
                 });
             }
@@ -1243,6 +1246,17 @@ mod tests {
             e.contains("header line 8: a second property 'x' in element 'vertex'"),
             "{e}"
         );
+        // Checked in linear time: 100,000 properties of an empty element (0.6 s in the test
+        // profile; checked against every earlier name, it would take seconds).
+        let mut many = PLY.split("end_header\n").next().unwrap().to_string();
+        many.push_str("element junk 0\n");
+        for i in 0..100_000 {
+            many.push_str(&format!("property uchar p{i}\n"));
+        }
+        many.push_str("end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n");
+        let t = std::time::Instant::now();
+        assert_eq!(ply(many.as_bytes()).unwrap().triangles.len(), 2);
+        assert!(t.elapsed().as_secs_f64() < 3.0, "{:?}", t.elapsed());
     }
 
     /// The header ends at a line that reads `end_header` (blanks allowed), not at those letters
