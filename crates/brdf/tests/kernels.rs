@@ -497,20 +497,7 @@ fn unit_lanes_do_not_depend_on_their_packet_mates(level: Isa) {
         .collect();
     for (name, t) in tables() {
         let case = Case::new(name, t, &[("unit", &unit), ("mixed", &mixed)]);
-        let eval = |set: &PairSet| {
-            let s = &set.soa;
-            let mut out = vec![0f32; s[0].len() * case.table.channel_count()];
-            PreparedBrdf::new(gonio_brdf::Source::Table(case.table.clone()))
-                .unwrap()
-                .eval_batch(
-                    level,
-                    Dirs::new([&s[0], &s[1], &s[2]], [&s[3], &s[4], &s[5]]).unwrap(),
-                    None,
-                    &mut out,
-                )
-                .unwrap();
-            out
-        };
+        let eval = |set: &PairSet| eval_soa(&case.table, level, &set.soa);
         let (a, b) = (eval(&case.sets[0]), eval(&case.sets[1]));
         let n = unit.len();
         for (k, (x, y)) in a.iter().zip(&b).enumerate() {
@@ -542,16 +529,7 @@ fn cosine_weighted_tables_are_finite_at_grazing_angles(level: Isa) {
         }
     }
     let (n, c) = (cos.len(), t.channel_count());
-    let mut out = vec![0f32; n * c];
-    PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
-        .unwrap()
-        .eval_batch(
-            level,
-            Dirs::new([&s[0], &s[1], &s[2]], [&s[3], &s[4], &s[5]]).unwrap(),
-            None,
-            &mut out,
-        )
-        .unwrap();
+    let out = eval_soa(&t, level, &s);
     let mut want = vec![0f32; c];
     for (i, &z) in cos.iter().enumerate() {
         t.eval_reference(wi, DVec3::new(0.6, -0.8, z as f64), &mut want);
@@ -569,3 +547,19 @@ fn cosine_weighted_tables_are_finite_at_grazing_angles(level: Isa) {
     }
 }
 level_tests!(cosine_weighted_tables_are_finite_at_grazing_angles);
+
+/// `t` through the prepared API at `level` on SoA pairs `s` (wi x, y, z, wo x, y, z), every
+/// pair active: per channel, a value per pair.
+fn eval_soa(t: &Table, level: Isa, s: &[Vec<f32>]) -> Vec<f32> {
+    let mut out = vec![0f32; s[0].len() * t.channel_count()];
+    PreparedBrdf::new(gonio_brdf::Source::Table(t.clone()))
+        .unwrap()
+        .eval_batch(
+            level,
+            Dirs::new([&s[0], &s[1], &s[2]], [&s[3], &s[4], &s[5]]).unwrap(),
+            None,
+            &mut out,
+        )
+        .unwrap();
+    out
+}

@@ -1189,22 +1189,42 @@ mod tests {
     #[test]
     fn ascii_ply_errors_name_the_line() {
         // The data's lines are 11 (vertex 0) to 15 (the face).
-        let err = |from: &str, to: &str| ply(PLY.replacen(from, to, 1).as_bytes()).unwrap_err();
-        let e = err("1 0 0\n", "1 0\n");
-        assert!(
-            e.contains("line 12, vertex 1: fewer values on the line"),
-            "{e}"
-        );
-        let e = err("1 0 0\n", "1 0 0 5\n");
-        assert!(
-            e.contains("line 12, vertex 1: more values on the line"),
-            "{e}"
-        );
-        assert!(e.contains("('5' ...)"), "{e}");
-        let e = err("0 1 0\n", "0 y 0\n");
-        assert!(e.contains("line 14, vertex 3: 'y' is not a number"), "{e}");
-        let e = err("4 0 1 2 3", "4 0 1 2 9");
-        assert!(e.contains("line 15, face 0: vertex index 9"), "{e}");
+        // (A vertex's values on two lines were read as one stream: now the first is short.
+        // Values keep their declared types: a uchar count of 300, an int index of 1.5.)
+        let cases = [
+            (
+                "1 0 0\n",
+                "1 0\n",
+                "line 12, vertex 1: fewer values on the line",
+            ),
+            (
+                "1 0 0\n",
+                "1 0 0 5\n",
+                "line 12, vertex 1: more values on the line",
+            ),
+            ("1 0 0\n", "1 0 0 5\n", "('5' ...)"),
+            (
+                "0 1 0\n",
+                "0 y 0\n",
+                "line 14, vertex 3: 'y' is not a number",
+            ),
+            ("4 0 1 2 3", "4 0 1 2 9", "line 15, face 0: vertex index 9"),
+            ("1 1 0\n", "1 1\n0\n", "line 13, vertex 2: fewer values"),
+            (
+                "4 0 1 2 3",
+                "300 0 1 2 3",
+                "line 15, face 0: '300' does not fit the declared type uchar",
+            ),
+            (
+                "4 0 1 2 3",
+                "4 0 1.5 2 3",
+                "line 15, face 0: '1.5' does not fit the declared type int",
+            ),
+        ];
+        for (from, to, needle) in cases {
+            let e = ply(PLY.replacen(from, to, 1).as_bytes()).unwrap_err();
+            assert!(e.contains(needle), "{to:?}: {e}");
+        }
         // Blank lines count in the numbers and are skipped; any line ending will do.
         let spaced = PLY
             .replacen("1 1 0\n", "\n \r\n1 1 0\r\n", 1)
@@ -1215,20 +1235,6 @@ mod tests {
         );
         let e = ply(spaced.replace("4 0 1 2 3", "4 0 1 2 7").as_bytes()).unwrap_err();
         assert!(e.contains("line 17, face 0: vertex index 7"), "{e}");
-        // A vertex's values on two lines were read as one stream: now the first line is short.
-        let e = err("1 1 0\n", "1 1\n0\n");
-        assert!(e.contains("line 13, vertex 2: fewer values"), "{e}");
-        // Values keep their declared types: a uchar count of 300 and an int index of 1.5.
-        let e = err("4 0 1 2 3", "300 0 1 2 3");
-        assert!(
-            e.contains("line 15, face 0: '300' does not fit the declared type uchar"),
-            "{e}"
-        );
-        let e = err("4 0 1 2 3", "4 0 1.5 2 3");
-        assert!(
-            e.contains("line 15, face 0: '1.5' does not fit the declared type int"),
-            "{e}"
-        );
     }
 
     /// A header says each thing once: a second format line or a second property of one

@@ -591,15 +591,7 @@ impl<'a, S: Simd> TablePacket<'a, S> {
         };
         self.interpolate::<ANISO>(base, &w, f.valid, out);
         // 7. Cosine-weighted tables hold f·cos θo; cos θo is the unit wo's z.
-        if self.t.cosine_weighted {
-            let inv = s.div(s.splat(1.0), s.max(f.wo[2], s.splat(MIN_COS_THETA_O)));
-            for o in out.iter_mut().take(self.t.channels) {
-                *o = s.mul(*o, inv);
-            }
-        }
-        for o in out.iter_mut().take(self.t.channels) {
-            *o = s.select(f.valid, *o, s.splat(0.0));
-        }
+        self.finish(f.wo[2], f.valid, out);
     }
 }
 

@@ -734,6 +734,12 @@ impl Table {
         }
         self.eval_angles_reference(a.psi, a.sigma, a.phi, a.theta, out);
         // 3. Cosine-weighted tables hold f·cos θo.
+        self.uncosine(wo, out);
+    }
+
+    /// Interpolated samples `out` at `wo` as f: a cosine-weighted table's divided by cos θo
+    /// (at least [`MIN_COS_THETA_O`]), others as they are.
+    pub(crate) fn uncosine(&self, wo: DVec3, out: &mut [f32]) {
         if self.cosine_weighted {
             let cos_o = wo.z.max(MIN_COS_THETA_O as f64);
             out.iter_mut().for_each(|v| *v = (*v as f64 / cos_o) as f32);

@@ -192,11 +192,7 @@ impl Table {
             &pb,
             |a, _, wo, out| {
                 self.eval_angles_reference(psi, sigma, a.phi, a.theta, out);
-                if self.cosine_weighted {
-                    // As `Table::eval_reference` divides.
-                    let cos_o = wo.z.max(crate::model::table::MIN_COS_THETA_O as f64);
-                    out.iter_mut().for_each(|v| *v = (*v as f64 / cos_o) as f32);
-                }
+                self.uncosine(wo, out);
             },
         )
     }
